@@ -1,0 +1,279 @@
+"""The one body model: SMPL-X linear blend skinning over a file in the official SMPL-X npz format.
+
+``BodyModel.forward`` takes SMPL-X parameters (batched over frames) and returns the 55
+regressed joints and, on request, the skinned vertices — the same numbers the ``smplx``
+package computes for the same file (tested against it). The default body motionscope ships
+is not a second implementation: it is a generated file in this format
+(``motionscope.assets_procedural.body``), loaded through this class like the real
+``SMPLX_NEUTRAL.npz``.
+
+Shapes below use B for the batch (usually frames), V for vertices, S for shape betas.
+Units: metres, radians.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+import torch
+
+from motionscope.engine.rotations import axis_angle_to_matrix
+from motionscope.engine.skeleton import NUM_JOINTS, SMPLX_PARENTS, depth_levels
+
+Tensor = torch.Tensor
+
+# key -> (description of the expected shape, check). V and S are read off the file.
+_NUM_POSE_FEATURES = (NUM_JOINTS - 1) * 9  # 486 pose-corrective inputs
+
+
+class BodyModelError(ValueError):
+    """A body-model file is missing, unreadable, or has a wrong key or shape."""
+
+
+@dataclass
+class BodyOutput:
+    """What ``BodyModel.forward`` returns.
+
+    joints:   (B, 55, 3) world positions of the regressed SMPL-X joints, metres.
+    vertices: (B, V, 3) skinned vertices, or None when not requested.
+    rotmats:  (B, 55, 3, 3) world (global) rotation of each joint's frame.
+    """
+
+    joints: Tensor
+    vertices: Tensor | None
+    rotmats: Tensor
+
+
+def _validate(data: Mapping[str, np.ndarray], source: str) -> None:
+    def fail(msg: str) -> None:
+        raise BodyModelError(f"{source}: {msg}")
+
+    for key in ("v_template", "f", "weights", "J_regressor", "kintree_table", "shapedirs"):
+        if key not in data:
+            fail(f"missing key '{key}' (an SMPL-X npz needs v_template, f, weights, "
+                 "J_regressor, kintree_table, shapedirs)")
+    v = np.asarray(data["v_template"])
+    if v.ndim != 2 or v.shape[1] != 3 or v.shape[0] < 1:
+        fail(f"'v_template' must have shape (V, 3), got {v.shape}")
+    n_verts = v.shape[0]
+    expected = {
+        "f": (None, 3),
+        "weights": (n_verts, NUM_JOINTS),
+        "J_regressor": (NUM_JOINTS, n_verts),
+        "kintree_table": (2, NUM_JOINTS),
+    }
+    for key, shape in expected.items():
+        arr = np.asarray(data[key])
+        if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+            want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+            fail(f"'{key}' must have shape {want}, got {arr.shape}")
+    sd = np.asarray(data["shapedirs"])
+    if sd.ndim != 3 or sd.shape[:2] != (n_verts, 3):
+        fail(f"'shapedirs' must have shape ({n_verts}, 3, S), got {sd.shape}")
+    if "posedirs" in data:
+        pd = np.asarray(data["posedirs"])
+        if pd.shape != (n_verts, 3, _NUM_POSE_FEATURES):
+            fail(f"'posedirs' must have shape ({n_verts}, 3, {_NUM_POSE_FEATURES}), got {pd.shape}")
+    for key in ("hands_meanl", "hands_meanr"):
+        if key in data and np.asarray(data[key]).reshape(-1).shape != (45,):
+            fail(f"'{key}' must have 45 values, got shape {np.asarray(data[key]).shape}")
+    faces = np.asarray(data["f"])
+    if faces.size and (faces.min() < 0 or faces.max() >= n_verts):
+        fail(f"'f' indexes vertices outside [0, {n_verts})")
+    parents = np.asarray(data["kintree_table"])[0].astype(np.int64)
+    parents[0] = -1
+    if tuple(parents.tolist()) != SMPLX_PARENTS:
+        fail("'kintree_table' is not the SMPL-X 55-joint tree")
+    for key in ("v_template", "weights", "J_regressor", "shapedirs"):
+        if not np.all(np.isfinite(np.asarray(data[key], dtype=np.float64))):
+            fail(f"'{key}' contains NaN or inf")
+
+
+class BodyModel(torch.nn.Module):
+    """SMPL-X linear blend skinning, differentiable, batched.
+
+    Args:
+        data: arrays of an SMPL-X npz (see ``from_file``).
+        num_betas: how many shape coefficients ``forward`` accepts (capped by the file).
+        flat_hand_mean: like ``smplx``: when False, the file's ``hands_mean{l,r}`` is added
+            to the hand poses, so zero hand pose means the relaxed mean hand.
+        source: a name for error messages (the file path).
+    """
+
+    def __init__(self, data: Mapping[str, np.ndarray], num_betas: int = 10,
+                 flat_hand_mean: bool = False, source: str = "<body model>",
+                 dtype: torch.dtype = torch.float32):
+        super().__init__()
+        _validate(data, source)
+        self.source = source
+        f32 = lambda key: torch.as_tensor(np.asarray(data[key], dtype=np.float64), dtype=dtype)
+        shapedirs = np.asarray(data["shapedirs"], dtype=np.float64)
+        # As in smplx: a full SMPL-X shapedirs holds 300 shape then 100 expression
+        # directions; a smaller one (the 10+10 release, our generated body) 10 shape first.
+        shape_cols = 300 if shapedirs.shape[-1] >= 300 else min(10, shapedirs.shape[-1])
+        self.num_betas = int(min(num_betas, shape_cols))
+        n_verts = np.asarray(data["v_template"]).shape[0]
+
+        self.register_buffer("v_template", f32("v_template"))
+        self.register_buffer("shapedirs", torch.as_tensor(shapedirs[:, :, : self.num_betas], dtype=dtype))
+        self.register_buffer("J_regressor", f32("J_regressor"))
+        self.register_buffer("lbs_weights", f32("weights"))
+        if "posedirs" in data and np.any(np.asarray(data["posedirs"])):
+            pd = np.asarray(data["posedirs"], dtype=np.float64).reshape(n_verts * 3, -1).T
+            self.register_buffer("posedirs", torch.as_tensor(pd, dtype=dtype))  # (486, V*3)
+        else:
+            self.posedirs = None
+        zeros45 = np.zeros(45)
+        use_mean = not flat_hand_mean
+        self.register_buffer("hands_meanl", torch.as_tensor(
+            np.asarray(data.get("hands_meanl", zeros45), dtype=np.float64).reshape(45) * use_mean, dtype=dtype))
+        self.register_buffer("hands_meanr", torch.as_tensor(
+            np.asarray(data.get("hands_meanr", zeros45), dtype=np.float64).reshape(45) * use_mean, dtype=dtype))
+        self.faces = np.asarray(data["f"], dtype=np.int64)
+        self.parents = np.asarray(SMPLX_PARENTS, dtype=np.int64)
+
+        # Forward kinematics runs one tree depth at a time: level k's parents all lie in
+        # level k-1, so each level is one batched matmul (about a dozen, not 55).
+        levels = depth_levels(self.parents)
+        self._levels = [torch.as_tensor(lv) for lv in levels]
+        position_in_level = np.zeros(NUM_JOINTS, dtype=np.int64)
+        for lv in levels:
+            position_in_level[lv] = np.arange(len(lv))
+        self._parent_pos = [torch.as_tensor(position_in_level[self.parents[lv]]) for lv in levels[1:]]
+        order = np.concatenate(levels)
+        self._unsort = torch.as_tensor(np.argsort(order))
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def from_file(cls, path: str | os.PathLike, **kwargs) -> "BodyModel":
+        """Load an SMPL-X model file (``.npz``, official format). Errors name the file and key."""
+        path = os.fspath(path)
+        if not os.path.exists(path):
+            raise BodyModelError(f"{path}: body model file not found")
+        try:
+            with np.load(path, allow_pickle=False) as npz:
+                data = {k: npz[k] for k in npz.files}
+        except Exception as err:  # zipfile / pickle / format errors from numpy
+            raise BodyModelError(f"{path}: not a readable SMPL-X .npz file ({err})") from None
+        return cls(data, source=path, **kwargs)
+
+    @property
+    def num_vertices(self) -> int:
+        return int(self.v_template.shape[0])
+
+    # ------------------------------------------------------------------ pieces
+    def shaped_vertices(self, betas: Tensor | None, batch: int = 1) -> Tensor:
+        """(B, S) or (S,) betas -> (B, V, 3) rest vertices of that shape."""
+        v = self.v_template.unsqueeze(0)
+        if betas is None:
+            return v.expand(batch, -1, -1)
+        betas = self._betas(betas, batch)
+        return v + torch.einsum("bs,vcs->bvc", betas, self.shapedirs)
+
+    def rest_joints(self, betas: Tensor | None = None, batch: int = 1) -> Tensor:
+        """(B, 55, 3) joint positions in the rest (T-) pose with zero translation."""
+        return torch.einsum("jv,bvc->bjc", self.J_regressor, self.shaped_vertices(betas, batch))
+
+    def _betas(self, betas: Tensor, batch: int) -> Tensor:
+        betas = torch.as_tensor(betas, dtype=self.v_template.dtype, device=self.v_template.device)
+        if betas.ndim == 1:
+            betas = betas.unsqueeze(0)
+        betas = betas[:, : self.num_betas]
+        if betas.shape[1] < self.num_betas:
+            betas = torch.nn.functional.pad(betas, (0, self.num_betas - betas.shape[1]))
+        return betas.expand(batch, -1) if betas.shape[0] == 1 and batch > 1 else betas
+
+    def full_pose_matrices(self, global_orient: Tensor, body_pose: Tensor,
+                           left_hand_pose: Tensor | None = None, right_hand_pose: Tensor | None = None,
+                           jaw_pose: Tensor | None = None, leye_pose: Tensor | None = None,
+                           reye_pose: Tensor | None = None) -> Tensor:
+        """Axis-angle parameters -> (B, 55, 3, 3) local joint rotations in joint-id order."""
+        b = global_orient.shape[0]
+        z3 = global_orient.new_zeros(b, 3)
+        lh = (left_hand_pose if left_hand_pose is not None else global_orient.new_zeros(b, 45)) + self.hands_meanl
+        rh = (right_hand_pose if right_hand_pose is not None else global_orient.new_zeros(b, 45)) + self.hands_meanr
+        full = torch.cat([
+            global_orient.reshape(b, 3), body_pose.reshape(b, 63),
+            (jaw_pose if jaw_pose is not None else z3).reshape(b, 3),
+            (leye_pose if leye_pose is not None else z3).reshape(b, 3),
+            (reye_pose if reye_pose is not None else z3).reshape(b, 3),
+            lh.reshape(b, 45), rh.reshape(b, 45),
+        ], dim=1)
+        return axis_angle_to_matrix(full.reshape(b, NUM_JOINTS, 3))
+
+    # ------------------------------------------------------------------ forward
+    def forward(self, global_orient: Tensor, body_pose: Tensor, transl: Tensor | None = None,
+                betas: Tensor | None = None, left_hand_pose: Tensor | None = None,
+                right_hand_pose: Tensor | None = None, jaw_pose: Tensor | None = None,
+                leye_pose: Tensor | None = None, reye_pose: Tensor | None = None,
+                return_verts: bool = False) -> BodyOutput:
+        """SMPL-X parameters -> joints (and vertices).
+
+        Args:
+            global_orient: (B, 3) axis-angle of the pelvis.
+            body_pose: (B, 63) axis-angle of joints 1..21.
+            transl: (B, 3) metres, added to everything (like ``smplx``).
+            betas: (B, S) or (S,) shape coefficients.
+            left_hand_pose / right_hand_pose: (B, 45); jaw_pose, leye_pose, reye_pose: (B, 3).
+            return_verts: also skin the mesh (costs V x 55 per frame).
+        """
+        rotmats = self.full_pose_matrices(global_orient, body_pose, left_hand_pose,
+                                          right_hand_pose, jaw_pose, leye_pose, reye_pose)
+        return self.forward_rotmats(rotmats, transl=transl, betas=betas, return_verts=return_verts)
+
+    def forward_rotmats(self, rotmats: Tensor, transl: Tensor | None = None,
+                        betas: Tensor | None = None, return_verts: bool = False) -> BodyOutput:
+        """Like ``forward`` but from (B, 55, 3, 3) local rotation matrices (for optimisers
+        that parameterise rotations differently, e.g. 6D)."""
+        b = rotmats.shape[0]
+        need_verts = return_verts
+        v_shaped = self.shaped_vertices(betas, b) if (betas is not None or need_verts) else None
+        if v_shaped is not None:
+            rest = torch.einsum("jv,bvc->bjc", self.J_regressor, v_shaped)
+        else:
+            rest = self.rest_joints(None, 1).expand(b, -1, -1)
+        glob_r, glob_p = self._kinematics(rotmats, rest)
+        vertices = None
+        if need_verts:
+            v_posed = v_shaped
+            if self.posedirs is not None:
+                eye = torch.eye(3, dtype=rotmats.dtype, device=rotmats.device)
+                feat = (rotmats[:, 1:] - eye).reshape(b, -1)
+                v_posed = v_posed + (feat @ self.posedirs).reshape(b, -1, 3)
+            # Per-joint affine A_j(x) = R_j x + (p_j - R_j J_j), blended by the skin weights.
+            offset = glob_p - torch.einsum("bjcd,bjd->bjc", glob_r, rest)
+            a = torch.cat([glob_r.reshape(b, NUM_JOINTS, 9), offset], dim=-1)  # (B, 55, 12)
+            blended = torch.einsum("vj,bjk->bvk", self.lbs_weights, a)
+            r = blended[..., :9].reshape(b, -1, 3, 3)
+            vertices = torch.einsum("bvcd,bvd->bvc", r, v_posed) + blended[..., 9:]
+        joints = glob_p
+        if transl is not None:
+            t = transl.reshape(b, 1, 3)
+            joints = joints + t
+            if vertices is not None:
+                vertices = vertices + t
+        return BodyOutput(joints=joints, vertices=vertices, rotmats=glob_r)
+
+    def _kinematics(self, rotmats: Tensor, rest: Tensor) -> tuple[Tensor, Tensor]:
+        """Chain local rotations down the tree.
+
+        rotmats (B, 55, 3, 3) local, rest (B, 55, 3) rest joints ->
+        global rotations (B, 55, 3, 3) and positions (B, 55, 3), without translation.
+        """
+        parents = torch.as_tensor(self.parents)
+        root = self._levels[0]
+        offsets = rest - torch.cat([rest[:, :1] * 0, rest[:, parents[1:]]], dim=1)
+        offsets = torch.cat([rest[:, :1], offsets[:, 1:]], dim=1)
+        level_r = [rotmats[:, root]]
+        level_p = [offsets[:, root]]
+        for lv, ppos in zip(self._levels[1:], self._parent_pos):
+            pr = level_r[-1][:, ppos]
+            pp = level_p[-1][:, ppos]
+            level_r.append(pr @ rotmats[:, lv])
+            level_p.append(pp + torch.einsum("bjcd,bjd->bjc", pr, offsets[:, lv]))
+        glob_r = torch.cat(level_r, dim=1)[:, self._unsort]
+        glob_p = torch.cat(level_p, dim=1)[:, self._unsort]
+        return glob_r, glob_p

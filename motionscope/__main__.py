@@ -1,0 +1,5 @@
+import sys
+
+from motionscope.cli import main
+
+sys.exit(main())

@@ -1,0 +1,34 @@
+"""Shared fixtures. Real data only: the CMU clips come from ../shared/data/cmu or from the
+directory named by MOTIONSCOPE_CMU_DIR; tests that need them skip with the reason when absent."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+import torch
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+# Tests run on 2-core machines; MOTIONSCOPE_TEST_THREADS lets a busy machine use fewer.
+torch.set_num_threads(int(os.environ.get("MOTIONSCOPE_TEST_THREADS", "2")))
+
+
+def _cmu_dir() -> Path | None:
+    env = os.environ.get("MOTIONSCOPE_CMU_DIR")
+    candidates = [Path(env)] if env else []
+    candidates.append(REPO_ROOT.parent / "shared" / "data" / "cmu")
+    for c in candidates:
+        if c.is_dir() and any(c.glob("*.bvh")):
+            return c
+    return None
+
+
+@pytest.fixture(scope="session")
+def cmu_dir() -> Path:
+    """Folder with the CMU BVH samples (skips when missing)."""
+    d = _cmu_dir()
+    if d is None:
+        pytest.skip("CMU samples not found: set MOTIONSCOPE_CMU_DIR or provide ../shared/data/cmu")
+    return d
