@@ -52,7 +52,7 @@ if ! "$VPY" -c "import torch" 2>/dev/null; then
     say "no CPU PyTorch wheel on disk; installing torch from the package index (may be large)"
     pip_install torch
   fi
-  "$VPY" -c "import torch" || { say "PyTorch failed to install"; exit 1; }
+  "$VPY" -c "import torch" 2>/dev/null || { say "PyTorch failed to install"; exit 1; }
 fi
 
 # --- 4. motionscope ------------------------------------------------------------------------
