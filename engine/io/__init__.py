@@ -1,0 +1,78 @@
+"""Motion files: readers, writers, and the formats motionscope reads and writes.
+
+Entry points::
+
+    from motionscope.engine.io import load_motion, save_motion, MotionFormatError
+    motion = load_motion("walk.bvh")                # format decided by content
+    motion = load_motion("clip.npy", fps=30)         # joint arrays may need a frame rate
+    save_motion(motion, "out.npz")                   # atomic (temp file + os.replace)
+
+Every reader returns a ``Motion`` (Y up, body facing +Z, metres, radians, its own fps)
+and raises ``MotionFormatError`` (a ``MotionError``, a ``ValueError``) whose message starts
+with the file path and says the problem, e.g.
+``"walk.bvh: truncated BVH: MOTION section has 120 frames, expected 524"``.
+
+Formats (``input_format``; ``auto`` detects them by content)
+---------------------------------------------------------------
+
+``params`` — the SMPL-X parameter npz motionscope writes (write these files the same way):
+
+=====================  ===========  ===========================================================
+key                    shape        meaning
+=====================  ===========  ===========================================================
+global_orient          (T, 3)       pelvis rotation, axis-angle (radians)
+transl                 (T, 3)       translation, metres (as in ``smplx``: added to every joint;
+                                    not the pelvis position). Optional on read (zeros).
+body_pose              (T, 63)      joints 1..21, axis-angle ((T, 21, 3) is accepted on read)
+betas                  (S,)         optional shape coefficients (one shape per clip)
+left_hand_pose,        (T, 45)      optional, axis-angle, 15 joints each
+right_hand_pose
+jaw_pose, leye_pose,   (T, 3)       optional
+reye_pose
+fps                    ()           float frames per second; ``mocap_framerate`` /
+                                    ``mocap_frame_rate`` are read as fps too
+joints, joint_ids      (T, J, 3),   optional joint positions (metres) and the SMPL-X id of
+                       (J,)         each column
+meta_json              ()           optional JSON string: prompt, labels, category,
+                                    segments, ... (``Motion.meta``)
+=====================  ===========  ===========================================================
+
+Joint files motionscope writes: npz with ``joints`` (T, J, 3) float32 metres, ``joint_ids`` (J,)
+int64 SMPL-X ids, ``fps`` and optionally ``meta_json``. On read, joint arrays (``.npy``, or an
+``.npz`` with ``joints`` or with one (T, J, 3) array) without ``joint_ids`` are recognised by J:
+
+- ``smplx55``: all 55 SMPL-X joints in id order;
+- ``smplx28``: the 28 fitting joints, ``skeleton.FIT_JOINTS_28`` order;
+- ``humanml22``: the first 22 SMPL-X joints (HumanML3D's order), 20 fps when the file has none.
+
+Other joint files need an fps in the file or ``fps=``. NaN marks a missing joint.
+
+``amass`` — AMASS npz: ``poses`` (T, 165 SMPL-X | 156 SMPL+H | 72 SMPL), ``trans`` (T, 3),
+``betas``, ``mocap_framerate`` or ``mocap_frame_rate``. AMASS is Z-up: the loader rotates it
+to Y-up (-90 degrees about X) about the body's rest pelvis, t' = R (t + p) - p, with
+p = ``body_model.rest_joints(betas)[0, 0]`` when a body model is passed, otherwise the
+published SMPL-X neutral pelvis ``skeleton.SMPLX_NEUTRAL_PELVIS_SHIFT``.
+
+``smplx85`` — what ``motionscope export --to smplx85`` writes: ``smplx85`` (T, 85) float32 in
+the MotionMillion layout (``Motion.to_smplx85``: [0:3] global_orient, [3:66] body_pose,
+[66:72] zeros, [72:75] transl, [75:85] betas) and ``fps`` (+ ``meta_json``).
+
+``bvh`` — any BVH hierarchy (``bvh.py``): forward kinematics to metres (``bvh_scale``, CMU
+default 0.056444), then the documented name mapping to SMPL-X joint ids (``cmu.py``).
+"""
+
+from motionscope.engine.io.bvh import CMU_SCALE, BVHData, parse_bvh, read_bvh, world_positions
+from motionscope.engine.io.cmu import BVH_TO_SMPLX_SYNONYMS, bvh_to_motion, smplx_mapping
+from motionscope.engine.io.errors import MotionFormatError
+from motionscope.engine.io.loader import INPUT_FORMATS, load_motion, save_motion
+from motionscope.engine.io.npz_formats import (AMASS_Z_UP_TO_Y_UP, HUMANML3D_FPS, JOINT_LAYOUTS,
+                                               rotate_root, write_joints_npz, write_params_npz,
+                                               write_smplx85_npz)
+
+__all__ = [
+    "load_motion", "save_motion", "MotionFormatError", "INPUT_FORMATS",
+    "read_bvh", "parse_bvh", "world_positions", "BVHData", "CMU_SCALE",
+    "bvh_to_motion", "smplx_mapping", "BVH_TO_SMPLX_SYNONYMS",
+    "write_params_npz", "write_joints_npz", "write_smplx85_npz",
+    "rotate_root", "AMASS_Z_UP_TO_Y_UP", "JOINT_LAYOUTS", "HUMANML3D_FPS",
+]
