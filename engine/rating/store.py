@@ -1,0 +1,562 @@
+"""The rating store: one SQLite file (WAL mode) holding studies, motions and every rating.
+
+Guarantees the rating screens (desktop and web) rely on:
+
+- ``submit`` validates a rating against the study's rubric and commits it (``synchronous =
+  FULL``) before it returns; a process killed right after loses nothing it was told was saved.
+- A changed rating is a new *revision* (1, 2, ...) of the same assignment, never an overwrite;
+  analyses use the latest revision, the history stays.
+- Many processes may write at once: every write is one ``BEGIN IMMEDIATE`` transaction and
+  waits (``busy_timeout``) for the others instead of failing.
+- The schema is versioned (``PRAGMA user_version``); opening an older store migrates it in
+  place, a newer one is refused with a message.
+
+Tables: ``studies`` (rubric JSON, seed, raters per item), ``motions`` (npz blobs, deduplicated
+by content hash), ``items``, ``sequences`` (item x method -> motion), ``raters``,
+``assignments`` (rater, presentation position, item, left and right sequence),
+``submissions`` (one per revision: preference, time spent, timestamps, app version, client),
+``ratings`` (per side of a submission: rubric labels and the 1-10 score), and
+``judge_assessments``.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import sqlite3
+import time
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from motionscope.engine.motion import PARAM_FIELDS, Motion
+from motionscope.engine.rating.judges.base import Assessment, motion_content_hash
+from motionscope.engine.rating.rubric import Rubric, RubricError
+from motionscope.engine.rating.study import StudySpec, plan_assignments, plan_rater_trials
+
+SIDES = ("left", "right")
+PREFERENCES = ("left", "right", "tie")
+SCORE_RANGE = (1, 10)
+
+
+class StoreError(ValueError):
+    """The store file is missing, not a motionscope store, or a lookup failed."""
+
+
+class RatingError(ValueError):
+    """A submitted rating is incomplete or invalid; the message names the field."""
+
+
+def utc_now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
+
+
+# ---------------------------------------------------------------------------- schema
+_V1 = """
+CREATE TABLE studies (
+  id INTEGER PRIMARY KEY, name TEXT NOT NULL UNIQUE, description TEXT NOT NULL DEFAULT '',
+  rubric_json TEXT NOT NULL, rubric_id TEXT NOT NULL, seed INTEGER NOT NULL,
+  raters_per_item INTEGER, created_at TEXT NOT NULL);
+CREATE TABLE motions (
+  id INTEGER PRIMARY KEY, content_hash TEXT NOT NULL UNIQUE, fps REAL NOT NULL,
+  num_frames INTEGER NOT NULL, data BLOB NOT NULL, meta_json TEXT NOT NULL DEFAULT '{}');
+CREATE TABLE items (
+  id INTEGER PRIMARY KEY, study_id INTEGER NOT NULL REFERENCES studies(id), key TEXT NOT NULL,
+  prompt TEXT NOT NULL, category TEXT NOT NULL, family TEXT NOT NULL DEFAULT '',
+  actions_json TEXT NOT NULL, UNIQUE (study_id, key));
+CREATE TABLE sequences (
+  id INTEGER PRIMARY KEY, item_id INTEGER NOT NULL REFERENCES items(id), method TEXT NOT NULL,
+  motion_id INTEGER NOT NULL REFERENCES motions(id), UNIQUE (item_id, method));
+CREATE TABLE raters (
+  id INTEGER PRIMARY KEY, study_id INTEGER NOT NULL REFERENCES studies(id), name TEXT NOT NULL,
+  created_at TEXT NOT NULL, UNIQUE (study_id, name));
+CREATE TABLE assignments (
+  id INTEGER PRIMARY KEY, rater_id INTEGER NOT NULL REFERENCES raters(id),
+  position INTEGER NOT NULL, item_id INTEGER NOT NULL REFERENCES items(id),
+  left_sequence_id INTEGER NOT NULL REFERENCES sequences(id),
+  right_sequence_id INTEGER REFERENCES sequences(id), UNIQUE (rater_id, position));
+CREATE TABLE submissions (
+  id INTEGER PRIMARY KEY, assignment_id INTEGER NOT NULL REFERENCES assignments(id),
+  revision INTEGER NOT NULL, preference TEXT CHECK (preference IN ('left', 'right', 'tie')),
+  comment TEXT NOT NULL DEFAULT '', time_spent_s REAL NOT NULL, started_at TEXT,
+  submitted_at TEXT NOT NULL, app_version TEXT NOT NULL, UNIQUE (assignment_id, revision));
+CREATE TABLE ratings (
+  id INTEGER PRIMARY KEY, submission_id INTEGER NOT NULL REFERENCES submissions(id),
+  sequence_id INTEGER NOT NULL REFERENCES sequences(id),
+  side TEXT NOT NULL CHECK (side IN ('left', 'right')),
+  score INTEGER NOT NULL CHECK (score BETWEEN 1 AND 10), labels_json TEXT NOT NULL,
+  UNIQUE (submission_id, side));
+CREATE TABLE judge_assessments (
+  id INTEGER PRIMARY KEY, sequence_id INTEGER NOT NULL REFERENCES sequences(id),
+  judge TEXT NOT NULL, judge_version TEXT NOT NULL, rubric_id TEXT NOT NULL,
+  labels_json TEXT NOT NULL, not_judged_json TEXT NOT NULL, score REAL NOT NULL,
+  rationale TEXT NOT NULL DEFAULT '', details_json TEXT NOT NULL DEFAULT '{}',
+  created_at TEXT NOT NULL);
+"""
+
+# v2: which client submitted (the desktop app or the web page share one store), and indexes
+# for the per-rater and per-judge lookups the screens make on every item.
+_V2 = """
+ALTER TABLE submissions ADD COLUMN client TEXT NOT NULL DEFAULT 'desktop';
+CREATE INDEX submissions_by_assignment ON submissions (assignment_id, revision);
+CREATE INDEX assignments_by_rater ON assignments (rater_id, position);
+CREATE INDEX assessments_by_judge ON judge_assessments (judge, sequence_id);
+"""
+
+MIGRATIONS: tuple[str, ...] = (_V1, _V2)
+SCHEMA_VERSION = len(MIGRATIONS)
+
+
+# ---------------------------------------------------------------------------- rows
+@dataclass(frozen=True)
+class StudyInfo:
+    id: int
+    name: str
+    description: str
+    rubric: Rubric
+    seed: int
+    raters_per_item: int | None
+    created_at: str
+
+
+@dataclass(frozen=True)
+class Assignment:
+    id: int
+    rater: str
+    position: int
+    item_id: int
+    item_key: str
+    prompt: str
+    category: str
+    family: str
+    actions: tuple[str, ...]
+    left_sequence_id: int
+    right_sequence_id: int | None
+    revision: int            #: latest submitted revision, 0 when not rated yet
+
+    @property
+    def multi_action(self) -> bool:
+        return len(self.actions) > 1
+
+    @property
+    def sides(self) -> tuple[str, ...]:
+        return SIDES if self.right_sequence_id is not None else SIDES[:1]
+
+    def sequence_id(self, side: str) -> int | None:
+        return self.left_sequence_id if side == "left" else self.right_sequence_id
+
+
+def motion_to_blob(motion: Motion) -> bytes:
+    arrays = {n: getattr(motion, n) for n in PARAM_FIELDS + ("betas", "joints") if getattr(motion, n) is not None}
+    if motion.joints is not None:
+        arrays["joint_ids"] = np.asarray(motion.joint_ids, np.int64)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, fps=np.float64(motion.fps), **arrays)
+    return buf.getvalue()
+
+
+def motion_from_blob(blob: bytes, meta: dict | None = None) -> Motion:
+    with np.load(io.BytesIO(blob)) as data:
+        kwargs = {k: data[k] for k in data.files if k not in ("fps", "joint_ids")}
+        ids = tuple(int(i) for i in data["joint_ids"]) if "joint_ids" in data.files else None
+        return Motion(fps=float(data["fps"]), joint_ids=ids, meta=dict(meta or {}), **kwargs)
+
+
+def _json_meta(meta: Mapping[str, Any]) -> str:
+    def clean(v):
+        if isinstance(v, (str, int, float, bool)) or v is None:
+            return v
+        if isinstance(v, np.generic):
+            return v.item()
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        if isinstance(v, Mapping):
+            return {str(k): clean(x) for k, x in v.items()}
+        return str(v)
+    return json.dumps(clean(dict(meta)))
+
+
+# ---------------------------------------------------------------------------- store
+class Store:
+    """One open rating store. Not shared across threads; each process opens its own."""
+
+    def __init__(self, path: str | Path, create: bool = False, timeout_s: float = 60.0):
+        self.path = Path(path)
+        if not create and not self.path.exists():
+            raise StoreError(f"{self.path}: no such rating store (create one with `motionscope study create`)")
+        try:
+            self.db = sqlite3.connect(str(self.path), timeout=timeout_s, isolation_level=None)
+            self.db.row_factory = sqlite3.Row
+            self.db.execute(f"PRAGMA busy_timeout = {int(timeout_s * 1000)}")
+            self.db.execute("PRAGMA journal_mode = WAL")
+            self.db.execute("PRAGMA synchronous = FULL")
+            self.db.execute("PRAGMA foreign_keys = ON")
+            self._migrate()
+        except sqlite3.DatabaseError as err:
+            raise StoreError(f"{self.path}: not a motionscope rating store ({err})") from None
+
+    # -------------------------------------------------------------- plumbing
+    def close(self) -> None:
+        self.db.close()
+
+    def __enter__(self) -> "Store":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _tx(self):
+        return _Transaction(self.db)
+
+    @property
+    def schema_version(self) -> int:
+        return int(self.db.execute("PRAGMA user_version").fetchone()[0])
+
+    def _migrate(self) -> None:
+        if self.schema_version == SCHEMA_VERSION:
+            return
+        with self._tx():
+            version = self.schema_version  # re-read under the write lock: another process may have migrated
+            if version > SCHEMA_VERSION:
+                raise StoreError(f"{self.path}: schema version {version} is newer than this motionscope "
+                                 f"understands ({SCHEMA_VERSION}); upgrade motionscope")
+            if version == 0 and self.db.execute(
+                    "SELECT count(*) FROM sqlite_master WHERE type='table'").fetchone()[0]:
+                raise StoreError(f"{self.path}: an SQLite file, but not a motionscope rating store")
+            for v in range(version, SCHEMA_VERSION):
+                for statement in MIGRATIONS[v].split(";"):
+                    if statement.strip():
+                        self.db.execute(statement)
+            self.db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+
+    def integrity_check(self) -> str:
+        return self.db.execute("PRAGMA integrity_check").fetchone()[0]
+
+    # -------------------------------------------------------------- motions
+    def put_motion(self, motion: Motion) -> int:
+        digest = motion_content_hash(motion)
+        row = self.db.execute("SELECT id FROM motions WHERE content_hash = ?", (digest,)).fetchone()
+        if row:
+            return int(row[0])
+        cur = self.db.execute(
+            "INSERT INTO motions (content_hash, fps, num_frames, data, meta_json) VALUES (?, ?, ?, ?, ?)",
+            (digest, float(motion.fps), motion.num_frames, motion_to_blob(motion), _json_meta(motion.meta)))
+        return int(cur.lastrowid)
+
+    def motion(self, motion_id: int) -> Motion:
+        row = self.db.execute("SELECT data, meta_json FROM motions WHERE id = ?", (motion_id,)).fetchone()
+        if row is None:
+            raise StoreError(f"{self.path}: no motion {motion_id}")
+        return motion_from_blob(row["data"], json.loads(row["meta_json"]))
+
+    def sequence_motion(self, sequence_id: int) -> Motion:
+        row = self.db.execute("SELECT motion_id FROM sequences WHERE id = ?", (sequence_id,)).fetchone()
+        if row is None:
+            raise StoreError(f"{self.path}: no sequence {sequence_id}")
+        return self.motion(int(row[0]))
+
+    # -------------------------------------------------------------- studies
+    def create_study(self, spec: StudySpec) -> StudyInfo:
+        """Store ``spec`` with its motions and every rater's planned assignments."""
+        spec.validate()
+        trials = plan_assignments(spec)
+        now = utc_now()
+        with self._tx():
+            if self.db.execute("SELECT 1 FROM studies WHERE name = ?", (spec.name,)).fetchone():
+                raise StoreError(f"{self.path}: a study named '{spec.name}' already exists")
+            study_id = self.db.execute(
+                "INSERT INTO studies (name, description, rubric_json, rubric_id, seed, raters_per_item, created_at)"
+                " VALUES (?, ?, ?, ?, ?, ?, ?)",
+                (spec.name, spec.description, spec.rubric.to_json(), spec.rubric.identity, int(spec.seed),
+                 spec.raters_per_item, now)).lastrowid
+            seq_ids: dict[tuple[str, str], int] = {}
+            item_ids: dict[str, int] = {}
+            for it in spec.items:
+                item_id = self.db.execute(
+                    "INSERT INTO items (study_id, key, prompt, category, family, actions_json) VALUES (?, ?, ?, ?, ?, ?)",
+                    (study_id, it.key, it.prompt, it.category, it.family, json.dumps(list(it.actions)))).lastrowid
+                item_ids[it.key] = item_id
+                for method, motion in sorted(it.motions.items()):
+                    seq_ids[(it.key, method)] = self.db.execute(
+                        "INSERT INTO sequences (item_id, method, motion_id) VALUES (?, ?, ?)",
+                        (item_id, method, self.put_motion(motion))).lastrowid
+            rater_ids = {name: self.db.execute("INSERT INTO raters (study_id, name, created_at) VALUES (?, ?, ?)",
+                                               (study_id, name, now)).lastrowid for name in spec.raters}
+            for t in trials:
+                self.db.execute(
+                    "INSERT INTO assignments (rater_id, position, item_id, left_sequence_id, right_sequence_id)"
+                    " VALUES (?, ?, ?, ?, ?)",
+                    (rater_ids[t.rater], t.position, item_ids[t.item_key], seq_ids[(t.item_key, t.left)],
+                     seq_ids[(t.item_key, t.right)] if t.right else None))
+        return self.study(spec.name)
+
+    def _study_from_row(self, row) -> StudyInfo:
+        return StudyInfo(row["id"], row["name"], row["description"],
+                         Rubric.from_json(row["rubric_json"], source=f"{self.path}: study '{row['name']}' rubric"),
+                         row["seed"], row["raters_per_item"], row["created_at"])
+
+    def studies(self) -> list[StudyInfo]:
+        return [self._study_from_row(r) for r in self.db.execute("SELECT * FROM studies ORDER BY id")]
+
+    def study(self, name: str | None = None) -> StudyInfo:
+        """The study called ``name``; with None, the store's only study."""
+        studies = self.studies()
+        if name is None:
+            if len(studies) != 1:
+                names = ", ".join(s.name for s in studies) or "none"
+                raise StoreError(f"{self.path}: holds {len(studies)} studies ({names}); name one with --study")
+            return studies[0]
+        for s in studies:
+            if s.name == name:
+                return s
+        raise StoreError(f"{self.path}: no study named '{name}' (has: {', '.join(s.name for s in studies) or 'none'})")
+
+    def items(self, study_id: int) -> list[dict[str, Any]]:
+        rows = self.db.execute("SELECT * FROM items WHERE study_id = ? ORDER BY id", (study_id,))
+        return [dict(r) | {"actions": tuple(json.loads(r["actions_json"]))} for r in rows]
+
+    def sequences(self, study_id: int) -> list[dict[str, Any]]:
+        """Every sequence with its item's fields: id, method, motion_id, item_id, key, prompt,
+        category, family, actions."""
+        rows = self.db.execute(
+            "SELECT s.id, s.method, s.motion_id, s.item_id, i.key, i.prompt, i.category, i.family, i.actions_json"
+            " FROM sequences s JOIN items i ON i.id = s.item_id WHERE i.study_id = ? ORDER BY s.id", (study_id,))
+        return [dict(r) | {"actions": tuple(json.loads(r["actions_json"]))} for r in rows]
+
+    # -------------------------------------------------------------- raters and assignments
+    def raters(self, study_id: int) -> list[str]:
+        return [r[0] for r in self.db.execute("SELECT name FROM raters WHERE study_id = ? ORDER BY id", (study_id,))]
+
+    def add_rater(self, study_id: int, name: str) -> None:
+        """Enrol a rater after creation: they see every item, in their own seeded order."""
+        name = name.strip()
+        if not name:
+            raise StoreError("rater name must not be empty")
+        study = next((s for s in self.studies() if s.id == study_id), None)
+        if study is None:
+            raise StoreError(f"{self.path}: no study {study_id}")
+        with self._tx():
+            if self.db.execute("SELECT 1 FROM raters WHERE study_id = ? AND name = ?", (study_id, name)).fetchone():
+                raise StoreError(f"{self.path}: study '{study.name}' already has a rater '{name}'")
+            index = self.db.execute("SELECT count(*) FROM raters WHERE study_id = ?", (study_id,)).fetchone()[0]
+            rater_id = self.db.execute("INSERT INTO raters (study_id, name, created_at) VALUES (?, ?, ?)",
+                                       (study_id, name, utc_now())).lastrowid
+            seqs = self.sequences(study_id)
+            by_item: dict[str, dict[str, int]] = {}
+            item_id = {}
+            for s in seqs:
+                by_item.setdefault(s["key"], {})[s["method"]] = s["id"]
+                item_id[s["key"]] = s["item_id"]
+            trials = plan_rater_trials(name, index, [(k, sorted(m)) for k, m in by_item.items()], study.seed)
+            for t in trials:
+                self.db.execute(
+                    "INSERT INTO assignments (rater_id, position, item_id, left_sequence_id, right_sequence_id)"
+                    " VALUES (?, ?, ?, ?, ?)",
+                    (rater_id, t.position, item_id[t.item_key], by_item[t.item_key][t.left],
+                     by_item[t.item_key][t.right] if t.right else None))
+
+    _ASSIGNMENT_SQL = (
+        "SELECT a.id, r.name AS rater, a.position, a.item_id, i.key AS item_key, i.prompt, i.category,"
+        " i.family, i.actions_json, a.left_sequence_id, a.right_sequence_id,"
+        " coalesce((SELECT max(revision) FROM submissions s WHERE s.assignment_id = a.id), 0) AS revision"
+        " FROM assignments a JOIN raters r ON r.id = a.rater_id JOIN items i ON i.id = a.item_id")
+
+    @staticmethod
+    def _assignment(row) -> Assignment:
+        d = dict(row)
+        d["actions"] = tuple(json.loads(d.pop("actions_json")))
+        return Assignment(**d)
+
+    def assignments(self, study_id: int, rater: str) -> list[Assignment]:
+        """The rater's assignments in presentation order (``StoreError`` for an unknown rater)."""
+        if not self.db.execute("SELECT 1 FROM raters WHERE study_id = ? AND name = ?", (study_id, rater)).fetchone():
+            raise StoreError(f"{self.path}: no rater '{rater}' in this study (has: {', '.join(self.raters(study_id))})")
+        rows = self.db.execute(self._ASSIGNMENT_SQL + " WHERE r.study_id = ? AND r.name = ? ORDER BY a.position",
+                               (study_id, rater))
+        return [self._assignment(r) for r in rows]
+
+    def assignment(self, assignment_id: int) -> Assignment:
+        row = self.db.execute(self._ASSIGNMENT_SQL + " WHERE a.id = ?", (assignment_id,)).fetchone()
+        if row is None:
+            raise StoreError(f"{self.path}: no assignment {assignment_id}")
+        return self._assignment(row)
+
+    def study_of_assignment(self, assignment_id: int) -> StudyInfo:
+        row = self.db.execute("SELECT st.* FROM assignments a JOIN raters r ON r.id = a.rater_id"
+                              " JOIN studies st ON st.id = r.study_id WHERE a.id = ?", (assignment_id,)).fetchone()
+        if row is None:
+            raise StoreError(f"{self.path}: no assignment {assignment_id}")
+        return self._study_from_row(row)
+
+    # -------------------------------------------------------------- ratings
+    def submit(self, assignment_id: int, ratings: Mapping[str, Mapping[str, Any]], *,
+               preference: str | None = None, time_spent_s: float = 0.0, started_at: str | None = None,
+               app_version: str, client: str = "desktop", comment: str = "", rater: str | None = None) -> int:
+        """Validate and commit one rating of an assignment; return its revision number.
+
+        ``ratings`` maps each shown side ("left", and "right" when the trial has two motions)
+        to ``{"labels": {dimension: label}, "score": 1..10}``. ``rater``, when given, must own
+        the assignment (the web server passes the signed-in rater). Raises ``RatingError``
+        naming the field for anything incomplete or invalid; nothing is stored then.
+        """
+        a = self.assignment(assignment_id)
+        study = self.study_of_assignment(assignment_id)
+        if rater is not None and rater != a.rater:
+            raise RatingError(f"assignment {assignment_id} belongs to another rater")
+        clean = self._validate(a, study.rubric, ratings, preference, time_spent_s)
+        with self._tx():
+            revision = 1 + self.db.execute("SELECT coalesce(max(revision), 0) FROM submissions WHERE assignment_id = ?",
+                                           (assignment_id,)).fetchone()[0]
+            sub_id = self.db.execute(
+                "INSERT INTO submissions (assignment_id, revision, preference, comment, time_spent_s, started_at,"
+                " submitted_at, app_version, client) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (assignment_id, revision, preference, comment, float(time_spent_s), started_at, utc_now(),
+                 str(app_version), client)).lastrowid
+            for side, (labels, score) in clean.items():
+                self.db.execute("INSERT INTO ratings (submission_id, sequence_id, side, score, labels_json)"
+                                " VALUES (?, ?, ?, ?, ?)",
+                                (sub_id, a.sequence_id(side), side, score, json.dumps(labels)))
+        return revision
+
+    @staticmethod
+    def _validate(a: Assignment, rubric: Rubric, ratings, preference, time_spent_s) -> dict[str, tuple[dict, int]]:
+        if not isinstance(ratings, Mapping):
+            raise RatingError("ratings: must map sides to ratings")
+        for side in ratings:
+            if side not in a.sides:
+                raise RatingError(f"ratings: side '{side}' is not shown in this trial (sides: {', '.join(a.sides)})")
+        out = {}
+        for side in a.sides:
+            if side not in ratings:
+                raise RatingError(f"ratings: the {side} motion is not rated")
+            r = ratings[side]
+            if not isinstance(r, Mapping):
+                raise RatingError(f"ratings.{side}: must be an object with 'labels' and 'score'")
+            unknown = set(r) - {"labels", "score"}
+            if unknown:
+                raise RatingError(f"ratings.{side}: unknown field(s) {sorted(unknown)}")
+            score = r.get("score")
+            if score is None:
+                raise RatingError(f"ratings.{side}.score: missing (an integer {SCORE_RANGE[0]}-{SCORE_RANGE[1]})")
+            if isinstance(score, bool) or not isinstance(score, (int, np.integer)) or \
+                    not SCORE_RANGE[0] <= int(score) <= SCORE_RANGE[1]:
+                raise RatingError(f"ratings.{side}.score: must be an integer {SCORE_RANGE[0]}-{SCORE_RANGE[1]}, got {score!r}")
+            try:
+                scored = rubric.score(r.get("labels") or {}, a.multi_action, source=f"ratings.{side}.labels")
+            except RubricError as err:
+                raise RatingError(str(err)) from None
+            out[side] = (scored.labels, int(score))
+        if preference is not None:
+            if preference not in PREFERENCES:
+                raise RatingError(f"preference: must be one of {', '.join(PREFERENCES)} or empty, got {preference!r}")
+            if len(a.sides) < 2:
+                raise RatingError("preference: this trial shows one motion; there is nothing to prefer")
+        if not isinstance(time_spent_s, (int, float)) or not math.isfinite(time_spent_s) or time_spent_s < 0:
+            raise RatingError(f"time_spent_s: must be a non-negative number of seconds, got {time_spent_s!r}")
+        return out
+
+    def submission(self, assignment_id: int, revision: int | None = None) -> dict[str, Any] | None:
+        """A submitted rating (the latest revision by default) with its per-side ratings."""
+        q = "SELECT * FROM submissions WHERE assignment_id = ?"
+        args: tuple = (assignment_id,)
+        if revision is None:
+            q += " ORDER BY revision DESC LIMIT 1"
+        else:
+            q += " AND revision = ?"
+            args += (revision,)
+        sub = self.db.execute(q, args).fetchone()
+        if sub is None:
+            return None
+        out = dict(sub)
+        out["ratings"] = {r["side"]: {"labels": json.loads(r["labels_json"]), "score": r["score"],
+                                      "sequence_id": r["sequence_id"]}
+                          for r in self.db.execute("SELECT * FROM ratings WHERE submission_id = ?", (sub["id"],))}
+        return out
+
+    def rating_rows(self, study_id: int, latest_only: bool = True) -> list[dict[str, Any]]:
+        """One flat row per rated motion: study, rater, item, method, side, position, revision,
+        score, labels, preference, time spent, timestamps, app version, client."""
+        latest = (" AND sub.revision = (SELECT max(revision) FROM submissions s2"
+                  " WHERE s2.assignment_id = sub.assignment_id)") if latest_only else ""
+        rows = self.db.execute(
+            "SELECT st.name AS study, r.name AS rater, i.key AS item, i.prompt, i.category, i.family,"
+            " sq.method, sq.id AS sequence_id, rt.side, a.position, sub.revision, rt.score, rt.labels_json,"
+            " sub.preference, sub.comment, sub.time_spent_s, sub.started_at, sub.submitted_at,"
+            " sub.app_version, sub.client"
+            " FROM ratings rt JOIN submissions sub ON sub.id = rt.submission_id"
+            " JOIN assignments a ON a.id = sub.assignment_id JOIN raters r ON r.id = a.rater_id"
+            " JOIN sequences sq ON sq.id = rt.sequence_id JOIN items i ON i.id = sq.item_id"
+            " JOIN studies st ON st.id = r.study_id WHERE st.id = ?" + latest +
+            " ORDER BY r.id, a.position, sub.revision, rt.side", (study_id,))
+        out = []
+        for row in rows:
+            d = dict(row)
+            d["labels"] = json.loads(d.pop("labels_json"))
+            out.append(d)
+        return out
+
+    # -------------------------------------------------------------- judges
+    def add_assessment(self, sequence_id: int, assessment: Assessment) -> int:
+        with self._tx():
+            return int(self.db.execute(
+                "INSERT INTO judge_assessments (sequence_id, judge, judge_version, rubric_id, labels_json,"
+                " not_judged_json, score, rationale, details_json, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (sequence_id, assessment.judge, assessment.judge_version, assessment.rubric,
+                 json.dumps(assessment.labels), json.dumps(list(assessment.not_judged)), float(assessment.score),
+                 assessment.rationale, json.dumps(assessment.details, default=str), utc_now())).lastrowid)
+
+    def judges(self, study_id: int) -> list[str]:
+        return [r[0] for r in self.db.execute(
+            "SELECT DISTINCT ja.judge FROM judge_assessments ja JOIN sequences s ON s.id = ja.sequence_id"
+            " JOIN items i ON i.id = s.item_id WHERE i.study_id = ? ORDER BY ja.judge", (study_id,))]
+
+    def assessments(self, study_id: int, judge: str | None = None) -> list[dict[str, Any]]:
+        """The latest assessment per (sequence, judge), with the sequence's item fields."""
+        q = ("SELECT ja.*, s.method, i.key AS item, i.category, i.family FROM judge_assessments ja"
+             " JOIN sequences s ON s.id = ja.sequence_id JOIN items i ON i.id = s.item_id"
+             " WHERE i.study_id = ? AND ja.id = (SELECT max(id) FROM judge_assessments j2"
+             " WHERE j2.sequence_id = ja.sequence_id AND j2.judge = ja.judge)")
+        args: tuple = (study_id,)
+        if judge is not None:
+            q += " AND ja.judge = ?"
+            args += (judge,)
+        out = []
+        for row in self.db.execute(q + " ORDER BY ja.sequence_id", args):
+            d = dict(row)
+            d["labels"] = json.loads(d.pop("labels_json"))
+            d["not_judged"] = json.loads(d.pop("not_judged_json"))
+            d["details"] = json.loads(d.pop("details_json"))
+            out.append(d)
+        return out
+
+
+class _Transaction:
+    """``BEGIN IMMEDIATE`` ... ``COMMIT`` (rollback on error), retried while the database is
+    locked beyond the busy timeout's own waiting (rare, under heavy contention)."""
+
+    def __init__(self, db: sqlite3.Connection):
+        self.db = db
+
+    def __enter__(self):
+        for attempt in range(50):
+            try:
+                self.db.execute("BEGIN IMMEDIATE")
+                return self
+            except sqlite3.OperationalError as err:
+                if "locked" not in str(err) and "busy" not in str(err):
+                    raise
+                time.sleep(min(0.05 * (attempt + 1), 1.0))
+        self.db.execute("BEGIN IMMEDIATE")
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.db.execute("COMMIT")
+        else:
+            self.db.execute("ROLLBACK")
+        return False
+
