@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import os
 
-import numpy as np
-
 from motionscope.engine.io import npz_formats as nf
 from motionscope.engine.io.bvh import CMU_SCALE, parse_bvh
 from motionscope.engine.io.cmu import bvh_to_motion
@@ -135,11 +133,6 @@ def save_motion(motion: Motion, path: str | os.PathLike) -> None:
     ``os.replace``): a parameter npz when it has SMPL-X parameters (its joints included if
     present), else a joint npz. Formats in the ``motionscope.engine.io`` docstring."""
     path = os.fspath(path)
-    if os.path.splitext(path)[1].lower() != ".npz":
-        raise MotionFormatError(path, "motionscope writes motions as .npz; give the output a .npz name")
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise MotionFormatError(path, f"output folder {folder} does not exist")
     if motion.has_params:
         nf.write_params_npz(motion, path)
     else:

@@ -405,9 +405,24 @@ def _meta_entry(motion: Motion) -> dict[str, np.ndarray]:
     return {"meta_json": np.asarray(text)}
 
 
+def check_output_path(path: str) -> None:
+    """An output must be named .npz (``np.savez`` would silently add it) in an existing folder."""
+    if os.path.splitext(path)[1].lower() != ".npz":
+        raise MotionFormatError(path, "motionscope writes motions as .npz; give the output a .npz name")
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise MotionFormatError(path, f"output folder {folder} does not exist")
+    if os.path.isdir(path):
+        raise MotionFormatError(path, "is a directory; give an output file name")
+
+
 def _write_npz(path: str, arrays: dict[str, np.ndarray]) -> None:
-    with atomic_output(path) as handle:
-        np.savez(handle, **arrays)
+    check_output_path(path)
+    try:
+        with atomic_output(path) as handle:
+            np.savez(handle, **arrays)
+    except OSError as err:
+        raise MotionFormatError(path, f"cannot write ({err.strerror or err})") from None
 
 
 def params_arrays(motion: Motion) -> dict[str, np.ndarray]:

@@ -18,6 +18,8 @@ from motionscope.cli.common import UserError, log
 
 # Subcommand modules, in the order ``--help`` lists them.
 SUBCOMMAND_MODULES: list[str] = [
+    "info",
+    "export",
 ]
 
 

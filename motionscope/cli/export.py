@@ -1,0 +1,93 @@
+"""``motionscope export FILE --to joints|params|smplx85 --out OUT.npz``: convert a motion file.
+
+- ``joints``: npz with ``joints`` (T, J, 3) metres, ``joint_ids`` (J,), ``fps``. From SMPL-X
+  parameters the 55 joints come from the body model (the default body, or ``--body-model``);
+  a joint file (BVH, .npy, ...) is re-saved with its own joints.
+- ``params``: the SMPL-X parameter npz (``motionscope.engine.io`` documents it). A joint-only
+  input has no parameters: fit them with ``motionscope fit``.
+- ``smplx85``: npz with ``smplx85`` (T, 85) float32 in the MotionMillion layout
+  ([0:3] global_orient, [3:66] body_pose, [66:72] zeros, [72:75] transl, [75:85] betas) and
+  ``fps`` (+ ``meta_json``). Needs SMPL-X parameters.
+
+Outputs are written atomically (a temporary file in the same folder, then renamed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+
+from motionscope.cli import common
+from motionscope.cli.common import UserError, log, print_json
+from motionscope.cli.info import add_input_arguments, read_input
+from motionscope.engine.io import write_joints_npz, write_params_npz, write_smplx85_npz
+from motionscope.engine.motion import MotionError
+
+TARGETS = ("joints", "params", "smplx85")
+
+
+def _body_model(path):
+    """The body model the user named, or the default body (``motionscope.defaults``)."""
+    from motionscope.defaults import load_body_model
+
+    try:
+        return load_body_model(path)
+    except (ValueError, OSError) as err:  # BodyModelError is a ValueError and names the file
+        raise UserError(str(err)) from None
+
+
+def run(args: argparse.Namespace) -> int:
+    body_model_path = getattr(args, "body_model", None)
+    body_model = _body_model(body_model_path) if body_model_path else None
+    motion = read_input(args, body_model)
+    src = args.file
+    if not motion.has_params and args.to != "joints":
+        raise UserError(f"{src}: holds joints only, no SMPL-X parameters; to get {args.to} fit them "
+                        f"first: motionscope fit {src} --out FITTED.npz")
+    try:
+        if args.to == "joints":
+            if motion.has_params:
+                if body_model is None:
+                    body_model = _body_model(None)
+                    if motion.meta.get("format") == "amass":  # its Z-up rotation uses this body's pelvis
+                        motion = read_input(args, body_model)
+                log(f"{src}: computing 55 joints for {motion.num_frames} frames with body model "
+                    f"{getattr(body_model, 'source', '<body model>')}")
+                joints = motion.compute_joints(body_model)
+                out_motion = dataclasses.replace(motion, joints=joints, joint_ids=tuple(range(55)),
+                                                 meta=dict(motion.meta))
+            else:
+                out_motion = motion
+            write_joints_npz(out_motion, args.out)
+        elif args.to == "params":
+            write_params_npz(motion, args.out)
+        else:
+            write_smplx85_npz(motion, args.out)
+    except MotionError as err:
+        raise UserError(str(err)) from None
+    result = {"file": src, "to": args.to, "out": args.out, "frames": motion.num_frames,
+              "fps": float(motion.fps)}
+    if args.to == "joints":
+        result["joints"] = int(out_motion.joints.shape[1])
+    if args.json:
+        print_json(result)
+    else:
+        print(args.out)
+    return 0
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("export", help="convert a motion file to joints, SMPL-X parameters or smplx85",
+                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_input_arguments(parser)
+    parser.add_argument("--to", required=True, choices=TARGETS, help="what to write")
+    parser.add_argument("--out", required=True, metavar="OUT.npz", help="output file (.npz)")
+    add_body_model = getattr(common, "add_body_model_argument", None)
+    if add_body_model is not None:
+        add_body_model(parser)
+    else:
+        parser.add_argument("--body-model", metavar="PATH", default=None,
+                            help="SMPL-X model file (.npz, official format); default: the generated default body")
+    parser.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    parser.set_defaults(func=run)
+

@@ -1,0 +1,129 @@
+"""``motionscope info FILE``: what a motion file holds.
+
+Format, frames, fps, duration, joints (count, SMPL-X ids and names), and value ranges:
+per SMPL-X parameter group (radians; transl in metres) and joint extents in metres.
+``--json`` prints the same as one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from motionscope.cli.common import UserError, print_json
+from motionscope.engine.io import INPUT_FORMATS, load_motion
+from motionscope.engine.motion import PARAM_FIELDS, Motion, MotionError
+from motionscope.engine.skeleton import SMPLX_JOINT_NAMES
+
+#: Metadata keys worth showing (the rest stays in --json's "meta").
+_SHOWN_META = ("prompt", "labels", "category", "skeleton", "tpose_frames", "gender")
+
+
+def add_input_arguments(parser: argparse.ArgumentParser) -> None:
+    """``FILE``, ``--fps``, ``--input-format``: how every motion-reading subcommand takes input."""
+    parser.add_argument("file", metavar="FILE", help="motion file: .npz (SMPL-X parameters, AMASS, "
+                        "joints, smplx85), .npy joints (T, J, 3), or .bvh")
+    parser.add_argument("--fps", type=float, default=None,
+                        help="frame rate of the input; overrides the file's (needed for joint "
+                             "arrays that carry none; HumanML3D 22-joint files default to 20)")
+    parser.add_argument("--input-format", choices=INPUT_FORMATS, default="auto",
+                        help="input format (default: decided by the file's content)")
+
+
+def read_input(args: argparse.Namespace, body_model=None) -> Motion:
+    """``load_motion`` with the CLI's input arguments; bad input becomes a one-line UserError."""
+    try:
+        return load_motion(args.file, fps=args.fps, input_format=args.input_format, body_model=body_model)
+    except MotionError as err:
+        raise UserError(str(err)) from None
+
+
+def _range(arr: np.ndarray) -> list[float]:
+    finite = arr[np.isfinite(arr)]
+    if finite.size == 0:
+        return [float("nan"), float("nan")]
+    return [round(float(finite.min()), 6), round(float(finite.max()), 6)]
+
+
+def describe(motion: Motion) -> dict:
+    """The facts ``info`` reports, as a JSON-ready dict."""
+    out = {
+        "file": motion.meta.get("source"),
+        "format": motion.meta.get("format"),
+        "frames": motion.num_frames,
+        "fps": float(motion.fps),
+        "duration_s": round(motion.duration, 6),
+        "has_params": motion.has_params,
+        "has_joints": motion.has_joints,
+    }
+    if motion.has_params:
+        params = {}
+        for name in PARAM_FIELDS:
+            arr = getattr(motion, name)
+            if arr is not None:
+                params[name] = {"shape": list(arr.shape), "unit": "m" if name == "transl" else "rad",
+                                "range": _range(arr)}
+        if motion.betas is not None:
+            params["betas"] = {"shape": list(motion.betas.shape), "unit": "", "range": _range(motion.betas)}
+        out["params"] = params
+    if motion.has_joints:
+        j = motion.joints
+        out["joints"] = {
+            "count": int(j.shape[1]),
+            "ids": list(motion.joint_ids),
+            "names": [SMPLX_JOINT_NAMES[i] for i in motion.joint_ids],
+            "extent_m": {axis: _range(j[..., k]) for k, axis in enumerate("xyz")},
+            "missing_values": int(np.isnan(j).sum()),
+        }
+        if "bvh_joint_names" in motion.meta:
+            out["joints"]["source_names"] = list(motion.meta["bvh_joint_names"])
+    out["meta"] = {k: v for k, v in motion.meta.items() if k not in ("source", "format", "bvh_joint_names")}
+    return out
+
+
+def _fmt_range(r: list[float]) -> str:
+    return f"[{r[0]:.4g}, {r[1]:.4g}]"
+
+
+def print_text(info: dict) -> None:
+    rows = [("file", info["file"]), ("format", info["format"]), ("frames", info["frames"]),
+            ("fps", f"{info['fps']:g}"), ("duration", f"{info['duration_s']:.3f} s")]
+    for name, p in info.get("params", {}).items():
+        unit = f" {p['unit']}" if p["unit"] else ""
+        rows.append((name, f"{tuple(p['shape'])} range {_fmt_range(p['range'])}{unit}"))
+    if "joints" in info:
+        jn = info["joints"]
+        names = jn.get("source_names")
+        listing = ", ".join(f"{i} {n}" + (f" ({s})" if names else "")
+                            for i, n, s in zip(jn["ids"], jn["names"], names or jn["names"]))
+        rows.append(("joints", f"{jn['count']}: {listing}"))
+        rows.append(("extent", "  ".join(f"{a} {_fmt_range(r)}" for a, r in jn["extent_m"].items()) + " m"))
+        if jn["missing_values"]:
+            rows.append(("missing", f"{jn['missing_values']} NaN coordinates"))
+    else:
+        rows.append(("joints", "none stored (computed from the parameters by a body model: "
+                               "motionscope export --to joints)"))
+    for key in _SHOWN_META:
+        if key in info["meta"] and info["meta"][key] not in (None, [], ""):
+            rows.append((key, info["meta"][key]))
+    width = max(len(k) for k, _ in rows)
+    for key, value in rows:
+        print(f"{key:<{width}}  {value}")
+
+
+def run(args: argparse.Namespace) -> int:
+    info = describe(read_input(args))
+    if args.json:
+        print_json(info)
+    else:
+        print_text(info)
+    return 0
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("info", help="show what a motion file holds",
+                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_input_arguments(parser)
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.set_defaults(func=run)
