@@ -32,3 +32,15 @@ def cmu_dir() -> Path:
     if d is None:
         pytest.skip("CMU samples not found: set MOTIONSCOPE_CMU_DIR or provide ../shared/data/cmu")
     return d
+
+
+@pytest.fixture(scope="session")
+def default_body():
+    """The procedural default body (``motionscope.defaults.load_body_model()``), loaded once.
+
+    Generated into the cache folder on first use (``$MOTIONSCOPE_CACHE`` or
+    ``~/.cache/motionscope``); float32, 10 betas.
+    """
+    from motionscope.defaults import load_body_model
+
+    return load_body_model()

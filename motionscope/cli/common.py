@@ -37,3 +37,31 @@ def _json_default(value: Any) -> Any:
     if hasattr(value, "__fspath__"):
         return str(value)
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def add_body_model_argument(parser) -> None:
+    """Add ``--body-model PATH`` to an argparse parser (value: a path or None).
+
+    Resolve it with ``motionscope.defaults.load_body_model(args.body_model)``: None means
+    the generated procedural default body.
+    """
+    parser.add_argument(
+        "--body-model", metavar="PATH", default=None,
+        help="SMPL-X model file (.npz, e.g. the licensed SMPLX_NEUTRAL.npz) or a folder holding "
+             "SMPLX_NEUTRAL.npz; default: the generated procedural body (cached in "
+             "$MOTIONSCOPE_CACHE or ~/.cache/motionscope)")
+
+
+def body_model_from_args(args, **kwargs):
+    """The ``BodyModel`` named by ``args.body_model`` (None: the default body).
+
+    A missing or malformed file becomes a ``UserError`` naming the file and the problem.
+    kwargs go to ``BodyModel`` (``num_betas``, ``dtype``...).
+    """
+    from motionscope.defaults import load_body_model
+    from motionscope.engine.body_model import BodyModelError
+
+    try:
+        return load_body_model(getattr(args, "body_model", None), **kwargs)
+    except BodyModelError as err:
+        raise UserError(str(err)) from None
