@@ -1,0 +1,209 @@
+"""Edits panels ask for. A panel returns a list of these; the app applies them after drawing.
+
+Every change to the app goes through an action (menu items, buttons, keyboard shortcuts and
+tests alike), so there is one place where each kind of change happens. An action is any
+object with ``apply(app)``; a new screen defines its own small dataclasses next to its panel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Protocol
+
+from motionscope.engine.motion import Motion
+from motionscope.viewer.ui.state import CAMERA_SHORTCUTS, LAYOUTS, SPEED_RANGE
+
+if TYPE_CHECKING:
+    from motionscope.viewer.ui.app import App
+
+
+class Action(Protocol):
+    def apply(self, app: "App") -> None: ...
+
+
+# ---------------------------------------------------------------------- playback
+@dataclass(frozen=True)
+class SetPlaying:
+    """Start (True), pause (False) or toggle (None) playback. Playing at the last frame
+    without loop restarts from the first."""
+
+    playing: bool | None = None
+
+    def apply(self, app: "App") -> None:
+        pb = app.state.playback
+        playing = (not pb.playing) if self.playing is None else self.playing
+        if playing and not pb.loop and pb.frame >= pb.num_frames - 1:
+            pb.seek_frame(0)
+        pb.playing = playing
+
+
+@dataclass(frozen=True)
+class SeekFrame:
+    """Show reference frame ``frame`` (clamped; -1 means the last)."""
+
+    frame: int
+
+    def apply(self, app: "App") -> None:
+        pb = app.state.playback
+        pb.seek_frame(pb.num_frames - 1 if self.frame < 0 else self.frame)
+
+
+@dataclass(frozen=True)
+class StepFrames:
+    """Move ``delta`` reference frames (pauses playback: stepping is for looking closely)."""
+
+    delta: int
+
+    def apply(self, app: "App") -> None:
+        pb = app.state.playback
+        pb.playing = False
+        target = pb.frame + self.delta
+        if pb.loop and pb.num_frames > 1:
+            target %= pb.num_frames
+        pb.seek_frame(target)
+
+
+@dataclass(frozen=True)
+class SetSpeed:
+    speed: float
+
+    def apply(self, app: "App") -> None:
+        lo, hi = SPEED_RANGE
+        app.state.playback.speed = float(min(max(self.speed, lo), hi))
+
+
+@dataclass(frozen=True)
+class SetLoop:
+    loop: bool
+
+    def apply(self, app: "App") -> None:
+        app.state.playback.loop = bool(self.loop)
+
+
+# ---------------------------------------------------------------------- files
+@dataclass(frozen=True)
+class OpenFiles:
+    """Load motion files; a file that cannot be read becomes an error message, never a crash."""
+
+    paths: tuple[str, ...]
+
+    def apply(self, app: "App") -> None:
+        app.open_paths(list(self.paths))
+
+
+@dataclass(frozen=True)
+class AddMotion:
+    """Show an in-memory motion (demo clips, decoded tokens, fit results)."""
+
+    motion: Motion
+    name: str
+    viewport: int | None = None
+
+    def apply(self, app: "App") -> None:
+        app.add_motion(self.motion, self.name, viewport=self.viewport)
+
+
+@dataclass(frozen=True)
+class ReplaceMotion:
+    """Swap the motion an item shows, keeping its colour, viewport and camera (live edits)."""
+
+    uid: int
+    motion: Motion
+
+    def apply(self, app: "App") -> None:
+        app.replace_motion(self.uid, self.motion)
+
+
+@dataclass(frozen=True)
+class RemoveItem:
+    uid: int
+
+    def apply(self, app: "App") -> None:
+        app.remove_item(self.uid)
+
+
+@dataclass(frozen=True)
+class ClearRecent:
+    def apply(self, app: "App") -> None:
+        app.recent.clear()
+        app.state.recent_files = app.recent.paths
+
+
+# ---------------------------------------------------------------------- scene and view
+@dataclass(frozen=True)
+class EditItem:
+    """Change how an item is shown: ``visible``, ``colour`` (RGB 0-1), ``viewport``,
+    ``show_mesh``, ``show_skeleton``."""
+
+    uid: int
+    changes: dict[str, Any] = field(default_factory=dict)
+
+    _ALLOWED = ("visible", "colour", "viewport", "show_mesh", "show_skeleton", "name")
+
+    def apply(self, app: "App") -> None:
+        item = app.state.item(self.uid)
+        if item is None:
+            return
+        for key, value in self.changes.items():
+            if key not in self._ALLOWED:
+                raise ValueError(f"EditItem: unknown field {key!r}")
+            setattr(item, key, tuple(value) if key == "colour" else value)
+
+
+@dataclass(frozen=True)
+class SetLayout:
+    layout: str
+
+    def apply(self, app: "App") -> None:
+        if self.layout not in LAYOUTS:
+            raise ValueError(f"unknown layout {self.layout!r} (choose from {', '.join(LAYOUTS)})")
+        app.set_layout(self.layout)
+
+
+@dataclass(frozen=True)
+class CameraPreset:
+    """Put a viewport's camera at a preset (front, side, top, follow, three_quarter) and frame
+    the body; ``viewport`` None means the active one (all of them when cameras are linked)."""
+
+    name: str
+    viewport: int | None = None
+
+    def apply(self, app: "App") -> None:
+        app.set_camera_preset(self.name, self.viewport)
+
+
+@dataclass(frozen=True)
+class FrameBody:
+    """Move the camera so the viewport's motions fill the view at the current frame."""
+
+    viewport: int | None = None
+
+    def apply(self, app: "App") -> None:
+        app.frame_body(self.viewport)
+
+
+@dataclass(frozen=True)
+class SetLinkCameras:
+    linked: bool
+
+    def apply(self, app: "App") -> None:
+        app.state.link_cameras = bool(self.linked)
+        if self.linked:
+            app.copy_camera_to_all(app.state.active_viewport)
+
+
+@dataclass(frozen=True)
+class DismissError:
+    def apply(self, app: "App") -> None:
+        app.state.pending_error = None
+
+
+@dataclass(frozen=True)
+class Quit:
+    def apply(self, app: "App") -> None:
+        app.state.quit_requested = True
+
+
+def camera_shortcut(number: int) -> CameraPreset:
+    """Keys 1-4: front, side, top, follow."""
+    return CameraPreset(CAMERA_SHORTCUTS[number - 1])

@@ -1,0 +1,392 @@
+"""The motionscope app: one loop, any platform (a glfw window or the headless FBO).
+
+Each frame: the platform feeds input; imgui lays out the menu, the dock space, the panels and
+the status bar; the actions they returned are applied; playback advances; the 3D viewports
+are drawn into the dock space's central area; the UI is drawn over them.
+
+    app = App(HeadlessPlatform((1280, 720)))
+    app.open_paths(["walk.bvh"])
+    for _ in range(10):
+        app.step()
+    image = app.platform.screenshot()
+    app.close()
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable
+
+from imgui_bundle import imgui
+
+from motionscope.engine.motion import Motion, MotionError
+from motionscope.viewer.renderer import Renderer
+from motionscope.viewer.scene import Node, Scene
+from motionscope.viewer.ui import actions as A
+from motionscope.viewer.ui import probe as probe_mod
+from motionscope.viewer.ui import scene_panel, shortcuts, theme, timeline
+from motionscope.viewer.ui.imgui_renderer import ImguiRenderer
+from motionscope.viewer.ui.panel import Panel
+from motionscope.viewer.ui.platform import Platform
+from motionscope.viewer.ui.recent import RecentFiles, config_dir
+from motionscope.viewer.ui.shell import Shell
+from motionscope.viewer.ui.state import LAYOUTS, PALETTE, AppState, SceneItem
+from motionscope.viewer.ui.viewports import Rect, Viewports
+
+DOCKSPACE_ID = 0x6D730001  # fixed, so the saved layout (imgui.ini) finds its dock space
+#: Colour around and between the viewports (matches the theme's docking background).
+CLEAR_COLOUR = (20 / 255, 21 / 255, 24 / 255)
+VIEWPORT_BACKGROUND = (0.17, 0.18, 0.2)
+
+
+@dataclass
+class _ItemNodes:
+    """GPU-facing scene nodes of one item (built once; the renderer uploads them once)."""
+
+    mesh: Node | None
+    skeleton: Node | None
+
+
+class App:
+    """The interactive viewer.
+
+    Args:
+        platform: a ``GlfwPlatform`` or ``HeadlessPlatform``.
+        body_model: the ``BodyModel`` used to pose SMPL-X parameter motions; None loads the
+            default body (or ``body_model_path``) the first time one is opened.
+        panels: extra panels after the built-in Scene and Timeline ones.
+        layout: "single" or "side-by-side".
+        persist: keep recent files and the window layout in the user config folder; off
+            for tests so they neither read nor write it (recent files go to a throwaway list).
+    """
+
+    def __init__(self, platform: Platform, body_model=None, body_model_path: str | None = None,
+                 panels: Iterable[Panel] = (), layout: str = "single", persist: bool = True):
+        if layout not in LAYOUTS:
+            raise ValueError(f"unknown layout {layout!r} (choose from {', '.join(LAYOUTS)})")
+        self.platform = platform
+        self.ctx = platform.ctx
+        self._body_model = body_model
+        self._body_model_path = body_model_path
+        self.imgui_context = imgui.create_context()
+        imgui.set_current_context(self.imgui_context)
+        io = imgui.get_io()
+        io.config_flags |= imgui.ConfigFlags_.docking_enable
+        io.config_windows_move_from_title_bar_only = True
+        io.set_ini_filename(str(config_dir() / "imgui.ini") if persist else None)
+        if persist:
+            config_dir().mkdir(parents=True, exist_ok=True)
+        scale = float(getattr(platform, "content_scale", 1.0))
+        theme.apply_theme(scale)
+        theme.load_fonts(scale)
+        self.ui_renderer = ImguiRenderer(self.ctx)
+        self.renderer = Renderer(self.ctx)
+        self.shell = Shell()
+        self.panels: list[Panel] = [scene_panel.PANEL, timeline.PANEL, *panels]
+        # Panel objects are module-level defaults: give each app its own copies.
+        self.panels = [Panel(p.title, p.draw, p.dock, p.open, p.window_flags) for p in self.panels]
+        self.viewports = Viewports()
+        self.recent = RecentFiles() if persist else RecentFiles(Path(os.devnull))
+        self.state = AppState(layout=layout, recent_files=list(self.recent.paths))
+        self.probe = probe_mod.Probe()
+        self._nodes: dict[int, _ItemNodes] = {}
+        self._layout_built = False
+        self._closed = False
+        self.frame_count = 0
+
+    # ------------------------------------------------------------------ content
+    @property
+    def body_model(self):
+        """The body model for parameter motions (loaded on first use)."""
+        if self._body_model is None:
+            from motionscope.defaults import load_body_model
+
+            self._body_model = load_body_model(self._body_model_path)
+        return self._body_model
+
+    def open_paths(self, paths: list[str]) -> list[SceneItem]:
+        """Load files; each one that fails becomes an error message in the UI (never raises)."""
+        from motionscope.engine.io import load_motion
+
+        opened = []
+        for path in paths:
+            path = os.fspath(path)
+            try:
+                motion = load_motion(path, body_model=self._body_model)
+                item = self.add_motion(motion, Path(path).name, path=path)
+            except (MotionError, OSError, ValueError, RuntimeError) as err:
+                self.state.error(_describe(path, err))
+                continue
+            self.recent.add(path)
+            self.state.recent_files = list(self.recent.paths)
+            self.state.info(f"opened {path}")
+            opened.append(item)
+        return opened
+
+    def add_motion(self, motion: Motion, name: str, path: str | None = None,
+                   viewport: int | None = None) -> SceneItem:
+        """Show ``motion``; raises when its nodes cannot be built (e.g. no body model)."""
+        state = self.state
+        index = len(state.items)
+        if viewport is None:
+            viewport = index % state.num_viewports
+        item = SceneItem(uid=state.new_uid(), name=name, motion=motion, path=path,
+                         colour=PALETTE[index % len(PALETTE)], viewport=viewport,
+                         show_skeleton=not motion.has_params)
+        self._nodes[item.uid] = self._build_nodes(item)
+        first_in_viewport = not state.items_in(viewport)
+        state.items.append(item)
+        state.sync_clock()
+        if first_in_viewport:
+            vp = min(viewport, state.num_viewports - 1)
+            scene = self._scene_passes(vp)[0][0]
+            self.viewports.set_preset(vp, self.viewports.initial_preset(scene))
+            self.frame_body(vp)
+        return item
+
+    def _build_nodes(self, item: SceneItem) -> _ItemNodes:
+        from motionscope.viewer.body import body_mesh_node, skeleton_node
+
+        motion = item.motion
+        if motion.has_params:
+            mesh = body_mesh_node(self.body_model, motion, color=item.colour, name=item.name)
+            skeleton = skeleton_node(motion.with_joints(self.body_model) if motion.joints is None else motion,
+                                     color=None, name=item.name, body_joints_only=True)
+            return _ItemNodes(mesh=mesh, skeleton=skeleton)
+        return _ItemNodes(mesh=None, skeleton=skeleton_node(motion, color=None, name=item.name))
+
+    def replace_motion(self, uid: int, motion: Motion) -> None:
+        item = self.state.item(uid)
+        if item is None:
+            return
+        item.motion = motion
+        self._nodes[uid] = self._build_nodes(item)
+        self.state.sync_clock()
+
+    def remove_item(self, uid: int) -> None:
+        self.state.items = [it for it in self.state.items if it.uid != uid]
+        self._nodes.pop(uid, None)
+        self.state.sync_clock()
+
+    def set_layout(self, layout: str) -> None:
+        state = self.state
+        if layout == state.layout:
+            return
+        state.layout = layout
+        if layout == "side-by-side" and len(state.items) > 1 and all(it.viewport == 0 for it in state.items):
+            for i, item in enumerate(state.items):
+                item.viewport = i % 2
+        if layout == "side-by-side":
+            self.viewports.layout(self._central_rect(), 2)
+            for vp in range(2):
+                self.frame_body(vp)
+        state.active_viewport = min(state.active_viewport, state.num_viewports - 1)
+
+    # ------------------------------------------------------------------ cameras
+    def camera_targets(self, viewport: int | None) -> list[int]:
+        """Viewports a camera command applies to: the given one, else the active one, or all
+        of them when cameras are linked."""
+        n = self.state.num_viewports
+        if viewport is None and self.state.link_cameras:
+            return list(range(n))
+        return [min(self.state.active_viewport if viewport is None else viewport, n - 1)]
+
+    def set_camera_preset(self, name: str, viewport: int | None = None) -> None:
+        for index in self.camera_targets(viewport):
+            self.viewports.set_preset(index, name)
+            self.frame_body(index)
+
+    def frame_body(self, viewport: int | None = None) -> None:
+        for index in self.camera_targets(viewport):
+            scene, frame = self._scene_passes(index)[0]
+            self.viewports.frame(index, scene, frame)
+
+    def copy_camera_to_all(self, source: int) -> None:
+        self.viewports.copy_to_all(source)
+
+    # ------------------------------------------------------------------ scenes
+    def _scene_passes(self, viewport: int) -> list[tuple[Scene, int]]:
+        """The scenes of ``viewport`` with their frame: one per frame rate among its motions
+        (a Scene plays all its nodes at one frame index)."""
+        time = self.state.playback.time
+        groups: dict[float, list[SceneItem]] = {}
+        for item in self.state.items_in(viewport):
+            if item.visible:
+                groups.setdefault(item.fps, []).append(item)
+        if not groups:
+            return [(Scene(background=VIEWPORT_BACKGROUND), 0)]
+        passes = []
+        for n, (fps, items) in enumerate(groups.items()):
+            scene = Scene(fps=fps, ground=n == 0, background=VIEWPORT_BACKGROUND)
+            for item in items:
+                nodes = self._nodes[item.uid]
+                self._sync_node_colours(item, nodes)
+                if nodes.mesh is not None and item.show_mesh:
+                    scene.add(nodes.mesh)
+                if nodes.skeleton is not None and (item.show_skeleton or nodes.mesh is None):
+                    scene.add(nodes.skeleton)
+            passes.append((scene, items[0].frame_at(time)))
+        return passes
+
+    def _sync_node_colours(self, item: SceneItem, nodes: _ItemNodes) -> None:
+        colour = tuple(float(c) for c in item.colour)
+        if nodes.mesh is not None and tuple(nodes.mesh.color[:3]) != colour:
+            nodes.mesh.color = colour
+            # The mesh drawable keeps a copy of the colour; updating it avoids a re-upload.
+            drawable = self.renderer.drawable(nodes.mesh)
+            drawable.color = (*colour, 1.0)
+        if nodes.mesh is None and nodes.skeleton is not None and nodes.skeleton.color != colour:
+            nodes.skeleton.color = colour
+            nodes.skeleton.touch()  # joint data is small: re-upload is cheap
+
+    # ------------------------------------------------------------------ frame loop
+    @property
+    def widgets(self) -> dict[str, probe_mod.Mark]:
+        """Named widgets drawn in the last frame (see ``probe.mark``)."""
+        return self.probe.last
+
+    def step(self) -> bool:
+        """Run one frame. Returns False once the app should stop (quit or window closed)."""
+        if self._closed:
+            return False
+        imgui.set_current_context(self.imgui_context)
+        probe_mod.set_active(self.probe)
+        io = imgui.get_io()
+        self.platform.begin_frame(io)
+        dropped = self.platform.take_dropped_files()
+        imgui.new_frame()
+        self.probe.current = {}
+
+        actions: list = []
+        if dropped:
+            actions.append(A.OpenFiles(tuple(dropped)))
+        actions.extend(shortcuts.pressed(self.state))
+        actions.extend(self.shell.draw_menu_bar(self.state, self.panels))
+        self.shell.draw_status_bar(self.state)
+        self._dockspace()
+        for panel in self.panels:
+            if not panel.open:
+                continue
+            expanded, still_open = imgui.begin(panel.title, True, panel.window_flags)
+            if expanded:
+                actions.extend(panel.draw(self.state) or [])
+            imgui.end()
+            if not still_open:
+                panel.open = False
+        actions.extend(self.shell.draw_dialogs(self.state))
+        hovered = self.viewports.handle_mouse(io, self.state.link_cameras and self.state.num_viewports > 1)
+        if hovered is not None:
+            self.state.active_viewport = hovered
+        self._overlay()
+        imgui.render()
+        self.probe.end_frame()
+
+        for action in actions:
+            action.apply(self)
+        self.state.playback.advance(io.delta_time)
+        self.state.fps_measured = io.framerate
+        self._draw(imgui.get_draw_data())
+        self.platform.end_frame()
+        self.frame_count += 1
+        if self.state.quit_requested:
+            self.platform.request_close()
+        return not self.platform.should_close()
+
+    def run(self, max_frames: int | None = None) -> None:
+        """Loop until the window closes, Quit, or ``max_frames`` frames."""
+        while self.step():
+            if max_frames is not None and self.frame_count >= max_frames:
+                break
+
+    def _central_rect(self) -> Rect:
+        node = imgui.internal.dock_builder_get_central_node(DOCKSPACE_ID)
+        if node is None:
+            vp = imgui.get_main_viewport()
+            return Rect(vp.work_pos.x, vp.work_pos.y, vp.work_size.x, vp.work_size.y)
+        return Rect(node.pos.x, node.pos.y, node.size.x, node.size.y)
+
+    def _dockspace(self) -> None:
+        flags = imgui.DockNodeFlags_.passthru_central_node
+        if not self._layout_built:
+            self._layout_built = True
+            existing = imgui.internal.dock_builder_get_node(DOCKSPACE_ID)
+            if existing is None or not existing.is_split_node():
+                self._build_default_layout()
+        imgui.dock_space_over_viewport(DOCKSPACE_ID, imgui.get_main_viewport(), flags)
+        self.viewports.layout(self._central_rect(), self.state.num_viewports)
+
+    def _build_default_layout(self) -> None:
+        """Scene (and other "right" panels) on the right, timeline along the bottom."""
+        internal = imgui.internal
+        vp = imgui.get_main_viewport()
+        internal.dock_builder_remove_node(DOCKSPACE_ID)
+        internal.dock_builder_add_node(DOCKSPACE_ID, imgui.DockNodeFlags_.passthru_central_node
+                                       | imgui.internal.DockNodeFlagsPrivate_.dock_space)
+        internal.dock_builder_set_node_size(DOCKSPACE_ID, vp.work_size)
+        bottom_h = (imgui.get_frame_height_with_spacing() * 2 + timeline.SCRUB_HEIGHT + 26) / max(vp.work_size.y, 1)
+        bottom, rest = internal.dock_builder_split_node_py(DOCKSPACE_ID, imgui.Dir.down, min(bottom_h, 0.4))[1:]
+        right, rest = internal.dock_builder_split_node_py(rest, imgui.Dir.right,
+                                                          min(330 / max(vp.work_size.x, 1), 0.35))[1:]
+        left = None
+        for panel in self.panels:
+            if panel.dock == "left" and left is None:
+                left, rest = internal.dock_builder_split_node_py(rest, imgui.Dir.left, 0.25)[1:]
+            slot = {"right": right, "bottom": bottom, "left": left}[panel.dock]
+            internal.dock_builder_dock_window(panel.title, slot)
+        internal.dock_builder_finish(DOCKSPACE_ID)
+
+    def _overlay(self) -> None:
+        """Labels on the viewports: what each shows and its camera; a hint when empty."""
+        draw_list = imgui.get_background_draw_list()
+        text_col = imgui.get_color_u32(imgui.ImVec4(0.85, 0.87, 0.9, 0.85))
+        dim_col = imgui.get_color_u32(imgui.ImVec4(0.6, 0.62, 0.66, 0.85))
+        for index, rect in enumerate(self.viewports.rects):
+            items = [it for it in self.state.items_in(index) if it.visible]
+            y = rect.y + 8
+            for item in items:
+                r, g, b = item.colour
+                draw_list.add_rect_filled((rect.x + 10, y + 4), (rect.x + 20, y + 14),
+                                          imgui.get_color_u32(imgui.ImVec4(r, g, b, 1.0)), 2.0)
+                draw_list.add_text((rect.x + 26, y), text_col, item.name)
+                y += imgui.get_text_line_height_with_spacing()
+            camera = self.viewports.preset_names[index].replace("_", "-")
+            size = imgui.calc_text_size(camera)
+            draw_list.add_text((rect.x + rect.w - size.x - 10, rect.y + 8), dim_col, camera)
+            if not self.state.items and index == 0:
+                hint = "Open a motion: File > Open (Ctrl+O), or drop files here"
+                size = imgui.calc_text_size(hint)
+                draw_list.add_text((rect.x + (rect.w - size.x) / 2, rect.y + rect.h / 2 - size.y), text_col, hint)
+
+    def _draw(self, draw_data) -> None:
+        fb = self.platform.framebuffer()
+        fb.use()
+        fb_w, fb_h = self.platform.framebuffer_size
+        self.ctx.scissor = None
+        fb.viewport = (0, 0, fb_w, fb_h)
+        fb.clear(*CLEAR_COLOUR, 1.0, depth=1.0)
+        passes = [self._scene_passes(i) for i in range(len(self.viewports.rects))]
+        scale = (draw_data.framebuffer_scale.x, draw_data.framebuffer_scale.y)
+        self.viewports.draw(self.renderer, passes, fb, scale, fb_h)
+        self.ui_renderer.render(draw_data, fb)
+
+    def close(self) -> None:
+        """Release GL objects, the imgui context and the platform (window or FBO)."""
+        if self._closed:
+            return
+        self._closed = True
+        imgui.set_current_context(self.imgui_context)
+        self.ui_renderer.shutdown()
+        self.renderer.release()
+        probe_mod.set_active(None)
+        imgui.destroy_context(self.imgui_context)
+        self.platform.close()
+
+
+def _describe(path: str, err: Exception) -> str:
+    """One line naming the file and the problem (loader messages already start with the path)."""
+    text = str(err).strip() or type(err).__name__
+    if isinstance(err, OSError) and err.strerror:
+        text = err.strerror
+    return text if text.startswith(path) else f"{path}: {text}"

@@ -1,0 +1,154 @@
+"""The 3D views inside the app: where they are, their cameras, mouse control, and drawing.
+
+The dock space's central node is left transparent; each frame its rectangle is split into one
+or two viewports (single / side-by-side) and ``viewer.renderer.Renderer`` draws each scene
+straight into that region of the app's framebuffer, under the UI (no offscreen copy).
+
+Mouse: left-drag orbits, right- or middle-drag pans, the wheel zooms; only when imgui does
+not want the mouse (so dragging a panel never moves a camera).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from imgui_bundle import imgui
+
+from motionscope.viewer.camera import Camera
+from motionscope.viewer.renderer import Renderer, viewport_from_top
+from motionscope.viewer.scene import Scene
+
+MAX_VIEWPORTS = 2
+ORBIT_DEG_PER_PIXEL = 0.35
+ZOOM_PER_WHEEL_STEP = 0.88
+#: A clip whose root travels further than this (metres, horizontally) opens with the follow camera.
+FOLLOW_TRAVEL = 2.5
+
+
+@dataclass
+class Rect:
+    """Display coordinates, origin top-left."""
+
+    x: float
+    y: float
+    w: float
+    h: float
+
+    def contains(self, px: float, py: float) -> bool:
+        return self.x <= px < self.x + self.w and self.y <= py < self.y + self.h
+
+
+class Viewports:
+    """Up to two views, each a camera and a rectangle; the camera preset names are shown."""
+
+    def __init__(self) -> None:
+        self.cameras = [Camera() for _ in range(MAX_VIEWPORTS)]
+        self.preset_names = ["three_quarter"] * MAX_VIEWPORTS
+        self.rects: list[Rect] = [Rect(0, 0, 1, 1)]
+        self._dragging: tuple[int, int] | None = None  # (viewport, mouse button)
+
+    def layout(self, area: Rect, count: int) -> None:
+        """Split ``area`` into ``count`` equal columns (1 px gap between them)."""
+        count = max(1, min(count, MAX_VIEWPORTS))
+        gap = 2.0 if count > 1 else 0.0
+        w = (area.w - gap * (count - 1)) / count
+        self.rects = [Rect(area.x + i * (w + gap), area.y, w, area.h) for i in range(count)]
+
+    def aspect(self, index: int) -> float:
+        r = self.rects[min(index, len(self.rects) - 1)]
+        return max(r.w, 1.0) / max(r.h, 1.0)
+
+    # ------------------------------------------------------------------ cameras
+    def frame(self, index: int, scene: Scene, frame: int) -> None:
+        """Aim camera ``index`` at the scene: the body at ``frame`` for follow/close views,
+        the whole clip when it stays within a few metres."""
+        cam = self.cameras[index]
+        if not scene.nodes:
+            cam.frame(np.array([-0.5, 0.0, -0.5]), np.array([0.5, 1.8, 0.5]), self.aspect(index))
+            return
+        if cam.follow:
+            lo, hi = scene.body_size()
+            root = scene.root(frame)
+            offset = np.array([root[0], 0.0, root[2]]) if root is not None else np.zeros(3)
+            cam.frame(lo + offset, hi + offset, self.aspect(index))
+        else:
+            lo, hi = scene.bounds()
+            travel = float(np.hypot(hi[0] - lo[0], hi[2] - lo[2]))
+            if travel > FOLLOW_TRAVEL + 1.0:
+                lo, hi = scene.bounds(frame)
+            cam.frame(lo, hi, self.aspect(index))
+
+    def initial_preset(self, scene: Scene) -> str:
+        """``follow`` for clips that travel far (a walk), else the three-quarter view."""
+        lo, hi = scene.body_size() if scene.nodes else (np.zeros(3), np.zeros(3))
+        whole_lo, whole_hi = scene.bounds()
+        travel = float(np.hypot(whole_hi[0] - whole_lo[0], whole_hi[2] - whole_lo[2])
+                       - np.hypot(hi[0] - lo[0], hi[2] - lo[2]))
+        return "follow" if travel > FOLLOW_TRAVEL else "three_quarter"
+
+    def set_preset(self, index: int, name: str) -> None:
+        self.cameras[index].set_preset(name)
+        self.preset_names[index] = name
+
+    def copy_to_all(self, source: int) -> None:
+        src = self.cameras[source]
+        for i, cam in enumerate(self.cameras):
+            if i != source:
+                cam.target, cam.yaw, cam.pitch = np.array(src.target, np.float64), src.yaw, src.pitch
+                cam.distance, cam.follow, cam.follow_height = src.distance, src.follow, src.follow_height
+                self.preset_names[i] = self.preset_names[source]
+
+    # ------------------------------------------------------------------ mouse
+    def handle_mouse(self, io: imgui.IO, linked: bool) -> int | None:
+        """Orbit / pan / zoom from this frame's mouse input; returns the hovered viewport."""
+        mx, my = io.mouse_pos.x, io.mouse_pos.y
+        hovered = next((i for i, r in enumerate(self.rects) if r.contains(mx, my)), None)
+        if self._dragging is not None:
+            index, button = self._dragging
+            if not imgui.is_mouse_down(button) or index >= len(self.rects):
+                self._dragging = None
+            else:
+                dx, dy = io.mouse_delta.x, io.mouse_delta.y
+                if dx or dy:
+                    cam = self.cameras[index]
+                    if button == 0:
+                        cam.orbit(-dx * ORBIT_DEG_PER_PIXEL, dy * ORBIT_DEG_PER_PIXEL)
+                    else:
+                        h = max(self.rects[index].h, 1.0)
+                        cam.pan(dx / h, dy / h)
+                    self.preset_names[index] = "custom"
+                    if linked:
+                        self.copy_to_all(index)
+            return index
+        if hovered is None or io.want_capture_mouse:
+            return hovered
+        for button in (0, 1, 2):
+            if imgui.is_mouse_clicked(button):
+                self._dragging = (hovered, button)
+                break
+        if io.mouse_wheel:
+            self.cameras[hovered].zoom(ZOOM_PER_WHEEL_STEP ** io.mouse_wheel)
+            if linked:
+                self.copy_to_all(hovered)
+        return hovered
+
+    # ------------------------------------------------------------------ drawing
+    def draw(self, renderer: Renderer, passes: list[list[tuple[Scene, int]]], target, fb_scale: tuple[float, float],
+             fb_height: int) -> None:
+        """Draw viewport ``i``'s passes ``[(scene, frame), ...]``: the first clears and draws the
+        ground, later ones (motions at another frame rate) draw over it."""
+        sx, sy = fb_scale
+        for index, scene_passes in enumerate(passes[:len(self.rects)]):
+            r = self.rects[index]
+            x0, y0 = int(round(r.x * sx)), int(round(r.y * sy))
+            x1, y1 = int(round((r.x + r.w) * sx)), int(round((r.y + r.h) * sy))
+            if x1 - x0 < 1 or y1 - y0 < 1:
+                continue
+            viewport = viewport_from_top(x0, y0, x1 - x0, y1 - y0, fb_height)
+            cam = self.cameras[index]
+            if scene_passes:
+                first_scene, first_frame = scene_passes[0]
+                cam.update(first_scene.root(first_frame))
+            for n, (scene, frame) in enumerate(scene_passes):
+                renderer.render(scene, cam, frame, viewport=viewport, target=target, clear=n == 0)
