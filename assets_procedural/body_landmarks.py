@@ -87,8 +87,8 @@ def _face_targets(joints: np.ndarray) -> np.ndarray:
 
 def face_landmarks(vertices: np.ndarray, faces: np.ndarray, part_of_vertex: np.ndarray,
                    names: list[str], joints: np.ndarray) -> dict[str, np.ndarray]:
-    """Landmark arrays of the SMPL-X format, on the faces of the head, jaw and nose."""
-    head_parts = [names.index(n) for n in ("head", "jaw", "nose")]
+    """Landmark arrays of the SMPL-X format, on the faces of the head and nose."""
+    head_parts = [names.index(n) for n in ("head", "nose")]
     on_head = np.all(np.isin(part_of_vertex[faces], head_parts), axis=1)
     face_ids = np.flatnonzero(on_head)
     centroids = vertices[faces[face_ids]].mean(axis=1)

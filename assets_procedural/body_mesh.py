@@ -158,31 +158,42 @@ def build_parts(joints: np.ndarray, torso_rings: int = 36) -> list[Part]:
         [0.100, -0.010, 0.092, 0.138],
         [0.200, -0.005, 0.098, 0.145],
         [0.300, 0.000, 0.108, 0.160],
-        [0.380, -0.010, 0.100, 0.165],
-        [0.440, -0.025, 0.080, 0.135],
-        [0.480, -0.035, 0.060, 0.080],
+        [0.380, -0.012, 0.100, 0.168],
+        [0.445, -0.025, 0.082, 0.160],
+        [0.490, -0.035, 0.062, 0.110],
     ])
     pts = np.stack([np.zeros(len(torso)), torso[:, 0], torso[:, 1]], 1)
     add("torso", loft(pts, torso[:, 2:4], up=(0, 0, 1), n_around=32, n_along=torso_rings,
-                      cap_start=0.5, cap_end=0.6, n_cap=4),
+                      cap_start=0.5, cap_end=0.45, n_cap=4),
         ["pelvis", "left_hip", "right_hip", "spine1", "spine2", "spine3", "neck",
          "left_collar", "right_collar", "left_shoulder", "right_shoulder"])
 
-    neck_pts = [j("neck") + [0, -0.04, 0.005], j("neck") + [0, 0.04, 0.01], j("head") + [0, 0.0, 0.0]]
-    add("neck", loft(neck_pts, [[0.058, 0.058], [0.050, 0.052], [0.050, 0.052]], up=(0, 0, 1),
-                     n_around=24, n_along=10, n_cap=2), ["spine3", "neck", "head"])
+    neck_pts = [j("neck") + [0, -0.04, 0.005], j("neck") + [0, 0.04, 0.01], j("head") + [0, -0.005, 0.0]]
+    add("neck", loft(neck_pts, [[0.064, 0.062], [0.056, 0.058], [0.050, 0.052]], up=(0, 0, 1),
+                     n_around=24, n_along=10, cap_end=0.3, n_cap=2), ["spine3", "neck", "head"])
 
-    head_c = j("head") + [-0.013, 0.069, -0.012]
-    add("head", ellipsoid(head_c, [0.076, 0.102, 0.092], n_around=32, n_rows=26),
+    # Head: a loft up the face, elliptical sections (half-depth z, half-width x) whose centre
+    # moves forward at the chin and back at the skull, so jaw, cheeks and brow read.
+    eye_y = j("left_eye_smplhf")[1]
+    head = np.array([  # y relative to the eyes, z-centre, half-depth, half-width
+        [-0.098, 0.026, 0.026, 0.032],
+        [-0.086, 0.016, 0.046, 0.046],
+        [-0.064, -0.002, 0.068, 0.062],
+        [-0.035, -0.018, 0.082, 0.070],
+        [0.000, -0.030, 0.090, 0.076],
+        [0.040, -0.032, 0.097, 0.079],
+        [0.075, -0.034, 0.093, 0.075],
+    ])
+    hpts = np.stack([np.full(len(head), j("head")[0] * 0.0), eye_y + head[:, 0], head[:, 1]], 1)
+    add("head", loft(hpts, head[:, 2:4], up=(0, 0, 1), n_around=32, n_along=22, cap_start=0.5,
+                     cap_end=0.62, n_cap=5),
         ["neck", "head", "jaw"])
-    add("jaw", ellipsoid(j("jaw") + [0.0, -0.012, 0.030], [0.052, 0.038, 0.052], n_around=20, n_rows=12),
-        ["head", "jaw"])
     nose_tip = np.array([0.0, j("left_eye_smplhf")[1] - 0.030, 0.0])
-    nose_tip[2] = j("left_eye_smplhf")[2] + 0.030
-    add("nose", ellipsoid(nose_tip - [0, 0, 0.012], [0.011, 0.020, 0.017], n_around=12, n_rows=8), ["head"])
+    nose_tip[2] = j("left_eye_smplhf")[2] + 0.026
+    add("nose", ellipsoid(nose_tip - [0, 0, 0.012], [0.0078, 0.015, 0.012], n_around=12, n_rows=8), ["head"])
     for side in ("left", "right"):
         eye = f"{side}_eye_smplhf"
-        add(f"{side}_eye", ellipsoid(j(eye), [0.0115, 0.0115, 0.0115], n_around=16, n_rows=10), [eye])
+        add(f"{side}_eye", ellipsoid(j(eye), [0.0105, 0.0105, 0.0105], n_around=16, n_rows=10), [eye])
 
     for side, sx in (("left", 1.0), ("right", -1.0)):
         hip, knee, ankle = j(f"{side}_hip"), j(f"{side}_knee"), j(f"{side}_ankle")
@@ -210,7 +221,7 @@ def build_parts(joints: np.ndarray, torso_rings: int = 36) -> list[Part]:
                                           j(f"{side}_elbow"), j(f"{side}_wrist"))
         arm_pts = [collar + [0.04 * sx, 0.03, -0.01], shoulder, 0.55 * shoulder + 0.45 * elbow,
                    elbow, 0.7 * elbow + 0.3 * wrist, wrist, wrist + [0.012 * sx, 0, 0]]
-        arm_r = [[0.060, 0.058], [0.052, 0.054], [0.042, 0.043], [0.034, 0.036], [0.036, 0.040],
+        arm_r = [[0.062, 0.060], [0.055, 0.056], [0.042, 0.043], [0.034, 0.036], [0.036, 0.040],
                  [0.022, 0.029], [0.020, 0.030]]
         add(f"{side}_arm", loft(arm_pts, arm_r, up=(0, 1, 0), n_around=20, n_along=34, cap_start=0.6,
                                 cap_end=0.5, n_cap=3),

@@ -6,16 +6,16 @@ body, eyes, index1 and ring1 of each hand) are taken from there unchanged; the o
 (jaw, the remaining finger joints, thumbs) are placed here with ordinary adult proportions:
 
 - jaw: 2 cm below and 2.7 cm in front of the head joint, at the temporomandibular joint;
-- fingers point along +X on the left hand (T-pose, palm down), spread by about 5 degrees
+- fingers point along +X on the left hand (T-pose, palm down), spread by about 3 degrees
   between neighbours, phalanx lengths index 36/24/22 mm, middle 40/27/23, ring 38/26/22,
   pinky 29/20/19 (the last number is joint 3 to the finger tip);
 - thumb1 sits 3.0 cm out, 1.8 cm down and 3.0 cm forward of the wrist, the thumb pointing
-  forward-out-down with phalanges 34/30/25 mm;
+  out-forward-down with phalanges 30/26/22 mm;
 - the right hand mirrors the left about x = 0, anchored at the published right wrist,
   index1 and ring1.
 
 The sole of both feet lies on ``FLOOR_Y`` (1.0 m below the pelvis); the top of the head is
-about 0.815 m above it, so the body is about 1.81 m tall.
+about 0.82 m above the pelvis, so the body is about 1.82 m tall.
 """
 
 from __future__ import annotations
@@ -39,11 +39,11 @@ _FINGER_BASE_OFFSET = {  # finger1 joint minus wrist; index and ring come from t
     "pinky": (0.092, -0.012, -0.050),
 }
 _FINGER_DIRECTION = {  # unit-ish pointing direction of each finger (normalised below)
-    "index": (1.0, -0.05, 0.09),
+    "index": (1.0, -0.05, 0.05),
     "middle": (1.0, -0.05, 0.0),
-    "ring": (1.0, -0.05, -0.09),
-    "pinky": (1.0, -0.05, -0.18),
-    "thumb": (0.62, -0.28, 0.73),
+    "ring": (1.0, -0.05, -0.05),
+    "pinky": (1.0, -0.05, -0.10),
+    "thumb": (0.78, -0.25, 0.58),
 }
 #: Phalanx lengths: joint1->2, joint2->3, joint3->tip (metres).
 FINGER_LENGTHS = {
@@ -51,7 +51,7 @@ FINGER_LENGTHS = {
     "middle": (0.040, 0.027, 0.023),
     "ring": (0.038, 0.026, 0.022),
     "pinky": (0.029, 0.020, 0.019),
-    "thumb": (0.034, 0.030, 0.025),
+    "thumb": (0.030, 0.026, 0.022),
 }
 _THUMB1_OFFSET = (0.030, -0.018, 0.030)
 FINGERS = ("index", "middle", "pinky", "ring", "thumb")  # SMPL-X joint order within a hand

@@ -3,7 +3,8 @@
 - ``skinning_weights``: each vertex is moved by the joints its part allows, weighted by
   inverse distance to each joint's bone segments to the 4th power (scale-free: the blend
   zone at an elbow is about as long as the arm is thick, at a finger joint as the finger),
-  keeping the 4 strongest influences, rows summing to 1.
+  keeping the 4 strongest influences (less the 5th, so weights stay continuous), rows
+  summing to 1.
 - ``joint_regressor``: each joint is a convex combination of surface vertices around it
   (non-negative weights summing to 1), solved so that the rest joints come out exactly
   and move with the surface when the shape changes.
@@ -41,8 +42,10 @@ def skinning_weights(vertices: np.ndarray, part_of_vertex: np.ndarray, part_join
         allowed[np.ix_(part_of_vertex == p, list(joints))] = True
     w = np.where(allowed, 1.0 / np.maximum(dist, 1e-4) ** power, 0.0)
     if max_influences < NUM_JOINTS:
-        cutoff = -np.sort(-w, axis=1)[:, max_influences - 1: max_influences]
-        w = np.where(w >= cutoff, w, 0.0)
+        # Subtract the (k+1)-th strongest weight rather than cutting at the k-th: the result
+        # still has at most k influences but changes continuously where two swap rank.
+        next_best = -np.sort(-w, axis=1)[:, max_influences: max_influences + 1]
+        w = np.maximum(w - next_best, 0.0)
     return w / w.sum(axis=1, keepdims=True)
 
 
