@@ -23,7 +23,7 @@ from imgui_bundle import imgui
 
 from motionscope.engine.motion import Motion, MotionError
 from motionscope.viewer.renderer import Renderer
-from motionscope.viewer.scene import Node, Scene
+from motionscope.viewer.scene import BODY_COLORS, Node, Scene
 from motionscope.viewer.ui import actions as A
 from motionscope.viewer.ui import probe as probe_mod
 from motionscope.viewer.ui import scene_panel, shortcuts, theme, timeline
@@ -47,6 +47,8 @@ class _ItemNodes:
 
     mesh: Node | None
     skeleton: Node | None
+    #: Floor height under this motion (``motion_scene.place_ground``), metres.
+    ground_height: float = 0.0
 
 
 class App:
@@ -95,6 +97,8 @@ class App:
         self._layout_built = False
         self._closed = False
         self.frame_count = 0
+        self.last_capture = None
+        self._frame_pending: set[int] = set()
 
     # ------------------------------------------------------------------ content
     @property
@@ -132,8 +136,9 @@ class App:
         index = len(state.items)
         if viewport is None:
             viewport = index % state.num_viewports
+        palette = BODY_COLORS if motion.has_params else PALETTE
         item = SceneItem(uid=state.new_uid(), name=name, motion=motion, path=path,
-                         colour=PALETTE[index % len(PALETTE)], viewport=viewport,
+                         colour=palette[index % len(palette)], viewport=viewport,
                          show_skeleton=not motion.has_params)
         self._nodes[item.uid] = self._build_nodes(item)
         first_in_viewport = not state.items_in(viewport)
@@ -143,19 +148,23 @@ class App:
             vp = min(viewport, state.num_viewports - 1)
             scene = self._scene_passes(vp)[0][0]
             self.viewports.set_preset(vp, self.viewports.initial_preset(scene))
-            self.frame_body(vp)
+            self._frame_pending.add(vp)  # framed once the viewport's size is known
         return item
 
     def _build_nodes(self, item: SceneItem) -> _ItemNodes:
-        from motionscope.viewer.body import body_mesh_node, skeleton_node
+        """The item's nodes, made once: a mesh plus its x-ray skeleton for parameter
+        motions (the scene panel toggles which are drawn), a skeleton for joint motions."""
+        from motionscope.viewer.motion_scene import motion_nodes, place_ground
 
         motion = item.motion
         if motion.has_params:
-            mesh = body_mesh_node(self.body_model, motion, color=item.colour, name=item.name)
-            skeleton = skeleton_node(motion.with_joints(self.body_model) if motion.joints is None else motion,
-                                     color=None, name=item.name, body_joints_only=True)
-            return _ItemNodes(mesh=mesh, skeleton=skeleton)
-        return _ItemNodes(mesh=None, skeleton=skeleton_node(motion, color=None, name=item.name))
+            mesh, skeleton = motion_nodes(motion, self.body_model, show="both")
+            mesh.color = tuple(item.colour)
+        else:
+            mesh, (skeleton,) = None, motion_nodes(motion, None, show="skeleton")
+            skeleton.color = tuple(item.colour)
+        ground = place_ground(Scene(nodes=[n for n in (mesh, skeleton) if n is not None]))
+        return _ItemNodes(mesh=mesh, skeleton=skeleton, ground_height=ground)
 
     def replace_motion(self, uid: int, motion: Motion) -> None:
         item = self.state.item(uid)
@@ -178,10 +187,7 @@ class App:
         if layout == "side-by-side" and len(state.items) > 1 and all(it.viewport == 0 for it in state.items):
             for i, item in enumerate(state.items):
                 item.viewport = i % 2
-        if layout == "side-by-side":
-            self.viewports.layout(self._central_rect(), 2)
-            for vp in range(2):
-                self.frame_body(vp)
+        self._frame_pending.update(range(state.num_viewports))
         state.active_viewport = min(state.active_viewport, state.num_viewports - 1)
 
     # ------------------------------------------------------------------ cameras
@@ -218,8 +224,9 @@ class App:
         if not groups:
             return [(Scene(background=VIEWPORT_BACKGROUND), 0)]
         passes = []
+        ground = min(self._nodes[it.uid].ground_height for items in groups.values() for it in items)
         for n, (fps, items) in enumerate(groups.items()):
-            scene = Scene(fps=fps, ground=n == 0, background=VIEWPORT_BACKGROUND)
+            scene = Scene(fps=fps, ground=n == 0, ground_height=ground, background=VIEWPORT_BACKGROUND)
             for item in items:
                 nodes = self._nodes[item.uid]
                 self._sync_node_colours(item, nodes)
@@ -237,7 +244,7 @@ class App:
             # The mesh drawable keeps a copy of the colour; updating it avoids a re-upload.
             drawable = self.renderer.drawable(nodes.mesh)
             drawable.color = (*colour, 1.0)
-        if nodes.mesh is None and nodes.skeleton is not None and nodes.skeleton.color != colour:
+        if nodes.mesh is None and nodes.skeleton is not None and tuple(nodes.skeleton.color) != colour:
             nodes.skeleton.color = colour
             nodes.skeleton.touch()  # joint data is small: re-upload is cheap
 
@@ -247,7 +254,13 @@ class App:
         """Named widgets drawn in the last frame (see ``probe.mark``)."""
         return self.probe.last
 
-    def step(self) -> bool:
+    def capture(self):
+        """Run one frame and return it as drawn: (H, W, 3) uint8 RGB, top row first, at
+        framebuffer resolution (read before the window swaps buffers)."""
+        self.step(capture=True)
+        return self.last_capture
+
+    def step(self, capture: bool = False) -> bool:
         """Run one frame. Returns False once the app should stop (quit or window closed)."""
         if self._closed:
             return False
@@ -288,6 +301,8 @@ class App:
         self.state.playback.advance(io.delta_time)
         self.state.fps_measured = io.framerate
         self._draw(imgui.get_draw_data())
+        if capture:
+            self.last_capture = self.platform.screenshot()
         self.platform.end_frame()
         self.frame_count += 1
         if self.state.quit_requested:
@@ -316,6 +331,10 @@ class App:
                 self._build_default_layout()
         imgui.dock_space_over_viewport(DOCKSPACE_ID, imgui.get_main_viewport(), flags)
         self.viewports.layout(self._central_rect(), self.state.num_viewports)
+        for index in sorted(self._frame_pending):
+            if index < self.state.num_viewports:
+                self.frame_body(index)
+        self._frame_pending.clear()
 
     def _build_default_layout(self) -> None:
         """Scene (and other "right" panels) on the right, timeline along the bottom."""

@@ -144,10 +144,12 @@ class Shell:
         if imgui.begin_menu("File"):
             if imgui.menu_item_simple(f"{theme.ICON_FOLDER_OPEN}  Open...", label("open")):
                 out.append(OPEN_DIALOG)
+            mark("menu.file.open")
             if imgui.begin_menu("Open Recent", bool(state.recent_files)):
-                for path in state.recent_files:
+                for n, path in enumerate(state.recent_files):
                     if imgui.menu_item_simple(path):
                         out.append(A.OpenFiles((path,)))
+                    mark(f"menu.file.recent.{n}", path)
                 imgui.separator()
                 if imgui.menu_item_simple("Clear Recent"):
                     out.append(A.ClearRecent())
@@ -155,14 +157,17 @@ class Shell:
             imgui.separator()
             if imgui.menu_item_simple("Quit", label("quit")):
                 out.append(A.Quit())
+            mark("menu.file.quit")
             imgui.end_menu()
         mark("menu.file")
         if imgui.begin_menu("View"):
             imgui.separator_text("Layout")
             if imgui.menu_item_simple("Single view", None, state.layout == "single"):
                 out.append(A.SetLayout("single"))
+            mark("menu.view.single")
             if imgui.menu_item_simple("Side by side", None, state.layout == "side-by-side"):
                 out.append(A.SetLayout("side-by-side"))
+            mark("menu.view.side-by-side")
             if imgui.menu_item_simple("Link cameras", None, state.link_cameras, state.num_viewports > 1):
                 out.append(A.SetLinkCameras(not state.link_cameras))
             imgui.separator_text("Camera")
@@ -170,8 +175,10 @@ class Shell:
                                 ("camera_top", "Top"), ("camera_follow", "Follow the root")):
                 if imgui.menu_item_simple(title, label(name)):
                     out.append(A.CameraPreset(name.split("_", 1)[1]))
+                mark(f"menu.view.{name}")
             if imgui.menu_item_simple("Frame the body", label("frame_body")):
                 out.append(A.FrameBody())
+            mark("menu.view.frame_body")
             imgui.separator_text("Panels")
             for panel in panels:
                 if imgui.menu_item_simple(panel.title, None, panel.open):
@@ -182,6 +189,7 @@ class Shell:
             pb = state.playback
             if imgui.menu_item_simple("Pause" if pb.playing else "Play", label("play")):
                 out.append(A.SetPlaying(None))
+            mark("menu.playback.play")
             if imgui.menu_item_simple("Step forward", label("step_forward")):
                 out.append(A.StepFrames(1))
             if imgui.menu_item_simple("Step back", label("step_back")):
