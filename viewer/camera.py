@@ -1,0 +1,197 @@
+"""An orbit camera: target point, yaw, pitch, distance; presets; framing; projection math.
+
+World conventions (DESIGN.md): metres, Y up, a body in its rest pose faces +Z, its left is +X.
+So ``front`` looks at the face from +Z, ``side`` looks at the body's left side from +X,
+``top`` looks down from +Y (the body's front towards the bottom of the image), and
+``three_quarter`` (the default) sits between front and side, a little above.
+
+All matrices are numpy float32 (4, 4) in the usual row-major maths layout (``M @ p`` with
+column vectors); ``gl_bytes`` transposes them into the column-major order GL expects.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: name -> (yaw, pitch) in degrees. yaw 0 = camera on +Z; pitch > 0 = above the target.
+PRESETS: dict[str, tuple[float, float]] = {
+    "front": (0.0, 8.0),
+    "side": (90.0, 8.0),
+    "top": (0.0, 89.0),
+    "three_quarter": (35.0, 15.0),
+    "follow": (35.0, 15.0),
+}
+CAMERA_CHOICES = ("three_quarter", "front", "side", "top", "follow")
+
+
+def gl_bytes(matrix: np.ndarray) -> bytes:
+    """A (4, 4) maths-layout matrix as the 64 column-major float32 bytes of a GLSL mat4."""
+    return np.ascontiguousarray(np.asarray(matrix, dtype=np.float32).T).tobytes()
+
+
+def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 1.0, 0.0)) -> np.ndarray:
+    """(4, 4) world -> view matrix (the camera looks down its -Z axis)."""
+    eye = np.asarray(eye, np.float64)
+    forward = np.asarray(target, np.float64) - eye
+    forward /= max(np.linalg.norm(forward), 1e-12)
+    right = np.cross(forward, np.asarray(up, np.float64))
+    if np.linalg.norm(right) < 1e-9:  # looking straight along up: pick any right
+        right = np.cross(forward, (0.0, 0.0, -1.0))
+    right /= np.linalg.norm(right)
+    true_up = np.cross(right, forward)
+    m = np.eye(4)
+    m[0, :3], m[1, :3], m[2, :3] = right, true_up, -forward
+    m[:3, 3] = -m[:3, :3] @ eye
+    return m.astype(np.float32)
+
+
+def perspective(fov_y_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """(4, 4) OpenGL perspective projection (clip z in [-w, w])."""
+    f = 1.0 / math.tan(math.radians(fov_y_deg) / 2.0)
+    m = np.zeros((4, 4))
+    m[0, 0] = f / aspect
+    m[1, 1] = f
+    m[2, 2] = (far + near) / (near - far)
+    m[2, 3] = 2.0 * far * near / (near - far)
+    m[3, 2] = -1.0
+    return m.astype(np.float32)
+
+
+@dataclass
+class Camera:
+    """Orbit camera around ``target``.
+
+    Attributes:
+        target: (3,) metres, the point looked at.
+        yaw, pitch: degrees (see ``PRESETS``); distance: metres from target to eye.
+        fov_y: vertical field of view, degrees.
+        follow: when True, ``update`` moves the target with the scene's root each frame.
+    """
+
+    target: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.9, 0.0]))
+    yaw: float = 35.0
+    pitch: float = 15.0
+    distance: float = 4.0
+    fov_y: float = 40.0
+    follow: bool = False
+    #: Height (y) the follow mode keeps the target at; set by ``frame``.
+    follow_height: float = 0.9
+
+    # ------------------------------------------------------------------ geometry
+    @property
+    def direction(self) -> np.ndarray:
+        """(3,) unit vector from the target towards the eye."""
+        yaw, pitch = math.radians(self.yaw), math.radians(self.pitch)
+        return np.array([math.cos(pitch) * math.sin(yaw), math.sin(pitch),
+                         math.cos(pitch) * math.cos(yaw)])
+
+    @property
+    def eye(self) -> np.ndarray:
+        return np.asarray(self.target, np.float64) + self.distance * self.direction
+
+    def view_matrix(self) -> np.ndarray:
+        up = (0.0, 1.0, 0.0)
+        if abs(self.pitch) > 89.5:  # straight down: the screen's up is the body's back (-Z)
+            up = (-math.sin(math.radians(self.yaw)), 0.0, -math.cos(math.radians(self.yaw)))
+        return look_at(self.eye, self.target, up)
+
+    def clip_planes(self) -> tuple[float, float]:
+        near = max(0.02, 0.02 * self.distance)
+        return near, max(60.0, 30.0 * self.distance)
+
+    def projection_matrix(self, aspect: float) -> np.ndarray:
+        near, far = self.clip_planes()
+        return perspective(self.fov_y, aspect, near, far)
+
+    def view_projection(self, aspect: float) -> np.ndarray:
+        return self.projection_matrix(aspect) @ self.view_matrix()
+
+    def project(self, points: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+        """World points (..., 3) -> pixel coordinates (..., 2) in an image of ``size``
+        (width, height): x to the right, y down from the top row, pixel centres at +0.5."""
+        points = np.asarray(points, np.float64)
+        w, h = size
+        mvp = self.view_projection(w / h).astype(np.float64)
+        homo = np.concatenate([points, np.ones(points.shape[:-1] + (1,))], axis=-1)
+        clip = homo @ mvp.T
+        ndc = clip[..., :3] / clip[..., 3:4]
+        x = (ndc[..., 0] + 1.0) * 0.5 * w
+        y = (1.0 - ndc[..., 1]) * 0.5 * h
+        return np.stack([x, y], axis=-1)
+
+    # ------------------------------------------------------------------ interaction
+    def orbit(self, d_yaw: float, d_pitch: float) -> None:
+        """Turn around the target by degrees (pitch kept within [-89, 89])."""
+        self.yaw = (self.yaw + d_yaw) % 360.0
+        self.pitch = float(np.clip(self.pitch + d_pitch, -89.0, 89.0))
+
+    def pan(self, dx: float, dy: float) -> None:
+        """Move target and eye in the view plane; dx, dy in units of the view height
+        at the target (so a drag across the whole viewport moves by one screen)."""
+        view = self.view_matrix()
+        right, up = view[0, :3].astype(np.float64), view[1, :3].astype(np.float64)
+        scale = 2.0 * self.distance * math.tan(math.radians(self.fov_y) / 2.0)
+        self.target = np.asarray(self.target, np.float64) + scale * (-dx * right + dy * up)
+        self.follow_height = float(self.target[1])
+
+    def zoom(self, factor: float) -> None:
+        """Multiply the distance by ``factor`` (< 1 moves closer)."""
+        self.distance = float(np.clip(self.distance * factor, 0.05, 500.0))
+
+    # ------------------------------------------------------------------ framing
+    def frame(self, lo: np.ndarray, hi: np.ndarray, aspect: float = 4 / 3, margin: float = 1.12) -> None:
+        """Point at the box [lo, hi] (world, metres) and move back until all its corners
+        fit in the view (with ``margin`` > 1 of room) for the given aspect ratio."""
+        lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+        self.target = (lo + hi) / 2.0
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                            for z in (lo[2], hi[2])])
+        view = self.view_matrix()[:3, :3].astype(np.float64)  # rotation part only
+        tan_y = math.tan(math.radians(self.fov_y) / 2.0) / margin
+        tan_x = tan_y * aspect
+        # For a fixed target the closest distance that keeps every corner inside is exact:
+        # corner (x, y, z) in view axes (z towards the eye) needs d >= z + |x| / tan.
+        # Perspective makes the near side look bigger, so the box's centre is not the
+        # centre of its image: re-centre the image of the box and solve again, a few rounds.
+        for round_ in range(4):
+            local = (corners - self.target) @ view.T
+            need = np.maximum(local[:, 2] + np.abs(local[:, 0]) / tan_x,
+                              local[:, 2] + np.abs(local[:, 1]) / tan_y)
+            self.distance = float(max(need.max(), 0.3))
+            if round_ == 3:
+                break
+            depth = self.distance - local[:, 2]
+            if np.any(depth <= 1e-3):
+                break
+            ndc_x, ndc_y = local[:, 0] / (depth * tan_x), local[:, 1] / (depth * tan_y)
+            mid_x = (ndc_x.min() + ndc_x.max()) / 2.0
+            mid_y = (ndc_y.min() + ndc_y.max()) / 2.0
+            self.target = self.target + self.distance * (mid_x * tan_x * view[0] + mid_y * tan_y * view[1])
+        self.follow_height = float(self.target[1])
+
+    def update(self, root: np.ndarray | None) -> None:
+        """Per-frame hook: in follow mode, keep the target over ``root`` (3,)."""
+        if self.follow and root is not None and np.all(np.isfinite(root)):
+            self.target = np.array([root[0], self.follow_height, root[2]], np.float64)
+
+    @classmethod
+    def preset(cls, name: str, lo: np.ndarray | None = None, hi: np.ndarray | None = None,
+               aspect: float = 4 / 3) -> "Camera":
+        """A camera at preset ``name`` (``CAMERA_CHOICES``), framing [lo, hi] when given."""
+        if name not in PRESETS:
+            raise ValueError(f"unknown camera preset {name!r} (choose from {', '.join(CAMERA_CHOICES)})")
+        cam = cls()
+        cam.set_preset(name)
+        if lo is not None and hi is not None:
+            cam.frame(lo, hi, aspect)
+        return cam
+
+    def set_preset(self, name: str) -> None:
+        """Change the viewing angle (and follow mode) to preset ``name``; keeps the target."""
+        if name not in PRESETS:
+            raise ValueError(f"unknown camera preset {name!r} (choose from {', '.join(CAMERA_CHOICES)})")
+        self.yaw, self.pitch = PRESETS[name]
+        self.follow = name == "follow"

@@ -1,0 +1,282 @@
+"""The renderer: draws a ``Scene`` from a ``Camera`` at a frame into a viewport of a target.
+
+    renderer = Renderer(ctx)
+    target = OffscreenTarget(ctx, (1280, 720))
+    renderer.render(scene, camera, frame=0, viewport=(0, 0, 640, 720), target=target.fbo)
+    renderer.render(other, camera2, frame=0, viewport=(640, 0, 640, 720), target=target.fbo)
+    image = target.read()
+
+- Every node is turned into a GPU drawable the first time it is drawn, with all its frames
+  uploaded at once; afterwards a frame costs a few uniforms per drawable. Drawables are
+  dropped when their node is garbage-collected or re-made when ``node.touch()`` was called.
+- ``viewport`` is (x, y, w, h) in pixels with y from the *bottom* (GL convention); only that
+  rectangle is cleared and drawn, so several scenes can share one target (side by side,
+  the fit debugger, the rating screen). ``viewport_from_top`` converts from top-left origin.
+- The same ``Renderer`` works for a window (``target=ctx.screen``) and headless.
+- GL state the renderer changes (depth test, blending, viewport, scissor) is restored to
+  what a UI pass expects afterwards: no depth test, no scissor, blending off.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+
+import numpy as np
+
+from motionscope.viewer.camera import Camera, gl_bytes
+from motionscope.viewer.drawables import (AxesDrawable, FrameState, LinesDrawable, MarkersDrawable,
+                                          SkeletonDrawable, set_uniform, set_view)
+from motionscope.viewer.gpu_data import uv_sphere, unit_capsule
+from motionscope.viewer.programs import load_program
+from motionscope.viewer.scene import (AxesNode, BodyMeshNode, LabelsNode, LinesNode, MarkersNode,
+                                      Scene, SkeletonNode)
+
+SHADOW_UNIT = 1
+SHADOW_SIZE = 256
+
+
+def viewport_from_top(x: int, y: int, w: int, h: int, target_height: int) -> tuple[int, int, int, int]:
+    """A viewport given from the top-left corner (UI convention) -> GL's bottom-left one."""
+    return (int(x), int(target_height - y - h), int(w), int(h))
+
+
+def layout_viewports(layout: str, size: tuple[int, int], count: int) -> list[tuple[int, int, int, int]]:
+    """Viewports (GL, bottom-left origin) for ``count`` views in a target of ``size``.
+
+    ``single``: one viewport filling the target (all scenes drawn into it).
+    ``side-by-side``: ``count`` equal columns, left to right.
+    """
+    w, h = size
+    if layout == "single" or count <= 1:
+        return [(0, 0, w, h)] * max(count, 1)
+    if layout != "side-by-side":
+        raise ValueError(f"unknown layout {layout!r} (single or side-by-side)")
+    edges = [round(i * w / count) for i in range(count + 1)]
+    return [(edges[i], 0, edges[i + 1] - edges[i], h) for i in range(count)]
+
+
+class Renderer:
+    """Draws scenes on one moderngl context (see module docstring).
+
+    Args:
+        ctx: moderngl context (headless or a window's).
+        shadows: draw the soft contact shadow on the ground.
+    """
+
+    def __init__(self, ctx, shadows: bool = True):
+        import moderngl
+
+        self._mgl = moderngl
+        self.ctx = ctx
+        self.shadows = shadows
+        self._drawables: dict[int, tuple[weakref.ref, int, object]] = {}
+        self._unit_sphere = None
+        self._unit_capsule = None
+        self._ground = None
+        self._shadow_fbo = None
+        self._labels = None
+        self.stats = {"draw_calls": 0}
+
+    # ------------------------------------------------------------------ shared resources
+    def program(self, vertex: str, fragment: str):
+        return load_program(self.ctx, vertex, fragment)
+
+    @property
+    def unit_sphere(self):
+        """([(vbo, format, attr)], ibo) of the unit sphere, shared by every sphere set."""
+        if self._unit_sphere is None:
+            v, f = uv_sphere()
+            self._unit_sphere = ([(self.ctx.buffer(v.tobytes()), "3f", "in_position")],
+                                 self.ctx.buffer(f.tobytes()))
+        return self._unit_sphere
+
+    @property
+    def unit_capsule(self):
+        if self._unit_capsule is None:
+            offsets, ts, f = unit_capsule()
+            data = np.concatenate([offsets, ts[:, None]], axis=1).astype(np.float32)
+            self._unit_capsule = ([(self.ctx.buffer(data.tobytes()), "3f 1f", "in_offset", "in_t")],
+                                  self.ctx.buffer(f.tobytes()))
+        return self._unit_capsule
+
+    def drawable(self, node):
+        """The GPU drawable of ``node``, made (and its data uploaded) on first use."""
+        key = id(node)
+        entry = self._drawables.get(key)
+        if entry is not None:
+            ref, version, drawable = entry
+            if ref() is node and version == node.version:
+                return drawable
+            drawable.release()
+        drawable = self._make(node)
+        self._drawables[key] = (weakref.ref(node), node.version, drawable)
+        return drawable
+
+    def _make(self, node):
+        from motionscope.viewer.draw_mesh import MeshDrawable
+
+        if isinstance(node, BodyMeshNode):
+            return MeshDrawable(self, node)
+        if isinstance(node, SkeletonNode):
+            return SkeletonDrawable(self, node)
+        if isinstance(node, MarkersNode):
+            return MarkersDrawable(self, node)
+        if isinstance(node, LinesNode):
+            return LinesDrawable(self, node)
+        if isinstance(node, AxesNode):
+            return AxesDrawable(self, node)
+        if isinstance(node, LabelsNode):
+            from motionscope.viewer.labels import LabelsDrawable
+
+            return LabelsDrawable(self, node)
+        raise TypeError(f"no drawable for scene node type {type(node).__name__}")
+
+    def _collect_garbage(self) -> None:
+        dead = [k for k, (ref, _, _) in self._drawables.items() if ref() is None]
+        for key in dead:
+            self._drawables.pop(key)[2].release()
+
+    # ------------------------------------------------------------------ drawing
+    def render(self, scene: Scene, camera: Camera, frame: int, viewport: tuple[int, int, int, int] | None = None,
+               target=None, clear: bool = True) -> None:
+        """Draw ``scene`` at ``frame`` seen by ``camera`` into ``viewport`` of ``target``.
+
+        Args:
+            frame: scene frame index (nodes clamp it to their own length).
+            viewport: (x, y, w, h) pixels, bottom-left origin; default the whole target.
+            target: a moderngl Framebuffer (``OffscreenTarget.fbo``, ``ctx.screen``);
+                default the currently bound one.
+            clear: clear the viewport to the scene's background first.
+        """
+        ctx = self.ctx
+        self._collect_garbage()
+        target = target if target is not None else ctx.fbo
+        if viewport is None:
+            viewport = (0, 0, *target.size)
+        x, y, w, h = (int(v) for v in viewport)
+        if w <= 0 or h <= 0:
+            return
+        frame = int(frame)
+        view = camera.view_matrix()
+        proj = camera.projection_matrix(w / h)
+        state = FrameState(view_proj=gl_bytes(proj @ view), eye=tuple(camera.eye),
+                           view_rot=np.ascontiguousarray(view[:3, :3].T, np.float32).tobytes(),
+                           viewport=(x, y, w, h), ground_height=scene.ground_height)
+        visible = [n for n in scene.nodes if n.visible]
+        drawables = [(n, self.drawable(n)) for n in visible]
+
+        shadow_proj = None
+        if scene.ground and self.shadows:
+            shadow_proj = self._shadow_pass(scene, frame, drawables, state)
+
+        target.use()
+        ctx.viewport = (x, y, w, h)
+        ctx.scissor = (x, y, w, h)
+        if clear:
+            target.clear(*scene.background, 1.0, depth=1.0, viewport=(x, y, w, h))
+        ctx.enable(self._mgl.DEPTH_TEST)
+        ctx.disable(self._mgl.CULL_FACE)
+        ctx.disable(self._mgl.BLEND)
+        if scene.ground:
+            self._draw_ground(scene, camera, state, shadow_proj)
+        labels = []
+        ctx.enable(self._mgl.BLEND)
+        ctx.blend_func = self._mgl.SRC_ALPHA, self._mgl.ONE_MINUS_SRC_ALPHA
+        for node, drawable in drawables:
+            if isinstance(node, LabelsNode):
+                labels.append(drawable)
+                continue
+            drawable.draw(state, frame)
+        ctx.disable(self._mgl.DEPTH_TEST)
+        for drawable in labels:
+            drawable.draw(state, frame)
+        ctx.disable(self._mgl.BLEND)
+        ctx.scissor = None
+
+    # ------------------------------------------------------------------ ground and shadow
+    def _shadow_pass(self, scene: Scene, frame: int, drawables, state: FrameState):
+        """Draw the casters from above into the small contact-shadow texture; returns the
+        (4, 4) world -> shadow clip matrix, or None with nothing to cast."""
+        casters = [d for n, d in drawables if getattr(d, "casts_shadow", False)]
+        if not casters:
+            return None
+        ctx = self.ctx
+        if self._shadow_fbo is None:
+            tex = ctx.texture((SHADOW_SIZE, SHADOW_SIZE), 1, dtype="f1")
+            tex.filter = (self._mgl.LINEAR, self._mgl.LINEAR)
+            tex.repeat_x = tex.repeat_y = False
+            self._shadow_fbo = (ctx.framebuffer([tex]), tex)
+        fbo, _ = self._shadow_fbo
+        lo, hi = scene.bounds(frame)
+        center = (lo + hi) / 2.0
+        half = max(1.6, 0.5 * float(max(hi[0] - lo[0], hi[2] - lo[2])) + 0.6)
+        m = np.zeros((4, 4))
+        m[0, 0], m[0, 3] = 1.0 / half, -center[0] / half
+        m[1, 2], m[1, 3] = 1.0 / half, -center[2] / half
+        m[3, 3] = 1.0  # clip z = 0: nothing is depth-clipped
+        shadow_state = FrameState(view_proj=gl_bytes(m), eye=state.eye, view_rot=state.view_rot,
+                                  viewport=(0, 0, SHADOW_SIZE, SHADOW_SIZE), shadow_pass=True,
+                                  ground_height=scene.ground_height)
+        fbo.use()
+        ctx.viewport = shadow_state.viewport
+        ctx.scissor = None
+        fbo.clear(0.0, 0.0, 0.0, 0.0)
+        ctx.disable(self._mgl.DEPTH_TEST)
+        ctx.enable(self._mgl.BLEND)
+        ctx.blend_func = self._mgl.ONE, self._mgl.ONE
+        ctx.blend_equation = self._mgl.MAX
+        for drawable in casters:
+            drawable.draw(shadow_state, frame)
+        ctx.blend_equation = self._mgl.FUNC_ADD
+        ctx.disable(self._mgl.BLEND)
+        return m
+
+    def _draw_ground(self, scene: Scene, camera: Camera, state: FrameState, shadow_proj) -> None:
+        ctx = self.ctx
+        if self._ground is None:
+            prog = self.program("ground.vert", "ground.frag")
+            quad = np.array([[-1, -1], [1, -1], [-1, 1], [1, 1]], np.float32)
+            vbo = ctx.buffer(quad.tobytes())
+            self._ground = (prog, vbo, ctx.vertex_array(prog, [(vbo, "2f", "in_corner")]))
+        prog, _, vao = self._ground
+        target = np.asarray(camera.target, np.float64)
+        extent = max(12.0, 6.0 * camera.distance)
+        set_view(prog, state)
+        set_uniform(prog, "u_center", (float(target[0]), float(target[2])))
+        set_uniform(prog, "u_extent", float(extent))
+        set_uniform(prog, "u_height", float(scene.ground_height))
+        set_uniform(prog, "u_base", (0.86, 0.865, 0.875))
+        set_uniform(prog, "u_line", (0.60, 0.62, 0.66))
+        set_uniform(prog, "u_background", tuple(float(c) for c in scene.background))
+        set_uniform(prog, "u_cell", 0.25)
+        set_uniform(prog, "u_fade_center", (float(target[0]), float(target[2])))
+        set_uniform(prog, "u_fade_radius", float(max(6.0, 2.5 * camera.distance)))
+        if shadow_proj is not None:
+            self._shadow_fbo[1].use(SHADOW_UNIT)
+            set_uniform(prog, "u_shadow", SHADOW_UNIT)
+            set_uniform(prog, "u_shadow_proj", gl_bytes(shadow_proj))
+            set_uniform(prog, "u_shadow_strength", 0.55)
+        else:
+            set_uniform(prog, "u_shadow_strength", 0.0)
+        vao.render(self._mgl.TRIANGLE_STRIP)
+
+    # ------------------------------------------------------------------ clean-up
+    def release(self) -> None:
+        """Release every GPU object this renderer made (the context itself stays)."""
+        for _, _, drawable in self._drawables.values():
+            drawable.release()
+        self._drawables.clear()
+        for shared in (self._unit_sphere, self._unit_capsule):
+            if shared is not None:
+                shared[0][0][0].release()
+                shared[1].release()
+        if self._ground is not None:
+            self._ground[2].release()
+            self._ground[1].release()
+        if self._shadow_fbo is not None:
+            self._shadow_fbo[0].release()
+            self._shadow_fbo[1].release()
+        if self._labels is not None:
+            self._labels.release()
+        self._unit_sphere = self._unit_capsule = self._ground = self._shadow_fbo = self._labels = None
