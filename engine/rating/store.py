@@ -395,12 +395,14 @@ class Store:
     # -------------------------------------------------------------- ratings
     def submit(self, assignment_id: int, ratings: Mapping[str, Mapping[str, Any]], *,
                preference: str | None = None, time_spent_s: float = 0.0, started_at: str | None = None,
-               app_version: str, client: str = "desktop", comment: str = "", rater: str | None = None) -> int:
+               app_version: str, client: str = "desktop", comment: str = "", rater: str | None = None,
+               submitted_at: str | None = None) -> int:
         """Validate and commit one rating of an assignment; return its revision number.
 
         ``ratings`` maps each shown side ("left", and "right" when the trial has two motions)
         to ``{"labels": {dimension: label}, "score": 1..10}``. ``rater``, when given, must own
-        the assignment (the web server passes the signed-in rater). Raises ``RatingError``
+        the assignment (the web server passes the signed-in rater). ``submitted_at`` defaults
+        to now (an import keeps the original time). Raises ``RatingError``
         naming the field for anything incomplete or invalid; nothing is stored then.
         """
         a = self.assignment(assignment_id)
@@ -414,7 +416,7 @@ class Store:
             sub_id = self.db.execute(
                 "INSERT INTO submissions (assignment_id, revision, preference, comment, time_spent_s, started_at,"
                 " submitted_at, app_version, client) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                (assignment_id, revision, preference, comment, float(time_spent_s), started_at, utc_now(),
+                (assignment_id, revision, preference, comment, float(time_spent_s), started_at, submitted_at or utc_now(),
                  str(app_version), client)).lastrowid
             for side, (labels, score) in clean.items():
                 self.db.execute("INSERT INTO ratings (submission_id, sequence_id, side, score, labels_json)"

@@ -22,6 +22,9 @@ SUBCOMMAND_MODULES: list[str] = [
     "export",
     "render",
     "view",
+    "study",
+    "judge",
+    "align",
 ]
 
 

@@ -1,0 +1,91 @@
+"""``motionscope align STORE [--judge NAME] [--json] [--report OUT.html]``: does the judge agree
+with the humans?
+
+Per motion, the mean of the raters' latest 1-10 scores (H) against the judge's 0-10 rubric
+score (G): Pearson r with t, p and a 95% CI, Spearman, Kendall; the same per category
+(single / multi-action), per action family and per rater; Krippendorff's alpha among the
+raters (interval level, missing ratings allowed). Degenerate cases (n < 3, a constant rater,
+no overlap) are reported with a reason. ``--report`` writes an HTML file with the plots.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from motionscope.cli.common import UserError, log, print_json
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("align", help="judge-human alignment: correlations, alpha, HTML report",
+                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("store", metavar="STORE", help="rating store (SQLite file)")
+    parser.add_argument("--judge", default=None, help="judge name (default: the study's only judge)")
+    parser.add_argument("--study", default=None, help="study name (default: the store's only study)")
+    parser.add_argument("--report", default=None, metavar="OUT.html", help="write the HTML report here")
+    parser.add_argument("--json", action="store_true", help="print every number as one JSON object")
+    parser.set_defaults(func=run)
+
+
+def _line(name: str, c) -> str:
+    if not c.ok:
+        return f"  {name:<22} n={c.n:<4} {c.status}: {c.reason}"
+    ci = f"[{c.ci_low:.2f}, {c.ci_high:.2f}]" if c.ci_low is not None else "[-]"
+    t = f"{c.t:.2f}" if c.t is not None else "inf"
+    return (f"  {name:<22} n={c.n:<4} r={c.pearson_r:+.3f} t={t} p={c.p:.3g} 95% CI {ci} "
+            f"rho={c.spearman_rho:+.3f} tau={c.kendall_tau:+.3f}")
+
+
+def judge_notes(store, study_id: int, judge: str) -> list[str]:
+    not_judged = sorted({d for a in store.assessments(study_id, judge) for d in a["not_judged"]})
+    if not not_judged:
+        return []
+    return [f"Judge '{judge}' does not judge {', '.join(not_judged)}: its scores are rubric scores over the "
+            "other dimensions, rescaled to 10."]
+
+
+def run(args) -> int:
+    import os
+
+    from motionscope.cli.study import open_store
+    from motionscope.engine.rating.alignment import align_store
+    from motionscope.engine.rating.report import write_report
+    from motionscope.engine.rating.store import StoreError
+
+    if args.report:
+        if not args.report.lower().endswith(".html"):
+            raise UserError(f"{args.report}: the report must end in .html")
+        folder = os.path.dirname(os.path.abspath(args.report))
+        if not os.path.isdir(folder):
+            raise UserError(f"{args.report}: folder {folder} does not exist")
+    with open_store(args.store) as store:
+        try:
+            result = align_store(store, args.study, args.judge)
+        except StoreError as err:
+            raise UserError(str(err)) from None
+        notes = judge_notes(store, store.study(result.study).id, result.judge)
+    if args.report:
+        path = write_report(result, args.report, notes)
+        log(f"align: report written to {path}")
+    if args.json:
+        out = result.to_dict()
+        out["notes"] = notes
+        if args.report:
+            out["report"] = os.path.abspath(args.report)
+        print_json(out)
+        return 0
+    rel = result.reliability
+    print(f"study '{result.study}', judge '{result.judge}': {len(result.paired())} motions with judge and human scores")
+    for n in notes:
+        print(f"note: {n}")
+    print(_line("overall", result.overall))
+    for name, c in result.per_category.items():
+        print(_line(f"category {name}", c))
+    for name, c in result.per_family.items():
+        print(_line(f"family {name}", c))
+    for name, c in result.per_evaluator.items():
+        print(_line(f"rater {name}", c))
+    alpha = f"{rel.alpha:.3f}" if rel.alpha is not None else f"undefined ({rel.reason})"
+    print(f"  Krippendorff's alpha (interval): {alpha} over {rel.pairable_units} motions rated by 2+ raters")
+    if args.report:
+        print(os.path.abspath(args.report))
+    return 0

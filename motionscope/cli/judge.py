@@ -1,0 +1,172 @@
+"""``motionscope judge STORE --judge heuristic|gemini|import FILE``: score a study's motions.
+
+- ``heuristic``: physics measurements (foot skating, ground penetration, floating, jerk,
+  velocity jumps at action boundaries); no network; does not judge semantics.
+- ``gemini``: each motion rendered to an MP4 (``motionscope render``, headless) and judged by
+  the Gemini API; key from ``GEMINI_API_KEY`` (never printed); answers cached under
+  ``--cache`` so a rerun costs nothing.
+- ``import FILE``: assessments from a JSONL file (see ``engine/rating/judges/imported.py``).
+
+Assessments are stored in the store; ``motionscope align`` compares them with the ratings.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from motionscope.cli.common import UserError, log, print_json
+
+JUDGES = ("heuristic", "gemini", "import")
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("judge", help="score a study's motions with a rubric judge",
+                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("store", metavar="STORE", help="rating store (SQLite file)")
+    parser.add_argument("--judge", nargs="+", required=True, metavar="NAME",
+                        help="heuristic | gemini | import FILE")
+    parser.add_argument("--study", default=None, help="study name (default: the store's only study)")
+    parser.add_argument("--body-model", default=None, metavar="PATH",
+                        help="SMPL-X model .npz for joints and rendering (default: the procedural body)")
+    parser.add_argument("--model", default=None, help="gemini: model name (default gemini-2.5-flash)")
+    parser.add_argument("--base-url", default=None, help="gemini: API base URL (default the public v1beta endpoint)")
+    parser.add_argument("--cache", default=None, metavar="DIR",
+                        help="gemini: answer cache (default: STORE's folder/.motionscope-gemini-cache)")
+    parser.add_argument("--video-size", default="640x480", help="gemini: rendered video size (default 640x480)")
+    parser.add_argument("--force", action="store_true",
+                        help="re-judge motions that already have an assessment from this judge version")
+    parser.add_argument("--json", action="store_true", help="print a JSON summary")
+    parser.set_defaults(func=run)
+
+
+def _parse_judge(values: list[str]) -> tuple[str, str | None]:
+    name, rest = values[0], values[1:]
+    if name not in JUDGES:
+        raise UserError(f"--judge: unknown judge '{name}' (choose from {', '.join(JUDGES)})")
+    if name == "import":
+        if len(rest) != 1:
+            raise UserError("--judge import: give exactly one JSONL file, e.g. --judge import assessments.jsonl")
+        return name, rest[0]
+    if rest:
+        raise UserError(f"--judge {name}: takes no file (got {' '.join(rest)})")
+    return name, None
+
+
+def render_video_bytes(motion, body_model_path: str | None, size: str) -> bytes:
+    """MP4 bytes of ``motion`` through ``motionscope render`` (headless), its stdout kept off ours."""
+    from motionscope.cli import build_parser
+    from motionscope.engine.io import save_motion
+
+    with tempfile.TemporaryDirectory(prefix="motionscope-judge-") as tmp:
+        src, out = os.path.join(tmp, "motion.npz"), os.path.join(tmp, "motion.mp4")
+        save_motion(motion, src)
+        argv = ["render", src, "--out", out, "--size", size, "--video-fps", "15", "--camera", "three_quarter"]
+        if body_model_path:
+            argv += ["--body-model", body_model_path]
+        args = build_parser().parse_args(argv)
+        with contextlib.redirect_stdout(sys.stderr):
+            args.func(args)
+        return Path(out).read_bytes()
+
+
+class _LazyBody:
+    """Loads the body model the first time a parameter-only motion needs joints."""
+
+    def __init__(self, path: str | None):
+        self.path, self.model = path, None
+
+    def joints_for(self, motion):
+        if motion.has_joints:
+            return motion
+        if self.model is None:
+            from motionscope.defaults import load_body_model
+            from motionscope.engine.body_model import BodyModelError
+
+            try:
+                self.model = load_body_model(self.path)
+            except BodyModelError as err:
+                raise UserError(str(err)) from None
+        return motion.with_joints(self.model)
+
+
+def _make_judge(kind: str, args, rubric):
+    if kind == "heuristic":
+        from motionscope.engine.rating.judges.heuristic import HeuristicJudge
+
+        return HeuristicJudge(rubric)
+    from motionscope.engine.rating.judges.gemini import DEFAULT_BASE_URL, DEFAULT_MODEL, GeminiJudge
+
+    cache = args.cache or str(Path(args.store).resolve().parent / ".motionscope-gemini-cache")
+    return GeminiJudge(lambda m: render_video_bytes(m, args.body_model, args.video_size), rubric,
+                       model=args.model or DEFAULT_MODEL, base_url=args.base_url or DEFAULT_BASE_URL, cache_dir=cache)
+
+
+def run(args) -> int:
+    from tqdm import tqdm
+
+    from motionscope.cli.study import open_store
+    from motionscope.engine.rating.judges.base import JudgeError
+    from motionscope.engine.rating.judges.imported import read_assessments
+    from motionscope.engine.rating.store import StoreError
+
+    kind, file = _parse_judge(args.judge)
+    with open_store(args.store) as store:
+        try:
+            study = store.study(args.study)
+        except StoreError as err:
+            raise UserError(str(err)) from None
+        seqs = store.sequences(study.id)
+        by_key = {(s["key"], s["method"]): s for s in seqs}
+        written = skipped = 0
+        if kind == "import":
+            actions = {s["key"]: s["actions"] for s in seqs}
+            methods: dict[str, list[str]] = {}
+            for s in seqs:
+                methods.setdefault(s["key"], []).append(s["method"])
+            try:
+                records = read_assessments(file, study.rubric, actions, methods)
+            except JudgeError as err:
+                raise UserError(str(err)) from None
+            for item, method, assessment in records:
+                store.add_assessment(by_key[(item, method)]["id"], assessment)
+                written += 1
+            judges = sorted({a.judge for _, _, a in records})
+        else:
+            judge = _make_judge(kind, args, study.rubric)
+            body = _LazyBody(args.body_model)
+            done = {(a["sequence_id"], a["judge_version"]) for a in store.assessments(study.id, judge.name)}
+            failures = []
+            for s in tqdm(seqs, desc=f"judge {kind}", unit="motion", file=sys.stderr):
+                if not args.force and (s["id"], judge.version) in done:
+                    skipped += 1
+                    continue
+                try:
+                    motion = store.motion(s["motion_id"])
+                    if kind == "heuristic":
+                        motion = body.joints_for(motion)
+                    assessment = judge.assess(motion, s["prompt"], s["actions"])
+                except JudgeError as err:
+                    failures.append(f"{s['key']}/{s['method']}: {err}")
+                    if len(failures) == 1 and kind == "gemini" and "API key" in str(err):
+                        raise UserError(str(err)) from None
+                    continue
+                store.add_assessment(s["id"], assessment)
+                written += 1
+            for f in failures:
+                log(f"judge: {f}")
+            if failures and not written:
+                raise UserError(f"{args.store}: judge '{kind}' failed on all {len(failures)} motions (first: {failures[0]})")
+            judges = [judge.name]
+    summary = {"store": args.store, "study": study.name, "judges": judges, "assessed": written,
+               "skipped_already_assessed": skipped}
+    if args.json:
+        print_json(summary)
+    else:
+        print(f"{args.store}: {written} assessments by {', '.join(judges)} stored"
+              + (f" ({skipped} already there; --force to redo)" if skipped else ""))
+    return 0
