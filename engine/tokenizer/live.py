@@ -1,0 +1,127 @@
+"""Live decoding for the viewer: change some token ids, get the decoded motion back fast.
+
+The decoder is fully convolutional with stride 1, so decoded frame t depends only on the
+codes of frames [t - r, t + r], r = ``FSQAE.decoder_receptive_radius`` (10 for every preset)
+— except through GroupNorm, whose mean and variance are taken over the whole sequence: an
+edit anywhere moves every frame a little.
+
+``LiveDecoder`` handles that by *freezing* the GroupNorm statistics:
+
+1. ``refresh()`` decodes the whole sequence once, recording each GroupNorm's statistics.
+2. ``edit(start, ids)`` writes the new ids, then decodes only input frames
+   [start - 2r, stop + 2r) with those recorded statistics and keeps output frames
+   [start - r, stop + r) (the frames an edit can reach; the extra r of input makes them
+   exact for frozen statistics, and at the clip's ends the zero padding is the same as in
+   a full decode). Every other frame is left as it was.
+3. The result equals a full decode that uses the pre-edit statistics (to float rounding;
+   tested). It differs from a true full decode of the edited tokens only by how much the
+   edit moved the statistics — ``deviation()`` measures it, ``benchmarks/bench_tokenizer.py``
+   reports it, and ``refresh()`` (e.g. when the user releases the slider) removes it.
+   Edits wider than ``full_fraction`` of the clip decode in full straight away.
+"""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+
+import numpy as np
+import torch
+
+from motionscope.engine.motion import Motion
+from motionscope.engine.tokenizer.blocks import SequenceGroupNorm
+from motionscope.engine.tokenizer.codec import MotionTokenizer, TokenSequence
+from motionscope.engine.tokenizer.representation import features_to_motion
+
+
+@contextmanager
+def _norm_mode(norms: list[SequenceGroupNorm], record: bool = False, frozen: list | None = None):
+    try:
+        for i, n in enumerate(norms):
+            n.record = record
+            n.frozen = None if frozen is None else frozen[i]
+        yield
+    finally:
+        for n in norms:
+            n.record = False
+            n.frozen = None
+
+
+class LiveDecoder:
+    """Decoded features of a token sequence, kept up to date under edits.
+
+    Args:
+        tokenizer: a ``MotionTokenizer`` (checkpoint loaded).
+        tokens: the ``TokenSequence`` to start from (copied).
+        full_fraction: edits whose window covers more than this fraction of the clip are
+            decoded in full.
+
+    ``features``: (T, 85) de-normalised canonical features of the current ids;
+    ``stale``: True while frozen statistics of an earlier id sequence are in use.
+    """
+
+    def __init__(self, tokenizer: MotionTokenizer, tokens: TokenSequence, full_fraction: float = 0.5):
+        self.tokenizer = tokenizer
+        self.model = tokenizer.model
+        self.tokens = tokens
+        self.ids = np.array(tokens.ids, dtype=np.int64, copy=True)
+        self.full_fraction = float(full_fraction)
+        self.radius = self.model.decoder_receptive_radius
+        self.norms = [m for m in self.model.decoder.modules() if isinstance(m, SequenceGroupNorm)]
+        self.device = tokenizer.device
+        self._codes = self.model.fsq.indices_to_codes(torch.as_tensor(self.ids)).to(self.device)
+        self.stats: list = []
+        self.features = np.zeros((len(self.ids), self.model.config.in_dim), np.float32)
+        self.stale = False
+        self.refresh()
+
+    @property
+    def num_frames(self) -> int:
+        return len(self.ids)
+
+    @torch.no_grad()
+    def refresh(self) -> np.ndarray:
+        """Full decode of the current ids; records fresh GroupNorm statistics."""
+        with _norm_mode(self.norms, record=True):
+            out = self.model.decode_codes(self._codes[None])[0]
+            self.stats = [n.last_stats for n in self.norms]
+        self.features = self.tokenizer.ckpt.normalizer.denormalize(out.float().cpu().numpy())
+        self.stale = False
+        return self.features
+
+    @torch.no_grad()
+    def edit(self, start: int, new_ids) -> tuple[np.ndarray, tuple[int, int]]:
+        """Set ids[start:start + len(new_ids)] = new_ids and update the decoded features.
+
+        Returns (features (T, 85), (lo, hi)): the frames [lo, hi) that were recomputed.
+        Raises ValueError for a range outside the clip or ids outside the codebook.
+        """
+        new = np.asarray(new_ids, dtype=np.int64).reshape(-1)
+        stop = start + len(new)
+        if start < 0 or stop > self.num_frames or len(new) == 0:
+            raise ValueError(f"edit [{start}, {stop}) is outside the clip's {self.num_frames} frames")
+        codes = self.model.fsq.indices_to_codes(torch.as_tensor(new)).to(self.device)  # range-checked
+        self.ids[start:stop] = new
+        self._codes[start:stop] = codes
+        r = self.radius
+        lo, hi = max(0, start - r), min(self.num_frames, stop + r)
+        if (hi - lo) > self.full_fraction * self.num_frames:
+            self.refresh()
+            return self.features, (0, self.num_frames)
+        in_lo, in_hi = max(0, lo - r), min(self.num_frames, hi + r)
+        with _norm_mode(self.norms, frozen=self.stats):
+            out = self.model.decode_codes(self._codes[None, in_lo:in_hi])[0, lo - in_lo:hi - in_lo]
+        self.features[lo:hi] = self.tokenizer.ckpt.normalizer.denormalize(out.float().cpu().numpy())
+        self.stale = True
+        return self.features, (lo, hi)
+
+    def motion(self) -> Motion:
+        """The current decoded clip as a ``Motion`` (origin and fps of the tokens)."""
+        return features_to_motion(self.features, self.tokens.fps, self.tokens.origin,
+                                  meta={"tokenizer_checkpoint": self.tokenizer.ckpt.id})
+
+    @torch.no_grad()
+    def deviation(self) -> float:
+        """Largest absolute difference (in de-normalised feature units: radians for the
+        rotations, metres for transl) between the current features and a true full decode."""
+        full = self.tokenizer.decode_features(self.ids)
+        return float(np.abs(full - self.features).max())

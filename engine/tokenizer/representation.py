@@ -1,0 +1,130 @@
+"""What the tokenizer sees: a motion as (T, 85) ``smplx_85`` features, canonicalised and
+normalised.
+
+1. ``Motion.to_smplx85`` gives the MotionMillion layout (DESIGN.md): ``[0:3]`` global_orient,
+   ``[3:66]`` body_pose, ``[66:72]`` zeros, ``[72:75]`` transl, ``[75:85]`` betas.
+2. The clip is moved on the ground plane so that its first frame's root sits above the
+   origin: ``transl[:, x and z] -= transl[0, x and z]`` (Y up; height is kept). That offset,
+   the ``origin`` (3,), travels with the tokens and is added back after decoding, so decoding
+   returns the motion where it was. Orientation is not canonicalised.
+3. Clips are resampled to the tokenizer's frame rate (``fps`` in the checkpoint): one token
+   is one frame at that rate. Rotations are interpolated on SO(3), translation linearly.
+4. ``Normalizer``: per-channel (x - mean) / std with statistics of the training set, stored
+   in the checkpoint. Channels that never vary (the hand-root zeros, constant betas) get
+   std 1 so that they are left as offsets, not blown up.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from motionscope.engine.motion import SMPLX85_DIM, SMPLX85_SLICES, Motion
+from motionscope.engine.rotations import axis_angle_to_matrix, matrix_to_axis_angle
+
+GROUND_AXES = (0, 2)  # x and z: Y is up
+TRANSL = SMPLX85_SLICES["transl"]
+MIN_STD = 1e-4
+
+
+def canonical_features(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
+    """Motion -> ((T, 85) float32 features, (3,) origin) with the first frame above the origin."""
+    feats = motion.to_smplx85()
+    origin = np.zeros(3, np.float32)
+    origin[list(GROUND_AXES)] = feats[0, TRANSL][list(GROUND_AXES)]
+    feats[:, TRANSL] -= origin
+    return feats, origin
+
+
+def features_to_motion(features: np.ndarray, fps: float, origin: np.ndarray | None = None,
+                       meta: dict | None = None) -> Motion:
+    """(T, 85) features (canonical) -> Motion, with ``origin`` (3,) added back to transl."""
+    feats = np.array(features, dtype=np.float32, copy=True)
+    if origin is not None:
+        feats[:, TRANSL] += np.asarray(origin, np.float32)
+    return Motion.from_smplx85(feats, fps=fps, meta=meta)
+
+
+def resample_features(features: np.ndarray, fps_in: float, fps_out: float) -> np.ndarray:
+    """(T, 85) smplx_85 features at ``fps_in`` -> (T', 85) at ``fps_out`` covering the same time
+    span (T' = round((T - 1) * fps_out / fps_in) + 1). Rotations (global_orient, body_pose)
+    are interpolated along the geodesic between neighbouring frames; other channels linearly."""
+    features = np.asarray(features, np.float32)
+    t_in = features.shape[0]
+    if abs(fps_in - fps_out) < 1e-6 * fps_out or t_in == 1:
+        return features.copy()
+    t_out = int(round((t_in - 1) * fps_out / fps_in)) + 1
+    pos = np.arange(t_out) * (fps_in / fps_out)
+    lo = np.clip(np.floor(pos).astype(np.int64), 0, t_in - 1)
+    hi = np.clip(lo + 1, 0, t_in - 1)
+    w = (pos - lo).astype(np.float32)
+    out = features[lo] * (1 - w)[:, None] + features[hi] * w[:, None]
+    n_rot = 22  # global_orient + 21 body joints, the first 66 channels
+    with torch.no_grad():
+        r0 = axis_angle_to_matrix(torch.from_numpy(features[lo, : n_rot * 3].reshape(-1, n_rot, 3)))
+        r1 = axis_angle_to_matrix(torch.from_numpy(features[hi, : n_rot * 3].reshape(-1, n_rot, 3)))
+        step = matrix_to_axis_angle(r0.transpose(-1, -2) @ r1) * torch.from_numpy(w)[:, None, None]
+        rot = matrix_to_axis_angle(r0 @ axis_angle_to_matrix(step))
+    out[:, : n_rot * 3] = rot.reshape(t_out, -1).numpy()
+    return out.astype(np.float32)
+
+
+@dataclass
+class Normalizer:
+    """Per-channel affine normalisation of (..., 85) features. ``mean``, ``std``: (85,)."""
+
+    mean: np.ndarray
+    std: np.ndarray
+
+    @staticmethod
+    def moments(clips: list[np.ndarray]) -> np.ndarray:
+        """(3, 85) float64: frame count, sum and sum of squares over all frames of ``clips``
+        (each (T, 85)); moments from several processes add up."""
+        out = np.zeros((3, SMPLX85_DIM), np.float64)
+        for c in clips:
+            c = np.asarray(c, np.float64)
+            out += (np.full(c.shape[1], c.shape[0]), c.sum(0), (c * c).sum(0))
+        return out
+
+    @classmethod
+    def from_moments(cls, moments: np.ndarray) -> "Normalizer":
+        n, s, ss = np.asarray(moments, np.float64)
+        if n[0] < 1:
+            raise ValueError("cannot compute normalisation statistics from zero frames")
+        mean = s / n
+        std = np.sqrt(np.maximum(ss / n - mean * mean, 0.0))
+        std = np.where(std < MIN_STD, 1.0, std)
+        return cls(mean.astype(np.float32), std.astype(np.float32))
+
+    @classmethod
+    def fit(cls, clips: list[np.ndarray]) -> "Normalizer":
+        """Statistics over all frames of ``clips`` (each (T, 85)), in float64."""
+        return cls.from_moments(cls.moments(clips))
+
+    @classmethod
+    def identity(cls, dim: int = SMPLX85_DIM) -> "Normalizer":
+        return cls(np.zeros(dim, np.float32), np.ones(dim, np.float32))
+
+    def normalize(self, x):
+        """numpy array or tensor (..., 85) -> same type, normalised."""
+        mean, std = self._like(x)
+        return (x - mean) / std
+
+    def denormalize(self, x):
+        mean, std = self._like(x)
+        return x * std + mean
+
+    def _like(self, x):
+        if isinstance(x, torch.Tensor):
+            return (torch.as_tensor(self.mean, dtype=x.dtype, device=x.device),
+                    torch.as_tensor(self.std, dtype=x.dtype, device=x.device))
+        return self.mean, self.std
+
+    def to_dict(self) -> dict:
+        return {"mean": torch.from_numpy(self.mean.copy()), "std": torch.from_numpy(self.std.copy())}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Normalizer":
+        return cls(np.asarray(d["mean"], np.float32), np.asarray(d["std"], np.float32))

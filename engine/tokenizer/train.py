@@ -1,0 +1,212 @@
+"""Training loop of the FSQ tokenizer: deterministic, resumable, optionally distributed.
+
+``train(settings, data_dirs, out, body_model)``:
+
+1. lists the motion files under ``data_dirs``, holds out ``holdout`` of them for evaluation
+   (``data.split_holdout``), loads the rest at ``fps``;
+2. computes the normalisation statistics of the training frames (summed over processes);
+3. builds ``FSQAE(PRESETS[preset])`` from ``torch.manual_seed(seed)``;
+4. runs ``steps`` AdamW steps on fixed-length crops (``data.CropSampler``: batch k is a
+   function of (seed, k)), learning rate with linear warm-up then cosine decay to a tenth,
+   gradient norm clipped at 1;
+5. every ``eval_every`` steps evaluates Table A2's metrics on the held-out clips, every
+   ``ckpt_every`` steps writes ``<out>.resume.pt`` (weights, optimiser, step) and ``out``
+   (the inference checkpoint, ``checkpoint.py``).
+
+Started again with the same ``out`` and the same settings, it resumes from
+``<out>.resume.pt``; the run is a deterministic function of its settings and data (on the same
+machine and thread count: bit-for-bit, which the tests check), so an interrupted and resumed
+run ends with the weights of an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+
+from motionscope.engine.tokenizer import distributed
+from motionscope.engine.tokenizer.autoencoder import FSQAE, PRESETS
+from motionscope.engine.tokenizer.checkpoint import CheckpointError, atomic_torch_save, save_checkpoint
+from motionscope.engine.tokenizer.data import (Clip, CropSampler, DataError, find_motion_files, load_clips,
+                                               shard_files, split_holdout)
+from motionscope.engine.tokenizer.losses import LOSSES, reconstruction_loss
+from motionscope.engine.tokenizer.metrics import ReconstructionMeter
+from motionscope.engine.tokenizer.representation import Normalizer
+
+DEFAULT_LR = {"paper": 2e-4, "demo": 1e-3, "tiny": 1e-3}
+
+
+@dataclass
+class TrainSettings:
+    """Everything that determines a run (saved in the checkpoint's ``info``)."""
+
+    preset: str = "paper"
+    loss: str = "global"
+    steps: int = 3000
+    batch: int = 32          # global batch: crops per step over all processes
+    crop: int = 64           # frames per crop
+    lr: float | None = None  # None: DEFAULT_LR[preset]
+    weight_decay: float = 0.0
+    seed: int = 0
+    fps: float = 30.0
+    holdout: float = 0.1
+    eval_every: int = 500
+    ckpt_every: int = 250
+    shard_by_rank: bool = False
+
+    def __post_init__(self):
+        if self.preset not in PRESETS:
+            raise ValueError(f"unknown preset {self.preset!r}; choose one of {', '.join(PRESETS)}")
+        if self.loss not in LOSSES:
+            raise ValueError(f"unknown loss {self.loss!r}; choose one of {', '.join(LOSSES)}")
+        for name in ("steps", "batch", "crop", "eval_every", "ckpt_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.lr is None:
+            self.lr = DEFAULT_LR.get(self.preset, 2e-4)
+
+    def resume_key(self) -> dict:
+        """Settings a resumed run must share with the one it continues."""
+        d = asdict(self)
+        for k in ("steps", "eval_every", "ckpt_every"):
+            d.pop(k)
+        return d
+
+
+def lr_at(step: int, total: int, base: float) -> float:
+    warm = max(1, min(200, total // 10))
+    if step < warm:
+        return base * (step + 1) / warm
+    progress = (step - warm) / max(1, total - warm)
+    return base * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(1.0, progress))))
+
+
+@torch.no_grad()
+def evaluate(model: FSQAE, normalizer: Normalizer, clips: list[Clip], body_model) -> dict[str, float]:
+    """Table A2's metrics (``metrics.py``) of ``model`` on whole clips."""
+    was_training = model.training
+    model.eval()
+    meter = ReconstructionMeter(model.codebook_size)
+    device = next(model.parameters()).device
+    for clip in clips:
+        x = torch.from_numpy(normalizer.normalize(clip.features)).to(device)[None]
+        recon, ids = model(x)
+        rec = normalizer.denormalize(recon[0].float().cpu().numpy())
+        meter.add(clip.features, rec, clip.fps, body_model, ids[0].cpu().numpy())
+    model.train(was_training)
+    return meter.result()
+
+
+def _resume_path(out: Path) -> Path:
+    return out.with_name(out.name + ".resume.pt")
+
+
+def train(settings: TrainSettings, data_dirs: list[str], out: str | Path, body_model,
+          device: str = "auto", fresh: bool = False, progress: bool = True,
+          log: Callable[[str], None] | None = None, eval_clips: int = 64) -> dict:
+    """Run (or resume) training; returns ``{"checkpoint_id", "eval", "history"}`` (main process).
+
+    ``body_model``: a ``BodyModel`` (forward kinematics for the loss and metrics).
+    """
+    log = log or (lambda m: print(m, file=sys.stderr, flush=True))
+    out = Path(out)
+    dist = distributed.setup(device)
+    say = log if dist.is_main else (lambda m: None)
+    if settings.batch % dist.world:
+        raise ValueError(f"--batch {settings.batch} must be divisible by the {dist.world} processes")
+
+    files = find_motion_files(data_dirs)
+    train_files, val_files = split_holdout(files, settings.holdout)
+    if settings.shard_by_rank and dist.enabled:
+        train_files = shard_files(train_files, dist.rank, dist.world)
+    if not train_files:
+        raise DataError(f"{', '.join(map(str, data_dirs))}: no training files left after the hold-out")
+    clips = load_clips(train_files, settings.fps)
+    val = load_clips(val_files[:eval_clips], settings.fps) if dist.is_main else []
+    moments = torch.from_numpy(Normalizer.moments([c.features for c in clips]))
+    if settings.shard_by_rank:
+        moments = distributed.all_reduce_sum(moments, dist)
+    normalizer = Normalizer.from_moments(moments.numpy())
+    sampler = CropSampler(clips, settings.crop, settings.batch, settings.seed)
+    say(f"tokenizer: {len(clips)} training clips ({sum(c.num_frames for c in clips)} frames at "
+        f"{settings.fps:g} fps), {len(val)} held out; preset {settings.preset}, loss {settings.loss}, "
+        f"{dist.world} process(es) on {dist.device}")
+
+    torch.manual_seed(settings.seed)
+    model = FSQAE(PRESETS[settings.preset]).to(dist.device)
+    body_model = body_model.to(dist.device)
+    opt = torch.optim.AdamW(model.parameters(), lr=settings.lr, betas=(0.9, 0.99),
+                            weight_decay=settings.weight_decay)
+    start, history, last_eval = 0, [], {}
+    resume = _resume_path(out)
+    if resume.exists() and not fresh:
+        state = torch.load(resume, map_location="cpu", weights_only=True)
+        if state.get("settings") != settings.resume_key():
+            raise CheckpointError(f"{resume}: was written by a run with other settings "
+                                  f"({state.get('settings')}); pass --fresh to start over")
+        model.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        normalizer = Normalizer.from_dict(state["normalizer"])
+        start, history, last_eval = int(state["step"]), list(state["history"]), dict(state.get("eval", {}))
+        say(f"tokenizer: resuming {resume} at step {start}")
+    net = distributed.wrap(model, dist)
+
+    def info() -> dict:
+        return {"settings": asdict(settings), "data": [str(d) for d in data_dirs], "step": step_done,
+                "processes": dist.world, "history": history, "eval": last_eval,
+                "train_clips": len(clips), "heldout_clips": [c.source for c in val]}
+
+    def save() -> None:
+        if not dist.is_main:
+            return
+        atomic_torch_save({"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step_done,
+                           "settings": settings.resume_key(), "history": history, "eval": last_eval,
+                           "normalizer": normalizer.to_dict()}, resume)
+        save_checkpoint(out, model, normalizer, settings.fps, settings.preset, info())
+
+    bar = None
+    if progress and dist.is_main and start < settings.steps:
+        from tqdm import tqdm
+        bar = tqdm(total=settings.steps, initial=start, desc="train", file=sys.stderr, dynamic_ncols=True)
+    step_done = start
+    model.train()
+    for step in range(start, settings.steps):
+        for group in opt.param_groups:
+            group["lr"] = lr_at(step, settings.steps, settings.lr)
+        target = sampler.batch_at(step, dist.rank, dist.world).to(dist.device)
+        recon, _ = net(torch.as_tensor(normalizer.normalize(target)))
+        terms = reconstruction_loss(normalizer.denormalize(recon), target, body_model, settings.loss)
+        opt.zero_grad(set_to_none=True)
+        terms["loss"].backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+        opt.step()
+        loss = float(distributed.all_reduce_mean(terms["loss"].detach(), dist))
+        history.append(loss)
+        step_done = step + 1
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(loss=f"{loss:.4f}")
+        if dist.is_main and val and (step_done % settings.eval_every == 0 or step_done == settings.steps):
+            last_eval = evaluate(model, normalizer, val, body_model)
+            say(f"eval @ {step_done}: " + ", ".join(f"{k} {v:.3g}" for k, v in last_eval.items()))
+        if step_done % settings.ckpt_every == 0 or step_done == settings.steps:
+            save()
+    if bar is not None:
+        bar.close()
+    if start >= settings.steps:
+        say(f"tokenizer: {resume} already holds all {settings.steps} steps; rewriting {out}")
+        step_done = start
+        save()
+    distributed.barrier(dist)
+    result = {"checkpoint_id": None, "eval": last_eval, "history": history}
+    if dist.is_main:
+        from motionscope.engine.tokenizer.checkpoint import weights_id
+        result["checkpoint_id"] = weights_id(model.config, model.state_dict())
+    distributed.teardown(dist)
+    return result

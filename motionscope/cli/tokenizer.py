@@ -1,0 +1,234 @@
+"""``motionscope tokenizer``: train, evaluate and use the FSQ motion tokenizer.
+
+    motionscope tokenizer train --data DIR... --out CKPT [--preset paper|demo] [--loss global|local|local+global]
+                                [--steps N] [--batch B] [--crop F] [--seed S] [--device auto|cpu|cuda]
+    motionscope tokenizer eval [CKPT] --data DIR... [--split all|heldout] [--json]
+    motionscope tokenizer encode MOTION --out TOKENS [--checkpoint CKPT]
+    motionscope tokenizer decode TOKENS --out MOTION [--checkpoint CKPT]
+
+``eval``, ``encode`` and ``decode`` use the demo checkpoint shipped in the package
+(``motionscope/data/tokenizer_demo.pt``) when none is named. Multi-process training:
+``torchrun --nproc_per_node N -m motionscope tokenizer train ...`` (``engine/tokenizer/distributed.py``).
+Metric definitions: ``engine/tokenizer/metrics.py``; token file format: ``engine/tokenizer/codec.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from motionscope.cli.common import UserError, log, print_json
+
+DEMO_CHECKPOINT = Path(__file__).resolve().parent.parent / "data" / "tokenizer_demo.pt"
+
+#: How the shipped demo checkpoint was made (``train --preset demo`` defaults to these).
+DEMO_RECIPE = "motionscope procedural --out DIR && motionscope tokenizer train --data DIR --out CKPT --preset demo"
+
+
+def _body(args):
+    from motionscope.defaults import load_body_model
+    from motionscope.engine.body_model import BodyModelError
+
+    try:
+        return load_body_model(args.body_model)
+    except BodyModelError as err:
+        raise UserError(str(err)) from None
+
+
+def _checkpoint(path):
+    from motionscope.engine.tokenizer.checkpoint import CheckpointError, load_checkpoint
+
+    path = path or DEMO_CHECKPOINT
+    try:
+        return load_checkpoint(path)
+    except CheckpointError as err:
+        hint = " (the shipped demo checkpoint is missing: reinstall motionscope)" if Path(path) == DEMO_CHECKPOINT else ""
+        raise UserError(f"{err}{hint}") from None
+
+
+def _threads(args) -> None:
+    if getattr(args, "threads", None):
+        import torch
+        torch.set_num_threads(args.threads)
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("tokenizer", help="train, evaluate and use the FSQ motion tokenizer",
+                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="tokenizer_command", metavar="ACTION")
+    parser.set_defaults(func=lambda a: (parser.print_help(sys.stderr), 2)[1])
+
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--body-model", default=None, metavar="NPZ",
+                        help="SMPL-X .npz for forward kinematics (default: the procedural default body)")
+    common.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
+
+    t = sub.add_parser("train", parents=[common], help="train a tokenizer on folders of SMPL-X parameter files",
+                       description="Train (or resume) an FSQ tokenizer. Resumes from OUT.resume.pt when it "
+                                   "exists and was written with the same settings.")
+    t.add_argument("--data", nargs="+", required=True, metavar="DIR",
+                   help="folders (searched recursively, shard sub-folders allowed) of .npz parameter files "
+                        "from `motionscope procedural` or `motionscope fit`")
+    t.add_argument("--out", required=True, metavar="CKPT", help="checkpoint to write (.pt)")
+    t.add_argument("--preset", choices=("paper", "demo", "tiny"), default="paper",
+                   help="architecture widths: paper (256/512/1024, 21.6 M parameters; default), "
+                        "demo (64/128/256, 1.37 M; the shipped checkpoint), tiny (tests)")
+    t.add_argument("--loss", choices=("global", "local", "local+global"), default="global",
+                   help="training loss (Table A2; default global)")
+    t.add_argument("--steps", type=int, default=3000, help="optimiser steps (default 3000)")
+    t.add_argument("--batch", type=int, default=32, help="global batch in crops (default 32)")
+    t.add_argument("--crop", type=int, default=64, help="frames per training crop (default 64)")
+    t.add_argument("--lr", type=float, default=None, help="peak learning rate (default: 2e-4 paper, 1e-3 demo)")
+    t.add_argument("--seed", type=int, default=0, help="seed: initialisation and batches (default 0)")
+    t.add_argument("--fps", type=float, default=30.0, help="token rate; clips are resampled to it (default 30)")
+    t.add_argument("--holdout", type=float, default=0.1, help="fraction of files held out for evaluation (default 0.1)")
+    t.add_argument("--eval-every", type=int, default=500, help="evaluate every N steps (default 500)")
+    t.add_argument("--ckpt-every", type=int, default=250, help="write the checkpoint every N steps (default 250)")
+    t.add_argument("--device", default="auto", help="auto (cuda if available), cpu, cuda (default auto)")
+    t.add_argument("--shard-by-rank", action="store_true",
+                   help="with torchrun: each process reads only its share of the shard sub-folders")
+    t.add_argument("--fresh", action="store_true", help="ignore OUT.resume.pt and start over")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.add_argument("--json", action="store_true", help="print the result as JSON")
+    t.set_defaults(func=run_train)
+
+    e = sub.add_parser("eval", parents=[common], help="Table A2's metrics of a checkpoint on motion files",
+                       description="Reconstruct every clip (encode, decode) and print local/global rotation "
+                                   "and position errors, velocity error, codebook usage and perplexity "
+                                   "(definitions: motionscope.engine.tokenizer.metrics).")
+    e.add_argument("checkpoint", nargs="?", default=None, metavar="CKPT", help="checkpoint (default: the shipped demo)")
+    e.add_argument("--data", nargs="+", required=True, metavar="DIR", help="folders or files of parameter .npz")
+    e.add_argument("--split", choices=("all", "heldout"), default="all",
+                   help="all files, or only those the training hold-out rule keeps aside (default all)")
+    e.add_argument("--holdout", type=float, default=0.1, help="hold-out fraction for --split heldout (default 0.1)")
+    e.add_argument("--json", action="store_true", help="print one JSON object")
+    e.set_defaults(func=run_eval)
+
+    en = sub.add_parser("encode", help="motion file -> token file",
+                        description="Encode a parameter-form motion into one token per frame (at the "
+                                    "checkpoint's fps). Token file format: motionscope.engine.tokenizer.codec.")
+    en.add_argument("motion", metavar="MOTION", help="motion .npz with SMPL-X parameters")
+    en.add_argument("--out", required=True, metavar="TOKENS", help="token file to write (.npz)")
+    en.add_argument("--checkpoint", default=None, metavar="CKPT", help="checkpoint (default: the shipped demo)")
+    en.add_argument("--json", action="store_true", help="print a JSON summary")
+    en.set_defaults(func=run_encode)
+
+    de = sub.add_parser("decode", help="token file -> motion file")
+    de.add_argument("tokens", metavar="TOKENS", help="token file from `tokenizer encode`")
+    de.add_argument("--out", required=True, metavar="MOTION", help="parameter .npz to write")
+    de.add_argument("--checkpoint", default=None, metavar="CKPT", help="checkpoint (default: the shipped demo)")
+    de.add_argument("--json", action="store_true", help="print a JSON summary")
+    de.set_defaults(func=run_decode)
+
+
+def run_train(args) -> int:
+    from motionscope.engine.tokenizer.checkpoint import CheckpointError
+    from motionscope.engine.tokenizer.data import DataError
+    from motionscope.engine.tokenizer.train import TrainSettings, train
+
+    _threads(args)
+    try:
+        settings = TrainSettings(preset=args.preset, loss=args.loss, steps=args.steps, batch=args.batch,
+                                 crop=args.crop, lr=args.lr, seed=args.seed, fps=args.fps, holdout=args.holdout,
+                                 eval_every=args.eval_every, ckpt_every=args.ckpt_every,
+                                 shard_by_rank=args.shard_by_rank)
+    except ValueError as err:
+        raise UserError(f"tokenizer train: {err}") from None
+    body = _body(args)
+    try:
+        result = train(settings, args.data, args.out, body, device=args.device, fresh=args.fresh,
+                       progress=not args.no_progress, log=log)
+    except (DataError, CheckpointError) as err:
+        raise UserError(str(err)) from None
+    except ValueError as err:
+        raise UserError(f"tokenizer train: {err}") from None
+    if result["checkpoint_id"] is None:  # not the main process
+        return 0
+    summary = {"checkpoint": str(args.out), "checkpoint_id": result["checkpoint_id"], "steps": settings.steps,
+               "final_loss": result["history"][-1] if result["history"] else None, "eval": result["eval"]}
+    if args.json:
+        print_json(summary)
+    else:
+        print(f"{args.out}: id {result['checkpoint_id']}, {settings.steps} steps, final loss {summary['final_loss']}")
+        for k, v in (result["eval"] or {}).items():
+            print(f"  {k}: {v:.4g}")
+    return 0
+
+
+def run_eval(args) -> int:
+    from motionscope.engine.tokenizer.data import DataError, find_motion_files, load_clips, split_holdout
+    from motionscope.engine.tokenizer.train import evaluate
+
+    _threads(args)
+    ckpt = _checkpoint(args.checkpoint)
+    try:
+        files = find_motion_files(args.data)
+        if args.split == "heldout":
+            files = split_holdout(files, args.holdout)[1]
+            if not files:
+                raise DataError(f"{', '.join(args.data)}: the hold-out rule keeps no file aside")
+        clips = load_clips(files, ckpt.fps)
+    except DataError as err:
+        raise UserError(str(err)) from None
+    body = _body(args)
+    result = evaluate(ckpt.model, ckpt.normalizer, clips, body)
+    result.update(checkpoint=str(ckpt.path), checkpoint_id=ckpt.id, clips=len(clips))
+    if args.json:
+        print_json(result)
+        return 0
+    rows = [("local rotation error", "local_rot_deg", "deg"), ("local position error", "local_pos_cm", "cm"),
+            ("global rotation error", "global_rot_deg", "deg"), ("global position error", "global_pos_cm", "cm"),
+            ("velocity error", "vel_cm_s", "cm/s"), ("codebook usage", "codebook_usage", "fraction"),
+            ("perplexity", "perplexity", "codes")]
+    print(f"{ckpt.path} (id {ckpt.id}) on {len(clips)} clips, {result['frames']} frames at {ckpt.fps:g} fps")
+    for label, key, unit in rows:
+        print(f"  {label:24s} {result[key]:10.4g} {unit}")
+    print(f"  {'codes used':24s} {result['codes_used']:10d} of {ckpt.model.codebook_size}")
+    return 0
+
+
+def run_encode(args) -> int:
+    from motionscope.engine.io import load_motion
+    from motionscope.engine.motion import MotionError
+    from motionscope.engine.tokenizer.codec import MotionTokenizer, save_tokens
+    from motionscope.engine.tokenizer.data import DataError
+
+    ckpt = _checkpoint(args.checkpoint)
+    try:
+        motion = load_motion(args.motion)
+        tokens = MotionTokenizer(ckpt).encode(motion, source=str(args.motion))
+    except (MotionError, DataError) as err:
+        raise UserError(str(err)) from None
+    try:
+        save_tokens(args.out, tokens)
+    except OSError as err:
+        raise UserError(f"{args.out}: cannot write ({err.strerror or err})") from None
+    summary = {"tokens": str(args.out), "frames": tokens.num_frames, "fps": tokens.fps,
+               "checkpoint_id": tokens.checkpoint_id, "distinct_ids": int(len(set(tokens.ids.tolist())))}
+    print_json(summary) if args.json else print(
+        f"{args.out}: {tokens.num_frames} tokens at {tokens.fps:g} fps, {summary['distinct_ids']} distinct, "
+        f"checkpoint {tokens.checkpoint_id}")
+    return 0
+
+
+def run_decode(args) -> int:
+    from motionscope.engine.io import save_motion
+    from motionscope.engine.motion import MotionError
+    from motionscope.engine.tokenizer.codec import MotionTokenizer, TokenFileError, load_tokens
+
+    try:
+        tokens = load_tokens(args.tokens)
+    except TokenFileError as err:
+        raise UserError(str(err)) from None
+    ckpt = _checkpoint(args.checkpoint)
+    if tokens.checkpoint_id != ckpt.id:
+        log(f"warning: {args.tokens}: written by checkpoint {tokens.checkpoint_id}, decoding with {ckpt.id}")
+    try:
+        motion = MotionTokenizer(ckpt).decode(tokens)
+        save_motion(motion, args.out)
+    except (MotionError, TokenFileError) as err:
+        raise UserError(str(err)) from None
+    summary = {"motion": str(args.out), "frames": motion.num_frames, "fps": motion.fps, "checkpoint_id": ckpt.id}
+    print_json(summary) if args.json else print(f"{args.out}: {motion.num_frames} frames at {motion.fps:g} fps")
+    return 0
