@@ -180,7 +180,10 @@ class ImguiRenderer:
         buffer.write((ctypes.c_ubyte * size).from_address(address))
 
     def shutdown(self) -> None:
-        """Release the GL objects; mark imgui's textures destroyed so a new renderer can rebuild them."""
+        """Release the GL objects; mark imgui's textures destroyed so a new renderer can rebuild
+        them. Safe to call twice."""
+        if self._vao is None:
+            return
         if imgui.get_current_context() is not None:
             for tex in imgui.get_platform_io().textures:
                 if tex.tex_id in self._owned:
@@ -193,4 +196,5 @@ class ImguiRenderer:
         self._vao.release()
         self._vbo.release()
         self._ibo.release()
+        self._vao = self._vbo = self._ibo = None
         # The program belongs to the context's shared program cache (viewer.programs).

@@ -77,8 +77,9 @@ def draw(state: AppState) -> list[A.Action]:
     imgui.same_line(0, 18)
     imgui.text_disabled("Frame")
     imgui.same_line()
-    imgui.set_next_item_width(90)
-    changed, frame = imgui.input_int("##frame", pb.frame, 1, 10, imgui.InputTextFlags_.enter_returns_true)
+    imgui.set_next_item_width(imgui.calc_text_size("000000").x + 2 * imgui.get_style().frame_padding.x)
+    # No +/- buttons: the transport buttons step; this box is for typing a frame number.
+    changed, frame = imgui.input_int("##frame", pb.frame, 0, 0, imgui.InputTextFlags_.enter_returns_true)
     mark("timeline.frame_input")
     if changed:
         out.append(A.SeekFrame(min(max(frame, 0), last)))

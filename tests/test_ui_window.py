@@ -1,0 +1,97 @@
+"""Real-window smoke test: under Xvfb the glfw app opens, draws frames, captures, closes cleanly.
+
+Xvfb (Debian package ``xvfb``, installed by scripts/setup.sh) is started here on a free display
+number; the app runs in a subprocess through the real command line, so a crash in the window
+system cannot take pytest down with it.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+from ui_helpers import walking_joints
+
+from motionscope.engine.io import save_motion
+
+pytestmark = pytest.mark.skipif(shutil.which("Xvfb") is None,
+                                reason="Xvfb not installed (scripts/setup.sh installs Debian's xvfb)")
+
+
+def _free_display() -> int:
+    for number in range(90, 200):
+        if not Path(f"/tmp/.X11-unix/X{number}").exists() and not Path(f"/tmp/.X{number}-lock").exists():
+            return number
+    raise RuntimeError("no free X display number in 90..199")
+
+
+@pytest.fixture(scope="module")
+def xvfb():
+    number = _free_display()
+    proc = subprocess.Popen(["Xvfb", f":{number}", "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    socket = Path(f"/tmp/.X11-unix/X{number}")
+    deadline = time.monotonic() + 20
+    while not socket.exists():
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail(f"Xvfb :{number} did not start: {proc.stderr.read().decode(errors='replace')}")
+        time.sleep(0.05)
+    yield f":{number}"
+    proc.terminate()
+    proc.wait(timeout=10)
+
+
+def test_window_opens_draws_captures_and_closes(xvfb, tmp_path):
+    clip = tmp_path / "walk.npz"
+    save_motion(walking_joints(frames=60), clip)
+    shot = tmp_path / "window.png"
+    env = dict(os.environ, DISPLAY=xvfb, MOTIONSCOPE_CONFIG_DIR=str(tmp_path / "config"))
+    env.pop("WAYLAND_DISPLAY", None)
+    result = subprocess.run(
+        [sys.executable, "-m", "motionscope", "view", str(clip), "--size", "800x500", "--play",
+         "--frames", "20", "--screenshot", str(shot)],
+        env=env, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert "Traceback" not in result.stderr
+    image = iio.imread(shot)
+    assert image.shape[:2] == (500, 800)
+    # A real frame: dark chrome, the lighter ground in the viewport, the skeleton in colour.
+    assert image[5:20].mean() < 60  # menu bar
+    assert image.std() > 20
+    blue = (image[..., 2].astype(int) - image[..., 0] > 60) & (image[..., 2] > 150)
+    assert blue.sum() > 100, "no skeleton pixels (the first motion is drawn in blue)"
+    # Closed cleanly and persisted nothing unexpected: recent files went to the test's config dir.
+    assert (tmp_path / "config" / "recent.json").is_file()
+
+
+def test_no_display_is_a_clear_error(tmp_path):
+    clip = tmp_path / "walk.npz"
+    save_motion(walking_joints(frames=10), clip)
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    result = subprocess.run([sys.executable, "-m", "motionscope", "view", str(clip)],
+                            env=env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert "no display" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_headless_screenshot_needs_no_display(tmp_path):
+    clip = tmp_path / "walk.npz"
+    save_motion(walking_joints(frames=10), clip)
+    shot = tmp_path / "headless.png"
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env["MOTIONSCOPE_CONFIG_DIR"] = str(tmp_path / "config")
+    result = subprocess.run([sys.executable, "-m", "motionscope", "view", str(clip), "--headless",
+                             "--size", "640x400", "--frames", "3", "--screenshot", str(shot)],
+                            env=env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    image = iio.imread(shot)
+    assert image.shape[:2] == (400, 640) and image.std() > 20
+    assert not (tmp_path / "config").exists()  # headless runs do not touch user settings
