@@ -32,6 +32,9 @@ from motionscope.engine.io.errors import MotionFormatError
 #: CMU BVH length unit in metres (the CMU skeleton's unit is 1/0.45 inch).
 CMU_SCALE = 0.056444
 
+#: Joint positions beyond this distance from the origin (metres) are refused as corrupt.
+MAX_REACH_M = 1e7
+
 _ROTATION_CHANNELS = {"Xrotation": 0, "Yrotation": 1, "Zrotation": 2}
 _POSITION_CHANNELS = {"Xposition": 0, "Yposition": 1, "Zposition": 2}
 _ALL_CHANNELS = set(_ROTATION_CHANNELS) | set(_POSITION_CHANNELS)
@@ -345,4 +348,8 @@ def world_positions(bvh: BVHData, scale: float = CMU_SCALE, path: str = "bvh",
         positions = positions * scale
     if not np.all(np.isfinite(positions)):
         raise MotionFormatError(path, "BVH values too large: joint positions overflow")
+    reach = float(np.abs(positions).max(initial=0.0))
+    if reach > MAX_REACH_M:  # also keeps the float32 Motion arrays finite
+        raise MotionFormatError(path, f"BVH values too large: a joint lies {reach:.3g} m from the "
+                                f"origin (scale {scale})")
     return positions, world_r

@@ -21,6 +21,9 @@ from motionscope.engine.rotations import axis_angle_to_matrix, matrix_to_axis_an
 from motionscope.engine.skeleton import (BODY_JOINTS_22, FIT_JOINTS_28, NUM_JOINTS,
                                          SMPLX_NEUTRAL_PELVIS_SHIFT)
 
+#: Largest magnitude accepted in a motion array (metres or radians); beyond it a file is corrupt.
+MAX_ABS_VALUE = 1e6
+
 #: Keys that carry the frame rate, in the order they are looked up.
 FPS_KEYS = ("fps", "mocap_framerate", "mocap_frame_rate")
 
@@ -83,7 +86,17 @@ def _numeric(path: str, key: str, value: np.ndarray) -> np.ndarray:
     arr = arr.astype(np.float64)
     if not np.all(np.isfinite(arr)):
         raise MotionFormatError(path, f"'{key}' contains NaN or inf")
+    _check_magnitude(path, key, arr)
     return arr
+
+
+def _check_magnitude(path: str, key: str, arr: np.ndarray) -> None:
+    """Refuse absurd magnitudes (they would also overflow the float32 Motion arrays)."""
+    with np.errstate(invalid="ignore"):
+        big = np.nanmax(np.abs(arr), initial=0.0)
+    if big > MAX_ABS_VALUE:
+        raise MotionFormatError(path, f"'{key}' holds a value of {big:.3g}; motion values must stay "
+                                f"below {MAX_ABS_VALUE:.0e} in magnitude")
 
 
 def _frames_by_width(path: str, key: str, value: np.ndarray, width: int) -> np.ndarray:
@@ -227,6 +240,7 @@ def _joint_array(path: str, value: np.ndarray, key: str = "joints") -> np.ndarra
         raise MotionFormatError(path, f"'{key}' contains inf")
     if np.all(np.isnan(arr)):
         raise MotionFormatError(path, f"'{key}' is all NaN")
+    _check_magnitude(path, key, arr)
     return arr
 
 

@@ -15,10 +15,8 @@ Outputs are written atomically (a temporary file in the same folder, then rename
 from __future__ import annotations
 
 import argparse
-import dataclasses
 
-from motionscope.cli import common
-from motionscope.cli.common import UserError, log, print_json
+from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args, log, print_json
 from motionscope.cli.info import add_input_arguments, read_input
 from motionscope.engine.io import write_joints_npz, write_params_npz, write_smplx85_npz
 from motionscope.engine.motion import MotionError
@@ -26,19 +24,10 @@ from motionscope.engine.motion import MotionError
 TARGETS = ("joints", "params", "smplx85")
 
 
-def _body_model(path):
-    """The body model the user named, or the default body (``motionscope.defaults``)."""
-    from motionscope.defaults import load_body_model
-
-    try:
-        return load_body_model(path)
-    except (ValueError, OSError) as err:  # BodyModelError is a ValueError and names the file
-        raise UserError(str(err)) from None
-
-
 def run(args: argparse.Namespace) -> int:
-    body_model_path = getattr(args, "body_model", None)
-    body_model = _body_model(body_model_path) if body_model_path else None
+    # A named body model is loaded up front (AMASS files use its pelvis); the default body
+    # only when joints must be computed from parameters.
+    body_model = body_model_from_args(args) if args.body_model else None
     motion = read_input(args, body_model)
     src = args.file
     if not motion.has_params and args.to != "joints":
@@ -48,14 +37,12 @@ def run(args: argparse.Namespace) -> int:
         if args.to == "joints":
             if motion.has_params:
                 if body_model is None:
-                    body_model = _body_model(None)
+                    body_model = body_model_from_args(args)
                     if motion.meta.get("format") == "amass":  # its Z-up rotation uses this body's pelvis
                         motion = read_input(args, body_model)
                 log(f"{src}: computing 55 joints for {motion.num_frames} frames with body model "
                     f"{getattr(body_model, 'source', '<body model>')}")
-                joints = motion.compute_joints(body_model)
-                out_motion = dataclasses.replace(motion, joints=joints, joint_ids=tuple(range(55)),
-                                                 meta=dict(motion.meta))
+                out_motion = motion.with_joints(body_model)
             else:
                 out_motion = motion
             write_joints_npz(out_motion, args.out)
@@ -82,12 +69,7 @@ def register(subparsers) -> None:
     add_input_arguments(parser)
     parser.add_argument("--to", required=True, choices=TARGETS, help="what to write")
     parser.add_argument("--out", required=True, metavar="OUT.npz", help="output file (.npz)")
-    add_body_model = getattr(common, "add_body_model_argument", None)
-    if add_body_model is not None:
-        add_body_model(parser)
-    else:
-        parser.add_argument("--body-model", metavar="PATH", default=None,
-                            help="SMPL-X model file (.npz, official format); default: the generated default body")
+    add_body_model_argument(parser)
     parser.add_argument("--json", action="store_true", help="print the result as one JSON object")
     parser.set_defaults(func=run)
 
