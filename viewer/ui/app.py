@@ -205,7 +205,16 @@ class App:
             self.frame_body(index)
 
     def frame_body(self, viewport: int | None = None) -> None:
-        for index in self.camera_targets(viewport):
+        """Frame the bodies; linked cameras frame everything shown, so both views match."""
+        targets = self.camera_targets(viewport)
+        if len(targets) > 1:
+            passes = [self._scene_passes(i)[0] for i in targets]
+            both = Scene(nodes=[n for scene, _ in passes for n in scene.nodes],
+                         ground_height=min(scene.ground_height for scene, _ in passes))
+            self.viewports.frame(targets[0], both, passes[0][1])
+            self.viewports.copy_to_all(targets[0])
+            return
+        for index in targets:
             scene, frame = self._scene_passes(index)[0]
             self.viewports.frame(index, scene, frame)
 
@@ -331,10 +340,14 @@ class App:
                 self._build_default_layout()
         imgui.dock_space_over_viewport(DOCKSPACE_ID, imgui.get_main_viewport(), flags)
         self.viewports.layout(self._central_rect(), self.state.num_viewports)
-        for index in sorted(self._frame_pending):
-            if index < self.state.num_viewports:
-                self.frame_body(index)
-        self._frame_pending.clear()
+        if self._frame_pending and self.frame_count > 0:  # frame 0 has no dock layout yet
+            if self.state.link_cameras and self.state.num_viewports > 1:
+                self.frame_body(None)
+            else:
+                for index in sorted(self._frame_pending):
+                    if index < self.state.num_viewports:
+                        self.frame_body(index)
+            self._frame_pending.clear()
 
     def _build_default_layout(self) -> None:
         """Scene (and other "right" panels) on the right, timeline along the bottom."""

@@ -99,8 +99,9 @@ class AppState:
     items: list[SceneItem] = field(default_factory=list)
     playback: Playback = field(default_factory=Playback)
     layout: str = "single"
-    #: When True, camera moves in one viewport are applied to all of them.
-    link_cameras: bool = False
+    #: When True, camera moves in one viewport are applied to all of them (side by side,
+    #: the default: comparing two motions needs the same viewpoint on both).
+    link_cameras: bool = True
     #: The viewport keyboard camera commands apply to (the last one hovered).
     active_viewport: int = 0
     #: Messages for the user: (text, is_error); the newest error is shown in a popup.

@@ -18,7 +18,8 @@ from motionscope.viewer.ui.shortcuts import label
 from motionscope.viewer.ui.state import SPEED_RANGE, AppState
 
 SCRUB_HEIGHT = 34.0
-_SEGMENT_COLOURS = (0x5A3C8AD6, 0x5A2C9BE0, 0x5A5FC76A, 0x5AE6905A, 0x5A9F7AE8)  # ABGR, translucent
+#: Segment bands (ImU32 is 0xAABBGGRR): blue, green, purple, orange, teal, translucent.
+_SEGMENT_COLOURS = (0x66D68542, 0x666AC75F, 0x66E678A0, 0x665A90E6, 0x66BEBE46)
 
 
 def _icon_button(icon: str, tooltip: str, name: str, width: float = 0.0, active: bool = False) -> bool:
@@ -143,6 +144,7 @@ def _scrub_bar(state: AppState) -> int | None:
             continue
         sx0, sx1 = x0 + width * start / last, x0 + width * min(end, last) / last
         draw_list.add_rect_filled((sx0, track_top), (sx1, track_bottom), _SEGMENT_COLOURS[i % len(_SEGMENT_COLOURS)], 2.0)
+        draw_list.add_line((sx0, track_top), (sx0, track_bottom), col(imgui.Col_.window_bg), 2.0)
         draw_list.push_clip_rect((sx0, track_top), (sx1, track_bottom), True)
         draw_list.add_text((sx0 + 4.0, track_top + 2.0), col(imgui.Col_.text), text)
         draw_list.pop_clip_rect()

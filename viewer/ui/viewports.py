@@ -61,8 +61,9 @@ class Viewports:
 
     # ------------------------------------------------------------------ cameras
     def frame(self, index: int, scene: Scene, frame: int) -> None:
-        """Aim camera ``index`` at the scene: the body at ``frame`` for follow/close views,
-        the whole clip when it stays within a few metres."""
+        """Aim camera ``index`` at the scene, ground included: for the follow camera the body's
+        extent around its root at ``frame``; otherwise the whole clip when it stays within a
+        few metres, else the body at ``frame``."""
         cam = self.cameras[index]
         if not scene.nodes:
             cam.frame(np.array([-0.5, 0.0, -0.5]), np.array([0.5, 1.8, 0.5]), self.aspect(index))
@@ -71,13 +72,15 @@ class Viewports:
             lo, hi = scene.body_size()
             root = scene.root(frame)
             offset = np.array([root[0], 0.0, root[2]]) if root is not None else np.zeros(3)
-            cam.frame(lo + offset, hi + offset, self.aspect(index))
+            lo, hi = lo + offset, hi + offset
         else:
             lo, hi = scene.bounds()
-            travel = float(np.hypot(hi[0] - lo[0], hi[2] - lo[2]))
-            if travel > FOLLOW_TRAVEL + 1.0:
+            if float(np.hypot(hi[0] - lo[0], hi[2] - lo[2])) > FOLLOW_TRAVEL + 1.0:
                 lo, hi = scene.bounds(frame)
-            cam.frame(lo, hi, self.aspect(index))
+        lo, hi = np.array(lo, np.float64), np.array(hi, np.float64)
+        lo[1] = min(lo[1], scene.ground_height)
+        # Bounds come from joints: leave room for the flesh around them (most above the head joint).
+        cam.frame(lo - (0.08, 0.04, 0.08), hi + (0.08, 0.18, 0.08), self.aspect(index))
 
     def initial_preset(self, scene: Scene) -> str:
         """``follow`` for clips that travel far (a walk), else the three-quarter view."""
