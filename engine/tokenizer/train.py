@@ -109,10 +109,13 @@ def _resume_path(out: Path) -> Path:
 
 def train(settings: TrainSettings, data_dirs: list[str], out: str | Path, body_model,
           device: str = "auto", fresh: bool = False, progress: bool = True,
-          log: Callable[[str], None] | None = None, eval_clips: int = 64) -> dict:
+          log: Callable[[str], None] | None = None, eval_clips: int = 64,
+          stop_after: int | None = None) -> dict:
     """Run (or resume) training; returns ``{"checkpoint_id", "eval", "history"}`` (main process).
 
     ``body_model``: a ``BodyModel`` (forward kinematics for the loss and metrics).
+    ``stop_after``: stop once this many steps are done, as an interrupted run would (the
+    state is saved first); the settings, hence the schedule, stay those of the full run.
     """
     log = log or (lambda m: print(m, file=sys.stderr, flush=True))
     out = Path(out)
@@ -195,8 +198,11 @@ def train(settings: TrainSettings, data_dirs: list[str], out: str | Path, body_m
         if dist.is_main and val and (step_done % settings.eval_every == 0 or step_done == settings.steps):
             last_eval = evaluate(model, normalizer, val, body_model)
             say(f"eval @ {step_done}: " + ", ".join(f"{k} {v:.3g}" for k, v in last_eval.items()))
-        if step_done % settings.ckpt_every == 0 or step_done == settings.steps:
+        interrupted = stop_after is not None and step_done >= stop_after
+        if step_done % settings.ckpt_every == 0 or step_done == settings.steps or interrupted:
             save()
+        if interrupted:
+            break
     if bar is not None:
         bar.close()
     if start >= settings.steps:

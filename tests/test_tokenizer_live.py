@@ -1,0 +1,75 @@
+"""Live decoding: an edit recomputes only the frames it can reach, equals a full decode that
+uses the frozen GroupNorm statistics, and stays close to a true full decode."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from motionscope.engine.tokenizer.autoencoder import FSQAE, PRESETS
+from motionscope.engine.tokenizer.blocks import SequenceGroupNorm
+from motionscope.engine.tokenizer.checkpoint import TokenizerCheckpoint
+from motionscope.engine.tokenizer.codec import MotionTokenizer, TokenSequence
+from motionscope.engine.tokenizer.live import LiveDecoder
+from motionscope.engine.tokenizer.representation import Normalizer
+
+
+@pytest.fixture()
+def tokenizer():
+    torch.manual_seed(0)
+    model = FSQAE(PRESETS["tiny"]).eval()
+    ckpt = TokenizerCheckpoint(model, Normalizer.identity(), 30.0, "tiny", "test")
+    return MotionTokenizer(ckpt)
+
+
+def _tokens(n, seed=0):
+    ids = np.random.default_rng(seed).integers(0, 15360, n)
+    return TokenSequence(ids, 30.0, "test", (8, 8, 8, 6, 5), np.zeros(3, np.float32))
+
+
+def test_edit_is_exact_for_frozen_statistics_and_local(tokenizer):
+    tokens = _tokens(200)
+    live = LiveDecoder(tokenizer, tokens)
+    before = live.features.copy()
+    np.testing.assert_allclose(before, tokenizer.decode_features(tokens.ids), atol=1e-5)
+    stats = [tuple(s) for s in live.stats]
+    new = np.array([5, 15000, 77])
+    feats, (lo, hi) = live.edit(100, new)
+    r = tokenizer.model.decoder_receptive_radius
+    assert (lo, hi) == (100 - r, 103 + r) and live.stale
+    assert np.array_equal(feats[:lo], before[:lo]) and np.array_equal(feats[hi:], before[hi:])
+    # reference: the whole edited sequence decoded with the *old* statistics
+    ids = tokens.ids.copy()
+    ids[100:103] = new
+    norms = [m for m in tokenizer.model.decoder.modules() if isinstance(m, SequenceGroupNorm)]
+    for n, s in zip(norms, stats):
+        n.frozen = s
+    with torch.no_grad():
+        ref = tokenizer.model.decode_ids(torch.as_tensor(ids)[None])[0].numpy()
+    for n in norms:
+        n.frozen = None
+    np.testing.assert_allclose(feats, ref, atol=1e-5)
+    assert np.abs(feats[lo:hi] - before[lo:hi]).max() > 1e-3  # the edit did change them
+    # against a true full decode the only difference is the statistics' drift: small
+    true_full = tokenizer.decode_features(ids)
+    assert live.deviation() == pytest.approx(np.abs(true_full - feats).max())
+    assert live.deviation() < 0.1 * np.abs(true_full - before).max()
+    live.refresh()
+    assert not live.stale and live.deviation() < 1e-5
+
+
+def test_edits_at_the_ends_and_wide_edits(tokenizer):
+    tokens = _tokens(80, seed=1)
+    live = LiveDecoder(tokenizer, tokens, full_fraction=0.5)
+    feats, (lo, hi) = live.edit(0, [1, 2])
+    assert lo == 0 and hi == 2 + tokenizer.model.decoder_receptive_radius
+    feats, (lo, hi) = live.edit(79, [3])
+    assert hi == 80
+    feats, window = live.edit(10, np.arange(50))
+    assert window == (0, 80) and not live.stale  # wide edit: full decode
+    assert live.motion().num_frames == 80
+    with pytest.raises(ValueError, match="outside"):
+        live.edit(79, [1, 2])
+    with pytest.raises(ValueError, match=r"\[0, 15360\)"):
+        live.edit(5, [15360])
