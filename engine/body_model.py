@@ -257,6 +257,78 @@ class BodyModel(torch.nn.Module):
                 vertices = vertices + t
         return BodyOutput(joints=joints, vertices=vertices, rotmats=glob_r)
 
+    def joints_from_rotmats(self, rotmats: Tensor, transl: Tensor | None = None,
+                            betas: Tensor | None = None,
+                            joint_ids: tuple[int, ...] | None = None) -> BodyOutput:
+        """Joints-only ``forward_rotmats``, never touching the V vertices (for training losses
+        over many frames). Shape enters through the J_regressor-projected shape directions
+        (55, 3, S), exact because the regressor and the shape blend are both linear.
+
+        Args:
+            rotmats: (B, 55, 3, 3) local rotations, or (B, K, 3, 3) for the K ``joint_ids``.
+            transl: (B, 3); betas: (B, S) or (S,).
+            joint_ids: optional subset of joint ids that contains every member's parent
+                (e.g. ``FIT_JOINTS_28``): only those joints are chained, in that order.
+        Returns ``BodyOutput`` with joints (B, K, 3) and world rotmats (B, K, 3, 3), K = 55
+        without ``joint_ids``.
+        """
+        b = rotmats.shape[0]
+        rest = self.rest_joints(None, 1)
+        if betas is not None:
+            if getattr(self, "_joint_shapedirs", None) is None or self._joint_shapedirs.dtype != rest.dtype:
+                self._joint_shapedirs = torch.einsum("jv,vcs->jcs", self.J_regressor, self.shapedirs)
+            rest = rest + torch.einsum("bs,jcs->bjc", self._betas(betas, b), self._joint_shapedirs.to(rest.device))
+        rest = rest.expand(b, -1, -1)
+        if joint_ids is None:
+            glob_r, glob_p = self._kinematics(rotmats, rest)
+        else:
+            glob_r, glob_p = self._subset_kinematics(rotmats, rest, tuple(int(j) for j in joint_ids))
+        if transl is not None:
+            glob_p = glob_p + transl.reshape(b, 1, 3)
+        return BodyOutput(joints=glob_p, vertices=None, rotmats=glob_r)
+
+    def _subset_kinematics(self, rotmats: Tensor, rest: Tensor, ids: tuple[int, ...]) -> tuple[Tensor, Tensor]:
+        """``_kinematics`` over a parent-closed subset of joints (rotmats (B, K, 3, 3) or all 55)."""
+        plans = self.__dict__.setdefault("_subset_plans", {})
+        if ids not in plans:
+            pos = {j: i for i, j in enumerate(ids)}
+            local_parent = []
+            for j in ids:
+                p = int(self.parents[j])
+                if p >= 0 and p not in pos:
+                    raise ValueError(f"joint_ids must contain every joint's parent: {j} lacks {p}")
+                local_parent.append(pos[p] if p >= 0 else -1)
+            local_parent = np.asarray(local_parent)
+            depth = np.zeros(len(ids), np.int64)
+            for i in np.argsort([self._depth_of(j) for j in ids], kind="stable"):
+                depth[i] = 0 if local_parent[i] < 0 else depth[local_parent[i]] + 1
+            levels = [np.flatnonzero(depth == d) for d in range(int(depth.max()) + 1)]
+            in_level = np.zeros(len(ids), np.int64)
+            for lv in levels:
+                in_level[lv] = np.arange(len(lv))
+            plans[ids] = (torch.as_tensor(ids), [torch.as_tensor(lv) for lv in levels],
+                          [torch.as_tensor(in_level[local_parent[lv]]) for lv in levels[1:]],
+                          torch.as_tensor(np.argsort(np.concatenate(levels))), torch.as_tensor(local_parent))
+        sel, levels, parent_pos, unsort, local_parent = plans[ids]
+        if rotmats.shape[1] == NUM_JOINTS:
+            rotmats = rotmats[:, sel]
+        rest = rest[:, sel]
+        offsets = rest - rest[:, local_parent.clamp(min=0)]
+        offsets = torch.where((local_parent < 0).view(1, -1, 1), rest, offsets)
+        level_r = [rotmats[:, levels[0]]]
+        level_p = [offsets[:, levels[0]]]
+        for lv, ppos in zip(levels[1:], parent_pos):
+            pr = level_r[-1][:, ppos]
+            level_r.append(pr @ rotmats[:, lv])
+            level_p.append(level_p[-1][:, ppos] + torch.einsum("bjcd,bjd->bjc", pr, offsets[:, lv]))
+        return torch.cat(level_r, dim=1)[:, unsort], torch.cat(level_p, dim=1)[:, unsort]
+
+    def _depth_of(self, j: int) -> int:
+        d = 0
+        while self.parents[j] >= 0:
+            j, d = int(self.parents[j]), d + 1
+        return d
+
     def _kinematics(self, rotmats: Tensor, rest: Tensor) -> tuple[Tensor, Tensor]:
         """Chain local rotations down the tree.
 
