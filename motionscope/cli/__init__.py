@@ -20,6 +20,7 @@ from motionscope.cli.common import UserError, log
 SUBCOMMAND_MODULES: list[str] = [
     "info",
     "export",
+    "tokenizer",
     "render",
     "view",
     "study",
