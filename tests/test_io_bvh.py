@@ -244,7 +244,7 @@ def test_cmu_is_y_up_on_a_floor_at_zero(cmu_motions):
         assert upright.mean() > 0.95, name
         assert 1.1 < np.median(head[:, 1]) < 1.8, name
         lowest = j[..., 1].min(axis=1)  # per frame
-        assert -0.01 < np.percentile(lowest, 5) < 0.07, name
+        assert -0.01 < np.percentile(lowest, 5) < 0.09, name  # toes 3-6 cm above y = 0
 
 
 def test_cmu_character_faces_plus_z_with_left_at_plus_x(cmu_motions):

@@ -24,7 +24,8 @@ left/right_collar (13/14)  LeftShoulder / RightShoulder       LeftCollar / Right
 left/right_shoulder(16/17) LeftArm / RightArm                 LeftShoulder / RightShoulder
 left/right_elbow (18/19)   LeftForeArm / RightForeArm         LeftElbow / RightElbow
 left/right_wrist (20/21)   LeftHand / RightHand               LeftWrist / RightWrist
-left/right_middle1 (28/43) LeftHandIndex1 / RightHandIndex1   LFingers / RFingers
+left/right_middle1 (28/43) LeftHandIndex1 (12_01) or          LFingers / RFingers
+                           LFingers (01_01), right alike
 =========================  ================================  ===================================
 
 Not mapped (no SMPL-X counterpart, or a zero-length helper bone at the same place as its
@@ -36,8 +37,10 @@ SMPL-X's middle knuckle about 10 cm. Mixamo names (Spine/Spine1/Spine2, LeftArm,
 
 Axes: the CMU files are Y-up and the character's rest pose faces +Z with its left side
 towards +X (LeftUpLeg's OFFSET has x > 0, the toes' OFFSET z > 0) — the SMPL-X convention,
-so no rotation is applied. The floor is y = 0: the toes of 12_01 sit about 1-3 cm above it
-while in contact (the End Site of the toe is not a joint). Frame 0 of 01_01 and 12_01 is an
+so no rotation is applied. The floor is y = 0: in contact the toe joints (the ball of the
+foot; the toe End Site is not kept) sit 3-6 cm above it (5th percentile of the lowest joint per
+frame: 01_01 6.0, 12_01 3.2, 131_01 4.0, 131_03 5.7 cm). With the CMU scale the head joint
+stands 1.31-1.44 m high (median over each clip). Frame 0 of 01_01 and 12_01 is an
 added T-pose (all rotations whole degrees, the root where frame 1 has it); it is kept and
 recorded as ``meta['tpose_frames'] = [0]``.
 """

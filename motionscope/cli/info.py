@@ -43,7 +43,7 @@ def _range(arr: np.ndarray) -> list[float]:
     finite = arr[np.isfinite(arr)]
     if finite.size == 0:
         return [float("nan"), float("nan")]
-    return [round(float(finite.min()), 6), round(float(finite.max()), 6)]
+    return [round(float(finite.min()), 6) + 0.0, round(float(finite.max()), 6) + 0.0]  # no "-0"
 
 
 def describe(motion: Motion) -> dict:
