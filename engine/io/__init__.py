@@ -6,6 +6,7 @@ Entry points::
     motion = load_motion("walk.bvh")                # format decided by content
     motion = load_motion("clip.npy", fps=30)         # joint arrays may need a frame rate
     save_motion(motion, "out.npz")                   # atomic (temp file + os.replace)
+    with atomic_output("other.bin") as handle: ...   # the same for any other output file
 
 Every reader returns a ``Motion`` (Y up, body facing +Z, metres, radians, its own fps)
 and raises ``MotionFormatError`` (a ``MotionError``, a ``ValueError``) whose message starts
@@ -61,6 +62,7 @@ the MotionMillion layout (``Motion.to_smplx85``: [0:3] global_orient, [3:66] bod
 default 0.056444), then the documented name mapping to SMPL-X joint ids (``cmu.py``).
 """
 
+from motionscope.engine.io._atomic import atomic_output
 from motionscope.engine.io.bvh import CMU_SCALE, BVHData, parse_bvh, read_bvh, world_positions
 from motionscope.engine.io.cmu import BVH_TO_SMPLX_SYNONYMS, bvh_to_motion, smplx_mapping
 from motionscope.engine.io.errors import MotionFormatError
@@ -75,4 +77,5 @@ __all__ = [
     "bvh_to_motion", "smplx_mapping", "BVH_TO_SMPLX_SYNONYMS",
     "write_params_npz", "write_joints_npz", "write_smplx85_npz",
     "rotate_root", "AMASS_Z_UP_TO_Y_UP", "JOINT_LAYOUTS", "HUMANML3D_FPS",
+    "atomic_output",
 ]
