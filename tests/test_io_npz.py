@@ -276,7 +276,17 @@ def test_pickled_arrays_are_refused_not_executed(tmp_path):
     np.save(tmp_path / "o.npy", np.array([{"a": 1}], dtype=object), allow_pickle=True)
     assert "pickled Python objects" in error_of(tmp_path / "o.npy")
     np.savez(tmp_path / "o.npz", joints=np.array([None, 1], dtype=object))
-    assert "pickled Python objects" in error_of(tmp_path / "o.npz")
+    assert "'joints' holds pickled Python objects" in error_of(tmp_path / "o.npz")
+
+
+def test_pickled_extras_of_amass_smplx_files_are_skipped(tmp_path):
+    """AMASS SMPL-X (stage II) files carry pickled extras such as ``markers_latent_vids``."""
+    poses, trans, betas = _amass_file(tmp_path / "plain.npz", width=165)
+    np.savez(tmp_path / "stageii.npz", poses=poses, trans=trans, betas=betas, mocap_frame_rate=np.float64(120),
+             gender=np.asarray("male"), surface_model_type=np.asarray("smplx"),
+             markers_latent_vids=np.array([{"C7": 3832}], dtype=object))
+    m = load_motion(tmp_path / "stageii.npz")
+    assert m.meta["format"] == "amass" and m.meta["gender"] == "male" and m.num_frames == 5
 
 
 def test_content_decides_and_contradicting_extensions_are_refused(tmp_path):

@@ -45,21 +45,33 @@ _PARAM_WIDTH = {"global_orient": 3, "transl": 3, "body_pose": 63, "left_hand_pos
 
 
 # ---------------------------------------------------------------------------- reading arrays
+#: Keys whose content a reader uses; any other key holding pickled objects (AMASS SMPL-X files
+#: carry e.g. ``markers_latent_vids``) is skipped, never unpickled.
+MOTION_KEYS = frozenset(PARAM_FIELDS) | {"betas", "joints", "joint_ids", "meta_json", "poses", "trans",
+                                          "smplx85", "gender", *("fps", "mocap_framerate", "mocap_frame_rate")}
+
+
 def read_npz(path: str) -> dict[str, np.ndarray]:
-    """All arrays of an .npz archive. Pickled (object) arrays are refused, never executed."""
+    """The arrays of an .npz archive. Pickled (object) arrays are never unpickled: refused when
+    they are a motion key, skipped otherwise."""
     try:
         with np.load(path, allow_pickle=False) as npz:
             if not hasattr(npz, "files"):
                 raise MotionFormatError(path, "is a single .npy array, not an .npz archive")
-            return {key: np.asarray(npz[key]) for key in npz.files}
+            out = {}
+            for key in npz.files:
+                try:
+                    out[key] = np.asarray(npz[key])
+                except ValueError as err:
+                    if "pickle" not in str(err):
+                        raise
+                    if key in MOTION_KEYS or len(npz.files) == 1:
+                        raise MotionFormatError(path, f"'{key}' holds pickled Python objects; motionscope "
+                                                "reads only plain numeric arrays") from None
+            return out
     except MotionFormatError:
         raise
-    except ValueError as err:
-        if "pickle" in str(err):
-            raise MotionFormatError(path, "holds pickled Python objects; motionscope reads only "
-                                    "plain numeric arrays") from None
-        raise MotionFormatError(path, f"not a readable .npz archive ({err})") from None
-    except Exception as err:  # zipfile.BadZipFile, zlib.error, EOFError, OSError, ...
+    except Exception as err:  # zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, ...
         raise MotionFormatError(path, f"not a readable .npz archive ({type(err).__name__}: {err})") from None
 
 
