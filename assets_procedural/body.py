@@ -34,7 +34,7 @@ ears, finger tips, big and small toes, heels):
   4     girth           trunk and limbs 8% thicker about their bones
   5     torso_length    pelvis-to-spine3 +3 cm
   6     head_size       head 6% larger
-  7     hip_width       legs 1.5 cm further out per side
+  7     hip_width       legs 1.5 cm further out per side (hip joints +2 cm apart)
   8     hand_size       hands 8% larger about the wrist
   9     foot_length     feet 6% longer about the ankle
   ====  ==============  ==========================================================
@@ -53,6 +53,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -150,7 +151,7 @@ def generate_body_arrays(seed: int = 0) -> dict[str, np.ndarray]:
 
     segments = skin_segments(joints)
     part_joints = [p.skin_joints for p in parts]
-    weights = skinning_weights(verts, part_of_vertex, part_joints, segments)
+    weights = skinning_weights(verts, part_of_vertex, part_joints, segments, faces=faces)
     candidates = [np.flatnonzero(np.isin(part_of_vertex, [i for i, p in enumerate(parts) if j in p.skin_joints]))
                   for j in range(NUM_JOINTS)]
     regressor = joint_regressor(verts, joints, candidates)
@@ -187,7 +188,12 @@ def write_body_file(path: str | os.PathLike, seed: int = 0) -> Path:
     arrays = generate_body_arrays(seed)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.npz")
     try:
-        np.savez_compressed(tmp, **arrays)
+        # np.savez_compressed at zlib's default level takes seconds on the 61 MB of zero
+        # posedirs; level 1 takes a tenth of a second for a file of about the same size.
+        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
+            for key, value in arrays.items():
+                with zf.open(f"{key}.npy", "w", force_zip64=True) as member:
+                    np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
         os.replace(tmp, path)
     finally:
         if tmp.exists():

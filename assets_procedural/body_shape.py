@@ -23,7 +23,7 @@ SHAPE_DIRECTIONS: tuple[tuple[str, str], ...] = (
     ("girth", "limbs and trunk thickened about their bones, +8%"),
     ("torso_length", "trunk stretched between pelvis and spine3, +3 cm; chest, arms, head rise"),
     ("head_size", "head scaled about its centre, +6%"),
-    ("hip_width", "legs moved outward, +1.5 cm per side"),
+    ("hip_width", "legs moved outward, +1.5 cm per side, the pelvis widening with them: hip joints +2 cm apart"),
     ("hand_size", "hands scaled about the wrist, +8%"),
     ("foot_length", "feet stretched front to back about the ankle, +6%"),
 )
@@ -79,10 +79,19 @@ def shape_directions(vertices: np.ndarray, joints: np.ndarray, weights: np.ndarr
     dirs[:, 0, 3] = 0.02 * side * _ramp(np.abs(x), 0.03, shoulder_x) * _smoothstep(y, 0.18, 0.30)
 
     # 4 girth: push each vertex away from its bones (blended by the skin weights).
+    # The trunk grows horizontally about the spine line (so it gets no taller); limbs about
+    # their bone segments.
+    trunk = [JOINT_ID[n] for n in ("pelvis", "spine1", "spine2", "spine3", "neck")]
+    spine = joints[trunk]
+    spine_z = np.interp(y, spine[:, 1], spine[:, 2])
+    trunk_radial = np.stack([x - np.interp(y, spine[:, 1], spine[:, 0]), np.zeros_like(y), z - spine_z], 1)
     radial = np.zeros_like(v)
     for j, segs in segments.items():
-        a, b = segs[0]
-        radial += weights[:, j: j + 1] * (v - _bone_projection(v, a, b))
+        if j in trunk:
+            radial += weights[:, j: j + 1] * trunk_radial
+        else:
+            a, b = segs[0]
+            radial += weights[:, j: j + 1] * (v - _bone_projection(v, a, b))
     rigid = _weight_sum(weights, ["head", "jaw", "left_eye_smplhf", "right_eye_smplhf",
                                   "left_foot", "right_foot", "left_wrist", "right_wrist"]
                         + [n for n in JOINT_ID if n.endswith(("1", "2", "3")) and "spine" not in n])
@@ -96,10 +105,12 @@ def shape_directions(vertices: np.ndarray, joints: np.ndarray, weights: np.ndarr
     head_centre = joints[JOINT_ID["head"]] + np.array([0.0, 0.07, 0.0])
     dirs[:, :, 6] = 0.06 * (v - head_centre) * head_mask[:, None]
 
-    # 7 hip width: each leg moved outward by its own skin weight.
+    # 7 hip width: each leg moved outward by its own skin weight; what the legs don't own
+    # below the waist (the pelvis) widens with a ramp across the hips.
     left_leg = _weight_sum(weights, ["left_hip", "left_knee", "left_ankle", "left_foot"])
     right_leg = _weight_sum(weights, ["right_hip", "right_knee", "right_ankle", "right_foot"])
-    dirs[:, 0, 7] = 0.015 * (left_leg - right_leg)
+    pelvis_part = (1.0 - left_leg - right_leg) * (1.0 - _smoothstep(y, hip_y + 0.08, hip_y + 0.22))
+    dirs[:, 0, 7] = 0.015 * (left_leg - right_leg + pelvis_part * np.clip(x / jx("left_hip"), -1.0, 1.0))
 
     # 8 hand size: scale about each wrist, hand region only.
     for s in ("left", "right"):

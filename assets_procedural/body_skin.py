@@ -3,7 +3,7 @@
 - ``skinning_weights``: each vertex is moved by the joints its part allows, weighted by
   inverse distance to each joint's bone segments to the 4th power (scale-free: the blend
   zone at an elbow is about as long as the arm is thick, at a finger joint as the finger),
-  keeping the 4 strongest influences (less the 5th, so weights stay continuous), rows
+  diffused over the surface for a few rings, keeping the 4 strongest influences (less the 5th, so weights stay continuous), rows
   summing to 1.
 - ``joint_regressor``: each joint is a convex combination of surface vertices around it
   (non-negative weights summing to 1), solved so that the rest joints come out exactly
@@ -13,7 +13,8 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import lsq_linear
+from scipy import sparse
+from scipy.optimize import nnls
 
 from motionscope.engine.skeleton import NUM_JOINTS
 
@@ -28,10 +29,13 @@ def point_segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> 
 
 def skinning_weights(vertices: np.ndarray, part_of_vertex: np.ndarray, part_joints: list[tuple[int, ...]],
                      segments: dict[int, list[tuple[np.ndarray, np.ndarray]]], power: float = 4.0,
-                     max_influences: int = 4) -> np.ndarray:
+                     max_influences: int = 4, faces: np.ndarray | None = None,
+                     smoothing_steps: int = 8) -> np.ndarray:
     """(V, 3) vertices -> (V, 55) weights, rows summing to 1.
 
     part_of_vertex: (V,) index into ``part_joints``, the joints allowed for each part.
+    faces: (F, 3) the surface, for ``smoothing_steps`` rounds of neighbour averaging (parts
+    share no edges, so weights never leak between fingers or from arm to chest).
     """
     dist = np.full((len(vertices), NUM_JOINTS), np.inf)
     for j, segs in segments.items():
@@ -41,6 +45,18 @@ def skinning_weights(vertices: np.ndarray, part_of_vertex: np.ndarray, part_join
     for p, joints in enumerate(part_joints):
         allowed[np.ix_(part_of_vertex == p, list(joints))] = True
     w = np.where(allowed, 1.0 / np.maximum(dist, 1e-4) ** power, 0.0)
+    w /= w.sum(axis=1, keepdims=True)
+    if faces is not None and smoothing_steps:
+        # Diffuse over the surface a few rings: the distance falloff alone changes by up to
+        # half a unit across one ring of a coarse tube (wrist, collar), which creases bends.
+        n = len(vertices)
+        e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], 0)
+        adj = sparse.coo_matrix((np.ones(len(e) * 2), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])),
+                                shape=(n, n)).tocsr()
+        adj.data[:] = 1.0
+        mean = sparse.diags(1.0 / np.asarray(adj.sum(axis=1)).ravel()) @ adj
+        for _ in range(smoothing_steps):
+            w = 0.5 * w + 0.5 * (mean @ w)
     if max_influences < NUM_JOINTS:
         # Subtract the (k+1)-th strongest weight rather than cutting at the k-th: the result
         # still has at most k influences but changes continuously where two swap rank.
@@ -58,8 +74,7 @@ def _convex_weights(points: np.ndarray, target: np.ndarray, prior: np.ndarray) -
     scale = 1.0 / max(n, 1)
     c = np.concatenate([mu * a, np.sqrt(scale) * np.eye(n)], 0)
     d = np.concatenate([mu * b, np.sqrt(scale) * prior])
-    res = lsq_linear(c, d, bounds=(0.0, np.inf), method="bvls", lsq_solver="exact")
-    w = res.x
+    w, _ = nnls(c, d, maxiter=50 * n)
     residual = a @ w - b
     if np.linalg.norm(residual) > 1e-6:
         return None
