@@ -1,0 +1,207 @@
+"""``fit_joints``: target joint positions -> SMPL-X parameters, with either recipe.
+
+    result = fit_joints(joints, joint_ids, fps=30, body_model=body)        # default recipe
+    result = fit_joints(joints, joint_ids, fps=30, body_model=body, recipe="paper")
+    motion = result.to_motion()                                            # a Motion with params
+
+The body model is passed in (engine code never looks it up); ``device`` moves it there.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+
+from motionscope.engine.fitting.gauss_newton import LevenbergMarquardt, PoseState
+from motionscope.engine.fitting.history import FitHistory
+from motionscope.engine.fitting.init import analytic_init
+from motionscope.engine.fitting.losses import (mpjpe, paper_loss, per_frame_joint_error,
+                                               per_joint_error)
+from motionscope.engine.fitting.paper import fit_paper
+from motionscope.engine.fitting.recipes import DefaultRecipe, PaperRecipe, get_recipe
+from motionscope.engine.fitting.shape import solve_betas
+from motionscope.engine.fitting.targets import POSED_JOINTS, FitTargets, prepare_targets
+from motionscope.engine.motion import Motion
+from motionscope.engine.rotations import matrix_to_axis_angle
+from motionscope.engine.skeleton import SMPLX_JOINT_NAMES
+
+Tensor = torch.Tensor
+
+
+@dataclass
+class FitResult:
+    """A fitted sequence. Arrays are numpy float32; errors in metres.
+
+    global_orient (T, 3), transl (T, 3), body_pose (T, 63) axis-angle; betas (S,) or None;
+    joints (T, 55, 3) the body's joints for these parameters; fit_joint_ids (F,) the joints
+    the loss used; per_joint_error (F,) mean error of each over the frames it was observed;
+    mpjpe the mean over all observed (frame, joint) entries.
+    """
+
+    global_orient: np.ndarray
+    transl: np.ndarray
+    body_pose: np.ndarray
+    betas: np.ndarray | None
+    joints: np.ndarray
+    fps: float
+    fit_joint_ids: tuple[int, ...]
+    per_joint_error: np.ndarray
+    mpjpe: float
+    iterations: int
+    seconds: float
+    recipe: str
+    settings: dict[str, Any]
+    losses: dict[str, float]
+    fit_shape: bool = False
+    history: FitHistory | None = None
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def to_motion(self, meta: dict | None = None) -> Motion:
+        """The fit as a ``Motion`` in parameter form (with the fit report in ``meta['fit']``)."""
+        m = dict(self.meta if meta is None else meta)
+        m["fit"] = self.report()
+        return Motion(fps=self.fps, global_orient=self.global_orient, transl=self.transl,
+                      body_pose=self.body_pose, betas=self.betas, meta=m)
+
+    def report(self) -> dict[str, Any]:
+        """JSON-ready summary: errors in millimetres, iterations, seconds, recipe settings."""
+        return {
+            "recipe": self.recipe,
+            "settings": {k: list(v) if isinstance(v, tuple) else v for k, v in self.settings.items()},
+            "frames": int(self.joints.shape[0]),
+            "fps": float(self.fps),
+            "mpjpe_mm": round(float(self.mpjpe) * 1e3, 4),
+            "per_joint_error_mm": {SMPLX_JOINT_NAMES[j]: round(float(e) * 1e3, 4)
+                                   for j, e in zip(self.fit_joint_ids, self.per_joint_error)},
+            "fit_joint_ids": list(self.fit_joint_ids),
+            "iterations": int(self.iterations),
+            "seconds": round(float(self.seconds), 4),
+            "losses": self.losses,
+            "fit_shape": bool(self.fit_shape),
+        }
+
+
+def _fit_default(body, targets: FitTargets, fps: float, recipe: DefaultRecipe, fit_shape: bool,
+                 betas: Tensor | None, history: FitHistory | None) -> dict:
+    dtype, device = targets.joints.dtype, targets.joints.device
+    if fit_shape and betas is None:
+        betas = torch.zeros(body.num_betas, dtype=dtype, device=device)
+    rest = body.rest_joints(betas)[0]
+    rotmats, transl = analytic_init(targets, rest)
+    state = PoseState(body, rotmats, transl, betas)
+    solver = LevenbergMarquardt(targets, fps, recipe.angvel_weight, recipe.damping, recipe.max_step)
+    fit_idx = list(targets.fit_ids)
+
+    def losses_of(r: Tensor, e: Tensor) -> dict[str, float]:
+        data = float((r ** 2).sum())
+        smooth = float(recipe.angvel_weight * (e ** 2).sum())
+        return {"total": data + smooth, "joint_sse": data, "angvel_sse": smooth}
+
+    def record(it, st, r, e):
+        if history is not None:
+            pred = st.joints[:, fit_idx]
+            history.maybe_record(it, pred, per_frame_joint_error(pred, targets.joints, targets.mask),
+                                 losses_of(r, e))
+
+    def reshape(it, st) -> bool:
+        if not fit_shape or it > recipe.shape_iterations:
+            return False
+        st.betas, st.transl = solve_betas(body, targets, st.global_rotmats, st.joints, st.transl,
+                                          st.betas, recipe.betas_prior)
+        st.update_kinematics()
+        return True
+
+    if fit_shape:  # a first shape from the initial pose, then re-initialise with it
+        reshape(0, state)
+        rotmats, _ = analytic_init(targets, body.rest_joints(state.betas)[0])
+        state.rotmats = rotmats
+        state.update_kinematics()
+    iterations = solver.run(state, recipe.iterations, recipe.tolerance, on_iteration=record,
+                            between_iterations=reshape)
+    r, e = solver.residuals(state)
+    g = matrix_to_axis_angle(state.rotmats)  # (T, 22, 3)
+    return {"global_orient": g[:, 0], "transl": state.transl, "body_pose": g[:, 1:].reshape(-1, 63),
+            "betas": state.betas, "joints": state.joints, "losses": losses_of(r, e),
+            "iterations": iterations}
+
+
+def fit_joints(target_joints, joint_ids, fps: float, body_model, recipe="default",
+               fit_shape: bool = False, mask=None, device=None, history: bool | FitHistory | None = None,
+               betas=None, **recipe_overrides) -> FitResult:
+    """Fit SMPL-X parameters (global_orient, transl, body_pose, optionally betas) to joints.
+
+    Args:
+        target_joints: (T, J, 3) metres, Y up; NaN marks a missing joint in a frame.
+        joint_ids: (J,) SMPL-X joint id of each column (see ``engine.skeleton``).
+        fps: frame rate (> 0); the angular-velocity term's time step is 1 / fps.
+        body_model: a ``BodyModel``; moved to ``device`` when one is given.
+        recipe: ``"default"``, ``"paper"`` or a recipe instance; ``recipe_overrides`` replace
+            its fields (e.g. ``iterations=50``).
+        fit_shape: also fit betas (for joints from another body or skeleton).
+        mask: optional (T, J) bool, False = ignore that entry.
+        device: ``"cpu"``, ``"cuda"``... (default: the body model's device).
+        history: True (or a ``FitHistory``) to record the optimisation for the fit debugger.
+        betas: fixed shape (S,) to fit with (ignored as fixed when ``fit_shape``: start value).
+    Returns:
+        ``FitResult``.
+    """
+    recipe = get_recipe(recipe, **recipe_overrides)
+    if not (isinstance(fps, (int, float, np.number)) and np.isfinite(fps) and fps > 0):
+        raise ValueError(f"fps must be a positive number, got {fps!r}")
+    if device is not None:
+        body_model = body_model.to(device)
+    dev = body_model.v_template.device
+    dtype = body_model.v_template.dtype
+    start = time.perf_counter()
+    targets = prepare_targets(target_joints, joint_ids, mask, recipe.fit_joint_ids, dev, dtype)
+    if betas is not None:
+        betas = torch.as_tensor(np.asarray(betas, dtype=np.float32), dtype=dtype, device=dev).reshape(-1)
+        betas = torch.nn.functional.pad(betas, (0, max(0, body_model.num_betas - len(betas))))[: body_model.num_betas]
+    if history is True:
+        history = FitHistory(targets.num_frames, targets.fit_ids, recipe.max_iterations, float(fps),
+                             recipe=recipe.name)
+    elif history is False:
+        history = None
+    if history is not None:
+        history.target = np.where(targets.mask.cpu().numpy()[..., None], targets.joints.cpu().numpy(), np.nan)
+    if isinstance(recipe, PaperRecipe):
+        out = fit_paper(body_model, targets, float(fps), recipe, fit_shape, betas, history)
+    elif isinstance(recipe, DefaultRecipe):
+        with torch.no_grad():
+            out = _fit_default(body_model, targets, float(fps), recipe, fit_shape, betas, history)
+    else:
+        raise TypeError(f"unknown recipe type {type(recipe).__name__}")
+    if history is not None:
+        history.finish()
+    seconds = time.perf_counter() - start
+    pred = out["joints"][:, list(targets.fit_ids)]
+    with torch.no_grad():
+        pje = per_joint_error(pred, targets.joints, targets.mask)
+        err = float(mpjpe(pred, targets.joints, targets.mask))
+    settings = recipe.settings()
+    np32 = lambda x: None if x is None else x.detach().cpu().numpy().astype(np.float32)
+    return FitResult(
+        global_orient=np32(out["global_orient"]), transl=np32(out["transl"]),
+        body_pose=np32(out["body_pose"]), betas=np32(out["betas"]), joints=np32(out["joints"]),
+        fps=float(fps), fit_joint_ids=targets.fit_ids, per_joint_error=np32(pje), mpjpe=err,
+        iterations=int(out["iterations"]), seconds=seconds, recipe=recipe.name,
+        settings=settings, losses=out["losses"], fit_shape=bool(fit_shape), history=history)
+
+
+def paper_objective(result: FitResult, target_joints, joint_ids, body_model, angvel_weight=0.03,
+                    mask=None) -> dict[str, float]:
+    """The paper's loss terms evaluated on a finished fit (to compare recipes on one scale)."""
+    dev, dtype = body_model.v_template.device, body_model.v_template.dtype
+    targets = prepare_targets(target_joints, joint_ids, mask, result.fit_joint_ids, dev, dtype)
+    as_t = lambda a: torch.as_tensor(a, dtype=dtype, device=dev)
+    from motionscope.engine.fitting.paper import full_rotmats
+    with torch.no_grad():
+        rot = full_rotmats(as_t(result.global_orient), as_t(result.body_pose))
+        joints = as_t(result.joints)[:, list(targets.fit_ids)]
+        out = paper_loss(joints, targets.joints, targets.mask, rot[:, : len(POSED_JOINTS)],
+                         result.fps, angvel_weight)
+    return {k: float(v) for k, v in out.items()}

@@ -1,0 +1,90 @@
+"""Fitting recipes: every constant of a fit, named, with its default, overridable.
+
+- ``PaperRecipe``: appendix A.1 as written. Kabsch of joints 0, 1, 2 for global_orient and
+  transl (minus the pelvis shift), body_pose from zero; Adam, lr 1e-3, 300 iterations on
+  global_orient (axis-angle), transl and body_pose; loss = joint MSE over the 28 joints of
+  Table A1 + 0.03 x angular velocity. All frames together.
+- ``DefaultRecipe``: the same two loss terms in least-squares form, an analytic
+  initialisation of every joint rotation from bone directions, then a few
+  Levenberg-Marquardt iterations with an analytic, tree-structured Jacobian
+  (``gauss_newton.py``). Far more accurate and much faster (``benchmarks/bench_fit.py``).
+
+``get_recipe("paper", iterations=100)`` returns a recipe with overrides applied.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+from motionscope.engine.fitting.init import PAPER_KABSCH_JOINTS
+from motionscope.engine.skeleton import FIT_JOINTS_28
+
+
+@dataclass(frozen=True)
+class PaperRecipe:
+    """Appendix A.1. Units: lr per step on axis-angle radians and metres; angvel in rad/s."""
+
+    name: str = "paper"
+    iterations: int = 300
+    lr: float = 1e-3
+    angvel_weight: float = 0.03
+    kabsch_joints: tuple[int, ...] = PAPER_KABSCH_JOINTS
+    fit_joint_ids: tuple[int, ...] = FIT_JOINTS_28
+
+    @property
+    def max_iterations(self) -> int:
+        return self.iterations
+
+    def settings(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class DefaultRecipe:
+    """Analytic initialisation + Levenberg-Marquardt.
+
+    angvel_weight: weight (m^2 s^2) of the squared angular velocity (rad/s) against squared
+        joint error (m^2), per frame pair and joint. At 1e-6 a joint turning steadily at
+        5 rad/s costs as much as 5 mm of error; it keeps directions nothing observes
+        smooth and damps noise without biasing noise-free fits by more than ~0.1 mm.
+    iterations: at most this many LM iterations; stops early when the cost's relative
+        decrease is below ``tolerance``.
+    damping: initial Marquardt factor; max_step: cap on a joint's rotation per step (rad).
+    betas_prior: with ``fit_shape``, ridge weight (m^2 per frame) pulling betas to 0.
+    shape_iterations: with ``fit_shape``, re-solve betas after each of the first this many
+        iterations (joints are linear in betas with the rotations held).
+    """
+
+    name: str = "default"
+    iterations: int = 10
+    tolerance: float = 1e-3
+    angvel_weight: float = 1e-6
+    damping: float = 1e-3
+    max_step: float = 0.5
+    betas_prior: float = 1e-5
+    shape_iterations: int = 6
+    fit_joint_ids: tuple[int, ...] = FIT_JOINTS_28
+
+    @property
+    def max_iterations(self) -> int:
+        return self.iterations
+
+    def settings(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+RECIPES = {"default": DefaultRecipe, "paper": PaperRecipe}
+
+
+def get_recipe(recipe: "str | PaperRecipe | DefaultRecipe" = "default", **overrides):
+    """A recipe by name (``'default'``, ``'paper'``) or instance, with field overrides."""
+    if isinstance(recipe, str):
+        if recipe not in RECIPES:
+            raise ValueError(f"unknown recipe '{recipe}' (choose from {', '.join(RECIPES)})")
+        recipe = RECIPES[recipe]()
+    unknown = set(overrides) - {f.name for f in dataclasses.fields(recipe)}
+    if unknown:
+        raise ValueError(f"recipe '{recipe.name}' has no setting(s) {sorted(unknown)}")
+    return dataclasses.replace(recipe, **overrides) if overrides else recipe

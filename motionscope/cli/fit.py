@@ -1,0 +1,207 @@
+"""``motionscope fit INPUT... --out DIR``: joint positions -> SMPL-X parameters, many files.
+
+Each input (a joint file, a BVH, or a folder searched for *.npz, *.npy and *.bvh) is fitted
+and written to ``DIR/<input stem>.npz``: the SMPL-X parameter npz of ``motionscope.engine.io``
+(global_orient, transl, body_pose, betas with ``--fit-shape``, fps) whose ``meta_json``
+holds the fit report under ``"fit"``: mean and per-joint error (mm), iterations, seconds,
+recipe and all its settings. ``--history`` also writes ``DIR/<stem>.history.npz`` for the
+viewer's fit debugger (format: ``motionscope.engine.fitting.history``).
+
+At scale: outputs are written atomically, and a rerun skips inputs whose output is
+complete (a readable fit with the same recipe, settings and --fit-shape) and newer than
+the input, so an interrupted job just runs again. ``--shard K/N`` (K = 0..N-1) takes every
+N-th of the sorted inputs, starting at the K-th: N jobs given the same input list convert
+disjoint parts that together cover it, e.g. a SLURM array with
+``--shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT``. A bad input is reported and
+skipped; the run goes on and exits with status 1 at the end, listing what failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args, log, print_json
+
+INPUT_SUFFIXES = (".npz", ".npy", ".bvh")
+FIT_INPUT_FORMATS = ("auto", "smplx55", "smplx28", "humanml22", "joints", "bvh", "params", "amass", "smplx85")
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "fit", help="fit SMPL-X parameters to joint positions (joint files, BVH), in bulk",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("inputs", nargs="+", metavar="INPUT",
+                        help="joint files (.npz/.npy), BVH files, or folders of them")
+    parser.add_argument("--out", required=True, metavar="DIR", help="output folder (created if needed)")
+    parser.add_argument("--recipe", choices=("default", "paper"), default="default",
+                        help="default: analytic init + Levenberg-Marquardt (fast, accurate); "
+                             "paper: appendix A.1 (Kabsch + Adam lr 1e-3, 300 iterations)")
+    parser.add_argument("--input-format", choices=FIT_INPUT_FORMATS, default="auto",
+                        help="input format (default auto: decided by content); SMPL-X parameter "
+                             "files are turned into joints through the body model first")
+    parser.add_argument("--fps", type=float, default=None, help="frame rate of the inputs (overrides theirs)")
+    parser.add_argument("--fit-shape", action="store_true",
+                        help="also fit the body's shape (betas), for joints of another body or skeleton")
+    parser.add_argument("--history", action="store_true",
+                        help="also write DIR/<stem>.history.npz (per-iteration joints, losses, errors)")
+    parser.add_argument("--device", default="cpu", help="torch device: cpu or cuda (default cpu)")
+    parser.add_argument("--shard", default=None, metavar="K/N",
+                        help="process only shard K of N (0 <= K < N) of the sorted inputs")
+    parser.add_argument("--force", action="store_true", help="refit even when the output is up to date")
+    parser.add_argument("--json", action="store_true", help="print one JSON object per input on stdout")
+    add_body_model_argument(parser)
+    parser.set_defaults(func=run)
+
+
+def parse_shard(text: str | None) -> tuple[int, int]:
+    """'K/N' -> (K, N) with 0 <= K < N; None -> (0, 1)."""
+    if text is None:
+        return 0, 1
+    try:
+        k, n = (int(v) for v in text.split("/"))
+    except ValueError:
+        raise UserError(f"--shard: expected K/N such as 3/100, got {text!r}") from None
+    if n < 1 or not 0 <= k < n:
+        raise UserError(f"--shard: need 0 <= K < N, got {text!r}")
+    return k, n
+
+
+def collect_inputs(paths: list[str]) -> list[Path]:
+    """Files given, plus motion files found (recursively) in folders given; sorted, unique."""
+    found: set[Path] = set()
+    for p in map(Path, paths):
+        if p.is_dir():
+            found.update(f for f in p.rglob("*") if f.is_file() and f.suffix.lower() in INPUT_SUFFIXES
+                         and not f.name.endswith(".history.npz"))
+        else:
+            found.add(p)  # a missing file is reported per input, not fatal
+    return sorted(found, key=lambda f: str(f))
+
+
+def shard_of(inputs: list[Path], k: int, n: int) -> list[Path]:
+    """Every n-th input starting at k (balanced, deterministic for the same input list)."""
+    return inputs[k::n]
+
+
+def output_path(out_dir: Path, source: Path) -> Path:
+    return out_dir / (source.stem + ".npz")
+
+
+def _wanted_report(recipe, fit_shape: bool) -> dict:
+    return {"recipe": recipe.name, "settings": json.loads(json.dumps(recipe.settings())), "fit_shape": fit_shape}
+
+
+def existing_fit(out: Path, source: Path, wanted: dict, need_history: bool) -> dict | None:
+    """The fit report of ``out`` when it is complete and up to date for ``source``, else None."""
+    from motionscope.engine.fitting.history import history_path
+
+    try:
+        if out.stat().st_mtime < source.stat().st_mtime:
+            return None
+        if need_history and not Path(history_path(out)).exists():
+            return None
+        import numpy as np
+
+        with np.load(out, allow_pickle=False) as npz:
+            if not {"global_orient", "body_pose", "transl", "meta_json"} <= set(npz.files):
+                return None
+            report = json.loads(str(npz["meta_json"])).get("fit")
+    except (OSError, ValueError, KeyError):
+        return None
+    if not report or any(report.get(k) != v for k, v in wanted.items()):
+        return None
+    return report
+
+
+def _load_joints(path: Path, args, body_model):
+    """(joints (T, J, 3), joint_ids, fps, motion) from any input the io layer reads."""
+    from motionscope.engine.io import load_motion
+
+    motion = load_motion(path, fps=args.fps, input_format=args.input_format, body_model=body_model)
+    if not motion.has_joints:  # SMPL-X parameters: their joints are the target
+        motion = motion.with_joints(body_model)
+    return motion.joints, motion.joint_ids, motion.fps, motion
+
+
+def _fit_one(path: Path, out: Path, args, recipe, body_model) -> dict:
+    from motionscope.engine.fitting import fit_joints, history_path
+    from motionscope.engine.io import save_motion
+
+    joints, joint_ids, fps, motion = _load_joints(path, args, body_model)
+    result = fit_joints(joints, joint_ids, fps, body_model, recipe=recipe, fit_shape=args.fit_shape,
+                        device=args.device, history=bool(args.history))
+    meta = {k: v for k, v in motion.meta.items() if k not in ("fit",)}
+    meta["source"] = str(path)
+    fitted = result.to_motion(meta)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if result.history is not None:
+        result.history.save(history_path(out))
+    save_motion(fitted, out)  # last, so a complete output implies a complete history
+    return fitted.meta["fit"]
+
+
+def run(args) -> int:
+    import torch
+
+    from motionscope.engine.fitting import get_recipe
+
+    k, n = parse_shard(args.shard)
+    if args.fps is not None and not args.fps > 0:
+        raise UserError(f"--fps: must be positive, got {args.fps}")
+    if args.device.startswith("cuda") and not torch.cuda.is_available():
+        raise UserError(f"--device {args.device}: CUDA is not available on this machine")
+    out_dir = Path(args.out)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise UserError(f"--out {out_dir}: exists and is not a folder")
+    inputs = shard_of(collect_inputs(args.inputs), k, n)
+    stems: dict[str, Path] = {}
+    for p in inputs:
+        if p.stem in stems:
+            raise UserError(f"{p}: has the same stem as {stems[p.stem]}; both would write "
+                            f"{output_path(out_dir, p)} (fit them into different --out folders)")
+        stems[p.stem] = p
+    recipe = get_recipe(args.recipe)
+    body_model = body_model_from_args(args).to(args.device)
+    wanted = _wanted_report(recipe, bool(args.fit_shape))
+
+    from tqdm import tqdm
+
+    failed: list[tuple[Path, str]] = []
+    counts = {"fitted": 0, "skipped": 0, "failed": 0}
+    bar = tqdm(inputs, desc="fit", unit="file", file=sys.stderr, disable=len(inputs) < 2 or None)
+    for path in bar:
+        out = output_path(out_dir, path)
+        row = {"file": str(path), "output": str(out), "frames": None, "recipe": recipe.name,
+               "mpjpe_mm": None, "seconds": None}
+        report = None if args.force or not path.exists() else existing_fit(out, path, wanted, args.history)
+        try:
+            if report is not None:
+                row["status"] = "skipped"
+            else:
+                start = time.perf_counter()
+                report = _fit_one(path, out, args, recipe, body_model)
+                row["status"] = "fitted"
+                row["wall_seconds"] = round(time.perf_counter() - start, 4)
+            row.update(frames=report["frames"], fps=report["fps"], mpjpe_mm=report["mpjpe_mm"],
+                       seconds=report["seconds"], iterations=report["iterations"])
+        except (ValueError, OSError) as err:  # MotionFormatError, FitInputError, BodyModelError...
+            msg = str(err) if str(err).startswith(str(path)) else f"{path}: {err}"
+            failed.append((path, msg))
+            row.update(status="failed", error=msg)
+            tqdm.write(f"error: {msg}", file=sys.stderr)
+        counts[row["status"]] += 1
+        if args.json:
+            print_json(row)
+        elif row["status"] != "failed":
+            print(f"{out}\t{row['frames']} frames\t{row['mpjpe_mm']:.2f} mm\t{row['seconds']:.2f} s"
+                  + ("\t(up to date)" if row["status"] == "skipped" else ""), flush=True)
+    log(f"fit: {counts['fitted']} fitted, {counts['skipped']} up to date, {counts['failed']} failed"
+        + (f" (shard {k}/{n} of the inputs)" if n > 1 else ""))
+    for path, msg in failed:
+        log(f"  failed: {msg}")
+    return 1 if failed else 0
