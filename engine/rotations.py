@@ -83,3 +83,18 @@ def kabsch(source: Tensor, target: Tensor, weights: Tensor | None = None) -> tup
         t (..., 3), such that ``target ≈ source @ R.T + t``.
     """
     return roma.rigid_points_registration(source, target, weights=weights, compute_scaling=False)
+
+
+def align_vectors(source: Tensor, target: Tensor, weights: Tensor | None = None) -> Tensor:
+    """Rotation best mapping direction vectors ``source`` onto ``target`` (no centring,
+    unlike ``kabsch``: the vectors are offsets from a common pivot, e.g. bones from a joint).
+
+    Args:
+        source, target: (..., N, 3) vectors; N >= 2 non-parallel ones for a unique answer.
+        weights: optional (..., N) non-negative weights.
+    Returns:
+        (..., 3, 3) proper rotation R minimising ``sum w |target - R source|^2``.
+    """
+    if weights is not None:
+        target = target * weights[..., None]
+    return roma.special_procrustes(target.transpose(-1, -2) @ source)

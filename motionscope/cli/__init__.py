@@ -22,10 +22,12 @@ SUBCOMMAND_MODULES: list[str] = [
     "export",
     "tokenizer",
     "render",
+    "demo",
     "view",
     "study",
     "judge",
     "align",
+    "fit",
 ]
 
 
