@@ -27,14 +27,17 @@ float contact_shadow() {
     vec2 uv = c.xy * 0.5 + 0.5;
     if (any(lessThan(uv, vec2(0.0))) || any(greaterThan(uv, vec2(1.0)))) return 0.0;
     vec2 texel = 1.0 / vec2(textureSize(u_shadow, 0));
-    float sum = 0.0;
-    // 12-tap disc blur: a soft penumbra without a second pass.
+    // Two 12-tap disc blurs (golden-angle spiral): a tight core where the body touches the
+    // ground and a wide, faint penumbra around it; no extra pass needed.
+    float tight = 0.0;
+    float wide = 0.0;
     for (int i = 0; i < 12; ++i) {
-        float a = float(i) * 2.39996;  // golden angle
-        float r = 1.2 + 2.6 * sqrt(float(i) / 12.0);
-        sum += texture(u_shadow, uv + texel * r * vec2(cos(a), sin(a))).r;
+        float a = float(i) * 2.39996;
+        vec2 dir = vec2(cos(a), sin(a)) * sqrt((float(i) + 0.5) / 12.0);
+        tight += texture(u_shadow, uv + texel * 3.0 * dir).r;
+        wide += texture(u_shadow, uv + texel * 14.0 * dir).r;
     }
-    return sum / 12.0;
+    return min(1.0, (0.8 * tight + 0.9 * wide) / 12.0);
 }
 
 void main() {

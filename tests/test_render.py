@@ -11,8 +11,6 @@ and look at the new images before committing them (see motionscope/viewer/testin
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -173,8 +171,21 @@ def test_glsl_es_translation_is_a_header_change():
 
 
 # ---------------------------------------------------------------------- the command
-def _motionscope(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "motionscope", *args], capture_output=True, text=True, cwd=cwd)
+class _Result:
+    def __init__(self, returncode, stdout, stderr):
+        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
+
+
+def _motionscope(*args, capsys=None):
+    """Run the command in this process (a subprocess pays the torch import each time)."""
+    from motionscope.cli import main
+
+    capsys.readouterr()
+    code = main([str(a) for a in args])
+    out = capsys.readouterr()
+    return _Result(code, out.out, out.err)
+
+
 
 
 @pytest.fixture(scope="module")
@@ -189,11 +200,11 @@ def joint_file(tmp_path_factory):
     return path
 
 
-def test_render_command_writes_png_and_mp4(joint_file, tmp_path):
+def test_render_command_writes_png_and_mp4(joint_file, tmp_path, capsys):
     import imageio.v3 as iio
 
     png = tmp_path / "frame.png"
-    res = _motionscope("render", str(joint_file), "--out", str(png), "--frame", "3", "--size", "160x120", "--json")
+    res = _motionscope("render", joint_file, "--out", png, "--frame", "3", "--size", "160x120", "--json", capsys=capsys)
     assert res.returncode == 0, res.stderr
     info = json.loads(res.stdout)
     assert info["path"] == str(png) and info["first_frame"] == 3
@@ -202,7 +213,7 @@ def test_render_command_writes_png_and_mp4(joint_file, tmp_path):
     assert image.std() > 5  # not a blank frame
 
     mp4 = tmp_path / "clip.mp4"
-    res = _motionscope("render", str(joint_file), "--out", str(mp4), "--size", "160x120", "--camera", "follow")
+    res = _motionscope("render", joint_file, "--out", mp4, "--size", "160x120", "--camera", "follow", capsys=capsys)
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == str(mp4)
     frames = iio.imread(mp4, plugin="pyav") if _has_pyav() else np.stack(list(_ffmpeg_frames(mp4)))
@@ -234,15 +245,27 @@ def _ffmpeg_frames(path):
     (["--out", "OUT.png", "--size", "big"], "--size"),
     (["--out", "OUT.png", "--show", "mesh"], "joints only"),
 ])
-def test_render_command_bad_usage_is_one_line_exit_2(joint_file, tmp_path, extra, message):
+def test_render_command_bad_usage_is_one_line_exit_2(joint_file, tmp_path, extra, message, capsys):
     extra = [str(tmp_path / e) if e == "OUT.png" else e for e in extra]
-    res = _motionscope("render", str(joint_file), *extra)
+    res = _motionscope("render", joint_file, *extra, capsys=capsys)
     assert res.returncode == 2
     assert message in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
 
 
-def test_render_command_bad_file(tmp_path):
+def test_render_command_bad_file(tmp_path, capsys):
     bad = tmp_path / "broken.npz"
     bad.write_bytes(b"not a zip")
-    res = _motionscope("render", str(bad), "--out", str(tmp_path / "x.png"))
+    res = _motionscope("render", bad, "--out", tmp_path / "x.png", capsys=capsys)
     assert res.returncode == 2 and "broken.npz" in res.stderr
+
+
+def test_demo_headless_writes_png_and_mp4_and_prints_paths(tmp_path, capsys):
+    import imageio.v3 as iio
+
+    res = _motionscope("demo", "--headless", "--out", tmp_path / "demo", "--size", "160x96", capsys=capsys)
+    assert res.returncode == 0, res.stderr
+    paths = res.stdout.split()
+    assert [Path(p).suffix for p in paths] == [".png", ".mp4"]
+    image = iio.imread(paths[0])
+    assert image.shape[:2] == (96, 160) and image.std() > 5
+    assert Path(paths[1]).stat().st_size > 1000

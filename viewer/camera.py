@@ -77,8 +77,11 @@ class Camera:
     distance: float = 4.0
     fov_y: float = 40.0
     follow: bool = False
-    #: Height (y) the follow mode keeps the target at; set by ``frame``.
+    #: Height (y) the follow mode keeps the target at; set by ``frame`` and ``pan``.
     follow_height: float = 0.9
+    #: (dx, dz) the follow mode keeps between the root and the target; ``frame`` sets it to
+    #: its re-centring shift, ``pan`` adds to it.
+    follow_offset: tuple[float, float] = (0.0, 0.0)
 
     # ------------------------------------------------------------------ geometry
     @property
@@ -134,8 +137,10 @@ class Camera:
         view = self.view_matrix()
         right, up = view[0, :3].astype(np.float64), view[1, :3].astype(np.float64)
         scale = 2.0 * self.distance * math.tan(math.radians(self.fov_y) / 2.0)
-        self.target = np.asarray(self.target, np.float64) + scale * (-dx * right + dy * up)
+        move = scale * (-dx * right + dy * up)
+        self.target = np.asarray(self.target, np.float64) + move
         self.follow_height = float(self.target[1])
+        self.follow_offset = (self.follow_offset[0] + float(move[0]), self.follow_offset[1] + float(move[2]))
 
     def zoom(self, factor: float) -> None:
         """Multiply the distance by ``factor`` (< 1 moves closer)."""
@@ -171,11 +176,15 @@ class Camera:
             mid_y = (ndc_y.min() + ndc_y.max()) / 2.0
             self.target = self.target + self.distance * (mid_x * tan_x * view[0] + mid_y * tan_y * view[1])
         self.follow_height = float(self.target[1])
+        center = (lo + hi) / 2.0
+        self.follow_offset = (float(self.target[0] - center[0]), float(self.target[2] - center[2]))
 
     def update(self, root: np.ndarray | None) -> None:
-        """Per-frame hook: in follow mode, keep the target over ``root`` (3,)."""
+        """Per-frame hook: in follow mode, keep the target over ``root`` (3,) (plus the
+        framing's ``follow_offset``, at ``follow_height``)."""
         if self.follow and root is not None and np.all(np.isfinite(root)):
-            self.target = np.array([root[0], self.follow_height, root[2]], np.float64)
+            dx, dz = self.follow_offset
+            self.target = np.array([root[0] + dx, self.follow_height, root[2] + dz], np.float64)
 
     @classmethod
     def preset(cls, name: str, lo: np.ndarray | None = None, hi: np.ndarray | None = None,

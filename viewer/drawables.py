@@ -46,7 +46,7 @@ def set_view(program, state: FrameState) -> None:
     set_uniform(program, "u_eye", tuple(float(v) for v in state.eye))
     set_uniform(program, "u_view_rot", state.view_rot)
     set_uniform(program, "u_ground_height", float(state.ground_height))
-    set_uniform(program, "u_falloff", 0.35)
+    set_uniform(program, "u_falloff", 0.45)
 
 
 class _Instanced:

@@ -256,7 +256,7 @@ class Renderer:
             self._shadow_fbo[1].use(SHADOW_UNIT)
             set_uniform(prog, "u_shadow", SHADOW_UNIT)
             set_uniform(prog, "u_shadow_proj", gl_bytes(shadow_proj))
-            set_uniform(prog, "u_shadow_strength", 0.55)
+            set_uniform(prog, "u_shadow_strength", 0.6)
         else:
             set_uniform(prog, "u_shadow_strength", 0.0)
         vao.render(self._mgl.TRIANGLE_STRIP)

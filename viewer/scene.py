@@ -380,11 +380,10 @@ class Scene:
             pts = node.points() if node.visible else None
             if pts is None:
                 continue
-            t = pts.shape[0]
-            roots = np.stack([node.root(f) if node.root(f) is not None else np.zeros(3)
-                              for f in np.linspace(0, t - 1, min(t, 64)).astype(int)])
-            sample = pts[np.linspace(0, t - 1, min(t, 64)).astype(int)]
-            rel = sample - roots[:, None, :] * np.array([1, 0, 1])
+            frames = np.linspace(0, pts.shape[0] - 1, min(pts.shape[0], 64)).astype(int)
+            roots = [node.root(f) for f in frames]
+            roots = np.stack([r if r is not None else np.zeros(3) for r in roots])
+            rel = pts[frames] - roots[:, None, :] * np.array([1, 0, 1])
             lo.append(np.nanmin(rel.reshape(-1, 3), axis=0))
             hi.append(np.nanmax(rel.reshape(-1, 3), axis=0))
         if not lo:

@@ -14,7 +14,7 @@ import argparse
 import os
 import time
 
-from motionscope.cli.common import UserError, log, print_json
+from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args, log, print_json
 from motionscope.engine.io import INPUT_FORMATS
 from motionscope.viewer.camera import CAMERA_CHOICES
 from motionscope.viewer.motion_scene import SHOW_CHOICES
@@ -53,8 +53,7 @@ def register(subparsers) -> None:
                         help="body mesh, skeleton or both (default auto: mesh for SMPL-X parameters, "
                              "skeleton for joint files)")
     parser.add_argument("--labels", action="store_true", help="label the main joints with their names")
-    parser.add_argument("--body-model", default=None, metavar="PATH",
-                        help="SMPL-X model .npz (default: motionscope's procedural body)")
+    add_body_model_argument(parser)
     parser.add_argument("--fps", type=float, default=None, help="frame rate of the input files (overrides theirs)")
     parser.add_argument("--input-format", choices=INPUT_FORMATS, default="auto", help="input format (default auto)")
     parser.add_argument("--video-fps", type=float, default=None,
@@ -66,8 +65,6 @@ def register(subparsers) -> None:
 
 
 def _load(args) -> tuple[list, object]:
-    from motionscope.defaults import load_body_model
-    from motionscope.engine.body_model import BodyModelError
     from motionscope.engine.io import load_motion
     from motionscope.engine.motion import MotionError
 
@@ -79,10 +76,7 @@ def _load(args) -> tuple[list, object]:
         except MotionError as err:
             raise UserError(str(err)) from None
     if any(m.has_params for m in motions) or args.show in ("mesh", "both") or args.body_model:
-        try:
-            body_model = load_body_model(args.body_model)
-        except BodyModelError as err:
-            raise UserError(str(err)) from None
+        body_model = body_model_from_args(args)
     return motions, body_model
 
 
