@@ -1,0 +1,118 @@
+"""The rating screen in the app on the headless platform, driven by scripted keys and clicks."""
+
+from __future__ import annotations
+
+import pytest
+from imgui_bundle import imgui
+
+from motionscope.engine.rating.store import Store
+from rating_fixtures import small_spec
+
+pytest.importorskip("moderngl")
+from motionscope.viewer.ui.app import App  # noqa: E402
+from motionscope.viewer.ui.driver import Driver  # noqa: E402
+from motionscope.viewer.ui.platform_headless import HeadlessPlatform  # noqa: E402
+from motionscope.viewer.ui.rating_screen import RatingSession, rating_panel  # noqa: E402
+
+K = imgui.Key
+
+
+@pytest.fixture()
+def store(tmp_path):
+    s = Store(tmp_path / "r.db", create=True)
+    s.create_study(small_spec(n_items=2, methods=("m_one", "m_two"), raters=("ann", "bob")))
+    yield s
+    s.close()
+
+
+def make_app(session):
+    try:
+        # tall, so the whole form fits without scrolling and every widget can be clicked
+        app = App(HeadlessPlatform((1100, 1000), delta_time=0.05), panels=[rating_panel(session)], layout="side-by-side",
+                  persist=False)
+    except Exception as err:  # no EGL on this machine
+        pytest.skip(f"headless GL unavailable: {err}")
+    Driver(app).frames(3)
+    return app
+
+
+def fill_by_keys(drive: Driver, session: RatingSession, score_steps: int) -> None:
+    """Rate both motions from the keyboard: first label of every dimension, score via '='."""
+    for side_key in (K.a, K.b):
+        drive.press(side_key)
+        for _ in session.dimensions():
+            drive.press(K.equal)          # picks the first (best) label
+            drive.press(K.down_arrow)
+        for _ in range(score_steps):
+            drive.press(K.equal)
+
+
+def test_sign_in_rate_by_keyboard_and_mouse_then_revise(store):
+    session = RatingSession(store)
+    app = make_app(session)
+    drive = Driver(app)
+    try:
+        drive.click("rating.rater_name")
+        drive.type_text("bob")
+        drive.click("rating.sign_in")
+        drive.frames(2)
+        assert session.rater == "bob" and session.index == 0
+        assert drive.widget("rating.progress").text == "item 1 of 2"
+        names = sorted(it.name for it in app.state.items)
+        assert names == ["A", "B"] and app.state.layout == "side-by-side"          # blind: no method names
+        assert {it.viewport for it in app.state.items} == {0, 1}
+        assert drive.widget("rating.prompt").text == session.current.prompt
+        first = session.current
+
+        drive.press(K.enter)                                                       # incomplete: refused
+        assert "not submitted" in session.message and store.submission(first.id) is None
+        fill_by_keys(drive, session, score_steps=2)                                # unset -> 6 -> 7
+        drive.press(K.p)                                                           # preference: A
+        drive.frames(8)                                                            # 0.4 s pass
+        drive.press(K.enter)
+        sub = store.submission(first.id)
+        assert sub is not None and sub["revision"] == 1 and sub["preference"] == "left"
+        assert {side: r["score"] for side, r in sub["ratings"].items()} == {"left": 7, "right": 7}
+        assert sub["time_spent_s"] > 0.3 and sub["app_version"] and sub["client"] == "desktop"
+        drive.frames(2)
+        assert session.index == 1 and drive.widget("rating.progress").text == "item 2 of 2"
+
+        # second item by mouse: click the radio buttons and the slider
+        second = session.current
+        for side in second.sides:
+            for dim in session.dimensions():
+                drive.click(f"rating.{side}.{dim.key}.{dim.labels[-1].key}")
+            drive.click(f"rating.{side}.score", fx=0.3)
+        drive.frames(1)
+        assert not session.missing()
+        drive.click("rating.submit")
+        sub2 = store.submission(second.id)
+        assert sub2 is not None and all(r["score"] >= 1 for r in sub2["ratings"].values())
+        assert all(set(r["labels"]) == {d.key for d in session.rubric.applicable(second.multi_action)}
+                   for r in sub2["ratings"].values())
+
+        # go back and revise the first item: a new revision, the old one kept
+        drive.press(K.page_up)
+        drive.frames(2)
+        assert session.index == 0 and session.form["left"].score == 7                 # form shows the rating
+        drive.press(K.a)
+        drive.press(K.up_arrow)                                                     # focus the score
+        drive.press(K.minus)
+        drive.press(K.enter)
+        assert store.submission(first.id)["revision"] == 2
+        assert store.submission(first.id)["ratings"]["left"]["score"] == 6
+        assert store.submission(first.id, 1)["ratings"]["left"]["score"] == 7
+    finally:
+        app.close()
+
+
+def test_pick_up_where_you_left_off(store):
+    study = store.study()
+    done = store.assignments(study.id, "ann")[0]
+    from rating_fixtures import complete_rating
+
+    store.submit(done.id, complete_rating(done), app_version="t")
+    session = RatingSession(store, rater="ann")
+    assert session.index == 1 and session.done == 1
+    nobody = RatingSession(store, rater="nobody")
+    assert not nobody.signed_in and nobody.message.startswith("no rater 'nobody'")
