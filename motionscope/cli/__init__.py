@@ -27,6 +27,7 @@ SUBCOMMAND_MODULES: list[str] = [
     "study",
     "judge",
     "align",
+    "rate",
     "fit",
 ]
 
