@@ -1,0 +1,81 @@
+"""``motionscope tokenizer`` end to end: train (a few steps), eval --json with Table A2's keys,
+encode -> documented token file -> decode, and one-line errors that name the file."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from motionscope.cli import main
+from motionscope.cli.tokenizer import DEMO_CHECKPOINT
+from motionscope.engine.io import load_motion, save_motion
+from motionscope.engine.motion import Motion
+from motionscope.engine.tokenizer.checkpoint import load_checkpoint
+from test_tokenizer_support import write_clips
+
+KEYS = ("local_rot_deg", "local_pos_cm", "global_rot_deg", "global_pos_cm", "vel_cm_s", "codebook_usage", "perplexity")
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    root = tmp_path_factory.mktemp("cli")
+    data = write_clips(root / "data", 6, frames=50, seed=5)
+    ckpt = root / "tiny.pt"
+    assert main(["tokenizer", "train", "--data", str(data), "--out", str(ckpt), "--preset", "tiny",
+                 "--steps", "3", "--batch", "4", "--crop", "16", "--no-progress", "--device", "cpu"]) == 0
+    return data, ckpt
+
+
+def test_eval_json_has_table_a2_keys(trained, capsys):
+    data, ckpt = trained
+    capsys.readouterr()
+    assert main(["tokenizer", "eval", str(ckpt), "--data", str(data), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert all(k in out and np.isfinite(out[k]) for k in KEYS)
+    assert out["clips"] == 6 and out["frames"] == 300 and 0 < out["codebook_usage"] <= 1
+    assert out["checkpoint_id"] == load_checkpoint(ckpt).id
+
+
+def test_encode_decode_round_trip(trained, tmp_path, capsys):
+    data, ckpt = trained
+    src = data / "clip002.npz"
+    tokens = tmp_path / "clip.tokens.npz"
+    assert main(["tokenizer", "encode", str(src), "--out", str(tokens), "--checkpoint", str(ckpt)]) == 0
+    with np.load(tokens) as z:
+        assert str(z["format"]) == "motionscope-tokens"
+        assert z["ids"].shape == (50,) and z["ids"].dtype == np.int32
+        assert float(z["fps"]) == 30.0 and str(z["checkpoint_id"]) == load_checkpoint(ckpt).id
+        assert z["levels"].tolist() == [8, 8, 8, 6, 5]
+        original = load_motion(src)
+        np.testing.assert_allclose(z["origin"][[0, 2]], original.transl[0, [0, 2]], atol=1e-6)
+    out = tmp_path / "decoded.npz"
+    assert main(["tokenizer", "decode", str(tokens), "--out", str(out), "--checkpoint", str(ckpt), "--json"]) == 0
+    decoded = load_motion(out)
+    assert decoded.num_frames == 50 and decoded.fps == 30.0 and decoded.has_params
+
+
+def test_errors_name_the_file(trained, tmp_path, capsys):
+    data, ckpt = trained
+    assert main(["tokenizer", "eval", str(tmp_path / "nope.pt"), "--data", str(data)]) == 2
+    assert "nope.pt: tokenizer checkpoint not found" in capsys.readouterr().err
+    bogus = tmp_path / "bogus.npz"
+    np.savez(bogus, ids=np.zeros(3))
+    assert main(["tokenizer", "decode", str(bogus), "--out", str(tmp_path / "o.npz"), "--checkpoint", str(ckpt)]) == 2
+    assert "bogus.npz: not a motionscope token file" in capsys.readouterr().err
+    joints_only = tmp_path / "joints.npz"
+    save_motion(Motion(fps=30, joints=np.zeros((10, 22, 3), np.float32)), str(joints_only))
+    assert main(["tokenizer", "encode", str(joints_only), "--out", str(tmp_path / "t.npz"), "--checkpoint", str(ckpt)]) == 2
+    assert "joints.npz" in capsys.readouterr().err
+    assert main(["tokenizer", "train", "--data", str(tmp_path / "missing"), "--out", str(tmp_path / "x.pt"),
+                 "--preset", "tiny", "--steps", "1"]) == 2
+    assert "missing: data folder not found" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not DEMO_CHECKPOINT.exists(), reason="demo checkpoint not built")
+def test_shipped_demo_checkpoint():
+    assert DEMO_CHECKPOINT.stat().st_size <= 10 * 1024 * 1024
+    ckpt = load_checkpoint(DEMO_CHECKPOINT)
+    assert ckpt.preset == "demo" and ckpt.model.config.levels == (8, 8, 8, 6, 5)
+    assert ckpt.info["settings"]["preset"] == "demo" and ckpt.info["settings"]["loss"] == "global"
