@@ -15,6 +15,9 @@ are drawn into the dock space's central area; the UI is drawn over them.
 from __future__ import annotations
 
 import os
+import sys
+import time
+import traceback
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
@@ -39,6 +42,8 @@ DOCKSPACE_ID = 0x6D730001  # fixed, so the saved layout (imgui.ini) finds its do
 #: Colour around and between the viewports (matches the theme's docking background).
 CLEAR_COLOUR = (20 / 255, 21 / 255, 24 / 255)
 VIEWPORT_BACKGROUND = (0.17, 0.18, 0.2)
+#: Longest playback step per frame, seconds.
+MAX_PLAYBACK_STEP = 0.25
 
 
 @dataclass
@@ -98,6 +103,10 @@ class App:
         self._closed = False
         self.frame_count = 0
         self.last_capture = None
+        #: Seconds spent in the last frame: "ui" building the UI (Python + imgui), "draw"
+        #: submitting GL work (3D scenes + UI), "scene_draw" the 3D part of it.
+        self.timings: dict[str, float] = {}
+        self._scene_draw_time = 0.0
         self._frame_pending: set[int] = set()
 
     # ------------------------------------------------------------------ content
@@ -278,6 +287,7 @@ class App:
         io = imgui.get_io()
         self.platform.begin_frame(io)
         dropped = self.platform.take_dropped_files()
+        t0 = time.perf_counter()
         imgui.new_frame()
         self.probe.current = {}
 
@@ -306,10 +316,14 @@ class App:
         self.probe.end_frame()
 
         for action in actions:
-            action.apply(self)
-        self.state.playback.advance(io.delta_time)
+            self._apply(action)
+        # A stall (loading a file, compiling shaders) must not make playback jump ahead.
+        self.state.playback.advance(min(io.delta_time, MAX_PLAYBACK_STEP))
         self.state.fps_measured = io.framerate
+        t1 = time.perf_counter()
         self._draw(imgui.get_draw_data())
+        t2 = time.perf_counter()
+        self.timings = {"ui": t1 - t0, "draw": t2 - t1, "scene_draw": self._scene_draw_time}
         if capture:
             self.last_capture = self.platform.screenshot()
         self.platform.end_frame()
@@ -317,6 +331,14 @@ class App:
         if self.state.quit_requested:
             self.platform.request_close()
         return not self.platform.should_close()
+
+    def _apply(self, action) -> None:
+        """Apply one action; a failing one becomes an error message, never a crash."""
+        try:
+            action.apply(self)
+        except Exception as err:  # noqa: BLE001 - the app must keep running (panels by others)
+            traceback.print_exc(file=sys.stderr)
+            self.state.error(f"{type(action).__name__} failed: {err}")
 
     def run(self, max_frames: int | None = None) -> None:
         """Loop until the window closes, Quit, or ``max_frames`` frames."""
@@ -398,9 +420,11 @@ class App:
         self.ctx.scissor = None
         fb.viewport = (0, 0, fb_w, fb_h)
         fb.clear(*CLEAR_COLOUR, 1.0, depth=1.0)
+        t0 = time.perf_counter()
         passes = [self._scene_passes(i) for i in range(len(self.viewports.rects))]
         scale = (draw_data.framebuffer_scale.x, draw_data.framebuffer_scale.y)
         self.viewports.draw(self.renderer, passes, fb, scale, fb_h)
+        self._scene_draw_time = time.perf_counter() - t0
         self.ui_renderer.render(draw_data, fb)
 
     def close(self) -> None:
