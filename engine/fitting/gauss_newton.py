@@ -260,12 +260,12 @@ class LevenbergMarquardt:
             done = it
             old_total, new_total = float(cost.sum()), float(cost_new.sum())
             r, e, cost = r_new, e_new, cost_new
-            if between_iterations and between_iterations(it, state):
+            reshaped = bool(between_iterations and between_iterations(it, state))
+            if reshaped:  # the shape changed the problem: re-evaluate, and do not stop now
                 r, e = self.residuals(state)
                 cost = self.frame_costs(r, e)
-                new_total = old_total  # the shape changed the problem: do not stop now
             if on_iteration:
                 on_iteration(it, state, r, e)
-            if not bool(worse.all()) and old_total - new_total <= tolerance * old_total:
+            if not reshaped and not bool(worse.all()) and old_total - new_total <= tolerance * old_total:
                 break
         return done

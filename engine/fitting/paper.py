@@ -60,12 +60,12 @@ def fit_paper(body, targets: FitTargets, fps: float, recipe, fit_shape: bool = F
         if history is not None:
             pred = joints[:, fit_idx].detach()
             history.maybe_record(it, pred, per_frame_joint_error(pred, targets.joints, targets.mask),
-                                 {k: float(v) for k, v in losses.items()})
+                                 {k: float(v.detach()) for k, v in losses.items()})
         if it == recipe.iterations:
             break  # the last evaluation is the final state; no step after it
         losses["total"].backward()
         optimizer.step()
     return {"global_orient": global_orient.detach(), "transl": transl.detach(),
             "body_pose": body_pose.detach(), "betas": None if betas is None else betas.detach(),
-            "joints": joints.detach(), "losses": {k: float(v) for k, v in losses.items()},
+            "joints": joints.detach(), "losses": {k: float(v.detach()) for k, v in losses.items()},
             "iterations": recipe.iterations}

@@ -1,0 +1,236 @@
+"""Joints -> SMPL-X fitting: loss terms by hand, initialisations, default-recipe accuracy
+(clean, missing, 22-joint, noisy, other shape), the Jacobian against autograd, histories."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from motionscope.engine.fitting import FitHistory, FitInputError, fit_joints, get_recipe, load_history
+from motionscope.engine.fitting.gauss_newton import LevenbergMarquardt, PoseState
+from motionscope.engine.fitting.history import choose_stride, num_records, record_bytes
+from motionscope.engine.fitting.init import analytic_init, kabsch_root_init
+from motionscope.engine.fitting.losses import angular_velocity, joint_mse, mean_jerk, paper_loss
+from motionscope.engine.fitting.targets import prepare_targets
+from motionscope.engine.rotations import axis_angle_to_matrix, geodesic_angle
+from motionscope.engine.skeleton import BODY_JOINTS_22, FIT_JOINTS_28
+
+
+def smooth_motion(body, frames: int, fps: float, seed: int = 0, amplitude: float = 0.5,
+                  betas=None) -> tuple[dict, np.ndarray]:
+    """Smooth random SMPL-X parameters (each body-pose angle a sinusoid of up to ``amplitude``
+    rad, a walking root) and the body's 55 joints for them."""
+    g = torch.Generator().manual_seed(seed)
+    t = torch.arange(frames, dtype=torch.float32)[:, None] / fps
+    freq = 0.5 + 2.5 * torch.rand(1, 63, generator=g)
+    body_pose = amplitude * torch.sin(2 * math.pi * freq * t / 3 + 6 * torch.rand(1, 63, generator=g))
+    global_orient = torch.cat([0.2 * torch.sin(t), 0.8 * torch.sin(0.5 * t), 0.1 * torch.cos(t)], 1)
+    transl = torch.cat([0.4 * t, 0.9 + 0.05 * torch.sin(3 * t), 0.2 * torch.sin(t)], 1)
+    params = {"global_orient": global_orient, "body_pose": body_pose, "transl": transl}
+    with torch.no_grad():
+        joints = body(betas=None if betas is None else torch.as_tensor(betas, dtype=torch.float32),
+                      **params).joints.numpy()
+    return params, joints
+
+
+def fit_error_mm(result, truth: np.ndarray, ids) -> float:
+    """Mean error (mm) of the fitted joints against noise-free truth (T, 55, 3) over ``ids``."""
+    ids = list(ids)
+    return float(np.linalg.norm(result.joints[:, ids] - truth[:, ids], axis=-1).mean() * 1e3)
+
+
+# ---------------------------------------------------------------------- paper loss by hand
+def test_paper_loss_terms_match_a_hand_computation():
+    # Two frames, two fitting joints, one observed coordinate error pattern.
+    pred = torch.tensor([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]],
+                         [[0.0, 0.1, 0.0], [1.0, 0.0, 0.2]]])
+    target = torch.zeros(2, 2, 3)
+    target[:, 1, 0] = 1.0
+    mask = torch.tensor([[True, True], [True, False]])  # frame 1, joint 1 is missing
+    # Observed squared errors: frame 0: 0, 0; frame 1 joint 0: 0.1^2 -> sum 0.01 over 9 coords.
+    assert float(joint_mse(pred, target, mask)) == pytest.approx(0.01 / 9)
+    # Rotations about z by 0, 0.1, 0.3 rad (joint 0) and constant (joint 1), at 10 fps:
+    # relative angles 0.1 and 0.2 -> speeds 1 and 2 rad/s for joint 0, 0 for joint 1 -> mean 0.75.
+    angles = torch.tensor([0.0, 0.1, 0.3])
+    rv = torch.zeros(3, 2, 3)
+    rv[:, 0, 2] = angles
+    rv[:, 1] = torch.tensor([0.3, -0.2, 0.5])
+    rot = axis_angle_to_matrix(rv)
+    assert float(angular_velocity(rot, fps=10)) == pytest.approx(0.75, abs=1e-5)
+    terms = paper_loss(pred, target, mask, rot[:2], fps=10, angvel_weight=0.03)
+    assert float(terms["angular_velocity"]) == pytest.approx(0.5, abs=1e-5)  # only the 1 rad/s pair
+    assert float(terms["total"]) == pytest.approx(0.01 / 9 + 0.03 * 0.5, abs=1e-7)
+
+
+def test_paper_recipe_constants_are_the_appendix_ones_and_overridable():
+    paper = get_recipe("paper")
+    assert (paper.lr, paper.iterations, paper.angvel_weight) == (1e-3, 300, 0.03)
+    assert paper.kabsch_joints == (0, 1, 2) and paper.fit_joint_ids == FIT_JOINTS_28
+    assert get_recipe("paper", iterations=5).iterations == 5
+    with pytest.raises(ValueError, match="no setting"):
+        get_recipe("default", learning_rate=1.0)
+
+
+def test_paper_recipe_moves_a_zero_initialised_pose_and_lowers_its_loss(default_body):
+    _, joints = smooth_motion(default_body, 8, 30, seed=3)
+    result = fit_joints(joints, range(55), 30, default_body, recipe="paper", iterations=20, history=True)
+    losses = [d["total"] for d in result.history.losses]
+    assert losses[-1] < losses[0]
+    assert np.abs(result.body_pose).max() > 1e-3  # the exp map's gradient at zero is not zero
+    assert result.iterations == 20 and result.recipe == "paper"
+
+
+# ---------------------------------------------------------------------- initialisation
+def test_kabsch_init_recovers_a_known_rigid_transform(default_body):
+    rot = torch.tensor([[0.3, -1.2, 0.4], [2.5, 0.1, -0.3]])
+    transl = torch.tensor([[0.5, 0.2, -1.0], [-2.0, 1.1, 3.0]])
+    with torch.no_grad():
+        joints = default_body(global_orient=rot, body_pose=torch.zeros(2, 63), transl=transl).joints
+    targets = prepare_targets(joints.numpy(), range(55))
+    got_rot, got_transl = kabsch_root_init(targets, default_body.rest_joints()[0])
+    assert float(geodesic_angle(got_rot, axis_angle_to_matrix(rot)).max()) < 1e-4
+    torch.testing.assert_close(got_transl, transl, atol=1e-5, rtol=0)
+
+
+def test_analytic_init_puts_every_joint_on_its_target(default_body):
+    _, joints = smooth_motion(default_body, 20, 30, seed=1, amplitude=0.8)
+    targets = prepare_targets(joints, range(55))
+    rest = default_body.rest_joints()[0]
+    local, transl = analytic_init(targets, rest)
+    full = torch.eye(3).repeat(20, 55, 1, 1)
+    full[:, :22] = local
+    pred = default_body.joints_from_rotmats(full, transl).joints[:, list(FIT_JOINTS_28)]
+    assert float((pred - targets.joints).norm(dim=-1).max()) < 1e-4  # same body: exact
+
+
+# ---------------------------------------------------------------------- the Jacobian
+def test_normal_equations_match_the_autograd_jacobian(default_body):
+    body = default_body.double()
+    try:
+        t = 3
+        rot = axis_angle_to_matrix(0.6 * torch.randn(t, 22, 3, generator=torch.Generator().manual_seed(0)).double())
+        transl = torch.randn(t, 3, dtype=torch.float64)
+        y = np.random.default_rng(0).normal(size=(t, 55, 3))
+        y[1, 5] = np.nan
+        targets = prepare_targets(y, range(55), dtype=torch.float64)
+        state = PoseState(body, rot, transl, None)
+        solver = LevenbergMarquardt(targets, 30, 0.0, 0.0, 1.0)
+        r, _ = solver.residuals(state)
+        hess, grad = solver.normal_equations(state, r)
+
+        def residuals(delta):
+            probe = PoseState(body, rot.clone(), transl.clone(), None)
+            solver.apply(probe, delta)
+            return solver.residuals(probe)[0]
+
+        jac = torch.autograd.functional.jacobian(residuals, torch.zeros(t, 69, dtype=torch.float64))
+        jac = torch.stack([jac[i, :, :, i].reshape(-1, 69) for i in range(t)])
+        torch.testing.assert_close(hess, jac.mT @ jac, atol=1e-9, rtol=1e-9)
+        torch.testing.assert_close(grad, (jac.mT @ r.reshape(t, -1, 1)).squeeze(-1), atol=1e-9, rtol=1e-9)
+    finally:
+        default_body.float()
+
+
+# ---------------------------------------------------------------------- default recipe
+def test_default_recipe_is_accurate_and_smooth_on_clean_joints(default_body):
+    _, joints = smooth_motion(default_body, 90, 30, seed=0)
+    result = fit_joints(joints, range(55), 30, default_body)
+    assert result.mpjpe * 1e3 < 5.0
+    assert fit_error_mm(result, joints, FIT_JOINTS_28) < 5.0
+    target_jerk = mean_jerk(joints[:, list(FIT_JOINTS_28)], 30)
+    assert mean_jerk(result.joints[:, list(FIT_JOINTS_28)], 30) < 1.5 * target_jerk
+    report = result.report()
+    assert report["frames"] == 90 and len(report["per_joint_error_mm"]) == 28
+    motion = result.to_motion()
+    np.testing.assert_allclose(motion.compute_joints(default_body)[:, list(FIT_JOINTS_28)],
+                               joints[:, list(FIT_JOINTS_28)], atol=5e-3)
+
+
+def test_default_recipe_fits_humanml3d_22_joints(default_body):
+    _, joints = smooth_motion(default_body, 60, 20, seed=2)
+    result = fit_joints(joints[:, :22], BODY_JOINTS_22, 20, default_body)
+    assert result.fit_joint_ids == BODY_JOINTS_22
+    assert fit_error_mm(result, joints, BODY_JOINTS_22) < 5.0
+
+
+def test_default_recipe_masks_missing_joints(default_body):
+    _, joints = smooth_motion(default_body, 60, 30, seed=4)
+    holed = joints.copy()
+    rng = np.random.default_rng(0)
+    holed[rng.random(holed.shape[:2]) < 0.15] = np.nan
+    holed[10:30, 20] = np.nan  # the left wrist gone for 20 frames
+    result = fit_joints(holed, range(55), 30, default_body)
+    assert np.isfinite(result.body_pose).all()
+    assert fit_error_mm(result, joints, FIT_JOINTS_28) < 5.0
+    # The hidden wrist is recovered from its neighbours (index/ring bases) and smoothness.
+    assert np.linalg.norm(result.joints[10:30, 20] - joints[10:30, 20], axis=-1).mean() < 0.02
+
+
+def test_default_recipe_reduces_noise(default_body):
+    _, joints = smooth_motion(default_body, 90, 30, seed=5)
+    noise = np.random.default_rng(1).normal(0, 0.01, joints.shape)
+    result = fit_joints(joints + noise, range(55), 30, default_body)
+    ids = list(FIT_JOINTS_28)
+    noise_mm = float(np.linalg.norm(noise[:, ids], axis=-1).mean() * 1e3)
+    assert fit_error_mm(result, joints, ids) < 0.75 * noise_mm
+    assert mean_jerk(result.joints[:, ids], 30) < mean_jerk((joints + noise)[:, ids], 30)
+
+
+def test_fit_shape_recovers_body_proportions(default_body):
+    betas = np.zeros(10, np.float32)
+    betas[:4] = [1.5, -1.0, 1.0, 0.5]  # height, leg length, arm length, shoulder width
+    _, joints = smooth_motion(default_body, 40, 30, seed=6, betas=betas)
+    plain = fit_joints(joints, range(55), 30, default_body)
+    shaped = fit_joints(joints, range(55), 30, default_body, fit_shape=True)
+    assert shaped.mpjpe < 0.5 * plain.mpjpe and shaped.mpjpe * 1e3 < 5.0
+    np.testing.assert_allclose(shaped.betas[:4], betas[:4], atol=0.25)
+
+
+def test_bad_targets_are_refused_with_a_reason(default_body):
+    joints = np.zeros((5, 55, 3))
+    with pytest.raises(FitInputError, match="shape"):
+        fit_joints(joints[0], range(55), 30, default_body)
+    no_pelvis = joints.copy()
+    no_pelvis[:, 0] = np.nan
+    with pytest.raises(FitInputError, match="pelvis"):
+        fit_joints(no_pelvis, range(55), 30, default_body)
+    with pytest.raises(ValueError, match="fps"):
+        fit_joints(joints, range(55), 0, default_body)
+
+
+# ---------------------------------------------------------------------- histories
+def test_history_stride_keeps_memory_bounded():
+    per = record_bytes(600, 28)
+    assert per == 600 * 28 * 16
+    stride = choose_stride(300, 600, 28)
+    assert stride == 5 and num_records(300, stride) * per <= 16 * 1024 * 1024
+    assert choose_stride(10, 600, 28) == 1
+    assert choose_stride(300, 10**6, 28) == 300  # huge sequence: first and last only
+
+
+def test_history_round_trip_and_budget(default_body, tmp_path):
+    _, joints = smooth_motion(default_body, 12, 30, seed=7)
+    history = FitHistory(12, FIT_JOINTS_28, max_iterations=30, fps=30, recipe="paper",
+                         max_bytes=4 * record_bytes(12, 28))
+    result = fit_joints(joints, range(55), 30, default_body, recipe="paper", iterations=30, history=history)
+    assert history.nbytes <= 4 * record_bytes(12, 28)
+    assert history.iterations[0] == 0 and history.iterations[-1] == 30
+    path = tmp_path / "clip.history.npz"
+    result.history.save(path)
+    data = load_history(path)
+    assert data["joints"].shape == (len(history.iterations), 12, 28, 3)
+    assert list(data["iterations"]) == history.iterations
+    assert list(data["loss_names"]) == ["total", "joint_mse", "angular_velocity"]
+    np.testing.assert_allclose(data["joints"][-1], result.joints[:, list(FIT_JOINTS_28)], atol=1e-6)
+    np.testing.assert_allclose(data["target"], joints[:, list(FIT_JOINTS_28)], atol=1e-6)
+    assert np.nanmean(data["error"][-1]) == pytest.approx(result.mpjpe, rel=1e-4)
+
+
+def test_load_history_refuses_other_files(tmp_path):
+    other = tmp_path / "x.npz"
+    np.savez(other, a=np.zeros(3))
+    with pytest.raises(ValueError, match="not a motionscope fit history"):
+        load_history(other)
