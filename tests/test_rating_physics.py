@@ -125,3 +125,27 @@ def test_heuristic_on_param_motion_with_default_body(default_body):
     assert shaky.joints is None and shaky.meta["degradation"] == "jitter"
     b = HeuristicJudge(body_model=default_body).assess(shaky, "stand still", ("stand",))
     assert b.labels == {"physical": "major_issues"} and b.score < a.score
+
+
+def test_resample_keeps_duration_and_linear_motion():
+    t = np.arange(121) / 120.0
+    joints = np.zeros((121, 2, 3))
+    joints[:, :, 0] = (1.5 * t)[:, None]
+    out = physics.resample(joints, 120.0, 30.0)
+    assert out.shape == (31, 2, 3)
+    np.testing.assert_allclose(out[:, 0, 0], 1.5 * np.arange(31) / 30.0, atol=1e-12)
+    np.testing.assert_array_equal(physics.resample(joints, 30.0, 30.0), joints)
+
+
+def test_real_mocap_is_physically_good_and_the_added_tpose_is_a_cut(cmu_dir):
+    from motionscope.engine.io import load_motion
+
+    judge = HeuristicJudge()
+    for name in ("12_01.bvh", "131_03.bvh"):
+        m = load_motion(cmu_dir / name)
+        a = judge.assess(m, "walk", ("walk",))
+        assert a.labels == {"physical": "good"}, (name, a.rationale)
+    walk = load_motion(cmu_dir / "12_01.bvh")   # frame 0 is an added T-pose: a snap into the walk
+    assert judge.assess(walk, "p", ("a", "b")).labels["transition"] == "abrupt"
+    trimmed = walk.slice(1, walk.num_frames)
+    assert judge.assess(trimmed, "p", ("a", "b")).labels["transition"] == "seamless"

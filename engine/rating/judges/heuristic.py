@@ -6,12 +6,15 @@ measurements can tell, so those dimensions are reported as ``not_judged`` and th
 is the rubric score over ``physical`` (and ``transition`` for a multi-action prompt), rescaled
 as ``rubric.py`` describes. A wrong-action clip that moves cleanly scores 10 here.
 
-Decision rules (``HeuristicThresholds``, measures from ``physics.py``):
+Decision rules (``HeuristicThresholds``, measures from ``physics.py``). Every measure is taken
+on the clip resampled to ``MEASURE_FPS`` = 30 fps, so the thresholds mean the same for a
+120 fps capture and a 20 fps generation (jerk grows with fps^3 on capture noise):
 
 - ``physical``: each measure is graded ok / minor / major and the worst grade wins:
   foot-skating ratio > 0.10 minor, > 0.30 major; penetration depth > 3 cm minor, > 10 cm
-  major; floating ratio > 0.02 minor, > 0.15 major; mean jerk > 150 m/s^3 minor, > 500 m/s^3
-  major (the paper's cleanest dataset averages 38 m/s^3, Motion-X 238 m/s^3).
+  major; floating ratio > 0.02 minor, > 0.15 major; mean jerk > 300 m/s^3 minor, > 1000 m/s^3
+  major (the paper's cleanest dataset averages 38 m/s^3, Motion-X 238 m/s^3; the CMU
+  samples measure 120-175 m/s^3 at 30 fps).
   ``good`` / ``minor_issues`` / ``major_issues`` are the paper rubric's labels for
   ok / minor / major; another rubric maps by position (best, middle, worst label).
 - ``transition`` (multi-action prompts): ``abrupt`` if the velocity discontinuity at any
@@ -31,6 +34,7 @@ from motionscope.engine.rating.judges.base import Assessment, Judge, JudgeError,
 from motionscope.engine.rating.rubric import Rubric
 
 OK, MINOR, MAJOR = 0, 1, 2
+MEASURE_FPS = 30.0
 
 
 @dataclass(frozen=True)
@@ -41,8 +45,8 @@ class HeuristicThresholds:
     penetration_major_m: float = 0.10
     floating_minor: float = 0.02
     floating_major: float = 0.15
-    jerk_minor_m_s3: float = 150.0
-    jerk_major_m_s3: float = 500.0
+    jerk_minor_m_s3: float = 300.0
+    jerk_major_m_s3: float = 1000.0
 
 
 def _grade(value: float, minor: float, major: float) -> int:
@@ -77,8 +81,10 @@ class HeuristicJudge(Judge):
         multi = is_multi_action(actions)
         joints, joint_ids = self._joints(motion)
         segments = motion.meta.get("segments")
-        boundaries = [int(s[0]) for s in segments[1:]] if segments else None
-        report = physics.measure(joints, motion.fps, joint_ids, boundaries if multi else (),
+        scale = MEASURE_FPS / motion.fps
+        boundaries = [int(round(s[0] * scale)) for s in segments[1:]] if segments else None
+        joints = physics.resample(joints, motion.fps, MEASURE_FPS)
+        report = physics.measure(joints, MEASURE_FPS, joint_ids, boundaries if multi else (),
                                  self.floor, self.physics_thresholds)
         th = self.thresholds
         grades = {
@@ -90,7 +96,8 @@ class HeuristicJudge(Judge):
         worst = max(grades.values())
         physical = self.rubric.dimension("physical")
         by_points = sorted(physical.labels, key=lambda lab: -lab.points)
-        labels = {"physical": by_points[min(worst, len(by_points) - 1) if worst < MAJOR else -1].key}
+        # ok -> the best label, major -> the worst, minor -> the one in between (or the worst)
+        labels = {"physical": by_points[{OK: 0, MINOR: min(1, len(by_points) - 1), MAJOR: -1}[worst]].key}
         reasons = [f"{k}: {('ok', 'minor', 'major')[g]}" for k, g in grades.items()]
         if multi:
             transition = self.rubric.dimension("transition")
@@ -108,4 +115,5 @@ class HeuristicJudge(Judge):
                           labels=scored.labels, score=scored.score, not_judged=not_judged,
                           rationale=rationale,
                           details={"measures": report.to_dict(), "grades": grades,
-                                   "thresholds": asdict(th), "physics_thresholds": self.physics_thresholds.to_dict()})
+                                   "measured_at_fps": MEASURE_FPS, "thresholds": asdict(th),
+                                 "physics_thresholds": self.physics_thresholds.to_dict()})
