@@ -80,9 +80,6 @@ def view(files: list[str], layout: str = "single", body_model=None, size=(1600, 
                 log(f"error: {text}")
         if play:
             app.state.playback.playing = True
-        if hasattr(platform, "set_title"):
-            names = ", ".join(it.name for it in app.state.items)
-            platform.set_title(f"motionscope — {names}" if names else "motionscope")
         if screenshot:
             _capture(app, frames or 30, screenshot)
         else:

@@ -107,6 +107,7 @@ class App:
         #: submitting GL work (3D scenes + UI), "scene_draw" the 3D part of it.
         self.timings: dict[str, float] = {}
         self._scene_draw_time = 0.0
+        self._title: str | None = None
         self._frame_pending: set[int] = set()
 
     # ------------------------------------------------------------------ content
@@ -130,7 +131,7 @@ class App:
                 motion = load_motion(path, body_model=self._body_model)
                 item = self.add_motion(motion, Path(path).name, path=path)
             except (MotionError, OSError, ValueError, RuntimeError) as err:
-                self.state.error(_describe(path, err))
+                self.state.error(_describe(path, err), title="The file could not be read")
                 continue
             self.recent.add(path)
             self.state.recent_files = list(self.recent.paths)
@@ -328,9 +329,16 @@ class App:
             self.last_capture = self.platform.screenshot()
         self.platform.end_frame()
         self.frame_count += 1
+        self._update_title()
         if self.state.quit_requested:
             self.platform.request_close()
         return not self.platform.should_close()
+
+    def _update_title(self) -> None:
+        names = ", ".join(it.name for it in self.state.items)
+        if names != self._title and hasattr(self.platform, "set_title"):
+            self.platform.set_title(f"motionscope \u2014 {names}" if names else "motionscope")
+        self._title = names
 
     def _apply(self, action) -> None:
         """Apply one action; a failing one becomes an error message, never a crash."""

@@ -22,7 +22,7 @@ from motionscope.viewer.ui.state import AppState
 #: Extensions listed in the open dialog (load_motion decides by content, not by name).
 MOTION_EXTENSIONS = (".bvh", ".npz", ".npy")
 OPEN_POPUP = "Open motion files"
-ERROR_POPUP = "Could not open"
+ERROR_POPUP = "Error"
 STATUS_HEIGHT = 26.0
 
 
@@ -258,7 +258,7 @@ class Shell:
         imgui.set_next_window_size_constraints(imgui.ImVec2(320, 0), imgui.ImVec2(720, 400))
         opened, _ = imgui.begin_popup_modal(ERROR_POPUP, None, imgui.WindowFlags_.always_auto_resize)
         if opened:
-            imgui.text_colored(theme.ERROR_COLOUR, f"{theme.ICON_WARNING}  The file could not be read")
+            imgui.text_colored(theme.ERROR_COLOUR, f"{theme.ICON_WARNING}  {state.pending_error_title}")
             imgui.spacing()
             imgui.push_text_wrap_pos(imgui.get_font_size() * 40)
             imgui.text(state.pending_error or "")

@@ -107,6 +107,7 @@ class AppState:
     #: Messages for the user: (text, is_error); the newest error is shown in a popup.
     messages: list[tuple[str, bool]] = field(default_factory=list)
     pending_error: str | None = None
+    pending_error_title: str = ""
     recent_files: list[str] = field(default_factory=list)
     fps_measured: float = 0.0
     quit_requested: bool = False
@@ -139,9 +140,11 @@ class AppState:
         pb.fps, pb.num_frames = longest.fps, longest.num_frames
         pb.time = min(pb.time, pb.duration)
 
-    def error(self, text: str) -> None:
+    def error(self, text: str, title: str = "Something went wrong") -> None:
+        """Show ``text`` in the error popup under the headline ``title`` (and in the status bar)."""
         self.messages.append((text, True))
         self.pending_error = text
+        self.pending_error_title = title
 
     def info(self, text: str) -> None:
         self.messages.append((text, False))
