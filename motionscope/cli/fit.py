@@ -111,7 +111,7 @@ def existing_fit(out: Path, source: Path, wanted: dict, need_history: bool) -> d
             if not {"global_orient", "body_pose", "transl", "meta_json"} <= set(npz.files):
                 return None
             report = json.loads(str(npz["meta_json"])).get("fit")
-    except (OSError, ValueError, KeyError):
+    except Exception:  # unreadable, truncated (BadZipFile), no report: not complete, refit
         return None
     if not report or any(report.get(k) != v for k, v in wanted.items()):
         return None

@@ -1,0 +1,132 @@
+"""``motionscope fit``: JSON rows, outputs with a fit report, skipping up-to-date outputs,
+shards that partition the inputs, bad files reported while the others are still written."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from motionscope.cli import main
+from motionscope.engine.fitting import load_history
+from motionscope.engine.io import load_motion, save_motion
+from motionscope.engine.motion import Motion
+from tests.test_fit import smooth_motion
+
+
+@pytest.fixture(scope="module")
+def clip_joints(default_body):
+    _, joints = smooth_motion(default_body, 24, 30, seed=11)
+    return joints
+
+
+def write_clips(folder, joints, names=("a", "b", "c")) -> list[str]:
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for i, name in enumerate(names):
+        path = folder / f"{name}.npz"
+        save_motion(Motion(fps=30, joints=joints + 0.01 * i), path)
+        paths.append(str(path))
+    return paths
+
+
+def run_fit(capsys, *argv) -> tuple[int, list[dict], str]:
+    code = main(["fit", *map(str, argv), "--json"])
+    out, err = capsys.readouterr()
+    return code, [json.loads(line) for line in out.splitlines() if line.strip()], err
+
+
+def test_fit_writes_parameters_with_a_report_and_json_rows(tmp_path, capsys, clip_joints, default_body):
+    inputs = write_clips(tmp_path / "in", clip_joints, names=("walk",))
+    code, rows, _ = run_fit(capsys, *inputs, "--out", tmp_path / "out", "--history")
+    assert code == 0 and len(rows) == 1
+    row = rows[0]
+    assert {"file", "frames", "recipe", "mpjpe_mm", "seconds"} <= set(row)
+    assert row["frames"] == 24 and row["recipe"] == "default" and row["status"] == "fitted"
+    assert row["mpjpe_mm"] < 5.0
+    motion = load_motion(tmp_path / "out" / "walk.npz")
+    assert motion.has_params and motion.fps == 30 and motion.body_pose.shape == (24, 63)
+    report = motion.meta["fit"]
+    assert report["recipe"] == "default" and report["settings"]["iterations"] == get_default_iterations()
+    assert len(report["per_joint_error_mm"]) == 28 and report["mpjpe_mm"] == row["mpjpe_mm"]
+    np.testing.assert_allclose(motion.compute_joints(default_body)[:, 0], clip_joints[:, 0], atol=5e-3)
+    history = load_history(tmp_path / "out" / "walk.history.npz")
+    assert history["joints"].shape[1:] == (24, 28, 3)
+
+
+def get_default_iterations() -> int:
+    from motionscope.engine.fitting import DefaultRecipe
+
+    return DefaultRecipe().iterations
+
+
+def test_rerun_skips_up_to_date_outputs_and_refits_changed_ones(tmp_path, capsys, clip_joints):
+    inputs = write_clips(tmp_path / "in", clip_joints, names=("a", "b"))
+    out = tmp_path / "out"
+    assert run_fit(capsys, *inputs, "--out", out)[0] == 0
+    code, rows, _ = run_fit(capsys, *inputs, "--out", out)
+    assert code == 0 and [r["status"] for r in rows] == ["skipped", "skipped"]
+    assert all(r["mpjpe_mm"] is not None and r["frames"] == 24 for r in rows)
+    # A newer input, a different recipe, or a truncated output each force a refit.
+    later = os.stat(out / "a.npz").st_mtime + 10
+    os.utime(inputs[0], (later, later))
+    (out / "b.npz").write_bytes(b"PK\x03\x04 truncated")
+    code, rows, _ = run_fit(capsys, *inputs, "--out", out)
+    assert [r["status"] for r in rows] == ["fitted", "fitted"]
+    code, rows, _ = run_fit(capsys, inputs[0], "--out", out, "--recipe", "paper")
+    assert rows[0]["status"] == "fitted" and rows[0]["recipe"] == "paper"
+
+
+def test_shards_partition_the_inputs(tmp_path, capsys, clip_joints):
+    inputs = write_clips(tmp_path / "in", clip_joints, names=("a", "b", "c", "d", "e"))
+    seen = []
+    for k in range(3):
+        code, rows, _ = run_fit(capsys, tmp_path / "in", "--out", tmp_path / "out", "--shard", f"{k}/3")
+        assert code == 0
+        seen.append({r["file"] for r in rows})
+    assert sum(len(s) for s in seen) == 5 and set().union(*seen) == set(inputs)
+    assert sorted(p.name for p in (tmp_path / "out").glob("*.npz")) == ["a.npz", "b.npz", "c.npz", "d.npz", "e.npz"]
+    assert main(["fit", inputs[0], "--out", str(tmp_path / "out"), "--shard", "3/3"]) == 2
+    assert "0 <= K < N" in capsys.readouterr().err
+
+
+def test_a_bad_file_is_reported_and_the_rest_still_written(tmp_path, capsys, clip_joints):
+    inputs = write_clips(tmp_path / "in", clip_joints, names=("a", "c"))
+    bad = tmp_path / "in" / "b.npz"
+    bad.write_bytes(b"not a motion")
+    missing = tmp_path / "in" / "gone.bvh"
+    code, rows, err = run_fit(capsys, *inputs, bad, missing, "--out", tmp_path / "out")
+    assert code == 1
+    status = {os.path.basename(r["file"]): r["status"] for r in rows}
+    assert status == {"a.npz": "fitted", "b.npz": "failed", "c.npz": "fitted", "gone.bvh": "failed"}
+    assert (tmp_path / "out" / "a.npz").exists() and (tmp_path / "out" / "c.npz").exists()
+    assert not (tmp_path / "out" / "b.npz").exists()
+    assert "2 fitted, 0 up to date, 2 failed" in err and str(bad) in err
+    assert not list((tmp_path / "out").glob("*.tmp*"))  # no temp files left behind
+
+
+def test_humanml22_input_and_bad_usage(tmp_path, capsys, clip_joints):
+    path = tmp_path / "h.npy"
+    np.save(path, clip_joints[:, :22])
+    code, rows, _ = run_fit(capsys, path, "--out", tmp_path / "out", "--input-format", "humanml22", "--fps", "30")
+    assert code == 0 and rows[0]["mpjpe_mm"] < 5.0
+    assert load_motion(tmp_path / "out" / "h.npz").meta["fit"]["fit_joint_ids"] == list(range(22))
+    assert main(["fit", str(path), "--out", str(tmp_path / "out"), "--shard", "two/3"]) == 2
+    assert "--shard" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(__import__("torch").cuda.is_available(), reason="checks the no-CUDA message")
+def test_cuda_device_without_cuda_is_a_clear_error(tmp_path, capsys, clip_joints):
+    inputs = write_clips(tmp_path / "in", clip_joints, names=("a",))
+    assert main(["fit", *inputs, "--out", str(tmp_path / "out"), "--device", "cuda"]) == 2
+    assert "CUDA is not available" in capsys.readouterr().err
+
+
+def test_fit_shape_on_a_cmu_clip(tmp_path, capsys, cmu_dir):
+    code, rows, _ = run_fit(capsys, cmu_dir / "12_01.bvh", "--out", tmp_path, "--fit-shape")
+    assert code == 0 and rows[0]["frames"] == 524
+    motion = load_motion(tmp_path / "12_01.npz")
+    assert motion.betas is not None and motion.meta["fit"]["fit_shape"] is True
+    assert rows[0]["mpjpe_mm"] < 40.0  # a different skeleton: joint centres differ, not just lengths
