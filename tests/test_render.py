@@ -35,6 +35,14 @@ def ctx():
     context.release()
 
 
+@pytest.fixture(autouse=True)
+def _current_context(ctx):
+    # moderngl draws on whichever context is current; an in-process CLI run makes its own
+    # context current, so make this module's one current again before each test.
+    ctx.__enter__()
+    yield
+
+
 @pytest.fixture(scope="module")
 def renderer(ctx):
     r = Renderer(ctx)

@@ -152,6 +152,7 @@ def render_headless(motion, body_model, out_dir: str, size_text: str, as_json: b
     finally:
         target.release()
         renderer.release()
+        ctx.release()
     paths = [os.path.abspath(png), os.path.abspath(mp4)]
     if as_json:
         print_json({"png": paths[0], "mp4": paths[1], "frames": motion.num_frames, "fps": motion.fps})

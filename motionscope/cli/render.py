@@ -156,6 +156,7 @@ def run(args) -> int:
             os.remove(tmp)
         target.release()
         renderer.release()
+        ctx.release()
     seconds = time.perf_counter() - started
     if args.json:
         print_json({"path": os.path.abspath(out), "frames": len(frames), "first_frame": frames[0],
