@@ -9,10 +9,10 @@ edit anywhere moves every frame a little.
 
 1. ``refresh()`` decodes the whole sequence once, recording each GroupNorm's statistics.
 2. ``edit(start, ids)`` writes the new ids, then decodes only input frames
-   [start - 2r, stop + 2r) with those recorded statistics and keeps output frames
-   [start - r, stop + r) (the frames an edit can reach; the extra r of input makes them
-   exact for frozen statistics, and at the clip's ends the zero padding is the same as in
-   a full decode). Every other frame is left as it was.
+   [start - 2r, stop + 2r) with those recorded statistics, layer by layer, each layer
+   trimmed to the frames whose receptive field lies inside the window, ending with output
+   frames [start - r, stop + r) (the frames an edit can reach; at the clip's ends the zero
+   padding is the same as in a full decode). Every other frame is left as it was.
 3. The result equals a full decode that uses the pre-edit statistics (to float rounding;
    tested). It differs from a true full decode of the edited tokens only by how much the
    edit moved the statistics — ``deviation()`` measures it, ``benchmarks/bench_tokenizer.py``
@@ -28,6 +28,7 @@ import numpy as np
 import torch
 
 from motionscope.engine.motion import Motion
+from motionscope.engine.tokenizer.autoencoder import conv_receptive_radius
 from motionscope.engine.tokenizer.blocks import SequenceGroupNorm
 from motionscope.engine.tokenizer.codec import MotionTokenizer, TokenSequence
 from motionscope.engine.tokenizer.representation import features_to_motion
@@ -109,10 +110,27 @@ class LiveDecoder:
             return self.features, (0, self.num_frames)
         in_lo, in_hi = max(0, lo - r), min(self.num_frames, hi + r)
         with _norm_mode(self.norms, frozen=self.stats):
-            out = self.model.decode_codes(self._codes[None, in_lo:in_hi])[0, lo - in_lo:hi - in_lo]
+            out = self._decode_window(in_lo, in_hi)
+        assert out.shape[0] == hi - lo, (out.shape, lo, hi)
         self.features[lo:hi] = self.tokenizer.ckpt.normalizer.denormalize(out.float().cpu().numpy())
         self.stale = True
         return self.features, (lo, hi)
+
+    def _decode_window(self, in_lo: int, in_hi: int) -> torch.Tensor:
+        """Decoder layers over input frames [in_lo, in_hi), each layer's output trimmed to the
+        frames whose whole receptive field lies inside the window (or at the clip's true
+        ends, where the zero padding matches a full decode). Returns (frames, in_dim)."""
+        x = self._codes[None, in_lo:in_hi].transpose(1, 2).to(self.model.decoder[0].weight.dtype)
+        cur_lo, cur_hi = in_lo, in_hi
+        for layer in self.model.decoder:
+            x = layer(x)
+            r = conv_receptive_radius(layer)
+            if r:
+                cut_lo = r if cur_lo > 0 else 0
+                cut_hi = r if cur_hi < self.num_frames else 0
+                x = x[:, :, cut_lo:x.shape[-1] - cut_hi]
+                cur_lo, cur_hi = cur_lo + cut_lo, cur_hi - cut_hi
+        return x[0].transpose(0, 1)
 
     def motion(self) -> Motion:
         """The current decoded clip as a ``Motion`` (origin and fps of the tokens)."""

@@ -39,7 +39,13 @@ from motionscope.engine.tokenizer.losses import LOSSES, reconstruction_loss
 from motionscope.engine.tokenizer.metrics import ReconstructionMeter
 from motionscope.engine.tokenizer.representation import Normalizer
 
-DEFAULT_LR = {"paper": 2e-4, "demo": 1e-3, "tiny": 1e-3}
+#: Per-preset defaults of the settings left unset (``None``). The demo row is the recipe of
+#: the shipped demo checkpoint (sized for ~10 minutes on one CPU thread).
+PRESET_DEFAULTS = {
+    "paper": {"steps": 20000, "batch": 32, "lr": 2e-4},
+    "demo": {"steps": 2000, "batch": 16, "lr": 1e-3},
+    "tiny": {"steps": 100, "batch": 4, "lr": 1e-3},
+}
 
 
 @dataclass
@@ -48,10 +54,10 @@ class TrainSettings:
 
     preset: str = "paper"
     loss: str = "global"
-    steps: int = 3000
-    batch: int = 32          # global batch: crops per step over all processes
-    crop: int = 64           # frames per crop
-    lr: float | None = None  # None: DEFAULT_LR[preset]
+    steps: int | None = None  # None: PRESET_DEFAULTS[preset]
+    batch: int | None = None  # global batch: crops per step over all processes
+    crop: int = 64            # frames per crop
+    lr: float | None = None   # peak learning rate
     weight_decay: float = 0.0
     seed: int = 0
     fps: float = 30.0
@@ -65,11 +71,12 @@ class TrainSettings:
             raise ValueError(f"unknown preset {self.preset!r}; choose one of {', '.join(PRESETS)}")
         if self.loss not in LOSSES:
             raise ValueError(f"unknown loss {self.loss!r}; choose one of {', '.join(LOSSES)}")
+        for name, value in PRESET_DEFAULTS[self.preset].items():
+            if getattr(self, name) is None:
+                setattr(self, name, value)
         for name in ("steps", "batch", "crop", "eval_every", "ckpt_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.lr is None:
-            self.lr = DEFAULT_LR.get(self.preset, 2e-4)
 
     def resume_key(self) -> dict:
         """Settings a resumed run must share with the one it continues."""

@@ -76,10 +76,12 @@ def register(subparsers) -> None:
                         "demo (64/128/256, 1.37 M; the shipped checkpoint), tiny (tests)")
     t.add_argument("--loss", choices=("global", "local", "local+global"), default="global",
                    help="training loss (Table A2; default global)")
-    t.add_argument("--steps", type=int, default=3000, help="optimiser steps (default 3000)")
-    t.add_argument("--batch", type=int, default=32, help="global batch in crops (default 32)")
+    t.add_argument("--steps", type=int, default=None,
+                   help="optimiser steps (default: paper 20000, demo 2000, tiny 100)")
+    t.add_argument("--batch", type=int, default=None,
+                   help="global batch in crops, summed over processes (default: paper 32, demo 16, tiny 4)")
     t.add_argument("--crop", type=int, default=64, help="frames per training crop (default 64)")
-    t.add_argument("--lr", type=float, default=None, help="peak learning rate (default: 2e-4 paper, 1e-3 demo)")
+    t.add_argument("--lr", type=float, default=None, help="peak learning rate (default: paper 2e-4, demo and tiny 1e-3)")
     t.add_argument("--seed", type=int, default=0, help="seed: initialisation and batches (default 0)")
     t.add_argument("--fps", type=float, default=30.0, help="token rate; clips are resampled to it (default 30)")
     t.add_argument("--holdout", type=float, default=0.1, help="fraction of files held out for evaluation (default 0.1)")
