@@ -74,6 +74,14 @@ def test_info_json_joint_extents(capsys, tmp_path):
     assert json.loads(out)["fps"] == 50.0
 
 
+def test_bvh_scale_flag(capsys, cmu_dir):
+    extent = lambda argv: json.loads(run_cli(capsys, "info", cmu_dir / "12_01.bvh", "--json", *argv)[1])["joints"]["extent_m"]["y"]
+    default, doubled = extent([]), extent(["--bvh-scale", str(2 * 0.056444)])
+    assert doubled == pytest.approx([2 * default[0], 2 * default[1]], rel=1e-4)
+    code, _, err = run_cli(capsys, "info", cmu_dir / "12_01.bvh", "--bvh-scale", "0")
+    assert code == 2 and "BVH scale must be a positive number" in err
+
+
 def test_export_joints_with_named_body_model(capsys, params_file, tiny_body_file, tmp_path):
     from motionscope.defaults import load_body_model
 

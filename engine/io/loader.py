@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
+
 from motionscope.engine.io import npz_formats as nf
 from motionscope.engine.io.bvh import CMU_SCALE, parse_bvh
 from motionscope.engine.io.cmu import bvh_to_motion
@@ -71,6 +73,12 @@ def load_motion(path: str | os.PathLike, fps: float | None = None, input_format:
     if input_format not in INPUT_FORMATS:
         raise MotionFormatError(path, f"unknown input format {input_format!r} (choose from {', '.join(INPUT_FORMATS)})")
     fps = nf.check_fps(path, fps)
+    try:
+        bvh_scale = float(bvh_scale)
+    except (TypeError, ValueError):
+        bvh_scale = float("nan")
+    if not (np.isfinite(bvh_scale) and bvh_scale > 0):
+        raise MotionFormatError(path, f"BVH scale must be a positive number of metres per unit, got {bvh_scale!r}")
     try:
         with open(path, "rb") as handle:
             head = handle.read(64)

@@ -12,7 +12,7 @@ import argparse
 import numpy as np
 
 from motionscope.cli.common import UserError, print_json
-from motionscope.engine.io import INPUT_FORMATS, load_motion
+from motionscope.engine.io import CMU_SCALE, INPUT_FORMATS, load_motion
 from motionscope.engine.motion import PARAM_FIELDS, Motion, MotionError
 from motionscope.engine.skeleton import SMPLX_JOINT_NAMES
 
@@ -29,12 +29,16 @@ def add_input_arguments(parser: argparse.ArgumentParser) -> None:
                              "arrays that carry none; HumanML3D 22-joint files default to 20)")
     parser.add_argument("--input-format", choices=INPUT_FORMATS, default="auto",
                         help="input format (default: decided by the file's content)")
+    parser.add_argument("--bvh-scale", type=float, default=CMU_SCALE, metavar="M",
+                        help=f"BVH length unit in metres (default {CMU_SCALE}, the CMU unit; 0.01 for "
+                             "a BVH in centimetres)")
 
 
 def read_input(args: argparse.Namespace, body_model=None) -> Motion:
     """``load_motion`` with the CLI's input arguments; bad input becomes a one-line UserError."""
     try:
-        return load_motion(args.file, fps=args.fps, input_format=args.input_format, body_model=body_model)
+        return load_motion(args.file, fps=args.fps, input_format=args.input_format, body_model=body_model,
+                           bvh_scale=getattr(args, "bvh_scale", CMU_SCALE))
     except MotionError as err:
         raise UserError(str(err)) from None
 
