@@ -7,7 +7,7 @@ Guarantees the rating screens (desktop and web) rely on:
 - A changed rating is a new *revision* (1, 2, ...) of the same assignment, never an overwrite;
   analyses use the latest revision, the history stays.
 - Many processes may write at once: every write is one ``BEGIN IMMEDIATE`` transaction and
-  waits (``busy_timeout``) for the others instead of failing.
+  waits (short randomised retries, up to ``timeout_s``) for the others instead of failing.
 - The schema is versioned (``PRAGMA user_version``); opening an older store migrates it in
   place, a newer one is refused with a message.
 
@@ -24,6 +24,7 @@ from __future__ import annotations
 import io
 import json
 import math
+import random
 import sqlite3
 import time
 from dataclasses import dataclass
@@ -189,9 +190,10 @@ class Store:
         if not create and not self.path.exists():
             raise StoreError(f"{self.path}: no such rating store (create one with `motionscope study create`)")
         try:
+            self.timeout_s = timeout_s
+            # reads wait up to timeout_s for a lock; the write lock is waited for by _Transaction
             self.db = sqlite3.connect(str(self.path), timeout=timeout_s, isolation_level=None)
             self.db.row_factory = sqlite3.Row
-            self.db.execute(f"PRAGMA busy_timeout = {int(timeout_s * 1000)}")
             self.db.execute("PRAGMA journal_mode = WAL")
             self.db.execute("PRAGMA synchronous = FULL")
             self.db.execute("PRAGMA foreign_keys = ON")
@@ -210,7 +212,7 @@ class Store:
         self.close()
 
     def _tx(self):
-        return _Transaction(self.db)
+        return _Transaction(self.db, self.timeout_s)
 
     @property
     def schema_version(self) -> int:
@@ -537,23 +539,31 @@ class Store:
 
 
 class _Transaction:
-    """``BEGIN IMMEDIATE`` ... ``COMMIT`` (rollback on error), retried while the database is
-    locked beyond the busy timeout's own waiting (rare, under heavy contention)."""
+    """``BEGIN IMMEDIATE`` ... ``COMMIT`` (rollback on error).
 
-    def __init__(self, db: sqlite3.Connection):
+    Taking the write lock is retried here with short randomised sleeps (0.5-3 ms) until
+    ``timeout_s``, instead of SQLite's busy handler, whose sleeps grow to 100 ms and made the
+    slowest of several concurrent submits wait ~200 ms (benchmarks/rating_store.py).
+    """
+
+    def __init__(self, db: sqlite3.Connection, timeout_s: float):
         self.db = db
+        self.timeout_s = timeout_s
 
     def __enter__(self):
-        for attempt in range(50):
-            try:
-                self.db.execute("BEGIN IMMEDIATE")
-                return self
-            except sqlite3.OperationalError as err:
-                if "locked" not in str(err) and "busy" not in str(err):
-                    raise
-                time.sleep(min(0.05 * (attempt + 1), 1.0))
-        self.db.execute("BEGIN IMMEDIATE")
-        return self
+        deadline = time.monotonic() + self.timeout_s
+        self.db.execute("PRAGMA busy_timeout = 0")
+        try:
+            while True:
+                try:
+                    self.db.execute("BEGIN IMMEDIATE")
+                    return self
+                except sqlite3.OperationalError as err:
+                    if ("locked" not in str(err) and "busy" not in str(err)) or time.monotonic() > deadline:
+                        raise
+                    time.sleep(random.uniform(0.0005, 0.003))
+        finally:
+            self.db.execute(f"PRAGMA busy_timeout = {int(self.timeout_s * 1000)}")
 
     def __exit__(self, exc_type, exc, tb):
         if exc_type is None:
@@ -561,4 +571,3 @@ class _Transaction:
         else:
             self.db.execute("ROLLBACK")
         return False
-
