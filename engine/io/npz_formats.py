@@ -280,11 +280,9 @@ def joints_from_npz(path: str, data: Mapping[str, np.ndarray], fps: float | None
         if len(data) != 1 or len(candidates) != 1:
             raise MotionFormatError(path, f"no 'joints' array (keys: {sorted(data)})")
         key = candidates[0]
-    meta = read_meta(path, data)
-    file_fps = read_fps(path, data)
-    return joints_from_array(path, data[key] if key == "joints" else _joint_array(path, data[key], key),
-                             data.get("joint_ids"), fps if fps is not None else file_fps, meta,
-                             expected_format)
+    joints = _joint_array(path, data[key], key)
+    fps = fps if fps is not None else read_fps(path, data)
+    return joints_from_array(path, joints, data.get("joint_ids"), fps, read_meta(path, data), expected_format)
 
 
 # ---------------------------------------------------------------------------- parameters
@@ -397,10 +395,9 @@ def smplx85_from_npz(path: str, data: Mapping[str, np.ndarray], fps: float | Non
     fps = fps if fps is not None else read_fps(path, data)
     if fps is None:
         raise MotionFormatError(path, "smplx85 file has no 'fps'; pass one (--fps N)")
-    meta = read_meta(path, data)
-    m = _motion(path, fps=fps, global_orient=arr[:, 0:3], body_pose=arr[:, 3:66],
-                transl=arr[:, 72:75], betas=arr[:, 75:85].mean(axis=0), meta=meta)
-    return m
+    # Same split as Motion.from_smplx85 (betas averaged: one shape per clip).
+    return _motion(path, fps=fps, global_orient=arr[:, 0:3], body_pose=arr[:, 3:66],
+                   transl=arr[:, 72:75], betas=arr[:, 75:85].mean(axis=0), meta=read_meta(path, data))
 
 
 # ---------------------------------------------------------------------------- writing
