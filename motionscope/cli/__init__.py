@@ -29,6 +29,7 @@ SUBCOMMAND_MODULES: list[str] = [
     "align",
     "rate",
     "fit",
+    "procedural",
 ]
 
 
