@@ -159,7 +159,8 @@ def test_bad_file_shows_the_error_and_the_app_keeps_running(app, tmp_path):
     drive.press(imgui.Key.a, ctrl=True)
     drive.type_text(str(bad))
     drive.press(imgui.Key.enter)
-    drive.frames(2)
+    drive.wait()  # files opened from the UI load on a worker thread
+    drive.frames(1)
     message = app.widgets["error.message"].text
     assert str(bad) in message and len(message) > len(str(bad)) + 5
     assert str(bad) in app.widgets["status.message"].text
@@ -174,7 +175,8 @@ def test_bad_file_shows_the_error_and_the_app_keeps_running(app, tmp_path):
     good = tmp_path / "good.npz"
     save_motion(walking_joints(frames=30), good)
     app.platform.drop_files([str(good)])
-    drive.frames(2)
+    drive.frames(1)
+    drive.wait()
     assert [it.name for it in app.state.items] == ["walk", "good.npz"]
 
 
@@ -222,6 +224,7 @@ def test_recent_files_are_remembered(tmp_path, monkeypatch):
         open_item = drive.widget("menu.file.open")
         drive.move(open_item.center[0], open_item.y1 + (open_item.y1 - open_item.y0) / 2 + 2, frames=3)
         drive.click("menu.file.recent.0")
+        drive.wait()
         assert [it.path for it in second.state.items] == [str(path.resolve())]
     finally:
         second.close()
@@ -246,3 +249,41 @@ def test_high_dpi_framebuffer(tmp_path):
         assert image[cy, cx].mean() > 60
     finally:
         app.close()
+
+
+def test_panels_can_be_closed_and_the_layout_reset(app):
+    drive = Driver(app)
+    timeline_y = drive.widget("timeline.play").y0
+    drive.click("menu.view")
+    drive.click("menu.view.panel.Timeline")
+    drive.frames(1)
+    assert "timeline.play" not in app.widgets
+    drive.click("menu.view")
+    drive.click("menu.view.reset_layout")
+    drive.frames(2)
+    assert drive.widget("timeline.play").y0 == pytest.approx(timeline_y, abs=2)
+
+
+def test_files_load_in_the_background_while_the_ui_keeps_drawing(app, tmp_path, monkeypatch):
+    import threading
+
+    path = tmp_path / "slow.npz"
+    save_motion(walking_joints(frames=30), path)
+    release = threading.Event()
+    real_load = app._load
+
+    def slow_load(p):
+        assert release.wait(30), "test never released the load"
+        return real_load(p)
+
+    monkeypatch.setattr(app, "_load", slow_load)
+    drive = Driver(app)
+    app.platform.drop_files([str(path)])
+    drive.frames(5)  # the UI runs while the file is being read
+    assert app.widgets["status.loading"].text == "slow.npz"
+    drive.press(imgui.Key.right_arrow)
+    assert app.state.playback.frame == 1
+    release.set()
+    drive.wait()
+    assert [it.name for it in app.state.items] == ["walk", "slow.npz"]
+    assert "status.loading" not in app.widgets

@@ -50,6 +50,8 @@ def run(args) -> int:
             raise UserError(f"{path}: no such file")
     if args.screenshot and not args.screenshot.lower().endswith(".png"):
         raise UserError(f"{args.screenshot}: --screenshot writes a PNG; give a .png path")
+    if args.headless and not (args.screenshot or args.frames):
+        raise UserError("--headless: nothing to show without a window; add --screenshot OUT.png (or --frames N)")
     if args.frames is not None and args.frames < 1:
         raise UserError(f"--frames: must be at least 1, got {args.frames}")
     size = parse_size(args.size)
@@ -74,10 +76,8 @@ def view(files: list[str], layout: str = "single", body_model=None, size=(1600, 
     try:
         for motion, name in motions:
             app.add_motion(motion, name)
-        app.open_paths(list(files))
-        for text, is_error in app.state.messages:
-            if is_error:
-                log(f"error: {text}")
+        # Read in the background: the window draws (and says what it is loading) meanwhile.
+        app.open_paths_async(list(files))
         if play:
             app.state.playback.playing = True
         if screenshot:
@@ -111,6 +111,7 @@ def _capture(app, frames: int, path: str) -> None:
 
     from motionscope.engine.io._atomic import atomic_output
 
+    app.wait_for_loads()
     for _ in range(max(frames - 1, 0)):
         if not app.step():
             return

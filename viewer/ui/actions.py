@@ -83,12 +83,13 @@ class SetLoop:
 # ---------------------------------------------------------------------- files
 @dataclass(frozen=True)
 class OpenFiles:
-    """Load motion files; a file that cannot be read becomes an error message, never a crash."""
+    """Load motion files in the background; a file that cannot be read becomes an error
+    message, never a crash."""
 
     paths: tuple[str, ...]
 
     def apply(self, app: "App") -> None:
-        app.open_paths(list(self.paths))
+        app.open_paths_async(list(self.paths))
 
 
 @dataclass(frozen=True)
@@ -190,6 +191,14 @@ class SetLinkCameras:
         app.state.link_cameras = bool(self.linked)
         if self.linked:
             app.copy_camera_to_all(app.state.active_viewport)
+
+
+@dataclass(frozen=True)
+class ResetLayout:
+    """Put every panel back where the default layout docks it (and reopen closed ones)."""
+
+    def apply(self, app: "App") -> None:
+        app.reset_layout()
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,9 @@ from __future__ import annotations
 import os
 import sys
 import time
+import threading
 import traceback
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
@@ -108,39 +110,94 @@ class App:
         self.timings: dict[str, float] = {}
         self._scene_draw_time = 0.0
         self._title: str | None = None
+        self._body_lock = threading.Lock()
+        self._loader: ThreadPoolExecutor | None = None
+        self._loading: list[tuple[str, Future]] = []
         self._frame_pending: set[int] = set()
 
     # ------------------------------------------------------------------ content
     @property
     def body_model(self):
-        """The body model for parameter motions (loaded on first use)."""
-        if self._body_model is None:
-            from motionscope.defaults import load_body_model
+        """The body model for parameter motions (loaded on first use, from any thread)."""
+        with self._body_lock:
+            if self._body_model is None:
+                from motionscope.defaults import load_body_model
 
-            self._body_model = load_body_model(self._body_model_path)
-        return self._body_model
+                self._body_model = load_body_model(self._body_model_path)
+            return self._body_model
 
-    def open_paths(self, paths: list[str]) -> list[SceneItem]:
-        """Load files; each one that fails becomes an error message in the UI (never raises)."""
+    def _load(self, path: str) -> tuple[Motion, _ItemNodes]:
+        """Read a file and build its scene nodes (numpy/torch only: safe off the main thread)."""
         from motionscope.engine.io import load_motion
 
+        motion = load_motion(path, body_model=self._body_model)
+        return motion, self._build_nodes(motion)
+
+    def open_paths(self, paths: list[str]) -> list[SceneItem]:
+        """Load files now; each one that fails becomes an error message in the UI (never raises)."""
         opened = []
         for path in paths:
             path = os.fspath(path)
             try:
-                motion = load_motion(path, body_model=self._body_model)
-                item = self.add_motion(motion, Path(path).name, path=path)
-            except (MotionError, OSError, ValueError, RuntimeError) as err:
-                self.state.error(_describe(path, err), title="The file could not be read")
+                motion, nodes = self._load(path)
+            except Exception as err:  # noqa: BLE001 - any unreadable file is a message, not a crash
+                self._load_failed(path, err)
                 continue
-            self.recent.add(path)
-            self.state.recent_files = list(self.recent.paths)
-            self.state.info(f"opened {path}")
-            opened.append(item)
+            opened.append(self._loaded(path, motion, nodes))
         return opened
 
+    def open_paths_async(self, paths: list[str]) -> None:
+        """Load files on a worker thread; the UI keeps drawing and shows them as they arrive
+        (menu, drag and drop). ``loading`` lists what is still being read."""
+        if self._loader is None:
+            self._loader = ThreadPoolExecutor(max_workers=1, thread_name_prefix="motionscope-load")
+        for path in paths:
+            path = os.fspath(path)
+            self._loading.append((path, self._loader.submit(self._load, path)))
+
+    @property
+    def loading(self) -> list[str]:
+        """Files being read in the background."""
+        return [path for path, _ in self._loading]
+
+    def wait_for_loads(self, timeout: float = 120.0) -> None:
+        """Run frames until every background load has finished (scripts, tests, screenshots)."""
+        deadline = time.monotonic() + timeout
+        while self._loading and time.monotonic() < deadline:
+            self.step()
+            time.sleep(0.005)
+        self.step()
+
+    def _collect_loads(self) -> None:
+        still = []
+        for path, future in self._loading:
+            if not future.done():
+                still.append((path, future))
+                continue
+            try:
+                motion, nodes = future.result()
+            except Exception as err:  # noqa: BLE001
+                self._load_failed(path, err)
+                continue
+            self._loaded(path, motion, nodes)
+        self._loading = still
+
+    def _loaded(self, path: str, motion: Motion, nodes: _ItemNodes) -> SceneItem:
+        item = self.add_motion(motion, Path(path).name, path=path, nodes=nodes)
+        self.recent.add(path)
+        self.state.recent_files = list(self.recent.paths)
+        self.state.info(f"opened {path}")
+        return item
+
+    def _load_failed(self, path: str, err: Exception) -> None:
+        if not isinstance(err, (MotionError, OSError, ValueError)):
+            traceback.print_exception(err, file=sys.stderr)  # unexpected: keep the trace for a bug report
+        message = _describe(path, err)
+        print(f"error: {message}", file=sys.stderr, flush=True)
+        self.state.error(message, title="The file could not be read")
+
     def add_motion(self, motion: Motion, name: str, path: str | None = None,
-                   viewport: int | None = None) -> SceneItem:
+                   viewport: int | None = None, nodes: _ItemNodes | None = None) -> SceneItem:
         """Show ``motion``; raises when its nodes cannot be built (e.g. no body model)."""
         state = self.state
         index = len(state.items)
@@ -150,7 +207,7 @@ class App:
         item = SceneItem(uid=state.new_uid(), name=name, motion=motion, path=path,
                          colour=palette[index % len(palette)], viewport=viewport,
                          show_skeleton=not motion.has_params)
-        self._nodes[item.uid] = self._build_nodes(item)
+        self._nodes[item.uid] = nodes if nodes is not None else self._build_nodes(motion)
         first_in_viewport = not state.items_in(viewport)
         state.items.append(item)
         state.sync_clock()
@@ -161,18 +218,16 @@ class App:
             self._frame_pending.add(vp)  # framed once the viewport's size is known
         return item
 
-    def _build_nodes(self, item: SceneItem) -> _ItemNodes:
-        """The item's nodes, made once: a mesh plus its x-ray skeleton for parameter
-        motions (the scene panel toggles which are drawn), a skeleton for joint motions."""
+    def _build_nodes(self, motion: Motion) -> _ItemNodes:
+        """A motion's nodes, made once: a mesh plus its x-ray skeleton for parameter motions
+        (the scene panel toggles which are drawn), a skeleton for joint motions. Colours are
+        applied from the item when drawn."""
         from motionscope.viewer.motion_scene import motion_nodes, place_ground
 
-        motion = item.motion
         if motion.has_params:
             mesh, skeleton = motion_nodes(motion, self.body_model, show="both")
-            mesh.color = tuple(item.colour)
         else:
             mesh, (skeleton,) = None, motion_nodes(motion, None, show="skeleton")
-            skeleton.color = tuple(item.colour)
         ground = place_ground(Scene(nodes=[n for n in (mesh, skeleton) if n is not None]))
         return _ItemNodes(mesh=mesh, skeleton=skeleton, ground_height=ground)
 
@@ -181,7 +236,7 @@ class App:
         if item is None:
             return
         item.motion = motion
-        self._nodes[uid] = self._build_nodes(item)
+        self._nodes[uid] = self._build_nodes(motion)
         self.state.sync_clock()
 
     def remove_item(self, uid: int) -> None:
@@ -199,6 +254,11 @@ class App:
                 item.viewport = i % 2
         self._frame_pending.update(range(state.num_viewports))
         state.active_viewport = min(state.active_viewport, state.num_viewports - 1)
+
+    def reset_layout(self) -> None:
+        for panel in self.panels:
+            panel.open = True
+        self._layout_built = False  # rebuilt at the start of the next frame
 
     # ------------------------------------------------------------------ cameras
     def camera_targets(self, viewport: int | None) -> list[int]:
@@ -263,9 +323,10 @@ class App:
             # The mesh drawable keeps a copy of the colour; updating it avoids a re-upload.
             drawable = self.renderer.drawable(nodes.mesh)
             drawable.color = (*colour, 1.0)
-        if nodes.mesh is None and nodes.skeleton is not None and tuple(nodes.skeleton.color) != colour:
-            nodes.skeleton.color = colour
-            nodes.skeleton.touch()  # joint data is small: re-upload is cheap
+        skeleton = nodes.skeleton
+        if nodes.mesh is None and skeleton is not None and (skeleton.color is None or tuple(skeleton.color) != colour):
+            skeleton.color = colour
+            skeleton.touch()  # joint data is small: re-upload is cheap
 
     # ------------------------------------------------------------------ frame loop
     @property
@@ -288,6 +349,8 @@ class App:
         io = imgui.get_io()
         self.platform.begin_frame(io)
         dropped = self.platform.take_dropped_files()
+        self._collect_loads()
+        self.state.loading = self.loading
         t0 = time.perf_counter()
         imgui.new_frame()
         self.probe.current = {}
@@ -364,10 +427,10 @@ class App:
     def _dockspace(self) -> None:
         flags = imgui.DockNodeFlags_.passthru_central_node
         if not self._layout_built:
-            self._layout_built = True
             existing = imgui.internal.dock_builder_get_node(DOCKSPACE_ID)
-            if existing is None or not existing.is_split_node():
-                self._build_default_layout()
+            if self.frame_count > 0 or existing is None or not existing.is_split_node():
+                self._build_default_layout()  # first run, or View > Reset layout
+            self._layout_built = True
         imgui.dock_space_over_viewport(DOCKSPACE_ID, imgui.get_main_viewport(), flags)
         self.viewports.layout(self._central_rect(), self.state.num_viewports)
         if self._frame_pending and self.frame_count > 0:  # frame 0 has no dock layout yet
@@ -441,6 +504,8 @@ class App:
             return
         self._closed = True
         imgui.set_current_context(self.imgui_context)
+        if self._loader is not None:
+            self._loader.shutdown(wait=True, cancel_futures=True)
         self.ui_renderer.shutdown()
         self.renderer.release()
         probe_mod.set_active(None)

@@ -27,6 +27,10 @@ class Driver:
         for _ in range(count):
             self.app.step()
 
+    def wait(self, timeout: float = 120.0) -> None:
+        """Run frames until files opened from the UI have loaded (or failed)."""
+        self.app.wait_for_loads(timeout)
+
     def widget(self, name: str) -> Mark:
         """The widget's rectangle from the last frame (KeyError naming what was drawn)."""
         marks = self.app.widgets

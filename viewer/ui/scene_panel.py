@@ -3,6 +3,8 @@ mesh or skeleton), with the facts a researcher checks first (frames, fps, durati
 
 from __future__ import annotations
 
+import os
+
 from imgui_bundle import imgui
 
 from motionscope.viewer.ui import actions as A
@@ -16,7 +18,9 @@ _VIEWPORT_NAMES = ("Left", "Right")
 
 def draw(state: AppState) -> list[A.Action]:
     out: list[A.Action] = []
-    if not state.items:
+    for path in state.loading:
+        imgui.text_disabled(f"Loading {os.path.basename(path)}...")
+    if not state.items and not state.loading:
         imgui.spacing()
         imgui.text_disabled("No motion loaded.")
         imgui.text_disabled("File > Open (Ctrl+O), or drop")

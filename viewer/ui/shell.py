@@ -183,6 +183,10 @@ class Shell:
             for panel in panels:
                 if imgui.menu_item_simple(panel.title, None, panel.open):
                     out.append(SetPanelOpen(panel.title, not panel.open))
+                mark(f"menu.view.panel.{panel.title}")
+            if imgui.menu_item_simple("Reset layout"):
+                out.append(A.ResetLayout())
+            mark("menu.view.reset_layout")
             imgui.end_menu()
         mark("menu.view")
         if imgui.begin_menu("Playback"):
@@ -231,7 +235,13 @@ class Shell:
                 names = ", ".join(it.name for it in state.items) or "no motion loaded"
                 imgui.text_disabled(names if len(names) < 90 else names[:87] + "...")
                 mark("status.files", names)
-                if state.messages:
+                if state.loading:
+                    imgui.separator()
+                    dots = "." * (1 + int(imgui.get_time() * 3) % 3)
+                    names = ", ".join(os.path.basename(p) for p in state.loading)
+                    imgui.text(f"loading {names}{dots}")
+                    mark("status.loading", names)
+                elif state.messages:
                     text, is_error = state.messages[-1]
                     imgui.separator()
                     if is_error:

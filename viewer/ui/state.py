@@ -109,6 +109,8 @@ class AppState:
     pending_error: str | None = None
     pending_error_title: str = ""
     recent_files: list[str] = field(default_factory=list)
+    #: Files being read in the background (shown in the status bar and scene panel).
+    loading: list[str] = field(default_factory=list)
     fps_measured: float = 0.0
     quit_requested: bool = False
     _next_uid: int = 0
