@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
 
-from imgui_bundle import imgui
+from imgui_bundle import imgui, implot
 
 from motionscope.engine.motion import Motion, MotionError
 from motionscope.viewer.renderer import Renderer
@@ -81,6 +81,8 @@ class App:
         self._body_model_path = body_model_path
         self.imgui_context = imgui.create_context()
         imgui.set_current_context(self.imgui_context)
+        # Panels may plot (implot); the app owns that context so it dies with the imgui one.
+        self.implot_context = implot.create_context()
         io = imgui.get_io()
         io.config_flags |= imgui.ConfigFlags_.docking_enable
         io.config_windows_move_from_title_bar_only = True
@@ -345,6 +347,7 @@ class App:
         if self._closed:
             return False
         imgui.set_current_context(self.imgui_context)
+        implot.set_current_context(self.implot_context)
         probe_mod.set_active(self.probe)
         io = imgui.get_io()
         self.platform.begin_frame(io)
@@ -509,6 +512,7 @@ class App:
         self.ui_renderer.shutdown()
         self.renderer.release()
         probe_mod.set_active(None)
+        implot.destroy_context(self.implot_context)
         imgui.destroy_context(self.imgui_context)
         self.platform.close()
 
