@@ -21,10 +21,12 @@ by content hash), ``items``, ``sequences`` (item x method -> motion), ``raters``
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import math
 import random
+import secrets
 import sqlite3
 import time
 from dataclasses import dataclass
@@ -108,7 +110,17 @@ CREATE INDEX assignments_by_rater ON assignments (rater_id, position);
 CREATE INDEX assessments_by_judge ON judge_assessments (judge, sequence_id);
 """
 
-MIGRATIONS: tuple[str, ...] = (_V1, _V2)
+# v3: per-rater invitation links for the web page (``motionscope study invite``). Only a
+# SHA-256 of each token is kept, so a copy of the store cannot sign anyone in; revoking sets
+# revoked_at (the row stays, for the record).
+_V3 = """
+CREATE TABLE invites (
+  id INTEGER PRIMARY KEY, rater_id INTEGER NOT NULL REFERENCES raters(id),
+  token_sha256 TEXT NOT NULL UNIQUE, created_at TEXT NOT NULL, revoked_at TEXT);
+CREATE INDEX invites_by_rater ON invites (rater_id);
+"""
+
+MIGRATIONS: tuple[str, ...] = (_V1, _V2, _V3)
 SCHEMA_VERSION = len(MIGRATIONS)
 
 
@@ -394,6 +406,36 @@ class Store:
             raise StoreError(f"{self.path}: no assignment {assignment_id}")
         return self._study_from_row(row)
 
+    # -------------------------------------------------------------- invitations (web page)
+    def create_invite(self, study_id: int, rater: str) -> str:
+        """A new sign-in token for ``rater`` (``secrets.token_urlsafe(32)``: 256 random bits).
+
+        The token itself is returned once and never stored, only its SHA-256.
+        """
+        row = self.db.execute("SELECT id FROM raters WHERE study_id = ? AND name = ?", (study_id, rater)).fetchone()
+        if row is None:
+            raise StoreError(f"{self.path}: no rater '{rater}' in this study (has: {', '.join(self.raters(study_id))})")
+        token = secrets.token_urlsafe(32)
+        with self._tx():
+            self.db.execute("INSERT INTO invites (rater_id, token_sha256, created_at) VALUES (?, ?, ?)",
+                            (row[0], _token_digest(token), utc_now()))
+        return token
+
+    def revoke_invites(self, study_id: int, rater: str) -> int:
+        """Revoke every live token of ``rater``; returns how many were live."""
+        with self._tx():
+            return self.db.execute(
+                "UPDATE invites SET revoked_at = ? WHERE revoked_at IS NULL AND rater_id ="
+                " (SELECT id FROM raters WHERE study_id = ? AND name = ?)", (utc_now(), study_id, rater)).rowcount
+
+    def rater_for_token(self, token: str) -> tuple[int, str] | None:
+        """(study id, rater name) a live token signs in as, or None (unknown or revoked)."""
+        if not isinstance(token, str) or not token:
+            return None
+        row = self.db.execute("SELECT r.study_id, r.name FROM invites v JOIN raters r ON r.id = v.rater_id"
+                              " WHERE v.token_sha256 = ? AND v.revoked_at IS NULL", (_token_digest(token),)).fetchone()
+        return (int(row[0]), str(row[1])) if row else None
+
     # -------------------------------------------------------------- ratings
     def submit(self, assignment_id: int, ratings: Mapping[str, Mapping[str, Any]], *,
                preference: str | None = None, time_spent_s: float = 0.0, started_at: str | None = None,
@@ -536,6 +578,10 @@ class Store:
             d["details"] = json.loads(d.pop("details_json"))
             out.append(d)
         return out
+
+
+def _token_digest(token: str) -> str:
+    return hashlib.sha256(token.encode("utf-8")).hexdigest()
 
 
 class _Transaction:
