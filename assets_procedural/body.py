@@ -137,13 +137,12 @@ def _permute(vertices, faces, part_of_vertex, placements: dict[int, int]):
     return vertices[perm], where[faces], part_of_vertex[perm]
 
 
-def generate_body_arrays(seed: int = 0) -> dict[str, np.ndarray]:
+def generate_body_arrays() -> dict[str, np.ndarray]:
     """All arrays of the procedural SMPL-X-format body (see the module docstring).
 
-    The body is fully deterministic; ``seed`` is accepted for interface stability and only
-    changes nothing today (there is no random element in the generator).
+    Deterministic: the generator has no random element, so every call (and machine) gives
+    the same arrays. Variety between bodies comes from the betas, not from a seed.
     """
-    del seed
     joints = rest_joints()
     parts, verts, faces, part_of_vertex = _assemble_mesh(joints)
     placements = body_landmarks.smplx_vertex_placements(verts, part_of_vertex, [p.name for p in parts], joints)
@@ -177,7 +176,7 @@ def generate_body_arrays(seed: int = 0) -> dict[str, np.ndarray]:
     }
 
 
-def write_body_file(path: str | os.PathLike, seed: int = 0) -> Path:
+def write_body_file(path: str | os.PathLike) -> Path:
     """Generate the body and write it as an SMPL-X ``.npz`` (atomically: temp file, then rename).
 
     Returns the path. Pass a name starting with ``SMPLX_`` if ``smplx.create`` is to be
@@ -185,7 +184,7 @@ def write_body_file(path: str | os.PathLike, seed: int = 0) -> Path:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    arrays = generate_body_arrays(seed)
+    arrays = generate_body_arrays()
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.npz")
     try:
         # np.savez_compressed at zlib's default level takes seconds on the 61 MB of zero

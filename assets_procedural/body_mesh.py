@@ -197,9 +197,9 @@ def build_parts(joints: np.ndarray, torso_rings: int = 36) -> list[Part]:
 
     for side, sx in (("left", 1.0), ("right", -1.0)):
         hip, knee, ankle = j(f"{side}_hip"), j(f"{side}_knee"), j(f"{side}_ankle")
-        leg_pts = [hip + [-0.01 * sx, 0.07, 0.0], hip, 0.5 * (hip + knee), 0.82 * knee + 0.18 * hip,
-                   knee, 0.7 * knee + 0.3 * ankle, 0.2 * knee + 0.8 * ankle, ankle]
-        leg_r = [[0.078, 0.078], [0.082, 0.080], [0.068, 0.066], [0.055, 0.053], [0.050, 0.049],
+        leg_pts = [hip + [0.004 * sx, 0.07, -0.005], hip + [0.006 * sx, 0, 0], 0.5 * (hip + knee),
+                   0.82 * knee + 0.18 * hip, knee, 0.7 * knee + 0.3 * ankle, 0.2 * knee + 0.8 * ankle, ankle]
+        leg_r = [[0.084, 0.086], [0.088, 0.088], [0.071, 0.069], [0.056, 0.054], [0.050, 0.049],
                  [0.054, 0.050], [0.036, 0.034], [0.034, 0.032]]
         add(f"{side}_leg", loft(leg_pts, leg_r, up=(0, 0, 1), n_around=24, n_along=36,
                                 cap_start=0.6, cap_end=0.9, n_cap=4),
