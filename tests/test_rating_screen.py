@@ -116,3 +116,50 @@ def test_pick_up_where_you_left_off(store):
     assert session.index == 1 and session.done == 1
     nobody = RatingSession(store, rater="nobody")
     assert not nobody.signed_in and nobody.message.startswith("no rater 'nobody'")
+
+
+def test_alignment_panel_lists_disagreements_and_opens_the_item(tmp_path):
+    from motionscope.engine.rating.judges.heuristic import HeuristicJudge
+    from motionscope.viewer.ui.alignment_panel import AlignmentView, alignment_panel
+    from test_rating_cli import jitter_spec, rate_all
+
+    with Store(tmp_path / "a.db", create=True) as s:
+        s.create_study(jitter_spec())
+        rate_all(s)
+        study = s.study()
+        judge = HeuristicJudge()
+        for q in s.sequences(study.id):
+            s.add_assessment(q["id"], judge.assess(s.motion(q["motion_id"]), q["prompt"], q["actions"]))
+        view = AlignmentView(s, refresh_s=0.0)
+        worst = view.result.disagreements()[0]
+        assert view.nearest(worst.judge + 0.1, worst.human_mean - 0.1).sequence_id == worst.sequence_id
+        assert view.nearest(-5, 50) is None
+        try:
+            app = App(HeadlessPlatform((1100, 1000), delta_time=0.05), panels=[alignment_panel(view)],
+                      layout="side-by-side", persist=False)
+        except Exception as err:
+            pytest.skip(f"headless GL unavailable: {err}")
+        try:
+            drive = Driver(app)
+            drive.frames(3)
+            assert drive.widget("alignment.headline").text.startswith(f"r = {view.result.overall.pearson_r:.3f}")
+            assert drive.widget("alignment.row.0").text == f"{worst.item}/{worst.method}"
+            drive.click("alignment.row.0")
+            drive.frames(1)
+            assert view.selected == worst.sequence_id
+            for rater in worst.humans:
+                assert drive.widget(f"alignment.rater.{rater}").text.startswith(f"{int(worst.humans[rater])}:")
+            drive.click("alignment.show")
+            drive.frames(2)
+            names = [it.name for it in app.state.items]
+            assert names[0] == worst.method and len(names) == 2 and app.state.layout == "side-by-side"
+            # live: a new rating shows up at the next refresh
+            before = view.result.overall.n
+            s.add_rater(study.id, "late")
+            a = s.assignments(study.id, "late")[0]
+            from rating_fixtures import complete_rating
+            s.submit(a.id, complete_rating(a, 9), app_version="t")
+            drive.frames(2)
+            assert "late" in view.result.per_evaluator and view.result.overall.n == before
+        finally:
+            app.close()

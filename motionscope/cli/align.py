@@ -21,9 +21,48 @@ def register(subparsers) -> None:
     parser.add_argument("store", metavar="STORE", help="rating store (SQLite file)")
     parser.add_argument("--judge", default=None, help="judge name (default: the study's only judge)")
     parser.add_argument("--study", default=None, help="study name (default: the store's only study)")
+    parser.add_argument("--body-model", default=None, metavar="PATH", help="--view: SMPL-X model .npz (default: procedural body)")
     parser.add_argument("--report", default=None, metavar="OUT.html", help="write the HTML report here")
     parser.add_argument("--json", action="store_true", help="print every number as one JSON object")
+    parser.add_argument("--view", action="store_true",
+                        help="open the alignment panel in the app (live: refreshes while a study runs; "
+                             "click a point to see the item with the judge's and the raters' labels)")
+    parser.add_argument("--headless", action="store_true", help="--view offscreen; use with --screenshot")
+    parser.add_argument("--screenshot", metavar="OUT.png", help="--view: save a capture after 30 frames and exit")
     parser.set_defaults(func=run)
+
+
+def view(args) -> int:
+    from motionscope.cli.common import body_model_from_args
+    from motionscope.cli.rate import _platform
+    from motionscope.cli.study import open_store
+    from motionscope.engine.io._atomic import atomic_output
+    from motionscope.viewer.ui.alignment_panel import AlignmentView, alignment_panel
+    from motionscope.viewer.ui.app import App
+
+    if args.headless and not args.screenshot:
+        raise UserError("--headless needs --screenshot OUT.png")
+    with open_store(args.store) as store:
+        panel_view = AlignmentView(store, judge=args.judge, study=args.study)
+        if panel_view.result is None:
+            raise UserError(panel_view.error)
+        platform = _platform((1600, 900), args.headless)
+        app = App(platform, body_model=body_model_from_args(args), panels=[alignment_panel(panel_view)],
+                  layout="side-by-side", persist=not args.headless)
+        try:
+            if args.screenshot:
+                import imageio.v3 as iio
+
+                for _ in range(29):
+                    app.step()
+                with atomic_output(args.screenshot) as handle:
+                    handle.write(iio.imwrite("<bytes>", app.capture(), extension=".png"))
+                log(f"wrote {args.screenshot}")
+            else:
+                app.run()
+        finally:
+            app.close()
+    return 0
 
 
 def _line(name: str, c) -> str:
@@ -51,6 +90,8 @@ def run(args) -> int:
     from motionscope.engine.rating.report import write_report
     from motionscope.engine.rating.store import StoreError
 
+    if args.view:
+        return view(args)
     if args.report:
         if not args.report.lower().endswith(".html"):
             raise UserError(f"{args.report}: the report must end in .html")

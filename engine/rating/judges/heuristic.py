@@ -106,7 +106,7 @@ class HeuristicJudge(Judge):
             labels["transition"] = (t_sorted[-1] if abrupt else t_sorted[0]).key
             peaks = ", ".join(f"{d.peak_m_s:.2f} m/s at frame {d.frame}" for d in report.discontinuities)
             reasons.append(f"transition velocity jump: {peaks or 'none measured'}")
-        not_judged = tuple(k for k in self.rubric.keys if k not in labels)
+        not_judged = tuple(d.key for d in self.rubric.applicable(multi) if d.key not in labels)
         scored = self.rubric.score(labels, multi, not_judged=not_judged, source="heuristic judge")
         rationale = ("Physics only; semantics (" + ", ".join(not_judged) + ") not judged. "
                      + "; ".join(reasons) + f"; mean jerk {report.mean_jerk_m_s3:.1f} m/s^3, "
