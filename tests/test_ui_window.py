@@ -95,3 +95,75 @@ def test_headless_screenshot_needs_no_display(tmp_path):
     image = iio.imread(shot)
     assert image.shape[:2] == (400, 640) and image.std() > 20
     assert not (tmp_path / "config").exists()  # headless runs do not touch user settings
+
+
+GLFW_SCRIPT = r'''
+import sys
+import glfw
+from ui_helpers import walking_joints
+from motionscope.engine.io import save_motion
+from motionscope.viewer.ui.app import App
+from motionscope.viewer.ui.platform_glfw import GlfwPlatform
+
+platform = GlfwPlatform((640, 400), vsync=False)
+app = App(platform, persist=False)
+app.add_motion(walking_joints(frames=60), "walk")
+for _ in range(3):
+    app.step()
+w = platform.window
+
+def key(code, action):
+    platform._on_key(w, code, 0, action, 0)
+    app.step()
+
+key(glfw.KEY_RIGHT, glfw.PRESS); key(glfw.KEY_RIGHT, glfw.RELEASE)
+key(glfw.KEY_RIGHT, glfw.PRESS); key(glfw.KEY_RIGHT, glfw.RELEASE)
+assert app.state.playback.frame == 2, app.state.playback.frame
+key(glfw.KEY_2, glfw.PRESS); key(glfw.KEY_2, glfw.RELEASE)
+assert app.viewports.preset_names[0] == "side"
+
+# The callbacks the platform registered with glfw, called as glfw calls them.
+on_drop, on_cursor = platform._on_drop, platform._on_cursor
+on_button, on_scroll = platform._on_mouse_button, platform._on_scroll
+save_motion(walking_joints(frames=20), sys.argv[1])
+on_drop(w, [sys.argv[1]])
+app.step()
+app.wait_for_loads()
+assert [it.name for it in app.state.items] == ["walk", "dropped.npz"], app.state.items
+
+r = app.viewports.rects[0]
+distance = app.viewports.cameras[0].distance
+on_cursor(w, r.x + r.w / 2, r.y + r.h / 2); app.step()
+on_scroll(w, 0.0, 3.0); app.step()
+assert app.viewports.cameras[0].distance < distance
+yaw = app.viewports.cameras[0].yaw
+on_button(w, glfw.MOUSE_BUTTON_LEFT, glfw.PRESS, 0); app.step()
+on_cursor(w, r.x + r.w / 2 + 80, r.y + r.h / 2); app.step()
+on_button(w, glfw.MOUSE_BUTTON_LEFT, glfw.RELEASE, 0); app.step()
+assert abs(app.viewports.cameras[0].yaw - yaw) > 10
+
+# Resize: the next frames lay out and draw at the new size.
+glfw.set_window_size(w, 800, 520)
+for _ in range(20):
+    app.step()
+    if platform.framebuffer_size == (800, 520):
+        break
+image = app.capture()
+assert image.shape == (520, 800, 3), image.shape
+assert app.viewports.rects[0].w > 500
+
+platform.request_close()
+assert not app.step()
+app.close()
+print("glfw platform ok")
+'''
+
+
+def test_glfw_platform_events_resize_and_drop(xvfb, tmp_path):
+    env = dict(os.environ, DISPLAY=xvfb, MOTIONSCOPE_CONFIG_DIR=str(tmp_path / "config"),
+               PYTHONPATH=str(Path(__file__).parent))
+    env.pop("WAYLAND_DISPLAY", None)
+    result = subprocess.run([sys.executable, "-c", GLFW_SCRIPT, str(tmp_path / "dropped.npz")],
+                            env=env, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert "glfw platform ok" in result.stdout

@@ -90,18 +90,39 @@ class GlfwPlatform:
         self._install_callbacks()
 
     def _install_callbacks(self) -> None:
-        w, queue = self.window, self.input
-        glfw.set_cursor_pos_callback(w, lambda _w, x, y: queue.mouse_pos(x, y))
-        glfw.set_cursor_enter_callback(
-            w, lambda _w, entered: None if entered else queue.mouse_pos(-3.4e38, -3.4e38))
-        glfw.set_mouse_button_callback(
-            w, lambda _w, button, action, _mods: queue.mouse_button(button, action == glfw.PRESS)
-            if button < 5 else None)
-        glfw.set_scroll_callback(w, lambda _w, dx, dy: queue.scroll(dx, dy))
+        w = self.window
+        glfw.set_cursor_pos_callback(w, self._on_cursor)
+        glfw.set_cursor_enter_callback(w, self._on_cursor_enter)
+        glfw.set_mouse_button_callback(w, self._on_mouse_button)
+        glfw.set_scroll_callback(w, self._on_scroll)
         glfw.set_key_callback(w, self._on_key)
-        glfw.set_char_callback(w, lambda _w, codepoint: queue.text(chr(codepoint)))
-        glfw.set_window_focus_callback(w, lambda _w, focused: queue.focus(bool(focused)))
-        glfw.set_drop_callback(w, lambda _w, paths: self._dropped.extend(paths))
+        glfw.set_char_callback(w, self._on_char)
+        glfw.set_window_focus_callback(w, self._on_focus)
+        glfw.set_drop_callback(w, self._on_drop)
+
+    # glfw callbacks (window handle first); each only queues an event.
+    def _on_cursor(self, _window, x: float, y: float) -> None:
+        self.input.mouse_pos(x, y)
+
+    def _on_cursor_enter(self, _window, entered: int) -> None:
+        if not entered:
+            self.input.mouse_pos(-3.4e38, -3.4e38)  # imgui's "no mouse"
+
+    def _on_mouse_button(self, _window, button: int, action: int, _mods: int) -> None:
+        if button < 5:  # imgui tracks five buttons
+            self.input.mouse_button(button, action == glfw.PRESS)
+
+    def _on_scroll(self, _window, dx: float, dy: float) -> None:
+        self.input.scroll(dx, dy)
+
+    def _on_char(self, _window, codepoint: int) -> None:
+        self.input.text(chr(codepoint))
+
+    def _on_focus(self, _window, focused: int) -> None:
+        self.input.focus(bool(focused))
+
+    def _on_drop(self, _window, paths: list[str]) -> None:
+        self._dropped.extend(paths)
 
     def _on_key(self, _window, glfw_key: int, _scancode: int, action: int, _mods: int) -> None:
         key = self._keys.get(glfw_key)
