@@ -397,3 +397,32 @@ def test_unwritable_cache_is_a_body_model_error(tmp_path, monkeypatch):
     monkeypatch.setenv("MOTIONSCOPE_CACHE", str(blocker / "sub"))
     with pytest.raises(BodyModelError, match="MOTIONSCOPE_CACHE"):
         default_body_path()
+
+
+_BONES = [("left_hip", "left_knee"), ("left_knee", "left_ankle"), ("right_hip", "right_knee"),
+          ("right_knee", "right_ankle"), ("left_shoulder", "left_elbow"), ("left_elbow", "left_wrist"),
+          ("right_shoulder", "right_elbow"), ("right_elbow", "right_wrist"),
+          ("left_shoulder", "right_shoulder"), ("left_hip", "right_hip"), ("pelvis", "spine3"),
+          ("spine3", "head"), ("left_ankle", "left_foot")]
+
+
+def _bone_lengths(body, betas):
+    j = body.rest_joints(betas)
+    return torch.stack([(j[:, JOINT_ID[a]] - j[:, JOINT_ID[b]]).norm(dim=-1) for a, b in _BONES], -1)[0]
+
+
+def test_bone_lengths_of_another_skeleton_can_be_matched_with_betas(default_body):
+    """What ``--fit-shape`` relies on: the betas span bone-length changes well enough that
+    Gauss-Newton on bone lengths alone recovers a different skeleton's proportions."""
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        truth = torch.zeros(1, 10)
+        truth[0, [0, 1, 2, 3, 5, 7, 9]] = torch.as_tensor(rng.uniform(-2, 2, 7), dtype=torch.float32)
+        target = _bone_lengths(default_body, truth)
+        betas = torch.zeros(1, 10)
+        for _ in range(4):
+            jac = torch.autograd.functional.jacobian(lambda b: _bone_lengths(default_body, b), betas)[:, 0]
+            step = torch.linalg.lstsq(jac, (target - _bone_lengths(default_body, betas))[:, None]).solution
+            betas = betas + step.T
+        residual = (_bone_lengths(default_body, betas) - target).abs().max()
+        assert residual < 1e-3, residual
