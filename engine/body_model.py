@@ -29,6 +29,11 @@ Tensor = torch.Tensor
 _NUM_POSE_FEATURES = (NUM_JOINTS - 1) * 9  # 486 pose-corrective inputs
 
 
+#: Keys the model reads; anything else in a file (pickled dicts, UV maps) is ignored.
+_ARRAY_KEYS = ("v_template", "f", "weights", "J_regressor", "kintree_table", "shapedirs", "posedirs",
+               "hands_meanl", "hands_meanr")
+
+
 class BodyModelError(ValueError):
     """A body-model file is missing, unreadable, or has a wrong key or shape."""
 
@@ -155,8 +160,18 @@ class BodyModel(torch.nn.Module):
             raise BodyModelError(f"{path}: body model file not found")
         try:
             with np.load(path, allow_pickle=False) as npz:
-                data = {k: npz[k] for k in npz.files}
-        except Exception as err:  # zipfile / pickle / format errors from numpy
+                data = {}
+                for k in npz.files:
+                    try:
+                        data[k] = npz[k]
+                    except ValueError:
+                        # The official files carry pickled dicts (joint2num, part2num) that the
+                        # model does not use; never unpickle, only skip them.
+                        if k in _ARRAY_KEYS:
+                            raise BodyModelError(f"{path}: key '{k}' is a pickled object, not an array") from None
+        except BodyModelError:
+            raise
+        except Exception as err:  # zipfile / format errors from numpy
             raise BodyModelError(f"{path}: not a readable SMPL-X .npz file ({err})") from None
         return cls(data, source=path, **kwargs)
 

@@ -35,7 +35,7 @@ def default_arrays():
     return generate_body_arrays()
 
 
-def _random_body_arrays(seed: int, n_verts: int = NUM_VERTICES) -> dict[str, np.ndarray]:
+def _random_body_arrays(seed: int, n_verts: int = NUM_VERTICES, shape_columns: int = 20) -> dict[str, np.ndarray]:
     """A random file in the SMPL-X format: every array the LBS reads is random, including
     pose correctives and the hand means, so nothing cancels by accident."""
     rng = np.random.default_rng(seed)
@@ -51,7 +51,7 @@ def _random_body_arrays(seed: int, n_verts: int = NUM_VERTICES) -> dict[str, np.
     return {
         "v_template": v, "f": faces, "weights": weights, "J_regressor": reg,
         "kintree_table": kintree,
-        "shapedirs": rng.normal(0, 0.02, (n_verts, 3, 20)),
+        "shapedirs": rng.normal(0, 0.02, (n_verts, 3, shape_columns)),
         "posedirs": rng.normal(0, 0.005, (n_verts, 3, 486)),
         "hands_componentsl": np.eye(45), "hands_componentsr": np.eye(45),
         "hands_meanl": rng.normal(0, 0.3, 45), "hands_meanr": rng.normal(0, 0.3, 45),
@@ -62,29 +62,29 @@ def _random_body_arrays(seed: int, n_verts: int = NUM_VERTICES) -> dict[str, np.
     }
 
 
-def _random_params(batch: int, seed: int, dtype=torch.float32) -> dict[str, torch.Tensor]:
+def _random_params(batch: int, seed: int, dtype=torch.float32, num_betas: int = 10) -> dict[str, torch.Tensor]:
     g = torch.Generator().manual_seed(seed)
     r = lambda *s, scale=1.0: torch.randn(*s, generator=g, dtype=dtype) * scale  # noqa: E731
     return {
         "global_orient": r(batch, 3, scale=0.8), "body_pose": r(batch, 63, scale=0.5),
-        "transl": r(batch, 3), "betas": r(batch, 10),
+        "transl": r(batch, 3), "betas": r(batch, num_betas),
         "left_hand_pose": r(batch, 45, scale=0.4), "right_hand_pose": r(batch, 45, scale=0.4),
         "jaw_pose": r(batch, 3, scale=0.2), "leye_pose": r(batch, 3, scale=0.2),
         "reye_pose": r(batch, 3, scale=0.2),
     }
 
 
-def _smplx_model(path, batch: int, flat_hand_mean: bool = False):
+def _smplx_model(path, batch: int, flat_hand_mean: bool = False, num_betas: int = 10):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return smplx.create(str(path), "smplx", use_pca=False, batch_size=batch, num_betas=10,
+        return smplx.create(str(path), "smplx", use_pca=False, batch_size=batch, num_betas=num_betas,
                             flat_hand_mean=flat_hand_mean)
 
 
-def _compare_with_smplx(path, flat_hand_mean: bool, seed: int, batch: int = 6) -> None:
-    oracle = _smplx_model(path, batch, flat_hand_mean)
-    ours = load_body_model(path, flat_hand_mean=flat_hand_mean)
-    params = _random_params(batch, seed)
+def _compare_with_smplx(path, flat_hand_mean: bool, seed: int, batch: int = 6, num_betas: int = 10) -> None:
+    oracle = _smplx_model(path, batch, flat_hand_mean, num_betas)
+    ours = load_body_model(path, flat_hand_mean=flat_hand_mean, num_betas=num_betas)
+    params = _random_params(batch, seed, num_betas=num_betas)
     with torch.no_grad():
         ref = oracle(**params, return_verts=True)
         out = ours(**params, return_verts=True)
@@ -110,6 +110,24 @@ def test_random_body_file_matches_smplx(tmp_path, flat_hand_mean):
     _compare_with_smplx(path, flat_hand_mean, seed=2)
     # The folder layout smplx.create takes works for load_body_model too.
     assert load_body_model(folder).num_vertices == NUM_VERTICES
+
+
+def test_file_laid_out_like_the_official_release_matches_smplx(tmp_path):
+    """The licensed SMPLX_NEUTRAL.npz has 300 shape + 100 expression columns, uint32 faces and
+    tree (root parent 2**32 - 1), UV arrays, and pickled dicts that must be skipped, not
+    unpickled."""
+    arrays = _random_body_arrays(seed=4, shape_columns=400)
+    arrays["shapedirs"] = arrays["shapedirs"].astype(np.float32)
+    arrays["posedirs"] = arrays["posedirs"].astype(np.float32)
+    arrays["f"] = arrays["f"].astype(np.uint32)
+    arrays["kintree_table"] = arrays["kintree_table"].astype(np.uint32)
+    arrays["kintree_table"][0, 0] = 2**32 - 1
+    arrays["vt"], arrays["ft"] = np.zeros((20, 2)), np.zeros((5, 3), dtype=np.uint32)
+    arrays["joint2num"] = np.array({"pelvis": 0}, dtype=object)
+    arrays["part2num"] = np.array({"global": 0}, dtype=object)
+    path = tmp_path / "SMPLX_NEUTRAL.npz"
+    np.savez(path, **arrays)
+    _compare_with_smplx(path, flat_hand_mean=False, seed=6, batch=3, num_betas=16)
 
 
 def test_default_body_extra_joints_sit_where_smplx_names_them(default_arrays):
@@ -190,6 +208,12 @@ def test_nan_is_named(tmp_path, small_valid, key):
     path = _write(tmp_path, small_valid)
     with pytest.raises(BodyModelError, match=rf"body\.npz: '{key}' contains NaN"):
         load_body_model(path)
+
+
+def test_pickled_object_in_a_needed_key(tmp_path, small_valid):
+    bad = dict(small_valid, weights=np.array({"not": "an array"}, dtype=object))
+    with pytest.raises(BodyModelError, match=r"body\.npz: key 'weights' is a pickled object"):
+        load_body_model(_write(tmp_path, bad))
 
 
 def test_wrong_tree_and_bad_faces(tmp_path, small_valid):
