@@ -453,10 +453,18 @@ class App:
         internal.dock_builder_add_node(DOCKSPACE_ID, imgui.DockNodeFlags_.passthru_central_node
                                        | imgui.internal.DockNodeFlagsPrivate_.dock_space)
         internal.dock_builder_set_node_size(DOCKSPACE_ID, vp.work_size)
-        bottom_h = (imgui.get_frame_height_with_spacing() * 2 + timeline.SCRUB_HEIGHT + 26) / max(vp.work_size.y, 1)
+        style = imgui.get_style()
+        timeline_h = (imgui.get_frame_height_with_spacing() + 2 * style.item_spacing.y + timeline.SCRUB_HEIGHT
+                      + 2 * style.window_padding.y)
+        bottom_h = timeline_h / max(vp.work_size.y, 1)
         bottom, rest = internal.dock_builder_split_node_py(DOCKSPACE_ID, imgui.Dir.down, min(bottom_h, 0.4))[1:]
         right, rest = internal.dock_builder_split_node_py(rest, imgui.Dir.right,
                                                           min(330 / max(vp.work_size.x, 1), 0.35))[1:]
+        # The timeline needs no title: hide its tab bar while it is alone (a small triangle
+        # in its corner brings the tab back for re-docking).
+        bottom_node = internal.dock_builder_get_node(bottom)
+        if bottom_node is not None:
+            bottom_node.set_local_flags(bottom_node.local_flags | imgui.DockNodeFlags_.auto_hide_tab_bar)
         left = None
         for panel in self.panels:
             if panel.dock == "left" and left is None:
