@@ -70,7 +70,7 @@ def bench_preset(name: str, ckpt: TokenizerCheckpoint, repeats: int, body=None) 
             live.edit(int(s), new)
             lat.append(time.perf_counter() - t)
             full = tok.decode_features(live.ids)
-            dev.append(float(np.abs(full - live.features).max()))
+            dev.append(live.deviation()["max_feature"])
             if body is not None:
                 dev_cm.append(_joint_dev_cm(live.features, full, body))
             live.refresh()

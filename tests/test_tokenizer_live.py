@@ -15,12 +15,16 @@ from motionscope.engine.tokenizer.live import LiveDecoder
 from motionscope.engine.tokenizer.representation import Normalizer
 
 
-@pytest.fixture()
-def tokenizer():
+def _tokenizer(root_velocity: bool) -> MotionTokenizer:
     torch.manual_seed(0)
     model = FSQAE(PRESETS["tiny"]).eval()
-    ckpt = TokenizerCheckpoint(model, Normalizer.identity(), 30.0, "tiny", "test")
+    ckpt = TokenizerCheckpoint(model, Normalizer.identity(), 30.0, "tiny", "test", root_velocity=root_velocity)
     return MotionTokenizer(ckpt)
+
+
+@pytest.fixture()
+def tokenizer():
+    return _tokenizer(root_velocity=False)
 
 
 def _tokens(n, seed=0):
@@ -53,10 +57,10 @@ def test_edit_is_exact_for_frozen_statistics_and_local(tokenizer):
     assert np.abs(feats[lo:hi] - before[lo:hi]).max() > 1e-3  # the edit did change them
     # against a true full decode the only difference is the statistics' drift: small
     true_full = tokenizer.decode_features(ids)
-    assert live.deviation() == pytest.approx(np.abs(true_full - feats).max())
-    assert live.deviation() < 0.1 * np.abs(true_full - before).max()
+    assert live.deviation()["max_feature"] == pytest.approx(np.abs(true_full - feats).max())
+    assert live.deviation()["max_feature"] < 0.1 * np.abs(true_full - before).max()
     live.refresh()
-    assert not live.stale and live.deviation() < 1e-5
+    assert not live.stale and live.deviation()["max_feature"] < 1e-5
 
 
 def test_edits_at_the_ends_and_wide_edits(tokenizer):
@@ -73,3 +77,26 @@ def test_edits_at_the_ends_and_wide_edits(tokenizer):
         live.edit(79, [1, 2])
     with pytest.raises(ValueError, match=r"\[0, 15360\)"):
         live.edit(5, [15360])
+
+
+def test_root_velocity_edit_shifts_later_frames_rigidly():
+    tok = _tokenizer(root_velocity=True)
+    tokens = _tokens(120, seed=2)
+    live = LiveDecoder(tok, tokens)
+    before = live.features.copy()
+    _, (lo, hi) = live.edit(50, [123, 456])
+    after = live.features
+    assert np.array_equal(after[:lo], before[:lo])
+    shift = after[hi:] - before[hi:]
+    others = np.delete(np.arange(85), [72, 74])
+    assert np.array_equal(shift[:, others], np.zeros_like(shift[:, others]))
+    np.testing.assert_allclose(shift[:, [72, 74]], np.broadcast_to(shift[:1, [72, 74]], shift[:, [72, 74]].shape), atol=1e-5)
+    ids = tokens.ids.copy()
+    ids[50:52] = [123, 456]
+    dev = live.deviation()
+    assert dev["max_feature"] < 0.1 * np.abs(tok.decode_model_features(ids) - tok.decode_model_features(tokens.ids)).max()
+    # with random weights the statistics' drift, summed over the frames after the edit,
+    # moves the root by more: that is why the viewer refreshes when an edit is released
+    assert dev["max_root_m"] >= dev["max_feature"]
+    live.refresh()
+    assert live.deviation()["max_root_m"] < 1e-5

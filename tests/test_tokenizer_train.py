@@ -148,3 +148,19 @@ def test_normalizer_round_trip():
     np.testing.assert_allclose(norm.denormalize(norm.normalize(clips[0])), clips[0], atol=1e-5)
     z = norm.normalize(np.concatenate(clips))
     assert np.abs(z.mean(0)).max() < 1e-3
+
+
+def test_root_velocity_round_trip():
+    from motionscope.engine.tokenizer.representation import from_model_space, to_model_space
+
+    rng = np.random.default_rng(4)
+    feats = canonical_features(smooth_clip(rng, 40))[0]
+    model_space = to_model_space(feats)
+    assert np.abs(model_space[1:, 72]).max() < np.abs(feats[:, 72]).max()  # displacements are small
+    np.testing.assert_allclose(from_model_space(model_space), feats, atol=1e-5)
+    t = torch.from_numpy(model_space).requires_grad_(True)
+    back = from_model_space(t)
+    np.testing.assert_allclose(back.detach().numpy(), feats, atol=1e-5)
+    back[-1, 72].backward()
+    assert torch.all(t.grad[:, 72] == 1)  # the last position depends on every displacement
+    assert np.array_equal(to_model_space(feats, root_velocity=False), feats)

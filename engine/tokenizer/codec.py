@@ -24,7 +24,7 @@ import torch
 from motionscope.engine.motion import Motion
 from motionscope.engine.tokenizer.checkpoint import TokenizerCheckpoint, atomic_write
 from motionscope.engine.tokenizer.data import motion_to_clip
-from motionscope.engine.tokenizer.representation import features_to_motion
+from motionscope.engine.tokenizer.representation import features_to_motion, from_model_space, to_model_space
 
 TOKENS_FORMAT = "motionscope-tokens"
 TOKENS_VERSION = 1
@@ -97,16 +97,21 @@ class MotionTokenizer:
     @torch.no_grad()
     def encode(self, motion: Motion, source: str = "") -> TokenSequence:
         clip = motion_to_clip(motion, self.ckpt.fps, source or motion.meta.get("source", "motion"))
-        x = torch.from_numpy(self.ckpt.normalizer.normalize(clip.features)).to(self.device)[None]
+        feats = to_model_space(clip.features, self.ckpt.root_velocity)
+        x = torch.from_numpy(self.ckpt.normalizer.normalize(feats)).to(self.device)[None]
         ids = self.model.tokenize(x)[0].cpu().numpy()
         return TokenSequence(ids, self.ckpt.fps, self.ckpt.id, self.model.config.levels, clip.origin, source)
 
     @torch.no_grad()
-    def decode_features(self, ids: np.ndarray) -> np.ndarray:
-        """(T,) ids -> (T, 85) de-normalised canonical features."""
+    def decode_model_features(self, ids: np.ndarray) -> np.ndarray:
+        """(T,) ids -> (T, 85) de-normalised features in model space (root displacements)."""
         ids_t = torch.as_tensor(np.asarray(ids, np.int64), device=self.device)[None]
         out = self.model.decode_ids(ids_t)[0].float().cpu().numpy()
         return self.ckpt.normalizer.denormalize(out)
+
+    def decode_features(self, ids: np.ndarray) -> np.ndarray:
+        """(T,) ids -> (T, 85) de-normalised canonical features (absolute transl)."""
+        return from_model_space(self.decode_model_features(ids), self.ckpt.root_velocity)
 
     def decode(self, tokens: TokenSequence) -> Motion:
         if tuple(tokens.levels) != tuple(self.model.config.levels):

@@ -31,7 +31,7 @@ from motionscope.engine.motion import Motion
 from motionscope.engine.tokenizer.autoencoder import conv_receptive_radius
 from motionscope.engine.tokenizer.blocks import SequenceGroupNorm
 from motionscope.engine.tokenizer.codec import MotionTokenizer, TokenSequence
-from motionscope.engine.tokenizer.representation import features_to_motion
+from motionscope.engine.tokenizer.representation import features_to_motion, from_model_space
 
 
 @contextmanager
@@ -56,7 +56,9 @@ class LiveDecoder:
         full_fraction: edits whose window covers more than this fraction of the clip are
             decoded in full.
 
-    ``features``: (T, 85) de-normalised canonical features of the current ids;
+    ``features``: (T, 85) de-normalised canonical features of the current ids (absolute
+    transl: with root displacements an edit also moves every later frame rigidly, which the
+    running sum over the displacements, O(T) and cheap, takes care of);
     ``stale``: True while frozen statistics of an earlier id sequence are in use.
     """
 
@@ -85,7 +87,8 @@ class LiveDecoder:
         with _norm_mode(self.norms, record=True):
             out = self.model.decode_codes(self._codes[None])[0]
             self.stats = [n.last_stats for n in self.norms]
-        self.features = self.tokenizer.ckpt.normalizer.denormalize(out.float().cpu().numpy())
+        self.model_features = self.tokenizer.ckpt.normalizer.denormalize(out.float().cpu().numpy())
+        self.features = from_model_space(self.model_features, self.tokenizer.ckpt.root_velocity)
         self.stale = False
         return self.features
 
@@ -112,7 +115,11 @@ class LiveDecoder:
         with _norm_mode(self.norms, frozen=self.stats):
             out = self._decode_window(in_lo, in_hi)
         assert out.shape[0] == hi - lo, (out.shape, lo, hi)
-        self.features[lo:hi] = self.tokenizer.ckpt.normalizer.denormalize(out.float().cpu().numpy())
+        self.model_features[lo:hi] = self.tokenizer.ckpt.normalizer.denormalize(out.float().cpu().numpy())
+        if self.tokenizer.ckpt.root_velocity:
+            self.features = from_model_space(self.model_features, True)
+        else:
+            self.features[lo:hi] = self.model_features[lo:hi]
         self.stale = True
         return self.features, (lo, hi)
 
@@ -138,8 +145,15 @@ class LiveDecoder:
                                   meta={"tokenizer_checkpoint": self.tokenizer.ckpt.id})
 
     @torch.no_grad()
-    def deviation(self) -> float:
-        """Largest absolute difference (in de-normalised feature units: radians for the
-        rotations, metres for transl) between the current features and a true full decode."""
-        full = self.tokenizer.decode_features(self.ids)
-        return float(np.abs(full - self.features).max())
+    def deviation(self) -> dict[str, float]:
+        """How far the current features are from a true full decode of the current ids.
+
+        ``max_feature``: largest absolute difference over the network's 85 outputs
+        (radians for rotations, metres for transl / per-frame root displacement);
+        ``max_root_m``: largest ground-plane root position difference in metres (with root
+        displacements, a per-frame difference accumulates over the following frames)."""
+        model_full = self.tokenizer.decode_model_features(self.ids)
+        full = from_model_space(model_full, self.tokenizer.ckpt.root_velocity)
+        cols = [72, 74]
+        return {"max_feature": float(np.abs(model_full - self.model_features).max()),
+                "max_root_m": float(np.abs(full[:, cols] - self.features[:, cols]).max())}

@@ -9,7 +9,14 @@ normalised.
    returns the motion where it was. Orientation is not canonicalised.
 3. Clips are resampled to the tokenizer's frame rate (``fps`` in the checkpoint): one token
    is one frame at that rate. Rotations are interpolated on SO(3), translation linearly.
-4. ``Normalizer``: per-channel (x - mean) / std with statistics of the training set, stored
+4. Root velocity (``root_velocity=True``, the default, stored in the checkpoint): the two
+   ground-plane channels of transl (x, z) enter the network as per-frame displacements
+   (frame 0 keeps its value, 0 after step 2) and are summed back after decoding. A token
+   sees ~20 frames, so it can carry how far the root moved, but not where a walk that has
+   covered metres now is: with absolute x/z (``root_velocity=False``, the layout taken
+   literally) the decoder has to guess the position from the pose, and the global position
+   error grows with the distance travelled. The 85 channels and their order are unchanged.
+5. ``Normalizer``: per-channel (x - mean) / std with statistics of the training set, stored
    in the checkpoint. Channels that never vary (the hand-root zeros, constant betas) get
    std 1 so that they are left as offsets, not blown up.
 """
@@ -36,6 +43,34 @@ def canonical_features(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
     origin[list(GROUND_AXES)] = feats[0, TRANSL][list(GROUND_AXES)]
     feats[:, TRANSL] -= origin
     return feats, origin
+
+
+def to_model_space(features, root_velocity: bool = True):
+    """(..., T, 85) canonical features (numpy or torch) -> what the network sees (step 4)."""
+    if not root_velocity:
+        return features
+    out = features.clone() if isinstance(features, torch.Tensor) else np.array(features, copy=True)
+    for axis in GROUND_AXES:
+        c = TRANSL.start + axis
+        out[..., 1:, c] = features[..., 1:, c] - features[..., :-1, c]
+    return out
+
+
+def from_model_space(features, root_velocity: bool = True):
+    """Inverse of ``to_model_space`` (differentiable for tensors)."""
+    if not root_velocity:
+        return features
+    if isinstance(features, torch.Tensor):
+        cols = [TRANSL.start + a for a in GROUND_AXES]
+        summed = torch.cumsum(features[..., cols], dim=-2)
+        out = features.clone()
+        out[..., cols] = summed
+        return out
+    out = np.array(features, copy=True)
+    for axis in GROUND_AXES:
+        c = TRANSL.start + axis
+        out[..., c] = np.cumsum(features[..., c], axis=-1)
+    return out
 
 
 def features_to_motion(features: np.ndarray, fps: float, origin: np.ndarray | None = None,

@@ -37,7 +37,7 @@ from motionscope.engine.tokenizer.data import (Clip, CropSampler, DataError, fin
                                                shard_files, split_holdout)
 from motionscope.engine.tokenizer.losses import LOSSES, reconstruction_loss
 from motionscope.engine.tokenizer.metrics import ReconstructionMeter
-from motionscope.engine.tokenizer.representation import Normalizer
+from motionscope.engine.tokenizer.representation import Normalizer, from_model_space, to_model_space
 
 #: Per-preset defaults of the settings left unset (``None``). The demo row is the recipe of
 #: the shipped demo checkpoint (sized for ~10 minutes on one CPU thread).
@@ -65,6 +65,7 @@ class TrainSettings:
     eval_every: int = 500
     ckpt_every: int = 250
     shard_by_rank: bool = False
+    root_velocity: bool = True  # transl x/z as displacements (representation.py)
 
     def __post_init__(self):
         if self.preset not in PRESETS:
@@ -95,16 +96,17 @@ def lr_at(step: int, total: int, base: float) -> float:
 
 
 @torch.no_grad()
-def evaluate(model: FSQAE, normalizer: Normalizer, clips: list[Clip], body_model) -> dict[str, float]:
+def evaluate(model: FSQAE, normalizer: Normalizer, clips: list[Clip], body_model,
+             root_velocity: bool = True) -> dict[str, float]:
     """Table A2's metrics (``metrics.py``) of ``model`` on whole clips."""
     was_training = model.training
     model.eval()
     meter = ReconstructionMeter(model.codebook_size)
     device = next(model.parameters()).device
     for clip in clips:
-        x = torch.from_numpy(normalizer.normalize(clip.features)).to(device)[None]
+        x = torch.from_numpy(normalizer.normalize(to_model_space(clip.features, root_velocity))).to(device)[None]
         recon, ids = model(x)
-        rec = normalizer.denormalize(recon[0].float().cpu().numpy())
+        rec = from_model_space(normalizer.denormalize(recon[0].float().cpu().numpy()), root_velocity)
         meter.add(clip.features, rec, clip.fps, body_model, ids[0].cpu().numpy())
     model.train(was_training)
     return meter.result()
@@ -139,7 +141,8 @@ def train(settings: TrainSettings, data_dirs: list[str], out: str | Path, body_m
         raise DataError(f"{', '.join(map(str, data_dirs))}: no training files left after the hold-out")
     clips = load_clips(train_files, settings.fps)
     val = load_clips(val_files[:eval_clips], settings.fps) if dist.is_main else []
-    moments = torch.from_numpy(Normalizer.moments([c.features for c in clips]))
+    rv = settings.root_velocity
+    moments = torch.from_numpy(Normalizer.moments([to_model_space(c.features, rv) for c in clips]))
     if settings.shard_by_rank:
         moments = distributed.all_reduce_sum(moments, dist)
     normalizer = Normalizer.from_moments(moments.numpy())
@@ -178,7 +181,7 @@ def train(settings: TrainSettings, data_dirs: list[str], out: str | Path, body_m
         atomic_torch_save({"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step_done,
                            "settings": settings.resume_key(), "history": history, "eval": last_eval,
                            "normalizer": normalizer.to_dict()}, resume)
-        save_checkpoint(out, model, normalizer, settings.fps, settings.preset, info())
+        save_checkpoint(out, model, normalizer, settings.fps, settings.preset, info(), rv)
 
     bar = None
     if progress and dist.is_main and start < settings.steps:
@@ -190,8 +193,9 @@ def train(settings: TrainSettings, data_dirs: list[str], out: str | Path, body_m
         for group in opt.param_groups:
             group["lr"] = lr_at(step, settings.steps, settings.lr)
         target = sampler.batch_at(step, dist.rank, dist.world).to(dist.device)
-        recon, _ = net(torch.as_tensor(normalizer.normalize(target)))
-        terms = reconstruction_loss(normalizer.denormalize(recon), target, body_model, settings.loss)
+        recon, _ = net(normalizer.normalize(to_model_space(target, rv)))
+        pred = from_model_space(normalizer.denormalize(recon), rv)
+        terms = reconstruction_loss(pred, target, body_model, settings.loss)
         opt.zero_grad(set_to_none=True)
         terms["loss"].backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
@@ -203,8 +207,9 @@ def train(settings: TrainSettings, data_dirs: list[str], out: str | Path, body_m
             bar.update(1)
             bar.set_postfix(loss=f"{loss:.4f}")
         if dist.is_main and val and (step_done % settings.eval_every == 0 or step_done == settings.steps):
-            last_eval = evaluate(model, normalizer, val, body_model)
-            say(f"eval @ {step_done}: " + ", ".join(f"{k} {v:.3g}" for k, v in last_eval.items()))
+            last_eval = evaluate(model, normalizer, val, body_model, rv)
+            message = f"eval @ {step_done}: " + ", ".join(f"{k} {v:.3g}" for k, v in last_eval.items())
+            bar.write(message, file=sys.stderr) if bar is not None else say(message)
         interrupted = stop_after is not None and step_done >= stop_after
         if step_done % settings.ckpt_every == 0 or step_done == settings.steps or interrupted:
             save()
