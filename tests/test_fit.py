@@ -234,3 +234,19 @@ def test_load_history_refuses_other_files(tmp_path):
     np.savez(other, a=np.zeros(3))
     with pytest.raises(ValueError, match="not a motionscope fit history"):
         load_history(other)
+
+
+def test_batched_sequences_fit_like_single_ones(default_body):
+    from motionscope.engine.fitting import fit_joints_batch
+
+    _, a = smooth_motion(default_body, 30, 30, seed=8)
+    _, b = smooth_motion(default_body, 20, 30, seed=9)
+    _, c = smooth_motion(default_body, 25, 20, seed=10)
+    inputs = [(a, tuple(range(55)), 30), (b, tuple(range(55)), 30), (c[:, :22], BODY_JOINTS_22, 20)]
+    batch = fit_joints_batch(inputs, default_body)
+    assert [r.joints.shape[0] for r in batch] == [30, 20, 25]
+    assert batch[2].fit_joint_ids == BODY_JOINTS_22 and batch[2].fps == 20
+    for result, (joints, ids, fps), truth in zip(batch, inputs, (a, b, c)):
+        single = fit_joints(joints, ids, fps, default_body)
+        assert abs(result.mpjpe - single.mpjpe) < 1e-3
+        assert fit_error_mm(result, truth, result.fit_joint_ids) < 5.0

@@ -130,3 +130,16 @@ def test_fit_shape_on_a_cmu_clip(tmp_path, capsys, cmu_dir):
     motion = load_motion(tmp_path / "12_01.npz")
     assert motion.betas is not None and motion.meta["fit"]["fit_shape"] is True
     assert rows[0]["mpjpe_mm"] < 40.0  # a different skeleton: joint centres differ, not just lengths
+
+
+def test_batched_run_writes_every_output(tmp_path, capsys, clip_joints):
+    inputs = write_clips(tmp_path / "in", clip_joints, names=("a", "b", "c"))
+    bad = tmp_path / "in" / "bad.npy"
+    bad.write_bytes(b"\x93NUMPY broken")
+    code, rows, err = run_fit(capsys, tmp_path / "in", "--out", tmp_path / "out", "--batch-frames", "40")
+    assert code == 1 and "3 fitted, 0 up to date, 1 failed" in err
+    fitted = {os.path.basename(r["file"]): r for r in rows if r["status"] == "fitted"}
+    assert sorted(fitted) == ["a.npz", "b.npz", "c.npz"]
+    assert all(r["frames"] == 24 and r["mpjpe_mm"] < 5.0 for r in fitted.values())
+    for name in fitted:
+        assert load_motion(tmp_path / "out" / name).body_pose.shape == (24, 63)

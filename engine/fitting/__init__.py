@@ -4,10 +4,10 @@
 file format. See each module's docstring.
 """
 
-from motionscope.engine.fitting.fit import FitResult, fit_joints, paper_objective
+from motionscope.engine.fitting.fit import FitResult, fit_joints, fit_joints_batch, paper_objective
 from motionscope.engine.fitting.history import FitHistory, history_path, load_history
 from motionscope.engine.fitting.recipes import DefaultRecipe, PaperRecipe, get_recipe
 from motionscope.engine.fitting.targets import FitInputError
 
-__all__ = ["fit_joints", "FitResult", "paper_objective", "FitHistory", "load_history",
+__all__ = ["fit_joints", "fit_joints_batch", "FitResult", "paper_objective", "FitHistory", "load_history",
            "history_path", "DefaultRecipe", "PaperRecipe", "get_recipe", "FitInputError"]

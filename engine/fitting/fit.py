@@ -86,14 +86,15 @@ class FitResult:
 
 
 def _fit_default(body, targets: FitTargets, fps: float, recipe: DefaultRecipe, fit_shape: bool,
-                 betas: Tensor | None, history: FitHistory | None) -> dict:
+                 betas: Tensor | None, history: FitHistory | None, pair_mask: Tensor | None = None) -> dict:
     dtype, device = targets.joints.dtype, targets.joints.device
     if fit_shape and betas is None:
         betas = torch.zeros(body.num_betas, dtype=dtype, device=device)
     rest = body.rest_joints(betas)[0]
     rotmats, transl = analytic_init(targets, rest)
     state = PoseState(body, rotmats, transl, betas)
-    solver = LevenbergMarquardt(targets, fps, recipe.angvel_weight, recipe.damping, recipe.max_step)
+    solver = LevenbergMarquardt(targets, fps, recipe.angvel_weight, recipe.damping, recipe.max_step,
+                                pair_mask)
     fit_idx = list(targets.fit_ids)
 
     def losses_of(r: Tensor, e: Tensor) -> dict[str, float]:
@@ -150,12 +151,10 @@ def fit_joints(target_joints, joint_ids, fps: float, body_model, recipe="default
         ``FitResult``.
     """
     recipe = get_recipe(recipe, **recipe_overrides)
-    if not (isinstance(fps, (int, float, np.number)) and np.isfinite(fps) and fps > 0):
-        raise ValueError(f"fps must be a positive number, got {fps!r}")
+    _check_fps(fps)
     if device is not None:
         body_model = body_model.to(device)
-    dev = body_model.v_template.device
-    dtype = body_model.v_template.dtype
+    dev, dtype = body_model.v_template.device, body_model.v_template.dtype
     start = time.perf_counter()
     targets = prepare_targets(target_joints, joint_ids, mask, recipe.fit_joint_ids, dev, dtype)
     if betas is not None:
@@ -168,28 +167,87 @@ def fit_joints(target_joints, joint_ids, fps: float, body_model, recipe="default
         history = None
     if history is not None:
         history.target = np.where(targets.mask.cpu().numpy()[..., None], targets.joints.cpu().numpy(), np.nan)
-    if isinstance(recipe, PaperRecipe):
-        out = fit_paper(body_model, targets, float(fps), recipe, fit_shape, betas, history)
-    elif isinstance(recipe, DefaultRecipe):
-        with torch.no_grad():
-            out = _fit_default(body_model, targets, float(fps), recipe, fit_shape, betas, history)
-    else:
-        raise TypeError(f"unknown recipe type {type(recipe).__name__}")
+    out = _optimise(body_model, targets, float(fps), recipe, fit_shape, betas, history, None)
     if history is not None:
         history.finish()
     seconds = time.perf_counter() - start
-    pred = out["joints"][:, list(targets.fit_ids)]
-    with torch.no_grad():
-        pje = per_joint_error(pred, targets.joints, targets.mask)
-        err = float(mpjpe(pred, targets.joints, targets.mask))
-    settings = recipe.settings()
+    return _result(out, targets, slice(None), float(fps), recipe, fit_shape, seconds, history)
+
+
+def _check_fps(fps) -> None:
+    if not (isinstance(fps, (int, float, np.number)) and np.isfinite(fps) and fps > 0):
+        raise ValueError(f"fps must be a positive number, got {fps!r}")
+
+
+def _optimise(body, targets, fps, recipe, fit_shape, betas, history, pair_mask) -> dict:
+    if isinstance(recipe, PaperRecipe):
+        return fit_paper(body, targets, fps, recipe, fit_shape, betas, history, pair_mask)
+    if isinstance(recipe, DefaultRecipe):
+        with torch.no_grad():
+            return _fit_default(body, targets, fps, recipe, fit_shape, betas, history, pair_mask)
+    raise TypeError(f"unknown recipe type {type(recipe).__name__}")
+
+
+def _result(out: dict, targets: FitTargets, frames: slice, fps: float, recipe, fit_shape: bool,
+            seconds: float, history) -> FitResult:
+    """The ``FitResult`` of frames ``frames`` of an optimisation output."""
     np32 = lambda x: None if x is None else x.detach().cpu().numpy().astype(np.float32)
+    pred = out["joints"][frames][:, list(targets.fit_ids)]
+    tgt, mask = targets.joints[frames], targets.mask[frames]
+    with torch.no_grad():
+        pje = per_joint_error(pred, tgt, mask)
+        err = float(mpjpe(pred, tgt, mask))
     return FitResult(
-        global_orient=np32(out["global_orient"]), transl=np32(out["transl"]),
-        body_pose=np32(out["body_pose"]), betas=np32(out["betas"]), joints=np32(out["joints"]),
-        fps=float(fps), fit_joint_ids=targets.fit_ids, per_joint_error=np32(pje), mpjpe=err,
-        iterations=int(out["iterations"]), seconds=seconds, recipe=recipe.name,
-        settings=settings, losses=out["losses"], fit_shape=bool(fit_shape), history=history)
+        global_orient=np32(out["global_orient"][frames]), transl=np32(out["transl"][frames]),
+        body_pose=np32(out["body_pose"][frames]), betas=np32(out["betas"]),
+        joints=np32(out["joints"][frames]), fps=fps, fit_joint_ids=targets.fit_ids,
+        per_joint_error=np32(pje), mpjpe=err, iterations=int(out["iterations"]), seconds=seconds,
+        recipe=recipe.name, settings=recipe.settings(), losses=out["losses"],
+        fit_shape=bool(fit_shape), history=history)
+
+
+def fit_joints_batch(sequences, body_model, recipe="default", device=None,
+                     **recipe_overrides) -> list[FitResult]:
+    """Fit many sequences in few optimisations: the frames of sequences that share their
+    fitting joints and fps are concatenated (the angular-velocity term is cut between
+    sequences, so each result equals fitting it alone up to the stopping rule) -- on a GPU
+    this turns thousands of short clips into a few large batches.
+
+    Args:
+        sequences: iterable of ``(target_joints (T, J, 3), joint_ids, fps)`` tuples.
+        body_model, recipe, device, recipe_overrides: as in ``fit_joints`` (no shape fit:
+            betas are per sequence; use ``fit_joints`` for ``fit_shape``).
+    Returns:
+        one ``FitResult`` per sequence, in order; ``seconds`` is the batch's time shared out
+        by frame count.
+    """
+    recipe = get_recipe(recipe, **recipe_overrides)
+    if device is not None:
+        body_model = body_model.to(device)
+    dev, dtype = body_model.v_template.device, body_model.v_template.dtype
+    prepared = []
+    for joints, joint_ids, fps in sequences:
+        _check_fps(fps)
+        prepared.append((prepare_targets(joints, joint_ids, None, recipe.fit_joint_ids, dev, dtype), float(fps)))
+    groups: dict[tuple, list[int]] = {}
+    for i, (tg, fps) in enumerate(prepared):
+        groups.setdefault((tg.fit_ids, fps), []).append(i)
+    results: list[FitResult | None] = [None] * len(prepared)
+    for (fit_ids, fps), members in groups.items():
+        start = time.perf_counter()
+        parts = [prepared[i][0] for i in members]
+        lengths = [p.num_frames for p in parts]
+        targets = FitTargets(joints=torch.cat([p.joints for p in parts]), mask=torch.cat([p.mask for p in parts]),
+                             filled=torch.cat([p.filled for p in parts]), fit_ids=fit_ids)
+        pair_mask = torch.ones(max(sum(lengths) - 1, 0), dtype=torch.bool, device=dev)
+        bounds = np.cumsum(lengths)
+        pair_mask[torch.as_tensor(bounds[:-1] - 1, device=dev)] = False
+        out = _optimise(body_model, targets, fps, recipe, False, None, None, pair_mask)
+        seconds = time.perf_counter() - start
+        for i, n, end in zip(members, lengths, bounds):
+            results[i] = _result(out, targets, slice(int(end - n), int(end)), fps, recipe, False,
+                                 seconds * n / sum(lengths), None)
+    return results
 
 
 def paper_objective(result: FitResult, target_joints, joint_ids, body_model, angvel_weight=0.03,

@@ -29,9 +29,10 @@ def full_rotmats(global_orient: Tensor, body_pose: Tensor) -> Tensor:
 
 
 def fit_paper(body, targets: FitTargets, fps: float, recipe, fit_shape: bool = False,
-              betas: Tensor | None = None, history=None) -> dict:
+              betas: Tensor | None = None, history=None, pair_mask: Tensor | None = None) -> dict:
     """Run the paper recipe. Returns a dict of tensors: global_orient (T, 3), transl (T, 3),
-    body_pose (T, 63), betas (S,) or None, joints (T, 55, 3), losses, iterations."""
+    body_pose (T, 63), betas (S,) or None, joints (T, 55, 3), losses, iterations.
+    ``pair_mask`` (T-1,) is False between sequences fitted together in one batch."""
     t = targets.num_frames
     dtype, device = targets.joints.dtype, targets.joints.device
     rest = body.rest_joints(betas)[0] if betas is not None else body.rest_joints()[0]
@@ -51,7 +52,7 @@ def fit_paper(body, targets: FitTargets, fps: float, recipe, fit_shape: bool = F
         rot = full_rotmats(global_orient, body_pose)
         out = body.joints_from_rotmats(rot, transl, betas)
         losses = paper_loss(out.joints[:, fit_idx], targets.joints, targets.mask,
-                            rot[:, : len(POSED_JOINTS)], fps, recipe.angvel_weight)
+                            rot[:, : len(POSED_JOINTS)], fps, recipe.angvel_weight, pair_mask)
         return out.joints, losses
 
     for it in range(recipe.iterations + 1):

@@ -58,7 +58,7 @@ class DefaultRecipe:
     """
 
     name: str = "default"
-    iterations: int = 10
+    iterations: int = 4
     tolerance: float = 1e-3
     angvel_weight: float = 1e-6
     damping: float = 1e-3

@@ -52,6 +52,10 @@ def register(subparsers) -> None:
     parser.add_argument("--device", default="cpu", help="torch device: cpu or cuda (default cpu)")
     parser.add_argument("--shard", default=None, metavar="K/N",
                         help="process only shard K of N (0 <= K < N) of the sorted inputs")
+    parser.add_argument("--batch-frames", type=int, default=None, metavar="N",
+                        help="fit inputs together in batches of about N frames (one optimisation "
+                             "per batch; default 200000 on cuda, 0 = one input at a time on cpu); "
+                             "not with --fit-shape or --history")
     parser.add_argument("--force", action="store_true", help="refit even when the output is up to date")
     parser.add_argument("--json", action="store_true", help="print one JSON object per input on stdout")
     add_body_model_argument(parser)
@@ -128,14 +132,16 @@ def _load_joints(path: Path, args, body_model):
     return motion.joints, motion.joint_ids, motion.fps, motion
 
 
-def _fit_one(path: Path, out: Path, args, recipe, body_model) -> dict:
-    from motionscope.engine.fitting import fit_joints, history_path
+def _message(path: Path, err: Exception) -> str:
+    return str(err) if str(err).startswith(str(path)) else f"{path}: {err}"
+
+
+def _write(result, motion, path: Path, out: Path) -> dict:
+    """Save a FitResult (and its history) for input ``path``; returns the fit report."""
+    from motionscope.engine.fitting import history_path
     from motionscope.engine.io import save_motion
 
-    joints, joint_ids, fps, motion = _load_joints(path, args, body_model)
-    result = fit_joints(joints, joint_ids, fps, body_model, recipe=recipe, fit_shape=args.fit_shape,
-                        device=args.device, history=bool(args.history))
-    meta = {k: v for k, v in motion.meta.items() if k not in ("fit",)}
+    meta = {k: v for k, v in motion.meta.items() if k != "fit"}
     meta["source"] = str(path)
     fitted = result.to_motion(meta)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -143,6 +149,15 @@ def _fit_one(path: Path, out: Path, args, recipe, body_model) -> dict:
         result.history.save(history_path(out))
     save_motion(fitted, out)  # last, so a complete output implies a complete history
     return fitted.meta["fit"]
+
+
+def _fit_one(path: Path, out: Path, args, recipe, body_model) -> dict:
+    from motionscope.engine.fitting import fit_joints
+
+    joints, joint_ids, fps, motion = _load_joints(path, args, body_model)
+    result = fit_joints(joints, joint_ids, fps, body_model, recipe=recipe, fit_shape=args.fit_shape,
+                        device=args.device, history=bool(args.history))
+    return _write(result, motion, path, out)
 
 
 def run(args) -> int:
@@ -165,6 +180,8 @@ def run(args) -> int:
             raise UserError(f"{p}: has the same stem as {stems[p.stem]}; both would write "
                             f"{output_path(out_dir, p)} (fit them into different --out folders)")
         stems[p.stem] = p
+    if args.batch_frames is None:
+        args.batch_frames = 200_000 if args.device.startswith("cuda") else 0
     recipe = get_recipe(args.recipe)
     body_model = body_model_from_args(args).to(args.device)
     wanted = _wanted_report(recipe, bool(args.fit_shape))
@@ -173,33 +190,72 @@ def run(args) -> int:
 
     failed: list[tuple[Path, str]] = []
     counts = {"fitted": 0, "skipped": 0, "failed": 0}
+    batching = args.batch_frames > 0 and not args.fit_shape and not args.history
+    pending: list[tuple[Path, Path, tuple]] = []  # loaded inputs waiting for a batch
+
+    def emit(path: Path, out: Path, report: dict | None, status: str, error: str | None = None,
+             wall: float | None = None) -> None:
+        row = {"file": str(path), "output": str(out), "frames": None, "recipe": recipe.name,
+               "mpjpe_mm": None, "seconds": None, "status": status}
+        if report is not None:
+            row.update(frames=report["frames"], fps=report["fps"], mpjpe_mm=report["mpjpe_mm"],
+                       seconds=report["seconds"], iterations=report["iterations"])
+        if wall is not None:
+            row["wall_seconds"] = round(wall, 4)
+        if error is not None:
+            failed.append((path, error))
+            row["error"] = error
+            tqdm.write(f"error: {error}", file=sys.stderr)
+        counts[status] += 1
+        if args.json:
+            print_json(row)
+        elif status != "failed":
+            print(f"{out}\t{row['frames']} frames\t{row['mpjpe_mm']:.2f} mm\t{row['seconds']:.2f} s"
+                  + ("\t(up to date)" if status == "skipped" else ""), flush=True)
+
+    def flush() -> None:
+        from motionscope.engine.fitting import fit_joints_batch
+
+        if not pending:
+            return
+        start = time.perf_counter()
+        try:
+            results = fit_joints_batch([item[2][:3] for item in pending], body_model, recipe=recipe)
+        except Exception as err:  # e.g. out of GPU memory: fall back to one input at a time
+            log(f"fit: batch of {len(pending)} failed ({err}); fitting them one by one")
+            results = [None] * len(pending)
+        wall = (time.perf_counter() - start) / len(pending)
+        for (path, out, (_, _, _, motion)), result in zip(pending, results):
+            try:
+                if result is None:
+                    t0 = time.perf_counter()
+                    emit(path, out, _fit_one(path, out, args, recipe, body_model), "fitted",
+                         wall=time.perf_counter() - t0)
+                else:
+                    emit(path, out, _write(result, motion, path, out), "fitted", wall=wall)
+            except (ValueError, OSError) as err:
+                emit(path, out, None, "failed", _message(path, err))
+        pending.clear()
+
     bar = tqdm(inputs, desc="fit", unit="file", file=sys.stderr, disable=len(inputs) < 2 or None)
     for path in bar:
         out = output_path(out_dir, path)
-        row = {"file": str(path), "output": str(out), "frames": None, "recipe": recipe.name,
-               "mpjpe_mm": None, "seconds": None}
         report = None if args.force or not path.exists() else existing_fit(out, path, wanted, args.history)
+        if report is not None:
+            emit(path, out, report, "skipped")
+            continue
         try:
-            if report is not None:
-                row["status"] = "skipped"
+            if batching:
+                pending.append((path, out, _load_joints(path, args, body_model)))
+                if sum(item[2][0].shape[0] for item in pending) >= args.batch_frames:
+                    flush()
             else:
                 start = time.perf_counter()
                 report = _fit_one(path, out, args, recipe, body_model)
-                row["status"] = "fitted"
-                row["wall_seconds"] = round(time.perf_counter() - start, 4)
-            row.update(frames=report["frames"], fps=report["fps"], mpjpe_mm=report["mpjpe_mm"],
-                       seconds=report["seconds"], iterations=report["iterations"])
+                emit(path, out, report, "fitted", wall=time.perf_counter() - start)
         except (ValueError, OSError) as err:  # MotionFormatError, FitInputError, BodyModelError...
-            msg = str(err) if str(err).startswith(str(path)) else f"{path}: {err}"
-            failed.append((path, msg))
-            row.update(status="failed", error=msg)
-            tqdm.write(f"error: {msg}", file=sys.stderr)
-        counts[row["status"]] += 1
-        if args.json:
-            print_json(row)
-        elif row["status"] != "failed":
-            print(f"{out}\t{row['frames']} frames\t{row['mpjpe_mm']:.2f} mm\t{row['seconds']:.2f} s"
-                  + ("\t(up to date)" if row["status"] == "skipped" else ""), flush=True)
+            emit(path, out, None, "failed", _message(path, err))
+    flush()
     log(f"fit: {counts['fitted']} fitted, {counts['skipped']} up to date, {counts['failed']} failed"
         + (f" (shard {k}/{n} of the inputs)" if n > 1 else ""))
     for path, msg in failed:

@@ -1,0 +1,142 @@
+"""Fitting benchmark: the default recipe against the paper's (A.1) on the same inputs, in one run.
+
+    .venv/bin/python benchmarks/bench_fit.py [--quick] [--threads N] [--no-cmu]
+
+Inputs: procedural clips made by the default body (noise-free, so the truth is known),
+including a 600-frame one, and variants of it with HumanML3D's 22 joints, Gaussian noise
+(1 cm per coordinate) and 15 % of the joints missing; then the CMU BVH clips (another
+skeleton, after the BVH -> SMPL-X joint mapping), fitted with --fit-shape by both recipes.
+
+Columns: frames, seconds, frames/s, mean error over the fitting joints against the target
+(mm), error on the 22 body joints (against the noise-free truth where there is one, mm),
+mean jerk of the recovered joints and of the target (m/s^3, over the fitting joints), and
+for each input the paper/default time ratio. Timings depend on the load of the machine:
+compare the two recipes only within one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from motionscope.defaults import load_body_model
+from motionscope.engine.fitting import fit_joints
+from motionscope.engine.fitting.losses import mean_jerk
+from motionscope.engine.skeleton import BODY_JOINTS_22, FIT_JOINTS_28
+
+CMU_DIR = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu"
+
+
+def procedural_clips(body, quick: bool) -> list[tuple[str, np.ndarray, float]]:
+    """(name, joints (T, 55, 3), fps) from the procedural motion library when it is there,
+    else smooth random poses through the default body (same role: known, noise-free truth)."""
+    try:
+        from motionscope.assets_procedural import generate_clip  # the procedural motion library
+
+        names = ["walk", "jump", "wave"] if not quick else ["walk"]
+        clips = []
+        for i, name in enumerate(names):
+            motion = generate_clip(name, seed=i)
+            clips.append((f"proc-{name}", motion.with_joints(body).joints, motion.fps))
+        long = generate_clip("walk", seed=7, frames=600)
+        clips.append(("proc-walk-600", long.with_joints(body).joints, long.fps))
+        return clips
+    except (ImportError, TypeError, AttributeError, KeyError, ValueError):
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+        from tests.test_fit import smooth_motion
+
+        lengths = [120, 600] if quick else [120, 300, 600]
+        return [(f"synthetic-{n}", smooth_motion(body, n, 30, seed=n)[1], 30.0) for n in lengths]
+
+
+def cmu_clips(quick: bool) -> list[tuple[str, np.ndarray, tuple, float]]:
+    from motionscope.engine.io import load_motion
+
+    if not CMU_DIR.is_dir():
+        return []
+    files = sorted(CMU_DIR.glob("*.bvh"))[: 1 if quick else None]
+    out = []
+    for f in files:
+        m = load_motion(f)
+        out.append((f"cmu-{f.stem}", m.joints, m.joint_ids, m.fps))
+    return out
+
+
+def row(name, recipe, result, target, ids, fps, truth=None) -> dict:
+    fit_cols = [ids.index(j) for j in result.fit_joint_ids]
+    body22 = [j for j in BODY_JOINTS_22 if j in ids]
+    ref = truth if truth is not None else target
+    ref_cols = [ids.index(j) for j in body22]
+    err22 = np.nanmean(np.linalg.norm(result.joints[:, body22] - ref[:, ref_cols], axis=-1)) * 1e3
+    return {
+        "input": name, "recipe": recipe, "frames": result.joints.shape[0],
+        "seconds": result.seconds, "fps_fit": result.joints.shape[0] / result.seconds,
+        "mpjpe": result.mpjpe * 1e3, "err22": err22, "truth": truth is not None,
+        "jerk": mean_jerk(result.joints[:, list(result.fit_joint_ids)], fps),
+        "jerk_target": mean_jerk(target[:, fit_cols], fps), "iterations": result.iterations,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="fewer inputs")
+    parser.add_argument("--threads", type=int, default=2, help="torch CPU threads (default 2)")
+    parser.add_argument("--no-cmu", action="store_true", help="skip the CMU clips")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    body = load_body_model()
+    rng = np.random.default_rng(0)
+    ids55 = tuple(range(55))
+
+    jobs = []  # (name, target, ids, fps, truth, fit_shape)
+    clips = procedural_clips(body, args.quick)
+    for name, joints, fps in clips:
+        jobs.append((name, joints, ids55, fps, joints, False))
+    name, joints, fps = clips[-1]  # the 600-frame clip, degraded
+    jobs.append((f"{name}-h22", joints[:, :22], BODY_JOINTS_22, fps, joints[:, :22], False))
+    jobs.append((f"{name}-noise1cm", joints + rng.normal(0, 0.01, joints.shape), ids55, fps, joints, False))
+    holed = joints.copy()
+    holed[rng.random(holed.shape[:2]) < 0.15] = np.nan
+    jobs.append((f"{name}-missing15%", holed, ids55, fps, joints, False))
+    if not args.no_cmu:
+        for name, joints, ids, fps in cmu_clips(args.quick):
+            jobs.append((name + " (fit-shape)", joints, ids, fps, None, True))
+
+    # Warm up both code paths once (first-call allocations, lazy imports).
+    fit_joints(jobs[0][1][:10], jobs[0][2], jobs[0][3], body)
+    fit_joints(jobs[0][1][:10], jobs[0][2], jobs[0][3], body, recipe="paper", iterations=2)
+
+    rows = []
+    for name, target, ids, fps, truth, fit_shape in jobs:
+        for recipe in ("default", "paper"):
+            result = fit_joints(target, ids, fps, body, recipe=recipe, fit_shape=fit_shape)
+            rows.append(row(name, recipe, result, target, list(ids), fps, truth))
+            print(f"  {name:28s} {recipe:8s} {result.seconds:7.2f} s  {result.mpjpe * 1e3:7.2f} mm",
+                  file=sys.stderr, flush=True)
+
+    head = (f"{'input':30s} {'recipe':8s} {'frames':>6s} {'seconds':>8s} {'frames/s':>9s} "
+            f"{'mean mm':>8s} {'22-body mm':>10s} {'jerk':>8s} {'target jerk':>11s} {'speed-up':>8s}")
+    print(f"torch threads: {torch.get_num_threads()}; body: {body.source}")
+    print("22-body mm is against the noise-free truth for procedural inputs (* = vs the target)")
+    print(head)
+    print("-" * len(head))
+    for i in range(0, len(rows), 2):
+        d, p = rows[i], rows[i + 1]
+        for r in (d, p):
+            speed = f"{p['seconds'] / d['seconds']:7.1f}x" if r is d else ""
+            mark = "" if r["truth"] else "*"
+            print(f"{r['input']:30s} {r['recipe']:8s} {r['frames']:6d} {r['seconds']:8.3f} "
+                  f"{r['fps_fit']:9.0f} {r['mpjpe']:8.2f} {r['err22']:9.2f}{mark:1s} "
+                  f"{r['jerk']:8.1f} {r['jerk_target']:11.1f} {speed:>8s}")
+    total_d = sum(r["seconds"] for r in rows[0::2])
+    total_p = sum(r["seconds"] for r in rows[1::2])
+    print(f"total: default {total_d:.2f} s, paper {total_p:.2f} s, ratio {total_p / total_d:.1f}x")
+
+
+if __name__ == "__main__":
+    main()
