@@ -13,7 +13,9 @@ say() { echo "[setup] $*" >&2; }
 # --- 1. Debian packages ------------------------------------------------------------------
 # libegl1 libegl-mesa0 libgl1-mesa-dri: headless OpenGL through EGL (Mesa llvmpipe, no GPU needed)
 # xvfb: a virtual display for the real-window smoke test
-APT_PACKAGES=(libegl1 libegl-mesa0 libgl1-mesa-dri xvfb xauth)
+# chromium chromium-driver: the web rating page's end-to-end test (Playwright drives /usr/bin/chromium)
+# glslang-tools: glslangValidator checks the shaders' GLSL ES 3.00 translation for WebGL2
+APT_PACKAGES=(libegl1 libegl-mesa0 libgl1-mesa-dri xvfb xauth chromium chromium-driver glslang-tools)
 if [ -n "${MOTIONSCOPE_EXTRA_APT:-}" ]; then read -r -a extra <<<"$MOTIONSCOPE_EXTRA_APT"; APT_PACKAGES+=("${extra[@]}"); fi
 missing=()
 for p in "${APT_PACKAGES[@]}"; do

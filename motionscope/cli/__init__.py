@@ -30,6 +30,7 @@ SUBCOMMAND_MODULES: list[str] = [
     "rate",
     "fit",
     "procedural",
+    "serve",
 ]
 
 

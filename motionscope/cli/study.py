@@ -68,6 +68,10 @@ def register(subparsers) -> None:
     imp.add_argument("--study", default=None)
     imp.set_defaults(func=run_import)
 
+    from motionscope.cli.invite import register_study_actions  # invite / revoke: web page links
+
+    register_study_actions(sub)
+
 
 def open_store(path: str, create: bool = False):
     from motionscope.engine.rating.store import Store, StoreError

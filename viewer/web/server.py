@@ -1,0 +1,434 @@
+"""The web rating server: the page, a small JSON API and the motions, over one rating store.
+
+``create_app(store_path)`` returns a Starlette app; ``motionscope serve STORE`` runs it with
+uvicorn on loopback. What it guarantees (tests/test_web_api.py checks each):
+
+- **Signed in on every API request.** A rater's link (``motionscope study invite``) carries
+  a token in its ``#fragment``, which browsers never send to a server or put in a Referer;
+  the page sends it as ``Authorization: Bearer ...``. The store keeps only its SHA-256 and
+  revocation takes effect on the next request (the lookup is per request). Only the page's
+  code (the same for everyone, no data) is served without a token.
+- **A rater sees their own trials only.** Trials are addressed by assignment id and any id
+  that is not the signed-in rater's is refused (403); their own earlier ratings come back so
+  they can resume or revise, nobody else's ever do.
+- **Blind by construction.** Nothing the page receives names a method, a file path, a motion
+  id or another rater: trials carry the prompt and sides "left"/"right", motions come as
+  joint positions in ``motion_codec``'s binary form, built from numbers only.
+- **Validated, then committed, then answered.** A rating is checked against the study's
+  rubric by ``Store.submit`` (4xx with the reason, nothing stored) and is committed, with
+  ``synchronous = FULL``, before the response is sent. Ratings are written by one writer
+  thread that owns its own connection, so concurrent raters queue in memory instead of
+  spinning on SQLite's write lock.
+- **No path traversal.** Static files are a fixed name -> file table, not a folder lookup;
+  every other route is a typed pattern (``/api/trials/{int}``).
+- **No secrets in logs.** One line per request: method, path (never the query or headers),
+  status and time.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import threading
+import time
+from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
+from importlib import resources
+from pathlib import Path
+from typing import Any, Callable
+
+import anyio.to_thread
+from starlette.applications import Starlette
+from starlette.middleware import Middleware
+from starlette.requests import Request
+from starlette.responses import JSONResponse, Response
+from starlette.routing import Route
+
+from motionscope import __version__
+from motionscope.engine.rating.store import PREFERENCES, SCORE_RANGE, RatingError, Store, StoreError
+from motionscope.viewer.web import glsl_es, motion_codec
+
+log = logging.getLogger("motionscope.web")
+
+#: The page's files: URL name -> (file in static/, content type). Nothing else is served from disk.
+STATIC_FILES = {
+    "index.html": ("index.html", "text/html; charset=utf-8"),
+    "app.js": ("app.js", "text/javascript; charset=utf-8"),
+    "gl.js": ("gl.js", "text/javascript; charset=utf-8"),
+    "style.css": ("style.css", "text/css; charset=utf-8"),
+}
+MAX_BODY_BYTES = 64 * 1024          # a rating is well under 2 kB
+MOTION_CACHE_SIZE = 64              # encoded motions kept in memory (~80 kB each for 20 s)
+SUBMIT_FIELDS = {"ratings", "preference", "time_spent_s", "started_at"}
+_SECURITY_HEADERS = {
+    "X-Content-Type-Options": "nosniff",
+    "Referrer-Policy": "no-referrer",
+    "X-Frame-Options": "DENY",
+    "Content-Security-Policy": ("default-src 'none'; script-src 'self'; style-src 'self'; connect-src 'self'; "
+                                "img-src 'self' data:; base-uri 'none'; form-action 'none'; frame-ancestors 'none'"),
+}
+
+
+class ApiError(Exception):
+    def __init__(self, status: int, reason: str):
+        super().__init__(reason)
+        self.status = status
+        self.reason = reason
+
+
+def _json(data: Any, status: int = 200) -> JSONResponse:
+    return JSONResponse(data, status_code=status, headers={"Cache-Control": "no-store"})
+
+
+def _static_text(name: str) -> bytes:
+    return resources.files("motionscope.viewer.web").joinpath("static", name).read_bytes()
+
+
+class RatingService:
+    """The store side of the server: sign-in, trials, motions and ratings (no HTTP here).
+
+    Reads run in worker threads, each with its own ``Store`` connection (WAL: readers never
+    wait for the writer); writes go through one writer thread with its own connection.
+    """
+
+    def __init__(self, store_path: str | Path, body_model=None, body_model_loader: Callable | None = None):
+        self.store_path = Path(store_path)
+        Store(self.store_path).close()  # fail now, with the store's message, if it is not one
+        self._local = threading.local()
+        self._stores: list[Store] = []
+        self._stores_lock = threading.Lock()
+        self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="motionscope-web-writer")
+        self._body_model = body_model
+        self._body_model_loader = body_model_loader
+        self._body_lock = threading.Lock()
+        self._motions: OrderedDict[int, bytes] = OrderedDict()
+        self._motions_lock = threading.Lock()
+
+    # -------------------------------------------------------------- plumbing
+    def store(self) -> Store:
+        """This thread's connection to the store."""
+        s = getattr(self._local, "store", None)
+        if s is None:
+            s = self._local.store = Store(self.store_path)
+            with self._stores_lock:
+                self._stores.append(s)
+        return s
+
+    def close(self) -> None:
+        self._writer.shutdown(wait=True)
+        with self._stores_lock:
+            for s in self._stores:
+                try:
+                    s.close()
+                except Exception:  # a connection made in another thread: sqlite refuses; it dies with it
+                    pass
+            self._stores.clear()
+
+    def body_model(self):
+        with self._body_lock:
+            if self._body_model is None:
+                if self._body_model_loader is None:
+                    from motionscope.defaults import load_body_model
+
+                    self._body_model_loader = load_body_model
+                self._body_model = self._body_model_loader()
+            return self._body_model
+
+    # -------------------------------------------------------------- sign-in
+    def rater(self, authorization: str | None) -> tuple[int, str]:
+        """(study id, rater) for an ``Authorization: Bearer <token>`` header, else ApiError 401."""
+        if not authorization:
+            raise ApiError(401, "not signed in: open the link you were given (it carries your sign-in token)")
+        scheme, _, token = authorization.partition(" ")
+        if scheme.lower() != "bearer" or not token.strip():
+            raise ApiError(401, "not signed in: expected 'Authorization: Bearer <token>'")
+        found = self.store().rater_for_token(token.strip())
+        if found is None:
+            raise ApiError(401, "this sign-in link is not valid (unknown or revoked); ask the study's organiser for a new one")
+        return found
+
+    def _own(self, study_id: int, rater: str, assignment_id: int):
+        """The signed-in rater's assignment ``assignment_id`` (403 when it is anyone else's)."""
+        store = self.store()
+        try:
+            a = store.assignment(assignment_id)
+        except StoreError:
+            raise ApiError(404, f"no trial {assignment_id}") from None
+        if a.rater != rater or store.study_of_assignment(assignment_id).id != study_id:
+            raise ApiError(403, f"trial {assignment_id} is not one of your trials")
+        return a
+
+    # -------------------------------------------------------------- reads
+    def session(self, study_id: int, rater: str) -> dict:
+        store = self.store()
+        study = next(s for s in store.studies() if s.id == study_id)
+        mine = store.assignments(study_id, rater)
+        done = sum(a.revision > 0 for a in mine)
+        resume = next((a.id for a in mine if a.revision == 0), mine[-1].id if mine else None)
+        from motionscope.viewer.camera import PRESETS
+
+        return {
+            "rater": rater,
+            "study": {"name": study.name, "description": study.description},
+            "rubric": {
+                "name": study.rubric.name, "version": study.rubric.version,
+                "dimensions": [{"key": d.key, "question": d.question, "applies_to": d.applies_to,
+                                "labels": [{"key": lab.key, "text": lab.text} for lab in d.labels]}
+                               for d in study.rubric.dimensions],
+            },
+            "score_range": list(SCORE_RANGE),
+            "preferences": list(PREFERENCES),
+            "trials": [{"id": a.id, "position": i + 1, "done": a.revision > 0, "sides": list(a.sides)}
+                       for i, a in enumerate(mine)],
+            "done": done,
+            "total": len(mine),
+            "resume": resume,
+            "camera_presets": {k: list(v) for k, v in PRESETS.items() if k in ("front", "side", "top", "three_quarter")},
+        }
+
+    def trial(self, study_id: int, rater: str, assignment_id: int) -> dict:
+        a = self._own(study_id, rater, assignment_id)
+        store = self.store()
+        mine = store.assignments(study_id, rater)
+        position = next(i + 1 for i, m in enumerate(mine) if m.id == a.id)
+        previous = None
+        if a.revision:
+            sub = store.submission(a.id)
+            previous = {"revision": sub["revision"], "preference": sub["preference"],
+                        "ratings": {side: {"labels": r["labels"], "score": r["score"]}
+                                    for side, r in sub["ratings"].items()}}
+        return {"id": a.id, "position": position, "total": len(mine), "prompt": a.prompt,
+                "actions": list(a.actions), "multi_action": a.multi_action, "sides": list(a.sides),
+                "previous": previous}
+
+    def motion(self, study_id: int, rater: str, assignment_id: int, side: str) -> bytes:
+        a = self._own(study_id, rater, assignment_id)
+        if side not in a.sides:
+            raise ApiError(404, f"trial {assignment_id} has no {side} motion")
+        sequence_id = a.sequence_id(side)
+        with self._motions_lock:
+            if sequence_id in self._motions:
+                self._motions.move_to_end(sequence_id)
+                return self._motions[sequence_id]
+        motion = self.store().sequence_motion(sequence_id)
+        body = None if motion.joints is not None else self.body_model()
+        data = motion_codec.encode(motion_codec.page_motion(motion, body))
+        with self._motions_lock:
+            self._motions[sequence_id] = data
+            while len(self._motions) > MOTION_CACHE_SIZE:
+                self._motions.popitem(last=False)
+        return data
+
+    # -------------------------------------------------------------- writes
+    def _submit(self, study_id: int, rater: str, assignment_id: int, body: dict) -> dict:
+        a = self._own(study_id, rater, assignment_id)
+        try:
+            revision = self.store().submit(
+                a.id, body["ratings"], preference=body.get("preference"),
+                time_spent_s=body.get("time_spent_s", 0.0), started_at=body.get("started_at"),
+                app_version=__version__, client="web", rater=rater)
+        except RatingError as err:
+            raise ApiError(422, str(err)) from None
+        mine = self.store().assignments(study_id, rater)
+        return {"id": a.id, "revision": revision, "done": sum(m.revision > 0 for m in mine), "total": len(mine)}
+
+    async def submit(self, study_id: int, rater: str, assignment_id: int, body: dict) -> dict:
+        """Validate and commit one rating in the writer thread; returns once it is committed."""
+        future = self._writer.submit(self._submit, study_id, rater, assignment_id, body)
+        return await asyncio.wrap_future(future)
+
+
+def check_submission(body: Any) -> dict:
+    """The request's shape (the store checks the content against the rubric)."""
+    if not isinstance(body, dict):
+        raise ApiError(400, "the rating must be a JSON object")
+    unknown = set(body) - SUBMIT_FIELDS
+    if unknown:
+        raise ApiError(422, f"unknown field(s) {sorted(unknown)} (allowed: {', '.join(sorted(SUBMIT_FIELDS))})")
+    if "ratings" not in body:
+        raise ApiError(422, "ratings: missing")
+    started = body.get("started_at")
+    if started is not None and (not isinstance(started, str) or len(started) > 40):
+        raise ApiError(422, "started_at: must be an ISO time string or null")
+    pref = body.get("preference")
+    if pref is not None and not isinstance(pref, str):
+        raise ApiError(422, "preference: must be left, right, tie or null")
+    return body
+
+
+def create_app(store_path: str | Path, body_model=None, body_model_loader: Callable | None = None) -> Starlette:
+    """The Starlette app serving ``store_path`` (see the module docstring).
+
+    ``body_model`` (or ``body_model_loader``, called once on first need) turns parameter-only
+    motions into joints; the default is motionscope's default body.
+    """
+    service = RatingService(store_path, body_model, body_model_loader)
+
+    async def in_thread(fn, *args):
+        return await anyio.to_thread.run_sync(fn, *args)
+
+    async def signed_in(request: Request) -> tuple[int, str]:
+        return await in_thread(service.rater, request.headers.get("authorization"))
+
+    async def page(request: Request) -> Response:
+        name = request.path_params.get("name", "index.html")
+        if name not in STATIC_FILES:
+            raise ApiError(404, "not found")
+        file, content_type = STATIC_FILES[name]
+        return Response(_static_text(file), media_type=content_type, headers={"Cache-Control": "no-cache"})
+
+    async def session(request: Request) -> Response:
+        study_id, rater = await signed_in(request)
+        return _json(await in_thread(service.session, study_id, rater))
+
+    async def shaders(request: Request) -> Response:
+        await signed_in(request)
+        return _json({"programs": glsl_es.PAGE_PROGRAMS, "sources": glsl_es.page_shaders()})
+
+    async def primitives(request: Request) -> Response:
+        await signed_in(request)
+        return Response(_primitives(), media_type="application/octet-stream",
+                        headers={"Cache-Control": "private, max-age=3600"})
+
+    async def trial(request: Request) -> Response:
+        study_id, rater = await signed_in(request)
+        return _json(await in_thread(service.trial, study_id, rater, request.path_params["trial"]))
+
+    async def motion(request: Request) -> Response:
+        study_id, rater = await signed_in(request)
+        side = request.path_params["side"]
+        if side not in ("left", "right"):
+            raise ApiError(404, "not found")
+        data = await in_thread(service.motion, study_id, rater, request.path_params["trial"], side)
+        return Response(data, media_type="application/octet-stream", headers={"Cache-Control": "private, max-age=3600"})
+
+    async def rating(request: Request) -> Response:
+        study_id, rater = await signed_in(request)
+        declared = request.headers.get("content-length")
+        if declared is not None and (not declared.isdigit() or int(declared) > MAX_BODY_BYTES):
+            raise ApiError(413, f"the rating is larger than {MAX_BODY_BYTES} bytes")
+        raw = await request.body()
+        if len(raw) > MAX_BODY_BYTES:
+            raise ApiError(413, f"the rating is larger than {MAX_BODY_BYTES} bytes")
+        try:
+            body = json.loads(raw.decode("utf-8"), parse_constant=_refuse_constant)
+        except (UnicodeDecodeError, json.JSONDecodeError, ValueError) as err:
+            raise ApiError(400, f"the rating is not valid JSON ({getattr(err, 'msg', err)})") from None
+        result = await service.submit(study_id, rater, request.path_params["trial"], check_submission(body))
+        return _json(result)
+
+    async def api_not_found(request: Request) -> Response:
+        raise ApiError(404, "not found")
+
+    routes = [
+        Route("/", page, methods=["GET"]),
+        Route("/static/{name:str}", page, methods=["GET"]),
+        Route("/api/session", session, methods=["GET"]),
+        Route("/api/shaders", shaders, methods=["GET"]),
+        Route("/api/primitives", primitives, methods=["GET"]),
+        Route("/api/trials/{trial:int}", trial, methods=["GET"]),
+        Route("/api/trials/{trial:int}/motion/{side:str}", motion, methods=["GET"]),
+        Route("/api/trials/{trial:int}/rating", rating, methods=["POST"]),
+        Route("/api/{rest:path}", api_not_found),
+    ]
+
+    async def api_error(request: Request, exc: ApiError) -> Response:
+        return _json({"error": exc.reason}, exc.status)
+
+    async def http_error(request: Request, exc) -> Response:
+        return _json({"error": getattr(exc, "detail", "error")}, getattr(exc, "status_code", 500))
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app):
+        yield
+        service.close()
+
+    app = Starlette(routes=routes, exception_handlers={ApiError: api_error, 404: http_error, 405: http_error},
+                    middleware=[Middleware(HeadersAndLog)], lifespan=lifespan)
+    app.state.service = service
+    return app
+
+
+class HeadersAndLog:
+    """Pure ASGI middleware: the security headers on every response, and one log line per
+    request with the path only (tokens travel in a header, never in a URL; the query string
+    and headers are never logged)."""
+
+    def __init__(self, app):
+        self.app = app
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        start = time.perf_counter()
+        status = [0]
+
+        async def send_with_headers(message):
+            if message["type"] == "http.response.start":
+                status[0] = message["status"]
+                have = {k.lower() for k, _ in message.get("headers", [])}
+                extra = [(k.lower().encode(), v.encode()) for k, v in _SECURITY_HEADERS.items()
+                         if k.lower().encode() not in have]
+                message = dict(message, headers=list(message.get("headers", [])) + extra)
+            await send(message)
+
+        try:
+            await self.app(scope, receive, send_with_headers)
+        finally:
+            log.info("%s %s %d %.1f ms", scope.get("method", "?"), scope.get("path", "?"), status[0],
+                     (time.perf_counter() - start) * 1000.0)
+
+
+def _refuse_constant(name: str):
+    raise ValueError(f"{name} is not a number JSON allows")
+
+
+_PRIMITIVES: bytes | None = None
+
+
+def _primitives() -> bytes:
+    """The desktop's unit sphere and capsule (``gpu_data``), little-endian:
+    uint32 counts (sphere vertices, sphere indices, capsule vertices, capsule indices), then
+    sphere positions f32x3, sphere indices u32, capsule offsets f32x3, capsule t f32, capsule indices u32."""
+    global _PRIMITIVES
+    if _PRIMITIVES is None:
+        import numpy as np
+
+        from motionscope.viewer.gpu_data import unit_capsule, uv_sphere
+
+        sv, sf = uv_sphere()
+        co, ct, cf = unit_capsule()
+        counts = np.array([len(sv), sf.size, len(co), cf.size], "<u4")
+        _PRIMITIVES = b"".join([counts.tobytes(), sv.astype("<f4").tobytes(), sf.astype("<u4").tobytes(),
+                                co.astype("<f4").tobytes(), ct.astype("<f4").tobytes(), cf.astype("<u4").tobytes()])
+    return _PRIMITIVES
+
+
+class BackgroundServer:
+    """Run an app with uvicorn in a thread (tests, the benchmark): ``with BackgroundServer(app) as url``."""
+
+    def __init__(self, app, host: str = "127.0.0.1", port: int = 0):
+        import uvicorn
+
+        self.config = uvicorn.Config(app, host=host, port=port, log_level="warning", access_log=False,
+                                     lifespan="on")
+        self.server = uvicorn.Server(self.config)
+        self.thread = threading.Thread(target=self.server.run, daemon=True, name="motionscope-web")
+        self.url = ""
+
+    def __enter__(self) -> str:
+        self.thread.start()
+        deadline = time.monotonic() + 30
+        while not self.server.started:
+            if not self.thread.is_alive() or time.monotonic() > deadline:
+                raise RuntimeError("the web server did not start")
+            time.sleep(0.01)
+        host, port = self.server.servers[0].sockets[0].getsockname()[:2]
+        self.url = f"http://{host}:{port}"
+        return self.url
+
+    def __exit__(self, *exc) -> None:
+        self.server.should_exit = True
+        self.thread.join(timeout=30)

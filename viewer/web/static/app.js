@@ -1,0 +1,571 @@
+// The rating page: sign in by link, rate each item's two motions (blind: "A" and "B"),
+// submit; progress, resume, keyboard shortcuts, and an outbox in localStorage so a rating
+// made while the server is unreachable is kept and retried, never lost silently.
+import { View, decodeMotion, decodePrimitives } from "./gl.js";
+
+const $ = (id) => document.getElementById(id);
+const SIDE_NAME = { left: "A", right: "B" };
+const SPEEDS = [0.25, 0.5, 1, 1.5, 2];
+const VIEWPOINTS = [["front", "Front", "1"], ["side", "Side", "2"], ["top", "Top", "3"], ["three_quarter", "3/4", "4"]];
+const TOKEN_KEY = "motionscope.token";
+const OUTBOX_KEY = "motionscope.outbox";
+const DRAFT_KEY = (id) => `motionscope.draft.${id}`;
+
+const S = {
+  token: null, session: null, index: 0, trial: null, views: {}, motions: {},
+  time: 0, duration: 0, playing: true, speed: 2, lastTick: 0,
+  form: {}, preference: null, focusSide: "left", focusField: 0, activeView: "left", linked: true,
+  viewpoint: { left: "three_quarter", right: "three_quarter" }, shownAt: 0, startedAt: null,
+  retryDelay: 2000, retryTimer: null, online: true, shaders: null, primitives: null,
+  motionCache: new Map(), metrics: { trialLoadMs: [] },
+};
+window.motionscope = S;  // for the browser test and the curious
+
+// ------------------------------------------------------------------ API
+class ApiError extends Error {
+  constructor(status, reason) { super(reason); this.status = status; }
+}
+
+async function api(path, options = {}, token = S.token) {
+  let response;
+  try {
+    response = await fetch(path, { ...options, headers: { ...(options.headers || {}), Authorization: `Bearer ${token}` } });
+  } catch (err) {
+    setOnline(false);
+    throw err;  // network: the server is unreachable
+  }
+  setOnline(true);
+  if (!response.ok) {
+    let reason = response.statusText;
+    try { reason = (await response.json()).error || reason; } catch (_) { /* not JSON */ }
+    throw new ApiError(response.status, reason);
+  }
+  return response;
+}
+
+function motionBytes(id, side) {
+  const key = `${id}/${side}`;
+  if (!S.motionCache.has(key)) {
+    const p = api(`/api/trials/${id}/motion/${side}`).then((r) => r.arrayBuffer());
+    p.catch(() => S.motionCache.delete(key));
+    S.motionCache.set(key, p);
+    if (S.motionCache.size > 12) S.motionCache.delete(S.motionCache.keys().next().value);
+  }
+  return S.motionCache.get(key);
+}
+
+// ------------------------------------------------------------------ outbox (unsent ratings)
+const outbox = () => { try { return JSON.parse(localStorage.getItem(OUTBOX_KEY) || "[]"); } catch (_) { return []; } };
+const saveOutbox = (list) => localStorage.setItem(OUTBOX_KEY, JSON.stringify(list));
+const pendingFor = (id) => outbox().some((e) => e.trial === id && e.token === S.token);
+
+async function sendEntry(entry) {
+  const r = await api(`/api/trials/${entry.trial}/rating`, {
+    method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(entry.body),
+  }, entry.token);
+  saveOutbox(outbox().filter((e) => e.key !== entry.key));
+  return r.json();
+}
+
+async function flushOutbox() {
+  clearTimeout(S.retryTimer);
+  S.retryTimer = null;
+  for (const entry of outbox()) {
+    try {
+      const result = await sendEntry(entry);
+      if (entry.token === S.token) markDone(entry.trial, result);
+    } catch (err) {
+      if (err instanceof ApiError && err.status !== 401) {
+        // refused by the server (it will never accept it): say so, do not drop it silently
+        saveOutbox(outbox().filter((e) => e.key !== entry.key));
+        showBanner(`A rating saved while offline was refused by the server: ${err.message}. Please rate item ${positionOf(entry.trial)} again.`, "error");
+        unmarkDone(entry.trial);
+        continue;
+      }
+      scheduleRetry(err);
+      return;
+    }
+  }
+  S.retryDelay = 2000;
+  updateConn();
+}
+
+function scheduleRetry(err) {
+  if (S.retryTimer) return;
+  const wait = S.retryDelay;
+  S.retryDelay = Math.min(S.retryDelay * 2, 30000);
+  S.retryTimer = setTimeout(flushOutbox, wait);
+  updateConn(err instanceof ApiError && err.status === 401 ? "revoked" : null, wait);
+}
+
+function setOnline(ok) {
+  if (S.online === ok) return;
+  S.online = ok;
+  updateConn();
+}
+
+function updateConn(why = null, wait = null) {
+  const n = outbox().filter((e) => e.token === S.token).length;
+  const conn = $("conn");
+  if (why === "revoked") {
+    conn.dataset.state = "error";
+    conn.textContent = "sign-in not valid";
+    showBanner(`Your sign-in link is no longer valid. ${n} unsent rating(s) are kept in this browser; ask the organiser for a new link.`, "error");
+    return;
+  }
+  if (!S.online) {
+    conn.dataset.state = "offline";
+    conn.textContent = "server unreachable";
+    const retry = wait ? ` Retrying in ${Math.round(wait / 1000)} s.` : "";
+    showBanner(`Cannot reach the rating server. ${n ? `${n} unsent rating(s) are kept in this browser and will be sent automatically.` : "Nothing you entered is lost."}${retry}`, "offline");
+  } else {
+    conn.dataset.state = n ? "pending" : "ok";
+    conn.textContent = n ? `${n} unsent` : "connected";
+    if ($("banner").dataset.kind === "offline") hideBanner();
+  }
+}
+
+function showBanner(text, kind) {
+  const b = $("banner");
+  b.textContent = text;
+  b.dataset.kind = kind;
+  b.hidden = false;
+}
+function hideBanner() { $("banner").hidden = true; $("banner").dataset.kind = ""; }
+
+// ------------------------------------------------------------------ progress
+function positionOf(id) { const t = S.session.trials.find((x) => x.id === id); return t ? t.position : "?"; }
+
+function markDone(id, result) {
+  const t = S.session.trials.find((x) => x.id === id);
+  if (t) t.done = t.serverDone = true;
+  if (result && typeof result.done === "number") S.session.done = result.done;
+  renderProgress();
+}
+function unmarkDone(id) {
+  const t = S.session.trials.find((x) => x.id === id);
+  if (t) t.done = Boolean(t.serverDone);
+  renderProgress();
+}
+
+function renderProgress() {
+  const total = S.session.total;
+  const done = S.session.trials.filter((t) => t.done || pendingFor(t.id)).length;
+  $("progress-text").textContent = `${done} of ${total} rated`;
+  $("progress-fill").style.width = `${total ? (100 * done) / total : 0}%`;
+  $("item-pos").textContent = `Item ${S.index + 1} of ${total}`;
+}
+
+// ------------------------------------------------------------------ trial
+function dimensionsFor(trial) {
+  return S.session.rubric.dimensions.filter((d) => d.applies_to === "all" || trial.multi_action);
+}
+function fields(trial) { return [...dimensionsFor(trial).map((d) => d.key), "score"]; }
+
+async function showTrial(index) {
+  const t0 = performance.now();
+  const entry = S.session.trials[index];
+  S.index = index;
+  renderProgress();
+  let trial, buffers;
+  try {
+    [trial, ...buffers] = await Promise.all([
+      api(`/api/trials/${entry.id}`).then((r) => r.json()),
+      ...entry.sides.map((side) => motionBytes(entry.id, side)),
+    ]);
+  } catch (err) {
+    if (err instanceof ApiError) showBanner(`Could not load item ${index + 1}: ${err.message}`, "error");
+    else { updateConn(); setTimeout(() => { if (S.index === index) showTrial(index); }, 3000); }
+    return;
+  }
+  if (S.index !== index) return;  // the rater moved on while this loaded
+  S.trial = trial;
+  S.motions = {};
+  entry.sides.forEach((side, i) => { S.motions[side] = decodeMotion(buffers[i]); });
+  for (const side of ["left", "right"]) {
+    const view = S.views[side];
+    if (S.motions[side]) view.setMotion(S.motions[side]); else view.release();
+    document.querySelector(`.view[data-side=${side}]`).classList.toggle("empty", !S.motions[side]);
+  }
+  S.duration = Math.max(...Object.values(S.motions).map((m) => (m.frames - 1) / m.fps), 0);
+  S.time = 0;
+  S.playing = true;
+  S.fps = Math.max(...Object.values(S.motions).map((m) => m.fps));
+  $("scrub").max = String(Math.max(1, Math.round(S.duration * S.fps)));
+  frameViews();
+  // the form: a draft from before a reload, else the rater's own earlier rating, else empty
+  const draft = JSON.parse(localStorage.getItem(DRAFT_KEY(trial.id)) || "null");
+  const prev = trial.previous;
+  S.form = {};
+  for (const side of trial.sides) {
+    const src = (draft && draft.form[side]) || (prev && prev.ratings[side]) || { labels: {}, score: null };
+    S.form[side] = { labels: { ...src.labels }, score: src.score ?? null };
+  }
+  S.preference = draft ? draft.preference : prev ? prev.preference : null;
+  S.focusSide = trial.sides[0];
+  S.focusField = 0;
+  S.shownAt = performance.now();
+  S.startedAt = new Date().toISOString();
+  $("prompt").textContent = trial.prompt;
+  $("form-status").textContent = prev ? `You rated this item before (revision ${prev.revision}); submitting again saves a new revision.` : "";
+  renderForm();
+  drawAll();
+  S.metrics.trialLoadMs.push(performance.now() - t0);
+  prefetch(index + 1);
+}
+
+function prefetch(index) {
+  const next = S.session.trials[index];
+  if (next) for (const side of next.sides) motionBytes(next.id, side).catch(() => {});
+}
+
+function frameViews() {
+  const ms = Object.values(S.motions);
+  if (!ms.length) return;
+  const lo = [0, 1, 2].map((i) => Math.min(...ms.map((m) => m.lo[i]))), hi = [0, 1, 2].map((i) => Math.max(...ms.map((m) => m.hi[i])));
+  const pad = 0.06;  // viewer/motion_scene.py framed_camera
+  for (const side of ["left", "right"]) {
+    const view = S.views[side], name = S.viewpoint[side];
+    const preset = S.session.camera_presets[name];
+    if (preset) [view.camera.yaw, view.camera.pitch] = preset;
+    const c = view.canvas;
+    view.camera.frame(lo.map((v) => v - pad), hi.map((v) => v + pad), Math.max(c.clientWidth, 1) / Math.max(c.clientHeight, 1));
+  }
+  renderViewpoints();
+}
+
+function setViewpoint(side, name) {
+  const sides = S.linked ? ["left", "right"] : [side];
+  for (const s of sides) S.viewpoint[s] = name;
+  frameViews();
+  drawAll();
+}
+
+// ------------------------------------------------------------------ drawing and playback
+function drawAll() {
+  for (const side of ["left", "right"]) {
+    const m = S.motions[side];
+    S.views[side].draw(m ? Math.min(Math.floor(S.time * m.fps + 1e-6), m.frames - 1) : 0);
+  }
+  const frame = Math.round(S.time * (S.fps || 30));
+  $("scrub").value = String(frame);
+  $("time").textContent = `${S.time.toFixed(2)} / ${S.duration.toFixed(2)} s`;
+  $("play").textContent = S.playing ? "Pause" : "Play";
+}
+
+function tick(now) {
+  const dt = S.lastTick ? (now - S.lastTick) / 1000 : 0;
+  S.lastTick = now;
+  if (S.playing && S.duration > 0) {
+    S.time += Math.min(dt, 0.1) * SPEEDS[S.speed];
+    if (S.time > S.duration) S.time = 0;  // loop: unlimited replays
+    drawAll();
+  }
+  requestAnimationFrame(tick);
+}
+
+function seek(t) { S.time = Math.min(Math.max(t, 0), S.duration); drawAll(); }
+function togglePlay() { S.playing = !S.playing; drawAll(); }
+function replay() { S.time = 0; S.playing = true; drawAll(); }
+function setSpeed(i) { S.speed = Math.min(Math.max(i, 0), SPEEDS.length - 1); renderSpeeds(); }
+
+// ------------------------------------------------------------------ the form
+function human(key) { return key.replace(/_/g, " "); }
+
+function renderForm() {
+  const trial = S.trial;
+  for (const side of ["left", "right"]) {
+    const el = $(`form-${side}`);
+    el.innerHTML = "";
+    el.classList.toggle("hidden", !trial.sides.includes(side));
+    if (!trial.sides.includes(side)) continue;
+    el.classList.toggle("focus", S.focusSide === side);
+    const head = document.createElement("div");
+    head.className = "form-head";
+    head.innerHTML = `<span class="tag">${SIDE_NAME[side]}</span> Motion ${SIDE_NAME[side]}`;
+    el.appendChild(head);
+    const f = S.form[side];
+    fields(trial).forEach((key, i) => {
+      const row = document.createElement("div");
+      row.className = "field" + (S.focusSide === side && S.focusField === i ? " focused" : "");
+      const title = document.createElement("div");
+      title.className = "field-title";
+      const seg = document.createElement("div");
+      seg.className = "seg";
+      if (key === "score") {
+        title.textContent = "Overall score (1 = worst, 10 = best)";
+        for (let v = S.session.score_range[0]; v <= S.session.score_range[1]; v++) {
+          seg.appendChild(choice(String(v), f.score === v, `${side}.score`, String(v), () => { f.score = v; changed(side, i); }));
+        }
+      } else {
+        const dim = S.session.rubric.dimensions.find((d) => d.key === key);
+        title.textContent = dim.question || human(dim.key);
+        for (const lab of dim.labels) {
+          const b = choice(human(lab.key), f.labels[key] === lab.key, `${side}.${key}`, lab.key, () => { f.labels[key] = lab.key; changed(side, i); });
+          b.title = lab.text;
+          seg.appendChild(b);
+        }
+        const chosen = dim.labels.find((l) => l.key === f.labels[key]);
+        if (chosen && chosen.text) { const d = document.createElement("div"); d.className = "hint"; d.textContent = chosen.text; row.appendChild(d); }
+      }
+      row.prepend(seg);
+      row.prepend(title);
+      el.appendChild(row);
+    });
+  }
+  const pref = $("preference");
+  pref.innerHTML = "";
+  const two = trial.sides.length > 1;
+  pref.parentElement.classList.toggle("disabled", !two);
+  for (const [value, text] of [[null, "None"], ["left", "A better"], ["right", "B better"], ["tie", "Tie"]]) {
+    const b = choice(text, S.preference === value, "preference", String(value), () => { S.preference = value; saveDraft(); renderForm(); });
+    b.disabled = !two;
+    pref.appendChild(b);
+  }
+  const missing = missingFields();
+  $("submit").disabled = false;
+  $("submit").classList.toggle("ready", !missing.length);
+}
+
+function choice(text, on, field, value, onClick) {
+  const b = document.createElement("button");
+  b.type = "button";
+  b.textContent = text;
+  b.className = on ? "on" : "";
+  b.dataset.field = field;
+  b.dataset.value = value;
+  b.addEventListener("click", (e) => { onClick(); e.currentTarget.blur(); });
+  return b;
+}
+
+function changed(side, fieldIndex) {
+  S.focusSide = side;
+  S.focusField = fieldIndex;
+  saveDraft();
+  renderForm();
+}
+
+function saveDraft() {
+  localStorage.setItem(DRAFT_KEY(S.trial.id), JSON.stringify({ form: S.form, preference: S.preference }));
+}
+
+function missingFields() {
+  const out = [];
+  for (const side of S.trial.sides) {
+    for (const key of fields(S.trial)) {
+      const f = S.form[side];
+      if (key === "score" ? f.score == null : !f.labels[key]) out.push(`${SIDE_NAME[side]}: ${human(key)}`);
+    }
+  }
+  return out;
+}
+
+function stepValue(delta) {
+  const side = S.focusSide, key = fields(S.trial)[S.focusField], f = S.form[side];
+  if (key === "score") {
+    const [lo, hi] = S.session.score_range;
+    f.score = Math.min(hi, Math.max(lo, (f.score ?? (delta > 0 ? 5 : 6)) + delta));  // as the desktop screen
+  } else {
+    const labels = S.session.rubric.dimensions.find((d) => d.key === key).labels.map((l) => l.key);
+    const i = labels.indexOf(f.labels[key]);
+    const next = i < 0 ? (delta > 0 ? 0 : labels.length - 1) : (i + delta + labels.length) % labels.length;
+    f.labels[key] = labels[next];
+  }
+  saveDraft();
+  renderForm();
+}
+
+async function submit() {
+  const missing = missingFields();
+  if (missing.length) {
+    $("form-status").textContent = `Still to rate: ${missing.join(", ")}`;
+    $("form-status").className = "warn";
+    return;
+  }
+  const trial = S.trial;
+  const body = {
+    ratings: Object.fromEntries(trial.sides.map((s) => [s, { labels: S.form[s].labels, score: S.form[s].score }])),
+    preference: trial.sides.length > 1 ? S.preference : null,
+    time_spent_s: Math.round((performance.now() - S.shownAt) / 10) / 100,
+    started_at: S.startedAt,
+  };
+  const entry = { key: `${trial.id}-${Date.now()}-${Math.random().toString(36).slice(2)}`, trial: trial.id, body, token: S.token };
+  saveOutbox([...outbox(), entry]);  // kept before anything is sent: a crash or a lost connection loses nothing
+  $("submit").disabled = true;
+  try {
+    const result = await sendEntry(entry);
+    markDone(trial.id, result);
+    localStorage.removeItem(DRAFT_KEY(trial.id));
+    $("form-status").className = "ok";
+    $("form-status").textContent = `Saved (revision ${result.revision}).`;
+  } catch (err) {
+    $("submit").disabled = false;
+    if (err instanceof ApiError && err.status !== 401) {
+      saveOutbox(outbox().filter((e) => e.key !== entry.key));
+      $("form-status").className = "warn";
+      $("form-status").textContent = `Not saved: ${err.message}`;
+      return;
+    }
+    localStorage.removeItem(DRAFT_KEY(trial.id));
+    scheduleRetry(err);  // kept in the outbox; move on, it will be sent when the server is back
+  }
+  renderProgress();
+  goNext();
+}
+
+function goNext() {
+  const trials = S.session.trials;
+  for (let k = 1; k <= trials.length; k++) {
+    const i = (S.index + k) % trials.length;
+    if (!trials[i].done && !pendingFor(trials[i].id)) return showTrial(i);
+  }
+  $("form-status").className = "ok";
+  $("form-status").textContent = `All ${trials.length} items are rated. Thank you! You can still revise any item (PgUp / PgDn).`;
+}
+
+// ------------------------------------------------------------------ controls
+function renderSpeeds() {
+  const el = $("speeds");
+  el.innerHTML = "";
+  SPEEDS.forEach((s, i) => el.appendChild(choice(`${s}×`, S.speed === i, "speed", String(s), () => setSpeed(i))));
+}
+
+function renderViewpoints() {
+  for (const el of document.querySelectorAll(".viewpoints")) {
+    const side = el.dataset.side;
+    el.innerHTML = "";
+    for (const [name, text, key] of VIEWPOINTS) {
+      const b = choice(text, S.viewpoint[side] === name, `view.${side}`, name, () => { S.activeView = side; setViewpoint(side, name); });
+      b.title = `${text} view (${key})`;
+      el.appendChild(b);
+    }
+    const orbit = document.createElement("span");
+    orbit.className = "orbit-hint" + (S.viewpoint[side] === "orbit" ? " on" : "");
+    orbit.textContent = "drag to orbit";
+    el.appendChild(orbit);
+    el.closest(".view").classList.toggle("active", S.activeView === side && !S.linked);
+  }
+}
+
+function bindOrbit(side) {
+  const canvas = S.views[side].canvas;
+  let drag = null;
+  canvas.addEventListener("pointerdown", (e) => { drag = [e.clientX, e.clientY]; canvas.setPointerCapture(e.pointerId); S.activeView = side; });
+  canvas.addEventListener("pointerup", () => { drag = null; });
+  canvas.addEventListener("pointermove", (e) => {
+    if (!drag) return;
+    const dx = e.clientX - drag[0], dy = e.clientY - drag[1];
+    drag = [e.clientX, e.clientY];
+    for (const s of S.linked ? ["left", "right"] : [side]) {
+      S.views[s].camera.orbit(-dx * 0.4, dy * 0.4);
+      S.viewpoint[s] = "orbit";
+    }
+    renderViewpoints();
+    drawAll();
+  });
+  canvas.addEventListener("wheel", (e) => {
+    e.preventDefault();
+    for (const s of S.linked ? ["left", "right"] : [side]) S.views[s].camera.zoom(Math.exp(e.deltaY * 0.001));
+    drawAll();
+  }, { passive: false });
+}
+
+const KEYS = [
+  ["Space", "play / pause"], ["R", "replay"], ["← / →", "step a frame (Shift: 1 s)"], [", / .", "slower / faster"],
+  ["1 2 3 4", "front / side / top / 3⁄4 view"], ["V", "switch the view keys 1–4 act on"], ["L", "link / unlink views"],
+  ["A / B", "rate motion A / B"], ["↑ / ↓", "previous / next question"], ["− / =", "change the answer"],
+  ["P", "preference: none → A → B → tie"], ["Enter", "submit & next"], ["PgUp / PgDn", "previous / next item"],
+];
+
+function renderKeys() {
+  $("keys").innerHTML = `<span class="keys-title">Keyboard</span>` +
+    KEYS.map(([k, what]) => `<span class="key"><kbd>${k}</kbd> ${what}</span>`).join("");
+}
+
+function onKey(e) {
+  if (e.ctrlKey || e.metaKey || e.altKey || !S.trial) return;
+  const k = e.key;
+  const n = fields(S.trial).length;
+  const handled = () => e.preventDefault();
+  if (k === " ") { togglePlay(); handled(); }
+  else if (k === "r" || k === "R") replay();
+  else if (k === "ArrowLeft" || k === "ArrowRight") {
+    S.playing = false;
+    seek(S.time + (k === "ArrowLeft" ? -1 : 1) * (e.shiftKey ? 1 : 1 / (S.fps || 30)));
+    handled();
+  } else if (k === ",") setSpeed(S.speed - 1);
+  else if (k === ".") setSpeed(S.speed + 1);
+  else if ("1234".includes(k) && k.length === 1) setViewpoint(S.activeView, VIEWPOINTS[Number(k) - 1][0]);
+  else if (k === "v" || k === "V") { S.activeView = S.activeView === "left" ? "right" : "left"; renderViewpoints(); }
+  else if (k === "l" || k === "L") { S.linked = !S.linked; $("linked").checked = S.linked; renderViewpoints(); }
+  else if ((k === "a" || k === "A") && S.trial.sides.includes("left")) { S.focusSide = "left"; renderForm(); }
+  else if ((k === "b" || k === "B") && S.trial.sides.includes("right")) { S.focusSide = "right"; renderForm(); }
+  else if (k === "ArrowDown") { S.focusField = (S.focusField + 1) % n; renderForm(); handled(); }
+  else if (k === "ArrowUp") { S.focusField = (S.focusField - 1 + n) % n; renderForm(); handled(); }
+  else if (k === "=" || k === "+") stepValue(1);
+  else if (k === "-" || k === "_") stepValue(-1);
+  else if ((k === "p" || k === "P") && S.trial.sides.length > 1) {
+    const order = [null, "left", "right", "tie"];
+    S.preference = order[(order.indexOf(S.preference) + 1) % order.length];
+    saveDraft(); renderForm();
+  } else if (k === "Enter") { submit(); handled(); }
+  else if (k === "PageDown") { if (S.index + 1 < S.session.total) showTrial(S.index + 1); handled(); }
+  else if (k === "PageUp") { if (S.index > 0) showTrial(S.index - 1); handled(); }
+}
+
+// ------------------------------------------------------------------ start
+async function start() {
+  const hash = new URLSearchParams(location.hash.slice(1));
+  if (hash.get("t")) {
+    localStorage.setItem(TOKEN_KEY, hash.get("t"));
+    history.replaceState(null, "", location.pathname);  // the token leaves the address bar
+  }
+  S.token = localStorage.getItem(TOKEN_KEY);
+  if (!S.token) { $("signin").hidden = false; return; }
+  let shaders, prims;
+  try {
+    [S.session, shaders, prims] = await Promise.all([
+      api("/api/session").then((r) => r.json()),
+      api("/api/shaders").then((r) => r.json()),
+      api("/api/primitives").then((r) => r.arrayBuffer()),
+    ]);
+  } catch (err) {
+    if (err instanceof ApiError && err.status === 401) {
+      $("signin-text").textContent = err.message;
+      $("signin").hidden = false;
+    } else {
+      showBanner("Cannot reach the rating server. Retrying…", "offline");
+      setTimeout(start, 3000);
+    }
+    return;
+  }
+  for (const t of S.session.trials) t.serverDone = t.done;
+  $("signin").hidden = true;
+  $("main").hidden = false;
+  $("study-name").textContent = S.session.study.name;
+  $("rater").textContent = `signed in as ${S.session.rater}`;
+  const primitives = decodePrimitives(prims);
+  for (const side of ["left", "right"]) {
+    if (!S.views[side]) { S.views[side] = new View($(`canvas-${side}`), shaders, primitives); bindOrbit(side); }
+  }
+  renderKeys();
+  renderSpeeds();
+  $("play").onclick = () => togglePlay();
+  $("replay").onclick = () => replay();
+  $("scrub").oninput = (e) => { S.playing = false; seek(Number(e.target.value) / (S.fps || 30)); };
+  $("linked").onchange = (e) => { S.linked = e.target.checked; renderViewpoints(); };
+  $("submit").onclick = () => submit();
+  $("prev").onclick = () => { if (S.index > 0) showTrial(S.index - 1); };
+  $("next").onclick = () => { if (S.index + 1 < S.session.total) showTrial(S.index + 1); };
+  document.addEventListener("keydown", onKey);
+  window.addEventListener("online", () => flushOutbox());
+  window.addEventListener("resize", () => { frameViews(); drawAll(); });
+  // resume: the first item neither rated on the server nor waiting in the outbox
+  const first = S.session.trials.findIndex((t) => !t.done && !pendingFor(t.id));
+  await showTrial(first >= 0 ? first : Math.max(S.session.trials.length - 1, 0));
+  if (outbox().length) flushOutbox();
+  updateConn();
+  requestAnimationFrame(tick);
+}
+
+start();
