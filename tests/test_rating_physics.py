@@ -100,7 +100,9 @@ def test_heuristic_judge_scores_defects_apart():
     slide = judge.assess(degrade.foot_sliding(clean), "p", actions)
     assert slide.labels["physical"] != "good" and slide.details["measures"]["foot_skating"]["ratio"] > 0.3
     cut = judge.assess(degrade.abrupt_cut(clean), "p", actions)
-    assert cut.labels["transition"] == "abrupt" and cut.score == pytest.approx(5.0)
+    assert cut.labels["transition"] == "abrupt" and cut.score == pytest.approx(5.0)  # not counted twice
+    skip = judge.assess(degrade.abrupt_cut(clean), "p", ("raise arms",))             # a single action
+    assert skip.labels == {"physical": "minor_issues"} and skip.details["grades"]["snap"] == 1
     single = judge.assess(Motion(FPS, joints=standing_joints(frames=60)), "stand", ("stand",))
     assert single.labels == {"physical": "good"} and single.score == 10
     assert jit.score < good.score and slide.score < good.score
@@ -141,11 +143,12 @@ def test_real_mocap_is_physically_good_and_the_added_tpose_is_a_cut(cmu_dir):
     from motionscope.engine.io import load_motion
 
     judge = HeuristicJudge()
-    for name in ("12_01.bvh", "131_03.bvh"):
-        m = load_motion(cmu_dir / name)
-        a = judge.assess(m, "walk", ("walk",))
-        assert a.labels == {"physical": "good"}, (name, a.rationale)
     walk = load_motion(cmu_dir / "12_01.bvh")   # frame 0 is an added T-pose: a snap into the walk
-    assert judge.assess(walk, "p", ("a", "b")).labels["transition"] == "abrupt"
     trimmed = walk.slice(1, walk.num_frames)
+    for m in (trimmed, load_motion(cmu_dir / "131_03.bvh")):
+        a = judge.assess(m, "walk", ("walk",))
+        assert a.labels == {"physical": "good"}, a.rationale
+    snapped = judge.assess(walk, "walk", ("walk",))
+    assert snapped.labels == {"physical": "minor_issues"} and snapped.details["grades"]["snap"] == 1
+    assert judge.assess(walk, "p", ("a", "b")).labels["transition"] == "abrupt"   # no segments: scanned
     assert judge.assess(trimmed, "p", ("a", "b")).labels["transition"] == "seamless"

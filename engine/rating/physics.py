@@ -23,7 +23,11 @@ cites:
   ``v = (x[t+1] - x[t]) * fps`` (m/s: how much the velocity changes in one frame). At an
   action boundary the peak of this within ``boundary_window_s`` = 0.2 s is compared with
   the clip's median: a cut is *abrupt* when the peak exceeds both ``abrupt_jump_m_s`` =
-  1.0 m/s and ``abrupt_ratio`` = 4 times the median.
+  1.0 m/s and ``abrupt_ratio`` = 2.5 times the median.
+- pose snap inside an action: the mean joint speed of one frame step exceeding both its
+  neighbours by more than ``snap_spike_m_s`` = 0.8 m/s (``speed_spikes``; at 30 fps, 2.7 cm of
+  extra displacement of every joint in one frame). Impacts such as a landing stop the body
+  without a spike; clean procedural clips spike <= 0.35 m/s, skipped stretches 1.4-4.3 m/s.
 """
 
 from __future__ import annotations
@@ -45,7 +49,8 @@ class PhysicsThresholds:
     max_airborne_s: float = 0.8
     boundary_window_s: float = 0.2
     abrupt_jump_m_s: float = 1.0
-    abrupt_ratio: float = 4.0
+    abrupt_ratio: float = 2.5
+    snap_spike_m_s: float = 0.8
 
     def to_dict(self) -> dict[str, float]:
         return asdict(self)
@@ -228,6 +233,43 @@ def boundary_discontinuities(joints: np.ndarray, fps: float, boundaries: Sequenc
     return out
 
 
+def speed_spikes(joints: np.ndarray, fps: float) -> np.ndarray:
+    """(T-1,) how far the mean joint speed between frames t and t+1 exceeds both neighbouring
+    speeds (m/s; 0 padding at the ends). A pose snap moves every joint in one frame and then
+    stops: a spike. An impact (a landing) only drops the speed, so it does not spike."""
+    joints = _check(joints, fps)
+    if joints.shape[0] < 2:
+        return np.zeros(0)
+    with np.errstate(all="ignore"):
+        speed = np.nan_to_num(np.nanmean(np.linalg.norm(np.diff(joints, axis=0), axis=-1), axis=1) * fps)
+    padded = np.pad(speed, 1)
+    return speed - np.maximum(padded[:-2], padded[2:])
+
+
+@dataclass(frozen=True)
+class Snap:
+    frame: int         #: the frame the pose jumps to
+    spike_m_s: float   #: its speed spike (``speed_spikes``)
+    snap: bool         #: spike above ``snap_spike_m_s``
+
+
+def worst_snap(joints: np.ndarray, fps: float, exclude: Sequence[int] = (),
+               thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS) -> Snap | None:
+    """The largest speed spike in the clip, except within ``boundary_window_s`` of the
+    ``exclude`` frames (action boundaries, judged on their own): a pose snap inside an action,
+    e.g. a skipped stretch. None for clips shorter than 2 frames."""
+    spikes = speed_spikes(joints, fps)
+    if spikes.size == 0:
+        return None
+    half = max(1, int(round(thresholds.boundary_window_s * fps)))
+    for b in exclude:
+        spikes[max(0, b - 1 - half):max(0, b + half)] = -np.inf
+    if not np.isfinite(spikes).any():
+        return None
+    t = int(np.argmax(spikes))
+    return Snap(t + 1, float(spikes[t]), bool(spikes[t] > thresholds.snap_spike_m_s))
+
+
 @dataclass(frozen=True)
 class PhysicsReport:
     """All measures for one clip (what the heuristic judge decides from)."""
@@ -237,21 +279,26 @@ class PhysicsReport:
     floating: Floating
     mean_jerk_m_s3: float
     discontinuities: list[Discontinuity]
+    #: the worst pose snap away from the checked boundaries (None when not measured)
+    interior: Snap | None = None
 
     def to_dict(self) -> dict:
         return {"foot_skating": asdict(self.foot_skating), "penetration": asdict(self.penetration),
                 "floating": asdict(self.floating), "mean_jerk_m_s3": self.mean_jerk_m_s3,
-                "discontinuities": [asdict(d) for d in self.discontinuities]}
+                "discontinuities": [asdict(d) for d in self.discontinuities],
+                "interior": asdict(self.interior) if self.interior else None}
 
 
 def measure(joints: np.ndarray, fps: float, joint_ids: Sequence[int] | None = None,
             boundaries: Sequence[int] | None = (), floor: float = 0.0,
             thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS) -> PhysicsReport:
-    """Every measure above for one clip. ``boundaries=()`` checks no boundary; ``None`` scans."""
+    """Every measure above for one clip. ``boundaries=()`` checks no boundary; ``None`` scans
+    the whole clip for its worst frame (and then no separate interior snap is measured)."""
     return PhysicsReport(
         foot_skating=foot_skating(joints, fps, joint_ids, floor, thresholds),
         penetration=ground_penetration(joints, fps, floor, thresholds),
         floating=floating(joints, fps, floor, thresholds),
         mean_jerk_m_s3=mean_jerk(joints, fps),
         discontinuities=boundary_discontinuities(joints, fps, boundaries, thresholds) if boundaries != () else [],
+        interior=worst_snap(joints, fps, boundaries, thresholds) if boundaries is not None else None,
     )

@@ -91,7 +91,15 @@ class _LazyBody:
                 self.model = load_body_model(self.path)
             except BodyModelError as err:
                 raise UserError(str(err)) from None
-        return motion.with_joints(self.model)
+        import torch
+
+        # a few hundred frames of FK: one thread is faster than threads contending for cores
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            return motion.with_joints(self.model)
+        finally:
+            torch.set_num_threads(threads)
 
 
 def _make_judge(kind: str, args, rubric):

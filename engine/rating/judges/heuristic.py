@@ -12,9 +12,11 @@ on the clip resampled to ``MEASURE_FPS`` = 30 fps, so the thresholds mean the sa
 
 - ``physical``: each measure is graded ok / minor / major and the worst grade wins:
   foot-skating ratio > 0.10 minor, > 0.30 major; penetration depth > 3 cm minor, > 10 cm
-  major; floating ratio > 0.02 minor, > 0.15 major; mean jerk > 300 m/s^3 minor, > 1000 m/s^3
-  major (the paper's cleanest dataset averages 38 m/s^3, Motion-X 238 m/s^3; the CMU
-  samples measure 120-175 m/s^3 at 30 fps).
+  major; floating ratio > 0.02 minor, > 0.15 major; mean jerk > 800 m/s^3 minor, > 2000 m/s^3
+  major (per clip: the CMU samples measure 120-175 m/s^3 at 30 fps, clean procedural clips
+  40-650 -- vigorous actions such as a cartwheel are legitimately jerkier -- and the demo's
+  jitter ~8000; the paper's dataset averages are 38 to 238 m/s^3); a snap inside an action
+  (``physics.worst_snap``, away from the action boundaries) is minor.
   ``good`` / ``minor_issues`` / ``major_issues`` are the paper rubric's labels for
   ok / minor / major; another rubric maps by position (best, middle, worst label).
 - ``transition`` (multi-action prompts): ``abrupt`` if the velocity discontinuity at any
@@ -45,8 +47,8 @@ class HeuristicThresholds:
     penetration_major_m: float = 0.10
     floating_minor: float = 0.02
     floating_major: float = 0.15
-    jerk_minor_m_s3: float = 300.0
-    jerk_major_m_s3: float = 1000.0
+    jerk_minor_m_s3: float = 800.0
+    jerk_major_m_s3: float = 2000.0
 
 
 def _grade(value: float, minor: float, major: float) -> int:
@@ -92,6 +94,7 @@ class HeuristicJudge(Judge):
             "penetration": _grade(report.penetration.max_depth_m, th.penetration_minor_m, th.penetration_major_m),
             "floating": _grade(report.floating.ratio, th.floating_minor, th.floating_major),
             "jerk": _grade(report.mean_jerk_m_s3, th.jerk_minor_m_s3, th.jerk_major_m_s3),
+            "snap": MINOR if report.interior is not None and report.interior.snap else OK,
         }
         worst = max(grades.values())
         physical = self.rubric.dimension("physical")

@@ -1,0 +1,105 @@
+"""The demo rating study, made from the procedural motion library.
+
+For each prompt (half single actions, half "A then B" compositions, spread over the four
+action families) the study holds the clean clip and degraded versions, so ratings have real
+differences to find:
+
+- ``clean``: the library's clip;
+- ``jitter``: per-frame noise on every joint rotation and the root (``degrade.jitter``);
+- ``foot_sliding``: the body glides sideways while the legs keep stepping (``degrade.foot_sliding``);
+- ``abrupt_cut``: the transition frames removed, so the pose snaps from the first action into
+  the second (for a single action: a skip in the middle) (``degrade.abrupt_cut``);
+- ``wrong_action``: the clean clip of another prompt's action(s), under this prompt;
+- ``tokenizer``: the clean clip encoded to FSQ tokens and decoded again -- only when a
+  tokenizer checkpoint is given or the shipped one (``motionscope/data/tokenizer_demo.pt``)
+  exists; otherwise this degradation is left out.
+
+``demo_study(...)`` returns a ``StudySpec``; the same arguments give the same study.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Sequence
+
+from motionscope.assets_procedural import degrade
+from motionscope.engine.motion import Motion
+from motionscope.engine.rating.rubric import Rubric
+from motionscope.engine.rating.study import StudyItem, StudySpec
+
+#: The prompts, in order: singles and compositions alternate so any prefix is balanced.
+DEMO_PROMPTS: tuple[tuple[str, ...], ...] = (
+    ("walk",), ("cartwheel", "slash"), ("wave",), ("walk", "sit_stand"),
+    ("pick_up",), ("run", "jump"), ("jump",), ("punch", "kick"),
+    ("squat",), ("walk", "wave"), ("slash",), ("turn", "pick_up"),
+)
+SHIPPED_TOKENIZER = Path(__file__).resolve().parent.parent / "motionscope" / "data" / "tokenizer_demo.pt"
+
+
+def _clip(actions: Sequence[str], seed: int, body) -> Motion:
+    from motionscope.assets_procedural.motions.library import generate_clip, generate_composition
+
+    if len(actions) == 1:
+        return generate_clip(actions[0], seed, body=body)
+    return generate_composition(actions[0], actions[1], seed, body=body)
+
+
+def _tokenizer(checkpoint: str | Path | None):
+    path = Path(checkpoint) if checkpoint else SHIPPED_TOKENIZER
+    if not path.exists():
+        if checkpoint:
+            raise FileNotFoundError(f"{path}: tokenizer checkpoint not found")
+        return None
+    from motionscope.engine.tokenizer.checkpoint import load_checkpoint
+    from motionscope.engine.tokenizer.codec import MotionTokenizer
+
+    return MotionTokenizer(load_checkpoint(path))
+
+
+def _reconstructed(tokenizer, clip: Motion) -> Motion:
+    decoded = tokenizer.decode(tokenizer.encode(clip))
+    meta = dict(clip.meta)
+    meta["degradation"] = "tokenizer"
+    return dataclasses.replace(decoded, meta=meta)
+
+
+def demo_study(name: str = "demo", raters: Sequence[str] = ("rater1", "rater2", "rater3", "rater4"),
+               raters_per_item: int | None = None, seed: int = 0, num_prompts: int = 8,
+               rubric: Rubric | None = None, body=None, tokenizer_checkpoint: str | Path | None = None) -> StudySpec:
+    """The demo ``StudySpec``: ``num_prompts`` prompts (at most ``len(DEMO_PROMPTS)``), each
+    with the clean clip and its degraded versions; ``seed`` drives the clips and the study's
+    assignment order. ``body`` is the BodyModel the clips are made for (default: the
+    procedural default body)."""
+    if not 1 <= num_prompts <= len(DEMO_PROMPTS):
+        raise ValueError(f"num_prompts must be between 1 and {len(DEMO_PROMPTS)}, got {num_prompts}")
+    prompts = DEMO_PROMPTS[:num_prompts]
+    tokenizer = _tokenizer(tokenizer_checkpoint)
+    clean = [_clip(actions, seed * 1000 + i, body) for i, actions in enumerate(prompts)]
+    items = []
+    for i, (actions, clip) in enumerate(zip(prompts, clean)):
+        # the wrong action: the next prompt with the same number of actions, but other actions
+        others = [j for j in range(len(prompts)) if len(prompts[j]) == len(actions) and
+                  not set(prompts[j]) & set(actions)]
+        if others:
+            wrong = clean[min(others, key=lambda j: (j - i) % len(prompts))]
+        else:  # a one-prompt study: make another action up
+            wrong = _clip(("wave",) if actions[0] != "wave" else ("walk",), seed * 1000 + 999, body)
+        wrong_meta = dict(wrong.meta)
+        wrong_meta.update(degradation="wrong_action", shown_actions=list(wrong.meta.get("labels", [])))
+        motions = {
+            "clean": clip,
+            "jitter": degrade.jitter(clip, seed=seed * 1000 + i),
+            "foot_sliding": degrade.foot_sliding(clip),
+            "abrupt_cut": degrade.abrupt_cut(clip),
+            "wrong_action": dataclasses.replace(wrong, meta=wrong_meta),
+        }
+        if tokenizer is not None:
+            motions["tokenizer"] = _reconstructed(tokenizer, clip)
+        family = clip.meta.get("category", "")
+        items.append(StudyItem(key=f"p{i + 1:02d}-{'-'.join(actions)}", prompt=clip.meta["prompt"],
+                               actions=tuple(actions), motions=motions, family=family))
+    description = ("Demo study from the procedural library: clean clips and degraded versions "
+                   f"({', '.join(items[0].motions)}).")
+    return StudySpec(name=name, items=items, raters=list(raters), raters_per_item=raters_per_item, seed=seed,
+                     rubric=rubric or Rubric.default(), description=description)

@@ -1,0 +1,60 @@
+"""The demo study from the procedural library: real differences for raters and judges to find."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from motionscope.assets_procedural.demo_study import demo_study
+from motionscope.cli import main
+from motionscope.engine.rating.judges.heuristic import HeuristicJudge
+from motionscope.engine.rating.store import Store
+
+
+@pytest.fixture(scope="module")
+def spec(default_body):
+    return demo_study(num_prompts=2, body=default_body)
+
+
+def test_demo_items_and_degradations(spec):
+    walk, cartwheel_slash = spec.items
+    assert walk.actions == ("walk",) and walk.category == "single" and walk.family == "locomotion"
+    assert cartwheel_slash.actions == ("cartwheel", "slash") and cartwheel_slash.category == "multi"
+    assert any(word in walk.prompt.lower() for word in ("walk", "step"))
+    expected = {"clean", "jitter", "foot_sliding", "abrupt_cut", "wrong_action"}
+    assert expected <= set(walk.motions) and set(walk.motions) <= expected | {"tokenizer"}
+    clean = walk.motions["clean"]
+    assert walk.motions["wrong_action"].meta["shown_actions"] != ["walk"]
+    assert walk.motions["abrupt_cut"].num_frames < clean.num_frames
+    for name, m in walk.motions.items():
+        assert m.fps == 30 and m.has_params, name
+    again = demo_study(num_prompts=2, body=None)
+    assert again.items[0].prompt == walk.prompt  # same seed, same study
+
+
+def test_heuristic_judge_separates_the_defects(spec, default_body):
+    judge = HeuristicJudge(body_model=default_body)
+    scores = {}
+    for item in spec.items:
+        for method, motion in item.motions.items():
+            scores[(item.key, method)] = judge.assess(motion, item.prompt, item.actions)
+    walk = spec.items[0].key
+    assert scores[(walk, "clean")].score == 10
+    for defect in ("jitter", "foot_sliding", "abrupt_cut"):
+        assert scores[(walk, defect)].score < scores[(walk, "clean")].score, defect
+    multi = spec.items[1].key
+    assert scores[(multi, "abrupt_cut")].labels["transition"] == "abrupt"
+    assert scores[(multi, "clean")].labels["transition"] == "seamless"
+    assert scores[(walk, "foot_sliding")].details["measures"]["foot_skating"]["ratio"] > 0.3
+
+
+def test_study_create_demo_cli(tmp_path, capsys):
+    store = tmp_path / "demo.db"
+    code = main(["study", "create", str(store), "--demo", "--prompts", "2", "--raters", "ann,bob", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0 and out["items"] == 2 and out["raters"] == ["ann", "bob"] and out["sequences"] >= 10
+    with Store(store) as s:
+        study = s.study("demo")
+        assert len(s.assignments(study.id, "ann")) == 6        # 5 motions per item: 3 trials each
+        assert "jitter" in study.description
