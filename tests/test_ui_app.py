@@ -36,11 +36,12 @@ def test_play_button_advances_frame_and_redraws_the_body(app):
     drive = Driver(app)
     assert app.state.playback.frame == 0
     before = viewport_pixels(app)
+    app.platform.delta_time = 1 / 30
     drive.click("timeline.play")
     assert app.state.playback.playing
-    drive.frames(40)  # 40 frames of 1/60 s at 30 fps: about 20 motion frames
+    drive.frames(20)  # 20 frames of 1/30 s at 30 fps: about 20 motion frames
     frame = app.state.playback.frame
-    assert 15 <= frame <= 22
+    assert 17 <= frame <= 22
     assert app.widgets["status.frame"].text == str(frame)
     # The viewport shows the new pose: the body walked forward, so many pixels changed.
     changed = np.abs(viewport_pixels(app) - before).max(axis=2) > 30
@@ -102,10 +103,11 @@ def test_speed_and_loop(app):
     drive.press(imgui.Key.enter)
     assert app.state.playback.speed == pytest.approx(2.0)
     # Without loop, playing runs to the last frame and stops there.
+    app.platform.delta_time = 0.1  # 6 motion frames per app frame at 2x
     drive.press(imgui.Key.space)
-    drive.frames(70)  # 70/60 s x 2 x 30 fps = 70 frames
-    assert app.state.playback.playing
-    drive.frames(60)
+    drive.frames(16)  # 1.7 s x 2 x 30 fps = 102 motion frames
+    assert app.state.playback.playing and 90 <= app.state.playback.frame < 119
+    drive.frames(5)
     assert app.state.playback.frame == 119 and not app.state.playback.playing
 
 

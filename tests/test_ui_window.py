@@ -72,29 +72,33 @@ def test_window_opens_draws_captures_and_closes(xvfb, tmp_path):
     assert (tmp_path / "config" / "recent.json").is_file()
 
 
-def test_no_display_is_a_clear_error(tmp_path):
+def test_no_display_is_a_clear_error(tmp_path, monkeypatch, capsys):
+    from motionscope.cli import main
+
     clip = tmp_path / "walk.npz"
     save_motion(walking_joints(frames=10), clip)
-    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    result = subprocess.run([sys.executable, "-m", "motionscope", "view", str(clip)],
-                            env=env, capture_output=True, text=True, timeout=60)
-    assert result.returncode == 2
-    assert "no display" in result.stderr and "Traceback" not in result.stderr
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["view", str(clip)]) == 2
+    err = capsys.readouterr().err
+    assert "no display" in err and "--headless" in err
 
 
-def test_headless_screenshot_needs_no_display(tmp_path):
+def test_headless_screenshot_needs_no_display(tmp_path, monkeypatch):
+    from motionscope.cli import main
+
     clip = tmp_path / "walk.npz"
     save_motion(walking_joints(frames=10), clip)
     shot = tmp_path / "headless.png"
-    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    env["MOTIONSCOPE_CONFIG_DIR"] = str(tmp_path / "config")
-    result = subprocess.run([sys.executable, "-m", "motionscope", "view", str(clip), "--headless",
-                             "--size", "640x400", "--frames", "3", "--screenshot", str(shot)],
-                            env=env, capture_output=True, text=True, timeout=60)
-    assert result.returncode == 0, result.stderr
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setenv("MOTIONSCOPE_CONFIG_DIR", str(tmp_path / "config"))
+    assert main(["view", str(clip), "--headless", "--size", "640x400", "--frames", "3",
+                 "--screenshot", str(shot)]) == 0
     image = iio.imread(shot)
     assert image.shape[:2] == (400, 640) and image.std() > 20
     assert not (tmp_path / "config").exists()  # headless runs do not touch user settings
+    assert main(["view", str(clip), "--headless"]) == 2  # nothing to show, no window to run
 
 
 GLFW_SCRIPT = r'''

@@ -354,6 +354,9 @@ class App:
         dropped = self.platform.take_dropped_files()
         self._collect_loads()
         self.state.loading = self.loading
+        # Advance before the UI is built, so the panels and the viewports show the same frame.
+        # A stall (loading a file, compiling shaders) must not make playback jump ahead.
+        self.state.playback.advance(min(io.delta_time, MAX_PLAYBACK_STEP))
         t0 = time.perf_counter()
         imgui.new_frame()
         self.probe.current = {}
@@ -384,8 +387,6 @@ class App:
 
         for action in actions:
             self._apply(action)
-        # A stall (loading a file, compiling shaders) must not make playback jump ahead.
-        self.state.playback.advance(min(io.delta_time, MAX_PLAYBACK_STEP))
         self.state.fps_measured = io.framerate
         t1 = time.perf_counter()
         self._draw(imgui.get_draw_data())
