@@ -242,3 +242,30 @@ def test_unreachable_server_is_retried_then_reported(tmp_path, motion):
     with pytest.raises(JudgeError, match="cannot reach http://127.0.0.1:9"):
         judge.assess(motion, "p", ["a"])
     assert judge.api_calls == 3
+
+
+def test_cli_judge_gemini_renders_real_video_and_reruns_free(fake, tmp_path, monkeypatch, capsys):
+    from motionscope.cli import main
+    from motionscope.engine.rating.store import Store
+    from rating_fixtures import small_spec
+
+    store = tmp_path / "g.db"
+    with Store(store, create=True) as s:
+        s.create_study(small_spec(n_items=1, methods=("a", "b"), raters=("r",)))
+    answer = {"correct": "all_correct", "order": "not_applicable", "transition": "not_applicable",
+              "physical": "minor_issues", "rationale": "slight sway"}
+    fake.script += [(200, ok_response(answer), {})] * 2
+    monkeypatch.setenv("GEMINI_API_KEY", KEY)
+    argv = ["judge", str(store), "--judge", "gemini", "--base-url", fake.url, "--model", "gemini-test",
+            "--cache", str(tmp_path / "cache"), "--video-size", "160x120", "--json"]
+    assert main(argv) == 0
+    out, err = capsys.readouterr()
+    assert json.loads(out.splitlines()[-1])["assessed"] == 2 and KEY not in out + err
+    video = base64.b64decode(json.loads(fake.requests[0]["body"])["contents"][0]["parts"][0]["inlineData"]["data"])
+    assert video[4:8] == b"ftyp" and len(video) > 1000            # a real MP4 from the headless renderer
+    assert main(argv + ["--force"]) == 0                           # rerun: all from the cache
+    assert len(fake.requests) == 2
+    with Store(store) as s:
+        rows = s.assessments(s.study().id, "gemini")
+    assert [r["score"] for r in rows] == [pytest.approx(10 * 5 / 6)] * 2
+    assert rows[0]["judge_version"] == "1/gemini-test" and rows[0]["rationale"] == "slight sway"
