@@ -1,0 +1,277 @@
+"""The web rating server's API: sign-in, isolation between raters, validation, commits,
+path traversal, blindness and logs (Starlette's in-process client; one test over real HTTP)."""
+
+from __future__ import annotations
+
+import http.client
+import json
+import logging
+import warnings
+
+import numpy as np
+import pytest
+
+pytest.importorskip("httpx")
+with warnings.catch_warnings():  # newer Starlette suggests httpx2 for its test client; httpx works
+    warnings.simplefilter("ignore")
+    from starlette.testclient import TestClient  # noqa: E402
+
+from motionscope.cli import main  # noqa: E402
+from motionscope.engine.rating.store import Store  # noqa: E402
+from motionscope.viewer.web import motion_codec  # noqa: E402
+from motionscope.viewer.web.server import BackgroundServer, create_app  # noqa: E402
+from web_fixtures import make_store, secrets_of  # noqa: E402
+
+COMPLETE = {True: {"correct": "all_correct", "order": "yes", "transition": "seamless", "physical": "good"},
+            False: {"correct": "all_correct", "physical": "good"}}
+
+
+@pytest.fixture()
+def web(tmp_path):
+    path, tokens = make_store(tmp_path / "study.db", frames=60)
+    with TestClient(create_app(path), raise_server_exceptions=True) as client:
+        yield path, tokens, client
+
+
+def auth(token: str) -> dict:
+    return {"Authorization": f"Bearer {token}"}
+
+
+def submissions(path) -> int:
+    with Store(path) as store:
+        return store.db.execute("SELECT count(*) FROM submissions").fetchone()[0]
+
+
+def valid_body(trial: dict, score: int = 7) -> dict:
+    return {"ratings": {s: {"labels": dict(COMPLETE[trial["multi_action"]]), "score": score} for s in trial["sides"]},
+            "preference": "left" if len(trial["sides"]) == 2 else None, "time_spent_s": 12.5}
+
+
+def first_trial(client, token) -> dict:
+    session = client.get("/api/session", headers=auth(token)).json()
+    return client.get(f"/api/trials/{session['resume']}", headers=auth(token)).json()
+
+
+# ---------------------------------------------------------------------------- sign-in
+API_GETS = ["/api/session", "/api/shaders", "/api/primitives", "/api/trials/1", "/api/trials/1/motion/left"]
+
+
+@pytest.mark.parametrize("headers", [{}, {"Authorization": "Bearer "}, {"Authorization": "Basic YW5uOng="},
+                                     {"Authorization": "Bearer forged-token-1234567890abcdefghijklmnopqrs"}],
+                         ids=["missing", "empty", "wrong-scheme", "forged"])
+def test_every_api_request_needs_a_valid_token(web, headers):
+    path, tokens, client = web
+    for url in API_GETS:
+        r = client.get(url, headers=headers)
+        assert r.status_code == 401, url
+        assert "sign" in r.json()["error"]
+    r = client.post("/api/trials/1/rating", headers=headers, json=valid_body({"multi_action": True, "sides": ["left", "right"]}))
+    assert r.status_code == 401
+    assert submissions(path) == 0
+
+
+def test_revoked_token_is_refused_at_once(web, capsys):
+    path, tokens, client = web
+    trial = first_trial(client, tokens["ann"])
+    assert main(["study", "revoke", str(path), "--rater", "ann"]) == 0
+    assert "revoked 1 link" in capsys.readouterr().out
+    assert client.get("/api/session", headers=auth(tokens["ann"])).status_code == 401
+    r = client.post(f"/api/trials/{trial['id']}/rating", headers=auth(tokens["ann"]), json=valid_body(trial))
+    assert r.status_code == 401
+    assert submissions(path) == 0
+    assert client.get("/api/session", headers=auth(tokens["bob"])).status_code == 200  # others unaffected
+
+
+def test_invite_prints_a_link_that_signs_in(web, capsys):
+    path, tokens, client = web
+    assert main(["study", "invite", str(path), "--rater", "bob", "--url", "http://127.0.0.1:9999/"]) == 0
+    link = capsys.readouterr().out.strip()
+    assert link.startswith("http://127.0.0.1:9999/#t=")
+    token = link.split("#t=", 1)[1]
+    assert len(token) >= 43  # token_urlsafe(32): 256 bits
+    assert client.get("/api/session", headers=auth(token)).json()["rater"] == "bob"
+    with Store(path) as store:  # only a hash is kept
+        assert store.db.execute("SELECT count(*) FROM invites WHERE token_sha256 LIKE ?", (f"%{token}%",)).fetchone()[0] == 0
+    assert main(["study", "invite", str(path), "--rater", "nobody"]) == 2
+    assert "no rater 'nobody'" in capsys.readouterr().err
+    assert main(["study", "invite", str(path), "--rater", "bob", "--url", "ftp://x"]) == 2
+
+
+# ---------------------------------------------------------------------------- isolation
+def test_another_raters_trial_is_refused_with_nothing_stored(web):
+    path, tokens, client = web
+    bobs = first_trial(client, tokens["bob"])
+    for url in (f"/api/trials/{bobs['id']}", f"/api/trials/{bobs['id']}/motion/left"):
+        r = client.get(url, headers=auth(tokens["ann"]))
+        assert r.status_code == 403 and "not one of your trials" in r.json()["error"]
+    r = client.post(f"/api/trials/{bobs['id']}/rating", headers=auth(tokens["ann"]), json=valid_body(bobs))
+    assert r.status_code == 403
+    assert client.get("/api/trials/99999", headers=auth(tokens["ann"])).status_code == 404
+    assert submissions(path) == 0
+
+
+def test_a_rater_never_sees_anyone_elses_rating(web):
+    path, tokens, client = web
+    bobs = first_trial(client, tokens["bob"])
+    assert client.post(f"/api/trials/{bobs['id']}/rating", headers=auth(tokens["bob"]), json=valid_body(bobs, 9)).status_code == 200
+    session = client.get("/api/session", headers=auth(tokens["ann"])).json()
+    assert session["done"] == 0 and session["rater"] == "ann"
+    for t in session["trials"]:
+        trial = client.get(f"/api/trials/{t['id']}", headers=auth(tokens["ann"])).json()
+        assert trial["previous"] is None
+    text = json.dumps(session)
+    assert "bob" not in text
+
+
+# ---------------------------------------------------------------------------- validation
+def bad_bodies(trial):
+    good = valid_body(trial)
+    side = trial["sides"][0]
+
+    def edit(fn):
+        b = json.loads(json.dumps(good))
+        fn(b)
+        return b
+
+    return {
+        "score 0": edit(lambda b: b["ratings"][side].update(score=0)),
+        "score 11": edit(lambda b: b["ratings"][side].update(score=11)),
+        "score 7.5": edit(lambda b: b["ratings"][side].update(score=7.5)),
+        "score '7'": edit(lambda b: b["ratings"][side].update(score="7")),
+        "score true": edit(lambda b: b["ratings"][side].update(score=True)),
+        "no score": edit(lambda b: b["ratings"][side].pop("score")),
+        "unknown label": edit(lambda b: b["ratings"][side]["labels"].update(correct="mostly")),
+        "unknown dimension": edit(lambda b: b["ratings"][side]["labels"].update(style="nice")),
+        "missing dimension": edit(lambda b: b["ratings"][side]["labels"].pop("physical")),
+        "missing side": edit(lambda b: b["ratings"].pop(trial["sides"][-1])),
+        "unknown side": edit(lambda b: b["ratings"].update(middle=b["ratings"][side])),
+        "unknown field": edit(lambda b: b.update(method="methodalpha7")),
+        "no ratings": edit(lambda b: b.pop("ratings")),
+        "bad preference": edit(lambda b: b.update(preference="A")),
+        "negative time": edit(lambda b: b.update(time_spent_s=-1)),
+    }
+
+
+def test_invalid_ratings_are_refused_with_a_reason_and_nothing_stored(web):
+    path, tokens, client = web
+    trial = first_trial(client, tokens["ann"])
+    assert len(trial["sides"]) == 2
+    url = f"/api/trials/{trial['id']}/rating"
+    for what, body in bad_bodies(trial).items():
+        r = client.post(url, headers=auth(tokens["ann"]), json=body)
+        assert r.status_code == 422, (what, r.text)
+        assert r.json()["error"], what
+    expectations = {
+        b"{not json": 400, b"": 400, b"[1, 2]": 400, b'"text"': 400, b"\xff\xfe": 400,
+        b'{"ratings": {"left": {"labels": {}, "score": NaN}}}': 400,
+        b"{" + b" " * (70 * 1024) + b"}": 413,
+    }
+    for raw, status in expectations.items():
+        r = client.post(url, headers={**auth(tokens["ann"]), "Content-Type": "application/json"}, content=raw)
+        assert r.status_code == status, (raw[:30], r.text)
+    assert submissions(path) == 0
+
+
+def test_valid_rating_is_committed_before_the_response(web):
+    path, tokens, client = web
+    trial = first_trial(client, tokens["ann"])
+    r = client.post(f"/api/trials/{trial['id']}/rating", headers=auth(tokens["ann"]), json=valid_body(trial, 8))
+    assert r.status_code == 200 and r.json()["revision"] == 1 and r.json()["done"] == 1
+    with Store(path) as store:  # a fresh connection sees it: committed, not buffered
+        sub = store.submission(trial["id"])
+        assert sub["client"] == "web" and sub["preference"] == "left" and sub["time_spent_s"] == 12.5
+        assert {s: v["score"] for s, v in sub["ratings"].items()} == {"left": 8, "right": 8}
+        assert store.assignment(trial["id"]).rater == "ann"
+    # resume moves on; re-submitting is a new revision, and the rater sees their own rating
+    session = client.get("/api/session", headers=auth(tokens["ann"])).json()
+    assert session["resume"] != trial["id"] and session["done"] == 1
+    again = client.post(f"/api/trials/{trial['id']}/rating", headers=auth(tokens["ann"]), json=valid_body(trial, 4))
+    assert again.json()["revision"] == 2
+    mine = client.get(f"/api/trials/{trial['id']}", headers=auth(tokens["ann"])).json()
+    assert mine["previous"]["revision"] == 2 and mine["previous"]["ratings"]["left"]["score"] == 4
+
+
+# ---------------------------------------------------------------------------- blind, binary motions
+def test_nothing_a_rater_receives_names_a_method_a_path_or_another_rater(web):
+    path, tokens, client = web
+    leaks = secrets_of(path) + ["bob"]
+    bodies = []
+    for url in ("/", "/static/app.js", "/static/gl.js", "/static/style.css", "/api/session", "/api/shaders",
+                "/api/primitives"):
+        r = client.get(url, headers=auth(tokens["ann"]))
+        assert r.status_code == 200, url
+        bodies.append(r.content)
+    session = client.get("/api/session", headers=auth(tokens["ann"])).json()
+    for t in session["trials"]:
+        trial = client.get(f"/api/trials/{t['id']}", headers=auth(tokens["ann"]))
+        bodies.append(trial.content)
+        for side in t["sides"]:
+            motion = client.get(f"/api/trials/{t['id']}/motion/{side}", headers=auth(tokens["ann"]))
+            assert motion.headers["content-type"] == "application/octet-stream"
+            bodies.append(motion.content)
+        bodies.append(client.post(f"/api/trials/{t['id']}/rating", headers=auth(tokens["ann"]),
+                                  json={"ratings": {}}).content)  # error bodies too
+    for body in bodies:
+        text = body.decode("latin-1")
+        for secret in leaks:
+            assert secret not in text
+    trial_keys = set(client.get(f"/api/trials/{session['resume']}", headers=auth(tokens["ann"])).json())
+    assert trial_keys == {"id", "position", "total", "prompt", "actions", "multi_action", "sides", "previous"}
+
+
+def test_motion_arrives_binary_and_matches_the_stored_joints(web):
+    path, tokens, client = web
+    trial = first_trial(client, tokens["ann"])
+    data = client.get(f"/api/trials/{trial['id']}/motion/right", headers=auth(tokens["ann"])).content
+    decoded = motion_codec.decode(data)
+    with Store(path) as store:
+        stored = store.sequence_motion(store.assignment(trial["id"]).right_sequence_id)
+    assert decoded.joints.shape == (60, 22, 3)
+    step = (stored.joints.max(axis=(0, 1)) - stored.joints.min(axis=(0, 1))) / 65534
+    assert np.all(np.abs(decoded.joints - stored.joints) <= step / 2 + 1e-6)
+    assert len(data) == motion_codec.HEADER_SIZE + 8 * 21 + 4 * 22 + 6 * 60 * 22
+
+
+# ---------------------------------------------------------------------------- traversal, headers, logs
+def test_path_traversal_over_real_http_finds_nothing(tmp_path, caplog):
+    path, tokens = make_store(tmp_path / "study.db", frames=30)
+    attempts = ["/static/../server.py", "/static/..%2Fserver.py", "/static/%2e%2e%2fserver.py", "/static/..%5cserver.py",
+                "/../../../etc/passwd", "/static/%2e%2e/%2e%2e/etc/passwd", "/static//etc/passwd",
+                "/static/app.js%00.html", "/api/trials/1/motion/..%2F..%2Fstudy.db", "/api/trials/..%2F1",
+                "/api/../study.db", "/study.db", "/static/index.html/../../server.py", "/api/trials/1/motion/left/../../../x",
+                "/%2e%2e/%2e%2e/etc/passwd", "/static/%252e%252e%252fserver.py"]
+    caplog.set_level(logging.INFO, logger="motionscope.web")
+    with BackgroundServer(create_app(path)) as url:
+        host, port = url.rsplit("//", 1)[1].split(":")
+        for attempt in attempts:
+            conn = http.client.HTTPConnection(host, int(port), timeout=10)
+            conn.putrequest("GET", attempt, skip_accept_encoding=True)
+            conn.putheader("Authorization", f"Bearer {tokens['ann']}")
+            conn.endheaders()
+            r = conn.getresponse()
+            body = r.read()
+            conn.close()
+            assert 400 <= r.status < 500, (attempt, r.status)
+            assert b"SQLite" not in body and b"import " not in body and b"root:" not in body, attempt
+        conn = http.client.HTTPConnection(host, int(port), timeout=10)
+        conn.request("GET", "/api/session?t=" + tokens["bob"], headers={"Authorization": f"Bearer {tokens['ann']}"})
+        r = conn.getresponse()
+        r.read()
+        assert r.status == 200
+        for header in ("Content-Security-Policy", "X-Content-Type-Options", "Referrer-Policy"):
+            assert r.getheader(header), header
+        assert r.getheader("Cache-Control") == "no-store"
+    logged = "\n".join(rec.getMessage() for rec in caplog.records if rec.name == "motionscope.web")
+    assert "GET /api/session 200" in logged
+    for token in tokens.values():
+        assert token not in logged
+
+
+def test_serve_refuses_a_missing_store_and_a_busy_port(tmp_path, capsys):
+    assert main(["serve", str(tmp_path / "none.db")]) == 2
+    assert "no such rating store" in capsys.readouterr().err
+    path, _ = make_store(tmp_path / "s.db", frames=10)
+    with BackgroundServer(create_app(path)) as url:
+        port = url.rsplit(":", 1)[1]
+        assert main(["serve", str(path), "--port", port]) == 2
+        assert "cannot listen" in capsys.readouterr().err
