@@ -77,7 +77,8 @@ def _bars(ax, groups: dict[str, Correlation], title: str) -> None:
         ax.text(i, top, f"{label}\nn={groups[n].n}",
                 ha="center", va="bottom", fontsize=7)
     ax.set_xticks(x, names, rotation=20, ha="right", fontsize=8)
-    ax.set_ylim(min(-0.1, min(r + [0]) - 0.1), 1.25)
+    lows = [groups[n].ci_low for n in names if groups[n].ok and groups[n].ci_low is not None]
+    ax.set_ylim(max(-1.05, min([-0.1] + [v - 0.05 for v in lows + r])), 1.25)
     ax.axhline(0, color="black", lw=0.6)
     ax.set_ylabel("Pearson r (95% CI)")
     ax.set_title(title, fontsize=10)
