@@ -289,3 +289,19 @@ def test_files_load_in_the_background_while_the_ui_keeps_drawing(app, tmp_path, 
     drive.wait()
     assert [it.name for it in app.state.items] == ["walk", "slow.npz"]
     assert "status.loading" not in app.widgets
+
+
+def test_an_idle_app_asks_the_platform_to_wait_for_input(app, monkeypatch):
+    waits = []
+    real = app.platform.begin_frame
+    monkeypatch.setattr(app.platform, "begin_frame", lambda io, wait=False: (waits.append(wait), real(io, wait))[1])
+    drive = Driver(app)
+    drive.frames(6)
+    assert waits[-1] is True  # paused, no input: block in the event loop
+    drive.move(100, 100)
+    assert waits[-1] is True and app.platform.input.last_flush_count == 1
+    drive.frames(1)
+    assert waits[-1] is False  # input arrived: draw a few frames for its effects
+    drive.press(imgui.Key.space)  # playing: draw every frame
+    drive.frames(6)
+    assert not any(waits[-6:])

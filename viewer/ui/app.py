@@ -92,6 +92,7 @@ class App:
         scale = float(getattr(platform, "content_scale", 1.0))
         theme.apply_theme(scale)
         theme.load_fonts(scale)
+        platform.attach()
         self.ui_renderer = ImguiRenderer(self.ctx)
         self.renderer = Renderer(self.ctx)
         self.shell = Shell()
@@ -112,6 +113,7 @@ class App:
         self.timings: dict[str, float] = {}
         self._scene_draw_time = 0.0
         self._title: str | None = None
+        self._quiet_frames = 0
         self._body_lock = threading.Lock()
         self._loader: ThreadPoolExecutor | None = None
         self._loading: list[tuple[str, Future]] = []
@@ -350,7 +352,12 @@ class App:
         implot.set_current_context(self.implot_context)
         probe_mod.set_active(self.probe)
         io = imgui.get_io()
-        self.platform.begin_frame(io)
+        # Nothing moving and no input for a few frames: let the window wait for events
+        # (a viewer left open for hours should not keep a CPU core busy).
+        idle = (self._quiet_frames > 3 and not self.state.playback.playing and not self._loading
+                and not imgui.is_any_mouse_down())
+        self.platform.begin_frame(io, wait=idle)
+        self._quiet_frames = 0 if self.platform.input.last_flush_count else self._quiet_frames + 1
         dropped = self.platform.take_dropped_files()
         self._collect_loads()
         self.state.loading = self.loading

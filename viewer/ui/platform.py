@@ -21,6 +21,8 @@ class InputQueue:
     """Input events waiting for the next frame, in arrival order."""
 
     events: list[tuple] = field(default_factory=list)
+    #: How many events the last ``flush`` delivered (0 = the frame had no input).
+    last_flush_count: int = 0
 
     def mouse_pos(self, x: float, y: float) -> None:
         """Cursor position in display (window) coordinates, origin top-left; (-inf) = outside."""
@@ -45,6 +47,7 @@ class InputQueue:
         self.events.append(("focus", bool(focused)))
 
     def flush(self, io: imgui.IO) -> None:
+        self.last_flush_count = len(self.events)
         for event in self.events:
             kind = event[0]
             if kind == "pos":
@@ -70,8 +73,13 @@ class Platform(Protocol):
     #: UI scale from the monitor's content scale (1 on ordinary screens, 2 on most high-DPI).
     content_scale: float
 
-    def begin_frame(self, io: imgui.IO) -> None:
-        """Poll native events, set display size, framebuffer scale, delta time, flush input."""
+    def attach(self) -> None:
+        """Hook into the current imgui context (clipboard, mouse cursors); called once by the app."""
+
+    def begin_frame(self, io: imgui.IO, wait: bool = False) -> None:
+        """Poll native events, set display size, framebuffer scale, delta time, flush input.
+        ``wait``: nothing is animating, so block until input arrives (or a short timeout)
+        instead of drawing frames nobody needs."""
 
     def framebuffer(self) -> moderngl.Framebuffer:
         """The framebuffer to draw this frame into (pixels = display size x framebuffer scale)."""

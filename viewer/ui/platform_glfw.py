@@ -18,6 +18,10 @@ from motionscope.viewer.context import ContextError, create_window
 from motionscope.viewer.ui.platform import InputQueue
 
 
+#: Longest wait for input while nothing moves (the UI still refreshes this often).
+IDLE_WAIT_S = 0.5
+
+
 class WindowError(ContextError):
     """No window could be opened (no display, no OpenGL 3.3)."""
 
@@ -144,8 +148,50 @@ class GlfwPlatform:
     def framebuffer_size(self) -> tuple[int, int]:
         return tuple(glfw.get_framebuffer_size(self.window))
 
-    def begin_frame(self, io: imgui.IO) -> None:
-        glfw.poll_events()
+    def attach(self) -> None:
+        """System clipboard and mouse cursor shapes for the current imgui context."""
+        platform_io = imgui.get_platform_io()
+        platform_io.platform_get_clipboard_text_fn = self._get_clipboard
+        platform_io.platform_set_clipboard_text_fn = self._set_clipboard
+        imgui.get_io().backend_flags |= imgui.BackendFlags_.has_mouse_cursors
+        C = imgui.MouseCursor_
+        shapes = {C.arrow: glfw.ARROW_CURSOR, C.text_input: glfw.IBEAM_CURSOR,
+                  C.resize_all: glfw.RESIZE_ALL_CURSOR, C.resize_ns: glfw.RESIZE_NS_CURSOR,
+                  C.resize_ew: glfw.RESIZE_EW_CURSOR, C.resize_nesw: glfw.RESIZE_NESW_CURSOR,
+                  C.resize_nwse: glfw.RESIZE_NWSE_CURSOR, C.hand: glfw.POINTING_HAND_CURSOR,
+                  C.not_allowed: glfw.NOT_ALLOWED_CURSOR}
+        self._cursors = {}
+        for imgui_cursor, shape in shapes.items():
+            cursor = glfw.create_standard_cursor(shape)
+            if cursor:  # some shapes need glfw >= 3.4 / a cursor theme that has them
+                self._cursors[int(imgui_cursor)] = cursor
+        self._cursor_shown = None
+
+    def _get_clipboard(self, _ctx) -> str:
+        text = glfw.get_clipboard_string(self.window)
+        return text.decode("utf-8", "replace") if isinstance(text, bytes) else (text or "")
+
+    def _set_clipboard(self, _ctx, text: str) -> None:
+        glfw.set_clipboard_string(self.window, text)
+
+    def _update_cursor(self) -> None:
+        wanted = int(imgui.get_mouse_cursor())
+        if wanted == self._cursor_shown or not hasattr(self, "_cursors"):
+            return
+        self._cursor_shown = wanted
+        if wanted == int(imgui.MouseCursor_.none):
+            glfw.set_input_mode(self.window, glfw.CURSOR, glfw.CURSOR_HIDDEN)
+            return
+        glfw.set_input_mode(self.window, glfw.CURSOR, glfw.CURSOR_NORMAL)
+        glfw.set_cursor(self.window, self._cursors.get(wanted, self._cursors.get(int(imgui.MouseCursor_.arrow))))
+
+    def begin_frame(self, io: imgui.IO, wait: bool = False) -> None:
+        if wait:
+            glfw.wait_events_timeout(IDLE_WAIT_S)
+        else:
+            glfw.poll_events()
+        while glfw.get_window_attrib(self.window, glfw.ICONIFIED) and not glfw.window_should_close(self.window):
+            glfw.wait_events_timeout(0.25)  # minimised: draw nothing until restored
         win_w, win_h = glfw.get_window_size(self.window)
         fb_w, fb_h = glfw.get_framebuffer_size(self.window)
         io.display_size = imgui.ImVec2(win_w, win_h)
@@ -162,6 +208,7 @@ class GlfwPlatform:
         return screen
 
     def end_frame(self) -> None:
+        self._update_cursor()
         glfw.swap_buffers(self.window)
 
     def should_close(self) -> bool:
@@ -187,6 +234,9 @@ class GlfwPlatform:
 
     def close(self) -> None:
         if self.window is not None:
+            for cursor in getattr(self, "_cursors", {}).values():
+                glfw.destroy_cursor(cursor)
+            self._cursors = {}
             self.ctx.release()
             self._window.close()
             self.window = None

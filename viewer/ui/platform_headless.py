@@ -68,7 +68,11 @@ class HeadlessPlatform:
         self._dropped.extend(str(p) for p in paths)
 
     # ------------------------------------------------------------------ Platform protocol
-    def begin_frame(self, io: imgui.IO) -> None:
+    def attach(self) -> None:
+        pass  # imgui's own in-memory clipboard is what scripted tests want
+
+    def begin_frame(self, io: imgui.IO, wait: bool = False) -> None:
+        # Simulated time: never wait.
         io.display_size = imgui.ImVec2(*self._size)
         io.display_framebuffer_scale = imgui.ImVec2(self.framebuffer_scale, self.framebuffer_scale)
         io.delta_time = self.delta_time
