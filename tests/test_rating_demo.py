@@ -58,3 +58,28 @@ def test_study_create_demo_cli(tmp_path, capsys):
         study = s.study("demo")
         assert len(s.assignments(study.id, "ann")) == 6        # 5 motions per item: 3 trials each
         assert "jitter" in study.description
+
+
+def test_tokenizer_reconstruction_when_a_checkpoint_is_given(tmp_path, default_body):
+    """An untrained tiny tokenizer: the 'tokenizer' version is its encode/decode round trip."""
+    import numpy as np
+    import torch
+
+    from motionscope.engine.tokenizer.autoencoder import FSQAE, PRESETS
+    from motionscope.engine.tokenizer.checkpoint import save_checkpoint
+    from motionscope.engine.tokenizer.representation import Normalizer
+
+    torch.manual_seed(0)
+    model = FSQAE(PRESETS["tiny"])
+    normalizer = Normalizer(np.zeros(85, np.float32), np.ones(85, np.float32))
+    path = tmp_path / "tiny.pt"
+    save_checkpoint(path, model, normalizer, fps=30.0, preset="tiny")
+    spec = demo_study(num_prompts=1, body=default_body, tokenizer_checkpoint=path)
+    (item,) = spec.items
+    rec = item.motions["tokenizer"]
+    clean = item.motions["clean"]
+    assert rec.has_params and rec.meta["degradation"] == "tokenizer" and rec.meta["prompt"] == clean.meta["prompt"]
+    assert abs(rec.num_frames - clean.num_frames) <= 1
+    assert not np.allclose(rec.body_pose[:10], clean.body_pose[:10], atol=1e-3)   # it did change
+    with pytest.raises(FileNotFoundError, match="missing.pt"):
+        demo_study(num_prompts=1, body=default_body, tokenizer_checkpoint=tmp_path / "missing.pt")

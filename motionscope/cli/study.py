@@ -39,6 +39,9 @@ def register(subparsers) -> None:
     create.add_argument("--seed", type=int, default=None, help="seed of the assignment order and sides (default 0)")
     create.add_argument("--prompts", type=int, default=None, help="demo: number of prompts (default 8)")
     create.add_argument("--rubric", default=None, metavar="FILE", help="rubric JSON (default: the paper's rubric)")
+    create.add_argument("--tokenizer", default=None, metavar="CKPT",
+                        help="demo: tokenizer checkpoint for the 'tokenizer' reconstruction version "
+                             "(default: the shipped motionscope/data/tokenizer_demo.pt when present)")
     create.add_argument("--json", action="store_true", help="print the result as JSON")
     create.set_defaults(func=run_create)
 
@@ -143,16 +146,22 @@ def run_create(args) -> int:
         except RubricError as err:
             raise UserError(str(err)) from None
         log("study: generating the demo study's motions ...")
-        spec = demo_study(name=args.name or "demo", raters=_raters(args.raters, [f"rater{i}" for i in range(1, 5)]),
-                          raters_per_item=args.raters_per_item, seed=args.seed or 0,
-                          num_prompts=args.prompts or 8, rubric=rubric)
+        try:
+            spec = demo_study(name=args.name or "demo",
+                              raters=_raters(args.raters, [f"rater{i}" for i in range(1, 5)]),
+                              raters_per_item=args.raters_per_item, seed=args.seed or 0,
+                              num_prompts=args.prompts or 8, rubric=rubric, tokenizer_checkpoint=args.tokenizer)
+        except (ValueError, FileNotFoundError) as err:
+            raise UserError(f"--demo: {err}") from None
     else:
         spec = _spec_from_file(args.spec, args)
     with open_store(args.store, create=True) as store:
         try:
             info = store.create_study(spec)
-        except (StoreError, StudyError) as err:
-            raise UserError(f"{args.store}: {err}" if not str(err).startswith(str(args.store)) else str(err)) from None
+        except StoreError as err:
+            raise UserError(str(err)) from None
+        except StudyError as err:
+            raise UserError(f"{args.spec or 'demo'}: {err}") from None
         summary = _summary(store, info)
     if args.json:
         print_json(summary)
