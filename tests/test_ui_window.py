@@ -15,7 +15,6 @@ import time
 from pathlib import Path
 
 import imageio.v3 as iio
-import numpy as np
 import pytest
 from ui_helpers import walking_joints
 

@@ -1,8 +1,9 @@
 """The motionscope app: one loop, any platform (a glfw window or the headless FBO).
 
-Each frame: the platform feeds input; imgui lays out the menu, the dock space, the panels and
-the status bar; the actions they returned are applied; playback advances; the 3D viewports
-are drawn into the dock space's central area; the UI is drawn over them.
+Each frame: the platform feeds input; finished background loads join the scene; playback
+advances; imgui lays out the menu, the dock space, the panels and the status bar; the actions
+they returned are applied; the 3D viewports are drawn into the dock space's central area;
+the UI is drawn over them.
 
     app = App(HeadlessPlatform((1280, 720)))
     app.open_paths(["walk.bvh"])
@@ -100,7 +101,7 @@ class App:
         # Panel objects are module-level defaults: give each app its own copies.
         self.panels = [Panel(p.title, p.draw, p.dock, p.open, p.window_flags) for p in self.panels]
         self.viewports = Viewports()
-        self.recent = RecentFiles() if persist else RecentFiles(Path(os.devnull))
+        self.recent = RecentFiles(persist=persist)
         self.state = AppState(layout=layout, recent_files=list(self.recent.paths))
         self.probe = probe_mod.Probe()
         self._nodes: dict[int, _ItemNodes] = {}

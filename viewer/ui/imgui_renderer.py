@@ -13,6 +13,7 @@ default framebuffer or into an offscreen FBO (the headless platform, tests, scre
 from __future__ import annotations
 
 import ctypes
+import warnings
 
 import moderngl
 import numpy as np
@@ -53,6 +54,7 @@ class ImguiRenderer:
         #: GL texture name -> moderngl texture, for UI textures and registered user images.
         self._textures: dict[int, moderngl.Texture] = {}
         self._owned: set[int] = set()  # the subset imgui asked us to create
+        self._warned: set[int] = set()
 
         io = imgui.get_io()
         io.backend_flags |= imgui.BackendFlags_.renderer_has_textures
@@ -162,7 +164,11 @@ class ImguiRenderer:
                         continue
                     tex_id = cmd.tex_ref.get_tex_id()
                     if tex_id != bound:
-                        textures[tex_id].use(0)
+                        texture = textures.get(tex_id)
+                        if texture is None:  # an image whose texture was never registered
+                            self._warn_unknown(tex_id)
+                            continue
+                        texture.use(0)
                         bound = tex_id
                     framebuffer.scissor = (x0, fb_h - y1, x1 - x0, y1 - y0)
                     # Indices are 32-bit, so imgui never needs a vertex offset (it only emits
@@ -171,6 +177,12 @@ class ImguiRenderer:
         finally:
             framebuffer.scissor = None
             ctx.disable(moderngl.BLEND)
+
+    def _warn_unknown(self, tex_id: int) -> None:
+        if tex_id not in self._warned:
+            self._warned.add(tex_id)
+            warnings.warn(f"imgui drew texture {tex_id}, which is not registered with "
+                          "ImguiRenderer.register_texture; skipped", RuntimeWarning, stacklevel=3)
 
     @staticmethod
     def _upload(buffer: moderngl.Buffer, address: int, size: int) -> None:

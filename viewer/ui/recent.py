@@ -31,11 +31,15 @@ def config_dir() -> Path:
 
 
 class RecentFiles:
-    """Most recent first, at most ``MAX_RECENT``, absolute paths, no duplicates."""
+    """Most recent first, at most ``MAX_RECENT``, absolute paths, no duplicates.
 
-    def __init__(self, path: Path | None = None):
+    ``persist=False`` keeps the list in memory only (tests, headless captures).
+    """
+
+    def __init__(self, path: Path | None = None, persist: bool = True):
         self.path = Path(path) if path is not None else config_dir() / "recent.json"
-        self.paths: list[str] = self._read()
+        self.persist = persist
+        self.paths: list[str] = self._read() if persist else []
 
     def _read(self) -> list[str]:
         try:
@@ -57,6 +61,8 @@ class RecentFiles:
 
     def _write(self) -> None:
         # Best effort and atomic: a read-only home must not break opening a file.
+        if not self.persist:
+            return
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(prefix=".recent-", suffix=".json", dir=self.path.parent)
