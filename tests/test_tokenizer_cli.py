@@ -15,6 +15,8 @@ from motionscope.engine.motion import Motion
 from motionscope.engine.tokenizer.checkpoint import load_checkpoint
 from test_tokenizer_support import write_clips
 
+GLOBAL_POS_BOUND_CM = 30.0   # set from the shipped checkpoint's numbers, see below
+LOCAL_ROT_BOUND_DEG = 20.0
 KEYS = ("local_rot_deg", "local_pos_cm", "global_rot_deg", "global_pos_cm", "vel_cm_s", "codebook_usage", "perplexity")
 
 
@@ -74,8 +76,20 @@ def test_errors_name_the_file(trained, tmp_path, capsys):
 
 
 @pytest.mark.skipif(not DEMO_CHECKPOINT.exists(), reason="demo checkpoint not built")
-def test_shipped_demo_checkpoint():
+def test_shipped_demo_checkpoint_reconstructs_procedural_clips(default_body):
+    """The shipped checkpoint is small, says how it was trained, and reconstructs procedural
+    clips it never saw (seed 4242 is neither its training nor its evaluation seed)."""
+    from motionscope.assets_procedural.motions.library import generate_dataset
+    from motionscope.engine.tokenizer.data import motion_to_clip
+    from motionscope.engine.tokenizer.train import evaluate
+
     assert DEMO_CHECKPOINT.stat().st_size <= 10 * 1024 * 1024
     ckpt = load_checkpoint(DEMO_CHECKPOINT)
     assert ckpt.preset == "demo" and ckpt.model.config.levels == (8, 8, 8, 6, 5)
-    assert ckpt.info["settings"]["preset"] == "demo" and ckpt.info["settings"]["loss"] == "global"
+    settings = ckpt.info["settings"]
+    assert settings["preset"] == "demo" and settings["loss"] == "global" and ckpt.info["step"] == settings["steps"]
+    clips = [motion_to_clip(m, ckpt.fps) for m in generate_dataset(3, seed=4242, body=default_body)]
+    res = evaluate(ckpt.model, ckpt.normalizer, clips, default_body, ckpt.root_velocity)
+    # bounds at about twice what the checkpoint reaches on held-out clips (README)
+    assert res["global_pos_cm"] < GLOBAL_POS_BOUND_CM and res["local_rot_deg"] < LOCAL_ROT_BOUND_DEG
+    assert res["codes_used"] > 20

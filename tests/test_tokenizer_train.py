@@ -111,7 +111,7 @@ def test_metrics_definitions(default_body):
 def test_resampling_keeps_time_span_and_rotations():
     rng = np.random.default_rng(2)
     clip = smooth_clip(rng, 121, fps=60.0)
-    feats, _ = canonical_features(clip)
+    feats = canonical_features(clip)[0]
     half = resample_features(feats, 60.0, 30.0)
     assert half.shape == (61, 85)
     np.testing.assert_allclose(half, feats[::2], atol=1e-5)
@@ -164,3 +164,22 @@ def test_root_velocity_round_trip():
     back[-1, 72].backward()
     assert torch.all(t.grad[:, 72] == 1)  # the last position depends on every displacement
     assert np.array_equal(to_model_space(feats, root_velocity=False), feats)
+
+
+def test_canonical_placement_round_trips(default_body):
+    from motionscope.engine.tokenizer.representation import canonicalize, heading_of, place
+
+    rng = np.random.default_rng(6)
+    clip = smooth_clip(rng, 30)
+    feats = clip.to_smplx85()
+    canon, origin, heading = canonicalize(feats)
+    assert abs(heading_of(canon[0, 0:3])) < 1e-5 and np.abs(canon[0, [72, 74]]).max() < 1e-6
+    np.testing.assert_allclose(place(canon, origin, heading), feats, atol=1e-5)
+    # the canonical clip is the same motion turned and moved: joint distances are kept
+    from motionscope.engine.motion import Motion
+    a = Motion.from_smplx85(feats, 30).compute_joints(default_body)
+    b = Motion.from_smplx85(canon, 30).compute_joints(default_body)
+    da = np.linalg.norm(a[:, :, None] - a[:, None], axis=-1)
+    db = np.linalg.norm(b[:, :, None] - b[:, None], axis=-1)
+    assert np.abs(da - db).max() < 1e-4
+    assert np.abs(np.diff(a[:, 0, 1]) - np.diff(b[:, 0, 1])).max() < 1e-5  # heights move alike

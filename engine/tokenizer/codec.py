@@ -9,7 +9,9 @@ Token file (``.npz``, written atomically):
 - ``checkpoint_id``: () str, the ``id`` of the checkpoint that wrote it
 - ``levels``: (D,) int32 FSQ levels (how to read an id's digits)
 - ``origin``: (3,) float32 metres, the ground-plane offset of the first frame's root that the
-  tokenizer removes (added back by decoding, so a decoded clip stays where it was)
+  tokenizer removes, and ``heading``: () float radians, the first frame's facing direction it
+  turns away (both put back by decoding, so a decoded clip stays where and as it was;
+  ``representation.canonicalize``)
 - ``source``: () str, the motion file it came from (may be empty)
 """
 
@@ -36,7 +38,8 @@ class TokenFileError(ValueError):
 
 @dataclass
 class TokenSequence:
-    """``ids`` (T,) int64; ``fps``; ``checkpoint_id``; ``levels`` (D,); ``origin`` (3,) metres."""
+    """``ids`` (T,) int64; ``fps``; ``checkpoint_id``; ``levels`` (D,); ``origin`` (3,) metres;
+    ``heading`` radians."""
 
     ids: np.ndarray
     fps: float
@@ -44,6 +47,7 @@ class TokenSequence:
     levels: tuple[int, ...]
     origin: np.ndarray
     source: str = ""
+    heading: float = 0.0
 
     @property
     def num_frames(self) -> int:
@@ -54,7 +58,8 @@ def save_tokens(path: str | os.PathLike, tokens: TokenSequence) -> None:
     arrays = dict(format=np.array(TOKENS_FORMAT), version=np.array(TOKENS_VERSION),
                   ids=tokens.ids.astype(np.int32), fps=np.array(float(tokens.fps)),
                   checkpoint_id=np.array(tokens.checkpoint_id), levels=np.array(tokens.levels, np.int32),
-                  origin=np.asarray(tokens.origin, np.float32), source=np.array(tokens.source))
+                  origin=np.asarray(tokens.origin, np.float32), heading=np.array(float(tokens.heading)),
+                  source=np.array(tokens.source))
     atomic_write(path, lambda fh: np.savez(fh, **arrays))
 
 
@@ -69,7 +74,7 @@ def load_tokens(path: str | os.PathLike) -> TokenSequence:
         raise TokenFileError(f"{path}: not a readable token file ({err})") from None
     if str(data.get("format", "")) != TOKENS_FORMAT:
         raise TokenFileError(f"{path}: not a motionscope token file (format must be '{TOKENS_FORMAT}')")
-    for key in ("ids", "fps", "checkpoint_id", "levels", "origin"):
+    for key in ("ids", "fps", "checkpoint_id", "levels", "origin", "heading"):
         if key not in data:
             raise TokenFileError(f"{path}: missing '{key}'")
     ids = np.asarray(data["ids"])
@@ -83,7 +88,8 @@ def load_tokens(path: str | os.PathLike) -> TokenSequence:
     if not np.isfinite(fps) or fps <= 0:
         raise TokenFileError(f"{path}: fps must be positive, got {fps}")
     return TokenSequence(ids.astype(np.int64), fps, str(data["checkpoint_id"]), levels,
-                         np.asarray(data["origin"], np.float32).reshape(3), str(data.get("source", "")))
+                         np.asarray(data["origin"], np.float32).reshape(3), str(data.get("source", "")),
+                         float(data["heading"]))
 
 
 class MotionTokenizer:
@@ -100,7 +106,8 @@ class MotionTokenizer:
         feats = to_model_space(clip.features, self.ckpt.root_velocity)
         x = torch.from_numpy(self.ckpt.normalizer.normalize(feats)).to(self.device)[None]
         ids = self.model.tokenize(x)[0].cpu().numpy()
-        return TokenSequence(ids, self.ckpt.fps, self.ckpt.id, self.model.config.levels, clip.origin, source)
+        return TokenSequence(ids, self.ckpt.fps, self.ckpt.id, self.model.config.levels, clip.origin, source,
+                             clip.heading)
 
     @torch.no_grad()
     def decode_model_features(self, ids: np.ndarray) -> np.ndarray:
@@ -118,5 +125,5 @@ class MotionTokenizer:
             raise TokenFileError(f"{tokens.source or 'tokens'}: levels {list(tokens.levels)} do not match "
                                  f"the checkpoint's {list(self.model.config.levels)}")
         feats = self.decode_features(tokens.ids)
-        return features_to_motion(feats, tokens.fps, tokens.origin,
+        return features_to_motion(feats, tokens.fps, tokens.origin, tokens.heading,
                                   meta={"tokenizer_checkpoint": self.ckpt.id})

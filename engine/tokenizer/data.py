@@ -13,7 +13,8 @@ Files are sorted by path, so every process sees the same list.
   r, r + W, ...). With ``shard_by_rank`` each process instead loads only the shard folders
   r, r + W, ... (for datasets too large for every node to read), which changes the global
   batch's composition but not its size.
-- Each crop is re-canonicalised at its own first frame (``representation.canonical_features``).
+- Each crop is re-canonicalised at its own first frame (``representation.canonicalize``):
+  position and heading, as a whole clip is when it is encoded.
 """
 
 from __future__ import annotations
@@ -27,10 +28,12 @@ import numpy as np
 import torch
 
 from motionscope.engine.motion import Motion
-from motionscope.engine.tokenizer.representation import (GROUND_AXES, TRANSL, canonical_features,
-                                                         resample_features)
+from motionscope.engine.tokenizer.representation import canonical_features, canonicalize, resample_features
 
 MOTION_SUFFIXES = (".npz",)
+#: Side files that live next to motions and are not motions: ``fit --history`` output and
+#: token files (``tokenizer encode``; name them ``*.tokens.npz``).
+SKIPPED_SUFFIXES = (".history.npz", ".tokens.npz")
 
 
 class DataError(ValueError):
@@ -40,12 +43,14 @@ class DataError(ValueError):
 @dataclass
 class Clip:
     """One motion at the tokenizer's frame rate. ``features``: (T, 85) canonical smplx_85;
-    ``origin``: (3,) ground-plane offset removed from transl; ``source``: file path."""
+    ``origin``: (3,) ground-plane offset removed from transl; ``heading``: radians turned
+    away (``representation.canonicalize``); ``source``: file path."""
 
     features: np.ndarray
     origin: np.ndarray
     fps: float
     source: str
+    heading: float = 0.0
 
     @property
     def num_frames(self) -> int:
@@ -53,7 +58,8 @@ class Clip:
 
 
 def find_motion_files(dirs: list[str | os.PathLike]) -> list[tuple[Path, Path]]:
-    """(root, file) pairs for every ``.npz`` under the given folders (or files), sorted."""
+    """(root, file) pairs for every ``.npz`` under the given folders (or files), sorted;
+    ``SKIPPED_SUFFIXES`` are left out."""
     found: list[tuple[Path, Path]] = []
     for d in dirs:
         d = Path(d)
@@ -62,7 +68,8 @@ def find_motion_files(dirs: list[str | os.PathLike]) -> list[tuple[Path, Path]]:
             continue
         if not d.is_dir():
             raise DataError(f"{d}: data folder not found")
-        files = sorted(p for p in d.rglob("*") if p.suffix in MOTION_SUFFIXES and p.is_file())
+        files = sorted(p for p in d.rglob("*") if p.suffix in MOTION_SUFFIXES and p.is_file()
+                       and not p.name.endswith(SKIPPED_SUFFIXES))
         if not files:
             raise DataError(f"{d}: no motion files (.npz) found")
         found.extend((d, f) for f in files)
@@ -79,9 +86,9 @@ def motion_to_clip(motion: Motion, fps: float, source: str = "motion") -> Clip:
     """A parameter-form ``Motion`` -> ``Clip`` at ``fps``. Raises ``DataError`` naming ``source``."""
     if not motion.has_params:
         raise DataError(f"{source}: has joints but no SMPL-X parameters (run `motionscope fit` first)")
-    feats, origin = canonical_features(motion)
+    feats, origin, heading = canonical_features(motion)
     feats = resample_features(feats, motion.fps, fps)
-    return Clip(feats, origin, float(fps), source)
+    return Clip(feats, origin, float(fps), source, heading)
 
 
 def load_clips(files: list[tuple[Path, Path]], fps: float) -> list[Clip]:
@@ -162,8 +169,5 @@ class CropSampler:
         picks = self.picks(step)[rank::world]
         crops = []
         for ci, start in picks:
-            x = self.clips[ci].features[start:start + self.crop].copy()
-            for axis in GROUND_AXES:  # the crop starts above the origin, like a whole clip
-                x[:, TRANSL.start + axis] -= x[0, TRANSL.start + axis]
-            crops.append(x)
+            crops.append(canonicalize(self.clips[ci].features[start:start + self.crop])[0])
         return torch.from_numpy(np.stack(crops))

@@ -141,7 +141,7 @@ class LiveDecoder:
 
     def motion(self) -> Motion:
         """The current decoded clip as a ``Motion`` (origin and fps of the tokens)."""
-        return features_to_motion(self.features, self.tokens.fps, self.tokens.origin,
+        return features_to_motion(self.features, self.tokens.fps, self.tokens.origin, self.tokens.heading,
                                   meta={"tokenizer_checkpoint": self.tokenizer.ckpt.id})
 
     @torch.no_grad()

@@ -3,10 +3,15 @@ normalised.
 
 1. ``Motion.to_smplx85`` gives the MotionMillion layout (DESIGN.md): ``[0:3]`` global_orient,
    ``[3:66]`` body_pose, ``[66:72]`` zeros, ``[72:75]`` transl, ``[75:85]`` betas.
-2. The clip is moved on the ground plane so that its first frame's root sits above the
-   origin: ``transl[:, x and z] -= transl[0, x and z]`` (Y up; height is kept). That offset,
-   the ``origin`` (3,), travels with the tokens and is added back after decoding, so decoding
-   returns the motion where it was. Orientation is not canonicalised.
+2. The clip is placed canonically: moved on the ground plane so that its first frame's
+   root sits above the origin (``transl[:, x and z] -= transl[0, x and z]``; Y up, height
+   kept), then turned about the vertical axis so that the first frame faces +Z
+   (``global_orient <- Ry(-heading) global_orient``, ``transl <- Ry(-heading) transl``, with
+   heading = atan2(f_x, f_z) of the root's forward axis f = R_root[:, 2]). ``origin`` (3,)
+   and ``heading`` (radians) travel with the tokens and ``place`` undoes both exactly, so
+   decoding returns the motion where and as it was. (Turning ``transl`` about the origin
+   turns the body about a vertical axis through the rest pelvis' offset from the model
+   origin, a centimetre or two away; the inverse uses the same axis, so this is exact.)
 3. Clips are resampled to the tokenizer's frame rate (``fps`` in the checkpoint): one token
    is one frame at that rate. Rotations are interpolated on SO(3), translation linearly.
 4. Root velocity (``root_velocity=True``, the default, stored in the checkpoint): the two
@@ -36,13 +41,50 @@ TRANSL = SMPLX85_SLICES["transl"]
 MIN_STD = 1e-4
 
 
-def canonical_features(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
-    """Motion -> ((T, 85) float32 features, (3,) origin) with the first frame above the origin."""
-    feats = motion.to_smplx85()
+def _yaw_matrix(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _turn(feats: np.ndarray, angle: float) -> np.ndarray:
+    """Turn (T, 85) features by ``angle`` about the world Y axis (root orientation and transl)."""
+    q = _yaw_matrix(angle)
+    out = np.array(feats, dtype=np.float32, copy=True)
+    with torch.no_grad():
+        root = axis_angle_to_matrix(torch.from_numpy(np.asarray(feats[:, 0:3], np.float64)))
+        out[:, 0:3] = matrix_to_axis_angle(torch.from_numpy(q) @ root).numpy()
+    out[:, TRANSL] = np.asarray(feats[:, TRANSL], np.float64) @ q.T
+    return out
+
+
+def heading_of(global_orient: np.ndarray) -> float:
+    """Heading (radians) of one (3,) root rotation: yaw of its forward (+Z) axis."""
+    with torch.no_grad():
+        r = axis_angle_to_matrix(torch.from_numpy(np.asarray(global_orient, np.float64))).numpy()
+    return float(np.arctan2(r[0, 2], r[2, 2]))
+
+
+def canonicalize(features: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """(T, 85) smplx_85 -> (canonical features, origin (3,), heading) (step 2)."""
+    feats = np.array(features, dtype=np.float32, copy=True)
     origin = np.zeros(3, np.float32)
     origin[list(GROUND_AXES)] = feats[0, TRANSL][list(GROUND_AXES)]
     feats[:, TRANSL] -= origin
-    return feats, origin
+    heading = heading_of(feats[0, 0:3])
+    return _turn(feats, -heading), origin, heading
+
+
+def place(features: np.ndarray, origin: np.ndarray | None = None, heading: float = 0.0) -> np.ndarray:
+    """Inverse of ``canonicalize``: turn by ``heading``, then add ``origin`` to transl."""
+    feats = _turn(features, heading) if heading else np.array(features, dtype=np.float32, copy=True)
+    if origin is not None:
+        feats[:, TRANSL] += np.asarray(origin, np.float32)
+    return feats
+
+
+def canonical_features(motion: Motion) -> tuple[np.ndarray, np.ndarray, float]:
+    """Motion -> ((T, 85) float32 canonical features, origin (3,), heading (radians))."""
+    return canonicalize(motion.to_smplx85())
 
 
 def to_model_space(features, root_velocity: bool = True):
@@ -74,12 +116,9 @@ def from_model_space(features, root_velocity: bool = True):
 
 
 def features_to_motion(features: np.ndarray, fps: float, origin: np.ndarray | None = None,
-                       meta: dict | None = None) -> Motion:
-    """(T, 85) features (canonical) -> Motion, with ``origin`` (3,) added back to transl."""
-    feats = np.array(features, dtype=np.float32, copy=True)
-    if origin is not None:
-        feats[:, TRANSL] += np.asarray(origin, np.float32)
-    return Motion.from_smplx85(feats, fps=fps, meta=meta)
+                       heading: float = 0.0, meta: dict | None = None) -> Motion:
+    """(T, 85) canonical features -> Motion placed back by ``origin`` (3,) and ``heading``."""
+    return Motion.from_smplx85(place(features, origin, heading), fps=fps, meta=meta)
 
 
 def resample_features(features: np.ndarray, fps_in: float, fps_out: float) -> np.ndarray:

@@ -77,7 +77,7 @@ def register(subparsers) -> None:
     t.add_argument("--loss", choices=("global", "local", "local+global"), default="global",
                    help="training loss (Table A2; default global)")
     t.add_argument("--steps", type=int, default=None,
-                   help="optimiser steps (default: paper 20000, demo 2000, tiny 100)")
+                   help="optimiser steps (default: paper 20000, demo 1500, tiny 100)")
     t.add_argument("--batch", type=int, default=None,
                    help="global batch in crops, summed over processes (default: paper 32, demo 16, tiny 4)")
     t.add_argument("--crop", type=int, default=64, help="frames per training crop (default 64)")
