@@ -305,3 +305,17 @@ def test_an_idle_app_asks_the_platform_to_wait_for_input(app, monkeypatch):
     drive.press(imgui.Key.space)  # playing: draw every frame
     drive.frames(6)
     assert not any(waits[-6:])
+
+
+def test_joint_names_on_demand(app):
+    drive = Driver(app)
+    uid = app.state.items[0].uid
+    before = viewport_pixels(app)
+    drive.click(f"scene.{uid}.labels")
+    drive.frames(1)
+    assert app.state.items[0].show_labels
+    labelled = viewport_pixels(app)
+    assert (np.abs(labelled - before).max(axis=2) > 60).mean() > 0.001  # text appeared
+    drive.click(f"scene.{uid}.labels")
+    drive.frames(1)
+    assert (np.abs(viewport_pixels(app) - before).max(axis=2) > 60).mean() < 0.0005

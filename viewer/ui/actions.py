@@ -134,12 +134,12 @@ class ClearRecent:
 @dataclass(frozen=True)
 class EditItem:
     """Change how an item is shown: ``visible``, ``colour`` (RGB 0-1), ``viewport``,
-    ``show_mesh``, ``show_skeleton``."""
+    ``show_mesh``, ``show_skeleton``, ``show_labels``, ``name``."""
 
     uid: int
     changes: dict[str, Any] = field(default_factory=dict)
 
-    _ALLOWED = ("visible", "colour", "viewport", "show_mesh", "show_skeleton", "name")
+    _ALLOWED = ("visible", "colour", "viewport", "show_mesh", "show_skeleton", "show_labels", "name")
 
     def apply(self, app: "App") -> None:
         item = app.state.item(self.uid)

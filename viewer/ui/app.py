@@ -57,6 +57,17 @@ class _ItemNodes:
     skeleton: Node | None
     #: Floor height under this motion (``motion_scene.place_ground``), metres.
     ground_height: float = 0.0
+    #: Joint-name labels, made the first time they are asked for.
+    labels: Node | None = None
+
+    def label_node(self) -> Node:
+        if self.labels is None:
+            from motionscope.viewer.scene import LabelsNode, SkeletonNode, default_joint_labels
+
+            base = self.skeleton if self.mesh is None else SkeletonNode(self.mesh.joints)
+            ids = [j for j in default_joint_labels() if j in base.joint_ids]
+            self.labels = LabelsNode.joint_names(base, ids, name="labels")
+        return self.labels
 
 
 class App:
@@ -318,6 +329,8 @@ class App:
                     scene.add(nodes.mesh)
                 if nodes.skeleton is not None and (item.show_skeleton or nodes.mesh is None):
                     scene.add(nodes.skeleton)
+                if item.show_labels:
+                    scene.add(nodes.label_node())
             passes.append((scene, items[0].frame_at(time)))
         return passes
 
@@ -496,6 +509,11 @@ class App:
                                           imgui.get_color_u32(imgui.ImVec4(r, g, b, 1.0)), 2.0)
                 draw_list.add_text((rect.x + 26, y), text_col, item.name)
                 y += imgui.get_text_line_height_with_spacing()
+            if len(self.viewports.rects) > 1 and not self.state.link_cameras and index == self.state.active_viewport:
+                # Which view the camera keys act on, when the views move independently.
+                accent = imgui.get_color_u32(imgui.Col_.slider_grab)
+                draw_list.add_rect((rect.x + 1, rect.y + 1), (rect.x + rect.w - 1, rect.y + rect.h - 1), accent,
+                                   rounding=0.0, thickness=2.0)
             camera = self.viewports.preset_names[index].replace("_", "-")
             size = imgui.calc_text_size(camera)
             draw_list.add_text((rect.x + rect.w - size.x - 10, rect.y + 8), dim_col, camera)

@@ -76,6 +76,13 @@ def _item(state: AppState, item: SceneItem) -> list[A.Action]:
     changed, show_skeleton = imgui.checkbox("Skeleton", item.show_skeleton or not motion.has_params)
     if changed and motion.has_params:
         out.append(A.EditItem(item.uid, {"show_skeleton": show_skeleton}))
+    imgui.same_line()
+    changed, show_labels = imgui.checkbox("Names", item.show_labels)
+    mark(f"scene.{item.uid}.labels")
+    if changed:
+        out.append(A.EditItem(item.uid, {"show_labels": show_labels}))
+    if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
+        imgui.set_tooltip("Label the main joints with their names")
 
     if state.num_viewports > 1:
         imgui.same_line()

@@ -40,6 +40,8 @@ class SceneItem:
     viewport: int = 0
     show_mesh: bool = True
     show_skeleton: bool = False
+    #: Names of the main joints next to them (pelvis, knees, ankles, wrists, head).
+    show_labels: bool = False
 
     @property
     def num_frames(self) -> int:
