@@ -243,6 +243,10 @@ class BodyModel(torch.nn.Module):
                         betas: Tensor | None = None, return_verts: bool = False) -> BodyOutput:
         """Like ``forward`` but from (B, 55, 3, 3) local rotation matrices (for optimisers
         that parameterise rotations differently, e.g. 6D)."""
+        if not return_verts:
+            # Joints only: shape through the regressed shape directions (55 x 3 x S), never
+            # the (B, V, 3) shaped mesh — 10,000 frames with betas would otherwise allocate 1.2 GB.
+            return self.joints_from_rotmats(rotmats, transl=transl, betas=betas)
         b = rotmats.shape[0]
         need_verts = return_verts
         v_shaped = self.shaped_vertices(betas, b) if (betas is not None or need_verts) else None
