@@ -170,3 +170,20 @@ def test_glfw_platform_events_resize_and_drop(xvfb, tmp_path):
                             env=env, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     assert "glfw platform ok" in result.stdout
+
+
+def test_view_refuses_bad_arguments_naming_them(tmp_path, capsys):
+    from motionscope.cli import main
+
+    missing = tmp_path / "nope.bvh"
+    assert main(["view", str(missing), "--headless", "--screenshot", str(tmp_path / "a.png")]) == 2
+    assert f"{missing}: no such file" in capsys.readouterr().err
+    clip = tmp_path / "walk.npz"
+    save_motion(walking_joints(frames=10), clip)
+    bad_body = tmp_path / "body.npz"
+    bad_body.write_text("not a model")
+    assert main(["view", str(clip), "--body-model", str(bad_body), "--headless",
+                 "--screenshot", str(tmp_path / "a.png")]) == 2
+    assert str(bad_body) in capsys.readouterr().err
+    assert main(["view", str(clip), "--size", "12x34000", "--headless", "--frames", "1"]) == 2
+    assert "--size" in capsys.readouterr().err
