@@ -68,10 +68,14 @@ def test_sign_in_rate_by_keyboard_and_mouse_then_revise(store):
         assert "not submitted" in session.message and store.submission(first.id) is None
         fill_by_keys(drive, session, score_steps=2)                                # unset -> 6 -> 7
         drive.press(K.p)                                                           # preference: A
+        drive.click("rating.comment")
+        drive.type_text("B slides")
+        drive.click("rating.prompt")                                               # leave the text field
         drive.frames(8)                                                            # 0.4 s pass
         drive.press(K.enter)
         sub = store.submission(first.id)
         assert sub is not None and sub["revision"] == 1 and sub["preference"] == "left"
+        assert sub["comment"] == "B slides"
         assert {side: r["score"] for side, r in sub["ratings"].items()} == {"left": 7, "right": 7}
         assert sub["time_spent_s"] > 0.3 and sub["app_version"] and sub["client"] == "desktop"
         drive.frames(2)
@@ -114,6 +118,8 @@ def test_pick_up_where_you_left_off(store):
     store.submit(done.id, complete_rating(done), app_version="t")
     session = RatingSession(store, rater="ann")
     assert session.index == 1 and session.done == 1
+    rater_id = store.db.execute("SELECT id FROM raters WHERE name = 'bob'").fetchone()[0]
+    assert RatingSession(store, rater=str(rater_id)).rater == "bob"                 # by id
     nobody = RatingSession(store, rater="nobody")
     assert not nobody.signed_in and nobody.message.startswith("no rater 'nobody'")
 

@@ -61,6 +61,7 @@ class RatingSession:
         self.index = 0
         self.form: dict[str, SideForm] = {}
         self.preference: str | None = None
+        self.comment = ""
         self.time_spent = 0.0
         self.message = ""
         self.focus_side = "left"
@@ -73,6 +74,10 @@ class RatingSession:
         from motionscope.engine.rating.store import StoreError
 
         name = rater.strip()
+        if name not in self.store.raters(self.study.id) and name.isdigit():
+            row = self.store.db.execute("SELECT name FROM raters WHERE id = ? AND study_id = ?",
+                                        (int(name), self.study.id)).fetchone()
+            name = row[0] if row else name  # signed in by rater id
         try:
             self.assignments = self.store.assignments(self.study.id, name)
         except StoreError:
@@ -102,10 +107,12 @@ class RatingSession:
         previous = self.store.submission(a.id) if a.revision else None
         self.form = {side: SideForm() for side in a.sides}
         self.preference = None
+        self.comment = ""
         if previous:
             for side, r in previous["ratings"].items():
                 self.form[side] = SideForm(dict(r["labels"]), int(r["score"]))
             self.preference = previous["preference"]
+            self.comment = previous["comment"]
         self.time_spent = 0.0
         self.focus_side, self.focus_field = "left", 0
 
@@ -167,7 +174,8 @@ class RatingSession:
         ratings = {side: {"labels": dict(self.form[side].labels), "score": self.form[side].score} for side in a.sides}
         try:
             revision = self.store.submit(a.id, ratings, preference=self.preference, time_spent_s=self.time_spent,
-                                         app_version=self.app_version, client="desktop", rater=self.rater)
+                                         app_version=self.app_version, client="desktop", rater=self.rater,
+                                         comment=self.comment)
         except RatingError as err:
             self.message = f"not submitted: {err}"
             return None
@@ -258,6 +266,9 @@ class _Screen:
                 if imgui.radio_button(f"{label}##pref", s.preference == value):
                     s.preference = value
                 mark(f"rating.preference.{label}")
+        imgui.set_next_item_width(-1)
+        _, s.comment = imgui.input_text_with_hint("##comment", "comment (optional)", s.comment)
+        mark("rating.comment")
         imgui.separator()
         missing = s.missing()
         imgui.begin_disabled(bool(missing))
