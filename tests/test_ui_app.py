@@ -319,3 +319,29 @@ def test_joint_names_on_demand(app):
     drive.click(f"scene.{uid}.labels")
     drive.frames(1)
     assert (np.abs(viewport_pixels(app) - before).max(axis=2) > 60).mean() < 0.0005
+
+
+def test_a_panel_new_to_a_saved_layout_docks_where_it_asks(tmp_path, monkeypatch):
+    from motionscope.viewer.ui.panel import Panel
+    from motionscope.viewer.ui.probe import mark
+
+    monkeypatch.setenv("MOTIONSCOPE_CONFIG_DIR", str(tmp_path))
+    first = App(HeadlessPlatform(SIZE), persist=True)
+    Driver(first).frames(3)
+    imgui.save_ini_settings_to_disk(str(tmp_path / "imgui.ini"))  # what the app saves every few seconds
+    first.close()
+
+    def draw(state):
+        imgui.text("new screen")
+        mark("new.text")
+
+    second = App(HeadlessPlatform(SIZE), persist=True, panels=[Panel("New screen", draw, dock="right")])
+    try:
+        Driver(second).frames(4)
+        find = imgui.internal.find_window_by_name
+        # The restored layout is kept, and the new panel is tabbed with the scene panel
+        # instead of floating over the viewport.
+        assert find("Scene").dock_id and find("New screen").dock_id == find("Scene").dock_id
+        assert find("Timeline").dock_id != find("Scene").dock_id
+    finally:
+        second.close()

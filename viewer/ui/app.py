@@ -126,6 +126,7 @@ class App:
         self._scene_draw_time = 0.0
         self._title: str | None = None
         self._quiet_frames = 0
+        self._slots: dict[str, int] = {}
         self._body_lock = threading.Lock()
         self._loader: ThreadPoolExecutor | None = None
         self._loading: list[tuple[str, Future]] = []
@@ -392,6 +393,9 @@ class App:
         for panel in self.panels:
             if not panel.open:
                 continue
+            slot = self._dock_slot(panel.dock)
+            if slot:  # a panel the saved layout has never seen goes where its ``dock`` says
+                imgui.set_next_window_dock_id(slot, imgui.Cond_.first_use_ever)
             expanded, still_open = imgui.begin(panel.title, True, panel.window_flags)
             if expanded:
                 actions.extend(panel.draw(self.state) or [])
@@ -467,6 +471,16 @@ class App:
                         self.frame_body(index)
             self._frame_pending.clear()
 
+    def _dock_slot(self, dock: str) -> int:
+        """The dock node of slot ``dock``: from the default layout, else (a layout restored from
+        imgui.ini) the node the built-in panel of that slot sits in; 0 when unknown."""
+        slot = self._slots.get(dock, 0)
+        if slot and imgui.internal.dock_builder_get_node(slot) is not None:
+            return slot
+        anchor = {"right": scene_panel.PANEL.title, "bottom": timeline.PANEL.title}.get(dock)
+        window = imgui.internal.find_window_by_name(anchor) if anchor else None
+        return int(window.dock_id) if window is not None and window.dock_id else 0
+
     def _build_default_layout(self) -> None:
         """Scene (and other "right" panels) on the right, timeline along the bottom."""
         internal = imgui.internal
@@ -494,6 +508,7 @@ class App:
             slot = {"right": right, "bottom": bottom, "left": left}[panel.dock]
             internal.dock_builder_dock_window(panel.title, slot)
         internal.dock_builder_finish(DOCKSPACE_ID)
+        self._slots = {"right": right, "bottom": bottom, **({"left": left} if left else {})}
 
     def _overlay(self) -> None:
         """Labels on the viewports: what each shows and its camera; a hint when empty."""
