@@ -93,7 +93,7 @@ async function flushOutbox() {
 function scheduleRetry(err) {
   if (S.retryTimer) return;
   const wait = S.retryDelay;
-  S.retryDelay = Math.min(S.retryDelay * 2, 30000);
+  S.retryDelay = Math.min(S.retryDelay * 2, 10000);
   S.retryTimer = setTimeout(flushOutbox, wait);
   updateConn(err instanceof ApiError && err.status === 401 ? "revoked" : null, wait);
 }
@@ -242,11 +242,18 @@ function setViewpoint(side, name) {
 }
 
 // ------------------------------------------------------------------ drawing and playback
-function drawAll() {
-  for (const side of ["left", "right"]) {
+function framesNow() {
+  return ["left", "right"].map((side) => {
     const m = S.motions[side];
-    S.views[side].draw(m ? Math.min(Math.floor(S.time * m.fps + 1e-6), m.frames - 1) : 0);
-  }
+    return m ? Math.min(Math.floor(S.time * m.fps + 1e-6), m.frames - 1) : 0;
+  });
+}
+
+function drawAll() {
+  const frames = framesNow();
+  S.views.left.draw(frames[0]);
+  S.views.right.draw(frames[1]);
+  S.drawn = frames.join(",");
   const frame = Math.round(S.time * (S.fps || 30));
   $("scrub").value = String(frame);
   $("time").textContent = `${S.time.toFixed(2)} / ${S.duration.toFixed(2)} s`;
@@ -259,7 +266,8 @@ function tick(now) {
   if (S.playing && S.duration > 0) {
     S.time += Math.min(dt, 0.1) * SPEEDS[S.speed];
     if (S.time > S.duration) S.time = 0;  // loop: unlimited replays
-    drawAll();
+    // redraw only when a shown frame changes (a 30 fps clip needs 30 draws a second, not 60)
+    if (framesNow().join(",") !== S.drawn) drawAll();
   }
   requestAnimationFrame(tick);
 }

@@ -1,0 +1,248 @@
+"""The rating page end to end in Debian's Chromium (headless, software WebGL2), driven by
+Playwright: sign in by link, rate one item by keyboard and one by mouse, reload and resume,
+lose the server and keep the rating, and check the store holds exactly what was entered."""
+
+from __future__ import annotations
+
+import base64
+import io
+import os
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sync_api = pytest.importorskip("playwright.sync_api")
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+if not os.path.exists(CHROMIUM):
+    pytest.skip("Debian's chromium is not installed (scripts/setup.sh installs it)", allow_module_level=True)
+
+from motionscope.engine.rating.store import Store  # noqa: E402
+from motionscope.viewer.web.server import BackgroundServer, create_app  # noqa: E402
+from web_fixtures import make_store  # noqa: E402
+
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+#: where the page's screenshot goes (a test artefact to look at); default: the test's tmp folder
+SCREENSHOT_ENV = "MOTIONSCOPE_WEB_SCREENSHOT"
+
+
+@pytest.fixture()
+def browser_page(tmp_path, request):
+    path, tokens = make_store(tmp_path / "study.db")
+    errors: list[str] = []
+    with BackgroundServer(create_app(path)) as url, sync_api.sync_playwright() as pw:
+        context = pw.chromium.launch_persistent_context(
+            str(tmp_path / "profile"), executable_path=CHROMIUM, args=CHROMIUM_ARGS,
+            viewport={"width": 1440, "height": 1000},
+            # Playwright's wait_for_function evaluates strings, which the page's CSP forbids;
+            # a test marked real_csp keeps the policy on (and waits on selectors only)
+            bypass_csp=not getattr(request.function, "real_csp", False))
+        page = context.pages[0] if context.pages else context.new_page()
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        try:
+            yield path, tokens, url, context, page, errors
+        finally:
+            context.close()
+
+
+def wait_for_item(page, index: int) -> None:
+    page.wait_for_function(f"window.motionscope && window.motionscope.trial && window.motionscope.index === {index}"
+                           " && window.motionscope.trial.id === window.motionscope.session.trials["
+                           f"{index}].id", timeout=30000)
+
+
+def canvas_pixels(page, side: str) -> np.ndarray:
+    import imageio.v3 as iio
+
+    url = page.evaluate(f"document.getElementById('canvas-{side}').toDataURL('image/png')")
+    return iio.imread(io.BytesIO(base64.b64decode(url.split(",", 1)[1])))[..., :3].astype(int)
+
+
+def assert_figure_drawn(img: np.ndarray) -> None:
+    """The skeleton's side colours are on screen (orange: the body's left, blue: its right),
+    not just the grey ground and background."""
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    orange = (r > 170) & (r - b > 70)
+    blue = (b > 150) & (b - r > 70)
+    assert orange.sum() > 50 and blue.sum() > 50, (orange.sum(), blue.sum())
+
+
+def test_rate_by_keyboard_and_mouse_reload_resume_offline(browser_page, tmp_path):
+    path, tokens, url, context, page, errors = browser_page
+    t_start = time.perf_counter()
+    page.goto(f"{url}/#t={tokens['ann']}")
+    wait_for_item(page, 0)
+    assert page.evaluate("location.hash") == ""  # the token left the address bar
+    assert page.inner_text("#rater") == "signed in as ann"
+    with Store(path) as store:
+        study = store.study()
+        mine = store.assignments(study.id, "ann")
+    assert page.inner_text("#prompt") == mine[0].prompt
+    assert page.inner_text("#progress-text") == f"0 of {len(mine)} rated"
+    for side in ("left", "right"):
+        assert_figure_drawn(canvas_pixels(page, side))
+    load_ms = page.evaluate("window.motionscope.metrics.trialLoadMs[0]")
+    print(f"first 20-second item on screen in {load_ms:.0f} ms (both motions, cold)")
+
+    # the player: pause, scrub, speed, viewpoints, orbit with the mouse
+    page.keyboard.press(" ")
+    assert page.evaluate("window.motionscope.playing") is False
+    t0 = page.evaluate("window.motionscope.time")
+    page.keyboard.press("ArrowRight")
+    t = page.evaluate("window.motionscope.time")
+    assert abs(t - min(t0 + 1 / 30, page.evaluate("window.motionscope.duration"))) < 1e-6
+    page.keyboard.press("Shift+ArrowRight")
+    assert abs(page.evaluate("window.motionscope.time") - (t + 1)) < 1e-6
+    page.keyboard.press(".")
+    assert page.evaluate("window.motionscope.speed") == 3
+    page.keyboard.press(",")
+    page.keyboard.press(",")
+    assert page.inner_text("#speeds button.on") == "0.5×"
+    page.keyboard.press("2")
+    assert page.evaluate("window.motionscope.viewpoint") == {"left": "side", "right": "side"}
+    page.click("[data-field='view.right'][data-value='top']")
+    assert page.evaluate("[window.motionscope.views.right.camera.pitch, window.motionscope.views.left.camera.pitch]") == [89, 89]
+    box = page.locator("#canvas-left").bounding_box()
+    page.mouse.move(box["x"] + 200, box["y"] + 150)
+    page.mouse.down()
+    page.mouse.move(box["x"] + 300, box["y"] + 100, steps=5)
+    page.mouse.up()
+    assert page.evaluate("window.motionscope.viewpoint.left") == "orbit"
+    page.keyboard.press("4")
+    page.keyboard.press("r")
+    assert page.evaluate("window.motionscope.playing") is True and page.evaluate("window.motionscope.time") < 0.5
+
+    print(f"player checks done at {time.perf_counter() - t_start:.1f} s")
+    # item 1 by keyboard: every answer the first label ('=' from unset), scores 6 (A) and 7 (B), prefer A
+    first = page.evaluate("window.motionscope.trial")
+    n_fields = len(page.query_selector_all("#form-left .field"))
+    page.keyboard.press("Enter")  # incomplete: refused on the page, nothing sent
+    assert "Still to rate" in page.inner_text("#form-status")
+    for side_key, extra in (("a", 0), ("b", 1)):
+        page.keyboard.press(side_key)
+        for _ in range(n_fields):  # all the way round, back on the first question
+            page.keyboard.press("=")
+            page.keyboard.press("ArrowDown")
+        if extra:
+            page.keyboard.press("ArrowUp")  # the score
+            for _ in range(extra):
+                page.keyboard.press("=")
+            page.keyboard.press("ArrowDown")
+    page.keyboard.press("p")
+    page.keyboard.press("Enter")
+    wait_for_item(page, 1)
+    assert page.inner_text("#progress-text") == f"1 of {len(mine)} rated"
+
+    print(f"item 1 done at {time.perf_counter() - t_start:.1f} s")
+    # item 2 by mouse
+    second = page.evaluate("window.motionscope.trial")
+    single = not second["multi_action"]
+    picks = {"left": {"correct": "partially_correct", "physical": "minor_issues"},
+             "right": {"correct": "incorrect", "physical": "major_issues"}}
+    if not single:
+        for side in picks:
+            picks[side].update(order="no", transition="abrupt")
+    for side, labels in picks.items():
+        for dim, label in labels.items():
+            page.click(f"[data-field='{side}.{dim}'][data-value='{label}']")
+    page.click("[data-field='left.score'][data-value='3']")
+    page.click("[data-field='right.score'][data-value='8']")
+    page.click("[data-field='preference'][data-value='tie']")
+    page.click("#submit")
+    wait_for_item(page, 2)
+
+    print(f"item 2 done at {time.perf_counter() - t_start:.1f} s")
+    # reload: signed in from this browser's storage, resumed at the first unrated item
+    page.reload()
+    wait_for_item(page, 2)
+    assert page.inner_text("#prompt") == mine[2].prompt
+    assert page.inner_text("#progress-text") == f"2 of {len(mine)} rated"
+    shot = Path(os.environ.get(SCREENSHOT_ENV) or tmp_path / "rating-page.png")
+    page.wait_for_timeout(300)
+    page.screenshot(path=str(shot))
+    print(f"screenshot: {shot}")
+
+    # the store holds exactly these two ratings, by ann, with the sides and order shown
+    with Store(path) as store:
+        rows = store.rating_rows(study.id, latest_only=False)
+        by_trial = {a.id: a for a in store.assignments(study.id, "ann")}
+        subs = {tid: store.submission(tid) for tid in (first["id"], second["id"])}
+        assert store.db.execute("SELECT count(*) FROM submissions").fetchone()[0] == 2
+    assert {r["rater"] for r in rows} == {"ann"} and {r["client"] for r in rows} == {"web"}
+    assert {r["position"] for r in rows} == {by_trial[first["id"]].position, by_trial[second["id"]].position}
+    assert [by_trial[first["id"]].position, by_trial[second["id"]].position] == [mine[0].position, mine[1].position]
+    for tid in subs:
+        a = by_trial[tid]
+        for side, rating in subs[tid]["ratings"].items():
+            assert rating["sequence_id"] == a.sequence_id(side)
+    kb = subs[first["id"]]
+    want_labels = {d: ls[0] for d, ls in _first_labels(path, first["multi_action"]).items()}
+    assert kb["ratings"]["left"] == {"labels": want_labels, "score": 6, "sequence_id": by_trial[first["id"]].left_sequence_id}
+    assert kb["ratings"]["right"]["labels"] == want_labels and kb["ratings"]["right"]["score"] == 7
+    assert kb["preference"] == "left" and kb["revision"] == 1
+    ms = subs[second["id"]]
+    assert ms["ratings"]["left"]["labels"] == picks["left"] and ms["ratings"]["left"]["score"] == 3
+    assert ms["ratings"]["right"]["labels"] == picks["right"] and ms["ratings"]["right"]["score"] == 8
+    assert ms["preference"] == "tie"
+
+    # the server unreachable: the rating is kept in the browser, said so, and sent once it is back
+    context.set_offline(True)
+    third = page.evaluate("window.motionscope.trial")
+    for side_key in ("a", "b"):
+        page.keyboard.press(side_key)
+        for _ in range(len(page.query_selector_all("#form-left .field"))):
+            page.keyboard.press("=")
+            page.keyboard.press("ArrowDown")
+    page.keyboard.press("Enter")
+    page.wait_for_selector("#banner:not([hidden])", timeout=10000)
+    assert "Cannot reach the rating server" in page.inner_text("#banner")
+    assert "1 unsent rating" in page.inner_text("#banner")
+    assert page.evaluate("JSON.parse(localStorage.getItem('motionscope.outbox')).length") == 1
+    with Store(path) as store:
+        assert store.submission(third["id"]) is None
+    context.set_offline(False)
+    t_back = time.perf_counter()
+    page.wait_for_function("JSON.parse(localStorage.getItem('motionscope.outbox')).length === 0", timeout=40000)
+    print(f"sent {time.perf_counter() - t_back:.1f} s after the server was reachable again")
+    with Store(path) as store:
+        assert store.submission(third["id"])["ratings"]["left"]["score"] == 6
+    page.wait_for_selector("#conn:text-is('connected')", timeout=10000)
+    assert page.is_hidden("#banner")
+    assert not [e for e in errors if "ERR_INTERNET_DISCONNECTED" not in e], errors
+
+
+def _first_labels(path, multi: bool) -> dict[str, list[str]]:
+    with Store(path) as store:
+        rubric = store.study().rubric
+    return {d.key: list(d.label_keys) for d in rubric.applicable(multi)}
+
+
+def test_under_the_real_csp_the_page_draws_and_refuses_bad_links(browser_page):
+    path, tokens, url, context, page, errors = browser_page
+    page.goto(f"{url}/#t={tokens['ann']}")
+    page.wait_for_selector("#main:not([hidden])", timeout=30000)
+    page.wait_for_selector("#prompt:text('prompt')", timeout=30000)
+    page.wait_for_timeout(300)
+    for side in ("left", "right"):
+        assert_figure_drawn(canvas_pixels(page, side))
+    assert not errors, errors  # no CSP violation, no shader error
+    page = context.new_page()
+    page.goto(f"{url}/#t=forged-token")
+    page.wait_for_selector("#signin:not([hidden])")
+    assert "not valid" in page.inner_text("#signin-text")
+    with Store(path) as store:
+        store.revoke_invites(store.study().id, "bob")
+    page.evaluate("localStorage.removeItem('motionscope.token')")
+    page.reload()
+    page.wait_for_selector("#signin:not([hidden])")
+    assert "personal link" in page.inner_text("#signin")
+    page.goto(f"{url}/?revoked#t={tokens['bob']}")
+    page.wait_for_selector("#signin-text:text('not valid')", timeout=20000)
+    assert page.is_hidden("#main")
+
+
+test_under_the_real_csp_the_page_draws_and_refuses_bad_links.real_csp = True
