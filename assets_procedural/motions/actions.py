@@ -43,7 +43,7 @@ def _words(action: str, w: dict) -> dict:
         out["hand"] = "both hands" if w["hand"] == "both" else f"the {w['hand']} hand"
         out["how"] = "squats down" if w["squat"] else "bends over"
     if action == "slash":
-        out["grip"] = "with both hands" if w["two_handed"] else f"with the {w['hand']} hand"
+        out["grip"] = f"with the {w['hand']} hand"
     if action == "jump":
         out["where"] = "forward" if w["forward"] else "straight up"
         out["how"] = "high" if w["high"] else ""

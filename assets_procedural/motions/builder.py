@@ -13,7 +13,7 @@ import numpy as np
 
 from motionscope.assets_procedural.motions.feet import FootTrack, contact_intervals
 from motionscope.assets_procedural.motions.kinematics import (
-    log_rotmat, normalize, rot_y, slerp_rotmats, two_bone_ik)
+    exp_rotvec, log_rotmat, normalize, rot_x, rot_y, slerp_rotmats, two_bone_ik)
 from motionscope.assets_procedural.motions.rig import (
     ARM, ELBOW_AXIS, HEAD, KNEE_AXIS, LEG, NECK, SIDES, SPINE, Rig)
 from motionscope.engine.motion import Motion
@@ -21,6 +21,34 @@ from motionscope.engine.skeleton import JOINT_ID
 
 NUM_DRIVEN = 22  # pelvis + 21 body joints
 _EYE = np.eye(3)
+
+
+def continuous_rotvecs(rotvec: np.ndarray) -> np.ndarray:
+    """(T,J,3) axis-angle -> the same rotations with no jumps between frames.
+
+    ``log`` returns angles in [0, pi], so a joint turning through pi flips its vector to the
+    opposite side; r and r(1 - 2 pi/|r|) are the same rotation, and per frame we keep the one
+    nearest the previous frame (what a network reading the parameters needs)."""
+    out = rotvec.copy()
+    for t in range(1, len(out)):
+        r, prev = out[t], out[t - 1]
+        angle = np.linalg.norm(r, axis=-1, keepdims=True)
+        alt = r * (1 - 2 * np.pi / np.maximum(angle, 1e-9))
+        use = np.linalg.norm(alt - prev, axis=-1) < np.linalg.norm(r - prev, axis=-1)
+        out[t] = np.where(use[:, None], alt, r)
+    return out
+
+
+#: Largest ankle rotation (rad) a swinging foot is given (plantarflexion ~50 deg).
+ANKLE_RANGE = 0.87
+
+
+def _clamp_angle(rot: np.ndarray, limit: float) -> np.ndarray:
+    """(T,3,3) rotations with their angle clipped to ``limit`` (same axis)."""
+    rotvec = log_rotmat(rot)
+    angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
+    scale = np.minimum(1.0, limit / np.maximum(angle, 1e-9))
+    return exp_rotvec(rotvec * scale)
 
 
 def joint_index(joint: int | str) -> int:
@@ -143,7 +171,10 @@ class ClipBuilder:
                 self.rig.offset(ankle, knee), KNEE_AXIS, track.ankle, normalize(pole))
             self.local[:, hip], self.local[:, knee] = r_hip, r_knee
             shin_world = self.pelvis_rot @ r_hip @ r_knee
-            self.local[:, ankle] = np.swapaxes(shin_world, -1, -2) @ track.rot
+            ankle_rot = np.swapaxes(shin_world, -1, -2) @ track.rot
+            # in the air the foot only has to look natural: keep the ankle within its range
+            ankle_rot = np.where((~track.contact)[:, None, None], _clamp_angle(ankle_rot, ANKLE_RANGE), ankle_rot)
+            self.local[:, ankle] = ankle_rot
             # toes stay flat on the floor while the heel is up
             self.local[:, foot] = np.swapaxes(track.rot, -1, -2) @ np.where(
                 (track.pitch < 0)[:, None, None], track.flat_rot, track.rot)
@@ -177,7 +208,6 @@ class ClipBuilder:
         """Counter-rotate neck and head so the gaze stays level along ``heading + look_yaw``
         (``amount`` of the correction; the rest of the torso motion shows through)."""
         spine_top = self.chain_world_rot(JOINT_ID["spine3"])
-        from motionscope.assets_procedural.motions.kinematics import rot_x
         want = rot_y(self.heading + look_yaw) @ rot_x(np.broadcast_to(look_pitch, (self.frames,)))
         rel = np.swapaxes(spine_top, -1, -2) @ want  # neck+head rotation that achieves it
         half = slerp_rotmats(np.tile(_EYE, (self.frames, 1, 1)), rel, np.full(self.frames, 0.5 * amount))
@@ -186,7 +216,9 @@ class ClipBuilder:
 
     # ------------------------------------------------------------------ output
     def contacts(self) -> dict[str, list[tuple[int, int]]]:
-        out = {f"{s}_foot": contact_intervals(self.feet[s].contact) for s in SIDES if s in self.feet}
+        """Frame intervals [start, end) where each foot is planted (its ball fixed) and each
+        hand is on the floor."""
+        out = {f"{s}_foot": contact_intervals(self.feet[s].planted) for s in SIDES if s in self.feet}
         for s in SIDES:
             if self.hand_contact[s].any():
                 out[f"{s}_hand"] = contact_intervals(self.hand_contact[s])
@@ -195,7 +227,7 @@ class ClipBuilder:
     def to_motion(self, meta: dict) -> Motion:
         """SMPL-X parameters of the current state (float32), meta attached."""
         local = self.full_local()
-        rotvec = log_rotmat(local)  # (T,22,3)
+        rotvec = continuous_rotvecs(log_rotmat(local))  # (T,22,3)
         meta = dict(meta)
         meta.setdefault("contacts", self.contacts())
         return Motion(fps=self.fps, global_orient=rotvec[:, 0], body_pose=rotvec[:, 1:].reshape(self.frames, 63),

@@ -52,6 +52,7 @@ def ground_rolling(b: ClipBuilder, hysteresis: float = 0.004) -> dict[str, np.nd
     anchor = int(np.argmin(heights[0]))
     fixed = pts[0, anchor, [0, 2]].copy()
     shift = np.zeros((t_count, 2))
+    supports = np.zeros(t_count, int)
     for t in range(t_count):
         if heights[t, anchor] > lowest[t] + hysteresis:
             # hand over to the new lowest point, fixed where it is now (continuity of the root)
@@ -59,13 +60,19 @@ def ground_rolling(b: ClipBuilder, hysteresis: float = 0.004) -> dict[str, np.nd
             fixed = pts[t, new, [0, 2]] + shift[t - 1] if t > 0 else pts[t, new, [0, 2]]
             anchor = new
         shift[t] = fixed - pts[t, anchor, [0, 2]]
+        supports[t] = anchor
     b.pelvis_pos[:, 0] += shift[:, 0]
     b.pelvis_pos[:, 2] += shift[:, 1]
     b.pelvis_pos[:, 1] -= lowest
-    low = heights - lowest[:, None] < TOUCH
+    # a limb is in contact when it is the support, or on the floor and not moving
+    pts = pts + np.stack([shift[:, 0], -lowest, shift[:, 1]], -1)[:, None]
+    speed = np.zeros(pts.shape[:2])
+    speed[1:] = np.linalg.norm(np.diff(pts[..., [0, 2]], axis=0), axis=-1) * b.fps
+    still = (pts[..., 1] < TOUCH) & (speed < 0.02)
     flags = {}
     for k, name in enumerate(names):
-        flags[name] = flags.get(name, np.zeros(t_count, bool)) | low[:, k]
+        mask = still[:, k] | (supports == k)
+        flags[name] = flags.get(name, np.zeros(t_count, bool)) | mask
     return flags
 
 
@@ -78,7 +85,7 @@ def cartwheel(sc: Scene) -> ClipBuilder:
     spread = rng.uniform(34, 42) * DEG  # each leg from vertical, over the top
     prep_spread = rng.uniform(12, 17) * DEG
     arms_open = rng.uniform(42, 52) * DEG  # arms from vertical, overhead in a Y
-    t0, prep, wheel, close = 0.6, rng.uniform(0.5, 0.7), rng.uniform(1.0, 1.4), rng.uniform(0.6, 0.8)
+    t0, prep, wheel, close = 0.6, rng.uniform(0.5, 0.7), rng.uniform(1.6, 2.0), rng.uniform(0.6, 0.8)
     t_w0, t_w1 = t0 + prep, t0 + prep + wheel
     t_c1 = t_w1 + close
     total = t_c1 + 0.7
@@ -89,15 +96,17 @@ def cartwheel(sc: Scene) -> ClipBuilder:
     rest_lat = abs(sc.rig.rest[LEG["left"][2], 0] - sc.rig.rest[LEG["left"][0], 0])
     a0 = float(np.arcsin(np.clip((sc.half_width - rest_lat - abs(sc.rig.rest[LEG["left"][0], 0])) / 0.85, -0.2, 0.2)))
     phase_w = smoothstep((t - t_w0) / wheel)
-    lead_ab = keys([0, t0, t_w0, t_w0 + 0.3 * wheel, t_w1 - 0.2 * wheel, t_w1, t_c1, total],
-                   [a0, a0, prep_spread, spread, spread, prep_spread, a0, a0], t)
-    trail_ab = keys([0, t0, t_w0, t_w0 + 0.25 * wheel, t_w1 - 0.3 * wheel, t_w1, t_w1 + 0.3 * close, t_c1, total],
-                    [a0, a0, prep_spread, spread, spread, prep_spread, prep_spread, a0, a0], t)
+    # limbs change shape only while in the air (or while they are the support), never in
+    # the frames a foot lands: rolling rigidly, a landing foot comes straight down
+    lead_ab = keys([0, t0, t_w0, t_w0 + 0.3 * wheel, t_w0 + 0.5 * wheel, t_w0 + 0.75 * wheel, t_w1 + 0.1 * close,
+                    t_c1, total], [a0, a0, prep_spread, spread, spread, prep_spread, prep_spread, a0, a0], t)
+    trail_ab = keys([0, t0, t_w0, t_w0 + 0.25 * wheel, t_w0 + 0.4 * wheel, t_w0 + 0.6 * wheel, t_w1 + 0.3 * close,
+                     t_c1, total], [a0, a0, prep_spread, spread, spread, prep_spread, prep_spread, a0, a0], t)
     lift_lead = np.sin(np.pi * np.clip((t - t0) / prep, 0, 1)) ** 2  # the lead foot steps out
     lift_trail = np.sin(np.pi * np.clip((t - t_w1 - 0.1 * close) / (0.9 * close), 0, 1)) ** 2  # and closes
     # the lead knee gives into a lunge as the hands go down, the trail knee as it lands
     lunge = {lead: 1.2 * window(t, t_w0 - 0.05, t_w0 + 0.15 * wheel, 0.2 * wheel),
-             trail: 1.0 * window(t, t_w1 - 0.15 * wheel, t_w1, 0.2 * wheel)}
+             trail: 0.6 * window(t, t_w0 + 0.85 * wheel, t_w1, 0.1 * wheel)}
     for side, ab, lift in ((lead, lead_ab, lift_lead), (trail, trail_ab, lift_trail)):
         hip, knee, ankle, foot = LEG[side]
         twist = sc.toe_out * (1 - window(t, t_w0, t_w1, 0.3))

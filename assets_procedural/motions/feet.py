@@ -40,8 +40,14 @@ class FootTrack:
     ankle: np.ndarray  # (T,3) world ankle target
     rot: np.ndarray  # (T,3,3) world foot rotation
     flat_rot: np.ndarray  # (T,3,3) the foot's heading only (what the toes lie flat along)
-    contact: np.ndarray  # (T,) bool: on the ground
+    contact: np.ndarray  # (T,) bool: on the ground (stance, heel strike included)
     pitch: np.ndarray  # (T,) rad
+
+    @property
+    def planted(self) -> np.ndarray:
+        """(T,) bool: on the ground with the ball of the foot (the ``*_foot`` joint) fixed —
+        flat, or heel rising. Excludes the heel-strike roll, when the heel is the pivot."""
+        return self.contact & (self.pitch <= 1e-9)
 
 
 def foot_rotation(yaw, pitch) -> np.ndarray:
@@ -129,7 +135,8 @@ def plan_foot(stances: list[Stance], frames: int, geo: FootGeometry,
         w0 = p0[-1] - p0[-2] if len(p0) > 1 else 0.0
         w1 = p1[1] - p1[0] if len(p1) > 1 else 0.0
         u = np.arange(1, span) / span
-        seg = _hermite(a0[-1], v0 * span, a1[0], v1 * span, u)
+        # half-strength tangents: the swing leaves and lands along the roll without bulging
+        seg = _hermite(a0[-1], 0.5 * v0 * span, a1[0], 0.5 * v1 * span, u)
         seg[:, 1] += lifts[min(i, len(lifts) - 1)] * np.sin(np.pi * u) ** 2
         dyaw = (y1[0] - y0[-1] + np.pi) % (2 * np.pi) - np.pi
         frames_idx = np.arange(s0.end + 1, s1.start)
@@ -137,8 +144,8 @@ def plan_foot(stances: list[Stance], frames: int, geo: FootGeometry,
         ankle[frames_idx[keep]] = seg[keep]
         smooth = 3 * u ** 2 - 2 * u ** 3
         yaw[frames_idx[keep]] = (y0[-1] + dyaw * smooth)[keep]
-        pitch[frames_idx[keep]] = _hermite(np.array([p0[-1]]), np.array([w0 * span]),
-                                           np.array([p1[0]]), np.array([w1 * span]), u)[keep, 0]
+        pitch[frames_idx[keep]] = _hermite(np.array([p0[-1]]), np.array([0.5 * w0 * span]),
+                                           np.array([p1[0]]), np.array([0.5 * w1 * span]), u)[keep, 0]
     return FootTrack(ankle=ankle, rot=foot_rotation(yaw, pitch), flat_rot=rot_y(yaw),
                      contact=contact, pitch=pitch)
 

@@ -15,7 +15,7 @@ from motionscope.assets_procedural.motions.kinematics import rot_x, rot_y, rot_z
 from motionscope.assets_procedural.motions.poses import (
     DEG, Scene, apply_foot_plan, foot_spot, keys, pelvis_over, set_arm, set_spine, smooth_noise,
     smoothstep, stand, window)
-from motionscope.assets_procedural.motions.rig import ARM, LEG, SIDES
+from motionscope.assets_procedural.motions.rig import ARM, LEG, SIDES, SPINE
 
 GRAVITY = 9.81
 _OTHER = {"left": "right", "right": "left"}
@@ -71,7 +71,7 @@ def jump(sc: Scene) -> ClipBuilder:
     xz = p0 + (p1 - p0) * prog[:, None]
     b.pelvis_pos[:, 0], b.pelvis_pos[:, 2] = xz[:, 0], xz[:, 1]
     # in the air the feet follow the pelvis, tucked up a little
-    air = (t > t_off) & (t < t_land)
+    air = ~b.feet["left"].contact  # both feet leave and land together
     tuck = rng.uniform(0.05, 0.2) * np.sin(np.pi * np.clip((t - t_off) / flight, 0, 1))
     for s in SIDES:
         tr = b.feet[s]
@@ -180,12 +180,9 @@ def kick(sc: Scene) -> ClipBuilder:
     tr = b.feet[side]
     swing = ~tr.contact
     tr.ankle[swing] = ankle[swing]
-    point = -0.6 * extension  # toes pointed while the leg snaps out
-    from motionscope.assets_procedural.motions.feet import foot_rotation
-    yaw = np.arctan2(fwd[:, 0], fwd[:, 2]) + _sgn(side) * sc.toe_out
-    tr.rot[swing] = foot_rotation(yaw, point)[swing]
-    tr.pitch[swing] = point[swing]
     b.knee_pole[side] = fwd + np.array([0.0, 0.8, 0.0])
+    from scipy.ndimage import distance_transform_edt
+    in_air = smoothstep(distance_transform_edt(~tr.contact) / 6.0)  # 0 on the ground, ramps in the air
     # counterbalance: the torso leans back as the leg extends; guard up
     b.pelvis_rot = rot_y(b.heading) @ rot_x(0.05 - 0.12 * extension)
     set_spine(b, flex=-0.12 * extension + 0.05 * shift, twist=-_sgn(side) * 0.1 * extension)
@@ -195,6 +192,9 @@ def kick(sc: Scene) -> ClipBuilder:
     b.level_head(0.9)
     b.limit_pelvis_height()
     b.solve_legs()
+    # in the air the foot points relative to the shin (plantarflexed), not to the floor
+    ankle = LEG[side][2]
+    b.local[:, ankle] = slerp_rotmats(b.local[:, ankle], rot_x(0.25 + 0.45 * extension), in_air)
     b.words = {"side": side, "count": n, "high": height > 0.9}
     return b
 
@@ -250,7 +250,7 @@ def pick_up(sc: Scene) -> ClipBuilder:
     rng = sc.rng
     hand = str(rng.choice(["right", "left", "both"], p=[0.5, 0.3, 0.2]))
     squat_style = rng.random() < 0.5
-    dist = rng.uniform(0.3, 0.45)  # object ahead of the feet' centre, m
+    dist = rng.uniform(0.25, 0.4)  # object ahead of the feet' centre, m
     t_bend0 = 0.6
     bend = rng.uniform(0.9, 1.3)
     grasp = rng.uniform(0.3, 0.6)
@@ -265,7 +265,7 @@ def pick_up(sc: Scene) -> ClipBuilder:
     y0 = b.pelvis_pos[0, 1]
     low = keys([0, t_bend0, t_low, t_rise0, t_top, total], [0, 0, 1, 1, 0, 0], t)
     if squat_style:
-        drop, hips_back, trunk = rng.uniform(0.42, 0.5), 0.14, 1.15
+        drop, hips_back, trunk = rng.uniform(0.36, 0.42), 0.14, 1.3
     else:
         drop, hips_back, trunk = rng.uniform(0.25, 0.32), 0.2, 1.5
     b.pelvis_pos[:, 1] -= drop * low
@@ -296,8 +296,11 @@ def pick_up(sc: Scene) -> ClipBuilder:
         short = max(float(np.max(joints[at_floor, ARM[s][3], 1] - wrist_height)) for s in hands)
         if short < 0.01:
             break
-        # the arm could not reach: crouch deeper where the hand is at the floor
-        b.pelvis_pos[:, 1] -= (short + 0.01) * low
+        # the arm could not reach: bend the back further and crouch a little deeper
+        extra = np.arctan2(short + 0.01, 0.45)
+        for j, w in zip(SPINE, (0.4, 0.3, 0.3)):
+            arms_before[:, j] = rot_x(extra * w * low) @ arms_before[:, j]
+        b.pelvis_pos[:, 1] -= 0.3 * (short + 0.01) * low
     b.words = {"hand": hand, "squat": squat_style, "wrist_above_floor_m": round(wrist_height + short, 3)}
     b.hold = {"object": (sc.frames(t_low), b.frames - 1)}
     return b

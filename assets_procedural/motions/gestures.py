@@ -146,7 +146,6 @@ def slash(sc: Scene) -> ClipBuilder:
     the torso winding up and unwinding, stepping forward into some of the cuts."""
     rng = sc.rng
     hand = str(rng.choice(["right", "left"], p=[0.8, 0.2]))
-    two_handed = rng.random() < 0.4
     n = int(rng.integers(3, 8))
     cut_time = rng.uniform(0.55, 0.85)
     t_ready = 0.6 + 0.5
@@ -210,10 +209,12 @@ def slash(sc: Scene) -> ClipBuilder:
     up = np.array([0.0, 1.0, 0.0])
     out_side = left * _sgn(hand)
     # unit directions from the sword shoulder, in the body's frame (fwd, side, up)
-    poses = {"down_diagonal": ((0.35, 0.55, 0.75), (0.75, -0.45, -0.45)),
-             "up_diagonal": ((0.55, -0.55, -0.45), (0.45, 0.55, 0.65)),
-             "horizontal": ((0.4, 0.85, 0.25), (0.55, -0.8, 0.1)),
-             "overhead": ((0.15, 0.1, 1.0), (0.9, -0.1, -0.4))}
+    # (cuts stay within ~45 deg across the body's midline: further needs the shoulder girdle,
+    # and the arm's rotation from the T-pose would near 180 deg, where axis-angle flips)
+    poses = {"down_diagonal": ((0.35, 0.55, 0.75), (0.8, -0.3, -0.5)),
+             "up_diagonal": ((0.7, -0.3, -0.45), (0.45, 0.55, 0.65)),
+             "horizontal": ((0.4, 0.85, 0.25), (0.85, -0.35, 0.1)),
+             "overhead": ((0.2, 0.15, 1.0), (0.9, 0.0, -0.4))}
     direction = np.tile(np.array([0.6, 0.1, -0.6]), (b.frames, 1))  # ready: blade held in front
     weight = ready.copy()
     for t0, kind, d in cuts:
@@ -230,17 +231,11 @@ def slash(sc: Scene) -> ClipBuilder:
     target = joints[:, sh] + dirs * reach * 0.88
     pole = -fwd * 0.3 + out_side - up * 0.5
     b.solve_arm(hand, target, pole, weight)
-    other = _OTHER[hand]
-    if two_handed:  # the off hand holds the hilt below the sword hand
-        joints, _ = b.fk()
-        target_o = joints[:, ARM[hand][3]] - dirs * 0.1 - out_side * 0.04
-        b.solve_arm(other, target_o, -fwd * 0.3 - out_side - up * 0.5, weight)
-    else:  # the off arm opens for balance
-        base_sh = b.local[:, ARM[other][1]].copy()
-        set_arm(b, other, flex=0.4 * ready, abduct=0.12 + 0.7 * ready, twist=0.3, elbow=0.2 + 0.5 * ready)
+    other = _OTHER[hand]  # the off arm opens for balance
+    set_arm(b, other, flex=0.4 * ready, abduct=0.12 + 0.7 * ready, twist=0.3, elbow=0.2 + 0.5 * ready)
     b.level_head(0.9, look_yaw=-twist * 0.3)
     b.limit_pelvis_height()
     b.solve_legs()
     b.end_center, b.end_heading = (float(end_center[0]), float(end_center[1])), sc.heading
-    b.words = {"count": n, "hand": hand, "two_handed": two_handed}
+    b.words = {"count": n, "hand": hand}
     return b

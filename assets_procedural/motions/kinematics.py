@@ -79,7 +79,8 @@ def _frame(primary: np.ndarray, secondary: np.ndarray) -> np.ndarray:
 
 def two_bone_ik(root_pos: np.ndarray, parent_rot: np.ndarray, offset_mid: np.ndarray,
                 offset_end: np.ndarray, hinge_axis: np.ndarray, target: np.ndarray,
-                pole: np.ndarray, max_reach: float = 0.999) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                pole: np.ndarray, max_reach: float = 0.999,
+                max_flex: float = 2.4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Analytic IK for a hip-knee-ankle or shoulder-elbow-wrist chain.
 
     Args:
@@ -90,6 +91,7 @@ def two_bone_ik(root_pos: np.ndarray, parent_rot: np.ndarray, offset_mid: np.nda
         target: (T,3) world position the end joint should reach.
         pole: (T,3) world direction the mid joint (knee / elbow) should point to.
         max_reach: fraction of the straight-chain length a target is clipped to.
+        max_flex: most the mid joint bends (rad, from straight; 2.4 = 137 deg), a human limit.
     Returns:
         upper local rotation (T,3,3), mid local rotation (T,3,3) and the distance (T,) by which
         the end joint misses the target (0 when reachable).
@@ -109,7 +111,7 @@ def two_bone_ik(root_pos: np.ndarray, parent_rot: np.ndarray, offset_mid: np.nda
     d_min = np.sqrt(max(o1 @ o1 + o2 @ o2 + 2 * (c0 - amp), 0.0))
     d = np.clip(dist, d_min * 1.05 + 1e-6, d_max * max_reach)
     rhs = (d * d - o1 @ o1 - o2 @ o2) / 2 - c0
-    k = phi + np.arccos(np.clip(rhs / amp, -1.0, 1.0))
+    k = phi + np.minimum(np.arccos(np.clip(rhs / amp, -1.0, 1.0)), max_flex)
     r_mid = rot_axis(a, k)
     v = o1 + np.einsum("tij,j->ti", r_mid, o2)  # upper -> end in the upper joint's frame
     t_local = np.einsum("tji,tj->ti", parent_rot, to_target)
@@ -120,7 +122,7 @@ def two_bone_ik(root_pos: np.ndarray, parent_rot: np.ndarray, offset_mid: np.nda
     rest_frame = _frame(v, np.broadcast_to(a, v.shape))
     target_frame = _frame(t_local, n_local)
     r_upper = target_frame @ np.swapaxes(rest_frame, -1, -2)
-    miss = np.maximum(dist - d, 0.0) + np.maximum(d - dist, 0.0)
+    miss = np.abs(dist - np.linalg.norm(v, axis=-1))
     return r_upper, r_mid, miss
 
 

@@ -57,15 +57,15 @@ def walk_style(rng: np.random.Generator, rig: Rig, speed: float | None = None) -
 
 
 def run_style(rng: np.random.Generator, rig: Rig, speed: float | None = None) -> GaitStyle:
-    v = float(speed if speed is not None else rng.uniform(2.4, 4.2))
+    v = float(speed if speed is not None else rng.uniform(2.4, 3.9))
     scale = rig.leg_length / 0.92
     step = (0.55 + 0.17 * v) * scale * rng.uniform(0.93, 1.07)
-    return GaitStyle(speed=v, step_length=step, duty=0.40 - 0.02 * (v - 3.0), half_width=rng.uniform(0.03, 0.07),
+    return GaitStyle(speed=v, step_length=step, duty=0.34 - 0.03 * (v - 3.0), half_width=rng.uniform(0.03, 0.07),
                      toe_out=rng.uniform(2, 8) * DEG, bob=0.03 + 0.006 * v, sway=rng.uniform(0.01, 0.02),
                      pelvis_yaw=(6 + 2 * v) * DEG, pelvis_roll=rng.uniform(2, 5) * DEG,
                      lean=(6 + 2 * v) * DEG, arm_swing=(30 + 8 * v) * DEG * rng.uniform(0.8, 1.15),
-                     elbow=rng.uniform(75, 100) * DEG, lift=0.12 + 0.04 * v, heel_strike=rng.uniform(0, 8) * DEG,
-                     toe_off=-rng.uniform(35, 50) * DEG, running=True)
+                     elbow=rng.uniform(75, 100) * DEG, lift=0.07 + 0.025 * v, heel_strike=rng.uniform(0, 8) * DEG,
+                     toe_off=-rng.uniform(20, 30) * DEG, running=True)
 
 
 class Path:
@@ -98,11 +98,13 @@ def gait(b: ClipBuilder, sc: Scene, style: GaitStyle, n_steps: int, curvature: f
     swing = (1 - style.duty) * 2 * period
     # step lengths and durations ramp up over the first steps and down over the last
     ramp_n = 2 if style.running else 1
-    lengths, durations = [], []
+    lengths, durations, ramps = [], [], []
     for k in range(1, n_steps + 1):
         r = min(1.0, k / (ramp_n + 1) + 0.35, (n_steps - k + 1) / (ramp_n + 1) + 0.35)
-        lengths.append(style.step_length * (0.55 + 0.45 * r))
+        # a runner shortens the last strides a lot more than a walker to stop
+        lengths.append(style.step_length * ((0.3 + 0.7 * r) if style.running else (0.55 + 0.45 * r)))
         durations.append(period * (1.0 + 0.5 * (1 - r)))
+        ramps.append(r)
     arcs = np.cumsum(lengths)
     t_first = idle_start + swing * 0.9
     touch = t_first + np.concatenate([[0.0], np.cumsum(durations[1:])])
@@ -131,14 +133,19 @@ def gait(b: ClipBuilder, sc: Scene, style: GaitStyle, n_steps: int, curvature: f
     land = max(int(round(0.12 * 2 * period * fps)), 2)
     for i, (t_td, side, arc) in enumerate(events):
         td = int(round(t_td * fps))
-        sw = swing if i < len(events) - 1 else max(swing, 0.5 * (close_time - touch[-1]) + 0.2)
+        if i < len(events) - 1:
+            sw = swing
+        elif style.running:  # the closing foot leaves before the last step lands, as in a stride
+            sw = (close_time - touch[-1]) + 0.5 * durations[-1]
+        else:
+            sw = max(swing, 0.5 * (close_time - touch[-1]) + 0.2)
         lift_off = max(td - int(round(sw * fps)), last_touch[side] + 2)
         stance_len = lift_off - last_touch[side]
         x, z, yaw = last_spot[side]
         stances[side].append(Stance(last_touch[side], lift_off, x, z, yaw,
                                     land_pitch=0.0 if last_touch[side] == 0 else style.heel_strike,
                                     land_frames=land, lift_pitch=style.toe_off if i < len(events) - 1 else style.toe_off * 0.5,
-                                    lift_frames=max(2, int(stance_len * 0.3))))
+                                    lift_frames=max(2, int(stance_len * (0.6 if style.running else 0.3)))))
         last_touch[side] = td
         last_spot[side] = footprint(arc, side)
     for side in SIDES:
@@ -153,8 +160,8 @@ def gait(b: ClipBuilder, sc: Scene, style: GaitStyle, n_steps: int, curvature: f
     # pelvis progress along the path: midway between the feet at every touchdown
     t = b.time
     # (a runner lands closer under the body: the other foot is in the air)
-    behind = 0.3 if style.running else 0.5
-    u_keys = [0.0, 0.0] + [arcs[k] - behind * lengths[k] for k in range(n_steps)] + [arcs[-1], arcs[-1]]
+    behind = [style.duty + 0.2 * (1 - r) if style.running else 0.5 for r in ramps]
+    u_keys = [0.0, 0.0] + [arcs[k] - behind[k] * lengths[k] for k in range(n_steps)] + [arcs[-1], arcs[-1]]
     t_keys = [0.0, idle_start] + list(touch) + [close_time, total]
     u = keys(t_keys, u_keys, t)
     psi = keys([0.0, idle_start] + list(touch) + [close_time, total],
