@@ -27,7 +27,10 @@ def small_spec(name: str = "s", n_items: int = 4, methods=("a", "b", "c"), rater
     items = []
     for i in range(n_items):
         actions = ("walk",) if i % 2 == 0 else ("walk", "wave")
-        motions = {m: Motion(fps=30.0, joints=standing_joints(seed=10 * i + k)) for k, m in enumerate(methods)}
+        # meta as the procedural library writes it: a blind screen must not show any of it
+        motions = {m: Motion(fps=30.0, joints=standing_joints(seed=10 * i + k),
+                             meta={"degradation": m, "segments": [[0, 40, actions[0]]], "labels": list(actions)})
+                   for k, m in enumerate(methods)}
         items.append(StudyItem(key=f"item{i}", prompt=" then ".join(actions), actions=actions, motions=motions,
                                family="locomotion" if i % 2 == 0 else "gesture"))
     return StudySpec(name=name, items=items, raters=list(raters), raters_per_item=raters_per_item, seed=seed)

@@ -61,6 +61,7 @@ def test_sign_in_rate_by_keyboard_and_mouse_then_revise(store):
         names = sorted(it.name for it in app.state.items)
         assert names == ["A", "B"] and app.state.layout == "side-by-side"          # blind: no method names
         assert {it.viewport for it in app.state.items} == {0, 1}
+        assert all(it.motion.meta == {} and it.path is None for it in app.state.items)  # no labels, no source
         assert drive.widget("rating.prompt").text == session.current.prompt
         first = session.current
 

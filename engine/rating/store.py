@@ -267,11 +267,16 @@ class Store:
             raise StoreError(f"{self.path}: no motion {motion_id}")
         return motion_from_blob(row["data"], json.loads(row["meta_json"]))
 
-    def sequence_motion(self, sequence_id: int) -> Motion:
+    def sequence_motion(self, sequence_id: int, blind: bool = False) -> Motion:
+        """The motion of a sequence. ``blind=True`` drops its metadata (segment labels, the
+        degradation applied, its source...): what a rating screen may show a rater."""
         row = self.db.execute("SELECT motion_id FROM sequences WHERE id = ?", (sequence_id,)).fetchone()
         if row is None:
             raise StoreError(f"{self.path}: no sequence {sequence_id}")
-        return self.motion(int(row[0]))
+        motion = self.motion(int(row[0]))
+        if blind:
+            motion.meta = {}
+        return motion
 
     # -------------------------------------------------------------- studies
     def create_study(self, spec: StudySpec) -> StudyInfo:

@@ -9,7 +9,8 @@ which assignment is shown, the form, time spent. ``rating_panel(session)`` is a
     app = App(platform, panels=[rating_panel(session)], layout="side-by-side")
 
 Blind by construction: the scene items are named "A" and "B", never the method; the store's
-method names are never read by this module. Motions play in sync (the app's one clock),
+method names are never read by this module, and the motions are shown without their
+metadata (a timeline would otherwise show segment labels such as the wrong action's name). Motions play in sync (the app's one clock),
 each viewport keeps its own camera. Every submission is committed to the store before the
 screen moves on; a submission of an earlier item is a new revision.
 
@@ -117,9 +118,10 @@ class RatingSession:
         self.focus_side, self.focus_field = "left", 0
 
     def motions(self) -> dict[str, Any]:
-        """side -> Motion of the shown assignment."""
+        """side -> Motion of the shown assignment, without metadata (blind: no segment labels,
+        no degradation name, no source)."""
         a = self.current
-        return {side: self.store.sequence_motion(a.sequence_id(side)) for side in a.sides}
+        return {side: self.store.sequence_motion(a.sequence_id(side), blind=True) for side in a.sides}
 
     # ------------------------------------------------------------------ the form
     def dimensions(self):
