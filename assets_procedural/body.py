@@ -10,8 +10,8 @@ for its extra joints exist; here they are placed on the matching spots: nose tip
 ears, finger tips, big and small toes, heels):
 
 - ``v_template`` (V, 3): a closed-part mesh of lofted tubes and ellipsoids
-  (``body_mesh.py``): trunk, neck, head (its lower front skinned to the jaw), nose and eyeballs, arms, palms, fingers
-  and thumbs, legs, feet. About 1.82 m tall, soles on the floor 1.0 m below the pelvis.
+  (``body_mesh.py``): trunk, neck, head (its lower front skinned to the jaw), nose and
+  eyeballs, arms, palms, fingers and thumbs, legs, feet. About 1.82 m tall, soles on the floor 1.0 m below the pelvis.
 - rest joints (``J_regressor @ v_template``): exactly the DESIGN.md table (the published
   SMPL-X neutral joints) for the joints it lists, and plausible positions for the jaw,
   the other finger joints and the thumbs (``body_rig.py``). The model origin is placed as
@@ -20,27 +20,28 @@ ears, finger tips, big and small toes, heels):
 - ``J_regressor`` (55, V): each joint a convex combination of surface vertices around it,
   so joints follow shape changes (``body_skin.py``).
 - ``weights`` (V, 55): smooth skinning weights, inverse distance to the bone segments to the
-  4th power, at most 4 influences (``body_skin.py``).
+  4th power, diffused over the surface, at most 4 influences (``body_skin.py``).
 - ``shapedirs`` (V, 3, 20): betas 0..9 each mean one thing (``body_shape.py``), one unit
   about one standard deviation:
 
   ====  ==============  ==========================================================
-  beta  name            one unit does
+  beta  name            one unit does (measured on the rest joints / mesh)
   ====  ==============  ==========================================================
-  0     height          uniform scale about the floor under the pelvis, +4% (~7 cm)
-  1     leg_length      hip-to-ankle +4 cm (legs stretched, upper body rises)
-  2     arm_length      shoulder-to-wrist +3 cm
-  3     shoulder_width  shoulders and arms 2 cm further out per side
-  4     girth           trunk and limbs 8% thicker about their bones
-  5     torso_length    pelvis-to-spine3 +3 cm
-  6     head_size       head 6% larger
-  7     hip_width       legs 1.5 cm further out per side (hip joints +2 cm apart)
-  8     hand_size       hands 8% larger about the wrist
+  0     height          uniform scale about the floor under the pelvis: +4%, +7.3 cm
+  1     leg_length      hip-to-ankle +3.9 cm (legs stretched, the body above rises)
+  2     arm_length      shoulder-to-wrist +2.9 cm (hands carried out)
+  3     shoulder_width  shoulder joints +3.7 cm apart (arms carried out)
+  4     girth           trunk and limbs 8% thicker about their bones; joints unchanged
+  5     torso_length    pelvis-to-spine3 +2.8 cm (chest, arms, head rise)
+  6     head_size       head 6% larger about its centre
+  7     hip_width       hip joints +1.9 cm apart (legs 1.5 cm out per side)
+  8     hand_size       hands 8% larger about the wrist (wrist-to-middle3 +1.4 cm)
   9     foot_length     feet 6% longer about the ankle
   ====  ==============  ==========================================================
 
-  They are linear by construction and nearly independent, so a fit can match another
-  skeleton's bone lengths. Columns 10..19 (SMPL-X's expression slots) are zero.
+  Every direction keeps the soles on the floor. They are linear by construction and nearly
+  independent, so a fit can match another skeleton's bone lengths. Columns 10..19 (SMPL-X's
+  expression slots) are zero.
 - ``posedirs`` (V, 3, 486): zeros — the procedural body has no pose-corrective shapes.
 - ``hands_meanl/r`` (45,): zeros (the rest hand is the flat hand, so ``flat_hand_mean``
   makes no difference); ``hands_componentsl/r``: the 45x45 identity.

@@ -19,7 +19,7 @@ SHAPE_DIRECTIONS: tuple[tuple[str, str], ...] = (
     ("height", "uniform scale about the floor point under the pelvis, +4% (about +7 cm)"),
     ("leg_length", "legs stretched between ankle and hip, +4 cm hip-to-ankle; the body above rises"),
     ("arm_length", "arms stretched between shoulder and wrist, +3 cm; hands carried out"),
-    ("shoulder_width", "shoulders and arms moved outward, +2 cm per side"),
+    ("shoulder_width", "shoulders and arms moved outward, +2 cm per side at the arm"),
     ("girth", "limbs and trunk thickened about their bones, +8%"),
     ("torso_length", "trunk stretched between pelvis and spine3, +3 cm; chest, arms, head rise"),
     ("head_size", "head scaled about its centre, +6%"),
@@ -76,9 +76,12 @@ def shape_directions(vertices: np.ndarray, joints: np.ndarray, weights: np.ndarr
     dirs[:, 0, 2] = 0.03 * side * _ramp(np.abs(x), shoulder_x, wrist_x) * arm_level
 
     # 3 shoulder width: outward shift ramping in from the sternum to the shoulder joint.
-    dirs[:, 0, 3] = 0.02 * side * _ramp(np.abs(x), 0.03, shoulder_x) * _smoothstep(y, 0.18, 0.30)
+    # Shoulder level only: up from the chest, and not the neck and head above the shoulders.
+    shoulder_level = _smoothstep(y, 0.18, 0.30) * (1.0 - _smoothstep(y, jy("neck") + 0.01, jy("neck") + 0.07))
+    dirs[:, 0, 3] = 0.02 * side * _ramp(np.abs(x), 0.03, shoulder_x) * shoulder_level
 
-    # 4 girth: push each vertex away from its bones (blended by the skin weights).
+    # 4 girth: push each vertex away from its bones (blended by the skin weights); head,
+    # hands and feet (from the ankles down, so the soles stay on the floor) keep their size.
     # The trunk grows horizontally about the spine line (so it gets no taller); limbs about
     # their bone segments.
     trunk = [JOINT_ID[n] for n in ("pelvis", "spine1", "spine2", "spine3", "neck")]
@@ -93,9 +96,11 @@ def shape_directions(vertices: np.ndarray, joints: np.ndarray, weights: np.ndarr
             a, b = segs[0]
             radial += weights[:, j: j + 1] * (v - _bone_projection(v, a, b))
     rigid = _weight_sum(weights, ["head", "jaw", "left_eye_smplhf", "right_eye_smplhf",
-                                  "left_foot", "right_foot", "left_wrist", "right_wrist"]
+                                  "left_foot", "right_foot", "left_ankle", "right_ankle",
+                                  "left_wrist", "right_wrist"]
                         + [n for n in JOINT_ID if n.endswith(("1", "2", "3")) and "spine" not in n])
-    dirs[:, :, 4] = 0.08 * radial * (1.0 - rigid)[:, None]
+    above_ankles = _smoothstep(y, ankle_y - 0.01, ankle_y + 0.05)
+    dirs[:, :, 4] = 0.08 * radial * ((1.0 - rigid) * above_ankles)[:, None]
 
     # 5 torso length: vertical ramp from the pelvis to spine3, rigid above (below the arms).
     dirs[:, 1, 5] = 0.03 * _ramp(y, 0.0, jy("spine3"))

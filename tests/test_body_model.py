@@ -391,6 +391,16 @@ def test_girth_head_and_foot_directions(default_body, beta):
         assert abs(up[other] - base[other]) < 0.006, (other, up[other] - base[other])
 
 
+def test_every_shape_keeps_the_soles_on_the_floor(default_body):
+    floor = float(default_body.v_template[:, 1].min())
+    for beta in range(10):
+        for value in (-2.0, 2.0):
+            betas = torch.zeros(1, 10)
+            betas[0, beta] = value
+            lowest = float(default_body.shaped_vertices(betas)[0, :, 1].min())
+            assert abs(lowest - floor) < 1e-3, (beta, value, lowest - floor)
+
+
 def test_expression_columns_and_posedirs_are_zero(default_arrays):
     assert not np.any(default_arrays["shapedirs"][:, :, 10:])
     assert not np.any(default_arrays["posedirs"])
