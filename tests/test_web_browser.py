@@ -156,6 +156,8 @@ def test_rate_by_keyboard_and_mouse_reload_resume_offline(browser_page, tmp_path
     wait_for_item(page, 2)
 
     print(f"item 2 done at {time.perf_counter() - t_start:.1f} s")
+    loads = page.evaluate("window.motionscope.metrics.trialLoad")
+    print("item loads (ms): " + "; ".join(", ".join(f"{k} {v:.0f}" for k, v in d.items()) for d in loads))
     # reload: signed in from this browser's storage, resumed at the first unrated item
     page.reload()
     wait_for_item(page, 2)

@@ -13,7 +13,7 @@ from motionscope.viewer.programs import ShaderError, expand
 from motionscope.viewer.web import glsl_es
 
 GLSLANG = shutil.which("glslangValidator")
-PAGE_STAGES = sorted({s for pair in glsl_es.PAGE_PROGRAMS.values() for s in pair})
+PAGE_STAGES = sorted({s for pair in glsl_es.page_programs().values() for s in pair})
 
 
 def validate_es(source: str, stage: str, tmp_path) -> subprocess.CompletedProcess:
@@ -70,6 +70,6 @@ def test_the_page_receives_exactly_the_translations(tmp_path):
     path, tokens = make_store(tmp_path / "s.db", n_items=1, frames=5)
     with TestClient(create_app(path)) as client:
         got = client.get("/api/shaders", headers={"Authorization": f"Bearer {tokens['ann']}"}).json()
-    assert got["programs"] == {k: list(v) for k, v in glsl_es.PAGE_PROGRAMS.items()}
+    assert got["programs"] == {k: list(v) for k, v in glsl_es.page_programs().items()}
     assert got["sources"] == {name: glsl_es.translate(name) for name in PAGE_STAGES}
-    assert set(got["sources"]) == {"ground.frag", "ground.vert", "lit.frag", "segments.vert", "shadow.frag", "spheres.vert"}
+    assert {"ground.frag", "ground.vert", "lit.frag", "segments.vert", "shadow.frag", "spheres.vert"} <= set(got["sources"])

@@ -75,7 +75,20 @@ def translate(name: str) -> str:
     return translate_source(text, line_map, name)
 
 
+#: The ground's wide contact-shadow penumbra, when the ground shader samples a blurred copy
+#: (``u_shadow_soft``): the desktop renderer's separable blur of the shadow texture.
+BLUR_PROGRAM = ("fullscreen.vert", "blur.frag")
+
+
+def page_programs() -> dict[str, tuple[str, str]]:
+    """The programs the page links: ``PAGE_PROGRAMS``, plus ``blur`` when the ground uses it."""
+    programs = dict(PAGE_PROGRAMS)
+    if "u_shadow_soft" in expand("ground.frag")[0]:
+        programs["blur"] = BLUR_PROGRAM
+    return programs
+
+
 def page_shaders() -> dict[str, str]:
     """Every stage the page uses: file name -> GLSL ES 3.00 source."""
-    stages = sorted({stage for pair in PAGE_PROGRAMS.values() for stage in pair})
+    stages = sorted({stage for pair in page_programs().values() for stage in pair})
     return {stage: translate(stage) for stage in stages}

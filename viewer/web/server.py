@@ -285,7 +285,7 @@ def create_app(store_path: str | Path, body_model=None, body_model_loader: Calla
 
     async def shaders(request: Request) -> Response:
         await signed_in(request)
-        return _json({"programs": glsl_es.PAGE_PROGRAMS, "sources": glsl_es.page_shaders()})
+        return _json({"programs": glsl_es.page_programs(), "sources": glsl_es.page_shaders()})
 
     async def primitives(request: Request) -> Response:
         await signed_in(request)

@@ -17,7 +17,7 @@ const S = {
   form: {}, preference: null, focusSide: "left", focusField: 0, activeView: "left", linked: true,
   viewpoint: { left: "three_quarter", right: "three_quarter" }, shownAt: 0, startedAt: null,
   retryDelay: 2000, retryTimer: null, online: true, shaders: null, primitives: null,
-  motionCache: new Map(), metrics: { trialLoadMs: [] },
+  motionCache: new Map(), metrics: { trialLoadMs: [], trialLoad: [] },
 };
 window.motionscope = S;  // for the browser test and the curious
 
@@ -179,9 +179,11 @@ async function showTrial(index) {
     return;
   }
   if (S.index !== index) return;  // the rater moved on while this loaded
+  const tFetched = performance.now();
   S.trial = trial;
   S.motions = {};
   entry.sides.forEach((side, i) => { S.motions[side] = decodeMotion(buffers[i]); });
+  const tDecoded = performance.now();
   for (const side of ["left", "right"]) {
     const view = S.views[side];
     if (S.motions[side]) view.setMotion(S.motions[side]); else view.release();
@@ -210,7 +212,10 @@ async function showTrial(index) {
   $("form-status").textContent = prev ? `You rated this item before (revision ${prev.revision}); submitting again saves a new revision.` : "";
   renderForm();
   drawAll();
-  S.metrics.trialLoadMs.push(performance.now() - t0);
+  S.views.left.gl.finish();  // the figures are on screen, not just queued
+  const tDrawn = performance.now();
+  S.metrics.trialLoadMs.push(tDrawn - t0);
+  S.metrics.trialLoad.push({ fetch: tFetched - t0, decode: tDecoded - tFetched, uploadDraw: tDrawn - tDecoded });
   prefetch(index + 1);
 }
 

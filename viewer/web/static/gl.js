@@ -3,13 +3,18 @@
 // translates to GLSL ES 3.00 (viewer/web/glsl_es.py) and sends as /api/shaders.
 //
 // A motion arrives in motion_codec's binary form and is uploaded once: its joints of every
-// frame go to an RGBA32F data texture (xyz, w = 1 present / 0 missing), exactly the layout
-// shaders/frame_data.glsl reads; changing frame is one uniform.
+// frame go to an RGBA32F data texture (xyz, w = 1 present / 0 missing), laid out as
+// viewer/gpu_data.py DataTexture lays it out for shaders/frame_data.glsl; changing frame is
+// one uniform. The layout follows what the shaders ask for: whole frames packed into rows
+// and a `u_origin` texel per frame, or (older shaders) one flat run of texels with
+// `u_frame` / `u_points_per_frame`.
 
 const DATA_TEXTURE_WIDTH = 4096;  // viewer/gpu_data.py
-const SHADOW_SIZE = 256;          // viewer/renderer.py
+const SHADOW_SIZE = 128;          // viewer/renderer.py
 const DATA_UNIT = 0;
 const SHADOW_UNIT = 1;
+const SHADOW_SOFT_UNIT = 3;
+const KEY_LIGHT_VIEW = [-0.45, 0.65, 0.6];  // viewer/renderer.py: up-left behind the camera
 export const BACKGROUND = [0.925, 0.93, 0.945];  // viewer/scene.py Scene.background
 
 // ------------------------------------------------------------------ binary motion
@@ -151,6 +156,7 @@ function setUniform(gl, prog, name, value) {
   switch (u.type) {
     case gl.FLOAT: gl.uniform1f(u.loc, value); break;
     case gl.INT: case gl.SAMPLER_2D: gl.uniform1i(u.loc, value); break;
+    case gl.INT_VEC2: gl.uniform2iv(u.loc, value); break;
     case gl.FLOAT_VEC2: gl.uniform2fv(u.loc, value); break;
     case gl.FLOAT_VEC3: gl.uniform3fv(u.loc, value); break;
     case gl.FLOAT_VEC4: gl.uniform4fv(u.loc, value); break;
@@ -160,17 +166,49 @@ function setUniform(gl, prog, name, value) {
   }
 }
 
-function dataTexture(gl, texels) {
-  const count = Math.max(texels.length / 4, 1);
-  const width = Math.min(DATA_TEXTURE_WIDTH, count), rows = Math.ceil(count / width);
-  const padded = new Float32Array(width * rows * 4);
-  padded.set(texels);
+/** An RGBA32F texture of ``frames`` x ``perFrame`` texels (``texels``: Float32Array, 4 a texel).
+ * ``packed``: whole frames side by side in rows (origin(f) = texel of frame f's first item);
+ * else one flat run of texels, ``DATA_TEXTURE_WIDTH`` wide. */
+function dataTexture(gl, texels, frames, perFrame, packed) {
+  let width, rows, padded, origin;
+  if (packed) {
+    const limit = gl.getParameter(gl.MAX_TEXTURE_SIZE);
+    const perRow = Math.max(1, Math.floor(Math.min(DATA_TEXTURE_WIDTH, limit) / perFrame));
+    rows = Math.ceil(frames / perRow);
+    width = perFrame * Math.min(perRow, frames);
+    padded = new Float32Array(width * rows * 4);
+    for (let f = 0; f < frames; f++) {
+      const at = ((f / perRow | 0) * width + (f % perRow) * perFrame) * 4;
+      padded.set(texels.subarray(f * perFrame * 4, (f + 1) * perFrame * 4), at);
+    }
+    origin = (f) => { const c = Math.min(Math.max(f, 0), frames - 1); return [(c % perRow) * perFrame, c / perRow | 0]; };
+  } else {
+    const count = Math.max(texels.length / 4, 1);
+    width = Math.min(DATA_TEXTURE_WIDTH, count);
+    rows = Math.ceil(count / width);
+    padded = new Float32Array(width * rows * 4);
+    padded.set(texels);
+    origin = () => [0, 0];
+  }
   const tex = gl.createTexture();
   gl.bindTexture(gl.TEXTURE_2D, tex);
   gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGBA32F, width, rows, 0, gl.RGBA, gl.FLOAT, padded);
   for (const p of [gl.TEXTURE_MIN_FILTER, gl.TEXTURE_MAG_FILTER]) gl.texParameteri(gl.TEXTURE_2D, p, gl.NEAREST);
   for (const p of [gl.TEXTURE_WRAP_S, gl.TEXTURE_WRAP_T]) gl.texParameteri(gl.TEXTURE_2D, p, gl.CLAMP_TO_EDGE);
-  return tex;
+  return { tex, origin };
+}
+
+function shadowTarget(gl) {
+  const tex = gl.createTexture();
+  gl.bindTexture(gl.TEXTURE_2D, tex);
+  gl.texImage2D(gl.TEXTURE_2D, 0, gl.R8, SHADOW_SIZE, SHADOW_SIZE, 0, gl.RED, gl.UNSIGNED_BYTE, null);
+  for (const p of [gl.TEXTURE_MIN_FILTER, gl.TEXTURE_MAG_FILTER]) gl.texParameteri(gl.TEXTURE_2D, p, gl.LINEAR);
+  for (const p of [gl.TEXTURE_WRAP_S, gl.TEXTURE_WRAP_T]) gl.texParameteri(gl.TEXTURE_2D, p, gl.CLAMP_TO_EDGE);
+  const fbo = gl.createFramebuffer();
+  gl.bindFramebuffer(gl.FRAMEBUFFER, fbo);
+  gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0, gl.TEXTURE_2D, tex, 0);
+  gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+  return { tex, fbo };
 }
 
 function buffer(gl, target, data) {
@@ -212,15 +250,14 @@ export class View {
     gl.enableVertexAttribArray(0);
     gl.vertexAttribPointer(0, 2, gl.FLOAT, false, 0, 0);
     gl.bindVertexArray(null);
-    this.shadowTex = gl.createTexture();
-    gl.bindTexture(gl.TEXTURE_2D, this.shadowTex);
-    gl.texImage2D(gl.TEXTURE_2D, 0, gl.R8, SHADOW_SIZE, SHADOW_SIZE, 0, gl.RED, gl.UNSIGNED_BYTE, null);
-    for (const p of [gl.TEXTURE_MIN_FILTER, gl.TEXTURE_MAG_FILTER]) gl.texParameteri(gl.TEXTURE_2D, p, gl.LINEAR);
-    for (const p of [gl.TEXTURE_WRAP_S, gl.TEXTURE_WRAP_T]) gl.texParameteri(gl.TEXTURE_2D, p, gl.CLAMP_TO_EDGE);
-    this.shadowFbo = gl.createFramebuffer();
-    gl.bindFramebuffer(gl.FRAMEBUFFER, this.shadowFbo);
-    gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0, gl.TEXTURE_2D, this.shadowTex, 0);
-    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    // contact shadow: sharp coverage, and (when the ground samples one) its separable blur
+    this.shadow = { sharp: shadowTarget(gl) };
+    if (this.programs.blur) {
+      this.shadow.temp = shadowTarget(gl);
+      this.shadow.soft = shadowTarget(gl);
+      this.emptyVao = gl.createVertexArray();
+    }
+    this.packed = "u_origin" in this.programs.spheres.uniforms;
     this.motion = null;
   }
 
@@ -263,7 +300,8 @@ export class View {
     gl.enableVertexAttribArray(4); gl.vertexAttribPointer(4, 1, gl.FLOAT, false, 28, 24); gl.vertexAttribDivisor(4, 1);
     gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, this.capsule.ibo);
     gl.bindVertexArray(null);
-    this.motion = { m, tex: dataTexture(gl, m.texels), jointBuf, boneBuf, vaoSpheres, vaoSegments };
+    const data = dataTexture(gl, m.texels, m.frames, m.joints, this.packed);
+    this.motion = { m, tex: data.tex, origin: data.origin, jointBuf, boneBuf, vaoSpheres, vaoSegments };
   }
 
   release() {
@@ -294,6 +332,7 @@ export class View {
       gl.activeTexture(gl.TEXTURE0 + DATA_UNIT);
       gl.bindTexture(gl.TEXTURE_2D, o.tex);
       setUniform(gl, prog, "u_points", DATA_UNIT);
+      setUniform(gl, prog, "u_origin", o.origin(f));
       setUniform(gl, prog, "u_frame", f);
       setUniform(gl, prog, "u_points_per_frame", m.joints);
       setUniform(gl, prog, "u_radius_scale", 1.0);
@@ -309,6 +348,7 @@ export class View {
     setUniform(gl, prog, "u_view_proj", state.viewProj);
     setUniform(gl, prog, "u_eye", state.eye);
     setUniform(gl, prog, "u_view_rot", state.viewRot);
+    setUniform(gl, prog, "u_key_dir", state.keyDir);
     setUniform(gl, prog, "u_ground_height", this.motion ? this.motion.m.ground : 0);
     setUniform(gl, prog, "u_falloff", 0.45);
   }
@@ -320,7 +360,9 @@ export class View {
     const cam = this.camera;
     const view = cam.viewMatrix();
     const viewRot = new Float32Array([view[0], view[1], view[2], view[4], view[5], view[6], view[8], view[9], view[10]]);
-    const state = { viewProj: mul(cam.projectionMatrix(w / h), view), eye: cam.eye, viewRot };
+    const [r, u, b] = cam.axes(), kv = KEY_LIGHT_VIEW;  // view -> world: R^T v
+    const keyDir = norm([0, 1, 2].map((i) => kv[0] * r[i] + kv[1] * u[i] + kv[2] * b[i]));
+    const state = { viewProj: mul(cam.projectionMatrix(w / h), view), eye: cam.eye, viewRot, keyDir };
     const m = this.motion && this.motion.m;
     let shadowProj = null;
     if (m) {  // viewer/renderer.py _shadow_pass: casters from straight above, MAX blending
@@ -336,7 +378,7 @@ export class View {
         const half = Math.max(1.6, 0.5 * Math.max(hi[0] - lo[0], hi[2] - lo[2]) + 0.6);
         // rows (x -> clip x, z -> clip y, clip z = 0, w = 1), column-major
         shadowProj = new Float32Array([1 / half, 0, 0, 0, 0, 0, 0, 0, 0, 1 / half, 0, 0, -cx / half, -cz / half, 0, 1]);
-        gl.bindFramebuffer(gl.FRAMEBUFFER, this.shadowFbo);
+        gl.bindFramebuffer(gl.FRAMEBUFFER, this.shadow.sharp.fbo);
         gl.viewport(0, 0, SHADOW_SIZE, SHADOW_SIZE);
         gl.clearColor(0, 0, 0, 0);
         gl.clear(gl.COLOR_BUFFER_BIT);
@@ -344,9 +386,23 @@ export class View {
         gl.enable(gl.BLEND);
         gl.blendFunc(gl.ONE, gl.ONE);
         gl.blendEquation(gl.MAX);
-        this._drawSkeleton(true, { viewProj: shadowProj, eye: state.eye, viewRot }, frame);
+        this._drawSkeleton(true, { viewProj: shadowProj, eye: state.eye, viewRot, keyDir }, frame);
         gl.blendEquation(gl.FUNC_ADD);
         gl.disable(gl.BLEND);
+        if (this.programs.blur) {  // sharp -> temp -> soft, as viewer/renderer.py
+          const blur = this.programs.blur, step = 2.5 / SHADOW_SIZE;
+          gl.useProgram(blur.program);
+          gl.bindVertexArray(this.emptyVao);
+          for (const [src, dst, dir] of [["sharp", "temp", [step, 0]], ["temp", "soft", [0, step]]]) {
+            gl.bindFramebuffer(gl.FRAMEBUFFER, this.shadow[dst].fbo);
+            gl.activeTexture(gl.TEXTURE0 + SHADOW_UNIT);
+            gl.bindTexture(gl.TEXTURE_2D, this.shadow[src].tex);
+            setUniform(gl, blur, "u_source", SHADOW_UNIT);
+            setUniform(gl, blur, "u_step", dir);
+            gl.drawArrays(gl.TRIANGLES, 0, 3);
+          }
+          gl.bindVertexArray(null);
+        }
         gl.bindFramebuffer(gl.FRAMEBUFFER, null);
       }
     }
@@ -359,17 +415,21 @@ export class View {
     gl.useProgram(g.program);
     this._setView(g, state);
     setUniform(gl, g, "u_center", [cam.target[0], cam.target[2]]);
-    setUniform(gl, g, "u_extent", Math.max(12, 6 * cam.distance));
+    const fadeRadius = Math.max(6, 2.5 * cam.distance);
+    setUniform(gl, g, "u_extent", this.programs.blur ? fadeRadius : Math.max(12, 6 * cam.distance));
     setUniform(gl, g, "u_height", m ? m.ground : 0);
     setUniform(gl, g, "u_base", [0.86, 0.865, 0.875]);
     setUniform(gl, g, "u_line", [0.60, 0.62, 0.66]);
     setUniform(gl, g, "u_background", BACKGROUND);
     setUniform(gl, g, "u_cell", 0.25);
     setUniform(gl, g, "u_fade_center", [cam.target[0], cam.target[2]]);
-    setUniform(gl, g, "u_fade_radius", Math.max(6, 2.5 * cam.distance));
+    setUniform(gl, g, "u_fade_radius", fadeRadius);
     gl.activeTexture(gl.TEXTURE0 + SHADOW_UNIT);
-    gl.bindTexture(gl.TEXTURE_2D, this.shadowTex);
+    gl.bindTexture(gl.TEXTURE_2D, this.shadow.sharp.tex);
     setUniform(gl, g, "u_shadow", SHADOW_UNIT);
+    gl.activeTexture(gl.TEXTURE0 + SHADOW_SOFT_UNIT);
+    gl.bindTexture(gl.TEXTURE_2D, (this.shadow.soft || this.shadow.sharp).tex);
+    setUniform(gl, g, "u_shadow_soft", SHADOW_SOFT_UNIT);
     if (shadowProj) {
       setUniform(gl, g, "u_shadow_proj", shadowProj);
       setUniform(gl, g, "u_shadow_strength", 0.6);
