@@ -76,7 +76,7 @@ def test_sign_in_rate_by_keyboard_and_mouse_then_revise(store):
         drive.press(K.enter)
         sub = store.submission(first.id)
         assert sub is not None and sub["revision"] == 1 and sub["preference"] == "left"
-        assert sub["comment"] == "B slides"
+        assert sub["comment"] == "B slides" and sub["started_at"] < sub["submitted_at"]
         assert {side: r["score"] for side, r in sub["ratings"].items()} == {"left": 7, "right": 7}
         assert sub["time_spent_s"] > 0.3 and sub["app_version"] and sub["client"] == "desktop"
         drive.frames(2)

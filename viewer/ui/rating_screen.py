@@ -29,6 +29,7 @@ from typing import Any
 from imgui_bundle import imgui
 
 from motionscope import __version__
+from motionscope.engine.rating.store import utc_now
 from motionscope.viewer.ui import actions as A
 from motionscope.viewer.ui.panel import Panel
 from motionscope.viewer.ui.probe import mark
@@ -115,6 +116,7 @@ class RatingSession:
             self.preference = previous["preference"]
             self.comment = previous["comment"]
         self.time_spent = 0.0
+        self.started_at = utc_now()
         self.focus_side, self.focus_field = "left", 0
 
     def motions(self) -> dict[str, Any]:
@@ -177,7 +179,7 @@ class RatingSession:
         try:
             revision = self.store.submit(a.id, ratings, preference=self.preference, time_spent_s=self.time_spent,
                                          app_version=self.app_version, client="desktop", rater=self.rater,
-                                         comment=self.comment)
+                                         comment=self.comment, started_at=self.started_at)
         except RatingError as err:
             self.message = f"not submitted: {err}"
             return None

@@ -86,7 +86,8 @@ class GeminiJudge(Judge):
         lines = [
             "You are an expert evaluator of 3D human motion. The video shows a motion generated for this text prompt:",
             f'"{prompt}"',
-            f"The prompt asks for {len(actions)} action(s), in this order: " + ", then ".join(actions) + ".",
+            f"The prompt asks for {len(actions)} action(s), in this order: "
+            + ", then ".join(a.replace("_", " ") for a in actions) + ".",
             "",
             "Assess the motion on each dimension of the rubric below and answer with one JSON object whose keys "
             "are the dimension keys and whose values are label keys, plus a short \"rationale\" string.",
