@@ -460,3 +460,19 @@ def test_bone_lengths_of_another_skeleton_can_be_matched_with_betas(default_body
             betas = betas + step.T
         residual = (_bone_lengths(default_body, betas) - target).abs().max()
         assert residual < 1e-3, residual
+
+
+def test_cli_body_model_argument(tmp_path):
+    """``--body-model``: absent means the default body; a bad path is a one-line UserError."""
+    import argparse
+
+    from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args
+
+    parser = argparse.ArgumentParser()
+    add_body_model_argument(parser)
+    assert "default: the generated procedural body" in " ".join(parser.format_help().split())
+    assert parser.parse_args([]).body_model is None
+    assert body_model_from_args(parser.parse_args([])).num_vertices == NUM_VERTICES
+    missing = tmp_path / "SMPLX_NEUTRAL.npz"
+    with pytest.raises(UserError, match=f"{missing}: body model file not found"):
+        body_model_from_args(parser.parse_args(["--body-model", str(missing)]))
