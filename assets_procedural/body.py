@@ -64,6 +64,7 @@ from motionscope.assets_procedural.body_mesh import build_parts
 from motionscope.assets_procedural.body_rig import rest_joints, skin_segments
 from motionscope.assets_procedural.body_shape import shape_directions
 from motionscope.assets_procedural.body_skin import joint_regressor, skinning_weights
+from motionscope.engine import skeleton
 from motionscope.engine.skeleton import NUM_JOINTS, SMPLX_NEUTRAL_PELVIS_SHIFT, SMPLX_PARENTS
 
 #: Bump when the generated file changes; the cache file name carries it.
@@ -74,12 +75,14 @@ _NUM_POSE_FEATURES = (NUM_JOINTS - 1) * 9
 
 def generator_version() -> str:
     """``v<GENERATOR_VERSION>-<hash>``: the version number plus a hash of the generator's
-    source files, so a cached body is regenerated whenever the code that makes it changes."""
+    source files (and of the skeleton table it reads), so a cached body is regenerated
+    whenever the code that makes it changes."""
     here = Path(__file__).resolve().parent
+    sources = sorted(here.glob("body*.py")) + [Path(skeleton.__file__).resolve()]
     digest = hashlib.sha256()
-    for name in sorted(p.name for p in here.glob("body*.py")):
-        digest.update(name.encode())
-        digest.update((here / name).read_bytes())
+    for path in sources:
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
     return f"v{GENERATOR_VERSION}-{digest.hexdigest()[:10]}"
 
 
