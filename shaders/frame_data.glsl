@@ -1,15 +1,17 @@
-// Per-frame data lives in 2D float textures uploaded once (see viewer/gpu_data.py).
-// Item k of frame f (each item `texels` RGBA32F texels wide) starts at texel
-// (f * items_per_frame + k) * texels, laid out row by row in a texture of any width.
-// texelFetch on a 2D texture is GLSL 3.30 and GLSL ES 3.00 alike (no samplerBuffer).
-vec4 fetch_texel(sampler2D data, int index) {
-    int width = textureSize(data, 0).x;
-    return texelFetch(data, ivec2(index % width, index / width), 0);
+// Per-frame data lives in 2D float textures uploaded once (see viewer/gpu_data.py). Every
+// frame's texels sit side by side in one row (several frames per row), so the CPU passes the
+// current frame's first texel as `u_origin` and a shader reads item i's k-th texel at
+// u_origin + (i * texels_per_item + k, 0): no per-vertex integer division, and texelFetch
+// on a 2D texture is GLSL 3.30 and GLSL ES 3.00 alike (no samplerBuffer).
+uniform ivec2 u_origin;  // texel of the current frame's first item
+
+vec4 fetch_texel(sampler2D data, int offset) {
+    return texelFetch(data, u_origin + ivec2(offset, 0), 0);
 }
 
-// A point of frame `frame`: xyz in metres, w = 1 when present, 0 when missing (NaN in the data).
-vec4 fetch_point(sampler2D data, int frame, int points_per_frame, int point) {
-    return fetch_texel(data, frame * points_per_frame + point);
+// A point of the current frame: xyz in metres, w = 1 when present, 0 when missing.
+vec4 fetch_point(sampler2D data, int point) {
+    return fetch_texel(data, point);
 }
 
 // A position far outside the clip volume: what a vertex of a missing item is sent to.

@@ -8,7 +8,8 @@ uniform vec3 u_background;    // what the ground fades into
 uniform float u_cell;         // minor grid spacing, metres
 uniform vec2 u_fade_center;   // x, z
 uniform float u_fade_radius;  // metres
-uniform sampler2D u_shadow;   // contact-shadow coverage, 1 = body touching the ground
+uniform sampler2D u_shadow;       // contact-shadow coverage, 1 = body touching the ground
+uniform sampler2D u_shadow_soft;  // the same, blurred wide
 uniform mat4 u_shadow_proj;   // world -> shadow texture clip space
 uniform float u_shadow_strength;
 
@@ -26,22 +27,21 @@ float contact_shadow() {
     vec4 c = u_shadow_proj * vec4(v_world, 1.0);
     vec2 uv = c.xy * 0.5 + 0.5;
     if (any(lessThan(uv, vec2(0.0))) || any(greaterThan(uv, vec2(1.0)))) return 0.0;
-    vec2 texel = 1.0 / vec2(textureSize(u_shadow, 0));
-    // Two 12-tap disc blurs (golden-angle spiral): a tight core where the body touches the
-    // ground and a wide, faint penumbra around it; no extra pass needed.
-    float tight = 0.0;
-    float wide = 0.0;
-    for (int i = 0; i < 12; ++i) {
-        float a = float(i) * 2.39996;
-        vec2 dir = vec2(cos(a), sin(a)) * sqrt((float(i) + 0.5) / 12.0);
-        tight += texture(u_shadow, uv + texel * 3.0 * dir).r;
-        wide += texture(u_shadow, uv + texel * 14.0 * dir).r;
-    }
-    return min(1.0, (0.8 * tight + 0.9 * wide) / 12.0);
+    // The renderer blurred the coverage already (two passes on a small texture): one
+    // bilinear tap each of the sharp core and the wide penumbra.
+    float tight = texture(u_shadow, uv).r;
+    float wide = texture(u_shadow_soft, uv).r;
+    return min(1.0, 0.6 * tight + 1.1 * wide);
 }
 
 void main() {
     vec2 xz = v_world.xz;
+    float dist = length(xz - u_fade_center);
+    float fade = smoothstep(u_fade_radius * 0.45, u_fade_radius, dist);
+    if (fade >= 1.0) {  // far away: only the background (saves the grid maths on llvmpipe)
+        f_color = vec4(u_background, 1.0);
+        return;
+    }
     vec2 minor_coord = xz / u_cell;
     float minor = grid_line(minor_coord, 0.0);
     float major = grid_line(xz, 0.4);
@@ -54,7 +54,5 @@ void main() {
     color *= mix(1.0, 0.975, mod(cell.x + cell.y, 2.0));
     color = mix(color, u_line, max(minor * 0.22, major * 0.55));
     if (u_shadow_strength > 0.0) color *= 1.0 - u_shadow_strength * contact_shadow();
-    float dist = length(xz - u_fade_center);
-    float fade = smoothstep(u_fade_radius * 0.45, u_fade_radius, dist);
     f_color = vec4(mix(color, u_background, fade), 1.0);
 }

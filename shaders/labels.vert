@@ -5,8 +5,6 @@
 
 uniform mat4 u_view_proj;
 uniform sampler2D u_points;
-uniform int u_frame;
-uniform int u_points_per_frame;
 uniform vec2 u_viewport_size;  // pixels
 uniform vec2 u_atlas_size;     // pixels
 
@@ -18,7 +16,7 @@ layout(location = 3) in vec4 in_glyph;   // per character: atlas rectangle x, y,
 out vec2 v_uv;
 
 void main() {
-    vec4 p = fetch_point(u_points, u_frame, u_points_per_frame, in_point);
+    vec4 p = fetch_point(u_points, in_point);
     vec4 clip = u_view_proj * vec4(p.xyz, 1.0);
     if (p.w < 0.5 || clip.w <= 0.0) {
         gl_Position = CULLED;

@@ -6,8 +6,6 @@
 
 uniform mat4 u_view_proj;
 uniform sampler2D u_points;
-uniform int u_frame;
-uniform int u_points_per_frame;
 uniform float u_radius_scale;
 // Colour by length: when u_ramp_length > 0, segments are coloured green -> yellow -> red
 // as their length goes 0 -> u_ramp_length metres (error vectors); else by in_color.
@@ -30,8 +28,8 @@ vec3 ramp(float x) {
 }
 
 void main() {
-    vec4 a = fetch_point(u_points, u_frame, u_points_per_frame, in_ends.x);
-    vec4 b = fetch_point(u_points, u_frame, u_points_per_frame, in_ends.y);
+    vec4 a = fetch_point(u_points, in_ends.x);
+    vec4 b = fetch_point(u_points, in_ends.y);
     vec3 axis = b.xyz - a.xyz;
     float len = length(axis);
     vec3 y = len > 1e-6 ? axis / len : vec3(0.0, 1.0, 0.0);

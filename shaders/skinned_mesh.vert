@@ -1,13 +1,11 @@
 #version 330 core
 // Linear blend skinning on the GPU. The rest vertices (already shaped by the betas), their
 // top-4 joint weights, and every frame's per-joint affine transforms [R | t] (three texels a
-// joint: the rows of the 3x4 matrix) are uploaded once; the frame is a uniform.
+// joint: the rows of the 3x4 matrix) are uploaded once; the frame is a uniform (u_origin).
 #include "frame_data.glsl"
 
 uniform mat4 u_view_proj;
 uniform sampler2D u_transforms;
-uniform int u_frame;
-uniform int u_joints_per_frame;
 uniform vec4 u_color;
 
 layout(location = 0) in vec3 in_position;  // shaped rest vertex, metres
@@ -22,7 +20,7 @@ out vec4 v_color;
 void main() {
     mat3x4 blended = mat3x4(0.0);
     for (int k = 0; k < 4; ++k) {
-        int base = (u_frame * u_joints_per_frame + in_joints[k]) * 3;
+        int base = in_joints[k] * 3;
         blended += in_weights[k] * mat3x4(fetch_texel(u_transforms, base),
                                           fetch_texel(u_transforms, base + 1),
                                           fetch_texel(u_transforms, base + 2));

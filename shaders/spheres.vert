@@ -5,8 +5,6 @@
 
 uniform mat4 u_view_proj;
 uniform sampler2D u_points;
-uniform int u_frame;
-uniform int u_points_per_frame;
 uniform float u_radius_scale;
 
 layout(location = 0) in vec3 in_position;   // unit sphere vertex (also its normal)
@@ -19,7 +17,7 @@ out vec3 v_normal;
 out vec4 v_color;
 
 void main() {
-    vec4 p = fetch_point(u_points, u_frame, u_points_per_frame, in_point);
+    vec4 p = fetch_point(u_points, in_point);
     v_normal = in_position;
     v_color = in_color;
     v_world = p.xyz + in_position * in_radius * u_radius_scale;

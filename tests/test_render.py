@@ -277,3 +277,35 @@ def test_demo_headless_writes_png_and_mp4_and_prints_paths(tmp_path, capsys):
     image = iio.imread(paths[0])
     assert image.shape[:2] == (96, 160) and image.std() > 5
     assert Path(paths[1]).stat().st_size > 1000
+
+
+def test_orbit_pan_zoom_move_the_camera_as_a_user_expects():
+    cam = Camera.preset("front", np.array([-0.5, 0.0, -0.5]), np.array([0.5, 1.8, 0.5]))
+    target, distance = np.array(cam.target), cam.distance
+    cam.orbit(30.0, 10.0)  # turning keeps the target and the distance
+    assert np.allclose(cam.target, target) and np.isclose(np.linalg.norm(cam.eye - cam.target), distance)
+    cam.orbit(0.0, 500.0)  # pitch is clamped short of the pole
+    assert cam.pitch <= 89.0
+    cam.zoom(0.5)
+    assert np.isclose(cam.distance, distance * 0.5)
+    before = np.array(cam.target)
+    view_dir = cam.direction
+    cam.pan(0.25, 0.0)  # dragging right moves the scene right: the target goes left
+    moved = cam.target - before
+    assert abs(np.dot(moved, view_dir)) < 1e-9  # in the view plane
+    assert np.dot(moved, cam.view_matrix()[0, :3]) < 0
+    # A follow camera keeps the panned offset while tracking the root.
+    follow = Camera.preset("follow", np.array([-0.5, 0.0, -0.5]), np.array([0.5, 1.8, 0.5]))
+    follow.update(np.zeros(3))
+    start = np.array(follow.target)
+    follow.pan(0.2, 0.0)
+    offset = follow.target - start
+    follow.update(np.array([2.0, 0.9, 1.0]))
+    assert np.allclose(follow.target - start, offset + [2.0, 0.0, 1.0], atol=1e-9)
+
+
+def test_top_view_looks_down_with_the_body_front_towards_the_bottom():
+    cam = Camera.preset("top", np.array([-0.5, 0.0, -0.5]), np.array([0.5, 1.8, 0.5]))
+    assert cam.direction[1] > 0.99  # the eye is above the target
+    front, back = cam.project(np.array([[0.0, 0.0, 0.5], [0.0, 0.0, -0.5]]), (100, 100))
+    assert front[1] > back[1]  # +Z (where the body faces) is lower in the image

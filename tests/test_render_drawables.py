@@ -252,3 +252,27 @@ def test_motion_scene_overlays_several_motions(default_body):
     kinds = [type(n).__name__ for n in scene.nodes]
     assert kinds == ["BodyMeshNode", "SkeletonNode"]
     assert scene.fps == 30
+
+
+def test_a_20000_frame_clip_is_one_upload_and_every_frame_lands_right(ctx, renderer):
+    """Per-frame data of a long clip spans many texture rows; frames at the start, middle
+    and end must all read their own positions."""
+    frames = 20000
+    angle = np.linspace(0, 2 * np.pi, frames, endpoint=False)
+    points = np.stack([0.8 * np.cos(angle), 1.0 + 0.3 * np.sin(3 * angle), 0.8 * np.sin(angle)], axis=1)
+    node = MarkersNode(points[:, None, :].astype(np.float32), colors=(0.9, 0.1, 0.1), radius=0.03)
+    scene = Scene(ground=False, nodes=[node])
+    camera = Camera.preset("three_quarter", np.array([-1.0, 0.6, -1.0]), np.array([1.0, 1.4, 1.0]), SIZE[0] / SIZE[1])
+    target = OffscreenTarget(ctx, SIZE, samples=0)
+    bg = np.array(scene.background) * 255
+    try:
+        for f in (0, 4095, 7777, 19999):
+            renderer.render(scene, camera, f, target=target.fbo)
+            mask = np.abs(target.read().astype(float) - bg).max(axis=-1) > 20
+            ys, xs = np.nonzero(mask)
+            assert xs.size, f"frame {f}: marker not drawn"
+            expected = camera.project(points[f], SIZE)
+            assert np.hypot(xs.mean() + 0.5 - expected[0], ys.mean() + 0.5 - expected[1]) < 1.0, f
+        assert renderer.drawable(node).texture.nbytes >= frames * 16
+    finally:
+        target.release()

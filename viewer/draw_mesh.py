@@ -8,9 +8,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from motionscope.viewer.drawables import DATA_UNIT, FrameState, set_uniform, set_view
-from motionscope.viewer.gpu_data import DataTexture
+from motionscope.engine.skeleton import SMPLX_PARENTS
+from motionscope.viewer.drawables import DATA_UNIT, FrameState, segment_set, set_uniform, set_view, sphere_set
+from motionscope.viewer.gpu_data import DataTexture, pack_points
 from motionscope.viewer.scene import BodyMeshNode
+
+# Shadow proxy: the mesh's contact shadow is cast by fat capsules along the body bones
+# (the shadow is blurred anyway), which costs a few hundred vertices instead of the mesh's
+# ten thousand skinned ones. Radius (m) of the capsule ending at each body joint.
+_PROXY_RADIUS = {1: 0.09, 2: 0.09, 3: 0.12, 4: 0.065, 5: 0.065, 6: 0.13, 7: 0.05, 8: 0.05,
+                 9: 0.13, 10: 0.04, 11: 0.04, 12: 0.05, 13: 0.06, 14: 0.06, 15: 0.09,
+                 16: 0.05, 17: 0.05, 18: 0.045, 19: 0.045, 20: 0.04, 21: 0.04}
 
 
 class MeshDrawable:
@@ -24,30 +32,51 @@ class MeshDrawable:
         vert["p"], vert["n"], vert["j"], vert["w"] = node.rest_vertices, normals, node.skin_joints, node.skin_weights
         self.vbo = ctx.buffer(vert.tobytes())
         self.ibo = ctx.buffer(np.ascontiguousarray(node.faces, np.int32).tobytes())
-        self.texture = DataTexture(ctx, node.transforms.reshape(-1, 4))
+        self.texture = DataTexture(ctx, node.transforms.reshape(node.num_frames, -1, 4))
         self.num_frames = node.num_frames
         self.joints_per_frame = node.transforms.shape[1]
         self.color = node.color if len(node.color) == 4 else (*node.color, 1.0)
-        self.programs = {False: renderer.program("skinned_mesh.vert", "lit.frag"),
-                         True: renderer.program("skinned_mesh.vert", "shadow.frag")}
-        self.vaos = {
-            shadow: ctx.vertex_array(prog, [(self.vbo, "3f 3f 4i 4f", "in_position", "in_normal",
-                                             "in_joints", "in_weights")],
-                                     index_buffer=self.ibo, index_element_size=4, skip_errors=True)
-            for shadow, prog in self.programs.items()}
+        # A closed body mesh hides its back faces: cull them (half the triangles llvmpipe
+        # rasterises). Which side is the back follows from the sign of the mesh's volume.
+        v, f = node.rest_vertices.astype(np.float64), node.faces
+        volume = np.einsum("ij,ij->i", v[f[:, 0]], np.cross(v[f[:, 1]], v[f[:, 2]])).sum() / 6.0
+        self.front_face = "ccw" if volume >= 0 else "cw"
+        self.program = renderer.program("skinned_mesh.vert", "lit.frag")
+        self.vao = ctx.vertex_array(self.program, [(self.vbo, "3f 3f 4i 4f", "in_position", "in_normal",
+                                                    "in_joints", "in_weights")],
+                                    index_buffer=self.ibo, index_element_size=4)
+        # Shadow proxy over the joints (uploaded once too, T x 55 texels).
+        self.joints = DataTexture(ctx, pack_points(node.joints))
+        ids = np.array(sorted(_PROXY_RADIUS), np.int32)
+        radii = np.array([_PROXY_RADIUS[j] for j in ids], np.float32)
+        ends = np.stack([[SMPLX_PARENTS[j] for j in ids], ids], axis=1).astype(np.int32)
+        white = np.ones((len(ids), 4), np.float32)
+        self.proxy = [segment_set(renderer, self.joints, ends, white, radii),
+                      sphere_set(renderer, self.joints, np.array([15], np.int32), white[:1],
+                                 np.array([0.11], np.float32))]
 
     def draw(self, state: FrameState, frame: int) -> None:
-        prog = self.programs[state.shadow_pass]
+        if state.shadow_pass:
+            for part in self.proxy:
+                part.draw(state, frame)
+            return
+        prog = self.program
         set_view(prog, state)
         self.texture.use(DATA_UNIT)
         set_uniform(prog, "u_transforms", DATA_UNIT)
-        set_uniform(prog, "u_frame", int(min(max(frame, 0), self.num_frames - 1)))
-        set_uniform(prog, "u_joints_per_frame", self.joints_per_frame)
+        set_uniform(prog, "u_origin", self.texture.origin(frame))
         set_uniform(prog, "u_color", tuple(float(c) for c in self.color))
-        self.vaos[state.shadow_pass].render()
+        import moderngl
+
+        ctx = self.program.ctx
+        ctx.front_face = self.front_face
+        ctx.cull_face = "back"
+        ctx.enable(moderngl.CULL_FACE)
+        self.vao.render()
+        ctx.disable(moderngl.CULL_FACE)
 
     def release(self) -> None:
-        for vao in self.vaos.values():
-            vao.release()
-        for obj in (self.vbo, self.ibo, self.texture):
+        for part in self.proxy:
+            part.release()
+        for obj in (self.vao, self.vbo, self.ibo, self.texture, self.joints):
             obj.release()

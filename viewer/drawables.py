@@ -24,7 +24,7 @@ class FrameState:
 
     view_proj: bytes          # column-major mat4
     eye: tuple                # camera position (3,)
-    view_rot: bytes           # column-major mat3, world -> view
+    key_dir: tuple            # unit vector towards the key light, world
     viewport: tuple           # (x, y, w, h) pixels
     shadow_pass: bool = False
     ground_height: float = 0.0
@@ -44,7 +44,7 @@ def set_uniform(program, name: str, value) -> None:
 def set_view(program, state: FrameState) -> None:
     set_uniform(program, "u_view_proj", state.view_proj)
     set_uniform(program, "u_eye", tuple(float(v) for v in state.eye))
-    set_uniform(program, "u_view_rot", state.view_rot)
+    set_uniform(program, "u_key_dir", state.key_dir)
     set_uniform(program, "u_ground_height", float(state.ground_height))
     set_uniform(program, "u_falloff", 0.45)
 
@@ -56,14 +56,11 @@ class _Instanced:
     """
 
     def __init__(self, renderer, vertex_shader: str, unit_buffers, instance_format: str,
-                 instance_attrs: tuple[str, ...], instances: bytes, count: int,
-                 points: DataTexture, points_per_frame: int, num_frames: int):
+                 instance_attrs: tuple[str, ...], instances: bytes, count: int, points: DataTexture):
         ctx = renderer.ctx
         self.renderer = renderer
         self.count = count
         self.points = points
-        self.points_per_frame = points_per_frame
-        self.num_frames = num_frames
         self.instance_buffer = ctx.buffer(instances) if count else None
         self.programs = {
             False: renderer.program(vertex_shader, "lit.frag"),
@@ -86,8 +83,7 @@ class _Instanced:
         set_view(prog, state)
         self.points.use(DATA_UNIT)
         set_uniform(prog, "u_points", DATA_UNIT)
-        set_uniform(prog, "u_frame", int(min(max(frame, 0), self.num_frames - 1)))
-        set_uniform(prog, "u_points_per_frame", self.points_per_frame)
+        set_uniform(prog, "u_origin", self.points.origin(frame))
         set_uniform(prog, "u_radius_scale", self.radius_scale)
         set_uniform(prog, "u_ramp_length", self.ramp_length)
         self.vaos[state.shadow_pass].render(instances=self.count)
@@ -99,27 +95,25 @@ class _Instanced:
             self.instance_buffer.release()
 
 
-def sphere_set(renderer, points: DataTexture, points_per_frame: int, num_frames: int,
-               indices: np.ndarray, colors: np.ndarray, radii: np.ndarray) -> _Instanced:
+def sphere_set(renderer, points: DataTexture, indices: np.ndarray, colors: np.ndarray,
+               radii: np.ndarray) -> _Instanced:
     """Spheres at points ``indices`` of each frame, with (n, 4) colours and (n,) radii."""
     n = len(indices)
     inst = np.zeros(n, dtype=[("i", "i4"), ("c", "f4", 4), ("r", "f4")])
     inst["i"], inst["c"], inst["r"] = indices, colors, radii
     return _Instanced(renderer, "spheres.vert", renderer.unit_sphere, "1i 4f 1f",
-                      ("in_point", "in_color", "in_radius"), inst.tobytes(), n,
-                      points, points_per_frame, num_frames)
+                      ("in_point", "in_color", "in_radius"), inst.tobytes(), n, points)
 
 
-def segment_set(renderer, points: DataTexture, points_per_frame: int, num_frames: int,
-                ends: np.ndarray, colors: np.ndarray, radii: np.ndarray) -> _Instanced:
+def segment_set(renderer, points: DataTexture, ends: np.ndarray, colors: np.ndarray,
+                radii: np.ndarray) -> _Instanced:
     """Capsules between point pairs ``ends`` (n, 2) of each frame."""
     n = len(ends)
     inst = np.zeros(n, dtype=[("e", "i4", 2), ("c", "f4", 4), ("r", "f4")])
     if n:
         inst["e"], inst["c"], inst["r"] = np.asarray(ends).reshape(n, 2), colors, radii
     return _Instanced(renderer, "segments.vert", renderer.unit_capsule, "2i 4f 1f",
-                      ("in_ends", "in_color", "in_radius"), inst.tobytes(), n,
-                      points, points_per_frame, num_frames)
+                      ("in_ends", "in_color", "in_radius"), inst.tobytes(), n, points)
 
 
 class PointsDrawable:
@@ -146,11 +140,10 @@ class SkeletonDrawable(PointsDrawable):
     def __init__(self, renderer, node: SkeletonNode):
         super().__init__(renderer, node.joints)
         j = self.per_frame
-        args = (renderer, self.texture, j, self.num_frames)
-        self.parts.append(sphere_set(*args, np.arange(j), node.joint_colors(),
+        self.parts.append(sphere_set(renderer, self.texture, np.arange(j), node.joint_colors(),
                                      np.full(j, node.joint_radius, np.float32)))
         bones = np.asarray(node.bones(), np.int32).reshape(-1, 2)
-        self.parts.append(segment_set(*args, bones, node.bone_colors(),
+        self.parts.append(segment_set(renderer, self.texture, bones, node.bone_colors(),
                                       np.full(len(bones), node.bone_radius, np.float32)))
 
 
@@ -158,8 +151,7 @@ class MarkersDrawable(PointsDrawable):
     def __init__(self, renderer, node: MarkersNode):
         super().__init__(renderer, node.data)
         n = self.per_frame
-        self.parts.append(sphere_set(renderer, self.texture, n, self.num_frames, np.arange(n),
-                                     node.colors, node.radius))
+        self.parts.append(sphere_set(renderer, self.texture, np.arange(n), node.colors, node.radius))
 
 
 class LinesDrawable(PointsDrawable):
@@ -169,8 +161,7 @@ class LinesDrawable(PointsDrawable):
         super().__init__(renderer, node.data)
         n = node.num_lines
         ends = np.stack([np.arange(n) * 2, np.arange(n) * 2 + 1], axis=1).astype(np.int32)
-        part = segment_set(renderer, self.texture, self.per_frame, self.num_frames, ends,
-                           node.colors, np.full(n, node.radius, np.float32))
+        part = segment_set(renderer, self.texture, ends, node.colors, np.full(n, node.radius, np.float32))
         part.ramp_length = node.ramp_length
         self.parts.append(part)
 
@@ -182,8 +173,8 @@ class AxesDrawable(PointsDrawable):
         super().__init__(renderer, node.data)
         ends = np.array([[0, 1], [0, 2], [0, 3]], np.int32)
         colors = np.array([[0.85, 0.2, 0.2, 1], [0.2, 0.7, 0.25, 1], [0.2, 0.35, 0.9, 1]], np.float32)
-        self.parts.append(segment_set(renderer, self.texture, 4, 1, ends, colors,
+        self.parts.append(segment_set(renderer, self.texture, ends, colors,
                                       np.full(3, node.radius, np.float32)))
-        self.parts.append(sphere_set(renderer, self.texture, 4, 1, np.array([0]),
+        self.parts.append(sphere_set(renderer, self.texture, np.array([0]),
                                      np.array([[0.9, 0.9, 0.9, 1]], np.float32),
                                      np.array([node.radius * 1.8], np.float32)))

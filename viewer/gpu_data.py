@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 
-#: Width of the data textures. Any width works with the shader's index maths; 4096 keeps
-#: 20,000 frames x 55 joints x 3 texels (3.3 M texels) at 806 rows, well under the 16384
-#: limit of llvmpipe (and of WebGL2 implementations we care about).
+#: Widest row of a data texture. Frames are packed whole into rows (as many as fit), so a
+#: 20,000-frame clip of 55 joints x 3 texels (165 a frame, 24 frames a row) takes 834 rows,
+#: well under the 16384 limit of llvmpipe and of the WebGL2 implementations we care about.
 DATA_TEXTURE_WIDTH = 4096
 
 
@@ -30,24 +30,42 @@ def pack_points(points: np.ndarray) -> np.ndarray:
 
 
 class DataTexture:
-    """An RGBA32F texture holding ``texels`` (M, 4) float32, row-major over a fixed width.
+    """All frames of per-frame data in one RGBA32F texture, uploaded once.
 
-    Texel ``i`` sits at (i % width, i // width) — the layout ``fetch_texel`` expects.
+    Args:
+        frames: (T, K, 4) float32: K texels per frame (e.g. N points, or 55 joints x 3 rows).
+
+    Frame f's K texels are contiguous in one row, starting at ``origin(f)``; shaders add the
+    texel offset to the ``u_origin`` uniform (``shaders/frame_data.glsl``).
     """
 
-    def __init__(self, ctx, texels: np.ndarray):
-        texels = np.ascontiguousarray(np.asarray(texels, dtype=np.float32).reshape(-1, 4))
-        count = max(len(texels), 1)
-        width = min(DATA_TEXTURE_WIDTH, count)
-        rows = math.ceil(count / width)
-        if rows > ctx.info.get("GL_MAX_TEXTURE_SIZE", 16384):
-            raise ValueError(f"too much per-frame data for one texture: {count} texels")
-        padded = np.zeros((rows * width, 4), np.float32)
-        padded[: len(texels)] = texels
-        self.texture = ctx.texture((width, rows), 4, padded.tobytes(), dtype="f4")
+    def __init__(self, ctx, frames: np.ndarray):
+        frames = np.asarray(frames, dtype=np.float32)
+        if frames.ndim == 2:
+            frames = frames[None]
+        t, k = frames.shape[0], max(frames.shape[1], 1)
+        limit = int(ctx.info.get("GL_MAX_TEXTURE_SIZE", 16384))
+        if k > limit:
+            raise ValueError(f"{k} texels per frame do not fit one texture row (max {limit})")
+        self.texels_per_frame = k
+        self.num_frames = t
+        self.frames_per_row = max(1, min(DATA_TEXTURE_WIDTH, limit) // k)
+        rows = -(-t // self.frames_per_row)
+        if rows > limit:
+            raise ValueError(f"too many frames for one texture: {t} frames of {k} texels")
+        width = k * min(self.frames_per_row, t)
+        padded = np.zeros((rows * self.frames_per_row, k, 4), np.float32)
+        padded[:t, : frames.shape[1]] = frames
+        image = padded.reshape(rows, self.frames_per_row * k, 4)[:, :width]
+        self.texture = ctx.texture((width, rows), 4, np.ascontiguousarray(image).tobytes(), dtype="f4")
         self.texture.filter = (_nearest(), _nearest())
         self.texture.repeat_x = self.texture.repeat_y = False
-        self.nbytes = padded.nbytes
+        self.nbytes = image.nbytes
+
+    def origin(self, frame: int) -> tuple[int, int]:
+        """(x, y) texel where frame ``frame`` (clamped to the clip) starts."""
+        f = min(max(int(frame), 0), self.num_frames - 1)
+        return (f % self.frames_per_row) * self.texels_per_frame, f // self.frames_per_row
 
     def use(self, location: int) -> None:
         self.texture.use(location)

@@ -32,8 +32,9 @@ from motionscope.viewer.programs import load_program
 from motionscope.viewer.scene import (AxesNode, BodyMeshNode, LabelsNode, LinesNode, MarkersNode,
                                       Scene, SkeletonNode)
 
-SHADOW_UNIT = 1
-SHADOW_SIZE = 256
+SHADOW_UNIT = 1        # sharp contact-shadow texture
+SHADOW_SOFT_UNIT = 3   # its wide blur
+SHADOW_SIZE = 128      # texels across the shadow area (at least 3.2 m: 2.5 cm a texel)
 
 
 def viewport_from_top(x: int, y: int, w: int, h: int, target_height: int) -> tuple[int, int, int, int]:
@@ -160,8 +161,10 @@ class Renderer:
         frame = int(frame)
         view = camera.view_matrix()
         proj = camera.projection_matrix(w / h)
-        state = FrameState(view_proj=gl_bytes(proj @ view), eye=tuple(camera.eye),
-                           view_rot=np.ascontiguousarray(view[:3, :3].T, np.float32).tobytes(),
+        # The key light sits up-left behind the camera (view space), taken to world space.
+        key = view[:3, :3].T.astype(np.float64) @ np.array([-0.45, 0.65, 0.6])
+        state = FrameState(view_proj=gl_bytes(proj @ view), eye=tuple(float(v) for v in camera.eye),
+                           key_dir=tuple(float(v) for v in key / np.linalg.norm(key)),
                            viewport=(x, y, w, h), ground_height=scene.ground_height)
         visible = [n for n in scene.nodes if n.visible]
         drawables = [(n, self.drawable(n)) for n in visible]
@@ -203,11 +206,8 @@ class Renderer:
             return None
         ctx = self.ctx
         if self._shadow_fbo is None:
-            tex = ctx.texture((SHADOW_SIZE, SHADOW_SIZE), 1, dtype="f1")
-            tex.filter = (self._mgl.LINEAR, self._mgl.LINEAR)
-            tex.repeat_x = tex.repeat_y = False
-            self._shadow_fbo = (ctx.framebuffer([tex]), tex)
-        fbo, _ = self._shadow_fbo
+            self._shadow_fbo = self._make_shadow_targets()
+        fbo = self._shadow_fbo["sharp"][0]
         lo, hi = scene.bounds(frame)
         center = (lo + hi) / 2.0
         half = max(1.6, 0.5 * float(max(hi[0] - lo[0], hi[2] - lo[2])) + 0.6)
@@ -215,7 +215,7 @@ class Renderer:
         m[0, 0], m[0, 3] = 1.0 / half, -center[0] / half
         m[1, 2], m[1, 3] = 1.0 / half, -center[2] / half
         m[3, 3] = 1.0  # clip z = 0: nothing is depth-clipped
-        shadow_state = FrameState(view_proj=gl_bytes(m), eye=state.eye, view_rot=state.view_rot,
+        shadow_state = FrameState(view_proj=gl_bytes(m), eye=state.eye, key_dir=state.key_dir,
                                   viewport=(0, 0, SHADOW_SIZE, SHADOW_SIZE), shadow_pass=True,
                                   ground_height=scene.ground_height)
         fbo.use()
@@ -230,7 +230,29 @@ class Renderer:
             drawable.draw(shadow_state, frame)
         ctx.blend_equation = self._mgl.FUNC_ADD
         ctx.disable(self._mgl.BLEND)
+        # Wide penumbra: a separable blur (sharp -> temp -> soft), on 128 x 128 texels,
+        # so the ground's fragment shader reads one texel of each instead of dozens.
+        prog, vao = self._shadow_fbo["blur"]
+        step = 2.5 / SHADOW_SIZE
+        for (src, dst, direction) in (("sharp", "temp", (step, 0.0)), ("temp", "soft", (0.0, step))):
+            self._shadow_fbo[dst][0].use()
+            self._shadow_fbo[src][1].use(SHADOW_UNIT)
+            set_uniform(prog, "u_source", SHADOW_UNIT)
+            set_uniform(prog, "u_step", direction)
+            vao.render(self._mgl.TRIANGLES, vertices=3)
         return m
+
+    def _make_shadow_targets(self) -> dict:
+        ctx = self.ctx
+        out = {}
+        for name in ("sharp", "temp", "soft"):
+            tex = ctx.texture((SHADOW_SIZE, SHADOW_SIZE), 1, dtype="f1")
+            tex.filter = (self._mgl.LINEAR, self._mgl.LINEAR)
+            tex.repeat_x = tex.repeat_y = False
+            out[name] = (ctx.framebuffer([tex]), tex)
+        prog = self.program("fullscreen.vert", "blur.frag")
+        out["blur"] = (prog, ctx.vertex_array(prog, []))
+        return out
 
     def _draw_ground(self, scene: Scene, camera: Camera, state: FrameState, shadow_proj) -> None:
         ctx = self.ctx
@@ -241,7 +263,8 @@ class Renderer:
             self._ground = (prog, vbo, ctx.vertex_array(prog, [(vbo, "2f", "in_corner")]))
         prog, _, vao = self._ground
         target = np.asarray(camera.target, np.float64)
-        extent = max(12.0, 6.0 * camera.distance)
+        fade_radius = float(max(6.0, 2.5 * camera.distance))
+        extent = fade_radius  # beyond it the ground has faded into the clear colour anyway
         set_view(prog, state)
         set_uniform(prog, "u_center", (float(target[0]), float(target[2])))
         set_uniform(prog, "u_extent", float(extent))
@@ -251,12 +274,14 @@ class Renderer:
         set_uniform(prog, "u_background", tuple(float(c) for c in scene.background))
         set_uniform(prog, "u_cell", 0.25)
         set_uniform(prog, "u_fade_center", (float(target[0]), float(target[2])))
-        set_uniform(prog, "u_fade_radius", float(max(6.0, 2.5 * camera.distance)))
+        set_uniform(prog, "u_fade_radius", fade_radius)
         if shadow_proj is not None:
-            self._shadow_fbo[1].use(SHADOW_UNIT)
+            self._shadow_fbo["sharp"][1].use(SHADOW_UNIT)
+            self._shadow_fbo["soft"][1].use(SHADOW_SOFT_UNIT)
             set_uniform(prog, "u_shadow", SHADOW_UNIT)
+            set_uniform(prog, "u_shadow_soft", SHADOW_SOFT_UNIT)
             set_uniform(prog, "u_shadow_proj", gl_bytes(shadow_proj))
-            set_uniform(prog, "u_shadow_strength", 0.6)
+            set_uniform(prog, "u_shadow_strength", 0.65)
         else:
             set_uniform(prog, "u_shadow_strength", 0.0)
         vao.render(self._mgl.TRIANGLE_STRIP)
@@ -275,8 +300,10 @@ class Renderer:
             self._ground[2].release()
             self._ground[1].release()
         if self._shadow_fbo is not None:
-            self._shadow_fbo[0].release()
-            self._shadow_fbo[1].release()
+            for name in ("sharp", "temp", "soft"):
+                for obj in self._shadow_fbo[name]:
+                    obj.release()
+            self._shadow_fbo["blur"][1].release()
         if self._labels is not None:
             self._labels.release()
         self._unit_sphere = self._unit_capsule = self._ground = self._shadow_fbo = self._labels = None

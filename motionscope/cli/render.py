@@ -133,6 +133,8 @@ def run(args) -> int:
         for scene, camera, viewport in views:
             camera.update(scene.root(frame))
             renderer.render(scene, camera, frame, viewport=viewport, target=target.fbo)
+        for _, _, (x, y, w, h) in views[1:]:  # a thin divider between side-by-side views
+            target.fbo.clear(0.55, 0.57, 0.62, 1.0, viewport=(x - 1, y, 2, h))
         return target.read()
 
     tmp = _temp_path(out)
