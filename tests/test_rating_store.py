@@ -13,13 +13,12 @@ import time
 from collections import Counter
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from motionscope.engine.rating.judges.base import Assessment, motion_content_hash
 from motionscope.engine.rating.store import MIGRATIONS, SCHEMA_VERSION, RatingError, Store, StoreError
 from motionscope.engine.rating.study import plan_assignments
-from rating_fixtures import COMPLETE_MULTI, COMPLETE_SINGLE, complete_rating, small_spec
+from rating_fixtures import complete_rating, small_spec
 
 TESTS = Path(__file__).resolve().parent
 
