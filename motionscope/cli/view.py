@@ -90,11 +90,15 @@ def view(files: list[str], layout: str = "single", body_model=None, size=(1600, 
 
 
 def _platform(size, headless: bool, vsync: bool):
+    from motionscope.viewer.context import ContextError, display_available
+
     if headless:
         from motionscope.viewer.ui.platform_headless import HeadlessPlatform
 
-        return HeadlessPlatform(size)
-    from motionscope.viewer.context import ContextError, display_available
+        try:
+            return HeadlessPlatform(size)
+        except ContextError as err:
+            raise UserError(str(err)) from None
     from motionscope.viewer.ui.platform_glfw import GlfwPlatform
 
     if not display_available():

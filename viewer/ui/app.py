@@ -113,7 +113,8 @@ class App:
         self.panels = [Panel(p.title, p.draw, p.dock, p.open, p.window_flags) for p in self.panels]
         self.viewports = Viewports()
         self.recent = RecentFiles(persist=persist)
-        self.state = AppState(layout=layout, recent_files=list(self.recent.paths))
+        self.state = AppState(layout=layout, recent_files=list(self.recent.paths),
+                              gl_info=f"{self.ctx.info['GL_RENDERER']}, OpenGL {self.ctx.info['GL_VERSION']}")
         self.probe = probe_mod.Probe()
         self._nodes: dict[int, _ItemNodes] = {}
         self._layout_built = False

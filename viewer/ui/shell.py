@@ -135,6 +135,7 @@ class Shell:
     def __init__(self) -> None:
         self.open_dialog = OpenDialog()
         self._show_shortcuts = False
+        self._show_about = False
 
     # ------------------------------------------------------------------ menu
     def draw_menu_bar(self, state: AppState, panels: list[Panel]) -> list[A.Action]:
@@ -214,6 +215,8 @@ class Shell:
         if imgui.begin_menu("Help"):
             if imgui.menu_item_simple("Keyboard shortcuts"):
                 self._show_shortcuts = True
+            if imgui.menu_item_simple("About motionscope"):
+                self._show_about = True
             imgui.end_menu()
         imgui.end_main_menu_bar()
         return out
@@ -257,7 +260,26 @@ class Shell:
         out = self.open_dialog.draw()
         out.extend(self._error_popup(state))
         self._shortcuts_window()
+        self._about_window(state)
         return out
+
+    def _about_window(self, state: AppState) -> None:
+        if not self._show_about:
+            return
+        from motionscope import __version__
+
+        imgui.set_next_window_size(imgui.ImVec2(420, 0), imgui.Cond_.appearing)
+        expanded, self._show_about = imgui.begin("About motionscope", self._show_about,
+                                                 imgui.WindowFlags_.no_docking
+                                                 | imgui.WindowFlags_.always_auto_resize)
+        if expanded:
+            imgui.text(f"motionscope {__version__}")
+            imgui.text_disabled("Motion research toolkit and viewer")
+            imgui.separator()
+            imgui.text(f"Dear ImGui {imgui.get_version()}")
+            imgui.text(f"Rendering: {state.gl_info}")
+            mark("about.gl", state.gl_info)
+        imgui.end()
 
     def _error_popup(self, state: AppState) -> list[A.Action]:
         out: list[A.Action] = []

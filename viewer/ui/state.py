@@ -114,6 +114,8 @@ class AppState:
     #: Files being read in the background (shown in the status bar and scene panel).
     loading: list[str] = field(default_factory=list)
     fps_measured: float = 0.0
+    #: What draws the frames (GL_RENDERER / GL_VERSION), for Help > About and bug reports.
+    gl_info: str = ""
     quit_requested: bool = False
     _next_uid: int = 0
 
