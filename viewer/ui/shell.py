@@ -276,7 +276,9 @@ class Shell:
             imgui.text(f"motionscope {__version__}")
             imgui.text_disabled("Motion research toolkit and viewer")
             imgui.separator()
-            imgui.text(f"Dear ImGui {imgui.get_version()}")
+            import imgui_bundle
+
+            imgui.text(f"imgui-bundle {imgui_bundle.__version__} (Dear ImGui {imgui.get_version()})")
             imgui.text(f"Rendering: {state.gl_info}")
             mark("about.gl", state.gl_info)
         imgui.end()
