@@ -58,6 +58,8 @@ def _item(state: AppState, item: SceneItem) -> list[A.Action]:
     motion = item.motion
     kind = "SMPL-X parameters" if motion.has_params else f"{motion.joints.shape[1]} joints"
     imgui.text_disabled(f"{item.num_frames} frames, {item.fps:g} fps, {motion.duration:.2f} s, {kind}")
+    if item.fps != state.playback.fps:  # the timeline counts another motion's frames
+        imgui.text_disabled(f"showing its frame {item.frame_at(state.playback.time)}")
     if item.path:
         imgui.text_disabled(item.path if len(item.path) < 48 else "..." + item.path[-45:])
         if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
