@@ -220,9 +220,10 @@ class LevenbergMarquardt:
         return torch.cat([delta[:, :3], rot.reshape(t, 3 * p)], dim=1)
 
     def apply(self, state: PoseState, delta: Tensor) -> tuple[Tensor, Tensor]:
-        """Move ``state`` by ``delta`` in place; returns the previous (rotmats, transl)."""
+        """Move ``state`` by ``delta`` in place; returns the previous (rotmats, transl, joints,
+        global_rotmats)."""
         t, p = delta.shape[0], len(POSED_JOINTS)
-        prev = (state.rotmats, state.transl)
+        prev = (state.rotmats, state.transl, state.joints, state.global_rotmats)
         g_parent = state.global_rotmats[:, self.parent_idx].clone()
         g_parent[:, self.is_root] = torch.eye(3, dtype=delta.dtype, device=delta.device)
         world = delta[:, 3:].reshape(t, p, 3, 1)
@@ -245,15 +246,16 @@ class LevenbergMarquardt:
         done = 0
         for it in range(1, iterations + 1):
             delta = self.step(state, r, e)
-            prev_rot, prev_tr = self.apply(state, delta)
+            prev_rot, prev_tr, prev_joints, prev_glob = self.apply(state, delta)
             r_new, e_new = self.residuals(state)
             cost_new = self.frame_costs(r_new, e_new)
             worse = cost_new > cost * (1 + 1e-7) + 1e-12
-            if bool(worse.any()):
-                keep = worse[:, None, None, None]
-                state.rotmats = torch.where(keep, prev_rot, state.rotmats)
+            if bool(worse.any()):  # roll those frames back (kinematics is per frame: no FK)
+                w4 = worse[:, None, None, None]
+                state.rotmats = torch.where(w4, prev_rot, state.rotmats)
+                state.global_rotmats = torch.where(w4, prev_glob, state.global_rotmats)
+                state.joints = torch.where(worse[:, None, None], prev_joints, state.joints)
                 state.transl = torch.where(worse[:, None], prev_tr, state.transl)
-                state.update_kinematics()
                 r_new, e_new = self.residuals(state)
                 cost_new = self.frame_costs(r_new, e_new)
             self.mu = torch.where(worse, self.mu * 10, (self.mu / 3).clamp_min(1e-9))

@@ -8,9 +8,10 @@ Two initialisations:
   model origin); body_pose starts at zero.
 - ``analytic_init`` (the default recipe's): every joint rotation, down the tree, from bone
   directions. A joint with two or more observed children is aligned to all of their
-  directions at once (Procrustes); a joint with one child gets the smallest rotation (swing)
-  that points its bone at the child, and hips/shoulders also get the twist that puts the
-  knee/elbow hinge axis across the bend plane, so knees and elbows bend about their own axis.
+  directions at once (Procrustes, grandchildren added at a lower weight to keep it well
+  posed); a joint with one child gets the smallest rotation (swing) that points its bone at
+  the child. The twist about such a bone is invisible in joint positions; the minimal swing
+  keeps it continuous over time (no flips for the optimiser to undo).
 
 Shapes: T frames, P = 22 posed joints (pelvis + 21 body joints), rotations (T, P, 3, 3) local.
 """
@@ -28,16 +29,13 @@ Tensor = torch.Tensor
 #: Joints the paper's Kabsch aligns (pelvis, left hip, right hip).
 PAPER_KABSCH_JOINTS: tuple[int, ...] = (0, 1, 2)
 
-#: Knee and elbow flexion axes in the rest frame, keyed by the joint above them (hip,
-#: shoulder) with (hinge joint, its child). Positive flexion about these axes bends knees
-#: backwards and elbows forwards, the anatomical direction.
-HINGES: dict[int, tuple[int, int, tuple[float, float, float]]] = {
-    1: (4, 7, (1.0, 0.0, 0.0)), 2: (5, 8, (1.0, 0.0, 0.0)),
-    16: (18, 20, (0.0, -1.0, 0.0)), 17: (19, 21, (0.0, 1.0, 0.0)),
-}
-#: sin(bend) at which the hinge twist takes full effect; a straighter limb fades it out,
-#: because the bend plane (and so the twist) is undefined for a straight limb.
-HINGE_FULL_BEND_SIN = 0.25
+#: Weight of grandchildren relative to children when a joint with several observed children
+#: is aligned to their directions: they keep the alignment well-posed when children coincide
+#: with the joint (e.g. a mocap skeleton whose clavicles start at the spine's end). Used only
+#: in frames where fewer than two children give a direction.
+GRANDCHILD_WEIGHT = 0.01
+#: Offsets shorter than this (m) carry no direction and are left out of the alignment.
+MIN_BONE = 1e-3
 
 
 def _unit(v: Tensor, eps: float = 1e-9) -> Tensor:
@@ -62,17 +60,6 @@ def swing_rotation(a: Tensor, b: Tensor) -> Tensor:
     alt = torch.where(alt.norm(dim=-1, keepdim=True) < 1e-3, torch.cross(a, helper2, dim=-1), alt)
     axis = torch.where(sin > 1e-7, cross / sin.clamp_min(1e-12), _unit(alt))
     return axis_angle_to_matrix(axis * angle)
-
-
-def _twist_to_plane(b: Tensor, hinge: Tensor, normal: Tensor) -> Tensor:
-    """Rotation about unit axis b (..., 3) turning ``hinge`` towards ``normal`` in the plane
-    perpendicular to b, scaled down as ``normal``'s length (sin of the bend) shrinks."""
-    strength = (normal.norm(dim=-1, keepdim=True) / HINGE_FULL_BEND_SIN).clamp(max=1.0)
-    h = _unit(hinge - (hinge * b).sum(-1, keepdim=True) * b)
-    n = _unit(normal - (normal * b).sum(-1, keepdim=True) * b)
-    angle = torch.atan2((b * torch.cross(h, n, dim=-1)).sum(-1, keepdim=True), (h * n).sum(-1, keepdim=True))
-    s = strength * strength * (3 - 2 * strength)  # smoothstep: no kink where it saturates
-    return axis_angle_to_matrix(b * angle * s)
 
 
 def _root_translation(pelvis_target: Tensor, rest_pelvis: Tensor) -> Tensor:
@@ -138,21 +125,27 @@ def analytic_init(targets: FitTargets, rest: Tensor) -> tuple[Tensor, Tensor]:
         if not below:
             g = g_parent  # nothing observed below: the rotation cannot be seen; keep it at rest
         elif len(below) >= 2:
-            src = _unit(rest[below] - rest[j]).expand(num_frames, -1, -1)
-            dst = _unit(y[:, [targets.column(c) for c in below]] - pos[j].unsqueeze(1))
-            g = align_vectors(src, dst)
+            deeper = [k for c in below for k in observed_below(c)]
+            joints = below + deeper
+            src = rest[joints] - rest[j]
+            dst = y[:, [targets.column(c) for c in joints]] - pos[j].unsqueeze(1)
+            weight = torch.tensor([1.0] * len(below) + [GRANDCHILD_WEIGHT] * len(deeper),
+                                  dtype=y.dtype, device=y.device)
+            weight = weight * (src.norm(dim=-1) > MIN_BONE) * (dst.norm(dim=-1) > MIN_BONE)
+            # Grandchildren only where fewer than two children give a direction.
+            enough = (weight[:, : len(below)] > 0).sum(-1, keepdim=True) >= 2
+            weight = torch.cat([weight[:, : len(below)],
+                                torch.where(enough, 0.0, weight[:, len(below):])], dim=1)
+            g = align_vectors(_unit(src).expand(num_frames, -1, -1), _unit(dst), weight)
         else:
             c = below[0]
-            bone = _unit(y[:, targets.column(c)] - pos[j])
+            bone = y[:, targets.column(c)] - pos[j]
             carried = _unit((g_parent @ (rest[c] - rest[j]).unsqueeze(-1)).squeeze(-1))
-            g = swing_rotation(carried, bone) @ g_parent
-            hinge = HINGES.get(j)
-            if hinge is not None and hinge[0] == c and hinge[1] in observed:
-                lower = y[:, targets.column(hinge[1])] - y[:, targets.column(c)]
-                normal = torch.cross(bone, _unit(lower), dim=-1)
-                axis = (g @ torch.as_tensor(hinge[2], dtype=y.dtype, device=y.device)
-                        .expand(num_frames, 3).unsqueeze(-1)).squeeze(-1)
-                g = _twist_to_plane(bone, axis, normal) @ g
+            # Smallest rotation pointing the bone at its child: twist about the bone cannot be
+            # seen from one child; keeping it minimal keeps it continuous over time.
+            swing = swing_rotation(carried, _unit(bone))
+            ok = (bone.norm(dim=-1) > MIN_BONE)[:, None, None]
+            g = torch.where(ok, swing @ g_parent, g_parent)
         glob[j] = g
         local.append(g_parent.transpose(-1, -2) @ g)
     transl = _root_translation(pos[0], rest[0])

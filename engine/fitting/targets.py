@@ -45,20 +45,30 @@ def descendant_mask(fit_ids: tuple[int, ...], posed: tuple[int, ...] = POSED_JOI
     return out
 
 
-def fill_missing(joints: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    """Linear interpolation over time of missing entries (nearest value past the ends).
+def fill_missing(joints: np.ndarray, valid: np.ndarray, joint_ids=None) -> np.ndarray:
+    """Fill missing entries by linear interpolation over time (nearest value past the ends).
 
     joints (T, J, 3), valid (T, J) bool -> (T, J, 3) with every joint that is valid in at
-    least one frame filled; columns never valid stay NaN.
+    least one frame filled; columns never valid stay NaN. With ``joint_ids`` (SMPL-X ids of
+    the columns), a joint whose nearest ancestor among the columns is known is filled as that
+    ancestor plus its interpolated offset: a bone turns far less than a hand travels.
     """
     out = joints.copy()
     frames = np.arange(joints.shape[0])
-    for j in range(joints.shape[1]):
+    ids = list(joint_ids) if joint_ids is not None else None
+    order = np.argsort(ids) if ids is not None else range(joints.shape[1])  # parents first
+    for j in order:
         ok = valid[:, j]
         if ok.all() or not ok.any():
             continue
+        base = np.zeros_like(joints[:, j])
+        if ids is not None:
+            up = [a for a in ancestors_or_self(ids[j])[1:] if a in ids]
+            if up:
+                base = out[:, ids.index(up[0])]  # already filled: parents come first
+        rel = joints[:, j] - base
         for c in range(3):
-            out[~ok, j, c] = np.interp(frames[~ok], frames[ok], joints[ok, j, c])
+            out[~ok, j, c] = base[~ok, c] + np.interp(frames[~ok], frames[ok], rel[ok, c])
     return out
 
 
@@ -119,7 +129,7 @@ def prepare_targets(target_joints, joint_ids, mask=None, fit_joint_ids=FIT_JOINT
         raise FitInputError(f"only {len(fit_ids)} fitting joints are observed; need at least 4")
     cols = [ids.index(j) for j in fit_ids]
     joints, valid = joints[:, cols], valid[:, cols]
-    filled = fill_missing(joints, valid)
+    filled = fill_missing(joints, valid, fit_ids)
     as_t = lambda a: torch.as_tensor(a, dtype=dtype, device=device)
     return FitTargets(joints=as_t(np.where(valid[..., None], joints, 0.0)),
                       mask=torch.as_tensor(valid, device=device), filled=as_t(filled),
