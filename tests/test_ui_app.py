@@ -349,8 +349,8 @@ def test_a_panel_new_to_a_saved_layout_docks_where_it_asks(tmp_path, monkeypatch
 
 def test_motions_at_different_frame_rates_stay_in_sync(app):
     drive = Driver(app)
-    app.add_motion(walking_joints(frames=480, fps=120.0, speed=0.5), "mocap120")
-    app.state.playback.seek_frame(60)  # reference clock: the 4 s, 120 fps clip
+    app.add_motion(walking_joints(frames=600, fps=120.0, speed=0.5), "mocap120")
+    app.state.playback.seek_frame(60)  # reference clock: the longest clip (5 s at 120 fps)
     drive.frames(1)
     assert app.state.playback.fps == 120.0 and app.state.playback.time == pytest.approx(0.5)
     passes = app._scene_passes(0)
