@@ -30,6 +30,8 @@ SUBCOMMAND_MODULES: list[str] = [
     "rate",
     "fit",
     "procedural",
+    "stats",
+    "filter",
     "serve",
 ]
 

@@ -1,0 +1,108 @@
+"""Per-clip motion quality measures on joint positions (metres, Y up).
+
+Definitions (the numbers ``motionscope stats`` reports):
+
+- **mean jerk** (m/s^3): with joint positions p_t (T, J, 3) sampled at the clip's own fps,
+  the third finite difference ``d3_t = p_{t+3} - 3 p_{t+2} + 3 p_{t+1} - p_t`` times
+  ``fps**3`` estimates the jerk; its Euclidean norm is averaged over the J joints and the
+  T - 3 difference frames. J = the SMPL-X body joints 0-21 the clip has (all 22 for SMPL-X
+  parameters; a BVH has those its mapping provides). A clip of fewer than 4 frames has no
+  jerk (NaN). A dataset's mean jerk pools all (clip, frame, joint) samples: the per-clip
+  values weighted by their T - 3 difference frames.
+- **foot-skating ratio**: of the (frame, foot joint) pairs where a foot joint (ankles and
+  feet, SMPL-X ids 7, 8, 10, 11, those present) is below ``FOOT_HEIGHT`` (5 cm) above the
+  clip's floor, the fraction moving faster than ``SKATE_SPEED`` (0.5 m/s) horizontally
+  (DESIGN.md's measure). The floor is the clip's lowest foot-joint height (its 1st
+  percentile), so clips recorded with a floor offset are measured fairly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from motionscope.engine.skeleton import BODY_JOINTS_22, FOOT_JOINTS
+
+FOOT_HEIGHT = 0.05
+SKATE_SPEED = 0.5
+
+
+def mean_jerk(joints: np.ndarray, fps: float) -> float:
+    """Mean jerk magnitude (m/s^3) of (T, J, 3) positions at ``fps``; NaN for T < 4.
+    NaN joints (missing) are left out of the average."""
+    joints = np.asarray(joints, np.float64)
+    if joints.ndim != 3 or joints.shape[-1] != 3:
+        raise ValueError(f"joints must have shape (T, J, 3), got {joints.shape}")
+    if joints.shape[0] < 4:
+        return float("nan")
+    d3 = joints[3:] - 3 * joints[2:-1] + 3 * joints[1:-2] - joints[:-3]
+    mag = np.linalg.norm(d3, axis=-1) * float(fps) ** 3
+    return float(np.nanmean(mag))
+
+
+def foot_skating_counts(joints: np.ndarray, fps: float, joint_ids=None) -> tuple[int, int]:
+    """(sliding, low): how many low foot-joint samples there are and how many of them slide
+    (see module docstring). (0, 0) when the clip has no foot joints."""
+    joints = np.asarray(joints, np.float64)
+    ids = list(range(joints.shape[1])) if joint_ids is None else list(joint_ids)
+    cols = [ids.index(j) for j in FOOT_JOINTS if j in ids]
+    if not cols or joints.shape[0] < 2:
+        return 0, 0
+    feet = joints[:, cols]
+    floor = np.nanpercentile(feet[..., 1], 1)
+    speed = np.linalg.norm(np.diff(feet[..., [0, 2]], axis=0), axis=-1) * fps  # (T-1, F)
+    low = (feet[1:, :, 1] - floor < FOOT_HEIGHT) & (feet[:-1, :, 1] - floor < FOOT_HEIGHT)
+    return int(np.sum(speed[low] > SKATE_SPEED)), int(low.sum())
+
+
+def foot_skating_ratio(joints: np.ndarray, fps: float, joint_ids=None) -> float:
+    """Fraction of low foot-joint samples that slide; NaN when there are none."""
+    sliding, low = foot_skating_counts(joints, fps, joint_ids)
+    return sliding / low if low else float("nan")
+
+
+def body_joint_columns(joint_ids) -> list[int]:
+    """Columns of a joint array that hold the 22 SMPL-X body joints (the ones present)."""
+    ids = list(joint_ids)
+    return [ids.index(j) for j in BODY_JOINTS_22 if j in ids]
+
+
+@dataclass
+class ClipStats:
+    """What the statistics know about one clip."""
+
+    file: str
+    frames: int
+    fps: float
+    mean_jerk_m_s3: float
+    skating_sliding: int  # low foot samples that slide
+    skating_low: int  # low foot samples
+    labels: list[str]
+
+    @property
+    def seconds(self) -> float:
+        return self.frames / self.fps
+
+    @property
+    def foot_skating_ratio(self) -> float:
+        return self.skating_sliding / self.skating_low if self.skating_low else float("nan")
+
+    def as_dict(self) -> dict:
+        return {"file": self.file, "frames": self.frames, "fps": self.fps, "seconds": round(self.seconds, 4),
+                "mean_jerk_m_s3": finite_or_none(self.mean_jerk_m_s3),
+                "foot_skating_ratio": finite_or_none(self.foot_skating_ratio), "labels": self.labels}
+
+
+def finite_or_none(v: float, digits: int = 6):
+    """A JSON-ready number: rounded, or None for NaN/inf."""
+    return None if v is None or not np.isfinite(v) else round(float(v), digits)
+
+
+def clip_stats(file: str, joints: np.ndarray, joint_ids, fps: float, labels=()) -> ClipStats:
+    """Measures of one clip from its joints (T, J, 3) and their SMPL-X ids."""
+    cols = body_joint_columns(joint_ids)
+    body = joints[:, cols] if cols else joints
+    sliding, low = foot_skating_counts(joints, fps, joint_ids)
+    return ClipStats(file=file, frames=int(joints.shape[0]), fps=float(fps), mean_jerk_m_s3=mean_jerk(body, fps),
+                     skating_sliding=sliding, skating_low=low, labels=list(labels))

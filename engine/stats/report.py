@@ -1,0 +1,142 @@
+"""The HTML report of ``motionscope stats --report``: a summary table and matplotlib plots
+(mean jerk per dataset, length histogram with its cumulative curve, per-action counts, t-SNE
+of body-part poses with the datasets overlaid), embedded as PNG images in one file."""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from motionscope.engine.stats.measures import FOOT_HEIGHT, SKATE_SPEED
+
+_COLOURS = ("#d62728", "#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f")
+
+
+def _png(fig) -> str:
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    return base64.b64encode(buf.getvalue()).decode()
+
+
+def figures(summaries: list[dict], tsne: dict[str, np.ndarray]) -> dict[str, str]:
+    """name -> base64 PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    names = [s["name"] for s in summaries]
+    colour = {n: _COLOURS[i % len(_COLOURS)] for i, n in enumerate(names)}
+    out = {}
+    fig, ax = plt.subplots(figsize=(1.6 + 1.3 * len(names), 3.2))
+    values = [s["mean_jerk_m_s3"] or 0.0 for s in summaries]
+    bars = ax.bar(names, values, color=[colour[n] for n in names])
+    for bar, v in zip(bars, values):
+        ax.annotate(f"{v:.2f}", (bar.get_x() + bar.get_width() / 2, v), ha="center", va="bottom", fontsize=9)
+    ax.set_ylabel("mean jerk (m/s³)")
+    ax.set_title("Mean jerk (lower is smoother)")
+    out["jerk"] = _png(fig)
+
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    ax2 = ax.twinx()
+    width = 0.8 / max(len(summaries), 1)
+    for i, s in enumerate(summaries):
+        h = s["length_histogram"]
+        edges = np.asarray(h["bin_edges_s"])
+        left = edges[:-1] + (i + 0.1) * width * (edges[1] - edges[0])
+        ax.bar(left, h["counts"], width=width * (edges[1] - edges[0]), align="edge", color=colour[s["name"]],
+               alpha=0.75, label=f"{s['name']} (clips)")
+        ax2.plot(edges[1:], h["cumulative_fraction"], color=colour[s["name"]], lw=2, label=f"{s['name']} (cumulative)")
+    ax.set_xlabel("clip length (s)")
+    ax.set_ylabel("clips")
+    ax2.set_ylabel("cumulative fraction")
+    ax2.set_ylim(0, 1.02)
+    lines = ax.get_legend_handles_labels()
+    lines2 = ax2.get_legend_handles_labels()
+    ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], fontsize=8, loc="center right")
+    ax.set_title("Length distribution")
+    out["lengths"] = _png(fig)
+
+    labelled = [s for s in summaries if s["actions"]]
+    if labelled:
+        actions = sorted({a for s in labelled for a in s["actions"]})
+        fig, ax = plt.subplots(figsize=(max(5, 0.6 * len(actions) + 2), 3.4))
+        width = 0.8 / len(labelled)
+        x = np.arange(len(actions))
+        for i, s in enumerate(labelled):
+            ax.bar(x + i * width, [s["actions"].get(a, 0) for a in actions], width=width,
+                   color=colour[s["name"]], label=s["name"])
+        ax.set_xticks(x + 0.4 - width / 2, actions, rotation=35, ha="right")
+        ax.set_ylabel("clips with the label")
+        ax.legend(fontsize=8)
+        ax.set_title("Actions")
+        out["actions"] = _png(fig)
+
+    if tsne:
+        fig, ax = plt.subplots(figsize=(5.5, 5))
+        for name, pts in tsne.items():
+            ax.scatter(pts[:, 0], pts[:, 1], s=5, alpha=0.6, color=colour.get(name, "k"), label=f"{name} ({len(pts)})")
+        ax.legend(fontsize=8, markerscale=3)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title("t-SNE of body-part poses")
+        out["tsne"] = _png(fig)
+    return out
+
+
+def _fmt(v, digits: int = 3) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, float):
+        return f"{v:.{digits}f}"
+    return html.escape(str(v))
+
+
+def render_html(summaries: list[dict], tsne: dict[str, np.ndarray]) -> str:
+    figs = figures(summaries, tsne)
+    rows = "\n".join(
+        f"<tr><td>{html.escape(s['name'])}</td><td>{s['clips']}</td><td>{len(s['failed'])}</td>"
+        f"<td>{_fmt(s['total_seconds'] / 60, 2)}</td><td>{_fmt(s['seconds']['mean'], 2)}</td>"
+        f"<td>{_fmt(s['seconds']['max'], 2)}</td><td>{_fmt(s['mean_jerk_m_s3'], 2)}</td>"
+        f"<td>{_fmt(s['foot_skating_ratio'], 4)}</td><td>{s['tsne_sample']['taken']}</td></tr>" for s in summaries)
+    img = lambda key, alt: (f'<p><img alt="{alt}" src="data:image/png;base64,{figs[key]}"></p>' if key in figs else "")
+    return f"""<!doctype html>
+<html><head><meta charset="utf-8"><title>motionscope dataset statistics</title>
+<style>body{{font-family:sans-serif;max-width:1000px;margin:2em auto}} td,th{{padding:3px 10px;text-align:right}}
+table{{border-collapse:collapse}} tr:nth-child(even){{background:#f3f3f3}} th:first-child,td:first-child{{text-align:left}}</style>
+</head><body>
+<h1>Dataset statistics</h1>
+<table><tr><th>dataset</th><th>clips</th><th>unreadable</th><th>minutes</th><th>mean s</th><th>max s</th>
+<th>mean jerk (m/s³)</th><th>foot skating</th><th>t-SNE sample</th></tr>
+{rows}</table>
+<p>Mean jerk: third finite difference of the body-joint positions at each clip's own fps, times fps³,
+norm averaged over joints and frames (all clips' samples pooled). Foot skating: fraction of
+foot-joint samples within {FOOT_HEIGHT * 100:.0f} cm of the clip's floor that move faster than
+{SKATE_SPEED} m/s horizontally. The t-SNE uses a uniform sample of pose frames per dataset
+(joints relative to the pelvis, heading removed, scaled by body size).</p>
+{img("jerk", "mean jerk")}
+{img("lengths", "length distribution")}
+{img("actions", "actions")}
+{img("tsne", "t-SNE")}
+</body></html>
+"""
+
+
+def write_report(summaries: list[dict], tsne: dict[str, np.ndarray], path: str | os.PathLike) -> Path:
+    """Write the report atomically (temp file in the same folder, then ``os.replace``)."""
+    path = Path(path)
+    text = render_html(summaries, tsne)
+    fd, tmp = tempfile.mkstemp(prefix=".report-", suffix=".tmp", dir=path.parent)
+    with os.fdopen(fd, "w", encoding="utf-8") as handle:
+        handle.write(text)
+    os.replace(tmp, path)
+    return path
