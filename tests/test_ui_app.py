@@ -357,3 +357,21 @@ def test_motions_at_different_frame_rates_stay_in_sync(app):
     frames = sorted(frame for _, frame in passes)
     assert len(passes) == 2 and frames == [15, 60]  # 0.5 s into each clip
     assert sum(scene.ground for scene, _ in passes) == 1  # one floor, drawn once
+
+
+def test_linked_cameras_stay_identical_side_by_side(app):
+    drive = Driver(app)
+    app.add_motion(walking_joints(frames=60, speed=0.2), "slow")
+    app.set_layout("side-by-side")
+    drive.frames(2)
+    assert app.state.link_cameras
+    left, right = app.viewports.cameras[:2]
+    for key in (imgui.Key._1, imgui.Key._3, imgui.Key.f):
+        drive.press(key)
+        assert (left.yaw, left.pitch, left.distance) == (right.yaw, right.pitch, right.distance)
+    r = app.viewports.rects[1]
+    drive.drag_between((r.x + 0.5 * r.w, r.y + 0.5 * r.h), (r.x + 0.6 * r.w, r.y + 0.6 * r.h))
+    assert (left.yaw, left.pitch) == (right.yaw, right.pitch)
+    app.state.link_cameras = False
+    drive.drag_between((r.x + 0.5 * r.w, r.y + 0.5 * r.h), (r.x + 0.7 * r.w, r.y + 0.5 * r.h))
+    assert left.yaw != right.yaw

@@ -290,7 +290,7 @@ class App:
     def set_camera_preset(self, name: str, viewport: int | None = None) -> None:
         for index in self.camera_targets(viewport):
             self.viewports.set_preset(index, name)
-            self.frame_body(index)
+        self.frame_body(viewport)  # linked views are framed together, so they stay identical
 
     def frame_body(self, viewport: int | None = None) -> None:
         """Frame the bodies; linked cameras frame everything shown, so both views match."""
