@@ -162,8 +162,11 @@ class GlfwPlatform:
                   C.not_allowed: glfw.NOT_ALLOWED_CURSOR}
         self._cursors = {}
         for imgui_cursor, shape in shapes.items():
-            cursor = glfw.create_standard_cursor(shape)
-            if cursor:  # some shapes need glfw >= 3.4 / a cursor theme that has them
+            try:
+                cursor = glfw.create_standard_cursor(shape)
+            except Exception:  # noqa: BLE001 - glfw.GLFWError: this cursor theme lacks the shape
+                cursor = None
+            if cursor:  # missing shapes fall back to the arrow
                 self._cursors[int(imgui_cursor)] = cursor
         self._cursor_shown = None
 
