@@ -132,6 +132,9 @@ class App:
         self._loader: ThreadPoolExecutor | None = None
         self._loading: list[tuple[str, Future]] = []
         self._frame_pending: set[int] = set()
+        #: Extra scene nodes from screens (fit debugger, token scrubber): callables
+        #: ``viewport -> list[Node]``, drawn after that viewport's motions at their frame.
+        self.overlays: list = []
 
     # ------------------------------------------------------------------ content
     @property
@@ -334,6 +337,8 @@ class App:
                 if item.show_labels:
                     scene.add(nodes.label_node())
             passes.append((scene, items[0].frame_at(time)))
+        for overlay in self.overlays:
+            passes[0][0].nodes.extend(overlay(viewport))
         return passes
 
     def _sync_node_colours(self, item: SceneItem, nodes: _ItemNodes) -> None:
