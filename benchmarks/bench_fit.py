@@ -2,10 +2,11 @@
 
     .venv/bin/python benchmarks/bench_fit.py [--quick] [--threads N] [--no-cmu]
 
-Inputs: procedural clips made by the default body (noise-free, so the truth is known),
-including a 600-frame one, and variants of it with HumanML3D's 22 joints, Gaussian noise
-(1 cm per coordinate) and 15 % of the joints missing; then the CMU BVH clips (another
-skeleton, after the BVH -> SMPL-X joint mapping), fitted with --fit-shape by both recipes.
+Inputs: procedural clips (``motionscope.assets_procedural.motions``) made by the default body
+(noise-free, so the truth is known), including a 600-frame one, and variants of it with
+HumanML3D's 22 joints, Gaussian noise (1 cm per coordinate) and 15 % of the joints missing;
+a clip made for another body shape (fitted with --fit-shape); then the CMU BVH clips
+(another skeleton, after the BVH -> SMPL-X joint mapping), with --fit-shape, both recipes.
 
 Columns: frames, seconds, frames/s, mean error over the fitting joints against the target
 (mm), error on the 22 body joints (against the noise-free truth where there is one, mm),
@@ -18,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -32,26 +32,62 @@ from motionscope.engine.skeleton import BODY_JOINTS_22, FIT_JOINTS_28
 CMU_DIR = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu"
 
 
+def resample(motion, frames: int):
+    """The same motion at ``frames`` frames (a higher frame rate): rotations slerped, root
+    translation interpolated linearly, so the joints are still made by the body model."""
+    import roma
+
+    from motionscope.engine.motion import Motion
+
+    t_old = np.arange(motion.num_frames)
+    t_new = np.linspace(0, motion.num_frames - 1, frames)
+    i0 = np.minimum(np.floor(t_new).astype(int), motion.num_frames - 2)
+    u = torch.as_tensor(t_new - i0, dtype=torch.float32)
+    rotvec = torch.as_tensor(np.concatenate([motion.global_orient, motion.body_pose], 1)).reshape(-1, 22, 3)
+    quat = roma.rotvec_to_unitquat(rotvec)
+    q = _slerp(quat[i0], quat[i0 + 1], u[:, None])
+    rv = roma.unitquat_to_rotvec(q).reshape(frames, 66).numpy()
+    transl = np.stack([np.interp(t_new, t_old, motion.transl[:, c]) for c in range(3)], 1)
+    return Motion(fps=motion.fps * (frames - 1) / (motion.num_frames - 1), global_orient=rv[:, :3],
+                  body_pose=rv[:, 3:], transl=transl, betas=motion.betas, meta=dict(motion.meta))
+
+
+def _slerp(q0: torch.Tensor, q1: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+    """Shortest-path slerp of (T, J, 4) unit quaternions by u (T, 1)."""
+    dot = (q0 * q1).sum(-1, keepdim=True)
+    q1 = torch.where(dot < 0, -q1, q1)
+    dot = dot.abs().clamp(max=1.0)
+    theta = torch.acos(dot)
+    s = torch.sin(theta).clamp_min(1e-8)
+    w0 = torch.where(theta < 1e-4, 1 - u[..., None], torch.sin((1 - u[..., None]) * theta) / s)
+    w1 = torch.where(theta < 1e-4, u[..., None], torch.sin(u[..., None] * theta) / s)
+    q = w0 * q0 + w1 * q1
+    return q / q.norm(dim=-1, keepdim=True)
+
+
 def procedural_clips(body, quick: bool) -> list[tuple[str, np.ndarray, float]]:
-    """(name, joints (T, 55, 3), fps) from the procedural motion library when it is there,
-    else smooth random poses through the default body (same role: known, noise-free truth)."""
-    try:
-        from motionscope.assets_procedural import generate_clip  # the procedural motion library
+    """(name, joints (T, 55, 3), fps): clips of the procedural motion library made for the
+    default body's mean shape (betas 0), and a 600-frame one (a composition resampled to
+    600 frames: the same motion at a higher frame rate)."""
+    from motionscope.assets_procedural.motions import generate_clip, generate_composition
 
-        names = ["walk", "jump", "wave"] if not quick else ["walk"]
-        clips = []
-        for i, name in enumerate(names):
-            motion = generate_clip(name, seed=i)
-            clips.append((f"proc-{name}", motion.with_joints(body).joints, motion.fps))
-        long = generate_clip("walk", seed=7, frames=600)
-        clips.append(("proc-walk-600", long.with_joints(body).joints, long.fps))
-        return clips
-    except (ImportError, TypeError, AttributeError, KeyError, ValueError):
-        sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-        from tests.test_fit import smooth_motion
+    zero = np.zeros(10, np.float32)
+    names = ["walk"] if quick else ["walk", "jump", "wave", "cartwheel"]
+    clips = []
+    for i, name in enumerate(names):
+        motion = generate_clip(name, seed=i, body=body, betas=zero)
+        clips.append((f"proc-{name}", motion.with_joints(body).joints, motion.fps))
+    long = resample(generate_composition("squat", "sit_stand", seed=7, body=body, betas=zero), 600)
+    clips.append(("proc-squat+sit_stand-600", long.with_joints(body).joints, long.fps))
+    return clips
 
-        lengths = [120, 600] if quick else [120, 300, 600]
-        return [(f"synthetic-{n}", smooth_motion(body, n, 30, seed=n)[1], 30.0) for n in lengths]
+
+def shaped_clip(body) -> tuple[str, np.ndarray, float, np.ndarray]:
+    """A clip made for a randomly shaped body (the library's own betas): --fit-shape's case."""
+    from motionscope.assets_procedural.motions import generate_clip
+
+    motion = generate_clip("run", seed=3, body=body)
+    return "proc-run-other-shape", motion.with_joints(body).joints, motion.fps, motion.betas
 
 
 def cmu_clips(quick: bool) -> list[tuple[str, np.ndarray, tuple, float]]:
@@ -103,6 +139,8 @@ def main() -> None:
     holed = joints.copy()
     holed[rng.random(holed.shape[:2]) < 0.15] = np.nan
     jobs.append((f"{name}-missing15%", holed, ids55, fps, joints, False))
+    name, joints, fps, _ = shaped_clip(body)
+    jobs.append((name + " (fit-shape)", joints, ids55, fps, joints, True))
     if not args.no_cmu:
         for name, joints, ids, fps in cmu_clips(args.quick):
             jobs.append((name + " (fit-shape)", joints, ids, fps, None, True))

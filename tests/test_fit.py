@@ -260,3 +260,20 @@ def test_batched_sequences_fit_like_single_ones(default_body):
         single = fit_joints(joints, ids, fps, default_body)
         assert abs(result.mpjpe - single.mpjpe) < 1e-3
         assert fit_error_mm(result, truth, result.fit_joint_ids) < 5.0
+
+
+def test_default_recipe_on_a_procedural_clip(default_body):
+    from motionscope.assets_procedural.motions import generate_clip
+
+    motion = generate_clip("kick", seed=0, body=default_body, betas=np.zeros(10, np.float32))
+    joints = motion.with_joints(default_body).joints
+    result = fit_joints(joints, range(55), motion.fps, default_body)
+    ids = list(FIT_JOINTS_28)
+    assert result.mpjpe * 1e3 < 5.0 and fit_error_mm(result, joints, ids) < 5.0
+    assert mean_jerk(result.joints[:, ids], motion.fps) < 1.2 * mean_jerk(joints[:, ids], motion.fps)
+    # A clip made for another body shape: --fit-shape brings the error back down.
+    other = generate_clip("kick", seed=1, body=default_body)
+    joints = other.with_joints(default_body).joints
+    plain = fit_joints(joints, range(55), other.fps, default_body)
+    shaped = fit_joints(joints, range(55), other.fps, default_body, fit_shape=True)
+    assert shaped.mpjpe < plain.mpjpe and shaped.mpjpe * 1e3 < 5.0
