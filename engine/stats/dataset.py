@@ -23,11 +23,12 @@ from motionscope.engine.skeleton import JOINT_ID
 from motionscope.engine.stats.measures import ClipStats, clip_stats, finite_or_none
 
 MOTION_SUFFIXES = (".npz", ".npy", ".bvh")
-#: Joints of the pose features (present in SMPL-X and in the CMU mapping): hips, knees,
-#: ankles, neck, head, shoulders, elbows, wrists — the limbs and the head, relative to the pelvis.
-POSE_JOINTS: tuple[int, ...] = tuple(JOINT_ID[n] for n in (
-    "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle", "neck", "head",
-    "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist"))
+#: Body parts of the pose features, as (from, to) joint segments present in SMPL-X and in the
+#: CMU mapping: thighs, shins, upper arms, forearms, trunk, neck-to-head.
+POSE_SEGMENTS: tuple[tuple[int, int], ...] = tuple((JOINT_ID[a], JOINT_ID[b]) for a, b in (
+    ("left_hip", "left_knee"), ("right_hip", "right_knee"), ("left_knee", "left_ankle"),
+    ("right_knee", "right_ankle"), ("left_shoulder", "left_elbow"), ("right_shoulder", "right_elbow"),
+    ("left_elbow", "left_wrist"), ("right_elbow", "right_wrist"), ("pelvis", "neck"), ("neck", "head")))
 #: Default t-SNE sample: pose frames per dataset.
 TSNE_SAMPLE = 1000
 #: Pose frames per second of motion offered to the t-SNE reservoir.
@@ -57,27 +58,22 @@ def clip_joints(motion: Motion, body_model=None) -> tuple[np.ndarray, tuple[int,
 
 
 def pose_features(joints: np.ndarray, joint_ids) -> np.ndarray | None:
-    """(T, 42) body-part pose features: ``POSE_JOINTS`` relative to the pelvis, turned so the
-    hips face +Z (heading removed) and scaled by the clip's pelvis-to-head length, so poses
-    of different skeletons and headings compare. None when a needed joint is missing."""
+    """(T, 30) body-part pose features: the unit direction of each ``POSE_SEGMENTS`` body part,
+    turned so the hips face +Z (heading removed). Directions, not positions, so skeletons
+    with other proportions or joint placements (CMU vs SMPL-X) compare. None when a needed
+    joint is missing."""
     ids = list(joint_ids)
-    need = (0,) + POSE_JOINTS
+    need = sorted({j for seg in POSE_SEGMENTS for j in seg} | {JOINT_ID["left_hip"], JOINT_ID["right_hip"]})
     if any(j not in ids for j in need):
         return None
-    cols = [ids.index(j) for j in need]
-    p = joints[:, cols]
-    rel = p[:, 1:] - p[:, :1]
-    across = p[:, 1] - p[:, 2]  # right hip -> left hip
-    yaw = np.arctan2(-across[:, 2], across[:, 0])  # angle that brings 'across' onto +X
-    c, s = np.cos(yaw), np.sin(yaw)
-    x = c[:, None] * rel[..., 0] - s[:, None] * rel[..., 2]
-    z = s[:, None] * rel[..., 0] + c[:, None] * rel[..., 2]
-    turned = np.stack([x, rel[..., 1], z], -1)
-    head = need.index(JOINT_ID["head"]) - 1
-    scale = np.nanmedian(np.linalg.norm(rel[:, head], axis=-1))
-    if not np.isfinite(scale) or scale <= 0:
-        return None
-    feats = (turned / scale).reshape(len(p), -1)
+    col = {j: ids.index(j) for j in need}
+    across = joints[:, col[JOINT_ID["left_hip"]]] - joints[:, col[JOINT_ID["right_hip"]]]
+    yaw = np.arctan2(-across[:, 2], across[:, 0])  # the angle that brings 'across' onto +X
+    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+    segs = np.stack([joints[:, col[b]] - joints[:, col[a]] for a, b in POSE_SEGMENTS], 1)  # (T, S, 3)
+    segs = segs / np.maximum(np.linalg.norm(segs, axis=-1, keepdims=True), 1e-9)
+    turned = np.stack([c * segs[..., 0] - s * segs[..., 2], segs[..., 1], s * segs[..., 0] + c * segs[..., 2]], -1)
+    feats = turned.reshape(len(joints), -1)
     return feats[np.all(np.isfinite(feats), axis=1)]
 
 

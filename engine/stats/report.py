@@ -122,7 +122,7 @@ table{{border-collapse:collapse}} tr:nth-child(even){{background:#f3f3f3}} th:fi
 norm averaged over joints and frames (all clips' samples pooled). Foot skating: fraction of
 foot-joint samples within {FOOT_HEIGHT * 100:.0f} cm of the clip's floor that move faster than
 {SKATE_SPEED} m/s horizontally. The t-SNE uses a uniform sample of pose frames per dataset
-(joints relative to the pelvis, heading removed, scaled by body size).</p>
+(unit directions of thighs, shins, upper arms, forearms, trunk and neck, heading removed).</p>
 {img("jerk", "mean jerk")}
 {img("lengths", "length distribution")}
 {img("actions", "actions")}

@@ -1,0 +1,151 @@
+"""Dataset statistics and filtering: the jerk and skating measures on analytic motions, the
+filter dropping a jittered clip, and ``motionscope stats`` on procedural and CMU data."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pytest
+
+from motionscope.cli import main
+from motionscope.engine.motion import Motion
+from motionscope.engine.stats import foot_skating_ratio, mean_jerk, pose_features
+
+
+def _cubic(fps: float, seconds: float = 2.0, jerk: float = 6.0, joints: int = 5) -> np.ndarray:
+    t = np.arange(int(seconds * fps)) / fps
+    x = jerk * t ** 3 / 6.0  # third derivative = jerk, exactly
+    out = np.zeros((len(t), joints, 3))
+    out[..., 0] = x[:, None]
+    return out
+
+
+def test_mean_jerk_of_a_cubic_is_its_third_derivative_at_any_fps():
+    for fps in (20.0, 30.0, 120.0):
+        assert mean_jerk(_cubic(fps), fps) == pytest.approx(6.0, rel=1e-6)
+
+
+def test_mean_jerk_of_a_sinusoid_matches_the_analytic_average():
+    fps, amp, omega = 120.0, 0.1, 2 * np.pi * 1.5
+    t = np.arange(int(8 * fps)) / fps
+    joints = np.zeros((len(t), 2, 3))
+    joints[:, :, 1] = (amp * np.sin(omega * t))[:, None]
+    # |d3/dt3 A sin(wt)| = A w^3 |cos(wt)|, averaging to A w^3 * 2/pi over whole periods
+    assert mean_jerk(joints, fps) == pytest.approx(amp * omega ** 3 * 2 / np.pi, rel=0.01)
+    assert np.isnan(mean_jerk(joints[:3], fps))
+
+
+def test_foot_skating_counts_sliding_low_feet_only():
+    fps = 30.0
+    t = np.arange(60) / fps
+    joints = np.zeros((60, 4, 3))
+    ids = (7, 8, 10, 11)
+    joints[:, :, 1] = 0.02
+    assert foot_skating_ratio(joints, fps, ids) == 0.0  # standing still
+    joints[:, 0, 0] = 1.0 * t  # one foot slides at 1 m/s along the floor
+    assert foot_skating_ratio(joints, fps, ids) == pytest.approx(0.25)
+    walking = joints.copy()
+    walking[:, 0, 1] = 0.3  # ... unless it is in the air
+    walking[0, 0, 1] = 0.02
+    assert foot_skating_ratio(walking, fps, ids) == 0.0
+    assert np.isnan(foot_skating_ratio(joints[:, :, :], fps, (0, 1, 2, 3)))  # no foot joints
+
+
+def test_pose_features_ignore_heading_and_body_size(default_body):
+    from motionscope.assets_procedural.motions import generate_clip
+
+    a = generate_clip("squat", 2, body=default_body, heading=0.0)
+    b = generate_clip("squat", 2, body=default_body, heading=1.3)
+    fa = pose_features(a.compute_joints(default_body), range(55))
+    fb = pose_features(b.compute_joints(default_body), range(55))
+    assert fa.shape == fb.shape and fa.shape[1] == 30
+    np.testing.assert_allclose(fa, fb, atol=1e-4)
+
+
+@pytest.fixture(scope="module")
+def procedural_dir(tmp_path_factory, default_body):
+    folder = tmp_path_factory.mktemp("procedural")
+    assert main(["procedural", "--out", str(folder), "--n", "6", "--seed", "3", "--multi-fraction", "0.3"]) == 0
+    return folder
+
+
+def test_filter_drops_a_clip_with_injected_jitter(tmp_path, procedural_dir, default_body, capsys):
+    from motionscope.engine.io import load_motion, save_motion
+    from motionscope.engine.stats import clip_stats
+
+    src = tmp_path / "src"
+    src.mkdir()
+    clean = sorted(procedural_dir.glob("*.npz"))[:3]
+    jerks = []
+    for path in clean:
+        (src / path.name).write_bytes(path.read_bytes())
+        m = load_motion(path)
+        jerks.append(clip_stats(path.name, m.compute_joints(default_body), range(55), m.fps).mean_jerk_m_s3)
+    m = load_motion(clean[0])
+    noisy = Motion(fps=m.fps, global_orient=m.global_orient, transl=m.transl, betas=m.betas, meta=dict(m.meta),
+                   body_pose=m.body_pose + np.random.default_rng(0).normal(0, 0.03, m.body_pose.shape))
+    save_motion(noisy, src / "jittery.npz")
+    threshold = 1.5 * max(jerks)
+    out = tmp_path / "out"
+    assert main(["filter", str(src), "--out", str(out), "--max-jerk", f"{threshold:.3f}", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary == {**summary, "clips": 4, "kept": 3, "dropped": 1}
+    rows = {r["file"]: r for r in map(json.loads, (out / "filter.jsonl").read_text().splitlines())}
+    assert rows["jittery.npz"]["kept"] is False and "mean jerk" in rows["jittery.npz"]["reasons"][0]
+    assert rows["jittery.npz"]["mean_jerk_m_s3"] > threshold
+    assert sorted(p.name for p in out.glob("*.npz")) == sorted(p.name for p in clean)
+    assert (out / clean[0].name).read_bytes() == clean[0].read_bytes()
+    # and by length
+    out2 = tmp_path / "out2"
+    assert main(["filter", str(src), "--out", str(out2), "--min-seconds", "1000"]) == 0
+    assert not list(out2.glob("*.npz"))
+
+
+def test_stats_json_and_report_for_procedural_and_cmu(tmp_path, procedural_dir, cmu_dir, capsys):
+    report = tmp_path / "report.html"
+    assert main(["stats", str(procedural_dir), str(cmu_dir), "--names", "procedural,cmu", "--json",
+                 "--report", str(report), "--tsne-sample", "60", "--per-clip"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    proc, cmu = out["datasets"]
+    manifest = [json.loads(l) for l in (procedural_dir / "index.jsonl").read_text().splitlines()]
+    assert proc["name"] == "procedural" and proc["clips"] == len(manifest) == 6
+    assert proc["total_seconds"] == pytest.approx(sum(r["seconds"] for r in manifest), abs=0.01)
+    expected_actions = {}
+    for r in manifest:
+        for label in r["labels"]:
+            expected_actions[label] = expected_actions.get(label, 0) + 1
+    assert proc["actions"] == expected_actions
+    for ds in (proc, cmu):
+        h = ds["length_histogram"]
+        assert sum(h["counts"]) == ds["clips"] and h["cumulative_fraction"][-1] == pytest.approx(1.0)
+        assert h["bin_edges_s"][-1] >= 20
+        assert ds["mean_jerk_m_s3"] > 0 and 0 <= ds["foot_skating_ratio"] <= 1
+        assert len(ds["tsne_points"]) == ds["tsne_sample"]["taken"] <= 60
+        # the dataset jerk pools the clips, weighted by their difference frames
+        w = np.array([c["frames"] - 3 for c in ds["per_clip"]])
+        j = np.array([c["mean_jerk_m_s3"] for c in ds["per_clip"]])
+        assert ds["mean_jerk_m_s3"] == pytest.approx(float((w * j).sum() / w.sum()), rel=1e-4)
+    # CMU: four takes at 120 fps, their added T-pose frame left out
+    assert cmu["clips"] == 4 and not cmu["failed"]
+    frames = {c["file"]: c["frames"] for c in cmu["per_clip"]}
+    assert frames["12_01.bvh"] == 524 - 1
+    assert all(c["fps"] == 120.0 for c in cmu["per_clip"])
+    # procedural motion is smoother than raw mocap differentiated at 120 fps
+    assert proc["mean_jerk_m_s3"] < cmu["mean_jerk_m_s3"]
+    text = report.read_text()
+    assert len(re.findall(r'<img alt="[^"]+" src="data:image/png;base64,', text)) == 4
+    assert "procedural" in text and "cmu" in text
+
+
+def test_stats_and_filter_reject_bad_input(tmp_path, capsys):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["stats", str(empty)]) == 2
+    assert "no motion files" in capsys.readouterr().err
+    assert main(["stats", str(tmp_path / "missing")]) == 2
+    (empty / "a.npz").write_bytes(b"not a zip")
+    assert main(["stats", str(empty), str(empty), "--names", "one"]) == 2
+    assert main(["filter", str(empty), "--out", str(empty)]) == 2
+    assert main(["filter", str(empty), "--out", str(tmp_path / "o"), "--max-jerk", "-1"]) == 2
