@@ -187,3 +187,22 @@ def test_view_refuses_bad_arguments_naming_them(tmp_path, capsys):
     assert str(bad_body) in capsys.readouterr().err
     assert main(["view", str(clip), "--size", "12x34000", "--headless", "--frames", "1"]) == 2
     assert "--size" in capsys.readouterr().err
+
+
+def test_headless_screenshot_json_reports_what_was_shown(tmp_path, monkeypatch, capsys):
+    from motionscope.cli import main
+
+    clip = tmp_path / "walk.npz"
+    save_motion(walking_joints(frames=10), clip)
+    broken = tmp_path / "broken.npz"
+    broken.write_bytes(b"PK\x03\x04 not really a zip")
+    monkeypatch.setenv("MOTIONSCOPE_CONFIG_DIR", str(tmp_path / "config"))
+    shot = tmp_path / "s.png"
+    assert main(["view", str(clip), str(broken), "--headless", "--size", "320x240", "--frames", "2",
+                 "--screenshot", str(shot), "--json"]) == 0
+    import json
+
+    out = json.loads(capsys.readouterr().out)
+    assert out["screenshot"] == str(shot) and out["size"] == [320, 240]
+    assert out["motions"] == [str(clip)]
+    assert len(out["errors"]) == 1 and out["errors"][0].startswith(str(broken))

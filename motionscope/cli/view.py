@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import os
 
-from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args, log
+from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args, log, print_json
 
 
 def register(subparsers) -> None:
@@ -31,6 +31,9 @@ def register(subparsers) -> None:
                    help="run N frames, then exit (default with --screenshot: 30)")
     p.add_argument("--headless", action="store_true",
                    help="render offscreen (no display needed); use with --screenshot")
+    p.add_argument("--json", action="store_true",
+                   help="with --screenshot: print the capture's path, size, the motions shown and "
+                        "any load errors as one JSON object")
     p.set_defaults(func=run)
 
 
@@ -59,12 +62,12 @@ def run(args) -> int:
     body_model = body_model_from_args(args) if args.body_model else None
     frames = args.frames if args.frames is not None else (30 if args.screenshot else None)
     return view(args.files, layout=layout, body_model=body_model, size=size, play=args.play,
-                screenshot=args.screenshot, frames=frames, headless=args.headless)
+                screenshot=args.screenshot, frames=frames, headless=args.headless, as_json=args.json)
 
 
 def view(files: list[str], layout: str = "single", body_model=None, size=(1600, 900), play: bool = False,
          screenshot: str | None = None, frames: int | None = None, headless: bool = False,
-         motions=()) -> int:
+         motions=(), as_json: bool = False) -> int:
     """Open the app on ``files`` (and in-memory ``motions``: (Motion, name) pairs) and run it.
 
     Used by ``view`` and by ``demo``. Raises ``UserError`` when no window can be opened.
@@ -81,7 +84,14 @@ def view(files: list[str], layout: str = "single", body_model=None, size=(1600, 
         if play:
             app.state.playback.playing = True
         if screenshot:
-            _capture(app, frames or 30, screenshot)
+            shape = _capture(app, frames or 30, screenshot)
+            if as_json:
+                print_json({"screenshot": os.path.abspath(screenshot), "size": [shape[1], shape[0]],
+                            "frame": app.state.playback.frame,
+                            "motions": [it.path or it.name for it in app.state.items],
+                            "errors": [text for text, is_error in app.state.messages if is_error]})
+            else:
+                print(os.path.abspath(screenshot))
         else:
             app.run(max_frames=frames)
     finally:
@@ -110,7 +120,7 @@ def _platform(size, headless: bool, vsync: bool):
         raise UserError(str(err)) from None
 
 
-def _capture(app, frames: int, path: str) -> None:
+def _capture(app, frames: int, path: str) -> tuple[int, ...]:
     import imageio.v3 as iio
 
     from motionscope.engine.io._atomic import atomic_output
@@ -118,8 +128,9 @@ def _capture(app, frames: int, path: str) -> None:
     app.wait_for_loads()
     for _ in range(max(frames - 1, 0)):
         if not app.step():
-            return
+            break
     image = app.capture()
     with atomic_output(path) as handle:
         handle.write(iio.imwrite("<bytes>", image, extension=".png"))
     log(f"wrote {path} ({image.shape[1]}x{image.shape[0]})")
+    return image.shape
