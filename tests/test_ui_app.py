@@ -375,3 +375,16 @@ def test_linked_cameras_stay_identical_side_by_side(app):
     app.state.link_cameras = False
     drive.drag_between((r.x + 0.5 * r.w, r.y + 0.5 * r.h), (r.x + 0.7 * r.w, r.y + 0.5 * r.h))
     assert left.yaw != right.yaw
+
+
+def test_save_screenshot_from_the_keyboard(app, tmp_path, monkeypatch):
+    import imageio.v3 as iio
+
+    monkeypatch.chdir(tmp_path)
+    drive = Driver(app)
+    drive.press(imgui.Key.p, ctrl=True)
+    shots = list(tmp_path.glob("motionscope-*.png"))
+    assert len(shots) == 1
+    image = iio.imread(shots[0])
+    assert image.shape == (SIZE[1], SIZE[0], 3) and image.std() > 20
+    assert app.state.messages[-1] == (f"saved {shots[0]}", False)

@@ -124,6 +124,16 @@ class RemoveItem:
 
 
 @dataclass(frozen=True)
+class SaveScreenshot:
+    """Save the next drawn frame as a PNG (``path`` None: a timestamped name in the current folder)."""
+
+    path: str | None = None
+
+    def apply(self, app: "App") -> None:
+        app.request_screenshot(self.path)
+
+
+@dataclass(frozen=True)
 class ClearRecent:
     def apply(self, app: "App") -> None:
         app.recent.clear()

@@ -132,6 +132,7 @@ class App:
         self._loader: ThreadPoolExecutor | None = None
         self._loading: list[tuple[str, Future]] = []
         self._frame_pending: set[int] = set()
+        self._screenshot_path: str | None = None
         #: Extra scene nodes from screens (fit debugger, token scrubber): callables
         #: ``viewport -> list[Node]``, drawn after that viewport's motions at their frame.
         self.overlays: list = []
@@ -421,6 +422,9 @@ class App:
         self.state.fps_measured = io.framerate
         t1 = time.perf_counter()
         self._draw(imgui.get_draw_data())
+        if self._screenshot_path is not None:
+            self._save_screenshot(self._screenshot_path)
+            self._screenshot_path = None
         t2 = time.perf_counter()
         self.timings = {"ui": t1 - t0, "draw": t2 - t1, "scene_draw": self._scene_draw_time}
         if capture:
@@ -431,6 +435,24 @@ class App:
         if self.state.quit_requested:
             self.platform.request_close()
         return not self.platform.should_close()
+
+    def request_screenshot(self, path: str | None = None) -> None:
+        """Save the next frame to ``path`` (default: motionscope-<date>-<time>.png here)."""
+        self._screenshot_path = path or time.strftime("motionscope-%Y%m%d-%H%M%S.png")
+
+    def _save_screenshot(self, path: str) -> None:
+        import imageio.v3 as iio
+
+        try:
+            folder = os.path.dirname(os.path.abspath(path))
+            tmp = os.path.join(folder, f".{os.path.basename(path)}.tmp.png")
+            iio.imwrite(tmp, self.platform.screenshot())
+            os.replace(tmp, path)  # never a half-written PNG under the real name
+        except OSError as err:
+            self.state.error(f"{path}: cannot save the screenshot ({err.strerror or err})",
+                             title="The screenshot could not be saved")
+            return
+        self.state.info(f"saved {os.path.abspath(path)}")
 
     def _update_title(self) -> None:
         names = ", ".join(it.name for it in self.state.items)

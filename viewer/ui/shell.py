@@ -155,6 +155,9 @@ class Shell:
                 if imgui.menu_item_simple("Clear Recent"):
                     out.append(A.ClearRecent())
                 imgui.end_menu()
+            if imgui.menu_item_simple(f"{theme.ICON_CAMERA}  Save screenshot", label("screenshot")):
+                out.append(A.SaveScreenshot())
+            mark("menu.file.screenshot")
             imgui.separator()
             if imgui.menu_item_simple("Quit", label("quit")):
                 out.append(A.Quit())
@@ -320,7 +323,8 @@ class Shell:
                     ("first", "First frame"), ("last", "Last frame"), ("loop", "Loop on/off"),
                     ("frame_body", "Frame the body"), ("camera_front", "Camera: front"),
                     ("camera_side", "Camera: side"), ("camera_top", "Camera: top"),
-                    ("camera_follow", "Camera: follow the root"), ("open", "Open files"), ("quit", "Quit"))
+                    ("camera_follow", "Camera: follow the root"), ("open", "Open files"),
+                    ("screenshot", "Save a screenshot"), ("quit", "Quit"))
             if imgui.begin_table("##keys", 2, imgui.TableFlags_.row_bg):
                 for name, text in rows:
                     imgui.table_next_row()

@@ -1,7 +1,8 @@
 """Keyboard shortcuts: one table, used both to handle keys and to label menu items.
 
 Space play/pause, Left/Right step a frame, Home/End first/last frame, F frame the body,
-1-4 camera presets (front, side, top, follow), Ctrl+O open, Ctrl+Q quit, L loop.
+1-4 camera presets (front, side, top, follow), Ctrl+O open, Ctrl+P save a screenshot,
+Ctrl+Q quit, L loop.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ SHORTCUTS: dict[str, Shortcut] = {
     "camera_follow": Shortcut(K._4, "4", lambda s: A.camera_shortcut(4)),
     "open": Shortcut(K.o, "Ctrl+O", lambda s: OPEN_DIALOG, ctrl=True),
     "quit": Shortcut(K.q, "Ctrl+Q", lambda s: A.Quit(), ctrl=True),
+    "screenshot": Shortcut(K.p, "Ctrl+P", lambda s: A.SaveScreenshot(), ctrl=True),
 }
 
 
