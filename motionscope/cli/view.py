@@ -18,7 +18,7 @@ def register(subparsers) -> None:
         "view", help="open motion files in the interactive viewer",
         description="Open motion files (BVH, SMPL-X / AMASS / joint .npz, .npy) in the viewer. "
                     "Keys: Space play/pause, Left/Right step, Home/End, F frame the body, "
-                    "1-4 camera presets (front, side, top, follow), Ctrl+O open.")
+                    "1-4 camera presets (front, side, top, follow), Ctrl+O open, Ctrl+P screenshot.")
     p.add_argument("files", nargs="*", metavar="FILE", help="motion files to open")
     p.add_argument("--layout", choices=("single", "side-by-side"), default=None,
                    help="one view with every motion, or two views side by side "

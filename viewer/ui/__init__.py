@@ -32,22 +32,26 @@ actions*; it owns no widgets and never mutates the app directly (Dear ImGui styl
 
     @dataclass(frozen=True)
     class ShowIteration:                 # a screen-specific edit: any object with apply(app)
-        index: int
+        uid: int
+        motion: object                   # the Motion to show instead
         def apply(self, app):
-            app.replace_motion(app.state.items[0].uid, results[self.index])
+            app.replace_motion(self.uid, self.motion)
 
-    def draw(state):                     # called inside the panel's window every frame
-        out = []
-        imgui.text(f"{len(state.items)} motions, frame {state.playback.frame}")
-        if imgui.button("Go to frame 240"):
-            out.append(A.SeekFrame(240))
-        mark("my_screen.goto")            # lets tests click it: Driver(app).click("my_screen.goto")
-        return out
-
-    PANEL = Panel(title="My screen", draw=draw, dock="right")   # or "bottom" / "left"
+    def my_screen(iterations):           # the screen's own data, closed over by draw()
+        def draw(state):                 # called inside the panel's window every frame
+            out = []
+            imgui.text(f"{len(state.items)} motions, frame {state.playback.frame}")
+            if imgui.button("Go to frame 240"):
+                out.append(A.SeekFrame(240))
+            mark("my_screen.goto")       # lets tests click it: Driver(app).click("my_screen.goto")
+            for i, motion in enumerate(iterations):
+                if state.items and imgui.button(f"iteration {i}"):
+                    out.append(ShowIteration(state.items[0].uid, motion))
+            return out
+        return Panel(title="My screen", draw=draw, dock="right")   # or "bottom" / "left"
 
     # where the app is made (a CLI command):
-    app = App(platform, panels=[PANEL])
+    app = App(platform, panels=[my_screen(fit_history)])
 
 Rules of thumb: keep screen-specific state in a small object of your own that ``draw``
 closes over (see ``rating_screen.RatingSession``) rather than in ``AppState``; use the
