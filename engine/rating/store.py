@@ -408,6 +408,23 @@ class Store:
                                 (sub_id, a.sequence_id(side), side, score, json.dumps(labels)))
         return revision
 
+    def submit_many(self, requests: list[Mapping[str, Any]]) -> list[int | RatingError | StoreError]:
+        """Several ``submit`` calls (each a dict of its arguments) committed in one transaction.
+
+        One disk sync for the lot: the web server's writer batches the ratings that arrive
+        together, so fifty raters submitting at once wait for one commit, not fifty. Each
+        result is the revision, or the ``RatingError`` / ``StoreError`` that refused that
+        request (nothing of it stored); all accepted ones are committed when this returns.
+        """
+        results: list[int | RatingError | StoreError] = []
+        with self._tx():
+            for request in requests:
+                try:
+                    results.append(self.submit(**request))
+                except (RatingError, StoreError) as err:
+                    results.append(err)
+        return results
+
     @staticmethod
     def _validate(a: Assignment, rubric: Rubric, ratings, preference, time_spent_s) -> dict[str, tuple[dict, int]]:
         if not isinstance(ratings, Mapping):
@@ -535,8 +552,13 @@ class _Transaction:
     def __init__(self, db: sqlite3.Connection, timeout_s: float):
         self.db = db
         self.timeout_s = timeout_s
+        self.nested = False
 
     def __enter__(self):
+        if self.db.in_transaction:  # inside another one (submit_many): a savepoint of it
+            self.nested = True
+            self.db.execute("SAVEPOINT nested")
+            return self
         deadline = time.monotonic() + self.timeout_s
         self.db.execute("PRAGMA busy_timeout = 0")
         try:
@@ -552,6 +574,11 @@ class _Transaction:
             self.db.execute(f"PRAGMA busy_timeout = {int(self.timeout_s * 1000)}")
 
     def __exit__(self, exc_type, exc, tb):
+        if self.nested:
+            if exc_type is not None:
+                self.db.execute("ROLLBACK TO nested")
+            self.db.execute("RELEASE nested")
+            return False
         if exc_type is None:
             self.db.execute("COMMIT")
         else:
