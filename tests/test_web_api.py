@@ -275,3 +275,45 @@ def test_serve_refuses_a_missing_store_and_a_busy_port(tmp_path, capsys):
         port = url.rsplit(":", 1)[1]
         assert main(["serve", str(path), "--port", port]) == 2
         assert "cannot listen" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------- batched commits
+def test_submit_many_commits_the_valid_and_refuses_the_invalid(tmp_path):
+    path, _ = make_store(tmp_path / "s.db", frames=10)
+    with Store(path) as store:
+        study = store.study()
+        ann = store.assignments(study.id, "ann")
+        good = [dict(assignment_id=a.id, ratings={s: {"labels": dict(COMPLETE[a.multi_action]), "score": 5} for s in a.sides},
+                     app_version="t", client="web", rater="ann") for a in ann[:2]]
+        bad_score = dict(good[0], ratings={s: {"labels": dict(COMPLETE[ann[0].multi_action]), "score": 11} for s in ann[0].sides})
+        not_hers = dict(good[1], rater="bob")
+        results = store.submit_many([good[0], bad_score, not_hers, good[1], good[0]])
+    assert results[0] == 1 and results[3] == 1 and results[4] == 2  # same trial twice: revisions 1, 2
+    assert "score" in str(results[1]) and "another rater" in str(results[2])
+    with Store(path) as store:
+        assert store.db.execute("SELECT count(*) FROM submissions").fetchone()[0] == 3
+        assert store.db.execute("SELECT count(*) FROM ratings").fetchone()[0] == 3 * 2
+
+
+def test_concurrent_raters_over_http_lose_nothing(tmp_path):
+    import concurrent.futures
+
+    import httpx
+
+    raters = [f"r{i}" for i in range(12)]
+    path, tokens = make_store(tmp_path / "s.db", n_items=2, frames=10, raters=raters)
+    with BackgroundServer(create_app(path)) as url:
+        def rate_all(rater):
+            with httpx.Client(base_url=url, headers=auth(tokens[rater]), timeout=60) as c:
+                session = c.get("/api/session").json()
+                codes = []
+                for t in session["trials"]:
+                    trial = c.get(f"/api/trials/{t['id']}").json()
+                    codes.append(c.post(f"/api/trials/{t['id']}/rating", json=valid_body(trial)).status_code)
+                return codes
+        with concurrent.futures.ThreadPoolExecutor(len(raters)) as pool:
+            codes = [c for cs in pool.map(rate_all, raters) for c in cs]
+    assert codes == [200] * (2 * len(raters))
+    with Store(path) as store:
+        rows = store.rating_rows(store.study().id)
+    assert sorted({(r["rater"], r["item"]) for r in rows}) == sorted((r, f"key-{i}-hidden") for r in raters for i in range(2))

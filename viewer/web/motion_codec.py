@@ -36,6 +36,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# imported here, not on first use: the server's first motion should not pay for the imports
+from motionscope.viewer.body import skeleton_node
+from motionscope.viewer.motion_scene import place_ground
+from motionscope.viewer.scene import Scene
+
 MAGIC = b"MSMO"
 VERSION = 1
 MISSING = 65535
@@ -73,10 +78,6 @@ def page_motion(motion, body_model=None) -> PageMotion:
     """A ``Motion`` as the page draws it: the desktop's skeleton of its body joints (pelvis +
     21; hands, jaw and eyes dropped) and the ground the desktop would place under it.
     A parameter-only motion needs ``body_model`` for its joints."""
-    from motionscope.viewer.body import skeleton_node
-    from motionscope.viewer.motion_scene import place_ground
-    from motionscope.viewer.scene import Scene
-
     node = skeleton_node(motion, body_model, body_joints_only=True)
     if not node.joint_ids:  # a joint file without body joints: draw what it has
         node = skeleton_node(motion, body_model)

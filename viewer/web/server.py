@@ -17,8 +17,9 @@ uvicorn on loopback. What it guarantees (tests/test_web_api.py checks each):
 - **Validated, then committed, then answered.** A rating is checked against the study's
   rubric by ``Store.submit`` (4xx with the reason, nothing stored) and is committed, with
   ``synchronous = FULL``, before the response is sent. Ratings are written by one writer
-  thread that owns its own connection, so concurrent raters queue in memory instead of
-  spinning on SQLite's write lock.
+  thread with its own connection, which commits every rating waiting in one transaction
+  (``Store.submit_many``): fifty raters submitting at once wait for one disk sync, not fifty,
+  and never spin on SQLite's write lock.
 - **No path traversal.** Static files are a fixed name -> file table, not a folder lookup;
   every other route is a typed pattern (``/api/trials/{int}``).
 - **No secrets in logs.** One line per request: method, path (never the query or headers),
@@ -31,10 +32,11 @@ import asyncio
 import contextlib
 import json
 import logging
+import queue
 import threading
 import time
 from collections import OrderedDict
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from importlib import resources
 from pathlib import Path
 from typing import Any, Callable
@@ -48,6 +50,7 @@ from starlette.routing import Route
 
 from motionscope import __version__
 from motionscope.engine.rating.store import PREFERENCES, SCORE_RANGE, RatingError, Store, StoreError
+from motionscope.viewer.camera import PRESETS
 from motionscope.viewer.web import glsl_es, motion_codec
 
 log = logging.getLogger("motionscope.web")
@@ -60,6 +63,7 @@ STATIC_FILES = {
     "style.css": ("style.css", "text/css; charset=utf-8"),
 }
 MAX_BODY_BYTES = 64 * 1024          # a rating is well under 2 kB
+MAX_BATCH = 256                     # ratings committed together at most
 MOTION_CACHE_SIZE = 64              # encoded motions kept in memory (~80 kB each for 20 s)
 SUBMIT_FIELDS = {"ratings", "preference", "time_spent_s", "started_at"}
 _SECURITY_HEADERS = {
@@ -99,12 +103,17 @@ class RatingService:
         self._local = threading.local()
         self._stores: list[Store] = []
         self._stores_lock = threading.Lock()
-        self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="motionscope-web-writer")
+        self._pending: queue.Queue = queue.Queue()
+        self._writer = threading.Thread(target=self._write_loop, name="motionscope-web-writer", daemon=True)
+        self._writer.start()
         self._body_model = body_model
         self._body_model_loader = body_model_loader
         self._body_lock = threading.Lock()
         self._motions: OrderedDict[int, bytes] = OrderedDict()
         self._motions_lock = threading.Lock()
+        self._encoding: dict[int, Future] = {}  # sequence id -> the encode in progress
+        # encodes the motions a rater is about to see while the page is still starting up
+        self._warmer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="motionscope-web-warm")
 
     # -------------------------------------------------------------- plumbing
     def store(self) -> Store:
@@ -117,7 +126,9 @@ class RatingService:
         return s
 
     def close(self) -> None:
-        self._writer.shutdown(wait=True)
+        self._warmer.shutdown(wait=False, cancel_futures=True)
+        self._pending.put(None)
+        self._writer.join(timeout=60)
         with self._stores_lock:
             for s in self._stores:
                 try:
@@ -167,8 +178,11 @@ class RatingService:
         mine = store.assignments(study_id, rater)
         done = sum(a.revision > 0 for a in mine)
         resume = next((a.id for a in mine if a.revision == 0), mine[-1].id if mine else None)
-        from motionscope.viewer.camera import PRESETS
-
+        if resume is not None:  # the page will ask for these motions next: have them ready
+            at = next(i for i, a in enumerate(mine) if a.id == resume)
+            for a in mine[at:at + 2]:
+                for side in a.sides:
+                    self._warmer.submit(self._warm, study_id, rater, a.id, side)
         return {
             "rater": rater,
             "study": {"name": study.name, "description": study.description},
@@ -203,6 +217,12 @@ class RatingService:
                 "actions": list(a.actions), "multi_action": a.multi_action, "sides": list(a.sides),
                 "previous": previous}
 
+    def _warm(self, study_id: int, rater: str, assignment_id: int, side: str) -> None:
+        try:
+            self.motion(study_id, rater, assignment_id, side)
+        except Exception as err:  # the real request will report it
+            log.warning("could not prepare a motion: %s", type(err).__name__)
+
     def motion(self, study_id: int, rater: str, assignment_id: int, side: str) -> bytes:
         a = self._own(study_id, rater, assignment_id)
         if side not in a.sides:
@@ -212,31 +232,85 @@ class RatingService:
             if sequence_id in self._motions:
                 self._motions.move_to_end(sequence_id)
                 return self._motions[sequence_id]
-        motion = self.store().sequence_motion(sequence_id)
-        body = None if motion.joints is not None else self.body_model()
-        data = motion_codec.encode(motion_codec.page_motion(motion, body))
+            running = self._encoding.get(sequence_id)
+            if running is None:
+                mine = self._encoding[sequence_id] = Future()
+        if running is not None:  # another thread is encoding it (the warm-up): wait for that one
+            return running.result(timeout=300)
+        try:
+            motion = self.store().sequence_motion(sequence_id)
+            body = None if motion.joints is not None else self.body_model()
+            data = motion_codec.encode(motion_codec.page_motion(motion, body))
+        except BaseException as err:
+            mine.set_exception(err)
+            raise
+        finally:
+            with self._motions_lock:
+                self._encoding.pop(sequence_id, None)
         with self._motions_lock:
             self._motions[sequence_id] = data
             while len(self._motions) > MOTION_CACHE_SIZE:
                 self._motions.popitem(last=False)
+        mine.set_result(data)
         return data
 
     # -------------------------------------------------------------- writes
-    def _submit(self, study_id: int, rater: str, assignment_id: int, body: dict) -> dict:
-        a = self._own(study_id, rater, assignment_id)
+    def _write_loop(self) -> None:
+        """The one writer: takes every rating waiting, commits them in one transaction
+        (``Store.submit_many``: one disk sync), then answers each."""
+        while True:
+            first = self._pending.get()
+            if first is None:
+                return
+            batch = [first]
+            while len(batch) < MAX_BATCH:
+                try:
+                    nxt = self._pending.get_nowait()
+                except queue.Empty:
+                    break
+                if nxt is None:
+                    self._pending.put(None)
+                    break
+                batch.append(nxt)
+            self._write_batch(batch)
+
+    def _write_batch(self, batch: list) -> None:
+        store = self.store()
+        accepted, requests = [], []
+        for future, (study_id, rater, assignment_id, body) in batch:
+            if not future.set_running_or_notify_cancel():
+                continue
+            try:
+                a = self._own(study_id, rater, assignment_id)
+            except ApiError as err:
+                future.set_exception(err)
+                continue
+            accepted.append((future, study_id, rater, a))
+            requests.append(dict(assignment_id=a.id, ratings=body["ratings"], preference=body.get("preference"),
+                                 time_spent_s=body.get("time_spent_s", 0.0), started_at=body.get("started_at"),
+                                 app_version=__version__, client="web", rater=rater))
         try:
-            revision = self.store().submit(
-                a.id, body["ratings"], preference=body.get("preference"),
-                time_spent_s=body.get("time_spent_s", 0.0), started_at=body.get("started_at"),
-                app_version=__version__, client="web", rater=rater)
-        except RatingError as err:
-            raise ApiError(422, str(err)) from None
-        mine = self.store().assignments(study_id, rater)
-        return {"id": a.id, "revision": revision, "done": sum(m.revision > 0 for m in mine), "total": len(mine)}
+            results = store.submit_many(requests) if requests else []
+        except Exception as err:  # the transaction failed as a whole: nothing of it is stored
+            for future, *_ in accepted:
+                future.set_exception(err)
+            return
+        progress: dict[tuple[int, str], tuple[int, int]] = {}
+        for (future, study_id, rater, a), result in zip(accepted, results):
+            if isinstance(result, Exception):
+                future.set_exception(ApiError(422, str(result)))
+                continue
+            if (study_id, rater) not in progress:
+                mine = store.assignments(study_id, rater)
+                progress[(study_id, rater)] = (sum(m.revision > 0 for m in mine), len(mine))
+            done, total = progress[(study_id, rater)]
+            future.set_result({"id": a.id, "revision": result, "done": done, "total": total})
 
     async def submit(self, study_id: int, rater: str, assignment_id: int, body: dict) -> dict:
-        """Validate and commit one rating in the writer thread; returns once it is committed."""
-        future = self._writer.submit(self._submit, study_id, rater, assignment_id, body)
+        """Validate and commit one rating (batched with any others waiting); returns once it
+        is committed."""
+        future: Future = Future()
+        self._pending.put((future, (study_id, rater, assignment_id, body)))
         return await asyncio.wrap_future(future)
 
 
@@ -265,12 +339,16 @@ def create_app(store_path: str | Path, body_model=None, body_model_loader: Calla
     motions into joints; the default is motionscope's default body.
     """
     service = RatingService(store_path, body_model, body_model_loader)
+    # what every page asks for first, made now rather than on a rater's first request
+    shader_payload = {"programs": glsl_es.page_programs(), "sources": glsl_es.page_shaders()}
+    primitives_payload = _primitives()
 
     async def in_thread(fn, *args):
         return await anyio.to_thread.run_sync(fn, *args)
 
     async def signed_in(request: Request) -> tuple[int, str]:
-        return await in_thread(service.rater, request.headers.get("authorization"))
+        # one indexed lookup (~30 us): cheaper on the event loop's own connection than a thread hop
+        return service.rater(request.headers.get("authorization"))
 
     async def page(request: Request) -> Response:
         name = request.path_params.get("name", "index.html")
@@ -285,11 +363,11 @@ def create_app(store_path: str | Path, body_model=None, body_model_loader: Calla
 
     async def shaders(request: Request) -> Response:
         await signed_in(request)
-        return _json({"programs": glsl_es.page_programs(), "sources": glsl_es.page_shaders()})
+        return _json(shader_payload)
 
     async def primitives(request: Request) -> Response:
         await signed_in(request)
-        return Response(_primitives(), media_type="application/octet-stream",
+        return Response(primitives_payload, media_type="application/octet-stream",
                         headers={"Cache-Control": "private, max-age=3600"})
 
     async def trial(request: Request) -> Response:

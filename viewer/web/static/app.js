@@ -17,7 +17,7 @@ const S = {
   form: {}, preference: null, focusSide: "left", focusField: 0, activeView: "left", linked: true,
   viewpoint: { left: "three_quarter", right: "three_quarter" }, shownAt: 0, startedAt: null,
   retryDelay: 2000, retryTimer: null, online: true, shaders: null, primitives: null,
-  motionCache: new Map(), metrics: { trialLoadMs: [], trialLoad: [] },
+  motionCache: new Map(), trialCache: new Map(), loading: false, metrics: { trialLoadMs: [], trialLoad: [] },
 };
 window.motionscope = S;  // for the browser test and the curious
 
@@ -41,6 +41,12 @@ async function api(path, options = {}, token = S.token) {
     throw new ApiError(response.status, reason);
   }
   return response;
+}
+
+function trialJson(id) {  // a prefetched trial is used once: a later visit asks again (it may be rated by then)
+  const p = S.trialCache.get(id) || api(`/api/trials/${id}`).then((r) => r.json());
+  S.trialCache.delete(id);
+  return p;
 }
 
 function motionBytes(id, side) {
@@ -166,19 +172,22 @@ async function showTrial(index) {
   const t0 = performance.now();
   const entry = S.session.trials[index];
   S.index = index;
+  S.loading = true;  // no drawing of the old item meanwhile: the main thread is the new one's
   renderProgress();
   let trial, buffers;
   try {
     [trial, ...buffers] = await Promise.all([
-      api(`/api/trials/${entry.id}`).then((r) => r.json()),
+      trialJson(entry.id),
       ...entry.sides.map((side) => motionBytes(entry.id, side)),
     ]);
   } catch (err) {
+    S.loading = false;
     if (err instanceof ApiError) showBanner(`Could not load item ${index + 1}: ${err.message}`, "error");
     else { updateConn(); setTimeout(() => { if (S.index === index) showTrial(index); }, 3000); }
     return;
   }
   if (S.index !== index) return;  // the rater moved on while this loaded
+  S.loading = false;
   const tFetched = performance.now();
   S.trial = trial;
   S.motions = {};
@@ -221,7 +230,13 @@ async function showTrial(index) {
 
 function prefetch(index) {
   const next = S.session.trials[index];
-  if (next) for (const side of next.sides) motionBytes(next.id, side).catch(() => {});
+  if (!next) return;
+  if (!S.trialCache.has(next.id)) {
+    const p = api(`/api/trials/${next.id}`).then((r) => r.json());
+    p.catch(() => S.trialCache.delete(next.id));
+    S.trialCache.set(next.id, p);
+  }
+  for (const side of next.sides) motionBytes(next.id, side).catch(() => {});
 }
 
 function frameViews() {
@@ -268,7 +283,7 @@ function drawAll() {
 function tick(now) {
   const dt = S.lastTick ? (now - S.lastTick) / 1000 : 0;
   S.lastTick = now;
-  if (S.playing && S.duration > 0) {
+  if (S.playing && S.duration > 0 && !S.loading) {
     S.time += Math.min(dt, 0.1) * SPEEDS[S.speed];
     if (S.time > S.duration) S.time = 0;  // loop: unlimited replays
     // redraw only when a shown frame changes (a 30 fps clip needs 30 draws a second, not 60)
@@ -404,6 +419,7 @@ async function submit() {
   };
   const entry = { key: `${trial.id}-${Date.now()}-${Math.random().toString(36).slice(2)}`, trial: trial.id, body, token: S.token };
   saveOutbox([...outbox(), entry]);  // kept before anything is sent: a crash or a lost connection loses nothing
+  S.trialCache.delete(trial.id);
   $("submit").disabled = true;
   try {
     const result = await sendEntry(entry);
