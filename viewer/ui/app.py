@@ -482,7 +482,8 @@ class App:
         return Rect(node.pos.x, node.pos.y, node.size.x, node.size.y)
 
     def _dockspace(self) -> None:
-        flags = imgui.DockNodeFlags_.passthru_central_node
+        # The central node is where the 3D views are: panels dock around it, never over it.
+        flags = imgui.DockNodeFlags_.passthru_central_node | imgui.DockNodeFlags_.no_docking_over_central_node
         if not self._layout_built:
             existing = imgui.internal.dock_builder_get_node(DOCKSPACE_ID)
             if self.frame_count > 0 or existing is None or not existing.is_split_node():
@@ -515,6 +516,7 @@ class App:
         vp = imgui.get_main_viewport()
         internal.dock_builder_remove_node(DOCKSPACE_ID)
         internal.dock_builder_add_node(DOCKSPACE_ID, imgui.DockNodeFlags_.passthru_central_node
+                                       | imgui.DockNodeFlags_.no_docking_over_central_node
                                        | imgui.internal.DockNodeFlagsPrivate_.dock_space)
         internal.dock_builder_set_node_size(DOCKSPACE_ID, vp.work_size)
         style = imgui.get_style()
