@@ -33,6 +33,8 @@ SUBCOMMAND_MODULES: list[str] = [
     "stats",
     "filter",
     "serve",
+    "debug_fit",
+    "scrub_tokens",
 ]
 
 

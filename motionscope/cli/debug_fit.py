@@ -1,0 +1,106 @@
+"""``motionscope debug-fit``: the fit debugger.
+
+    motionscope debug-fit out/walk.npz                    # a result of `fit --history` (its history beside it)
+    motionscope debug-fit out/paper/walk.npz out/default/walk.npz    # two recipes side by side
+    motionscope debug-fit --joints walk.bvh --recipe both  # fit now, on a worker thread, and watch
+
+``--headless --screenshot OUT.png`` captures the screen offscreen (a live fit is waited for).
+"""
+
+from __future__ import annotations
+
+import os
+
+from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args, log
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "debug-fit", help="inspect a joints -> SMPL-X fit iteration by iteration (the fit debugger)",
+        description="Open fit results with their histories (from 'motionscope fit --history'), or fit a "
+                    "joints file live, in the fit debugger: target vs predicted joints with error vectors, "
+                    "iteration slider, loss curves, per-joint and per-frame errors.")
+    p.add_argument("results", nargs="*", metavar="RESULT.npz",
+                   help="one or two fit results (or .history.npz files); two are shown side by side")
+    p.add_argument("--joints", metavar="FILE", help="fit this joints file (npz/npy/BVH) in the app instead")
+    p.add_argument("--recipe", choices=("default", "paper", "both"), default="both",
+                   help="with --joints: which recipe(s) to run (default: both, side by side)")
+    p.add_argument("--iterations", type=int, default=None, metavar="N",
+                   help="with --joints: iteration budget (default: each recipe's own)")
+    p.add_argument("--frame", type=int, default=0, metavar="F", help="frame to show first")
+    add_body_model_argument(p)
+    p.add_argument("--size", default="1600x900", metavar="WxH", help="window size (default 1600x900)")
+    p.add_argument("--screenshot", metavar="OUT.png", help="save a capture after --frames frames and exit")
+    p.add_argument("--frames", type=int, default=None, metavar="N", help="run N frames, then exit")
+    p.add_argument("--headless", action="store_true", help="render offscreen (use with --screenshot)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from motionscope.cli.view import parse_size
+
+    if bool(args.results) == bool(args.joints):
+        raise UserError("debug-fit: give fit results (RESULT.npz) or --joints FILE, not both or neither")
+    if len(args.results) > 2:
+        raise UserError(f"debug-fit: at most two results side by side, got {len(args.results)}")
+    for path in args.results + ([args.joints] if args.joints else []):
+        if not os.path.exists(path):
+            raise UserError(f"{path}: no such file")
+    check_capture_args(args)
+    size = parse_size(args.size)
+    from motionscope.viewer.ui.fit_debugger import FitDebugger, fit_debugger_panel
+
+    body = None
+    if args.joints:
+        from motionscope.engine.io import load_motion
+
+        body = body_model_from_args(args)
+        try:
+            motion = load_motion(args.joints, body_model=body)
+        except (OSError, ValueError) as err:
+            raise UserError(str(err) if str(err).startswith(args.joints) else f"{args.joints}: {err}") from None
+        recipes = ("paper", "default") if args.recipe == "both" else (args.recipe,)
+        overrides = {"iterations": args.iterations} if args.iterations else {}
+        debugger = FitDebugger.start(motion, body, recipes, **overrides)
+    else:
+        try:
+            debugger = FitDebugger.from_files(args.results)
+        except ValueError as err:
+            raise UserError(str(err)) from None
+    try:
+        return run_screen(fit_debugger_panel(debugger), size, args, layout=debugger.layout, body_model=body,
+                          before_capture=lambda: [r.wait() for r in debugger.runs])
+    finally:
+        debugger.stop()
+
+
+def check_capture_args(args) -> None:
+    if args.screenshot and not args.screenshot.lower().endswith(".png"):
+        raise UserError(f"{args.screenshot}: --screenshot writes a PNG; give a .png path")
+    if args.headless and not (args.screenshot or args.frames):
+        raise UserError("--headless: nothing to show without a window; add --screenshot OUT.png (or --frames N)")
+    if args.frames is not None and args.frames < 1:
+        raise UserError(f"--frames: must be at least 1, got {args.frames}")
+
+
+def run_screen(panel, size, args, layout: str, body_model=None, before_capture=None) -> int:
+    """Open the app with ``panel`` (a screen) and run it, or capture it (``args.screenshot``)."""
+    from motionscope.cli.view import _capture, _platform
+    from motionscope.viewer.ui.app import App
+
+    platform = _platform(size, args.headless, vsync=args.screenshot is None)
+    app = App(platform, body_model=body_model, layout=layout, panels=[panel], persist=not args.headless)
+    try:
+        app.step()
+        app.step()
+        if getattr(args, "frame", 0):
+            app.state.playback.seek_frame(args.frame)
+        if args.screenshot:
+            if before_capture is not None:
+                before_capture()
+            _capture(app, args.frames or 10, args.screenshot)
+        else:
+            app.run(max_frames=args.frames)
+    finally:
+        app.close()
+    return 0

@@ -1,0 +1,98 @@
+"""``motionscope scrub-tokens``: the live token scrubber.
+
+    motionscope scrub-tokens walk.npz                        # encode with the shipped demo checkpoint
+    motionscope scrub-tokens walk.tokens.npz --checkpoint my.pt
+    motionscope scrub-tokens walk.npz --splice jump.npz     # a second motion to splice tokens from
+
+A joints-only input (BVH, joint npz) is first fitted to SMPL-X parameters with the default
+recipe (the tokenizer reads parameters). ``--headless --screenshot OUT.png`` captures offscreen.
+"""
+
+from __future__ import annotations
+
+import os
+
+from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args, log
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "scrub-tokens", help="edit a motion's tokens and watch the decoded motion (the token scrubber)",
+        description="Show a motion's FSQ tokens along the timeline, edit them (set ids, nudge a digit, "
+                    "copy-paste, splice from a second motion) and see the decoded motion update live, "
+                    "with its reconstruction error per frame; save the edited tokens and decoded motion.")
+    p.add_argument("input", metavar="FILE", help="a motion (SMPL-X npz, BVH, joints) or a token file (.npz)")
+    p.add_argument("--checkpoint", metavar="CKPT", default=None,
+                   help="tokenizer checkpoint (default: the shipped demo checkpoint)")
+    p.add_argument("--splice", metavar="FILE", default=None, help="a second motion (or token file) to splice from")
+    p.add_argument("--frame", type=int, default=0, metavar="F", help="frame to show first")
+    add_body_model_argument(p)
+    p.add_argument("--size", default="1600x900", metavar="WxH", help="window size (default 1600x900)")
+    p.add_argument("--screenshot", metavar="OUT.png", help="save a capture after --frames frames and exit")
+    p.add_argument("--frames", type=int, default=None, metavar="N", help="run N frames, then exit")
+    p.add_argument("--headless", action="store_true", help="render offscreen (use with --screenshot)")
+    p.set_defaults(func=run)
+
+
+def read_input(path: str, tokenizer, body_model):
+    """(motion, tokens): exactly one of them set. Token files are told apart by their format key."""
+    import numpy as np
+
+    from motionscope.engine.io import load_motion
+    from motionscope.engine.tokenizer.codec import TOKENS_FORMAT, TokenFileError, load_tokens
+
+    if not os.path.exists(path):
+        raise UserError(f"{path}: no such file")
+    if path.endswith(".npz"):
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                is_tokens = "format" in z.files and str(z["format"]) == TOKENS_FORMAT
+        except Exception:  # noqa: BLE001 - let the motion loader say what is wrong
+            is_tokens = False
+        if is_tokens:
+            try:
+                tokens = load_tokens(path)
+            except TokenFileError as err:
+                raise UserError(str(err)) from None
+            if tuple(tokens.levels) != tuple(tokenizer.model.config.levels):
+                raise UserError(f"{path}: FSQ levels {list(tokens.levels)} do not match the checkpoint's "
+                                f"{list(tokenizer.model.config.levels)}")
+            if tokens.checkpoint_id != tokenizer.ckpt.id:
+                log(f"warning: {path} was written by checkpoint {tokens.checkpoint_id}, decoding with {tokenizer.ckpt.id}")
+            return None, tokens
+    try:
+        motion = load_motion(path, body_model=body_model)
+    except (OSError, ValueError) as err:
+        raise UserError(str(err) if str(err).startswith(path) else f"{path}: {err}") from None
+    if not motion.has_params:
+        from motionscope.engine.fitting import fit_joints
+
+        log(f"{path}: joints only; fitting SMPL-X parameters (default recipe) first")
+        result = fit_joints(motion.joints, motion.joint_ids, motion.fps, body_model)
+        motion = result.to_motion(dict(motion.meta))
+    return motion, None
+
+
+def run(args) -> int:
+    from motionscope.cli.debug_fit import check_capture_args, run_screen
+    from motionscope.cli.tokenizer import _checkpoint
+    from motionscope.engine.tokenizer.codec import MotionTokenizer
+    from motionscope.cli.view import parse_size
+
+    check_capture_args(args)
+    size = parse_size(args.size)
+    body = body_model_from_args(args)
+    tokenizer = MotionTokenizer(_checkpoint(args.checkpoint))
+    motion, tokens = read_input(args.input, tokenizer, body)
+    second = None
+    if args.splice:
+        m2, t2 = read_input(args.splice, tokenizer, body)
+        second = t2 if t2 is not None else m2
+    from motionscope.viewer.ui.token_scrubber import TokenSession, token_scrubber_panel
+
+    name = os.path.basename(args.input).split(".")[0]
+    try:
+        session = TokenSession(tokenizer, body, motion=motion, tokens=tokens, second=second, name=name)
+    except ValueError as err:
+        raise UserError(f"{args.input}: {err}") from None
+    return run_screen(token_scrubber_panel(session), size, args, layout="side-by-side", body_model=body)
