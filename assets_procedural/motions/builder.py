@@ -15,7 +15,7 @@ from motionscope.assets_procedural.motions.feet import FootTrack, contact_interv
 from motionscope.assets_procedural.motions.kinematics import (
     exp_rotvec, log_rotmat, normalize, rot_x, rot_y, slerp_rotmats, two_bone_ik)
 from motionscope.assets_procedural.motions.rig import (
-    ARM, ELBOW_AXIS, HEAD, KNEE_AXIS, LEG, NECK, SIDES, SPINE, Rig)
+    ARM, ELBOW_AXIS, HEAD, KNEE_AXIS, LEG, NECK, SIDES, Rig)
 from motionscope.engine.motion import Motion
 from motionscope.engine.skeleton import JOINT_ID
 

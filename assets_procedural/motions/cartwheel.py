@@ -6,6 +6,12 @@ other foot. It is keyed in joint angles (forward kinematics) and then grounded b
 ``ground_rolling``: the root translation is corrected so that the lowest contact point rests on
 the floor and, while it stays the lowest, does not move — the rolling contact of a rimless
 wheel, which is what keeps planted hands and feet from sliding.
+
+Known limitation: feet roll over their edges as the body turns over them, and a landing foot
+is placed by the wheel's rotation rather than set down, so the *foot joints* of a cartwheel
+move fast near the floor for a few frames (the stats skating measure flags ~3-4% of its
+low foot samples) even though the supporting sole or palm point never slides. The travel is
+also long (about 3-5 m, a real cartwheel covers ~2-3 m): limbs are rigid spokes.
 """
 
 from __future__ import annotations
@@ -13,8 +19,8 @@ from __future__ import annotations
 import numpy as np
 
 from motionscope.assets_procedural.motions.builder import ClipBuilder
-from motionscope.assets_procedural.motions.feet import FootTrack, contact_intervals
-from motionscope.assets_procedural.motions.kinematics import rot_y, rot_z, side_rot
+from motionscope.assets_procedural.motions.feet import FootTrack
+from motionscope.assets_procedural.motions.kinematics import rot_x, rot_y, rot_z, side_rot
 from motionscope.assets_procedural.motions.poses import (
     DEG, Scene, hip_rot, keys, pelvis_over, set_arm, set_spine, smoothstep, stand, window)
 from motionscope.assets_procedural.motions.rig import ARM, LEG, PALM_CLEARANCE, SIDES
@@ -147,5 +153,5 @@ def cartwheel(sc: Scene) -> ClipBuilder:
 
 
 def _knee(angle) -> np.ndarray:
-    from motionscope.assets_procedural.motions.kinematics import rot_x
+    """Hinge flexion about +x (knee; negative at the ankle lifts the toes)."""
     return rot_x(np.asarray(angle, np.float64))

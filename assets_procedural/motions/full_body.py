@@ -11,7 +11,7 @@ import numpy as np
 
 from motionscope.assets_procedural.motions.builder import ClipBuilder
 from motionscope.assets_procedural.motions.feet import Stance
-from motionscope.assets_procedural.motions.kinematics import rot_x, rot_y, rot_z, slerp_rotmats
+from motionscope.assets_procedural.motions.kinematics import rot_x, rot_y, slerp_rotmats
 from motionscope.assets_procedural.motions.poses import (
     DEG, Scene, apply_foot_plan, foot_spot, keys, pelvis_over, set_arm, set_spine, smooth_noise,
     smoothstep, stand, window)
@@ -77,7 +77,7 @@ def jump(sc: Scene) -> ClipBuilder:
         tr = b.feet[s]
         a0, a1 = tr.ankle[f_off], tr.ankle[min(f_land, b.frames - 1)]
         lin = a0 + (a1 - a0) * np.clip((t - t_off) / flight, 0, 1)[:, None]
-        rise = b.pelvis_pos[:, 1] - (y_off + (y_off - y_off) * 0)
+        rise = b.pelvis_pos[:, 1] - y_off  # how far the pelvis is above its take-off height
         tr.ankle[air] = lin[air] + np.stack([0 * t, np.maximum(rise, 0) + tuck, 0 * t], -1)[air]
     # torso folds in the dip and on landing; arms swing back, then up through the flight
     dip = window(t, t_dip - 0.05, t_dip + 0.02, 0.35) + 0.7 * window(t, t_absorb - 0.02, t_absorb + 0.05, 0.25)
@@ -262,7 +262,6 @@ def pick_up(sc: Scene) -> ClipBuilder:
     stand(b, sc)
     t = b.time
     fwd, left = _basis(b.heading)
-    y0 = b.pelvis_pos[0, 1]
     low = keys([0, t_bend0, t_low, t_rise0, t_top, total], [0, 0, 1, 1, 0, 0], t)
     if squat_style:
         drop, hips_back, trunk = rng.uniform(0.36, 0.42), 0.14, 1.3

@@ -8,11 +8,12 @@ for punches and slashes steps into a stance and back out of it.
 from __future__ import annotations
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d
 
 from motionscope.assets_procedural.motions.builder import ClipBuilder
-from motionscope.assets_procedural.motions.kinematics import rot_x, rot_y, rot_z
+from motionscope.assets_procedural.motions.kinematics import rot_y, rot_z, slerp_rotmats
 from motionscope.assets_procedural.motions.poses import (
-    DEG, Scene, apply_foot_plan, collar_rot, elbow_rot, foot_spot, keys, pelvis_over, set_arm,
+    DEG, Scene, apply_foot_plan, collar_rot, elbow_rot, foot_spot, pelvis_over, set_arm,
     set_spine, shoulder_rot, smooth_noise, smoothstep, stand, step_plan, window)
 from motionscope.assets_procedural.motions.rig import ARM, SIDES
 
@@ -57,7 +58,6 @@ def wave(sc: Scene) -> ClipBuilder:
         else:  # upper arm out to the side, forearm up, waving at the elbow
             sh = shoulder_rot(s, flex=flex, abduct=abduct, twist=-80 * DEG, slope=sc.rig.arm_slope(s))
             el = elbow_rot(s, 95 * DEG - oscillation * 1.3, sc.rig.elbow_kink(s))
-        from motionscope.assets_procedural.motions.kinematics import slerp_rotmats
         b.local[:, shoulder] = slerp_rotmats(base_sh, sh, up)
         b.local[:, elbow] = slerp_rotmats(base_el, el, up)
         b.post(collar, collar_rot(s, elevate=0.12 * up))
@@ -184,7 +184,6 @@ def slash(sc: Scene) -> ClipBuilder:
     apply_foot_plan(b, step_plan(b.frames, home, cleaned, swing_frames=sc.frames(0.28), lift_pitch=-0.2), lift=0.05)
     # the pelvis follows the feet, lower in the fighting stance
     mid = 0.5 * (b.feet["left"].ankle[:, [0, 2]] + b.feet["right"].ankle[:, [0, 2]])
-    from scipy.ndimage import gaussian_filter1d
     mid = gaussian_filter1d(mid, 4.0, axis=0, mode="nearest")
     ready = window(t, t_ready, t_ready + n * cut_time, 0.45)
     over = np.array([pelvis_over(sc.rig, m, sc.heading) for m in mid])

@@ -42,19 +42,6 @@ def rot_z(angle) -> np.ndarray:
     return rot_axis(np.array([0.0, 0.0, 1.0]), angle)
 
 
-def euler_xyz(x=0.0, y=0.0, z=0.0) -> np.ndarray:
-    """R = Rz(z) @ Ry(y) @ Rx(x): x (flexion) applied first, in the parent frame. (T,3,3)."""
-    x, y, z = np.broadcast_arrays(*(np.atleast_1d(np.asarray(v, np.float64)) for v in (x, y, z)))
-    return rot_z(z) @ rot_y(y) @ rot_x(x)
-
-
-def euler_zyx(x=0.0, y=0.0, z=0.0) -> np.ndarray:
-    """R = Rx(x) @ Ry(y) @ Rz(z): z applied first, then y, then x last (in the parent frame).
-    Used for shoulders: lower the arm (z), twist (y), then swing it forward (x)."""
-    x, y, z = np.broadcast_arrays(*(np.atleast_1d(np.asarray(v, np.float64)) for v in (x, y, z)))
-    return rot_x(x) @ rot_y(y) @ rot_z(z)
-
-
 def mirror(rot: np.ndarray) -> np.ndarray:
     """The mirror image of a left-side rotation, for the right side: M R M, M = diag(-1,1,1)."""
     return _MIRROR @ rot @ _MIRROR

@@ -19,7 +19,7 @@ from motionscope.assets_procedural.motions.feet import Stance
 from motionscope.assets_procedural.motions.kinematics import rot_x, rot_y, rot_z
 from motionscope.assets_procedural.motions.poses import (
     stand, step_plan,
-    DEG, Scene, apply_foot_plan, foot_spot, pelvis_over, hanging_arms, keys, set_arm, set_spine,
+    DEG, Scene, apply_foot_plan, foot_spot, pelvis_over, keys, set_arm, set_spine,
     smooth_noise, smoothstep)
 from motionscope.assets_procedural.motions.rig import SIDES, Rig
 

@@ -13,7 +13,7 @@ from scipy.interpolate import PchipInterpolator
 from motionscope.assets_procedural.motions.builder import ClipBuilder
 from motionscope.assets_procedural.motions.feet import Stance, plan_foot
 from motionscope.assets_procedural.motions.kinematics import (
-    euler_zyx, rot_x, rot_y, rot_z, side_rot)
+    rot_x, rot_y, rot_z, side_rot)
 from motionscope.assets_procedural.motions.rig import ARM, LEG, SIDES, SPINE
 
 DEG = np.pi / 180.0

@@ -9,11 +9,13 @@ Definitions (the numbers ``motionscope stats`` reports):
   parameters; a BVH has those its mapping provides). A clip of fewer than 4 frames has no
   jerk (NaN). A dataset's mean jerk pools all (clip, frame, joint) samples: the per-clip
   values weighted by their T - 3 difference frames.
-- **foot-skating ratio**: of the (frame, foot joint) pairs where a foot joint (ankles and
-  feet, SMPL-X ids 7, 8, 10, 11, those present) is below ``FOOT_HEIGHT`` (5 cm) above the
-  clip's floor, the fraction moving faster than ``SKATE_SPEED`` (0.5 m/s) horizontally
-  (DESIGN.md's measure). The floor is the clip's lowest foot-joint height (its 1st
-  percentile), so clips recorded with a floor offset are measured fairly.
+- **foot-skating ratio**: of the pairs of consecutive frames in which a foot joint (ankles
+  and feet, SMPL-X ids 7, 8, 10, 11, those present) stays within ``FOOT_HEIGHT`` (2.5 cm) of
+  the clip's lowest foot-joint level (the 1st percentile of their heights), the fraction in
+  which it moves faster than ``SKATE_SPEED`` (0.5 m/s) horizontally. Measured from the
+  lowest foot-joint level rather than from y = 0, so clips recorded with a floor offset are
+  treated alike; for an SMPL-X body, whose planted toe joint sits ~2.6 cm above the sole,
+  this is DESIGN.md's "foot below ~5 cm" measure.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ import numpy as np
 
 from motionscope.engine.skeleton import BODY_JOINTS_22, FOOT_JOINTS
 
-FOOT_HEIGHT = 0.05
+FOOT_HEIGHT = 0.025
 SKATE_SPEED = 0.5
 
 

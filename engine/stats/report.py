@@ -120,8 +120,8 @@ table{{border-collapse:collapse}} tr:nth-child(even){{background:#f3f3f3}} th:fi
 {rows}</table>
 <p>Mean jerk: third finite difference of the body-joint positions at each clip's own fps, times fps³,
 norm averaged over joints and frames (all clips' samples pooled). Foot skating: fraction of
-foot-joint samples within {FOOT_HEIGHT * 100:.0f} cm of the clip's floor that move faster than
-{SKATE_SPEED} m/s horizontally. The t-SNE uses a uniform sample of pose frames per dataset
+foot-joint samples within {FOOT_HEIGHT * 100:.1f} cm of the clip's lowest foot-joint level that move faster
+than {SKATE_SPEED} m/s horizontally. The t-SNE uses a uniform sample of pose frames per dataset
 (unit directions of thighs, shins, upper arms, forearms, trunk and neck, heading removed).</p>
 {img("jerk", "mean jerk")}
 {img("lengths", "length distribution")}

@@ -3,8 +3,8 @@
 For each dataset (a folder of motion files in any format ``motionscope info`` reads): clip
 count, total duration, mean jerk (m/s³: third finite difference of the body-joint positions
 at the clip's own fps times fps³, norm averaged over joints and frames, all clips' samples
-pooled), foot-skating ratio (foot joints within 5 cm of the floor moving faster than
-0.5 m/s), length histogram with its cumulative curve, per-action counts (from the clips'
+pooled), foot-skating ratio (foot joints within 2.5 cm of the clip's lowest foot-joint
+level moving faster than 0.5 m/s), length histogram with its cumulative curve, per-action counts (from the clips'
 labels), and a t-SNE of body-part poses on a uniform sample of ``--tsne-sample`` pose frames
 per dataset. Clips are streamed one at a time. ``--json`` prints every number (key
 ``mean_jerk_m_s3`` per dataset); ``--report`` writes an HTML page with the plots.
