@@ -541,19 +541,26 @@ class App:
         self._slots = {"right": right, "bottom": bottom, **({"left": left} if left else {})}
 
     def _overlay(self) -> None:
-        """Labels on the viewports: what each shows and its camera; a hint when empty."""
+        """Labels on the viewports: what each shows and its camera; a hint when empty. Text sits
+        on translucent dark pills so it reads over the sky and over the light floor alike."""
         draw_list = imgui.get_background_draw_list()
-        text_col = imgui.get_color_u32(imgui.ImVec4(0.85, 0.87, 0.9, 0.85))
-        dim_col = imgui.get_color_u32(imgui.ImVec4(0.6, 0.62, 0.66, 0.85))
+        text_col = imgui.get_color_u32(imgui.ImVec4(0.88, 0.9, 0.93, 0.95))
+        dim_col = imgui.get_color_u32(imgui.ImVec4(0.68, 0.7, 0.74, 0.95))
+        pill = imgui.get_color_u32(imgui.ImVec4(0.08, 0.09, 0.1, 0.62))
+        line_h = imgui.get_text_line_height_with_spacing()
         for index, rect in enumerate(self.viewports.rects):
             items = [it for it in self.state.items_in(index) if it.visible]
-            y = rect.y + 8
+            if items:
+                width = max(imgui.calc_text_size(it.name).x for it in items)
+                draw_list.add_rect_filled((rect.x + 4, rect.y + 4),
+                                          (rect.x + 32 + width, rect.y + 10 + line_h * len(items)), pill, 5.0)
+            y = rect.y + 7
             for item in items:
                 r, g, b = item.colour
                 draw_list.add_rect_filled((rect.x + 10, y + 4), (rect.x + 20, y + 14),
                                           imgui.get_color_u32(imgui.ImVec4(r, g, b, 1.0)), 2.0)
                 draw_list.add_text((rect.x + 26, y), text_col, item.name)
-                y += imgui.get_text_line_height_with_spacing()
+                y += line_h
             if len(self.viewports.rects) > 1 and not self.state.link_cameras and index == self.state.active_viewport:
                 # Which view the camera keys act on, when the views move independently.
                 accent = imgui.get_color_u32(imgui.Col_.slider_grab)
@@ -561,11 +568,15 @@ class App:
                                    rounding=0.0, thickness=2.0)
             camera = self.viewports.preset_names[index].replace("_", "-")
             size = imgui.calc_text_size(camera)
-            draw_list.add_text((rect.x + rect.w - size.x - 10, rect.y + 8), dim_col, camera)
+            cx = rect.x + rect.w - size.x - 10
+            draw_list.add_rect_filled((cx - 6, rect.y + 4), (cx + size.x + 6, rect.y + 10 + line_h), pill, 5.0)
+            draw_list.add_text((cx, rect.y + 7), dim_col, camera)
             if not self.state.items and index == 0:
                 hint = "Open a motion: File > Open (Ctrl+O), or drop files here"
                 size = imgui.calc_text_size(hint)
-                draw_list.add_text((rect.x + (rect.w - size.x) / 2, rect.y + rect.h / 2 - size.y), text_col, hint)
+                x, y = rect.x + (rect.w - size.x) / 2, rect.y + rect.h * 0.3
+                draw_list.add_rect_filled((x - 14, y - 9), (x + size.x + 14, y + size.y + 9), pill, 8.0)
+                draw_list.add_text((x, y), text_col, hint)
 
     def _draw(self, draw_data) -> None:
         fb = self.platform.framebuffer()
