@@ -132,3 +132,18 @@ def test_a_panel_from_another_module_docks_draws_and_its_failures_do_not_crash()
         assert app.step()  # still running
     finally:
         app.close()
+
+
+def test_an_unwritable_config_folder_does_not_stop_the_app(tmp_path, monkeypatch):
+    from motionscope.viewer.ui.app import App
+    from motionscope.viewer.ui.platform_headless import HeadlessPlatform
+
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("")
+    monkeypatch.setenv("MOTIONSCOPE_CONFIG_DIR", str(blocker / "motionscope"))
+    app = App(HeadlessPlatform((320, 240)), persist=True)
+    try:
+        app.add_motion(walking_joints(frames=5), "walk")
+        assert app.step()
+    finally:
+        app.close()

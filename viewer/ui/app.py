@@ -98,9 +98,14 @@ class App:
         io = imgui.get_io()
         io.config_flags |= imgui.ConfigFlags_.docking_enable
         io.config_windows_move_from_title_bar_only = True
-        io.set_ini_filename(str(config_dir() / "imgui.ini") if persist else None)
+        ini = None
         if persist:
-            config_dir().mkdir(parents=True, exist_ok=True)
+            try:  # a read-only home only costs the saved layout, never the app
+                config_dir().mkdir(parents=True, exist_ok=True)
+                ini = str(config_dir() / "imgui.ini")
+            except OSError:
+                ini = None
+        io.set_ini_filename(ini)
         scale = float(getattr(platform, "content_scale", 1.0))
         theme.apply_theme(scale)
         theme.load_fonts(scale)
