@@ -66,6 +66,17 @@ def time_frames(ctx, draw, frames: list[int]) -> np.ndarray:
     return np.asarray(out)
 
 
+def cpu_per_frame(ctx, draw, frames: list[int]) -> float:
+    """CPU seconds per frame of the whole process (all llvmpipe threads included): less
+    sensitive to other processes than wall time; on an idle machine with N cores the wall
+    time is roughly this / N when the rasteriser keeps them busy."""
+    start = time.process_time()
+    for f in frames:
+        draw(f)
+    ctx.finish()
+    return (time.process_time() - start) / len(frames)
+
+
 def python_time_per_frame(draw, frames: list[int]) -> float:
     """Seconds per frame spent in Python code (total minus time inside C functions:
     moderngl's GL calls, numpy kernels), measured with cProfile."""
@@ -124,6 +135,7 @@ def main(argv=None) -> int:
         t = time_frames(ctx, draw, frames)
         results[name] = {"frame_ms_mean": round(1e3 * t.mean(), 2), "frame_ms_p95": round(1e3 * np.percentile(t, 95), 2),
                          "fps": round(1.0 / t.mean(), 1),
+                         "cpu_ms_per_frame_all_threads": round(1e3 * cpu_per_frame(ctx, draw, frames), 2),
                          "python_ms_per_frame": round(1e3 * python_time_per_frame(draw, frames[:60]), 3)}
 
     # ---- the long clip: load once, then play every frame with memory sampled
@@ -181,6 +193,7 @@ def main(argv=None) -> int:
     for name in ("one_body", "side_by_side"):
         r = results[name]
         print(f"{name:13s} {r['frame_ms_mean']:7.2f} ms/frame (p95 {r['frame_ms_p95']:.2f})  {r['fps']:6.1f} fps   "
+              f"CPU {r['cpu_ms_per_frame_all_threads']:.2f} ms/frame (all threads)   "
               f"Python {r['python_ms_per_frame']:.3f} ms/frame")
     lc = results["long_clip"]
     print(f"{lc['frames']}-frame clip: scene built in {lc['build_s']} s (FK once), uploaded on first draw in "

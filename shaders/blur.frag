@@ -1,6 +1,8 @@
 #version 330 core
 // Separable Gaussian blur, one direction per pass (9 taps folded into 5 bilinear fetches).
+// Output: r = u_keep's red (the unblurred input, passed through), g = the blur of u_source.
 uniform sampler2D u_source;
+uniform sampler2D u_keep;
 uniform vec2 u_step;  // one texel along the blur direction, in uv units
 
 in vec2 v_uv;
@@ -18,5 +20,5 @@ void main() {
     sum += texture(u_source, v_uv - u_step * o.x).r * w.x;
     sum += texture(u_source, v_uv + u_step * o.y).r * w.y;
     sum += texture(u_source, v_uv - u_step * o.y).r * w.y;
-    f_color = vec4(sum, 0.0, 0.0, 1.0);
+    f_color = vec4(texture(u_keep, v_uv).r, sum, 0.0, 1.0);
 }

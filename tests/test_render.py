@@ -309,3 +309,13 @@ def test_top_view_looks_down_with_the_body_front_towards_the_bottom():
     assert cam.direction[1] > 0.99  # the eye is above the target
     front, back = cam.project(np.array([[0.0, 0.0, 0.5], [0.0, 0.0, -0.5]]), (100, 100))
     assert front[1] > back[1]  # +Z (where the body faces) is lower in the image
+
+
+def test_auto_camera_follows_clips_that_travel():
+    from motionscope.viewer.motion_scene import auto_preset
+
+    joints, ids = known_pose_joints()
+    walk = np.repeat(joints[None], 30, axis=0)
+    walk[:, :, 2] += np.linspace(0, 4.0, 30)[:, None]
+    assert auto_preset(Scene(nodes=[SkeletonNode(walk, ids)])) == "follow"
+    assert auto_preset(Scene(nodes=[SkeletonNode(joints, ids)])) == "three_quarter"

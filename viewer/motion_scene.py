@@ -114,9 +114,24 @@ def place_ground(scene: Scene, below: float = -0.08) -> float:
     return height
 
 
+#: A clip whose bodies travel further than this (metres, horizontally) is best followed.
+FOLLOW_TRAVEL = 2.5
+
+
+def auto_preset(scene: Scene) -> str:
+    """``follow`` for clips that travel far (a walk across the room), else ``three_quarter``."""
+    lo, hi = scene.body_size()
+    whole_lo, whole_hi = scene.bounds()
+    travel = float(np.hypot(whole_hi[0] - whole_lo[0], whole_hi[2] - whole_lo[2])
+                   - np.hypot(hi[0] - lo[0], hi[2] - lo[2]))
+    return "follow" if travel > FOLLOW_TRAVEL else "three_quarter"
+
+
 def framed_camera(scene: Scene, preset: str, aspect: float) -> Camera:
-    """A camera at ``preset`` framing the whole motion (or, for ``follow``, one body's
-    extent around its root), ground included."""
+    """A camera at ``preset`` (or ``auto``: see ``auto_preset``) framing the whole motion
+    (or, for ``follow``, one body's extent around its root), ground included."""
+    if preset == "auto":
+        preset = auto_preset(scene)
     if preset == "follow":
         lo, hi = scene.body_size()
         root = scene.root(0)

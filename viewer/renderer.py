@@ -19,7 +19,6 @@
 
 from __future__ import annotations
 
-import math
 import weakref
 
 import numpy as np
@@ -32,8 +31,8 @@ from motionscope.viewer.programs import load_program
 from motionscope.viewer.scene import (AxesNode, BodyMeshNode, LabelsNode, LinesNode, MarkersNode,
                                       Scene, SkeletonNode)
 
-SHADOW_UNIT = 1        # sharp contact-shadow texture
-SHADOW_SOFT_UNIT = 3   # its wide blur
+SHADOW_UNIT = 1       # contact-shadow textures (r sharp, g blurred)
+SHADOW_KEEP_UNIT = 3  # the sharp one, passed through the blur
 SHADOW_SIZE = 128      # texels across the shadow area (at least 3.2 m: 2.5 cm a texel)
 
 
@@ -210,7 +209,9 @@ class Renderer:
         fbo = self._shadow_fbo["sharp"][0]
         lo, hi = scene.bounds(frame)
         center = (lo + hi) / 2.0
-        half = max(1.6, 0.5 * float(max(hi[0] - lo[0], hi[2] - lo[2])) + 0.6)
+        # As tight as the bodies' footprint allows (plus the blur's reach): the ground only
+        # samples the shadow inside this square, and on llvmpipe every tap counts.
+        half = max(0.6, 0.5 * float(max(hi[0] - lo[0], hi[2] - lo[2])) + 0.45)
         m = np.zeros((4, 4))
         m[0, 0], m[0, 3] = 1.0 / half, -center[0] / half
         m[1, 2], m[1, 3] = 1.0 / half, -center[2] / half
@@ -230,10 +231,13 @@ class Renderer:
             drawable.draw(shadow_state, frame)
         ctx.blend_equation = self._mgl.FUNC_ADD
         ctx.disable(self._mgl.BLEND)
-        # Wide penumbra: a separable blur (sharp -> temp -> soft), on 128 x 128 texels,
-        # so the ground's fragment shader reads one texel of each instead of dozens.
+        # Wide penumbra: a separable blur (sharp -> temp -> soft), on 128 x 128 texels; the
+        # last pass stores sharp (r) and blurred (g) together, so the ground's fragment
+        # shader reads one texel instead of dozens.
         prog, vao = self._shadow_fbo["blur"]
-        step = 2.5 / SHADOW_SIZE
+        step = 2.5 / SHADOW_SIZE * (1.6 / half)  # the same blur in metres whatever the square's size
+        self._shadow_fbo["sharp"][1].use(SHADOW_KEEP_UNIT)
+        set_uniform(prog, "u_keep", SHADOW_KEEP_UNIT)
         for (src, dst, direction) in (("sharp", "temp", (step, 0.0)), ("temp", "soft", (0.0, step))):
             self._shadow_fbo[dst][0].use()
             self._shadow_fbo[src][1].use(SHADOW_UNIT)
@@ -246,7 +250,7 @@ class Renderer:
         ctx = self.ctx
         out = {}
         for name in ("sharp", "temp", "soft"):
-            tex = ctx.texture((SHADOW_SIZE, SHADOW_SIZE), 1, dtype="f1")
+            tex = ctx.texture((SHADOW_SIZE, SHADOW_SIZE), 2 if name == "soft" else 1, dtype="f1")
             tex.filter = (self._mgl.LINEAR, self._mgl.LINEAR)
             tex.repeat_x = tex.repeat_y = False
             out[name] = (ctx.framebuffer([tex]), tex)
@@ -276,14 +280,13 @@ class Renderer:
         set_uniform(prog, "u_fade_center", (float(target[0]), float(target[2])))
         set_uniform(prog, "u_fade_radius", fade_radius)
         if shadow_proj is not None:
-            self._shadow_fbo["sharp"][1].use(SHADOW_UNIT)
-            self._shadow_fbo["soft"][1].use(SHADOW_SOFT_UNIT)
+            self._shadow_fbo["soft"][1].use(SHADOW_UNIT)
             set_uniform(prog, "u_shadow", SHADOW_UNIT)
-            set_uniform(prog, "u_shadow_soft", SHADOW_SOFT_UNIT)
             set_uniform(prog, "u_shadow_proj", gl_bytes(shadow_proj))
             set_uniform(prog, "u_shadow_strength", 0.65)
         else:
             set_uniform(prog, "u_shadow_strength", 0.0)
+            set_uniform(prog, "u_shadow_proj", gl_bytes(np.eye(4)))
         vao.render(self._mgl.TRIANGLE_STRIP)
 
     # ------------------------------------------------------------------ clean-up

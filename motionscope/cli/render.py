@@ -44,9 +44,10 @@ def register(subparsers) -> None:
     parser.add_argument("--start", type=int, default=0, help="first frame of a video (default 0)")
     parser.add_argument("--end", type=int, default=None, help="frame after the last of a video (default: all)")
     parser.add_argument("--size", default="1280x720", help="image size WxH in pixels (default 1280x720)")
-    parser.add_argument("--camera", choices=CAMERA_CHOICES, default="three_quarter",
-                        help="camera preset (default three_quarter, framing the whole motion; "
-                             "follow tracks the body's root)")
+    parser.add_argument("--camera", choices=("auto",) + CAMERA_CHOICES, default="auto",
+                        help="camera preset; the fixed ones frame the whole motion, follow tracks "
+                             "the body's root (default auto: follow for clips that travel more "
+                             "than 2.5 m, else three_quarter)")
     parser.add_argument("--layout", choices=LAYOUTS, default="single",
                         help="several files: overlaid in one view, or side by side (default single)")
     parser.add_argument("--show", choices=SHOW_CHOICES, default="auto",
