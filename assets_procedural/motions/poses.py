@@ -117,16 +117,6 @@ def hanging_arms(b: ClipBuilder, rng: np.random.Generator, relax: float = 1.0) -
 
 
 # ---------------------------------------------------------------------- feet
-def stance_feet(b: ClipBuilder, center_xz, heading: float, half_width: float, toe_out: float) -> dict:
-    """Both feet planted for the whole clip, side by side about ``center_xz``."""
-    out = {}
-    for side in SIDES:
-        s = 1.0 if side == "left" else -1.0
-        x, z = foot_spot(center_xz, heading, s * half_width, 0.0)
-        out[side] = [Stance(0, b.frames - 1, x, z, heading + s * toe_out)]
-    return out
-
-
 def foot_spot(center_xz, heading: float, lateral: float, forward: float) -> tuple[float, float]:
     """World floor point ``lateral`` to the body's left and ``forward`` ahead of a centre."""
     fx, fz = np.sin(heading), np.cos(heading)
