@@ -112,7 +112,7 @@ def _fit_default(body, targets: FitTargets, fps: float, recipe: DefaultRecipe, f
         if not fit_shape or it > recipe.shape_iterations:
             return False
         st.betas, st.transl = solve_betas(body, targets, st.global_rotmats, st.joints, st.transl,
-                                          st.betas, recipe.betas_prior)
+                                          st.betas, recipe.betas_prior, recipe.betas_limit)
         st.update_kinematics()
         return True
 

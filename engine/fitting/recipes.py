@@ -52,7 +52,11 @@ class DefaultRecipe:
     iterations: at most this many LM iterations; stops early when the cost's relative
         decrease is below ``tolerance``.
     damping: initial Marquardt factor; max_step: cap on a joint's rotation per step (rad).
-    betas_prior: with ``fit_shape``, ridge weight (m^2 per frame) pulling betas to 0.
+    betas_prior: with ``fit_shape``, ridge weight (m^2 per frame) pulling betas to 0 (betas
+        are in standard deviations); weak, so plausible shapes are recovered unbiased.
+    betas_limit: with ``fit_shape``, the ridge is raised (x3 at a time) until no beta exceeds
+        this many standard deviations: joints of another skeleton (CMU) place hips and spine
+        differently, and unbounded betas absorb that (-6 height, +7 hip width).
     shape_iterations: with ``fit_shape``, re-solve betas after each of the first this many
         iterations (joints are linear in betas with the rotations held).
     """
@@ -64,6 +68,7 @@ class DefaultRecipe:
     damping: float = 1e-3
     max_step: float = 0.5
     betas_prior: float = 1e-5
+    betas_limit: float = 3.0
     shape_iterations: int = 6
     fit_joint_ids: tuple[int, ...] = FIT_JOINTS_28
 

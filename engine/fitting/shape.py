@@ -23,7 +23,8 @@ def joint_shapedirs(body) -> Tensor:
 
 
 def solve_betas(body, targets: FitTargets, global_rotmats: Tensor, joints: Tensor,
-                transl: Tensor, betas: Tensor, prior: float) -> tuple[Tensor, Tensor]:
+                transl: Tensor, betas: Tensor, prior: float,
+                limit: float | None = None) -> tuple[Tensor, Tensor]:
     """Best betas and translations for the current global rotations.
 
     Args:
@@ -33,6 +34,7 @@ def solve_betas(body, targets: FitTargets, global_rotmats: Tensor, joints: Tenso
         joints: (T, 55, 3) current joints (made with ``betas`` and ``transl``).
         transl: (T, 3) current translation; betas: (S,) current betas.
         prior: ridge weight (m^2 per frame): cost += prior * T * |betas|^2.
+        limit: when a beta would exceed +-limit, the ridge is tripled until none does.
     Returns:
         (betas (S,), transl (T, 3)).
     """
@@ -55,8 +57,16 @@ def solve_betas(body, targets: FitTargets, global_rotmats: Tensor, joints: Tenso
     y_c = (y - (y * m).sum(1, keepdim=True) / count) * m
     q_c = (q - (q * m[..., None]).sum(1, keepdim=True) / count[..., None]) * m[..., None]
     a = q_c.reshape(-1, q.shape[-1])
-    lhs = a.T @ a + prior * targets.num_frames * torch.eye(q.shape[-1], dtype=a.dtype, device=a.device)
-    new_betas = torch.linalg.solve(lhs, a.T @ y_c.reshape(-1))
+    ata, aty = a.T @ a, a.T @ y_c.reshape(-1)
+    eye = torch.eye(q.shape[-1], dtype=a.dtype, device=a.device)
+    # The weakest ridge whose solution stays within +-limit: unbiased for plausible shapes,
+    # bounded where the betas would absorb a skeleton's different joint placement.
+    weight = prior
+    for _ in range(12):
+        new_betas = torch.linalg.solve(ata + weight * targets.num_frames * eye, aty)
+        if limit is None or float(new_betas.abs().max()) <= limit:
+            break
+        weight *= 3.0
     pred = base + torch.einsum("tkcs,s->tkc", q, new_betas)
     new_transl = ((targets.joints - pred) * m).sum(1) / count[:, 0]
     return new_betas, new_transl
