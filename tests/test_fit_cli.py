@@ -143,3 +143,10 @@ def test_batched_run_writes_every_output(tmp_path, capsys, clip_joints):
     assert all(r["frames"] == 24 and r["mpjpe_mm"] < 5.0 for r in fitted.values())
     for name in fitted:
         assert load_motion(tmp_path / "out" / name).body_pose.shape == (24, 63)
+
+
+def test_inputs_with_the_same_stem_are_refused(tmp_path, capsys, clip_joints):
+    write_clips(tmp_path / "x", clip_joints, names=("walk",))
+    write_clips(tmp_path / "y", clip_joints, names=("walk",))
+    code = main(["fit", str(tmp_path / "x"), str(tmp_path / "y"), "--out", str(tmp_path / "out"), "--shard", "0/2"])
+    assert code == 2 and "same stem" in capsys.readouterr().err

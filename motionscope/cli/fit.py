@@ -173,13 +173,14 @@ def run(args) -> int:
     out_dir = Path(args.out)
     if out_dir.exists() and not out_dir.is_dir():
         raise UserError(f"--out {out_dir}: exists and is not a folder")
-    inputs = shard_of(collect_inputs(args.inputs), k, n)
+    everything = collect_inputs(args.inputs)
     stems: dict[str, Path] = {}
-    for p in inputs:
+    for p in everything:  # over all shards: two shards must never write the same output
         if p.stem in stems:
             raise UserError(f"{p}: has the same stem as {stems[p.stem]}; both would write "
                             f"{output_path(out_dir, p)} (fit them into different --out folders)")
         stems[p.stem] = p
+    inputs = shard_of(everything, k, n)
     if args.batch_frames is None:
         args.batch_frames = 200_000 if args.device.startswith("cuda") else 0
     recipe = get_recipe(args.recipe)
