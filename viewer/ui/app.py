@@ -15,6 +15,7 @@ the UI is drawn over them.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 import time
@@ -45,6 +46,8 @@ DOCKSPACE_ID = 0x6D730001  # fixed, so the saved layout (imgui.ini) finds its do
 #: Colour around and between the viewports (matches the theme's docking background).
 CLEAR_COLOUR = (20 / 255, 21 / 255, 24 / 255)
 VIEWPORT_BACKGROUND = (0.17, 0.18, 0.2)
+#: Opacity of a body mesh while its skeleton is shown inside it.
+XRAY_ALPHA = 0.45
 #: Longest playback step per frame, seconds.
 MAX_PLAYBACK_STEP = 0.25
 
@@ -249,10 +252,16 @@ class App:
         """A motion's nodes, made once: a mesh plus its x-ray skeleton for parameter motions
         (the scene panel toggles which are drawn), a skeleton for joint motions. Colours are
         applied from the item when drawn."""
+        from motionscope.viewer.body import skeleton_node
         from motionscope.viewer.motion_scene import motion_nodes, place_ground
 
         if motion.has_params:
-            mesh, skeleton = motion_nodes(motion, self.body_model, show="both")
+            (mesh,) = motion_nodes(motion, self.body_model, show="mesh")
+            # The x-ray skeleton from the mesh's joints: forward kinematics runs once, not twice
+            # (it is most of the load time of a long clip).
+            posed = dataclasses.replace(motion, joints=mesh.joints, joint_ids=tuple(range(mesh.joints.shape[1])))
+            skeleton = skeleton_node(posed, body_joints_only=True, name=f"{mesh.name} skeleton")
+            skeleton.joint_radius, skeleton.bone_radius = 0.018, 0.010  # thin: drawn inside the mesh
         else:
             mesh, (skeleton,) = None, motion_nodes(motion, None, show="skeleton")
         ground = place_ground(Scene(nodes=[n for n in (mesh, skeleton) if n is not None]))
@@ -328,7 +337,10 @@ class App:
             if item.visible:
                 groups.setdefault(item.fps, []).append(item)
         if not groups:
-            return [(Scene(background=VIEWPORT_BACKGROUND), 0)]
+            empty = Scene(background=VIEWPORT_BACKGROUND)
+            for overlay in self.overlays:
+                empty.nodes.extend(overlay(viewport))
+            return [(empty, 0)]
         passes = []
         ground = min(self._nodes[it.uid].ground_height for items in groups.values() for it in items)
         for n, (fps, items) in enumerate(groups.items()):
@@ -336,10 +348,15 @@ class App:
             for item in items:
                 nodes = self._nodes[item.uid]
                 self._sync_node_colours(item, nodes)
-                if nodes.mesh is not None and item.show_mesh:
-                    scene.add(nodes.mesh)
-                if nodes.skeleton is not None and (item.show_skeleton or nodes.mesh is None):
-                    scene.add(nodes.skeleton)
+                mesh = nodes.mesh if item.show_mesh else None
+                skeleton = nodes.skeleton if (item.show_skeleton or nodes.mesh is None) else None
+                # Mesh and skeleton together: the skeleton first, then the mesh see-through, so
+                # the skeleton shows inside it (an opaque mesh would hide it entirely).
+                if skeleton is not None:
+                    scene.add(skeleton)
+                if mesh is not None:
+                    self._set_mesh_alpha(mesh, XRAY_ALPHA if skeleton is not None else 1.0)
+                    scene.add(mesh)
                 if item.show_labels:
                     scene.add(nodes.label_node())
             passes.append((scene, items[0].frame_at(time)))
@@ -347,13 +364,18 @@ class App:
             passes[0][0].nodes.extend(overlay(viewport))
         return passes
 
+    def _set_mesh_alpha(self, mesh: Node, alpha: float) -> None:
+        drawable = self.renderer.drawable(mesh)
+        if drawable.color[3] != alpha:
+            drawable.color = (*drawable.color[:3], alpha)
+
     def _sync_node_colours(self, item: SceneItem, nodes: _ItemNodes) -> None:
         colour = tuple(float(c) for c in item.colour)
         if nodes.mesh is not None and tuple(nodes.mesh.color[:3]) != colour:
             nodes.mesh.color = colour
             # The mesh drawable keeps a copy of the colour; updating it avoids a re-upload.
             drawable = self.renderer.drawable(nodes.mesh)
-            drawable.color = (*colour, 1.0)
+            drawable.color = (*colour, drawable.color[3])
         skeleton = nodes.skeleton
         if nodes.mesh is None and skeleton is not None and (skeleton.color is None or tuple(skeleton.color) != colour):
             skeleton.color = colour
