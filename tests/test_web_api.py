@@ -317,3 +317,29 @@ def test_concurrent_raters_over_http_lose_nothing(tmp_path):
     with Store(path) as store:
         rows = store.rating_rows(store.study().id)
     assert sorted({(r["rater"], r["item"]) for r in rows}) == sorted((r, f"key-{i}-hidden") for r in raters for i in range(2))
+
+
+def test_parameter_motions_reach_the_page_as_the_body_models_joints(tmp_path, default_body):
+    from motionscope.engine.motion import Motion
+    from motionscope.engine.rating.study import StudyItem, StudySpec
+
+    frames = 20
+
+    def clip(seed):
+        r = np.random.default_rng(seed)
+        return Motion(fps=30.0, global_orient=np.zeros((frames, 3)), transl=np.tile([0.0, 0.9, 0.0], (frames, 1)),
+                      body_pose=r.normal(0, 0.2, (frames, 63)), meta={"source": "/secret/params.npz"})
+
+    spec = StudySpec("params", [StudyItem("k", "wave", ("wave",), {"m1": clip(1), "m2": clip(2)})], raters=["ann"])
+    with Store(tmp_path / "p.db", create=True) as store:
+        info = store.create_study(spec)
+        token = store.create_invite(info.id, "ann")
+        a = store.assignments(info.id, "ann")[0]
+        stored = store.sequence_motion(a.left_sequence_id)
+    with TestClient(create_app(tmp_path / "p.db", body_model=default_body)) as client:
+        data = client.get(f"/api/trials/{a.id}/motion/left", headers=auth(token)).content
+    got = motion_codec.decode(data).joints
+    want = stored.compute_joints(default_body)[:, :22]
+    assert got.shape == (frames, 22, 3)
+    step = (want.max(axis=(0, 1)) - want.min(axis=(0, 1))) / 65534
+    assert np.all(np.abs(got - want) <= step / 2 + 1e-5)

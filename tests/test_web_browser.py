@@ -55,6 +55,13 @@ def wait_for_item(page, index: int) -> None:
                            f"{index}].id", timeout=30000)
 
 
+def mouse_click(page, selector: str) -> None:
+    """A real mouse click (move, press, release) at the middle of the element."""
+    page.locator(selector).scroll_into_view_if_needed()
+    box = page.locator(selector).bounding_box()
+    page.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+
+
 def canvas_pixels(page, side: str) -> np.ndarray:
     import imageio.v3 as iio
 
@@ -117,6 +124,8 @@ def test_rate_by_keyboard_and_mouse_reload_resume_offline(browser_page, tmp_path
     assert page.evaluate("window.motionscope.playing") is True and page.evaluate("window.motionscope.time") < 0.5
 
     print(f"player checks done at {time.perf_counter() - t_start:.1f} s")
+    # (paused from here on: software WebGL drawing 30 frames a second slows every step of the test)
+    page.keyboard.press(" ")
     # item 1 by keyboard: every answer the first label ('=' from unset), scores 6 (A) and 7 (B), prefer A
     first = page.evaluate("window.motionscope.trial")
     n_fields = len(page.query_selector_all("#form-left .field"))
@@ -139,6 +148,8 @@ def test_rate_by_keyboard_and_mouse_reload_resume_offline(browser_page, tmp_path
 
     print(f"item 1 done at {time.perf_counter() - t_start:.1f} s")
     # item 2 by mouse
+    mouse_click(page, "#play")
+    assert page.evaluate("window.motionscope.playing") is False
     second = page.evaluate("window.motionscope.trial")
     single = not second["multi_action"]
     picks = {"left": {"correct": "partially_correct", "physical": "minor_issues"},
@@ -148,11 +159,11 @@ def test_rate_by_keyboard_and_mouse_reload_resume_offline(browser_page, tmp_path
             picks[side].update(order="no", transition="abrupt")
     for side, labels in picks.items():
         for dim, label in labels.items():
-            page.click(f"[data-field='{side}.{dim}'][data-value='{label}']")
-    page.click("[data-field='left.score'][data-value='3']")
-    page.click("[data-field='right.score'][data-value='8']")
-    page.click("[data-field='preference'][data-value='tie']")
-    page.click("#submit")
+            mouse_click(page, f"[data-field='{side}.{dim}'][data-value='{label}']")
+    mouse_click(page, "[data-field='left.score'][data-value='3']")
+    mouse_click(page, "[data-field='right.score'][data-value='8']")
+    mouse_click(page, "[data-field='preference'][data-value='tie']")
+    mouse_click(page, "#submit")
     wait_for_item(page, 2)
 
     print(f"item 2 done at {time.perf_counter() - t_start:.1f} s")
@@ -193,6 +204,7 @@ def test_rate_by_keyboard_and_mouse_reload_resume_offline(browser_page, tmp_path
 
     # the server unreachable: the rating is kept in the browser, said so, and sent once it is back
     context.set_offline(True)
+    page.keyboard.press(" ")
     third = page.evaluate("window.motionscope.trial")
     for side_key in ("a", "b"):
         page.keyboard.press(side_key)

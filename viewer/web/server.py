@@ -114,6 +114,7 @@ class RatingService:
         self._encoding: dict[int, Future] = {}  # sequence id -> the encode in progress
         # encodes the motions a rater is about to see while the page is still starting up
         self._warmer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="motionscope-web-warm")
+        self._warmer.submit(self._prepare_body_model)
 
     # -------------------------------------------------------------- plumbing
     def store(self) -> Store:
@@ -146,6 +147,20 @@ class RatingService:
                     self._body_model_loader = load_body_model
                 self._body_model = self._body_model_loader()
             return self._body_model
+
+    def _prepare_body_model(self) -> None:
+        """Load the body model now if the store holds parameter motions (seconds, the first
+        time), so no rater waits for it."""
+        try:
+            rows = self.store().db.execute("SELECT id FROM motions ORDER BY id LIMIT 4").fetchall()
+            if any(self.store().motion(r[0]).joints is None for r in rows):
+                self.body_model()
+            # then the first motions of the store, while no rater is waiting yet
+            for (sequence_id,) in self.store().db.execute("SELECT id FROM sequences ORDER BY id LIMIT ?",
+                                                          (MOTION_CACHE_SIZE // 2,)).fetchall():
+                self._encoded(sequence_id)
+        except Exception as err:  # reported again, with its message, when a motion needs it
+            log.warning("could not prepare the motions: %s", err)
 
     # -------------------------------------------------------------- sign-in
     def rater(self, authorization: str | None) -> tuple[int, str]:
@@ -227,7 +242,10 @@ class RatingService:
         a = self._own(study_id, rater, assignment_id)
         if side not in a.sides:
             raise ApiError(404, f"trial {assignment_id} has no {side} motion")
-        sequence_id = a.sequence_id(side)
+        return self._encoded(a.sequence_id(side))
+
+    def _encoded(self, sequence_id: int) -> bytes:
+        """The page's binary form of a sequence's motion (cached; one encode at a time each)."""
         with self._motions_lock:
             if sequence_id in self._motions:
                 self._motions.move_to_end(sequence_id)
