@@ -343,3 +343,19 @@ def test_parameter_motions_reach_the_page_as_the_body_models_joints(tmp_path, de
     assert got.shape == (frames, 22, 3)
     step = (want.max(axis=(0, 1)) - want.min(axis=(0, 1))) / 65534
     assert np.all(np.abs(got - want) <= step / 2 + 1e-5)
+
+
+def test_a_chunked_oversized_body_is_cut_off(web):
+    path, tokens, client = web
+    trial = first_trial(client, tokens["ann"])
+
+    def chunks():
+        yield b'{"ratings": "'
+        for _ in range(100):
+            yield b"x" * 1024
+        yield b'"}'
+
+    r = client.post(f"/api/trials/{trial['id']}/rating", headers={**auth(tokens["ann"]), "Content-Type": "application/json"},
+                    content=chunks())
+    assert r.status_code == 413
+    assert submissions(path) == 0

@@ -24,7 +24,9 @@ def web_spec(n_items: int = 3, frames: int = FRAMES, raters=("ann", "bob")) -> S
                    for k, m in enumerate(METHODS)}
         items.append(StudyItem(key=f"key-{i}-hidden", prompt=f"prompt {i}: " + " then ".join(actions),
                                actions=actions, motions=motions))
-    return StudySpec(name="webstudy", items=items, raters=list(raters), seed=3)
+    # an organiser's description may well name the methods: the page must never show it
+    return StudySpec(name="webstudy", items=items, raters=list(raters), seed=3,
+                     description=f"{METHODS[0]} against {METHODS[1]}")
 
 
 def make_store(path: Path, **kwargs) -> tuple[Path, dict[str, str]]:

@@ -200,7 +200,7 @@ class RatingService:
                     self._warmer.submit(self._warm, study_id, rater, a.id, side)
         return {
             "rater": rater,
-            "study": {"name": study.name, "description": study.description},
+            "study": {"name": study.name},  # not the description: an organiser may name the methods there
             "rubric": {
                 "name": study.rubric.name, "version": study.rubric.version,
                 "dimensions": [{"key": d.key, "question": d.question, "applies_to": d.applies_to,
@@ -405,9 +405,13 @@ def create_app(store_path: str | Path, body_model=None, body_model_loader: Calla
         declared = request.headers.get("content-length")
         if declared is not None and (not declared.isdigit() or int(declared) > MAX_BODY_BYTES):
             raise ApiError(413, f"the rating is larger than {MAX_BODY_BYTES} bytes")
-        raw = await request.body()
-        if len(raw) > MAX_BODY_BYTES:
-            raise ApiError(413, f"the rating is larger than {MAX_BODY_BYTES} bytes")
+        chunks, size = [], 0
+        async for chunk in request.stream():  # capped while reading: a chunked upload cannot grow past it
+            size += len(chunk)
+            if size > MAX_BODY_BYTES:
+                raise ApiError(413, f"the rating is larger than {MAX_BODY_BYTES} bytes")
+            chunks.append(chunk)
+        raw = b"".join(chunks)
         try:
             body = json.loads(raw.decode("utf-8"), parse_constant=_refuse_constant)
         except (UnicodeDecodeError, json.JSONDecodeError, ValueError) as err:
