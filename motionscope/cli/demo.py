@@ -35,7 +35,7 @@ def demo_motion(body_model, action: str = "walk", seed: int = 0):
         log("demo: the procedural motion library has no generate_clip; using a simple walk cycle")
         return simple_walk()
     try:
-        motion = generate(action, seed=seed)
+        motion = generate(action, seed=seed, body=body_model)
     except (KeyError, ValueError) as err:
         raise UserError(f"--action {action}: {err}") from None
     motion.meta.setdefault("source", f"procedural:{action}:{seed}")
