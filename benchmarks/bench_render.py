@@ -79,8 +79,9 @@ def cpu_per_frame(ctx, draw, frames: list[int]) -> float:
 
 def python_time_per_frame(draw, frames: list[int]) -> float:
     """Seconds per frame spent in Python code (total minus time inside C functions:
-    moderngl's GL calls, numpy kernels), measured with cProfile."""
-    profiler = cProfile.Profile()
+    moderngl's GL calls, numpy kernels), measured with cProfile on this thread's CPU clock
+    (so time the process spends descheduled on a busy machine is not counted)."""
+    profiler = cProfile.Profile(time.thread_time)
     profiler.enable()
     for f in frames:
         draw(f)

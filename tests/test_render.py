@@ -270,7 +270,8 @@ def test_render_command_bad_file(tmp_path, capsys):
 def test_demo_headless_writes_png_and_mp4_and_prints_paths(tmp_path, capsys):
     import imageio.v3 as iio
 
-    res = _motionscope("demo", "--headless", "--out", tmp_path / "demo", "--size", "160x96", capsys=capsys)
+    res = _motionscope("demo", "--headless", "--out", tmp_path / "demo", "--size", "160x96", "--frames", "8",
+                       capsys=capsys)
     assert res.returncode == 0, res.stderr
     paths = res.stdout.split()
     assert [Path(p).suffix for p in paths] == [".png", ".mp4"]

@@ -23,6 +23,8 @@ def register(subparsers) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the procedural motion (default 0)")
     parser.add_argument("--headless", action="store_true", help="render files even when a display exists")
     parser.add_argument("--size", default="1280x720", help="headless image size WxH (default 1280x720)")
+    parser.add_argument("--frames", type=int, default=None, metavar="N",
+                        help="headless: put only the first N frames in the MP4 (default: the whole clip)")
     add_body_model_argument(parser)
     parser.add_argument("--json", action="store_true", help="print the written paths as JSON")
     parser.set_defaults(func=run)
@@ -106,11 +108,15 @@ def run(args) -> int:
 
         log(f"demo: opening the viewer on a procedural {name}")
         return view([], body_model=body_model, play=True, motions=[(motion, name)])
-    return render_headless(motion, body_model, args.out, args.size, args.json)
+    if args.frames is not None and args.frames < 1:
+        raise UserError(f"--frames: must be at least 1, got {args.frames}")
+    return render_headless(motion, body_model, args.out, args.size, args.json, args.frames)
 
 
-def render_headless(motion, body_model, out_dir: str, size_text: str, as_json: bool) -> int:
-    """Write ``demo.png`` (middle frame) and ``demo.mp4`` into ``out_dir``; print the paths."""
+def render_headless(motion, body_model, out_dir: str, size_text: str, as_json: bool,
+                    max_frames: int | None = None) -> int:
+    """Write ``demo.png`` (middle frame) and ``demo.mp4`` (the clip, or its first
+    ``max_frames`` frames) into ``out_dir``; print the paths."""
     from motionscope.cli.render import _temp_path, _write_video, build_views, parse_size
     from motionscope.viewer.context import ContextError, OffscreenTarget, create_headless_context
     from motionscope.viewer.renderer import Renderer
@@ -139,9 +145,10 @@ def render_headless(motion, body_model, out_dir: str, size_text: str, as_json: b
     import imageio.v3 as iio
 
     png, mp4 = os.path.join(out_dir, "demo.png"), os.path.join(out_dir, "demo.mp4")
+    video_frames = list(range(motion.num_frames if max_frames is None else min(max_frames, motion.num_frames)))
     try:
         for path, write in ((png, lambda tmp: iio.imwrite(tmp, draw(motion.num_frames // 2), extension=".png")),
-                            (mp4, lambda tmp: _write_video(tmp, list(range(motion.num_frames)), motion.fps, draw))):
+                            (mp4, lambda tmp: _write_video(tmp, video_frames, motion.fps, draw))):
             tmp = _temp_path(path)
             try:
                 write(tmp)
@@ -155,7 +162,8 @@ def render_headless(motion, body_model, out_dir: str, size_text: str, as_json: b
         ctx.release()
     paths = [os.path.abspath(png), os.path.abspath(mp4)]
     if as_json:
-        print_json({"png": paths[0], "mp4": paths[1], "frames": motion.num_frames, "fps": motion.fps})
+        print_json({"png": paths[0], "mp4": paths[1], "frames": len(video_frames), "fps": motion.fps,
+                    "prompt": motion.meta.get("prompt")})
     else:
         print("\n".join(paths))
     return 0
