@@ -388,3 +388,28 @@ def test_save_screenshot_from_the_keyboard(app, tmp_path, monkeypatch):
     image = iio.imread(shots[0])
     assert image.shape == (SIZE[1], SIZE[0], 3) and image.std() > 20
     assert app.state.messages[-1] == (f"saved {shots[0]}", False)
+
+
+def test_body_mesh_with_its_skeleton_shown_through_it(default_body):
+    from motionscope.cli.demo import simple_walk
+
+    app = App(HeadlessPlatform((640, 420)), body_model=default_body, persist=False)
+    try:
+        app.add_motion(simple_walk(seconds=1.0), "walk")
+        drive = Driver(app)
+        drive.frames(3)
+
+        mesh_only = viewport_pixels(app)
+        app.state.items[0].show_skeleton = True
+        drive.frames(2)
+        xray = viewport_pixels(app)
+        changed = np.abs(xray - mesh_only).max(axis=2) > 12
+        assert changed.mean() > 0.01  # the mesh turned see-through, the bones show inside it
+        scene = app._scene_passes(0)[0][0]
+        kinds = [type(n).__name__ for n in scene.nodes]
+        assert kinds == ["SkeletonNode", "BodyMeshNode"]  # bones first, so blending shows them
+        app.state.items[0].show_skeleton = False
+        drive.frames(2)
+        assert np.abs(viewport_pixels(app) - mesh_only).max() <= 2  # opaque again
+    finally:
+        app.close()
