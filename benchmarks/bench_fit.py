@@ -11,14 +11,16 @@ a clip made for another body shape (fitted with --fit-shape); then the CMU BVH c
 Columns: frames, seconds, frames/s, mean error over the fitting joints against the target
 (mm), error on the 22 body joints (against the noise-free truth where there is one, mm),
 mean jerk of the recovered joints and of the target (m/s^3, over the fitting joints), and
-for each input the paper/default time ratio. Timings depend on the load of the machine:
-compare the two recipes only within one run.
+for each input the paper/default time ratio; the same in process CPU seconds, which with
+``--threads 1`` approximate wall time on an idle machine when other jobs share the CPUs.
+Timings depend on the load of the machine: compare the two recipes only within one run.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -152,13 +154,16 @@ def main() -> None:
     rows = []
     for name, target, ids, fps, truth, fit_shape in jobs:
         for recipe in ("default", "paper"):
+            cpu = time.process_time()
             result = fit_joints(target, ids, fps, body, recipe=recipe, fit_shape=fit_shape)
-            rows.append(row(name, recipe, result, target, list(ids), fps, truth))
+            cpu = time.process_time() - cpu
+            rows.append(row(name, recipe, result, target, list(ids), fps, truth) | {"cpu": cpu})
             print(f"  {name:28s} {recipe:8s} {result.seconds:7.2f} s  {result.mpjpe * 1e3:7.2f} mm",
                   file=sys.stderr, flush=True)
 
-    head = (f"{'input':30s} {'recipe':8s} {'frames':>6s} {'seconds':>8s} {'frames/s':>9s} "
-            f"{'mean mm':>8s} {'22-body mm':>10s} {'jerk':>8s} {'target jerk':>11s} {'speed-up':>8s}")
+    head = (f"{'input':36s} {'recipe':8s} {'frames':>6s} {'seconds':>8s} {'frames/s':>9s} "
+            f"{'mean mm':>8s} {'22-body mm':>10s} {'jerk':>8s} {'target jerk':>11s} {'speed-up':>8s} "
+            f"{'cpu s':>7s} {'cpu speed-up':>12s}")
     print(f"torch threads: {torch.get_num_threads()}; body: {body.source}")
     print("22-body mm is against the noise-free truth for procedural inputs (* = vs the target)")
     print(head)
@@ -167,13 +172,18 @@ def main() -> None:
         d, p = rows[i], rows[i + 1]
         for r in (d, p):
             speed = f"{p['seconds'] / d['seconds']:7.1f}x" if r is d else ""
+            cpu_speed = f"{p['cpu'] / d['cpu']:11.1f}x" if r is d else ""
             mark = "" if r["truth"] else "*"
-            print(f"{r['input']:30s} {r['recipe']:8s} {r['frames']:6d} {r['seconds']:8.3f} "
+            print(f"{r['input']:36s} {r['recipe']:8s} {r['frames']:6d} {r['seconds']:8.3f} "
                   f"{r['fps_fit']:9.0f} {r['mpjpe']:8.2f} {r['err22']:9.2f}{mark:1s} "
-                  f"{r['jerk']:8.1f} {r['jerk_target']:11.1f} {speed:>8s}")
+                  f"{r['jerk']:8.1f} {r['jerk_target']:11.1f} {speed:>8s} {r['cpu']:7.2f} {cpu_speed:>12s}")
     total_d = sum(r["seconds"] for r in rows[0::2])
     total_p = sum(r["seconds"] for r in rows[1::2])
     print(f"total: default {total_d:.2f} s, paper {total_p:.2f} s, ratio {total_p / total_d:.1f}x")
+    cpu_d = sum(r["cpu"] for r in rows[0::2])
+    cpu_p = sum(r["cpu"] for r in rows[1::2])
+    print(f"total CPU time: default {cpu_d:.2f} s, paper {cpu_p:.2f} s, ratio {cpu_p / cpu_d:.1f}x "
+          "(process CPU seconds: with 1 thread, close to wall time on an idle machine)")
 
 
 if __name__ == "__main__":
