@@ -113,7 +113,9 @@ class LiveDecoder:
             return self.features, (0, self.num_frames)
         in_lo, in_hi = max(0, lo - r), min(self.num_frames, hi + r)
         with _norm_mode(self.norms, frozen=self.stats):
-            out = self._decode_window(in_lo, in_hi)
+            out, out_lo = self._decode_window(in_lo, in_hi)
+        # A window at a clip end is not trimmed there: keep just the frames [lo, hi).
+        out = out[lo - out_lo:hi - out_lo]
         assert out.shape[0] == hi - lo, (out.shape, lo, hi)
         self.model_features[lo:hi] = self.tokenizer.ckpt.normalizer.denormalize(out.float().cpu().numpy())
         if self.tokenizer.ckpt.root_velocity:
@@ -123,10 +125,11 @@ class LiveDecoder:
         self.stale = True
         return self.features, (lo, hi)
 
-    def _decode_window(self, in_lo: int, in_hi: int) -> torch.Tensor:
+    def _decode_window(self, in_lo: int, in_hi: int) -> tuple[torch.Tensor, int]:
         """Decoder layers over input frames [in_lo, in_hi), each layer's output trimmed to the
         frames whose whole receptive field lies inside the window (or at the clip's true
-        ends, where the zero padding matches a full decode). Returns (frames, in_dim)."""
+        ends, where the zero padding matches a full decode). Returns ((frames, in_dim), the
+        clip frame of its first row)."""
         x = self._codes[None, in_lo:in_hi].transpose(1, 2).to(self.model.decoder[0].weight.dtype)
         cur_lo, cur_hi = in_lo, in_hi
         for layer in self.model.decoder:
@@ -137,7 +140,7 @@ class LiveDecoder:
                 cut_hi = r if cur_hi < self.num_frames else 0
                 x = x[:, :, cut_lo:x.shape[-1] - cut_hi]
                 cur_lo, cur_hi = cur_lo + cut_lo, cur_hi - cut_hi
-        return x[0].transpose(0, 1)
+        return x[0].transpose(0, 1), cur_lo
 
     def motion(self) -> Motion:
         """The current decoded clip as a ``Motion`` (origin and fps of the tokens)."""
