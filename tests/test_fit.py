@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from motionscope.engine.fitting import FitHistory, FitInputError, fit_joints, get_recipe, load_history
+from motionscope.engine.fitting import (FitHistory, FitInputError, fit_joints, get_recipe, load_history,
+                                        paper_objective)
 from motionscope.engine.fitting.gauss_newton import LevenbergMarquardt, PoseState
 from motionscope.engine.fitting.history import choose_stride, num_records, record_bytes
 from motionscope.engine.fitting.init import analytic_init, kabsch_root_init
@@ -91,6 +92,9 @@ def test_paper_recipe_moves_a_zero_initialised_pose_and_lowers_its_loss(default_
     assert losses[-1] < losses[0]
     assert np.abs(result.body_pose).max() > 1e-3  # the exp map's gradient at zero is not zero
     assert result.iterations == 20 and result.recipe == "paper"
+    # The paper's objective evaluated afresh on the result is the loss the optimiser ended at.
+    again = paper_objective(result, joints, range(55), default_body)
+    assert again["total"] == pytest.approx(result.losses["total"], rel=1e-4)
 
 
 # ---------------------------------------------------------------------- initialisation

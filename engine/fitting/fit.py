@@ -146,7 +146,7 @@ def fit_joints(target_joints, joint_ids, fps: float, body_model, recipe="default
         mask: optional (T, J) bool, False = ignore that entry.
         device: ``"cpu"``, ``"cuda"``... (default: the body model's device).
         history: True (or a ``FitHistory``) to record the optimisation for the fit debugger.
-        betas: fixed shape (S,) to fit with (ignored as fixed when ``fit_shape``: start value).
+        betas: a fixed shape (S,) to fit with; with ``fit_shape``, the starting shape.
     Returns:
         ``FitResult``.
     """
