@@ -118,6 +118,12 @@ def run(args) -> int:
     motions, body_model = _load(args)
     views = build_views(motions, body_model, args.layout, args.show, args.camera, size, args.labels)
     num_frames = max(m.num_frames for m in motions)
+    if args.camera == "auto":
+        from motionscope.viewer.motion_scene import auto_preset
+
+        camera_name = auto_preset(views[0][0])
+    else:
+        camera_name = args.camera
     fps = float(motions[0].fps)
 
     from motionscope.viewer.context import ContextError, OffscreenTarget, create_headless_context
@@ -164,7 +170,7 @@ def run(args) -> int:
     if args.json:
         print_json({"path": os.path.abspath(out), "frames": len(frames), "first_frame": frames[0],
                     "size": list(size), "fps": video_fps, "seconds": round(seconds, 3),
-                    "layout": args.layout, "camera": args.camera})
+                    "layout": args.layout, "camera": camera_name})
     else:
         print(os.path.abspath(out))
     return 0
