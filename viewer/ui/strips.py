@@ -1,9 +1,9 @@
-"""Per-frame strips drawn along the timeline: one column per frame, aligned with the
-timeline's scrub bar (frame f at ``x0 + width * f / (T - 1)``), so a spike in the strip sits
-right above the scrub position that shows it.
+"""Per-frame strips drawn along the timeline: one column per frame (frame f at
+``x0 + width * f / (T - 1)``), with the playhead, at the bottom of the 3D views.
 
 ``timeline_strip(app, name, height)`` opens an undecorated window just above the Timeline
-panel, spanning the scrub bar; inside it ``value_strip`` draws bars (errors, coloured green ->
+panel, spanning the 3D views (not the whole scrub bar: a panel docked on the right would
+cover its end); inside it ``value_strip`` draws bars (errors, coloured green ->
 yellow -> red) and ``cell_strip`` draws coloured cells (token ids), both clickable.
 No state here: the callers keep theirs.
 """
@@ -88,21 +88,22 @@ def timeline_strip(app, name: str, height: float, rows_above: int = 0):
     """An undecorated window above the Timeline panel, aligned with its scrub bar; yields
     (x0, width) of the frame axis, or None when the timeline is not drawn (first frame,
     closed panel) — draw nothing then. ``rows_above`` stacks several strips."""
-    scrub = app.widgets.get("timeline.scrub") if app is not None else None
     timeline = imgui.internal.find_window_by_name("Timeline")
-    if scrub is None or timeline is None or not timeline.active:
+    rects = app.viewports.rects if app is not None else []
+    if not rects or timeline is None or not timeline.active or rects[0].w < 20:
         yield None
         return
-    pad = 4.0
-    top = timeline.pos.y - (rows_above + 1) * (height + 2 * pad) - 2.0
-    imgui.set_next_window_pos(imgui.ImVec2(scrub.x0 - pad, top))
-    imgui.set_next_window_size(imgui.ImVec2(scrub.x1 - scrub.x0 + 2 * pad, height + 2 * pad))
+    pad, margin = 4.0, 6.0
+    left, right = rects[0].x + margin, rects[-1].x + rects[-1].w - margin
+    top = min(timeline.pos.y, rects[0].y + rects[0].h) - (rows_above + 1) * (height + 2 * pad + 2.0) - 2.0
+    imgui.set_next_window_pos(imgui.ImVec2(left, top))
+    imgui.set_next_window_size(imgui.ImVec2(right - left, height + 2 * pad))
     imgui.set_next_window_bg_alpha(0.82)
     imgui.push_style_var(imgui.StyleVar_.window_padding, imgui.ImVec2(pad, pad))
     imgui.push_style_var(imgui.StyleVar_.window_rounding, 3.0)
     imgui.begin(f"##strip.{name}", None, STRIP_FLAGS)
     try:
-        yield scrub.x0, scrub.x1 - scrub.x0
+        yield left + pad, right - left - 2 * pad
     finally:
         imgui.end()
         imgui.pop_style_var(2)

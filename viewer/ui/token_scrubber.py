@@ -104,7 +104,9 @@ class TokenSession:
             self.original_is_decode = True
         self.tokens = tokens
         self.live = LiveDecoder(tokenizer, tokens)
-        self.root_relative = False
+        #: Error of root-relative joints by default: root drift (which an edit passes on to
+        #: every later frame) would otherwise hide where the pose changed.
+        self.root_relative = True
         self.original_joints = self._joints(self.original)
         self.joints = self._joints(self.live.motion())
         self.error = self._error(self.joints)
@@ -402,26 +404,29 @@ class _Screen:
             self.selection = (a, b + 1)
         lo, hi = self.selection
         imgui.text_disabled(f"frames {lo}-{hi - 1} ({hi - lo}); drag on the token strip to select")
-        imgui.set_next_item_width(120)
-        _, self.set_token = imgui.input_int("##set_id", self.set_token)
+        imgui.align_text_to_frame_padding()
+        imgui.text("Token id")
+        imgui.same_line()
+        imgui.set_next_item_width(90)
+        _, self.set_token = imgui.input_int("##set_id", self.set_token, 0, 0)
         self.set_token = int(np.clip(self.set_token, 0, s.codebook_size - 1))
         mark("tokens.set_id_value")
         imgui.same_line()
-        if imgui.button("Set id"):
+        if imgui.button("Set selection"):
             out += self._do(lambda: s.set_id(lo, hi, self.set_token))
         mark("tokens.set_id")
-        imgui.text("Nudge digit")
+        imgui.align_text_to_frame_padding()
+        imgui.text("FSQ digit")
         for dim in range(len(s.levels)):
             imgui.same_line()
             if imgui.radio_button(f"{dim}##nudge", self.nudge_dim == dim):
                 self.nudge_dim = dim
             mark(f"tokens.nudge_dim.{dim}")
-        imgui.same_line()
-        if imgui.button(" - "):
+        if imgui.button("Nudge down"):
             out += self._do(lambda: s.nudge(lo, hi, self.nudge_dim, -1))
         mark("tokens.nudge_down")
         imgui.same_line()
-        if imgui.button(" + "):
+        if imgui.button("Nudge up"):
             out += self._do(lambda: s.nudge(lo, hi, self.nudge_dim, +1))
         mark("tokens.nudge_up")
         if imgui.button("Copy"):
@@ -435,9 +440,8 @@ class _Screen:
         imgui.end_disabled()
         mark("tokens.paste")
         if s.second is not None:
-            imgui.text("Splice second motion")
-            imgui.same_line()
-            imgui.set_next_item_width(110)
+            imgui.text(f"Splice from the second motion ({s.second.num_frames} tokens)")
+            imgui.set_next_item_width(140)
             a, b = self.splice_range
             changed, pair = imgui.input_int2("##splice", [a, b - 1])
             if changed:
@@ -445,7 +449,7 @@ class _Screen:
                                int(np.clip(pair[1], 0, s.second.num_frames - 1))))
                 self.splice_range = (a, b + 1)
             imgui.same_line()
-            if imgui.button("at selection"):
+            if imgui.button("Splice at selection"):
                 out += self._do(lambda: s.splice(*self.splice_range, lo))
             mark("tokens.splice")
         imgui.separator()
@@ -537,7 +541,7 @@ class _Screen:
                 x0, width = axis
                 what = "original tokens' decode" if s.original_is_decode else "original"
                 clicked = value_strip("tokens.error_strip", s.error, frame, x0, width, 22.0, ERROR_FULL / 2,
-                                      label=f"reconstruction error vs {what}", highlight=s.affected)
+                                      label=f"{'pose' if s.root_relative else 'world'} error vs {what}", highlight=s.affected)
                 if clicked is not None:
                     out += [A.SetPlaying(False), A.SeekFrame(clicked)]
         return out

@@ -1,0 +1,224 @@
+"""The fit debugger in the app on the headless platform: a fit written by `motionscope fit
+--history`, the iteration slider, the error strip, two recipes side by side, a live fit that
+can be stopped, and a CMU clip."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from motionscope.engine.io import load_motion, save_motion
+from ui_helpers import walking_joints
+
+pytest.importorskip("moderngl")
+from motionscope.viewer.testing import check_reference  # noqa: E402
+from motionscope.viewer.ui.app import App  # noqa: E402
+from motionscope.viewer.ui.driver import Driver  # noqa: E402
+from motionscope.viewer.ui.fit_debugger import FitDebugger, FitRun, fit_debugger_panel  # noqa: E402
+from motionscope.viewer.ui.platform_headless import HeadlessPlatform  # noqa: E402
+
+REFERENCE = Path(__file__).parent / "reference"
+FRAMES = 30
+SPIKE = 17
+
+
+def spiky_walk():
+    """A 30-frame walk whose frame 17 has its arm joints thrown 25 cm off: a fit cannot
+    follow them, so that frame's error is a spike."""
+    m = walking_joints(frames=FRAMES)
+    joints = m.joints.copy()
+    joints[SPIKE, 16:22] += (0.0, 0.25, 0.1)
+    return type(m)(fps=m.fps, joints=joints, joint_ids=m.joint_ids, meta={"source": "spiky walk"})
+
+
+@pytest.fixture(scope="module")
+def fits(tmp_path_factory, default_body):
+    """{recipe: result path}: the default recipe through the CLI, the paper recipe (short
+    budget) through the API, both with histories."""
+    from motionscope.cli import main
+    from motionscope.engine.fitting import fit_joints, history_path
+
+    root = tmp_path_factory.mktemp("fits")
+    src = root / "walk.npz"
+    save_motion(spiky_walk(), src)
+    assert main(["fit", str(src), "--out", str(root / "default"), "--history"]) == 0
+    m = load_motion(src)
+    result = fit_joints(m.joints, m.joint_ids, m.fps, default_body, recipe="paper", history=True, iterations=20)
+    out = root / "paper" / "walk.npz"
+    out.parent.mkdir()
+    result.history.save(history_path(out))
+    save_motion(result.to_motion(), out)
+    return {"default": root / "default" / "walk.npz", "paper": out}
+
+
+def make_app(debugger, size=(1280, 800)):
+    try:
+        app = App(HeadlessPlatform(size, delta_time=0.05), panels=[fit_debugger_panel(debugger)],
+                  layout=debugger.layout, persist=False)
+    except Exception as err:  # no EGL here
+        pytest.skip(f"headless GL unavailable: {err}")
+    Driver(app).frames(3)
+    return app
+
+
+def mean_distance(debugger, view=0, frame=None) -> float:
+    v = debugger.views[view]
+    pred, target = v.predicted.data, v.run.target
+    if frame is not None:
+        pred, target = pred[frame], target[frame]
+    return float(np.nanmean(np.linalg.norm(pred - target, axis=-1)))
+
+
+def test_iteration_slider_moves_predicted_joints_toward_target(fits):
+    debugger = FitDebugger.from_files([str(fits["paper"])])
+    app = make_app(debugger)
+    drive = Driver(app)
+    try:
+        run = debugger.runs[0]
+        assert run.recipe == "paper" and run.num_records == 21 and run.loss_names[0] == "total"
+        assert [it.name for it in app.state.items] == ["walk (paper)"] and debugger.overlay(0)
+        drive.click("fit.iteration.0", fx=0.005)
+        drive.frames(1)
+        assert debugger.views[0].record == 0 and drive.widget("fit.iteration.0").text == "0"
+        first = mean_distance(debugger)
+        version = debugger.views[0].predicted.version
+        drive.click("fit.iteration.0", fx=0.5)
+        drive.frames(1)
+        middle_record = debugger.views[0].record
+        middle = mean_distance(debugger)
+        drive.click("fit.iteration.0", fx=0.995)
+        drive.frames(1)
+        assert debugger.views[0].record == run.num_records - 1
+        last = mean_distance(debugger)
+        assert 0 < middle_record < run.num_records - 1
+        assert first > middle > last                          # the drawn joints converge on the target
+        assert debugger.views[0].predicted.version > version  # and were re-uploaded
+        np.testing.assert_allclose(debugger.views[0].predicted.data, run.joints[-1])
+        # the error vectors follow: their lengths are the recorded errors
+        lines = debugger.views[0].errors.data.reshape(FRAMES, -1, 2, 3)
+        np.testing.assert_allclose(np.linalg.norm(lines[:, :, 1] - lines[:, :, 0], axis=-1), run.error[-1], atol=1e-5)
+        # play through the iterations from the start
+        drive.click("fit.first_iteration")
+        drive.click("fit.play_iterations")
+        drive.frames(4)
+        assert 0 < debugger.views[0].record < run.num_records - 1 and debugger.playing_iterations
+        drive.frames(60)
+        assert debugger.views[0].record == run.num_records - 1 and not debugger.playing_iterations
+    finally:
+        app.close()
+
+
+def test_click_the_spike_in_the_error_strip(fits):
+    debugger = FitDebugger.from_files([str(fits["default"])])
+    app = make_app(debugger)
+    drive = Driver(app)
+    try:
+        run = debugger.runs[0]
+        per_frame = run.frame_error(run.num_records - 1)
+        assert int(np.nanargmax(per_frame)) == SPIKE and per_frame[SPIKE] > 3 * np.nanmedian(per_frame)
+        assert app.state.playback.frame == 0
+        drive.click("fit.error_strip.0", fx=SPIKE / (FRAMES - 1))
+        drive.frames(1)
+        assert app.state.playback.frame == SPIKE
+        assert drive.widget("status.frame").text == str(SPIKE)
+        drive.click("fit.error_strip.0", fx=3 / (FRAMES - 1))
+        assert app.state.playback.frame == 3
+    finally:
+        app.close()
+
+
+def test_hovering_a_joint_names_it(fits):
+    debugger = FitDebugger.from_files([str(fits["default"])])
+    app = make_app(debugger)
+    drive = Driver(app)
+    try:
+        rect, cam = app.viewports.rects[0], app.viewports.cameras[0]
+        head = debugger.runs[0].joint_names().index("head")
+        p = cam.project(debugger.views[0].predicted.data[0, head], (rect.w, rect.h))
+        drive.move(rect.x + p[0], rect.y + p[1], frames=2)
+        assert debugger.hovered == "head"
+        drive.move(rect.x + 5, rect.y + rect.h - 5, frames=2)
+        assert debugger.hovered is None
+    finally:
+        app.close()
+
+
+def test_two_recipes_side_by_side_with_linked_cameras(fits):
+    debugger = FitDebugger.from_files([str(fits["paper"]), str(fits["default"])])
+    app = make_app(debugger)
+    drive = Driver(app)
+    try:
+        assert app.state.layout == "side-by-side" and app.state.link_cameras
+        assert [(it.name, it.viewport) for it in app.state.items] == [("walk (paper)", 0), ("walk (default)", 1)]
+        assert debugger.overlay(0)[1] is debugger.views[0].predicted
+        assert debugger.overlay(1)[1] is debugger.views[1].predicted
+        drive.click("fit.last_iteration")
+        # the default recipe ends closer than 20 iterations of the paper's Adam
+        assert mean_distance(debugger, 1) < mean_distance(debugger, 0)
+        a, b = app.viewports.cameras
+        rect = app.viewports.rects[0]
+        drive.drag_between((rect.x + 200, rect.y + 200), (rect.x + 260, rect.y + 210))
+        assert a.yaw == pytest.approx(b.yaw) and a.distance == pytest.approx(b.distance)
+        drive.widget("fit.error_strip.1")
+        image = app.capture()
+        check_reference(image[::2, ::2], REFERENCE / "screen_fit_debugger.png", max_changed=0.02, max_mean=4.0)
+    finally:
+        app.close()
+
+
+def test_live_fit_runs_off_the_ui_thread_and_stops(default_body):
+    motion = spiky_walk()
+    debugger = FitDebugger.start(motion, default_body, ["paper"], iterations=2000)
+    app = make_app(debugger)
+    drive = Driver(app)
+    run = debugger.runs[0]
+    try:
+        frames = 0
+        while run.num_records < 3 and run.running and frames < 4000:
+            drive.frames(1)                      # the UI keeps drawing while the fit runs
+            frames += 1
+        assert run.running and run.num_records >= 3
+        assert "fit.stop" in app.widgets
+        drive.click("fit.stop")
+        run.wait(60)
+        assert not run.running and not run.error_message
+        drive.frames(2)
+        assert 3 <= run.num_records and run.iterations[-1] < 2000      # stopped early, records kept
+        assert run.result is None                                        # no result for a stopped fit
+        assert debugger.views[0].record == run.num_records - 1           # the view follows the fit
+        np.testing.assert_allclose(debugger.views[0].predicted.data, run.joints[-1])
+    finally:
+        debugger.stop()
+        app.close()
+
+
+def test_bad_files_are_reported(tmp_path, fits):
+    lonely = tmp_path / "x.npz"
+    save_motion(walking_joints(frames=5), lonely)
+    with pytest.raises(ValueError, match="no fit history beside it"):
+        FitRun.from_file(str(lonely))
+    from motionscope.cli import main
+
+    assert main(["debug-fit", str(lonely), "--headless", "--screenshot", str(tmp_path / "s.png")]) == 2
+    assert main(["debug-fit"]) == 2
+
+
+def test_cmu_clip_live_fit_and_cli_capture(cmu_dir, default_body, tmp_path):
+    from motionscope.cli import main
+
+    walk = load_motion(cmu_dir / "12_01.bvh")
+    clip = walk.slice(1, 49)                                      # 0.4 s after the T-pose frame
+    path = tmp_path / "cmu_walk.npz"
+    save_motion(clip, path)
+    debugger = FitDebugger.start(clip, default_body, ["default"])
+    debugger.runs[0].wait(120)
+    run = debugger.runs[0]
+    assert not run.error_message and run.result is not None
+    errors = [float(np.nanmean(run.error[r])) for r in range(run.num_records)]
+    assert errors[-1] < errors[0] and errors[-1] < 0.05           # CMU bones differ from SMPL-X
+    shot = tmp_path / "cmu.png"
+    assert main(["debug-fit", "--joints", str(path), "--recipe", "default", "--headless",
+                 "--screenshot", str(shot), "--size", "800x500"]) == 0
+    assert shot.stat().st_size > 10_000

@@ -1,0 +1,215 @@
+"""The token scrubber in the app on the headless platform: select frames on the token strip,
+edit them, check the decoded motion changed only near them, undo / redo exactly, save; a
+token file and a CMU clip; the shipped demo checkpoint through the CLI."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from motionscope.engine.io import load_motion, save_motion
+from motionscope.engine.tokenizer import FSQAE, PRESETS, MotionTokenizer, load_tokens, save_tokens
+from motionscope.engine.tokenizer.checkpoint import TokenizerCheckpoint, load_checkpoint, save_checkpoint
+from motionscope.engine.tokenizer.representation import Normalizer
+
+pytest.importorskip("moderngl")
+from imgui_bundle import imgui  # noqa: E402
+
+from motionscope.viewer.testing import check_reference  # noqa: E402
+from motionscope.viewer.ui.app import App  # noqa: E402
+from motionscope.viewer.ui.driver import Driver  # noqa: E402
+from motionscope.viewer.ui.platform_headless import HeadlessPlatform  # noqa: E402
+from motionscope.viewer.ui.token_scrubber import TokenSession, token_scrubber_panel  # noqa: E402
+
+REFERENCE = Path(__file__).parent / "reference"
+FRAMES = 60
+
+
+@pytest.fixture(scope="module")
+def tokenizer():
+    """The tiny preset with fixed random weights (the screen does not care how good it is;
+    this keeps the tests independent of any trained file)."""
+    torch.manual_seed(0)
+    model = FSQAE(PRESETS["tiny"]).eval()
+    return MotionTokenizer(TokenizerCheckpoint(model, Normalizer.identity(), 30.0, "tiny", "tiny-test",
+                                               root_velocity=True))
+
+
+@pytest.fixture(scope="module")
+def walk(default_body):
+    from motionscope.cli.demo import demo_motion
+
+    return demo_motion(default_body, "walk").slice(0, FRAMES)
+
+
+def make_app(session, size=(1280, 800)):
+    try:
+        app = App(HeadlessPlatform(size, delta_time=0.05), body_model=session.body,
+                  panels=[token_scrubber_panel(session)], layout="side-by-side", persist=False)
+    except Exception as err:  # no EGL here
+        pytest.skip(f"headless GL unavailable: {err}")
+    Driver(app).frames(3)
+    return app
+
+
+def decoded(app):
+    return next(it.motion for it in app.state.items if it.name.endswith("(decoded)"))
+
+
+def frame_fx(frame: int, num_frames: int) -> float:
+    return frame / (num_frames - 1)
+
+
+def assert_same_motion(a, b):
+    for key in ("global_orient", "body_pose", "transl"):
+        assert np.array_equal(getattr(a, key), getattr(b, key)), key
+
+
+def test_edit_a_range_changes_only_nearby_frames_and_undo_restores_exactly(tokenizer, default_body, walk):
+    session = TokenSession(tokenizer, default_body, motion=walk, name="walk")
+    app = make_app(session)
+    drive = Driver(app)
+    try:
+        n = session.num_frames
+        assert n == FRAMES and [it.viewport for it in app.state.items] == [0, 1]
+        before_ids = session.ids.copy()
+        before = decoded(app)
+        before_error = session.error.copy()
+        drive.drag("tokens.strip", (frame_fx(30, n), 0.5), (frame_fx(34, n), 0.5))
+        screen_sel = drive.widget("tokens.selection")
+        assert screen_sel is not None
+        dim = 2
+        digit = session.digits()[30:35, dim]
+        up = bool((digit < session.levels[dim] - 1).all())
+        drive.click(f"tokens.nudge_dim.{dim}")
+        drive.click("tokens.nudge_up" if up else "tokens.nudge_down")
+        drive.frames(2)
+        changed = np.flatnonzero(session.ids != before_ids)
+        assert changed.tolist() == list(range(30, 35))                       # the selection, nothing else
+        r = tokenizer.model.decoder_receptive_radius
+        assert session.affected == (30 - r, 35 + r)
+        after = decoded(app)
+        lo, hi = session.affected
+        for key in ("body_pose", "global_orient"):                           # poses: only near the edit
+            a, b = getattr(before, key), getattr(after, key)
+            assert np.array_equal(a[:lo], b[:lo]) and np.array_equal(a[hi:], b[hi:]), key
+        assert not np.allclose(before.body_pose[lo:hi], after.body_pose[lo:hi])
+        assert np.array_equal(before.transl[:lo], after.transl[:lo])         # later frames may move rigidly
+        message = drive.widget("status.message").text
+        assert message.startswith("nudge dim 2") and "decode" in message and " ms" in message
+        assert float(drive.widget("tokens.latency").text) == pytest.approx(session.last.decode_ms, abs=1e-3)
+
+        drive.press(imgui.Key.z, ctrl=True)                                  # undo
+        drive.frames(2)
+        assert np.array_equal(session.ids, before_ids)
+        assert_same_motion(decoded(app), before)
+        assert np.array_equal(session.error, before_error)
+        drive.press(imgui.Key.y, ctrl=True)                                  # redo
+        drive.frames(2)
+        assert changed.tolist() == np.flatnonzero(session.ids != before_ids).tolist()
+        assert_same_motion(decoded(app), after)
+        # a click on the strip goes to that frame
+        drive.click("tokens.strip", fx=frame_fx(50, n))
+        drive.frames(1)
+        assert app.state.playback.frame == 50 and session.ids[50] == int(drive.widget("tokens.current").text)
+        image = app.capture()
+        check_reference(image[::2, ::2], REFERENCE / "screen_token_scrubber.png", max_changed=0.02, max_mean=4.0)
+    finally:
+        app.close()
+
+
+def test_set_copy_paste_splice_undo_and_save(tokenizer, default_body, walk, tmp_path):
+    from motionscope.cli.demo import demo_motion
+
+    jump = demo_motion(default_body, "jump").slice(0, 40)
+    session = TokenSession(tokenizer, default_body, motion=walk, second=jump, name="walk")
+    original = session.ids.copy()
+    session.set_id(10, 13, 777)
+    assert session.ids[10:13].tolist() == [777] * 3
+    session.copy(0, 5)
+    session.paste(50)
+    assert np.array_equal(session.ids[50:55], session.ids[0:5])
+    session.splice(0, 10, 20)
+    assert np.array_equal(session.ids[20:30], session.second.ids[0:10])
+    session.paste(58)                                   # clipped at the clip's end
+    assert np.array_equal(session.ids[58:], session.ids[0:2])
+    with pytest.raises(ValueError, match="outside the clip"):
+        session.set_id(55, 70, 1)
+    with pytest.raises(ValueError, match="must lie in"):
+        session.set_id(0, 2, 10 ** 6)
+    with pytest.raises(ValueError, match="second motion"):
+        session.splice(30, 60, 0)
+    edited = session.ids.copy()
+    tok_path, motion_path = tmp_path / "out" / "walk.tokens.npz", tmp_path / "out" / "walk.decoded.npz"
+    assert session.save(str(tok_path), str(motion_path)) == [str(tok_path), str(motion_path)]
+    assert np.array_equal(load_tokens(tok_path).ids, edited)
+    saved = load_motion(motion_path)
+    assert saved.num_frames == FRAMES and np.allclose(saved.body_pose, session.motion().body_pose, atol=1e-6)
+    assert not list(tok_path.parent.glob("*.tmp"))
+    while session.undo():
+        pass
+    assert np.array_equal(session.ids, original) and not session.undo()
+    # the token file opens as the original of a new session
+    reopened = TokenSession(tokenizer, default_body, tokens=load_tokens(tok_path), name="edited")
+    assert reopened.original_is_decode and np.nanmax(reopened.error) < 1e-5
+
+
+def test_cmu_clip(cmu_dir, tokenizer, default_body):
+    from motionscope.engine.fitting import fit_joints
+
+    bvh = load_motion(cmu_dir / "12_01.bvh").slice(1, 181)             # 1.5 s at 120 fps
+    fit = fit_joints(bvh.joints, bvh.joint_ids, bvh.fps, default_body).to_motion()
+    session = TokenSession(tokenizer, default_body, motion=fit, name="12_01")
+    assert session.num_frames == 46                                     # 1.49 s at 30 fps
+    app = make_app(session)
+    drive = Driver(app)
+    try:
+        before = decoded(app)
+        session.set_id(20, 22, 4242)
+        drive.frames(2)
+        r = tokenizer.model.decoder_receptive_radius
+        after = decoded(app)
+        assert np.array_equal(before.body_pose[:20 - r], after.body_pose[:20 - r])
+        assert np.array_equal(before.body_pose[22 + r:], after.body_pose[22 + r:])
+        assert np.isfinite(session.error).all()
+        drive.click("tokens.undo")
+        drive.frames(2)
+        assert_same_motion(decoded(app), before)
+    finally:
+        app.close()
+
+
+def test_cli_with_a_token_file_and_the_shipped_checkpoint(tmp_path, default_body, walk):
+    from motionscope.cli import main
+    from motionscope.cli.tokenizer import DEMO_CHECKPOINT
+
+    if not DEMO_CHECKPOINT.exists():
+        pytest.skip("the shipped demo checkpoint is not in this checkout")
+    tok = MotionTokenizer(load_checkpoint(DEMO_CHECKPOINT))
+    tokens_path = tmp_path / "walk.tokens.npz"
+    save_tokens(tokens_path, tok.encode(walk, source="walk"))
+    shot = tmp_path / "s.png"
+    assert main(["scrub-tokens", str(tokens_path), "--headless", "--screenshot", str(shot), "--size", "800x500"]) == 0
+    assert shot.stat().st_size > 10_000
+    motion_path = tmp_path / "walk.npz"
+    save_motion(walk, motion_path)
+    assert main(["scrub-tokens", str(motion_path), "--splice", str(tokens_path), "--headless", "--frames", "3"]) == 0
+    assert main(["scrub-tokens", str(tmp_path / "missing.npz"), "--headless", "--frames", "1"]) == 2
+
+
+def test_cli_checkpoint_argument(tmp_path, tokenizer, walk):
+    from motionscope.cli import main
+
+    ckpt = tmp_path / "tiny.pt"
+    save_checkpoint(ckpt, tokenizer.model, tokenizer.ckpt.normalizer, 30.0, "tiny", root_velocity=True)
+    motion_path = tmp_path / "walk.npz"
+    save_motion(walk, motion_path)
+    shot = tmp_path / "t.png"
+    assert main(["scrub-tokens", str(motion_path), "--checkpoint", str(ckpt), "--headless",
+                 "--screenshot", str(shot), "--size", "640x400"]) == 0
+    assert shot.exists()
+    assert main(["scrub-tokens", str(motion_path), "--checkpoint", str(tmp_path / "none.pt"),
+                 "--headless", "--frames", "1"]) == 2
