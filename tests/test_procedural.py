@@ -175,7 +175,19 @@ def test_joint_angles_stay_within_human_limits_and_are_continuous(clips):
         # radians) between frames; 1.5 rad/frame = 2600 deg/s is beyond any human joint (a
         # punch's elbow peaks near 1900 deg/s)
         assert np.abs(np.diff(m.body_pose, axis=0)).max() < 1.5, action
-        assert np.abs(np.diff(m.global_orient, axis=0)).max() < 1.5, action
+        _assert_root_turns_smoothly(m, action)
+
+
+def _assert_root_turns_smoothly(m, what) -> None:
+    """The root's rotation (not its axis-angle vector: a cartwheel's full turn must wrap once)
+    changes by less than 0.5 rad per frame, and its parameters jump at most once."""
+    import torch
+
+    from motionscope.engine.rotations import axis_angle_to_matrix, geodesic_angle
+
+    rot = axis_angle_to_matrix(torch.as_tensor(m.global_orient, dtype=torch.float64))
+    assert float(geodesic_angle(rot[1:], rot[:-1]).max()) < 0.5, what
+    assert int((np.abs(np.diff(m.global_orient, axis=0)).max(axis=1) > 1.5).sum()) <= 1, what
 
 
 def test_composition_is_continuous_through_the_transition(default_body):
@@ -203,6 +215,9 @@ def test_composition_of_every_pair_kind_runs(default_body):
         assert m.meta["labels"] == [first, second]
         step = np.abs(np.diff(m.body_pose, axis=0)).max()
         assert step < 1.5, (first, second)
+        _assert_root_turns_smoothly(m, (first, second))
+    # a cartwheel that ends facing the way the parameters' zero faces (seed found by a sweep)
+    _assert_root_turns_smoothly(generate_composition("cartwheel", "squat", 1677258572, body=default_body), "wrap")
 
 
 def test_dataset_mixes_singles_and_compositions(default_body):

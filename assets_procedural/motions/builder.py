@@ -27,15 +27,24 @@ def continuous_rotvecs(rotvec: np.ndarray) -> np.ndarray:
     """(T,J,3) axis-angle -> the same rotations with no jumps between frames.
 
     ``log`` returns angles in [0, pi], so a joint turning through pi flips its vector to the
-    opposite side; r and r(1 - 2 pi/|r|) are the same rotation, and per frame we keep the one
-    nearest the previous frame (what a network reading the parameters needs)."""
+    opposite side; r and r -+ 2 pi r/|r| are the same rotation, and per frame we keep the one
+    nearest the previous frame (what a network reading the parameters needs). The exception
+    is a joint that has turned a full circle (the root in a cartwheel): when its rotation comes
+    back near the identity it returns to the principal vector, one jump of 2 pi in the
+    parameters (the rotation itself stays continuous)."""
     out = rotvec.copy()
     for t in range(1, len(out)):
-        r, prev = out[t], out[t - 1]
+        r, prev = rotvec[t], out[t - 1]
         angle = np.linalg.norm(r, axis=-1, keepdims=True)
-        alt = r * (1 - 2 * np.pi / np.maximum(angle, 1e-9))
-        use = np.linalg.norm(alt - prev, axis=-1) < np.linalg.norm(r - prev, axis=-1)
-        out[t] = np.where(use[:, None], alt, r)
+        unit = r / np.maximum(angle, 1e-9)
+        # candidates: the principal vector and its neighbours one full turn either way
+        cands = np.stack([r, r - 2 * np.pi * unit, r + 2 * np.pi * unit], 0)  # (3, J, 3)
+        best = np.argmin(np.linalg.norm(cands - prev, axis=-1), axis=0)
+        chosen = np.take_along_axis(cands, best[None, :, None], 0)[0]
+        # near a full turn (|r| ~ 2 pi) the vector's direction is ill-defined: a rotation close
+        # to the identity, as at the end of a cartwheel, returns to the principal vector
+        singular = (np.abs(np.linalg.norm(chosen, axis=-1) - 2 * np.pi) < 0.6) & (angle[:, 0] < 0.6)
+        out[t] = np.where(singular[:, None], r, chosen)
     return out
 
 

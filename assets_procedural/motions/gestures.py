@@ -11,7 +11,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from motionscope.assets_procedural.motions.builder import ClipBuilder
-from motionscope.assets_procedural.motions.kinematics import rot_y, rot_z, slerp_rotmats
+from motionscope.assets_procedural.motions.kinematics import rot_y, rot_z
 from motionscope.assets_procedural.motions.poses import (
     DEG, Scene, apply_foot_plan, collar_rot, elbow_rot, foot_spot, pelvis_over, set_arm,
     set_spine, shoulder_rot, smooth_noise, smoothstep, stand, step_plan, window)
@@ -47,19 +47,20 @@ def wave(sc: Scene) -> ClipBuilder:
     amp = rng.uniform(18, 30) * DEG
     for s in ([side, _OTHER[side]] if both else [side]):
         collar, shoulder, elbow, wrist = ARM[s]
-        base_sh = b.local[:, shoulder].copy()
-        base_el = b.local[:, elbow].copy()
         abduct = (150 if high else 95) * DEG + rng.uniform(-8, 8) * DEG
         flex = rng.uniform(5, 25) * DEG
         oscillation = amp * np.sin(phase + (np.pi if s != side else 0.0)) * up
+        # raise by blending the anatomical angles from the hanging arm (a geodesic blend of
+        # the two rotations would pass near 180 deg and could flip between frames)
+        hang = {"flex": 0.05, "abduct": 0.12, "twist": 0.15, "elbow": 0.22}
         if high:  # whole arm sways overhead from the shoulder, elbow slightly bent
-            sh = shoulder_rot(s, flex=flex, abduct=abduct + oscillation, twist=-60 * DEG, slope=sc.rig.arm_slope(s))
-            el = elbow_rot(s, 25 * DEG, sc.rig.elbow_kink(s))
+            goal = {"flex": flex, "abduct": abduct + oscillation, "twist": -60 * DEG, "elbow": 25 * DEG}
         else:  # upper arm out to the side, forearm up, waving at the elbow
-            sh = shoulder_rot(s, flex=flex, abduct=abduct, twist=-80 * DEG, slope=sc.rig.arm_slope(s))
-            el = elbow_rot(s, 95 * DEG - oscillation * 1.3, sc.rig.elbow_kink(s))
-        b.local[:, shoulder] = slerp_rotmats(base_sh, sh, up)
-        b.local[:, elbow] = slerp_rotmats(base_el, el, up)
+            goal = {"flex": flex, "abduct": abduct, "twist": -80 * DEG, "elbow": 95 * DEG - oscillation * 1.3}
+        mix = {k: hang[k] + (goal[k] - hang[k]) * up for k in hang}
+        b.set(shoulder, shoulder_rot(s, flex=mix["flex"], abduct=mix["abduct"], twist=mix["twist"],
+                                     slope=sc.rig.arm_slope(s)))
+        b.set(elbow, elbow_rot(s, mix["elbow"], sc.rig.elbow_kink(s)))
         b.post(collar, collar_rot(s, elevate=0.12 * up))
         b.set(wrist, rot_z(_sgn(s) * 0.3 * np.sin(phase + 0.6) * up))
     # the body leans away from the raised arm a little; the head turns towards whom it greets
