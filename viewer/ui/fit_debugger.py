@@ -402,10 +402,11 @@ class _Screen:
         if not any(v.run.num_records for v in dbg.views):
             return
         imgui.spacing()
-        if implot.begin_plot("Loss terms##fit", imgui.ImVec2(-1, 190), implot.Flags_.no_mouse_text):
+        if implot.begin_plot("Loss terms (log)##fit", imgui.ImVec2(-1, 200 + 16 * sum(len(v.run.loss_names) for v in dbg.views)),
+                             implot.Flags_.no_mouse_text):
             implot.setup_axes("iteration", "", implot.AxisFlags_.auto_fit, implot.AxisFlags_.auto_fit)
             implot.setup_axis_scale(implot.ImAxis_.y1, implot.Scale_.log10)
-            implot.setup_legend(implot.Location_.north_east)
+            implot.setup_legend(implot.Location_.south, implot.LegendFlags_.outside | implot.LegendFlags_.no_highlight_item)
             for i, v in enumerate(dbg.views):
                 run = v.run
                 if not run.num_records:
@@ -428,7 +429,7 @@ class _Screen:
         if not run.num_records:
             return
         names = run.joint_names()
-        height = 14.0 * len(names) + 50
+        height = 12.0 * len(names) + 44
         if implot.begin_plot("Joint error at this frame (mm)##fit", imgui.ImVec2(-1, height),
                              implot.Flags_.no_legend | implot.Flags_.no_mouse_text):
             implot.setup_axes("", "", implot.AxisFlags_.auto_fit, implot.AxisFlags_.auto_fit | implot.AxisFlags_.invert)
