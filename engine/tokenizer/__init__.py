@@ -5,7 +5,8 @@ Modules, one idea each:
 - ``fsq``: finite scalar quantisation, levels [8, 8, 8, 6, 5] (15,360 ids)
 - ``blocks``: the residual block and its GroupNorm (with frozen statistics for live decoding)
 - ``autoencoder``: ``FSQAE`` and its presets (``paper`` 21.6 M parameters, ``demo``, ``tiny``)
-- ``representation``: smplx_85 features, canonical ground-plane origin, resampling, normalisation
+- ``representation``: smplx_85 features, canonical placement (origin, heading), root displacements,
+  resampling, normalisation
 - ``losses``: ``global`` / ``local`` / ``local+global`` (Table A2)
 - ``metrics``: Table A2's five numbers, codebook usage and perplexity
 - ``data``: folders (and shard folders) of parameter files, hold-out, deterministic crops
@@ -17,7 +18,7 @@ Typical use::
 
     from motionscope.engine.tokenizer import load_checkpoint, MotionTokenizer, LiveDecoder
     tok = MotionTokenizer(load_checkpoint(path))
-    tokens = tok.encode(motion)            # TokenSequence: ids (T,), fps, origin, checkpoint id
+    tokens = tok.encode(motion)            # TokenSequence: ids (T,), fps, origin, heading, checkpoint id
     live = LiveDecoder(tok, tokens)
     features, (lo, hi) = live.edit(120, [4242, 4242])   # frames lo..hi were recomputed
     motion = live.motion()
