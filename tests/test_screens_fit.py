@@ -194,6 +194,43 @@ def test_live_fit_runs_off_the_ui_thread_and_stops(default_body):
         app.close()
 
 
+def test_fit_a_joints_file_from_inside_the_app(tmp_path, default_body):
+    path = tmp_path / "spiky.npz"
+    save_motion(spiky_walk(), path)
+    debugger = FitDebugger()
+    try:
+        app = App(HeadlessPlatform((1280, 800), delta_time=0.05), body_model=default_body,
+                  panels=[fit_debugger_panel(debugger)], persist=False)
+    except Exception as err:
+        pytest.skip(f"headless GL unavailable: {err}")
+    drive = Driver(app)
+    try:
+        drive.frames(3)
+        assert not app.state.items and "fit.path" in app.widgets
+        drive.click("fit.path")
+        drive.type_text(str(path))
+        drive.click("fit.recipe.default")
+        drive.click("fit.start")
+        drive.frames(1)
+        assert [it.name for it in app.state.items] == ["spiky (default)"] and len(debugger.runs) == 1
+        debugger.runs[0].wait(60)
+        drive.frames(3)
+        run = debugger.runs[0]
+        assert run.result is not None and run.num_records >= 2
+        assert debugger.views[0].record == run.num_records - 1 and "fit.error_strip.0" in app.widgets
+        assert "fit.path" not in app.widgets                        # the form folds away once a fit shows
+        drive.click("fit.form")
+        drive.click("fit.path")                                    # a missing file: a message, no crash
+        drive.type_text("-nope")
+        drive.click("fit.start")
+        drive.frames(1)
+        assert app.state.pending_error and "no such file" in app.state.pending_error
+        assert len(app.state.items) == 1
+    finally:
+        debugger.stop()
+        app.close()
+
+
 def test_bad_files_are_reported(tmp_path, fits):
     lonely = tmp_path / "x.npz"
     save_motion(walking_joints(frames=5), lonely)
@@ -202,7 +239,7 @@ def test_bad_files_are_reported(tmp_path, fits):
     from motionscope.cli import main
 
     assert main(["debug-fit", str(lonely), "--headless", "--screenshot", str(tmp_path / "s.png")]) == 2
-    assert main(["debug-fit"]) == 2
+    assert main(["debug-fit", str(lonely), "--joints", str(lonely)]) == 2
 
 
 def test_cmu_clip_live_fit_and_cli_capture(cmu_dir, default_body, tmp_path):

@@ -3,6 +3,7 @@
     motionscope debug-fit out/walk.npz                    # a result of `fit --history` (its history beside it)
     motionscope debug-fit out/paper/walk.npz out/default/walk.npz    # two recipes side by side
     motionscope debug-fit --joints walk.bvh --recipe both  # fit now, on a worker thread, and watch
+    motionscope debug-fit                                  # pick a joints file in the app and fit it there
 
 ``--headless --screenshot OUT.png`` captures the screen offscreen (a live fit is waited for).
 """
@@ -39,8 +40,8 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from motionscope.cli.view import parse_size
 
-    if bool(args.results) == bool(args.joints):
-        raise UserError("debug-fit: give fit results (RESULT.npz) or --joints FILE, not both or neither")
+    if args.results and args.joints:
+        raise UserError("debug-fit: give fit results (RESULT.npz) or --joints FILE, not both")
     if len(args.results) > 2:
         raise UserError(f"debug-fit: at most two results side by side, got {len(args.results)}")
     for path in args.results + ([args.joints] if args.joints else []):
@@ -63,6 +64,7 @@ def run(args) -> int:
         overrides = {"iterations": args.iterations} if args.iterations else {}
         debugger = FitDebugger.start(motion, body, recipes, **overrides)
     else:
+        body = None if not args.body_model else body_model_from_args(args)
         try:
             debugger = FitDebugger.from_files(args.results)
         except ValueError as err:

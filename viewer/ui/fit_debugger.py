@@ -20,6 +20,7 @@ frame to go there; the red triangle marks the worst).
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 import warnings
@@ -45,6 +46,7 @@ ERROR_FULL = 0.10
 #: Records shown per second when playing through iterations.
 ITERATION_RATE = 8.0
 HOVER_PX = 14.0
+FIT_CHOICES = ("default", "paper", "both")
 #: Bar colours of the first and second fit in the per-joint chart.
 BAR_COLOURS = ((0.98, 0.55, 0.18), (0.45, 0.65, 0.98))
 
@@ -217,6 +219,8 @@ class _FitView:
         self.run = run
         self.viewport = viewport
         self.record = max(run.num_records - 1, 0)
+        #: Records there were when the view last looked (a live fit adds more).
+        self.seen_records = run.num_records
         self.item_uid: int | None = None
         self.shown: tuple | None = None
         self.predicted = SkeletonNode(self._predicted(), run.joint_ids, color=PREDICTED_COLOUR,
@@ -247,14 +251,22 @@ class _FitView:
 class FitDebugger:
     """One or two fits and what is shown of them."""
 
-    def __init__(self, runs: list[FitRun]):
-        if not 1 <= len(runs) <= 2:
-            raise ValueError(f"the fit debugger shows one or two fits, got {len(runs)}")
-        self.runs = runs
-        self.views = [_FitView(run, i) for i, run in enumerate(runs)]
+    def __init__(self, runs: list[FitRun] = ()):
+        self.runs: list[FitRun] = []
+        self.views: list[_FitView] = []
         self.playing_iterations = False
         self._progress = 1.0
         self.hovered: str | None = None
+        self.set_runs(list(runs))
+
+    def set_runs(self, runs: list[FitRun]) -> None:
+        """Show these fits instead (none, one, or two side by side); running ones are stopped."""
+        if len(runs) > 2:
+            raise ValueError(f"the fit debugger shows one or two fits, got {len(runs)}")
+        self.stop()
+        self.runs = list(runs)
+        self.views = [_FitView(run, i) for i, run in enumerate(self.runs)]
+        self._progress = 1.0
 
     @classmethod
     def from_files(cls, paths: list[str]) -> "FitDebugger":
@@ -281,7 +293,7 @@ class FitDebugger:
 
     def advance(self, dt: float) -> None:
         """Play through iterations (called every frame); stops at the last record."""
-        longest = max(v.run.num_records for v in self.views)
+        longest = max((v.run.num_records for v in self.views), default=0)
         if not self.playing_iterations or longest < 2:
             return
         self.set_progress(self._progress + dt * ITERATION_RATE / (longest - 1))
@@ -307,14 +319,39 @@ class _Show:
     def apply(self, app) -> None:
         dbg = self.screen.debugger
         self.screen.app = app
+        for uid in self.screen.item_uids:
+            app.remove_item(uid)
         app.set_layout(dbg.layout)
+        self.screen.item_uids = []
         for view in dbg.views:
             item = app.add_motion(view.run.target_motion(), view.run.name, viewport=view.viewport)
             item.colour = TARGET_COLOUR
             view.item_uid = item.uid
+            self.screen.item_uids.append(item.uid)
             view.sync()
-        app.overlays.append(dbg.overlay)
+        if dbg.overlay not in app.overlays:
+            app.overlays.append(dbg.overlay)
         app.state.playback.seek_frame(0)
+
+
+@dataclass(frozen=True)
+class _StartFit:
+    """Read a joints file and fit it live with the given recipes (replaces what is shown)."""
+
+    screen: "_Screen"
+    path: str
+    recipes: tuple[str, ...]
+
+    def apply(self, app) -> None:
+        from motionscope.engine.io import load_motion
+
+        if not os.path.exists(self.path):
+            raise ValueError(f"{self.path}: no such file")
+        motion = load_motion(self.path, body_model=app.body_model)
+        name = Path(self.path).name.split(".")[0]
+        runs = [FitRun.start(motion, app.body_model, r, name=f"{name} ({r})") for r in self.recipes]
+        self.screen.debugger.set_runs(runs)
+        _Show(self.screen).apply(app)
 
 
 class _Screen:
@@ -322,7 +359,9 @@ class _Screen:
         self.debugger = debugger
         self.app = None
         self.installed = False
-        self._seen_versions: list[int] = []
+        self.item_uids: list[int] = []
+        self.fit_path = ""
+        self.fit_recipe = 0          # index into FIT_CHOICES
 
     def draw(self, state) -> list:
         dbg = self.debugger
@@ -330,14 +369,18 @@ class _Screen:
         if not self.installed:
             self.installed = True
             return [_Show(self)]
+        out += self._fit_form()
+        if not dbg.views:
+            return out
         dbg.advance(imgui.get_io().delta_time)
         frame = state.playback.frame
         for i, view in enumerate(dbg.views):
             run = view.run
             if run.running or view.shown is None or view.shown[0] != run.version:
                 with run.lock:
-                    if view.shown is not None and view.shown[0] != run.version and view.record >= run.num_records - 2:
-                        view.record = run.num_records - 1      # follow a running fit
+                    if view.record >= view.seen_records - 1:   # at the newest record: follow the fit
+                        view.record = max(run.num_records - 1, 0)
+                    view.seen_records = run.num_records
                     view.sync()
             self._fit_header(i, view, frame)
         imgui.separator()
@@ -363,6 +406,33 @@ class _Screen:
         self._joint_bars(frame)
         self._hover(state)
         out += self._strip(state)
+        return out
+
+    def _fit_form(self) -> list:
+        """Fit a joints file now: path, recipe(s), Fit."""
+        out: list = []
+        flags = imgui.TreeNodeFlags_.default_open if not self.debugger.views else 0
+        expanded = imgui.collapsing_header("Fit a joints file", flags)
+        mark("fit.form")
+        if expanded:
+            imgui.set_next_item_width(-1)
+            _, self.fit_path = imgui.input_text_with_hint("##fit_path", "joints file (.npz, .npy, .bvh)", self.fit_path)
+            mark("fit.path")
+            for k, choice in enumerate(FIT_CHOICES):
+                if k:
+                    imgui.same_line()
+                if imgui.radio_button(f"{choice}##fit_recipe", self.fit_recipe == k):
+                    self.fit_recipe = k
+                mark(f"fit.recipe.{choice}")
+            imgui.same_line()
+            imgui.begin_disabled(not self.fit_path.strip())
+            if imgui.button("Fit"):
+                choice = FIT_CHOICES[self.fit_recipe]
+                recipes = ("paper", "default") if choice == "both" else (choice,)
+                out.append(_StartFit(self, self.fit_path.strip(), recipes))
+            imgui.end_disabled()
+            mark("fit.start")
+            imgui.separator()
         return out
 
     def _fit_header(self, i: int, view: _FitView, frame: int) -> None:
@@ -424,8 +494,7 @@ class _Screen:
 
     def _joint_bars(self, frame: int) -> None:
         dbg = self.debugger
-        view = dbg.views[0]
-        run = view.run
+        run = dbg.views[0].run
         if not run.num_records:
             return
         names = run.joint_names()
