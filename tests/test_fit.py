@@ -14,7 +14,8 @@ from motionscope.engine.fitting import (FitHistory, FitInputError, fit_joints, g
 from motionscope.engine.fitting.gauss_newton import LevenbergMarquardt, PoseState
 from motionscope.engine.fitting.history import choose_stride, num_records, record_bytes
 from motionscope.engine.fitting.init import analytic_init, kabsch_root_init
-from motionscope.engine.fitting.losses import angular_velocity, joint_mse, mean_jerk, paper_loss
+from motionscope.engine.fitting.losses import angular_velocity, joint_mse, paper_loss
+from motionscope.engine.stats import mean_jerk
 from motionscope.engine.fitting.targets import prepare_targets
 from motionscope.engine.rotations import axis_angle_to_matrix, geodesic_angle
 from motionscope.engine.skeleton import BODY_JOINTS_22, FIT_JOINTS_28

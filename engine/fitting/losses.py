@@ -79,14 +79,3 @@ def mpjpe(pred: Tensor, target: Tensor, mask: Tensor) -> Tensor:
     """() mean per-joint position error (m) over all observed (frame, joint) entries."""
     err = (pred - target).norm(dim=-1) * mask
     return err.sum() / mask.sum().clamp_min(1)
-
-
-def mean_jerk(joints, fps: float) -> float:
-    """Mean jerk magnitude (m/s^3): third finite difference of positions times fps^3,
-    averaged over frames and joints (NaN entries skipped). joints (T, J, 3)."""
-    j = torch.as_tensor(joints, dtype=torch.float64)
-    if j.shape[0] < 4:
-        return 0.0
-    d3 = (j[3:] - 3 * j[2:-1] + 3 * j[1:-2] - j[:-3]).norm(dim=-1) * fps ** 3
-    d3 = d3[torch.isfinite(d3)]
-    return float(d3.mean()) if d3.numel() else float("nan")

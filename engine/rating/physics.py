@@ -38,6 +38,7 @@ from typing import Sequence
 import numpy as np
 
 from motionscope.engine.skeleton import FOOT_JOINTS
+from motionscope.engine.stats import measures
 
 
 @dataclass(frozen=True)
@@ -175,14 +176,11 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 def mean_jerk(joints: np.ndarray, fps: float) -> float:
-    """Mean jerk magnitude in m/s^3 (third finite difference times fps^3, averaged over
-    joints and frames). 0 for clips shorter than 4 frames."""
-    joints = _check(joints, fps)
-    if joints.shape[0] < 4:
-        return 0.0
-    d3 = joints[3:] - 3 * joints[2:-1] + 3 * joints[1:-2] - joints[:-3]
-    mag = np.linalg.norm(d3, axis=-1) * fps ** 3
-    return float(np.nanmean(mag)) if np.isfinite(mag).any() else 0.0
+    """Mean jerk magnitude in m/s^3, as ``motionscope stats`` defines it
+    (``engine.stats.measures.mean_jerk``); 0 for clips shorter than 4 frames, so that a
+    grade can always be given."""
+    value = measures.mean_jerk(_check(joints, fps), fps)
+    return value if np.isfinite(value) else 0.0
 
 
 def velocity_change(joints: np.ndarray, fps: float) -> np.ndarray:
