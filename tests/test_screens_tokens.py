@@ -117,6 +117,12 @@ def test_edit_a_range_changes_only_nearby_frames_and_undo_restores_exactly(token
         assert app.state.playback.frame == 50 and session.ids[50] == int(drive.widget("tokens.current").text)
         image = app.capture()
         check_reference(image[::2, ::2], REFERENCE / "screen_token_scrubber.png", max_changed=0.02, max_mean=4.0)
+        drive.click("tokens.ghost")                                           # both in one view
+        drive.frames(1)
+        assert app.state.layout == "single" and len(app.state.items_in(0)) == 2
+        drive.click("tokens.ghost")
+        drive.frames(2)
+        assert app.state.layout == "side-by-side" and len(app.state.items_in(0)) == 1
     finally:
         app.close()
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import os
 
-from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args, log
+from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args
 
 
 def register(subparsers) -> None:

@@ -37,7 +37,7 @@ from motionscope.viewer.scene import LinesNode, SkeletonNode
 from motionscope.viewer.ui import actions as A
 from motionscope.viewer.ui.panel import Panel
 from motionscope.viewer.ui.probe import mark
-from motionscope.viewer.ui.strips import error_ramp, timeline_strip, u32, value_strip
+from motionscope.viewer.ui.strips import timeline_strip, u32, value_strip
 
 TARGET_COLOUR = (0.30, 0.82, 0.45)
 PREDICTED_COLOUR = (0.98, 0.55, 0.18)
@@ -576,4 +576,4 @@ def fit_debugger_panel(debugger: FitDebugger) -> Panel:
     return Panel("Fit debugger", _Screen(debugger).draw, dock="right")
 
 
-__all__ = ["FitRun", "FitDebugger", "FitStopped", "fit_debugger_panel", "error_ramp"]
+__all__ = ["FitRun", "FitDebugger", "FitStopped", "fit_debugger_panel"]

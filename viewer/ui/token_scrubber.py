@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 from imgui_bundle import imgui
@@ -67,7 +67,6 @@ class EditReport:
     affected: tuple[int, int]
     decode_ms: float
     joints_ms: float = 0.0
-    changed: dict = field(default_factory=dict)
 
 
 class TokenSession:
@@ -384,6 +383,7 @@ class _Screen:
         imgui.separator()
         ghost = not self.side_by_side
         changed, ghost = imgui.checkbox("Ghost the decoded motion over the original", ghost)
+        mark("tokens.ghost")
         if changed:
             out.append(_SetGhost(self, ghost))
         imgui.text("Colour cells by")
