@@ -47,6 +47,8 @@ ERROR_FULL = 0.10
 ITERATION_RATE = 8.0
 HOVER_PX = 14.0
 FIT_CHOICES = ("default", "paper", "both")
+#: A live fit hands its records to the UI at most this often, seconds.
+PUBLISH_INTERVAL_S = 0.2
 #: Bar colours of the first and second fit in the per-joint chart.
 BAR_COLOURS = ((0.98, 0.55, 0.18), (0.45, 0.65, 0.98))
 
@@ -66,6 +68,7 @@ class _LiveHistory(FitHistory):
 
     def __init__(self, run: "FitRun", *args, **kwargs):
         self._run = run
+        self._published = 0.0
         super().__init__(*args, **kwargs)
 
     def maybe_record(self, iteration, joints, error, losses) -> None:
@@ -73,7 +76,12 @@ class _LiveHistory(FitHistory):
             raise FitStopped()
         super().maybe_record(iteration, joints, error, losses)
         self._run.iteration = int(iteration)
-        if self.iterations and self.iterations[-1] == iteration:
+        # Publishing copies every record so far: at most a few times a second (a long
+        # sequence's history is megabytes), and always the first one.
+        now = time.perf_counter()
+        if self.iterations and self.iterations[-1] == iteration and (
+                len(self.iterations) == 1 or now - self._published > PUBLISH_INTERVAL_S):
+            self._published = now
             self._run._publish(self)
 
 
@@ -159,6 +167,7 @@ class FitRun:
             try:
                 result = fit_joints(motion.joints, motion.joint_ids, motion.fps, body_model, recipe=rec,
                                     history=history)
+                run._publish(history)
                 run.result = result.to_motion()
             except FitStopped:
                 history.finish()
