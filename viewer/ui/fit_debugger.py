@@ -158,7 +158,8 @@ class FitRun:
         empty = {"recipe": rec.name, "fps": motion.fps, "iterations": np.zeros(0, np.int64), "joint_ids": ids,
                  "target": target, "joints": np.zeros((0, t, f, 3), np.float32), "error": np.zeros((0, t, f), np.float32),
                  "loss_names": [], "losses": np.zeros((0, 0))}
-        run = cls(empty, name=name or f"{motion.meta.get('source', 'joints')} ({rec.name})")
+        stem = Path(str(motion.meta.get("source") or "joints")).name.split(".")[0]
+        run = cls(empty, name=name or f"{stem} ({rec.name})")
         run.max_iterations = rec.max_iterations
         history = _LiveHistory(run, t, ids, rec.max_iterations, float(motion.fps), recipe=rec.name)
 
