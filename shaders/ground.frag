@@ -8,7 +8,7 @@ uniform vec3 u_background;    // what the ground fades into
 uniform float u_cell;         // minor grid spacing, metres
 uniform vec2 u_fade_center;   // x, z
 uniform float u_fade_radius;  // metres
-uniform sampler2D u_shadow;   // r: contact-shadow coverage (1 = touching), g: its wide blur
+uniform sampler2D u_shadow;   // contact-shadow coverage (1 = touching), soft-edged already
 uniform float u_shadow_strength;
 
 in vec3 v_world;
@@ -37,8 +37,7 @@ void main() {
     minor *= 1.0 - smoothstep(0.08, 0.35, max(fw_minor.x, fw_minor.y));
     vec3 color = mix(u_base, u_line, max(minor * 0.22, major * 0.55));
     if (u_shadow_strength > 0.0 && all(greaterThan(v_shadow_uv, vec2(0.0))) && all(lessThan(v_shadow_uv, vec2(1.0)))) {
-        vec2 s = texture(u_shadow, v_shadow_uv).rg;  // one tap: the renderer pre-blurred it
-        color *= 1.0 - u_shadow_strength * min(1.0, 0.6 * s.r + 1.1 * s.g);
+        color *= 1.0 - u_shadow_strength * texture(u_shadow, v_shadow_uv).r;  // one bilinear tap
     }
     f_color = vec4(mix(color, u_background, fade), 1.0);
 }

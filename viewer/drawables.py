@@ -16,6 +16,9 @@ from motionscope.viewer.scene import AxesNode, LinesNode, MarkersNode, SkeletonN
 
 # Texture unit of per-frame data (the ground's shadow texture uses unit 1, fonts unit 2).
 DATA_UNIT = 0
+#: Casters are inflated this much in the shadow pass: the soft rim of the footprint then
+#: reaches past the limb, which reads as a penumbra.
+SHADOW_RADIUS_SCALE = 1.8
 
 
 @dataclass
@@ -84,7 +87,8 @@ class _Instanced:
         self.points.use(DATA_UNIT)
         set_uniform(prog, "u_points", DATA_UNIT)
         set_uniform(prog, "u_origin", self.points.origin(frame))
-        set_uniform(prog, "u_radius_scale", self.radius_scale)
+        scale = self.radius_scale * (SHADOW_RADIUS_SCALE if state.shadow_pass else 1.0)
+        set_uniform(prog, "u_radius_scale", scale)
         set_uniform(prog, "u_ramp_length", self.ramp_length)
         self.vaos[state.shadow_pass].render(instances=self.count)
 

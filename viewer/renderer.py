@@ -31,8 +31,7 @@ from motionscope.viewer.programs import load_program
 from motionscope.viewer.scene import (AxesNode, BodyMeshNode, LabelsNode, LinesNode, MarkersNode,
                                       Scene, SkeletonNode)
 
-SHADOW_UNIT = 1       # contact-shadow textures (r sharp, g blurred)
-SHADOW_KEEP_UNIT = 3  # the sharp one, passed through the blur
+SHADOW_UNIT = 1        # contact-shadow texture
 SHADOW_SIZE = 128      # texels across the shadow area (at least 3.2 m: 2.5 cm a texel)
 
 
@@ -205,11 +204,14 @@ class Renderer:
             return None
         ctx = self.ctx
         if self._shadow_fbo is None:
-            self._shadow_fbo = self._make_shadow_targets()
-        fbo = self._shadow_fbo["sharp"][0]
+            tex = ctx.texture((SHADOW_SIZE, SHADOW_SIZE), 1, dtype="f1")
+            tex.filter = (self._mgl.LINEAR, self._mgl.LINEAR)
+            tex.repeat_x = tex.repeat_y = False
+            self._shadow_fbo = (ctx.framebuffer([tex]), tex)
+        fbo = self._shadow_fbo[0]
         lo, hi = scene.bounds(frame)
         center = (lo + hi) / 2.0
-        # As tight as the bodies' footprint allows (plus the blur's reach): the ground only
+        # As tight as the bodies' footprint allows (plus the inflated casters): the ground only
         # samples the shadow inside this square, and on llvmpipe every tap counts.
         half = max(0.6, 0.5 * float(max(hi[0] - lo[0], hi[2] - lo[2])) + 0.45)
         m = np.zeros((4, 4))
@@ -231,32 +233,7 @@ class Renderer:
             drawable.draw(shadow_state, frame)
         ctx.blend_equation = self._mgl.FUNC_ADD
         ctx.disable(self._mgl.BLEND)
-        # Wide penumbra: a separable blur (sharp -> temp -> soft), on 128 x 128 texels; the
-        # last pass stores sharp (r) and blurred (g) together, so the ground's fragment
-        # shader reads one texel instead of dozens.
-        prog, vao = self._shadow_fbo["blur"]
-        step = 2.5 / SHADOW_SIZE * (1.6 / half)  # the same blur in metres whatever the square's size
-        self._shadow_fbo["sharp"][1].use(SHADOW_KEEP_UNIT)
-        set_uniform(prog, "u_keep", SHADOW_KEEP_UNIT)
-        for (src, dst, direction) in (("sharp", "temp", (step, 0.0)), ("temp", "soft", (0.0, step))):
-            self._shadow_fbo[dst][0].use()
-            self._shadow_fbo[src][1].use(SHADOW_UNIT)
-            set_uniform(prog, "u_source", SHADOW_UNIT)
-            set_uniform(prog, "u_step", direction)
-            vao.render(self._mgl.TRIANGLES, vertices=3)
         return m
-
-    def _make_shadow_targets(self) -> dict:
-        ctx = self.ctx
-        out = {}
-        for name in ("sharp", "temp", "soft"):
-            tex = ctx.texture((SHADOW_SIZE, SHADOW_SIZE), 2 if name == "soft" else 1, dtype="f1")
-            tex.filter = (self._mgl.LINEAR, self._mgl.LINEAR)
-            tex.repeat_x = tex.repeat_y = False
-            out[name] = (ctx.framebuffer([tex]), tex)
-        prog = self.program("fullscreen.vert", "blur.frag")
-        out["blur"] = (prog, ctx.vertex_array(prog, []))
-        return out
 
     def _draw_ground(self, scene: Scene, camera: Camera, state: FrameState, shadow_proj) -> None:
         ctx = self.ctx
@@ -280,7 +257,7 @@ class Renderer:
         set_uniform(prog, "u_fade_center", (float(target[0]), float(target[2])))
         set_uniform(prog, "u_fade_radius", fade_radius)
         if shadow_proj is not None:
-            self._shadow_fbo["soft"][1].use(SHADOW_UNIT)
+            self._shadow_fbo[1].use(SHADOW_UNIT)
             set_uniform(prog, "u_shadow", SHADOW_UNIT)
             set_uniform(prog, "u_shadow_proj", gl_bytes(shadow_proj))
             set_uniform(prog, "u_shadow_strength", 0.65)
@@ -303,10 +280,8 @@ class Renderer:
             self._ground[2].release()
             self._ground[1].release()
         if self._shadow_fbo is not None:
-            for name in ("sharp", "temp", "soft"):
-                for obj in self._shadow_fbo[name]:
-                    obj.release()
-            self._shadow_fbo["blur"][1].release()
+            self._shadow_fbo[0].release()
+            self._shadow_fbo[1].release()
         if self._labels is not None:
             self._labels.release()
         self._unit_sphere = self._unit_capsule = self._ground = self._shadow_fbo = self._labels = None
