@@ -14,7 +14,7 @@ from motionscope.viewer.gpu_data import DataTexture, pack_points
 from motionscope.viewer.scene import BodyMeshNode
 
 # Shadow proxy: the mesh's contact shadow is cast by fat capsules along the body bones
-# (the shadow is blurred anyway), which costs a few hundred vertices instead of the mesh's
+# (the shadow is soft anyway), which costs a few hundred vertices instead of the mesh's
 # ten thousand skinned ones. Radius (m) of the capsule ending at each body joint.
 _PROXY_RADIUS = {1: 0.09, 2: 0.09, 3: 0.12, 4: 0.065, 5: 0.065, 6: 0.13, 7: 0.05, 8: 0.05,
                  9: 0.13, 10: 0.04, 11: 0.04, 12: 0.05, 13: 0.06, 14: 0.06, 15: 0.09,
