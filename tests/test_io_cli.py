@@ -168,3 +168,21 @@ def test_help(capsys, sub):
     assert "--input-format" in out and "--fps" in out
     if sub == "export":
         assert "--body-model" in out and "smplx85" in out
+
+
+
+def test_closed_stdout_pipe_ends_quietly(cmu_dir):
+    """``motionscope info --json | head``: when the reader has gone, no traceback, exit 141."""
+    import os
+    import subprocess
+    import sys
+
+    read_end, write_end = os.pipe()
+    os.close(read_end)                      # every write by the child now fails with EPIPE
+    try:
+        done = subprocess.run([sys.executable, "-m", "motionscope", "info", str(cmu_dir / "12_01.bvh"), "--json"],
+                              stdout=write_end, stderr=subprocess.PIPE, text=True, timeout=120)
+    finally:
+        os.close(write_end)
+    assert done.returncode == 141, done.stderr
+    assert "Traceback" not in done.stderr
