@@ -20,6 +20,7 @@ differences to find:
 from __future__ import annotations
 
 import dataclasses
+import importlib.resources
 from pathlib import Path
 from typing import Sequence
 
@@ -34,7 +35,8 @@ DEMO_PROMPTS: tuple[tuple[str, ...], ...] = (
     ("pick_up",), ("run", "jump"), ("jump",), ("punch", "kick"),
     ("squat",), ("walk", "wave"), ("slash",), ("turn", "pick_up"),
 )
-SHIPPED_TOKENIZER = Path(__file__).resolve().parent.parent / "motionscope" / "data" / "tokenizer_demo.pt"
+# Package data of the top-level package: found the same way in a checkout and in an installed wheel.
+SHIPPED_TOKENIZER = Path(str(importlib.resources.files("motionscope") / "data" / "tokenizer_demo.pt"))
 
 
 def _clip(actions: Sequence[str], seed: int, body) -> Motion:
