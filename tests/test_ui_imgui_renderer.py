@@ -142,3 +142,56 @@ def test_shutdown_releases_textures_and_a_new_renderer_rebuilds_them(gl):
         assert (image.max(axis=2) > 150).sum() > 20
     finally:
         fresh.shutdown()
+
+
+def test_solid_rectangles_cleared_instead_of_drawn_give_the_same_pixels(gl, monkeypatch):
+    """Large opaque backgrounds are written with scissored clears (a software-rasterizer
+    speed-up): the image must be exactly what drawing them gives, in drawing order, with the
+    clip rect applied and the depth buffer (the 3D views') untouched."""
+    from motionscope.viewer.ui import imgui_renderer
+
+    ctx, renderer, target = gl
+
+    def body():
+        imgui.set_next_window_pos(imgui.ImVec2(150, 10))
+        imgui.set_next_window_size(imgui.ImVec2(160, 180))
+        imgui.begin("panel")  # title bar + opaque background: solid rectangles
+        imgui.text("Some text over it")
+        imgui.button("A button")
+        imgui.end()
+        dl = imgui.get_foreground_draw_list()
+        dl.add_rect_filled((10, 20), (120, 90), 0xFF3050A0)             # solid: cleared
+        dl.add_rect_filled((30, 40), (100, 120), 0x8000FF00)            # translucent, over it
+        dl.add_rect_filled((20, 130), (120, 190), 0xFF2080F0, 6.0)      # rounded: drawn
+        dl.push_clip_rect((40, 150), (80, 170), False)
+        dl.add_rect_filled((0, 100), (140, 200), 0xFFFFFFFF)            # solid, clipped
+        dl.pop_clip_rect()
+
+    def render(clear_solids: bool):
+        monkeypatch.setattr(imgui_renderer, "_MIN_CLEAR_AREA", 1024 if clear_solids else float("inf"))
+        frame(renderer, target, body)  # the first frame lays the window out
+        imgui.get_io().delta_time = 1 / 60
+        imgui.new_frame()
+        body()
+        imgui.render()
+        target.fbo.use()
+        target.fbo.clear(0.0, 0.0, 0.0, 1.0, depth=0.25)
+        renderer.render(imgui.get_draw_data(), target.fbo)
+        depth = np.frombuffer(target.fbo.read(attachment=-1, components=1, dtype="f4"), np.float32)
+        return target.read(), depth
+
+    found = []
+    original = imgui_renderer.ImguiRenderer._solid_rects
+    monkeypatch.setattr(imgui_renderer.ImguiRenderer, "_solid_rects",
+                        lambda self, *a: found.append(original(self, *a)) or found[-1])
+    drawn, drawn_depth = render(clear_solids=False)
+    cleared, cleared_depth = render(clear_solids=True)
+    solids = [rect for by_texture in found[-1].values() for rect, _ in by_texture.values()]
+    assert (10, 20, 120, 90) in solids and (0, 100, 140, 200) in solids  # the fast path was taken
+    assert len(solids) >= 3  # and the window's own background too
+    assert not any(r[:2] == (20, 130) for r in solids)  # a rounded one is drawn, not cleared
+    np.testing.assert_array_equal(cleared, drawn)
+    assert tuple(cleared[160, 60]) == (255, 255, 255) and cleared[140, 60].max() < 255  # clipped
+    assert cleared[60, 60, 1] > cleared[30, 15, 1]  # the translucent green still lies on top
+    np.testing.assert_array_equal(cleared_depth, drawn_depth)
+    np.testing.assert_allclose(cleared_depth, 0.25, atol=1e-6)  # 24-bit depth: 0.25 to within a step

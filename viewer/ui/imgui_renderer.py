@@ -4,7 +4,10 @@ imgui 1.92 moved texture ownership to the renderer ("RendererHasTextures"): the 
 grows and changes at run time, and each frame ``ImDrawData.textures`` lists textures the
 renderer must create, update (sub-rectangles) or destroy. This module services that protocol
 and draws the draw lists: 20-byte vertices (pos 2 x f32, uv 2 x f32, colour 4 x u8
-normalised) and 32-bit indices, one scissored draw call per ``ImDrawCmd``.
+normalised) and 32-bit indices, one scissored draw call per ``ImDrawCmd`` -- except that large
+opaque one-colour rectangles (window and bar backgrounds, most of the UI's pixels) are
+written with scissored clears, which give the same pixels at a fraction of the cost on a
+software rasterizer (see ``ImguiRenderer._solid_rects``).
 
 It draws into whatever framebuffer it is given, so the same code renders into a window's
 default framebuffer or into an offscreen FBO (the headless platform, tests, screenshots).
@@ -24,6 +27,16 @@ from motionscope.viewer.programs import load_program
 _VERTEX_SIZE = 20
 _INDEX_SIZE = 4
 _STATUS = imgui.ImTextureStatus
+_VERTEX_DTYPE = np.dtype([("pos", "<f4", 2), ("uv", "<f4", 2), ("col", "u1", 4)])
+#: Opaque one-colour rectangles at least this big (pixels) are cleared instead of drawn.
+_MIN_CLEAR_AREA = 1024
+
+
+def _view(address: int, count: int, dtype) -> np.ndarray:
+    """Zero-copy numpy view of ``count`` items of ``dtype`` at ``address`` (imgui's vectors)."""
+    if count == 0:
+        return np.zeros(0, dtype)
+    return np.ctypeslib.as_array((ctypes.c_ubyte * (count * np.dtype(dtype).itemsize)).from_address(address)).view(dtype)
 
 
 class ImguiRenderer:
@@ -146,14 +159,18 @@ class ImguiRenderer:
         ctx.enable_only(moderngl.BLEND)
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA, moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
         ctx.blend_equation = moderngl.FUNC_ADD
+        depth_mask = framebuffer.depth_mask
+        framebuffer.depth_mask = False  # the solid-rectangle clears (below) leave the depth alone
+        # Every draw list joined (one upload per frame, and one vectorised search for solid
+        # rectangles over all of them).
+        vertices, indices, firsts = self._pack(draw_data)
+        self._upload(self._vbo, vertices)
+        self._upload(self._ibo, indices)
+        solids = self._solid_rects(vertices, indices, (left, top), (scale_x, scale_y))
         textures = self._textures
         bound = None
         try:
-            for cmd_list in draw_data.cmd_lists:
-                self._upload(self._vbo, cmd_list.vtx_buffer.data_address(),
-                             cmd_list.vtx_buffer.size() * _VERTEX_SIZE)
-                self._upload(self._ibo, cmd_list.idx_buffer.data_address(),
-                             cmd_list.idx_buffer.size() * _INDEX_SIZE)
+            for cmd_list, first in zip(draw_data.cmd_lists, firsts):
                 for cmd in cmd_list.cmd_buffer:
                     clip = cmd.clip_rect
                     x0 = max(int((clip.x - left) * scale_x), 0)
@@ -170,13 +187,100 @@ class ImguiRenderer:
                             continue
                         texture.use(0)
                         bound = tex_id
-                    framebuffer.scissor = (x0, fb_h - y1, x1 - x0, y1 - y0)
-                    # Indices are 32-bit, so imgui never needs a vertex offset (it only emits
-                    # one when the backend announces RendererHasVtxOffset).
-                    self._vao.render(moderngl.TRIANGLES, vertices=cmd.elem_count, first=cmd.idx_offset)
+                    scissor = (x0, fb_h - y1, x1 - x0, y1 - y0)
+                    # Indices are 32-bit and rebased by _pack, so imgui never needs a vertex
+                    # offset (it only emits one when the backend announces RendererHasVtxOffset).
+                    start, end = first + cmd.idx_offset, first + cmd.idx_offset + cmd.elem_count
+                    # Draw in order, with each solid rectangle in this range cleared in its place.
+                    next_index = start
+                    solid = solids.get(tex_id, {})
+                    for k in sorted(k for k in solid if start <= k < end) if solid else ():
+                        if k > next_index:
+                            framebuffer.scissor = scissor
+                            self._vao.render(moderngl.TRIANGLES, vertices=k - next_index, first=next_index)
+                        (rx0, ry0, rx1, ry1), colour = solid[k]
+                        cx0, cy0, cx1, cy1 = max(rx0, x0), max(ry0, y0), min(rx1, x1), min(ry1, y1)
+                        if cx1 > cx0 and cy1 > cy0:  # the rectangle within the clip rect
+                            framebuffer.clear(*colour, viewport=(cx0, fb_h - cy1, cx1 - cx0, cy1 - cy0))
+                        next_index = k + 6
+                    if end > next_index:
+                        framebuffer.scissor = scissor
+                        self._vao.render(moderngl.TRIANGLES, vertices=end - next_index, first=next_index)
         finally:
             framebuffer.scissor = None
+            framebuffer.depth_mask = depth_mask
             ctx.disable(moderngl.BLEND)
+
+    def _solid_rects(self, vertices: np.ndarray, indices: np.ndarray, origin: tuple[float, float],
+                     scale: tuple[float, float]) -> dict:
+        """Large opaque one-colour rectangles among the draw data, to be cleared, not drawn.
+
+        Most of the UI's pixels are window, panel and bar backgrounds: axis-aligned quads of
+        one opaque colour on the atlas's white texel. Drawn, each pixel costs a bilinear
+        texture fetch and a blend on a software rasterizer; a scissored clear to the same
+        colour writes the same bytes (colour c/255 times white 1.0 times alpha 1.0, i.e. c)
+        for a fraction of the cost. Only quads with whole-pixel corners qualify, so the
+        clear covers exactly the pixels the triangles would. Drawing order is kept: the
+        draw around each one is split there.
+
+        Args:
+            vertices, indices: the joined draw lists (``_pack``).
+            origin: ``display_pos``; scale: ``framebuffer_scale`` (pixels per display unit).
+
+        Returns {texture id: {first index of the quad: ((x0, y0, x1, y1) pixels from the
+        top-left, (r, g, b, a) floats)}}.
+        """
+        atlas = imgui.get_io().fonts.tex_data
+        if atlas is None or indices.size < 6 or atlas.tex_id not in self._owned:
+            return {}
+        white = imgui.get_io().fonts.tex_uv_white_pixel
+        v = vertices.view(_VERTEX_DTYPE)
+        tri = indices[: indices.size - indices.size % 3].reshape(-1, 3).astype(np.int64)
+        a = tri[:-1, 0]
+        # ImDrawList::PrimRect: vertices a..a+3 (top-left, top-right, bottom-right, bottom-left),
+        # triangles (a, a+1, a+2) and (a, a+2, a+3).
+        pattern = ((tri[:-1, 1] == a + 1) & (tri[:-1, 2] == a + 2) & (tri[1:, 0] == a)
+                   & (tri[1:, 1] == a + 2) & (tri[1:, 2] == a + 3))
+        candidates = np.nonzero(pattern)[0]
+        if candidates.size == 0:
+            return {}
+        base = tri[candidates, 0]
+        quad = base[:, None] + np.arange(4)  # (Q, 4) vertex ids
+        pos = (v["pos"][quad] - np.asarray(origin, np.float32)) * np.asarray(scale, np.float32)  # (Q, 4, 2)
+        col = v["col"][quad]  # (Q, 4, 4) uint8
+        uv = v["uv"][quad]
+        x0, y0, x1, y1 = pos[:, 0, 0], pos[:, 0, 1], pos[:, 2, 0], pos[:, 2, 1]
+        keep = ((pos[:, 1, 0] == x1) & (pos[:, 1, 1] == y0) & (pos[:, 3, 0] == x0) & (pos[:, 3, 1] == y1)
+                & (x1 > x0) & (y1 > y0) & ((x1 - x0) * (y1 - y0) >= _MIN_CLEAR_AREA)
+                & np.all(pos == np.round(pos), axis=(1, 2))
+                & np.all(col == col[:, :1], axis=(1, 2)) & (col[:, 0, 3] == 255)
+                & np.all(uv == np.array([white.x, white.y], np.float32), axis=(1, 2)))
+        # Index positions (in the joined index array) of the kept quads.
+        starts = 3 * candidates[keep]
+        rects = np.stack([x0, y0, x1, y1], axis=1)[keep].astype(np.int64)
+        colours = col[keep, 0].astype(np.float64) / 255.0
+        solid = {int(k): (tuple(int(c) for c in r), tuple(float(c) for c in rgba))
+                 for k, r, rgba in zip(starts, rects, colours)}
+        return {atlas.tex_id: solid} if solid else {}
+
+    @staticmethod
+    def _pack(draw_data: imgui.ImDrawData) -> tuple[np.ndarray, np.ndarray, list[int]]:
+        """All draw lists in one vertex and one index array: (V * 20,) uint8 vertex bytes,
+        (I,) uint32 indices shifted to point into the joined vertices, and the first index of
+        each list. A few thousand vertices: well under a millisecond of copying."""
+        vertex_parts, index_parts, firsts = [], [], []
+        base = first = 0
+        for cmd_list in draw_data.cmd_lists:
+            n_vtx, n_idx = cmd_list.vtx_buffer.size(), cmd_list.idx_buffer.size()
+            vertex_parts.append(_view(cmd_list.vtx_buffer.data_address(), n_vtx * _VERTEX_SIZE, np.uint8))
+            index_parts.append(_view(cmd_list.idx_buffer.data_address(), n_idx, np.uint32) + np.uint32(base))
+            firsts.append(first)
+            base += n_vtx
+            first += n_idx
+        empty = np.zeros(0, np.uint8)
+        vertices = np.concatenate(vertex_parts) if vertex_parts else empty
+        indices = np.concatenate(index_parts) if index_parts else empty.view(np.uint32)
+        return vertices, indices, firsts
 
     def _warn_unknown(self, tex_id: int) -> None:
         if tex_id not in self._warned:
@@ -185,11 +289,12 @@ class ImguiRenderer:
                           "ImguiRenderer.register_texture; skipped", RuntimeWarning, stacklevel=3)
 
     @staticmethod
-    def _upload(buffer: moderngl.Buffer, address: int, size: int) -> None:
-        if size > buffer.size:
-            buffer.orphan(max(size, 2 * buffer.size))
-        # Zero-copy view of imgui's vector; moderngl reads it through the buffer protocol.
-        buffer.write((ctypes.c_ubyte * size).from_address(address))
+    def _upload(buffer: moderngl.Buffer, data: np.ndarray) -> None:
+        # Orphaning gives the buffer new storage (glBufferData with no data), so the write
+        # never has to wait for last frame's UI draws to finish reading the old one.
+        size = buffer.size if data.nbytes <= buffer.size else max(data.nbytes, 2 * buffer.size)
+        buffer.orphan(size)
+        buffer.write(data)
 
     def shutdown(self) -> None:
         """Release the GL objects; mark imgui's textures destroyed so a new renderer can rebuild
