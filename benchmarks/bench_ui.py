@@ -108,6 +108,9 @@ def main() -> None:
     views = Viewports()
     views.layout(Rect(0, 24, size[0] * 0.74, size[1] - 24 - 150), 2)  # the app's central area
     for i, scene in enumerate(scenes):
+        # The app's cameras: a walk opens with the follow camera. A fixed camera would watch the
+        # bodies walk out of view (less to draw) and overstate the UI's cost.
+        views.set_preset(i, views.initial_preset(scene))
         views.frame(i, scene, 0)
     frame = [0]
 
