@@ -18,36 +18,15 @@ import pytest
 
 from motionscope.viewer import programs
 from motionscope.viewer.camera import Camera
-from motionscope.viewer.context import OffscreenTarget, create_headless_context
+from motionscope.viewer.context import OffscreenTarget
 from motionscope.viewer.motion_scene import framed_camera
-from motionscope.viewer.renderer import Renderer
 from motionscope.viewer.scene import MarkersNode, Scene, SkeletonNode
 from motionscope.viewer.testing import blob_centroid, check_reference, known_pose_joints, reference_diff
 
+from render_fixtures import ctx, current_context, renderer  # noqa: F401 (pytest fixtures)
+
 REFERENCE = Path(__file__).parent / "reference"
 SIZE = (320, 240)
-
-
-@pytest.fixture(scope="module")
-def ctx():
-    context = create_headless_context()
-    yield context
-    context.release()
-
-
-@pytest.fixture(autouse=True)
-def _current_context(ctx):
-    # moderngl draws on whichever context is current; an in-process CLI run makes its own
-    # context current, so make this module's one current again before each test.
-    ctx.__enter__()
-    yield
-
-
-@pytest.fixture(scope="module")
-def renderer(ctx):
-    r = Renderer(ctx)
-    yield r
-    r.release()
 
 
 def render(ctx, renderer, scene, camera, frame=0, size=SIZE, samples=4):

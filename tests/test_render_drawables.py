@@ -17,37 +17,17 @@ import torch
 from motionscope.engine.motion import Motion
 from motionscope.viewer.body import body_mesh_node
 from motionscope.viewer.camera import Camera
-from motionscope.viewer.context import OffscreenTarget, create_headless_context
+from motionscope.viewer.context import OffscreenTarget
 from motionscope.viewer.motion_scene import framed_camera, motion_scene, place_ground
-from motionscope.viewer.renderer import Renderer, layout_viewports
+from motionscope.viewer.renderer import layout_viewports
 from motionscope.viewer.scene import (AxesNode, LabelsNode, LinesNode, MarkersNode, Scene,
                                       SkeletonNode)
 from motionscope.viewer.testing import check_reference, image_diff, known_pose_joints
 
+from render_fixtures import ctx, current_context, renderer  # noqa: F401 (pytest fixtures)
+
 REFERENCE = Path(__file__).parent / "reference"
 SIZE = (320, 240)
-
-
-@pytest.fixture(scope="module")
-def ctx():
-    context = create_headless_context()
-    yield context
-    context.release()
-
-
-@pytest.fixture(autouse=True)
-def _current_context(ctx):
-    # moderngl draws on whichever context is current; an in-process CLI run makes its own
-    # context current, so make this module's one current again before each test.
-    ctx.__enter__()
-    yield
-
-
-@pytest.fixture(scope="module")
-def renderer(ctx):
-    r = Renderer(ctx)
-    yield r
-    r.release()
 
 
 def draw(ctx, renderer, views, size=SIZE, samples=4):
