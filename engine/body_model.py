@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from motionscope.engine.rotations import axis_angle_to_matrix
-from motionscope.engine.skeleton import NUM_JOINTS, SMPLX_PARENTS, depth_levels
+from motionscope.engine.skeleton import NUM_JOINTS, SMPLX_PARENTS
 
 Tensor = torch.Tensor
 
@@ -140,16 +140,8 @@ class BodyModel(torch.nn.Module):
         self.faces = np.asarray(data["f"], dtype=np.int64)
         self.parents = np.asarray(SMPLX_PARENTS, dtype=np.int64)
 
-        # Forward kinematics runs one tree depth at a time: level k's parents all lie in
-        # level k-1, so each level is one batched matmul (about a dozen, not 55).
-        levels = depth_levels(self.parents)
-        self._levels = [torch.as_tensor(lv) for lv in levels]
-        position_in_level = np.zeros(NUM_JOINTS, dtype=np.int64)
-        for lv in levels:
-            position_in_level[lv] = np.arange(len(lv))
-        self._parent_pos = [torch.as_tensor(position_in_level[self.parents[lv]]) for lv in levels[1:]]
-        order = np.concatenate(levels)
-        self._unsort = torch.as_tensor(np.argsort(order))
+        self._all_joints = tuple(range(NUM_JOINTS))
+        self._chain_plans: dict[tuple[int, ...], tuple] = {}  # joint subset -> _chain_plan
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -248,32 +240,24 @@ class BodyModel(torch.nn.Module):
             # the (B, V, 3) shaped mesh — 10,000 frames with betas would otherwise allocate 1.2 GB.
             return self.joints_from_rotmats(rotmats, transl=transl, betas=betas)
         b = rotmats.shape[0]
-        need_verts = return_verts
-        v_shaped = self.shaped_vertices(betas, b) if (betas is not None or need_verts) else None
-        if v_shaped is not None:
-            rest = torch.einsum("jv,bvc->bjc", self.J_regressor, v_shaped)
-        else:
-            rest = self.rest_joints(None, 1).expand(b, -1, -1)
+        v_shaped = self.shaped_vertices(betas, b)
+        rest = torch.einsum("jv,bvc->bjc", self.J_regressor, v_shaped)
         glob_r, glob_p = self._kinematics(rotmats, rest)
-        vertices = None
-        if need_verts:
-            v_posed = v_shaped
-            if self.posedirs is not None:
-                eye = torch.eye(3, dtype=rotmats.dtype, device=rotmats.device)
-                feat = (rotmats[:, 1:] - eye).reshape(b, -1)
-                v_posed = v_posed + (feat @ self.posedirs).reshape(b, -1, 3)
-            # Per-joint affine A_j(x) = R_j x + (p_j - R_j J_j), blended by the skin weights.
-            offset = glob_p - torch.einsum("bjcd,bjd->bjc", glob_r, rest)
-            a = torch.cat([glob_r.reshape(b, NUM_JOINTS, 9), offset], dim=-1)  # (B, 55, 12)
-            blended = torch.einsum("vj,bjk->bvk", self.lbs_weights, a)
-            r = blended[..., :9].reshape(b, -1, 3, 3)
-            vertices = torch.einsum("bvcd,bvd->bvc", r, v_posed) + blended[..., 9:]
+        v_posed = v_shaped
+        if self.posedirs is not None:
+            eye = torch.eye(3, dtype=rotmats.dtype, device=rotmats.device)
+            feat = (rotmats[:, 1:] - eye).reshape(b, -1)
+            v_posed = v_posed + (feat @ self.posedirs).reshape(b, -1, 3)
+        # Per-joint affine A_j(x) = R_j x + (p_j - R_j J_j), blended by the skin weights.
+        offset = glob_p - torch.einsum("bjcd,bjd->bjc", glob_r, rest)
+        a = torch.cat([glob_r.reshape(b, NUM_JOINTS, 9), offset], dim=-1)  # (B, 55, 12)
+        blended = torch.einsum("vj,bjk->bvk", self.lbs_weights, a)
+        r = blended[..., :9].reshape(b, -1, 3, 3)
+        vertices = torch.einsum("bvcd,bvd->bvc", r, v_posed) + blended[..., 9:]
         joints = glob_p
         if transl is not None:
             t = transl.reshape(b, 1, 3)
-            joints = joints + t
-            if vertices is not None:
-                vertices = vertices + t
+            joints, vertices = joints + t, vertices + t
         return BodyOutput(joints=joints, vertices=vertices, rotmats=glob_r)
 
     def joints_from_rotmats(self, rotmats: Tensor, transl: Tensor | None = None,
@@ -298,18 +282,17 @@ class BodyModel(torch.nn.Module):
                 self._joint_shapedirs = torch.einsum("jv,vcs->jcs", self.J_regressor, self.shapedirs)
             rest = rest + torch.einsum("bs,jcs->bjc", self._betas(betas, b), self._joint_shapedirs.to(rest.device))
         rest = rest.expand(b, -1, -1)
-        if joint_ids is None:
-            glob_r, glob_p = self._kinematics(rotmats, rest)
-        else:
-            glob_r, glob_p = self._subset_kinematics(rotmats, rest, tuple(int(j) for j in joint_ids))
+        ids = None if joint_ids is None else tuple(int(j) for j in joint_ids)
+        glob_r, glob_p = self._kinematics(rotmats, rest, ids)
         if transl is not None:
             glob_p = glob_p + transl.reshape(b, 1, 3)
         return BodyOutput(joints=glob_p, vertices=None, rotmats=glob_r)
 
-    def _subset_kinematics(self, rotmats: Tensor, rest: Tensor, ids: tuple[int, ...]) -> tuple[Tensor, Tensor]:
-        """``_kinematics`` over a parent-closed subset of joints (rotmats (B, K, 3, 3) or all 55)."""
-        plans = self.__dict__.setdefault("_subset_plans", {})
-        if ids not in plans:
+    def _chain_plan(self, ids: tuple[int, ...]) -> tuple:
+        """How to chain the parent-closed joint subset ``ids`` one tree depth at a time: level
+        k's parents all lie in level k-1, so each level is one batched matmul (about a dozen
+        for all 55 joints, not 55). Computed once per subset."""
+        if ids not in self._chain_plans:
             pos = {j: i for i, j in enumerate(ids)}
             local_parent = []
             for j in ids:
@@ -325,13 +308,31 @@ class BodyModel(torch.nn.Module):
             in_level = np.zeros(len(ids), np.int64)
             for lv in levels:
                 in_level[lv] = np.arange(len(lv))
-            plans[ids] = (torch.as_tensor(ids), [torch.as_tensor(lv) for lv in levels],
-                          [torch.as_tensor(in_level[local_parent[lv]]) for lv in levels[1:]],
-                          torch.as_tensor(np.argsort(np.concatenate(levels))), torch.as_tensor(local_parent))
-        sel, levels, parent_pos, unsort, local_parent = plans[ids]
-        if rotmats.shape[1] == NUM_JOINTS:
-            rotmats = rotmats[:, sel]
-        rest = rest[:, sel]
+            self._chain_plans[ids] = (
+                torch.as_tensor(ids), [torch.as_tensor(lv) for lv in levels],
+                [torch.as_tensor(in_level[local_parent[lv]]) for lv in levels[1:]],
+                torch.as_tensor(np.argsort(np.concatenate(levels))), torch.as_tensor(local_parent))
+        return self._chain_plans[ids]
+
+    def _depth_of(self, j: int) -> int:
+        d = 0
+        while self.parents[j] >= 0:
+            j, d = int(self.parents[j]), d + 1
+        return d
+
+    def _kinematics(self, rotmats: Tensor, rest: Tensor,
+                    ids: tuple[int, ...] | None = None) -> tuple[Tensor, Tensor]:
+        """Chain local rotations down the tree, over all 55 joints or the subset ``ids``.
+
+        rotmats (B, 55, 3, 3) or (B, K, 3, 3) local, rest (B, 55, 3) rest joints ->
+        global rotations (B, K, 3, 3) and positions (B, K, 3), without translation.
+        """
+        ids = self._all_joints if ids is None else ids
+        sel, levels, parent_pos, unsort, local_parent = self._chain_plan(ids)
+        if ids != self._all_joints:
+            rest = rest[:, sel]
+            if rotmats.shape[1] == NUM_JOINTS:
+                rotmats = rotmats[:, sel]
         offsets = rest - rest[:, local_parent.clamp(min=0)]
         offsets = torch.where((local_parent < 0).view(1, -1, 1), rest, offsets)
         level_r = [rotmats[:, levels[0]]]
@@ -341,30 +342,3 @@ class BodyModel(torch.nn.Module):
             level_r.append(pr @ rotmats[:, lv])
             level_p.append(level_p[-1][:, ppos] + torch.einsum("bjcd,bjd->bjc", pr, offsets[:, lv]))
         return torch.cat(level_r, dim=1)[:, unsort], torch.cat(level_p, dim=1)[:, unsort]
-
-    def _depth_of(self, j: int) -> int:
-        d = 0
-        while self.parents[j] >= 0:
-            j, d = int(self.parents[j]), d + 1
-        return d
-
-    def _kinematics(self, rotmats: Tensor, rest: Tensor) -> tuple[Tensor, Tensor]:
-        """Chain local rotations down the tree.
-
-        rotmats (B, 55, 3, 3) local, rest (B, 55, 3) rest joints ->
-        global rotations (B, 55, 3, 3) and positions (B, 55, 3), without translation.
-        """
-        parents = torch.as_tensor(self.parents)
-        root = self._levels[0]
-        offsets = rest - torch.cat([rest[:, :1] * 0, rest[:, parents[1:]]], dim=1)
-        offsets = torch.cat([rest[:, :1], offsets[:, 1:]], dim=1)
-        level_r = [rotmats[:, root]]
-        level_p = [offsets[:, root]]
-        for lv, ppos in zip(self._levels[1:], self._parent_pos):
-            pr = level_r[-1][:, ppos]
-            pp = level_p[-1][:, ppos]
-            level_r.append(pr @ rotmats[:, lv])
-            level_p.append(pp + torch.einsum("bjcd,bjd->bjc", pr, offsets[:, lv]))
-        glob_r = torch.cat(level_r, dim=1)[:, self._unsort]
-        glob_p = torch.cat(level_p, dim=1)[:, self._unsort]
-        return glob_r, glob_p

@@ -74,18 +74,6 @@ def parents_array() -> np.ndarray:
     return np.asarray(SMPLX_PARENTS, dtype=np.int64)
 
 
-def depth_levels(parents: np.ndarray | tuple[int, ...] = SMPLX_PARENTS) -> list[np.ndarray]:
-    """Joint ids grouped by depth in the tree: level 0 holds the root(s), level k the joints
-    whose parent is in level k-1. Forward kinematics batches over one level at a time."""
-    parents = np.asarray(parents)
-    depth = np.zeros(len(parents), dtype=np.int64)
-    for j, p in enumerate(parents):
-        if p >= j and p != -1:
-            raise ValueError(f"parents must be topologically ordered; joint {j} has parent {p}")
-        depth[j] = 0 if p < 0 else depth[p] + 1
-    return [np.flatnonzero(depth == d) for d in range(int(depth.max()) + 1)]
-
-
 def bones(parents: np.ndarray | tuple[int, ...] = SMPLX_PARENTS,
           joints: tuple[int, ...] | None = None) -> list[tuple[int, int]]:
     """(parent, child) pairs of the tree, optionally restricted to a joint subset."""
