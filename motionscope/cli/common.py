@@ -65,3 +65,15 @@ def body_model_from_args(args, **kwargs):
         return load_body_model(getattr(args, "body_model", None), **kwargs)
     except BodyModelError as err:
         raise UserError(str(err)) from None
+
+
+def add_window_arguments(parser, frames_default: int | None = None, frames_note: str = "") -> None:
+    """The options every app command shares: ``--size``, ``--screenshot``, ``--frames``,
+    ``--headless`` (a capture without a display is how tests and READMEs get real screenshots)."""
+    parser.add_argument("--size", default="1600x900", metavar="WxH", help="window size (default 1600x900)")
+    parser.add_argument("--screenshot", metavar="OUT.png", help="save a capture after --frames frames and exit")
+    frames_help = "run N frames, then exit" + (f" (default {frames_default})" if frames_default is not None
+                                               else f" ({frames_note})" if frames_note else "")
+    parser.add_argument("--frames", type=int, default=frames_default, metavar="N", help=frames_help)
+    parser.add_argument("--headless", action="store_true",
+                        help="render offscreen (no display needed); use with --screenshot")

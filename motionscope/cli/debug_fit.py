@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import os
 
-from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args
+from motionscope.cli.common import UserError, add_body_model_argument, add_window_arguments, body_model_from_args
 
 
 def register(subparsers) -> None:
@@ -30,10 +30,7 @@ def register(subparsers) -> None:
                    help="with --joints: iteration budget (default: each recipe's own)")
     p.add_argument("--frame", type=int, default=0, metavar="F", help="frame to show first")
     add_body_model_argument(p)
-    p.add_argument("--size", default="1600x900", metavar="WxH", help="window size (default 1600x900)")
-    p.add_argument("--screenshot", metavar="OUT.png", help="save a capture after --frames frames and exit")
-    p.add_argument("--frames", type=int, default=None, metavar="N", help="run N frames, then exit")
-    p.add_argument("--headless", action="store_true", help="render offscreen (use with --screenshot)")
+    add_window_arguments(p)
     p.set_defaults(func=run)
 
 

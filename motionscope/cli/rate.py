@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import argparse
 
-from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args, log
+from motionscope.cli.common import UserError, add_body_model_argument, add_window_arguments, body_model_from_args, log
 
 
 def register(subparsers) -> None:
@@ -22,10 +22,7 @@ def register(subparsers) -> None:
     p.add_argument("--rater", default=None, help="sign in as this rater (default: asked on screen)")
     p.add_argument("--study", default=None, help="study name (default: the store's only study)")
     add_body_model_argument(p)
-    p.add_argument("--size", default="1600x900", metavar="WxH", help="window size (default 1600x900)")
-    p.add_argument("--headless", action="store_true", help="render offscreen (no display); use with --screenshot")
-    p.add_argument("--screenshot", metavar="OUT.png", help="save a capture after --frames frames and exit")
-    p.add_argument("--frames", type=int, default=30, help="frames before the screenshot (default 30)")
+    add_window_arguments(p, frames_default=30)
     p.set_defaults(func=run)
 
 

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import os
 
-from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args, log, print_json
+from motionscope.cli.common import (UserError, add_body_model_argument, add_window_arguments, body_model_from_args,
+                                     log, print_json)
 
 
 def register(subparsers) -> None:
@@ -24,13 +25,8 @@ def register(subparsers) -> None:
                    help="one view with every motion, or two views side by side "
                         "(default: side-by-side for exactly two files, else single)")
     add_body_model_argument(p)
-    p.add_argument("--size", default="1600x900", metavar="WxH", help="window size (default 1600x900)")
     p.add_argument("--play", action="store_true", help="start playing")
-    p.add_argument("--screenshot", metavar="OUT.png", help="save a capture after --frames frames and exit")
-    p.add_argument("--frames", type=int, default=None, metavar="N",
-                   help="run N frames, then exit (default with --screenshot: 30)")
-    p.add_argument("--headless", action="store_true",
-                   help="render offscreen (no display needed); use with --screenshot")
+    add_window_arguments(p, frames_note="default with --screenshot: 30")
     p.add_argument("--json", action="store_true",
                    help="with --screenshot: print the capture's path, size, the motions shown and "
                         "any load errors as one JSON object")
