@@ -121,6 +121,21 @@ def test_analytic_init_puts_every_joint_on_its_target(default_body):
     assert float((pred - targets.joints).norm(dim=-1).max()) < 1e-4  # same body: exact
 
 
+def test_analytic_init_keeps_an_unobserved_joint_between_observed_ones_at_rest(default_body):
+    # CMU has no spine2, and its spine is shorter than the body's: the parent aims the rest
+    # chain through spine2 at spine3; spine2 must not swing back (a folded spine).
+    _, joints = smooth_motion(default_body, 10, 30, seed=3, amplitude=0.3)
+    ids = [j for j in range(22) if j != 6]
+    short = joints[:, ids].copy()
+    col = {j: i for i, j in enumerate(ids)}
+    pelvis = short[:, col[0]:col[0] + 1]
+    torso = [col[j] for j in (9, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21)]
+    short[:, torso] = pelvis + 0.62 * (short[:, torso] - pelvis)  # a 38 % shorter torso
+    local, _ = analytic_init(prepare_targets(short, ids), default_body.rest_joints()[0])
+    spine2 = local[:, 6]  # POSED_JOINTS are 0..21
+    assert float(geodesic_angle(spine2, torch.eye(3).expand_as(spine2)).max()) < 1e-6
+
+
 # ---------------------------------------------------------------------- the Jacobian
 def test_normal_equations_match_the_autograd_jacobian(default_body):
     body = default_body.double()
@@ -147,6 +162,54 @@ def test_normal_equations_match_the_autograd_jacobian(default_body):
         torch.testing.assert_close(grad, (jac.mT @ r.reshape(t, -1, 1)).squeeze(-1), atol=1e-9, rtol=1e-9)
     finally:
         default_body.float()
+
+
+def test_pose_prior_normal_equations_match_the_autograd_jacobian(default_body):
+    # The prior's Gauss-Newton blocks (w I, w G_parent log R) against autograd at small
+    # angles, where the log's Jacobian is the identity the solver assumes.
+    body = default_body.double()
+    try:
+        t, w = 2, 0.37
+        g = torch.Generator().manual_seed(1)
+        rot = axis_angle_to_matrix(1e-4 * torch.randn(t, 22, 3, generator=g).double())
+        transl = torch.zeros(t, 3, dtype=torch.float64)
+        targets = prepare_targets(np.zeros((t, 55, 3)), range(55), dtype=torch.float64)
+        state = PoseState(body, rot, transl, None)
+        with_prior = LevenbergMarquardt(targets, 30, 0.0, 0.0, 1.0, pose_prior=w)
+        without = LevenbergMarquardt(targets, 30, 0.0, 0.0, 1.0)
+        r, e = without.residuals(state)
+        hess0, grad0 = without.normal_equations(state, r)
+
+        def prior_residuals(delta):
+            probe = PoseState(body, rot.clone(), transl.clone(), None)
+            with_prior.apply(probe, delta)
+            return (w ** 0.5) * with_prior.prior_residuals(probe)
+
+        jac = torch.autograd.functional.jacobian(prior_residuals, torch.zeros(t, 69, dtype=torch.float64))
+        jac = torch.stack([jac[i, :, :, i].reshape(-1, 69) for i in range(t)])
+        res = prior_residuals(torch.zeros(t, 69, dtype=torch.float64)).reshape(t, -1, 1)
+        # step() = -(H + prior) ^-1 (g + prior); recover the prior's part from two solves.
+        delta = with_prior.step(state, r, e)
+        expected = -torch.linalg.solve(hess0 + jac.mT @ jac + LevenbergMarquardt.DAMPING_FLOOR * torch.eye(69),
+                                       (grad0 + (jac.mT @ res).squeeze(-1)).unsqueeze(-1)).squeeze(-1)
+        torch.testing.assert_close(delta, expected, atol=1e-6, rtol=1e-4)
+        costs = with_prior.frame_costs(r, e, state)
+        torch.testing.assert_close(costs - without.frame_costs(r, e), (res ** 2).sum((1, 2)))
+    finally:
+        default_body.float()
+
+
+def test_pose_prior_keeps_a_cmu_spine_straight(default_body, cmu_dir):
+    from motionscope.engine.io import load_motion
+
+    m = load_motion(cmu_dir / "12_01.bvh")
+    spine = [2, 5, 8]  # body_pose slots of spine1, spine2, spine3
+    plain = fit_joints(m.joints, m.joint_ids, m.fps, default_body)
+    fitted = fit_joints(m.joints, m.joint_ids, m.fps, default_body, fit_shape=True, pose_prior=1e-3)
+    angle = lambda res: np.linalg.norm(res.body_pose.reshape(-1, 21, 3)[:, spine], axis=-1).mean()
+    assert angle(fitted) < 0.4 < angle(plain)  # radians: upright, where the plain fit bends
+    assert fitted.mpjpe < plain.mpjpe  # the shape absorbs the proportions instead
+    assert fitted.losses["pose_prior"] > 0 and fitted.report()["settings"]["pose_prior"] == 1e-3
 
 
 # ---------------------------------------------------------------------- default recipe

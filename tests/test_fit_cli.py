@@ -132,6 +132,23 @@ def test_fit_shape_on_a_cmu_clip(tmp_path, capsys, cmu_dir):
     assert rows[0]["mpjpe_mm"] < 40.0  # a different skeleton: joint centres differ, not just lengths
 
 
+def test_bvh_fit_hints_at_the_foreign_skeleton_settings_and_takes_them(tmp_path, capsys, cmu_dir):
+    code, _, err = run_fit(capsys, cmu_dir / "12_01.bvh", "--out", tmp_path / "a")
+    assert code == 0 and "hint" in err and "--fit-shape --pose-prior 1e-3" in err
+    code, rows, err = run_fit(capsys, cmu_dir / "12_01.bvh", "--out", tmp_path / "b", "--fit-shape",
+                              "--pose-prior", "1e-3")
+    assert code == 0 and "hint" not in err
+    assert load_motion(tmp_path / "b" / "12_01.npz").meta["fit"]["settings"]["pose_prior"] == 1e-3
+
+
+@pytest.mark.parametrize("extra, message", [(["--pose-prior", "-1"], "must be >= 0"),
+                                            (["--recipe", "paper", "--pose-prior", "1e-3"], "only the default recipe")])
+def test_bad_pose_prior_is_a_clear_error(tmp_path, capsys, clip_joints, extra, message):
+    inputs = write_clips(tmp_path / "in", clip_joints, names=("a",))
+    assert main(["fit", *inputs, "--out", str(tmp_path / "out"), *extra]) == 2
+    assert message in capsys.readouterr().err
+
+
 def test_batched_run_writes_every_output(tmp_path, capsys, clip_joints):
     inputs = write_clips(tmp_path / "in", clip_joints, names=("a", "b", "c"))
     bad = tmp_path / "in" / "bad.npy"

@@ -94,19 +94,20 @@ def _fit_default(body, targets: FitTargets, fps: float, recipe: DefaultRecipe, f
     rotmats, transl = analytic_init(targets, rest)
     state = PoseState(body, rotmats, transl, betas)
     solver = LevenbergMarquardt(targets, fps, recipe.angvel_weight, recipe.damping, recipe.max_step,
-                                pair_mask)
+                                pair_mask, recipe.pose_prior)
     fit_idx = list(targets.fit_ids)
 
-    def losses_of(r: Tensor, e: Tensor) -> dict[str, float]:
+    def losses_of(r: Tensor, e: Tensor, st: PoseState) -> dict[str, float]:
         data = float((r ** 2).sum())
         smooth = float(recipe.angvel_weight * (e ** 2).sum())
-        return {"total": data + smooth, "joint_sse": data, "angvel_sse": smooth}
+        prior = float(solver.prior_cost(st).sum())
+        return {"total": data + smooth + prior, "joint_sse": data, "angvel_sse": smooth, "pose_prior": prior}
 
     def record(it, st, r, e):
         if history is not None:
             pred = st.joints[:, fit_idx]
             history.maybe_record(it, pred, per_frame_joint_error(pred, targets.joints, targets.mask),
-                                 losses_of(r, e))
+                                 losses_of(r, e, st))
 
     def reshape(it, st) -> bool:
         if not fit_shape or it > recipe.shape_iterations:
@@ -126,7 +127,7 @@ def _fit_default(body, targets: FitTargets, fps: float, recipe: DefaultRecipe, f
     r, e = solver.residuals(state)
     g = matrix_to_axis_angle(state.rotmats)  # (T, 22, 3)
     return {"global_orient": g[:, 0], "transl": state.transl, "body_pose": g[:, 1:].reshape(-1, 63),
-            "betas": state.betas, "joints": state.joints, "losses": losses_of(r, e),
+            "betas": state.betas, "joints": state.joints, "losses": losses_of(r, e, state),
             "iterations": iterations}
 
 

@@ -3,8 +3,10 @@
 Cost (least squares, metres and radians):
 
     E = sum_{t,k} mask_tk |p_tk - y_tk|^2  +  angvel_weight * sum_{t,j} |log(R_tj^T R_t+1,j) * fps|^2
+        + pose_prior * sum_{t, j > 0} |log R_tj|^2
 
-over observed fitting joints k and posed joints j (pelvis + 21 body joints, local rotations).
+over observed fitting joints k and posed joints j (pelvis + 21 body joints, local rotations;
+the prior leaves the root free).
 
 Parameterisation: each step perturbs joint j's world frame by a small rotation delta_j about
 the joint (and the translation by a vector), which moves every fitting joint k below j by
@@ -26,7 +28,7 @@ import torch
 
 from motionscope.engine.fitting.losses import relative_rotations
 from motionscope.engine.fitting.targets import POSED_JOINTS, FitTargets, ancestors_or_self, descendant_mask
-from motionscope.engine.rotations import axis_angle_to_matrix
+from motionscope.engine.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from motionscope.engine.skeleton import NUM_JOINTS, SMPLX_PARENTS
 
 Tensor = torch.Tensor
@@ -69,6 +71,8 @@ class LevenbergMarquardt:
         damping: initial Marquardt damping factor (relative to the normal matrix's diagonal).
         max_step: cap on each joint's rotation step, radians.
         pair_mask: (T-1,) bool, False between frames of different sequences.
+        pose_prior: weight (m^2 / rad^2) of the squared rotation angle of each body joint
+            (not the root), pulling redundant or unobservable directions to rest.
     """
 
     #: absolute damping floor (m^2), keeps directions nothing observes (twists of straight
@@ -76,8 +80,9 @@ class LevenbergMarquardt:
     DAMPING_FLOOR = 1e-6
 
     def __init__(self, targets: FitTargets, fps: float, angvel_weight: float, damping: float,
-                 max_step: float, pair_mask: Tensor | None = None):
+                 max_step: float, pair_mask: Tensor | None = None, pose_prior: float = 0.0):
         self.targets = targets
+        self.pose_prior = float(pose_prior)
         self.fps = float(fps)
         self.angvel_weight = float(angvel_weight)
         self.max_step = float(max_step)
@@ -102,10 +107,22 @@ class LevenbergMarquardt:
         e = e * self.pair_mask.to(e.dtype)[:, None, None]
         return r, e
 
-    def frame_costs(self, r: Tensor, e: Tensor) -> Tensor:
-        """(T,) cost attributed to each frame: its data term plus half of each smoothness pair
-        it belongs to (so the frames' costs sum to the total)."""
+    def prior_residuals(self, state: PoseState) -> Tensor:
+        """(T, P-1, 3) rotation vectors of the body joints' local rotations (root excluded)."""
+        return matrix_to_axis_angle(state.rotmats[:, 1:])
+
+    def prior_cost(self, state: PoseState) -> Tensor:
+        """(T,) the pose prior's cost per frame (zeros when the prior is off)."""
+        if not self.pose_prior:
+            return state.transl.new_zeros(state.transl.shape[0])
+        return self.pose_prior * (self.prior_residuals(state) ** 2).sum((1, 2))
+
+    def frame_costs(self, r: Tensor, e: Tensor, state: PoseState | None = None) -> Tensor:
+        """(T,) cost attributed to each frame: its data term, its pose prior (with ``state``)
+        and half of each smoothness pair it belongs to (so the frames' costs sum to the total)."""
         c = (r ** 2).sum((1, 2))
+        if state is not None and self.pose_prior:
+            c = c + self.prior_cost(state)
         if e.shape[0]:
             pair = self.angvel_weight * (e ** 2).sum((1, 2))
             c = c.clone()
@@ -211,6 +228,15 @@ class LevenbergMarquardt:
             pairs[1:] += pm
             torch.diagonal(hess, dim1=1, dim2=2)[:, 3:] += (w * self.fps ** 2 * pairs)[:, None]
 
+        if self.pose_prior:
+            # Residual sqrt(w) log R_j with d(local)/d(world step) = G_parent^T, taking the
+            # log's Jacobian as identity (Gauss-Newton; exact near rest, the cost check
+            # guards the rest): J^T J = w I per body joint, J^T r = w G_parent log R_j.
+            w = self.pose_prior
+            g_parent = state.global_rotmats[:, self.parent_idx[1:]]
+            log_r = self.prior_residuals(state)
+            grad[:, 6:] += w * (g_parent @ log_r.unsqueeze(-1)).squeeze(-1).reshape(t, -1)
+            torch.diagonal(hess, dim1=1, dim2=2)[:, 6:] += w
         d = torch.diagonal(hess, dim1=1, dim2=2)
         d.mul_(1 + self.mu[:, None]).add_(self.DAMPING_FLOOR)
         delta = -torch.linalg.solve_ex(hess, grad.unsqueeze(-1))[0].squeeze(-1)
@@ -240,7 +266,7 @@ class LevenbergMarquardt:
         (i = 0 is the initial one). ``between_iterations(i, state)`` may change the state
         (e.g. re-solve the shape); it returns True when it did. Returns iterations done."""
         r, e = self.residuals(state)
-        cost = self.frame_costs(r, e)
+        cost = self.frame_costs(r, e, state)
         if on_iteration:
             on_iteration(0, state, r, e)
         done = 0
@@ -248,7 +274,7 @@ class LevenbergMarquardt:
             delta = self.step(state, r, e)
             prev_rot, prev_tr, prev_joints, prev_glob = self.apply(state, delta)
             r_new, e_new = self.residuals(state)
-            cost_new = self.frame_costs(r_new, e_new)
+            cost_new = self.frame_costs(r_new, e_new, state)
             worse = cost_new > cost * (1 + 1e-7) + 1e-12
             if bool(worse.any()):  # roll those frames back (kinematics is per frame: no FK)
                 w4 = worse[:, None, None, None]
@@ -257,7 +283,7 @@ class LevenbergMarquardt:
                 state.joints = torch.where(worse[:, None, None], prev_joints, state.joints)
                 state.transl = torch.where(worse[:, None], prev_tr, state.transl)
                 r_new, e_new = self.residuals(state)
-                cost_new = self.frame_costs(r_new, e_new)
+                cost_new = self.frame_costs(r_new, e_new, state)
             self.mu = torch.where(worse, self.mu * 10, (self.mu / 3).clamp_min(1e-9))
             done = it
             old_total, new_total = float(cost.sum()), float(cost_new.sum())
@@ -265,7 +291,7 @@ class LevenbergMarquardt:
             reshaped = bool(between_iterations and between_iterations(it, state))
             if reshaped:  # the shape changed the problem: re-evaluate, and do not stop now
                 r, e = self.residuals(state)
-                cost = self.frame_costs(r, e)
+                cost = self.frame_costs(r, e, state)
             if on_iteration:
                 on_iteration(it, state, r, e)
             if not reshaped and not bool(worse.all()) and old_total - new_total <= tolerance * old_total:

@@ -10,7 +10,7 @@ Two initialisations:
   directions. A joint with two or more observed children is aligned to all of their
   directions at once (Procrustes, grandchildren added at a lower weight to keep it well
   posed); a joint with one child gets the smallest rotation (swing) that points its bone at
-  the child. The twist about such a bone is invisible in joint positions; the minimal swing
+  the child; an unobserved joint keeps its rest rotation (its parent aims through it). The twist about such a bone is invisible in joint positions; the minimal swing
   keeps it continuous over time (no flips for the optimiser to undo).
 
 Shapes: T frames, P = 22 posed joints (pelvis + 21 body joints), rotations (T, P, 3, 3) local.
@@ -122,8 +122,12 @@ def analytic_init(targets: FitTargets, rest: Tensor) -> tuple[Tensor, Tensor]:
         else:  # carried down from the parent's frame
             pos[j] = pos[parent] + (g_parent @ (rest[j] - rest[parent]).unsqueeze(-1)).squeeze(-1)
         below = observed_below(j)
-        if not below:
-            g = g_parent  # nothing observed below: the rotation cannot be seen; keep it at rest
+        if not below or (j not in observed and parent >= 0):
+            # Nothing observed below: the rotation cannot be seen. An unobserved joint between
+            # observed ones (CMU has no spine2) stays at rest too: its parent already aimed the
+            # rest chain through it at the observed joint; swinging it as well folds the chain
+            # wherever the target's segment is shorter than the body's.
+            g = g_parent
         elif len(below) >= 2:
             deeper = [k for c in below for k in observed_below(c)]
             joints = below + deeper

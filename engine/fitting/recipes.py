@@ -59,6 +59,12 @@ class DefaultRecipe:
         differently, and unbounded betas absorb that (-6 height, +7 hip width).
     shape_iterations: with ``fit_shape``, re-solve betas after each of the first this many
         iterations (joints are linear in betas with the rotations held).
+    pose_prior: weight (m^2 / rad^2) of each body joint's squared rotation angle (root
+        excluded): it settles what joint positions leave open. The default 1e-5 adds about
+        0.02 mm to noise-free SMPL-X fits. Joints of another skeleton need more: CMU's torso
+        is about 40 cm from hip to head against SMPL-X's 65 cm, and an exact fit folds the
+        spine to match it; with ``fit_shape`` and 1e-3 the spine stays within ~0.2-0.5 rad
+        and the error is lower than without shape (``motionscope fit --help``).
     """
 
     name: str = "default"
@@ -70,6 +76,7 @@ class DefaultRecipe:
     betas_prior: float = 1e-5
     betas_limit: float = 3.0
     shape_iterations: int = 6
+    pose_prior: float = 1e-5
     fit_joint_ids: tuple[int, ...] = FIT_JOINTS_28
 
     @property

@@ -28,6 +28,9 @@ from pathlib import Path
 from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args, log, print_json
 
 INPUT_SUFFIXES = (".npz", ".npy", ".bvh")
+#: What joints of another skeleton need: its torso is proportioned differently (CMU's is about
+#: 40 cm hip to head against SMPL-X's 65 cm), and an exact fit folds the spine to match it.
+FOREIGN_SKELETON_HINT = "--fit-shape --pose-prior 1e-3"
 FIT_INPUT_FORMATS = ("auto", "smplx55", "smplx28", "humanml22", "joints", "bvh", "params", "amass", "smplx85")
 
 
@@ -47,6 +50,10 @@ def register(subparsers) -> None:
     parser.add_argument("--fps", type=float, default=None, help="frame rate of the inputs (overrides theirs)")
     parser.add_argument("--fit-shape", action="store_true",
                         help="also fit the body's shape (betas), for joints of another body or skeleton")
+    parser.add_argument("--pose-prior", type=float, default=None, metavar="W",
+                        help="default recipe: weight (m^2/rad^2) pulling joint rotations to rest "
+                             "(default 1e-5, no measurable bias on SMPL-X joints); for joints of "
+                             f"another skeleton (CMU BVH) use {FOREIGN_SKELETON_HINT}")
     parser.add_argument("--history", action="store_true",
                         help="also write DIR/<stem>.history.npz (per-iteration joints, losses, errors)")
     parser.add_argument("--device", default="cpu", help="torch device: cpu or cuda (default cpu)")
@@ -183,7 +190,17 @@ def run(args) -> int:
     inputs = shard_of(everything, k, n)
     if args.batch_frames is None:
         args.batch_frames = 200_000 if args.device.startswith("cuda") else 0
-    recipe = get_recipe(args.recipe)
+    overrides = {}
+    if args.pose_prior is not None:
+        if args.recipe != "default":
+            raise UserError("--pose-prior: only the default recipe has a pose prior (the paper's has none)")
+        if not args.pose_prior >= 0:
+            raise UserError(f"--pose-prior: must be >= 0, got {args.pose_prior}")
+        overrides["pose_prior"] = args.pose_prior
+    recipe = get_recipe(args.recipe, **overrides)
+    if any(p.suffix.lower() == ".bvh" for p in inputs) and not (args.fit_shape and args.pose_prior):
+        log(f"fit: hint: BVH joints come from another skeleton; {FOREIGN_SKELETON_HINT} keeps the "
+            "spine from folding to match its proportions")
     body_model = body_model_from_args(args).to(args.device)
     wanted = _wanted_report(recipe, bool(args.fit_shape))
 
