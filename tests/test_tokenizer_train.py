@@ -129,6 +129,25 @@ def test_data_errors(tmp_path):
         CropSampler(clips, crop=64, batch=2, seed=0)
 
 
+def test_data_weights_set_each_folders_share_of_the_batch(tmp_path, default_body):
+    big = write_clips(tmp_path / "big", 9, frames=200, seed=1)
+    small = write_clips(tmp_path / "small", 1, frames=40, seed=2)
+    files = find_motion_files([big, small])
+    clips = load_clips(files, 30.0)
+    groups = [0 if root == big else 1 for root, _ in files]
+    def small_share(sampler):
+        picks = [ci for step in range(50) for ci, _ in sampler.picks(step)]
+        return np.mean([groups[ci] == 1 for ci in picks])
+    by_frames = CropSampler(clips, crop=24, batch=40, seed=0)
+    mixed = CropSampler(clips, crop=24, batch=40, seed=0, groups=groups, group_weights=[3, 1])
+    assert small_share(by_frames) < 0.03  # 17 of 1601 possible crops
+    assert abs(small_share(mixed) - 0.25) < 0.03
+    with pytest.raises(ValueError, match="one weight per --data folder"):
+        _run(big, tmp_path / "w.pt", 1, default_body, data_weights=(1.0,) * 3)
+    with pytest.raises(ValueError, match=">= 0"):
+        TrainSettings(preset="tiny", data_weights=(1.0, -1.0))
+
+
 def test_holdout_is_stable_and_disjoint(tmp_path):
     folder = write_clips(tmp_path / "many", 30, frames=8)
     files = find_motion_files([folder])

@@ -138,9 +138,14 @@ class CropSampler:
         crop: frames per crop (clips shorter than that are not sampled).
         batch: global batch size (crops per step, summed over processes).
         seed: run seed.
+        groups: optional group of each clip (e.g. its data folder) and ``group_weights``,
+            the share of the batch each group gets (normalised over the groups that have
+            usable clips): a small real dataset can be mixed with a large procedural one at
+            a chosen ratio instead of in proportion to its frames.
     """
 
-    def __init__(self, clips: list[Clip], crop: int, batch: int, seed: int):
+    def __init__(self, clips: list[Clip], crop: int, batch: int, seed: int,
+                 groups: list[int] | None = None, group_weights: list[float] | None = None):
         self.clips = clips
         self.crop = int(crop)
         self.batch = int(batch)
@@ -149,8 +154,14 @@ class CropSampler:
         if not self.usable:
             longest = max((c.num_frames for c in clips), default=0)
             raise DataError(f"no training clip has {self.crop} frames (longest: {longest}); use a shorter --crop")
-        # Pick clips in proportion to how many distinct crops they hold.
+        # Pick clips in proportion to how many distinct crops they hold (within their group).
         weights = np.array([clips[i].num_frames - self.crop + 1 for i in self.usable], np.float64)
+        if groups is not None and group_weights is not None:
+            of = np.array([groups[i] for i in self.usable])
+            share = np.zeros_like(weights)
+            for g in np.unique(of):
+                share[of == g] = group_weights[g] * weights[of == g] / weights[of == g].sum()
+            weights = share
         self.probs = weights / weights.sum()
 
     def picks(self, step: int) -> list[tuple[int, int]]:

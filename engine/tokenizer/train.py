@@ -66,6 +66,8 @@ class TrainSettings:
     ckpt_every: int = 250
     shard_by_rank: bool = False
     root_velocity: bool = True  # transl x/z as displacements (representation.py)
+    #: share of each crop batch per data folder (in --data order); None: in proportion to frames
+    data_weights: tuple[float, ...] | None = None
 
     def __post_init__(self):
         if self.preset not in PRESETS:
@@ -78,6 +80,10 @@ class TrainSettings:
         for name in ("steps", "batch", "crop", "eval_every", "ckpt_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.data_weights is not None:
+            self.data_weights = tuple(float(w) for w in self.data_weights)
+            if not all(w >= 0 for w in self.data_weights) or not sum(self.data_weights) > 0:
+                raise ValueError(f"data weights must be >= 0 with a positive sum, got {list(self.data_weights)}")
 
     def resume_key(self) -> dict:
         """Settings a resumed run must share with the one it continues."""
@@ -133,6 +139,9 @@ def train(settings: TrainSettings, data_dirs: list[str], out: str | Path, body_m
     if settings.batch % dist.world:
         raise ValueError(f"--batch {settings.batch} must be divisible by the {dist.world} processes")
 
+    if settings.data_weights is not None and len(settings.data_weights) != len(data_dirs):
+        raise ValueError(f"{len(settings.data_weights)} data weights for {len(data_dirs)} data folders: "
+                         "give one weight per --data folder")
     files = find_motion_files(data_dirs)
     train_files, val_files = split_holdout(files, settings.holdout)
     if settings.shard_by_rank and dist.enabled:
@@ -146,7 +155,10 @@ def train(settings: TrainSettings, data_dirs: list[str], out: str | Path, body_m
     if settings.shard_by_rank:
         moments = distributed.all_reduce_sum(moments, dist)
     normalizer = Normalizer.from_moments(moments.numpy())
-    sampler = CropSampler(clips, settings.crop, settings.batch, settings.seed)
+    groups = [next(i for i, d in enumerate(map(Path, data_dirs)) if f == d or d in f.parents)
+              for _, f in train_files]  # which --data entry each clip came from
+    sampler = CropSampler(clips, settings.crop, settings.batch, settings.seed, groups,
+                          list(settings.data_weights) if settings.data_weights else None)
     say(f"tokenizer: {len(clips)} training clips ({sum(c.num_frames for c in clips)} frames at "
         f"{settings.fps:g} fps), {len(val)} held out; preset {settings.preset}, loss {settings.loss}, "
         f"{dist.world} process(es) on {dist.device}")

@@ -78,6 +78,9 @@ def register(subparsers) -> None:
     t.add_argument("--data", nargs="+", required=True, metavar="DIR",
                    help="folders (searched recursively, shard sub-folders allowed) of .npz parameter files "
                         "from `motionscope procedural` or `motionscope fit`")
+    t.add_argument("--data-weights", nargs="+", type=float, default=None, metavar="W",
+                   help="share of each batch per --data folder, in order (e.g. 3 1); default: in "
+                        "proportion to their frames")
     t.add_argument("--out", required=True, metavar="CKPT", help="checkpoint to write (.pt)")
     t.add_argument("--preset", choices=("paper", "demo", "tiny"), default="paper",
                    help="architecture widths: paper (256/512/1024, 21.6 M parameters; default), "
@@ -145,7 +148,8 @@ def run_train(args) -> int:
         settings = TrainSettings(preset=args.preset, loss=args.loss, steps=args.steps, batch=args.batch,
                                  crop=args.crop, lr=args.lr, seed=args.seed, fps=args.fps, holdout=args.holdout,
                                  eval_every=args.eval_every, ckpt_every=args.ckpt_every,
-                                 shard_by_rank=args.shard_by_rank, root_velocity=args.root == "velocity")
+                                 shard_by_rank=args.shard_by_rank, root_velocity=args.root == "velocity",
+                                 data_weights=args.data_weights)
     except ValueError as err:
         raise UserError(f"tokenizer train: {err}") from None
     body = _body(args)
