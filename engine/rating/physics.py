@@ -11,7 +11,10 @@ cites:
 - foot skating: a foot joint (ankles and feet, ``skeleton.FOOT_JOINTS``) is *in contact*
   when it is below ``contact_height_m`` = 5 cm above the floor in two consecutive frames; it
   *skates* when, in contact, it moves horizontally faster than ``skate_speed_m_s`` =
-  0.5 m/s. The skating ratio is skating foot-frames / contact foot-frames.
+  0.5 m/s. The skating ratio is skating foot-frames / contact foot-frames. Contact and
+  speed are computed by ``stats.measures.foot_contacts``, the same code ``motionscope stats``
+  uses; the judge measures against the floor plane, ``stats`` against the clip's lowest
+  foot level (its clips may have a floor offset).
 - ground penetration: the lowest joint below the floor; depth in metres, ratio of frames
   more than ``penetration_tolerance_m`` = 2 cm below.
 - floating: the lowest joint more than ``float_height_m`` = 15 cm above the floor for a
@@ -37,7 +40,6 @@ from typing import Sequence
 
 import numpy as np
 
-from motionscope.engine.skeleton import FOOT_JOINTS
 from motionscope.engine.stats import measures
 
 
@@ -69,11 +71,6 @@ def _check(joints: np.ndarray, fps: float) -> np.ndarray:
     return joints
 
 
-def _columns(joint_ids: Sequence[int] | None, num: int, wanted: Sequence[int]) -> list[int]:
-    ids = list(range(num)) if joint_ids is None else list(joint_ids)
-    return [ids.index(j) for j in wanted if j in ids]
-
-
 def resample(joints: np.ndarray, fps: float, target_fps: float) -> np.ndarray:
     """(T', J, 3) joints linearly interpolated from ``fps`` to ``target_fps`` over the same
     duration (T' = floor((T - 1) * target / fps) + 1). Rate-dependent measures (jerk scales
@@ -100,21 +97,16 @@ class FootSkating:
 
 def foot_skating(joints: np.ndarray, fps: float, joint_ids: Sequence[int] | None = None,
                  floor: float = 0.0, thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS) -> FootSkating:
+    """Contact and speed as ``stats`` defines them (``measures.foot_contacts``), against the
+    floor plane and this module's thresholds."""
     joints = _check(joints, fps)
-    cols = _columns(joint_ids, joints.shape[1], FOOT_JOINTS)
-    if not cols or joints.shape[0] < 2:
+    speed, contact = measures.foot_contacts(joints, fps, joint_ids, floor, thresholds.contact_height_m)
+    n_contact = int(contact.sum())
+    if not n_contact:
         return FootSkating(0.0, 0, 0, 0.0)
-    feet = joints[:, cols]                                            # (T, F, 3)
-    low = (feet[:, :, 1] - floor) < thresholds.contact_height_m       # (T, F)
-    contact = low[1:] & low[:-1]                                      # (T-1, F)
-    step = feet[1:, :, [0, 2]] - feet[:-1, :, [0, 2]]
-    speed = np.linalg.norm(step, axis=-1) * fps                       # (T-1, F) m/s
-    valid = contact & np.isfinite(speed)
-    skating = valid & (speed > thresholds.skate_speed_m_s)
-    n_contact = int(valid.sum())
-    return FootSkating(ratio=float(skating.sum() / n_contact) if n_contact else 0.0,
-                       contact_frames=n_contact, skating_frames=int(skating.sum()),
-                       max_speed_m_s=float(speed[valid].max()) if n_contact else 0.0)
+    skating = int((speed[contact] > thresholds.skate_speed_m_s).sum())
+    return FootSkating(ratio=skating / n_contact, contact_frames=n_contact, skating_frames=skating,
+                       max_speed_m_s=float(speed[contact].max()))
 
 
 def lowest_height(joints: np.ndarray, floor: float = 0.0) -> np.ndarray:

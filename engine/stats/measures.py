@@ -43,18 +43,36 @@ def mean_jerk(joints: np.ndarray, fps: float) -> float:
     return float(np.nanmean(mag))
 
 
-def foot_skating_counts(joints: np.ndarray, fps: float, joint_ids=None) -> tuple[int, int]:
-    """(sliding, low): how many low foot-joint samples there are and how many of them slide
-    (see module docstring). (0, 0) when the clip has no foot joints."""
+def foot_contacts(joints: np.ndarray, fps: float, joint_ids=None, floor: float | None = None,
+                  height: float = FOOT_HEIGHT) -> tuple[np.ndarray, np.ndarray]:
+    """The one definition of foot contact and foot speed, for ``stats`` and the judges.
+
+    Args:
+        joints: (T, J, 3) metres, Y up; NaN = missing. ``joint_ids``: SMPL-X id of each
+            column (default 0..J-1); the foot joints are ``skeleton.FOOT_JOINTS``.
+        floor: the contact level (m); None = the clip's lowest foot-joint level (the 1st
+            percentile of their heights, see the module docstring).
+        height: a foot joint is low when less than this (m) above ``floor``.
+    Returns:
+        (speed (T-1, F) horizontal m/s, contact (T-1, F) bool: low in both frames of the
+        pair and with a finite speed); F = 0 when the clip has no foot joints.
+    """
     joints = np.asarray(joints, np.float64)
     ids = list(range(joints.shape[1])) if joint_ids is None else list(joint_ids)
     cols = [ids.index(j) for j in FOOT_JOINTS if j in ids]
     if not cols or joints.shape[0] < 2:
-        return 0, 0
+        return np.zeros((max(joints.shape[0] - 1, 0), 0)), np.zeros((max(joints.shape[0] - 1, 0), 0), bool)
     feet = joints[:, cols]
-    floor = np.nanpercentile(feet[..., 1], 1)
+    level = np.nanpercentile(feet[..., 1], 1) if floor is None else float(floor)
     speed = np.linalg.norm(np.diff(feet[..., [0, 2]], axis=0), axis=-1) * fps  # (T-1, F)
-    low = (feet[1:, :, 1] - floor < FOOT_HEIGHT) & (feet[:-1, :, 1] - floor < FOOT_HEIGHT)
+    low = feet[..., 1] - level < height
+    return speed, low[1:] & low[:-1] & np.isfinite(speed)
+
+
+def foot_skating_counts(joints: np.ndarray, fps: float, joint_ids=None) -> tuple[int, int]:
+    """(sliding, low): how many low foot-joint samples there are and how many of them slide
+    (see module docstring). (0, 0) when the clip has no foot joints."""
+    speed, low = foot_contacts(joints, fps, joint_ids)
     return int(np.sum(speed[low] > SKATE_SPEED)), int(low.sum())
 
 
