@@ -8,6 +8,7 @@ import pytest
 from motionscope.assets_procedural import degrade
 from motionscope.engine.motion import Motion
 from motionscope.engine.rating import physics
+from motionscope.engine.stats import measures
 from motionscope.engine.rating.judges.heuristic import HeuristicJudge
 from rating_fixtures import standing_joints
 
@@ -133,10 +134,10 @@ def test_resample_keeps_duration_and_linear_motion():
     t = np.arange(121) / 120.0
     joints = np.zeros((121, 2, 3))
     joints[:, :, 0] = (1.5 * t)[:, None]
-    out = physics.resample(joints, 120.0, 30.0)
+    out = measures.resample_joints(joints, 120.0, 30.0)
     assert out.shape == (31, 2, 3)
     np.testing.assert_allclose(out[:, 0, 0], 1.5 * np.arange(31) / 30.0, atol=1e-12)
-    np.testing.assert_array_equal(physics.resample(joints, 30.0, 30.0), joints)
+    np.testing.assert_array_equal(measures.resample_joints(joints, 30.0, 30.0), joints)
 
 
 def test_real_mocap_is_physically_good_and_the_added_tpose_is_a_cut(cmu_dir):

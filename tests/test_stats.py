@@ -139,6 +139,24 @@ def test_stats_json_and_report_for_procedural_and_cmu(tmp_path, procedural_dir, 
     assert "procedural" in text and "cmu" in text
 
 
+def test_measure_fps_compares_cmu_at_the_procedural_rate(tmp_path, cmu_dir, capsys):
+    def cmu_jerk(*extra):
+        assert main(["stats", str(cmu_dir), "--json", "--tsne-sample", "0", "--per-clip", *extra]) == 0
+        out = json.loads(capsys.readouterr().out)
+        return out, out["datasets"][0]
+    native_out, native = cmu_jerk()
+    at30_out, at30 = cmu_jerk("--measure-fps", "30")
+    assert native_out["measure_fps"] is None and at30_out["measure_fps"] == 30
+    assert all(c["fps"] == 30.0 for c in at30["per_clip"])
+    frames = {c["file"]: c["frames"] for c in at30["per_clip"]}
+    assert frames["12_01.bvh"] == (524 - 1 - 1) // 4 + 1  # same duration at a quarter of the rate
+    assert at30["total_seconds"] == pytest.approx(native["total_seconds"], abs=0.1)
+    # capture noise differentiated three times grows like fps^3: at 30 fps CMU jerk is far lower
+    assert at30["mean_jerk_m_s3"] < 0.25 * native["mean_jerk_m_s3"]
+    assert main(["stats", str(cmu_dir), "--measure-fps", "0"]) == 2
+    assert "--measure-fps" in capsys.readouterr().err
+
+
 def test_stats_and_filter_reject_bad_input(tmp_path, capsys):
     empty = tmp_path / "empty"
     empty.mkdir()

@@ -71,21 +71,6 @@ def _check(joints: np.ndarray, fps: float) -> np.ndarray:
     return joints
 
 
-def resample(joints: np.ndarray, fps: float, target_fps: float) -> np.ndarray:
-    """(T', J, 3) joints linearly interpolated from ``fps`` to ``target_fps`` over the same
-    duration (T' = floor((T - 1) * target / fps) + 1). Rate-dependent measures (jerk scales
-    with fps^3 and amplifies capture noise: CMU mocap has ~2500 m/s^3 at 120 fps and ~150 at
-    30 fps) are only comparable at one rate."""
-    joints = _check(joints, fps)
-    if abs(fps - target_fps) < 1e-9 or joints.shape[0] < 2:
-        return joints
-    t_new = np.arange(int(np.floor((joints.shape[0] - 1) * target_fps / fps + 1e-9)) + 1) / target_fps
-    pos = t_new * fps
-    lo = np.minimum(np.floor(pos).astype(int), joints.shape[0] - 2)
-    w = (pos - lo)[:, None, None]
-    return joints[lo] * (1 - w) + joints[lo + 1] * w
-
-
 # ---------------------------------------------------------------------------- measures
 @dataclass(frozen=True)
 class FootSkating:

@@ -20,7 +20,7 @@ import numpy as np
 
 from motionscope.engine.motion import Motion, MotionError
 from motionscope.engine.skeleton import JOINT_ID
-from motionscope.engine.stats.measures import ClipStats, clip_stats, finite_or_none
+from motionscope.engine.stats.measures import ClipStats, clip_stats, finite_or_none, resample_joints
 
 MOTION_SUFFIXES = (".npz", ".npy", ".bvh")
 #: Body parts of the pose features, as (from, to) joint segments present in SMPL-X and in the
@@ -157,9 +157,11 @@ class DatasetStats:
 
 
 def stream_dataset(folder: str | os.PathLike, body_model=None, fps: float | None = None,
-                   files: list[Path] | None = None) -> Iterator[tuple[Path, ClipStats | None, np.ndarray | None, str | None]]:
+                   files: list[Path] | None = None, measure_fps: float | None = None
+                   ) -> Iterator[tuple[Path, ClipStats | None, np.ndarray | None, str | None]]:
     """(path, stats, pose features, error) for each motion file, one at a time: a file that
-    cannot be read yields its one-line error instead of stopping the run."""
+    cannot be read yields its one-line error instead of stopping the run. ``measure_fps``:
+    measure every clip at this rate (``measures.resample_joints``) instead of its own."""
     from motionscope.engine.io import load_motion
 
     folder = Path(folder)
@@ -172,20 +174,24 @@ def stream_dataset(folder: str | os.PathLike, body_model=None, fps: float | None
             yield path, None, None, str(err)
             continue
         labels = motion.meta.get("labels") or []
-        stats = clip_stats(rel, joints, ids, motion.fps, labels=[str(x) for x in labels])
+        rate = motion.fps
+        if measure_fps is not None:
+            joints, rate = resample_joints(joints, motion.fps, measure_fps), float(measure_fps)
+        stats = clip_stats(rel, joints, ids, rate, labels=[str(x) for x in labels])
         # ~6 poses per second feed the t-SNE sample: neighbouring frames are near-duplicates
-        stride = max(1, int(round(motion.fps / POSES_PER_SECOND)))
+        stride = max(1, int(round(rate / POSES_PER_SECOND)))
         yield path, stats, pose_features(joints[::stride], ids), None
 
 
 def compute_dataset_stats(folder: str | os.PathLike, name: str | None = None, body_model=None,
-                          fps: float | None = None, tsne_sample: int = TSNE_SAMPLE, progress=None) -> DatasetStats:
+                          fps: float | None = None, tsne_sample: int = TSNE_SAMPLE, progress=None,
+                          measure_fps: float | None = None) -> DatasetStats:
     """Stream every clip of ``folder`` into a ``DatasetStats``. ``progress`` wraps the file
-    iterator (e.g. tqdm) when given."""
+    iterator (e.g. tqdm) when given; ``measure_fps`` as in ``stream_dataset``."""
     folder = Path(folder)
     ds = DatasetStats(name=name or folder.name, folder=str(folder), tsne_sample=tsne_sample)
     files = motion_files(folder)
-    items = stream_dataset(folder, body_model, fps, files)
+    items = stream_dataset(folder, body_model, fps, files, measure_fps)
     if progress is not None:
         items = progress(items, total=len(files), desc=ds.name)
     for path, stats, feats, error in items:

@@ -30,6 +30,25 @@ FOOT_HEIGHT = 0.025
 SKATE_SPEED = 0.5
 
 
+def resample_joints(joints: np.ndarray, fps: float, target_fps: float) -> np.ndarray:
+    """(T', J, 3) joints linearly interpolated from ``fps`` to ``target_fps`` over the same
+    duration (T' = floor((T - 1) * target / fps) + 1). Rate-dependent measures (jerk scales
+    with fps^3 and amplifies capture noise: CMU mocap has ~2500 m/s^3 at 120 fps and ~150 at
+    30 fps) are only comparable at one rate."""
+    joints = np.asarray(joints, np.float64)
+    if joints.ndim != 3 or joints.shape[2] != 3:
+        raise ValueError(f"joints must have shape (T, J, 3), got {joints.shape}")
+    if not (np.isfinite(fps) and fps > 0 and np.isfinite(target_fps) and target_fps > 0):
+        raise ValueError(f"frame rates must be positive, got {fps} -> {target_fps}")
+    if abs(fps - target_fps) < 1e-9 or joints.shape[0] < 2:
+        return joints
+    t_new = np.arange(int(np.floor((joints.shape[0] - 1) * target_fps / fps + 1e-9)) + 1) / target_fps
+    pos = t_new * fps
+    lo = np.minimum(np.floor(pos).astype(int), joints.shape[0] - 2)
+    w = (pos - lo)[:, None, None]
+    return joints[lo] * (1 - w) + joints[lo + 1] * w
+
+
 def mean_jerk(joints: np.ndarray, fps: float) -> float:
     """Mean jerk magnitude (m/s^3) of (T, J, 3) positions at ``fps``; NaN for T < 4.
     NaN joints (missing) are left out of the average."""

@@ -3,7 +3,8 @@
 For each dataset (a folder of motion files in any format ``motionscope info`` reads): clip
 count, total duration, mean jerk (m/s³: third finite difference of the body-joint positions
 at the clip's own fps times fps³, norm averaged over joints and frames, all clips' samples
-pooled), foot-skating ratio (foot joints within 2.5 cm of the clip's lowest foot-joint
+pooled; ``--measure-fps F`` measures every clip at F fps instead: jerk grows with the
+sampling rate, so datasets recorded at different rates compare only at one rate), foot-skating ratio (foot joints within 2.5 cm of the clip's lowest foot-joint
 level moving faster than 0.5 m/s), length histogram with its cumulative curve, per-action counts (from the clips'
 labels), and a t-SNE of body-part poses on a uniform sample of ``--tsne-sample`` pose frames
 per dataset. Clips are streamed one at a time. ``--json`` prints every number (key
@@ -27,6 +28,10 @@ def register(subparsers) -> None:
     parser.add_argument("--tsne-sample", type=int, default=1000, metavar="N",
                         help="pose frames per dataset for the t-SNE (default 1000; 0 skips it)")
     parser.add_argument("--fps", type=float, default=None, help="frame rate for files that carry none")
+    parser.add_argument("--measure-fps", type=float, default=None, metavar="F",
+                        help="resample every clip's joints to F fps before measuring jerk and foot "
+                             "skating (datasets at different rates compare only at one rate; "
+                             "default: each clip's own rate)")
     parser.add_argument("--per-clip", action="store_true", help="include every clip's numbers in --json")
     add_body_model_argument(parser)
     parser.add_argument("--json", action="store_true", help="print the statistics as one JSON object")
@@ -53,6 +58,8 @@ def run(args: argparse.Namespace) -> int:
             raise UserError(f"{d}: not a folder")
         if not motion_files(d):
             raise UserError(f"{d}: holds no motion files (.npz, .npy, .bvh)")
+    if args.measure_fps is not None and not args.measure_fps > 0:
+        raise UserError(f"--measure-fps: must be positive, got {args.measure_fps}")
     if args.tsne_sample < 0:
         raise UserError(f"--tsne-sample: must be >= 0, got {args.tsne_sample}")
     if args.report and not Path(args.report).resolve().parent.is_dir():
@@ -60,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     body = body_model_from_args(args)
     progress = lambda it, total, desc: tqdm(it, total=total, desc=desc, unit="clip")
     datasets = [compute_dataset_stats(d, name=n, body_model=body, fps=args.fps, tsne_sample=args.tsne_sample,
-                                      progress=progress) for d, n in zip(args.dirs, names)]
+                                      progress=progress, measure_fps=args.measure_fps) for d, n in zip(args.dirs, names)]
     for ds in datasets:
         for fail in ds.failed:
             log(f"skipped {fail['error']}")
@@ -76,11 +83,12 @@ def run(args: argparse.Namespace) -> int:
             if not args.per_clip:
                 s.pop("per_clip")
             s["tsne_points"] = tsne[s["name"]].round(4).tolist() if s["name"] in tsne else []
-        print_json({"datasets": summaries, "report": args.report})
+        print_json({"datasets": summaries, "report": args.report, "measure_fps": args.measure_fps})
     else:
         for s in summaries:
             jerk = "n/a" if s["mean_jerk_m_s3"] is None else f"{s['mean_jerk_m_s3']:.2f}"
             skate = "n/a" if s["foot_skating_ratio"] is None else f"{s['foot_skating_ratio']:.4f}"
             print(f"{s['name']}: {s['clips']} clips, {s['total_seconds'] / 60:.1f} min, mean jerk {jerk} m/s^3, "
-                  f"foot skating {skate}, {len(s['actions'])} actions")
+                  f"foot skating {skate}, {len(s['actions'])} actions"
+                  + (f" (measured at {args.measure_fps:g} fps)" if args.measure_fps else ""))
     return 0

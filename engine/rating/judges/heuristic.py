@@ -34,6 +34,7 @@ from motionscope.engine.motion import Motion
 from motionscope.engine.rating import physics
 from motionscope.engine.rating.judges.base import Assessment, Judge, JudgeError, is_multi_action
 from motionscope.engine.rating.rubric import Rubric
+from motionscope.engine.stats import measures
 
 OK, MINOR, MAJOR = 0, 1, 2
 MEASURE_FPS = 30.0
@@ -85,7 +86,7 @@ class HeuristicJudge(Judge):
         segments = motion.meta.get("segments")
         scale = MEASURE_FPS / motion.fps
         boundaries = [int(round(s[0] * scale)) for s in segments[1:]] if segments else None
-        joints = physics.resample(joints, motion.fps, MEASURE_FPS)
+        joints = measures.resample_joints(joints, motion.fps, MEASURE_FPS)
         report = physics.measure(joints, MEASURE_FPS, joint_ids, boundaries if multi else (),
                                  self.floor, self.physics_thresholds)
         th = self.thresholds
