@@ -1,6 +1,6 @@
 """Rating-store write throughput and submit latency: one writer vs several writer processes.
 
-    .venv/bin/python benchmarks/rating_store.py [--writers 4] [--items 30]
+    .venv/bin/python benchmarks/bench_rating_store.py [--writers 4] [--items 30]
 
 Each writer is one rater submitting every assignment (a validated rating committed with
 synchronous=FULL). Prints submissions/s and p50/p99 submit latency for 1 writer and for N
