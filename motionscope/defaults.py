@@ -10,6 +10,7 @@ takes a ``BodyModel`` as an argument.
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 
 from motionscope.engine.body_model import BodyModel, BodyModelError
@@ -37,7 +38,29 @@ def default_body_path() -> Path:
         except OSError as err:
             raise BodyModelError(f"{path}: cannot write the default body ({err.strerror or err}); "
                                  "set MOTIONSCOPE_CACHE to a writable folder") from None
+        remove_stale_bodies(path)
     return path
+
+
+#: Other versions' default bodies (1.6 MB each) unused for this long are removed when a new
+#: one is written; younger ones may belong to another checkout sharing the cache.
+STALE_BODY_DAYS = 14
+
+
+def remove_stale_bodies(current: Path, max_age_days: float = STALE_BODY_DAYS) -> list[Path]:
+    """Delete ``SMPLX_PROCEDURAL_*.npz`` next to ``current`` whose last use (access or
+    modification time) is older than ``max_age_days``; returns the deleted paths."""
+    cutoff = time.time() - max_age_days * 86400
+    removed = []
+    for old in current.parent.glob("SMPLX_PROCEDURAL_*.npz"):
+        try:
+            st = old.stat()
+            if old != current and max(st.st_atime, st.st_mtime) < cutoff:
+                old.unlink()
+                removed.append(old)
+        except OSError:  # another process removed it first, or no permission: leave it
+            continue
+    return removed
 
 
 def load_body_model(path: str | os.PathLike | None = None, **kwargs) -> BodyModel:

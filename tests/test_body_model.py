@@ -476,3 +476,21 @@ def test_cli_body_model_argument(tmp_path):
     missing = tmp_path / "SMPLX_NEUTRAL.npz"
     with pytest.raises(UserError, match=f"{missing}: body model file not found"):
         body_model_from_args(parser.parse_args(["--body-model", str(missing)]))
+
+
+def test_writing_a_new_default_body_removes_long_unused_old_versions(tmp_path):
+    import os
+    import time
+
+    from motionscope.defaults import remove_stale_bodies
+
+    current = tmp_path / "SMPLX_PROCEDURAL_v9-new.npz"
+    old, recent, other = (tmp_path / "SMPLX_PROCEDURAL_v1-old.npz", tmp_path / "SMPLX_PROCEDURAL_v8-recent.npz",
+                          tmp_path / "SMPLX_NEUTRAL.npz")
+    for p in (current, old, recent, other):
+        p.write_bytes(b"x")
+    month_ago = time.time() - 30 * 86400
+    for p in (old, other):
+        os.utime(p, (month_ago, month_ago))
+    assert remove_stale_bodies(current) == [old]
+    assert current.exists() and recent.exists() and other.exists() and not old.exists()
