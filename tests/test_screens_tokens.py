@@ -35,7 +35,7 @@ def tokenizer():
     torch.manual_seed(0)
     model = FSQAE(PRESETS["tiny"]).eval()
     return MotionTokenizer(TokenizerCheckpoint(model, Normalizer.identity(), 30.0, "tiny", "tiny-test",
-                                               root_velocity=True))
+                                               root="velocity"))
 
 
 @pytest.fixture(scope="module")
@@ -210,7 +210,7 @@ def test_cli_checkpoint_argument(tmp_path, tokenizer, walk):
     from motionscope.cli import main
 
     ckpt = tmp_path / "tiny.pt"
-    save_checkpoint(ckpt, tokenizer.model, tokenizer.ckpt.normalizer, 30.0, "tiny", root_velocity=True)
+    save_checkpoint(ckpt, tokenizer.model, tokenizer.ckpt.normalizer, 30.0, "tiny", root="velocity")
     motion_path = tmp_path / "walk.npz"
     save_motion(walk, motion_path)
     shot = tmp_path / "t.png"

@@ -92,7 +92,7 @@ def test_shipped_demo_checkpoint_reconstructs_procedural_clips(default_body):
     settings = ckpt.info["settings"]
     assert settings["preset"] == "demo" and settings["loss"] == "global" and ckpt.info["step"] == settings["steps"]
     clips = [motion_to_clip(m, ckpt.fps) for m in generate_dataset(3, seed=4242, body=default_body)]
-    res = evaluate(ckpt.model, ckpt.normalizer, clips, default_body, ckpt.root_velocity)
+    res = evaluate(ckpt.model, ckpt.normalizer, clips, default_body, ckpt.root)
     assert res["global_pos_cm"] < GLOBAL_POS_BOUND_CM and res["local_rot_deg"] < LOCAL_ROT_BOUND_DEG
     assert res["local_pos_cm"] < LOCAL_POS_BOUND_CM
     assert res["codes_used"] > 20

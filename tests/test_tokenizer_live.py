@@ -15,16 +15,16 @@ from motionscope.engine.tokenizer.live import LiveDecoder
 from motionscope.engine.tokenizer.representation import Normalizer
 
 
-def _tokenizer(root_velocity: bool) -> MotionTokenizer:
+def _tokenizer(root: str) -> MotionTokenizer:
     torch.manual_seed(0)
     model = FSQAE(PRESETS["tiny"]).eval()
-    ckpt = TokenizerCheckpoint(model, Normalizer.identity(), 30.0, "tiny", "test", root_velocity=root_velocity)
+    ckpt = TokenizerCheckpoint(model, Normalizer.identity(), 30.0, "tiny", "test", root=root)
     return MotionTokenizer(ckpt)
 
 
 @pytest.fixture()
 def tokenizer():
-    return _tokenizer(root_velocity=False)
+    return _tokenizer(root="absolute")
 
 
 def _tokens(n, seed=0):
@@ -79,8 +79,9 @@ def test_edits_at_the_ends_and_wide_edits(tokenizer):
         live.edit(5, [15360])
 
 
-def test_root_velocity_edit_shifts_later_frames_rigidly():
-    tok = _tokenizer(root_velocity=True)
+@pytest.mark.parametrize("root", ["velocity", "heading"])
+def test_root_displacement_edit_shifts_later_frames_rigidly(root):
+    tok = _tokenizer(root)
     tokens = _tokens(120, seed=2)
     live = LiveDecoder(tok, tokens)
     before = live.features.copy()

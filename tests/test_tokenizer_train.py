@@ -169,20 +169,39 @@ def test_normalizer_round_trip():
     assert np.abs(z.mean(0)).max() < 1e-3
 
 
-def test_root_velocity_round_trip():
+@pytest.mark.parametrize("root", ["heading", "velocity"])
+def test_root_displacements_round_trip(root):
     from motionscope.engine.tokenizer.representation import from_model_space, to_model_space
 
     rng = np.random.default_rng(4)
     feats = canonical_features(smooth_clip(rng, 40))[0]
-    model_space = to_model_space(feats)
+    model_space = to_model_space(feats, root)
     assert np.abs(model_space[1:, 72]).max() < np.abs(feats[:, 72]).max()  # displacements are small
-    np.testing.assert_allclose(from_model_space(model_space), feats, atol=1e-5)
+    np.testing.assert_allclose(from_model_space(model_space, root), feats, atol=1e-5)
     t = torch.from_numpy(model_space).requires_grad_(True)
-    back = from_model_space(t)
+    back = from_model_space(t, root)
     np.testing.assert_allclose(back.detach().numpy(), feats, atol=1e-5)
     back[-1, 72].backward()
-    assert torch.all(t.grad[:, 72] == 1)  # the last position depends on every displacement
-    assert np.array_equal(to_model_space(feats, root_velocity=False), feats)
+    assert torch.all(t.grad[1:, 72] != 0)  # the last position depends on every displacement
+    assert np.array_equal(to_model_space(feats, "absolute"), feats)
+
+
+def test_heading_displacements_are_the_same_step_whichever_way_the_person_faces():
+    from motionscope.engine.tokenizer.representation import to_model_space
+
+    t = np.arange(60)
+    yaw = np.linspace(0, 2 * np.pi, 60)  # turning on the spot while stepping forward
+    feats = np.zeros((60, 85), np.float32)
+    feats[:, 1] = yaw  # global_orient about +Y
+    feats[:, 72] = np.cumsum(0.02 * np.sin(yaw))  # 2 cm a frame along the facing direction
+    feats[:, 74] = np.cumsum(0.02 * np.cos(yaw))
+    local = to_model_space(feats, "heading")
+    world = to_model_space(feats, "velocity")
+    np.testing.assert_allclose(local[1:, 72], 0.0, atol=1e-5)   # no sideways step
+    np.testing.assert_allclose(local[1:, 74], 0.02, atol=1e-5)  # always 2 cm forward
+    assert np.ptp(world[1:, 74]) > 0.03 and t.size == 60       # in world axes the step turns
+    with pytest.raises(ValueError, match="root mode"):
+        to_model_space(feats, "sideways")
 
 
 def test_canonical_placement_round_trips(default_body):

@@ -5,7 +5,8 @@ Contents (a dict):
 - ``format``: ``"motionscope-fsqae"``, ``version``: 1
 - ``config``: the architecture (``FSQAEConfig.to_dict()``), ``preset``: its name
 - ``fps``: the token rate (frames per second the model was trained at)
-- ``root_velocity``: whether transl x/z enter the network as displacements (``representation``)
+- ``root``: how transl x/z enter the network: ``heading``, ``velocity`` or ``absolute``
+  (``representation``; files from before it have ``root_velocity``, True meaning ``velocity``)
 - ``normalizer``: per-channel ``mean`` and ``std`` (85,) of the training features
 - ``model``: the ``state_dict`` (float32)
 - ``info``: how it was trained (data folders, loss, steps, seed, batch, crop, learning rate,
@@ -82,16 +83,16 @@ class TokenizerCheckpoint:
     id: str
     info: dict = field(default_factory=dict)
     path: str | None = None
-    root_velocity: bool = True
+    root: str = "heading"
 
 
 def save_checkpoint(path: str | os.PathLike, model: FSQAE, normalizer: Normalizer, fps: float,
-                    preset: str, info: dict | None = None, root_velocity: bool = True) -> str:
+                    preset: str, info: dict | None = None, root: str = "heading") -> str:
     """Write an inference checkpoint atomically; returns its id."""
     state = {k: v.detach().cpu().to(torch.float32).clone() for k, v in model.state_dict().items()}
     atomic_torch_save({
         "format": FORMAT, "version": VERSION, "config": model.config.to_dict(), "preset": preset,
-        "fps": float(fps), "root_velocity": bool(root_velocity), "normalizer": normalizer.to_dict(),
+        "fps": float(fps), "root": str(root), "normalizer": normalizer.to_dict(),
         "model": state, "info": info or {},
     }, path)
     return weights_id(model.config, state)
@@ -123,4 +124,4 @@ def load_checkpoint(path: str | os.PathLike, device: str | torch.device = "cpu")
     model.eval().to(device)
     return TokenizerCheckpoint(model, normalizer, fps, str(raw.get("preset", "custom")),
                                weights_id(config, raw["model"]), dict(raw.get("info", {})), path,
-                               bool(raw.get("root_velocity", False)))
+                               str(raw.get("root", "velocity" if raw.get("root_velocity") else "absolute")))

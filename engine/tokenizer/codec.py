@@ -103,7 +103,7 @@ class MotionTokenizer:
     @torch.no_grad()
     def encode(self, motion: Motion, source: str = "") -> TokenSequence:
         clip = motion_to_clip(motion, self.ckpt.fps, source or motion.meta.get("source", "motion"))
-        feats = to_model_space(clip.features, self.ckpt.root_velocity)
+        feats = to_model_space(clip.features, self.ckpt.root)
         x = torch.from_numpy(self.ckpt.normalizer.normalize(feats)).to(self.device)[None]
         ids = self.model.tokenize(x)[0].cpu().numpy()
         return TokenSequence(ids, self.ckpt.fps, self.ckpt.id, self.model.config.levels, clip.origin, source,
@@ -118,7 +118,7 @@ class MotionTokenizer:
 
     def decode_features(self, ids: np.ndarray) -> np.ndarray:
         """(T,) ids -> (T, 85) de-normalised canonical features (absolute transl)."""
-        return from_model_space(self.decode_model_features(ids), self.ckpt.root_velocity)
+        return from_model_space(self.decode_model_features(ids), self.ckpt.root)
 
     def decode(self, tokens: TokenSequence) -> Motion:
         if tuple(tokens.levels) != tuple(self.model.config.levels):

@@ -88,7 +88,7 @@ class LiveDecoder:
             out = self.model.decode_codes(self._codes[None])[0]
             self.stats = [n.last_stats for n in self.norms]
         self.model_features = self.tokenizer.ckpt.normalizer.denormalize(out.float().cpu().numpy())
-        self.features = from_model_space(self.model_features, self.tokenizer.ckpt.root_velocity)
+        self.features = from_model_space(self.model_features, self.tokenizer.ckpt.root)
         self.stale = False
         return self.features
 
@@ -118,8 +118,8 @@ class LiveDecoder:
         out = out[lo - out_lo:hi - out_lo]
         assert out.shape[0] == hi - lo, (out.shape, lo, hi)
         self.model_features[lo:hi] = self.tokenizer.ckpt.normalizer.denormalize(out.float().cpu().numpy())
-        if self.tokenizer.ckpt.root_velocity:
-            self.features = from_model_space(self.model_features, True)
+        if self.tokenizer.ckpt.root != "absolute":  # summed displacements: later frames move too
+            self.features = from_model_space(self.model_features, self.tokenizer.ckpt.root)
         else:
             self.features[lo:hi] = self.model_features[lo:hi]
         self.stale = True
@@ -156,7 +156,7 @@ class LiveDecoder:
         ``max_root_m``: largest ground-plane root position difference in metres (with root
         displacements, a per-frame difference accumulates over the following frames)."""
         model_full = self.tokenizer.decode_model_features(self.ids)
-        full = from_model_space(model_full, self.tokenizer.ckpt.root_velocity)
+        full = from_model_space(model_full, self.tokenizer.ckpt.root)
         cols = [72, 74]
         return {"max_feature": float(np.abs(model_full - self.model_features).max()),
                 "max_root_m": float(np.abs(full[:, cols] - self.features[:, cols]).max())}

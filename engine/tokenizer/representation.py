@@ -14,13 +14,18 @@ normalised.
    origin, a centimetre or two away; the inverse uses the same axis, so this is exact.)
 3. Clips are resampled to the tokenizer's frame rate (``fps`` in the checkpoint): one token
    is one frame at that rate. Rotations are interpolated on SO(3), translation linearly.
-4. Root velocity (``root_velocity=True``, the default, stored in the checkpoint): the two
-   ground-plane channels of transl (x, z) enter the network as per-frame displacements
-   (frame 0 keeps its value, 0 after step 2) and are summed back after decoding. A token
-   sees ~20 frames, so it can carry how far the root moved, but not where a walk that has
-   covered metres now is: with absolute x/z (``root_velocity=False``, the layout taken
-   literally) the decoder has to guess the position from the pose, and the global position
-   error grows with the distance travelled. The 85 channels and their order are unchanged.
+4. Root motion (``root``, stored in the checkpoint): how the two ground-plane channels of
+   transl (x, z) enter the network; the 85 channels and their order never change.
+   - ``"absolute"``: the layout taken literally. The decoder has to guess where a walk that
+     has covered metres now is from ~20 frames of pose: the error grows with distance.
+   - ``"velocity"``: per-frame displacements in the canonical (first-frame) axes, frame 0
+     keeping its value (0 after step 2); summed back after decoding.
+   - ``"heading"`` (the default): the same displacements turned into the root's own heading
+     frame at that frame (``R_y(-heading_t) d_t``, HumanML3D's choice), so "one step
+     forward" is the same number whichever way the person faces. Decoding turns them back
+     with the *decoded* heading before summing: a person who turns around (CMU 01_01) no
+     longer makes the network predict world-axis displacements from a heading it cannot see
+     in its window, which drifted by metres.
 5. ``Normalizer``: per-channel (x - mean) / std with statistics of the training set, stored
    in the checkpoint. Channels that never vary (the hand-root zeros, constant betas) get
    std 1 so that they are left as offsets, not blown up.
@@ -87,32 +92,57 @@ def canonical_features(motion: Motion) -> tuple[np.ndarray, np.ndarray, float]:
     return canonicalize(motion.to_smplx85())
 
 
-def to_model_space(features, root_velocity: bool = True):
+ROOT_MODES = ("heading", "velocity", "absolute")
+
+
+def _headings(global_orient: torch.Tensor) -> torch.Tensor:
+    """(..., T, 3) axis-angle root rotations -> (..., T) heading (radians, ``heading_of``)."""
+    r = axis_angle_to_matrix(global_orient)
+    return torch.atan2(r[..., 0, 2], r[..., 2, 2])
+
+
+def _turn_ground(dx: torch.Tensor, dz: torch.Tensor, angle: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(x, z) turned by ``angle`` about +Y, as ``_yaw_matrix`` turns a vector."""
+    c, s = torch.cos(angle), torch.sin(angle)
+    return c * dx + s * dz, -s * dx + c * dz
+
+
+def _check_root(root: str) -> None:
+    if root not in ROOT_MODES:
+        raise ValueError(f"unknown root mode {root!r}; choose one of {', '.join(ROOT_MODES)}")
+
+
+def to_model_space(features, root: str = "heading"):
     """(..., T, 85) canonical features (numpy or torch) -> what the network sees (step 4)."""
-    if not root_velocity:
+    _check_root(root)
+    if root == "absolute":
         return features
-    out = features.clone() if isinstance(features, torch.Tensor) else np.array(features, copy=True)
-    for axis in GROUND_AXES:
-        c = TRANSL.start + axis
-        out[..., 1:, c] = features[..., 1:, c] - features[..., :-1, c]
-    return out
+    is_np = not isinstance(features, torch.Tensor)
+    f = torch.as_tensor(np.asarray(features)) if is_np else features
+    x, z = TRANSL.start + GROUND_AXES[0], TRANSL.start + GROUND_AXES[1]
+    dx = torch.cat([f[..., :1, x], f[..., 1:, x] - f[..., :-1, x]], dim=-1)
+    dz = torch.cat([f[..., :1, z], f[..., 1:, z] - f[..., :-1, z]], dim=-1)
+    if root == "heading":
+        dx, dz = _turn_ground(dx, dz, -_headings(f[..., 0:3].to(torch.float64)).to(f.dtype))
+    out = f.clone()
+    out[..., x], out[..., z] = dx, dz
+    return out.numpy() if is_np else out
 
 
-def from_model_space(features, root_velocity: bool = True):
+def from_model_space(features, root: str = "heading"):
     """Inverse of ``to_model_space`` (differentiable for tensors)."""
-    if not root_velocity:
+    _check_root(root)
+    if root == "absolute":
         return features
-    if isinstance(features, torch.Tensor):
-        cols = [TRANSL.start + a for a in GROUND_AXES]
-        summed = torch.cumsum(features[..., cols], dim=-2)
-        out = features.clone()
-        out[..., cols] = summed
-        return out
-    out = np.array(features, copy=True)
-    for axis in GROUND_AXES:
-        c = TRANSL.start + axis
-        out[..., c] = np.cumsum(features[..., c], axis=-1)
-    return out
+    is_np = not isinstance(features, torch.Tensor)
+    f = torch.as_tensor(np.asarray(features)) if is_np else features
+    x, z = TRANSL.start + GROUND_AXES[0], TRANSL.start + GROUND_AXES[1]
+    dx, dz = f[..., x], f[..., z]
+    if root == "heading":
+        dx, dz = _turn_ground(dx, dz, _headings(f[..., 0:3].to(torch.float64)).to(f.dtype))
+    out = f.clone()
+    out[..., x], out[..., z] = torch.cumsum(dx, dim=-1), torch.cumsum(dz, dim=-1)
+    return out.numpy() if is_np else out
 
 
 def features_to_motion(features: np.ndarray, fps: float, origin: np.ndarray | None = None,

@@ -37,7 +37,7 @@ from motionscope.engine.tokenizer.data import (Clip, CropSampler, DataError, fin
                                                shard_files, split_holdout)
 from motionscope.engine.tokenizer.losses import LOSSES, reconstruction_loss
 from motionscope.engine.tokenizer.metrics import ReconstructionMeter
-from motionscope.engine.tokenizer.representation import Normalizer, from_model_space, to_model_space
+from motionscope.engine.tokenizer.representation import ROOT_MODES, Normalizer, from_model_space, to_model_space
 
 #: Per-preset defaults of the settings left unset (``None``). The demo row is the recipe of
 #: the shipped demo checkpoint (about 13 minutes on one CPU thread of a busy 2-core machine).
@@ -65,7 +65,7 @@ class TrainSettings:
     eval_every: int = 500
     ckpt_every: int = 250
     shard_by_rank: bool = False
-    root_velocity: bool = True  # transl x/z as displacements (representation.py)
+    root: str = "heading"  # how transl x/z enter the network (representation.ROOT_MODES)
     #: share of each crop batch per data folder (in --data order); None: in proportion to frames
     data_weights: tuple[float, ...] | None = None
 
@@ -74,6 +74,8 @@ class TrainSettings:
             raise ValueError(f"unknown preset {self.preset!r}; choose one of {', '.join(PRESETS)}")
         if self.loss not in LOSSES:
             raise ValueError(f"unknown loss {self.loss!r}; choose one of {', '.join(LOSSES)}")
+        if self.root not in ROOT_MODES:
+            raise ValueError(f"unknown root mode {self.root!r}; choose one of {', '.join(ROOT_MODES)}")
         for name, value in PRESET_DEFAULTS[self.preset].items():
             if getattr(self, name) is None:
                 setattr(self, name, value)
@@ -103,16 +105,16 @@ def lr_at(step: int, total: int, base: float) -> float:
 
 @torch.no_grad()
 def evaluate(model: FSQAE, normalizer: Normalizer, clips: list[Clip], body_model,
-             root_velocity: bool = True) -> dict[str, float]:
+             root: str = "heading") -> dict[str, float]:
     """Table A2's metrics (``metrics.py``) of ``model`` on whole clips."""
     was_training = model.training
     model.eval()
     meter = ReconstructionMeter(model.codebook_size)
     device = next(model.parameters()).device
     for clip in clips:
-        x = torch.from_numpy(normalizer.normalize(to_model_space(clip.features, root_velocity))).to(device)[None]
+        x = torch.from_numpy(normalizer.normalize(to_model_space(clip.features, root))).to(device)[None]
         recon, ids = model(x)
-        rec = from_model_space(normalizer.denormalize(recon[0].float().cpu().numpy()), root_velocity)
+        rec = from_model_space(normalizer.denormalize(recon[0].float().cpu().numpy()), root)
         meter.add(clip.features, rec, clip.fps, body_model, ids[0].cpu().numpy())
     model.train(was_training)
     return meter.result()
@@ -150,7 +152,7 @@ def train(settings: TrainSettings, data_dirs: list[str], out: str | Path, body_m
         raise DataError(f"{', '.join(map(str, data_dirs))}: no training files left after the hold-out")
     clips = load_clips(train_files, settings.fps)
     val = load_clips(val_files[:eval_clips], settings.fps) if dist.is_main else []
-    rv = settings.root_velocity
+    rv = settings.root
     moments = torch.from_numpy(Normalizer.moments([to_model_space(c.features, rv) for c in clips]))
     if settings.shard_by_rank:
         moments = distributed.all_reduce_sum(moments, dist)

@@ -95,9 +95,10 @@ def register(subparsers) -> None:
     t.add_argument("--lr", type=float, default=None, help="peak learning rate (default: paper 2e-4, demo and tiny 1e-3)")
     t.add_argument("--seed", type=int, default=0, help="seed: initialisation and batches (default 0)")
     t.add_argument("--fps", type=float, default=30.0, help="token rate; clips are resampled to it (default 30)")
-    t.add_argument("--root", choices=("velocity", "absolute"), default="velocity",
-                   help="how transl x/z enter the network: per-frame displacement (default) or absolute "
-                        "(the smplx_85 layout taken literally); see engine/tokenizer/representation.py")
+    t.add_argument("--root", choices=("heading", "velocity", "absolute"), default="heading",
+                   help="how transl x/z enter the network: per-frame displacement in the root's heading "
+                        "frame (default), in the first frame's axes, or absolute (the smplx_85 layout "
+                        "taken literally); see engine/tokenizer/representation.py")
     t.add_argument("--holdout", type=float, default=0.1, help="fraction of files held out for evaluation (default 0.1)")
     t.add_argument("--eval-every", type=int, default=500, help="evaluate every N steps (default 500)")
     t.add_argument("--ckpt-every", type=int, default=250, help="write the checkpoint every N steps (default 250)")
@@ -148,7 +149,7 @@ def run_train(args) -> int:
         settings = TrainSettings(preset=args.preset, loss=args.loss, steps=args.steps, batch=args.batch,
                                  crop=args.crop, lr=args.lr, seed=args.seed, fps=args.fps, holdout=args.holdout,
                                  eval_every=args.eval_every, ckpt_every=args.ckpt_every,
-                                 shard_by_rank=args.shard_by_rank, root_velocity=args.root == "velocity",
+                                 shard_by_rank=args.shard_by_rank, root=args.root,
                                  data_weights=args.data_weights)
     except ValueError as err:
         raise UserError(f"tokenizer train: {err}") from None
@@ -189,7 +190,7 @@ def run_eval(args) -> int:
     except DataError as err:
         raise UserError(str(err)) from None
     body = _body(args)
-    result = evaluate(ckpt.model, ckpt.normalizer, clips, body, ckpt.root_velocity)
+    result = evaluate(ckpt.model, ckpt.normalizer, clips, body, ckpt.root)
     result.update(checkpoint=str(ckpt.path), checkpoint_id=ckpt.id, clips=len(clips))
     if args.json:
         print_json(result)
