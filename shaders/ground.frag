@@ -2,6 +2,14 @@
 // Ground grid (minor lines every u_cell metres, major ones every 1 m, antialiased with
 // screen-space derivatives), a soft contact shadow, and a fade into the background with
 // distance from the view target. Kept lean: on llvmpipe this runs for most of the pixels.
+//
+// CONTACT_SHADOW 0 leaves the shadow tap out: the desktop renderer draws the ground as the
+// shadow's square (with the tap) and the ring around it (without), because a software
+// rasterizer runs both sides of a branch and the tap is the dearest part of the shader. The
+// web page draws one quad with the default.
+#ifndef CONTACT_SHADOW
+#define CONTACT_SHADOW 1
+#endif
 uniform vec3 u_base;          // floor colour
 uniform vec3 u_line;          // grid line colour
 uniform vec3 u_background;    // what the ground fades into
@@ -36,8 +44,10 @@ void main() {
     // Minor lines fade out where their cells get a few pixels small (no moire far away).
     minor *= 1.0 - smoothstep(0.08, 0.35, max(fw_minor.x, fw_minor.y));
     vec3 color = mix(u_base, u_line, max(minor * 0.22, major * 0.55));
+#if CONTACT_SHADOW
     if (u_shadow_strength > 0.0 && all(greaterThan(v_shadow_uv, vec2(0.0))) && all(lessThan(v_shadow_uv, vec2(1.0)))) {
         color *= 1.0 - u_shadow_strength * texture(u_shadow, v_shadow_uv).r;  // one bilinear tap
     }
+#endif
     f_color = vec4(mix(color, u_background, fade), 1.0);
 }

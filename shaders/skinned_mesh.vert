@@ -2,11 +2,11 @@
 // Linear blend skinning on the GPU. The rest vertices (already shaped by the betas), their
 // top-4 joint weights, and every frame's per-joint affine transforms [R | t] (three texels a
 // joint: the rows of the 3x4 matrix) are uploaded once; the frame is a uniform (u_origin).
+// The colour is a uniform of the fragment stage (mesh.frag), not a varying.
 #include "frame_data.glsl"
 
 uniform mat4 u_view_proj;
 uniform sampler2D u_transforms;
-uniform vec4 u_color;
 
 layout(location = 0) in vec3 in_position;  // shaped rest vertex, metres
 layout(location = 1) in vec3 in_normal;    // rest normal
@@ -15,7 +15,6 @@ layout(location = 3) in vec4 in_weights;   // their weights, summing to 1
 
 out vec3 v_world;
 out vec3 v_normal;
-out vec4 v_color;
 
 void main() {
     mat3x4 blended = mat3x4(0.0);
@@ -29,6 +28,5 @@ void main() {
     vec4 p = vec4(in_position, 1.0);
     v_world = p * blended;
     v_normal = vec4(in_normal, 0.0) * blended;
-    v_color = u_color;
     gl_Position = u_view_proj * vec4(v_world, 1.0);
 }

@@ -122,7 +122,7 @@ def test_framing_keeps_the_box_in_view():
 
 # ---------------------------------------------------------------------- shaders
 def test_every_shipped_program_compiles(ctx):
-    pairs = [("spheres.vert", "lit.frag"), ("segments.vert", "lit.frag"), ("skinned_mesh.vert", "lit.frag"),
+    pairs = [("spheres.vert", "lit.frag"), ("segments.vert", "lit.frag"), ("skinned_mesh.vert", "mesh.frag"),
              ("spheres.vert", "shadow.frag"), ("segments.vert", "shadow.frag"),
              ("skinned_mesh.vert", "shadow.frag"), ("ground.vert", "ground.frag"), ("labels.vert", "labels.frag")]
     for vert, frag in pairs:

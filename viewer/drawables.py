@@ -55,7 +55,8 @@ def set_view(program, state: FrameState) -> None:
 class _Instanced:
     """Instanced unit mesh whose instances index into a per-frame point texture.
 
-    One vertex array per program (lit and shadow), both over the same buffers.
+    One vertex array per program: lit over ``unit_buffers[False]``, the shadow pass's over
+    ``unit_buffers[True]`` (a coarser unit mesh), both with the same instance buffer.
     """
 
     def __init__(self, renderer, vertex_shader: str, unit_buffers, instance_format: str,
@@ -71,8 +72,8 @@ class _Instanced:
         }
         self.vaos = {}
         if count:
-            vbo_specs, ibo = unit_buffers
             for shadow, prog in self.programs.items():
+                vbo_specs, ibo = unit_buffers[shadow]
                 self.vaos[shadow] = ctx.vertex_array(
                     prog, [*vbo_specs, (self.instance_buffer, instance_format + " /i", *instance_attrs)],
                     index_buffer=ibo, index_element_size=4, skip_errors=True)
@@ -105,7 +106,8 @@ def sphere_set(renderer, points: DataTexture, indices: np.ndarray, colors: np.nd
     n = len(indices)
     inst = np.zeros(n, dtype=[("i", "i4"), ("c", "f4", 4), ("r", "f4")])
     inst["i"], inst["c"], inst["r"] = indices, colors, radii
-    return _Instanced(renderer, "spheres.vert", renderer.unit_sphere, "1i 4f 1f",
+    meshes = {False: renderer.unit_sphere, True: renderer.shadow_mesh("sphere")}
+    return _Instanced(renderer, "spheres.vert", meshes, "1i 4f 1f",
                       ("in_point", "in_color", "in_radius"), inst.tobytes(), n, points)
 
 
@@ -116,7 +118,8 @@ def segment_set(renderer, points: DataTexture, ends: np.ndarray, colors: np.ndar
     inst = np.zeros(n, dtype=[("e", "i4", 2), ("c", "f4", 4), ("r", "f4")])
     if n:
         inst["e"], inst["c"], inst["r"] = np.asarray(ends).reshape(n, 2), colors, radii
-    return _Instanced(renderer, "segments.vert", renderer.unit_capsule, "2i 4f 1f",
+    meshes = {False: renderer.unit_capsule, True: renderer.shadow_mesh("capsule")}
+    return _Instanced(renderer, "segments.vert", meshes, "2i 4f 1f",
                       ("in_ends", "in_color", "in_radius"), inst.tobytes(), n, points)
 
 

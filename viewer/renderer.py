@@ -27,12 +27,15 @@ from motionscope.viewer.camera import Camera, gl_bytes
 from motionscope.viewer.drawables import (AxesDrawable, FrameState, LinesDrawable, MarkersDrawable,
                                           SkeletonDrawable, set_uniform, set_view)
 from motionscope.viewer.gpu_data import uv_sphere, unit_capsule
+from motionscope.viewer.ground import Ground
 from motionscope.viewer.programs import load_program
 from motionscope.viewer.scene import (AxesNode, BodyMeshNode, LabelsNode, LinesNode, MarkersNode,
                                       Scene, SkeletonNode)
 
 SHADOW_UNIT = 1        # contact-shadow texture
 SHADOW_SIZE = 128      # texels across the shadow area (at least 3.2 m: 2.5 cm a texel)
+SHADOW_SPHERE = (6, 10)    # (rings, segments) of the casters' spheres in the shadow pass
+SHADOW_CAPSULE = (3, 8)    # (rings, segments) of their capsules
 
 
 def viewport_from_top(x: int, y: int, w: int, h: int, target_height: int) -> tuple[int, int, int, int]:
@@ -70,34 +73,43 @@ class Renderer:
         self.ctx = ctx
         self.shadows = shadows
         self._drawables: dict[int, tuple[weakref.ref, int, object]] = {}
-        self._unit_sphere = None
-        self._unit_capsule = None
+        self._unit_meshes: dict[tuple[str, bool], tuple] = {}
         self._ground = None
         self._shadow_fbo = None
         self._labels = None
         self.stats = {"draw_calls": 0}
 
     # ------------------------------------------------------------------ shared resources
-    def program(self, vertex: str, fragment: str):
-        return load_program(self.ctx, vertex, fragment)
+    def program(self, vertex: str, fragment: str, defines: dict[str, object] | None = None):
+        return load_program(self.ctx, vertex, fragment, defines)
 
     @property
     def unit_sphere(self):
         """([(vbo, format, attr)], ibo) of the unit sphere, shared by every sphere set."""
-        if self._unit_sphere is None:
-            v, f = uv_sphere()
-            self._unit_sphere = ([(self.ctx.buffer(v.tobytes()), "3f", "in_position")],
-                                 self.ctx.buffer(f.tobytes()))
-        return self._unit_sphere
+        return self._unit_mesh("sphere", shadow=False)
 
     @property
     def unit_capsule(self):
-        if self._unit_capsule is None:
-            offsets, ts, f = unit_capsule()
-            data = np.concatenate([offsets, ts[:, None]], axis=1).astype(np.float32)
-            self._unit_capsule = ([(self.ctx.buffer(data.tobytes()), "3f 1f", "in_offset", "in_t")],
-                                  self.ctx.buffer(f.tobytes()))
-        return self._unit_capsule
+        return self._unit_mesh("capsule", shadow=False)
+
+    def shadow_mesh(self, kind: str):
+        """The coarser unit sphere or capsule that casters use in the contact-shadow pass: a
+        128-texel soft shadow cannot show the difference, and llvmpipe's cost there is per
+        triangle."""
+        return self._unit_mesh(kind, shadow=True)
+
+    def _unit_mesh(self, kind: str, shadow: bool):
+        key = (kind, shadow)
+        if key not in self._unit_meshes:
+            if kind == "sphere":
+                v, f = uv_sphere(*SHADOW_SPHERE) if shadow else uv_sphere()
+                buffers = [(self.ctx.buffer(v.tobytes()), "3f", "in_position")]
+            else:
+                offsets, ts, f = unit_capsule(*SHADOW_CAPSULE) if shadow else unit_capsule()
+                data = np.concatenate([offsets, ts[:, None]], axis=1).astype(np.float32)
+                buffers = [(self.ctx.buffer(data.tobytes()), "3f 1f", "in_offset", "in_t")]
+            self._unit_meshes[key] = (buffers, self.ctx.buffer(f.tobytes()))
+        return self._unit_meshes[key]
 
     def drawable(self, node):
         """The GPU drawable of ``node``, made (and its data uploaded) on first use."""
@@ -167,9 +179,9 @@ class Renderer:
         visible = [n for n in scene.nodes if n.visible]
         drawables = [(n, self.drawable(n)) for n in visible]
 
-        shadow_proj = None
+        shadow = None
         if scene.ground and self.shadows:
-            shadow_proj = self._shadow_pass(scene, frame, drawables, state)
+            shadow = self._shadow_pass(scene, frame, drawables, state)
 
         target.use()
         ctx.viewport = (x, y, w, h)
@@ -179,15 +191,22 @@ class Renderer:
         ctx.enable(self._mgl.DEPTH_TEST)
         ctx.disable(self._mgl.CULL_FACE)
         ctx.disable(self._mgl.BLEND)
-        if scene.ground:
-            self._draw_ground(scene, camera, state, shadow_proj)
-        labels = []
-        ctx.enable(self._mgl.BLEND)
-        ctx.blend_func = self._mgl.SRC_ALPHA, self._mgl.ONE_MINUS_SRC_ALPHA
+        # Opaque drawables (body meshes) first, without blending, then the ground: where a
+        # body stands in front of it the ground's fragments fail the depth test before they
+        # are shaded. Then the rest, blended, and labels on top.
+        labels, blended = [], []
         for node, drawable in drawables:
             if isinstance(node, LabelsNode):
                 labels.append(drawable)
-                continue
+            elif getattr(drawable, "opaque", False):
+                drawable.draw(state, frame)
+            else:
+                blended.append(drawable)
+        if scene.ground:
+            self._draw_ground(scene, camera, state, shadow)
+        ctx.enable(self._mgl.BLEND)
+        ctx.blend_func = self._mgl.SRC_ALPHA, self._mgl.ONE_MINUS_SRC_ALPHA
+        for drawable in blended:
             drawable.draw(state, frame)
         ctx.disable(self._mgl.DEPTH_TEST)
         for drawable in labels:
@@ -198,7 +217,8 @@ class Renderer:
     # ------------------------------------------------------------------ ground and shadow
     def _shadow_pass(self, scene: Scene, frame: int, drawables, state: FrameState):
         """Draw the casters from above into the small contact-shadow texture; returns the
-        (4, 4) world -> shadow clip matrix, or None with nothing to cast."""
+        (4, 4) world -> shadow clip matrix and the square it covers ``(cx, cz, half)``
+        (metres), or None with nothing to cast."""
         casters = [d for n, d in drawables if getattr(d, "casts_shadow", False)]
         if not casters:
             return None
@@ -233,38 +253,15 @@ class Renderer:
             drawable.draw(shadow_state, frame)
         ctx.blend_equation = self._mgl.FUNC_ADD
         ctx.disable(self._mgl.BLEND)
-        return m
+        return m, (float(center[0]), float(center[2]), half)
 
-    def _draw_ground(self, scene: Scene, camera: Camera, state: FrameState, shadow_proj) -> None:
-        ctx = self.ctx
+    def _draw_ground(self, scene: Scene, camera: Camera, state: FrameState, shadow) -> None:
         if self._ground is None:
-            prog = self.program("ground.vert", "ground.frag")
-            quad = np.array([[-1, -1], [1, -1], [-1, 1], [1, 1]], np.float32)
-            vbo = ctx.buffer(quad.tobytes())
-            self._ground = (prog, vbo, ctx.vertex_array(prog, [(vbo, "2f", "in_corner")]))
-        prog, _, vao = self._ground
-        target = np.asarray(camera.target, np.float64)
-        fade_radius = float(max(6.0, 2.5 * camera.distance))
-        extent = fade_radius  # beyond it the ground has faded into the clear colour anyway
-        set_view(prog, state)
-        set_uniform(prog, "u_center", (float(target[0]), float(target[2])))
-        set_uniform(prog, "u_extent", float(extent))
-        set_uniform(prog, "u_height", float(scene.ground_height))
-        set_uniform(prog, "u_base", (0.86, 0.865, 0.875))
-        set_uniform(prog, "u_line", (0.60, 0.62, 0.66))
-        set_uniform(prog, "u_background", tuple(float(c) for c in scene.background))
-        set_uniform(prog, "u_cell", 0.25)
-        set_uniform(prog, "u_fade_center", (float(target[0]), float(target[2])))
-        set_uniform(prog, "u_fade_radius", fade_radius)
-        if shadow_proj is not None:
+            self._ground = Ground(self)
+        if shadow is not None:
             self._shadow_fbo[1].use(SHADOW_UNIT)
-            set_uniform(prog, "u_shadow", SHADOW_UNIT)
-            set_uniform(prog, "u_shadow_proj", gl_bytes(shadow_proj))
-            set_uniform(prog, "u_shadow_strength", 0.65)
-        else:
-            set_uniform(prog, "u_shadow_strength", 0.0)
-            set_uniform(prog, "u_shadow_proj", gl_bytes(np.eye(4)))
-        vao.render(self._mgl.TRIANGLE_STRIP)
+            shadow = (SHADOW_UNIT, *shadow)
+        self._ground.draw(camera, state, scene.ground_height, scene.background, shadow)
 
     # ------------------------------------------------------------------ clean-up
     def release(self) -> None:
@@ -272,16 +269,15 @@ class Renderer:
         for _, _, drawable in self._drawables.values():
             drawable.release()
         self._drawables.clear()
-        for shared in (self._unit_sphere, self._unit_capsule):
-            if shared is not None:
-                shared[0][0][0].release()
-                shared[1].release()
+        for buffers, ibo in self._unit_meshes.values():
+            buffers[0][0].release()
+            ibo.release()
+        self._unit_meshes.clear()
         if self._ground is not None:
-            self._ground[2].release()
-            self._ground[1].release()
+            self._ground.release()
         if self._shadow_fbo is not None:
             self._shadow_fbo[0].release()
             self._shadow_fbo[1].release()
         if self._labels is not None:
             self._labels.release()
-        self._unit_sphere = self._unit_capsule = self._ground = self._shadow_fbo = self._labels = None
+        self._ground = self._shadow_fbo = self._labels = None
