@@ -611,13 +611,18 @@ class App:
         fb_w, fb_h = self.platform.framebuffer_size
         self.ctx.scissor = None
         fb.viewport = (0, 0, fb_w, fb_h)
-        fb.clear(*CLEAR_COLOUR, 1.0, depth=1.0)
         t0 = time.perf_counter()
         passes = [self._scene_passes(i) for i in range(len(self.viewports.rects))]
         scale = (draw_data.framebuffer_scale.x, draw_data.framebuffer_scale.y)
-        self.viewports.draw(self.renderer, passes, fb, scale, fb_h)
+        # One clear of the whole target to the 3D views' background (on llvmpipe the only
+        # cheap clear: a scissored one is a drawn quad); the UI then fills what neither the
+        # views nor its own opaque rectangles cover with the dock's colour.
+        background = tuple(passes[0][0][0].background) if passes and passes[0] else CLEAR_COLOUR
+        fb.clear(*background, 1.0, depth=1.0)
+        self.viewports.draw(self.renderer, passes, fb, scale, fb_h, cleared=background)
         self._scene_draw_time = time.perf_counter() - t0
-        self.ui_renderer.render(draw_data, fb)
+        views = [r for r, p in zip(self.viewports.pixel_rects(scale), passes) if p]
+        self.ui_renderer.render(draw_data, fb, fill=(CLEAR_COLOUR, views))
 
     def close(self) -> None:
         """Release GL objects, the imgui context and the platform (window or FBO)."""

@@ -136,13 +136,26 @@ class ImguiRenderer:
         tex.status = _STATUS.destroyed
 
     # ------------------------------------------------------------------ drawing
-    def render(self, draw_data: imgui.ImDrawData, framebuffer: moderngl.Framebuffer) -> None:
-        """Draw ``draw_data`` over the current contents of ``framebuffer``."""
+    def render(self, draw_data: imgui.ImDrawData, framebuffer: moderngl.Framebuffer,
+               fill: tuple[tuple[float, float, float], list[tuple[int, int, int, int]]] | None = None) -> None:
+        """Draw ``draw_data`` over the current contents of ``framebuffer``.
+
+        Args:
+            fill: ``(rgb, keep)``: first set every pixel outside the ``keep`` rectangles
+                ((x0, y0, x1, y1) framebuffer pixels from the top-left: the 3D views) that no
+                opaque UI rectangle will cover to ``rgb``. The app clears the whole target to
+                the views' background (the one cheap clear on llvmpipe) and lets this paint
+                the few pixels around them (gaps, corners) in the dock's colour.
+        """
         self.update_textures(draw_data)
         width, height = draw_data.display_size.x, draw_data.display_size.y
         scale_x, scale_y = draw_data.framebuffer_scale.x, draw_data.framebuffer_scale.y
         fb_w, fb_h = int(width * scale_x), int(height * scale_y)
-        if fb_w <= 0 or fb_h <= 0 or draw_data.total_idx_count == 0:
+        if fb_w <= 0 or fb_h <= 0:
+            return
+        if draw_data.total_idx_count == 0:
+            if fill is not None:
+                self._fill(framebuffer, fill, [], fb_w, fb_h)
             return
         left, top = draw_data.display_pos.x, draw_data.display_pos.y
         right, bottom = left + width, top + height
@@ -167,49 +180,67 @@ class ImguiRenderer:
         self._upload(self._vbo, vertices)
         self._upload(self._ibo, indices)
         solids = self._solid_rects(vertices, indices, (left, top), (scale_x, scale_y))
+        # (clip rectangle in pixels from the top-left, texture, first index, end index) per command
+        commands = []
+        for cmd_list, first in zip(draw_data.cmd_lists, firsts):
+            for cmd in cmd_list.cmd_buffer:
+                clip = cmd.clip_rect
+                x0 = max(int((clip.x - left) * scale_x), 0)
+                y0 = max(int((clip.y - top) * scale_y), 0)
+                x1 = min(int((clip.z - left) * scale_x), fb_w)
+                y1 = min(int((clip.w - top) * scale_y), fb_h)
+                if x1 > x0 and y1 > y0:
+                    start = first + cmd.idx_offset
+                    commands.append(((x0, y0, x1, y1), cmd.tex_ref.get_tex_id(), start, start + cmd.elem_count))
+        if fill is not None:
+            covered = [_intersect(rect, clip) for clip, tex_id, start, end in commands
+                       for k, (rect, _) in solids.get(tex_id, {}).items() if start <= k < end]
+            self._fill(framebuffer, fill, covered, fb_w, fb_h)
         textures = self._textures
         bound = None
         try:
-            for cmd_list, first in zip(draw_data.cmd_lists, firsts):
-                for cmd in cmd_list.cmd_buffer:
-                    clip = cmd.clip_rect
-                    x0 = max(int((clip.x - left) * scale_x), 0)
-                    y0 = max(int((clip.y - top) * scale_y), 0)
-                    x1 = min(int((clip.z - left) * scale_x), fb_w)
-                    y1 = min(int((clip.w - top) * scale_y), fb_h)
-                    if x1 <= x0 or y1 <= y0:
+            for (x0, y0, x1, y1), tex_id, start, end in commands:
+                if tex_id != bound:
+                    texture = textures.get(tex_id)
+                    if texture is None:  # an image whose texture was never registered
+                        self._warn_unknown(tex_id)
                         continue
-                    tex_id = cmd.tex_ref.get_tex_id()
-                    if tex_id != bound:
-                        texture = textures.get(tex_id)
-                        if texture is None:  # an image whose texture was never registered
-                            self._warn_unknown(tex_id)
-                            continue
-                        texture.use(0)
-                        bound = tex_id
-                    scissor = (x0, fb_h - y1, x1 - x0, y1 - y0)
-                    # Indices are 32-bit and rebased by _pack, so imgui never needs a vertex
-                    # offset (it only emits one when the backend announces RendererHasVtxOffset).
-                    start, end = first + cmd.idx_offset, first + cmd.idx_offset + cmd.elem_count
-                    # Draw in order, with each solid rectangle in this range cleared in its place.
-                    next_index = start
-                    solid = solids.get(tex_id, {})
-                    for k in sorted(k for k in solid if start <= k < end) if solid else ():
-                        if k > next_index:
-                            framebuffer.scissor = scissor
-                            self._vao.render(moderngl.TRIANGLES, vertices=k - next_index, first=next_index)
-                        (rx0, ry0, rx1, ry1), colour = solid[k]
-                        cx0, cy0, cx1, cy1 = max(rx0, x0), max(ry0, y0), min(rx1, x1), min(ry1, y1)
-                        if cx1 > cx0 and cy1 > cy0:  # the rectangle within the clip rect
-                            framebuffer.clear(*colour, viewport=(cx0, fb_h - cy1, cx1 - cx0, cy1 - cy0))
-                        next_index = k + 6
-                    if end > next_index:
+                    texture.use(0)
+                    bound = tex_id
+                scissor = (x0, fb_h - y1, x1 - x0, y1 - y0)
+                # Indices are 32-bit and rebased by _pack, so imgui never needs a vertex
+                # offset (it only emits one when the backend announces RendererHasVtxOffset).
+                # Draw in order, with each solid rectangle in this range cleared in its place.
+                next_index = start
+                solid = solids.get(tex_id, {})
+                for k in sorted(k for k in solid if start <= k < end) if solid else ():
+                    if k > next_index:
                         framebuffer.scissor = scissor
-                        self._vao.render(moderngl.TRIANGLES, vertices=end - next_index, first=next_index)
+                        self._vao.render(moderngl.TRIANGLES, vertices=k - next_index, first=next_index)
+                    rect, colour = solid[k]
+                    cx0, cy0, cx1, cy1 = _intersect(rect, (x0, y0, x1, y1))
+                    if cx1 > cx0 and cy1 > cy0:  # the rectangle within the clip rect
+                        framebuffer.clear(*colour, viewport=(cx0, fb_h - cy1, cx1 - cx0, cy1 - cy0))
+                    next_index = k + 6
+                if end > next_index:
+                    framebuffer.scissor = scissor
+                    self._vao.render(moderngl.TRIANGLES, vertices=end - next_index, first=next_index)
         finally:
             framebuffer.scissor = None
             framebuffer.depth_mask = depth_mask
             ctx.disable(moderngl.BLEND)
+
+    @staticmethod
+    def _fill(framebuffer, fill, covered: list, fb_w: int, fb_h: int) -> None:
+        """Clear the pixels outside ``fill``'s keep rectangles and ``covered`` to its colour."""
+        colour, keep = fill
+        depth_mask = framebuffer.depth_mask
+        framebuffer.depth_mask = False
+        try:
+            for x0, y0, x1, y1 in _subtract([(0, 0, fb_w, fb_h)], [*keep, *covered]):
+                framebuffer.clear(*colour, 1.0, viewport=(x0, fb_h - y1, x1 - x0, y1 - y0))
+        finally:
+            framebuffer.depth_mask = depth_mask
 
     def _solid_rects(self, vertices: np.ndarray, indices: np.ndarray, origin: tuple[float, float],
                      scale: tuple[float, float]) -> dict:
@@ -315,3 +346,32 @@ class ImguiRenderer:
         self._ibo.release()
         self._vao = self._vbo = self._ibo = None
         # The program belongs to the context's shared program cache (viewer.programs).
+
+
+def _intersect(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> tuple[int, int, int, int]:
+    """Intersection of two (x0, y0, x1, y1) rectangles (empty ones have x1 <= x0 or y1 <= y0)."""
+    return max(a[0], b[0]), max(a[1], b[1]), min(a[2], b[2]), min(a[3], b[3])
+
+
+def _subtract(rects: list[tuple[int, int, int, int]], cuts: list[tuple[int, int, int, int]]) -> list:
+    """What of ``rects`` (disjoint (x0, y0, x1, y1)) lies outside every rectangle of ``cuts``,
+    as disjoint rectangles: each cut splits what it overlaps into up to four bands."""
+    for cx0, cy0, cx1, cy1 in cuts:
+        if cx1 <= cx0 or cy1 <= cy0:
+            continue
+        out = []
+        for x0, y0, x1, y1 in rects:
+            if cx0 >= x1 or cx1 <= x0 or cy0 >= y1 or cy1 <= y0:
+                out.append((x0, y0, x1, y1))
+                continue
+            if cy0 > y0:
+                out.append((x0, y0, x1, cy0))  # above the cut
+            if cy1 < y1:
+                out.append((x0, cy1, x1, y1))  # below
+            my0, my1 = max(y0, cy0), min(y1, cy1)
+            if cx0 > x0:
+                out.append((x0, my0, cx0, my1))  # left of it
+            if cx1 < x1:
+                out.append((cx1, my0, x1, my1))  # right of it
+        rects = out
+    return rects

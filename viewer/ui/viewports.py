@@ -137,15 +137,22 @@ class Viewports:
         return hovered
 
     # ------------------------------------------------------------------ drawing
-    def draw(self, renderer: Renderer, passes: list[list[tuple[Scene, int]]], target, fb_scale: tuple[float, float],
-             fb_height: int) -> None:
-        """Draw viewport ``i``'s passes ``[(scene, frame), ...]``: the first clears and draws the
-        ground, later ones (motions at another frame rate) draw over it."""
+    def pixel_rects(self, fb_scale: tuple[float, float]) -> list[tuple[int, int, int, int]]:
+        """Each view's (x0, y0, x1, y1) in framebuffer pixels, origin top-left."""
         sx, sy = fb_scale
-        for index, scene_passes in enumerate(passes[:len(self.rects)]):
-            r = self.rects[index]
-            x0, y0 = int(round(r.x * sx)), int(round(r.y * sy))
-            x1, y1 = int(round((r.x + r.w) * sx)), int(round((r.y + r.h) * sy))
+        return [(int(round(r.x * sx)), int(round(r.y * sy)), int(round((r.x + r.w) * sx)), int(round((r.y + r.h) * sy)))
+                for r in self.rects]
+
+    def draw(self, renderer: Renderer, passes: list[list[tuple[Scene, int]]], target, fb_scale: tuple[float, float],
+             fb_height: int, cleared: tuple[float, float, float] | None = None) -> None:
+        """Draw viewport ``i``'s passes ``[(scene, frame), ...]``: the first clears and draws the
+        ground, later ones (motions at another frame rate) draw over it.
+
+        ``cleared``: the whole target was just cleared to this RGB (depth 1): a first pass on
+        that background skips its own clear (on llvmpipe a scissored clear is a drawn quad,
+        a whole-target clear is nearly free).
+        """
+        for index, (scene_passes, (x0, y0, x1, y1)) in enumerate(zip(passes, self.pixel_rects(fb_scale))):
             if x1 - x0 < 1 or y1 - y0 < 1:
                 continue
             viewport = viewport_from_top(x0, y0, x1 - x0, y1 - y0, fb_height)
@@ -154,4 +161,5 @@ class Viewports:
                 first_scene, first_frame = scene_passes[0]
                 cam.update(first_scene.root(first_frame))
             for n, (scene, frame) in enumerate(scene_passes):
-                renderer.render(scene, cam, frame, viewport=viewport, target=target, clear=n == 0)
+                clear = n == 0 and (cleared is None or tuple(scene.background) != tuple(cleared))
+                renderer.render(scene, cam, frame, viewport=viewport, target=target, clear=clear)
