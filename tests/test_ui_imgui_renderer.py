@@ -155,7 +155,11 @@ def test_solid_rectangles_cleared_instead_of_drawn_give_the_same_pixels(gl, monk
     def body():
         imgui.set_next_window_pos(imgui.ImVec2(150, 10))
         imgui.set_next_window_size(imgui.ImVec2(160, 180))
+        # rounded corners: the background is a nine-slice over baked corner texels, whose
+        # middle quads are cleared and whose slanted rims are drawn in the strips around them
+        imgui.push_style_var(imgui.StyleVar_.window_rounding, 6.0)
         imgui.begin("panel")  # title bar + opaque background: solid rectangles
+        imgui.pop_style_var()
         imgui.text("Some text over it")
         imgui.button("A button")
         imgui.end()
@@ -186,12 +190,49 @@ def test_solid_rectangles_cleared_instead_of_drawn_give_the_same_pixels(gl, monk
                         lambda self, *a: found.append(original(self, *a)) or found[-1])
     drawn, drawn_depth = render(clear_solids=False)
     cleared, cleared_depth = render(clear_solids=True)
-    solids = [rect for by_texture in found[-1].values() for rect, _ in by_texture.values()]
+    solids = [rect for by_texture in found[-1].values() for rect, _, _ in by_texture.values()]
     assert (10, 20, 120, 90) in solids and (0, 100, 140, 200) in solids  # the fast path was taken
     assert len(solids) >= 3  # and the window's own background too
+    assert any(strips for by_texture in found[-1].values() for _, _, strips in by_texture.values())
     assert not any(r[:2] == (20, 130) for r in solids)  # a rounded one is drawn, not cleared
     np.testing.assert_array_equal(cleared, drawn)
     assert tuple(cleared[160, 60]) == (255, 255, 255) and cleared[140, 60].max() < 255  # clipped
     assert cleared[60, 60, 1] > cleared[30, 15, 1]  # the translucent green still lies on top
     np.testing.assert_array_equal(cleared_depth, drawn_depth)
     np.testing.assert_allclose(cleared_depth, 0.25, atol=1e-6)  # 24-bit depth: 0.25 to within a step
+
+
+def test_fill_paints_only_what_neither_the_views_nor_opaque_ui_cover(gl):
+    """The app clears the whole target to the 3D views' background and lets the UI paint the
+    dock's colour around the views: the result must be what clearing everything but the
+    views to that colour, then drawing the UI, gives."""
+    ctx, renderer, target = gl
+    view = (20, 30, 140, 150)  # x0, y0, x1, y1 from the top-left
+
+    def body():
+        imgui.set_next_window_pos(imgui.ImVec2(170, 10))
+        imgui.set_next_window_size(imgui.ImVec2(120, 100))
+        imgui.begin("panel")
+        imgui.text("text")
+        imgui.end()
+
+    def render(use_fill: bool):
+        frame(renderer, target, body)  # lay the window out
+        imgui.get_io().delta_time = 1 / 60
+        imgui.new_frame()
+        body()
+        imgui.render()
+        target.fbo.use()
+        target.fbo.clear(0.2, 0.4, 0.6, 1.0)  # "the views' background"
+        if not use_fill:
+            for x0, y0, x1, y1 in ((0, 0, W, view[1]), (0, view[3], W, H), (0, view[1], view[0], view[3]),
+                                   (view[2], view[1], W, view[3])):
+                target.fbo.clear(1.0, 0.0, 0.0, 1.0, viewport=(x0, H - y1, x1 - x0, y1 - y0))
+        renderer.render(imgui.get_draw_data(), target.fbo, fill=((1.0, 0.0, 0.0), [view]) if use_fill else None)
+        return target.read()
+
+    expected, filled = render(False), render(True)
+    np.testing.assert_array_equal(filled, expected)
+    assert tuple(filled[100, 80]) == (51, 102, 153)  # inside the view: untouched
+    assert tuple(filled[190, 10]) == (255, 0, 0)  # around it: the fill colour
+    assert tuple(filled[60, 230]) != (255, 0, 0)  # under the window: the window's background

@@ -68,6 +68,7 @@ class ImguiRenderer:
         self._textures: dict[int, moderngl.Texture] = {}
         self._owned: set[int] = set()  # the subset imgui asked us to create
         self._warned: set[int] = set()
+        self._white_texels: dict[tuple[float, float], bool] = {}  # atlas uv -> opaque white?
 
         io = imgui.get_io()
         io.backend_flags |= imgui.BackendFlags_.renderer_has_textures
@@ -97,6 +98,8 @@ class ImguiRenderer:
         textures = queued if queued is not None else imgui.get_platform_io().textures
         for tex in textures:
             status = tex.status
+            if status in (_STATUS.want_create, _STATUS.want_updates):
+                self._white_texels.clear()  # the atlas may have changed under a cached uv
             if status == _STATUS.want_create:
                 self._create(tex)
             elif status == _STATUS.want_updates:
@@ -194,7 +197,7 @@ class ImguiRenderer:
                     commands.append(((x0, y0, x1, y1), cmd.tex_ref.get_tex_id(), start, start + cmd.elem_count))
         if fill is not None:
             covered = [_intersect(rect, clip) for clip, tex_id, start, end in commands
-                       for k, (rect, _) in solids.get(tex_id, {}).items() if start <= k < end]
+                       for k, (rect, _, _) in solids.get(tex_id, {}).items() if start <= k < end]
             self._fill(framebuffer, fill, covered, fb_w, fb_h)
         textures = self._textures
         bound = None
@@ -217,10 +220,15 @@ class ImguiRenderer:
                     if k > next_index:
                         framebuffer.scissor = scissor
                         self._vao.render(moderngl.TRIANGLES, vertices=k - next_index, first=next_index)
-                    rect, colour = solid[k]
+                    rect, colour, strips = solid[k]
                     cx0, cy0, cx1, cy1 = _intersect(rect, (x0, y0, x1, y1))
                     if cx1 > cx0 and cy1 > cy0:  # the rectangle within the clip rect
                         framebuffer.clear(*colour, viewport=(cx0, fb_h - cy1, cx1 - cx0, cy1 - cy0))
+                    for strip in strips:  # the rest of the quad, drawn where the clear did not reach
+                        sx0, sy0, sx1, sy1 = _intersect(strip, (x0, y0, x1, y1))
+                        if sx1 > sx0 and sy1 > sy0:
+                            framebuffer.scissor = (sx0, fb_h - sy1, sx1 - sx0, sy1 - sy0)
+                            self._vao.render(moderngl.TRIANGLES, vertices=6, first=k)
                     next_index = k + 6
                 if end > next_index:
                     framebuffer.scissor = scissor
@@ -244,55 +252,69 @@ class ImguiRenderer:
 
     def _solid_rects(self, vertices: np.ndarray, indices: np.ndarray, origin: tuple[float, float],
                      scale: tuple[float, float]) -> dict:
-        """Large opaque one-colour rectangles among the draw data, to be cleared, not drawn.
+        """Large opaque one-colour quads among the draw data, to be cleared, not drawn.
 
-        Most of the UI's pixels are window, panel and bar backgrounds: axis-aligned quads of
-        one opaque colour on the atlas's white texel. Drawn, each pixel costs a bilinear
-        texture fetch and a blend on a software rasterizer; a scissored clear to the same
-        colour writes the same bytes (colour c/255 times white 1.0 times alpha 1.0, i.e. c)
-        for a fraction of the cost. Only quads with whole-pixel corners qualify, so the
-        clear covers exactly the pixels the triangles would. Drawing order is kept: the
-        draw around each one is split there.
+        Most of the UI's pixels are window, panel and bar backgrounds: quads of one opaque
+        colour on an opaque white texel of the atlas (the white pixel, or the inside of a
+        baked rounded corner). Drawn, each pixel costs a bilinear texture fetch and a blend on
+        a software rasterizer; a scissored clear to the same colour writes the same bytes
+        (colour c/255 times white 1.0 times alpha 1.0, i.e. c) for a fraction of the cost. The
+        clear covers the whole pixels whose centres lie inside the quad's largest axis-aligned
+        rectangle; what the quad covers outside it (a slanted side, a half pixel) is drawn, with
+        the scissor limited to the strips around the rectangle, so every pixel gets what the
+        triangles alone would give it. Drawing order is kept: the draw around each quad is split
+        there.
 
         Args:
             vertices, indices: the joined draw lists (``_pack``).
             origin: ``display_pos``; scale: ``framebuffer_scale`` (pixels per display unit).
 
         Returns {texture id: {first index of the quad: ((x0, y0, x1, y1) pixels from the
-        top-left, (r, g, b, a) floats)}}.
+        top-left, (r, g, b, a) floats, [strips (x0, y0, x1, y1) to draw the quad in])}}.
         """
         atlas = imgui.get_io().fonts.tex_data
         if atlas is None or indices.size < 6 or atlas.tex_id not in self._owned:
             return {}
-        white = imgui.get_io().fonts.tex_uv_white_pixel
         v = vertices.view(_VERTEX_DTYPE)
         tri = indices[: indices.size - indices.size % 3].reshape(-1, 3).astype(np.int64)
-        a = tri[:-1, 0]
-        # ImDrawList::PrimRect: vertices a..a+3 (top-left, top-right, bottom-right, bottom-left),
-        # triangles (a, a+1, a+2) and (a, a+2, a+3).
-        pattern = ((tri[:-1, 1] == a + 1) & (tri[:-1, 2] == a + 2) & (tri[1:, 0] == a)
-                   & (tri[1:, 1] == a + 2) & (tri[1:, 2] == a + 3))
+        # Two consecutive triangles (a, b, c), (a, c, d) make the quad a, b, c, d (PrimRect
+        # emits (a, a+1, a+2), (a, a+2, a+3); baked rounded corners emit other numberings).
+        pattern = (tri[1:, 0] == tri[:-1, 0]) & (tri[1:, 1] == tri[:-1, 2])
         candidates = np.nonzero(pattern)[0]
         if candidates.size == 0:
             return {}
-        base = tri[candidates, 0]
-        quad = base[:, None] + np.arange(4)  # (Q, 4) vertex ids
+        quad = np.stack([tri[candidates, 0], tri[candidates, 1], tri[candidates, 2], tri[candidates + 1, 2]], axis=1)
         pos = (v["pos"][quad] - np.asarray(origin, np.float32)) * np.asarray(scale, np.float32)  # (Q, 4, 2)
         col = v["col"][quad]  # (Q, 4, 4) uint8
         uv = v["uv"][quad]
-        x0, y0, x1, y1 = pos[:, 0, 0], pos[:, 0, 1], pos[:, 2, 0], pos[:, 2, 1]
-        keep = ((pos[:, 1, 0] == x1) & (pos[:, 1, 1] == y0) & (pos[:, 3, 0] == x0) & (pos[:, 3, 1] == y1)
-                & (x1 > x0) & (y1 > y0) & ((x1 - x0) * (y1 - y0) >= _MIN_CLEAR_AREA)
-                & np.all(pos == np.round(pos), axis=(1, 2))
-                & np.all(col == col[:, :1], axis=(1, 2)) & (col[:, 0, 3] == 255)
-                & np.all(uv == np.array([white.x, white.y], np.float32), axis=(1, 2)))
-        # Index positions (in the joined index array) of the kept quads.
-        starts = 3 * candidates[keep]
-        rects = np.stack([x0, y0, x1, y1], axis=1)[keep].astype(np.int64)
-        colours = col[keep, 0].astype(np.float64) / 255.0
-        solid = {int(k): (tuple(int(c) for c in r), tuple(float(c) for c in rgba))
-                 for k, r, rgba in zip(starts, rects, colours)}
+        lo, hi = pos.min(axis=1), pos.max(axis=1)
+        keep = (np.all(col == col[:, :1], axis=(1, 2)) & (col[:, 0, 3] == 255) & np.all(uv == uv[:, :1], axis=(1, 2))
+                & (np.prod(hi - lo, axis=1) >= _MIN_CLEAR_AREA))
+        solid = {}
+        last = -2
+        for q in np.nonzero(keep)[0]:
+            t = int(candidates[q])
+            if t == last + 1 or not self._opaque_white(atlas, float(uv[q, 0, 0]), float(uv[q, 0, 1])):
+                continue  # (a fan's next pair shares a triangle with the one taken)
+            rect = _inscribed_rect(pos[q].astype(np.float64))
+            if rect is None or (rect[2] - rect[0]) * (rect[3] - rect[1]) < _MIN_CLEAR_AREA:
+                continue
+            bounds = (int(np.floor(lo[q, 0])), int(np.floor(lo[q, 1])), int(np.ceil(hi[q, 0])), int(np.ceil(hi[q, 1])))
+            solid[3 * t] = (rect, tuple(float(c) / 255.0 for c in col[q, 0]), _subtract([bounds], [rect]))
+            last = t
         return {atlas.tex_id: solid} if solid else {}
+
+    def _opaque_white(self, atlas, u: float, v: float) -> bool:
+        """Whether sampling the atlas (bilinear) at (u, v) gives exactly opaque white."""
+        key = (u, v)
+        if key not in self._white_texels:
+            width, height = atlas.width, atlas.height
+            pixels = atlas.get_pixels_array().reshape(height, width, -1)
+            x, y = u * width - 0.5, v * height - 0.5
+            xs = np.clip([int(np.floor(x)), int(np.floor(x)) + 1], 0, width - 1)
+            ys = np.clip([int(np.floor(y)), int(np.floor(y)) + 1], 0, height - 1)
+            self._white_texels[key] = bool(np.all(pixels[np.ix_(ys, xs)] == 255))
+        return self._white_texels[key]
 
     @staticmethod
     def _pack(draw_data: imgui.ImDrawData) -> tuple[np.ndarray, np.ndarray, list[int]]:
@@ -375,3 +397,27 @@ def _subtract(rects: list[tuple[int, int, int, int]], cuts: list[tuple[int, int,
                 out.append((cx1, my0, x1, my1))  # right of it
         rects = out
     return rects
+
+
+def _inscribed_rect(quad: np.ndarray) -> tuple[int, int, int, int] | None:
+    """The whole pixels (x0, y0, x1, y1) whose centres lie strictly inside the convex ``quad``
+    ((4, 2) corners in order) within its second-smallest to second-largest x and y (the
+    largest axis-aligned rectangle of a rectangle or of imgui's slanted nine-slice quads), or
+    None when the quad is not convex or those pixels are not all inside."""
+    edges = np.roll(quad, -1, axis=0) - quad
+    turn = edges[:, 0] * np.roll(edges, -1, axis=0)[:, 1] - edges[:, 1] * np.roll(edges, -1, axis=0)[:, 0]
+    if not (np.all(turn > 0) or np.all(turn < 0)):
+        return None
+    xs, ys = np.sort(quad[:, 0]), np.sort(quad[:, 1])
+    # pixel i's centre is i + 0.5: the first strictly right of xs[1], the last strictly left of xs[2]
+    x0, x1 = int(np.floor(xs[1] - 0.5)) + 1, int(np.ceil(xs[2] + 0.5)) - 1
+    y0, y1 = int(np.floor(ys[1] - 0.5)) + 1, int(np.ceil(ys[2] + 0.5)) - 1
+    if x1 <= x0 or y1 <= y0:
+        return None
+    centres = np.array([[x0 + 0.5, y0 + 0.5], [x1 - 0.5, y0 + 0.5], [x1 - 0.5, y1 - 0.5], [x0 + 0.5, y1 - 0.5]])
+    # inside every edge, by a margin (no pixel centre on an edge, where the fill rule decides)
+    rel = centres[:, None, :] - quad[None, :, :]  # (corner, edge start, 2)
+    side = edges[None, :, 0] * rel[..., 1] - edges[None, :, 1] * rel[..., 0]
+    margin = 1e-3 * np.linalg.norm(edges, axis=1)[None, :]
+    inside = np.all(side > margin, axis=1) if turn[0] > 0 else np.all(side < -margin, axis=1)
+    return (x0, y0, x1, y1) if np.all(inside) else None
