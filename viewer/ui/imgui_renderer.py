@@ -285,22 +285,25 @@ class ImguiRenderer:
             return {}
         quad = np.stack([tri[candidates, 0], tri[candidates, 1], tri[candidates, 2], tri[candidates + 1, 2]], axis=1)
         pos = (v["pos"][quad] - np.asarray(origin, np.float32)) * np.asarray(scale, np.float32)  # (Q, 4, 2)
+        lo, hi = pos.min(axis=1), pos.max(axis=1)
+        big = np.nonzero(np.prod(hi - lo, axis=1) >= _MIN_CLEAR_AREA)[0]  # (most quads are glyphs)
+        candidates, quad, pos, lo, hi = candidates[big], quad[big], pos[big], lo[big], hi[big]
         col = v["col"][quad]  # (Q, 4, 4) uint8
         uv = v["uv"][quad]
-        lo, hi = pos.min(axis=1), pos.max(axis=1)
-        keep = (np.all(col == col[:, :1], axis=(1, 2)) & (col[:, 0, 3] == 255) & np.all(uv == uv[:, :1], axis=(1, 2))
-                & (np.prod(hi - lo, axis=1) >= _MIN_CLEAR_AREA))
+        keep = np.all(col == col[:, :1], axis=(1, 2)) & (col[:, 0, 3] == 255) & np.all(uv == uv[:, :1], axis=(1, 2))
+        rects, ok = _inscribed_rects(pos[keep].astype(np.float64))
+        area = (rects[:, 2] - rects[:, 0]) * (rects[:, 3] - rects[:, 1])
+        good = ok & (area >= _MIN_CLEAR_AREA)
+        chosen = np.nonzero(keep)[0][good]
+        bounds = np.concatenate([np.floor(lo[chosen]), np.ceil(hi[chosen])], axis=1).astype(np.int64)
         solid = {}
         last = -2
-        for q in np.nonzero(keep)[0]:
-            t = int(candidates[q])
-            if t == last + 1 or not self._opaque_white(atlas, float(uv[q, 0, 0]), float(uv[q, 0, 1])):
+        for t, rect, box, rgba, (u, v_) in zip(candidates[chosen].tolist(), rects[good].tolist(), bounds.tolist(),
+                                               col[chosen, 0].tolist(), uv[chosen, 0].tolist()):
+            if t == last + 1 or not self._opaque_white(atlas, u, v_):
                 continue  # (a fan's next pair shares a triangle with the one taken)
-            rect = _inscribed_rect(pos[q].astype(np.float64))
-            if rect is None or (rect[2] - rect[0]) * (rect[3] - rect[1]) < _MIN_CLEAR_AREA:
-                continue
-            bounds = (int(np.floor(lo[q, 0])), int(np.floor(lo[q, 1])), int(np.ceil(hi[q, 0])), int(np.ceil(hi[q, 1])))
-            solid[3 * t] = (rect, tuple(float(c) / 255.0 for c in col[q, 0]), _subtract([bounds], [rect]))
+            rect = tuple(rect)
+            solid[3 * t] = (rect, tuple(c / 255.0 for c in rgba), _subtract([tuple(box)], [rect]))
             last = t
         return {atlas.tex_id: solid} if solid else {}
 
@@ -399,25 +402,27 @@ def _subtract(rects: list[tuple[int, int, int, int]], cuts: list[tuple[int, int,
     return rects
 
 
-def _inscribed_rect(quad: np.ndarray) -> tuple[int, int, int, int] | None:
-    """The whole pixels (x0, y0, x1, y1) whose centres lie strictly inside the convex ``quad``
-    ((4, 2) corners in order) within its second-smallest to second-largest x and y (the
-    largest axis-aligned rectangle of a rectangle or of imgui's slanted nine-slice quads), or
-    None when the quad is not convex or those pixels are not all inside."""
-    edges = np.roll(quad, -1, axis=0) - quad
-    turn = edges[:, 0] * np.roll(edges, -1, axis=0)[:, 1] - edges[:, 1] * np.roll(edges, -1, axis=0)[:, 0]
-    if not (np.all(turn > 0) or np.all(turn < 0)):
-        return None
-    xs, ys = np.sort(quad[:, 0]), np.sort(quad[:, 1])
+def _inscribed_rects(quads: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each convex quad ((Q, 4, 2) corners in order), the whole pixels (x0, y0, x1, y1)
+    whose centres lie strictly inside it within its second-smallest to second-largest x and y
+    (the largest axis-aligned rectangle of a rectangle or of imgui's slanted nine-slice quads).
+
+    Returns (Q, 4) int64 rectangles and (Q,) bool: convex, non-empty and all inside.
+    """
+    edges = np.roll(quads, -1, axis=1) - quads  # (Q, 4, 2)
+    nxt = np.roll(edges, -1, axis=1)
+    turn = edges[..., 0] * nxt[..., 1] - edges[..., 1] * nxt[..., 0]  # (Q, 4)
+    orientation = np.where(np.all(turn > 0, axis=1), 1.0, np.where(np.all(turn < 0, axis=1), -1.0, 0.0))
+    xs, ys = np.sort(quads[..., 0], axis=1), np.sort(quads[..., 1], axis=1)
     # pixel i's centre is i + 0.5: the first strictly right of xs[1], the last strictly left of xs[2]
-    x0, x1 = int(np.floor(xs[1] - 0.5)) + 1, int(np.ceil(xs[2] + 0.5)) - 1
-    y0, y1 = int(np.floor(ys[1] - 0.5)) + 1, int(np.ceil(ys[2] + 0.5)) - 1
-    if x1 <= x0 or y1 <= y0:
-        return None
-    centres = np.array([[x0 + 0.5, y0 + 0.5], [x1 - 0.5, y0 + 0.5], [x1 - 0.5, y1 - 0.5], [x0 + 0.5, y1 - 0.5]])
-    # inside every edge, by a margin (no pixel centre on an edge, where the fill rule decides)
-    rel = centres[:, None, :] - quad[None, :, :]  # (corner, edge start, 2)
-    side = edges[None, :, 0] * rel[..., 1] - edges[None, :, 1] * rel[..., 0]
-    margin = 1e-3 * np.linalg.norm(edges, axis=1)[None, :]
-    inside = np.all(side > margin, axis=1) if turn[0] > 0 else np.all(side < -margin, axis=1)
-    return (x0, y0, x1, y1) if np.all(inside) else None
+    x0, x1 = np.floor(xs[:, 1] - 0.5) + 1, np.ceil(xs[:, 2] + 0.5) - 1
+    y0, y1 = np.floor(ys[:, 1] - 0.5) + 1, np.ceil(ys[:, 2] + 0.5) - 1
+    centres = np.stack([np.stack([x0 + 0.5, y0 + 0.5], -1), np.stack([x1 - 0.5, y0 + 0.5], -1),
+                        np.stack([x1 - 0.5, y1 - 0.5], -1), np.stack([x0 + 0.5, y1 - 0.5], -1)], axis=1)  # (Q, 4, 2)
+    rel = centres[:, :, None, :] - quads[:, None, :, :]  # (Q, corner, edge start, 2)
+    side = edges[:, None, :, 0] * rel[..., 1] - edges[:, None, :, 1] * rel[..., 0]
+    # inside every edge by a margin (no pixel centre on an edge, where the fill rule decides)
+    margin = 1e-3 * np.linalg.norm(edges, axis=2)[:, None, :]
+    inside = np.all(side * orientation[:, None, None] > margin, axis=(1, 2))
+    ok = (orientation != 0) & (x1 > x0) & (y1 > y0) & inside
+    return np.stack([x0, y0, x1, y1], axis=1).astype(np.int64), ok
