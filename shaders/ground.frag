@@ -33,10 +33,7 @@ float grid_line(vec2 coord, vec2 fw, float width) {
 void main() {
     vec2 xz = v_world.xz;
     float fade = smoothstep(u_fade_radius * 0.45, u_fade_radius, length(xz - u_fade_center));
-    if (fade >= 1.0) {  // far away: only the background
-        f_color = vec4(u_background, 1.0);
-        return;
-    }
+
     vec2 fw = fwidth(xz);
     vec2 fw_minor = fw / u_cell;
     float minor = grid_line(xz / u_cell, fw_minor, 0.0);
