@@ -195,10 +195,15 @@ class ImguiRenderer:
                 if x1 > x0 and y1 > y0:
                     start = first + cmd.idx_offset
                     commands.append(((x0, y0, x1, y1), cmd.tex_ref.get_tex_id(), start, start + cmd.elem_count))
+        # Each solid rectangle within its clip rect, in drawing order; then what of it no later
+        # one covers (a dock node's background under its window's, a bar under its own
+        # colour): only that is cleared, the rest would be overwritten anyway.
+        covered = [(k, _intersect(rect, clip)) for clip, tex_id, start, end in commands
+                   for k, (rect, _, _) in solids.get(tex_id, {}).items() if start <= k < end]
+        visible = {k: [r for r in _subtract([rect], [later for _, later in covered[n + 1:]]) if r[2] > r[0] and r[3] > r[1]]
+                   for n, (k, rect) in enumerate(covered)}
         if fill is not None:
-            covered = [_intersect(rect, clip) for clip, tex_id, start, end in commands
-                       for k, (rect, _, _) in solids.get(tex_id, {}).items() if start <= k < end]
-            self._fill(framebuffer, fill, covered, fb_w, fb_h)
+            self._fill(framebuffer, fill, [rect for _, rect in covered], fb_w, fb_h)
         textures = self._textures
         bound = None
         try:
@@ -220,9 +225,8 @@ class ImguiRenderer:
                     if k > next_index:
                         framebuffer.scissor = scissor
                         self._vao.render(moderngl.TRIANGLES, vertices=k - next_index, first=next_index)
-                    rect, colour, strips = solid[k]
-                    cx0, cy0, cx1, cy1 = _intersect(rect, (x0, y0, x1, y1))
-                    if cx1 > cx0 and cy1 > cy0:  # the rectangle within the clip rect
+                    _, colour, strips = solid[k]
+                    for cx0, cy0, cx1, cy1 in visible.get(k, ()):  # the rectangle within the clip rect
                         framebuffer.clear(*colour, viewport=(cx0, fb_h - cy1, cx1 - cx0, cy1 - cy0))
                     for strip in strips:  # the rest of the quad, drawn where the clear did not reach
                         sx0, sy0, sx1, sy1 = _intersect(strip, (x0, y0, x1, y1))
