@@ -80,7 +80,11 @@ def test_edits_at_the_ends_and_wide_edits(tokenizer):
 
 
 @pytest.mark.parametrize("root", ["velocity", "heading"])
-def test_root_displacement_edit_shifts_later_frames_rigidly(root):
+def test_root_displacement_edit_moves_later_frames_rigidly(root):
+    """Later frames keep their pose; the summed root displacements (and, with ``heading``,
+    the summed heading changes) move them as one rigid body on the ground plane."""
+    from motionscope.engine.tokenizer.representation import heading_of
+
     tok = _tokenizer(root)
     tokens = _tokens(120, seed=2)
     live = LiveDecoder(tok, tokens)
@@ -88,10 +92,18 @@ def test_root_displacement_edit_shifts_later_frames_rigidly(root):
     _, (lo, hi) = live.edit(50, [123, 456])
     after = live.features
     assert np.array_equal(after[:lo], before[:lo])
-    shift = after[hi:] - before[hi:]
-    others = np.delete(np.arange(85), [72, 74])
-    assert np.array_equal(shift[:, others], np.zeros_like(shift[:, others]))
-    np.testing.assert_allclose(shift[:, [72, 74]], np.broadcast_to(shift[:1, [72, 74]], shift[:, [72, 74]].shape), atol=1e-5)
+    np.testing.assert_allclose(after[hi:, 3:72], before[hi:, 3:72], atol=1e-6)  # pose unchanged
+    turn = np.array([heading_of(a) - heading_of(b) for a, b in zip(after[hi:, :3], before[hi:, :3])])
+    turn = np.angle(np.exp(1j * turn))
+    np.testing.assert_allclose(turn, turn[0], atol=1e-4)  # one yaw for all later frames
+    if root == "velocity":
+        assert abs(turn[0]) < 1e-6
+    c, s_ = np.cos(turn[0]), np.sin(turn[0])
+    rel_b = before[hi:, [72, 74]] - before[hi, [72, 74]]
+    rel_a = after[hi:, [72, 74]] - after[hi, [72, 74]]
+    turned = np.stack([c * rel_b[:, 0] + s_ * rel_b[:, 1], -s_ * rel_b[:, 0] + c * rel_b[:, 1]], axis=1)
+    np.testing.assert_allclose(rel_a, turned, atol=1e-4)
+    np.testing.assert_allclose(after[hi:, 73], before[hi:, 73], atol=1e-6)  # height unchanged
     ids = tokens.ids.copy()
     ids[50:52] = [123, 456]
     dev = live.deviation()

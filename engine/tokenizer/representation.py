@@ -20,12 +20,16 @@ normalised.
      has covered metres now is from ~20 frames of pose: the error grows with distance.
    - ``"velocity"``: per-frame displacements in the canonical (first-frame) axes, frame 0
      keeping its value (0 after step 2); summed back after decoding.
-   - ``"heading"`` (the default): the same displacements turned into the root's own heading
-     frame at that frame (``R_y(-heading_t) d_t``, HumanML3D's choice), so "one step
-     forward" is the same number whichever way the person faces. Decoding turns them back
-     with the *decoded* heading before summing: a person who turns around (CMU 01_01) no
-     longer makes the network predict world-axis displacements from a heading it cannot see
-     in its window, which drifted by metres.
+   - ``"heading"``: HumanML3D's root, inside the 85 channels. With h_t the root's heading
+     (``heading_of``) at frame t: ``[0:3]`` hold the root rotation with its heading taken
+     out (``R_y(-h_t) R_t``: tilt and roll, near the identity for an upright body, far
+     from axis-angle's flip at pi), ``[66]`` (an always-zero hand-root slot) holds the
+     heading change h_t - h_{t-1} (wrapped to (-pi, pi]; frame 0: h_0), and x/z the
+     displacement in the root's own heading frame (``R_y(-h_t) d_t``: "one step forward"
+     is the same number whichever way the person faces). Decoding sums the heading
+     changes, turns rotations and displacements back and sums those. A person who turns
+     around (CMU 01_01) would otherwise need world-axis rotations near pi, where the
+     network's axis-angle outputs flip.
 5. ``Normalizer``: per-channel (x - mean) / std with statistics of the training set, stored
    in the checkpoint. Channels that never vary (the hand-root zeros, constant betas) get
    std 1 so that they are left as offsets, not blown up.
@@ -33,6 +37,7 @@ normalised.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -92,13 +97,14 @@ def canonical_features(motion: Motion) -> tuple[np.ndarray, np.ndarray, float]:
     return canonicalize(motion.to_smplx85())
 
 
-ROOT_MODES = ("heading", "velocity", "absolute")
+ROOT_MODES = ("velocity", "heading", "absolute")
 
 
-def _headings(global_orient: torch.Tensor) -> torch.Tensor:
-    """(..., T, 3) axis-angle root rotations -> (..., T) heading (radians, ``heading_of``)."""
-    r = axis_angle_to_matrix(global_orient)
-    return torch.atan2(r[..., 0, 2], r[..., 2, 2])
+def _yaw(angle: torch.Tensor) -> torch.Tensor:
+    """(...,) radians -> (..., 3, 3) rotations about +Y (``_yaw_matrix``, batched, differentiable)."""
+    c, s = torch.cos(angle), torch.sin(angle)
+    o, i = torch.zeros_like(angle), torch.ones_like(angle)
+    return torch.stack([c, o, s, o, i, o, -s, o, c], dim=-1).reshape(*angle.shape, 3, 3)
 
 
 def _turn_ground(dx: torch.Tensor, dz: torch.Tensor, angle: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -112,7 +118,10 @@ def _check_root(root: str) -> None:
         raise ValueError(f"unknown root mode {root!r}; choose one of {', '.join(ROOT_MODES)}")
 
 
-def to_model_space(features, root: str = "heading"):
+HEADING_CHANNEL = SMPLX85_SLICES["hand_root_zeros"].start  # 66: the heading change ("heading")
+
+
+def to_model_space(features, root: str = "velocity"):
     """(..., T, 85) canonical features (numpy or torch) -> what the network sees (step 4)."""
     _check_root(root)
     if root == "absolute":
@@ -122,14 +131,19 @@ def to_model_space(features, root: str = "heading"):
     x, z = TRANSL.start + GROUND_AXES[0], TRANSL.start + GROUND_AXES[1]
     dx = torch.cat([f[..., :1, x], f[..., 1:, x] - f[..., :-1, x]], dim=-1)
     dz = torch.cat([f[..., :1, z], f[..., 1:, z] - f[..., :-1, z]], dim=-1)
-    if root == "heading":
-        dx, dz = _turn_ground(dx, dz, -_headings(f[..., 0:3].to(torch.float64)).to(f.dtype))
     out = f.clone()
+    if root == "heading":
+        rot = axis_angle_to_matrix(f[..., 0:3].to(torch.float64))
+        h = torch.atan2(rot[..., 0, 2], rot[..., 2, 2])
+        dh = torch.cat([h[..., :1], torch.remainder(h[..., 1:] - h[..., :-1] + math.pi, 2 * math.pi) - math.pi], dim=-1)
+        out[..., 0:3] = matrix_to_axis_angle(_yaw(-h) @ rot).to(f.dtype)
+        out[..., HEADING_CHANNEL] = dh.to(f.dtype)
+        dx, dz = _turn_ground(dx, dz, -h.to(f.dtype))
     out[..., x], out[..., z] = dx, dz
     return out.numpy() if is_np else out
 
 
-def from_model_space(features, root: str = "heading"):
+def from_model_space(features, root: str = "velocity"):
     """Inverse of ``to_model_space`` (differentiable for tensors)."""
     _check_root(root)
     if root == "absolute":
@@ -138,9 +152,13 @@ def from_model_space(features, root: str = "heading"):
     f = torch.as_tensor(np.asarray(features)) if is_np else features
     x, z = TRANSL.start + GROUND_AXES[0], TRANSL.start + GROUND_AXES[1]
     dx, dz = f[..., x], f[..., z]
-    if root == "heading":
-        dx, dz = _turn_ground(dx, dz, _headings(f[..., 0:3].to(torch.float64)).to(f.dtype))
     out = f.clone()
+    if root == "heading":
+        h = torch.cumsum(f[..., HEADING_CHANNEL].to(torch.float64), dim=-1)
+        tilt = axis_angle_to_matrix(f[..., 0:3].to(torch.float64))
+        out[..., 0:3] = matrix_to_axis_angle(_yaw(h) @ tilt).to(f.dtype)
+        out[..., HEADING_CHANNEL] = 0.0
+        dx, dz = _turn_ground(dx, dz, h.to(f.dtype))
     out[..., x], out[..., z] = torch.cumsum(dx, dim=-1), torch.cumsum(dz, dim=-1)
     return out.numpy() if is_np else out
 
