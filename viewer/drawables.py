@@ -55,12 +55,14 @@ def set_view(program, state: FrameState) -> None:
 class _Instanced:
     """Instanced unit mesh whose instances index into a per-frame point texture.
 
-    One vertex array per program: lit over ``unit_buffers[False]``, the shadow pass's over
-    ``unit_buffers[True]`` (a coarser unit mesh), both with the same instance buffer.
+    Two vertex arrays over the same instance buffer: the lit unit mesh, and for the
+    contact-shadow pass one quad a caster (``shadow_splat.*``: the footprint shaded
+    analytically, a few triangles instead of a tessellated capsule's hundred).
     """
 
     def __init__(self, renderer, vertex_shader: str, unit_buffers, instance_format: str,
-                 instance_attrs: tuple[str, ...], instances: bytes, count: int, points: DataTexture):
+                 instance_attrs: tuple[str, ...], instances: bytes, count: int, points: DataTexture,
+                 splat_defines: dict[str, object] | None = None):
         ctx = renderer.ctx
         self.renderer = renderer
         self.count = count
@@ -68,8 +70,9 @@ class _Instanced:
         self.instance_buffer = ctx.buffer(instances) if count else None
         self.programs = {
             False: renderer.program(vertex_shader, "lit.frag"),
-            True: renderer.program(vertex_shader, "shadow.frag"),
+            True: renderer.program("shadow_splat.vert", "shadow_splat.frag", splat_defines),
         }
+        unit_buffers = {False: unit_buffers, True: renderer.splat_quad}
         self.vaos = {}
         if count:
             for shadow, prog in self.programs.items():
@@ -106,9 +109,8 @@ def sphere_set(renderer, points: DataTexture, indices: np.ndarray, colors: np.nd
     n = len(indices)
     inst = np.zeros(n, dtype=[("i", "i4"), ("c", "f4", 4), ("r", "f4")])
     inst["i"], inst["c"], inst["r"] = indices, colors, radii
-    meshes = {False: renderer.unit_sphere, True: renderer.shadow_mesh("sphere")}
-    return _Instanced(renderer, "spheres.vert", meshes, "1i 4f 1f",
-                      ("in_point", "in_color", "in_radius"), inst.tobytes(), n, points)
+    return _Instanced(renderer, "spheres.vert", renderer.unit_sphere, "1i 4f 1f",
+                      ("in_point", "in_color", "in_radius"), inst.tobytes(), n, points, {"SPHERES": 1})
 
 
 def segment_set(renderer, points: DataTexture, ends: np.ndarray, colors: np.ndarray,
@@ -118,8 +120,7 @@ def segment_set(renderer, points: DataTexture, ends: np.ndarray, colors: np.ndar
     inst = np.zeros(n, dtype=[("e", "i4", 2), ("c", "f4", 4), ("r", "f4")])
     if n:
         inst["e"], inst["c"], inst["r"] = np.asarray(ends).reshape(n, 2), colors, radii
-    meshes = {False: renderer.unit_capsule, True: renderer.shadow_mesh("capsule")}
-    return _Instanced(renderer, "segments.vert", meshes, "2i 4f 1f",
+    return _Instanced(renderer, "segments.vert", renderer.unit_capsule, "2i 4f 1f",
                       ("in_ends", "in_color", "in_radius"), inst.tobytes(), n, points)
 
 

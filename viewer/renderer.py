@@ -34,8 +34,6 @@ from motionscope.viewer.scene import (AxesNode, BodyMeshNode, LabelsNode, LinesN
 
 SHADOW_UNIT = 1        # contact-shadow texture
 SHADOW_SIZE = 128      # texels across the shadow area (at least 3.2 m: 2.5 cm a texel)
-SHADOW_SPHERE = (6, 10)    # (rings, segments) of the casters' spheres in the shadow pass
-SHADOW_CAPSULE = (3, 8)    # (rings, segments) of their capsules
 
 
 def viewport_from_top(x: int, y: int, w: int, h: int, target_height: int) -> tuple[int, int, int, int]:
@@ -73,7 +71,7 @@ class Renderer:
         self.ctx = ctx
         self.shadows = shadows
         self._drawables: dict[int, tuple[weakref.ref, int, object]] = {}
-        self._unit_meshes: dict[tuple[str, bool], tuple] = {}
+        self._unit_meshes: dict[str, tuple] = {}
         self._ground = None
         self._shadow_fbo = None
         self._labels = None
@@ -86,30 +84,30 @@ class Renderer:
     @property
     def unit_sphere(self):
         """([(vbo, format, attr)], ibo) of the unit sphere, shared by every sphere set."""
-        return self._unit_mesh("sphere", shadow=False)
+        if "sphere" not in self._unit_meshes:
+            v, f = uv_sphere()
+            self._unit_meshes["sphere"] = ([(self.ctx.buffer(v.tobytes()), "3f", "in_position")],
+                                           self.ctx.buffer(f.tobytes()))
+        return self._unit_meshes["sphere"]
 
     @property
     def unit_capsule(self):
-        return self._unit_mesh("capsule", shadow=False)
+        if "capsule" not in self._unit_meshes:
+            offsets, ts, f = unit_capsule()
+            data = np.concatenate([offsets, ts[:, None]], axis=1).astype(np.float32)
+            self._unit_meshes["capsule"] = ([(self.ctx.buffer(data.tobytes()), "3f 1f", "in_offset", "in_t")],
+                                            self.ctx.buffer(f.tobytes()))
+        return self._unit_meshes["capsule"]
 
-    def shadow_mesh(self, kind: str):
-        """The coarser unit sphere or capsule that casters use in the contact-shadow pass: a
-        128-texel soft shadow cannot show the difference, and llvmpipe's cost there is per
-        triangle."""
-        return self._unit_mesh(kind, shadow=True)
-
-    def _unit_mesh(self, kind: str, shadow: bool):
-        key = (kind, shadow)
-        if key not in self._unit_meshes:
-            if kind == "sphere":
-                v, f = uv_sphere(*SHADOW_SPHERE) if shadow else uv_sphere()
-                buffers = [(self.ctx.buffer(v.tobytes()), "3f", "in_position")]
-            else:
-                offsets, ts, f = unit_capsule(*SHADOW_CAPSULE) if shadow else unit_capsule()
-                data = np.concatenate([offsets, ts[:, None]], axis=1).astype(np.float32)
-                buffers = [(self.ctx.buffer(data.tobytes()), "3f 1f", "in_offset", "in_t")]
-            self._unit_meshes[key] = (buffers, self.ctx.buffer(f.tobytes()))
-        return self._unit_meshes[key]
+    @property
+    def splat_quad(self):
+        """The quad a contact-shadow caster is drawn as (``shadow_splat.vert``'s corners)."""
+        if "splat" not in self._unit_meshes:
+            corners = np.array([[0, -1], [0, 1], [1, -1], [1, 1]], np.float32)
+            faces = np.array([[0, 1, 2], [2, 1, 3]], np.int32)
+            self._unit_meshes["splat"] = ([(self.ctx.buffer(corners.tobytes()), "2f", "in_corner")],
+                                          self.ctx.buffer(faces.tobytes()))
+        return self._unit_meshes["splat"]
 
     def drawable(self, node):
         """The GPU drawable of ``node``, made (and its data uploaded) on first use."""
