@@ -138,6 +138,7 @@ class Store:
             raise StoreError(f"{self.path}: no such rating store (create one with `motionscope study create`)")
         try:
             self.timeout_s = timeout_s
+            self._rubrics: dict[str, Rubric] = {}
             # reads wait up to timeout_s for a lock; the write lock is waited for by _Transaction
             self.db = sqlite3.connect(str(self.path), timeout=timeout_s, isolation_level=None)
             self.db.row_factory = sqlite3.Row
@@ -249,8 +250,12 @@ class Store:
         return self.study(spec.name)
 
     def _study_from_row(self, row) -> StudyInfo:
-        return StudyInfo(row["id"], row["name"], row["description"],
-                         Rubric.from_json(row["rubric_json"], source=f"{self.path}: study '{row['name']}' rubric"),
+        # parsed once per text (a Rubric is immutable): the web server reads the study on every request
+        rubric = self._rubrics.get(row["rubric_json"])
+        if rubric is None:
+            rubric = Rubric.from_json(row["rubric_json"], source=f"{self.path}: study '{row['name']}' rubric")
+            self._rubrics[row["rubric_json"]] = rubric
+        return StudyInfo(row["id"], row["name"], row["description"], rubric,
                          row["seed"], row["raters_per_item"], row["created_at"])
 
     def studies(self) -> list[StudyInfo]:
@@ -332,6 +337,14 @@ class Store:
         rows = self.db.execute(self._ASSIGNMENT_SQL + " WHERE r.study_id = ? AND r.name = ? ORDER BY a.position",
                                (study_id, rater))
         return [self._assignment(r) for r in rows]
+
+    def progress(self, study_id: int, rater: str) -> tuple[int, int]:
+        """(rated, total): how many of ``rater``'s assignments have a submission, of how many."""
+        row = self.db.execute(
+            "SELECT count(*), coalesce(sum(EXISTS (SELECT 1 FROM submissions s WHERE s.assignment_id = a.id)), 0)"
+            " FROM assignments a JOIN raters r ON r.id = a.rater_id WHERE r.study_id = ? AND r.name = ?",
+            (study_id, rater)).fetchone()
+        return int(row[1]), int(row[0])
 
     def assignment(self, assignment_id: int) -> Assignment:
         row = self.db.execute(self._ASSIGNMENT_SQL + " WHERE a.id = ?", (assignment_id,)).fetchone()
