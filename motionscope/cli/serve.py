@@ -13,6 +13,7 @@ token. Stop with Ctrl-C.
 from __future__ import annotations
 
 import argparse
+import gc
 import ipaddress
 import logging
 import socket
@@ -80,6 +81,12 @@ def run(args) -> int:
     url = f"http://{'[' + shown + ']' if ':' in shown else shown}:{args.port}"
     print(f"{args.store}: serving the rating page at {url}/ (Ctrl-C stops)", flush=True)
     log(f"serve: invite a rater with: motionscope study invite {args.store} --rater NAME --url {url}")
-    # uvicorn's own access log would print query strings; ours prints paths only
-    uvicorn.run(app, host=args.host, port=args.port, log_level="warning", access_log=False)
+    # Everything loaded so far (numpy, the store, the page's shaders: ~180k objects) lives as
+    # long as the server: out of the collector's sight, a full collection no longer stalls
+    # every request for ~140 ms (it did, a few times a minute under load).
+    gc.collect()
+    gc.freeze()
+    # uvicorn's own access log would print query strings; ours prints paths only. No proxy
+    # headers: nothing here uses the client's address. httptools parses HTTP when installed.
+    uvicorn.run(app, host=args.host, port=args.port, log_level="warning", access_log=False, proxy_headers=False)
     return 0

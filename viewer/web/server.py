@@ -16,10 +16,11 @@ uvicorn on loopback. What it guarantees (tests/test_web_api.py checks each):
   joint positions in ``motion_codec``'s binary form, built from numbers only.
 - **Validated, then committed, then answered.** A rating is checked against the study's
   rubric by ``Store.submit`` (4xx with the reason, nothing stored) and is committed, with
-  ``synchronous = FULL``, before the response is sent. Ratings are written by one writer
-  thread with its own connection, which commits every rating waiting in one transaction
-  (``Store.submit_many``): fifty raters submitting at once wait for one disk sync, not fifty,
-  and never spin on SQLite's write lock.
+  ``synchronous = FULL``, before the response is sent. The ratings that arrive in the same
+  turn of the event loop are committed together in one transaction (``Store.submit_many``,
+  each in its own savepoint: one refused rating refuses nobody else's), so fifty raters
+  submitting at once wait for one disk sync, not fifty; while another program holds the
+  write lock the commit is retried every few ms without blocking the server.
 - **No path traversal.** Static files are a fixed name -> file table, not a folder lookup;
   every other route is a typed pattern (``/api/trials/{int}``).
 - **No secrets in logs.** One line per request: method, path (never the query or headers),
@@ -32,10 +33,12 @@ import asyncio
 import contextlib
 import json
 import logging
-import queue
+import random
+import sqlite3
 import threading
 import time
 from collections import OrderedDict
+from dataclasses import dataclass
 from concurrent.futures import Future, ThreadPoolExecutor
 from importlib import resources
 from pathlib import Path
@@ -64,6 +67,7 @@ STATIC_FILES = {
 }
 MAX_BODY_BYTES = 64 * 1024          # a rating is well under 2 kB
 MAX_BATCH = 256                     # ratings committed together at most
+WRITE_LOCK_WAIT_S = 60.0            # how long a rating waits for another program's write lock
 MOTION_CACHE_SIZE = 64              # encoded motions kept in memory (~80 kB each for 20 s)
 SUBMIT_FIELDS = {"ratings", "preference", "time_spent_s", "started_at"}
 _SECURITY_HEADERS = {
@@ -93,8 +97,9 @@ def _static_text(name: str) -> bytes:
 class RatingService:
     """The store side of the server: sign-in, trials, motions and ratings (no HTTP here).
 
-    Reads run in worker threads, each with its own ``Store`` connection (WAL: readers never
-    wait for the writer); writes go through one writer thread with its own connection.
+    Every thread has its own ``Store`` connection (WAL: readers never wait for a writer). The
+    quick reads and the group commits run on the event loop's thread; only a motion's first
+    encode (ms to seconds) goes to a worker thread.
     """
 
     def __init__(self, store_path: str | Path, body_model=None, body_model_loader: Callable | None = None):
@@ -103,9 +108,6 @@ class RatingService:
         self._local = threading.local()
         self._stores: list[Store] = []
         self._stores_lock = threading.Lock()
-        self._pending: queue.Queue = queue.Queue()
-        self._writer = threading.Thread(target=self._write_loop, name="motionscope-web-writer", daemon=True)
-        self._writer.start()
         self._body_model = body_model
         self._body_model_loader = body_model_loader
         self._body_lock = threading.Lock()
@@ -128,8 +130,6 @@ class RatingService:
 
     def close(self) -> None:
         self._warmer.shutdown(wait=False, cancel_futures=True)
-        self._pending.put(None)
-        self._writer.join(timeout=60)
         with self._stores_lock:
             for s in self._stores:
                 try:
@@ -197,7 +197,8 @@ class RatingService:
             at = next(i for i, a in enumerate(mine) if a.id == resume)
             for a in mine[at:at + 2]:
                 for side in a.sides:
-                    self._warmer.submit(self._warm, study_id, rater, a.id, side)
+                    if a.sequence_id(side) not in self._motions:  # (a membership test needs no lock)
+                        self._warmer.submit(self._warm, study_id, rater, a.id, side)
         return {
             "rater": rater,
             "study": {"name": study.name},  # not the description: an organiser may name the methods there
@@ -273,63 +274,86 @@ class RatingService:
         return data
 
     # -------------------------------------------------------------- writes
-    def _write_loop(self) -> None:
-        """The one writer: takes every rating waiting, commits them in one transaction
-        (``Store.submit_many``: one disk sync), then answers each."""
-        while True:
-            first = self._pending.get()
-            if first is None:
-                return
-            batch = [first]
-            while len(batch) < MAX_BATCH:
-                try:
-                    nxt = self._pending.get_nowait()
-                except queue.Empty:
-                    break
-                if nxt is None:
-                    self._pending.put(None)
-                    break
-                batch.append(nxt)
-            self._write_batch(batch)
-
-    def _write_batch(self, batch: list) -> None:
-        store = self.store()
-        accepted, requests = [], []
-        for future, (study_id, rater, assignment_id, body) in batch:
-            if not future.set_running_or_notify_cancel():
-                continue
-            try:
-                a = self._own(study_id, rater, assignment_id)
-            except ApiError as err:
-                future.set_exception(err)
-                continue
-            accepted.append((future, study_id, rater, a))
-            requests.append(dict(assignment_id=a.id, ratings=body["ratings"], preference=body.get("preference"),
-                                 time_spent_s=body.get("time_spent_s", 0.0), started_at=body.get("started_at"),
-                                 app_version=__version__, client="web", rater=rater))
-        try:
-            results = store.submit_many(requests) if requests else []
-        except Exception as err:  # the transaction failed as a whole: nothing of it is stored
-            for future, *_ in accepted:
-                future.set_exception(err)
-            return
-        progress: dict[tuple[int, str], tuple[int, int]] = {}
-        for (future, study_id, rater, a), result in zip(accepted, results):
-            if isinstance(result, Exception):
-                future.set_exception(ApiError(422, str(result)))
-                continue
-            if (study_id, rater) not in progress:
-                mine = store.assignments(study_id, rater)
-                progress[(study_id, rater)] = (sum(m.revision > 0 for m in mine), len(mine))
-            done, total = progress[(study_id, rater)]
-            future.set_result({"id": a.id, "revision": result, "done": done, "total": total})
-
     async def submit(self, study_id: int, rater: str, assignment_id: int, body: dict) -> dict:
-        """Validate and commit one rating (batched with any others waiting); returns once it
-        is committed."""
-        future: Future = Future()
-        self._pending.put((future, (study_id, rater, assignment_id, body)))
-        return await asyncio.wrap_future(future)
+        """Validate and commit one rating, together with every other rating that arrived in
+        the same turn of the event loop; returns once it is committed, with the rater's progress."""
+        a = self._own(study_id, rater, assignment_id)  # 403/404 before it is queued (an owner never changes)
+        future = asyncio.get_running_loop().create_future()
+        self._queue_write(_Write(future, time.monotonic(), dict(
+            assignment_id=a.id, ratings=body["ratings"], preference=body.get("preference"),
+            time_spent_s=body.get("time_spent_s", 0.0), started_at=body.get("started_at"),
+            app_version=__version__, client="web", rater=rater)))
+        revision = await future
+        if isinstance(revision, (RatingError, StoreError)):
+            raise ApiError(422, str(revision))
+        if isinstance(revision, BaseException):
+            raise revision
+        done, total = self.store().progress(study_id, rater)
+        return {"id": a.id, "revision": revision, "done": done, "total": total}
+
+    def _queue_write(self, write: "_Write", delay_s: float = 0.0) -> None:
+        """Add ``write`` to this loop's next group commit, scheduling it if none is."""
+        pending = self._local.__dict__.setdefault("pending", [])
+        pending.append(write)
+        if len(pending) == 1:
+            loop = asyncio.get_running_loop()
+            if delay_s:
+                loop.call_later(delay_s, self._commit_pending)
+            else:  # after the callbacks already waiting: the requests that arrived with this one join it
+                loop.call_soon(self._commit_pending)
+
+    def _commit_pending(self) -> None:
+        """On the event loop: commit every waiting rating in one transaction (``Store.submit_many``,
+        one disk sync), then resolve each request's future with its revision or its refusal.
+
+        The commit runs on the loop itself: a worker thread would have to win the GIL back from
+        the busy loop after every SQL statement (the submit p50 under a burst went from ~35 to
+        ~19 ms on the 2-core dev machine). Waiting for the write lock does not block the loop:
+        while another process (the desktop screen, ``study invite``) holds it, the attempt
+        fails at once and is repeated a few ms later, with whatever ratings arrived meanwhile.
+        """
+        batch = [w for w in self._local.__dict__.pop("pending", []) if not w.future.cancelled()]
+        later = batch[MAX_BATCH:]
+        batch = batch[:MAX_BATCH]
+        for w in later:
+            self._queue_write(w)
+        if not batch:
+            return
+        try:
+            results: list = self._write_store().submit_many([w.request for w in batch])
+        except sqlite3.OperationalError as err:
+            if "locked" in str(err) or "busy" in str(err):
+                now = time.monotonic()
+                for w in batch:
+                    if now - w.queued_at > WRITE_LOCK_WAIT_S:
+                        w.future.set_result(ApiError(503, "the rating store stayed busy (another program is "
+                                                          "writing to it); your rating was not stored, send it again"))
+                    else:
+                        self._queue_write(w, delay_s=random.uniform(0.001, 0.003))
+                return
+            results = [err] * len(batch)
+        except Exception as err:  # the transaction failed as a whole: nothing of it is stored
+            results = [err] * len(batch)
+        for w, result in zip(batch, results):
+            if not w.future.done():
+                w.future.set_result(result)
+
+    def _write_store(self) -> Store:
+        """This thread's writing connection: it never waits for the write lock (``_commit_pending``
+        retries without blocking the loop)."""
+        s = getattr(self._local, "writer", None)
+        if s is None:
+            s = self._local.writer = Store(self.store_path, timeout_s=0.0)
+            with self._stores_lock:
+                self._stores.append(s)
+        return s
+
+
+@dataclass
+class _Write:
+    future: asyncio.Future   #: resolved with the revision, or the exception refusing it
+    queued_at: float         #: time.monotonic() when the request arrived
+    request: dict            #: ``Store.submit`` arguments
 
 
 def check_submission(body: Any) -> dict:
@@ -361,11 +385,14 @@ def create_app(store_path: str | Path, body_model=None, body_model_loader: Calla
     shader_payload = {"programs": glsl_es.page_programs(), "sources": glsl_es.page_shaders()}
     primitives_payload = _primitives()
 
-    async def in_thread(fn, *args):
+    async def in_thread(fn, *args):  # for the slow ones only (a motion's first encode)
         return await anyio.to_thread.run_sync(fn, *args)
 
+    # Sign-in, a session and a trial are a few indexed reads (tens of us) on the event loop's own
+    # connection: cheaper there than a thread hop, which under load waits for the GIL after
+    # every SQL statement (a burst's session reads went from p50 ~18 to ~9 ms). WAL readers
+    # never wait for a writer.
     async def signed_in(request: Request) -> tuple[int, str]:
-        # one indexed lookup (~30 us): cheaper on the event loop's own connection than a thread hop
         return service.rater(request.headers.get("authorization"))
 
     async def page(request: Request) -> Response:
@@ -377,7 +404,7 @@ def create_app(store_path: str | Path, body_model=None, body_model_loader: Calla
 
     async def session(request: Request) -> Response:
         study_id, rater = await signed_in(request)
-        return _json(await in_thread(service.session, study_id, rater))
+        return _json(service.session(study_id, rater))
 
     async def shaders(request: Request) -> Response:
         await signed_in(request)
@@ -390,7 +417,7 @@ def create_app(store_path: str | Path, body_model=None, body_model_loader: Calla
 
     async def trial(request: Request) -> Response:
         study_id, rater = await signed_in(request)
-        return _json(await in_thread(service.trial, study_id, rater, request.path_params["trial"]))
+        return _json(service.trial(study_id, rater, request.path_params["trial"]))
 
     async def motion(request: Request) -> Response:
         study_id, rater = await signed_in(request)
@@ -513,7 +540,7 @@ class BackgroundServer:
         import uvicorn
 
         self.config = uvicorn.Config(app, host=host, port=port, log_level="warning", access_log=False,
-                                     lifespan="on")
+                                     lifespan="on", proxy_headers=False)
         self.server = uvicorn.Server(self.config)
         self.thread = threading.Thread(target=self.server.run, daemon=True, name="motionscope-web")
         self.url = ""
