@@ -257,15 +257,3 @@ def test_a_20000_frame_clip_is_one_upload_and_every_frame_lands_right(ctx, rende
     finally:
         target.release()
 
-
-def test_mesh_vertices_renumbered_in_first_use_order_keep_every_triangle():
-    from motionscope.viewer.draw_mesh import first_use_order
-
-    rng = np.random.default_rng(0)
-    faces = rng.integers(0, 40, size=(60, 3))
-    faces = faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])]
-    order, new_faces = first_use_order(faces, 50)  # vertices 40..49 (and any missed) unused
-    assert sorted(order.tolist()) == list(range(50))  # a permutation
-    np.testing.assert_array_equal(order[new_faces], faces)  # same triangles, same order, same winding
-    first_seen = new_faces.ravel()[np.sort(np.unique(new_faces.ravel(), return_index=True)[1])]
-    np.testing.assert_array_equal(first_seen, np.arange(len(first_seen)))  # numbered as first used

@@ -3,11 +3,9 @@
 Uploaded once: rest vertices, rest normals, top-4 skin joints and weights, faces, and all
 frames' joint transforms (``T x 55 x 3`` RGBA32F texels). A frame costs one uniform.
 
-On llvmpipe the mesh's cost is mostly per vertex and per (small) triangle on the main thread,
-so the upload is arranged for it: vertices are renumbered in the order the faces first use
-them (the vertex stage's post-transform cache then shades each vertex about once instead of
-several times; the faces and so the picture are unchanged), the colour is a uniform of the
-fragment stage rather than a varying, and an opaque mesh is drawn without blending.
+On llvmpipe the mesh's cost is mostly per (small) triangle, so the colour is a uniform of the
+fragment stage (``mesh.frag``) rather than a varying, and an opaque mesh is drawn without
+blending.
 """
 
 from __future__ import annotations
@@ -34,11 +32,10 @@ class MeshDrawable:
         ctx = renderer.ctx
         normals = node.rest_normals
         v = len(node.rest_vertices)
-        order, faces = first_use_order(node.faces, v)
         vert = np.zeros(v, dtype=[("p", "f4", 3), ("n", "f4", 3), ("j", "i4", 4), ("w", "f4", 4)])
         vert["p"], vert["n"], vert["j"], vert["w"] = node.rest_vertices, normals, node.skin_joints, node.skin_weights
-        self.vbo = ctx.buffer(vert[order].tobytes())
-        self.ibo = ctx.buffer(faces.tobytes())
+        self.vbo = ctx.buffer(vert.tobytes())
+        self.ibo = ctx.buffer(np.ascontiguousarray(node.faces, np.int32).tobytes())
         self.texture = DataTexture(ctx, node.transforms.reshape(node.num_frames, -1, 4))
         self.num_frames = node.num_frames
         self.joints_per_frame = node.transforms.shape[1]
@@ -94,24 +91,3 @@ class MeshDrawable:
         for obj in (self.vao, self.vbo, self.ibo, self.texture, self.joints):
             obj.release()
 
-
-def first_use_order(faces: np.ndarray, num_vertices: int) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices renumbered in the order the faces first reference them.
-
-    Args:
-        faces: (F, 3) int vertex indices; num_vertices: V.
-    Returns:
-        order: (V,) old index of each new vertex (unreferenced vertices last, in index order),
-        faces: (F, 3) int32, the same triangles in the same order, in new indices.
-
-    A vertex shared by neighbouring triangles then gets nearby indices, so the vertex stage's
-    small post-transform cache (llvmpipe's holds the last few hundred indices) finds it.
-    """
-    flat = np.asarray(faces, np.int64).ravel()
-    used, first = np.unique(flat, return_index=True)
-    order = used[np.argsort(first, kind="stable")]
-    unused = np.setdiff1d(np.arange(num_vertices), used, assume_unique=True)
-    order = np.concatenate([order, unused])
-    new_index = np.empty(num_vertices, np.int64)
-    new_index[order] = np.arange(num_vertices)
-    return order, new_index[flat].reshape(-1, 3).astype(np.int32)
