@@ -10,8 +10,10 @@ Scenarios, measured in one run so the ratios are fair:
                      memory growth over the run
 
 Per frame: wall time (GPU work included: glFinish each frame), main-thread CPU time
-(Python + driver calls on the main thread; llvmpipe's raster threads excluded) and the part
-spent building the UI in Python/imgui. Playback runs with a fixed 1/60 s step.
+(Python + driver calls on the main thread; llvmpipe's raster threads excluded), CPU time of
+all threads (the raster threads included: on a loaded machine the steadiest figure of the
+work a frame takes) and the part spent building the UI in Python/imgui. Playback runs with a
+fixed 1/60 s step.
 
     .venv/bin/python benchmarks/bench_ui.py [--frames 120] [--size 1280x720]
 """
@@ -50,17 +52,19 @@ def measure(step, ctx, frames: int, app=None) -> dict:
     for _ in range(10):  # warm-up: uploads, shader compiles, dock layout
         step()
     ctx.finish()
-    walls, cpus, uis = [], [], []
+    walls, cpus, totals, uis = [], [], [], []
     for _ in range(frames):
-        w0, c0 = time.perf_counter(), time.thread_time()
+        w0, c0, p0 = time.perf_counter(), time.thread_time(), time.process_time()
         step()
         ctx.finish()
         walls.append(time.perf_counter() - w0)
         cpus.append(time.thread_time() - c0)
+        totals.append(time.process_time() - p0)
         if app is not None:
             uis.append(app.timings["ui"])
     out = {"wall_ms": 1e3 * statistics.median(walls), "wall_p95_ms": 1e3 * float(np.percentile(walls, 95)),
-           "wall_max_ms": 1e3 * max(walls), "cpu_ms": 1e3 * statistics.median(cpus)}
+           "wall_max_ms": 1e3 * max(walls), "cpu_ms": 1e3 * statistics.median(cpus),
+           "all_cpu_ms": 1e3 * statistics.median(totals)}
     out["ui_ms"] = 1e3 * statistics.median(uis) if uis else float("nan")
     return out
 
@@ -114,10 +118,14 @@ def main() -> None:
         views.frame(i, scene, 0)
     frame = [0]
 
+    background = tuple(scenes[0].background)
+
     def step3d():
+        # As the app draws its views: one whole-target clear to their background, no clear per view.
         target.fbo.use()
-        target.fbo.clear(0.08, 0.08, 0.09, 1.0)
-        views.draw(renderer, [[(s, frame[0] % 240)] for s in scenes], target.fbo, (1.0, 1.0), size[1])
+        target.fbo.clear(*background, 1.0, depth=1.0)
+        views.draw(renderer, [[(s, frame[0] % 240)] for s in scenes], target.fbo, (1.0, 1.0), size[1],
+                   cleared=background)
         frame[0] += 1
 
     results["side-by-side, two bodies, 3D only"] = measure(step3d, ctx, args.frames)
@@ -141,10 +149,11 @@ def main() -> None:
     results[f"{args.long_frames}-frame motion + UI"] = long_result
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
-    print(f"\n{'scenario':40s} {'wall ms':>8s} {'p95':>7s} {'max':>7s} {'fps':>6s} {'main-thread CPU ms':>19s} {'UI build ms':>12s}")
+    print(f"\n{'scenario':40s} {'wall ms':>8s} {'p95':>7s} {'max':>7s} {'fps':>6s} {'main-thread CPU ms':>19s} "
+          f"{'all-threads CPU ms':>19s} {'UI build ms':>12s}")
     for name, r in results.items():
         print(f"{name:40s} {r['wall_ms']:8.1f} {r['wall_p95_ms']:7.1f} {r['wall_max_ms']:7.1f} "
-              f"{1e3 / r['wall_ms']:6.1f} {r['cpu_ms']:19.1f} {r['ui_ms']:12.1f}")
+              f"{1e3 / r['wall_ms']:6.1f} {r['cpu_ms']:19.1f} {r['all_cpu_ms']:19.1f} {r['ui_ms']:12.1f}")
     sbs, only3d = results["side-by-side, two bodies + UI"], results["side-by-side, two bodies, 3D only"]
     print(f"\nUI cost in the side-by-side layout: {sbs['wall_ms'] - only3d['wall_ms']:.1f} ms per frame "
           f"({sbs['wall_ms'] / only3d['wall_ms']:.2f}x the 3D-only frame)")
