@@ -83,11 +83,11 @@ class TokenizerCheckpoint:
     id: str
     info: dict = field(default_factory=dict)
     path: str | None = None
-    root: str = "heading"
+    root: str = "velocity"
 
 
 def save_checkpoint(path: str | os.PathLike, model: FSQAE, normalizer: Normalizer, fps: float,
-                    preset: str, info: dict | None = None, root: str = "heading") -> str:
+                    preset: str, info: dict | None = None, root: str = "velocity") -> str:
     """Write an inference checkpoint atomically; returns its id."""
     state = {k: v.detach().cpu().to(torch.float32).clone() for k, v in model.state_dict().items()}
     atomic_torch_save({

@@ -14,12 +14,13 @@ normalised.
    origin, a centimetre or two away; the inverse uses the same axis, so this is exact.)
 3. Clips are resampled to the tokenizer's frame rate (``fps`` in the checkpoint): one token
    is one frame at that rate. Rotations are interpolated on SO(3), translation linearly.
-4. Root motion (``root``, stored in the checkpoint): how the two ground-plane channels of
-   transl (x, z) enter the network; the 85 channels and their order never change.
+4. Root motion (``root``, stored in the checkpoint): how the root enters the network; the
+   85 channels and their order never change.
    - ``"absolute"``: the layout taken literally. The decoder has to guess where a walk that
      has covered metres now is from ~20 frames of pose: the error grows with distance.
-   - ``"velocity"``: per-frame displacements in the canonical (first-frame) axes, frame 0
-     keeping its value (0 after step 2); summed back after decoding.
+   - ``"velocity"`` (the default): per-frame x/z displacements in the canonical
+     (first-frame) axes, frame 0 keeping its value (0 after step 2); summed back after
+     decoding.
    - ``"heading"``: HumanML3D's root, inside the 85 channels. With h_t the root's heading
      (``heading_of``) at frame t: ``[0:3]`` hold the root rotation with its heading taken
      out (``R_y(-h_t) R_t``: tilt and roll, near the identity for an upright body, far
@@ -29,7 +30,9 @@ normalised.
      is the same number whichever way the person faces). Decoding sums the heading
      changes, turns rotations and displacements back and sums those. A person who turns
      around (CMU 01_01) would otherwise need world-axis rotations near pi, where the
-     network's axis-angle outputs flip.
+     network's axis-angle outputs flip. At demo scale (3,000 steps, procedural + 3 CMU
+     clips) it did *not* help: the summed heading misses the rare fast turns, and the
+     held-out errors came out higher than with ``velocity`` (README, tokenizer section).
 5. ``Normalizer``: per-channel (x - mean) / std with statistics of the training set, stored
    in the checkpoint. Channels that never vary (the hand-root zeros, constant betas) get
    std 1 so that they are left as offsets, not blown up.

@@ -43,7 +43,7 @@ from motionscope.engine.tokenizer.representation import ROOT_MODES, Normalizer, 
 #: the shipped demo checkpoint (about 13 minutes on one CPU thread of a busy 2-core machine).
 PRESET_DEFAULTS = {
     "paper": {"steps": 20000, "batch": 32, "lr": 2e-4},
-    "demo": {"steps": 1500, "batch": 16, "lr": 1e-3},
+    "demo": {"steps": 3000, "batch": 16, "lr": 1e-3},
     "tiny": {"steps": 100, "batch": 4, "lr": 1e-3},
 }
 
@@ -65,7 +65,7 @@ class TrainSettings:
     eval_every: int = 500
     ckpt_every: int = 250
     shard_by_rank: bool = False
-    root: str = "heading"  # how transl x/z enter the network (representation.ROOT_MODES)
+    root: str = "velocity"  # how the root enters the network (representation.ROOT_MODES)
     #: share of each crop batch per data folder (in --data order); None: in proportion to frames
     data_weights: tuple[float, ...] | None = None
 
@@ -105,7 +105,7 @@ def lr_at(step: int, total: int, base: float) -> float:
 
 @torch.no_grad()
 def evaluate(model: FSQAE, normalizer: Normalizer, clips: list[Clip], body_model,
-             root: str = "heading") -> dict[str, float]:
+             root: str = "velocity") -> dict[str, float]:
     """Table A2's metrics (``metrics.py``) of ``model`` on whole clips."""
     was_training = model.training
     model.eval()

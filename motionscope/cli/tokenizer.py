@@ -95,10 +95,11 @@ def register(subparsers) -> None:
     t.add_argument("--lr", type=float, default=None, help="peak learning rate (default: paper 2e-4, demo and tiny 1e-3)")
     t.add_argument("--seed", type=int, default=0, help="seed: initialisation and batches (default 0)")
     t.add_argument("--fps", type=float, default=30.0, help="token rate; clips are resampled to it (default 30)")
-    t.add_argument("--root", choices=("heading", "velocity", "absolute"), default="heading",
-                   help="how transl x/z enter the network: per-frame displacement in the root's heading "
-                        "frame (default), in the first frame's axes, or absolute (the smplx_85 layout "
-                        "taken literally); see engine/tokenizer/representation.py")
+    t.add_argument("--root", choices=("velocity", "heading", "absolute"), default="velocity",
+                   help="how the root enters the network: x/z as per-frame displacements (default); "
+                        "heading: HumanML3D's root (heading change, heading-free rotation, displacements "
+                        "in the heading frame); absolute: the smplx_85 layout taken literally. See "
+                        "engine/tokenizer/representation.py")
     t.add_argument("--holdout", type=float, default=0.1, help="fraction of files held out for evaluation (default 0.1)")
     t.add_argument("--eval-every", type=int, default=500, help="evaluate every N steps (default 500)")
     t.add_argument("--ckpt-every", type=int, default=250, help="write the checkpoint every N steps (default 250)")
