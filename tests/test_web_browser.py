@@ -201,6 +201,7 @@ def test_rate_by_keyboard_and_mouse_reload_resume_offline(browser_page, tmp_path
     assert ms["ratings"]["left"]["labels"] == picks["left"] and ms["ratings"]["left"]["score"] == 3
     assert ms["ratings"]["right"]["labels"] == picks["right"] and ms["ratings"]["right"]["score"] == 8
     assert ms["preference"] == "tie"
+    assert kb["client_key"] and ms["client_key"] and kb["client_key"] != ms["client_key"]  # each rating named
 
     # the server unreachable: the rating is kept in the browser, said so, and sent once it is back
     context.set_offline(True)
@@ -216,6 +217,7 @@ def test_rate_by_keyboard_and_mouse_reload_resume_offline(browser_page, tmp_path
     assert "Cannot reach the rating server" in page.inner_text("#banner")
     assert "1 unsent rating" in page.inner_text("#banner")
     assert page.evaluate("JSON.parse(localStorage.getItem('motionscope.outbox')).length") == 1
+    key = page.evaluate("JSON.parse(localStorage.getItem('motionscope.outbox'))[0].key")
     with Store(path) as store:
         assert store.submission(third["id"]) is None
     context.set_offline(False)
@@ -224,6 +226,7 @@ def test_rate_by_keyboard_and_mouse_reload_resume_offline(browser_page, tmp_path
     print(f"sent {time.perf_counter() - t_back:.1f} s after the server was reachable again")
     with Store(path) as store:
         assert store.submission(third["id"])["ratings"]["left"]["score"] == 6
+        assert store.submission(third["id"])["client_key"] == key  # sent under its outbox key
     page.wait_for_selector("#conn:text-is('connected')", timeout=10000)
     assert page.is_hidden("#banner")
     assert not [e for e in errors if "ERR_INTERNET_DISCONNECTED" not in e], errors

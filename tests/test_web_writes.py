@@ -1,5 +1,6 @@
-"""The web server's write path: group commits, and waiting for another program's write lock
-without stalling the other raters (real HTTP, uvicorn in a thread)."""
+"""The web server's write path: group commits, waiting for another program's write lock
+without stalling the other raters, and retries that store nothing twice (real HTTP, uvicorn
+in a thread)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import pytest
 
 httpx = pytest.importorskip("httpx")
 
-from motionscope.engine.rating.store import Store  # noqa: E402
+from motionscope.engine.rating.store import RatingError, Store  # noqa: E402
 from motionscope.viewer.web import server as web_server  # noqa: E402
 from motionscope.viewer.web.server import BackgroundServer, create_app  # noqa: E402
 from web_fixtures import make_store  # noqa: E402
@@ -103,6 +104,48 @@ def test_a_rating_refused_when_the_store_stays_locked(tmp_path, monkeypatch):
         again = post(url, tokens["ann"], trial["id"], body(trial))  # the lock is free: it goes through
         assert again.status_code == 200 and again.json()["revision"] == 1
     assert submissions(path) == 1
+
+
+def test_a_retry_with_the_same_key_stores_nothing_new(tmp_path):
+    path, tokens = make_store(tmp_path / "s.db", n_items=2, frames=10)
+    with BackgroundServer(create_app(path)) as url:
+        trial = first_trials(url, {"ann": tokens["ann"]})["ann"]
+
+        def send(key=None, score=6):
+            headers = {"Authorization": f"Bearer {tokens['ann']}"} | ({"Idempotency-Key": key} if key else {})
+            return httpx.post(f"{url}/api/trials/{trial['id']}/rating", headers=headers, json=body(trial, score), timeout=30)
+
+        first = send("entry-1")
+        assert first.status_code == 200 and first.json()["revision"] == 1
+        retry = send("entry-1")  # its answer was lost: the page sends it again
+        assert retry.status_code == 200 and retry.json() == first.json()
+        assert submissions(path) == 1
+        assert send("entry-2", score=3).json()["revision"] == 2  # a new rating of the same trial: a revision
+        assert send().json()["revision"] == 3                    # no key: every request stores
+        for bad in ("x" * 129, "has space", "tab\tkey"):
+            r = send(bad)
+            assert r.status_code == 400 and "Idempotency-Key" in r.json()["error"], bad
+    with Store(path) as store:
+        assert [store.submission(trial["id"], rev)["client_key"] for rev in (1, 2, 3)] == ["entry-1", "entry-2", None]
+        assert store.submission(trial["id"])["ratings"]["left"]["score"] == 6
+
+
+def test_store_keys_are_per_assignment_and_a_refused_retry_stays_refused(tmp_path):
+    path, _ = make_store(tmp_path / "s.db", n_items=2, frames=10)
+    with Store(path) as store:
+        a, b = store.assignments(store.study().id, "ann")[:2]
+
+        def req(x, key, score=5):
+            return dict(assignment_id=x.id, ratings={s: {"labels": dict(COMPLETE[x.multi_action]), "score": score}
+                                                     for s in x.sides}, app_version="t", client="web", client_key=key)
+        # the same key twice in one batch (a retry arriving while the first waits), and on another trial
+        assert store.submit_many([req(a, "k"), req(a, "k"), req(b, "k")]) == [1, 1, 1]
+        assert isinstance(store.submit_many([req(a, "bad", score=0)])[0], RatingError)
+        assert isinstance(store.submit_many([req(a, "bad", score=0)])[0], RatingError)
+        assert store.db.execute("SELECT count(*) FROM submissions").fetchone()[0] == 2
+        with pytest.raises(sqlite3.IntegrityError):  # the index holds even for a writer that skips the check
+            store.db.execute("INSERT INTO submissions (assignment_id, revision, time_spent_s, submitted_at, app_version,"
+                             " client_key) VALUES (?, 9, 0, 'now', 't', 'k')", (a.id,))
 
 
 def submissions(path) -> int:

@@ -64,5 +64,12 @@ CREATE TABLE invites (
 CREATE INDEX invites_by_rater ON invites (rater_id);
 """
 
-MIGRATIONS: tuple[str, ...] = (_V1, _V2, _V3)
+# v4: the key a client gives a submission (the web page's outbox entry), so a retry whose
+# first answer was lost returns the stored revision instead of storing a duplicate one.
+_V4 = """
+ALTER TABLE submissions ADD COLUMN client_key TEXT;
+CREATE UNIQUE INDEX submissions_by_client_key ON submissions (assignment_id, client_key) WHERE client_key IS NOT NULL;
+"""
+
+MIGRATIONS: tuple[str, ...] = (_V1, _V2, _V3, _V4)
 SCHEMA_VERSION = len(MIGRATIONS)

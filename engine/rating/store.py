@@ -393,13 +393,15 @@ class Store:
     def submit(self, assignment_id: int, ratings: Mapping[str, Mapping[str, Any]], *,
                preference: str | None = None, time_spent_s: float = 0.0, started_at: str | None = None,
                app_version: str, client: str = "desktop", comment: str = "", rater: str | None = None,
-               submitted_at: str | None = None) -> int:
+               submitted_at: str | None = None, client_key: str | None = None) -> int:
         """Validate and commit one rating of an assignment; return its revision number.
 
         ``ratings`` maps each shown side ("left", and "right" when the trial has two motions)
         to ``{"labels": {dimension: label}, "score": 1..10}``. ``rater``, when given, must own
         the assignment (the web server passes the signed-in rater). ``submitted_at`` defaults
-        to now (an import keeps the original time). Raises ``RatingError``
+        to now (an import keeps the original time). ``client_key`` names the submission for the
+        client that sent it: a retry with the same key (its answer was lost) returns the stored
+        revision instead of adding one. Raises ``RatingError``
         naming the field for anything incomplete or invalid; nothing is stored then.
         """
         a = self.assignment(assignment_id)
@@ -408,13 +410,18 @@ class Store:
             raise RatingError(f"assignment {assignment_id} belongs to another rater")
         clean = self._validate(a, study.rubric, ratings, preference, time_spent_s)
         with self._tx():
+            if client_key is not None:
+                stored = self.db.execute("SELECT revision FROM submissions WHERE assignment_id = ? AND client_key = ?",
+                                         (assignment_id, client_key)).fetchone()
+                if stored:
+                    return int(stored[0])
             revision = 1 + self.db.execute("SELECT coalesce(max(revision), 0) FROM submissions WHERE assignment_id = ?",
                                            (assignment_id,)).fetchone()[0]
             sub_id = self.db.execute(
                 "INSERT INTO submissions (assignment_id, revision, preference, comment, time_spent_s, started_at,"
-                " submitted_at, app_version, client) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                " submitted_at, app_version, client, client_key) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (assignment_id, revision, preference, comment, float(time_spent_s), started_at, submitted_at or utc_now(),
-                 str(app_version), client)).lastrowid
+                 str(app_version), client, client_key)).lastrowid
             for side, (labels, score) in clean.items():
                 self.db.execute("INSERT INTO ratings (submission_id, sequence_id, side, score, labels_json)"
                                 " VALUES (?, ?, ?, ?, ?)",

@@ -23,6 +23,8 @@ uvicorn on loopback. What it guarantees (tests/test_web_api.py checks each):
   write lock the commit is retried every few ms without blocking the server.
 - **No path traversal.** Static files are a fixed name -> file table, not a folder lookup;
   every other route is a typed pattern (``/api/trials/{int}``).
+- **A retry stores nothing twice.** The page names each rating it sends (``Idempotency-Key``,
+  the key of its outbox entry); a retry after a lost answer gets the stored revision back.
 - **No secrets in logs.** One line per request: method, path (never the query or headers),
   status and time.
 """
@@ -34,6 +36,7 @@ import contextlib
 import json
 import logging
 import random
+import re
 import sqlite3
 import threading
 import time
@@ -70,6 +73,7 @@ MAX_BATCH = 256                     # ratings committed together at most
 WRITE_LOCK_WAIT_S = 60.0            # how long a rating waits for another program's write lock
 MOTION_CACHE_SIZE = 64              # encoded motions kept in memory (~80 kB each for 20 s)
 SUBMIT_FIELDS = {"ratings", "preference", "time_spent_s", "started_at"}
+_CLIENT_KEY = re.compile(r"[\x21-\x7e]{1,128}")  # an Idempotency-Key header: visible ASCII
 _SECURITY_HEADERS = {
     "X-Content-Type-Options": "nosniff",
     "Referrer-Policy": "no-referrer",
@@ -274,15 +278,18 @@ class RatingService:
         return data
 
     # -------------------------------------------------------------- writes
-    async def submit(self, study_id: int, rater: str, assignment_id: int, body: dict) -> dict:
+    async def submit(self, study_id: int, rater: str, assignment_id: int, body: dict, key: str | None = None) -> dict:
         """Validate and commit one rating, together with every other rating that arrived in
-        the same turn of the event loop; returns once it is committed, with the rater's progress."""
+        the same turn of the event loop; returns once it is committed, with the rater's progress.
+
+        ``key`` (the request's ``Idempotency-Key``) names this submission: sent again with the
+        same key (a retry after a lost answer), it returns the stored revision, storing nothing new."""
         a = self._own(study_id, rater, assignment_id)  # 403/404 before it is queued (an owner never changes)
         future = asyncio.get_running_loop().create_future()
         self._queue_write(_Write(future, time.monotonic(), dict(
             assignment_id=a.id, ratings=body["ratings"], preference=body.get("preference"),
             time_spent_s=body.get("time_spent_s", 0.0), started_at=body.get("started_at"),
-            app_version=__version__, client="web", rater=rater)))
+            app_version=__version__, client="web", rater=rater, client_key=key)))
         revision = await future
         if isinstance(revision, (RatingError, StoreError)):
             raise ApiError(422, str(revision))
@@ -443,7 +450,10 @@ def create_app(store_path: str | Path, body_model=None, body_model_loader: Calla
             body = json.loads(raw.decode("utf-8"), parse_constant=_refuse_constant)
         except (UnicodeDecodeError, json.JSONDecodeError, ValueError) as err:
             raise ApiError(400, f"the rating is not valid JSON ({getattr(err, 'msg', err)})") from None
-        result = await service.submit(study_id, rater, request.path_params["trial"], check_submission(body))
+        key = request.headers.get("idempotency-key")
+        if key is not None and not _CLIENT_KEY.fullmatch(key):
+            raise ApiError(400, "Idempotency-Key: must be 1-128 visible ASCII characters")
+        result = await service.submit(study_id, rater, request.path_params["trial"], check_submission(body), key)
         return _json(result)
 
     async def api_not_found(request: Request) -> Response:

@@ -67,7 +67,8 @@ const pendingFor = (id) => outbox().some((e) => e.trial === id && e.token === S.
 
 async function sendEntry(entry) {
   const r = await api(`/api/trials/${entry.trial}/rating`, {
-    method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(entry.body),
+    // the entry's key names this rating: a retry after a lost answer is not stored twice
+    method: "POST", headers: { "Content-Type": "application/json", "Idempotency-Key": entry.key }, body: JSON.stringify(entry.body),
   }, entry.token);
   saveOutbox(outbox().filter((e) => e.key !== entry.key));
   return r.json();
