@@ -15,11 +15,15 @@ from motionscope.engine.motion import Motion
 from motionscope.engine.tokenizer.checkpoint import load_checkpoint
 from test_tokenizer_support import write_clips
 
-# The shipped checkpoint reaches 44.7 cm / 18.1 deg / 8.9 cm on these three clips; an
+# The shipped checkpoint reaches 27.4 cm / 14.3 deg / 7.6 cm on these three clips; an
 # untrained one ~240 cm / ~20 deg / ~24 cm. The bounds leave room for float differences.
-GLOBAL_POS_BOUND_CM = 90.0
-LOCAL_ROT_BOUND_DEG = 25.0
-LOCAL_POS_BOUND_CM = 15.0
+GLOBAL_POS_BOUND_CM = 60.0
+LOCAL_ROT_BOUND_DEG = 20.0
+LOCAL_POS_BOUND_CM = 11.0
+# On CMU 131_01, held out of its training: 96.4 cm / 21.9 deg / 14.8 cm.
+CMU_GLOBAL_POS_BOUND_CM = 150.0
+CMU_LOCAL_ROT_BOUND_DEG = 30.0
+CMU_LOCAL_POS_BOUND_CM = 20.0
 KEYS = ("local_rot_deg", "local_pos_cm", "global_rot_deg", "global_pos_cm", "vel_cm_s", "codebook_usage", "perplexity")
 
 
@@ -96,3 +100,20 @@ def test_shipped_demo_checkpoint_reconstructs_procedural_clips(default_body):
     assert res["global_pos_cm"] < GLOBAL_POS_BOUND_CM and res["local_rot_deg"] < LOCAL_ROT_BOUND_DEG
     assert res["local_pos_cm"] < LOCAL_POS_BOUND_CM
     assert res["codes_used"] > 20
+
+
+@pytest.mark.skipif(not DEMO_CHECKPOINT.exists(), reason="demo checkpoint not built")
+def test_shipped_demo_checkpoint_reconstructs_a_held_out_cmu_clip(default_body, cmu_dir):
+    """Real mocap the checkpoint never saw (131_01 is its held-out CMU clip), fitted the way
+    its training clips were (``fit --fit-shape --pose-prior 1e-3``)."""
+    from motionscope.engine.fitting import fit_joints
+    from motionscope.engine.tokenizer.data import motion_to_clip
+    from motionscope.engine.tokenizer.train import evaluate
+
+    ckpt = load_checkpoint(DEMO_CHECKPOINT)
+    assert any(src.endswith("131_01.npz") for src in ckpt.info["heldout_clips"])
+    bvh = load_motion(cmu_dir / "131_01.bvh")
+    fitted = fit_joints(bvh.joints, bvh.joint_ids, bvh.fps, default_body, fit_shape=True, pose_prior=1e-3).to_motion()
+    res = evaluate(ckpt.model, ckpt.normalizer, [motion_to_clip(fitted, ckpt.fps)], default_body, ckpt.root)
+    assert res["global_pos_cm"] < CMU_GLOBAL_POS_BOUND_CM and res["local_rot_deg"] < CMU_LOCAL_ROT_BOUND_DEG
+    assert res["local_pos_cm"] < CMU_LOCAL_POS_BOUND_CM

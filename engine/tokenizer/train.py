@@ -40,7 +40,7 @@ from motionscope.engine.tokenizer.metrics import ReconstructionMeter
 from motionscope.engine.tokenizer.representation import ROOT_MODES, Normalizer, from_model_space, to_model_space
 
 #: Per-preset defaults of the settings left unset (``None``). The demo row is the recipe of
-#: the shipped demo checkpoint (about 13 minutes on one CPU thread of a busy 2-core machine).
+#: the shipped demo checkpoint (about 10 minutes on one CPU thread of a busy 2-core machine).
 PRESET_DEFAULTS = {
     "paper": {"steps": 20000, "batch": 32, "lr": 2e-4},
     "demo": {"steps": 3000, "batch": 16, "lr": 1e-3},

@@ -9,12 +9,15 @@
 ``eval``, ``encode`` and ``decode`` use the demo checkpoint shipped in the package
 (``motionscope/data/tokenizer_demo.pt``) when none is named. It was made with
 
-    motionscope procedural --out DIR --n 400 --seed 0
-    motionscope tokenizer train --data DIR --out tokenizer_demo.pt --preset demo --threads 1
+    motionscope procedural --out PROC --n 400 --seed 0
+    motionscope fit ../shared/data/cmu/*.bvh --out CMU --fit-shape --pose-prior 1e-3
+    motionscope tokenizer train --data PROC CMU --data-weights 3 1 --out tokenizer_demo.pt --preset demo --threads 1
 
-(preset demo: widths 64/128/256, 1,373,786 parameters; 1500 steps of 16 crops x 64 frames,
-AdamW lr 1e-3, global loss, seed 0; about 18 minutes on one thread of a busy 2-core CPU).
-With the same thread count on the same machine type the run is bit-for-bit reproducible. Multi-process training:
+(preset demo: widths 64/128/256, 1,373,786 parameters; 3000 steps of 16 crops x 64 frames,
+a quarter of them from the fitted CMU clips, 131_01 held out; AdamW lr 1e-3, global loss,
+root as x/z displacements, seed 0; about 10 minutes on one thread of a busy 2-core CPU).
+With the same thread count on the same machine type the run is bit-for-bit reproducible.
+Multi-process training:
 ``torchrun --nproc_per_node N -m motionscope tokenizer train ...`` (``engine/tokenizer/distributed.py``).
 Metric definitions: ``engine/tokenizer/metrics.py``; token file format: ``engine/tokenizer/codec.py``.
 """
@@ -30,8 +33,10 @@ from motionscope.cli.common import UserError, log, print_json
 DEMO_CHECKPOINT = Path(__file__).resolve().parent.parent / "data" / "tokenizer_demo.pt"
 
 #: How the shipped demo checkpoint was made (``train --preset demo`` defaults to these).
-DEMO_RECIPE = ("motionscope procedural --out DIR --n 400 --seed 0 && "
-               "motionscope tokenizer train --data DIR --out tokenizer_demo.pt --preset demo --threads 1")
+DEMO_RECIPE = ("motionscope procedural --out PROC --n 400 --seed 0 && "
+               "motionscope fit ../shared/data/cmu/*.bvh --out CMU --fit-shape --pose-prior 1e-3 && "
+               "motionscope tokenizer train --data PROC CMU --data-weights 3 1 --out tokenizer_demo.pt "
+               "--preset demo --threads 1")
 
 
 def _body(args):
