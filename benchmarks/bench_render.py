@@ -124,9 +124,13 @@ def main(argv=None) -> int:
         renderer.render(single, cam_single, f, target=target.fbo)
 
     def draw_pair(f):
+        # As the app draws its views: one whole-target clear (nearly free on llvmpipe), no
+        # scissored clear per view (a drawn quad there).
+        target.fbo.use()
+        target.fbo.clear(*pair[0].background, 1.0, depth=1.0)
         for scene, cam, vp in zip(pair, cams_pair, viewports):
             cam.update(scene.root(f))
-            renderer.render(scene, cam, f, viewport=vp, target=target.fbo)
+            renderer.render(scene, cam, f, viewport=vp, target=target.fbo, clear=False)
 
     frames = [i % clip_len for i in range(args.frames)]
     results = {"size": list(SIZE), "samples": target.samples, "renderer": ctx.info["GL_RENDERER"],
