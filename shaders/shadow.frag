@@ -1,4 +1,6 @@
 #version 330 core
+// (The web page's caster shader, on tessellated spheres and capsules; the desktop renderer
+// draws each caster as one quad shaded analytically to the same values: shadow_splat.*)
 // Soft contact shadow: casters (spheres and capsules, the body mesh's bone capsules) are
 // drawn from straight above into a small texture with MAX blending, inflated by the
 // renderer. Each texel keeps how close to the ground the body is over it (1 = touching);
