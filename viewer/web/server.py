@@ -82,6 +82,8 @@ _SECURITY_HEADERS = {
                                 "img-src 'self' data:; base-uri 'none'; form-action 'none'; frame-ancestors 'none'"),
 }
 
+_SECURITY_HEADER_BYTES = [(k.lower().encode(), v.encode()) for k, v in _SECURITY_HEADERS.items()]
+
 
 class ApiError(Exception):
     def __init__(self, status: int, reason: str):
@@ -479,6 +481,9 @@ def create_app(store_path: str | Path, body_model=None, body_model_loader: Calla
 
     @contextlib.asynccontextmanager
     async def lifespan(app):
+        # anyio's first hop to a worker thread costs ~50 ms (it sets its pool up): pay it now,
+        # not on a rater's first motion
+        await in_thread(lambda: None)
         yield
         service.close()
 
@@ -505,10 +510,9 @@ class HeadersAndLog:
         async def send_with_headers(message):
             if message["type"] == "http.response.start":
                 status[0] = message["status"]
-                have = {k.lower() for k, _ in message.get("headers", [])}
-                extra = [(k.lower().encode(), v.encode()) for k, v in _SECURITY_HEADERS.items()
-                         if k.lower().encode() not in have]
-                message = dict(message, headers=list(message.get("headers", [])) + extra)
+                headers = list(message.get("headers", []))
+                have = {k.lower() for k, _ in headers}
+                message = dict(message, headers=headers + [h for h in _SECURITY_HEADER_BYTES if h[0] not in have])
             await send(message)
 
         try:
