@@ -1,21 +1,30 @@
 """The web rating server on loopback: many raters submitting at once, and how fast a
 20-second clip reaches the page.
 
-    .venv/bin/python benchmarks/bench_web.py [--raters 50] [--ratings 4] [--browser]
+    .venv/bin/python benchmarks/bench_web.py [--raters 50] [--ratings 4] [--repeats 5] [--browser]
 
-1. Starts ``motionscope serve`` (a separate process, bound to 127.0.0.1) over a fresh store
-   with ``--raters`` raters, each with their own link.
-2. Load: every rater submits ``--ratings`` ratings, all raters at once (one asyncio client per
-   rater, released together by a barrier, each rating sent as soon as the previous one is
-   answered). Prints submit latency p50 / p99 / max (goal: p99 < 50 ms) and checks that the
-   store holds every rating, each with the right rater: "no rating lost".
-3. Motion delivery: the binary form of a 20-second 30 fps clip, first request (decoded from
+1. Starts ``motionscope serve`` (its own process, bound to 127.0.0.1) over a fresh store with
+   ``--raters`` raters, each with their own link. The raters are simulated in *this* process
+   by a lean client: one asyncio task per rater, each on its own keep-alive HTTP/1.1
+   connection (raw asyncio streams, a few lines, ~0.1 ms of CPU per request), so the
+   figures are the server's, not a client library's. The server's and the client's CPU time
+   are printed next to the latencies.
+2. Burst (the goal's scenario): all raters released together, each sending ``--ratings`` x
+   (session read, rating), every request as soon as its previous one is answered: ~50
+   requests always waiting at the server. Run ``--repeats`` times (each repeat rates the same
+   items again: revisions 1, 2, ...); prints submit latency p50 / p99 / max over all of them
+   (goal: p99 < 50 ms), the p99 of each repeat, and checks that the store holds every
+   rating, each with the right rater and consecutive revisions: "no rating lost".
+3. Paced (a realistic load, reported next to it): the same raters rating their items with a
+   random think time (0.2-1.0 s here, ~60 requests/s in all; real raters take ~30 s an item)
+   and doing what the page does after each rating: fetch the next trial and its motions.
+4. Motion delivery: the binary form of a 20-second 30 fps clip, first request (decoded from
    the store and encoded) and repeated (cached), and its size against the JSON-array form.
-4. With ``--browser`` (needs Debian's chromium and Playwright): time from opening an item to
+5. With ``--browser`` (needs Debian's chromium and Playwright): time from opening an item to
    both motions drawn on the page, first item (cold) and the next ones (prefetched).
 
-Bounded: at most ``--raters`` x ``--ratings`` requests, a 120 s timeout on everything, loopback
-only. Figures depend on what else the machine runs: re-measure on a quiet machine.
+Bounded: at most a few thousand requests, a 120 s timeout on each phase, loopback only.
+Figures depend on what else the machine runs: re-measure on a quiet machine.
 """
 
 from __future__ import annotations
@@ -24,11 +33,13 @@ import argparse
 import asyncio
 import json
 import os
+import random
 import socket
 import subprocess
 import sys
 import tempfile
 import time
+import uuid
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +53,7 @@ from motionscope.engine.rating.store import Store  # noqa: E402
 
 COMPLETE = {True: {"correct": "all_correct", "order": "yes", "transition": "seamless", "physical": "good"},
             False: {"correct": "all_correct", "physical": "good"}}
+THINK_S = (0.2, 1.0)  # the paced raters' think time per item, uniform
 
 
 def free_port() -> int:
@@ -66,6 +78,18 @@ def start_server(store: Path, port: int) -> subprocess.Popen:
     raise SystemExit("server did not start within 60 s")
 
 
+def cpu_seconds(pid: int | None = None) -> float:
+    """User + system CPU time of process ``pid`` (this one with None), all its threads."""
+    if pid is None:
+        t = os.times()
+        return t.user + t.system
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except OSError:  # no /proc (not Linux): not reported
+        return float("nan")
+
+
 class RawClient:
     """A minimal HTTP/1.1 keep-alive client on asyncio streams: far less CPU per request than
     a full client library, so the figures are the server's, not the load generator's."""
@@ -74,10 +98,10 @@ class RawClient:
         self.port, self.token = port, token
         self.reader = self.writer = None
 
-    async def request(self, method: str, path: str, body: bytes = b"") -> tuple[int, bytes]:
+    async def request(self, method: str, path: str, body: bytes = b"", extra: str = "") -> tuple[int, bytes]:
         if self.writer is None:
             self.reader, self.writer = await asyncio.open_connection("127.0.0.1", self.port)
-        head = (f"{method} {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nAuthorization: Bearer {self.token}\r\n"
+        head = (f"{method} {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nAuthorization: Bearer {self.token}\r\n{extra}"
                 f"Content-Type: application/json\r\nContent-Length: {len(body)}\r\n\r\n")
         self.writer.write(head.encode() + body)
         status_line = await self.reader.readline()
@@ -92,64 +116,117 @@ class RawClient:
         data = await self.reader.readexactly(length)
         return int(status_line.split()[1]), data
 
+    async def json(self, path: str):
+        status, data = await self.request("GET", path)
+        if status != 200:
+            raise RuntimeError(f"GET {path}: {status} {data[:200]!r}")
+        return json.loads(data)
+
+    async def rate(self, trial: dict) -> float:
+        """Submit a complete rating of ``trial``; returns the latency in seconds."""
+        body = {"ratings": {s: {"labels": COMPLETE[trial["multi_action"]], "score": 5} for s in trial["sides"]},
+                "preference": "tie" if len(trial["sides"]) == 2 else None, "time_spent_s": 10.0}
+        t0 = time.perf_counter()
+        key = f"Idempotency-Key: {uuid.uuid4().hex}\r\n"  # as the page sends (its outbox entry's key)
+        status, data = await self.request("POST", f"/api/trials/{trial['id']}/rating", json.dumps(body).encode(), key)
+        latency = time.perf_counter() - t0
+        if status != 200:
+            raise RuntimeError(f"submit refused: {status} {data[:200]!r}")
+        return latency
+
     async def close(self) -> None:
         if self.writer is not None:
             self.writer.close()
 
 
-async def rater_session(port: int, token: str, n: int, ready: list, go: asyncio.Event,
-                        latencies: dict[str, list[float]]) -> int:
-    client = RawClient(port, token)
-    try:
-        session = json.loads((await client.request("GET", "/api/session"))[1])
-        trials = [json.loads((await client.request("GET", f"/api/trials/{t['id']}"))[1]) for t in session["trials"][:n]]
-        ready.append(1)
-        await go.wait()
-        sent = 0
-        for trial in trials:
-            # a trivial authenticated request first (the HTTP stack's own latency at this load), then the rating
-            t0 = time.perf_counter()
-            status, _ = await client.request("GET", "/api/session")
-            latencies["session"].append(time.perf_counter() - t0)
-            body = {"ratings": {s: {"labels": COMPLETE[trial["multi_action"]], "score": 5} for s in trial["sides"]},
-                    "preference": "tie" if len(trial["sides"]) == 2 else None, "time_spent_s": 10.0}
-            t0 = time.perf_counter()
-            status, data = await client.request("POST", f"/api/trials/{trial['id']}/rating", json.dumps(body).encode())
-            latencies["submit"].append(time.perf_counter() - t0)
-            if status != 200:
-                raise RuntimeError(f"submit refused: {status} {data[:200]!r}")
-            sent += 1
-        return sent
-    finally:
-        await client.close()
+async def signed_in(port: int, tokens: dict[str, str], n: int) -> list[tuple[RawClient, list[dict]]]:
+    """Every rater's connection, signed in, with its first ``n`` trials loaded (as the page does)."""
+    async def one(token):
+        client = RawClient(port, token)
+        session = await client.json("/api/session")
+        return client, [await client.json(f"/api/trials/{t['id']}") for t in session["trials"][:n]]
+    return await asyncio.wait_for(asyncio.gather(*(one(tok) for tok in tokens.values())), timeout=120)
 
 
-async def load(port: int, tokens: dict[str, str], n: int) -> tuple[dict[str, list[float]], int, float]:
-    """Every rater signs in and loads its trials; then all of them, released together, send
-    ``n`` rounds of (session read, rating)."""
-    ready: list = []
+async def burst(raters: list[tuple[RawClient, list[dict]]], server_pid: int) -> dict:
+    """All raters at once, each sending (session read, rating) per trial back to back."""
     go = asyncio.Event()
     latencies: dict[str, list[float]] = {"session": [], "submit": []}
-    tasks = [asyncio.create_task(rater_session(port, tok, n, ready, go, latencies)) for tok in tokens.values()]
-    deadline = time.monotonic() + 120
-    while len(ready) < len(tasks):
-        if time.monotonic() > deadline or any(t.done() for t in tasks):
-            break
-        await asyncio.sleep(0.01)
-    t0 = time.perf_counter()
+
+    async def one(client: RawClient, trials: list[dict]) -> int:
+        await go.wait()
+        for trial in trials:
+            # a trivial authenticated read first (the HTTP stack's own latency at this load), then the rating
+            t0 = time.perf_counter()
+            await client.json("/api/session")
+            latencies["session"].append(time.perf_counter() - t0)
+            latencies["submit"].append(await client.rate(trial))
+        return len(trials)
+
+    tasks = [asyncio.create_task(one(c, trials)) for c, trials in raters]
+    await asyncio.sleep(0.05)  # every task waiting at the barrier
+    cpu0, mine0, t0 = cpu_seconds(server_pid), cpu_seconds(), time.perf_counter()
     go.set()
     sent = sum(await asyncio.wait_for(asyncio.gather(*tasks), timeout=120))
-    return latencies, sent, time.perf_counter() - t0
+    return dict(latencies, sent=sent, wall=time.perf_counter() - t0,
+                server_cpu=cpu_seconds(server_pid) - cpu0, client_cpu=cpu_seconds() - mine0)
 
 
-def percentile_ms(values: list[float], q: float) -> float:
+async def paced(raters: list[tuple[RawClient, list[dict]]], seed: int = 0) -> dict:
+    """Each rater: think, rate, then fetch the next trial and its motions (what the page does)."""
+    latencies: dict[str, list[float]] = {"submit": [], "next": []}
+    rng = random.Random(seed)
+    thinks = [[rng.uniform(*THINK_S) for _ in trials] for _, trials in raters]
+
+    async def one(client: RawClient, trials: list[dict], think: list[float]) -> int:
+        for k, trial in enumerate(trials):
+            await asyncio.sleep(think[k])
+            latencies["submit"].append(await client.rate(trial))
+            nxt = trials[(k + 1) % len(trials)]
+            t0 = time.perf_counter()
+            await client.json(f"/api/trials/{nxt['id']}")
+            for side in nxt["sides"]:
+                status, _ = await client.request("GET", f"/api/trials/{nxt['id']}/motion/{side}")
+                assert status == 200
+            latencies["next"].append(time.perf_counter() - t0)
+        return len(trials)
+
+    t0 = time.perf_counter()
+    sent = sum(await asyncio.wait_for(asyncio.gather(*(one(c, t, th) for (c, t), th in zip(raters, thinks))),
+                                      timeout=120))
+    return dict(latencies, sent=sent, wall=time.perf_counter() - t0)
+
+
+async def load(port: int, tokens: dict[str, str], n: int, repeats: int, server_pid: int) -> tuple[list[dict], dict]:
+    raters = await signed_in(port, tokens, n)
+    try:
+        bursts = [await burst(raters, server_pid) for _ in range(repeats)]
+        return bursts, await paced(raters)
+    finally:
+        for client, _ in raters:
+            await client.close()
+
+
+def ms(values, q: float) -> float:
     return float(np.percentile(np.asarray(values) * 1000.0, q))
+
+
+def stored_ratings(store: Path) -> dict[str, list[tuple[int, int]]]:
+    """rater -> sorted (assignment id, revision) of every stored submission."""
+    with Store(store) as s:
+        rows = s.db.execute("SELECT r.name, sub.assignment_id, sub.revision FROM submissions sub"
+                            " JOIN assignments a ON a.id = sub.assignment_id JOIN raters r ON r.id = a.rater_id").fetchall()
+    out: dict[str, list[tuple[int, int]]] = {}
+    for name, assignment_id, revision in rows:
+        out.setdefault(name, []).append((assignment_id, revision))
+    return {k: sorted(v) for k, v in out.items()}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--raters", type=int, default=50)
-    ap.add_argument("--ratings", type=int, default=4, help="ratings each rater submits (at most the items)")
+    ap.add_argument("--ratings", type=int, default=4, help="ratings each rater submits per repeat (at most the items)")
+    ap.add_argument("--repeats", type=int, default=5, help="bursts run one after the other")
     ap.add_argument("--browser", action="store_true", help="also time the page in Debian's chromium")
     args = ap.parse_args()
     raters = [f"rater{i:02d}" for i in range(args.raters)]
@@ -161,24 +238,36 @@ def main() -> None:
         url = f"http://127.0.0.1:{port}"
         proc = start_server(store, port)
         try:
-            latencies, sent, wall = asyncio.run(load(port, tokens, args.ratings))
-            with Store(store) as s:
-                rows = s.db.execute("SELECT r.name, count(*) FROM submissions sub JOIN assignments a ON a.id = sub.assignment_id"
-                                    " JOIN raters r ON r.id = a.rater_id GROUP BY r.name").fetchall()
-            per_rater = dict(rows)
-            lost = sum(args.ratings - per_rater.get(r, 0) for r in raters)
-            sub, ses = latencies["submit"], latencies["session"]
-            print(f"load: {args.raters} raters on loopback, released together, each sending {args.ratings} x "
-                  f"(session read, rating): {sent} ratings answered in {wall:.2f} s")
-            print(f"  submit latency p50 {percentile_ms(sub, 50):.1f} ms, p99 {percentile_ms(sub, 99):.1f} ms, "
-                  f"max {max(sub) * 1000:.1f} ms (goal p99 < 50 ms)")
-            print(f"  same load, session read (no store write): p50 {percentile_ms(ses, 50):.1f} ms, "
-                  f"p99 {percentile_ms(ses, 99):.1f} ms; submit / read p99 ratio "
-                  f"{percentile_ms(sub, 99) / percentile_ms(ses, 99):.2f}")
-            print(f"  stored: {sum(per_rater.values())} submissions, lost: {lost}, every rater's own: "
-                  f"{all(per_rater.get(r) == args.ratings for r in raters)}")
+            bursts, calm = asyncio.run(load(port, tokens, args.ratings, args.repeats, proc.pid))
+            sub = [x for b in bursts for x in b["submit"]]
+            ses = [x for b in bursts for x in b["session"]]
+            requests = sum(len(b["submit"]) + len(b["session"]) for b in bursts)
+            server_cpu = sum(b["server_cpu"] for b in bursts)
+            client_cpu = sum(b["client_cpu"] for b in bursts)
+            each_p99 = ", ".join(f"{ms(b['submit'], 99):.0f}" for b in bursts)
+            print(f"load, burst: {args.raters} raters on loopback released together, each sending {args.ratings} x "
+                  f"(session read, rating) back to back, {args.repeats} times: {len(sub)} ratings in "
+                  f"{sum(b['wall'] for b in bursts):.2f} s")
+            print(f"  submit latency p50 {ms(sub, 50):.1f} ms, p99 {ms(sub, 99):.1f} ms, max {max(sub) * 1000:.1f} ms "
+                  f"(goal p99 < 50 ms); p99 of each burst: {each_p99} ms")
+            print(f"  same load, session read: p50 {ms(ses, 50):.1f} ms, p99 {ms(ses, 99):.1f} ms")
+            print(f"  CPU: server {server_cpu / requests * 1000:.2f} ms per request (one process, one event loop), "
+                  f"client {client_cpu / requests * 1000:.2f} ms per request (this process, asyncio streams, "
+                  f"one keep-alive connection per rater); {os.cpu_count()} cores")
+            got = stored_ratings(store)
+            expected_ratings = args.ratings * (args.repeats + 1)  # the bursts, then the paced pass
+            lost = sum(max(0, expected_ratings - len(got.get(r, []))) for r in raters)
+            consecutive = all(
+                sorted(rev for a, rev in got.get(r, []) if a == a_id) == list(range(1, args.repeats + 2))
+                for r in raters for a_id in {a for a, _ in got.get(r, [])})
+            print(f"load, paced: the same raters, think time {THINK_S[0]}-{THINK_S[1]} s per item, each rating followed "
+                  f"by the next trial and its motions: {calm['sent']} ratings in {calm['wall']:.1f} s")
+            print(f"  submit latency p50 {ms(calm['submit'], 50):.1f} ms, p99 {ms(calm['submit'], 99):.1f} ms; "
+                  f"next trial + motions p50 {ms(calm['next'], 50):.1f} ms, p99 {ms(calm['next'], 99):.1f} ms")
+            print(f"  stored: {sum(len(v) for v in got.values())} submissions, lost: {lost}, every rater's own with "
+                  f"revisions 1..{args.repeats + 1}: {consecutive and all(len(got.get(r, [])) == expected_ratings for r in raters)}")
 
-            headers = {"Authorization": f"Bearer {tokens[raters[0]]}"}
+            headers = {"Authorization": f"Bearer {browser_token}"}
             with httpx.Client(base_url=url, headers=headers, timeout=60) as c:
                 session = c.get("/api/session").json()
                 last = session["trials"][-1]
@@ -201,8 +290,8 @@ def main() -> None:
             as_json = len(json.dumps(np.round(joints, 4).tolist()))
             print(f"motion: 20 s clip ({joints.shape[0]} frames x {joints.shape[1]} joints) is {len(data) / 1000:.1f} kB "
                   f"binary vs {as_json / 1000:.0f} kB as a JSON array ({as_json / len(data):.1f}x); "
-                  f"first request {cold * 1000:.1f} ms, cached p50 {percentile_ms(warm, 50):.1f} ms; "
-                  f"trial JSON p50 {percentile_ms(trial_ms, 50):.1f} ms")
+                  f"first request {cold * 1000:.1f} ms, cached p50 {ms(warm, 50):.1f} ms; "
+                  f"trial JSON p50 {ms(trial_ms, 50):.1f} ms")
             if args.browser:
                 browser_timing(url, browser_token, Path(tmp))
         finally:
