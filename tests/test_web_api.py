@@ -359,3 +359,19 @@ def test_a_chunked_oversized_body_is_cut_off(web):
                     content=chunks())
     assert r.status_code == 413
     assert submissions(path) == 0
+
+
+def test_session_lists_the_same_trials_as_the_store(web):
+    path, tokens, client = web
+    trial = first_trial(client, tokens["bob"])
+    client.post(f"/api/trials/{trial['id']}/rating", headers=auth(tokens["bob"]), json=valid_body(trial))
+    session = client.get("/api/session", headers=auth(tokens["bob"])).json()
+    with Store(path) as store:
+        mine = store.assignments(store.study().id, "bob")
+        assert store.trial_states(store.study().id, "bob") == [
+            (a.id, a.left_sequence_id, a.right_sequence_id, a.revision) for a in mine]
+    assert session["trials"] == [{"id": a.id, "position": i + 1, "done": a.revision > 0, "sides": list(a.sides)}
+                                 for i, a in enumerate(mine)]
+    assert session["resume"] == next(a.id for a in mine if a.revision == 0) and session["done"] == 1
+    last = client.get(f"/api/trials/{mine[-1].id}", headers=auth(tokens["bob"])).json()
+    assert (last["position"], last["total"]) == (len(mine), len(mine))

@@ -346,6 +346,16 @@ class Store:
             (study_id, rater)).fetchone()
         return int(row[1]), int(row[0])
 
+    def trial_states(self, study_id: int, rater: str) -> list[tuple[int, int, int | None, int]]:
+        """``rater``'s assignments in presentation order as (id, left sequence id, right sequence
+        id or None, latest revision or 0): a list to show, without the items (``assignments``
+        costs ~10x more: ~0.9 ms for 100 trials, which a web server pays on every request)."""
+        return [tuple(r) for r in self.db.execute(
+            "SELECT a.id, a.left_sequence_id, a.right_sequence_id,"
+            " coalesce((SELECT max(revision) FROM submissions s WHERE s.assignment_id = a.id), 0)"
+            " FROM assignments a JOIN raters r ON r.id = a.rater_id WHERE r.study_id = ? AND r.name = ?"
+            " ORDER BY a.position", (study_id, rater))]
+
     def assignment(self, assignment_id: int) -> Assignment:
         row = self.db.execute(self._ASSIGNMENT_SQL + " WHERE a.id = ?", (assignment_id,)).fetchone()
         if row is None:

@@ -55,7 +55,7 @@ from starlette.responses import JSONResponse, Response
 from starlette.routing import Route
 
 from motionscope import __version__
-from motionscope.engine.rating.store import PREFERENCES, SCORE_RANGE, RatingError, Store, StoreError
+from motionscope.engine.rating.store import PREFERENCES, SCORE_RANGE, SIDES, RatingError, Store, StoreError
 from motionscope.viewer.camera import PRESETS
 from motionscope.viewer.web import glsl_es, motion_codec
 
@@ -196,15 +196,13 @@ class RatingService:
     def session(self, study_id: int, rater: str) -> dict:
         store = self.store()
         study = next(s for s in store.studies() if s.id == study_id)
-        mine = store.assignments(study_id, rater)
-        done = sum(a.revision > 0 for a in mine)
-        resume = next((a.id for a in mine if a.revision == 0), mine[-1].id if mine else None)
-        if resume is not None:  # the page will ask for these motions next: have them ready
-            at = next(i for i, a in enumerate(mine) if a.id == resume)
-            for a in mine[at:at + 2]:
-                for side in a.sides:
-                    if a.sequence_id(side) not in self._motions:  # (a membership test needs no lock)
-                        self._warmer.submit(self._warm, study_id, rater, a.id, side)
+        mine = store.trial_states(study_id, rater)  # (id, left, right, revision), in order
+        done = sum(revision > 0 for *_, revision in mine)
+        at = next((i for i, (*_, revision) in enumerate(mine) if revision == 0), len(mine) - 1)
+        for _, *sequences, _ in mine[max(at, 0):at + 2]:  # the page asks for these motions next: have them ready
+            for sequence_id in sequences:
+                if sequence_id is not None and sequence_id not in self._motions:  # (membership needs no lock)
+                    self._warmer.submit(self._warm, sequence_id)
         return {
             "rater": rater,
             "study": {"name": study.name},  # not the description: an organiser may name the methods there
@@ -216,19 +214,19 @@ class RatingService:
             },
             "score_range": list(SCORE_RANGE),
             "preferences": list(PREFERENCES),
-            "trials": [{"id": a.id, "position": i + 1, "done": a.revision > 0, "sides": list(a.sides)}
-                       for i, a in enumerate(mine)],
+            "trials": [{"id": a_id, "position": i + 1, "done": revision > 0, "sides": _sides(right)}
+                       for i, (a_id, _, right, revision) in enumerate(mine)],
             "done": done,
             "total": len(mine),
-            "resume": resume,
+            "resume": mine[at][0] if mine else None,
             "camera_presets": {k: list(v) for k, v in PRESETS.items() if k in ("front", "side", "top", "three_quarter")},
         }
 
     def trial(self, study_id: int, rater: str, assignment_id: int) -> dict:
         a = self._own(study_id, rater, assignment_id)
         store = self.store()
-        mine = store.assignments(study_id, rater)
-        position = next(i + 1 for i, m in enumerate(mine) if m.id == a.id)
+        mine = store.trial_states(study_id, rater)
+        position = next(i + 1 for i, m in enumerate(mine) if m[0] == a.id)
         previous = None
         if a.revision:
             sub = store.submission(a.id)
@@ -239,9 +237,10 @@ class RatingService:
                 "actions": list(a.actions), "multi_action": a.multi_action, "sides": list(a.sides),
                 "previous": previous}
 
-    def _warm(self, study_id: int, rater: str, assignment_id: int, side: str) -> None:
+    def _warm(self, sequence_id: int) -> None:
+        """Encode one of the signed-in rater's next motions (only ever called with their own)."""
         try:
-            self.motion(study_id, rater, assignment_id, side)
+            self._encoded(sequence_id)
         except Exception as err:  # the real request will report it
             log.warning("could not prepare a motion: %s", type(err).__name__)
 
@@ -363,6 +362,10 @@ class _Write:
     future: asyncio.Future   #: resolved with the revision, or the exception refusing it
     queued_at: float         #: time.monotonic() when the request arrived
     request: dict            #: ``Store.submit`` arguments
+
+
+def _sides(right_sequence_id: int | None) -> list[str]:
+    return list(SIDES if right_sequence_id is not None else SIDES[:1])
 
 
 def check_submission(body: Any) -> dict:
