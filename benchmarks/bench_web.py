@@ -1,7 +1,7 @@
 """The web rating server on loopback: many raters submitting at once, and how fast a
 20-second clip reaches the page.
 
-    .venv/bin/python benchmarks/bench_web.py [--raters 50] [--ratings 4] [--repeats 5] [--browser]
+    .venv/bin/python benchmarks/bench_web.py [--raters 50] [--ratings 4] [--repeats 5] [--items 5] [--browser]
 
 1. Starts ``motionscope serve`` (its own process, bound to 127.0.0.1) over a fresh store with
    ``--raters`` raters, each with their own link. The raters are simulated in *this* process
@@ -227,12 +227,13 @@ def main() -> None:
     ap.add_argument("--raters", type=int, default=50)
     ap.add_argument("--ratings", type=int, default=4, help="ratings each rater submits per repeat (at most the items)")
     ap.add_argument("--repeats", type=int, default=5, help="bursts run one after the other")
+    ap.add_argument("--items", type=int, default=5, help="items in the study (every rater sees each)")
     ap.add_argument("--browser", action="store_true", help="also time the page in Debian's chromium")
     args = ap.parse_args()
     raters = [f"rater{i:02d}" for i in range(args.raters)]
-    n_items = max(args.ratings, 2)
     with tempfile.TemporaryDirectory() as tmp:
-        store, tokens = make_store(Path(tmp) / "bench.db", n_items=max(n_items, 5), raters=raters + ["browser"])
+        store, tokens = make_store(Path(tmp) / "bench.db", n_items=max(args.items, args.ratings, 2),
+                                   raters=raters + ["browser"])
         browser_token = tokens.pop("browser")  # rates nothing in the load test: its items are all unrated
         port = free_port()
         url = f"http://127.0.0.1:{port}"
@@ -245,7 +246,8 @@ def main() -> None:
             server_cpu = sum(b["server_cpu"] for b in bursts)
             client_cpu = sum(b["client_cpu"] for b in bursts)
             each_p99 = ", ".join(f"{ms(b['submit'], 99):.0f}" for b in bursts)
-            print(f"load, burst: {args.raters} raters on loopback released together, each sending {args.ratings} x "
+            print(f"load, burst: {args.raters} raters of a {max(args.items, args.ratings, 2)}-item study on loopback "
+                  f"released together, each sending {args.ratings} x "
                   f"(session read, rating) back to back, {args.repeats} times: {len(sub)} ratings in "
                   f"{sum(b['wall'] for b in bursts):.2f} s")
             print(f"  submit latency p50 {ms(sub, 50):.1f} ms, p99 {ms(sub, 99):.1f} ms, max {max(sub) * 1000:.1f} ms "
