@@ -6,13 +6,15 @@ Inputs: procedural clips (``motionscope.assets_procedural.motions``) made by the
 (noise-free, so the truth is known), including a 600-frame one, and variants of it with
 HumanML3D's 22 joints, Gaussian noise (1 cm per coordinate) and 15 % of the joints missing;
 a clip made for another body shape (fitted with --fit-shape); then the CMU BVH clips
-(another skeleton, after the BVH -> SMPL-X joint mapping), with --fit-shape, both recipes.
+(another skeleton, after the BVH -> SMPL-X joint mapping), with --fit-shape, both recipes,
+and the default recipe with the pose prior ``motionscope fit`` suggests for BVH (1e-3).
 
 Columns: frames, seconds, frames/s, mean error over the fitting joints against the target
 (mm), error on the 22 body joints (against the noise-free truth where there is one, mm),
 mean jerk of the recovered joints and of the target (m/s^3, over the fitting joints), and
 for each input the paper/default time ratio; the same in process CPU seconds, which with
-``--threads 1`` approximate wall time on an idle machine when other jobs share the CPUs.
+``--threads 1`` approximate wall time on an idle machine when other jobs share the CPUs; and
+the mean rotation of spine1-3 (rad), which shows a spine folded to fit a shorter torso.
 Timings depend on the load of the machine: compare the two recipes only within one run.
 """
 
@@ -117,6 +119,8 @@ def row(name, recipe, result, target, ids, fps, truth=None) -> dict:
         "mpjpe": result.mpjpe * 1e3, "err22": err22, "truth": truth is not None,
         "jerk": mean_jerk(result.joints[:, list(result.fit_joint_ids)], fps),
         "jerk_target": mean_jerk(target[:, fit_cols], fps), "iterations": result.iterations,
+        # plausibility: mean rotation of spine1-3 (an exact fit to a shorter torso folds it)
+        "spine": float(np.linalg.norm(result.body_pose.reshape(-1, 21, 3)[:, [2, 5, 8]], axis=-1).mean()),
     }
 
 
@@ -131,31 +135,32 @@ def main() -> None:
     rng = np.random.default_rng(0)
     ids55 = tuple(range(55))
 
-    jobs = []  # (name, target, ids, fps, truth, fit_shape)
+    jobs = []  # (name, target, ids, fps, truth, fit_shape, default-recipe overrides)
     clips = procedural_clips(body, args.quick)
     for name, joints, fps in clips:
-        jobs.append((name, joints, ids55, fps, joints, False))
+        jobs.append((name, joints, ids55, fps, joints, False, {}))
     name, joints, fps = clips[-1]  # the 600-frame clip, degraded
-    jobs.append((f"{name}-h22", joints[:, :22], BODY_JOINTS_22, fps, joints[:, :22], False))
-    jobs.append((f"{name}-noise1cm", joints + rng.normal(0, 0.01, joints.shape), ids55, fps, joints, False))
+    jobs.append((f"{name}-h22", joints[:, :22], BODY_JOINTS_22, fps, joints[:, :22], False, {}))
+    jobs.append((f"{name}-noise1cm", joints + rng.normal(0, 0.01, joints.shape), ids55, fps, joints, False, {}))
     holed = joints.copy()
     holed[rng.random(holed.shape[:2]) < 0.15] = np.nan
-    jobs.append((f"{name}-missing15%", holed, ids55, fps, joints, False))
+    jobs.append((f"{name}-missing15%", holed, ids55, fps, joints, False, {}))
     name, joints, fps, _ = shaped_clip(body)
-    jobs.append((name + " (fit-shape)", joints, ids55, fps, joints, True))
-    if not args.no_cmu:
+    jobs.append((name + " (fit-shape)", joints, ids55, fps, joints, True, {}))
+    if not args.no_cmu:  # another skeleton: the settings `motionscope fit` suggests for BVH
         for name, joints, ids, fps in cmu_clips(args.quick):
-            jobs.append((name + " (fit-shape)", joints, ids, fps, None, True))
+            jobs.append((name + " (shape, prior)", joints, ids, fps, None, True, {"pose_prior": 1e-3}))
 
     # Warm up both code paths once (first-call allocations, lazy imports).
     fit_joints(jobs[0][1][:10], jobs[0][2], jobs[0][3], body)
     fit_joints(jobs[0][1][:10], jobs[0][2], jobs[0][3], body, recipe="paper", iterations=2)
 
     rows = []
-    for name, target, ids, fps, truth, fit_shape in jobs:
+    for name, target, ids, fps, truth, fit_shape, overrides in jobs:
         for recipe in ("default", "paper"):
             cpu = time.process_time()
-            result = fit_joints(target, ids, fps, body, recipe=recipe, fit_shape=fit_shape)
+            result = fit_joints(target, ids, fps, body, recipe=recipe, fit_shape=fit_shape,
+                                **(overrides if recipe == "default" else {}))
             cpu = time.process_time() - cpu
             rows.append(row(name, recipe, result, target, list(ids), fps, truth) | {"cpu": cpu})
             print(f"  {name:28s} {recipe:8s} {result.seconds:7.2f} s  {result.mpjpe * 1e3:7.2f} mm",
@@ -163,7 +168,7 @@ def main() -> None:
 
     head = (f"{'input':36s} {'recipe':8s} {'frames':>6s} {'seconds':>8s} {'frames/s':>9s} "
             f"{'mean mm':>8s} {'22-body mm':>10s} {'jerk':>8s} {'target jerk':>11s} {'speed-up':>8s} "
-            f"{'cpu s':>7s} {'cpu speed-up':>12s}")
+            f"{'cpu s':>7s} {'cpu speed-up':>12s} {'spine rad':>9s}")
     print(f"torch threads: {torch.get_num_threads()}; body: {body.source}")
     print("22-body mm is against the noise-free truth for procedural inputs (* = vs the target)")
     print(head)
@@ -176,7 +181,8 @@ def main() -> None:
             mark = "" if r["truth"] else "*"
             print(f"{r['input']:36s} {r['recipe']:8s} {r['frames']:6d} {r['seconds']:8.3f} "
                   f"{r['fps_fit']:9.0f} {r['mpjpe']:8.2f} {r['err22']:9.2f}{mark:1s} "
-                  f"{r['jerk']:8.1f} {r['jerk_target']:11.1f} {speed:>8s} {r['cpu']:7.2f} {cpu_speed:>12s}")
+                  f"{r['jerk']:8.1f} {r['jerk_target']:11.1f} {speed:>8s} {r['cpu']:7.2f} {cpu_speed:>12s} "
+                  f"{r['spine']:9.2f}")
     total_d = sum(r["seconds"] for r in rows[0::2])
     total_p = sum(r["seconds"] for r in rows[1::2])
     print(f"total: default {total_d:.2f} s, paper {total_p:.2f} s, ratio {total_p / total_d:.1f}x")
