@@ -50,13 +50,15 @@ def main() -> None:
     drive.frames(4)
     screen = app.panels[-1].draw.__self__
     rng = np.random.default_rng(0)
-    ui_ms, raw_ms, frame_ms = [], [], []
+    ui_ms, raw_ms, frame_ms, edit_ms = [], [], [], []
     for _ in range(args.repeats):
         start = int(rng.integers(20, session.num_frames - 30))
         screen.selection = (start, start + 1)
         screen.nudge_dim = int(rng.integers(0, 5))
+        t = time.perf_counter()  # the click's frames: decode, rebuild the decoded body, draw
         drive.click("tokens.nudge_up" if session.digits()[start, screen.nudge_dim] < 4 else "tokens.nudge_down")
         drive.frames(1)
+        edit_ms.append(1e3 * (time.perf_counter() - t))
         ui_ms.append(float(drive.widget("tokens.latency").text))
         t = time.perf_counter()
         raw.edit(start, session.ids[start:start + 1].copy())
@@ -67,7 +69,8 @@ def main() -> None:
     app.close()
     out = {"frames": session.num_frames, "threads": args.threads, "repeats": args.repeats,
            "ui_decode_ms": statistics.median(ui_ms), "live_decoder_ms": statistics.median(raw_ms),
-           "joints_ms": session.last.joints_ms, "frame_ms_after_edit": statistics.median(frame_ms)}
+           "joints_ms": session.last.joints_ms, "frame_ms_after_edit": statistics.median(frame_ms),
+           "edit_frames_ms": statistics.median(edit_ms)}
     if args.json:
         print(json.dumps(out))
         return
@@ -75,6 +78,7 @@ def main() -> None:
     print(f"  decode latency shown in the token scrubber: {out['ui_decode_ms']:6.1f} ms")
     print(f"  LiveDecoder.edit alone (bench_tokenizer):   {out['live_decoder_ms']:6.1f} ms")
     print(f"  app frame after an edit (idle UI):          {out['frame_ms_after_edit']:6.1f} ms")
+    print(f"  click to edited body drawn (3 app frames):  {out['edit_frames_ms']:6.1f} ms")
 
 
 if __name__ == "__main__":

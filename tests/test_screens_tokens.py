@@ -78,6 +78,8 @@ def test_edit_a_range_changes_only_nearby_frames_and_undo_restores_exactly(token
         before_ids = session.ids.copy()
         before = decoded(app)
         before_error = session.error.copy()
+        ground_before = app._nodes[app.state.items[1].uid].ground_height
+        skin_before = app._nodes[app.state.items[1].uid].mesh.skin_weights
         drive.drag("tokens.strip", (frame_fx(30, n), 0.5), (frame_fx(34, n), 0.5))
         screen_sel = drive.widget("tokens.selection")
         assert screen_sel is not None
@@ -98,6 +100,11 @@ def test_edit_a_range_changes_only_nearby_frames_and_undo_restores_exactly(token
             assert np.array_equal(a[:lo], b[:lo]) and np.array_equal(a[hi:], b[hi:]), key
         assert not np.allclose(before.body_pose[lo:hi], after.body_pose[lo:hi])
         assert np.array_equal(before.transl[:lo], after.transl[:lo])         # later frames may move rigidly
+        # the decoded body is the edited clip: its floor stays put, and the mesh's skin data
+        # is reused (only the per-frame transforms are rebuilt after each edit)
+        nodes = app._nodes[app.state.items[1].uid]
+        assert nodes.ground_height == ground_before and nodes.mesh.skin_weights is skin_before
+        np.testing.assert_allclose(nodes.mesh.joints, after.compute_joints(default_body), atol=1e-5)
         message = drive.widget("status.message").text
         assert message.startswith("nudge dim 2") and "decode" in message and " ms" in message
         assert float(drive.widget("tokens.latency").text) == pytest.approx(session.last.decode_ms, abs=1e-3)

@@ -49,16 +49,30 @@ def joint_transforms(body_model, motion, batch: int = 1024) -> tuple[np.ndarray,
     return np.concatenate(transforms).astype(np.float32), np.concatenate(joints).astype(np.float32)
 
 
-def body_mesh_node(body_model, motion, color=BODY_COLORS[0], name: str = "body") -> BodyMeshNode:
-    """A ``BodyMeshNode`` for a motion with SMPL-X parameters, through ``body_model``."""
+def body_mesh_node(body_model, motion, color=BODY_COLORS[0], name: str = "body",
+                   like: BodyMeshNode | None = None) -> BodyMeshNode:
+    """A ``BodyMeshNode`` for a motion with SMPL-X parameters, through ``body_model``.
+
+    ``like``: a node made earlier with the same body model (an edited version of the same
+    clip): its faces and skin weights are reused, and its rest mesh and normals too when the
+    shape is the same, so only the per-frame transforms are new (the token scrubber rebuilds
+    the decoded body after every edit).
+    """
     device, dtype = body_model.v_template.device, body_model.v_template.dtype
     betas = None if motion.betas is None else torch.as_tensor(motion.betas, device=device, dtype=dtype)
     with torch.no_grad():
         rest_vertices = body_model.shaped_vertices(betas)[0].cpu().numpy()
-    faces = np.asarray(body_model.faces, np.int32)
-    ids, weights = top_skin_weights(body_model.lbs_weights.cpu().numpy())
+    if like is not None:
+        faces, ids, weights = like.faces, like.skin_joints, like.skin_weights
+        same_shape = like.rest_vertices.shape == rest_vertices.shape and np.array_equal(like.rest_vertices, rest_vertices)
+        normals = like.rest_normals if same_shape else None
+    else:
+        faces = np.asarray(body_model.faces, np.int32)
+        ids, weights = top_skin_weights(body_model.lbs_weights.cpu().numpy())
+        normals = None
     transforms, joints = joint_transforms(body_model, motion)
-    return BodyMeshNode(rest_vertices, faces, ids, weights, transforms, joints, color=color, name=name)
+    return BodyMeshNode(rest_vertices, faces, ids, weights, transforms, joints, color=color, name=name,
+                        rest_normals=normals)
 
 
 def skeleton_node(motion, body_model=None, color=None, name: str = "skeleton",

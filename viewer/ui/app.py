@@ -30,7 +30,7 @@ from imgui_bundle import imgui, implot
 
 from motionscope.engine.motion import Motion, MotionError
 from motionscope.viewer.renderer import Renderer
-from motionscope.viewer.scene import BODY_COLORS, Node, Scene
+from motionscope.viewer.scene import BODY_COLORS, BodyMeshNode, Node, Scene
 from motionscope.viewer.ui import actions as A
 from motionscope.viewer.ui import probe as probe_mod
 from motionscope.viewer.ui import scene_panel, shortcuts, theme, timeline
@@ -248,15 +248,20 @@ class App:
             self._frame_pending.add(vp)  # framed once the viewport's size is known
         return item
 
-    def _build_nodes(self, motion: Motion) -> _ItemNodes:
+    def _build_nodes(self, motion: Motion, previous: _ItemNodes | None = None) -> _ItemNodes:
         """A motion's nodes, made once: a mesh plus its x-ray skeleton for parameter motions
         (the scene panel toggles which are drawn), a skeleton for joint motions. Colours are
-        applied from the item when drawn."""
-        from motionscope.viewer.body import skeleton_node
+        applied from the item when drawn. ``previous``: the nodes of the version this motion
+        replaces (an edit): its mesh data and floor height are kept."""
+        from motionscope.viewer.body import body_mesh_node, skeleton_node
         from motionscope.viewer.motion_scene import motion_nodes, place_ground
 
+        like = previous.mesh if previous is not None and isinstance(previous.mesh, BodyMeshNode) else None
         if motion.has_params:
-            (mesh,) = motion_nodes(motion, self.body_model, show="mesh")
+            if like is not None:
+                mesh = body_mesh_node(self.body_model, motion, color=like.color, name=like.name, like=like)
+            else:
+                (mesh,) = motion_nodes(motion, self.body_model, show="mesh")
             # The x-ray skeleton from the mesh's joints: forward kinematics runs once, not twice
             # (it is most of the load time of a long clip).
             posed = dataclasses.replace(motion, joints=mesh.joints, joint_ids=tuple(range(mesh.joints.shape[1])))
@@ -264,7 +269,10 @@ class App:
             skeleton.joint_radius, skeleton.bone_radius = 0.018, 0.010  # thin: drawn inside the mesh
         else:
             mesh, (skeleton,) = None, motion_nodes(motion, None, show="skeleton")
-        ground = place_ground(Scene(nodes=[n for n in (mesh, skeleton) if n is not None]))
+        if previous is not None:  # an edited clip keeps its floor: no jumping while editing
+            ground = previous.ground_height
+        else:
+            ground = place_ground(Scene(nodes=[n for n in (mesh, skeleton) if n is not None]))
         return _ItemNodes(mesh=mesh, skeleton=skeleton, ground_height=ground)
 
     def replace_motion(self, uid: int, motion: Motion) -> None:
@@ -272,7 +280,7 @@ class App:
         if item is None:
             return
         item.motion = motion
-        self._nodes[uid] = self._build_nodes(motion)
+        self._nodes[uid] = self._build_nodes(motion, previous=self._nodes.get(uid))
         self.state.sync_clock()
 
     def remove_item(self, uid: int) -> None:
