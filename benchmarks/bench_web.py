@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import gc
 import json
 import os
 import random
@@ -207,6 +208,24 @@ async def load(port: int, tokens: dict[str, str], n: int, repeats: int, server_p
             await client.close()
 
 
+def fsync_ms(folder: Path, n: int = 300) -> np.ndarray:
+    """Latencies of ``n`` 8 kB write + fsync pairs in ``folder``: what each commit of the
+    store (``synchronous = FULL``) waits for at least once."""
+    path = folder / "fsync.probe"
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT)
+    out = []
+    try:
+        for _ in range(n):
+            os.write(fd, b"\0" * 8192)
+            t0 = time.perf_counter()
+            os.fsync(fd)
+            out.append(time.perf_counter() - t0)
+    finally:
+        os.close(fd)
+        path.unlink()
+    return np.asarray(out) * 1000.0
+
+
 def ms(values, q: float) -> float:
     return float(np.percentile(np.asarray(values) * 1000.0, q))
 
@@ -239,7 +258,13 @@ def main() -> None:
         url = f"http://127.0.0.1:{port}"
         proc = start_server(store, port)
         try:
+            # this process holds ~170k objects (numpy, torch via the store's imports): a full
+            # collection takes ~65 ms and would be counted in every rating in flight. Frozen out
+            # of the collector's sight, as the server does with its own.
+            gc.collect()
+            gc.freeze()
             bursts, calm = asyncio.run(load(port, tokens, args.ratings, args.repeats, proc.pid))
+            gc.unfreeze()
             sub = [x for b in bursts for x in b["submit"]]
             ses = [x for b in bursts for x in b["session"]]
             requests = sum(len(b["submit"]) + len(b["session"]) for b in bursts)
@@ -268,6 +293,10 @@ def main() -> None:
                   f"next trial + motions p50 {ms(calm['next'], 50):.1f} ms, p99 {ms(calm['next'], 99):.1f} ms")
             print(f"  stored: {sum(len(v) for v in got.values())} submissions, lost: {lost}, every rater's own with "
                   f"revisions 1..{args.repeats + 1}: {consecutive and all(len(got.get(r, [])) == expected_ratings for r in raters)}")
+            sync = fsync_ms(Path(tmp))
+            print(f"disk: fsync in the store's folder p50 {np.percentile(sync, 50):.2f} ms, p99 {np.percentile(sync, 99):.1f} ms, "
+                  f"max {sync.max():.1f} ms over {len(sync)} (each group commit waits for one; a slow one delays "
+                  f"every rating of its burst)")
 
             headers = {"Authorization": f"Bearer {browser_token}"}
             with httpx.Client(base_url=url, headers=headers, timeout=60) as c:
