@@ -28,7 +28,7 @@ import torch
 
 from motionscope.engine.fitting.losses import relative_rotations
 from motionscope.engine.fitting.targets import POSED_JOINTS, FitTargets, ancestors_or_self, descendant_mask
-from motionscope.engine.rotations import axis_angle_to_matrix, matrix_to_axis_angle
+from motionscope.engine.rotations import axis_angle_to_matrix, geodesic_angle, matrix_to_axis_angle
 from motionscope.engine.skeleton import NUM_JOINTS, SMPLX_PARENTS
 
 Tensor = torch.Tensor
@@ -112,10 +112,14 @@ class LevenbergMarquardt:
         return matrix_to_axis_angle(state.rotmats[:, 1:])
 
     def prior_cost(self, state: PoseState) -> Tensor:
-        """(T,) the pose prior's cost per frame (zeros when the prior is off)."""
+        """(T,) the pose prior's cost per frame (zeros when the prior is off). |log R|^2 is the
+        squared rotation angle: the geodesic angle is ~30x cheaper than the full log, and the
+        cost is evaluated two or three times per iteration."""
         if not self.pose_prior:
             return state.transl.new_zeros(state.transl.shape[0])
-        return self.pose_prior * (self.prior_residuals(state) ** 2).sum((1, 2))
+        local = state.rotmats[:, 1:]
+        angle = geodesic_angle(local, torch.eye(3, dtype=local.dtype, device=local.device).expand_as(local))
+        return self.pose_prior * (angle ** 2).sum(1)
 
     def frame_costs(self, r: Tensor, e: Tensor, state: PoseState | None = None) -> Tensor:
         """(T,) cost attributed to each frame: its data term, its pose prior (with ``state``)
