@@ -127,7 +127,7 @@ def main(argv=None) -> int:
         # As the app draws its views: one whole-target clear (nearly free on llvmpipe), no
         # scissored clear per view (a drawn quad there).
         target.fbo.use()
-        target.fbo.clear(*pair[0].background, 1.0, depth=1.0)
+        target.fbo.clear(*pair[0].background, 0.0, depth=1.0)
         for scene, cam, vp in zip(pair, cams_pair, viewports):
             cam.update(scene.root(f))
             renderer.render(scene, cam, f, viewport=vp, target=target.fbo, clear=False)

@@ -123,7 +123,7 @@ def main() -> None:
     def step3d():
         # As the app draws its views: one whole-target clear to their background, no clear per view.
         target.fbo.use()
-        target.fbo.clear(*background, 1.0, depth=1.0)
+        target.fbo.clear(*background, 0.0, depth=1.0)
         views.draw(renderer, [[(s, frame[0] % 240)] for s in scenes], target.fbo, (1.0, 1.0), size[1],
                    cleared=background)
         frame[0] += 1

@@ -8,6 +8,7 @@
 uniform mat4 u_view_proj;     // world -> shadow clip space (orthographic from above)
 uniform sampler2D u_points;
 uniform float u_radius_scale;
+uniform float u_ground_height;  // the splat lies on the ground plane
 
 layout(location = 0) in vec2 in_corner;     // (0 | 1 along the axis, -1 | 1 across it)
 #ifdef SPHERES
@@ -41,5 +42,5 @@ void main() {
     v_b = b.xyz;
     v_radius = r;
     bool present = a.w > 0.5 && b.w > 0.5;
-    gl_Position = present ? u_view_proj * vec4(v_xz.x, 0.0, v_xz.y, 1.0) : CULLED;
+    gl_Position = present ? u_view_proj * vec4(v_xz.x, u_ground_height, v_xz.y, 1.0) : CULLED;
 }

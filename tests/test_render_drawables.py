@@ -257,3 +257,33 @@ def test_a_20000_frame_clip_is_one_upload_and_every_frame_lands_right(ctx, rende
     finally:
         target.release()
 
+
+
+def test_contact_shadow_darkens_only_the_ground_under_a_caster_and_fades_with_height(ctx, renderer):
+    """The shadow gathered in the view's alpha darkens the ground: never brightens it, is
+    darkest for a caster touching the floor, much weaker half a metre up, and none at all
+    without casters; the picture stays opaque RGB."""
+    from motionscope.viewer.renderer import Renderer
+
+    def scene_with_sphere(height: float) -> Scene:  # a short horizontal bone, pelvis to hip
+        node = SkeletonNode(np.array([[[-0.05, height, 0.0], [0.05, height, 0.0]]], np.float32), (0, 1))
+        node.joint_radius = node.bone_radius = 0.08
+        return Scene(nodes=[node])
+
+    camera = Camera(target=(0.0, 0.0, 0.0), distance=2.0, pitch=-35.0)
+    plain = Renderer(ctx, shadows=False)
+    try:
+        def darkening(height: float) -> np.ndarray:
+            scene = scene_with_sphere(height)
+            lit = draw(ctx, renderer, [(scene, camera, None)], samples=0).astype(float)
+            unlit = draw(ctx, plain, [(scene, camera, None)], samples=0).astype(float)
+            return (unlit - lit).mean(axis=-1)
+        touching, lifted = darkening(0.08), darkening(0.6)
+        assert touching.min() > -1.0 and lifted.min() > -1.0   # only ever darker
+        assert touching.max() > 40.0                            # a visible contact shadow
+        assert lifted.max() < 0.5 * touching.max()              # fading with height
+        assert (touching > 5.0).sum() > 200                     # a soft blob, not a speck
+        empty = draw(ctx, renderer, [(Scene(), camera, None)], samples=0)
+        assert np.array_equal(empty, draw(ctx, plain, [(Scene(), camera, None)], samples=0))
+    finally:
+        plain.release()

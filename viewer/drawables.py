@@ -19,6 +19,8 @@ DATA_UNIT = 0
 #: Casters are inflated this much in the shadow pass: the soft rim of the footprint then
 #: reaches past the limb, which reads as a penumbra.
 SHADOW_RADIUS_SCALE = 1.8
+#: How much full contact darkens the ground (1 - strength at a touching caster).
+SHADOW_STRENGTH = 0.65
 
 
 @dataclass
@@ -50,6 +52,7 @@ def set_view(program, state: FrameState) -> None:
     set_uniform(program, "u_key_dir", state.key_dir)
     set_uniform(program, "u_ground_height", float(state.ground_height))
     set_uniform(program, "u_falloff", 0.45)
+    set_uniform(program, "u_shadow_strength", SHADOW_STRENGTH)
 
 
 class _Instanced:

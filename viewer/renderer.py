@@ -19,6 +19,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import weakref
 
 import numpy as np
@@ -32,8 +34,6 @@ from motionscope.viewer.programs import load_program
 from motionscope.viewer.scene import (AxesNode, BodyMeshNode, LabelsNode, LinesNode, MarkersNode,
                                       Scene, SkeletonNode)
 
-SHADOW_UNIT = 1        # contact-shadow texture
-SHADOW_SIZE = 128      # texels across the shadow area (at least 3.2 m: 2.5 cm a texel)
 
 
 def viewport_from_top(x: int, y: int, w: int, h: int, target_height: int) -> tuple[int, int, int, int]:
@@ -73,7 +73,6 @@ class Renderer:
         self._drawables: dict[int, tuple[weakref.ref, int, object]] = {}
         self._unit_meshes: dict[str, tuple] = {}
         self._ground = None
-        self._shadow_fbo = None
         self._labels = None
         self.stats = {"draw_calls": 0}
 
@@ -177,15 +176,11 @@ class Renderer:
         visible = [n for n in scene.nodes if n.visible]
         drawables = [(n, self.drawable(n)) for n in visible]
 
-        shadow = None
-        if scene.ground and self.shadows:
-            shadow = self._shadow_pass(scene, frame, drawables, state)
-
         target.use()
         ctx.viewport = (x, y, w, h)
         ctx.scissor = (x, y, w, h)
-        if clear:
-            target.clear(*scene.background, 1.0, depth=1.0, viewport=(x, y, w, h))
+        if clear:  # alpha 0: the contact shadow is gathered there (see _shadow_pass)
+            target.clear(*scene.background, 0.0, depth=1.0, viewport=(x, y, w, h))
         ctx.enable(self._mgl.DEPTH_TEST)
         ctx.disable(self._mgl.CULL_FACE)
         ctx.disable(self._mgl.BLEND)
@@ -201,7 +196,9 @@ class Renderer:
             else:
                 blended.append(drawable)
         if scene.ground:
-            self._draw_ground(scene, camera, state, shadow)
+            if self.shadows:
+                self._shadow_pass(frame, drawables, state, target)
+            self._draw_ground(scene, camera, state)
         ctx.enable(self._mgl.BLEND)
         ctx.blend_func = self._mgl.SRC_ALPHA, self._mgl.ONE_MINUS_SRC_ALPHA
         for drawable in blended:
@@ -213,53 +210,40 @@ class Renderer:
         ctx.scissor = None
 
     # ------------------------------------------------------------------ ground and shadow
-    def _shadow_pass(self, scene: Scene, frame: int, drawables, state: FrameState):
-        """Draw the casters from above into the small contact-shadow texture; returns the
-        (4, 4) world -> shadow clip matrix and the square it covers ``(cx, cz, half)``
-        (metres), or None with nothing to cast."""
+    def _shadow_pass(self, frame: int, drawables, state: FrameState, target) -> None:
+        """The contact shadow, into the view's alpha channel: every caster's footprint on the
+        ground plane (one analytically shaded quad each, ``shadow_splat.*``), MAX-blended
+        into alpha only, depth-tested against the bodies already drawn. The ground then
+        darkens itself by it through blending (``_draw_ground``). No texture is rendered and
+        sampled, so the rasterizer never has to finish earlier drawing first: on llvmpipe
+        that wait cost ~5 ms a side-by-side frame. Needs the view cleared to alpha 0."""
         casters = [d for n, d in drawables if getattr(d, "casts_shadow", False)]
         if not casters:
-            return None
+            return
         ctx = self.ctx
-        if self._shadow_fbo is None:
-            tex = ctx.texture((SHADOW_SIZE, SHADOW_SIZE), 1, dtype="f1")
-            tex.filter = (self._mgl.LINEAR, self._mgl.LINEAR)
-            tex.repeat_x = tex.repeat_y = False
-            self._shadow_fbo = (ctx.framebuffer([tex]), tex)
-        fbo = self._shadow_fbo[0]
-        lo, hi = scene.bounds(frame)
-        center = (lo + hi) / 2.0
-        # As tight as the bodies' footprint allows (plus the inflated casters): the ground only
-        # samples the shadow inside this square, and on llvmpipe every tap counts.
-        half = max(0.6, 0.5 * float(max(hi[0] - lo[0], hi[2] - lo[2])) + 0.45)
-        m = np.zeros((4, 4))
-        m[0, 0], m[0, 3] = 1.0 / half, -center[0] / half
-        m[1, 2], m[1, 3] = 1.0 / half, -center[2] / half
-        m[3, 3] = 1.0  # clip z = 0: nothing is depth-clipped
-        shadow_state = FrameState(view_proj=gl_bytes(m), eye=state.eye, key_dir=state.key_dir,
-                                  viewport=(0, 0, SHADOW_SIZE, SHADOW_SIZE), shadow_pass=True,
-                                  ground_height=scene.ground_height)
-        fbo.use()
-        ctx.viewport = shadow_state.viewport
-        ctx.scissor = None
-        fbo.clear(0.0, 0.0, 0.0, 0.0)
-        ctx.disable(self._mgl.DEPTH_TEST)
+        target.depth_mask = False
+        target.color_mask = (False, False, False, True)
         ctx.enable(self._mgl.BLEND)
         ctx.blend_func = self._mgl.ONE, self._mgl.ONE
         ctx.blend_equation = self._mgl.MAX
+        shadow_state = dataclasses.replace(state, shadow_pass=True)
         for drawable in casters:
             drawable.draw(shadow_state, frame)
         ctx.blend_equation = self._mgl.FUNC_ADD
         ctx.disable(self._mgl.BLEND)
-        return m, (float(center[0]), float(center[2]), half)
+        target.color_mask = (True, True, True, True)
+        target.depth_mask = True
 
-    def _draw_ground(self, scene: Scene, camera: Camera, state: FrameState, shadow) -> None:
+    def _draw_ground(self, scene: Scene, camera: Camera, state: FrameState) -> None:
+        """The ground, darkened by the shadow gathered in alpha: colour * (1 - alpha), and
+        alpha back to 1."""
         if self._ground is None:
             self._ground = Ground(self)
-        if shadow is not None:
-            self._shadow_fbo[1].use(SHADOW_UNIT)
-            shadow = (SHADOW_UNIT, *shadow)
-        self._ground.draw(camera, state, scene.ground_height, scene.background, shadow)
+        ctx = self.ctx
+        ctx.enable(self._mgl.BLEND)
+        ctx.blend_func = (self._mgl.ONE_MINUS_DST_ALPHA, self._mgl.ZERO, self._mgl.ONE, self._mgl.ZERO)
+        self._ground.draw(camera, state, scene.ground_height, scene.background)
+        ctx.disable(self._mgl.BLEND)
 
     # ------------------------------------------------------------------ clean-up
     def release(self) -> None:
@@ -273,9 +257,6 @@ class Renderer:
         self._unit_meshes.clear()
         if self._ground is not None:
             self._ground.release()
-        if self._shadow_fbo is not None:
-            self._shadow_fbo[0].release()
-            self._shadow_fbo[1].release()
         if self._labels is not None:
             self._labels.release()
-        self._ground = self._shadow_fbo = self._labels = None
+        self._ground = self._labels = None

@@ -626,7 +626,7 @@ class App:
         # cheap clear: a scissored one is a drawn quad); the UI then fills what neither the
         # views nor its own opaque rectangles cover with the dock's colour.
         background = tuple(passes[0][0][0].background) if passes and passes[0] else CLEAR_COLOUR
-        fb.clear(*background, 1.0, depth=1.0)
+        fb.clear(*background, 0.0, depth=1.0)  # alpha 0: the views gather their contact shadow there
         self.viewports.draw(self.renderer, passes, fb, scale, fb_h, cleared=background)
         self._scene_draw_time = time.perf_counter() - t0
         views = [r for r, p in zip(self.viewports.pixel_rects(scale), passes) if p]
