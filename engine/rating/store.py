@@ -576,7 +576,7 @@ class _Transaction:
 
     Taking the write lock is retried here with short randomised sleeps (0.5-3 ms) until
     ``timeout_s``, instead of SQLite's busy handler, whose sleeps grow to 100 ms and made the
-    slowest of several concurrent submits wait ~200 ms (benchmarks/rating_store.py).
+    slowest of several concurrent submits wait ~200 ms (benchmarks/bench_rating_store.py).
     """
 
     def __init__(self, db: sqlite3.Connection, timeout_s: float):
