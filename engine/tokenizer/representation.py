@@ -122,6 +122,7 @@ def _check_root(root: str) -> None:
 
 
 HEADING_CHANNEL = SMPLX85_SLICES["hand_root_zeros"].start  # 66: the heading change ("heading")
+GROUND_COLUMNS = (TRANSL.start + GROUND_AXES[0], TRANSL.start + GROUND_AXES[1])  # transl x, z
 
 
 def to_model_space(features, root: str = "velocity"):
@@ -131,7 +132,7 @@ def to_model_space(features, root: str = "velocity"):
         return features
     is_np = not isinstance(features, torch.Tensor)
     f = torch.as_tensor(np.asarray(features)) if is_np else features
-    x, z = TRANSL.start + GROUND_AXES[0], TRANSL.start + GROUND_AXES[1]
+    x, z = GROUND_COLUMNS
     dx = torch.cat([f[..., :1, x], f[..., 1:, x] - f[..., :-1, x]], dim=-1)
     dz = torch.cat([f[..., :1, z], f[..., 1:, z] - f[..., :-1, z]], dim=-1)
     out = f.clone()
@@ -153,7 +154,7 @@ def from_model_space(features, root: str = "velocity"):
         return features
     is_np = not isinstance(features, torch.Tensor)
     f = torch.as_tensor(np.asarray(features)) if is_np else features
-    x, z = TRANSL.start + GROUND_AXES[0], TRANSL.start + GROUND_AXES[1]
+    x, z = GROUND_COLUMNS
     dx, dz = f[..., x], f[..., z]
     out = f.clone()
     if root == "heading":
