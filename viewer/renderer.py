@@ -216,7 +216,7 @@ class Renderer:
         into alpha only, depth-tested against the bodies already drawn. The ground then
         darkens itself by it through blending (``_draw_ground``). No texture is rendered and
         sampled, so the rasterizer never has to finish earlier drawing first: on llvmpipe
-        that wait cost ~5 ms a side-by-side frame. Needs the view cleared to alpha 0."""
+        that wait cost ~4 ms of a side-by-side frame. Needs the view cleared to alpha 0."""
         casters = [d for n, d in drawables if getattr(d, "casts_shadow", False)]
         if not casters:
             return
