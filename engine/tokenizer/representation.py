@@ -70,11 +70,15 @@ def _turn(feats: np.ndarray, angle: float) -> np.ndarray:
     return out
 
 
+def _heading(rotmats: torch.Tensor) -> torch.Tensor:
+    """(..., 3, 3) root rotations -> (...,) heading, radians: yaw of the forward (+Z) axis."""
+    return torch.atan2(rotmats[..., 0, 2], rotmats[..., 2, 2])
+
+
 def heading_of(global_orient: np.ndarray) -> float:
-    """Heading (radians) of one (3,) root rotation: yaw of its forward (+Z) axis."""
+    """Heading (radians) of one (3,) root rotation (``_heading``)."""
     with torch.no_grad():
-        r = axis_angle_to_matrix(torch.from_numpy(np.asarray(global_orient, np.float64))).numpy()
-    return float(np.arctan2(r[0, 2], r[2, 2]))
+        return float(_heading(axis_angle_to_matrix(torch.from_numpy(np.asarray(global_orient, np.float64)))))
 
 
 def canonicalize(features: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
@@ -138,7 +142,7 @@ def to_model_space(features, root: str = "velocity"):
     out = f.clone()
     if root == "heading":
         rot = axis_angle_to_matrix(f[..., 0:3].to(torch.float64))
-        h = torch.atan2(rot[..., 0, 2], rot[..., 2, 2])
+        h = _heading(rot)
         dh = torch.cat([h[..., :1], torch.remainder(h[..., 1:] - h[..., :-1] + math.pi, 2 * math.pi) - math.pi], dim=-1)
         out[..., 0:3] = matrix_to_axis_angle(_yaw(-h) @ rot).to(f.dtype)
         out[..., HEADING_CHANNEL] = dh.to(f.dtype)
