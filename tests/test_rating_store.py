@@ -243,3 +243,21 @@ def test_sigkill_mid_session_loses_no_submitted_rating(tmp_path):
         assert s.db.execute("PRAGMA foreign_key_check").fetchall() == []
         a = s.assignments(s.study().id, "r1")[0]
         assert s.submit(a.id, complete_rating(a), app_version="after") >= 1   # still writable
+
+
+def test_a_failed_commit_leaves_no_transaction_behind(store):
+    """A group whose COMMIT fails (here a deferred constraint) is rolled back whole, and the
+    connection's next rating is its own transaction, not a savepoint of the failed one."""
+    a = store.assignments(store.study().id, "r1")[0]
+    request = dict(assignment_id=a.id, ratings=complete_rating(a, 5), app_version="t")
+    assert store.stage_many([request, request]) == [1, 2]
+    store.db.execute("PRAGMA defer_foreign_keys = ON")
+    store.db.execute("INSERT INTO ratings (submission_id, sequence_id, side, score, labels_json)"
+                     " VALUES (999999, 1, 'left', 5, '{}')")
+    with pytest.raises(sqlite3.IntegrityError):
+        store.commit_staged()
+    assert not store.db.in_transaction
+    assert store.submission(a.id) is None
+    assert store.submit(a.id, complete_rating(a, 5), app_version="t") == 1
+    with pytest.raises(StoreError, match="no staged"):
+        store.commit_staged()

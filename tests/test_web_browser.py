@@ -8,6 +8,7 @@ import base64
 import io
 import os
 import shutil
+import sqlite3
 import time
 from pathlib import Path
 
@@ -263,3 +264,42 @@ def test_under_the_real_csp_the_page_draws_and_refuses_bad_links(browser_page):
 
 
 test_under_the_real_csp_the_page_draws_and_refuses_bad_links.real_csp = True
+
+
+def test_a_rating_the_store_could_not_take_is_kept_and_sent_again(browser_page, monkeypatch):
+    """The server is reachable but answers 503 (here: another program holds the store's write
+    lock for longer than a rating waits): the page keeps the rating, says so, and sends it
+    again by itself; it is stored once, under the key it was first sent with."""
+    from motionscope.viewer.web import server as web_server
+
+    monkeypatch.setattr(web_server, "WRITE_LOCK_WAIT_S", 0.3)
+    path, tokens, url, context, page, errors = browser_page
+    page.goto(f"{url}/#t={tokens['ann']}")
+    wait_for_item(page, 0)
+    page.keyboard.press(" ")  # paused: software WebGL drawing slows every step
+    trial = page.evaluate("window.motionscope.trial")
+    for side_key in ("a", "b")[:len(trial["sides"])]:
+        page.keyboard.press(side_key)
+        for _ in range(len(page.query_selector_all(f"#form-{'left' if side_key == 'a' else 'right'} .field"))):
+            page.keyboard.press("=")
+            page.keyboard.press("ArrowDown")
+    other = sqlite3.connect(str(path), isolation_level=None)
+    other.execute("BEGIN IMMEDIATE")  # the desktop screen in the middle of a long write, say
+    try:
+        page.keyboard.press("Enter")
+        page.wait_for_selector("#banner:not([hidden])", timeout=10000)
+        banner = page.inner_text("#banner")
+        assert "could not store your rating just now" in banner and "1 unsent rating" in banner, banner
+        assert page.evaluate("JSON.parse(localStorage.getItem('motionscope.outbox')).length") == 1
+        key = page.evaluate("JSON.parse(localStorage.getItem('motionscope.outbox'))[0].key")
+    finally:
+        other.execute("ROLLBACK")
+        other.close()
+    page.wait_for_function("JSON.parse(localStorage.getItem('motionscope.outbox')).length === 0", timeout=40000)
+    with Store(path) as store:
+        sub = store.submission(trial["id"])
+        assert sub["revision"] == 1 and sub["client_key"] == key
+        assert store.db.execute("SELECT count(*) FROM submissions").fetchone()[0] == 1
+    page.wait_for_selector("#conn:text-is('connected')", timeout=10000)
+    assert page.is_hidden("#banner")
+    assert not [e for e in errors if "503" not in e], errors

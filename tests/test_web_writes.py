@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import sqlite3
+import threading
 import time
 
 import pytest
@@ -51,13 +52,13 @@ def test_ratings_wait_for_a_held_write_lock_then_commit_together(tmp_path, monke
     raters = [f"r{i}" for i in range(6)]
     path, tokens = make_store(tmp_path / "s.db", n_items=2, frames=10, raters=raters)
     batches: list[int] = []
-    real_submit_many = Store.submit_many
+    real_stage_many = Store.stage_many
 
     def spy(self, requests):
         batches.append(len(requests))
-        return real_submit_many(self, requests)
+        return real_stage_many(self, requests)
 
-    monkeypatch.setattr(Store, "submit_many", spy)
+    monkeypatch.setattr(Store, "stage_many", spy)
     with BackgroundServer(create_app(path)) as url:
         trials = first_trials(url, tokens)
         payloads = {r: body(trials[r]) for r in raters}
@@ -102,6 +103,72 @@ def test_a_rating_refused_when_the_store_stays_locked(tmp_path, monkeypatch):
         assert r.status_code == 503 and "not stored" in r.json()["error"]
         assert submissions(path) == 0
         again = post(url, tokens["ann"], trial["id"], body(trial))  # the lock is free: it goes through
+        assert again.status_code == 200 and again.json()["revision"] == 1
+    assert submissions(path) == 1
+
+
+def test_the_server_answers_while_a_commit_waits_for_the_disk(tmp_path, monkeypatch):
+    """A slow disk sync holds back only the ratings of its group: everyone else is answered,
+    the ratings arriving meanwhile are committed together next, and no rating is answered
+    before it is committed."""
+    raters = [f"r{i}" for i in range(4)]
+    path, tokens = make_store(tmp_path / "s.db", n_items=2, frames=10, raters=raters)
+    disk_busy, in_commit = threading.Event(), threading.Event()
+    groups: list[int] = []
+    real_stage_many, real_commit = Store.stage_many, Store.commit_staged
+
+    def stage(self, requests):
+        groups.append(len(requests))
+        return real_stage_many(self, requests)
+
+    def slow_commit(self):  # the first group's sync takes as long as the test says
+        if len(groups) == 1:
+            in_commit.set()
+            assert disk_busy.wait(30)
+        return real_commit(self)
+
+    monkeypatch.setattr(Store, "stage_many", stage)
+    monkeypatch.setattr(Store, "commit_staged", slow_commit)
+    with BackgroundServer(create_app(path)) as url:
+        trials = first_trials(url, tokens)
+        with concurrent.futures.ThreadPoolExecutor(len(raters)) as pool:
+            first = pool.submit(post, url, tokens["r0"], trials["r0"]["id"], body(trials["r0"]))
+            assert in_commit.wait(30)
+            later = {r: pool.submit(post, url, tokens[r], trials[r]["id"], body(trials[r])) for r in raters[1:]}
+            t0 = time.perf_counter()
+            with httpx.Client(base_url=url, headers={"Authorization": f"Bearer {tokens['r1']}"}, timeout=30) as c:
+                for _ in range(5):
+                    assert c.get("/api/session").status_code == 200
+            assert time.perf_counter() - t0 < 5.0   # the loop is not waiting for the disk
+            time.sleep(0.3)
+            assert not first.done() and not any(f.done() for f in later.values())  # none answered uncommitted
+            assert submissions(path) == 0
+            disk_busy.set()
+            answers = [first.result(timeout=30)] + [f.result(timeout=30) for f in later.values()]
+    assert [a.status_code for a in answers] == [200] * len(raters)
+    assert groups == [1, len(raters) - 1]   # the three that came during the sync: one group after it
+    assert submissions(path) == len(raters)
+
+
+def test_a_failed_commit_stores_nothing_and_tells_each_rater(tmp_path, monkeypatch):
+    path, tokens = make_store(tmp_path / "s.db", n_items=2, frames=10)
+    real_commit = Store.commit_staged
+    failures = [1]
+
+    def failing_commit(self):  # a real COMMIT that fails (a deferred constraint), once
+        if failures.pop() if failures else 0:
+            self.db.execute("PRAGMA defer_foreign_keys = ON")
+            self.db.execute("INSERT INTO ratings (submission_id, sequence_id, side, score, labels_json)"
+                            " VALUES (999999, 1, 'left', 5, '{}')")
+        return real_commit(self)
+
+    monkeypatch.setattr(Store, "commit_staged", failing_commit)
+    with BackgroundServer(create_app(path)) as url:
+        trial = first_trials(url, {"ann": tokens["ann"]})["ann"]
+        r = post(url, tokens["ann"], trial["id"], body(trial))
+        assert r.status_code == 503 and "not stored" in r.json()["error"]
+        assert submissions(path) == 0
+        again = post(url, tokens["ann"], trial["id"], body(trial))  # the connection is usable again
         assert again.status_code == 200 and again.json()["revision"] == 1
     assert submissions(path) == 1
 

@@ -25,10 +25,8 @@ import hashlib
 import io
 import json
 import math
-import random
 import secrets
 import sqlite3
-import time
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -41,6 +39,7 @@ from motionscope.engine.rating.judges.base import Assessment, motion_content_has
 from motionscope.engine.rating.rubric import Rubric, RubricError
 from motionscope.engine.rating.schema import MIGRATIONS, SCHEMA_VERSION
 from motionscope.engine.rating.study import StudySpec, plan_assignments, plan_rater_trials
+from motionscope.engine.rating.transaction import Transaction
 
 SIDES = ("left", "right")
 PREFERENCES = ("left", "right", "tie")
@@ -132,15 +131,21 @@ def _json_meta(meta: Mapping[str, Any]) -> str:
 class Store:
     """One open rating store. Not shared across threads; each process opens its own."""
 
-    def __init__(self, path: str | Path, create: bool = False, timeout_s: float = 60.0):
+    def __init__(self, path: str | Path, create: bool = False, timeout_s: float = 60.0,
+                 check_same_thread: bool = True):
+        """``check_same_thread=False`` lets threads take turns with the connection (never at
+        once): the web server stages a group commit on its event loop and a worker thread
+        waits for the disk (``stage_many``, ``commit_staged``)."""
         self.path = Path(path)
         if not create and not self.path.exists():
             raise StoreError(f"{self.path}: no such rating store (create one with `motionscope study create`)")
         try:
             self.timeout_s = timeout_s
             self._rubrics: dict[str, Rubric] = {}
-            # reads wait up to timeout_s for a lock; the write lock is waited for by _Transaction
-            self.db = sqlite3.connect(str(self.path), timeout=timeout_s, isolation_level=None)
+            # reads wait up to timeout_s for a lock; the write lock is waited for by Transaction
+            self.db = sqlite3.connect(str(self.path), timeout=timeout_s, isolation_level=None,
+                                      check_same_thread=check_same_thread)
+            self._staged: Transaction | None = None
             self.db.row_factory = sqlite3.Row
             self.db.execute("PRAGMA journal_mode = WAL")
             self.db.execute("PRAGMA synchronous = FULL")
@@ -160,7 +165,7 @@ class Store:
         self.close()
 
     def _tx(self):
-        return _Transaction(self.db, self.timeout_s)
+        return Transaction(self.db, self.timeout_s)
 
     @property
     def schema_version(self) -> int:
@@ -446,14 +451,39 @@ class Store:
         result is the revision, or the ``RatingError`` / ``StoreError`` that refused that
         request (nothing of it stored); all accepted ones are committed when this returns.
         """
+        results = self.stage_many(requests)
+        self.commit_staged()
+        return results
+
+    def stage_many(self, requests: list[Mapping[str, Any]]) -> list[int | RatingError | StoreError]:
+        """``submit_many`` up to its commit: every request validated and written inside one
+        open transaction (the write lock taken, as ``submit`` takes it), nothing committed
+        yet. Finish with ``commit_staged``, which may run on another thread (with
+        ``check_same_thread=False``): the web server stages on its event loop, and a worker
+        thread waits for the disk while the loop goes on answering."""
+        if self._staged is not None:
+            raise StoreError(f"{self.path}: a staged group of ratings is not committed yet")
+        tx = self._tx().begin()
         results: list[int | RatingError | StoreError] = []
-        with self._tx():
+        try:
             for request in requests:
                 try:
                     results.append(self.submit(**request))
                 except (RatingError, StoreError) as err:
                     results.append(err)
+        except BaseException:
+            tx.end(failed=True)
+            raise
+        self._staged = tx
         return results
+
+    def commit_staged(self) -> None:
+        """Commit what ``stage_many`` wrote (one disk sync). If the commit fails, nothing of
+        it is stored and the error is raised."""
+        tx, self._staged = self._staged, None
+        if tx is None:
+            raise StoreError(f"{self.path}: no staged ratings to commit")
+        tx.end(failed=False)
 
     @staticmethod
     def _validate(a: Assignment, rubric: Rubric, ratings, preference, time_spent_s) -> dict[str, tuple[dict, int]]:
@@ -569,48 +599,3 @@ class Store:
 
 def _token_digest(token: str) -> str:
     return hashlib.sha256(token.encode("utf-8")).hexdigest()
-
-
-class _Transaction:
-    """``BEGIN IMMEDIATE`` ... ``COMMIT`` (rollback on error).
-
-    Taking the write lock is retried here with short randomised sleeps (0.5-3 ms) until
-    ``timeout_s``, instead of SQLite's busy handler, whose sleeps grow to 100 ms and made the
-    slowest of several concurrent submits wait ~200 ms (benchmarks/bench_rating_store.py).
-    """
-
-    def __init__(self, db: sqlite3.Connection, timeout_s: float):
-        self.db = db
-        self.timeout_s = timeout_s
-        self.nested = False
-
-    def __enter__(self):
-        if self.db.in_transaction:  # inside another one (submit_many): a savepoint of it
-            self.nested = True
-            self.db.execute("SAVEPOINT nested")
-            return self
-        deadline = time.monotonic() + self.timeout_s
-        self.db.execute("PRAGMA busy_timeout = 0")
-        try:
-            while True:
-                try:
-                    self.db.execute("BEGIN IMMEDIATE")
-                    return self
-                except sqlite3.OperationalError as err:
-                    if ("locked" not in str(err) and "busy" not in str(err)) or time.monotonic() > deadline:
-                        raise
-                    time.sleep(random.uniform(0.0005, 0.003))
-        finally:
-            self.db.execute(f"PRAGMA busy_timeout = {int(self.timeout_s * 1000)}")
-
-    def __exit__(self, exc_type, exc, tb):
-        if self.nested:
-            if exc_type is not None:
-                self.db.execute("ROLLBACK TO nested")
-            self.db.execute("RELEASE nested")
-            return False
-        if exc_type is None:
-            self.db.execute("COMMIT")
-        else:
-            self.db.execute("ROLLBACK")
-        return False

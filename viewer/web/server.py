@@ -17,10 +17,11 @@ uvicorn on loopback. What it guarantees (tests/test_web_api.py checks each):
 - **Validated, then committed, then answered.** A rating is checked against the study's
   rubric by ``Store.submit`` (4xx with the reason, nothing stored) and is committed, with
   ``synchronous = FULL``, before the response is sent. The ratings that arrive in the same
-  turn of the event loop are committed together in one transaction (``Store.submit_many``,
+  turn of the event loop are committed together in one transaction (``Store.stage_many``,
   each in its own savepoint: one refused rating refuses nobody else's), so fifty raters
-  submitting at once wait for one disk sync, not fifty; while another program holds the
-  write lock the commit is retried every few ms without blocking the server.
+  submitting at once wait for one disk sync, not fifty; the sync itself runs on a worker
+  thread, so the server goes on answering while the disk works. While another program
+  holds the write lock the commit is retried every few ms without blocking the server.
 - **No path traversal.** Static files are a fixed name -> file table, not a folder lookup;
   every other route is a typed pattern (``/api/trials/{int}``).
 - **A retry stores nothing twice.** The page names each rating it sends (``Idempotency-Key``,
@@ -122,6 +123,8 @@ class RatingService:
         self._encoding: dict[int, Future] = {}  # sequence id -> the encode in progress
         # encodes the motions a rater is about to see while the page is still starting up
         self._warmer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="motionscope-web-warm")
+        # waits for the disk while the event loop goes on (``_commit_pending``)
+        self._committer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="motionscope-web-commit")
         self._warmer.submit(self._prepare_body_model)
 
     # -------------------------------------------------------------- plumbing
@@ -136,6 +139,7 @@ class RatingService:
 
     def close(self) -> None:
         self._warmer.shutdown(wait=False, cancel_futures=True)
+        self._committer.shutdown(wait=True)  # a commit under way finishes before its connection closes
         with self._stores_lock:
             for s in self._stores:
                 try:
@@ -294,7 +298,7 @@ class RatingService:
         revision = await future
         if isinstance(revision, (RatingError, StoreError)):
             raise ApiError(422, str(revision))
-        if isinstance(revision, BaseException):
+        if isinstance(revision, BaseException):  # ApiError 503: not stored
             raise revision
         done, total = self.store().progress(study_id, rater)
         return {"id": a.id, "revision": revision, "done": done, "total": total}
@@ -311,15 +315,22 @@ class RatingService:
                 loop.call_soon(self._commit_pending)
 
     def _commit_pending(self) -> None:
-        """On the event loop: commit every waiting rating in one transaction (``Store.submit_many``,
-        one disk sync), then resolve each request's future with its revision or its refusal.
+        """On the event loop: stage every waiting rating in one transaction (``Store.stage_many``),
+        then let a worker thread commit it (one disk sync) while the loop goes on answering;
+        ``_committed`` then resolves each request's future with its revision or its refusal.
 
-        The commit runs on the loop itself: a worker thread would have to win the GIL back from
-        the busy loop after every SQL statement (the submit p50 under a burst went from ~35 to
-        ~19 ms on the 2-core dev machine). Waiting for the write lock does not block the loop:
-        while another process (the desktop screen, ``study invite``) holds it, the attempt
-        fails at once and is repeated a few ms later, with whatever ratings arrived meanwhile.
+        The statements run on the loop itself: on a worker thread each one would have to win
+        the GIL back from the busy loop (the submit p50 under a burst went from ~35 to ~19 ms
+        on the 2-core dev machine when they moved to the loop). Only the commit, which waits
+        for the disk with the GIL released, goes to the thread: a slow disk sync (10-50 ms
+        here, now and then) no longer stops the loop. One group at a time: the ratings that
+        arrive meanwhile form the next. Waiting for the write lock does not block the loop
+        either: while another process (the desktop screen, ``study invite``) holds it, the
+        attempt fails at once and is repeated a few ms later, with whatever ratings arrived
+        meanwhile.
         """
+        if self._local.__dict__.get("committing"):
+            return  # the group being committed starts the next one when it is done
         batch = [w for w in self._local.__dict__.pop("pending", []) if not w.future.cancelled()]
         later = batch[MAX_BATCH:]
         batch = batch[:MAX_BATCH]
@@ -327,31 +338,53 @@ class RatingService:
             self._queue_write(w)
         if not batch:
             return
+        writer = self._write_store()
         try:
-            results: list = self._write_store().submit_many([w.request for w in batch])
+            results: list = writer.stage_many([w.request for w in batch])
         except sqlite3.OperationalError as err:
             if "locked" in str(err) or "busy" in str(err):
                 now = time.monotonic()
                 for w in batch:
                     if now - w.queued_at > WRITE_LOCK_WAIT_S:
                         w.future.set_result(ApiError(503, "the rating store stayed busy (another program is "
-                                                          "writing to it); your rating was not stored, send it again"))
+                                                          "writing to it), so this rating was not stored"))
                     else:
                         self._queue_write(w, delay_s=random.uniform(0.001, 0.003))
                 return
-            results = [err] * len(batch)
+            self._resolve(batch, [err] * len(batch))
+            return
         except Exception as err:  # the transaction failed as a whole: nothing of it is stored
-            results = [err] * len(batch)
+            self._resolve(batch, [err] * len(batch))
+            return
+        self._local.committing = True
+        commit = asyncio.get_running_loop().run_in_executor(self._committer, writer.commit_staged)
+        commit.add_done_callback(lambda done: self._committed(batch, results, done))
+
+    def _committed(self, batch: list["_Write"], results: list, commit: asyncio.Future) -> None:
+        """On the event loop, when a staged group's commit has ended: answer its requests, then
+        stage the ratings that arrived meanwhile."""
+        self._local.committing = False
+        failed = commit.exception() if not commit.cancelled() else asyncio.CancelledError()
+        if failed is not None:  # rolled back: none of the group is stored, and each rater is told so
+            log.error("a group of %d ratings could not be committed: %s: %s", len(batch), type(failed).__name__, failed)
+            results = [ApiError(503, "the rating store could not save it (an error on the server's disk), "
+                                     "so this rating was not stored")] * len(batch)
+        self._resolve(batch, results)
+        if self._local.__dict__.get("pending"):
+            self._commit_pending()
+
+    @staticmethod
+    def _resolve(batch: list["_Write"], results: list) -> None:
         for w, result in zip(batch, results):
             if not w.future.done():
                 w.future.set_result(result)
 
     def _write_store(self) -> Store:
         """This thread's writing connection: it never waits for the write lock (``_commit_pending``
-        retries without blocking the loop)."""
+        retries without blocking the loop), and its commits run on ``_committer``."""
         s = getattr(self._local, "writer", None)
         if s is None:
-            s = self._local.writer = Store(self.store_path, timeout_s=0.0)
+            s = self._local.writer = Store(self.store_path, timeout_s=0.0, check_same_thread=False)
             with self._stores_lock:
                 self._stores.append(s)
         return s

@@ -25,6 +25,11 @@ window.motionscope = S;  // for the browser test and the curious
 class ApiError extends Error {
   constructor(status, reason) { super(reason); this.status = status; }
 }
+// The server looked at the rating and will never take it as it is (a 4xx other than a lost
+// sign-in or a timeout). Anything else (unreachable, 5xx: the store busy or failing) is kept
+// in the outbox and sent again.
+const refusedForGood = (err) => err instanceof ApiError && err.status >= 400 && err.status < 500
+  && ![401, 408, 429].includes(err.status);
 
 async function api(path, options = {}, token = S.token) {
   let response;
@@ -82,7 +87,7 @@ async function flushOutbox() {
       const result = await sendEntry(entry);
       if (entry.token === S.token) markDone(entry.trial, result);
     } catch (err) {
-      if (err instanceof ApiError && err.status !== 401) {
+      if (refusedForGood(err)) {
         // refused by the server (it will never accept it): say so, do not drop it silently
         saveOutbox(outbox().filter((e) => e.key !== entry.key));
         showBanner(`A rating saved while offline was refused by the server: ${err.message}. Please rate item ${positionOf(entry.trial)} again.`, "error");
@@ -102,7 +107,7 @@ function scheduleRetry(err) {
   const wait = S.retryDelay;
   S.retryDelay = Math.min(S.retryDelay * 2, 10000);
   S.retryTimer = setTimeout(flushOutbox, wait);
-  updateConn(err instanceof ApiError && err.status === 401 ? "revoked" : null, wait);
+  updateConn(err instanceof ApiError ? (err.status === 401 ? "revoked" : "busy") : null, wait, err);
 }
 
 function setOnline(ok) {
@@ -111,19 +116,25 @@ function setOnline(ok) {
   updateConn();
 }
 
-function updateConn(why = null, wait = null) {
+function updateConn(why = null, wait = null, err = null) {
   const n = outbox().filter((e) => e.token === S.token).length;
   const conn = $("conn");
+  const retry = wait ? ` Retrying in ${Math.round(wait / 1000)} s.` : "";
   if (why === "revoked") {
     conn.dataset.state = "error";
     conn.textContent = "sign-in not valid";
     showBanner(`Your sign-in link is no longer valid. ${n} unsent rating(s) are kept in this browser; ask the organiser for a new link.`, "error");
     return;
   }
+  if (why === "busy") {  // reached, but it could not store it just now
+    conn.dataset.state = "pending";
+    conn.textContent = `${n} unsent`;
+    showBanner(`The rating server could not store your rating just now: ${err.message}. ${n} unsent rating(s) are kept in this browser and will be sent automatically.${retry}`, "offline");
+    return;
+  }
   if (!S.online) {
     conn.dataset.state = "offline";
     conn.textContent = "server unreachable";
-    const retry = wait ? ` Retrying in ${Math.round(wait / 1000)} s.` : "";
     showBanner(`Cannot reach the rating server. ${n ? `${n} unsent rating(s) are kept in this browser and will be sent automatically.` : "Nothing you entered is lost."}${retry}`, "offline");
   } else {
     conn.dataset.state = n ? "pending" : "ok";
@@ -430,7 +441,7 @@ async function submit() {
     $("form-status").textContent = `Saved (revision ${result.revision}).`;
   } catch (err) {
     $("submit").disabled = false;
-    if (err instanceof ApiError && err.status !== 401) {
+    if (refusedForGood(err)) {
       saveOutbox(outbox().filter((e) => e.key !== entry.key));
       $("form-status").className = "warn";
       $("form-status").textContent = `Not saved: ${err.message}`;
