@@ -14,7 +14,12 @@
    requests always waiting at the server. Run ``--repeats`` times (each repeat rates the same
    items again: revisions 1, 2, ...); prints submit latency p50 / p99 / max over all of them
    (goal: p99 < 50 ms), the p99 of each repeat, and checks that the store holds every
-   rating, each with the right rater and consecutive revisions: "no rating lost".
+   rating, each with the right rater and consecutive revisions: "no rating lost". Next to it,
+   the machine's own pauses during the bursts (``pause_probe.PauseProbe``: a real-time 1 ms
+   sleeper on each core): how many ratings were in flight during one, and the p99 of the
+   others. On the 2-core dev VM the host pauses the whole machine for 10-120 ms one to five
+   times a second, idle or not; fifty ratings in flight through a 60 ms pause are 5% of a
+   burst's ratings, so one pause during the ~0.7 s of bursts sets the p99 of all of them.
 3. Paced (a realistic load, reported next to it): the same raters rating their items with a
    random think time (0.2-1.0 s here, ~60 requests/s in all; real raters take ~30 s an item)
    and doing what the page does after each rating: fetch the next trial and its motions.
@@ -51,6 +56,7 @@ from web_fixtures import make_store  # noqa: E402
 import httpx  # noqa: E402
 
 from motionscope.engine.rating.store import Store  # noqa: E402
+from pause_probe import PauseProbe  # noqa: E402
 
 COMPLETE = {True: {"correct": "all_correct", "order": "yes", "transition": "seamless", "physical": "good"},
             False: {"correct": "all_correct", "physical": "good"}}
@@ -123,17 +129,18 @@ class RawClient:
             raise RuntimeError(f"GET {path}: {status} {data[:200]!r}")
         return json.loads(data)
 
-    async def rate(self, trial: dict) -> float:
-        """Submit a complete rating of ``trial``; returns the latency in seconds."""
+    async def rate(self, trial: dict) -> tuple[float, float]:
+        """Submit a complete rating of ``trial``; returns when it was sent and answered
+        (``time.monotonic``, the clock ``PauseProbe`` reports on)."""
         body = {"ratings": {s: {"labels": COMPLETE[trial["multi_action"]], "score": 5} for s in trial["sides"]},
                 "preference": "tie" if len(trial["sides"]) == 2 else None, "time_spent_s": 10.0}
-        t0 = time.perf_counter()
         key = f"Idempotency-Key: {uuid.uuid4().hex}\r\n"  # as the page sends (its outbox entry's key)
+        t0 = time.monotonic()
         status, data = await self.request("POST", f"/api/trials/{trial['id']}/rating", json.dumps(body).encode(), key)
-        latency = time.perf_counter() - t0
+        t1 = time.monotonic()
         if status != 200:
             raise RuntimeError(f"submit refused: {status} {data[:200]!r}")
-        return latency
+        return t0, t1
 
     async def close(self) -> None:
         if self.writer is not None:
@@ -153,6 +160,7 @@ async def burst(raters: list[tuple[RawClient, list[dict]]], server_pid: int) -> 
     """All raters at once, each sending (session read, rating) per trial back to back."""
     go = asyncio.Event()
     latencies: dict[str, list[float]] = {"session": [], "submit": []}
+    spans: list[tuple[float, float]] = []  # each rating's (sent, answered)
 
     async def one(client: RawClient, trials: list[dict]) -> int:
         await go.wait()
@@ -161,15 +169,17 @@ async def burst(raters: list[tuple[RawClient, list[dict]]], server_pid: int) -> 
             t0 = time.perf_counter()
             await client.json("/api/session")
             latencies["session"].append(time.perf_counter() - t0)
-            latencies["submit"].append(await client.rate(trial))
+            spans.append(await client.rate(trial))
+            latencies["submit"].append(spans[-1][1] - spans[-1][0])
         return len(trials)
 
     tasks = [asyncio.create_task(one(c, trials)) for c, trials in raters]
     await asyncio.sleep(0.05)  # every task waiting at the barrier
-    cpu0, mine0, t0 = cpu_seconds(server_pid), cpu_seconds(), time.perf_counter()
+    cpu0, mine0, t0 = cpu_seconds(server_pid), cpu_seconds(), time.monotonic()
     go.set()
     sent = sum(await asyncio.wait_for(asyncio.gather(*tasks), timeout=120))
-    return dict(latencies, sent=sent, wall=time.perf_counter() - t0,
+    t1 = time.monotonic()
+    return dict(latencies, spans=spans, sent=sent, window=(t0, t1), wall=t1 - t0,
                 server_cpu=cpu_seconds(server_pid) - cpu0, client_cpu=cpu_seconds() - mine0)
 
 
@@ -182,7 +192,8 @@ async def paced(raters: list[tuple[RawClient, list[dict]]], seed: int = 0) -> di
     async def one(client: RawClient, trials: list[dict], think: list[float]) -> int:
         for k, trial in enumerate(trials):
             await asyncio.sleep(think[k])
-            latencies["submit"].append(await client.rate(trial))
+            sent_at, answered_at = await client.rate(trial)
+            latencies["submit"].append(answered_at - sent_at)
             nxt = trials[(k + 1) % len(trials)]
             t0 = time.perf_counter()
             await client.json(f"/api/trials/{nxt['id']}")
@@ -241,6 +252,21 @@ def stored_ratings(store: Path) -> dict[str, list[tuple[int, int]]]:
     return {k: sorted(v) for k, v in out.items()}
 
 
+def pause_line(probe: PauseProbe, bursts: list[dict]) -> str:
+    """The machine's pauses during the bursts, and the submit p99 of the ratings no pause touched."""
+    pauses = sorted({p for b in bursts for p in probe.within(*b["window"])})
+    spans = [s for b in bursts for s in b["spans"]]
+    untouched = [t1 - t0 for t0, t1 in spans if not probe.within(t0, t1)]
+    longest = max((b - a for a, b, _ in pauses), default=0.0) * 1000.0
+    who = "a real-time 1 ms sleeper" if probe.realtime else "a 1 ms sleeper at normal priority (not allowed real-time)"
+    line = (f"machine pauses during the bursts (benchmarks/pause_probe.py: {who} on each core, in its own process): "
+            f"{len(pauses)} of >= {probe.min_ms:g} ms, longest {longest:.0f} ms; "
+            f"{len(spans) - len(untouched)} of {len(spans)} ratings were in flight during one")
+    if untouched:
+        line += f"; the other {len(untouched)}: p99 {ms(untouched, 99):.1f} ms"
+    return line
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--raters", type=int, default=50)
@@ -263,7 +289,8 @@ def main() -> None:
             # of the collector's sight, as the server does with its own.
             gc.collect()
             gc.freeze()
-            bursts, calm = asyncio.run(load(port, tokens, args.ratings, args.repeats, proc.pid))
+            with PauseProbe() as probe:  # the machine's own pauses, set against the latencies below
+                bursts, calm = asyncio.run(load(port, tokens, args.ratings, args.repeats, proc.pid))
             gc.unfreeze()
             sub = [x for b in bursts for x in b["submit"]]
             ses = [x for b in bursts for x in b["session"]]
@@ -277,6 +304,7 @@ def main() -> None:
                   f"{sum(b['wall'] for b in bursts):.2f} s")
             print(f"  submit latency p50 {ms(sub, 50):.1f} ms, p99 {ms(sub, 99):.1f} ms, max {max(sub) * 1000:.1f} ms "
                   f"(goal p99 < 50 ms); p99 of each burst: {each_p99} ms")
+            print("  " + pause_line(probe, bursts))
             print(f"  same load, session read: p50 {ms(ses, 50):.1f} ms, p99 {ms(ses, 99):.1f} ms")
             print(f"  CPU: server {server_cpu / requests * 1000:.2f} ms per request (one process, one event loop), "
                   f"client {client_cpu / requests * 1000:.2f} ms per request (this process, asyncio streams, "
