@@ -127,8 +127,16 @@ def test_the_server_answers_while_a_commit_waits_for_the_disk(tmp_path, monkeypa
             assert disk_busy.wait(30)
         return real_commit(self)
 
+    queued: list[int] = []
+    real_queue = web_server.RatingService._queue_write
+
+    def queue(self, write, delay_s=0.0):
+        queued.append(write.request["assignment_id"])
+        return real_queue(self, write, delay_s)
+
     monkeypatch.setattr(Store, "stage_many", stage)
     monkeypatch.setattr(Store, "commit_staged", slow_commit)
+    monkeypatch.setattr(web_server.RatingService, "_queue_write", queue)
     with BackgroundServer(create_app(path)) as url:
         trials = first_trials(url, tokens)
         with concurrent.futures.ThreadPoolExecutor(len(raters)) as pool:
@@ -140,7 +148,10 @@ def test_the_server_answers_while_a_commit_waits_for_the_disk(tmp_path, monkeypa
                 for _ in range(5):
                     assert c.get("/api/session").status_code == 200
             assert time.perf_counter() - t0 < 5.0   # the loop is not waiting for the disk
-            time.sleep(0.3)
+            deadline = time.monotonic() + 30
+            while len(queued) < len(raters) and time.monotonic() < deadline:  # all arrived, all waiting
+                time.sleep(0.02)
+            assert len(queued) == len(raters)
             assert not first.done() and not any(f.done() for f in later.values())  # none answered uncommitted
             assert submissions(path) == 0
             disk_busy.set()
