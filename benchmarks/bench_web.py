@@ -25,8 +25,10 @@
    and doing what the page does after each rating: fetch the next trial and its motions.
 4. Motion delivery: the binary form of a 20-second 30 fps clip, first request (decoded from
    the store and encoded) and repeated (cached), and its size against the JSON-array form.
-5. With ``--browser`` (needs Debian's chromium and Playwright): time from opening an item to
-   both motions drawn on the page, first item (cold) and the next ones (prefetched).
+5. With ``--browser`` (needs Debian's chromium and Playwright): time from asking for an item
+   to the browser compositing the frame that shows both motions: an item that was not
+   prefetched (the page's caches emptied first), the next ones (prefetched), and the first
+   item after the page opens (it waits for WebGL to start).
 
 Bounded: at most a few thousand requests, a 120 s timeout on each phase, loopback only.
 Figures depend on what else the machine runs: re-measure on a quiet machine.
@@ -373,18 +375,27 @@ def browser_timing(url: str, token: str, tmp: Path) -> None:
                                                     viewport={"width": 1440, "height": 1000}, bypass_csp=True)
         page = ctx.pages[0] if ctx.pages else ctx.new_page()
         page.goto(f"{url}/#t={token}")
-        page.wait_for_function("window.motionscope && window.motionscope.metrics.trialLoadMs.length >= 1", timeout=60000)
+        shown = "window.motionscope && window.motionscope.metrics.trialLoad.length >= {k} && window.motionscope.metrics.trialLoad[{k} - 1].shown !== undefined"
+        page.wait_for_function(shown.format(k=1), timeout=60000)
         for k in range(2, 5):
             page.wait_for_timeout(500)  # the prefetch of the next item has time to land
             page.keyboard.press("PageDown")
-            page.wait_for_function(f"window.motionscope.metrics.trialLoadMs.length >= {k}", timeout=60000)
+            page.wait_for_function(shown.format(k=k), timeout=60000)
+        page.wait_for_timeout(500)
+        page.evaluate("window.motionscope.motionCache.clear(); window.motionscope.trialCache.clear()")  # nothing prefetched
+        page.keyboard.press("PageDown")
+        page.wait_for_function(shown.format(k=5), timeout=60000)
         loads = page.evaluate("window.motionscope.metrics.trialLoad")
         ctx.close()
-    total = [sum(d.values()) for d in loads]
-    print(f"browser: item on screen (both 20 s motions fetched, decoded, uploaded, drawn): first {total[0]:.0f} ms, "
-          f"next (prefetched) {', '.join(f'{t:.0f}' for t in total[1:])} ms (goal < 200 ms); "
-          f"first: fetch {loads[0]['fetch']:.0f}, decode {loads[0]['decode']:.0f}, upload+draw {loads[0]['uploadDraw']:.0f} ms")
-
+    first, cold = loads[0], loads[4]
+    prefetched = ", ".join(f"{d['shown']:.0f}" for d in loads[1:4])
+    print(f"browser: a 20 s item (two motions) on the screen, from asking for it to the browser compositing the frame "
+          f"that shows it (two frames later; software WebGL and compositing here, ~50 ms a frame): "
+          f"not prefetched, in a running page {cold['shown']:.0f} ms (fetch {cold['fetch']:.0f}, decode {cold['decode']:.0f}, "
+          f"upload+draw {cold['uploadDraw']:.0f}, then on the screen) (goal < 200 ms); "
+          f"prefetched {prefetched} ms; the first item after the page opens "
+          f"{first['shown']:.0f} ms (fetch {first['fetch']:.0f}, decode {first['decode']:.0f}, upload+draw {first['uploadDraw']:.0f}), "
+          f"{first['sinceOpen']:.0f} ms after the page was opened")
 
 if __name__ == "__main__":
     main()

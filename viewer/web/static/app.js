@@ -236,7 +236,14 @@ async function showTrial(index) {
   S.views.left.gl.finish();  // the figures are on screen, not just queued
   const tDrawn = performance.now();
   S.metrics.trialLoadMs.push(tDrawn - t0);
-  S.metrics.trialLoad.push({ fetch: tFetched - t0, decode: tDecoded - tFetched, uploadDraw: tDrawn - tDecoded });
+  const load = { fetch: tFetched - t0, decode: tDecoded - tFetched, uploadDraw: tDrawn - tDecoded };
+  S.metrics.trialLoad.push(load);
+  // on the screen: the browser has composited the frame holding the drawing once the frame
+  // after it begins (software compositing reads every WebGL canvas back, ~50 ms a frame here)
+  requestAnimationFrame(() => requestAnimationFrame(() => {
+    load.shown = performance.now() - t0;
+    load.sinceOpen = performance.now();  // since the page was opened (navigation start)
+  }));
   prefetch(index + 1);
 }
 
