@@ -233,7 +233,7 @@ async function showTrial(index) {
   $("form-status").textContent = prev ? `You rated this item before (revision ${prev.revision}); submitting again saves a new revision.` : "";
   renderForm();
   drawAll();
-  S.views.left.gl.finish();  // the figures are on screen, not just queued
+  S.views.left.gl.finish();  // drawn, not just queued (on the screen two frames later: below)
   const tDrawn = performance.now();
   S.metrics.trialLoadMs.push(tDrawn - t0);
   const load = { fetch: tFetched - t0, decode: tDecoded - tFetched, uploadDraw: tDrawn - tDecoded };
@@ -241,8 +241,8 @@ async function showTrial(index) {
   // on the screen: the browser has composited the frame holding the drawing once the frame
   // after it begins (software compositing reads every WebGL canvas back, ~50 ms a frame here)
   requestAnimationFrame(() => requestAnimationFrame(() => {
-    load.shown = performance.now() - t0;
     load.sinceOpen = performance.now();  // since the page was opened (navigation start)
+    load.shown = load.sinceOpen - t0;
   }));
   prefetch(index + 1);
 }
