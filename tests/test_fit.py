@@ -137,6 +137,13 @@ def test_analytic_init_keeps_an_unobserved_joint_between_observed_ones_at_rest(d
 
 
 # ---------------------------------------------------------------------- the Jacobian
+def per_frame_jacobian(residuals, t: int) -> torch.Tensor:
+    """(t, R, 69): each frame's residuals against its own 69 pose-step parameters, by autograd
+    at a zero step (frames do not depend on each other's steps)."""
+    jac = torch.autograd.functional.jacobian(residuals, torch.zeros(t, 69, dtype=torch.float64))
+    return torch.stack([jac[i, :, :, i].reshape(-1, 69) for i in range(t)])
+
+
 def test_normal_equations_match_the_autograd_jacobian(default_body):
     body = default_body.double()
     try:
@@ -156,8 +163,7 @@ def test_normal_equations_match_the_autograd_jacobian(default_body):
             solver.apply(probe, delta)
             return solver.residuals(probe)[0]
 
-        jac = torch.autograd.functional.jacobian(residuals, torch.zeros(t, 69, dtype=torch.float64))
-        jac = torch.stack([jac[i, :, :, i].reshape(-1, 69) for i in range(t)])
+        jac = per_frame_jacobian(residuals, t)
         torch.testing.assert_close(hess, jac.mT @ jac, atol=1e-9, rtol=1e-9)
         torch.testing.assert_close(grad, (jac.mT @ r.reshape(t, -1, 1)).squeeze(-1), atol=1e-9, rtol=1e-9)
     finally:
@@ -185,8 +191,7 @@ def test_pose_prior_normal_equations_match_the_autograd_jacobian(default_body):
             with_prior.apply(probe, delta)
             return (w ** 0.5) * with_prior.prior_residuals(probe)
 
-        jac = torch.autograd.functional.jacobian(prior_residuals, torch.zeros(t, 69, dtype=torch.float64))
-        jac = torch.stack([jac[i, :, :, i].reshape(-1, 69) for i in range(t)])
+        jac = per_frame_jacobian(prior_residuals, t)
         res = prior_residuals(torch.zeros(t, 69, dtype=torch.float64)).reshape(t, -1, 1)
         # step() = -(H + prior) ^-1 (g + prior); recover the prior's part from two solves.
         delta = with_prior.step(state, r, e)

@@ -129,13 +129,18 @@ HEADING_CHANNEL = SMPLX85_SLICES["hand_root_zeros"].start  # 66: the heading cha
 GROUND_COLUMNS = (TRANSL.start + GROUND_AXES[0], TRANSL.start + GROUND_AXES[1])  # transl x, z
 
 
+def _as_tensor(features) -> tuple[torch.Tensor, bool]:
+    """``features`` as a tensor, and whether they came as numpy (to hand numpy back)."""
+    is_np = not isinstance(features, torch.Tensor)
+    return (torch.as_tensor(np.asarray(features)) if is_np else features), is_np
+
+
 def to_model_space(features, root: str = "velocity"):
     """(..., T, 85) canonical features (numpy or torch) -> what the network sees (step 4)."""
     _check_root(root)
     if root == "absolute":
         return features
-    is_np = not isinstance(features, torch.Tensor)
-    f = torch.as_tensor(np.asarray(features)) if is_np else features
+    f, is_np = _as_tensor(features)
     x, z = GROUND_COLUMNS
     dx = torch.cat([f[..., :1, x], f[..., 1:, x] - f[..., :-1, x]], dim=-1)
     dz = torch.cat([f[..., :1, z], f[..., 1:, z] - f[..., :-1, z]], dim=-1)
@@ -156,8 +161,7 @@ def from_model_space(features, root: str = "velocity"):
     _check_root(root)
     if root == "absolute":
         return features
-    is_np = not isinstance(features, torch.Tensor)
-    f = torch.as_tensor(np.asarray(features)) if is_np else features
+    f, is_np = _as_tensor(features)
     x, z = GROUND_COLUMNS
     dx, dz = f[..., x], f[..., z]
     out = f.clone()
