@@ -16,7 +16,7 @@ from motionscope.engine.fitting.history import choose_stride, num_records, recor
 from motionscope.engine.fitting.init import analytic_init, kabsch_root_init
 from motionscope.engine.fitting.losses import angular_velocity, joint_mse, paper_loss
 from motionscope.engine.stats import mean_jerk
-from motionscope.engine.fitting.targets import prepare_targets
+from motionscope.engine.fitting.targets import lowpass, prepare_targets
 from motionscope.engine.rotations import axis_angle_to_matrix, geodesic_angle
 from motionscope.engine.skeleton import BODY_JOINTS_22, FIT_JOINTS_28
 
@@ -260,6 +260,37 @@ def test_default_recipe_reduces_noise(default_body):
     noise_mm = float(np.linalg.norm(noise[:, ids], axis=-1).mean() * 1e3)
     assert fit_error_mm(result, joints, ids) < 0.75 * noise_mm
     assert mean_jerk(result.joints[:, ids], 30) < mean_jerk((joints + noise)[:, ids], 30)
+
+
+def test_lowpass_passes_slow_motion_and_removes_fast_jitter_without_lag():
+    fps, t = 30.0, np.arange(300) / 30.0
+    slow, fast = np.sin(2 * np.pi * 1.0 * t), np.sin(2 * np.pi * 12.0 * t)
+    out = lowpass(np.stack([slow, fast], axis=1), fps, 6.0)
+    middle = slice(30, -30)  # away from the padded ends
+    np.testing.assert_allclose(out[middle, 0], slow[middle], atol=0.02)  # 1 Hz: kept, in phase
+    assert np.abs(out[middle, 1]).max() < 0.05  # 12 Hz: mostly gone
+    assert lowpass(np.ones((2, 3)), fps, 6.0).shape == (2, 3)  # too short to pad: still filtered
+    with pytest.raises(FitInputError, match="half the frame rate"):
+        lowpass(slow, fps, 15.0)
+
+
+def test_lowpass_brings_a_noisy_fit_closer_to_the_truth(default_body):
+    _, joints = smooth_motion(default_body, 120, 60, seed=5)  # 2 s at a mocap rate
+    rng = np.random.default_rng(1)
+    noisy = joints + rng.normal(0, 0.01, joints.shape)
+    noisy[rng.random(noisy.shape[:2]) < 0.1] = np.nan  # gaps are filtered through, stay missing
+    ids = list(FIT_JOINTS_28)
+    plain = fit_joints(noisy, range(55), 60, default_body)
+    filtered = fit_joints(noisy, range(55), 60, default_body, lowpass_hz=6)
+    # measured: 9.8 -> 5.4 mm to the truth, jerk 8150 -> 930 m/s^3 (the truth's is 140)
+    assert fit_error_mm(filtered, joints, ids) < 0.7 * fit_error_mm(plain, joints, ids)
+    assert mean_jerk(filtered.joints[:, ids], 60) < 0.25 * mean_jerk(plain.joints[:, ids], 60)
+    report = filtered.report()
+    # the fit's own error is to what it saw; the error to the joints as given keeps the noise
+    assert report["lowpass_hz"] == 6.0 and report["input_mpjpe_mm"] > 2 * report["mpjpe_mm"]
+    assert plain.report()["lowpass_hz"] is None and "input_mpjpe_mm" not in plain.report()
+    targets = prepare_targets(noisy, range(55), lowpass_hz=6, fps=60)
+    assert not targets.mask.all() and (targets.joints[~targets.mask] == 0).all()
 
 
 def test_fit_shape_recovers_body_proportions(default_body):

@@ -39,7 +39,8 @@ class FitResult:
     global_orient (T, 3), transl (T, 3), body_pose (T, 63) axis-angle; betas (S,) or None;
     joints (T, 55, 3) the body's joints for these parameters; fit_joint_ids (F,) the joints
     the loss used; per_joint_error (F,) mean error of each over the frames it was observed;
-    mpjpe the mean over all observed (frame, joint) entries.
+    mpjpe the mean over all observed (frame, joint) entries. With ``lowpass_hz`` the errors
+    are to the low-passed targets the fit saw, and ``input_mpjpe`` is to the joints as given.
     """
 
     global_orient: np.ndarray
@@ -57,6 +58,8 @@ class FitResult:
     settings: dict[str, Any]
     losses: dict[str, float]
     fit_shape: bool = False
+    lowpass_hz: float | None = None
+    input_mpjpe: float | None = None
     history: FitHistory | None = None
     meta: dict[str, Any] = field(default_factory=dict)
 
@@ -69,6 +72,7 @@ class FitResult:
 
     def report(self) -> dict[str, Any]:
         """JSON-ready summary: errors in millimetres, iterations, seconds, recipe settings."""
+        extra = {} if self.input_mpjpe is None else {"input_mpjpe_mm": round(float(self.input_mpjpe) * 1e3, 4)}
         return {
             "recipe": self.recipe,
             "settings": {k: list(v) if isinstance(v, tuple) else v for k, v in self.settings.items()},
@@ -82,6 +86,8 @@ class FitResult:
             "seconds": round(float(self.seconds), 4),
             "losses": self.losses,
             "fit_shape": bool(self.fit_shape),
+            "lowpass_hz": self.lowpass_hz,
+            **extra,
         }
 
 
@@ -133,7 +139,7 @@ def _fit_default(body, targets: FitTargets, fps: float, recipe: DefaultRecipe, f
 
 def fit_joints(target_joints, joint_ids, fps: float, body_model, recipe="default",
                fit_shape: bool = False, mask=None, device=None, history: bool | FitHistory | None = None,
-               betas=None, **recipe_overrides) -> FitResult:
+               betas=None, lowpass_hz: float | None = None, **recipe_overrides) -> FitResult:
     """Fit SMPL-X parameters (global_orient, transl, body_pose, optionally betas) to joints.
 
     Args:
@@ -148,6 +154,9 @@ def fit_joints(target_joints, joint_ids, fps: float, body_model, recipe="default
         device: ``"cpu"``, ``"cuda"``... (default: the body model's device).
         history: True (or a ``FitHistory``) to record the optimisation for the fit debugger.
         betas: a fixed shape (S,) to fit with; with ``fit_shape``, the starting shape.
+        lowpass_hz: low-pass the targets over time at this cut-off first (zero-phase
+            Butterworth, ``targets.lowpass``), for noisy joints; None (default) fits them as
+            given. The fit debugger's targets are then the filtered ones.
     Returns:
         ``FitResult``.
     """
@@ -157,7 +166,7 @@ def fit_joints(target_joints, joint_ids, fps: float, body_model, recipe="default
         body_model = body_model.to(device)
     dev, dtype = body_model.v_template.device, body_model.v_template.dtype
     start = time.perf_counter()
-    targets = prepare_targets(target_joints, joint_ids, mask, recipe.fit_joint_ids, dev, dtype)
+    targets = prepare_targets(target_joints, joint_ids, mask, recipe.fit_joint_ids, dev, dtype, lowpass_hz, fps)
     if betas is not None:
         betas = torch.as_tensor(np.asarray(betas, dtype=np.float32), dtype=dtype, device=dev).reshape(-1)
         betas = torch.nn.functional.pad(betas, (0, max(0, body_model.num_betas - len(betas))))[: body_model.num_betas]
@@ -172,7 +181,19 @@ def fit_joints(target_joints, joint_ids, fps: float, body_model, recipe="default
     if history is not None:
         history.finish()
     seconds = time.perf_counter() - start
-    return _result(out, targets, slice(None), float(fps), recipe, fit_shape, seconds, history)
+    result = _result(out, targets, slice(None), float(fps), recipe, fit_shape, seconds, history)
+    if lowpass_hz is not None:
+        _add_input_error(result, target_joints, joint_ids, mask, lowpass_hz, dev, dtype)
+    return result
+
+
+def _add_input_error(result: FitResult, target_joints, joint_ids, mask, lowpass_hz: float, device, dtype) -> None:
+    """Record the cut-off and the error to the unfiltered input (what noise the filter removed
+    shows there; the fit's own errors are to the filtered targets)."""
+    given = prepare_targets(target_joints, joint_ids, mask, result.fit_joint_ids, device, dtype)
+    pred = torch.as_tensor(result.joints[:, list(given.fit_ids)], dtype=dtype, device=device)
+    result.lowpass_hz = float(lowpass_hz)
+    result.input_mpjpe = float(mpjpe(pred, given.joints, given.mask))
 
 
 def _check_fps(fps) -> None:
@@ -207,7 +228,7 @@ def _result(out: dict, targets: FitTargets, frames: slice, fps: float, recipe, f
         fit_shape=bool(fit_shape), history=history)
 
 
-def fit_joints_batch(sequences, body_model, recipe="default", device=None,
+def fit_joints_batch(sequences, body_model, recipe="default", device=None, lowpass_hz: float | None = None,
                      **recipe_overrides) -> list[FitResult]:
     """Fit many sequences in few optimisations: the frames of sequences that share their
     fitting joints and fps are concatenated (the angular-velocity term is cut between
@@ -216,8 +237,8 @@ def fit_joints_batch(sequences, body_model, recipe="default", device=None,
 
     Args:
         sequences: iterable of ``(target_joints (T, J, 3), joint_ids, fps)`` tuples.
-        body_model, recipe, device, recipe_overrides: as in ``fit_joints`` (no shape fit:
-            betas are per sequence; use ``fit_joints`` for ``fit_shape``).
+        body_model, recipe, device, lowpass_hz, recipe_overrides: as in ``fit_joints`` (no
+            shape fit: betas are per sequence; use ``fit_joints`` for ``fit_shape``).
     Returns:
         one ``FitResult`` per sequence, in order; ``seconds`` is the batch's time shared out
         by frame count.
@@ -226,10 +247,12 @@ def fit_joints_batch(sequences, body_model, recipe="default", device=None,
     if device is not None:
         body_model = body_model.to(device)
     dev, dtype = body_model.v_template.device, body_model.v_template.dtype
+    sequences = list(sequences)
     prepared = []
     for joints, joint_ids, fps in sequences:
         _check_fps(fps)
-        prepared.append((prepare_targets(joints, joint_ids, None, recipe.fit_joint_ids, dev, dtype), float(fps)))
+        prepared.append((prepare_targets(joints, joint_ids, None, recipe.fit_joint_ids, dev, dtype, lowpass_hz, fps),
+                         float(fps)))
     groups: dict[tuple, list[int]] = {}
     for i, (tg, fps) in enumerate(prepared):
         groups.setdefault((tg.fit_ids, fps), []).append(i)
@@ -248,6 +271,9 @@ def fit_joints_batch(sequences, body_model, recipe="default", device=None,
         for i, n, end in zip(members, lengths, bounds):
             results[i] = _result(out, targets, slice(int(end - n), int(end)), fps, recipe, False,
                                  seconds * n / sum(lengths), None)
+    if lowpass_hz is not None:
+        for result, (joints, joint_ids, _) in zip(results, sequences):
+            _add_input_error(result, joints, joint_ids, None, lowpass_hz, dev, dtype)
     return results
 
 

@@ -5,6 +5,9 @@ Input joints arrive as ``(T, J, 3)`` with ``joint_ids`` naming the SMPL-X joint 
 missing joint in a frame. ``FitTargets`` keeps the columns that enter the loss (the
 recipe's fitting joints that the input has), a boolean mask, and a NaN-free copy filled by
 interpolation over time that only the initialisation reads.
+
+``prepare_targets(..., lowpass_hz=6, fps=fps)`` low-passes the joints over time first
+(``lowpass``): noisy joints (from video or markers) are otherwise fitted noise and all.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+from scipy.signal import butter, sosfiltfilt
 
 from motionscope.engine.skeleton import BODY_JOINTS_22, FIT_JOINTS_28, NUM_JOINTS, SMPLX_PARENTS
 
@@ -72,6 +76,24 @@ def fill_missing(joints: np.ndarray, valid: np.ndarray, joint_ids=None) -> np.nd
     return out
 
 
+def lowpass(x: np.ndarray, fps: float, cutoff_hz: float) -> np.ndarray:
+    """Zero-phase low-pass over time (axis 0): a 2nd-order Butterworth run forwards and
+    backwards, the biomechanics convention for marker and joint trajectories (no lag; 4th-order
+    roll-off, -6 dB at ``cutoff_hz``). x (T, ...) NaN-free; returns the same shape. Ends are
+    padded by odd reflection, which keeps trends but pins the end samples: the first and last
+    few frames keep more of their noise. A clip too short for the default padding uses what
+    it has.
+    """
+    nyquist = fps / 2
+    if not (np.isfinite(cutoff_hz) and 0 < cutoff_hz < nyquist):
+        raise FitInputError(f"low-pass cut-off must be between 0 and half the frame rate "
+                            f"({nyquist:g} Hz at {fps:g} fps), got {cutoff_hz:g} Hz")
+    if x.shape[0] < 2:
+        return x.copy()
+    sos = butter(2, cutoff_hz / nyquist, output="sos")
+    return np.ascontiguousarray(sosfiltfilt(sos, x, axis=0, padlen=min(9, x.shape[0] - 1)))
+
+
 @dataclass
 class FitTargets:
     """The loss-relevant part of the target joints, on the fitting device.
@@ -97,7 +119,8 @@ class FitTargets:
 
 
 def prepare_targets(target_joints, joint_ids, mask=None, fit_joint_ids=FIT_JOINTS_28,
-                    device="cpu", dtype=torch.float32) -> FitTargets:
+                    device="cpu", dtype=torch.float32, lowpass_hz: float | None = None,
+                    fps: float | None = None) -> FitTargets:
     """Select the fitting joints present in the input, build the mask, fill gaps for init.
 
     Args:
@@ -105,6 +128,8 @@ def prepare_targets(target_joints, joint_ids, mask=None, fit_joint_ids=FIT_JOINT
         joint_ids: (J,) SMPL-X ids of the columns.
         mask: optional (T, J) bool, False = ignore (combined with the NaN test).
         fit_joint_ids: which SMPL-X joints enter the loss (default: Table A1's 28).
+        lowpass_hz, fps: low-pass the joints over time at this cut-off (``lowpass``); gaps
+            are filtered through their interpolation and stay missing.
     """
     joints = np.asarray(target_joints, dtype=np.float64)
     if joints.ndim != 3 or joints.shape[2] != 3:
@@ -130,6 +155,9 @@ def prepare_targets(target_joints, joint_ids, mask=None, fit_joint_ids=FIT_JOINT
     cols = [ids.index(j) for j in fit_ids]
     joints, valid = joints[:, cols], valid[:, cols]
     filled = fill_missing(joints, valid, fit_ids)
+    if lowpass_hz is not None:
+        filled = lowpass(filled, fps, lowpass_hz)
+        joints = filled
     as_t = lambda a: torch.as_tensor(a, dtype=dtype, device=device)
     return FitTargets(joints=as_t(np.where(valid[..., None], joints, 0.0)),
                       mask=torch.as_tensor(valid, device=device), filled=as_t(filled),
