@@ -149,6 +149,22 @@ def test_bad_pose_prior_is_a_clear_error(tmp_path, capsys, clip_joints, extra, m
     assert message in capsys.readouterr().err
 
 
+def test_lowpass_is_recorded_and_a_changed_cut_off_refits(tmp_path, capsys, clip_joints):
+    noisy = clip_joints + np.random.default_rng(0).normal(0, 0.01, clip_joints.shape)
+    inputs = write_clips(tmp_path / "in", noisy, names=("a",))
+    out = tmp_path / "out"
+    code, rows, _ = run_fit(capsys, *inputs, "--out", out, "--lowpass", "6")
+    assert code == 0 and rows[0]["input_mpjpe_mm"] > rows[0]["mpjpe_mm"]
+    assert load_motion(out / "a.npz").meta["fit"]["lowpass_hz"] == 6.0
+    assert run_fit(capsys, *inputs, "--out", out, "--lowpass", "6")[1][0]["status"] == "skipped"
+    assert run_fit(capsys, *inputs, "--out", out)[1][0]["status"] == "fitted"
+    assert main(["fit", *inputs, "--out", str(out), "--lowpass", "0"]) == 2
+    assert "--lowpass: must be a positive frequency" in capsys.readouterr().err
+    code, rows, err = run_fit(capsys, *inputs, "--out", out, "--lowpass", "20", "--force")  # 30 fps input
+    assert code == 1 and rows[0]["status"] == "failed"
+    assert inputs[0] in rows[0]["error"] and "half the frame rate (15 Hz at 30 fps)" in rows[0]["error"]
+
+
 def test_batched_run_writes_every_output(tmp_path, capsys, clip_joints):
     inputs = write_clips(tmp_path / "in", clip_joints, names=("a", "b", "c"))
     bad = tmp_path / "in" / "bad.npy"

@@ -194,6 +194,26 @@ def test_live_fit_runs_off_the_ui_thread_and_stops(default_body):
         app.close()
 
 
+def test_live_fit_with_lowpass_shows_and_fits_the_filtered_targets(default_body):
+    from motionscope.engine.fitting.targets import prepare_targets
+    from motionscope.engine.skeleton import FIT_JOINTS_28
+
+    motion = spiky_walk()
+    debugger = FitDebugger.start(motion, default_body, ["default"], lowpass_hz=4)
+    try:
+        run = debugger.runs[0]
+        run.wait(60)
+        assert not run.error_message and run.result.meta["fit"]["lowpass_hz"] == 4.0
+        filtered = prepare_targets(motion.joints, motion.joint_ids, None, FIT_JOINTS_28, lowpass_hz=4, fps=motion.fps)
+        expected = np.where(filtered.mask.numpy()[..., None], filtered.joints.numpy(), np.nan)
+        np.testing.assert_allclose(run.target, expected, atol=1e-6)
+        raw = np.asarray(motion.joints)[:, [list(motion.joint_ids).index(j) for j in run.joint_ids]]
+        assert np.nanmax(np.abs(run.target - raw)) > 0.01  # the spike is what the filter takes out
+        assert np.nanmean(run.error[-1]) < 0.01  # and the fit follows what is shown
+    finally:
+        debugger.stop()
+
+
 def test_fit_a_joints_file_from_inside_the_app(tmp_path, default_body):
     path = tmp_path / "spiky.npz"
     save_motion(spiky_walk(), path)
@@ -240,6 +260,7 @@ def test_bad_files_are_reported(tmp_path, fits):
 
     assert main(["debug-fit", str(lonely), "--headless", "--screenshot", str(tmp_path / "s.png")]) == 2
     assert main(["debug-fit", str(lonely), "--joints", str(lonely)]) == 2
+    assert main(["debug-fit", str(lonely), "--lowpass", "6"]) == 2  # only for a fit made now (--joints)
 
 
 def test_cmu_clip_live_fit_and_cli_capture(cmu_dir, default_body, tmp_path):

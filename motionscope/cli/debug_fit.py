@@ -28,6 +28,9 @@ def register(subparsers) -> None:
                    help="with --joints: which recipe(s) to run (default: both, side by side)")
     p.add_argument("--iterations", type=int, default=None, metavar="N",
                    help="with --joints: iteration budget (default: each recipe's own)")
+    p.add_argument("--lowpass", type=float, default=None, metavar="HZ",
+                   help="with --joints: low-pass the joints at HZ before fitting, as 'motionscope fit "
+                        "--lowpass' does (the targets shown are the filtered ones)")
     p.add_argument("--frame", type=int, default=0, metavar="F", help="frame to show first")
     add_body_model_argument(p)
     add_window_arguments(p)
@@ -44,6 +47,8 @@ def run(args) -> int:
     for path in args.results + ([args.joints] if args.joints else []):
         if not os.path.exists(path):
             raise UserError(f"{path}: no such file")
+    if args.lowpass is not None and not (args.joints and args.lowpass > 0):
+        raise UserError("--lowpass: needs --joints FILE and a positive frequency in Hz")
     check_capture_args(args)
     size = parse_size(args.size)
     from motionscope.viewer.ui.fit_debugger import FitDebugger, fit_debugger_panel
@@ -59,7 +64,10 @@ def run(args) -> int:
             raise UserError(str(err) if str(err).startswith(args.joints) else f"{args.joints}: {err}") from None
         recipes = ("paper", "default") if args.recipe == "both" else (args.recipe,)
         overrides = {"iterations": args.iterations} if args.iterations else {}
-        debugger = FitDebugger.start(motion, body, recipes, **overrides)
+        try:
+            debugger = FitDebugger.start(motion, body, recipes, lowpass_hz=args.lowpass, **overrides)
+        except ValueError as err:  # e.g. a cut-off above half the file's frame rate
+            raise UserError(f"{args.joints}: {err}") from None
     else:
         body = None if not args.body_model else body_model_from_args(args)
         try:

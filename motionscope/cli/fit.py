@@ -54,6 +54,12 @@ def register(subparsers) -> None:
                         help="default recipe: weight (m^2/rad^2) pulling joint rotations to rest "
                              "(default 1e-5, no measurable bias on SMPL-X joints); for joints of "
                              f"another skeleton (CMU BVH) use {FOREIGN_SKELETON_HINT}")
+    parser.add_argument("--lowpass", type=float, default=None, metavar="HZ",
+                        help="low-pass the input joints over time at HZ before fitting (zero-phase "
+                             "Butterworth, 4th-order roll-off), for noisy joints from video or "
+                             "markers; 6 is the usual cut-off for walking. Off by default: it also "
+                             "blunts fast motion (jumps, cartwheels). The report gives the error to "
+                             "the filtered targets and, as input_mpjpe_mm, to the joints as given")
     parser.add_argument("--history", action="store_true",
                         help="also write DIR/<stem>.history.npz (per-iteration joints, losses, errors)")
     parser.add_argument("--device", default="cpu", help="torch device: cpu or cuda (default cpu)")
@@ -103,8 +109,9 @@ def output_path(out_dir: Path, source: Path) -> Path:
     return out_dir / (source.stem + ".npz")
 
 
-def _wanted_report(recipe, fit_shape: bool) -> dict:
-    return {"recipe": recipe.name, "settings": json.loads(json.dumps(recipe.settings())), "fit_shape": fit_shape}
+def _wanted_report(recipe, fit_shape: bool, lowpass_hz: float | None) -> dict:
+    return {"recipe": recipe.name, "settings": json.loads(json.dumps(recipe.settings())), "fit_shape": fit_shape,
+            "lowpass_hz": lowpass_hz}
 
 
 def existing_fit(out: Path, source: Path, wanted: dict, need_history: bool) -> dict | None:
@@ -163,7 +170,7 @@ def _fit_one(path: Path, out: Path, args, recipe, body_model) -> dict:
 
     joints, joint_ids, fps, motion = _load_joints(path, args, body_model)
     result = fit_joints(joints, joint_ids, fps, body_model, recipe=recipe, fit_shape=args.fit_shape,
-                        device=args.device, history=bool(args.history))
+                        device=args.device, history=bool(args.history), lowpass_hz=args.lowpass)
     return _write(result, motion, path, out)
 
 
@@ -175,6 +182,8 @@ def run(args) -> int:
     k, n = parse_shard(args.shard)
     if args.fps is not None and not args.fps > 0:
         raise UserError(f"--fps: must be positive, got {args.fps}")
+    if args.lowpass is not None and not args.lowpass > 0:
+        raise UserError(f"--lowpass: must be a positive frequency in Hz, got {args.lowpass}")
     if args.device.startswith("cuda") and not torch.cuda.is_available():
         raise UserError(f"--device {args.device}: CUDA is not available on this machine")
     out_dir = Path(args.out)
@@ -202,7 +211,7 @@ def run(args) -> int:
         log(f"fit: hint: BVH joints come from another skeleton; {FOREIGN_SKELETON_HINT} keeps the "
             "spine from folding to match its proportions")
     body_model = body_model_from_args(args).to(args.device)
-    wanted = _wanted_report(recipe, bool(args.fit_shape))
+    wanted = _wanted_report(recipe, bool(args.fit_shape), args.lowpass)
 
     from tqdm import tqdm
 
@@ -218,6 +227,8 @@ def run(args) -> int:
         if report is not None:
             row.update(frames=report["frames"], fps=report["fps"], mpjpe_mm=report["mpjpe_mm"],
                        seconds=report["seconds"], iterations=report["iterations"])
+            if "input_mpjpe_mm" in report:
+                row["input_mpjpe_mm"] = report["input_mpjpe_mm"]
         if wall is not None:
             row["wall_seconds"] = round(wall, 4)
         if error is not None:
@@ -228,7 +239,8 @@ def run(args) -> int:
         if args.json:
             print_json(row)
         elif status != "failed":
-            print(f"{out}\t{row['frames']} frames\t{row['mpjpe_mm']:.2f} mm\t{row['seconds']:.2f} s"
+            to_input = f" ({row['input_mpjpe_mm']:.2f} mm to the unfiltered input)" if "input_mpjpe_mm" in row else ""
+            print(f"{out}\t{row['frames']} frames\t{row['mpjpe_mm']:.2f} mm{to_input}\t{row['seconds']:.2f} s"
                   + ("\t(up to date)" if status == "skipped" else ""), flush=True)
 
     def flush() -> None:
@@ -238,7 +250,8 @@ def run(args) -> int:
             return
         start = time.perf_counter()
         try:
-            results = fit_joints_batch([item[2][:3] for item in pending], body_model, recipe=recipe)
+            results = fit_joints_batch([item[2][:3] for item in pending], body_model, recipe=recipe,
+                                       lowpass_hz=args.lowpass)
         except Exception as err:  # e.g. out of GPU memory: fall back to one input at a time
             log(f"fit: batch of {len(pending)} failed ({err}); fitting them one by one")
             results = [None] * len(pending)

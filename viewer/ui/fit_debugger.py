@@ -139,9 +139,10 @@ class FitRun:
     # ------------------------------------------------------------------ live
     @classmethod
     def start(cls, motion: Motion, body_model, recipe: str = "default", name: str | None = None,
-              **recipe_overrides) -> "FitRun":
+              lowpass_hz: float | None = None, **recipe_overrides) -> "FitRun":
         """Fit ``motion``'s joints (or its body's joints) on a worker thread; records appear
-        as the optimiser makes them. ``stop()`` ends it after the current iteration."""
+        as the optimiser makes them. ``stop()`` ends it after the current iteration.
+        ``lowpass_hz``: as in ``fit_joints``; the targets shown are then the filtered ones."""
         from motionscope.engine.fitting import fit_joints, get_recipe
         import torch
 
@@ -151,7 +152,7 @@ class FitRun:
             motion = motion.with_joints(body_model)
         rec = get_recipe(recipe, **recipe_overrides)
         targets = prepare_targets(motion.joints, motion.joint_ids, None, rec.fit_joint_ids, torch.device("cpu"),
-                                  torch.float32)
+                                  torch.float32, lowpass_hz, motion.fps)
         ids = tuple(int(j) for j in targets.fit_ids)
         target = np.where(targets.mask.numpy()[..., None], targets.joints.numpy(), np.nan).astype(np.float32)
         t, f = target.shape[:2]
@@ -159,7 +160,8 @@ class FitRun:
                  "target": target, "joints": np.zeros((0, t, f, 3), np.float32), "error": np.zeros((0, t, f), np.float32),
                  "loss_names": [], "losses": np.zeros((0, 0))}
         stem = Path(str(motion.meta.get("source") or "joints")).name.split(".")[0]
-        run = cls(empty, name=name or f"{stem} ({rec.name})")
+        filtered = "" if lowpass_hz is None else f", low-pass {lowpass_hz:g} Hz"
+        run = cls(empty, name=name or f"{stem} ({rec.name}{filtered})")
         run.max_iterations = rec.max_iterations
         history = _LiveHistory(run, t, ids, rec.max_iterations, float(motion.fps), recipe=rec.name)
 
@@ -167,7 +169,7 @@ class FitRun:
             t0 = time.perf_counter()
             try:
                 result = fit_joints(motion.joints, motion.joint_ids, motion.fps, body_model, recipe=rec,
-                                    history=history)
+                                    history=history, lowpass_hz=lowpass_hz)
                 run._publish(history)
                 run.result = result.to_motion()
             except FitStopped:
@@ -283,8 +285,9 @@ class FitDebugger:
         return cls([FitRun.from_file(p) for p in paths])
 
     @classmethod
-    def start(cls, motion: Motion, body_model, recipes=("default",), **overrides) -> "FitDebugger":
-        return cls([FitRun.start(motion, body_model, r, **overrides) for r in recipes])
+    def start(cls, motion: Motion, body_model, recipes=("default",), lowpass_hz: float | None = None,
+              **overrides) -> "FitDebugger":
+        return cls([FitRun.start(motion, body_model, r, lowpass_hz=lowpass_hz, **overrides) for r in recipes])
 
     @property
     def layout(self) -> str:
