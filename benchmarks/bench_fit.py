@@ -4,13 +4,14 @@
 
 Inputs: procedural clips (``motionscope.assets_procedural.motions``) made by the default body
 (noise-free, so the truth is known), including a 600-frame one, and variants of it with
-HumanML3D's 22 joints, Gaussian noise (1 cm per coordinate) and 15 % of the joints missing;
+HumanML3D's 22 joints, Gaussian noise (1 cm per coordinate; once as given, once low-passed at
+6 Hz as ``motionscope fit --lowpass 6`` does) and 15 % of the joints missing;
 a clip made for another body shape (fitted with --fit-shape); then the CMU BVH clips
 (another skeleton, after the BVH -> SMPL-X joint mapping), with --fit-shape, both recipes,
 and the default recipe with the pose prior ``motionscope fit`` suggests for BVH (1e-3).
 
 Columns: frames, seconds, frames/s, mean error over the fitting joints against the target
-(mm), error on the 22 body joints (against the noise-free truth where there is one, mm),
+the fit saw (mm; the low-passed row's is filtered), error on the 22 body joints (against the noise-free truth where there is one, mm),
 mean jerk of the recovered joints and of the target (m/s^3, over the fitting joints), and
 for each input the paper/default time ratio; the same in process CPU seconds, which with
 ``--threads 1`` approximate wall time on an idle machine when other jobs share the CPUs; and
@@ -135,38 +136,41 @@ def main() -> None:
     rng = np.random.default_rng(0)
     ids55 = tuple(range(55))
 
-    jobs = []  # (name, target, ids, fps, truth, fit_shape, default-recipe overrides)
+    jobs = []  # (name, target, ids, fps, truth, fit_shape, default-recipe overrides, low-pass Hz)
     clips = procedural_clips(body, args.quick)
     for name, joints, fps in clips:
-        jobs.append((name, joints, ids55, fps, joints, False, {}))
+        jobs.append((name, joints, ids55, fps, joints, False, {}, None))
     name, joints, fps = clips[-1]  # the 600-frame clip, degraded
-    jobs.append((f"{name}-h22", joints[:, :22], BODY_JOINTS_22, fps, joints[:, :22], False, {}))
-    jobs.append((f"{name}-noise1cm", joints + rng.normal(0, 0.01, joints.shape), ids55, fps, joints, False, {}))
+    jobs.append((f"{name}-h22", joints[:, :22], BODY_JOINTS_22, fps, joints[:, :22], False, {}, None))
+    noisy = joints + rng.normal(0, 0.01, joints.shape)
+    jobs.append((f"{name}-noise1cm", noisy, ids55, fps, joints, False, {}, None))
+    jobs.append((f"{name}-noise1cm-lowpass6", noisy, ids55, fps, joints, False, {}, 6.0))
     holed = joints.copy()
     holed[rng.random(holed.shape[:2]) < 0.15] = np.nan
-    jobs.append((f"{name}-missing15%", holed, ids55, fps, joints, False, {}))
+    jobs.append((f"{name}-missing15%", holed, ids55, fps, joints, False, {}, None))
     name, joints, fps, _ = shaped_clip(body)
-    jobs.append((name + " (fit-shape)", joints, ids55, fps, joints, True, {}))
+    jobs.append((name + " (fit-shape)", joints, ids55, fps, joints, True, {}, None))
     if not args.no_cmu:  # another skeleton: the settings `motionscope fit` suggests for BVH
         for name, joints, ids, fps in cmu_clips(args.quick):
-            jobs.append((name + " (shape, prior)", joints, ids, fps, None, True, {"pose_prior": 1e-3}))
+            jobs.append((name + " (shape, prior)", joints, ids, fps, None, True, {"pose_prior": 1e-3}, None))
 
     # Warm up both code paths once (first-call allocations, lazy imports).
     fit_joints(jobs[0][1][:10], jobs[0][2], jobs[0][3], body)
     fit_joints(jobs[0][1][:10], jobs[0][2], jobs[0][3], body, recipe="paper", iterations=2)
 
     rows = []
-    for name, target, ids, fps, truth, fit_shape, overrides in jobs:
+    for name, target, ids, fps, truth, fit_shape, overrides, lowpass_hz in jobs:
         for recipe in ("default", "paper"):
             cpu = time.process_time()
-            result = fit_joints(target, ids, fps, body, recipe=recipe, fit_shape=fit_shape,
+            result = fit_joints(target, ids, fps, body, recipe=recipe, fit_shape=fit_shape, lowpass_hz=lowpass_hz,
                                 **(overrides if recipe == "default" else {}))
             cpu = time.process_time() - cpu
             rows.append(row(name, recipe, result, target, list(ids), fps, truth) | {"cpu": cpu})
             print(f"  {name:28s} {recipe:8s} {result.seconds:7.2f} s  {result.mpjpe * 1e3:7.2f} mm",
                   file=sys.stderr, flush=True)
 
-    head = (f"{'input':36s} {'recipe':8s} {'frames':>6s} {'seconds':>8s} {'frames/s':>9s} "
+    width = max(len(r["input"]) for r in rows)
+    head = (f"{'input':{width}s} {'recipe':8s} {'frames':>6s} {'seconds':>8s} {'frames/s':>9s} "
             f"{'mean mm':>8s} {'22-body mm':>10s} {'jerk':>8s} {'target jerk':>11s} {'speed-up':>8s} "
             f"{'cpu s':>7s} {'cpu speed-up':>12s} {'spine rad':>9s}")
     print(f"torch threads: {torch.get_num_threads()}; body: {body.source}")
@@ -179,7 +183,7 @@ def main() -> None:
             speed = f"{p['seconds'] / d['seconds']:7.1f}x" if r is d else ""
             cpu_speed = f"{p['cpu'] / d['cpu']:11.1f}x" if r is d else ""
             mark = "" if r["truth"] else "*"
-            print(f"{r['input']:36s} {r['recipe']:8s} {r['frames']:6d} {r['seconds']:8.3f} "
+            print(f"{r['input']:{width}s} {r['recipe']:8s} {r['frames']:6d} {r['seconds']:8.3f} "
                   f"{r['fps_fit']:9.0f} {r['mpjpe']:8.2f} {r['err22']:9.2f}{mark:1s} "
                   f"{r['jerk']:8.1f} {r['jerk_target']:11.1f} {speed:>8s} {r['cpu']:7.2f} {cpu_speed:>12s} "
                   f"{r['spine']:9.2f}")
