@@ -262,7 +262,8 @@ class BodyModel(torch.nn.Module):
 
     def joints_from_rotmats(self, rotmats: Tensor, transl: Tensor | None = None,
                             betas: Tensor | None = None,
-                            joint_ids: tuple[int, ...] | None = None) -> BodyOutput:
+                            joint_ids: tuple[int, ...] | None = None,
+                            rest_offsets: Tensor | None = None) -> BodyOutput:
         """Joints-only ``forward_rotmats``, never touching the V vertices (for training losses
         over many frames). Shape enters through the J_regressor-projected shape directions
         (55, 3, S), exact because the regressor and the shape blend are both linear.
@@ -272,6 +273,8 @@ class BodyModel(torch.nn.Module):
             transl: (B, 3); betas: (B, S) or (S,).
             joint_ids: optional subset of joint ids that contains every member's parent
                 (e.g. ``FIT_JOINTS_28``): only those joints are chained, in that order.
+            rest_offsets: optional (55, 3) metres added to the rest joints (a fitter's
+                retargeted skeleton, ``fitting.shape.rest_offsets``).
         Returns ``BodyOutput`` with joints (B, K, 3) and world rotmats (B, K, 3, 3), K = 55
         without ``joint_ids``.
         """
@@ -281,6 +284,8 @@ class BodyModel(torch.nn.Module):
             if getattr(self, "_joint_shapedirs", None) is None or self._joint_shapedirs.dtype != rest.dtype:
                 self._joint_shapedirs = torch.einsum("jv,vcs->jcs", self.J_regressor, self.shapedirs)
             rest = rest + torch.einsum("bs,jcs->bjc", self._betas(betas, b), self._joint_shapedirs.to(rest.device))
+        if rest_offsets is not None:
+            rest = rest + rest_offsets.to(rest.dtype)
         rest = rest.expand(b, -1, -1)
         ids = None if joint_ids is None else tuple(int(j) for j in joint_ids)
         glob_r, glob_p = self._kinematics(rotmats, rest, ids)

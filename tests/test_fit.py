@@ -303,6 +303,60 @@ def test_fit_shape_recovers_body_proportions(default_body):
     np.testing.assert_allclose(shaped.betas[:4], betas[:4], atol=0.25)
 
 
+def other_proportions(body, params: dict) -> tuple[np.ndarray, torch.Tensor]:
+    """The joints of ``params``' poses on a skeleton with other bone lengths: the torso 35 %
+    shorter, forearms 15 % longer, shins 10 % shorter. Returns (joints (T, 55, 3), the
+    length changes (55,) metres)."""
+    from motionscope.engine.fitting.shape import bone_directions, rest_offsets
+    from motionscope.engine.skeleton import NUM_JOINTS
+
+    rest = body.rest_joints()[0]
+    _, length = bone_directions(rest)
+    changes = torch.zeros(NUM_JOINTS)
+    for joint, fraction in {3: -0.35, 6: -0.35, 9: -0.35, 12: -0.35, 18: 0.15, 19: 0.15, 4: -0.1, 5: -0.1}.items():
+        changes[joint] = fraction * length[joint]
+    full = torch.eye(3).repeat(len(params["transl"]), NUM_JOINTS, 1, 1)
+    full[:, 0] = axis_angle_to_matrix(torch.as_tensor(params["global_orient"], dtype=torch.float32))
+    full[:, 1:22] = axis_angle_to_matrix(torch.as_tensor(params["body_pose"], dtype=torch.float32).reshape(-1, 21, 3))
+    out = body.joints_from_rotmats(full, torch.as_tensor(params["transl"], dtype=torch.float32),
+                                   rest_offsets=rest_offsets(rest, changes))
+    return out.joints.numpy(), changes
+
+
+def test_fit_bones_recovers_the_pose_of_a_skeleton_with_other_proportions(default_body):
+    params, joints = smooth_motion(default_body, 90, 30, seed=3)
+    other, changes = other_proportions(default_body, params)
+    plain = fit_joints(other, range(55), 30, default_body, pose_prior=1e-3)
+    bones = fit_joints(other, range(55), 30, default_body, fit_bones=True)
+    np.testing.assert_allclose(bones.bone_length_changes, changes.numpy(), atol=0.005)  # within 5 mm
+    assert bones.mpjpe * 1e3 < 1.0 and bones.body_mpjpe > 0.02
+    # The point: the parameters, on the body's own skeleton, give the true pose's joints
+    # (measured 0.2 mm root-relative; a fit on the body's own bones is 72 mm off).
+    def pose_error_mm(result):
+        own = result.joints[:, BODY_JOINTS_22] - result.joints[:, :1]
+        true = joints[:, BODY_JOINTS_22] - joints[:, :1]
+        return float(np.linalg.norm(own - true, axis=-1).mean() * 1e3)
+    assert pose_error_mm(bones) < 2.0 and pose_error_mm(plain) > 30.0
+    report = bones.report()
+    assert report["fit_bones"] is True and report["bone_length_change_cm"]["spine1"] < -3.0
+    assert report["body_mpjpe_mm"] > report["mpjpe_mm"]
+    with pytest.raises(ValueError, match="only the default recipe"):
+        fit_joints(other[:5], range(55), 30, default_body, recipe="paper", fit_bones=True, iterations=1)
+
+
+def test_no_bone_shrinks_to_nothing(default_body):
+    from motionscope.engine.fitting.shape import MIN_LENGTH_FRACTION, bone_directions
+
+    params, _ = smooth_motion(default_body, 20, 30, seed=1)
+    other, _ = other_proportions(default_body, params)
+    other[:, 18:20] = other[:, 16:18]  # elbows on the shoulders: the upper arms' length is 0
+    result = fit_joints(other, range(55), 30, default_body, fit_bones=True)
+    _, length = bone_directions(default_body.rest_joints()[0])
+    floor = -(1 - MIN_LENGTH_FRACTION) * length[18:20].numpy()
+    np.testing.assert_allclose(result.bone_length_changes[18:20], floor, atol=1e-5)  # held at the floor
+    assert np.isfinite(result.body_pose).all()
+
+
 def test_bad_targets_are_refused_with_a_reason(default_body):
     joints = np.zeros((5, 55, 3))
     with pytest.raises(FitInputError, match="shape"):

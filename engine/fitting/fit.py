@@ -23,11 +23,11 @@ from motionscope.engine.fitting.losses import (mpjpe, paper_loss, per_frame_join
                                                per_joint_error)
 from motionscope.engine.fitting.paper import fit_paper
 from motionscope.engine.fitting.recipes import DefaultRecipe, PaperRecipe, get_recipe
-from motionscope.engine.fitting.shape import solve_betas
+from motionscope.engine.fitting.shape import rest_offsets, solve_betas, solve_bone_lengths
 from motionscope.engine.fitting.targets import POSED_JOINTS, FitTargets, prepare_targets
 from motionscope.engine.motion import Motion
 from motionscope.engine.rotations import matrix_to_axis_angle
-from motionscope.engine.skeleton import SMPLX_JOINT_NAMES
+from motionscope.engine.skeleton import NUM_JOINTS, SMPLX_JOINT_NAMES
 
 Tensor = torch.Tensor
 
@@ -41,6 +41,9 @@ class FitResult:
     the loss used; per_joint_error (F,) mean error of each over the frames it was observed;
     mpjpe the mean over all observed (frame, joint) entries. With ``lowpass_hz`` the errors
     are to the low-passed targets the fit saw, and ``input_mpjpe`` is to the joints as given.
+    With bone lengths fitted, ``bone_length_changes`` (55,) metres per bone (indexed by the
+    bone's child joint), the errors are those of the fitted skeleton, and ``body_mpjpe`` that
+    of ``joints``, the body's own skeleton posed by the parameters.
     """
 
     global_orient: np.ndarray
@@ -60,6 +63,8 @@ class FitResult:
     fit_shape: bool = False
     lowpass_hz: float | None = None
     input_mpjpe: float | None = None
+    bone_length_changes: np.ndarray | None = None
+    body_mpjpe: float | None = None
     history: FitHistory | None = None
     meta: dict[str, Any] = field(default_factory=dict)
 
@@ -73,6 +78,10 @@ class FitResult:
     def report(self) -> dict[str, Any]:
         """JSON-ready summary: errors in millimetres, iterations, seconds, recipe settings."""
         extra = {} if self.input_mpjpe is None else {"input_mpjpe_mm": round(float(self.input_mpjpe) * 1e3, 4)}
+        if self.bone_length_changes is not None:
+            extra["body_mpjpe_mm"] = round(float(self.body_mpjpe) * 1e3, 4)
+            extra["bone_length_change_cm"] = {SMPLX_JOINT_NAMES[j]: round(float(c) * 100, 2)
+                                              for j, c in enumerate(self.bone_length_changes) if c != 0}
         return {
             "recipe": self.recipe,
             "settings": {k: list(v) if isinstance(v, tuple) else v for k, v in self.settings.items()},
@@ -87,18 +96,21 @@ class FitResult:
             "losses": self.losses,
             "fit_shape": bool(self.fit_shape),
             "lowpass_hz": self.lowpass_hz,
+            "fit_bones": self.bone_length_changes is not None,
             **extra,
         }
 
 
 def _fit_default(body, targets: FitTargets, fps: float, recipe: DefaultRecipe, fit_shape: bool,
-                 betas: Tensor | None, history: FitHistory | None, pair_mask: Tensor | None = None) -> dict:
+                 betas: Tensor | None, history: FitHistory | None, pair_mask: Tensor | None = None,
+                 fit_bones: bool = False) -> dict:
     dtype, device = targets.joints.dtype, targets.joints.device
     if fit_shape and betas is None:
         betas = torch.zeros(body.num_betas, dtype=dtype, device=device)
     rest = body.rest_joints(betas)[0]
     rotmats, transl = analytic_init(targets, rest)
     state = PoseState(body, rotmats, transl, betas)
+    length_changes = torch.zeros(NUM_JOINTS, dtype=dtype, device=device)
     solver = LevenbergMarquardt(targets, fps, recipe.angvel_weight, recipe.damping, recipe.max_step,
                                 pair_mask, recipe.pose_prior)
     fit_idx = list(targets.fit_ids)
@@ -116,30 +128,49 @@ def _fit_default(body, targets: FitTargets, fps: float, recipe: DefaultRecipe, f
                                  losses_of(r, e, st))
 
     def reshape(it, st) -> bool:
-        if not fit_shape or it > recipe.shape_iterations:
+        nonlocal length_changes
+        if not (fit_shape or fit_bones) or it > recipe.shape_iterations:
             return False
-        st.betas, st.transl = solve_betas(body, targets, st.global_rotmats, st.joints, st.transl,
-                                          st.betas, recipe.betas_prior, recipe.betas_limit)
-        st.update_kinematics()
+        if fit_shape and not (fit_bones and it > 0):
+            st.betas, st.transl = solve_betas(body, targets, st.global_rotmats, st.joints, st.transl,
+                                              st.betas, recipe.betas_prior, recipe.betas_limit)
+            st.update_kinematics()
+        if fit_bones:
+            rest = body.rest_joints(st.betas)[0]
+            length_changes, st.transl = solve_bone_lengths(rest, targets, st.global_rotmats, st.joints, st.transl,
+                                                           length_changes, recipe.bone_prior)
+            st.rest_offsets = rest_offsets(rest, length_changes)
+            st.update_kinematics()
         return True
 
-    if fit_shape:  # a first shape from the initial pose, then re-initialise with it
+    # A first skeleton from the initial pose, then re-initialise with it; bone lengths take a
+    # few rounds (each pose makes the next lengths better), so they get recipe.bone_rounds.
+    for _ in range(recipe.bone_rounds if fit_bones else 1 if fit_shape else 0):
         reshape(0, state)
-        rotmats, _ = analytic_init(targets, body.rest_joints(state.betas)[0])
+        rest = body.rest_joints(state.betas)[0]
+        rotmats, _ = analytic_init(targets, rest if state.rest_offsets is None else rest + state.rest_offsets)
         state.rotmats = rotmats
         state.update_kinematics()
     iterations = solver.run(state, recipe.iterations, recipe.tolerance, on_iteration=record,
                             between_iterations=reshape)
     r, e = solver.residuals(state)
     g = matrix_to_axis_angle(state.rotmats)  # (T, 22, 3)
-    return {"global_orient": g[:, 0], "transl": state.transl, "body_pose": g[:, 1:].reshape(-1, 63),
-            "betas": state.betas, "joints": state.joints, "losses": losses_of(r, e, state),
-            "iterations": iterations}
+    out = {"global_orient": g[:, 0], "transl": state.transl, "body_pose": g[:, 1:].reshape(-1, 63),
+           "betas": state.betas, "joints": state.joints, "losses": losses_of(r, e, state),
+           "iterations": iterations}
+    if fit_bones:  # what was fitted, and the joints of the parameters on the body's own skeleton
+        out["fitted_joints"] = state.joints
+        out["bone_length_changes"] = length_changes
+        state.rest_offsets = None
+        state.update_kinematics()
+        out["joints"] = state.joints
+    return out
 
 
 def fit_joints(target_joints, joint_ids, fps: float, body_model, recipe="default",
                fit_shape: bool = False, mask=None, device=None, history: bool | FitHistory | None = None,
-               betas=None, lowpass_hz: float | None = None, **recipe_overrides) -> FitResult:
+               betas=None, lowpass_hz: float | None = None, fit_bones: bool = False,
+               **recipe_overrides) -> FitResult:
     """Fit SMPL-X parameters (global_orient, transl, body_pose, optionally betas) to joints.
 
     Args:
@@ -150,6 +181,10 @@ def fit_joints(target_joints, joint_ids, fps: float, body_model, recipe="default
         recipe: ``"default"``, ``"paper"`` or a recipe instance; ``recipe_overrides`` replace
             its fields (e.g. ``iterations=50``).
         fit_shape: also fit betas (for joints from another body or skeleton).
+        fit_bones: default recipe: also fit the skeleton's bone lengths (for joints of another
+            skeleton, ``shape.solve_bone_lengths``). The parameters are for the body's own
+            skeleton: ``joints`` are that body's, and ``body_mpjpe`` their error, while
+            ``mpjpe`` is the error of the skeleton that was fitted.
         mask: optional (T, J) bool, False = ignore that entry.
         device: ``"cpu"``, ``"cuda"``... (default: the body model's device).
         history: True (or a ``FitHistory``) to record the optimisation for the fit debugger.
@@ -177,7 +212,7 @@ def fit_joints(target_joints, joint_ids, fps: float, body_model, recipe="default
         history = None
     if history is not None:
         history.target = np.where(targets.mask.cpu().numpy()[..., None], targets.joints.cpu().numpy(), np.nan)
-    out = _optimise(body_model, targets, float(fps), recipe, fit_shape, betas, history, None)
+    out = _optimise(body_model, targets, float(fps), recipe, fit_shape, betas, history, None, fit_bones)
     if history is not None:
         history.finish()
     seconds = time.perf_counter() - start
@@ -201,12 +236,14 @@ def _check_fps(fps) -> None:
         raise ValueError(f"fps must be a positive number, got {fps!r}")
 
 
-def _optimise(body, targets, fps, recipe, fit_shape, betas, history, pair_mask) -> dict:
+def _optimise(body, targets, fps, recipe, fit_shape, betas, history, pair_mask, fit_bones=False) -> dict:
     if isinstance(recipe, PaperRecipe):
+        if fit_bones:
+            raise ValueError("fit_bones: only the default recipe fits bone lengths (the paper's has none)")
         return fit_paper(body, targets, fps, recipe, fit_shape, betas, history, pair_mask)
     if isinstance(recipe, DefaultRecipe):
         with torch.no_grad():
-            return _fit_default(body, targets, fps, recipe, fit_shape, betas, history, pair_mask)
+            return _fit_default(body, targets, fps, recipe, fit_shape, betas, history, pair_mask, fit_bones)
     raise TypeError(f"unknown recipe type {type(recipe).__name__}")
 
 
@@ -214,12 +251,17 @@ def _result(out: dict, targets: FitTargets, frames: slice, fps: float, recipe, f
             seconds: float, history) -> FitResult:
     """The ``FitResult`` of frames ``frames`` of an optimisation output."""
     np32 = lambda x: None if x is None else x.detach().cpu().numpy().astype(np.float32)
-    pred = out["joints"][frames][:, list(targets.fit_ids)]
+    fit_idx = list(targets.fit_ids)
+    pred = out.get("fitted_joints", out["joints"])[frames][:, fit_idx]
     tgt, mask = targets.joints[frames], targets.mask[frames]
+    bones = {}
     with torch.no_grad():
         pje = per_joint_error(pred, tgt, mask)
         err = float(mpjpe(pred, tgt, mask))
-    return FitResult(
+        if "bone_length_changes" in out:
+            bones = {"bone_length_changes": np32(out["bone_length_changes"]),
+                     "body_mpjpe": float(mpjpe(out["joints"][frames][:, fit_idx], tgt, mask))}
+    return FitResult(**bones,
         global_orient=np32(out["global_orient"][frames]), transl=np32(out["transl"][frames]),
         body_pose=np32(out["body_pose"][frames]), betas=np32(out["betas"]),
         joints=np32(out["joints"][frames]), fps=fps, fit_joint_ids=targets.fit_ids,

@@ -43,20 +43,23 @@ def skew(v: Tensor) -> Tensor:
 
 class PoseState:
     """Local rotations (T, P, 3, 3) of the posed joints, translation (T, 3), betas (S,) or None,
-    and the forward kinematics of that state (joints (T, 55, 3), global rotations)."""
+    rest_offsets (55, 3) or None (a retargeted skeleton, ``shape.rest_offsets``), and the
+    forward kinematics of that state (joints (T, 55, 3), global rotations)."""
 
-    def __init__(self, body, rotmats: Tensor, transl: Tensor, betas: Tensor | None):
+    def __init__(self, body, rotmats: Tensor, transl: Tensor, betas: Tensor | None,
+                 rest_offsets: Tensor | None = None):
         self.body = body
         self.rotmats = rotmats
         self.transl = transl
         self.betas = betas
+        self.rest_offsets = rest_offsets
         self._full = torch.eye(3, dtype=rotmats.dtype, device=rotmats.device).repeat(
             rotmats.shape[0], NUM_JOINTS, 1, 1)
         self.update_kinematics()
 
     def update_kinematics(self) -> None:
         self._full[:, list(POSED_JOINTS)] = self.rotmats
-        out = self.body.joints_from_rotmats(self._full, self.transl, self.betas)
+        out = self.body.joints_from_rotmats(self._full, self.transl, self.betas, rest_offsets=self.rest_offsets)
         self.joints, self.global_rotmats = out.joints, out.rotmats
 
 

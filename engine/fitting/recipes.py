@@ -65,6 +65,10 @@ class DefaultRecipe:
         is about 40 cm from hip to head against SMPL-X's 65 cm, and an exact fit folds the
         spine to match it; with ``fit_shape`` and 1e-3 the spine stays within ~0.2-0.5 rad
         and the error is lower than without shape (``motionscope fit --help``).
+    bone_prior: with ``fit_bones``, ridge weight (m^2 per frame per m^2) on the bones' length
+        changes (``shape.solve_bone_lengths``); weak: a length is identified by the data.
+    bone_rounds: with ``fit_bones``, rounds of (solve lengths, re-initialise the pose) before
+        the iterations, which also re-solve them (up to ``shape_iterations``).
     """
 
     name: str = "default"
@@ -77,6 +81,8 @@ class DefaultRecipe:
     betas_limit: float = 3.0
     shape_iterations: int = 6
     pose_prior: float = 1e-5
+    bone_prior: float = 1e-3
+    bone_rounds: int = 4
     fit_joint_ids: tuple[int, ...] = FIT_JOINTS_28
 
     @property
