@@ -133,16 +133,25 @@ def test_fit_shape_on_a_cmu_clip(tmp_path, capsys, cmu_dir):
 
 
 def test_bvh_fit_hints_at_the_foreign_skeleton_settings_and_takes_them(tmp_path, capsys, cmu_dir):
-    code, _, err = run_fit(capsys, cmu_dir / "12_01.bvh", "--out", tmp_path / "a")
-    assert code == 0 and "hint" in err and "--fit-shape --pose-prior 1e-3" in err
-    code, rows, err = run_fit(capsys, cmu_dir / "12_01.bvh", "--out", tmp_path / "b", "--fit-shape",
+    code, rows, err = run_fit(capsys, cmu_dir / "12_01.bvh", "--out", tmp_path / "a")
+    assert code == 0 and "hint" in err and "--fit-bones --pose-prior 1e-3" in err
+    plain_mm = rows[0]["mpjpe_mm"]
+    code, rows, err = run_fit(capsys, cmu_dir / "12_01.bvh", "--out", tmp_path / "b", "--fit-bones",
                               "--pose-prior", "1e-3")
     assert code == 0 and "hint" not in err
-    assert load_motion(tmp_path / "b" / "12_01.npz").meta["fit"]["settings"]["pose_prior"] == 1e-3
+    report = load_motion(tmp_path / "b" / "12_01.npz").meta["fit"]
+    assert report["settings"]["pose_prior"] == 1e-3 and report["fit_bones"] is True
+    # CMU's bones, not SMPL-X's: the fitted skeleton is far closer (measured 13 mm against 48);
+    # the body's own skeleton, posed, is further off than either
+    assert rows[0]["mpjpe_mm"] < 0.5 * plain_mm and rows[0]["body_mpjpe_mm"] > rows[0]["mpjpe_mm"]
+    # CMU's torso is ~40 cm from hip to head, SMPL-X's ~65 (measured: 27 cm shorter)
+    changes = report["bone_length_change_cm"]
+    assert sum(changes[j] for j in ("spine1", "spine2", "spine3", "neck", "head")) < -15.0
 
 
 @pytest.mark.parametrize("extra, message", [(["--pose-prior", "-1"], "must be >= 0"),
-                                            (["--recipe", "paper", "--pose-prior", "1e-3"], "only the default recipe")])
+                                            (["--recipe", "paper", "--pose-prior", "1e-3"], "only the default recipe"),
+                                            (["--recipe", "paper", "--fit-bones"], "only the default recipe")])
 def test_bad_pose_prior_is_a_clear_error(tmp_path, capsys, clip_joints, extra, message):
     inputs = write_clips(tmp_path / "in", clip_joints, names=("a",))
     assert main(["fit", *inputs, "--out", str(tmp_path / "out"), *extra]) == 2

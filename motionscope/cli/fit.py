@@ -28,9 +28,10 @@ from pathlib import Path
 from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args, log, print_json
 
 INPUT_SUFFIXES = (".npz", ".npy", ".bvh")
-#: What joints of another skeleton need: its torso is proportioned differently (CMU's is about
-#: 40 cm hip to head against SMPL-X's 65 cm), and an exact fit folds the spine to match it.
-FOREIGN_SKELETON_HINT = "--fit-shape --pose-prior 1e-3"
+#: What joints of another skeleton need: its bones have other lengths (CMU's torso is about
+#: 40 cm hip to head against SMPL-X's 65 cm), and a fit on SMPL-X's own bones folds the spine
+#: to match them.
+FOREIGN_SKELETON_HINT = "--fit-bones --pose-prior 1e-3"
 FIT_INPUT_FORMATS = ("auto", "smplx55", "smplx28", "humanml22", "joints", "bvh", "params", "amass", "smplx85")
 
 
@@ -50,6 +51,12 @@ def register(subparsers) -> None:
     parser.add_argument("--fps", type=float, default=None, help="frame rate of the inputs (overrides theirs)")
     parser.add_argument("--fit-shape", action="store_true",
                         help="also fit the body's shape (betas), for joints of another body or skeleton")
+    parser.add_argument("--fit-bones", action="store_true",
+                        help="default recipe: also fit the skeleton's bone lengths, for joints of another "
+                             "skeleton (BVH): the pose is fitted on bones as long as the input's, and "
+                             "written for the body's own skeleton. The report gives the length change of "
+                             "each bone (bone_length_change_cm), the fitted skeleton's error (mpjpe_mm) "
+                             "and the body's own joints' error (body_mpjpe_mm)")
     parser.add_argument("--pose-prior", type=float, default=None, metavar="W",
                         help="default recipe: weight (m^2/rad^2) pulling joint rotations to rest "
                              "(default 1e-5, no measurable bias on SMPL-X joints); for joints of "
@@ -68,7 +75,7 @@ def register(subparsers) -> None:
     parser.add_argument("--batch-frames", type=int, default=None, metavar="N",
                         help="fit inputs together in batches of about N frames (one optimisation "
                              "per batch; default 200000 on cuda, 0 = one input at a time on cpu); "
-                             "not with --fit-shape or --history")
+                             "not with --fit-shape, --fit-bones or --history")
     parser.add_argument("--force", action="store_true", help="refit even when the output is up to date")
     parser.add_argument("--json", action="store_true", help="print one JSON object per input on stdout")
     add_body_model_argument(parser)
@@ -109,9 +116,9 @@ def output_path(out_dir: Path, source: Path) -> Path:
     return out_dir / (source.stem + ".npz")
 
 
-def _wanted_report(recipe, fit_shape: bool, lowpass_hz: float | None) -> dict:
+def _wanted_report(recipe, fit_shape: bool, lowpass_hz: float | None, fit_bones: bool) -> dict:
     return {"recipe": recipe.name, "settings": json.loads(json.dumps(recipe.settings())), "fit_shape": fit_shape,
-            "lowpass_hz": lowpass_hz}
+            "lowpass_hz": lowpass_hz, "fit_bones": fit_bones}
 
 
 def existing_fit(out: Path, source: Path, wanted: dict, need_history: bool) -> dict | None:
@@ -170,7 +177,8 @@ def _fit_one(path: Path, out: Path, args, recipe, body_model) -> dict:
 
     joints, joint_ids, fps, motion = _load_joints(path, args, body_model)
     result = fit_joints(joints, joint_ids, fps, body_model, recipe=recipe, fit_shape=args.fit_shape,
-                        device=args.device, history=bool(args.history), lowpass_hz=args.lowpass)
+                        device=args.device, history=bool(args.history), lowpass_hz=args.lowpass,
+                        fit_bones=args.fit_bones)
     return _write(result, motion, path, out)
 
 
@@ -206,18 +214,20 @@ def run(args) -> int:
         if not args.pose_prior >= 0:
             raise UserError(f"--pose-prior: must be >= 0, got {args.pose_prior}")
         overrides["pose_prior"] = args.pose_prior
+    if args.fit_bones and args.recipe != "default":
+        raise UserError("--fit-bones: only the default recipe fits bone lengths (the paper's has none)")
     recipe = get_recipe(args.recipe, **overrides)
-    if any(p.suffix.lower() == ".bvh" for p in inputs) and not (args.fit_shape and args.pose_prior):
-        log(f"fit: hint: BVH joints come from another skeleton; {FOREIGN_SKELETON_HINT} keeps the "
-            "spine from folding to match its proportions")
+    if any(p.suffix.lower() == ".bvh" for p in inputs) and not (args.fit_bones and args.pose_prior):
+        log(f"fit: hint: BVH joints come from another skeleton; {FOREIGN_SKELETON_HINT} fits its bone "
+            "lengths instead of folding the spine to match its proportions")
     body_model = body_model_from_args(args).to(args.device)
-    wanted = _wanted_report(recipe, bool(args.fit_shape), args.lowpass)
+    wanted = _wanted_report(recipe, bool(args.fit_shape), args.lowpass, bool(args.fit_bones))
 
     from tqdm import tqdm
 
     failed: list[tuple[Path, str]] = []
     counts = {"fitted": 0, "skipped": 0, "failed": 0}
-    batching = args.batch_frames > 0 and not args.fit_shape and not args.history
+    batching = args.batch_frames > 0 and not (args.fit_shape or args.fit_bones or args.history)
     pending: list[tuple[Path, Path, tuple]] = []  # loaded inputs waiting for a batch
 
     def emit(path: Path, out: Path, report: dict | None, status: str, error: str | None = None,
@@ -227,8 +237,9 @@ def run(args) -> int:
         if report is not None:
             row.update(frames=report["frames"], fps=report["fps"], mpjpe_mm=report["mpjpe_mm"],
                        seconds=report["seconds"], iterations=report["iterations"])
-            if "input_mpjpe_mm" in report:
-                row["input_mpjpe_mm"] = report["input_mpjpe_mm"]
+            for key in ("input_mpjpe_mm", "body_mpjpe_mm"):
+                if key in report:
+                    row[key] = report[key]
         if wall is not None:
             row["wall_seconds"] = round(wall, 4)
         if error is not None:
