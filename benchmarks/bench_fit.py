@@ -6,9 +6,13 @@ Inputs: procedural clips (``motionscope.assets_procedural.motions``) made by the
 (noise-free, so the truth is known), including a 600-frame one, and variants of it with
 HumanML3D's 22 joints, Gaussian noise (1 cm per coordinate; once as given, once low-passed at
 6 Hz as ``motionscope fit --lowpass 6`` does) and 15 % of the joints missing;
-a clip made for another body shape (fitted with --fit-shape); then the CMU BVH clips
-(another skeleton, after the BVH -> SMPL-X joint mapping), with --fit-shape, both recipes,
-and the default recipe with the pose prior ``motionscope fit`` suggests for BVH (1e-3).
+a clip made for another body shape (fitted with --fit-shape); the walk's poses on a skeleton
+with other bone lengths (truth: the walk on the body's own skeleton), fitted with --fit-shape
+and the pose prior, and with --fit-bones; then the CMU BVH clips (another skeleton, after the
+BVH -> SMPL-X joint mapping), the paper recipe with --fit-shape against the default recipe
+with --fit-shape and the pose prior (1e-3), and with what ``motionscope fit`` suggests for BVH,
+--fit-bones and the pose prior. With --fit-bones, "mean mm" is the fitted skeleton's error and
+"22-body mm" that of the body's own skeleton posed by the parameters.
 
 Columns: frames, seconds, frames/s, mean error over the fitting joints against the target
 the fit saw (mm; the low-passed row's is filtered), error on the 22 body joints (against the noise-free truth where there is one, mm),
@@ -95,6 +99,28 @@ def shaped_clip(body) -> tuple[str, np.ndarray, float, np.ndarray]:
     return "proc-run-other-shape", motion.with_joints(body).joints, motion.fps, motion.betas
 
 
+def other_proportions_clip(body) -> tuple[str, np.ndarray, float, np.ndarray]:
+    """The walk's poses on a skeleton with other bone lengths (torso -35 %, forearms +15 %,
+    shins -10 %): the truth is the walk on the body's own skeleton (--fit-bones' case)."""
+    from motionscope.assets_procedural.motions import generate_clip
+    from motionscope.engine.fitting.shape import bone_directions, rest_offsets
+    from motionscope.engine.rotations import axis_angle_to_matrix
+    from motionscope.engine.skeleton import NUM_JOINTS
+
+    motion = generate_clip("walk", seed=0, body=body, betas=np.zeros(10, np.float32))
+    rest = body.rest_joints()[0]
+    _, length = bone_directions(rest)
+    changes = torch.zeros(NUM_JOINTS)
+    for joint, fraction in {3: -0.35, 6: -0.35, 9: -0.35, 12: -0.35, 18: 0.15, 19: 0.15, 4: -0.1, 5: -0.1}.items():
+        changes[joint] = fraction * length[joint]
+    full = torch.eye(3).repeat(len(motion.transl), NUM_JOINTS, 1, 1)
+    full[:, 0] = axis_angle_to_matrix(torch.as_tensor(motion.global_orient, dtype=torch.float32))
+    full[:, 1:22] = axis_angle_to_matrix(torch.as_tensor(motion.body_pose, dtype=torch.float32).reshape(-1, 21, 3))
+    other = body.joints_from_rotmats(full, torch.as_tensor(motion.transl, dtype=torch.float32),
+                                     rest_offsets=rest_offsets(rest, changes)).joints.numpy()
+    return "proc-walk-other-proportions", other, motion.fps, motion.with_joints(body).joints
+
+
 def cmu_clips(quick: bool) -> list[tuple[str, np.ndarray, tuple, float]]:
     from motionscope.engine.io import load_motion
 
@@ -136,7 +162,7 @@ def main() -> None:
     rng = np.random.default_rng(0)
     ids55 = tuple(range(55))
 
-    jobs = []  # (name, target, ids, fps, truth, fit_shape, default-recipe overrides, low-pass Hz)
+    jobs = []  # (name, target, ids, fps, truth, fit_shape, default-recipe fit_joints arguments, low-pass Hz)
     clips = procedural_clips(body, args.quick)
     for name, joints, fps in clips:
         jobs.append((name, joints, ids55, fps, joints, False, {}, None))
@@ -150,9 +176,14 @@ def main() -> None:
     jobs.append((f"{name}-missing15%", holed, ids55, fps, joints, False, {}, None))
     name, joints, fps, _ = shaped_clip(body)
     jobs.append((name + " (fit-shape)", joints, ids55, fps, joints, True, {}, None))
+    name, joints, fps, truth = other_proportions_clip(body)
+    jobs.append((name + " (shape, prior)", joints, ids55, fps, truth, True, {"pose_prior": 1e-3}, None))
+    jobs.append((name + " (bones)", joints, ids55, fps, truth, True, {"fit_shape": False, "fit_bones": True}, None))
     if not args.no_cmu:  # another skeleton: the settings `motionscope fit` suggests for BVH
         for name, joints, ids, fps in cmu_clips(args.quick):
             jobs.append((name + " (shape, prior)", joints, ids, fps, None, True, {"pose_prior": 1e-3}, None))
+            jobs.append((name + " (bones, prior)", joints, ids, fps, None, True,
+                         {"fit_shape": False, "fit_bones": True, "pose_prior": 1e-3}, None))
 
     # Warm up both code paths once (first-call allocations, lazy imports).
     fit_joints(jobs[0][1][:10], jobs[0][2], jobs[0][3], body)
@@ -162,8 +193,8 @@ def main() -> None:
     for name, target, ids, fps, truth, fit_shape, overrides, lowpass_hz in jobs:
         for recipe in ("default", "paper"):
             cpu = time.process_time()
-            result = fit_joints(target, ids, fps, body, recipe=recipe, fit_shape=fit_shape, lowpass_hz=lowpass_hz,
-                                **(overrides if recipe == "default" else {}))
+            kwargs = {"fit_shape": fit_shape, "lowpass_hz": lowpass_hz} | (overrides if recipe == "default" else {})
+            result = fit_joints(target, ids, fps, body, recipe=recipe, **kwargs)
             cpu = time.process_time() - cpu
             rows.append(row(name, recipe, result, target, list(ids), fps, truth) | {"cpu": cpu})
             print(f"  {name:28s} {recipe:8s} {result.seconds:7.2f} s  {result.mpjpe * 1e3:7.2f} mm",
