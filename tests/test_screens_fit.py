@@ -276,7 +276,17 @@ def test_cmu_clip_live_fit_and_cli_capture(cmu_dir, default_body, tmp_path):
     assert not run.error_message and run.result is not None
     errors = [float(np.nanmean(run.error[r])) for r in range(run.num_records)]
     assert errors[-1] < errors[0] and errors[-1] < 0.05           # CMU bones differ from SMPL-X
+    boned = FitDebugger.start(clip, default_body, ["paper", "default"], fit_bones=True, iterations=3)
+    try:
+        paper, bones = boned.runs
+        paper.wait(120), bones.wait(120)
+        assert "bones" in bones.name and "bones" not in paper.name   # the paper recipe has none
+        assert bones.result.meta["fit"]["fit_bones"] and not paper.result.meta["fit"]["fit_bones"]
+        assert np.nanmean(bones.error[-1]) < 0.6 * errors[-1]         # CMU's bone lengths, fitted
+    finally:
+        boned.stop()
     shot = tmp_path / "cmu.png"
-    assert main(["debug-fit", "--joints", str(path), "--recipe", "default", "--headless",
+    assert main(["debug-fit", "--joints", str(path), "--recipe", "default", "--fit-bones", "--headless",
                  "--screenshot", str(shot), "--size", "800x500"]) == 0
     assert shot.stat().st_size > 10_000
+    assert main(["debug-fit", "--joints", str(path), "--recipe", "paper", "--fit-bones"]) == 2

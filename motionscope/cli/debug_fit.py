@@ -31,6 +31,9 @@ def register(subparsers) -> None:
     p.add_argument("--lowpass", type=float, default=None, metavar="HZ",
                    help="with --joints: low-pass the joints at HZ before fitting, as 'motionscope fit "
                         "--lowpass' does (the targets shown are the filtered ones)")
+    p.add_argument("--fit-bones", action="store_true",
+                   help="with --joints: the default recipe also fits bone lengths, as 'motionscope fit "
+                        "--fit-bones' does (for BVH); the paper recipe's run, if any, does not")
     p.add_argument("--frame", type=int, default=0, metavar="F", help="frame to show first")
     add_body_model_argument(p)
     add_window_arguments(p)
@@ -49,6 +52,10 @@ def run(args) -> int:
             raise UserError(f"{path}: no such file")
     if args.lowpass is not None and not (args.joints and args.lowpass > 0):
         raise UserError("--lowpass: needs --joints FILE and a positive frequency in Hz")
+    if args.fit_bones and not args.joints:
+        raise UserError("--fit-bones: needs --joints FILE (a fit made now)")
+    if args.fit_bones and args.recipe == "paper":
+        raise UserError("--fit-bones: only the default recipe fits bone lengths (use --recipe default or both)")
     check_capture_args(args)
     size = parse_size(args.size)
     from motionscope.viewer.ui.fit_debugger import FitDebugger, fit_debugger_panel
@@ -65,7 +72,8 @@ def run(args) -> int:
         recipes = ("paper", "default") if args.recipe == "both" else (args.recipe,)
         overrides = {"iterations": args.iterations} if args.iterations else {}
         try:
-            debugger = FitDebugger.start(motion, body, recipes, lowpass_hz=args.lowpass, **overrides)
+            debugger = FitDebugger.start(motion, body, recipes, lowpass_hz=args.lowpass, fit_bones=args.fit_bones,
+                                         **overrides)
         except ValueError as err:  # e.g. a cut-off above half the file's frame rate
             raise UserError(f"{args.joints}: {err}") from None
     else:

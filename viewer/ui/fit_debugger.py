@@ -139,10 +139,12 @@ class FitRun:
     # ------------------------------------------------------------------ live
     @classmethod
     def start(cls, motion: Motion, body_model, recipe: str = "default", name: str | None = None,
-              lowpass_hz: float | None = None, **recipe_overrides) -> "FitRun":
+              lowpass_hz: float | None = None, fit_bones: bool = False, **recipe_overrides) -> "FitRun":
         """Fit ``motion``'s joints (or its body's joints) on a worker thread; records appear
         as the optimiser makes them. ``stop()`` ends it after the current iteration.
-        ``lowpass_hz``: as in ``fit_joints``; the targets shown are then the filtered ones."""
+        ``lowpass_hz``: as in ``fit_joints``; the targets shown are then the filtered ones.
+        ``fit_bones``: as in ``fit_joints`` (default recipe); the predicted joints shown are
+        the fitted skeleton's."""
         from motionscope.engine.fitting import fit_joints, get_recipe
         import torch
 
@@ -160,8 +162,8 @@ class FitRun:
                  "target": target, "joints": np.zeros((0, t, f, 3), np.float32), "error": np.zeros((0, t, f), np.float32),
                  "loss_names": [], "losses": np.zeros((0, 0))}
         stem = Path(str(motion.meta.get("source") or "joints")).name.split(".")[0]
-        filtered = "" if lowpass_hz is None else f", low-pass {lowpass_hz:g} Hz"
-        run = cls(empty, name=name or f"{stem} ({rec.name}{filtered})")
+        extras = ([f"low-pass {lowpass_hz:g} Hz"] if lowpass_hz is not None else []) + (["bones"] if fit_bones else [])
+        run = cls(empty, name=name or f"{stem} ({', '.join([rec.name, *extras])})")
         run.max_iterations = rec.max_iterations
         history = _LiveHistory(run, t, ids, rec.max_iterations, float(motion.fps), recipe=rec.name)
 
@@ -169,7 +171,7 @@ class FitRun:
             t0 = time.perf_counter()
             try:
                 result = fit_joints(motion.joints, motion.joint_ids, motion.fps, body_model, recipe=rec,
-                                    history=history, lowpass_hz=lowpass_hz)
+                                    history=history, lowpass_hz=lowpass_hz, fit_bones=fit_bones)
                 run._publish(history)
                 run.result = result.to_motion()
             except FitStopped:
@@ -286,8 +288,11 @@ class FitDebugger:
 
     @classmethod
     def start(cls, motion: Motion, body_model, recipes=("default",), lowpass_hz: float | None = None,
-              **overrides) -> "FitDebugger":
-        return cls([FitRun.start(motion, body_model, r, lowpass_hz=lowpass_hz, **overrides) for r in recipes])
+              fit_bones: bool = False, **overrides) -> "FitDebugger":
+        """One live run per recipe; ``fit_bones`` applies to the default recipe's (the paper's
+        has no bone lengths)."""
+        return cls([FitRun.start(motion, body_model, r, lowpass_hz=lowpass_hz, fit_bones=fit_bones and r == "default",
+                                 **overrides) for r in recipes])
 
     @property
     def layout(self) -> str:
