@@ -338,7 +338,7 @@ def test_fit_bones_recovers_the_pose_of_a_skeleton_with_other_proportions(defaul
         return float(np.linalg.norm(own - true, axis=-1).mean() * 1e3)
     assert pose_error_mm(bones) < 2.0 and pose_error_mm(plain) > 30.0
     report = bones.report()
-    assert report["fit_bones"] is True and report["bone_length_change_cm"]["spine1"] < -3.0
+    assert report["fit_bones"] is True and report["bone_length_change_cm"]["pelvis-spine1"] < -3.0
     assert report["body_mpjpe_mm"] > report["mpjpe_mm"]
     with pytest.raises(ValueError, match="only the default recipe"):
         fit_joints(other[:5], range(55), 30, default_body, recipe="paper", fit_bones=True, iterations=1)

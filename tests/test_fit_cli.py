@@ -146,7 +146,10 @@ def test_bvh_fit_hints_at_the_foreign_skeleton_settings_and_takes_them(tmp_path,
     assert rows[0]["mpjpe_mm"] < 0.5 * plain_mm and rows[0]["body_mpjpe_mm"] > rows[0]["mpjpe_mm"]
     # CMU's torso is ~40 cm from hip to head, SMPL-X's ~65 (measured: 27 cm shorter)
     changes = report["bone_length_change_cm"]
-    assert sum(changes[j] for j in ("spine1", "spine2", "spine3", "neck", "head")) < -15.0
+    torso = ("pelvis-spine1", "spine1-spine2", "spine2-spine3", "spine3-neck", "neck-head")
+    assert sum(changes[bone] for bone in torso) < -15.0
+    assert main(["info", str(tmp_path / "b" / "12_01.npz")]) == 0
+    assert "bone lengths fitted (largest: " in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("extra, message", [(["--pose-prior", "-1"], "must be >= 0"),
@@ -165,6 +168,9 @@ def test_lowpass_is_recorded_and_a_changed_cut_off_refits(tmp_path, capsys, clip
     code, rows, _ = run_fit(capsys, *inputs, "--out", out, "--lowpass", "6")
     assert code == 0 and rows[0]["input_mpjpe_mm"] > rows[0]["mpjpe_mm"]
     assert load_motion(out / "a.npz").meta["fit"]["lowpass_hz"] == 6.0
+    assert main(["info", str(out / "a.npz")]) == 0  # the file says how it was made
+    fit_line = [line for line in capsys.readouterr().out.splitlines() if line.startswith("fit ")]
+    assert fit_line and "low-pass 6 Hz" in fit_line[0] and f"{rows[0]['mpjpe_mm']:.2f} mm" in fit_line[0]
     assert run_fit(capsys, *inputs, "--out", out, "--lowpass", "6")[1][0]["status"] == "skipped"
     assert run_fit(capsys, *inputs, "--out", out)[1][0]["status"] == "fitted"
     assert main(["fit", *inputs, "--out", str(out), "--lowpass", "0"]) == 2

@@ -27,7 +27,7 @@ from motionscope.engine.fitting.shape import rest_offsets, solve_betas, solve_bo
 from motionscope.engine.fitting.targets import POSED_JOINTS, FitTargets, prepare_targets
 from motionscope.engine.motion import Motion
 from motionscope.engine.rotations import matrix_to_axis_angle
-from motionscope.engine.skeleton import NUM_JOINTS, SMPLX_JOINT_NAMES
+from motionscope.engine.skeleton import NUM_JOINTS, SMPLX_JOINT_NAMES, SMPLX_PARENTS
 
 Tensor = torch.Tensor
 
@@ -80,7 +80,8 @@ class FitResult:
         extra = {} if self.input_mpjpe is None else {"input_mpjpe_mm": round(float(self.input_mpjpe) * 1e3, 4)}
         if self.bone_length_changes is not None:
             extra["body_mpjpe_mm"] = round(float(self.body_mpjpe) * 1e3, 4)
-            extra["bone_length_change_cm"] = {SMPLX_JOINT_NAMES[j]: round(float(c) * 100, 2)
+            extra["bone_length_change_cm"] = {f"{SMPLX_JOINT_NAMES[SMPLX_PARENTS[j]]}-{SMPLX_JOINT_NAMES[j]}":
+                                              round(float(c) * 100, 2)
                                               for j, c in enumerate(self.bone_length_changes) if c != 0}
         return {
             "recipe": self.recipe,

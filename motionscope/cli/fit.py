@@ -55,7 +55,8 @@ def register(subparsers) -> None:
                         help="default recipe: also fit the skeleton's bone lengths, for joints of another "
                              "skeleton (BVH): the pose is fitted on bones as long as the input's, and "
                              "written for the body's own skeleton. The report gives the length change of "
-                             "each bone (bone_length_change_cm), the fitted skeleton's error (mpjpe_mm) "
+                             "each bone (bone_length_change_cm, e.g. left_hip-left_knee for the thigh), "
+                             "the fitted skeleton's error (mpjpe_mm) "
                              "and the body's own joints' error (body_mpjpe_mm)")
     parser.add_argument("--pose-prior", type=float, default=None, metavar="W",
                         help="default recipe: weight (m^2/rad^2) pulling joint rotations to rest "

@@ -90,6 +90,25 @@ def _fmt_range(r: list[float]) -> str:
     return f"[{r[0]:.4g}, {r[1]:.4g}]"
 
 
+def fit_summary(report: dict) -> str:
+    """One line for a ``motionscope fit`` report (``meta["fit"]``)."""
+    parts = [f"{report['recipe']} recipe", f"{report['mpjpe_mm']:.2f} mm to the targets"]
+    if "body_mpjpe_mm" in report:
+        parts[-1] += f" (the body's own skeleton: {report['body_mpjpe_mm']:.2f} mm)"
+    if "input_mpjpe_mm" in report:
+        parts[-1] += f" (to the unfiltered input: {report['input_mpjpe_mm']:.2f} mm)"
+    if report.get("fit_shape"):
+        parts.append("shape fitted")
+    if report.get("fit_bones"):
+        changes = report.get("bone_length_change_cm", {})
+        largest = sorted(changes.items(), key=lambda kv: -abs(kv[1]))[:3]
+        parts.append("bone lengths fitted (largest: " + ", ".join(f"{k} {v:+.1f} cm" for k, v in largest) + ")")
+    if report.get("lowpass_hz"):
+        parts.append(f"low-pass {report['lowpass_hz']:g} Hz")
+    parts.append(f"{report['iterations']} iterations, {report['seconds']:.2f} s")
+    return ", ".join(parts)
+
+
 def print_text(info: dict) -> None:
     rows = [("file", info["file"]), ("format", info["format"]), ("frames", info["frames"]),
             ("fps", f"{info['fps']:g}"), ("duration", f"{info['duration_s']:.3f} s")]
@@ -111,6 +130,8 @@ def print_text(info: dict) -> None:
     for key in _SHOWN_META:
         if key in info["meta"] and info["meta"][key] not in (None, [], ""):
             rows.append((key, info["meta"][key]))
+    if isinstance(info["meta"].get("fit"), dict):
+        rows.append(("fit", fit_summary(info["meta"]["fit"])))
     width = max(len(k) for k, _ in rows)
     for key, value in rows:
         print(f"{key:<{width}}  {value}")
