@@ -129,9 +129,11 @@ def _fit_default(body, targets: FitTargets, fps: float, recipe: DefaultRecipe, f
                                  losses_of(r, e, st))
 
     def reshape(it, st) -> bool:
-        nonlocal length_changes
+        nonlocal length_changes  # the bone lengths behind st.rest_offsets
         if not (fit_shape or fit_bones) or it > recipe.shape_iterations:
             return False
+        # With bone lengths, betas are solved in the first rounds only: afterwards the two
+        # trade off (measured: a worse pose on the body's own skeleton than lengths alone).
         if fit_shape and not (fit_bones and it > 0):
             st.betas, st.transl = solve_betas(body, targets, st.global_rotmats, st.joints, st.transl,
                                               st.betas, recipe.betas_prior, recipe.betas_limit)
