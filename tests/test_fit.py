@@ -303,23 +303,21 @@ def test_fit_shape_recovers_body_proportions(default_body):
     np.testing.assert_allclose(shaped.betas[:4], betas[:4], atol=0.25)
 
 
+#: A skeleton of other proportions: the torso 35 % shorter, forearms 15 % longer, shins 10 % shorter.
+OTHER_PROPORTIONS = {3: -0.35, 6: -0.35, 9: -0.35, 12: -0.35, 18: 0.15, 19: 0.15, 4: -0.1, 5: -0.1}
+
+
 def other_proportions(body, params: dict) -> tuple[np.ndarray, torch.Tensor]:
-    """The joints of ``params``' poses on a skeleton with other bone lengths: the torso 35 %
-    shorter, forearms 15 % longer, shins 10 % shorter. Returns (joints (T, 55, 3), the
-    length changes (55,) metres)."""
-    from motionscope.engine.fitting.shape import bone_directions, rest_offsets
-    from motionscope.engine.skeleton import NUM_JOINTS
+    """The joints of ``params``' poses on a skeleton of ``OTHER_PROPORTIONS``. Returns
+    (joints (T, 55, 3), the length changes (55,) metres)."""
+    from motionscope.engine.fitting.paper import full_rotmats
+    from motionscope.engine.fitting.shape import length_changes, rest_offsets
 
     rest = body.rest_joints()[0]
-    _, length = bone_directions(rest)
-    changes = torch.zeros(NUM_JOINTS)
-    for joint, fraction in {3: -0.35, 6: -0.35, 9: -0.35, 12: -0.35, 18: 0.15, 19: 0.15, 4: -0.1, 5: -0.1}.items():
-        changes[joint] = fraction * length[joint]
-    full = torch.eye(3).repeat(len(params["transl"]), NUM_JOINTS, 1, 1)
-    full[:, 0] = axis_angle_to_matrix(torch.as_tensor(params["global_orient"], dtype=torch.float32))
-    full[:, 1:22] = axis_angle_to_matrix(torch.as_tensor(params["body_pose"], dtype=torch.float32).reshape(-1, 21, 3))
-    out = body.joints_from_rotmats(full, torch.as_tensor(params["transl"], dtype=torch.float32),
-                                   rest_offsets=rest_offsets(rest, changes))
+    changes = length_changes(rest, OTHER_PROPORTIONS)
+    as_t = lambda a: torch.as_tensor(a, dtype=torch.float32)
+    out = body.joints_from_rotmats(full_rotmats(as_t(params["global_orient"]), as_t(params["body_pose"])),
+                                   as_t(params["transl"]), rest_offsets=rest_offsets(rest, changes))
     return out.joints.numpy(), changes
 
 

@@ -110,6 +110,17 @@ def bone_directions(rest: Tensor) -> tuple[Tensor, Tensor]:
     return vec / length.clamp_min(1e-9)[:, None], length
 
 
+def length_changes(rest: Tensor, fractions: dict[int, float]) -> Tensor:
+    """(55,) metres: bone j (named by its child joint) lengthened by ``fractions[j]`` of its
+    rest length (negative: shortened), the others unchanged. With ``rest_offsets``, a
+    skeleton of other proportions (for tests and benchmarks of ``solve_bone_lengths``)."""
+    _, length = bone_directions(rest)
+    changes = torch.zeros_like(length)
+    for joint, fraction in fractions.items():
+        changes[joint] = fraction * length[joint]
+    return changes
+
+
 def rest_offsets(rest: Tensor, changes: Tensor) -> Tensor:
     """(55, 3) how far each rest joint moves when bone a grows by ``changes[a]`` metres
     (55,) along its direction: a joint moves with every bone above it."""
