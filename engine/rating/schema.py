@@ -71,5 +71,17 @@ ALTER TABLE submissions ADD COLUMN client_key TEXT;
 CREATE UNIQUE INDEX submissions_by_client_key ON submissions (assignment_id, client_key) WHERE client_key IS NOT NULL;
 """
 
-MIGRATIONS: tuple[str, ...] = (_V1, _V2, _V3, _V4)
+# v5: study design (engine/rating/study.py). ``studies.design_json``: core_items, repeats and
+# repeat_gap, so a rater enrolled later is planned the same way; ``items.core``: the item is in
+# the planned overlap; ``sequences.gold_json``: the rubric labels known for a gold motion (NULL:
+# not gold); ``assignments.repeat_of``: the assignment a repeat trial shows again, sides swapped.
+# What the rating screens read (``Store.assignment``, the web page's payloads) carries none of it.
+_V5 = """
+ALTER TABLE studies ADD COLUMN design_json TEXT NOT NULL DEFAULT '{}';
+ALTER TABLE items ADD COLUMN core INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE sequences ADD COLUMN gold_json TEXT;
+ALTER TABLE assignments ADD COLUMN repeat_of INTEGER REFERENCES assignments(id);
+"""
+
+MIGRATIONS: tuple[str, ...] = (_V1, _V2, _V3, _V4, _V5)
 SCHEMA_VERSION = len(MIGRATIONS)

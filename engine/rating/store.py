@@ -38,7 +38,8 @@ from motionscope.engine.motion import PARAM_FIELDS, Motion
 from motionscope.engine.rating.judges.base import Assessment, motion_content_hash
 from motionscope.engine.rating.rubric import Rubric, RubricError
 from motionscope.engine.rating.schema import MIGRATIONS, SCHEMA_VERSION
-from motionscope.engine.rating.study import StudySpec, plan_assignments, plan_rater_trials
+from motionscope.engine.rating.study import (DEFAULT_REPEAT_GAP, StudyDesign, StudyError, StudySpec, core_item_keys,
+                                              plan_assignments, plan_rater_trials)
 from motionscope.engine.rating.transaction import Transaction
 
 SIDES = ("left", "right")
@@ -221,38 +222,51 @@ class Store:
 
     # -------------------------------------------------------------- studies
     def create_study(self, spec: StudySpec) -> StudyInfo:
-        """Store ``spec`` with its motions and every rater's planned assignments."""
+        """Store ``spec`` with its motions, its design (gold labels, the planned overlap,
+        repeats) and every rater's planned assignments."""
         spec.validate()
         trials = plan_assignments(spec)
+        core = core_item_keys(spec.items, spec.core_items, spec.seed)
         now = utc_now()
         with self._tx():
             if self.db.execute("SELECT 1 FROM studies WHERE name = ?", (spec.name,)).fetchone():
                 raise StoreError(f"{self.path}: a study named '{spec.name}' already exists")
             study_id = self.db.execute(
-                "INSERT INTO studies (name, description, rubric_json, rubric_id, seed, raters_per_item, created_at)"
-                " VALUES (?, ?, ?, ?, ?, ?, ?)",
+                "INSERT INTO studies (name, description, rubric_json, rubric_id, seed, raters_per_item, created_at,"
+                " design_json) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
                 (spec.name, spec.description, spec.rubric.to_json(), spec.rubric.identity, int(spec.seed),
-                 spec.raters_per_item, now)).lastrowid
+                 spec.split_raters_per_item, now, json.dumps(spec.design))).lastrowid
             seq_ids: dict[tuple[str, str], int] = {}
             item_ids: dict[str, int] = {}
             for it in spec.items:
                 item_id = self.db.execute(
-                    "INSERT INTO items (study_id, key, prompt, category, family, actions_json) VALUES (?, ?, ?, ?, ?, ?)",
-                    (study_id, it.key, it.prompt, it.category, it.family, json.dumps(list(it.actions)))).lastrowid
+                    "INSERT INTO items (study_id, key, prompt, category, family, actions_json, core)"
+                    " VALUES (?, ?, ?, ?, ?, ?, ?)",
+                    (study_id, it.key, it.prompt, it.category, it.family, json.dumps(list(it.actions)),
+                     int(it.key in core))).lastrowid
                 item_ids[it.key] = item_id
                 for method, motion in sorted(it.motions.items()):
+                    gold = it.gold.get(method)
                     seq_ids[(it.key, method)] = self.db.execute(
-                        "INSERT INTO sequences (item_id, method, motion_id) VALUES (?, ?, ?)",
-                        (item_id, method, self.put_motion(motion))).lastrowid
+                        "INSERT INTO sequences (item_id, method, motion_id, gold_json) VALUES (?, ?, ?, ?)",
+                        (item_id, method, self.put_motion(motion), json.dumps(dict(gold)) if gold else None)).lastrowid
             rater_ids = {name: self.db.execute("INSERT INTO raters (study_id, name, created_at) VALUES (?, ?, ?)",
                                                (study_id, name, now)).lastrowid for name in spec.raters}
-            for t in trials:
-                self.db.execute(
-                    "INSERT INTO assignments (rater_id, position, item_id, left_sequence_id, right_sequence_id)"
-                    " VALUES (?, ?, ?, ?, ?)",
-                    (rater_ids[t.rater], t.position, item_ids[t.item_key], seq_ids[(t.item_key, t.left)],
-                     seq_ids[(t.item_key, t.right)] if t.right else None))
+            self._insert_trials(trials, rater_ids, item_ids, seq_ids)
         return self.study(spec.name)
+
+    def _insert_trials(self, trials, rater_ids: dict[str, int], item_ids: dict[str, int],
+                       seq_ids: dict[tuple[str, str], int]) -> None:
+        """Insert planned trials (each rater's in position order, so assignment ids follow the
+        presentation order and say nothing about which trials are repeats)."""
+        ids: dict[tuple[str, int], int] = {}
+        for t in sorted(trials, key=lambda t: (rater_ids[t.rater], t.position)):
+            ids[(t.rater, t.position)] = self.db.execute(
+                "INSERT INTO assignments (rater_id, position, item_id, left_sequence_id, right_sequence_id, repeat_of)"
+                " VALUES (?, ?, ?, ?, ?, ?)",
+                (rater_ids[t.rater], t.position, item_ids[t.item_key], seq_ids[(t.item_key, t.left)],
+                 seq_ids[(t.item_key, t.right)] if t.right else None,
+                 ids[(t.rater, t.repeat_of)] if t.repeat_of is not None else None)).lastrowid
 
     def _study_from_row(self, row) -> StudyInfo:
         # parsed once per text (a Rubric is immutable): the web server reads the study on every request
@@ -291,12 +305,35 @@ class Store:
             " FROM sequences s JOIN items i ON i.id = s.item_id WHERE i.study_id = ? ORDER BY s.id", (study_id,))
         return [dict(r) | {"actions": tuple(json.loads(r["actions_json"]))} for r in rows]
 
+    def study_design(self, study_id: int) -> StudyDesign:
+        """The study's design: the planned overlap, gold labels, which trials are repeats. For
+        the analyses and the study report; no rating screen reads it."""
+        row = self.db.execute("SELECT raters_per_item, design_json FROM studies WHERE id = ?", (study_id,)).fetchone()
+        if row is None:
+            raise StoreError(f"{self.path}: no study {study_id}")
+        design = json.loads(row["design_json"] or "{}")
+        items = self.db.execute("SELECT key, core FROM items WHERE study_id = ?", (study_id,)).fetchall()
+        gold_rows = self.db.execute(
+            "SELECT s.id, i.key, s.gold_json FROM sequences s JOIN items i ON i.id = s.item_id"
+            " WHERE i.study_id = ? AND s.gold_json IS NOT NULL", (study_id,)).fetchall()
+        repeats = self.db.execute(
+            "SELECT a.id, a.repeat_of FROM assignments a JOIN raters r ON r.id = a.rater_id"
+            " WHERE r.study_id = ? AND a.repeat_of IS NOT NULL", (study_id,)).fetchall()
+        return StudyDesign(
+            core_items=int(design.get("core_items", 0)), repeats=int(design.get("repeats", 0)),
+            repeat_gap=int(design.get("repeat_gap", DEFAULT_REPEAT_GAP)), raters_per_item=row["raters_per_item"],
+            core=frozenset(r["key"] for r in items if r["core"]),
+            gold_items=frozenset(r["key"] for r in gold_rows),
+            gold={int(r["id"]): json.loads(r["gold_json"]) for r in gold_rows},
+            repeat_of={int(r["id"]): int(r["repeat_of"]) for r in repeats})
+
     # -------------------------------------------------------------- raters and assignments
     def raters(self, study_id: int) -> list[str]:
         return [r[0] for r in self.db.execute("SELECT name FROM raters WHERE study_id = ? ORDER BY id", (study_id,))]
 
     def add_rater(self, study_id: int, name: str) -> None:
-        """Enrol a rater after creation: they see every item, in their own seeded order."""
+        """Enrol a rater after creation: they see every item, in their own seeded order, with
+        the study's repeats."""
         name = name.strip()
         if not name:
             raise StoreError("rater name must not be empty")
@@ -315,13 +352,14 @@ class Store:
             for s in seqs:
                 by_item.setdefault(s["key"], {})[s["method"]] = s["id"]
                 item_id[s["key"]] = s["item_id"]
-            trials = plan_rater_trials(name, index, [(k, sorted(m)) for k, m in by_item.items()], study.seed)
-            for t in trials:
-                self.db.execute(
-                    "INSERT INTO assignments (rater_id, position, item_id, left_sequence_id, right_sequence_id)"
-                    " VALUES (?, ?, ?, ?, ?)",
-                    (rater_id, t.position, item_id[t.item_key], by_item[t.item_key][t.left],
-                     by_item[t.item_key][t.right] if t.right else None))
+            design = self.study_design(study_id)
+            try:
+                trials = plan_rater_trials(name, index, [(k, sorted(m)) for k, m in by_item.items()], study.seed,
+                                           design.repeats, design.repeat_gap, design.gold_items)
+            except StudyError as err:
+                raise StoreError(f"{self.path}: study '{study.name}': {err}") from None
+            self._insert_trials(trials, {name: rater_id}, item_id,
+                                {(k, m): sid for k, methods in by_item.items() for m, sid in methods.items()})
 
     _ASSIGNMENT_SQL = (
         "SELECT a.id, r.name AS rater, a.position, a.item_id, i.key AS item_key, i.prompt, i.category,"
@@ -542,14 +580,15 @@ class Store:
 
     def rating_rows(self, study_id: int, latest_only: bool = True) -> list[dict[str, Any]]:
         """One flat row per rated motion: study, rater, item, method, side, position, revision,
-        score, labels, preference, time spent, timestamps, app version, client."""
+        score, labels, preference, time spent, timestamps, app version, client, assignment id
+        and ``repeat_of`` (the assignment a repeat trial repeats, else None)."""
         latest = (" AND sub.revision = (SELECT max(revision) FROM submissions s2"
                   " WHERE s2.assignment_id = sub.assignment_id)") if latest_only else ""
         rows = self.db.execute(
             "SELECT st.name AS study, r.name AS rater, i.key AS item, i.prompt, i.category, i.family,"
             " sq.method, sq.id AS sequence_id, rt.side, a.position, sub.revision, rt.score, rt.labels_json,"
             " sub.preference, sub.comment, sub.time_spent_s, sub.started_at, sub.submitted_at,"
-            " sub.app_version, sub.client"
+            " sub.app_version, sub.client, a.id AS assignment_id, a.repeat_of"
             " FROM ratings rt JOIN submissions sub ON sub.id = rt.submission_id"
             " JOIN assignments a ON a.id = sub.assignment_id JOIN raters r ON r.id = a.rater_id"
             " JOIN sequences sq ON sq.id = rt.sequence_id JOIN items i ON i.id = sq.item_id"
