@@ -2,10 +2,15 @@
 with the humans?
 
 Per motion, the mean of the raters' latest 1-10 scores (H) against the judge's 0-10 rubric
-score (G): Pearson r with t, p and a 95% CI, Spearman, Kendall; the same per category
-(single / multi-action), per action family and per rater; Krippendorff's alpha among the
-raters (interval level, missing ratings allowed). Degenerate cases (n < 3, a constant rater,
-no overlap) are reported with a reason. ``--report`` writes an HTML file with the plots.
+score (G): Pearson r with t, p, a Fisher-z 95% CI and a bootstrap 95% CI, Spearman (with a
+bootstrap CI), Kendall; the same per category (single / multi-action), per action family
+and per rater; each rater against the mean of the others; Krippendorff's alpha among the
+raters at the nominal, ordinal, interval and ratio levels with bootstrap 95% CIs, for the
+score and each rubric dimension; gold accuracy of each rater and of the judge. Gold items
+and repeat trials are left out of the correlations and alpha. Degenerate cases (n < 3, a
+constant rater, no overlap, a rater with no ratings) are reported with a reason.
+``--report OUT.html`` writes an HTML file with the plots, and next to it the study report
+(OUT.study.html: how much to trust each rater), which it links to.
 """
 
 from __future__ import annotations
@@ -24,6 +29,8 @@ def register(subparsers) -> None:
     parser.add_argument("--body-model", default=None, metavar="PATH", help="--view: SMPL-X model .npz (default: procedural body)")
     parser.add_argument("--report", default=None, metavar="OUT.html", help="write the HTML report here")
     parser.add_argument("--json", action="store_true", help="print every number as one JSON object")
+    parser.add_argument("--resamples", type=int, default=2000, metavar="B",
+                        help="bootstrap resamples of every interval (default 2000; 0: none)")
     parser.add_argument("--view", action="store_true",
                         help="open the alignment panel in the app (live: refreshes while a study runs; "
                              "click a point to see the item with the judge's and the raters' labels)")
@@ -69,9 +76,16 @@ def _line(name: str, c) -> str:
     if not c.ok:
         return f"  {name:<22} n={c.n:<4} {c.status}: {c.reason}"
     ci = f"[{c.ci_low:.2f}, {c.ci_high:.2f}]" if c.ci_low is not None else "[-]"
+    boot = f"[{c.pearson_boot.low:.2f}, {c.pearson_boot.high:.2f}]" if c.pearson_boot else "[-]"
+    rho_boot = f" {c.spearman_boot.low:.2f}..{c.spearman_boot.high:.2f}" if c.spearman_boot else ""
     t = f"{c.t:.2f}" if c.t is not None else "inf"
-    return (f"  {name:<22} n={c.n:<4} r={c.pearson_r:+.3f} t={t} p={c.p:.3g} 95% CI {ci} "
-            f"rho={c.spearman_rho:+.3f} tau={c.kendall_tau:+.3f}")
+    return (f"  {name:<22} n={c.n:<4} r={c.pearson_r:+.3f} t={t} p={c.p:.3g} 95% CI {ci} (Fisher z) {boot} (bootstrap) "
+            f"rho={c.spearman_rho:+.3f}{rho_boot} tau={c.kendall_tau:+.3f}")
+
+
+def study_report_path(report: str) -> str:
+    """Where ``align --report OUT.html`` puts the study report: OUT.study.html beside it."""
+    return report[:-len(".html")] + ".study.html"
 
 
 def judge_notes(store, study_id: int, judge: str) -> list[str]:
@@ -85,36 +99,39 @@ def judge_notes(store, study_id: int, judge: str) -> list[str]:
 def run(args) -> int:
     import os
 
-    from motionscope.cli.study import open_store
+    from motionscope.cli.study import check_html_out, open_store
     from motionscope.engine.rating.alignment import align_store
     from motionscope.engine.rating.report import write_report
     from motionscope.engine.rating.store import StoreError
+    from motionscope.engine.rating.study_report import study_quality, write_study_report
 
     if args.view:
         return view(args)
+    if args.resamples < 0:
+        raise UserError(f"--resamples: must be 0 or more, got {args.resamples}")
     if args.report:
-        if not args.report.lower().endswith(".html"):
-            raise UserError(f"{args.report}: the report must end in .html")
-        folder = os.path.dirname(os.path.abspath(args.report))
-        if not os.path.isdir(folder):
-            raise UserError(f"{args.report}: folder {folder} does not exist")
+        check_html_out(args.report)
     with open_store(args.store) as store:
         try:
-            result = align_store(store, args.study, args.judge)
+            result = align_store(store, args.study, args.judge, resamples=args.resamples)
         except StoreError as err:
             raise UserError(str(err)) from None
         notes = judge_notes(store, store.study(result.study).id, result.judge)
+        quality = (study_quality(store, result.study, result.judge, resamples=args.resamples, alignment=result)
+                   if args.report else None)
     if args.report:
-        path = write_report(result, args.report, notes)
-        log(f"align: report written to {path}")
+        study_path = study_report_path(args.report)
+        write_study_report(quality, study_path, align_report=os.path.basename(args.report))
+        path = write_report(result, args.report, notes, study_report=os.path.basename(study_path))
+        log(f"align: report written to {path}, the study report to {study_path}")
     if args.json:
         out = result.to_dict()
         out["notes"] = notes
         if args.report:
             out["report"] = os.path.abspath(args.report)
+            out["study_report"] = os.path.abspath(study_report_path(args.report))
         print_json(out)
         return 0
-    rel = result.reliability
     print(f"study '{result.study}', judge '{result.judge}': {len(result.paired())} motions with judge and human scores")
     for n in notes:
         print(f"note: {n}")
@@ -125,8 +142,17 @@ def run(args) -> int:
         print(_line(f"family {name}", c))
     for name, c in result.per_evaluator.items():
         print(_line(f"rater {name}", c))
-    alpha = f"{rel.alpha:.3f}" if rel.alpha is not None else f"undefined ({rel.reason})"
-    print(f"  Krippendorff's alpha (interval): {alpha} over {rel.pairable_units} motions rated by 2+ raters")
+    for name, c in result.per_rater_vs_others.items():
+        print(_line(f"{name} vs other raters", c))
+    without = result.raters.get("without_ratings") or []
+    if without:
+        print(f"  raters with no ratings yet: {', '.join(without)}")
+    for level, rel in result.reliability_levels.items():
+        alpha = (f"{rel.alpha:.3f}" + (f" [{rel.ci.low:.2f}, {rel.ci.high:.2f}]" if rel.ci else "")
+                 if rel.alpha is not None else f"undefined ({rel.reason})")
+        print(f"  Krippendorff's alpha (score, {level}): {alpha} over {rel.pairable_units} motions rated by 2+ raters")
+    if any(result.excluded.values()):
+        print("  left out: " + ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in result.excluded.items() if v))
     if args.report:
         print(os.path.abspath(args.report))
     return 0

@@ -46,7 +46,8 @@ class AlignmentView:
         from motionscope.engine.rating.store import StoreError
 
         try:
-            self.result = align_store(self.store, self.study_name, self.judge)
+            # no bootstrap: it takes ~1 s a study, too long to redo every refresh_s (align --report has it)
+            self.result = align_store(self.store, self.study_name, self.judge, resamples=0)
             self.judge = self.result.judge
             self.error = ""
         except StoreError as err:
@@ -112,7 +113,8 @@ class _Panel:
         imgui.text(f"{r.study} · judge {r.judge}: {headline}")
         mark("alignment.headline", headline)
         alpha = r.reliability
-        imgui.text("Krippendorff's alpha: " + (f"{alpha.alpha:.3f}" if alpha.alpha is not None else alpha.reason))
+        imgui.text(f"Krippendorff's alpha (score, {alpha.level}): "
+                   + (f"{alpha.alpha:.3f}" if alpha.alpha is not None else alpha.reason))
         if imgui.small_button("refresh"):
             v.refresh()
         self._scatter()
