@@ -6,6 +6,9 @@ with one kind of flaw a rater (and a judge) should notice.
   original motion, so planted feet skate;
 - ``abrupt_cut``: frames around the action boundary are removed, so the pose snaps from the
   first action straight into the second (for a single action: a skip in the middle);
+- ``penetration``: the whole body lowered into the floor (feet and shins below it);
+- ``missing_action``: a composition cut to its first action, so the prompt's second action
+  never happens;
 - ``wrong_action`` lives in ``demo_study`` (it is another prompt's clean clip).
 
 Parameter motions are changed in parameter space (their joints, if any, are dropped as
@@ -86,4 +89,29 @@ def abrupt_cut(motion: Motion, cut_s: float = 0.8) -> Motion:
             moved.append((int(s2), int(e2), label))
         out.meta["segments"] = [m for m in moved if m[1] > m[0]]
     out.meta["cut_frame"] = int(lo)
+    return out
+
+
+def penetration(motion: Motion, depth_m: float = 0.15) -> Motion:
+    """Lower the whole body by ``depth_m`` (default 15 cm, above the heuristic judge's 10 cm
+    "major" penetration), so the feet sink through the floor for the whole clip."""
+    drop = np.array([0.0, -depth_m, 0.0], np.float32)
+    if motion.has_params:
+        return _copy(motion, "penetration", transl=motion.transl + drop)
+    return _copy(motion, "penetration", joints=motion.joints + drop)
+
+
+def missing_action(motion: Motion) -> Motion:
+    """Keep only the first action of a composition (``meta["segments"]``, at least two):
+    the clip ends where the second action would begin."""
+    segments = motion.meta.get("segments") or []
+    if len(segments) < 2:
+        raise ValueError("missing_action needs a composition (meta['segments'] with two or more actions)")
+    end = int(segments[0][1])
+    changes = {name: getattr(motion, name)[:end].copy() for name in PARAM_FIELDS + ("joints",)
+               if getattr(motion, name) is not None}
+    out = _copy(motion, "missing_action", **changes)
+    out.meta["segments"] = [list(segments[0])]
+    out.meta.pop("transition", None)
+    out.meta["shown_actions"] = [segments[0][2]]
     return out

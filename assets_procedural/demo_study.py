@@ -14,6 +14,18 @@ differences to find:
   tokenizer checkpoint is given or the shipped one (``motionscope/data/tokenizer_demo.pt``)
   exists; otherwise this degradation is left out.
 
+Gold items (``num_gold``, default 4): each a clean clip of its own against one degraded on
+purpose so clearly that its rubric label is known -- the raters' gold checks
+(``StudyItem.gold``):
+
+- foot sliding (a walk): ``physical`` = ``major_issues``;
+- strong jitter (a wave; 0.08 rad per frame): ``physical`` = ``major_issues``;
+- penetration (a jump, 15 cm into the floor): ``physical`` = ``major_issues``;
+- a missing action (a walk then a wave, cut after the walk): ``correct`` = ``partially_correct``;
+
+and each clean clip ``correct`` = ``all_correct``, ``physical`` = ``good``. Each rater sees
+every gold item once; ``repeats`` of each rater's other trials come back later, sides swapped.
+
 ``demo_study(...)`` returns a ``StudySpec``; the same arguments give the same study.
 """
 
@@ -35,6 +47,14 @@ DEMO_PROMPTS: tuple[tuple[str, ...], ...] = (
     ("pick_up",), ("run", "jump"), ("jump",), ("punch", "kick"),
     ("squat",), ("walk", "wave"), ("slash",), ("turn", "pick_up"),
 )
+#: Gold items: (actions, defect, the defect's known labels), in order.
+GOLD_DEFECTS: tuple[tuple[tuple[str, ...], str, dict[str, str]], ...] = (
+    (("walk",), "foot_sliding", {"physical": "major_issues"}),
+    (("wave",), "jitter", {"physical": "major_issues"}),
+    (("jump",), "penetration", {"physical": "major_issues"}),
+    (("walk", "wave"), "missing_action", {"correct": "partially_correct"}),
+)
+GOLD_CLEAN = {"correct": "all_correct", "physical": "good"}
 # Package data of the top-level package: found the same way in a checkout and in an installed wheel.
 SHIPPED_TOKENIZER = Path(str(importlib.resources.files("motionscope") / "data" / "tokenizer_demo.pt"))
 
@@ -66,16 +86,45 @@ def _reconstructed(tokenizer, clip: Motion) -> Motion:
     return dataclasses.replace(decoded, meta=meta)
 
 
+def _degraded(defect: str, clip: Motion, seed: int) -> Motion:
+    if defect == "jitter":
+        return degrade.jitter(clip, seed=seed, rotation_sigma_rad=0.08, root_sigma_m=0.02)
+    return getattr(degrade, defect)(clip)
+
+
+def gold_items(num_gold: int, seed: int, body) -> list[StudyItem]:
+    """The first ``num_gold`` of ``GOLD_DEFECTS`` as gold items (clips of their own seeds)."""
+    if not 0 <= num_gold <= len(GOLD_DEFECTS):
+        raise ValueError(f"num_gold must be between 0 and {len(GOLD_DEFECTS)}, got {num_gold}")
+    items = []
+    for g, (actions, defect, known) in enumerate(GOLD_DEFECTS[:num_gold]):
+        clip = _clip(actions, seed * 1000 + 500 + g, body)
+        items.append(StudyItem(key=f"g{g + 1:02d}-{'-'.join(actions)}", prompt=clip.meta["prompt"], actions=actions,
+                               motions={"clean": clip, defect: _degraded(defect, clip, seed * 1000 + 500 + g)},
+                               family=clip.meta.get("category", ""),
+                               gold={"clean": dict(GOLD_CLEAN), defect: dict(known)}))
+    return items
+
+
 def demo_study(name: str = "demo", raters: Sequence[str] = ("rater1", "rater2", "rater3", "rater4"),
                raters_per_item: int | None = None, seed: int = 0, num_prompts: int = 8,
-               rubric: Rubric | None = None, body=None, tokenizer_checkpoint: str | Path | None = None) -> StudySpec:
+               rubric: Rubric | None = None, body=None, tokenizer_checkpoint: str | Path | None = None,
+               num_gold: int = 4, repeats: int | None = None, repeat_gap: int | None = None,
+               core_items: int = 0) -> StudySpec:
     """The demo ``StudySpec``: ``num_prompts`` prompts (at most ``len(DEMO_PROMPTS)``), each
-    with the clean clip and its degraded versions; ``seed`` drives the clips and the study's
-    assignment order. ``body`` is the BodyModel the clips are made for (default: the
-    procedural default body)."""
+    with the clean clip and its degraded versions, and ``num_gold`` gold items; ``seed``
+    drives the clips and the study's assignment order; ``repeats``, ``repeat_gap`` and
+    ``core_items`` are the design's (``StudySpec``; by default 2 repeats at least 3 trials
+    after their original, and 1 repeat at least 2 after it in a one-prompt study, whose few
+    trials leave no room for more). ``body`` is the BodyModel the clips are made for
+    (default: the procedural default body)."""
     if not 1 <= num_prompts <= len(DEMO_PROMPTS):
         raise ValueError(f"num_prompts must be between 1 and {len(DEMO_PROMPTS)}, got {num_prompts}")
     prompts = DEMO_PROMPTS[:num_prompts]
+    if repeats is None:
+        repeats = 2 if num_prompts > 1 else 1
+    if repeat_gap is None:
+        repeat_gap = 3 if num_prompts > 1 else 2
     tokenizer = _tokenizer(tokenizer_checkpoint)
     clean = [_clip(actions, seed * 1000 + i, body) for i, actions in enumerate(prompts)]
     items = []
@@ -103,5 +152,10 @@ def demo_study(name: str = "demo", raters: Sequence[str] = ("rater1", "rater2", 
                                actions=tuple(actions), motions=motions, family=family))
     description = ("Demo study from the procedural library: clean clips and degraded versions "
                    f"({', '.join(items[0].motions)}).")
-    return StudySpec(name=name, items=items, raters=list(raters), raters_per_item=raters_per_item, seed=seed,
-                     rubric=rubric or Rubric.default(), description=description)
+    gold = gold_items(num_gold, seed, body)
+    if gold:
+        defects = ", ".join(method for g in gold for method in g.motions if method != "clean")
+        description += f" {len(gold)} gold items: a clean clip against {defects}."
+    return StudySpec(name=name, items=items + gold, raters=list(raters), raters_per_item=raters_per_item, seed=seed,
+                     rubric=rubric or Rubric.default(), description=description, core_items=core_items,
+                     repeats=repeats, repeat_gap=repeat_gap)

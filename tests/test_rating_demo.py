@@ -18,7 +18,7 @@ def spec(default_body):
 
 
 def test_demo_items_and_degradations(spec):
-    walk, cartwheel_slash = spec.items
+    walk, cartwheel_slash = [it for it in spec.items if not it.is_gold]
     assert walk.actions == ("walk",) and walk.category == "single" and walk.family == "locomotion"
     assert cartwheel_slash.actions == ("cartwheel", "slash") and cartwheel_slash.category == "multi"
     assert any(word in walk.prompt.lower() for word in ("walk", "step"))
@@ -45,6 +45,11 @@ def test_heuristic_judge_separates_the_defects(spec, default_body):
         assert scores[(walk, defect)].score < scores[(walk, "clean")].score, defect
     multi = spec.items[1].key
     assert scores[(multi, "abrupt_cut")].labels["transition"] == "abrupt"
+    # the gold items' known physical labels are what the physics measures too
+    for item in (it for it in spec.items if it.is_gold):
+        for method, known in item.gold.items():
+            if "physical" in known:
+                assert scores[(item.key, method)].labels["physical"] == known["physical"], (item.key, method)
     assert scores[(multi, "clean")].labels["transition"] == "seamless"
     assert scores[(walk, "foot_sliding")].details["measures"]["foot_skating"]["ratio"] > 0.3
 
@@ -53,11 +58,29 @@ def test_study_create_demo_cli(tmp_path, capsys):
     store = tmp_path / "demo.db"
     code = main(["study", "create", str(store), "--demo", "--prompts", "2", "--raters", "ann,bob", "--json"])
     out = json.loads(capsys.readouterr().out)
-    assert code == 0 and out["items"] == 2 and out["raters"] == ["ann", "bob"] and out["sequences"] >= 10
+    assert code == 0 and out["items"] == 6 and out["raters"] == ["ann", "bob"] and out["sequences"] >= 18
+    assert out["design"] == {"gold_items": 4, "core_items": 0, "repeats": 2, "repeat_gap": 3}
     with Store(store) as s:
         study = s.study("demo")
-        assert len(s.assignments(study.id, "ann")) == 6        # 5 motions per item: 3 trials each
+        # 5-6 motions per prompt: 3 trials each, 4 gold trials, 2 repeats
+        assert len(s.assignments(study.id, "ann")) == 2 * 3 + 4 + 2
         assert "jitter" in study.description
+        design = s.study_design(study.id)
+        assert len(design.gold_items) == 4 and len(design.gold) == 8 and len(design.repeat_of) == 4
+
+
+def test_demo_gold_items_are_a_clean_clip_against_a_known_defect(spec, default_body):
+    gold = [it for it in spec.items if it.is_gold]
+    assert [next(m for m in it.motions if m != "clean") for it in gold] == \
+        ["foot_sliding", "jitter", "penetration", "missing_action"]
+    for it in gold:
+        assert set(it.gold) == set(it.motions) and it.gold["clean"] == {"correct": "all_correct", "physical": "good"}
+    missing = gold[3]
+    assert missing.actions == ("walk", "wave") and missing.gold["missing_action"] == {"correct": "partially_correct"}
+    cut, clean = missing.motions["missing_action"], missing.motions["clean"]
+    assert cut.num_frames == clean.meta["segments"][1][0] and cut.meta["shown_actions"] == ["walk"]
+    sunk = gold[2].motions["penetration"]
+    assert float(gold[2].motions["clean"].transl[:, 1].mean() - sunk.transl[:, 1].mean()) == pytest.approx(0.15, abs=1e-5)
 
 
 def test_tokenizer_reconstruction_when_a_checkpoint_is_given(tmp_path, default_body):
@@ -74,7 +97,7 @@ def test_tokenizer_reconstruction_when_a_checkpoint_is_given(tmp_path, default_b
     normalizer = Normalizer(np.zeros(85, np.float32), np.ones(85, np.float32))
     path = tmp_path / "tiny.pt"
     save_checkpoint(path, model, normalizer, fps=30.0, preset="tiny")
-    spec = demo_study(num_prompts=1, body=default_body, tokenizer_checkpoint=path)
+    spec = demo_study(num_prompts=1, body=default_body, tokenizer_checkpoint=path, num_gold=0)
     (item,) = spec.items
     rec = item.motions["tokenizer"]
     clean = item.motions["clean"]
