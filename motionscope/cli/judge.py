@@ -1,4 +1,4 @@
-"""``motionscope judge STORE --judge heuristic|gemini|import FILE``: score a study's motions.
+"""``motionscope judge STORE --judge NAME [FILE]``: score a study's motions.
 
 - ``heuristic``: physics measurements (foot skating, ground penetration, floating, jerk,
   velocity jumps at action boundaries); no network; does not judge semantics.
@@ -6,6 +6,9 @@
   the Gemini API; key from ``GEMINI_API_KEY`` (never printed); answers cached under
   ``--cache`` so a rerun costs nothing.
 - ``import FILE``: assessments from a JSONL file (see ``engine/rating/judges/imported.py``).
+- any other judge in the registry (``engine/rating/judges/registry.py``: a module defining
+  ``JUDGE``, or a ``motionscope.judges`` entry point); its options with ``--set KEY=VALUE``.
+  ``--judge list`` lists them.
 
 Assessments are stored in the store; ``motionscope align`` compares them with the ratings.
 """
@@ -21,15 +24,13 @@ from pathlib import Path
 
 from motionscope.cli.common import UserError, log, print_json
 
-JUDGES = ("heuristic", "gemini", "import")
-
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser("judge", help="score a study's motions with a rubric judge",
                                    description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("store", metavar="STORE", help="rating store (SQLite file)")
     parser.add_argument("--judge", nargs="+", required=True, metavar="NAME",
-                        help="heuristic | gemini | import FILE")
+                        help="heuristic | gemini | import FILE | another registered judge | list")
     parser.add_argument("--study", default=None, help="study name (default: the store's only study)")
     parser.add_argument("--body-model", default=None, metavar="PATH",
                         help="SMPL-X model .npz for joints and rendering (default: the procedural body)")
@@ -38,23 +39,59 @@ def register(subparsers) -> None:
     parser.add_argument("--cache", default=None, metavar="DIR",
                         help="gemini: answer cache (default: STORE's folder/.motionscope-gemini-cache)")
     parser.add_argument("--video-size", default="640x480", help="gemini: rendered video size (default 640x480)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="an option of the judge (repeatable; `--judge list` shows each judge's)")
     parser.add_argument("--force", action="store_true",
                         help="re-judge motions that already have an assessment from this judge version")
     parser.add_argument("--json", action="store_true", help="print a JSON summary")
     parser.set_defaults(func=run)
 
 
-def _parse_judge(values: list[str]) -> tuple[str, str | None]:
+def _parse_judge(values: list[str]):
+    """(registry entry, file argument or None) for ``--judge NAME [FILE]``."""
+    from motionscope.engine.rating.judges.base import JudgeError
+    from motionscope.engine.rating.judges.registry import get
+
     name, rest = values[0], values[1:]
-    if name not in JUDGES:
-        raise UserError(f"--judge: unknown judge '{name}' (choose from {', '.join(JUDGES)})")
-    if name == "import":
+    try:
+        entry = get(name)
+    except JudgeError as err:
+        raise UserError(f"--judge: {err}") from None
+    if "file" in entry.needs:
         if len(rest) != 1:
-            raise UserError("--judge import: give exactly one JSONL file, e.g. --judge import assessments.jsonl")
-        return name, rest[0]
+            raise UserError(f"--judge {name}: give exactly one file, e.g. --judge {name} assessments.jsonl")
+        return entry, rest[0]
     if rest:
         raise UserError(f"--judge {name}: takes no file (got {' '.join(rest)})")
-    return name, None
+    return entry, None
+
+
+def _options(args, entry) -> dict[str, str]:
+    """The judge's options: the named flags that were given, then ``--set KEY=VALUE``."""
+    named = {"model": args.model, "base_url": args.base_url, "cache": args.cache,
+             "video_size": args.video_size if args.video_size != "640x480" else None}
+    options = {k: v for k, v in named.items() if v is not None}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise UserError(f"--set {item}: expected KEY=VALUE")
+        options[key.strip().replace("-", "_")] = value
+    unknown = sorted(set(options) - set(entry.options))
+    if unknown:
+        known = ", ".join(entry.options) or "none"
+        raise UserError(f"--judge {entry.name}: no option {', '.join(unknown)} (its options: {known})")
+    return options
+
+
+def list_judges() -> int:
+    from motionscope.engine.rating.judges.registry import available
+
+    for name, entry in sorted(available().items()):
+        needs = f" [needs: {', '.join(sorted(entry.needs))}]" if entry.needs else ""
+        print(f"{name}: {entry.summary}{needs}")
+        for key, text in entry.options.items():
+            print(f"    --set {key}=...  {text}")
+    return 0
 
 
 def render_video_bytes(motion, body_model_path: str | None, size: str) -> bytes:
@@ -102,27 +139,18 @@ class _LazyBody:
             torch.set_num_threads(threads)
 
 
-def _make_judge(kind: str, args, rubric):
-    if kind == "heuristic":
-        from motionscope.engine.rating.judges.heuristic import HeuristicJudge
-
-        return HeuristicJudge(rubric)
-    from motionscope.engine.rating.judges.gemini import DEFAULT_BASE_URL, DEFAULT_MODEL, GeminiJudge
-
-    cache = args.cache or str(Path(args.store).resolve().parent / ".motionscope-gemini-cache")
-    return GeminiJudge(lambda m: render_video_bytes(m, args.body_model, args.video_size), rubric,
-                       model=args.model or DEFAULT_MODEL, base_url=args.base_url or DEFAULT_BASE_URL, cache_dir=cache)
-
-
 def run(args) -> int:
     from tqdm import tqdm
 
     from motionscope.cli.study import open_store
     from motionscope.engine.rating.judges.base import JudgeError
-    from motionscope.engine.rating.judges.imported import read_assessments
+    from motionscope.engine.rating.judges.registry import JudgeContext
     from motionscope.engine.rating.store import StoreError
 
-    kind, file = _parse_judge(args.judge)
+    if args.judge == ["list"]:
+        return list_judges()
+    entry, file = _parse_judge(args.judge)
+    options = _options(args, entry)
     with open_store(args.store) as store:
         try:
             study = store.study(args.study)
@@ -130,14 +158,18 @@ def run(args) -> int:
             raise UserError(str(err)) from None
         seqs = store.sequences(study.id)
         by_key = {(s["key"], s["method"]): s for s in seqs}
+        size = options.get("video_size", args.video_size)
+        context = JudgeContext(study.rubric, args.store, options, file=file,
+                               render_video=(lambda m: render_video_bytes(m, args.body_model, size))
+                               if "video" in entry.needs else None)
+        try:
+            judge = entry.make(context)
+        except JudgeError as err:
+            raise UserError(str(err)) from None
         written = skipped = 0
-        if kind == "import":
-            actions = {s["key"]: s["actions"] for s in seqs}
-            methods: dict[str, list[str]] = {}
-            for s in seqs:
-                methods.setdefault(s["key"], []).append(s["method"])
+        if "file" in entry.needs:
             try:
-                records = read_assessments(file, study.rubric, actions, methods)
+                records = judge.assess_study(seqs)
             except JudgeError as err:
                 raise UserError(str(err)) from None
             for item, method, assessment in records:
@@ -145,22 +177,21 @@ def run(args) -> int:
                 written += 1
             judges = sorted({a.judge for _, _, a in records})
         else:
-            judge = _make_judge(kind, args, study.rubric)
             body = _LazyBody(args.body_model)
             done = {(a["sequence_id"], a["judge_version"]) for a in store.assessments(study.id, judge.name)}
             failures = []
-            for s in tqdm(seqs, desc=f"judge {kind}", unit="motion", file=sys.stderr):
+            for s in tqdm(seqs, desc=f"judge {entry.name}", unit="motion", file=sys.stderr):
                 if not args.force and (s["id"], judge.version) in done:
                     skipped += 1
                     continue
                 try:
                     motion = store.motion(s["motion_id"])
-                    if kind == "heuristic":
+                    if "joints" in entry.needs:
                         motion = body.joints_for(motion)
                     assessment = judge.assess(motion, s["prompt"], s["actions"])
                 except JudgeError as err:
                     failures.append(f"{s['key']}/{s['method']}: {err}")
-                    if len(failures) == 1 and kind == "gemini" and "API key" in str(err):
+                    if len(failures) == 1 and "API key" in str(err):
                         raise UserError(str(err)) from None
                     continue
                 store.add_assessment(s["id"], assessment)
@@ -168,7 +199,8 @@ def run(args) -> int:
             for f in failures:
                 log(f"judge: {f}")
             if failures and not written:
-                raise UserError(f"{args.store}: judge '{kind}' failed on all {len(failures)} motions (first: {failures[0]})")
+                raise UserError(f"{args.store}: judge '{entry.name}' failed on all {len(failures)} motions "
+                                f"(first: {failures[0]})")
             judges = [judge.name]
     summary = {"store": args.store, "study": study.name, "judges": judges, "assessed": written,
                "skipped_already_assessed": skipped}

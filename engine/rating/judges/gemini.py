@@ -44,6 +44,7 @@ from typing import Any, Callable, Sequence
 
 from motionscope.engine.motion import Motion
 from motionscope.engine.rating.judges.base import Assessment, Judge, JudgeError, is_multi_action, motion_content_hash
+from motionscope.engine.rating.judges.registry import JudgeEntry
 from motionscope.engine.rating.rubric import NOT_APPLICABLE, Rubric, RubricError
 
 log = logging.getLogger("motionscope.rating.gemini")
@@ -276,3 +277,20 @@ def parse_answer(response: dict) -> dict:
     if not isinstance(answer, dict):
         raise JudgeError(f"gemini: answer is JSON but not an object: {text[:80]!r}")
     return answer
+
+
+def _make(context) -> GeminiJudge:
+    """The CLI's Gemini judge: videos from ``context.render_video``; options ``model``,
+    ``base_url`` and ``cache`` (default: ``.motionscope-gemini-cache`` beside the store)."""
+    o = context.options
+    cache = o.get("cache") or str(Path(context.store_path).resolve().parent / ".motionscope-gemini-cache")
+    return GeminiJudge(context.render_video, context.rubric, model=o.get("model") or DEFAULT_MODEL,
+                       base_url=o.get("base_url") or DEFAULT_BASE_URL, cache_dir=cache)
+
+
+JUDGE = JudgeEntry("gemini", f"each motion rendered to MP4 and judged by the Gemini API (key from {API_KEY_ENV})",
+                   _make, needs=frozenset({"video"}),
+                   options={"model": f"model name (default {DEFAULT_MODEL})",
+                            "base_url": "API base URL (default the public v1beta endpoint)",
+                            "cache": "answer cache folder (default: the store's folder/.motionscope-gemini-cache)",
+                            "video_size": "rendered video size, WxH (default 640x480)"})

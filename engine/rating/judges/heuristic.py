@@ -33,6 +33,7 @@ from typing import Sequence
 from motionscope.engine.motion import Motion
 from motionscope.engine.rating import physics
 from motionscope.engine.rating.judges.base import Assessment, Judge, JudgeError, is_multi_action
+from motionscope.engine.rating.judges.registry import JudgeEntry
 from motionscope.engine.rating.rubric import Rubric
 from motionscope.engine.stats import measures
 
@@ -121,3 +122,11 @@ class HeuristicJudge(Judge):
                           details={"measures": report.to_dict(), "grades": grades,
                                    "measured_at_fps": MEASURE_FPS, "thresholds": asdict(th),
                                  "physics_thresholds": self.physics_thresholds.to_dict()})
+
+
+def _make(context) -> HeuristicJudge:
+    return HeuristicJudge(context.rubric)
+
+
+JUDGE = JudgeEntry("heuristic", "physics measurements (foot skating, penetration, floating, jerk, transitions); "
+                   "no network; does not judge semantics", _make, needs=frozenset({"joints"}))

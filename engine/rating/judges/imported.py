@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 from motionscope.engine.rating.judges.base import Assessment, JudgeError
+from motionscope.engine.rating.judges.registry import JudgeEntry
 from motionscope.engine.rating.rubric import Rubric, RubricError
 
 FIELDS = {"item", "method", "judge", "judge_version", "labels", "score", "rationale", "not_judged", "rubric",
@@ -85,3 +86,21 @@ def read_assessments(path: str | Path, rubric: Rubric, actions: Mapping[str, Seq
     if not out:
         raise JudgeError(f"{path}: no assessments in the file")
     return out
+
+
+class ImportedAssessments:
+    """The ``import`` judge: a study's assessments read from ``file`` (``read_assessments``)."""
+
+    def __init__(self, file: str, rubric: Rubric):
+        self.file, self.rubric = file, rubric
+
+    def assess_study(self, sequences: Sequence[Mapping]) -> list[tuple[str, str, Assessment]]:
+        actions = {s["key"]: s["actions"] for s in sequences}
+        methods: dict[str, list[str]] = {}
+        for s in sequences:
+            methods.setdefault(s["key"], []).append(s["method"])
+        return read_assessments(self.file, self.rubric, actions, methods)
+
+
+JUDGE = JudgeEntry("import", "assessments from a JSONL file, any judge's (--judge import FILE)",
+                   lambda context: ImportedAssessments(context.file, context.rubric), needs=frozenset({"file"}))
