@@ -342,3 +342,70 @@ def test_the_desktop_screen_shows_a_repeat_exactly_like_any_trial(tmp_path):
         assert all(meta == {} for v in shown.values() for meta in v["meta"])
         swapped = sorted(("B" if n == "A" else "A", 1 - vp, f, x) for n, vp, f, x in shown[original]["items"])
         assert shown[repeat]["items"] == swapped                           # the same two motions, sides swapped
+
+
+def test_designed_study_keeps_the_crash_and_concurrency_guarantees(tmp_path):
+    """Two raters' processes at once, one killed with SIGKILL mid-session, on a study with
+    gold items, a core and repeats: every acknowledged rating is stored, whole."""
+    import os
+    import signal
+    import time
+
+    from test_rating_store import _worker
+
+    path = tmp_path / "designed.db"
+    with Store(path, create=True) as s:
+        s.create_study(designed_spec(raters=("r1", "r2")))
+    steady = _worker(tmp_path, path, "r1", rounds=2)
+    doomed = _worker(tmp_path, path, "r2", rounds=1000)
+    acknowledged = []
+    deadline = time.time() + 120
+    while len(acknowledged) < 30 and time.time() < deadline:
+        line = doomed.stdout.readline()
+        if line.startswith("saved"):
+            acknowledged.append(tuple(map(int, line.split()[1:])))
+    os.kill(doomed.pid, signal.SIGKILL)
+    doomed.wait(timeout=30)
+    acknowledged += [tuple(map(int, x.split()[1:])) for x in doomed.stdout.read().splitlines() if x.startswith("saved")]
+    out, err = steady.communicate(timeout=240)
+    assert steady.returncode == 0, err
+    acknowledged += [tuple(map(int, x.split()[1:])) for x in out.splitlines() if x.startswith("saved")]
+    with Store(path) as s:
+        assert s.integrity_check() == "ok" and s.db.execute("PRAGMA foreign_key_check").fetchall() == []
+        stored = {(r[0], r[1]) for r in s.db.execute("SELECT assignment_id, revision FROM submissions")}
+        assert set(acknowledged) <= stored and len(stored) - len(acknowledged) <= 1
+        orphans = s.db.execute("SELECT count(*) FROM submissions sub WHERE NOT EXISTS"
+                               " (SELECT 1 FROM ratings r WHERE r.submission_id = sub.id)").fetchone()[0]
+        assert orphans == 0
+        design = s.study_design(s.study().id)
+        assert len(design.repeat_of) == 6 and len(design.gold) == 4   # the design survives untouched
+
+
+def test_a_spec_file_designs_the_study(tmp_path, capsys):
+    from motionscope.cli import main
+    from motionscope.engine.io import save_motion
+
+    spec = designed_spec(n_items=4, gold_items=1, core_items=0, repeats=0)
+    items = []
+    for it in spec.items:
+        files = {}
+        for m, motion in it.motions.items():
+            save_motion(motion, tmp_path / f"{it.key}-{m}.npz")
+            files[m] = f"{it.key}-{m}.npz"
+        items.append({"key": it.key, "prompt": it.prompt, "actions": list(it.actions), "motions": files}
+                     | ({"gold": it.gold} if it.gold else {}))
+    doc = {"name": "fromfile", "raters": ["ann", "bob", "cy"], "seed": 2, "core_items": 2, "repeats": 1,
+           "repeat_gap": 3, "items": items}
+    (tmp_path / "study.json").write_text(json.dumps(doc))
+    store = tmp_path / "f.db"
+    assert main(["study", "create", str(store), "--spec", str(tmp_path / "study.json"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["design"] == {"gold_items": 1, "core_items": 2, "repeats": 1, "repeat_gap": 3}
+    assert out["raters_per_item"] == 1                     # a core and no raters_per_item: the rest split one way
+    doc["items"][-1]["gold"] = {"a": {"physical": "perfect"}}
+    (tmp_path / "bad.json").write_text(json.dumps(doc))
+    assert main(["study", "create", str(tmp_path / "g.db"), "--spec", str(tmp_path / "bad.json")]) == 2
+    assert "unknown label 'perfect'" in capsys.readouterr().err and not (tmp_path / "g.db").exists()
+    assert main(["study", "create", str(tmp_path / "h.db"), "--spec", str(tmp_path / "study.json"),
+                 "--repeat-gap", "1"]) == 2
+    assert "repeat_gap must be at least 2" in capsys.readouterr().err and not (tmp_path / "h.db").exists()

@@ -183,3 +183,57 @@ def test_report_of_a_study_nobody_has_rated_yet(tmp_path, capsys):
     assert "0/" in out and "no_ratings" in out
     html_text = (tmp_path / "empty.report.html").read_text()
     assert "agreement cannot be measured" in html_text or "no_overlap" in html_text
+
+
+def _judged_copy(simulated, tmp_path):
+    """The simulated study with a judge that sees the true quality through noise."""
+    from study_simulation import simulated_spec
+
+    path = tmp_path / "judged.db"
+    path.write_bytes(simulated.read_bytes())
+    _, truth = simulated_spec(0)
+    rng = np.random.default_rng(0)
+    with Store(path) as store:
+        for s in store.sequences(store.study().id):
+            quality, _ = truth[(s["key"], s["method"])]
+            store.add_assessment(s["id"], Assessment("heuristic", "1", "paper@1",
+                                                     {"physical": "good" if s["method"] == "clean" else "major_issues"},
+                                                     float(np.clip(quality + rng.normal(0, 1.2), 0, 10))))
+    return path
+
+
+SCREENSHOT_ENV = "MOTIONSCOPE_STUDY_REPORT_SCREENSHOT"
+
+
+def test_the_report_renders_in_a_browser_and_fits_the_page(simulated, tmp_path):
+    """Chromium opens the report: every plot decodes, nothing is wider than a 1280 px window,
+    and the flagged raters stand out. The screenshot is the one in docs/ (with the env var)."""
+    import os
+    import shutil
+    from pathlib import Path
+
+    sync_api = pytest.importorskip("playwright.sync_api")
+    chromium = shutil.which("chromium") or "/usr/bin/chromium"
+    if not os.path.exists(chromium):
+        pytest.skip("Debian's chromium is not installed (scripts/setup.sh installs it)")
+    path = _judged_copy(simulated, tmp_path)
+    report = tmp_path / "report.html"
+    assert main(["study", "report", str(path), "--out", str(report), "--resamples", "500"]) == 0
+    errors = []
+    with sync_api.sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=chromium, args=["--headless", "--no-sandbox", "--disable-gpu"])
+        try:
+            page = browser.new_page(viewport={"width": 1280, "height": 900})
+            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+            page.goto(report.as_uri())
+            sizes = page.eval_on_selector_all("img", "imgs => imgs.map(i => [i.complete, i.naturalWidth])")
+            assert len(sizes) == 2 and all(done and width > 300 for done, width in sizes)
+            assert page.evaluate("document.documentElement.scrollWidth") <= 1280
+            flagged = page.eval_on_selector_all("table.raters tr.flagged td:first-child", "cells => cells.map(c => c.innerText)")
+            assert flagged == ["rand", "lefty", "zoe"]
+            assert "Judge vs humans" in page.inner_text("body")
+            shot = Path(os.environ.get(SCREENSHOT_ENV) or tmp_path / "study-report.png")
+            page.screenshot(path=str(shot), full_page=True)
+        finally:
+            browser.close()
+    assert not errors

@@ -25,7 +25,7 @@ from motionscope.engine.rating import quality as Q
 from motionscope.engine.rating.agreement import RESAMPLES, SEED, Reliability
 from motionscope.engine.rating.alignment import Alignment, Correlation, align_store, collect, human_agreement
 from motionscope.engine.rating.report import (ALPHA_NOTE, STYLE, _corr_table, _number, _png, _scatter, alpha_table,
-                                              gold_table, interval_text, write_text_atomic)
+                                              ci_text, gold_table, interval_text, write_text_atomic)
 
 FLAG_TEXT = {"click_through": "clicking through?", "fast": "fast", "low_gold_accuracy": "low gold accuracy",
              "side_bias": "side bias", "inconsistent": "inconsistent on repeats", "low_agreement": "disagrees with others",
@@ -261,24 +261,32 @@ def _rater_rows(q: StudyQuality) -> str:
         flags = "".join(f"<span class='flag' title='{_esc(f.message)}'>{_esc(FLAG_TEXT.get(f.code, f.code))}</span>"
                         for f in r.flags) or "<span class='ok'>none</span>"
         last = _esc(r.last_rating[5:16].replace("T", " ")) if r.last_rating else "–"
-        side_text = (f"{side.left_share:.0%}<span class='ci'> p = {side.p_preference:.2g}</span>"
+        side_text = (f"{side.left_share:.0%}<span class='ci'> ({side.p_preference:.2g})</span>"
                      if side.left_share is not None else "–")
+        clients = f"<br><span class='ci'>{_esc(', '.join(r.clients))}</span>" if r.clients else ""
         rows.append(
             f"<tr class='{'flagged' if r.flags else ''}'><td><b>{_esc(r.rater)}</b></td>"
-            f"<td><div class='bar'><div style='width:{100 * bar:.0f}%'></div></div> {r.done}/{r.total}</td>"
-            f"<td>{r.gold_done}/{r.gold_total}</td><td>{r.repeats_done}/{r.repeats_total}</td><td>{last}</td>"
-            f"<td>{_esc(', '.join(r.clients)) or '–'}</td>"
+            f"<td><div class='bar'><div style='width:{100 * bar:.0f}%'></div></div> {r.done}/{r.total}"
+            f"<br><span class='ci'>gold {r.gold_done}/{r.gold_total} · repeats {r.repeats_done}/{r.repeats_total}</span></td>"
+            f"<td>{last}{clients}</td>"
             f"<td>{_number(r.time.median_s, 1) if r.time.median_s is not None else '–'}</td>"
             f"<td>{_pct(g)}</td>"
             f"<td>{_number(ret.mean_abs_diff, 1) if ret.mean_abs_diff is not None else '–'}"
-            f"<span class='ci'> ({ret.pairs})</span></td><td>{_pct(ret.preference)}</td>"
-            f"<td>{side_text}</td><td>{_number(side.score_diff, 1) if side.score_diff is not None else '–'}</td>"
+            f"<span class='ci'> ({ret.pairs})</span><br>{_pct(ret.preference)}</td>"
+            f"<td>{side_text}<br>{_signed_number(side.score_diff)}</td>"
             f"<td>{agree_text}</td><td>{flags}</td></tr>")
-    head = ("<tr><th>rater</th><th>rated</th><th>gold done</th><th>repeats done</th><th>last rating (UTC, MM-DD)</th>"
-            "<th>client</th><th>median s / item</th><th>gold accuracy</th><th>repeat Δscore (mean abs.)</th>"
-            "<th>repeat preference kept</th><th>left preferred</th><th>left − right score beyond others'</th>"
-            "<th>r vs others [95% CI]</th><th>flags</th></tr>")
+    head = ("<tr><th>rater</th><th>rated</th><th>last rating<br>(UTC) · client</th><th>median s<br>per item</th>"
+            "<th>gold<br>accuracy</th><th>repeats: mean |Δscore|<br>preference kept</th>"
+            "<th>left preferred (p)<br>left − right score<br>beyond the others'</th>"
+            "<th>r vs others<br>[95% CI]</th><th>flags</th></tr>")
     return f"<table class='raters'>{head}{''.join(rows)}</table>"
+
+
+def _signed_number(v: float | None) -> str:
+    if v is None:
+        return "–"
+    text = _number(v, 1)
+    return text if text.startswith("-") or text == "0.0" else "+" + text
 
 
 def _flag_list(q: StudyQuality) -> str:
@@ -318,7 +326,7 @@ REPORT_CSS = """
 .ok, .good { color: #2a7a2a; } tr.flagged td:first-child { border-left: 4px solid #d62728; }
 ul.flags li { margin: 0.3em 0; } h2 { margin-top: 1.6em; border-bottom: 1px solid #eee; padding-bottom: 3px; }
 table.raters td { white-space: nowrap; } table.raters td:last-child { white-space: normal; text-align: left; }
-table.raters th { font-size: 0.92em; }
+table.raters th { font-size: 0.92em; } table.raters td:last-child { min-width: 9em; }
 """
 
 
@@ -332,7 +340,7 @@ def render_html(q: StudyQuality, align_report: str | None = None) -> str:
     if q.alignment is not None:
         c = q.alignment.overall
         value = _number(c.pearson_r, 3) if c.ok else _esc(c.status)
-        sub = (f"Fisher z {_number(c.ci_low)}–{_number(c.ci_high)} · bootstrap {interval_text(c.pearson_boot)} · n = {c.n}"
+        sub = (f"95% CI {ci_text(c.ci_low, c.ci_high)} (Fisher z), {interval_text(c.pearson_boot)} (bootstrap) · n = {c.n}"
                if c.ok and c.ci_low is not None else _esc(c.reason))
         cards.append(_card(f"r — judge '{q.judge}' vs mean human", value, sub))
     n_flagged = len(q.flagged)
