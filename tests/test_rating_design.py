@@ -61,7 +61,7 @@ def test_repeats_swap_sides_come_later_never_back_to_back_and_never_repeat_gold(
     trials = plan_assignments(spec)
     assert trials == plan_assignments(designed_spec(repeats=3, repeat_gap=4))   # seeded
     gold = {it.key for it in spec.items if it.is_gold}
-    for rater, mine in by_rater(trials).items():
+    for mine in by_rater(trials).values():
         assert [t.position for t in mine] == list(range(len(mine)))
         repeats = [t for t in mine if t.repeat_of is not None]
         assert len(repeats) == 3

@@ -344,9 +344,10 @@ class Flag:
 
 
 def rater_flags(rater: str, rated: int, time: TimeStats, gold: dict | None, bias: SideBias, retest: RetestStats,
-                agreement, limits: QualityThresholds = QualityThresholds()) -> list[Flag]:
+                agreement, limits: QualityThresholds | None = None) -> list[Flag]:
     """The flags of one rater (see the module docstring); ``agreement`` is the rater's
     ``Correlation`` against the other raters' mean."""
+    limits = limits or QualityThresholds()
     if rated == 0:
         return [Flag("no_ratings", f"{rater} has not rated anything yet")]
     flags = []

@@ -297,6 +297,6 @@ def plan_assignments(spec: StudySpec) -> list[Trial]:
     gold = frozenset(it.key for it in spec.items if it.is_gold)
     trials: list[Trial] = []
     for r_index, rater in enumerate(spec.raters):
-        mine = [(it.key, sorted(it.motions)) for it, rs in zip(spec.items, who) if rater in rs]
+        mine = [(it.key, sorted(it.motions)) for it, rs in zip(spec.items, who, strict=True) if rater in rs]
         trials.extend(plan_rater_trials(rater, r_index, mine, spec.seed, spec.repeats, spec.repeat_gap, gold))
     return trials

@@ -104,13 +104,14 @@ def _plain(v):
 
 
 def study_quality(store, study_name: str | None = None, judge: str | None = None,
-                  thresholds: Q.QualityThresholds = Q.QualityThresholds(), resamples: int = RESAMPLES,
+                  thresholds: Q.QualityThresholds | None = None, resamples: int = RESAMPLES,
                   seed: int = SEED, alignment: Alignment | None = None) -> StudyQuality:
     """Everything the study report shows. ``judge``: whose scores to align with the humans
     (default: the study's only judge; none when it has none or several); ``alignment``: that
     judge's ``align_store`` result when the caller has it already."""
     from motionscope.engine.rating.store import StoreError
 
+    thresholds = thresholds or Q.QualityThresholds()
     study = store.study(study_name)
     design = store.study_design(study.id)
     raters = store.raters(study.id)
