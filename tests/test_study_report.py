@@ -230,7 +230,7 @@ def test_the_report_renders_in_a_browser_and_fits_the_page(simulated, tmp_path):
             assert len(sizes) == 2 and all(done and width > 300 for done, width in sizes)
             assert page.evaluate("document.documentElement.scrollWidth") <= 1280
             flagged = page.eval_on_selector_all("table.raters tr.flagged td:first-child", "cells => cells.map(c => c.innerText)")
-            assert flagged == ["rand", "lefty", "zoe"]
+            assert flagged == ["rand", "lefty"]                       # zoe has not started: no red mark
             assert "Judge vs humans" in page.inner_text("body")
             shot = Path(os.environ.get(SCREENSHOT_ENV) or tmp_path / "study-report.png")
             page.screenshot(path=str(shot), full_page=True)

@@ -30,7 +30,7 @@ def _fmt(v, digits: int = 3) -> str:
     if isinstance(v, float):
         if v != 0 and abs(v) < 10 ** -digits:
             return f"{v:.2e}"
-        return f"{v:.{digits}f}"
+        return f"{v + 0.0:.{digits}f}"   # + 0.0: never "-0.000"
     return html.escape(str(v))
 
 
@@ -47,6 +47,11 @@ def _number(v: float, digits: int = 2) -> str:
     """``v`` rounded, never "-0.00"."""
     v = round(float(v), digits)
     return f"{v + 0.0:.{digits}f}"   # + 0.0 turns -0.0 into 0.0
+
+
+def _signed(v: float, digits: int = 2) -> str:
+    text = _number(v, digits)
+    return text if text.startswith("-") or float(text) == 0 else "+" + text
 
 
 def fit_label(intercept: float, slope: float, y: str = "H", x: str = "G") -> str:
@@ -89,7 +94,7 @@ def _bars(ax, groups: dict[str, Correlation], title: str) -> None:
     x = np.arange(len(names))
     ax.bar(x, r, color=["#4c72b0" if groups[n].ok else "#cccccc" for n in names], yerr=[lo, hi], capsize=4)
     for i, n in enumerate(names):
-        label = f"{groups[n].pearson_r:.2f}" if groups[n].ok else groups[n].status
+        label = _number(groups[n].pearson_r) if groups[n].ok else groups[n].status
         top = 0.02 if not groups[n].ok or r[i] < 0 else r[i] + hi[i] + 0.02
         ax.text(i, top, f"{label}\nn={groups[n].n}",
                 ha="center", va="bottom", fontsize=7)
@@ -228,11 +233,11 @@ def render_html(alignment: Alignment, notes: list[str] | None = None, study_repo
     """The report's HTML; ``study_report``: the href of the study report to link to."""
     figs = {k: base64.b64encode(v).decode() for k, v in figures(alignment).items()}
     rel = alignment.reliability
-    alpha = (f"α = {rel.alpha:.3f} {interval_text(rel.ci, 3)}" if rel.alpha is not None
+    alpha = (f"α = {_number(rel.alpha, 3)} {interval_text(rel.ci, 3)}" if rel.alpha is not None
              else f"undefined ({html.escape(rel.reason)})")
     dis = "".join(
         f"<tr><td>{html.escape(p.item)}</td><td>{html.escape(p.method)}</td><td>{html.escape(p.prompt)}</td>"
-        f"<td>{p.judge:.2f}</td><td>{p.human_mean:.2f}</td><td>{p.judge - p.human_mean:+.2f}</td>"
+        f"<td>{p.judge:.2f}</td><td>{p.human_mean:.2f}</td><td>{_signed(p.judge - p.human_mean)}</td>"
         f"<td>{html.escape(', '.join(f'{r}: {s:g}' for r, s in sorted(p.humans.items())))}</td></tr>"
         for p in alignment.disagreements()[:15])
     skipped = ", ".join(f"{k.replace('_', ' ')}: {v}" for k, v in alignment.skipped.items() if v) or "none"

@@ -24,8 +24,8 @@ import numpy as np
 from motionscope.engine.rating import quality as Q
 from motionscope.engine.rating.agreement import RESAMPLES, SEED, Reliability
 from motionscope.engine.rating.alignment import Alignment, Correlation, align_store, collect, human_agreement
-from motionscope.engine.rating.report import (ALPHA_NOTE, STYLE, _corr_table, _number, _png, _scatter, alpha_table,
-                                              ci_text, gold_table, interval_text, write_text_atomic)
+from motionscope.engine.rating.report import (ALPHA_NOTE, STYLE, _corr_table, _number, _png, _scatter, _signed,
+                                              alpha_table, ci_text, gold_table, interval_text, write_text_atomic)
 
 FLAG_TEXT = {"click_through": "clicking through?", "fast": "fast", "low_gold_accuracy": "low gold accuracy",
              "side_bias": "side bias", "inconsistent": "inconsistent on repeats", "low_agreement": "disagrees with others",
@@ -72,7 +72,12 @@ class StudyQuality:
 
     @property
     def flagged(self) -> list[RaterQuality]:
-        return [r for r in self.raters if r.flags]
+        """Raters with a quality flag (not counting "no ratings yet")."""
+        return [r for r in self.raters if any(f.code != "no_ratings" for f in r.flags)]
+
+    @property
+    def not_started(self) -> list[RaterQuality]:
+        return [r for r in self.raters if r.done == 0]
 
     def to_dict(self) -> dict[str, Any]:
         out = {
@@ -168,9 +173,11 @@ def figures(q: StudyQuality) -> dict[str, bytes]:
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    out = {}
+    out: dict[str, bytes] = {}
+    if not any(r.done for r in q.raters):
+        return out
     names = [r.rater for r in q.raters]
-    colours = ["#d62728" if r.flags else "#4c72b0" for r in q.raters]
+    colours = ["#d62728" if r in q.flagged else "#4c72b0" for r in q.raters]
     fig, axes = plt.subplots(1, 2, figsize=(10.5, 3.3))
     ax = axes[0]
     medians = [r.time.median_s for r in q.raters]
@@ -259,14 +266,13 @@ def _rater_rows(q: StudyQuality) -> str:
         agree = r.agreement
         agree_text = (f"{_number(agree.pearson_r)} <span class='ci'>{interval_text(agree.pearson_boot)}</span>"
                       if agree.ok else f"<span class='ci'>{_esc(agree.status)}</span>")
-        flags = "".join(f"<span class='flag' title='{_esc(f.message)}'>{_esc(FLAG_TEXT.get(f.code, f.code))}</span>"
-                        for f in r.flags) or "<span class='ok'>none</span>"
+        flags = "".join(_chip(f) for f in r.flags) or "<span class='ok'>none</span>"
         last = _esc(r.last_rating[5:16].replace("T", " ")) if r.last_rating else "–"
         side_text = (f"{side.left_share:.0%}<span class='ci'> ({side.p_preference:.2g})</span>"
                      if side.left_share is not None else "–")
         clients = f"<br><span class='ci'>{_esc(', '.join(r.clients))}</span>" if r.clients else ""
         rows.append(
-            f"<tr class='{'flagged' if r.flags else ''}'><td><b>{_esc(r.rater)}</b></td>"
+            f"<tr class='{'flagged' if r in q.flagged else ''}'><td><b>{_esc(r.rater)}</b></td>"
             f"<td><div class='bar'><div style='width:{100 * bar:.0f}%'></div></div> {r.done}/{r.total}"
             f"<br><span class='ci'>gold {r.gold_done}/{r.gold_total} · repeats {r.repeats_done}/{r.repeats_total}</span></td>"
             f"<td>{last}{clients}</td>"
@@ -274,7 +280,7 @@ def _rater_rows(q: StudyQuality) -> str:
             f"<td>{_pct(g)}</td>"
             f"<td>{_number(ret.mean_abs_diff, 1) if ret.mean_abs_diff is not None else '–'}"
             f"<span class='ci'> ({ret.pairs})</span><br>{_pct(ret.preference)}</td>"
-            f"<td>{side_text}<br>{_signed_number(side.score_diff)}</td>"
+            f"<td>{side_text}<br>{_signed(side.score_diff, 1) if side.score_diff is not None else '–'}</td>"
             f"<td>{agree_text}</td><td>{flags}</td></tr>")
     head = ("<tr><th>rater</th><th>rated</th><th>last rating<br>(UTC) · client</th><th>median s<br>per item</th>"
             "<th>gold<br>accuracy</th><th>repeats: mean |Δscore|<br>preference kept</th>"
@@ -283,20 +289,20 @@ def _rater_rows(q: StudyQuality) -> str:
     return f"<table class='raters'>{head}{''.join(rows)}</table>"
 
 
-def _signed_number(v: float | None) -> str:
-    if v is None:
-        return "–"
-    text = _number(v, 1)
-    return text if text.startswith("-") or text == "0.0" else "+" + text
-
-
 def _flag_list(q: StudyQuality) -> str:
+    waiting = (f"<p>Not started yet: {_esc(', '.join(r.rater for r in q.not_started))}.</p>"
+               if q.not_started else "")
     if not q.flagged:
-        return "<p class='good'>No rater is flagged.</p>"
+        return "<p class='good'>No rater is flagged.</p>" + waiting
     items = "".join(f"<li><b>{_esc(r.rater)}</b>: " + "; ".join(
-        f"<span class='flag'>{_esc(FLAG_TEXT.get(f.code, f.code))}</span> {_esc(f.message)}" for f in r.flags) + "</li>"
-        for r in q.flagged)
-    return f"<ul class='flags'>{items}</ul>"
+        f"{_chip(f, title=False)} {_esc(f.message)}" for f in r.flags) + "</li>" for r in q.flagged)
+    return f"<ul class='flags'>{items}</ul>{waiting}"
+
+
+def _chip(flag, title: bool = True) -> str:
+    kind = "flag idle" if flag.code == "no_ratings" else "flag"
+    hover = f" title='{_esc(flag.message)}'" if title else ""
+    return f"<span class='{kind}'{hover}>{_esc(FLAG_TEXT.get(flag.code, flag.code))}</span>"
 
 
 def _retest_table(q: StudyQuality) -> str:
@@ -324,7 +330,7 @@ REPORT_CSS = """
 .bar div { height: 8px; background: #4c72b0; border-radius: 4px; }
 .flag { display: inline-block; background: #d62728; color: white; border-radius: 3px; padding: 0 5px; margin: 1px 2px;
         font-size: 0.85em; white-space: nowrap; }
-.ok, .good { color: #2a7a2a; } tr.flagged td:first-child { border-left: 4px solid #d62728; }
+.flag.idle { background: #999; } .ok, .good { color: #2a7a2a; } tr.flagged td:first-child { border-left: 4px solid #d62728; }
 ul.flags li { margin: 0.3em 0; } h2 { margin-top: 1.6em; border-bottom: 1px solid #eee; padding-bottom: 3px; }
 table.raters td { white-space: nowrap; } table.raters td:last-child { white-space: normal; text-align: left; }
 table.raters th { font-size: 0.92em; } table.raters td:last-child { min-width: 9em; }
@@ -345,13 +351,20 @@ def render_html(q: StudyQuality, align_report: str | None = None) -> str:
                if c.ok and c.ci_low is not None else _esc(c.reason))
         cards.append(_card(f"r — judge '{q.judge}' vs mean human", value, sub))
     n_flagged = len(q.flagged)
+    waiting = f" · not started: {_esc(', '.join(r.rater for r in q.not_started))}" if q.not_started else ""
     cards.append(_card("raters flagged", f"{n_flagged} of {len(q.raters)}",
-                       ", ".join(_esc(r.rater) for r in q.flagged) or "none", "bad" if n_flagged else ""))
+                       (", ".join(_esc(r.rater) for r in q.flagged) or "none") + waiting, "bad" if n_flagged else ""))
     d = q.design
-    design = (f"{d['items']} items ({d['gold_items']} gold), planned overlap: "
-              f"{d['core_items']} core items every rater sees" +
-              (f", the rest to {d['raters_per_item']} rater(s) each" if d["raters_per_item"] else ", every rater sees every item")
-              + f"; {d['repeats_per_rater']} repeat trials per rater (sides swapped, ≥ {d['repeat_gap']} trials later); "
+    if d["core_items"]:
+        overlap = (f"planned overlap: {d['core_items']} core items every rater sees, the rest to "
+                   f"{d['raters_per_item']} rater(s) each")
+    elif d["raters_per_item"]:
+        overlap = f"each item to {d['raters_per_item']} rater(s), gold items to every rater"
+    else:
+        overlap = "every rater sees every item"
+    repeats = (f"{d['repeats_per_rater']} repeat trials per rater (sides swapped, ≥ {d['repeat_gap']} trials later)"
+               if d["repeats_per_rater"] else "no repeat trials")
+    design = (f"{d['items']} items ({d['gold_items']} gold), {len(d['raters'])} raters; {overlap}; {repeats}; "
               f"seed {d['seed']}; rubric {_esc(q.rubric)}.")
     excluded = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in q.excluded.items() if v) or "nothing"
     judge_note = ""
@@ -372,6 +385,8 @@ def render_html(q: StudyQuality, align_report: str | None = None) -> str:
                           "<p class='method'>Fisher z: atanh r ± 1.96/√(n−3). Bootstrap: 95% percentile intervals over "
                           f"sequences ({q.resamples} resamples). Band: the 95% confidence band of the least-squares line.</p>")
     t = q.thresholds
+    raters_figure = (f"<img alt='time per item and side bias' src='data:image/png;base64,{figs['raters']}'>"
+                     if "raters" in figs else "")
     return f"""<!doctype html>
 <html><head><meta charset="utf-8"><title>Study report — {_esc(q.study)}</title>
 <style>{STYLE}{REPORT_CSS}</style></head><body>
@@ -382,7 +397,7 @@ def render_html(q: StudyQuality, align_report: str | None = None) -> str:
 {_flag_list(q)}
 <h2>Raters</h2>
 {_rater_rows(q)}
-<img alt="time per item and side bias" src="data:image/png;base64,{figs['raters']}">
+{raters_figure}
 <p class="method">Flags: <b>clicking through?</b> median time per item below {t.fast_ratio:g} × the other raters'
 median and gold accuracy below {t.low_gold:.0%} (at least {t.min_gold} gold labels); <b>side bias</b> binomial test of
 left vs right preferences, or Wilcoxon test of the left − right score difference beyond the other raters' on the same

@@ -22,6 +22,7 @@ import numpy as np
 from imgui_bundle import imgui, implot
 
 from motionscope.engine.rating.alignment import align_store
+from motionscope.engine.rating.report import fit_label
 from motionscope.viewer.ui.panel import Panel
 from motionscope.viewer.ui.probe import mark
 
@@ -146,7 +147,7 @@ class _Panel:
             h = np.array([p.human_mean for p in paired])
             slope, intercept = np.polyfit(g, h, 1)
             xs = np.array([0.0, 10.0])
-            implot.plot_line(f"fit (r = {r.overall.pearson_r:.2f})", xs, intercept + slope * xs)
+            implot.plot_line(f"fit: {fit_label(intercept, slope)}", xs, intercept + slope * xs)
         sel = v.point(v.selected) if v.selected is not None else None
         if sel is not None and sel.judge is not None and sel.humans:
             spec = implot.Spec()
