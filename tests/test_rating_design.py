@@ -300,6 +300,21 @@ def test_the_web_page_is_never_told_which_trials_are_repeats_or_gold(tmp_path):
             # the same two motions, sides swapped
             assert motions[(a.id, "left")] == motions[(o, "right")] and motions[(a.id, "right")] == motions[(o, "left")]
             assert trials[a.id]["position"] - trials[o]["position"] >= 2
+        # rate every trial through the page's API: the study report reads the repeats and the times
+        labels = {True: {"correct": "all_correct", "order": "yes", "transition": "seamless", "physical": "good"},
+                  False: {"correct": "all_correct", "physical": "good"}}
+        for a in mine:
+            t = trials[a.id]
+            body = {"ratings": {side: {"labels": labels[t["multi_action"]], "score": 7} for side in t["sides"]},
+                    "preference": "tie" if len(t["sides"]) == 2 else None, "time_spent_s": 11.5}
+            assert client.post(f"/api/trials/{a.id}/rating", headers=h, json=body).status_code == 200
+    from motionscope.engine.rating.study_report import study_quality
+
+    with Store(path) as s:
+        ann = next(r for r in study_quality(s, resamples=0).raters if r.rater == "ann")
+    assert (ann.done, ann.repeats_done, ann.gold_done, ann.clients) == (len(mine), 3, 4, ["web"])   # 2 gold items x 2 trials
+    assert ann.retest.pairs == 3 and ann.retest.mean_abs_diff == 0 and ann.retest.preference.share == 1.0
+    assert ann.time.median_s == 11.5
 
 
 def test_the_desktop_screen_shows_a_repeat_exactly_like_any_trial(tmp_path):
@@ -342,6 +357,20 @@ def test_the_desktop_screen_shows_a_repeat_exactly_like_any_trial(tmp_path):
         assert all(meta == {} for v in shown.values() for meta in v["meta"])
         swapped = sorted(("B" if n == "A" else "A", 1 - vp, f, x) for n, vp, f, x in shown[original]["items"])
         assert shown[repeat]["items"] == swapped                           # the same two motions, sides swapped
+        # rate them all on the desktop screen: the report sees the repeat and the time it took
+        for index in range(len(session.assignments)):
+            session.go_to(index)
+            for side in session.current.sides:
+                for d in session.dimensions():
+                    session.set_label(side, d.key, d.labels[0].key)
+                session.set_score(side, 8 if side == "left" else 4)
+            session.time_spent = 9.0
+            assert session.submit() == 1
+        from motionscope.engine.rating.study_report import study_quality
+
+        ann = next(r for r in study_quality(s, resamples=0).raters if r.rater == "ann")
+        assert (ann.repeats_done, ann.clients, ann.time.median_s) == (1, ["desktop"], 9.0)
+        assert ann.retest.pairs == 1 and ann.retest.mean_abs_diff == 4.0   # 8 on the left, 4 on the right, twice
 
 
 def test_designed_study_keeps_the_crash_and_concurrency_guarantees(tmp_path):
