@@ -105,7 +105,8 @@ def main(argv=None) -> int:
 
     from motionscope.defaults import load_body_model
     from motionscope.viewer.context import OffscreenTarget, create_headless_context
-    from motionscope.viewer.motion_scene import framed_camera, motion_scene
+    from motionscope.viewer.camera import frame_camera
+    from motionscope.viewer.motion_scene import motion_scene
     from motionscope.viewer.renderer import Renderer, layout_viewports
 
     ctx = create_headless_context()
@@ -115,9 +116,9 @@ def main(argv=None) -> int:
     clip_len = 300
     single = motion_scene([walk_motion(clip_len)], body)
     pair = [motion_scene([walk_motion(clip_len, phase0=p)], body) for p in (0.0, 1.3)]
-    cam_single = framed_camera(single, "follow", SIZE[0] / SIZE[1])
+    cam_single = frame_camera(single.extent(), SIZE[0] / SIZE[1], "follow")
     viewports = layout_viewports("side-by-side", SIZE, 2)
-    cams_pair = [framed_camera(s, "follow", vp[2] / vp[3]) for s, vp in zip(pair, viewports)]
+    cams_pair = [frame_camera(s.extent(), vp[2] / vp[3], "follow") for s, vp in zip(pair, viewports)]
 
     def draw_single(f):
         cam_single.update(single.root(f))
@@ -150,7 +151,7 @@ def main(argv=None) -> int:
     load_start = time.perf_counter()
     long_scene = motion_scene([long_motion], body)
     build_s = time.perf_counter() - load_start
-    cam_long = framed_camera(long_scene, "follow", SIZE[0] / SIZE[1])
+    cam_long = frame_camera(long_scene.extent(), SIZE[0] / SIZE[1], "follow")
     small = OffscreenTarget(ctx, (64, 36), samples=0)  # playing every frame: vertex work, not fill
 
     def draw_long(f, fbo=small.fbo, vp=None):

@@ -111,11 +111,9 @@ def main() -> None:
     scenes = [Scene(nodes=motion_nodes(m, body, show="both")[:1]) for m in (walk(240, 1.2), walk(240, 0.9))]
     views = Viewports()
     views.layout(Rect(0, 24, size[0] * 0.74, size[1] - 24 - 150), 2)  # the app's central area
-    for i, scene in enumerate(scenes):
-        # The app's cameras: a walk opens with the follow camera. A fixed camera would watch the
-        # bodies walk out of view (less to draw) and overstate the UI's cost.
-        views.set_preset(i, views.initial_preset(scene))
-        views.frame(i, scene, 0)
+    # The app's linked cameras: two walks open with the follow camera, each view following
+    # its own body (a view whose body fills less of it would understate the UI's cost).
+    views.frame([0, 1], [scene.extent() for scene in scenes], 0, preset="auto")
     frame = [0]
 
     background = tuple(scenes[0].background)

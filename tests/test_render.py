@@ -17,9 +17,8 @@ import numpy as np
 import pytest
 
 from motionscope.viewer import programs
-from motionscope.viewer.camera import Camera
+from motionscope.viewer.camera import Camera, choose_preset, frame_camera
 from motionscope.viewer.context import OffscreenTarget
-from motionscope.viewer.motion_scene import framed_camera
 from motionscope.viewer.scene import MarkersNode, Scene, SkeletonNode
 from motionscope.viewer.testing import blob_centroid, check_reference, known_pose_joints, reference_diff
 
@@ -42,7 +41,7 @@ def test_known_pose_matches_reference(ctx, renderer):
     joints, ids = known_pose_joints()
     scene = Scene()
     scene.add(SkeletonNode(joints, ids))
-    image = render(ctx, renderer, scene, framed_camera(scene, "three_quarter", SIZE[0] / SIZE[1]))
+    image = render(ctx, renderer, scene, frame_camera(scene.extent(), SIZE[0] / SIZE[1], "three_quarter"))
     # Sanity that holds whatever the reference says: a body in the middle, ground below.
     assert image.shape == (SIZE[1], SIZE[0], 3)
     check_reference(image, REFERENCE / "skeleton_known_pose.png")
@@ -56,8 +55,8 @@ def test_a_different_pose_does_not_match_the_reference(ctx, renderer):
     moved[arm, 1] -= 0.25
     scene = Scene()
     scene.add(SkeletonNode(moved, ids))
-    image = render(ctx, renderer, scene, framed_camera(Scene(nodes=[SkeletonNode(joints, ids)]),
-                                                       "three_quarter", SIZE[0] / SIZE[1]))
+    whole = Scene(nodes=[SkeletonNode(joints, ids)])
+    image = render(ctx, renderer, scene, frame_camera(whole.extent(), SIZE[0] / SIZE[1], "three_quarter"))
     diff = reference_diff(image, REFERENCE / "skeleton_known_pose.png")
     assert not diff.within(), diff.describe()
 
@@ -68,7 +67,7 @@ def test_projected_joints_land_on_rendered_sphere_centres(ctx, renderer, preset)
     with ``Camera.project`` of the joint: within a pixel."""
     joints, ids = known_pose_joints()
     full = Scene(nodes=[SkeletonNode(joints, ids)])
-    camera = framed_camera(full, preset, SIZE[0] / SIZE[1])
+    camera = frame_camera(full.extent(), SIZE[0] / SIZE[1], preset)
     expected = camera.project(joints, SIZE)
     background = np.array(Scene().background) * 255
     for column in [ids.index(j) for j in (0, 4, 8, 15, 18, 21)]:
@@ -84,7 +83,7 @@ def test_projected_joints_land_on_rendered_sphere_centres(ctx, renderer, preset)
 
 def test_missing_joints_are_not_drawn(ctx, renderer):
     joints, ids = known_pose_joints()
-    camera = framed_camera(Scene(nodes=[SkeletonNode(joints, ids)]), "front", SIZE[0] / SIZE[1])
+    camera = frame_camera(Scene(nodes=[SkeletonNode(joints, ids)]).extent(), SIZE[0] / SIZE[1], "front")
     with_nan = joints.copy()
     with_nan[:] = np.nan
     with_nan[0] = joints[0]
@@ -296,10 +295,9 @@ def test_top_view_looks_down_with_the_body_front_towards_the_bottom():
 
 
 def test_auto_camera_follows_clips_that_travel():
-    from motionscope.viewer.motion_scene import auto_preset
-
     joints, ids = known_pose_joints()
     walk = np.repeat(joints[None], 30, axis=0)
     walk[:, :, 2] += np.linspace(0, 4.0, 30)[:, None]
-    assert auto_preset(Scene(nodes=[SkeletonNode(walk, ids)])) == "follow"
-    assert auto_preset(Scene(nodes=[SkeletonNode(joints, ids)])) == "three_quarter"
+    assert choose_preset(Scene(nodes=[SkeletonNode(walk, ids)]).extent()) == "follow"
+    assert choose_preset(Scene(nodes=[SkeletonNode(joints, ids)]).extent()) == "three_quarter"
+    assert frame_camera(Scene(nodes=[SkeletonNode(walk, ids)]).extent(), 16 / 9).preset_name == "follow"

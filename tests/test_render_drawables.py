@@ -18,7 +18,8 @@ from motionscope.engine.motion import Motion
 from motionscope.viewer.body import body_mesh_node
 from motionscope.viewer.camera import Camera
 from motionscope.viewer.context import OffscreenTarget
-from motionscope.viewer.motion_scene import framed_camera, motion_scene, place_ground
+from motionscope.viewer.camera import frame_camera
+from motionscope.viewer.motion_scene import motion_scene, place_ground
 from motionscope.viewer.renderer import layout_viewports
 from motionscope.viewer.scene import (AxesNode, LabelsNode, LinesNode, MarkersNode, Scene,
                                       SkeletonNode)
@@ -65,7 +66,7 @@ def body_scene(default_body):
 
 
 def test_body_mesh_reference(ctx, renderer, body_scene):
-    camera = framed_camera(body_scene, "three_quarter", SIZE[0] / SIZE[1])
+    camera = frame_camera(body_scene.extent(), SIZE[0] / SIZE[1], "three_quarter")
     image = draw(ctx, renderer, [(body_scene, camera, None)])
     check_reference(image, REFERENCE / "body_mesh.png")
 
@@ -86,7 +87,7 @@ def test_gpu_skinning_matches_the_body_model(ctx, renderer, default_body):
     motion = posed_motion()
     node = body_mesh_node(default_body, motion)
     scene = Scene(ground=False, nodes=[node])
-    camera = framed_camera(scene, "front", SIZE[0] / SIZE[1])
+    camera = frame_camera(scene.extent(), SIZE[0] / SIZE[1], "front")
     image = draw(ctx, renderer, [(scene, camera, None)], samples=0)
     gpu_mask = np.abs(image.astype(float) - np.array(scene.background) * 255).max(axis=-1) > 12
 
@@ -125,7 +126,7 @@ def fit_debug_scene():
 
 def test_markers_and_error_lines_reference(ctx, renderer):
     scene = fit_debug_scene()
-    camera = framed_camera(scene, "front", SIZE[0] / SIZE[1])
+    camera = frame_camera(scene.extent(), SIZE[0] / SIZE[1], "front")
     image = draw(ctx, renderer, [(scene, camera, None)])
     check_reference(image, REFERENCE / "markers_error_lines.png")
 
@@ -150,7 +151,7 @@ def test_labels_reference(ctx, renderer):
     joints, ids = known_pose_joints()
     skeleton = SkeletonNode(joints, ids)
     scene = Scene(nodes=[skeleton, LabelsNode.joint_names(skeleton, [15, 20, 21, 7, 8])])
-    camera = framed_camera(scene, "front", SIZE[0] / SIZE[1])
+    camera = frame_camera(scene.extent(), SIZE[0] / SIZE[1], "front")
     image = draw(ctx, renderer, [(scene, camera, None)])
     check_reference(image, REFERENCE / "labels.png")
     # The text really is there: compared with the same view without labels, pixels change
@@ -166,7 +167,7 @@ def test_two_viewports_side_by_side_reference(ctx, renderer, body_scene):
     left = fit_debug_scene()
     views = []
     for scene, vp in zip((left, body_scene), layout_viewports("side-by-side", SIZE, 2)):
-        views.append((scene, framed_camera(scene, "three_quarter", vp[2] / vp[3]), vp))
+        views.append((scene, frame_camera(scene.extent(), vp[2] / vp[3], "three_quarter"), vp))
     image = draw(ctx, renderer, views)
     check_reference(image, REFERENCE / "two_viewports.png")
     # Drawing the right view does not touch the left one: the left half equals a render
@@ -205,7 +206,7 @@ def test_frames_change_by_uniform_without_reupload(ctx, renderer):
     clip[:, :, 0] += np.linspace(0, 0.6, 40)[:, None]
     node = SkeletonNode(clip, ids)
     scene = Scene(nodes=[node])
-    camera = framed_camera(scene, "front", SIZE[0] / SIZE[1])
+    camera = frame_camera(scene.extent(), SIZE[0] / SIZE[1], "front")
     target = OffscreenTarget(ctx, SIZE, samples=0)
     try:
         renderer.render(scene, camera, 0, target=target.fbo)

@@ -11,10 +11,10 @@ The rendering API, in the order a caller meets it:
   coloured by length), ``AxesNode``, ``LabelsNode`` (text at points, ``joint_names``) — plus
   the ground grid and background.
 - ``body`` / ``motion_scene``: nodes and scenes from a ``Motion`` and a ``BodyModel``
-  (``motion_scene([motion], body_model)``, ``place_ground``, ``framed_camera``).
+  (``motion_scene([motion], body_model)``, ``place_ground``).
 - ``camera``: ``Camera`` (orbit / pan / zoom, presets ``front side top three_quarter
-  follow``, ``frame(lo, hi, aspect)``, ``project(points, size)``). Linked views share one
-  ``Camera`` object.
+  follow``, ``project(points, size)``) and ``frame_camera(extents, aspect, preset)``, the one
+  framing function every view uses (``Scene.extent()`` gives its input; no GL).
 - ``renderer``: ``Renderer(ctx).render(scene, camera, frame, viewport=(x, y, w, h),
   target=fbo)``; call it once per viewport to put several scenes side by side
   (``layout_viewports``). Each node's frames are uploaded once; a frame is a uniform.

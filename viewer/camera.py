@@ -1,5 +1,11 @@
 """An orbit camera: target point, yaw, pitch, distance; presets; framing; projection math.
 
+Framing a view is one function, ``frame_camera(extents, aspect, preset)``: every view that
+shows motion (``motionscope render``, ``view``, each screen, the web page) gets its camera
+from it, so they all frame a clip alike. Its input, ``Extent``, is plain numpy (each frame's
+box of the motion's points and the root a follow camera tracks), and nothing here imports GL,
+so the web server frames its pages with it too.
+
 World conventions (DESIGN.md): metres, Y up, a body in its rest pose faces +Z, its left is +X.
 So ``front`` looks at the face from +Z, ``side`` looks at the body's left side from +X,
 ``top`` looks down from +Y (the body's front towards the bottom of the image), and
@@ -13,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Sequence
 
 import numpy as np
 
@@ -25,6 +32,15 @@ PRESETS: dict[str, tuple[float, float]] = {
     "follow": (35.0, 15.0),
 }
 CAMERA_CHOICES = ("three_quarter", "front", "side", "top", "follow")
+#: ``auto`` picks ``follow`` when a clip's root travels further than this horizontally
+#: (metres: the diagonal of its x, z range), else ``three_quarter``.
+FOLLOW_TRAVEL = 2.5
+#: Room around joint bounds for the flesh and the joint spheres (metres; below / above):
+#: joints sit inside the body, the head joint ~0.15 m under the top of the head.
+FLESH_PAD_LO = (0.08, 0.04, 0.08)
+FLESH_PAD_HI = (0.08, 0.18, 0.08)
+#: Framed when a view shows nothing: a standing person at the origin.
+EMPTY_BOX = (np.array([-0.5, 0.0, -0.5]), np.array([0.5, 1.8, 0.5]))
 
 
 def gl_bytes(matrix: np.ndarray) -> bytes:
@@ -82,6 +98,8 @@ class Camera:
     #: (dx, dz) the follow mode keeps between the root and the target; ``frame`` sets it to
     #: its re-centring shift, ``pan`` adds to it.
     follow_offset: tuple[float, float] = (0.0, 0.0)
+    #: The preset the camera was last set to (``set_preset``); views show it.
+    preset_name: str = "three_quarter"
 
     # ------------------------------------------------------------------ geometry
     @property
@@ -183,8 +201,7 @@ class Camera:
         """Per-frame hook: in follow mode, keep the target over ``root`` (3,) (plus the
         framing's ``follow_offset``, at ``follow_height``)."""
         if self.follow and root is not None and np.all(np.isfinite(root)):
-            dx, dz = self.follow_offset
-            self.target = np.array([root[0] + dx, self.follow_height, root[2] + dz], np.float64)
+            self.target = self.target_at(root)
 
     @classmethod
     def preset(cls, name: str, lo: np.ndarray | None = None, hi: np.ndarray | None = None,
@@ -204,3 +221,171 @@ class Camera:
             raise ValueError(f"unknown camera preset {name!r} (choose from {', '.join(CAMERA_CHOICES)})")
         self.yaw, self.pitch = PRESETS[name]
         self.follow = name == "follow"
+        self.preset_name = name
+
+    def assign(self, other: "Camera") -> None:
+        """Take every setting of ``other`` (views keep their own Camera objects)."""
+        self.target = np.array(other.target, np.float64)
+        self.yaw, self.pitch, self.distance, self.fov_y = other.yaw, other.pitch, other.distance, other.fov_y
+        self.follow, self.follow_height, self.follow_offset = other.follow, other.follow_height, other.follow_offset
+        self.preset_name = other.preset_name
+
+    def target_at(self, root: np.ndarray | None) -> np.ndarray:
+        """(3,) where the camera looks when the tracked root is at ``root``: the follow
+        target over it, or the fixed target (no follow, or no root)."""
+        if self.follow and root is not None and np.all(np.isfinite(root)):
+            dx, dz = self.follow_offset
+            return np.array([root[0] + dx, self.follow_height, root[2] + dz], np.float64)
+        return np.asarray(self.target, np.float64)
+
+    def to_dict(self) -> dict:
+        """The camera as JSON-ready numbers (what the web page needs to draw the same view)."""
+        return {"target": [float(v) for v in self.target], "yaw": float(self.yaw), "pitch": float(self.pitch),
+                "distance": float(self.distance), "fov_y": float(self.fov_y), "follow": bool(self.follow),
+                "follow_height": float(self.follow_height),
+                "follow_offset": [float(v) for v in self.follow_offset], "preset": self.preset_name}
+
+
+@dataclass(frozen=True)
+class Extent:
+    """What framing needs of the motion one view shows.
+
+    Attributes:
+        lo, hi: (T, 3) each frame's box of the motion's points (joints or vertices), metres;
+            a frame with no finite point is NaN.
+        roots: (T, 3) the point the view's follow camera tracks at each frame (what
+            ``Camera.update`` is given while drawing); NaN where there is none.
+        ground: y of the floor drawn under it (the framing keeps it in view), or None.
+    """
+
+    lo: np.ndarray
+    hi: np.ndarray
+    roots: np.ndarray
+    ground: float | None = None
+
+    @classmethod
+    def of_points(cls, points: np.ndarray, roots: np.ndarray | None = None,
+                  ground: float | None = None) -> "Extent":
+        """From (T, N, 3) points (NaN = missing) and their (T, 3) roots (default: column 0
+        where finite, else the mean of the frame's finite points)."""
+        pts = np.asarray(points, np.float64)
+        if pts.ndim == 2:
+            pts = pts[None]
+        finite = np.all(np.isfinite(pts), axis=-1)  # (T, N)
+        masked_lo = np.where(finite[..., None], pts, np.inf)
+        masked_hi = np.where(finite[..., None], pts, -np.inf)
+        any_point = finite.any(axis=1)[:, None]
+        lo = np.where(any_point, masked_lo.min(axis=1), np.nan)
+        hi = np.where(any_point, masked_hi.max(axis=1), np.nan)
+        if roots is None:
+            count = np.maximum(finite.sum(axis=1), 1)[:, None]
+            mean = np.where(finite[..., None], pts, 0.0).sum(axis=1) / count
+            mean[~any_point[:, 0]] = np.nan
+            roots = np.where(finite[:, :1], pts[:, 0], mean)
+        return cls(lo, hi, np.asarray(roots, np.float64), ground)
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.lo.shape[0])
+
+    @property
+    def empty(self) -> bool:
+        return not bool(np.isfinite(self.lo).all(axis=1).any())
+
+    def whole(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) box of the whole clip."""
+        ok = np.isfinite(self.lo).all(axis=1) & np.isfinite(self.hi).all(axis=1)
+        return self.lo[ok].min(axis=0), self.hi[ok].max(axis=0)
+
+    def around_root(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) box of the motion relative to its root's horizontal position (x, z), over
+        every frame: the box a follow camera has to keep in view; y stays absolute."""
+        flat = np.array([1.0, 0.0, 1.0])
+        # A frame without a root: the camera keeps its last target there (and before the
+        # first root, the first one); measure against that.
+        has = np.isfinite(self.roots).all(axis=1)
+        if not has.any():
+            return self.whole()
+        last = np.maximum.accumulate(np.where(has, np.arange(len(has)), -1))
+        roots = self.roots[np.where(last >= 0, last, np.flatnonzero(has)[0])]
+        ok = np.isfinite(self.lo).all(axis=1)
+        rel_lo, rel_hi = self.lo[ok] - roots[ok] * flat, self.hi[ok] - roots[ok] * flat
+        return rel_lo.min(axis=0), rel_hi.max(axis=0)
+
+    def travel(self) -> float:
+        """How far the root travels horizontally: the diagonal of its x, z range (metres)."""
+        ok = np.isfinite(self.roots).all(axis=1)
+        if not ok.any():
+            return 0.0
+        span = self.roots[ok].max(axis=0) - self.roots[ok].min(axis=0)
+        return float(np.hypot(span[0], span[2]))
+
+    def first_root(self, frame: int = 0) -> np.ndarray | None:
+        """The root at ``frame``, or the nearest frame's that has one."""
+        ok = np.flatnonzero(np.isfinite(self.roots).all(axis=1))
+        if not ok.size:
+            return None
+        return self.roots[ok[np.argmin(np.abs(ok - frame))]]
+
+
+def _extents(extents: "Extent | Sequence[Extent]") -> list[Extent]:
+    items = [extents] if isinstance(extents, Extent) else list(extents)
+    return [e for e in items if not e.empty]
+
+
+def choose_preset(extents: "Extent | Sequence[Extent]") -> str:
+    """What ``auto`` means for these views: ``follow`` when any of them travels further than
+    ``FOLLOW_TRAVEL`` (a walk across the room), else ``three_quarter``."""
+    items = _extents(extents)
+    return "follow" if any(e.travel() > FOLLOW_TRAVEL for e in items) else "three_quarter"
+
+
+def frame_camera(extents: "Extent | Sequence[Extent]", aspect: float, preset: str = "auto",
+                 frame: int = 0, angles: tuple[float, float] | None = None, fov_y: float = 40.0,
+                 margin: float = 1.12) -> Camera:
+    """The camera for a view of ``aspect`` (width / height) showing the motion of ``extents``,
+    at ``preset`` (``CAMERA_CHOICES`` or ``auto``: see ``choose_preset``).
+
+    The motion stays inside the view at every frame:
+
+    - a fixed preset frames the whole clip's box (a travelling clip: its whole path), floor
+      included;
+    - ``follow`` frames the motion's box around its root over every frame (``Extent.around_root``)
+      and keeps that framing as the root moves: a renderer calls ``camera.update(root)`` with
+      the view's root each frame, which puts the target ``follow_offset`` from it.
+
+    Several extents (linked views) are framed together: the returned camera keeps each of
+    them in view when given to each view, each following its own root. Joint bounds are
+    padded for the flesh around them (``FLESH_PAD_LO`` / ``FLESH_PAD_HI``). ``frame`` is the
+    frame whose root places a follow camera's initial target. ``angles``: (yaw, pitch) in
+    degrees instead of the preset's (a view the user has orbited, framed again).
+
+    Returns a new ``Camera``; its ``preset_name`` says which preset ``auto`` chose.
+    """
+    items = _extents(extents)
+    if preset == "auto":
+        preset = choose_preset(items) if items else "three_quarter"
+    cam = Camera(fov_y=fov_y)
+    cam.set_preset(preset)
+    if angles is not None:
+        cam.yaw, cam.pitch = float(angles[0]), float(angles[1])
+    pad_lo, pad_hi = np.array(FLESH_PAD_LO), np.array(FLESH_PAD_HI)
+    if not items:
+        cam.frame(EMPTY_BOX[0], EMPTY_BOX[1], aspect, margin)
+        return cam
+    grounds = [e.ground for e in items if e.ground is not None]
+    if cam.follow:
+        boxes = [e.around_root() for e in items]
+    else:
+        boxes = [e.whole() for e in items]
+    lo = np.min([b[0] for b in boxes], axis=0) - pad_lo
+    hi = np.max([b[1] for b in boxes], axis=0) + pad_hi
+    if grounds:
+        lo[1] = min(lo[1], min(grounds))
+    cam.frame(lo, hi, aspect, margin)
+    if cam.follow:
+        # Framed in root-relative x, z: the target's x, z is its offset from the root.
+        cam.follow_offset = (float(cam.target[0]), float(cam.target[2]))
+        cam.follow_height = float(cam.target[1])
+        cam.target = cam.target_at(items[0].first_root(frame))
+    return cam

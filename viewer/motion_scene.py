@@ -3,6 +3,7 @@
 ``motion_scene([motion, ...], body_model)`` makes one scene holding every motion (overlaid,
 each in its own colour); for side by side, make one scene per motion. Motions with SMPL-X
 parameters show as a skinned body mesh, joint-only motions as a skeleton (``show`` picks).
+Frame a scene's camera with ``camera.frame_camera(scene.extent(), aspect, preset)``.
 """
 
 from __future__ import annotations
@@ -12,7 +13,6 @@ from typing import Sequence
 import numpy as np
 
 from motionscope.viewer.body import body_mesh_node, skeleton_node
-from motionscope.viewer.camera import Camera
 from motionscope.viewer.scene import (BODY_COLORS, BodyMeshNode, LabelsNode, Scene, SkeletonNode,
                                       default_joint_labels)
 
@@ -112,39 +112,6 @@ def place_ground(scene: Scene, below: float = -0.08) -> float:
             height = low
     scene.ground_height = height
     return height
-
-
-#: A clip whose bodies travel further than this (metres, horizontally) is best followed.
-FOLLOW_TRAVEL = 2.5
-
-
-def auto_preset(scene: Scene) -> str:
-    """``follow`` for clips that travel far (a walk across the room), else ``three_quarter``."""
-    lo, hi = scene.body_size()
-    whole_lo, whole_hi = scene.bounds()
-    travel = float(np.hypot(whole_hi[0] - whole_lo[0], whole_hi[2] - whole_lo[2])
-                   - np.hypot(hi[0] - lo[0], hi[2] - lo[2]))
-    return "follow" if travel > FOLLOW_TRAVEL else "three_quarter"
-
-
-def framed_camera(scene: Scene, preset: str, aspect: float) -> Camera:
-    """A camera at ``preset`` (or ``auto``: see ``auto_preset``) framing the whole motion
-    (or, for ``follow``, one body's extent around its root), ground included."""
-    if preset == "auto":
-        preset = auto_preset(scene)
-    if preset == "follow":
-        lo, hi = scene.body_size()
-        root = scene.root(0)
-        offset = np.array([root[0], 0.0, root[2]]) if root is not None else np.zeros(3)
-        lo, hi = lo + offset, hi + offset
-    else:
-        lo, hi = scene.bounds()
-    lo, hi = np.array(lo, np.float64), np.array(hi, np.float64)
-    lo[1] = min(lo[1], scene.ground_height)
-    pad = 0.06  # sphere radii and the mesh around the joints
-    cam = Camera.preset(preset, lo - pad, hi + pad, aspect)
-    cam.update(scene.root(0))
-    return cam
 
 
 def _short(path: str) -> str:

@@ -25,6 +25,7 @@ from typing import Sequence
 import numpy as np
 
 from motionscope.engine.skeleton import JOINT_ID, NUM_JOINTS, SMPLX_JOINT_NAMES, SMPLX_PARENTS
+from motionscope.viewer.camera import Extent
 
 # Palette (sRGB 0..1), chosen to stay distinct side by side and on a light ground.
 LEFT_COLOR = (0.93, 0.47, 0.27)    # warm orange: the body's left
@@ -93,6 +94,10 @@ class Node:
         """(3,) a point the follow camera tracks, or None."""
         return None
 
+    def roots(self) -> np.ndarray | None:
+        """(T, 3) ``root`` at every frame (NaN where there is none), or None."""
+        return None
+
 
 class PointsNode(Node):
     """Shared base of nodes whose data is (T, N, 3) points."""
@@ -112,6 +117,13 @@ class PointsNode(Node):
         p = self.data[self.frame_index(frame)]
         ok = np.all(np.isfinite(p), axis=1)
         return p[ok].mean(axis=0) if ok.any() else None
+
+    def roots(self) -> np.ndarray:
+        ok = np.all(np.isfinite(self.data), axis=2)  # (T, N)
+        total = np.where(ok[..., None], self.data, 0.0).sum(axis=1, dtype=np.float64)
+        count = ok.sum(axis=1)[:, None]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(count > 0, total / np.maximum(count, 1), np.nan)
 
 
 class SkeletonNode(PointsNode):
@@ -178,6 +190,13 @@ class SkeletonNode(PointsNode):
             if np.all(np.isfinite(p)):
                 return p
         return super().root(frame)
+
+    def roots(self) -> np.ndarray:
+        mean = super().roots()
+        if 0 not in self.joint_ids:
+            return mean
+        pelvis = self.data[:, self.joint_ids.index(0)].astype(np.float64)
+        return np.where(np.all(np.isfinite(pelvis), axis=1)[:, None], pelvis, mean)
 
 
 class MarkersNode(PointsNode):
@@ -289,6 +308,9 @@ class BodyMeshNode(Node):
     def root(self, frame: int) -> np.ndarray:
         return self.joints[self.frame_index(frame), 0]
 
+    def roots(self) -> np.ndarray:
+        return self.joints[:, 0].astype(np.float64)
+
 
 class AxesNode(Node):
     """An axes gizmo: x red, y green, z blue capsules from ``origin``, ``length`` metres."""
@@ -372,23 +394,27 @@ class Scene:
             return np.array([-0.5, 0.0, -0.5]), np.array([0.5, 1.8, 0.5])
         return np.min(los, axis=0), np.max(his, axis=0)
 
-    def body_size(self) -> tuple[np.ndarray, np.ndarray]:
-        """(lo, hi) of the bodies' extent around their root over all frames: the box a
-        follow camera has to keep in view."""
-        lo, hi = [], []
+    def extent(self) -> Extent:
+        """What ``camera.frame_camera`` needs to frame this scene: each frame's box of the
+        visible nodes' points, the root the follow camera tracks (``root``), the ground."""
+        t = self.num_frames
+        lo = np.full((t, 3), np.inf)
+        hi = np.full((t, 3), -np.inf)
+        roots = np.full((t, 3), np.nan)
         for node in self.nodes:
             pts = node.points() if node.visible else None
             if pts is None:
                 continue
-            frames = np.linspace(0, pts.shape[0] - 1, min(pts.shape[0], 64)).astype(int)
-            roots = [node.root(f) for f in frames]
-            roots = np.stack([r if r is not None else np.zeros(3) for r in roots])
-            rel = pts[frames] - roots[:, None, :] * np.array([1, 0, 1])
-            lo.append(np.nanmin(rel.reshape(-1, 3), axis=0))
-            hi.append(np.nanmax(rel.reshape(-1, 3), axis=0))
-        if not lo:
-            return self.bounds()
-        return np.min(lo, axis=0), np.max(hi, axis=0)
+            node_lo, node_hi, node_roots = _node_extent(node, pts)
+            index = np.minimum(np.arange(t), node.num_frames - 1)  # shorter nodes hold their last frame
+            lo = np.fmin(lo, node_lo[index])
+            hi = np.fmax(hi, node_hi[index])
+            if node_roots is not None:
+                fill = ~np.isfinite(roots).all(axis=1)
+                roots[fill] = node_roots[index][fill]
+        empty = ~np.isfinite(lo).all(axis=1)
+        lo[empty], hi[empty] = np.nan, np.nan
+        return Extent(lo, hi, roots, self.ground_height)
 
     def root(self, frame: int) -> np.ndarray | None:
         """The first node's root at ``frame`` (what the follow camera tracks)."""
@@ -398,6 +424,18 @@ class Scene:
                 if r is not None:
                     return r
         return None
+
+
+def _node_extent(node: Node, pts: np.ndarray):
+    # Framing asks for a long motion's extent on every F press: cache per data version.
+    cached = getattr(node, "_extent_cache", None)
+    if cached is not None and cached[0] == node.version:
+        return cached[1]
+    e = Extent.of_points(pts)
+    node_roots = node.roots()
+    value = (e.lo, e.hi, None if node_roots is None else np.asarray(node_roots, np.float64))
+    node._extent_cache = (node.version, value)
+    return value
 
 
 def _nan_bounds(node: Node, pts: np.ndarray, whole: bool):

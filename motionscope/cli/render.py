@@ -3,7 +3,8 @@
 One frame to a PNG (``--frame K``) or the clip to an MP4 (imageio + imageio-ffmpeg, a
 progress bar on stderr). Motions with SMPL-X parameters show as a skinned body, joint files
 as a skeleton (``--show``). Several files are overlaid (``--layout single``) or drawn in
-columns, one camera each (``--layout side-by-side``). Runs with no display (EGL; Mesa's
+columns (``--layout side-by-side``), framed together as the viewer's linked cameras frame
+them: one angle and distance, each view keeping its own motion in frame. Runs with no display (EGL; Mesa's
 llvmpipe on a machine without a GPU). Prints the written path on stdout (``--json``: a
 JSON object with path, frames, size, fps).
 """
@@ -83,7 +84,8 @@ def _load(args) -> tuple[list, object]:
 
 def build_views(motions, body_model, layout: str, show: str, camera: str, size, labels: bool = False):
     """[(scene, camera, viewport)] for ``layout`` in a target of ``size``."""
-    from motionscope.viewer.motion_scene import framed_camera, motion_scene
+    from motionscope.viewer.camera import frame_camera
+    from motionscope.viewer.motion_scene import motion_scene
     from motionscope.viewer.renderer import layout_viewports
 
     try:
@@ -94,7 +96,10 @@ def build_views(motions, body_model, layout: str, show: str, camera: str, size, 
     except ValueError as err:
         raise UserError(str(err)) from None
     viewports = layout_viewports(layout, size, len(scenes))
-    return [(s, framed_camera(s, camera, vp[2] / vp[3]), vp) for s, vp in zip(scenes, viewports)]
+    # Side by side, the views are framed together, as the viewer's linked cameras are: one
+    # angle and distance for all, each following its own motion.
+    extents = [s.extent() for s in scenes]
+    return [(s, frame_camera(extents, vp[2] / vp[3], camera), vp) for s, vp in zip(scenes, viewports, strict=True)]
 
 
 def _temp_path(out: str) -> str:
@@ -118,12 +123,7 @@ def run(args) -> int:
     motions, body_model = _load(args)
     views = build_views(motions, body_model, args.layout, args.show, args.camera, size, args.labels)
     num_frames = max(m.num_frames for m in motions)
-    if args.camera == "auto":
-        from motionscope.viewer.motion_scene import auto_preset
-
-        camera_name = auto_preset(views[0][0])
-    else:
-        camera_name = args.camera
+    camera_name = views[0][1].preset_name
     fps = float(motions[0].fps)
 
     from motionscope.viewer.context import ContextError, OffscreenTarget, create_headless_context

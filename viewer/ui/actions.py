@@ -199,8 +199,9 @@ class SetLinkCameras:
 
     def apply(self, app: "App") -> None:
         app.state.link_cameras = bool(self.linked)
-        if self.linked:
+        if self.linked:  # the active view's angle for all, framed on the union of their motions
             app.copy_camera_to_all(app.state.active_viewport)
+            app.frame_body()
 
 
 @dataclass(frozen=True)

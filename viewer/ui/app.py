@@ -26,9 +26,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
 
+import numpy as np
 from imgui_bundle import imgui, implot
 
 from motionscope.engine.motion import Motion, MotionError
+from motionscope.viewer.camera import Extent
 from motionscope.viewer.renderer import Renderer
 from motionscope.viewer.scene import BODY_COLORS, BodyMeshNode, Node, Scene
 from motionscope.viewer.ui import actions as A
@@ -140,6 +142,7 @@ class App:
         self._loader: ThreadPoolExecutor | None = None
         self._loading: list[tuple[str, Future]] = []
         self._frame_pending: set[int] = set()
+        self._preset_pending: set[int] = set()  # views whose first motion just arrived: auto preset
         self._screenshot_path: str | None = None
         #: Extra scene nodes from screens (fit debugger, token scrubber): callables
         #: ``viewport -> list[Node]``, drawn after that viewport's motions at their frame.
@@ -243,8 +246,7 @@ class App:
         state.sync_clock()
         if first_in_viewport:
             vp = min(viewport, state.num_viewports - 1)
-            scene = self._scene_passes(vp)[0][0]
-            self.viewports.set_preset(vp, self.viewports.initial_preset(scene))
+            self._preset_pending.add(vp)
             self._frame_pending.add(vp)  # framed once the viewport's size is known
         return item
 
@@ -297,6 +299,7 @@ class App:
             for i, item in enumerate(state.items):
                 item.viewport = i % 2
         self._frame_pending.update(range(state.num_viewports))
+        self._preset_pending.update(range(state.num_viewports))  # the views show other motions now
         state.active_viewport = min(state.active_viewport, state.num_viewports - 1)
 
     def reset_layout(self) -> None:
@@ -306,31 +309,48 @@ class App:
 
     # ------------------------------------------------------------------ cameras
     def camera_targets(self, viewport: int | None) -> list[int]:
-        """Viewports a camera command applies to: the given one, else the active one, or all
-        of them when cameras are linked."""
+        """Viewports a camera command applies to: the given one; else every view when cameras
+        are linked, or the one under the mouse (the active one when the mouse is elsewhere)."""
         n = self.state.num_viewports
-        if viewport is None and self.state.link_cameras:
+        if viewport is None and self.state.link_cameras and n > 1:
             return list(range(n))
-        return [min(self.state.active_viewport if viewport is None else viewport, n - 1)]
+        if viewport is None:
+            hovered = self.viewports.hovered
+            viewport = hovered if hovered is not None else self.state.active_viewport
+        return [min(viewport, n - 1)]
 
     def set_camera_preset(self, name: str, viewport: int | None = None) -> None:
-        for index in self.camera_targets(viewport):
-            self.viewports.set_preset(index, name)
-        self.frame_body(viewport)  # linked views are framed together, so they stay identical
+        self.frame_body(viewport, preset=name)
 
-    def frame_body(self, viewport: int | None = None) -> None:
-        """Frame the bodies; linked cameras frame everything shown, so both views match."""
+    def frame_body(self, viewport: int | None = None, preset: str | None = None) -> None:
+        """Frame the motions of ``viewport`` (see ``camera_targets``) over the whole clip:
+        linked views together, on the union of their motions. ``preset``: also put the
+        camera at that preset (or ``auto``); None keeps its angle."""
         targets = self.camera_targets(viewport)
-        if len(targets) > 1:
-            passes = [self._scene_passes(i)[0] for i in targets]
-            both = Scene(nodes=[n for scene, _ in passes for n in scene.nodes],
-                         ground_height=min(scene.ground_height for scene, _ in passes))
-            self.viewports.frame(targets[0], both, passes[0][1])
-            self.viewports.copy_to_all(targets[0])
-            return
-        for index in targets:
-            scene, frame = self._scene_passes(index)[0]
-            self.viewports.frame(index, scene, frame)
+        extents = [self._view_extent(i) for i in targets]
+        frame = self._scene_passes(targets[0])[0][1]
+        self.viewports.frame(targets, extents, frame, preset)
+
+    def _view_extent(self, viewport: int) -> Extent:
+        """The extent (``camera.Extent``) of what ``viewport`` shows, on the time grid of its
+        first scene (the one whose root its camera follows while drawing)."""
+        passes = self._scene_passes(viewport)
+        first = passes[0][0]
+        base = first.extent()
+        if len(passes) == 1:
+            return base
+        duration = max(scene.num_frames / scene.fps for scene, _ in passes)
+        grid = np.arange(int(np.ceil(duration * first.fps)) + 1) / first.fps
+
+        def on_grid(extent: Extent, fps: float) -> Extent:
+            index = np.minimum((grid * fps + 1e-6).astype(int), extent.num_frames - 1)
+            return Extent(extent.lo[index], extent.hi[index], extent.roots[index], extent.ground)
+
+        out = on_grid(base, first.fps)
+        for scene, _ in passes[1:]:
+            other = on_grid(scene.extent(), scene.fps)
+            out = Extent(np.fmin(out.lo, other.lo), np.fmax(out.hi, other.hi), out.roots, out.ground)
+        return out
 
     def copy_camera_to_all(self, source: int) -> None:
         self.viewports.copy_to_all(source)
@@ -526,14 +546,18 @@ class App:
             self._layout_built = True
         imgui.dock_space_over_viewport(DOCKSPACE_ID, imgui.get_main_viewport(), flags)
         self.viewports.layout(self._central_rect(), self.state.num_viewports)
-        if self._frame_pending and self.frame_count > 0:  # frame 0 has no dock layout yet
-            if self.state.link_cameras and self.state.num_viewports > 1:
-                self.frame_body(None)
-            else:
-                for index in sorted(self._frame_pending):
-                    if index < self.state.num_viewports:
-                        self.frame_body(index)
+        if self.frame_count > 0:  # frame 0 has no dock layout yet
+            # A resized window: views still as framed are framed again for their new aspect.
+            self._frame_pending.update(self.viewports.needs_reframe(self.state.num_viewports))
+        if self._frame_pending and self.frame_count > 0:
+            linked = self.state.link_cameras and self.state.num_viewports > 1
+            groups = [None] if linked else sorted(i for i in self._frame_pending if i < self.state.num_viewports)
+            for index in groups:
+                targets = self.camera_targets(index)
+                fresh = any(i in self._preset_pending for i in targets)
+                self.frame_body(index, preset="auto" if fresh else None)
             self._frame_pending.clear()
+            self._preset_pending.clear()
 
     def _dock_slot(self, dock: str) -> int:
         """The dock node of slot ``dock``: from the default layout, else (a layout restored from

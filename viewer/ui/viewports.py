@@ -12,18 +12,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
 from imgui_bundle import imgui
 
-from motionscope.viewer.camera import Camera
+from motionscope.viewer.camera import Camera, Extent, frame_camera
 from motionscope.viewer.renderer import Renderer, viewport_from_top
 from motionscope.viewer.scene import Scene
 
 MAX_VIEWPORTS = 2
 ORBIT_DEG_PER_PIXEL = 0.35
 ZOOM_PER_WHEEL_STEP = 0.88
-#: A clip whose root travels further than this (metres, horizontally) opens with the follow camera.
-FOLLOW_TRAVEL = 2.5
+#: A framed view whose aspect changes by more than this (a resized window) is framed again.
+REFRAME_ASPECT_CHANGE = 0.02
 
 
 @dataclass
@@ -46,6 +45,10 @@ class Viewports:
         self.cameras = [Camera() for _ in range(MAX_VIEWPORTS)]
         self.preset_names = ["three_quarter"] * MAX_VIEWPORTS
         self.rects: list[Rect] = [Rect(0, 0, 1, 1)]
+        #: The aspect each view was framed for, None once the user moved its camera: a
+        #: framed view is framed again when its aspect changes (``needs_reframe``).
+        self.framed_aspect: list[float | None] = [None] * MAX_VIEWPORTS
+        self.hovered: int | None = None
         self._dragging: tuple[int, int] | None = None  # (viewport, mouse button)
 
     def layout(self, area: Rect, count: int) -> None:
@@ -60,35 +63,34 @@ class Viewports:
         return max(r.w, 1.0) / max(r.h, 1.0)
 
     # ------------------------------------------------------------------ cameras
-    def frame(self, index: int, scene: Scene, frame: int) -> None:
-        """Aim camera ``index`` at the scene, ground included: for the follow camera the body's
-        extent around its root at ``frame``; otherwise the whole clip when it stays within a
-        few metres, else the body at ``frame``."""
-        cam = self.cameras[index]
-        if not scene.nodes:
-            cam.frame(np.array([-0.5, 0.0, -0.5]), np.array([0.5, 1.8, 0.5]), self.aspect(index))
-            return
-        if cam.follow:
-            lo, hi = scene.body_size()
-            root = scene.root(frame)
-            offset = np.array([root[0], 0.0, root[2]]) if root is not None else np.zeros(3)
-            lo, hi = lo + offset, hi + offset
-        else:
-            lo, hi = scene.bounds()
-            if float(np.hypot(hi[0] - lo[0], hi[2] - lo[2])) > FOLLOW_TRAVEL + 1.0:
-                lo, hi = scene.bounds(frame)
-        lo, hi = np.array(lo, np.float64), np.array(hi, np.float64)
-        lo[1] = min(lo[1], scene.ground_height)
-        # Bounds come from joints: leave room for the flesh around them (most above the head joint).
-        cam.frame(lo - (0.08, 0.04, 0.08), hi + (0.08, 0.18, 0.08), self.aspect(index))
+    def frame(self, indices: list[int], extents: list[Extent], frame: int = 0, preset: str | None = None) -> None:
+        """Frame the cameras of views ``indices`` (``camera.frame_camera``) so each keeps its
+        motion in view over the whole clip; several views are framed together (linked: one
+        camera, the union of their motions, each following its own root).
 
-    def initial_preset(self, scene: Scene) -> str:
-        """``follow`` for clips that travel far (a walk), else the three-quarter view."""
-        lo, hi = scene.body_size() if scene.nodes else (np.zeros(3), np.zeros(3))
-        whole_lo, whole_hi = scene.bounds()
-        travel = float(np.hypot(whole_hi[0] - whole_lo[0], whole_hi[2] - whole_lo[2])
-                       - np.hypot(hi[0] - lo[0], hi[2] - lo[2]))
-        return "follow" if travel > FOLLOW_TRAVEL else "three_quarter"
+        ``preset``: a preset name (or ``auto``); None keeps the first camera's angle (the
+        user's orbit) and its follow mode.
+        """
+        cam = self.cameras[indices[0]]
+        if preset is None:
+            name, angles = ("follow" if cam.follow else cam.preset_name), (cam.yaw, cam.pitch)
+        else:
+            name, angles = preset, None
+        framed = frame_camera(extents, self.aspect(indices[0]), name, frame=frame, angles=angles, fov_y=cam.fov_y)
+        for index in indices:
+            self.cameras[index].assign(framed)
+            if preset is not None:
+                self.preset_names[index] = framed.preset_name
+            self.framed_aspect[index] = self.aspect(index)
+
+    def needs_reframe(self, count: int) -> list[int]:
+        """Views (of the first ``count``) framed for another aspect than they have now."""
+        out = []
+        for i in range(min(count, len(self.rects))):
+            framed = self.framed_aspect[i]
+            if framed is not None and abs(self.aspect(i) / framed - 1.0) > REFRAME_ASPECT_CHANGE:
+                out.append(i)
+        return out
 
     def set_preset(self, index: int, name: str) -> None:
         self.cameras[index].set_preset(name)
@@ -98,15 +100,16 @@ class Viewports:
         src = self.cameras[source]
         for i, cam in enumerate(self.cameras):
             if i != source:
-                cam.target, cam.yaw, cam.pitch = np.array(src.target, np.float64), src.yaw, src.pitch
-                cam.distance, cam.follow, cam.follow_height = src.distance, src.follow, src.follow_height
+                cam.assign(src)
                 self.preset_names[i] = self.preset_names[source]
+                self.framed_aspect[i] = self.framed_aspect[source]
 
     # ------------------------------------------------------------------ mouse
     def handle_mouse(self, io: imgui.IO, linked: bool) -> int | None:
         """Orbit / pan / zoom from this frame's mouse input; returns the hovered viewport."""
         mx, my = io.mouse_pos.x, io.mouse_pos.y
         hovered = next((i for i, r in enumerate(self.rects) if r.contains(mx, my)), None)
+        self.hovered = None if io.want_capture_mouse and self._dragging is None else hovered
         if self._dragging is not None:
             index, button = self._dragging
             if not imgui.is_mouse_down(button) or index >= len(self.rects):
@@ -121,6 +124,7 @@ class Viewports:
                         h = max(self.rects[index].h, 1.0)
                         cam.pan(dx / h, dy / h)
                     self.preset_names[index] = "custom"
+                    self.framed_aspect[index] = None
                     if linked:
                         self.copy_to_all(index)
             return index
@@ -132,6 +136,7 @@ class Viewports:
                 break
         if io.mouse_wheel:
             self.cameras[hovered].zoom(ZOOM_PER_WHEEL_STEP ** io.mouse_wheel)
+            self.framed_aspect[hovered] = None
             if linked:
                 self.copy_to_all(hovered)
         return hovered
