@@ -19,7 +19,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import torch
 
 from motionscope.engine.skeleton import NUM_JOINTS
 
@@ -187,6 +186,8 @@ class Motion:
         """(T, 55, 3) float32 joint positions through ``body_model`` (a ``BodyModel``)."""
         if not self.has_params:
             raise MotionError(f"{self.meta.get('source', 'motion')}: has no SMPL-X parameters")
+        import torch  # here, not at the top: reading a file needs no torch
+
         device = body_model.v_template.device
         dtype = body_model.v_template.dtype
         out = []

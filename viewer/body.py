@@ -10,7 +10,6 @@ around bent joints (the joints themselves are exact).
 from __future__ import annotations
 
 import numpy as np
-import torch
 
 from motionscope.engine.skeleton import NUM_JOINTS
 from motionscope.viewer.scene import BODY_COLORS, BodyMeshNode, SkeletonNode
@@ -33,6 +32,8 @@ def joint_transforms(body_model, motion, batch: int = 1024) -> tuple[np.ndarray,
     Returns (T, 55, 3, 4) float32 affine [R_j | t_j] mapping a shaped rest vertex bound to
     joint j to its posed world position, and (T, 55, 3) float32 world joints.
     """
+    import torch  # here: a joints-only motion is drawn without importing torch
+
     device, dtype = body_model.v_template.device, body_model.v_template.dtype
     betas = None if motion.betas is None else torch.as_tensor(motion.betas, device=device, dtype=dtype)
     with torch.no_grad():
@@ -58,6 +59,8 @@ def body_mesh_node(body_model, motion, color=BODY_COLORS[0], name: str = "body",
     shape is the same, so only the per-frame transforms are new (the token scrubber rebuilds
     the decoded body after every edit).
     """
+    import torch  # here: a joints-only motion is drawn without importing torch
+
     device, dtype = body_model.v_template.device, body_model.v_template.dtype
     betas = None if motion.betas is None else torch.as_tensor(motion.betas, device=device, dtype=dtype)
     with torch.no_grad():

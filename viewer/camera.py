@@ -23,15 +23,8 @@ from typing import Sequence
 
 import numpy as np
 
-#: name -> (yaw, pitch) in degrees. yaw 0 = camera on +Z; pitch > 0 = above the target.
-PRESETS: dict[str, tuple[float, float]] = {
-    "front": (0.0, 8.0),
-    "side": (90.0, 8.0),
-    "top": (0.0, 89.0),
-    "three_quarter": (35.0, 15.0),
-    "follow": (35.0, 15.0),
-}
-CAMERA_CHOICES = ("three_quarter", "front", "side", "top", "follow")
+from motionscope.viewer.options import CAMERA_CHOICES, PRESETS
+
 #: ``auto`` picks ``follow`` when a clip's root travels further than this horizontally
 #: (metres: the diagonal of its x, z range), else ``three_quarter``.
 FOLLOW_TRAVEL = 2.5

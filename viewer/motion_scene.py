@@ -13,10 +13,10 @@ from typing import Sequence
 import numpy as np
 
 from motionscope.viewer.body import body_mesh_node, skeleton_node
+from motionscope.viewer.options import SHOW_CHOICES
 from motionscope.viewer.scene import (BODY_COLORS, BodyMeshNode, LabelsNode, Scene, SkeletonNode,
                                       default_joint_labels)
 
-SHOW_CHOICES = ("auto", "mesh", "skeleton", "both")
 # Skeleton colours when several skeletons share one scene (the first keeps left/right colours).
 _OVERLAY_COLORS = (None, (0.86, 0.36, 0.40), (0.30, 0.66, 0.45), (0.58, 0.44, 0.80))
 

@@ -62,14 +62,34 @@ the MotionMillion layout (``Motion.to_smplx85``: [0:3] global_orient, [3:66] bod
 default 0.056444), then the documented name mapping to SMPL-X joint ids (``cmu.py``).
 """
 
-from motionscope.engine.io._atomic import atomic_output
-from motionscope.engine.io.bvh import CMU_SCALE, BVHData, parse_bvh, read_bvh, world_positions
-from motionscope.engine.io.cmu import BVH_TO_SMPLX_SYNONYMS, bvh_to_motion, smplx_mapping
-from motionscope.engine.io.errors import MotionFormatError
-from motionscope.engine.io.loader import INPUT_FORMATS, load_motion, save_motion
-from motionscope.engine.io.npz_formats import (AMASS_Z_UP_TO_Y_UP, HUMANML3D_FPS, JOINT_LAYOUTS,
-                                               rotate_root, write_joints_npz, write_params_npz,
-                                               write_smplx85_npz)
+import importlib
+
+# Names resolve on first use (PEP 562), so ``from motionscope.engine.io import INPUT_FORMATS``
+# imports no reader and a BVH read imports no torch: a command starts with what it needs.
+_SOURCE = {
+    "atomic_output": "_atomic",
+    "CMU_SCALE": "formats", "INPUT_FORMATS": "formats",
+    "BVHData": "bvh", "parse_bvh": "bvh", "read_bvh": "bvh", "world_positions": "bvh",
+    "BVH_TO_SMPLX_SYNONYMS": "cmu", "bvh_to_motion": "cmu", "smplx_mapping": "cmu",
+    "MotionFormatError": "errors",
+    "load_motion": "loader", "save_motion": "loader",
+    "AMASS_Z_UP_TO_Y_UP": "npz_formats", "HUMANML3D_FPS": "npz_formats", "JOINT_LAYOUTS": "npz_formats",
+    "rotate_root": "npz_formats", "write_joints_npz": "npz_formats", "write_params_npz": "npz_formats",
+    "write_smplx85_npz": "npz_formats",
+}
+
+
+def __getattr__(name: str):
+    if name not in _SOURCE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{_SOURCE[name]}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(list(globals()) + list(_SOURCE))
+
 
 __all__ = [
     "load_motion", "save_motion", "MotionFormatError", "INPUT_FORMATS",

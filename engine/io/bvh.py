@@ -28,9 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from motionscope.engine.io.errors import MotionFormatError
-
-#: CMU BVH length unit in metres (the CMU skeleton's unit is 1/0.45 inch).
-CMU_SCALE = 0.056444
+from motionscope.engine.io.formats import CMU_SCALE
 
 #: Joint positions beyond this distance from the origin (metres) are refused as corrupt.
 MAX_REACH_M = 1e7

@@ -15,11 +15,9 @@ from motionscope.engine.io import npz_formats as nf
 from motionscope.engine.io.bvh import CMU_SCALE, parse_bvh
 from motionscope.engine.io.cmu import bvh_to_motion
 from motionscope.engine.io.errors import MotionFormatError
+from motionscope.engine.io.formats import INPUT_FORMATS
 from motionscope.engine.motion import Motion, MotionError
 
-#: Values of ``input_format`` (``auto`` detects). ``joints``: a joint npz with explicit
-#: ``joint_ids`` that are none of the three fixed layouts (e.g. from a BVH).
-INPUT_FORMATS = ("auto", "params", "amass", "smplx85", "smplx55", "smplx28", "humanml22", "joints", "bvh")
 
 _CONTAINER_OF_FORMAT = {"params": "npz", "amass": "npz", "smplx85": "npz", "joints": "npz",
                         "smplx55": "npz|npy", "smplx28": "npz|npy", "humanml22": "npz|npy", "bvh": "bvh"}

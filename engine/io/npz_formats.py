@@ -12,12 +12,10 @@ import os
 from typing import Any, Mapping
 
 import numpy as np
-import torch
 
 from motionscope.engine.io._atomic import atomic_output
 from motionscope.engine.io.errors import MotionFormatError
 from motionscope.engine.motion import PARAM_FIELDS, Motion
-from motionscope.engine.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from motionscope.engine.skeleton import (BODY_JOINTS_22, FIT_JOINTS_28, NUM_JOINTS,
                                          SMPLX_NEUTRAL_PELVIS_SHIFT)
 
@@ -324,6 +322,10 @@ def rotate_root(global_orient: np.ndarray, transl: np.ndarray, rotation: np.ndar
 
     Args: global_orient (T, 3) axis-angle, transl (T, 3) metres. Returns both, rotated.
     """
+    import torch  # AMASS only: reading other formats needs no torch
+
+    from motionscope.engine.rotations import axis_angle_to_matrix, matrix_to_axis_angle
+
     r = torch.as_tensor(rotation, dtype=torch.float64)
     orient = matrix_to_axis_angle(r @ axis_angle_to_matrix(torch.as_tensor(global_orient, dtype=torch.float64)))
     p = np.asarray(pelvis, dtype=np.float64).reshape(1, 3)
@@ -336,6 +338,8 @@ def rest_pelvis(body_model=None, betas: np.ndarray | None = None) -> np.ndarray:
     SMPL-X neutral pelvis (``skeleton.SMPLX_NEUTRAL_PELVIS_SHIFT``)."""
     if body_model is None:
         return np.asarray(SMPLX_NEUTRAL_PELVIS_SHIFT, dtype=np.float64)
+    import torch
+
     b = None if betas is None else torch.as_tensor(np.asarray(betas), dtype=body_model.v_template.dtype)
     with torch.no_grad():
         return body_model.rest_joints(b)[0, 0].double().cpu().numpy()

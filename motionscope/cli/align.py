@@ -34,7 +34,7 @@ def register(subparsers) -> None:
 
 def view(args) -> int:
     from motionscope.cli.common import body_model_from_args
-    from motionscope.cli.rate import _platform
+    from motionscope.cli.screen import open_platform
     from motionscope.cli.study import open_store
     from motionscope.engine.io._atomic import atomic_output
     from motionscope.viewer.ui.alignment_panel import AlignmentView, alignment_panel
@@ -46,7 +46,7 @@ def view(args) -> int:
         panel_view = AlignmentView(store, judge=args.judge, study=args.study)
         if panel_view.result is None:
             raise UserError(panel_view.error)
-        platform = _platform((1600, 900), args.headless)
+        platform = open_platform((1600, 900), args.headless)
         app = App(platform, body_model=body_model_from_args(args), panels=[alignment_panel(panel_view)],
                   layout="side-by-side", persist=not args.headless)
         try:

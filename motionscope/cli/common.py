@@ -52,19 +52,67 @@ def add_body_model_argument(parser) -> None:
              "$MOTIONSCOPE_CACHE or ~/.cache/motionscope)")
 
 
-def body_model_from_args(args, **kwargs):
-    """The ``BodyModel`` named by ``args.body_model`` (None: the default body).
-
-    A missing or malformed file becomes a ``UserError`` naming the file and the problem.
-    kwargs go to ``BodyModel`` (``num_betas``, ``dtype``...).
-    """
+def load_body(path=None, **kwargs):
+    """``motionscope.defaults.load_body_model(path)`` (None: the default body) for a command:
+    a missing or malformed file becomes a ``UserError`` naming the file and the problem.
+    kwargs go to ``BodyModel`` (``num_betas``, ``dtype``...)."""
     from motionscope.defaults import load_body_model
     from motionscope.engine.body_model import BodyModelError
 
     try:
-        return load_body_model(getattr(args, "body_model", None), **kwargs)
+        return load_body_model(path, **kwargs)
     except BodyModelError as err:
         raise UserError(str(err)) from None
+
+
+def body_model_from_args(args, **kwargs):
+    """The ``BodyModel`` named by ``args.body_model`` (None: the default body); see ``load_body``."""
+    return load_body(getattr(args, "body_model", None), **kwargs)
+
+
+def add_input_arguments(parser) -> None:
+    """``FILE``, ``--fps``, ``--input-format``, ``--bvh-scale``: how every command that reads one
+    motion file takes it (read it with ``read_input``)."""
+    from motionscope.engine.io.formats import CMU_SCALE, INPUT_FORMATS
+
+    parser.add_argument("file", metavar="FILE", help="motion file: .npz (SMPL-X parameters, AMASS, "
+                        "joints, smplx85), .npy joints (T, J, 3), or .bvh")
+    parser.add_argument("--fps", type=float, default=None,
+                        help="frame rate of the input; overrides the file's (needed for joint "
+                             "arrays that carry none; HumanML3D 22-joint files default to 20)")
+    parser.add_argument("--input-format", choices=INPUT_FORMATS, default="auto",
+                        help="input format (default: decided by the file's content)")
+    parser.add_argument("--bvh-scale", type=float, default=CMU_SCALE, metavar="M",
+                        help=f"BVH length unit in metres (default {CMU_SCALE}, the CMU unit; 0.01 for "
+                             "a BVH in centimetres)")
+
+
+def read_input(args, body_model=None):
+    """``load_motion`` with ``add_input_arguments``' values; bad input becomes a one-line UserError."""
+    from motionscope.engine.io import load_motion
+    from motionscope.engine.io.formats import CMU_SCALE
+    from motionscope.engine.motion import MotionError
+
+    try:
+        return load_motion(args.file, fps=args.fps, input_format=args.input_format, body_model=body_model,
+                           bvh_scale=getattr(args, "bvh_scale", CMU_SCALE))
+    except MotionError as err:
+        raise UserError(str(err)) from None
+
+
+#: Smallest window the app lays out in (its panels need room); renders may be smaller.
+MIN_WINDOW_SIZE = 64
+
+
+def parse_size(text: str, option: str = "--size", minimum: int = 16) -> tuple[int, int]:
+    """'WxH' -> (W, H), each within ``minimum``..8192 pixels; else a ``UserError``."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise UserError(f"{option}: expected WIDTHxHEIGHT such as 1280x720, got {text!r}") from None
+    if not (minimum <= w <= 8192 and minimum <= h <= 8192):
+        raise UserError(f"{option}: width and height must be between {minimum} and 8192, got {text!r}")
+    return w, h
 
 
 def add_window_arguments(parser, frames_default: int | None = None, frames_note: str = "") -> None:

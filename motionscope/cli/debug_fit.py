@@ -13,6 +13,7 @@ from __future__ import annotations
 import os
 
 from motionscope.cli.common import UserError, add_body_model_argument, add_window_arguments, body_model_from_args
+from motionscope.cli.screen import check_capture_args, run_screen, window_size
 
 
 def register(subparsers) -> None:
@@ -41,8 +42,6 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from motionscope.cli.view import parse_size
-
     if args.results and args.joints:
         raise UserError("debug-fit: give fit results (RESULT.npz) or --joints FILE, not both")
     if len(args.results) > 2:
@@ -57,7 +56,7 @@ def run(args) -> int:
     if args.fit_bones and args.recipe == "paper":
         raise UserError("--fit-bones: only the default recipe fits bone lengths (use --recipe default or both)")
     check_capture_args(args)
-    size = parse_size(args.size)
+    window_size(args)  # a bad --size exits before any fitting starts
     from motionscope.viewer.ui.fit_debugger import FitDebugger, fit_debugger_panel
 
     body = None
@@ -83,39 +82,7 @@ def run(args) -> int:
         except ValueError as err:
             raise UserError(str(err)) from None
     try:
-        return run_screen(fit_debugger_panel(debugger), size, args, layout=debugger.layout, body_model=body,
+        return run_screen(fit_debugger_panel(debugger), args, layout=debugger.layout, body_model=body,
                           before_capture=lambda: [r.wait() for r in debugger.runs])
     finally:
         debugger.stop()
-
-
-def check_capture_args(args) -> None:
-    if args.screenshot and not args.screenshot.lower().endswith(".png"):
-        raise UserError(f"{args.screenshot}: --screenshot writes a PNG; give a .png path")
-    if args.headless and not (args.screenshot or args.frames):
-        raise UserError("--headless: nothing to show without a window; add --screenshot OUT.png (or --frames N)")
-    if args.frames is not None and args.frames < 1:
-        raise UserError(f"--frames: must be at least 1, got {args.frames}")
-
-
-def run_screen(panel, size, args, layout: str, body_model=None, before_capture=None) -> int:
-    """Open the app with ``panel`` (a screen) and run it, or capture it (``args.screenshot``)."""
-    from motionscope.cli.view import _capture, _platform
-    from motionscope.viewer.ui.app import App
-
-    platform = _platform(size, args.headless, vsync=args.screenshot is None)
-    app = App(platform, body_model=body_model, layout=layout, panels=[panel], persist=not args.headless)
-    try:
-        app.step()
-        app.step()
-        if getattr(args, "frame", 0):
-            app.state.playback.seek_frame(args.frame)
-        if args.screenshot:
-            if before_capture is not None:
-                before_capture()
-            _capture(app, args.frames or 10, args.screenshot)
-        else:
-            app.run(max_frames=args.frames)
-    finally:
-        app.close()
-    return 0

@@ -117,7 +117,8 @@ def render_headless(motion, body_model, out_dir: str, size_text: str, as_json: b
                     max_frames: int | None = None) -> int:
     """Write ``demo.png`` (middle frame) and ``demo.mp4`` (the clip, or its first
     ``max_frames`` frames) into ``out_dir``; print the paths."""
-    from motionscope.cli.render import _temp_path, _write_video, build_views, parse_size
+    from motionscope.cli.common import parse_size
+    from motionscope.cli.render import build_views, temp_path, write_video
     from motionscope.viewer.context import ContextError, OffscreenTarget, create_headless_context
     from motionscope.viewer.renderer import Renderer
 
@@ -148,8 +149,8 @@ def render_headless(motion, body_model, out_dir: str, size_text: str, as_json: b
     video_frames = list(range(motion.num_frames if max_frames is None else min(max_frames, motion.num_frames)))
     try:
         for path, write in ((png, lambda tmp: iio.imwrite(tmp, draw(motion.num_frames // 2), extension=".png")),
-                            (mp4, lambda tmp: _write_video(tmp, video_frames, motion.fps, draw))):
-            tmp = _temp_path(path)
+                            (mp4, lambda tmp: write_video(tmp, video_frames, motion.fps, draw))):
+            tmp = temp_path(path)
             try:
                 write(tmp)
                 os.replace(tmp, path)

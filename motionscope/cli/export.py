@@ -16,15 +16,16 @@ from __future__ import annotations
 
 import argparse
 
-from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args, log, print_json
-from motionscope.cli.info import add_input_arguments, read_input
-from motionscope.engine.io import write_joints_npz, write_params_npz, write_smplx85_npz
-from motionscope.engine.motion import MotionError
+from motionscope.cli.common import (UserError, add_body_model_argument, add_input_arguments, body_model_from_args,
+                                     log, print_json, read_input)
 
 TARGETS = ("joints", "params", "smplx85")
 
 
 def run(args: argparse.Namespace) -> int:
+    from motionscope.engine.io import write_joints_npz, write_params_npz, write_smplx85_npz
+    from motionscope.engine.motion import MotionError
+
     # A named body model is loaded up front (AMASS files use its pelvis); the default body
     # only when joints must be computed from parameters.
     body_model = body_model_from_args(args) if args.body_model else None

@@ -9,49 +9,28 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
-from motionscope.cli.common import UserError, print_json
-from motionscope.engine.io import CMU_SCALE, INPUT_FORMATS, load_motion
-from motionscope.engine.motion import PARAM_FIELDS, Motion, MotionError
-from motionscope.engine.skeleton import SMPLX_JOINT_NAMES
+from motionscope.cli.common import add_input_arguments, print_json, read_input
 
 #: Metadata keys worth showing (the rest stays in --json's "meta").
 _SHOWN_META = ("prompt", "labels", "category", "skeleton", "tpose_frames", "gender")
 
 
-def add_input_arguments(parser: argparse.ArgumentParser) -> None:
-    """``FILE``, ``--fps``, ``--input-format``: how every motion-reading subcommand takes input."""
-    parser.add_argument("file", metavar="FILE", help="motion file: .npz (SMPL-X parameters, AMASS, "
-                        "joints, smplx85), .npy joints (T, J, 3), or .bvh")
-    parser.add_argument("--fps", type=float, default=None,
-                        help="frame rate of the input; overrides the file's (needed for joint "
-                             "arrays that carry none; HumanML3D 22-joint files default to 20)")
-    parser.add_argument("--input-format", choices=INPUT_FORMATS, default="auto",
-                        help="input format (default: decided by the file's content)")
-    parser.add_argument("--bvh-scale", type=float, default=CMU_SCALE, metavar="M",
-                        help=f"BVH length unit in metres (default {CMU_SCALE}, the CMU unit; 0.01 for "
-                             "a BVH in centimetres)")
+def _range(arr) -> list[float]:
+    import numpy as np
 
-
-def read_input(args: argparse.Namespace, body_model=None) -> Motion:
-    """``load_motion`` with the CLI's input arguments; bad input becomes a one-line UserError."""
-    try:
-        return load_motion(args.file, fps=args.fps, input_format=args.input_format, body_model=body_model,
-                           bvh_scale=getattr(args, "bvh_scale", CMU_SCALE))
-    except MotionError as err:
-        raise UserError(str(err)) from None
-
-
-def _range(arr: np.ndarray) -> list[float]:
     finite = arr[np.isfinite(arr)]
     if finite.size == 0:
         return [float("nan"), float("nan")]
     return [round(float(finite.min()), 6) + 0.0, round(float(finite.max()), 6) + 0.0]  # no "-0"
 
 
-def describe(motion: Motion) -> dict:
-    """The facts ``info`` reports, as a JSON-ready dict."""
+def describe(motion) -> dict:
+    """The facts ``info`` reports about a ``Motion``, as a JSON-ready dict."""
+    import numpy as np
+
+    from motionscope.engine.motion import PARAM_FIELDS
+    from motionscope.engine.skeleton import SMPLX_JOINT_NAMES
+
     out = {
         "file": motion.meta.get("source"),
         "format": motion.meta.get("format"),

@@ -84,13 +84,9 @@ class _LazyBody:
         if motion.has_joints:
             return motion
         if self.model is None:
-            from motionscope.defaults import load_body_model
-            from motionscope.engine.body_model import BodyModelError
+            from motionscope.cli.common import load_body
 
-            try:
-                self.model = load_body_model(self.path)
-            except BodyModelError as err:
-                raise UserError(str(err)) from None
+            self.model = load_body(self.path)
         import torch
 
         # a few hundred frames of FK: one thread is faster than threads contending for cores

@@ -28,10 +28,10 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from motionscope.cli.study import open_store
-    from motionscope.cli.view import parse_size
+    from motionscope.cli.screen import capture, open_platform, window_size
     from motionscope.engine.rating.store import StoreError
 
-    size = parse_size(args.size)
+    size = window_size(args)
     if args.headless and not args.screenshot:
         raise UserError("--headless needs --screenshot OUT.png (there is no window to rate in)")
     if args.screenshot and not args.screenshot.lower().endswith(".png"):
@@ -47,22 +47,13 @@ def run(args) -> int:
             raise UserError(str(err)) from None
         if args.rater and not session.signed_in:
             raise UserError(f"{args.store}: {session.message}")
-        platform = _platform(size, args.headless)
+        platform = open_platform(size, args.headless, vsync=args.screenshot is None)
         body = body_model_from_args(args)
         app = App(platform, body_model=body, panels=[rating_panel(session)], layout="side-by-side",
                   persist=not args.headless)
         try:
             if args.screenshot:
-                import imageio.v3 as iio
-
-                from motionscope.engine.io._atomic import atomic_output
-
-                for _ in range(max(args.frames - 1, 0)):
-                    app.step()
-                image = app.capture()
-                with atomic_output(args.screenshot) as handle:
-                    handle.write(iio.imwrite("<bytes>", image, extension=".png"))
-                log(f"wrote {args.screenshot} ({image.shape[1]}x{image.shape[0]})")
+                capture(app, args.frames, args.screenshot)
             else:
                 app.run()
         finally:
@@ -72,20 +63,3 @@ def run(args) -> int:
     finally:
         store.close()
     return 0
-
-
-def _platform(size, headless: bool):
-    if headless:
-        from motionscope.viewer.ui.platform_headless import HeadlessPlatform
-
-        return HeadlessPlatform(size)
-    from motionscope.viewer.context import ContextError, display_available
-    from motionscope.viewer.ui.platform_glfw import GlfwPlatform
-
-    if not display_available():
-        raise UserError("no display to open a window on; rate in a desktop session "
-                        "(or use --headless --screenshot OUT.png to check the screen)")
-    try:
-        return GlfwPlatform(size)
-    except ContextError as err:
-        raise UserError(str(err)) from None

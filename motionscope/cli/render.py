@@ -15,23 +15,9 @@ import argparse
 import os
 import time
 
-from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args, log, print_json
-from motionscope.engine.io import INPUT_FORMATS
-from motionscope.viewer.camera import CAMERA_CHOICES
-from motionscope.viewer.motion_scene import SHOW_CHOICES
-
-LAYOUTS = ("single", "side-by-side")
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    """'WxH' -> (W, H) with 16 <= W, H <= 8192."""
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise UserError(f"--size: expected WIDTHxHEIGHT such as 1280x720, got {text!r}") from None
-    if not (16 <= w <= 8192 and 16 <= h <= 8192):
-        raise UserError(f"--size: width and height must be between 16 and 8192, got {text!r}")
-    return w, h
+from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args, log, parse_size, print_json
+from motionscope.engine.io.formats import INPUT_FORMATS
+from motionscope.viewer.options import CAMERA_CHOICES, LAYOUTS, SHOW_CHOICES
 
 
 def register(subparsers) -> None:
@@ -102,7 +88,8 @@ def build_views(motions, body_model, layout: str, show: str, camera: str, size, 
     return [(s, frame_camera(extents, vp[2] / vp[3], camera), vp) for s, vp in zip(scenes, viewports, strict=True)]
 
 
-def _temp_path(out: str) -> str:
+def temp_path(out: str) -> str:
+    """A hidden temporary file beside ``out`` (same folder, so the final rename is atomic)."""
     folder, name = os.path.split(os.path.abspath(out))
     stem, ext = os.path.splitext(name)
     return os.path.join(folder, f".{stem}.tmp{os.getpid()}{ext}")
@@ -144,7 +131,7 @@ def run(args) -> int:
             target.fbo.clear(0.55, 0.57, 0.62, 1.0, viewport=(x - 1, y, 2, h))
         return target.read()
 
-    tmp = _temp_path(out)
+    tmp = temp_path(out)
     started = time.perf_counter()
     try:
         if ext == ".png":
@@ -158,7 +145,7 @@ def run(args) -> int:
             video_fps = None
         else:
             frames, video_fps = _video_frames(args, num_frames, fps)
-            _write_video(tmp, frames, video_fps, draw)
+            write_video(tmp, frames, video_fps, draw)
         os.replace(tmp, out)
     finally:
         if os.path.exists(tmp):
@@ -188,7 +175,8 @@ def _video_frames(args, num_frames: int, fps: float) -> tuple[list[int], float]:
     return list(range(start, end, step)), fps / step
 
 
-def _write_video(path: str, frames: list[int], fps: float, draw) -> None:
+def write_video(path: str, frames: list[int], fps: float, draw) -> None:
+    """Write ``draw(frame)`` for each of ``frames`` to an H.264 MP4 at ``fps``, with a progress bar."""
     import imageio.v2 as imageio
     from tqdm import tqdm
 

@@ -71,15 +71,14 @@ def read_input(path: str, tokenizer, body_model):
 
 
 def run(args) -> int:
-    from motionscope.cli.debug_fit import check_capture_args, run_screen
-    from motionscope.cli.tokenizer import _checkpoint
+    from motionscope.cli.screen import check_capture_args, run_screen, window_size
+    from motionscope.cli.tokenizer import load_checkpoint_arg
     from motionscope.engine.tokenizer.codec import MotionTokenizer
-    from motionscope.cli.view import parse_size
 
     check_capture_args(args)
-    size = parse_size(args.size)
+    window_size(args)
     body = body_model_from_args(args)
-    tokenizer = MotionTokenizer(_checkpoint(args.checkpoint))
+    tokenizer = MotionTokenizer(load_checkpoint_arg(args.checkpoint))
     motion, tokens = read_input(args.input, tokenizer, body)
     second = None
     if args.splice:
@@ -92,4 +91,4 @@ def run(args) -> int:
         session = TokenSession(tokenizer, body, motion=motion, tokens=tokens, second=second, name=name)
     except ValueError as err:
         raise UserError(f"{args.input}: {err}") from None
-    return run_screen(token_scrubber_panel(session), size, args, layout="side-by-side", body_model=body)
+    return run_screen(token_scrubber_panel(session), args, layout="side-by-side", body_model=body)

@@ -28,7 +28,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from motionscope.cli.common import UserError, log, print_json
+from motionscope.cli.common import UserError, body_model_from_args, log, print_json
 
 DEMO_CHECKPOINT = Path(__file__).resolve().parent.parent / "data" / "tokenizer_demo.pt"
 
@@ -39,17 +39,7 @@ DEMO_RECIPE = ("motionscope procedural --out PROC --n 400 --seed 0 && "
                "--preset demo --threads 1")
 
 
-def _body(args):
-    from motionscope.defaults import load_body_model
-    from motionscope.engine.body_model import BodyModelError
-
-    try:
-        return load_body_model(args.body_model)
-    except BodyModelError as err:
-        raise UserError(str(err)) from None
-
-
-def _checkpoint(path):
+def load_checkpoint_arg(path):
     from motionscope.engine.tokenizer.checkpoint import CheckpointError, load_checkpoint
 
     path = path or DEMO_CHECKPOINT
@@ -159,7 +149,7 @@ def run_train(args) -> int:
                                  data_weights=args.data_weights)
     except ValueError as err:
         raise UserError(f"tokenizer train: {err}") from None
-    body = _body(args)
+    body = body_model_from_args(args)
     try:
         result = train(settings, args.data, args.out, body, device=args.device, fresh=args.fresh,
                        progress=not args.no_progress, log=log)
@@ -185,7 +175,7 @@ def run_eval(args) -> int:
     from motionscope.engine.tokenizer.train import evaluate
 
     _threads(args)
-    ckpt = _checkpoint(args.checkpoint)
+    ckpt = load_checkpoint_arg(args.checkpoint)
     try:
         files = find_motion_files(args.data)
         if args.split == "heldout":
@@ -195,7 +185,7 @@ def run_eval(args) -> int:
         clips = load_clips(files, ckpt.fps)
     except DataError as err:
         raise UserError(str(err)) from None
-    body = _body(args)
+    body = body_model_from_args(args)
     result = evaluate(ckpt.model, ckpt.normalizer, clips, body, ckpt.root)
     result.update(checkpoint=str(ckpt.path), checkpoint_id=ckpt.id, clips=len(clips))
     if args.json:
@@ -218,7 +208,7 @@ def run_encode(args) -> int:
     from motionscope.engine.tokenizer.codec import MotionTokenizer, save_tokens
     from motionscope.engine.tokenizer.data import DataError
 
-    ckpt = _checkpoint(args.checkpoint)
+    ckpt = load_checkpoint_arg(args.checkpoint)
     try:
         motion = load_motion(args.motion)
         tokens = MotionTokenizer(ckpt).encode(motion, source=str(args.motion))
@@ -245,7 +235,7 @@ def run_decode(args) -> int:
         tokens = load_tokens(args.tokens)
     except TokenFileError as err:
         raise UserError(str(err)) from None
-    ckpt = _checkpoint(args.checkpoint)
+    ckpt = load_checkpoint_arg(args.checkpoint)
     if tokens.checkpoint_id != ckpt.id:
         log(f"warning: {args.tokens}: written by checkpoint {tokens.checkpoint_id}, decoding with {ckpt.id}")
     try:

@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
 from motionscope.engine.motion import Motion
-from motionscope.viewer.ui.state import CAMERA_SHORTCUTS, LAYOUTS, SPEED_RANGE
+from motionscope.viewer.options import LAYOUTS
+from motionscope.viewer.ui.state import CAMERA_SHORTCUTS, SPEED_RANGE
 
 if TYPE_CHECKING:
     from motionscope.viewer.ui.app import App

@@ -31,6 +31,7 @@ from imgui_bundle import imgui, implot
 
 from motionscope.engine.motion import Motion, MotionError
 from motionscope.viewer.camera import Extent
+from motionscope.viewer.options import LAYOUTS
 from motionscope.viewer.renderer import Renderer
 from motionscope.viewer.scene import BODY_COLORS, BodyMeshNode, Node, Scene
 from motionscope.viewer.ui import actions as A
@@ -41,7 +42,7 @@ from motionscope.viewer.ui.panel import Panel
 from motionscope.viewer.ui.platform import Platform
 from motionscope.viewer.ui.recent import RecentFiles, config_dir
 from motionscope.viewer.ui.shell import Shell
-from motionscope.viewer.ui.state import LAYOUTS, PALETTE, AppState, SceneItem
+from motionscope.viewer.ui.state import PALETTE, AppState, SceneItem
 from motionscope.viewer.ui.viewports import Rect, Viewports
 
 DOCKSPACE_ID = 0x6D730001  # fixed, so the saved layout (imgui.ini) finds its dock space

@@ -11,7 +11,6 @@ from dataclasses import dataclass, field
 
 from motionscope.engine.motion import Motion
 
-LAYOUTS = ("single", "side-by-side")
 #: Keys 1-4 select these camera presets (names from ``viewer.camera.PRESETS``).
 CAMERA_SHORTCUTS = ("front", "side", "top", "follow")
 SPEED_RANGE = (0.1, 4.0)
