@@ -143,6 +143,22 @@ class BodyModel(torch.nn.Module):
         self._all_joints = tuple(range(NUM_JOINTS))
         self._chain_plans: dict[tuple[int, ...], tuple] = {}  # joint subset -> _chain_plan
 
+    def content_hash(self) -> str:
+        """SHA-256 (hex) of what this model computes with: its arrays, faces and number of
+        betas, not its file name (a copied or renamed file hashes the same). A fit records it,
+        so a rerun with another body model refits."""
+        cached = getattr(self, "_content_hash", None)
+        if cached is None:
+            import hashlib
+
+            h = hashlib.sha256(f"num_betas={self.num_betas}".encode())
+            for name, buffer in sorted(self.named_buffers()):
+                h.update(name.encode())
+                h.update(buffer.detach().cpu().contiguous().numpy().tobytes())
+            h.update(np.ascontiguousarray(self.faces).tobytes())
+            cached = self._content_hash = h.hexdigest()
+        return cached
+
     # ------------------------------------------------------------------ loading
     @classmethod
     def from_file(cls, path: str | os.PathLike, **kwargs) -> "BodyModel":

@@ -198,3 +198,72 @@ def test_inputs_with_the_same_stem_are_refused(tmp_path, capsys, clip_joints):
     write_clips(tmp_path / "y", clip_joints, names=("walk",))
     code = main(["fit", str(tmp_path / "x"), str(tmp_path / "y"), "--out", str(tmp_path / "out"), "--shard", "0/2"])
     assert code == 2 and "same stem" in capsys.readouterr().err
+
+
+def test_a_changed_body_model_fps_or_input_format_refits(tmp_path, capsys, clip_joints, default_body):
+    from motionscope.defaults import default_body_path
+
+    inputs = write_clips(tmp_path / "in", clip_joints, names=("a",))
+    out = tmp_path / "out"
+    assert run_fit(capsys, *inputs, "--out", out)[0] == 0
+    report = load_motion(out / "a.npz").meta["fit"]
+    assert report["body_model_sha256"] == default_body.content_hash()
+    assert report["fps_option"] is None and report["input_format"] == "auto"
+    # The same body under another name is the same body: still up to date.
+    copy = tmp_path / "SMPLX_COPY.npz"
+    copy.write_bytes(default_body_path().read_bytes())
+    assert run_fit(capsys, *inputs, "--out", out, "--body-model", copy)[1][0]["status"] == "skipped"
+    # A bigger body (another file content) refits, and so do another fps or input format.
+    with np.load(default_body_path()) as npz:
+        data = {k: npz[k] for k in npz.files}
+    data["v_template"] = data["v_template"] * 1.1
+    bigger = tmp_path / "SMPLX_BIGGER.npz"
+    np.savez(bigger, **data)
+    code, rows, _ = run_fit(capsys, *inputs, "--out", out, "--body-model", bigger)
+    assert rows[0]["status"] == "fitted"
+    assert load_motion(out / "a.npz").meta["fit"]["body_model"] == str(bigger)
+    assert run_fit(capsys, *inputs, "--out", out, "--body-model", bigger)[1][0]["status"] == "skipped"
+    code, rows, _ = run_fit(capsys, *inputs, "--out", out, "--body-model", bigger, "--fps", "60")
+    assert rows[0]["status"] == "fitted" and rows[0]["fps"] == 60
+    code, rows, _ = run_fit(capsys, *inputs, "--out", out, "--body-model", bigger, "--fps", "60",
+                            "--input-format", "joints")
+    assert rows[0]["status"] == "fitted"
+
+
+def test_frames_with_every_joint_missing_are_counted_and_named(tmp_path, capsys, clip_joints):
+    joints = clip_joints.copy()
+    joints[5:9] = np.nan
+    joints[15] = np.nan
+    path = tmp_path / "gaps.npz"
+    save_motion(Motion(fps=30, joints=joints), path)
+    code, rows, err = run_fit(capsys, path, "--out", tmp_path / "out")
+    assert code == 0
+    report = load_motion(tmp_path / "out" / "gaps.npz").meta["fit"]
+    assert report["frames_without_joints"] == 5
+    assert report["frames_without_joints_ranges"] == [[5, 8], [15, 15]]
+    assert "5 frames have no joint at all (frames 5-8, 15)" in err
+    assert main(["info", str(tmp_path / "out" / "gaps.npz")]) == 0
+    assert "5 frames without joints, interpolated (5-8, 15)" in capsys.readouterr().out
+
+
+def test_threads_default_to_one_for_small_inputs_and_obey_the_option(tmp_path, capsys, clip_joints, monkeypatch):
+    import torch
+
+    from motionscope.cli.common import LARGE_INPUT_FRAMES, default_threads
+
+    assert default_threads(None) == 1 and default_threads(600) == 1
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    assert default_threads(LARGE_INPUT_FRAMES) == (os.cpu_count() or 1)  # a quiet machine: every core
+    monkeypatch.setattr(os, "getloadavg", lambda: (float(os.cpu_count() or 1), 0.0, 0.0))
+    assert default_threads(LARGE_INPUT_FRAMES) == 1  # every core busy: one thread
+    before = torch.get_num_threads()
+    try:
+        inputs = write_clips(tmp_path / "in", clip_joints, names=("a",))
+        assert run_fit(capsys, *inputs, "--out", tmp_path / "out")[0] == 0
+        assert torch.get_num_threads() == 1  # 24 frames
+        assert run_fit(capsys, *inputs, "--out", tmp_path / "out2", "--threads", "2")[0] == 0
+        assert torch.get_num_threads() == 2
+        assert main(["fit", inputs[0], "--out", str(tmp_path / "o3"), "--threads", "0"]) == 2
+        assert "--threads: must be at least 1" in capsys.readouterr().err
+    finally:
+        torch.set_num_threads(before)

@@ -67,6 +67,9 @@ class FitResult:
     body_mpjpe: float | None = None
     history: FitHistory | None = None
     meta: dict[str, Any] = field(default_factory=dict)
+    #: [first, last] (inclusive) runs of frames where every fitting joint was missing: their
+    #: pose is interpolated from the frames around them, not fitted to anything.
+    empty_frame_ranges: list[tuple[int, int]] = field(default_factory=list)
 
     def to_motion(self, meta: dict | None = None) -> Motion:
         """The fit as a ``Motion`` in parameter form (with the fit report in ``meta['fit']``)."""
@@ -98,6 +101,8 @@ class FitResult:
             "fit_shape": bool(self.fit_shape),
             "lowpass_hz": self.lowpass_hz,
             "fit_bones": self.bone_length_changes is not None,
+            "frames_without_joints": sum(b - a + 1 for a, b in self.empty_frame_ranges),
+            "frames_without_joints_ranges": [[int(a), int(b)] for a, b in self.empty_frame_ranges],
             **extra,
         }
 
@@ -270,7 +275,15 @@ def _result(out: dict, targets: FitTargets, frames: slice, fps: float, recipe, f
         joints=np32(out["joints"][frames]), fps=fps, fit_joint_ids=targets.fit_ids,
         per_joint_error=np32(pje), mpjpe=err, iterations=int(out["iterations"]), seconds=seconds,
         recipe=recipe.name, settings=recipe.settings(), losses=out["losses"],
-        fit_shape=bool(fit_shape), history=history)
+        fit_shape=bool(fit_shape), history=history,
+        empty_frame_ranges=frame_runs(~mask.any(dim=1).cpu().numpy()))
+
+
+def frame_runs(flags: np.ndarray) -> list[tuple[int, int]]:
+    """[first, last] (inclusive) index of each run of True in a (T,) bool array."""
+    flags = np.asarray(flags, bool)
+    edges = np.diff(np.concatenate([[0], flags.astype(np.int8), [0]]))
+    return [(int(a), int(b) - 1) for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True)]
 
 
 def fit_joints_batch(sequences, body_model, recipe="default", device=None, lowpass_hz: float | None = None,

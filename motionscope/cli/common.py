@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 from typing import Any
 
@@ -125,3 +126,46 @@ def add_window_arguments(parser, frames_default: int | None = None, frames_note:
     parser.add_argument("--frames", type=int, default=frames_default, metavar="N", help=frames_help)
     parser.add_argument("--headless", action="store_true",
                         help="render offscreen (no display needed); use with --screenshot")
+
+
+#: Work (frames) from which a fit or forward kinematics may use more than one thread.
+LARGE_INPUT_FRAMES = 5000
+
+
+def add_threads_argument(parser) -> None:
+    """``--threads N``: torch's CPU threads (see ``use_threads`` for the default)."""
+    parser.add_argument("--threads", type=int, default=None, metavar="N",
+                        help="torch CPU threads (default: 1, or for large inputs the cores left idle by "
+                             "the machine's load; torch's own default, every core, runs many times slower "
+                             "on a busy machine)")
+
+
+def default_threads(frames: int | None = None) -> int:
+    """1 thread for inputs under ``LARGE_INPUT_FRAMES`` frames; above, the cores the 1-minute
+    load average leaves idle (at least 1).
+
+    On this project's 2-core machine, with other jobs running, 2 threads made a 160-frame fit
+    14 times slower than 1 and a 2,752-frame fit 2.9 times slower (benchmarks/bench_threads.py):
+    threads that wait for a busy core spin and stall each other. One thread is never far
+    from the best on a small input; a large one gains from cores that are really free."""
+    if frames is None or frames < LARGE_INPUT_FRAMES:
+        return 1
+    cores = os.cpu_count() or 1
+    try:
+        busy = os.getloadavg()[0]
+    except OSError:  # no load average on this platform
+        busy = 0.0
+    return max(1, min(cores, int(cores - busy + 0.5)))
+
+
+def use_threads(args, frames: int | None = None) -> int:
+    """Set torch's CPU threads from ``args.threads`` (or ``default_threads(frames)``); returns it."""
+    import torch
+
+    n = getattr(args, "threads", None)
+    if n is not None and n < 1:
+        raise UserError(f"--threads: must be at least 1, got {n}")
+    n = n or default_threads(frames)
+    if torch.get_num_threads() != n:
+        torch.set_num_threads(n)
+    return n

@@ -8,8 +8,11 @@ recipe and all its settings. ``--history`` also writes ``DIR/<stem>.history.npz`
 viewer's fit debugger (format: ``motionscope.engine.fitting.history``).
 
 At scale: outputs are written atomically, and a rerun skips inputs whose output is
-complete (a readable fit with the same recipe, settings and --fit-shape) and newer than
-the input, so an interrupted job just runs again. ``--shard K/N`` (K = 0..N-1) takes every
+complete and up to date: newer than the input, and made the same way (its report records
+the recipe and its settings, --fit-shape, --fit-bones, --lowpass, the body model's content
+hash, --fps and --input-format; any change refits), so an interrupted job just runs again.
+Frames in which every fitting joint is missing are interpolated, not fitted: the report
+counts them (``frames_without_joints``) and names their ranges. ``--shard K/N`` (K = 0..N-1) takes every
 N-th of the sorted inputs, starting at the K-th: N jobs given the same input list convert
 disjoint parts that together cover it, e.g. a SLURM array with
 ``--shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT``. A bad input is reported and
@@ -20,12 +23,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
 
-from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args, log, print_json
+from motionscope.cli.common import (UserError, add_body_model_argument, add_threads_argument, body_model_from_args, log,
+                                     print_json, use_threads)
 
 INPUT_SUFFIXES = (".npz", ".npy", ".bvh")
 #: What joints of another skeleton need: its bones have other lengths (CMU's torso is about
@@ -79,6 +82,7 @@ def register(subparsers) -> None:
                              "not with --fit-shape, --fit-bones or --history")
     parser.add_argument("--force", action="store_true", help="refit even when the output is up to date")
     parser.add_argument("--json", action="store_true", help="print one JSON object per input on stdout")
+    add_threads_argument(parser)
     add_body_model_argument(parser)
     parser.set_defaults(func=run)
 
@@ -117,9 +121,12 @@ def output_path(out_dir: Path, source: Path) -> Path:
     return out_dir / (source.stem + ".npz")
 
 
-def _wanted_report(recipe, fit_shape: bool, lowpass_hz: float | None, fit_bones: bool) -> dict:
+def _wanted_report(recipe, fit_shape: bool, lowpass_hz: float | None, fit_bones: bool, body_model, args) -> dict:
+    """What a fit is made from besides its input file: an output whose report differs in any
+    of these is stale (the input itself: by modification time)."""
     return {"recipe": recipe.name, "settings": json.loads(json.dumps(recipe.settings())), "fit_shape": fit_shape,
-            "lowpass_hz": lowpass_hz, "fit_bones": fit_bones}
+            "lowpass_hz": lowpass_hz, "fit_bones": fit_bones, "body_model_sha256": body_model.content_hash(),
+            "fps_option": args.fps, "input_format": args.input_format}
 
 
 def existing_fit(out: Path, source: Path, wanted: dict, need_history: bool) -> dict | None:
@@ -158,14 +165,21 @@ def _message(path: Path, err: Exception) -> str:
     return str(err) if str(err).startswith(str(path)) else f"{path}: {err}"
 
 
-def _write(result, motion, path: Path, out: Path) -> dict:
-    """Save a FitResult (and its history) for input ``path``; returns the fit report."""
+def _write(result, motion, path: Path, out: Path, made_from: dict) -> dict:
+    """Save a FitResult (and its history) for input ``path``; returns the fit report, which
+    also records ``made_from`` (body model hash and source, --fps, --input-format)."""
     from motionscope.engine.fitting import history_path
     from motionscope.engine.io import save_motion
 
     meta = {k: v for k, v in motion.meta.items() if k != "fit"}
     meta["source"] = str(path)
     fitted = result.to_motion(meta)
+    fitted.meta["fit"].update(made_from)
+    if result.empty_frame_ranges:
+        runs = ", ".join(f"{a}-{b}" if b > a else f"{a}" for a, b in result.empty_frame_ranges[:8])
+        more = " ..." if len(result.empty_frame_ranges) > 8 else ""
+        log(f"fit: {path}: {fitted.meta['fit']['frames_without_joints']} frames have no joint at all "
+            f"(frames {runs}{more}); their pose is interpolated, not fitted")
     out.parent.mkdir(parents=True, exist_ok=True)
     if result.history is not None:
         result.history.save(history_path(out))
@@ -173,14 +187,20 @@ def _write(result, motion, path: Path, out: Path) -> dict:
     return fitted.meta["fit"]
 
 
+def _made_from(args, body_model) -> dict:
+    return {"body_model_sha256": body_model.content_hash(), "body_model": str(body_model.source),
+            "fps_option": args.fps, "input_format": args.input_format}
+
+
 def _fit_one(path: Path, out: Path, args, recipe, body_model) -> dict:
     from motionscope.engine.fitting import fit_joints
 
     joints, joint_ids, fps, motion = _load_joints(path, args, body_model)
+    use_threads(args, joints.shape[0])
     result = fit_joints(joints, joint_ids, fps, body_model, recipe=recipe, fit_shape=args.fit_shape,
                         device=args.device, history=bool(args.history), lowpass_hz=args.lowpass,
                         fit_bones=args.fit_bones)
-    return _write(result, motion, path, out)
+    return _write(result, motion, path, out, _made_from(args, body_model))
 
 
 def run(args) -> int:
@@ -193,6 +213,8 @@ def run(args) -> int:
         raise UserError(f"--fps: must be positive, got {args.fps}")
     if args.lowpass is not None and not args.lowpass > 0:
         raise UserError(f"--lowpass: must be a positive frequency in Hz, got {args.lowpass}")
+    if args.threads is not None and args.threads < 1:
+        raise UserError(f"--threads: must be at least 1, got {args.threads}")
     if args.device.startswith("cuda") and not torch.cuda.is_available():
         raise UserError(f"--device {args.device}: CUDA is not available on this machine")
     out_dir = Path(args.out)
@@ -222,7 +244,7 @@ def run(args) -> int:
         log(f"fit: hint: BVH joints come from another skeleton; {FOREIGN_SKELETON_HINT} fits its bone "
             "lengths instead of folding the spine to match its proportions")
     body_model = body_model_from_args(args).to(args.device)
-    wanted = _wanted_report(recipe, bool(args.fit_shape), args.lowpass, bool(args.fit_bones))
+    wanted = _wanted_report(recipe, bool(args.fit_shape), args.lowpass, bool(args.fit_bones), body_model, args)
 
     from tqdm import tqdm
 
@@ -261,6 +283,7 @@ def run(args) -> int:
         if not pending:
             return
         start = time.perf_counter()
+        use_threads(args, sum(item[2][0].shape[0] for item in pending))
         try:
             results = fit_joints_batch([item[2][:3] for item in pending], body_model, recipe=recipe,
                                        lowpass_hz=args.lowpass)
@@ -275,7 +298,7 @@ def run(args) -> int:
                     emit(path, out, _fit_one(path, out, args, recipe, body_model), "fitted",
                          wall=time.perf_counter() - t0)
                 else:
-                    emit(path, out, _write(result, motion, path, out), "fitted", wall=wall)
+                    emit(path, out, _write(result, motion, path, out, _made_from(args, body_model)), "fitted", wall=wall)
             except (ValueError, OSError) as err:
                 emit(path, out, None, "failed", _message(path, err))
         pending.clear()

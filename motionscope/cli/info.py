@@ -84,6 +84,9 @@ def fit_summary(report: dict) -> str:
         parts.append("bone lengths fitted (largest: " + ", ".join(f"{k} {v:+.1f} cm" for k, v in largest) + ")")
     if report.get("lowpass_hz"):
         parts.append(f"low-pass {report['lowpass_hz']:g} Hz")
+    if report.get("frames_without_joints"):
+        runs = ", ".join(f"{a}-{b}" if b > a else f"{a}" for a, b in report.get("frames_without_joints_ranges", [])[:4])
+        parts.append(f"{report['frames_without_joints']} frames without joints, interpolated ({runs})")
     parts.append(f"{report['iterations']} iterations, {report['seconds']:.2f} s")
     return ", ".join(parts)
 

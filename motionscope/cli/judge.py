@@ -19,7 +19,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from motionscope.cli.common import UserError, log, print_json
+from motionscope.cli.common import UserError, add_threads_argument, log, print_json, use_threads
 
 JUDGES = ("heuristic", "gemini", "import")
 
@@ -41,6 +41,7 @@ def register(subparsers) -> None:
     parser.add_argument("--force", action="store_true",
                         help="re-judge motions that already have an assessment from this judge version")
     parser.add_argument("--json", action="store_true", help="print a JSON summary")
+    add_threads_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -87,15 +88,7 @@ class _LazyBody:
             from motionscope.cli.common import load_body
 
             self.model = load_body(self.path)
-        import torch
-
-        # a few hundred frames of FK: one thread is faster than threads contending for cores
-        threads = torch.get_num_threads()
-        torch.set_num_threads(1)
-        try:
-            return motion.with_joints(self.model)
-        finally:
-            torch.set_num_threads(threads)
+        return motion.with_joints(self.model)  # threads: --threads (use_threads in run)
 
 
 def _make_judge(kind: str, args, rubric):
@@ -119,6 +112,7 @@ def run(args) -> int:
     from motionscope.engine.rating.store import StoreError
 
     kind, file = _parse_judge(args.judge)
+    use_threads(args)  # a few hundred frames of FK per motion: one thread unless told
     with open_store(args.store) as store:
         try:
             study = store.study(args.study)

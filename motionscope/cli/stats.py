@@ -16,7 +16,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args, log, print_json
+from motionscope.cli.common import (UserError, add_body_model_argument, add_threads_argument, body_model_from_args, log,
+                                     print_json, use_threads)
 
 
 def register(subparsers) -> None:
@@ -34,6 +35,7 @@ def register(subparsers) -> None:
                              "default: each clip's own rate)")
     parser.add_argument("--per-clip", action="store_true", help="include every clip's numbers in --json")
     add_body_model_argument(parser)
+    add_threads_argument(parser)
     parser.add_argument("--json", action="store_true", help="print the statistics as one JSON object")
     parser.set_defaults(func=run)
 
@@ -64,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--tsne-sample: must be >= 0, got {args.tsne_sample}")
     if args.report and not Path(args.report).resolve().parent.is_dir():
         raise UserError(f"{args.report}: output folder does not exist")
+    use_threads(args)  # clip by clip: one thread unless told (see common.default_threads)
     body = body_model_from_args(args)
     progress = lambda it, total, desc: tqdm(it, total=total, desc=desc, unit="clip")
     datasets = [compute_dataset_stats(d, name=n, body_model=body, fps=args.fps, tsne_sample=args.tsne_sample,

@@ -28,7 +28,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from motionscope.cli.common import UserError, body_model_from_args, log, print_json
+from motionscope.cli.common import UserError, add_threads_argument, body_model_from_args, log, print_json
 
 DEMO_CHECKPOINT = Path(__file__).resolve().parent.parent / "data" / "tokenizer_demo.pt"
 
@@ -51,9 +51,10 @@ def load_checkpoint_arg(path):
 
 
 def _threads(args) -> None:
-    if getattr(args, "threads", None):
-        import torch
-        torch.set_num_threads(args.threads)
+    from motionscope.cli.common import LARGE_INPUT_FRAMES, use_threads
+
+    # training is large work; the other actions run a clip or a few at a time
+    use_threads(args, LARGE_INPUT_FRAMES if getattr(args, "tokenizer_command", None) == "train" else None)
 
 
 def register(subparsers) -> None:
@@ -65,7 +66,7 @@ def register(subparsers) -> None:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--body-model", default=None, metavar="NPZ",
                         help="SMPL-X .npz for forward kinematics (default: the procedural default body)")
-    common.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
+    add_threads_argument(common)
 
     t = sub.add_parser("train", parents=[common], help="train a tokenizer on folders of SMPL-X parameter files",
                        description="Train (or resume) an FSQ tokenizer. Resumes from OUT.resume.pt when it "
