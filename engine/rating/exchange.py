@@ -19,8 +19,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -39,14 +37,10 @@ def _format(path: Path) -> str:
 
 
 def _write_atomic(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent if str(path.parent) else ".")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    from motionscope.engine.io import atomic_output
+
+    with atomic_output(path) as handle:  # with the user's umask, like any file they write
+        handle.write(text.encode("utf-8"))
 
 
 def export_ratings(store: Store, study_name: str | None, path: str | Path, latest_only: bool = False) -> int:

@@ -10,8 +10,6 @@ from __future__ import annotations
 import base64
 import html
 import io
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -186,12 +184,8 @@ def write_report(alignment: Alignment, path: str | Path, notes: list[str] | None
     """Write the HTML report atomically (temp file in the same folder, then rename)."""
     path = Path(path)
     text = render_html(alignment, notes)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    from motionscope.engine.io import atomic_output
+
+    with atomic_output(path) as handle:  # with the user's umask, like any file they write
+        handle.write(text.encode("utf-8"))
     return path

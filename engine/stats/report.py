@@ -8,7 +8,6 @@ import base64
 import html
 import io
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -135,8 +134,8 @@ def write_report(summaries: list[dict], tsne: dict[str, np.ndarray], path: str |
     """Write the report atomically (temp file in the same folder, then ``os.replace``)."""
     path = Path(path)
     text = render_html(summaries, tsne)
-    fd, tmp = tempfile.mkstemp(prefix=".report-", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w", encoding="utf-8") as handle:
-        handle.write(text)
-    os.replace(tmp, path)
+    from motionscope.engine.io import atomic_output
+
+    with atomic_output(path) as handle:  # with the user's umask, like any file they write
+        handle.write(text.encode("utf-8"))
     return path

@@ -26,7 +26,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -47,17 +46,12 @@ class CheckpointError(ValueError):
 def atomic_write(path: str | os.PathLike, write) -> None:
     """Call ``write(binary_file)`` on a temporary file in the same folder, then ``os.replace``
     it onto ``path`` (readers never see a half-written file)."""
+    from motionscope.engine.io import atomic_output
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_output(path) as fh:  # with the user's umask, like any file they write
+        write(fh)
 
 
 def atomic_torch_save(obj, path: str | os.PathLike) -> None:

@@ -9,7 +9,9 @@
   ([0:3] global_orient, [3:66] body_pose, [66:72] zeros, [72:75] transl, [75:85] betas) and
   ``fps`` (+ ``meta_json``). Needs SMPL-X parameters.
 
-Outputs are written atomically (a temporary file in the same folder, then renamed).
+``--out X.npy`` writes the bare array instead, for a user's own tools: (T, J, 3) joints
+(metres) or (T, 85) smplx85; a .npy keeps no fps or joint ids (stderr says so). Outputs are
+written atomically (a temporary file in the same folder, then renamed), with the user's umask.
 """
 
 from __future__ import annotations
@@ -35,6 +37,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"{src}: holds joints only, no SMPL-X parameters; to get {args.to} fit them "
                         f"first: motionscope fit {src} --out FITTED.npz")
     try:
+        if args.out.lower().endswith(".npy"):
+            return _write_bare_array(args, motion, body_model)
         if args.to == "joints":
             if motion.has_params:
                 if body_model is None:
@@ -59,6 +63,42 @@ def run(args: argparse.Namespace) -> int:
         result["joints"] = int(out_motion.joints.shape[1])
     if args.json:
         print_json(result)
+    else:
+        print(args.out)
+    return 0
+
+
+def _write_bare_array(args, motion, body_model) -> int:
+    """``--out X.npy``: the bare array a user's own tools read with ``np.load``: (T, J, 3)
+    joints (metres) or (T, 85) smplx85. A .npy holds one array, so fps and joint ids are not
+    in it (said on stderr); parameters have no single array (exit 2: use .npz)."""
+    import io
+
+    import numpy as np
+
+    from motionscope.engine.io import atomic_output
+
+    if args.to == "params":
+        raise UserError(f"{args.out}: SMPL-X parameters are several arrays; a .npy holds one (write .npz, "
+                        "or --to smplx85 for one (T, 85) array)")
+    if args.to == "joints":
+        if motion.has_params:
+            body_model = body_model or body_model_from_args(args)
+            motion = motion.with_joints(body_model)
+        array = np.asarray(motion.joints, np.float32)
+        what = f"({array.shape[0]}, {array.shape[1]}, 3) joints in metres, SMPL-X ids {list(motion.joint_ids)[:4]}..."
+    else:
+        array = np.asarray(motion.to_smplx85(), np.float32)
+        what = f"({array.shape[0]}, 85) smplx85"
+    buffer = io.BytesIO()
+    np.save(buffer, array)
+    with atomic_output(args.out) as handle:
+        handle.write(buffer.getvalue())
+    log(f"{args.out}: the bare {what} array at {motion.fps:g} fps (a .npy keeps no fps or joint ids; "
+        "write .npz to keep them)")
+    if args.json:
+        print_json({"file": args.file, "to": args.to, "out": args.out, "frames": int(array.shape[0]),
+                    "fps": float(motion.fps), "shape": list(array.shape)})
     else:
         print(args.out)
     return 0

@@ -12,9 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shutil
-import tempfile
 from pathlib import Path
 
 from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args, log, print_json
@@ -53,19 +51,18 @@ def reasons_to_drop(stats, args) -> list[str]:
 
 
 def _copy_atomic(src: Path, dst: Path) -> None:
+    from motionscope.engine.io import atomic_output
+
     dst.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".copy-", suffix=".tmp", dir=dst.parent)
-    os.close(fd)
-    shutil.copyfile(src, tmp)
-    os.replace(tmp, dst)
+    with atomic_output(dst) as handle, open(src, "rb") as source:
+        shutil.copyfileobj(source, handle)
 
 
 def _write_lines(path: Path, rows: list[dict]) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=".manifest-", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w", encoding="utf-8") as handle:
-        for row in rows:
-            handle.write(json.dumps(row) + "\n")
-    os.replace(tmp, path)
+    from motionscope.engine.io import atomic_output
+
+    with atomic_output(path) as handle:
+        handle.write("".join(json.dumps(row) + "\n" for row in rows).encode("utf-8"))
 
 
 def run(args: argparse.Namespace) -> int:

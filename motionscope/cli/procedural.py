@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import tempfile
 import time
 from pathlib import Path
 
@@ -52,11 +50,10 @@ def _parse_actions(text: str | None) -> list[str] | None:
 
 def _write_manifest(folder: Path, rows: list[dict]) -> Path:
     path = folder / MANIFEST
-    fd, tmp = tempfile.mkstemp(prefix=".index-", suffix=".tmp", dir=folder)
-    with os.fdopen(fd, "w", encoding="utf-8") as handle:
-        for row in rows:
-            handle.write(json.dumps(row) + "\n")
-    os.replace(tmp, path)
+    from motionscope.engine.io import atomic_output
+
+    with atomic_output(path) as handle:
+        handle.write("".join(json.dumps(row) + "\n" for row in rows).encode("utf-8"))
     return path
 
 

@@ -67,13 +67,15 @@ def view(files: list[str], layout: str = "single", body_model=None, size=(1600, 
             app.state.playback.playing = True
         if screenshot:
             shape = capture(app, frames or 30, screenshot)
+            errors = [text for text, is_error in app.state.messages if is_error]
             if as_json:
                 print_json({"screenshot": os.path.abspath(screenshot), "size": [shape[1], shape[0]],
                             "frame": app.state.playback.frame,
-                            "motions": [it.path or it.name for it in app.state.items],
-                            "errors": [text for text, is_error in app.state.messages if is_error]})
+                            "motions": [it.path or it.name for it in app.state.items], "errors": errors})
             else:
                 print(os.path.abspath(screenshot))
+            if errors:  # the capture shows the error; the exit status says it, as for any bad input
+                return 2
         else:
             app.run(max_frames=frames)
     finally:

@@ -35,7 +35,6 @@ import logging
 import os
 import re
 import socket
-import tempfile
 import time
 import urllib.error
 import urllib.request
@@ -140,10 +139,10 @@ class GeminiJudge(Judge):
         if self.cache_dir is None:
             return
         self.cache_dir.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{key}.", dir=self.cache_dir)
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            json.dump({"key": fields, "response": response}, f)
-        os.replace(tmp, self.cache_dir / f"{key}.json")
+        from motionscope.engine.io import atomic_output
+
+        with atomic_output(self.cache_dir / f"{key}.json") as f:
+            f.write(json.dumps({"key": fields, "response": response}).encode("utf-8"))
 
     # ------------------------------------------------------------------ judging
     def assess(self, motion: Motion, prompt: str, actions: Sequence[str]) -> Assessment:
