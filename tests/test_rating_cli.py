@@ -166,3 +166,16 @@ def test_gemini_without_key_fails_cleanly(rated_store, capsys, monkeypatch):
     monkeypatch.delenv("GEMINI_API_KEY", raising=False)
     code, _, err = run_cli(capsys, "judge", rated_store, "--judge", "gemini")
     assert code == 2 and "GEMINI_API_KEY" in err
+
+
+def test_align_without_judge_scores_says_run_judge_and_reports_rater_agreement(rated_store, tmp_path, capsys):
+    code, out, err = run_cli(capsys, "align", rated_store)
+    assert code == 0
+    assert "motionscope judge" in err and "motionscope judge" in out
+    assert "Krippendorff's alpha (interval): 0." in out or "Krippendorff's alpha (interval): -" in out
+    code, out, _ = run_cli(capsys, "align", rated_store, "--json", "--report", tmp_path / "a.html")
+    result = json.loads(out)
+    assert code == 0 and result["judge"] is None and result["n_paired"] == 0
+    assert result["krippendorff_alpha"]["status"] == "ok" and result["krippendorff_alpha"]["alpha"] > 0.5
+    assert any("motionscope judge" in n for n in result["notes"])
+    assert "motionscope judge" in (tmp_path / "a.html").read_text()

@@ -207,11 +207,12 @@ def analyse(points: list[Point], study: str = "", judge: str = "") -> Alignment:
     )
 
 
-def collect(store, study_id: int, judge: str) -> list[Point]:
-    """Points for a study from a ``Store``: latest human scores and the judge's latest scores."""
+def collect(store, study_id: int, judge: str | None) -> list[Point]:
+    """Points for a study from a ``Store``: latest human scores and the judge's latest scores
+    (none with ``judge`` None)."""
     points = {s["id"]: Point(s["id"], s["key"], s["method"], s["prompt"], s["category"], s["family"], None)
               for s in store.sequences(study_id)}
-    for a in store.assessments(study_id, judge):
+    for a in (store.assessments(study_id, judge) if judge is not None else []):
         points[a["sequence_id"]].judge = float(a["score"])
     for row in store.rating_rows(study_id, latest_only=True):
         points[row["sequence_id"]].humans[row["rater"]] = float(row["score"])
@@ -220,11 +221,14 @@ def collect(store, study_id: int, judge: str) -> list[Point]:
 
 def align_store(store, study_name: str | None = None, judge: str | None = None) -> Alignment:
     """The whole analysis for one study of a store. ``judge`` may be left out when the study
-    has assessments from exactly one judge."""
+    has assessments from exactly one judge; with none at all the result has ``judge`` None and
+    only the agreement among raters (``reliability``)."""
     from motionscope.engine.rating.store import StoreError
 
     study = store.study(study_name)
     judges = store.judges(study.id)
+    if judge is None and not judges:
+        return analyse(collect(store, study.id, None), study.name, None)
     if judge is None:
         if len(judges) != 1:
             raise StoreError(f"{store.path}: study '{study.name}' has assessments from "

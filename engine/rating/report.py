@@ -148,7 +148,7 @@ def render_html(alignment: Alignment, notes: list[str] | None = None) -> str:
     skipped = ", ".join(f"{k.replace('_', ' ')}: {v}" for k, v in alignment.skipped.items() if v) or "none"
     note_html = "".join(f"<p class='note'>{html.escape(n)}</p>" for n in notes or [])
     return f"""<!doctype html>
-<html><head><meta charset="utf-8"><title>Alignment: {html.escape(alignment.judge)} vs humans — {html.escape(alignment.study)}</title>
+<html><head><meta charset="utf-8"><title>Alignment: {html.escape(alignment.judge or 'no judge yet')} vs humans — {html.escape(alignment.study)}</title>
 <style>
 body {{ font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }}
 table {{ border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 0.9em; }}
@@ -157,7 +157,7 @@ th {{ background: #f3f3f3; }} td:first-child, th:first-child {{ text-align: left
 img {{ max-width: 100%; }} .note {{ background: #fff6dd; padding: 0.5em; border-left: 4px solid #e0b000; }}
 </style></head><body>
 <h1>Judge–human alignment</h1>
-<p>Study <b>{html.escape(alignment.study)}</b>, judge <b>{html.escape(alignment.judge)}</b>:
+<p>Study <b>{html.escape(alignment.study)}</b>, judge <b>{html.escape(alignment.judge or 'no judge yet')}</b>:
 {len(alignment.paired())} sequences with both a judge score and human scores (skipped — {skipped}).
 H<sub>i</sub> is the mean of the raters' latest 1–10 scores, G<sub>i</sub> the judge's rubric score (0–10).</p>
 {note_html}

@@ -103,7 +103,12 @@ def run(args) -> int:
             result = align_store(store, args.study, args.judge)
         except StoreError as err:
             raise UserError(str(err)) from None
-        notes = judge_notes(store, store.study(result.study).id, result.judge)
+        if result.judge is None:
+            notes = [f"study '{result.study}' has no judge scores yet: run `motionscope judge {args.store} "
+                     "--judge heuristic` (or another judge) first; below is the agreement among the raters only."]
+            log(f"align: {notes[0]}")
+        else:
+            notes = judge_notes(store, store.study(result.study).id, result.judge)
     if args.report:
         path = write_report(result, args.report, notes)
         log(f"align: report written to {path}")
@@ -115,16 +120,19 @@ def run(args) -> int:
         print_json(out)
         return 0
     rel = result.reliability
-    print(f"study '{result.study}', judge '{result.judge}': {len(result.paired())} motions with judge and human scores")
-    for n in notes:
-        print(f"note: {n}")
-    print(_line("overall", result.overall))
-    for name, c in result.per_category.items():
-        print(_line(f"category {name}", c))
-    for name, c in result.per_family.items():
-        print(_line(f"family {name}", c))
-    for name, c in result.per_evaluator.items():
-        print(_line(f"rater {name}", c))
+    if result.judge is None:
+        print(f"study '{result.study}': no judge scores (run `motionscope judge` first); agreement among raters:")
+    else:
+        print(f"study '{result.study}', judge '{result.judge}': {len(result.paired())} motions with judge and human scores")
+        for n in notes:
+            print(f"note: {n}")
+        print(_line("overall", result.overall))
+        for name, c in result.per_category.items():
+            print(_line(f"category {name}", c))
+        for name, c in result.per_family.items():
+            print(_line(f"family {name}", c))
+        for name, c in result.per_evaluator.items():
+            print(_line(f"rater {name}", c))
     alpha = f"{rel.alpha:.3f}" if rel.alpha is not None else f"undefined ({rel.reason})"
     print(f"  Krippendorff's alpha (interval): {alpha} over {rel.pairable_units} motions rated by 2+ raters")
     if args.report:
