@@ -158,8 +158,8 @@ def test_create_from_spec_list_and_errors(tmp_path, capsys):
     assert code == 2 and "none.db: no such rating store" in err
     code, _, err = run_cli(capsys, "judge", store, "--judge", "oracle")
     assert code == 2 and "unknown judge 'oracle'" in err
-    code, _, err = run_cli(capsys, "align", store)
-    assert code == 2 and "0 judges" in err
+    code, out, err = run_cli(capsys, "align", store)  # no judge scores, no ratings: says what to run
+    assert code == 0 and "run `motionscope judge" in err and "undefined" in out
 
 
 def test_gemini_without_key_fails_cleanly(rated_store, capsys, monkeypatch):
