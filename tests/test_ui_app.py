@@ -413,3 +413,39 @@ def test_body_mesh_with_its_skeleton_shown_through_it(default_body):
         assert np.abs(viewport_pixels(app) - mesh_only).max() <= 2  # opaque again
     finally:
         app.close()
+
+
+def test_a_quick_ctrl_o_inside_one_frame_opens_the_dialog_and_esc_closes_every_modal(app):
+    drive = Driver(app)
+    K = imgui.Key
+    # Ctrl down, O down and up, Ctrl up, all before the next frame (a 5 fps frame, a quick hand).
+    for key, down in ((K.mod_ctrl, True), (K.left_ctrl, True), (K.o, True), (K.o, False),
+                      (K.left_ctrl, False), (K.mod_ctrl, False)):
+        app.platform.input.key(key, down)
+    drive.frames(2)
+    assert app.shell.open_dialog.visible
+    drive.press(K.escape)
+    drive.frames(1)
+    assert not app.shell.open_dialog.visible
+    # Two quick presses of Right inside one frame step two frames.
+    for down in (True, False, True, False):
+        app.platform.input.key(K.right_arrow, down)
+    drive.frames(1)
+    assert app.state.playback.frame == 2
+    # The error modal and the shortcuts window close with Esc too.
+    app.state.error("something failed", title="Test")
+    drive.frames(2)
+    assert imgui.is_popup_open("", imgui.PopupFlags_.any_popup_id) or app.state.pending_error is not None
+    drive.press(K.escape)
+    drive.frames(1)
+    assert app.state.pending_error is None
+    app.shell._show_shortcuts = True
+    drive.frames(1)
+    assert "Keyboard shortcuts" in {w for w in app.widgets} or app.shell._show_shortcuts
+    drive.press(K.escape)
+    assert not app.shell._show_shortcuts
+    # A quick Ctrl+Q inside one frame quits.
+    for key, down in ((K.mod_ctrl, True), (K.q, True), (K.q, False), (K.mod_ctrl, False)):
+        app.platform.input.key(key, down)
+    drive.frames(1)
+    assert app.state.quit_requested

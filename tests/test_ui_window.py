@@ -199,7 +199,7 @@ def test_headless_screenshot_json_reports_what_was_shown(tmp_path, monkeypatch, 
     monkeypatch.setenv("MOTIONSCOPE_CONFIG_DIR", str(tmp_path / "config"))
     shot = tmp_path / "s.png"
     assert main(["view", str(clip), str(broken), "--headless", "--size", "320x240", "--frames", "2",
-                 "--screenshot", str(shot), "--json"]) == 0
+                 "--screenshot", str(shot), "--json"]) == 2  # one file could not be read: bad input
     import json
 
     out = json.loads(capsys.readouterr().out)

@@ -436,6 +436,7 @@ class App:
                 and not imgui.is_any_mouse_down())
         self.platform.begin_frame(io, wait=idle)
         self._quiet_frames = 0 if self.platform.input.last_flush_count else self._quiet_frames + 1
+        shortcuts.begin_frame(self.platform.input.last_presses)
         dropped = self.platform.take_dropped_files()
         self._collect_loads()
         self.state.loading = self.loading

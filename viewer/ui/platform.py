@@ -16,6 +16,11 @@ import moderngl
 from imgui_bundle import imgui
 
 
+_MODIFIER_KEYS = frozenset((imgui.Key.left_ctrl, imgui.Key.right_ctrl, imgui.Key.left_shift, imgui.Key.right_shift,
+                            imgui.Key.left_alt, imgui.Key.right_alt, imgui.Key.left_super, imgui.Key.right_super,
+                            imgui.Key.mod_ctrl, imgui.Key.mod_shift, imgui.Key.mod_alt, imgui.Key.mod_super))
+
+
 @dataclass
 class InputQueue:
     """Input events waiting for the next frame, in arrival order."""
@@ -23,6 +28,12 @@ class InputQueue:
     events: list[tuple] = field(default_factory=list)
     #: How many events the last ``flush`` delivered (0 = the frame had no input).
     last_flush_count: int = 0
+    #: Every key press (key, ctrl held) the last ``flush`` delivered, in order, as the event
+    #: callbacks saw them. A press and its release inside one frame (a quick Ctrl+O at a low
+    #: frame rate) is here even when imgui's key state never shows it down.
+    last_presses: list[tuple] = field(default_factory=list)
+    _presses: list[tuple] = field(default_factory=list)
+    _ctrl: bool = False
 
     def mouse_pos(self, x: float, y: float) -> None:
         """Cursor position in display (window) coordinates, origin top-left; (-inf) = outside."""
@@ -38,6 +49,10 @@ class InputQueue:
     def key(self, key: imgui.Key, down: bool) -> None:
         """A named key (``imgui.Key.space``) or a modifier (``imgui.Key.mod_ctrl``)."""
         self.events.append(("key", key, bool(down)))
+        if key == imgui.Key.mod_ctrl:
+            self._ctrl = bool(down)
+        elif down and key not in _MODIFIER_KEYS:
+            self._presses.append((key, self._ctrl))
 
     def text(self, text: str) -> None:
         """Typed characters (what a text field receives), separate from key presses."""
@@ -48,6 +63,7 @@ class InputQueue:
 
     def flush(self, io: imgui.IO) -> None:
         self.last_flush_count = len(self.events)
+        self.last_presses, self._presses = self._presses, []
         for event in self.events:
             kind = event[0]
             if kind == "pos":

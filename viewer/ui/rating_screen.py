@@ -33,6 +33,7 @@ from motionscope.engine.rating.store import utc_now
 from motionscope.viewer.ui import actions as A
 from motionscope.viewer.ui.panel import Panel
 from motionscope.viewer.ui.probe import mark
+from motionscope.viewer.ui.shortcuts import key_presses, was_pressed
 
 SIDE_NAMES = {"left": "A", "right": "B"}
 PREFERENCE_CYCLE = (None, "left", "right", "tie")
@@ -327,19 +328,19 @@ class _Screen:
         if io.want_text_input or io.key_ctrl:
             return []
         s, K = self.session, imgui.Key
-        pressed = lambda key: imgui.is_key_pressed(key, False)  # noqa: E731
+        pressed = was_pressed  # from the key events: quick presses at low frame rates count
         actions: list = []
         for key, side in ((K.a, "left"), (K.b, "right")):
             if pressed(key) and side in s.form and s.focus_side != side:
                 s.focus_side, s.focus_field = side, 0  # a new motion: start at its first field
         n = len(s.fields())
-        if imgui.is_key_pressed(K.down_arrow):
+        for _ in range(key_presses(K.down_arrow, repeat=True)):
             s.focus_field = (s.focus_field + 1) % n
-        if imgui.is_key_pressed(K.up_arrow):
+        for _ in range(key_presses(K.up_arrow, repeat=True)):
             s.focus_field = (s.focus_field - 1) % n
-        if imgui.is_key_pressed(K.equal):
+        for _ in range(key_presses(K.equal, repeat=True)):
             s.nudge(1)
-        if imgui.is_key_pressed(K.minus):
+        for _ in range(key_presses(K.minus, repeat=True)):
             s.nudge(-1)
         if pressed(K.p):
             s.cycle_preference()

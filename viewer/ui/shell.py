@@ -16,7 +16,7 @@ from motionscope.viewer.ui import actions as A
 from motionscope.viewer.ui import theme
 from motionscope.viewer.ui.panel import Panel
 from motionscope.viewer.ui.probe import mark
-from motionscope.viewer.ui.shortcuts import OPEN_DIALOG, label
+from motionscope.viewer.ui.shortcuts import OPEN_DIALOG, label, was_pressed
 from motionscope.viewer.ui.state import AppState
 
 #: Extensions listed in the open dialog (load_motion decides by content, not by name).
@@ -123,7 +123,7 @@ class OpenDialog:
                     else:
                         self.path = full
         imgui.end_child()
-        if imgui.button("Cancel") or imgui.is_key_pressed(imgui.Key.escape):
+        if imgui.button("Cancel") or was_pressed(imgui.Key.escape):
             imgui.close_current_popup()
         imgui.end_popup()
         return out
@@ -260,6 +260,10 @@ class Shell:
 
     # ------------------------------------------------------------------ dialogs
     def draw_dialogs(self, state: AppState) -> list[A.Action]:
+        # Esc closes the top-most thing: a modal (each handles it) or else the shortcuts and
+        # About windows.
+        if was_pressed(imgui.Key.escape) and not imgui.is_popup_open("", imgui.PopupFlags_.any_popup_id):
+            self._show_shortcuts = self._show_about = False
         out = self.open_dialog.draw()
         out.extend(self._error_popup(state))
         self._shortcuts_window()
@@ -302,8 +306,8 @@ class Shell:
             imgui.pop_text_wrap_pos()
             mark("error.message", state.pending_error)
             imgui.spacing()
-            if imgui.button("OK", imgui.ImVec2(120, 0)) or imgui.is_key_pressed(imgui.Key.enter) \
-                    or imgui.is_key_pressed(imgui.Key.escape):
+            if imgui.button("OK", imgui.ImVec2(120, 0)) or was_pressed(imgui.Key.enter) \
+                    or was_pressed(imgui.Key.escape):
                 out.append(A.DismissError())
                 imgui.close_current_popup()
             mark("error.ok")

@@ -59,16 +59,41 @@ def label(name: str) -> str:
     return SHORTCUTS[name].label
 
 
+#: The key presses of the current frame, (key, ctrl held), from the platform's event callbacks
+#: (``InputQueue.last_presses``); the app sets them at the start of each frame.
+_frame_presses: list[tuple[imgui.Key, bool]] = []
+
+
+def begin_frame(presses: list[tuple[imgui.Key, bool]]) -> None:
+    """Take this frame's key presses (the app calls it once a frame, before building the UI)."""
+    _frame_presses[:] = presses
+
+
+def was_pressed(key: imgui.Key, ctrl: bool = False) -> int:
+    """How many times ``key`` went down this frame with Ctrl held (``ctrl``) or not, counted
+    from the platform's key events: a press released within the same frame counts too, which
+    polling imgui's key state once a frame misses at low frame rates."""
+    return sum(1 for k, c in _frame_presses if k == key and c == ctrl)
+
+
+def key_presses(key: imgui.Key, ctrl: bool = False, repeat: bool = False) -> int:
+    """``was_pressed``, plus (``repeat``) one for each key repeat while the key is held."""
+    count = was_pressed(key, ctrl)
+    if (not count and repeat and imgui.get_io().key_ctrl == ctrl
+            and imgui.is_key_pressed(key, True) and not imgui.is_key_pressed(key, False)):
+        count = 1  # a repeat of a held key (its first press came through the events)
+    return count
+
+
 def pressed(state: AppState) -> list[A.Action]:
-    """Actions for the shortcuts pressed this frame. Nothing fires while a text field has the
-    keyboard (typing "1" into the frame box must not switch cameras)."""
+    """Actions for the shortcuts pressed this frame, one per press. Nothing fires while a text
+    field has the keyboard (typing "1" into the frame box must not switch cameras). Held keys
+    of ``repeat`` shortcuts repeat at imgui's key-repeat rate."""
     io = imgui.get_io()
     if io.want_text_input:
         return []
     out = []
     for shortcut in SHORTCUTS.values():
-        if shortcut.ctrl != io.key_ctrl:
-            continue
-        if imgui.is_key_pressed(shortcut.key, shortcut.repeat):
-            out.append(shortcut.make(state))
+        count = key_presses(shortcut.key, shortcut.ctrl, shortcut.repeat)
+        out.extend(shortcut.make(state) for _ in range(count))
     return out

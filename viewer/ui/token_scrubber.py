@@ -34,6 +34,7 @@ from motionscope.engine.tokenizer.live import LiveDecoder
 from motionscope.viewer.ui import actions as A
 from motionscope.viewer.ui.panel import Panel
 from motionscope.viewer.ui.probe import mark
+from motionscope.viewer.ui.shortcuts import was_pressed
 from motionscope.viewer.ui.strips import (cell_strip, frame_colours, fsq_digits, fsq_ids, timeline_strip,
                                           value_strip)
 
@@ -506,9 +507,9 @@ class _Screen:
         io = imgui.get_io()
         if io.want_text_input or not io.key_ctrl:
             return []
-        if imgui.is_key_pressed(imgui.Key.z, False):
+        for _ in range(was_pressed(imgui.Key.z, ctrl=True)):
             (self.session.redo if io.key_shift else self.session.undo)()
-        elif imgui.is_key_pressed(imgui.Key.y, False):
+        for _ in range(was_pressed(imgui.Key.y, ctrl=True)):
             self.session.redo()
         return []
 
