@@ -67,7 +67,7 @@ def test_sign_in_rate_by_keyboard_and_mouse_then_revise(store):
 
         drive.press(K.enter)                                                       # incomplete: refused
         assert "not submitted" in session.message and store.submission(first.id) is None
-        fill_by_keys(drive, session, score_steps=2)                                # unset -> 6 -> 7
+        fill_by_keys(drive, session, score_steps=2)                                # unset -> 5 (the middle of 1-10) -> 6
         drive.press(K.p)                                                           # preference: A
         drive.click("rating.comment")
         drive.type_text("B slides")
@@ -77,7 +77,7 @@ def test_sign_in_rate_by_keyboard_and_mouse_then_revise(store):
         sub = store.submission(first.id)
         assert sub is not None and sub["revision"] == 1 and sub["preference"] == "left"
         assert sub["comment"] == "B slides" and sub["started_at"] < sub["submitted_at"]
-        assert {side: r["score"] for side, r in sub["ratings"].items()} == {"left": 7, "right": 7}
+        assert {side: r["score"] for side, r in sub["ratings"].items()} == {"left": 6, "right": 6}
         assert sub["time_spent_s"] > 0.3 and sub["app_version"] and sub["client"] == "desktop"
         drive.frames(2)
         assert session.index == 1 and drive.widget("rating.progress").text == "item 2 of 2"
@@ -99,14 +99,14 @@ def test_sign_in_rate_by_keyboard_and_mouse_then_revise(store):
         # go back and revise the first item: a new revision, the old one kept
         drive.press(K.page_up)
         drive.frames(2)
-        assert session.index == 0 and session.form["left"].score == 7                 # form shows the rating
+        assert session.index == 0 and session.form["left"].score == 6                 # form shows the rating
         drive.press(K.a)
         drive.press(K.up_arrow)                                                     # focus the score
         drive.press(K.minus)
         drive.press(K.enter)
         assert store.submission(first.id)["revision"] == 2
-        assert store.submission(first.id)["ratings"]["left"]["score"] == 6
-        assert store.submission(first.id, 1)["ratings"]["left"]["score"] == 7
+        assert store.submission(first.id)["ratings"]["left"]["score"] == 5
+        assert store.submission(first.id, 1)["ratings"]["left"]["score"] == 6
     finally:
         app.close()
 
@@ -170,3 +170,65 @@ def test_alignment_panel_lists_disagreements_and_opens_the_item(tmp_path):
             assert "late" in view.result.per_evaluator and view.result.overall.n == before
         finally:
             app.close()
+
+
+def test_at_1280x720_nothing_is_cut_off_and_the_labels_stay_put(store):
+    session = RatingSession(store, rater="ann")
+    app = App(HeadlessPlatform((1280, 720), delta_time=0.05), panels=[rating_panel(session)], layout="side-by-side",
+              persist=False)
+    drive = Driver(app)
+    try:
+        drive.frames(4)
+        w = app.widgets
+        names = ["rating.next", "rating.previous", "rating.submit", "rating.preference.tie", "rating.keys",
+                 "rating.comment", "rating.right.score"]
+        names += [n for n in w if n.startswith("rating.left.") or n.startswith("rating.right.")]
+        for name in names:
+            m = w[name]
+            assert 0 <= m.x0 and m.x1 <= 1280 and 0 <= m.y0 and m.y1 <= 720 - 110, f"{name} cut off: {m}"
+        before = {n: (m.x0, m.y0) for n, m in w.items() if n.startswith("rating.left.") or n.startswith("rating.right.")}
+        drive.press(K.b)  # the keyboard focus moves to the other motion and down its fields
+        drive.press(K.down_arrow)
+        after = {n: (m.x0, m.y0) for n, m in app.widgets.items() if n in before}
+        assert after == before  # no radio button moved
+    finally:
+        app.close()
+
+
+def test_first_equals_on_an_unset_score_starts_at_the_middle(store):
+    session = RatingSession(store, rater="ann")
+    session.focus_side, session.focus_field = "left", len(session.fields()) - 1
+    session.nudge(1)
+    assert session.form["left"].score == 5
+    session.nudge(1)
+    assert session.form["left"].score == 6
+    session.form["right"].score = None
+    session.focus_side = "right"
+    session.nudge(-1)
+    assert session.form["right"].score == 5
+
+
+def test_ctrl_q_on_a_half_filled_item_asks_before_discarding(store):
+    session = RatingSession(store, rater="ann")
+    app = App(HeadlessPlatform((1280, 720), delta_time=0.05), panels=[rating_panel(session)], layout="side-by-side",
+              persist=False)
+    drive = Driver(app)
+    try:
+        drive.frames(3)
+        drive.press(K.q, ctrl=True)  # nothing entered: quits at once
+        assert app.state.quit_requested
+        app.state.quit_requested = False
+        drive.press(K.equal)  # one label set: half filled
+        drive.press(K.q, ctrl=True)
+        drive.frames(1)
+        assert not app.state.quit_requested and "not submitted" in app.state.confirm_quit
+        assert "not submitted" in drive.widget("quit.message").text
+        drive.press(K.escape)  # keep working
+        assert app.state.confirm_quit is None and not app.state.quit_requested
+        assert session.form["left"].labels  # nothing lost
+        drive.press(K.q, ctrl=True)
+        drive.frames(1)
+        drive.click("quit.discard")
+        assert app.state.quit_requested
+    finally:
+        app.close()

@@ -221,8 +221,23 @@ class DismissError:
 
 @dataclass(frozen=True)
 class Quit:
+    """Quit; unless ``force``, a screen with unsaved work (``App.quit_guards``) first asks."""
+
+    force: bool = False
+
     def apply(self, app: "App") -> None:
-        app.state.quit_requested = True
+        reasons = [] if self.force else [r for r in (guard() for guard in app.quit_guards) if r]
+        if reasons:
+            app.state.confirm_quit = " ".join(reasons)
+        else:
+            app.state.confirm_quit = None
+            app.state.quit_requested = True
+
+
+@dataclass(frozen=True)
+class CancelQuit:
+    def apply(self, app: "App") -> None:
+        app.state.confirm_quit = None
 
 
 def camera_shortcut(number: int) -> CameraPreset:

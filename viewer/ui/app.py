@@ -121,7 +121,8 @@ class App:
         self.shell = Shell()
         self.panels: list[Panel] = [scene_panel.PANEL, timeline.PANEL, *panels]
         # Panel objects are module-level defaults: give each app its own copies.
-        self.panels = [Panel(p.title, p.draw, p.dock, p.open, p.window_flags) for p in self.panels]
+        self.panels = [Panel(p.title, p.draw, p.dock, p.open, p.window_flags, p.quit_guard, p.min_width)
+                       for p in self.panels]
         self.viewports = Viewports()
         self.recent = RecentFiles(persist=persist)
         self.state = AppState(layout=layout, recent_files=list(self.recent.paths),
@@ -148,6 +149,9 @@ class App:
         #: Extra scene nodes from screens (fit debugger, token scrubber): callables
         #: ``viewport -> list[Node]``, drawn after that viewport's motions at their frame.
         self.overlays: list = []
+        #: Callables ``() -> str | None`` from screens: what a quit now would lose (None: nothing);
+        #: Ctrl+Q then asks before quitting.
+        self.quit_guards: list = [p.quit_guard for p in self.panels if p.quit_guard is not None]
 
     # ------------------------------------------------------------------ content
     @property
@@ -585,8 +589,9 @@ class App:
                       + 2 * style.window_padding.y)
         bottom_h = timeline_h / max(vp.work_size.y, 1)
         bottom, rest = internal.dock_builder_split_node_py(DOCKSPACE_ID, imgui.Dir.down, min(bottom_h, 0.4))[1:]
+        right_w = max([330] + [p.min_width for p in self.panels if p.dock == "right"])
         right, rest = internal.dock_builder_split_node_py(rest, imgui.Dir.right,
-                                                          min(330 / max(vp.work_size.x, 1), 0.35))[1:]
+                                                          min(right_w / max(vp.work_size.x, 1), 0.4))[1:]
         # The timeline needs no title: hide its tab bar while it is alone (a small triangle
         # in its corner brings the tab back for re-docking).
         bottom_node = internal.dock_builder_get_node(bottom)

@@ -27,6 +27,10 @@ class Panel:
     open: bool = True
     #: Extra ``imgui.WindowFlags_`` for the panel's window.
     window_flags: int = 0
+    #: ``() -> str | None``: what quitting now would lose (the app asks before quitting).
+    quit_guard: Optional[Callable[[], Optional[str]]] = None
+    #: Width (display pixels) the default layout gives the panel's dock slot at least.
+    min_width: int = 0
 
     def __post_init__(self) -> None:
         if self.dock not in DOCK_SLOTS:

@@ -31,11 +31,21 @@ from imgui_bundle import imgui
 from motionscope import __version__
 from motionscope.engine.rating.store import utc_now
 from motionscope.viewer.ui import actions as A
+from motionscope.viewer.ui import theme
 from motionscope.viewer.ui.panel import Panel
 from motionscope.viewer.ui.probe import mark
 from motionscope.viewer.ui.shortcuts import key_presses, was_pressed
 
 SIDE_NAMES = {"left": "A", "right": "B"}
+#: What the first -/= gives an unset score: the middle of the 1-10 scale, rounded down.
+SCORE_START = 5
+#: The panel's width in the default layout: every label, button and key fits at 1280x720.
+PANEL_WIDTH = 430
+#: Width of the field-name column (fits "transition"); the label cells share the rest.
+_NAME_WIDTH = 74
+#: Rows of widgets in the always-visible footer (preference, comment, buttons) and its lines of text.
+_FOOTER_LINES = 3
+_FOCUS_COLOUR = (0.45, 0.68, 0.98, 1.0)
 PREFERENCE_CYCLE = (None, "left", "right", "tie")
 SPEEDS = (0.25, 0.5, 1.0, 1.5, 2.0)
 
@@ -119,6 +129,18 @@ class RatingSession:
         self.time_spent = 0.0
         self.started_at = utc_now()
         self.focus_side, self.focus_field = "left", 0
+        self._as_loaded = self._snapshot()
+
+    def _snapshot(self) -> tuple:
+        return (tuple((side, tuple(sorted(f.labels.items())), f.score) for side, f in sorted(self.form.items())),
+                self.preference, self.comment)
+
+    def unsaved(self) -> str | None:
+        """What leaving now would lose: None when the form is as stored (or empty)."""
+        if not self.signed_in or self._snapshot() == self._as_loaded:
+            return None
+        return (f"Item {self.index + 1} has a rating that is not submitted yet; quitting discards it "
+                "(Enter submits it once every field is set).")
 
     def motions(self) -> dict[str, Any]:
         """side -> Motion of the shown assignment, without metadata (blind: no segment labels,
@@ -155,7 +177,9 @@ class RatingSession:
         key = self.fields()[self.focus_field]
         f = self.form[self.focus_side]
         if key == "score":
-            self.set_score(self.focus_side, (f.score or (5 if delta > 0 else 6)) + delta)
+            # An unset score starts at the middle of the 1-10 scale (5, rounded down), whichever
+            # way the key points; later presses step by one.
+            self.set_score(self.focus_side, f.score + delta if f.score else SCORE_START)
             return
         labels = self.rubric.dimension(key).label_keys
         i = labels.index(f.labels[key]) + delta if key in f.labels else (0 if delta > 0 else len(labels) - 1)
@@ -243,38 +267,47 @@ class _Screen:
             actions.append(_ShowAssignment(s))
         s.time_spent += imgui.get_io().delta_time
         actions += self._keys(state)
-        imgui.text(f"{s.rater}: item {s.index + 1} of {len(s.assignments)}  ({s.done} rated)")
+        imgui.text(f"{s.rater}: item {s.index + 1} of {len(s.assignments)}  ({s.done} rated)  "
+                   f"· {s.time_spent:.0f} s" + (f" · revising (rev {a.revision})" if a.revision else ""))
         mark("rating.progress", f"item {s.index + 1} of {len(s.assignments)}")
-        imgui.text(f"time on this item: {s.time_spent:.0f} s" + (f"  · revising (rev {a.revision})" if a.revision else ""))
-        imgui.separator()
         imgui.text_wrapped(f"Prompt: {a.prompt}")
         mark("rating.prompt", a.prompt)
-        imgui.separator()
-        if imgui.button("Replay (R)"):
+        if imgui.small_button("Replay (R)"):
             actions += [A.SeekFrame(0), A.SetPlaying(True)]
         mark("rating.replay")
         imgui.same_line()
-        imgui.text(f"speed {state.playback.speed:g}x (, .)")
+        imgui.text(f"{state.playback.speed:g}x (, .)")
         for vp, side in enumerate(a.sides):
-            imgui.text(f"view {SIDE_NAMES[side]}:")
-            for preset in ("front", "side", "top", "follow"):
-                imgui.same_line()
-                if imgui.small_button(f"{preset}##{side}"):
+            imgui.same_line()
+            imgui.text(f"· {SIDE_NAMES[side]}:")
+            for preset, short in (("front", "F"), ("side", "S"), ("top", "T"), ("follow", "W")):
+                imgui.same_line(0, 2)
+                if imgui.small_button(f"{short}##{preset}.{side}"):
                     actions.append(A.CameraPreset(preset, viewport=vp))
-        imgui.separator()
-        for side in a.sides:
-            self._side_form(side)
+                if imgui.is_item_hovered():
+                    imgui.set_tooltip(f"view {SIDE_NAMES[side]}: {preset} camera")
+        # The form scrolls if it must; the footer (preference, comment, buttons, keys) is
+        # always in view, whatever the window's height.
+        footer = _FOOTER_LINES * imgui.get_frame_height_with_spacing() + 4 * imgui.get_text_line_height_with_spacing()
+        if imgui.begin_child("##rating.form", imgui.ImVec2(0, -footer)):
+            for side in a.sides:
+                self._side_form(side)
+        imgui.end_child()
         if len(a.sides) == 2:
-            imgui.text("Preference (P):")
-            for value, label in ((None, "none"), ("left", "A"), ("right", "B"), ("tie", "tie")):
-                imgui.same_line()
-                if imgui.radio_button(f"{label}##pref", s.preference == value):
-                    s.preference = value
-                mark(f"rating.preference.{label}")
+            if imgui.begin_table("##rating.preference", 5, imgui.TableFlags_.sizing_stretch_same):
+                imgui.table_setup_column("label", imgui.TableColumnFlags_.width_fixed, _NAME_WIDTH)
+                imgui.table_next_row()
+                imgui.table_next_column()
+                imgui.text("prefer (P)")
+                for value, label in ((None, "none"), ("left", "A"), ("right", "B"), ("tie", "tie")):
+                    imgui.table_next_column()
+                    if imgui.radio_button(f"{label}##pref", s.preference == value):
+                        s.preference = value
+                    mark(f"rating.preference.{label}")
+                imgui.end_table()
         imgui.set_next_item_width(-1)
         _, s.comment = imgui.input_text_with_hint("##comment", "comment (optional)", s.comment)
         mark("rating.comment")
-        imgui.separator()
         missing = s.missing()
         imgui.begin_disabled(bool(missing))
         if imgui.button("Submit (Enter)"):
@@ -282,43 +315,64 @@ class _Screen:
         imgui.end_disabled()
         mark("rating.submit")
         imgui.same_line()
-        if imgui.button("< Previous (PgUp)"):
+        if imgui.button("< Prev"):
             s.go_to(s.index - 1)
         mark("rating.previous")
         imgui.same_line()
-        if imgui.button("Next > (PgDn)"):
+        if imgui.button("Next >"):
             s.go_to(s.index + 1)
         mark("rating.next")
-        if missing:
-            imgui.text_wrapped("to rate: " + ", ".join(missing))
+        status = s.message or ("to rate: " + ", ".join(missing) if missing else "ready to submit")
+        imgui.text_disabled(status if len(status) < 60 else status[:57] + "...")
+        if imgui.is_item_hovered() and len(status) >= 60:
+            imgui.set_tooltip(status)
         if s.message:
-            imgui.text_wrapped(s.message)
             mark("rating.message", s.message)
-        imgui.separator()
-        imgui.text_wrapped("Keys: A/B choose motion · Up/Down field · -/= change value · P preference · "
-                           "Enter submit · PgUp/PgDn previous/next · R replay · ,/. speed · "
-                           "V switch view · 1-4 camera (front, side, top, follow) · Space play/pause")
+        imgui.text_wrapped("Keys: A/B motion · Up/Down field · -/= value · P prefer · Enter submit · "
+                           "PgUp/PgDn prev/next · R replay · V view · 1-4 camera · Space play")
+        mark("rating.keys")
         return actions
 
     def _side_form(self, side: str) -> None:
+        """One motion's fields as a table: the field name, then one cell per label (fixed
+        columns, so nothing moves as the keyboard focus does; long labels wrap in their cell)."""
         s = self.session
         f = s.form[side]
         focused = s.focus_side == side
-        imgui.text(("> " if focused else "  ") + f"Motion {SIDE_NAMES[side]}")
-        for i, dim in enumerate(s.dimensions()):
-            cursor = "*" if focused and s.focus_field == i else " "
-            imgui.text(f" {cursor} {dim.key}:")
+        dims = s.dimensions()
+        columns = max(len(d.labels) for d in dims)
+        imgui.text_colored(_FOCUS_COLOUR if focused else theme.DIM_TEXT,
+                           f"Motion {SIDE_NAMES[side]}" + ("  (keys act here)" if focused else ""))
+        flags = imgui.TableFlags_.sizing_stretch_same | imgui.TableFlags_.pad_outer_x
+        if not imgui.begin_table(f"##rating.{side}", 1 + columns, flags):
+            return
+        imgui.table_setup_column("field", imgui.TableColumnFlags_.width_fixed, _NAME_WIDTH)
+        highlight = imgui.get_color_u32(imgui.Col_.header)
+        for i, dim in enumerate(dims):
+            imgui.table_next_row()
+            if focused and s.focus_field == i:
+                imgui.table_set_bg_color(imgui.TableBgTarget_.row_bg0, highlight)
+            imgui.table_next_column()
+            imgui.text(("* " if dim.key not in f.labels else "") + dim.key)
+            if imgui.is_item_hovered() and dim.question:
+                imgui.set_tooltip(dim.question)
             for label in dim.labels:
-                _same_line_if_fits(label.key)
-                if imgui.radio_button(f"{label.key}##{side}.{dim.key}", f.labels.get(dim.key) == label.key):
+                imgui.table_next_column()
+                if _radio_wrapped(f"{side}.{dim.key}.{label.key}", label.key.replace("_", " "),
+                                  f.labels.get(dim.key) == label.key, label.text):
                     s.set_label(side, dim.key, label.key)
                 mark(f"rating.{side}.{dim.key}.{label.key}")
-        cursor = "*" if focused and s.focus_field == len(s.dimensions()) else " "
-        imgui.text(f" {cursor} score (1-10):")
-        imgui.same_line()
-        imgui.set_next_item_width(180)
+        imgui.end_table()
+        # The score spans the label columns (a table cell would give it a third of the width).
+        name = ("* " if f.score is None else "") + "score"
+        if focused and s.focus_field == len(dims):
+            imgui.text_colored(_FOCUS_COLOUR, name)
+        else:
+            imgui.text(name)
+        imgui.same_line(_NAME_WIDTH + imgui.get_style().cell_padding.x * 2)
+        imgui.set_next_item_width(-1)
         changed, value = imgui.slider_int(f"##score.{side}", f.score or 0, 0, 10,
-                                          "%d" if f.score else "not set")
+                                          "%d / 10" if f.score else "not set (1-10)")
         if changed and value >= 1:
             s.set_score(side, value)
         mark(f"rating.{side}.score")
@@ -362,16 +416,18 @@ class _Screen:
         return actions
 
 
-def _same_line_if_fits(text: str) -> None:
-    """Continue the line when a radio button labelled ``text`` still fits, else wrap."""
-    style = imgui.get_style()
-    width = imgui.get_frame_height() + style.item_inner_spacing.x + imgui.calc_text_size(text).x
-    imgui.same_line()
-    if imgui.get_content_region_avail().x < width:
-        imgui.new_line()
-        imgui.set_cursor_pos_x(imgui.get_cursor_pos_x() + 24)
+def _radio_wrapped(id_: str, text: str, active: bool, tooltip: str = "") -> bool:
+    """A radio button whose label wraps inside its table cell; the label clicks too."""
+    clicked = imgui.radio_button(f"##{id_}", active)
+    if imgui.is_item_hovered() and tooltip:
+        imgui.set_tooltip(tooltip)
+    imgui.same_line(0, imgui.get_style().item_inner_spacing.x)
+    imgui.text_wrapped(text)
+    if imgui.is_item_hovered() and tooltip:
+        imgui.set_tooltip(tooltip)
+    return clicked or imgui.is_item_clicked()
 
 
 def rating_panel(session: RatingSession) -> Panel:
     """The rating screen as a panel docked on the right of the app."""
-    return Panel("Rating", _Screen(session).draw, dock="right")
+    return Panel("Rating", _Screen(session).draw, dock="right", quit_guard=session.unsaved, min_width=PANEL_WIDTH)

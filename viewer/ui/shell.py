@@ -23,6 +23,7 @@ from motionscope.viewer.ui.state import AppState
 MOTION_EXTENSIONS = (".bvh", ".npz", ".npy")
 OPEN_POPUP = "Open motion files"
 ERROR_POPUP = "Error"
+QUIT_POPUP = "Quit?"
 STATUS_HEIGHT = 26.0
 
 
@@ -266,6 +267,7 @@ class Shell:
             self._show_shortcuts = self._show_about = False
         out = self.open_dialog.draw()
         out.extend(self._error_popup(state))
+        out.extend(self._confirm_quit_popup(state))
         self._shortcuts_window()
         self._about_window(state)
         return out
@@ -311,6 +313,32 @@ class Shell:
                 out.append(A.DismissError())
                 imgui.close_current_popup()
             mark("error.ok")
+            imgui.set_item_default_focus()
+            imgui.end_popup()
+        return out
+
+    def _confirm_quit_popup(self, state: AppState) -> list[A.Action]:
+        out: list[A.Action] = []
+        if state.confirm_quit is not None and not imgui.is_popup_open(QUIT_POPUP):
+            imgui.open_popup(QUIT_POPUP)
+        viewport = imgui.get_main_viewport()
+        imgui.set_next_window_pos(viewport.get_center(), imgui.Cond_.appearing, imgui.ImVec2(0.5, 0.5))
+        opened, _ = imgui.begin_popup_modal(QUIT_POPUP, None, imgui.WindowFlags_.always_auto_resize)
+        if opened:
+            imgui.push_text_wrap_pos(imgui.get_font_size() * 30)
+            imgui.text(state.confirm_quit or "")
+            imgui.pop_text_wrap_pos()
+            mark("quit.message", state.confirm_quit)
+            imgui.spacing()
+            if imgui.button("Discard and quit"):
+                out.append(A.Quit(force=True))
+                imgui.close_current_popup()
+            mark("quit.discard")
+            imgui.same_line()
+            if imgui.button("Keep working") or was_pressed(imgui.Key.escape) or state.confirm_quit is None:
+                out.append(A.CancelQuit())
+                imgui.close_current_popup()
+            mark("quit.cancel")
             imgui.set_item_default_focus()
             imgui.end_popup()
         return out

@@ -116,6 +116,8 @@ class AppState:
     #: What draws the frames (GL_RENDERER / GL_VERSION), for Help > About and bug reports.
     gl_info: str = ""
     quit_requested: bool = False
+    #: Set when a quit would lose unsaved work: what would be lost (the shell asks first).
+    confirm_quit: str | None = None
     _next_uid: int = 0
 
     @property
