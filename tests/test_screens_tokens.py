@@ -4,6 +4,7 @@ token file and a CMU clip; the shipped demo checkpoint through the CLI."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -226,3 +227,46 @@ def test_cli_checkpoint_argument(tmp_path, tokenizer, walk):
     assert shot.exists()
     assert main(["scrub-tokens", str(motion_path), "--checkpoint", str(tmp_path / "none.pt"),
                  "--headless", "--frames", "1"]) == 2
+
+
+def test_save_offers_paths_beside_the_input_and_info_says_what_a_token_file_is(tmp_path, tokenizer, default_body,
+                                                                                walk, capsys):
+    from motionscope.cli import main
+    from motionscope.viewer.ui.token_scrubber import default_save_paths
+
+    source = tmp_path / "clips" / "walk.npz"
+    tokens_default, motion_default = default_save_paths(str(source))
+    assert tokens_default == str(tmp_path / "clips" / "walk.edited.tokens.npz")
+    assert motion_default == str(tmp_path / "clips" / "walk.edited.npz")
+    assert default_save_paths(None) == ("", "")
+    session = TokenSession(tokenizer, default_body, motion=walk, name="walk")
+    session.set_id(10, 13, 777)
+    source.parent.mkdir()
+    session.save(tokens_default, motion_default)
+    assert main(["info", tokens_default]) == 0
+    out = capsys.readouterr().out
+    assert "motionscope token file" in out and f"{FRAMES} at 30 fps" in out and "no 'joints'" not in out
+    assert main(["info", tokens_default, "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["format"] == "tokens" and info["tokens"] == FRAMES
+    assert main(["view", tokens_default, "--headless", "--screenshot", str(tmp_path / "v.png"), "--frames", "1",
+                 "--size", "320x240"]) == 2
+    assert "a motionscope token file, not a motion" in capsys.readouterr().err
+
+
+def test_the_error_strip_of_a_reopened_edited_file_is_flat(tmp_path, tokenizer, default_body, walk):
+    session = TokenSession(tokenizer, default_body, motion=walk, name="walk")
+    session.set_id(10, 13, 777)
+    session.save(str(tmp_path / "e.tokens.npz"))
+    reopened = TokenSession(tokenizer, default_body, tokens=load_tokens(tmp_path / "e.tokens.npz"), name="e")
+    assert reopened.original_is_decode and np.nanmax(reopened.error) < 1e-4  # compared with itself
+    app = make_app(reopened)
+    try:
+        Driver(app).frames(3)
+        m = app.widgets["tokens.error_strip"]
+        image = app.platform.screenshot()[int(m.y0) + 14:int(m.y1) - 1, int(m.x0) + 2:int(m.x1) - 2].astype(int)
+        background = np.array([0.1, 0.105, 0.12]) * 255
+        bars = np.abs(image - background).max(axis=2) > 40
+        assert bars.mean() < 0.05, f"{bars.mean():.2f} of the strip is bars for a ~0 mm error"
+    finally:
+        app.close()

@@ -10,3 +10,7 @@ INPUT_FORMATS = ("auto", "params", "amass", "smplx85", "smplx55", "smplx28", "hu
 
 #: CMU BVH length unit in metres (the CMU skeleton's unit is 1/0.45 inch).
 CMU_SCALE = 0.056444
+
+#: The ``format`` entry of a token file (``engine.tokenizer.codec.save_tokens``); the motion
+#: readers recognise it to say what such a file is.
+TOKEN_FILE_FORMAT = "motionscope-tokens"

@@ -23,12 +23,13 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from motionscope.engine.io.formats import TOKEN_FILE_FORMAT
 from motionscope.engine.motion import Motion
 from motionscope.engine.tokenizer.checkpoint import TokenizerCheckpoint, atomic_write
 from motionscope.engine.tokenizer.data import motion_to_clip
 from motionscope.engine.tokenizer.representation import features_to_motion, from_model_space, to_model_space
 
-TOKENS_FORMAT = "motionscope-tokens"
+TOKENS_FORMAT = TOKEN_FILE_FORMAT
 TOKENS_VERSION = 1
 
 

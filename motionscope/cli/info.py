@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from motionscope.cli.common import add_input_arguments, print_json, read_input
+from motionscope.cli.common import UserError, add_input_arguments, print_json, read_input
 
 #: Metadata keys worth showing (the rest stays in --json's "meta").
 _SHOWN_META = ("prompt", "labels", "category", "skeleton", "tpose_frames", "gender")
@@ -119,8 +119,50 @@ def print_text(info: dict) -> None:
         print(f"{key:<{width}}  {value}")
 
 
+def token_file_info(path: str) -> dict | None:
+    """What a token file (``motionscope tokenizer encode``, a saved token scrubber edit) holds,
+    or None when ``path`` is not one."""
+    import numpy as np
+
+    from motionscope.engine.io.formats import TOKEN_FILE_FORMAT
+
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if "format" not in z.files or str(z["format"]) != TOKEN_FILE_FORMAT:
+                return None
+            ids, fps = np.asarray(z["ids"]), float(z["fps"])
+            levels = [int(v) for v in np.asarray(z["levels"]).reshape(-1)]
+            return {"file": path, "format": "tokens", "tokens": int(ids.size), "fps": fps,
+                    "duration_s": round(ids.size / fps, 6), "checkpoint_id": str(z["checkpoint_id"]),
+                    "fsq_levels": levels, "codebook_size": int(np.prod(levels)) if levels else 0,
+                    "distinct_ids": int(np.unique(ids).size),
+                    "source": str(z["source"]) if "source" in z.files else ""}
+    except Exception:  # noqa: BLE001 - not an npz, or not one of ours: the motion reader says why
+        return None
+
+
 def run(args: argparse.Namespace) -> int:
-    info = describe(read_input(args))
+    try:
+        info = describe(read_input(args))
+    except UserError:
+        tokens = token_file_info(args.file) if args.file.lower().endswith(".npz") else None
+        if tokens is None:
+            raise
+        if args.json:
+            print_json(tokens)
+        else:
+            rows = [("file", tokens["file"]), ("format", "motionscope token file (FSQ ids; decode it with "
+                                                        "motionscope tokenizer decode)"),
+                    ("tokens", f"{tokens['tokens']} at {tokens['fps']:g} fps ({tokens['duration_s']:.3f} s), "
+                               f"{tokens['distinct_ids']} distinct ids"),
+                    ("codebook", f"levels {tokens['fsq_levels']} ({tokens['codebook_size']} codes), "
+                                 f"checkpoint {tokens['checkpoint_id']}")]
+            if tokens["source"]:
+                rows.append(("source", tokens["source"]))
+            width = max(len(k) for k, _ in rows)
+            for key, value in rows:
+                print(f"{key:<{width}}  {value}")
+        return 0
     if args.json:
         print_json(info)
     else:

@@ -91,4 +91,4 @@ def run(args) -> int:
         session = TokenSession(tokenizer, body, motion=motion, tokens=tokens, second=second, name=name)
     except ValueError as err:
         raise UserError(f"{args.input}: {err}") from None
-    return run_screen(token_scrubber_panel(session), args, layout="side-by-side", body_model=body)
+    return run_screen(token_scrubber_panel(session, source=args.input), args, layout="side-by-side", body_model=body)

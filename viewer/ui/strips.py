@@ -140,19 +140,22 @@ def value_strip(name: str, values: np.ndarray, frame: int, x0: float, width: flo
                            u32(0.95, 0.8, 0.3, 0.22))
     finite = np.isfinite(values)
     top = float(np.nanmax(values)) if finite.any() else 0.0
+    # Heights are relative to the largest value, but never to less than a tenth of ``full``:
+    # rounding noise (0.00 mm) draws as flat, not as a wall of full-height bars.
+    scale = max(top, full / 10.0)
     if top > 0:
         colours = error_ramp(values, full)
         xs = _x_of(np.arange(n), x0, width, n)
         half = max(width / max(n, 1) / 2.0, 0.5)
         for f in np.flatnonzero(finite):
-            h = (height - 3.0) * values[f] / top
+            h = (height - 3.0) * values[f] / scale
             dl.add_rect_filled((xs[f] - half, y0 + height - h), (xs[f] + half, y0 + height), u32(*colours[f], 0.95))
         worst = int(np.nanargmax(values))
         wx = xs[worst]
         dl.add_triangle_filled((wx - 4, y0), (wx + 4, y0), (wx, y0 + 6), u32(1.0, 0.35, 0.3))
     px = float(_x_of(frame, x0, width, n))
     dl.add_line((px, y0), (px, y0 + height), u32(0.95, 0.95, 0.97, 0.9), 1.5)
-    text = f"{label}  max {top * unit_scale:.1f} {unit}" if label else ""
+    text = f"{label}  max {top * unit_scale:.{1 if top * unit_scale >= 0.1 or top == 0 else 3}f} {unit}" if label else ""
     if text:
         dl.add_text((x0 + 4, y0 + 1), u32(0.85, 0.87, 0.9, 0.85), text)
     if hovered and n:

@@ -343,7 +343,7 @@ class _SetGhost:
 
 
 class _Screen:
-    def __init__(self, session: TokenSession):
+    def __init__(self, session: TokenSession, source: str | None = None):
         self.session = session
         self.app = None
         self.uids: tuple[int, int] | None = None
@@ -356,8 +356,7 @@ class _Screen:
         self.set_token = 0
         self.nudge_dim = 0
         self.splice_range = (0, 1)
-        self.tokens_path = ""
-        self.motion_path = ""
+        self.tokens_path, self.motion_path = default_save_paths(source)
         self.message = ""
 
     def draw(self, state) -> list:
@@ -375,7 +374,7 @@ class _Screen:
         imgui.text(f"frame {frame}: id {int(s.ids[frame])}  digits {list(int(v) for v in d)}")
         mark("tokens.current", str(int(s.ids[frame])))
         err = s.error[frame]
-        what = "original tokens' decode" if s.original_is_decode else "original"
+        what = "this file's own decode (no original motion)" if s.original_is_decode else "original"
         imgui.text(f"error vs {what}: {err * 1e3:.1f} mm here, {np.nanmean(s.error) * 1e3:.1f} mm mean")
         changed, rel = imgui.checkbox("root-relative error (pose only, no drift)", s.root_relative)
         mark("tokens.root_relative")
@@ -540,7 +539,7 @@ class _Screen:
         with timeline_strip(self.app, "token_error", 22.0, rows_above=0) as axis:
             if axis is not None:
                 x0, width = axis
-                what = "original tokens' decode" if s.original_is_decode else "original"
+                what = "this file's own decode (no original motion)" if s.original_is_decode else "original"
                 clicked = value_strip("tokens.error_strip", s.error, frame, x0, width, 22.0, ERROR_FULL / 2,
                                       label=f"{'pose' if s.root_relative else 'world'} error vs {what}", highlight=s.affected)
                 if clicked is not None:
@@ -548,6 +547,17 @@ class _Screen:
         return out
 
 
-def token_scrubber_panel(session: TokenSession) -> Panel:
-    """The token scrubber as a panel docked on the right of the app."""
-    return Panel("Token scrubber", _Screen(session).draw, dock="right")
+def default_save_paths(source: str | None) -> tuple[str, str]:
+    """Where Save writes by default: beside the input, ``<stem>.edited.tokens.npz`` and
+    ``<stem>.edited.npz`` (never the input itself); empty without an input file."""
+    if not source:
+        return "", ""
+    folder, name = os.path.split(os.fspath(source))
+    stem = name.split(".")[0] or "motion"
+    return (os.path.join(folder, f"{stem}.edited.tokens.npz"), os.path.join(folder, f"{stem}.edited.npz"))
+
+
+def token_scrubber_panel(session: TokenSession, source: str | None = None) -> Panel:
+    """The token scrubber as a panel docked on the right of the app; ``source``: the file it
+    was opened on (Save offers paths beside it)."""
+    return Panel("Token scrubber", _Screen(session, source).draw, dock="right")
