@@ -290,3 +290,39 @@ def test_cmu_clip_live_fit_and_cli_capture(cmu_dir, default_body, tmp_path):
                  "--screenshot", str(shot), "--size", "800x500"]) == 0
     assert shot.stat().st_size > 10_000
     assert main(["debug-fit", "--joints", str(path), "--recipe", "paper", "--fit-bones"]) == 2
+
+
+def test_each_recipe_has_its_own_loss_axes_that_hold_every_curve(fits):
+    debugger = FitDebugger.from_files([str(fits["paper"]), str(fits["default"])])
+    app = make_app(debugger)
+    try:
+        Driver(app).frames(2)
+        for i, view in enumerate(debugger.views):
+            run = view.run
+            lo, hi, x0, x1 = (float(v) for v in app.widgets[f"fit.loss_plot.{i}"].text.split())
+            losses = run.losses[np.isfinite(run.losses) & (run.losses > 0)]
+            assert lo <= losses.min() and hi >= losses.max(), run.recipe  # every curve inside
+            assert x0 == 0 and x1 == run.iterations[-1]  # its own iterations span the axis
+        names = [view.run.loss_names for view in debugger.views]
+        assert any(n.endswith("_mse") for n in names[0]) and any(n.endswith("_sse") for n in names[1])
+    finally:
+        app.close()
+
+
+def test_a_live_fit_that_ends_before_it_is_drawn_shows_its_last_iteration(default_body):
+    debugger = FitDebugger.start(spiky_walk(), default_body, ("default",))
+    for run in debugger.runs:
+        run.live.wait()  # finished before the screen first looks
+    app = make_app(debugger)
+    try:
+        Driver(app).frames(3)
+        view = debugger.views[0]
+        assert not view.run.running and view.run.num_records > 1
+        assert view.record == view.run.num_records - 1
+        assert app.widgets["fit.iteration.0"].text == str(view.run.iterations[-1])
+        debugger.set_record(0, 0)  # the user moves the slider: it stays there
+        Driver(app).frames(2)
+        assert view.record == 0
+    finally:
+        debugger.stop()
+        app.close()

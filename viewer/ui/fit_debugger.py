@@ -21,8 +21,6 @@ frame to go there; the red triangle marks the worst).
 from __future__ import annotations
 
 import os
-import threading
-import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,7 +28,8 @@ from pathlib import Path
 import numpy as np
 from imgui_bundle import imgui, implot
 
-from motionscope.engine.fitting.history import FitHistory, history_path, load_history
+from motionscope.engine.fitting.history import history_path, load_history
+from motionscope.engine.fitting.live import LiveFit
 from motionscope.engine.motion import Motion
 from motionscope.engine.skeleton import SMPLX_JOINT_NAMES
 from motionscope.viewer.scene import LinesNode, SkeletonNode
@@ -47,8 +46,6 @@ ERROR_FULL = 0.10
 ITERATION_RATE = 8.0
 HOVER_PX = 14.0
 FIT_CHOICES = ("default", "paper", "both")
-#: A live fit hands its records to the UI at most this often, seconds.
-PUBLISH_INTERVAL_S = 0.2
 #: Bar colours of the first and second fit in the per-joint chart.
 BAR_COLOURS = ((0.98, 0.55, 0.18), (0.45, 0.65, 0.98))
 
@@ -57,51 +54,20 @@ def _vec4(rgb, a: float = 1.0) -> imgui.ImVec4:
     return imgui.ImVec4(rgb[0], rgb[1], rgb[2], a)
 
 
-class FitStopped(Exception):
-    """Raised inside the optimiser (from the history hook) when the user pressed Stop."""
-
-
-class _LiveHistory(FitHistory):
-    """A ``FitHistory`` that also publishes each iteration to the UI and can stop the fit:
-    ``fit_joints`` calls ``maybe_record`` every iteration, which is the hook (no change to
-    the fitting code needed)."""
-
-    def __init__(self, run: "FitRun", *args, **kwargs):
-        self._run = run
-        self._published = 0.0
-        super().__init__(*args, **kwargs)
-
-    def maybe_record(self, iteration, joints, error, losses) -> None:
-        if self._run.stop_requested.is_set():
-            raise FitStopped()
-        super().maybe_record(iteration, joints, error, losses)
-        self._run.iteration = int(iteration)
-        # Publishing copies every record so far: at most a few times a second (a long
-        # sequence's history is megabytes), and always the first one.
-        now = time.perf_counter()
-        if self.iterations and self.iterations[-1] == iteration and (
-                len(self.iterations) == 1 or now - self._published > PUBLISH_INTERVAL_S):
-            self._published = now
-            self._run._publish(self)
-
-
 class FitRun:
     """One fit's records. Arrays as in ``engine.fitting.history``: ``iterations`` (R,),
     ``target`` (T, F, 3), ``joints`` (R, T, F, 3), ``error`` (R, T, F) metres, ``losses``
     (R, L) with ``loss_names``, ``joint_ids`` (F,). ``version`` goes up when records arrive."""
 
-    def __init__(self, data: dict, name: str, result: Motion | None = None, source: str = ""):
+    def __init__(self, data: dict, name: str, result: Motion | None = None, source: str = "",
+                 live: LiveFit | None = None):
         self.name = name
         self.result = result
         self.source = source
         self.version = 0
-        self.lock = threading.Lock()
-        self.stop_requested = threading.Event()
-        self.thread: threading.Thread | None = None
-        self.iteration = 0
-        self.max_iterations = 0
-        self.error_message = ""
-        self.seconds = 0.0
+        #: The fit running now (``engine.fitting.live``), whose records ``refresh`` copies.
+        self.live = live
+        self._live_version = 0
         self._set(data)
 
     def _set(self, data: dict) -> None:
@@ -140,67 +106,64 @@ class FitRun:
     @classmethod
     def start(cls, motion: Motion, body_model, recipe: str = "default", name: str | None = None,
               lowpass_hz: float | None = None, fit_bones: bool = False, **recipe_overrides) -> "FitRun":
-        """Fit ``motion``'s joints (or its body's joints) on a worker thread; records appear
-        as the optimiser makes them. ``stop()`` ends it after the current iteration.
-        ``lowpass_hz``: as in ``fit_joints``; the targets shown are then the filtered ones.
-        ``fit_bones``: as in ``fit_joints`` (default recipe); the predicted joints shown are
+        """Fit ``motion``'s joints (or its body's joints) live (``engine.fitting.live.LiveFit``);
+        ``refresh`` brings in the records the optimiser has made. ``lowpass_hz``, ``fit_bones``:
+        as in ``fit_joints``; the targets shown are then the filtered ones, the predicted joints
         the fitted skeleton's."""
-        from motionscope.engine.fitting import fit_joints, get_recipe
-        import torch
-
-        from motionscope.engine.fitting.targets import prepare_targets
-
         if not motion.has_joints:
             motion = motion.with_joints(body_model)
-        rec = get_recipe(recipe, **recipe_overrides)
-        targets = prepare_targets(motion.joints, motion.joint_ids, None, rec.fit_joint_ids, torch.device("cpu"),
-                                  torch.float32, lowpass_hz, motion.fps)
-        ids = tuple(int(j) for j in targets.fit_ids)
-        target = np.where(targets.mask.numpy()[..., None], targets.joints.numpy(), np.nan).astype(np.float32)
-        t, f = target.shape[:2]
-        empty = {"recipe": rec.name, "fps": motion.fps, "iterations": np.zeros(0, np.int64), "joint_ids": ids,
-                 "target": target, "joints": np.zeros((0, t, f, 3), np.float32), "error": np.zeros((0, t, f), np.float32),
-                 "loss_names": [], "losses": np.zeros((0, 0))}
+        live = LiveFit.start(motion.joints, motion.joint_ids, motion.fps, body_model, recipe,
+                             lowpass_hz=lowpass_hz, fit_bones=fit_bones, **recipe_overrides)
+        t, f = live.target.shape[:2]
+        empty = {"recipe": live.recipe, "fps": motion.fps, "iterations": np.zeros(0, np.int64),
+                 "joint_ids": live.fit_joint_ids, "target": live.target, "joints": np.zeros((0, t, f, 3), np.float32),
+                 "error": np.zeros((0, t, f), np.float32), "loss_names": [], "losses": np.zeros((0, 0))}
         stem = Path(str(motion.meta.get("source") or "joints")).name.split(".")[0]
         extras = ([f"low-pass {lowpass_hz:g} Hz"] if lowpass_hz is not None else []) + (["bones"] if fit_bones else [])
-        run = cls(empty, name=name or f"{stem} ({', '.join([rec.name, *extras])})")
-        run.max_iterations = rec.max_iterations
-        history = _LiveHistory(run, t, ids, rec.max_iterations, float(motion.fps), recipe=rec.name)
+        return cls(empty, name=name or f"{stem} ({', '.join([live.recipe, *extras])})", live=live)
 
-        def work():
-            t0 = time.perf_counter()
-            try:
-                result = fit_joints(motion.joints, motion.joint_ids, motion.fps, body_model, recipe=rec,
-                                    history=history, lowpass_hz=lowpass_hz, fit_bones=fit_bones)
-                run._publish(history)
-                run.result = result.to_motion()
-            except FitStopped:
-                history.finish()
-                run._publish(history)
-            except Exception as err:  # noqa: BLE001 - shown in the panel, the app keeps running
-                run.error_message = f"{type(err).__name__}: {err}"
-            run.seconds = time.perf_counter() - t0
-
-        run.thread = threading.Thread(target=work, name=f"motionscope-fit-{rec.name}", daemon=True)
-        run.thread.start()
-        return run
-
-    def _publish(self, history: FitHistory) -> None:
-        data = history.arrays() if history.iterations else None
-        if data is not None:
-            with self.lock:
-                self._set(data)
+    def refresh(self) -> bool:
+        """Take the records a live fit has published since the last call (on the UI thread);
+        True when there were new ones."""
+        if self.live is None:
+            return False
+        version, records = self.live.snapshot()
+        if self.live.result is not None and self.result is None:
+            self.result = self.live.result.to_motion()
+        if version == self._live_version or records is None:
+            return False
+        self._live_version = version
+        self._set(records)
+        return True
 
     @property
     def running(self) -> bool:
-        return self.thread is not None and self.thread.is_alive()
+        return self.live is not None and self.live.running
+
+    @property
+    def iteration(self) -> int:
+        return self.live.iteration if self.live is not None else int(self.iterations[-1]) if len(self.iterations) else 0
+
+    @property
+    def max_iterations(self) -> int:
+        return self.live.max_iterations if self.live is not None else 0
+
+    @property
+    def error_message(self) -> str:
+        return self.live.error_message if self.live is not None else ""
+
+    @property
+    def seconds(self) -> float:
+        return self.live.seconds if self.live is not None else 0.0
 
     def stop(self) -> None:
-        self.stop_requested.set()
+        if self.live is not None:
+            self.live.stop()
 
     def wait(self, timeout: float = 120.0) -> None:
-        if self.thread is not None:
-            self.thread.join(timeout)
+        if self.live is not None:
+            self.live.wait(timeout)
+            self.refresh()
 
     # ------------------------------------------------------------------ views
     @property
@@ -248,6 +211,16 @@ class _FitView:
             return run.target.copy()
         return run.joints[min(self.record, run.num_records - 1)]
 
+    def follow(self) -> None:
+        """Take a live fit's new records; a view showing the newest record (the user has not
+        moved its slider back) moves on to the newest again, to the last one when it ends."""
+        self.run.refresh()
+        if self.run.num_records != self.seen_records:
+            if self.record >= self.seen_records - 1:
+                self.record = max(self.run.num_records - 1, 0)
+            self.seen_records = self.run.num_records
+        self.sync()
+
     def sync(self) -> None:
         """Point the nodes at the shown record (re-upload only when it changed)."""
         key = (self.run.version, self.record)
@@ -269,7 +242,8 @@ class FitDebugger:
         self.runs: list[FitRun] = []
         self.views: list[_FitView] = []
         self.playing_iterations = False
-        self._progress = 1.0
+        #: The fraction of their records every fit is shown at (``set_progress``).
+        self.progress = 1.0
         self.hovered: str | None = None
         self.set_runs(list(runs))
 
@@ -280,7 +254,7 @@ class FitDebugger:
         self.stop()
         self.runs = list(runs)
         self.views = [_FitView(run, i) for i, run in enumerate(self.runs)]
-        self._progress = 1.0
+        self.progress = 1.0
 
     @classmethod
     def from_files(cls, paths: list[str]) -> "FitDebugger":
@@ -305,17 +279,17 @@ class FitDebugger:
 
     def set_progress(self, fraction: float) -> None:
         """Show every fit at the same fraction of its recorded iterations (0 = start, 1 = end)."""
-        self._progress = float(min(max(fraction, 0.0), 1.0))
+        self.progress = float(min(max(fraction, 0.0), 1.0))
         for i, v in enumerate(self.views):
-            self.set_record(i, int(round(self._progress * max(v.run.num_records - 1, 0))))
+            self.set_record(i, int(round(self.progress * max(v.run.num_records - 1, 0))))
 
     def advance(self, dt: float) -> None:
         """Play through iterations (called every frame); stops at the last record."""
         longest = max((v.run.num_records for v in self.views), default=0)
         if not self.playing_iterations or longest < 2:
             return
-        self.set_progress(self._progress + dt * ITERATION_RATE / (longest - 1))
-        if self._progress >= 1.0:
+        self.set_progress(self.progress + dt * ITERATION_RATE / (longest - 1))
+        if self.progress >= 1.0:
             self.playing_iterations = False
 
     def overlay(self, viewport: int) -> list:
@@ -393,17 +367,11 @@ class _Screen:
         dbg.advance(imgui.get_io().delta_time)
         frame = state.playback.frame
         for i, view in enumerate(dbg.views):
-            run = view.run
-            if run.running or view.shown is None or view.shown[0] != run.version:
-                with run.lock:
-                    if view.record >= view.seen_records - 1:   # at the newest record: follow the fit
-                        view.record = max(run.num_records - 1, 0)
-                    view.seen_records = run.num_records
-                    view.sync()
+            view.follow()
             self._fit_header(i, view, frame)
         imgui.separator()
         if imgui.button("Play iterations" if not dbg.playing_iterations else "Pause iterations"):
-            if not dbg.playing_iterations and dbg._progress >= 1.0:
+            if not dbg.playing_iterations and dbg.progress >= 1.0:
                 dbg.set_progress(0.0)
             dbg.playing_iterations = not dbg.playing_iterations
         mark("fit.play_iterations")
@@ -486,29 +454,38 @@ class _Screen:
         imgui.pop_id()
 
     def _loss_plot(self) -> None:
+        """One plot per fit (small multiples): its own iteration axis, from 0 to its last (or,
+        running, its planned last) iteration, so a 5-iteration fit spans its plot as a
+        300-iteration one does; a log y range that holds every curve; and each recipe's own
+        loss units (the default recipe's sums of squares, the paper's means) on its own axis."""
         dbg = self.debugger
-        if not any(v.run.num_records for v in dbg.views):
-            return
-        imgui.spacing()
-        if implot.begin_plot("Loss terms (log)##fit", imgui.ImVec2(-1, 200 + 16 * sum(len(v.run.loss_names) for v in dbg.views)),
-                             implot.Flags_.no_mouse_text):
-            implot.setup_axes("iteration", "", implot.AxisFlags_.auto_fit, implot.AxisFlags_.auto_fit)
-            implot.setup_axis_scale(implot.ImAxis_.y1, implot.Scale_.log10)
-            implot.setup_legend(implot.Location_.south, implot.LegendFlags_.outside | implot.LegendFlags_.no_highlight_item)
-            for i, v in enumerate(dbg.views):
-                run = v.run
-                if not run.num_records:
-                    continue
-                x = run.iterations.astype(np.float64)
-                prefix = f"{run.recipe}: " if len(dbg.views) > 1 else ""
+        shown = [(i, v) for i, v in enumerate(dbg.views) if v.run.num_records and v.run.loss_names]
+        for n, (i, v) in enumerate(shown):
+            run = v.run
+            imgui.spacing()
+            y = np.asarray(run.losses, np.float64)
+            positive = y[np.isfinite(y) & (y > 0)]
+            lo, hi = (float(positive.min()), float(positive.max())) if positive.size else (1e-6, 1.0)
+            x = run.iterations.astype(np.float64)
+            x_end = float(max(run.max_iterations if run.running else 0, x[-1], 1))
+            kind = "sums of squares" if any(name.endswith("_sse") for name in run.loss_names) else "means of squares"
+            title = f"{run.recipe}: loss, {kind} (log)##fit{i}"
+            if implot.begin_plot(title, imgui.ImVec2(-1, 150 + 16 * len(run.loss_names)), implot.Flags_.no_mouse_text):
+                implot.setup_axes("iteration", "")
+                implot.setup_axis_limits(implot.ImAxis_.x1, 0.0, x_end, implot.Cond_.always)
+                implot.setup_axis_scale(implot.ImAxis_.y1, implot.Scale_.log10)
+                implot.setup_axis_limits(implot.ImAxis_.y1, lo / 2.0, hi * 2.0, implot.Cond_.always)
+                implot.setup_legend(implot.Location_.south, implot.LegendFlags_.outside
+                                    | implot.LegendFlags_.no_highlight_item | implot.LegendFlags_.horizontal)
                 for k, name in enumerate(run.loss_names):
-                    y = np.maximum(run.losses[:, k], 1e-12)
-                    implot.plot_line(f"{prefix}{name}", x, np.ascontiguousarray(y))
+                    implot.plot_line(name, x, np.ascontiguousarray(np.maximum(y[:, k], lo / 2.0)))
                 cursor = np.array([float(run.iterations[min(v.record, run.num_records - 1)])])
                 implot.plot_inf_lines(f"##cursor{i}", cursor, implot.Spec(line_color=imgui.ImVec4(1, 1, 1, 0.8),
                                                                           line_weight=1.5))
-            implot.end_plot()
-        mark("fit.loss_plot")
+                implot.end_plot()
+            mark(f"fit.loss_plot.{i}", f"{lo / 2.0!r} {hi * 2.0!r} 0 {x_end!r}")  # the axes limits
+            if n == 0:
+                mark("fit.loss_plot")
 
     def _joint_bars(self, frame: int) -> None:
         dbg = self.debugger
@@ -594,4 +571,4 @@ def fit_debugger_panel(debugger: FitDebugger) -> Panel:
     return Panel("Fit debugger", _Screen(debugger).draw, dock="right")
 
 
-__all__ = ["FitRun", "FitDebugger", "FitStopped", "fit_debugger_panel"]
+__all__ = ["FitRun", "FitDebugger", "fit_debugger_panel"]
