@@ -9,13 +9,19 @@ exit code 2 for bad usage or bad input with a one-line reason that names the fil
 
 from __future__ import annotations
 
-import argparse
-import importlib
-import os
-import sys
+import time
 
-from motionscope import __version__
-from motionscope.cli.common import UserError, log
+#: When the command started (before any import of its own): ``view`` reports its first frame
+#: against it.
+STARTED = time.perf_counter()
+
+import argparse  # noqa: E402
+import importlib  # noqa: E402
+import os  # noqa: E402
+import sys  # noqa: E402
+
+from motionscope import __version__  # noqa: E402
+from motionscope.cli.common import UserError, log  # noqa: E402
 
 # Subcommand modules, in the order ``--help`` lists them.
 SUBCOMMAND_MODULES: list[str] = [

@@ -58,6 +58,10 @@ def view(files: list[str], layout: str = "single", body_model=None, size=(1600, 
 
     platform = open_platform(size, headless, vsync=screenshot is None)
     app = App(platform, body_model=body_model, layout=layout, persist=not headless)
+    if files:
+        from motionscope.cli import STARTED
+
+        app.report_first_frame_since = STARTED
     try:
         for motion, name in motions:
             app.add_motion(motion, name)

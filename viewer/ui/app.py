@@ -144,7 +144,11 @@ class App:
         self._loader: ThreadPoolExecutor | None = None
         self._loading: list[tuple[str, Future]] = []
         self._frame_pending: set[int] = set()
-        self._preset_pending: set[int] = set()  # views whose first motion just arrived: auto preset
+        self._preset_pending: set[int] = set()
+        #: ``time.perf_counter()`` of the command's start: the first frame that shows a file
+        #: opened from disk logs how long it took (None: no report).
+        self.report_first_frame_since: float | None = None
+        self._first_frame_file: str | None = None  # views whose first motion just arrived: auto preset
         self._screenshot_path: str | None = None
         #: Extra scene nodes from screens (fit debugger, token scrubber): callables
         #: ``viewport -> list[Node]``, drawn after that viewport's motions at their frame.
@@ -222,6 +226,8 @@ class App:
 
     def _loaded(self, path: str, motion: Motion, nodes: _ItemNodes) -> SceneItem:
         item = self.add_motion(motion, Path(path).name, path=path, nodes=nodes)
+        if self.report_first_frame_since is not None and self._first_frame_file is None:
+            self._first_frame_file = path
         self.recent.add(path)
         self.state.recent_files = list(self.recent.paths)
         self.state.info(f"opened {path}")
@@ -483,6 +489,10 @@ class App:
         self.state.fps_measured = io.framerate
         t1 = time.perf_counter()
         self._draw(imgui.get_draw_data())
+        if self._first_frame_file is not None and self.report_first_frame_since is not None:
+            print(f"view: {self._first_frame_file} on screen {time.perf_counter() - self.report_first_frame_since:.2f} s "
+                  "after start", file=sys.stderr, flush=True)
+            self.report_first_frame_since = None
         if self._screenshot_path is not None:
             self._save_screenshot(self._screenshot_path)
             self._screenshot_path = None
