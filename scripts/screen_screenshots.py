@@ -1,6 +1,11 @@
-"""Regenerate the README screenshots of the fit debugger and the token scrubber (headless).
+"""Regenerate the README screenshots (headless): the viewer, the fit debugger, the token
+scrubber and the rating screen.
 
     .venv/bin/python scripts/screen_screenshots.py [--out docs]
+
+Viewer: the procedural demo walk (a SMPL-X npz) next to CMU 12_01 (from $MOTIONSCOPE_CMU_DIR or
+../shared/data/cmu; skipped without it), opened by relative paths from a temporary folder so
+no path of this machine shows. Rating screen: the demo study at 1280x720, the screen's target.
 
 Fit debugger: the procedural demo walk's joints fitted by the paper recipe (60 Adam iterations,
 a short budget so it is still converging) and the default recipe, side by side, at an
@@ -56,6 +61,63 @@ def fit_debugger(body, out: Path, work: Path) -> None:
         app.close()
 
 
+def viewer(body, out: Path, work: Path) -> None:
+    import os
+    import shutil
+
+    from motionscope.cli.demo import demo_motion
+    from motionscope.engine.io import save_motion
+    from motionscope.viewer.ui.app import App
+    from motionscope.viewer.ui.driver import Driver
+    from motionscope.viewer.ui.platform_headless import HeadlessPlatform
+
+    cmu = Path(os.environ.get("MOTIONSCOPE_CMU_DIR", Path(__file__).resolve().parents[1].parent / "shared/data/cmu"))
+    if not (cmu / "12_01.bvh").is_file():
+        print(f"viewer screenshot skipped: no {cmu / '12_01.bvh'} (set MOTIONSCOPE_CMU_DIR)")
+        return
+    save_motion(demo_motion(body, "walk"), work / "walk.npz")
+    shutil.copyfile(cmu / "12_01.bvh", work / "12_01.bvh")
+    here = os.getcwd()
+    os.chdir(work)
+    app = App(HeadlessPlatform(SIZE, delta_time=1 / 30), body_model=body, layout="side-by-side", persist=False)
+    try:
+        app.open_paths(["walk.npz", "12_01.bvh"])
+        drive = Driver(app)
+        drive.frames(4)
+        app.state.playback.seek_frame(app.state.playback.num_frames // 2)
+        drive.frames(3)
+        save(app.capture(), Path(here) / out / "screenshot_viewer.png")
+    finally:
+        app.close()
+        os.chdir(here)
+
+
+def rating_screen(body, out: Path, work: Path) -> None:
+    from motionscope.cli import main
+
+    store = work / "ratings.db"
+    assert main(["study", "create", str(store), "--demo", "--raters", "ann,bob"]) == 0
+    from motionscope.engine.rating.store import Store
+    from motionscope.viewer.ui.app import App
+    from motionscope.viewer.ui.driver import Driver
+    from motionscope.viewer.ui.platform_headless import HeadlessPlatform
+    from motionscope.viewer.ui.rating_screen import RatingSession, rating_panel
+
+    with Store(store) as s:
+        session = RatingSession(s, rater="ann")
+        app = App(HeadlessPlatform((1280, 720), delta_time=1 / 30), body_model=body, panels=[rating_panel(session)],
+                  layout="side-by-side", persist=False)
+        try:
+            drive = Driver(app)
+            drive.frames(6)
+            session.set_label("left", "correct", "all_correct")
+            session.set_score("left", 7)
+            drive.frames(20)
+            save(app.capture(), out / "screenshot_rating.png")
+        finally:
+            app.close()
+
+
 def token_scrubber(body, out: Path) -> None:
     from motionscope.cli.demo import demo_motion
     from motionscope.cli.tokenizer import DEMO_CHECKPOINT
@@ -68,7 +130,7 @@ def token_scrubber(body, out: Path) -> None:
     tokenizer = MotionTokenizer(load_checkpoint(DEMO_CHECKPOINT))
     session = TokenSession(tokenizer, body, motion=demo_motion(body, "walk"),
                            second=demo_motion(body, "jump"), name="walk")
-    app = App(HeadlessPlatform(SIZE, delta_time=1 / 30), body_model=body, panels=[token_scrubber_panel(session)],
+    app = App(HeadlessPlatform(SIZE, delta_time=1 / 30), body_model=body, panels=[token_scrubber_panel(session, source="walk.npz")],
               layout="side-by-side", persist=False)
     try:
         drive = Driver(app)
@@ -104,7 +166,9 @@ def main() -> None:
     torch.set_num_threads(1)  # the status bar's latency without thread oversubscription on a shared CPU
     body = load_body_model()
     with tempfile.TemporaryDirectory() as work:
+        viewer(body, Path(args.out), Path(work))
         fit_debugger(body, Path(args.out), Path(work))
+        rating_screen(body, Path(args.out), Path(work))
     token_scrubber(body, Path(args.out))
 
 
