@@ -172,10 +172,16 @@ def test_alignment_panel_lists_disagreements_and_opens_the_item(tmp_path):
             app.close()
 
 
-def test_at_1280x720_nothing_is_cut_off_and_the_labels_stay_put(store):
+def signed_in_app_1280x720(store):
+    """ann signed in, the rating screen in a 1280x720 app: the size the screen must fit."""
     session = RatingSession(store, rater="ann")
     app = App(HeadlessPlatform((1280, 720), delta_time=0.05), panels=[rating_panel(session)], layout="side-by-side",
               persist=False)
+    return session, app
+
+
+def test_at_1280x720_nothing_is_cut_off_and_the_labels_stay_put(store):
+    session, app = signed_in_app_1280x720(store)
     drive = Driver(app)
     try:
         drive.frames(4)
@@ -209,9 +215,7 @@ def test_first_equals_on_an_unset_score_starts_at_the_middle(store):
 
 
 def test_ctrl_q_on_a_half_filled_item_asks_before_discarding(store):
-    session = RatingSession(store, rater="ann")
-    app = App(HeadlessPlatform((1280, 720), delta_time=0.05), panels=[rating_panel(session)], layout="side-by-side",
-              persist=False)
+    session, app = signed_in_app_1280x720(store)
     drive = Driver(app)
     try:
         drive.frames(3)
