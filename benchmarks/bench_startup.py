@@ -10,7 +10,9 @@ cache and is not counted); prints min / median / max seconds and the goal:
   a window adds its own creation on top);
 - ``python -c "import torch"``, for scale.
 
-The load on the machine while it ran is printed too (1-minute load average, 2 cores).
+The load on the machine while it ran is printed too (1-minute load average, 2 cores). The
+commands run with Python's bytecode cache on, as an installed command does (the first,
+uncounted run writes it).
 
     .venv/bin/python benchmarks/bench_startup.py [--repeat 7] [--bvh ../shared/data/cmu/12_01.bvh]
 """
@@ -29,11 +31,16 @@ from pathlib import Path
 MOTIONSCOPE = [sys.executable, "-m", "motionscope"]
 
 
+#: As an installed command runs: with Python's bytecode cache (this sandbox sets
+#: PYTHONDONTWRITEBYTECODE, which makes every start recompile every module it imports).
+ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def timed(argv: list[str], repeat: int) -> list[float]:
     times = []
     for i in range(repeat + 1):
         start = time.perf_counter()
-        res = subprocess.run(argv, capture_output=True, text=True)
+        res = subprocess.run(argv, capture_output=True, text=True, env=ENV)
         elapsed = time.perf_counter() - start
         if res.returncode != 0:
             raise SystemExit(f"{' '.join(argv)} failed ({res.returncode}): {res.stderr.strip()[-400:]}")
@@ -58,6 +65,7 @@ def main() -> int:
         (f"motionscope view {Path(args.bvh).name} --headless, first frame written",
          MOTIONSCOPE + ["view", args.bvh, "--headless", "--screenshot", str(shot), "--frames", "1",
                         "--size", "1280x720"], None),
+        ("python -c pass (the interpreter alone)", [sys.executable, "-c", "pass"], None),
         ("python -c 'import torch' (for scale)", [sys.executable, "-c", "import torch"], None),
     ]
     print(f"load average before: {os.getloadavg()[0]:.2f} (1 min, {os.cpu_count()} cores)")
