@@ -294,13 +294,8 @@ class Shell:
 
     def _error_popup(self, state: AppState) -> list[A.Action]:
         out: list[A.Action] = []
-        if state.pending_error is not None and not imgui.is_popup_open(ERROR_POPUP):
-            imgui.open_popup(ERROR_POPUP)
-        viewport = imgui.get_main_viewport()
-        imgui.set_next_window_pos(viewport.get_center(), imgui.Cond_.appearing, imgui.ImVec2(0.5, 0.5))
         imgui.set_next_window_size_constraints(imgui.ImVec2(320, 0), imgui.ImVec2(720, 400))
-        opened, _ = imgui.begin_popup_modal(ERROR_POPUP, None, imgui.WindowFlags_.always_auto_resize)
-        if opened:
+        if _centred_modal(ERROR_POPUP, state.pending_error is not None):
             imgui.text_colored(theme.ERROR_COLOUR, f"{theme.ICON_WARNING}  {state.pending_error_title}")
             imgui.spacing()
             imgui.push_text_wrap_pos(imgui.get_font_size() * 40)
@@ -319,12 +314,7 @@ class Shell:
 
     def _confirm_quit_popup(self, state: AppState) -> list[A.Action]:
         out: list[A.Action] = []
-        if state.confirm_quit is not None and not imgui.is_popup_open(QUIT_POPUP):
-            imgui.open_popup(QUIT_POPUP)
-        viewport = imgui.get_main_viewport()
-        imgui.set_next_window_pos(viewport.get_center(), imgui.Cond_.appearing, imgui.ImVec2(0.5, 0.5))
-        opened, _ = imgui.begin_popup_modal(QUIT_POPUP, None, imgui.WindowFlags_.always_auto_resize)
-        if opened:
+        if _centred_modal(QUIT_POPUP, state.confirm_quit is not None):
             imgui.push_text_wrap_pos(imgui.get_font_size() * 30)
             imgui.text(state.confirm_quit or "")
             imgui.pop_text_wrap_pos()
@@ -367,3 +357,14 @@ class Shell:
                 imgui.end_table()
             imgui.text_disabled("Mouse: left-drag orbit, right/middle-drag pan, wheel zoom.")
         imgui.end()
+
+
+def _centred_modal(name: str, wanted: bool) -> bool:
+    """Open modal ``name`` while ``wanted`` (centred on the window, sized to its contents) and
+    begin it; True when it is showing (then the caller draws it and calls ``end_popup``)."""
+    if wanted and not imgui.is_popup_open(name):
+        imgui.open_popup(name)
+    viewport = imgui.get_main_viewport()
+    imgui.set_next_window_pos(viewport.get_center(), imgui.Cond_.appearing, imgui.ImVec2(0.5, 0.5))
+    opened, _ = imgui.begin_popup_modal(name, None, imgui.WindowFlags_.always_auto_resize)
+    return opened
