@@ -12,12 +12,11 @@ import os
 from typing import Any, Mapping
 
 import numpy as np
-import torch
 
 from motionscope.engine.io._atomic import atomic_output
 from motionscope.engine.io.errors import MotionFormatError
+from motionscope.engine.io.formats import TOKEN_FILE_FORMAT
 from motionscope.engine.motion import PARAM_FIELDS, Motion
-from motionscope.engine.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from motionscope.engine.skeleton import (BODY_JOINTS_22, FIT_JOINTS_28, NUM_JOINTS,
                                          SMPLX_NEUTRAL_PELVIS_SHIFT)
 
@@ -278,6 +277,10 @@ def joints_from_npz(path: str, data: Mapping[str, np.ndarray], fps: float | None
     if key not in data:
         candidates = [k for k, v in data.items() if np.asarray(v).ndim == 3]
         if len(data) != 1 or len(candidates) != 1:
+            if str(data.get("format", "")) == TOKEN_FILE_FORMAT:
+                raise MotionFormatError(path, "a motionscope token file, not a motion: `motionscope info` "
+                                              "describes it, `motionscope tokenizer decode` makes a motion of it, "
+                                              "`motionscope scrub-tokens` opens it")
             raise MotionFormatError(path, f"no 'joints' array (keys: {sorted(data)})")
         key = candidates[0]
     joints = _joint_array(path, data[key], key)
@@ -324,6 +327,10 @@ def rotate_root(global_orient: np.ndarray, transl: np.ndarray, rotation: np.ndar
 
     Args: global_orient (T, 3) axis-angle, transl (T, 3) metres. Returns both, rotated.
     """
+    import torch  # AMASS only: reading other formats needs no torch
+
+    from motionscope.engine.rotations import axis_angle_to_matrix, matrix_to_axis_angle
+
     r = torch.as_tensor(rotation, dtype=torch.float64)
     orient = matrix_to_axis_angle(r @ axis_angle_to_matrix(torch.as_tensor(global_orient, dtype=torch.float64)))
     p = np.asarray(pelvis, dtype=np.float64).reshape(1, 3)
@@ -336,6 +343,8 @@ def rest_pelvis(body_model=None, betas: np.ndarray | None = None) -> np.ndarray:
     SMPL-X neutral pelvis (``skeleton.SMPLX_NEUTRAL_PELVIS_SHIFT``)."""
     if body_model is None:
         return np.asarray(SMPLX_NEUTRAL_PELVIS_SHIFT, dtype=np.float64)
+    import torch
+
     b = None if betas is None else torch.as_tensor(np.asarray(betas), dtype=body_model.v_template.dtype)
     with torch.no_grad():
         return body_model.rest_joints(b)[0, 0].double().cpu().numpy()

@@ -321,12 +321,19 @@ def collect(store, study_id: int, judge: str | None) -> tuple[list[Point], dict[
 def align_store(store, study_name: str | None = None, judge: str | None = None,
                 resamples: int = RESAMPLES, seed: int = SEED) -> Alignment:
     """The whole analysis for one study of a store. ``judge`` may be left out when the study
-    has assessments from exactly one judge."""
+    has assessments from exactly one judge; with none at all the result has ``judge`` None and
+    only the agreement among raters (``reliability``)."""
     from motionscope.engine.rating import quality
     from motionscope.engine.rating.store import StoreError
 
     study = store.study(study_name)
     judges = store.judges(study.id)
+    if judge is None and not judges:
+        points, excluded = collect(store, study.id, None)
+        out = analyse(points, study.name, None, store.raters(study.id), study.rubric, resamples, seed)
+        out.excluded = excluded
+        out.gold = quality.gold_summary(store, study.id, None)
+        return out
     if judge is None:
         if len(judges) != 1:
             raise StoreError(f"{store.path}: study '{study.name}' has assessments from "

@@ -12,8 +12,6 @@ from __future__ import annotations
 import base64
 import html
 import io
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -251,10 +249,10 @@ def render_html(alignment: Alignment, notes: list[str] | None = None, study_repo
             f"item, flags): <a href='{html.escape(study_report)}'>the study report</a>.</p>") if study_report else ""
     dims = [d for d in alignment.reliability_dimensions]
     return f"""<!doctype html>
-<html><head><meta charset="utf-8"><title>Alignment: {html.escape(alignment.judge)} vs humans — {html.escape(alignment.study)}</title>
+<html><head><meta charset="utf-8"><title>Alignment: {html.escape(alignment.judge or 'no judge yet')} vs humans — {html.escape(alignment.study)}</title>
 <style>{STYLE}</style></head><body>
 <h1>Judge–human alignment</h1>
-<p>Study <b>{html.escape(alignment.study)}</b>, judge <b>{html.escape(alignment.judge)}</b>:
+<p>Study <b>{html.escape(alignment.study)}</b>, judge <b>{html.escape(alignment.judge or 'no judge yet')}</b>:
 {len(alignment.paired())} sequences with both a judge score and human scores (skipped — {skipped}).
 H<sub>i</sub> is the mean of the raters' latest 1–10 scores, G<sub>i</sub> the judge's rubric score (0–10).
 {rater_line}.{' Left out: ' + excluded + ' (gold items are quality checks; repeats measure test–retest).' if excluded else ''}</p>
@@ -290,14 +288,10 @@ with replacement, 2000 resamples). The band around the fit is the 95% confidence
 def write_text_atomic(path: str | Path, text: str) -> Path:
     """Write ``text`` to ``path`` atomically (temp file in the same folder, then rename)."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    from motionscope.engine.io import atomic_output
+
+    with atomic_output(path) as handle:  # with the user's umask, like any file they write
+        handle.write(text.encode("utf-8"))
     return path
 
 

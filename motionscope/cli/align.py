@@ -41,7 +41,7 @@ def register(subparsers) -> None:
 
 def view(args) -> int:
     from motionscope.cli.common import body_model_from_args
-    from motionscope.cli.rate import _platform
+    from motionscope.cli.screen import open_platform
     from motionscope.cli.study import open_store
     from motionscope.engine.io._atomic import atomic_output
     from motionscope.viewer.ui.alignment_panel import AlignmentView, alignment_panel
@@ -53,7 +53,7 @@ def view(args) -> int:
         panel_view = AlignmentView(store, judge=args.judge, study=args.study)
         if panel_view.result is None:
             raise UserError(panel_view.error)
-        platform = _platform((1600, 900), args.headless)
+        platform = open_platform((1600, 900), args.headless)
         app = App(platform, body_model=body_model_from_args(args), panels=[alignment_panel(panel_view)],
                   layout="side-by-side", persist=not args.headless)
         try:
@@ -116,7 +116,12 @@ def run(args) -> int:
             result = align_store(store, args.study, args.judge, resamples=args.resamples)
         except StoreError as err:
             raise UserError(str(err)) from None
-        notes = judge_notes(store, store.study(result.study).id, result.judge)
+        if result.judge is None:
+            notes = [f"study '{result.study}' has no judge scores yet: run `motionscope judge {args.store} "
+                     "--judge heuristic` (or another judge) first; below is the agreement among the raters only."]
+            log(f"align: {notes[0]}")
+        else:
+            notes = judge_notes(store, store.study(result.study).id, result.judge)
         quality = (study_quality(store, result.study, result.judge, resamples=args.resamples, alignment=result)
                    if args.report else None)
     if args.report:
@@ -132,16 +137,19 @@ def run(args) -> int:
             out["study_report"] = os.path.abspath(study_report_path(args.report))
         print_json(out)
         return 0
-    print(f"study '{result.study}', judge '{result.judge}': {len(result.paired())} motions with judge and human scores")
-    for n in notes:
-        print(f"note: {n}")
-    print(_line("overall", result.overall))
-    for name, c in result.per_category.items():
-        print(_line(f"category {name}", c))
-    for name, c in result.per_family.items():
-        print(_line(f"family {name}", c))
-    for name, c in result.per_evaluator.items():
-        print(_line(f"rater {name}", c))
+    if result.judge is None:
+        print(f"study '{result.study}': no judge scores (run `motionscope judge` first); agreement among raters:")
+    else:
+        print(f"study '{result.study}', judge '{result.judge}': {len(result.paired())} motions with judge and human scores")
+        for n in notes:
+            print(f"note: {n}")
+        print(_line("overall", result.overall))
+        for name, c in result.per_category.items():
+            print(_line(f"category {name}", c))
+        for name, c in result.per_family.items():
+            print(_line(f"family {name}", c))
+        for name, c in result.per_evaluator.items():
+            print(_line(f"rater {name}", c))
     for name, c in result.per_rater_vs_others.items():
         print(_line(f"{name} vs other raters", c))
     without = result.raters.get("without_ratings") or []

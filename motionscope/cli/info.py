@@ -9,49 +9,28 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
-from motionscope.cli.common import UserError, print_json
-from motionscope.engine.io import CMU_SCALE, INPUT_FORMATS, load_motion
-from motionscope.engine.motion import PARAM_FIELDS, Motion, MotionError
-from motionscope.engine.skeleton import SMPLX_JOINT_NAMES
+from motionscope.cli.common import UserError, add_input_arguments, print_json, read_input
 
 #: Metadata keys worth showing (the rest stays in --json's "meta").
 _SHOWN_META = ("prompt", "labels", "category", "skeleton", "tpose_frames", "gender")
 
 
-def add_input_arguments(parser: argparse.ArgumentParser) -> None:
-    """``FILE``, ``--fps``, ``--input-format``: how every motion-reading subcommand takes input."""
-    parser.add_argument("file", metavar="FILE", help="motion file: .npz (SMPL-X parameters, AMASS, "
-                        "joints, smplx85), .npy joints (T, J, 3), or .bvh")
-    parser.add_argument("--fps", type=float, default=None,
-                        help="frame rate of the input; overrides the file's (needed for joint "
-                             "arrays that carry none; HumanML3D 22-joint files default to 20)")
-    parser.add_argument("--input-format", choices=INPUT_FORMATS, default="auto",
-                        help="input format (default: decided by the file's content)")
-    parser.add_argument("--bvh-scale", type=float, default=CMU_SCALE, metavar="M",
-                        help=f"BVH length unit in metres (default {CMU_SCALE}, the CMU unit; 0.01 for "
-                             "a BVH in centimetres)")
+def _range(arr) -> list[float]:
+    import numpy as np
 
-
-def read_input(args: argparse.Namespace, body_model=None) -> Motion:
-    """``load_motion`` with the CLI's input arguments; bad input becomes a one-line UserError."""
-    try:
-        return load_motion(args.file, fps=args.fps, input_format=args.input_format, body_model=body_model,
-                           bvh_scale=getattr(args, "bvh_scale", CMU_SCALE))
-    except MotionError as err:
-        raise UserError(str(err)) from None
-
-
-def _range(arr: np.ndarray) -> list[float]:
     finite = arr[np.isfinite(arr)]
     if finite.size == 0:
         return [float("nan"), float("nan")]
     return [round(float(finite.min()), 6) + 0.0, round(float(finite.max()), 6) + 0.0]  # no "-0"
 
 
-def describe(motion: Motion) -> dict:
-    """The facts ``info`` reports, as a JSON-ready dict."""
+def describe(motion) -> dict:
+    """The facts ``info`` reports about a ``Motion``, as a JSON-ready dict."""
+    import numpy as np
+
+    from motionscope.engine.motion import PARAM_FIELDS
+    from motionscope.engine.skeleton import SMPLX_JOINT_NAMES
+
     out = {
         "file": motion.meta.get("source"),
         "format": motion.meta.get("format"),
@@ -105,6 +84,9 @@ def fit_summary(report: dict) -> str:
         parts.append("bone lengths fitted (largest: " + ", ".join(f"{k} {v:+.1f} cm" for k, v in largest) + ")")
     if report.get("lowpass_hz"):
         parts.append(f"low-pass {report['lowpass_hz']:g} Hz")
+    if report.get("frames_without_joints"):
+        runs = ", ".join(f"{a}-{b}" if b > a else f"{a}" for a, b in report.get("frames_without_joints_ranges", [])[:4])
+        parts.append(f"{report['frames_without_joints']} frames without joints, interpolated ({runs})")
     parts.append(f"{report['iterations']} iterations, {report['seconds']:.2f} s")
     return ", ".join(parts)
 
@@ -137,8 +119,50 @@ def print_text(info: dict) -> None:
         print(f"{key:<{width}}  {value}")
 
 
+def token_file_info(path: str) -> dict | None:
+    """What a token file (``motionscope tokenizer encode``, a saved token scrubber edit) holds,
+    or None when ``path`` is not one."""
+    import numpy as np
+
+    from motionscope.engine.io.formats import TOKEN_FILE_FORMAT
+
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if "format" not in z.files or str(z["format"]) != TOKEN_FILE_FORMAT:
+                return None
+            ids, fps = np.asarray(z["ids"]), float(z["fps"])
+            levels = [int(v) for v in np.asarray(z["levels"]).reshape(-1)]
+            return {"file": path, "format": "tokens", "tokens": int(ids.size), "fps": fps,
+                    "duration_s": round(ids.size / fps, 6), "checkpoint_id": str(z["checkpoint_id"]),
+                    "fsq_levels": levels, "codebook_size": int(np.prod(levels)) if levels else 0,
+                    "distinct_ids": int(np.unique(ids).size),
+                    "source": str(z["source"]) if "source" in z.files else ""}
+    except Exception:  # noqa: BLE001 - not an npz, or not one of ours: the motion reader says why
+        return None
+
+
 def run(args: argparse.Namespace) -> int:
-    info = describe(read_input(args))
+    try:
+        info = describe(read_input(args))
+    except UserError:
+        tokens = token_file_info(args.file) if args.file.lower().endswith(".npz") else None
+        if tokens is None:
+            raise
+        if args.json:
+            print_json(tokens)
+        else:
+            rows = [("file", tokens["file"]), ("format", "motionscope token file (FSQ ids; decode it with "
+                                                        "motionscope tokenizer decode)"),
+                    ("tokens", f"{tokens['tokens']} at {tokens['fps']:g} fps ({tokens['duration_s']:.3f} s), "
+                               f"{tokens['distinct_ids']} distinct ids"),
+                    ("codebook", f"levels {tokens['fsq_levels']} ({tokens['codebook_size']} codes), "
+                                 f"checkpoint {tokens['checkpoint_id']}")]
+            if tokens["source"]:
+                rows.append(("source", tokens["source"]))
+            width = max(len(k) for k, _ in rows)
+            for key, value in rows:
+                print(f"{key:<{width}}  {value}")
+        return 0
     if args.json:
         print_json(info)
     else:

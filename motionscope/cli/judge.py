@@ -22,7 +22,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from motionscope.cli.common import UserError, log, print_json
+from motionscope.cli.common import UserError, add_threads_argument, log, print_json, use_threads
 
 
 def register(subparsers) -> None:
@@ -44,6 +44,7 @@ def register(subparsers) -> None:
     parser.add_argument("--force", action="store_true",
                         help="re-judge motions that already have an assessment from this judge version")
     parser.add_argument("--json", action="store_true", help="print a JSON summary")
+    add_threads_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -121,22 +122,10 @@ class _LazyBody:
         if motion.has_joints:
             return motion
         if self.model is None:
-            from motionscope.defaults import load_body_model
-            from motionscope.engine.body_model import BodyModelError
+            from motionscope.cli.common import load_body
 
-            try:
-                self.model = load_body_model(self.path)
-            except BodyModelError as err:
-                raise UserError(str(err)) from None
-        import torch
-
-        # a few hundred frames of FK: one thread is faster than threads contending for cores
-        threads = torch.get_num_threads()
-        torch.set_num_threads(1)
-        try:
-            return motion.with_joints(self.model)
-        finally:
-            torch.set_num_threads(threads)
+            self.model = load_body(self.path)
+        return motion.with_joints(self.model)  # threads: --threads (use_threads in run)
 
 
 def run(args) -> int:
@@ -151,6 +140,7 @@ def run(args) -> int:
         return list_judges()
     entry, file = _parse_judge(args.judge)
     options = _options(args, entry)
+    use_threads(args)  # a few hundred frames of FK per motion: one thread unless told
     with open_store(args.store) as store:
         try:
             study = store.study(args.study)

@@ -3,7 +3,8 @@
 One frame to a PNG (``--frame K``) or the clip to an MP4 (imageio + imageio-ffmpeg, a
 progress bar on stderr). Motions with SMPL-X parameters show as a skinned body, joint files
 as a skeleton (``--show``). Several files are overlaid (``--layout single``) or drawn in
-columns, one camera each (``--layout side-by-side``). Runs with no display (EGL; Mesa's
+columns (``--layout side-by-side``), framed together as the viewer's linked cameras frame
+them: one angle and distance, each view keeping its own motion in frame. Runs with no display (EGL; Mesa's
 llvmpipe on a machine without a GPU). Prints the written path on stdout (``--json``: a
 JSON object with path, frames, size, fps).
 """
@@ -14,23 +15,9 @@ import argparse
 import os
 import time
 
-from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args, log, print_json
-from motionscope.engine.io import INPUT_FORMATS
-from motionscope.viewer.camera import CAMERA_CHOICES
-from motionscope.viewer.motion_scene import SHOW_CHOICES
-
-LAYOUTS = ("single", "side-by-side")
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    """'WxH' -> (W, H) with 16 <= W, H <= 8192."""
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise UserError(f"--size: expected WIDTHxHEIGHT such as 1280x720, got {text!r}") from None
-    if not (16 <= w <= 8192 and 16 <= h <= 8192):
-        raise UserError(f"--size: width and height must be between 16 and 8192, got {text!r}")
-    return w, h
+from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args, log, parse_size, print_json
+from motionscope.engine.io.formats import INPUT_FORMATS
+from motionscope.viewer.options import CAMERA_CHOICES, LAYOUTS, SHOW_CHOICES
 
 
 def register(subparsers) -> None:
@@ -83,7 +70,8 @@ def _load(args) -> tuple[list, object]:
 
 def build_views(motions, body_model, layout: str, show: str, camera: str, size, labels: bool = False):
     """[(scene, camera, viewport)] for ``layout`` in a target of ``size``."""
-    from motionscope.viewer.motion_scene import framed_camera, motion_scene
+    from motionscope.viewer.camera import frame_camera
+    from motionscope.viewer.motion_scene import motion_scene
     from motionscope.viewer.renderer import layout_viewports
 
     try:
@@ -94,10 +82,14 @@ def build_views(motions, body_model, layout: str, show: str, camera: str, size, 
     except ValueError as err:
         raise UserError(str(err)) from None
     viewports = layout_viewports(layout, size, len(scenes))
-    return [(s, framed_camera(s, camera, vp[2] / vp[3]), vp) for s, vp in zip(scenes, viewports)]
+    # Side by side, the views are framed together, as the viewer's linked cameras are: one
+    # angle and distance for all, each following its own motion.
+    extents = [s.extent() for s in scenes]
+    return [(s, frame_camera(extents, vp[2] / vp[3], camera), vp) for s, vp in zip(scenes, viewports, strict=True)]
 
 
-def _temp_path(out: str) -> str:
+def temp_path(out: str) -> str:
+    """A hidden temporary file beside ``out`` (same folder, so the final rename is atomic)."""
     folder, name = os.path.split(os.path.abspath(out))
     stem, ext = os.path.splitext(name)
     return os.path.join(folder, f".{stem}.tmp{os.getpid()}{ext}")
@@ -118,12 +110,7 @@ def run(args) -> int:
     motions, body_model = _load(args)
     views = build_views(motions, body_model, args.layout, args.show, args.camera, size, args.labels)
     num_frames = max(m.num_frames for m in motions)
-    if args.camera == "auto":
-        from motionscope.viewer.motion_scene import auto_preset
-
-        camera_name = auto_preset(views[0][0])
-    else:
-        camera_name = args.camera
+    camera_name = views[0][1].preset_name
     fps = float(motions[0].fps)
 
     from motionscope.viewer.context import ContextError, OffscreenTarget, create_headless_context
@@ -144,7 +131,7 @@ def run(args) -> int:
             target.fbo.clear(0.55, 0.57, 0.62, 1.0, viewport=(x - 1, y, 2, h))
         return target.read()
 
-    tmp = _temp_path(out)
+    tmp = temp_path(out)
     started = time.perf_counter()
     try:
         if ext == ".png":
@@ -158,7 +145,7 @@ def run(args) -> int:
             video_fps = None
         else:
             frames, video_fps = _video_frames(args, num_frames, fps)
-            _write_video(tmp, frames, video_fps, draw)
+            write_video(tmp, frames, video_fps, draw)
         os.replace(tmp, out)
     finally:
         if os.path.exists(tmp):
@@ -188,7 +175,8 @@ def _video_frames(args, num_frames: int, fps: float) -> tuple[list[int], float]:
     return list(range(start, end, step)), fps / step
 
 
-def _write_video(path: str, frames: list[int], fps: float, draw) -> None:
+def write_video(path: str, frames: list[int], fps: float, draw) -> None:
+    """Write ``draw(frame)`` for each of ``frames`` to an H.264 MP4 at ``fps``, with a progress bar."""
     import imageio.v2 as imageio
     from tqdm import tqdm
 

@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
 from motionscope.engine.motion import Motion
-from motionscope.viewer.ui.state import CAMERA_SHORTCUTS, LAYOUTS, SPEED_RANGE
+from motionscope.viewer.options import LAYOUTS
+from motionscope.viewer.ui.state import CAMERA_SHORTCUTS, SPEED_RANGE
 
 if TYPE_CHECKING:
     from motionscope.viewer.ui.app import App
@@ -199,8 +200,9 @@ class SetLinkCameras:
 
     def apply(self, app: "App") -> None:
         app.state.link_cameras = bool(self.linked)
-        if self.linked:
+        if self.linked:  # the active view's angle for all, framed on the union of their motions
             app.copy_camera_to_all(app.state.active_viewport)
+            app.frame_body()
 
 
 @dataclass(frozen=True)
@@ -219,8 +221,23 @@ class DismissError:
 
 @dataclass(frozen=True)
 class Quit:
+    """Quit; unless ``force``, a screen with unsaved work (``App.quit_guards``) first asks."""
+
+    force: bool = False
+
     def apply(self, app: "App") -> None:
-        app.state.quit_requested = True
+        reasons = [] if self.force else [r for r in (guard() for guard in app.quit_guards) if r]
+        if reasons:
+            app.state.confirm_quit = " ".join(reasons)
+        else:
+            app.state.confirm_quit = None
+            app.state.quit_requested = True
+
+
+@dataclass(frozen=True)
+class CancelQuit:
+    def apply(self, app: "App") -> None:
+        app.state.confirm_quit = None
 
 
 def camera_shortcut(number: int) -> CameraPreset:

@@ -26,9 +26,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
 
+import numpy as np
 from imgui_bundle import imgui, implot
 
 from motionscope.engine.motion import Motion, MotionError
+from motionscope.viewer.camera import Extent
+from motionscope.viewer.options import LAYOUTS
 from motionscope.viewer.renderer import Renderer
 from motionscope.viewer.scene import BODY_COLORS, BodyMeshNode, Node, Scene
 from motionscope.viewer.ui import actions as A
@@ -39,7 +42,7 @@ from motionscope.viewer.ui.panel import Panel
 from motionscope.viewer.ui.platform import Platform
 from motionscope.viewer.ui.recent import RecentFiles, config_dir
 from motionscope.viewer.ui.shell import Shell
-from motionscope.viewer.ui.state import LAYOUTS, PALETTE, AppState, SceneItem
+from motionscope.viewer.ui.state import PALETTE, AppState, SceneItem
 from motionscope.viewer.ui.viewports import Rect, Viewports
 
 DOCKSPACE_ID = 0x6D730001  # fixed, so the saved layout (imgui.ini) finds its dock space
@@ -118,7 +121,8 @@ class App:
         self.shell = Shell()
         self.panels: list[Panel] = [scene_panel.PANEL, timeline.PANEL, *panels]
         # Panel objects are module-level defaults: give each app its own copies.
-        self.panels = [Panel(p.title, p.draw, p.dock, p.open, p.window_flags) for p in self.panels]
+        self.panels = [Panel(p.title, p.draw, p.dock, p.open, p.window_flags, p.quit_guard, p.min_width)
+                       for p in self.panels]
         self.viewports = Viewports()
         self.recent = RecentFiles(persist=persist)
         self.state = AppState(layout=layout, recent_files=list(self.recent.paths),
@@ -140,10 +144,18 @@ class App:
         self._loader: ThreadPoolExecutor | None = None
         self._loading: list[tuple[str, Future]] = []
         self._frame_pending: set[int] = set()
+        self._preset_pending: set[int] = set()
+        #: ``time.perf_counter()`` of the command's start: the first frame that shows a file
+        #: opened from disk logs how long it took (None: no report).
+        self.report_first_frame_since: float | None = None
+        self._first_frame_file: str | None = None  # views whose first motion just arrived: auto preset
         self._screenshot_path: str | None = None
         #: Extra scene nodes from screens (fit debugger, token scrubber): callables
         #: ``viewport -> list[Node]``, drawn after that viewport's motions at their frame.
         self.overlays: list = []
+        #: Callables ``() -> str | None`` from screens: what a quit now would lose (None: nothing);
+        #: Ctrl+Q then asks before quitting.
+        self.quit_guards: list = [p.quit_guard for p in self.panels if p.quit_guard is not None]
 
     # ------------------------------------------------------------------ content
     @property
@@ -214,6 +226,8 @@ class App:
 
     def _loaded(self, path: str, motion: Motion, nodes: _ItemNodes) -> SceneItem:
         item = self.add_motion(motion, Path(path).name, path=path, nodes=nodes)
+        if self.report_first_frame_since is not None and self._first_frame_file is None:
+            self._first_frame_file = path
         self.recent.add(path)
         self.state.recent_files = list(self.recent.paths)
         self.state.info(f"opened {path}")
@@ -243,8 +257,7 @@ class App:
         state.sync_clock()
         if first_in_viewport:
             vp = min(viewport, state.num_viewports - 1)
-            scene = self._scene_passes(vp)[0][0]
-            self.viewports.set_preset(vp, self.viewports.initial_preset(scene))
+            self._preset_pending.add(vp)
             self._frame_pending.add(vp)  # framed once the viewport's size is known
         return item
 
@@ -297,6 +310,7 @@ class App:
             for i, item in enumerate(state.items):
                 item.viewport = i % 2
         self._frame_pending.update(range(state.num_viewports))
+        self._preset_pending.update(range(state.num_viewports))  # the views show other motions now
         state.active_viewport = min(state.active_viewport, state.num_viewports - 1)
 
     def reset_layout(self) -> None:
@@ -306,31 +320,48 @@ class App:
 
     # ------------------------------------------------------------------ cameras
     def camera_targets(self, viewport: int | None) -> list[int]:
-        """Viewports a camera command applies to: the given one, else the active one, or all
-        of them when cameras are linked."""
+        """Viewports a camera command applies to: the given one; else every view when cameras
+        are linked, or the one under the mouse (the active one when the mouse is elsewhere)."""
         n = self.state.num_viewports
-        if viewport is None and self.state.link_cameras:
+        if viewport is None and self.state.link_cameras and n > 1:
             return list(range(n))
-        return [min(self.state.active_viewport if viewport is None else viewport, n - 1)]
+        if viewport is None:
+            hovered = self.viewports.hovered
+            viewport = hovered if hovered is not None else self.state.active_viewport
+        return [min(viewport, n - 1)]
 
     def set_camera_preset(self, name: str, viewport: int | None = None) -> None:
-        for index in self.camera_targets(viewport):
-            self.viewports.set_preset(index, name)
-        self.frame_body(viewport)  # linked views are framed together, so they stay identical
+        self.frame_body(viewport, preset=name)
 
-    def frame_body(self, viewport: int | None = None) -> None:
-        """Frame the bodies; linked cameras frame everything shown, so both views match."""
+    def frame_body(self, viewport: int | None = None, preset: str | None = None) -> None:
+        """Frame the motions of ``viewport`` (see ``camera_targets``) over the whole clip:
+        linked views together, on the union of their motions. ``preset``: also put the
+        camera at that preset (or ``auto``); None keeps its angle."""
         targets = self.camera_targets(viewport)
-        if len(targets) > 1:
-            passes = [self._scene_passes(i)[0] for i in targets]
-            both = Scene(nodes=[n for scene, _ in passes for n in scene.nodes],
-                         ground_height=min(scene.ground_height for scene, _ in passes))
-            self.viewports.frame(targets[0], both, passes[0][1])
-            self.viewports.copy_to_all(targets[0])
-            return
-        for index in targets:
-            scene, frame = self._scene_passes(index)[0]
-            self.viewports.frame(index, scene, frame)
+        extents = [self._view_extent(i) for i in targets]
+        frame = self._scene_passes(targets[0])[0][1]
+        self.viewports.frame(targets, extents, frame, preset)
+
+    def _view_extent(self, viewport: int) -> Extent:
+        """The extent (``camera.Extent``) of what ``viewport`` shows, on the time grid of its
+        first scene (the one whose root its camera follows while drawing)."""
+        passes = self._scene_passes(viewport)
+        first = passes[0][0]
+        base = first.extent()
+        if len(passes) == 1:
+            return base
+        duration = max(scene.num_frames / scene.fps for scene, _ in passes)
+        grid = np.arange(int(np.ceil(duration * first.fps)) + 1) / first.fps
+
+        def on_grid(extent: Extent, fps: float) -> Extent:
+            index = np.minimum((grid * fps + 1e-6).astype(int), extent.num_frames - 1)
+            return Extent(extent.lo[index], extent.hi[index], extent.roots[index], extent.ground)
+
+        out = on_grid(base, first.fps)
+        for scene, _ in passes[1:]:
+            other = on_grid(scene.extent(), scene.fps)
+            out = Extent(np.fmin(out.lo, other.lo), np.fmax(out.hi, other.hi), out.roots, out.ground)
+        return out
 
     def copy_camera_to_all(self, source: int) -> None:
         self.viewports.copy_to_all(source)
@@ -415,6 +446,7 @@ class App:
                 and not imgui.is_any_mouse_down())
         self.platform.begin_frame(io, wait=idle)
         self._quiet_frames = 0 if self.platform.input.last_flush_count else self._quiet_frames + 1
+        shortcuts.begin_frame(self.platform.input.last_presses)
         dropped = self.platform.take_dropped_files()
         self._collect_loads()
         self.state.loading = self.loading
@@ -457,6 +489,10 @@ class App:
         self.state.fps_measured = io.framerate
         t1 = time.perf_counter()
         self._draw(imgui.get_draw_data())
+        if self._first_frame_file is not None and self.report_first_frame_since is not None:
+            print(f"view: {self._first_frame_file} on screen {time.perf_counter() - self.report_first_frame_since:.2f} s "
+                  "after start", file=sys.stderr, flush=True)
+            self.report_first_frame_since = None
         if self._screenshot_path is not None:
             self._save_screenshot(self._screenshot_path)
             self._screenshot_path = None
@@ -526,14 +562,18 @@ class App:
             self._layout_built = True
         imgui.dock_space_over_viewport(DOCKSPACE_ID, imgui.get_main_viewport(), flags)
         self.viewports.layout(self._central_rect(), self.state.num_viewports)
-        if self._frame_pending and self.frame_count > 0:  # frame 0 has no dock layout yet
-            if self.state.link_cameras and self.state.num_viewports > 1:
-                self.frame_body(None)
-            else:
-                for index in sorted(self._frame_pending):
-                    if index < self.state.num_viewports:
-                        self.frame_body(index)
+        if self.frame_count > 0:  # frame 0 has no dock layout yet
+            # A resized window: views still as framed are framed again for their new aspect.
+            self._frame_pending.update(self.viewports.needs_reframe(self.state.num_viewports))
+        if self._frame_pending and self.frame_count > 0:
+            linked = self.state.link_cameras and self.state.num_viewports > 1
+            groups = [None] if linked else sorted(i for i in self._frame_pending if i < self.state.num_viewports)
+            for index in groups:
+                targets = self.camera_targets(index)
+                fresh = any(i in self._preset_pending for i in targets)
+                self.frame_body(index, preset="auto" if fresh else None)
             self._frame_pending.clear()
+            self._preset_pending.clear()
 
     def _dock_slot(self, dock: str) -> int:
         """The dock node of slot ``dock``: from the default layout, else (a layout restored from
@@ -559,8 +599,9 @@ class App:
                       + 2 * style.window_padding.y)
         bottom_h = timeline_h / max(vp.work_size.y, 1)
         bottom, rest = internal.dock_builder_split_node_py(DOCKSPACE_ID, imgui.Dir.down, min(bottom_h, 0.4))[1:]
+        right_w = max([330] + [p.min_width for p in self.panels if p.dock == "right"])
         right, rest = internal.dock_builder_split_node_py(rest, imgui.Dir.right,
-                                                          min(330 / max(vp.work_size.x, 1), 0.35))[1:]
+                                                          min(right_w / max(vp.work_size.x, 1), 0.4))[1:]
         # The timeline needs no title: hide its tab bar while it is alone (a small triangle
         # in its corner brings the tab back for re-docking).
         bottom_node = internal.dock_builder_get_node(bottom)

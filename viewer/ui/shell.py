@@ -16,13 +16,14 @@ from motionscope.viewer.ui import actions as A
 from motionscope.viewer.ui import theme
 from motionscope.viewer.ui.panel import Panel
 from motionscope.viewer.ui.probe import mark
-from motionscope.viewer.ui.shortcuts import OPEN_DIALOG, label
+from motionscope.viewer.ui.shortcuts import OPEN_DIALOG, label, was_pressed
 from motionscope.viewer.ui.state import AppState
 
 #: Extensions listed in the open dialog (load_motion decides by content, not by name).
 MOTION_EXTENSIONS = (".bvh", ".npz", ".npy")
 OPEN_POPUP = "Open motion files"
 ERROR_POPUP = "Error"
+QUIT_POPUP = "Quit?"
 STATUS_HEIGHT = 26.0
 
 
@@ -123,7 +124,7 @@ class OpenDialog:
                     else:
                         self.path = full
         imgui.end_child()
-        if imgui.button("Cancel") or imgui.is_key_pressed(imgui.Key.escape):
+        if imgui.button("Cancel") or was_pressed(imgui.Key.escape):
             imgui.close_current_popup()
         imgui.end_popup()
         return out
@@ -260,8 +261,13 @@ class Shell:
 
     # ------------------------------------------------------------------ dialogs
     def draw_dialogs(self, state: AppState) -> list[A.Action]:
+        # Esc closes the top-most thing: a modal (each handles it) or else the shortcuts and
+        # About windows.
+        if was_pressed(imgui.Key.escape) and not imgui.is_popup_open("", imgui.PopupFlags_.any_popup_id):
+            self._show_shortcuts = self._show_about = False
         out = self.open_dialog.draw()
         out.extend(self._error_popup(state))
+        out.extend(self._confirm_quit_popup(state))
         self._shortcuts_window()
         self._about_window(state)
         return out
@@ -288,13 +294,8 @@ class Shell:
 
     def _error_popup(self, state: AppState) -> list[A.Action]:
         out: list[A.Action] = []
-        if state.pending_error is not None and not imgui.is_popup_open(ERROR_POPUP):
-            imgui.open_popup(ERROR_POPUP)
-        viewport = imgui.get_main_viewport()
-        imgui.set_next_window_pos(viewport.get_center(), imgui.Cond_.appearing, imgui.ImVec2(0.5, 0.5))
         imgui.set_next_window_size_constraints(imgui.ImVec2(320, 0), imgui.ImVec2(720, 400))
-        opened, _ = imgui.begin_popup_modal(ERROR_POPUP, None, imgui.WindowFlags_.always_auto_resize)
-        if opened:
+        if _centred_modal(ERROR_POPUP, state.pending_error is not None):
             imgui.text_colored(theme.ERROR_COLOUR, f"{theme.ICON_WARNING}  {state.pending_error_title}")
             imgui.spacing()
             imgui.push_text_wrap_pos(imgui.get_font_size() * 40)
@@ -302,11 +303,32 @@ class Shell:
             imgui.pop_text_wrap_pos()
             mark("error.message", state.pending_error)
             imgui.spacing()
-            if imgui.button("OK", imgui.ImVec2(120, 0)) or imgui.is_key_pressed(imgui.Key.enter) \
-                    or imgui.is_key_pressed(imgui.Key.escape):
+            if imgui.button("OK", imgui.ImVec2(120, 0)) or was_pressed(imgui.Key.enter) \
+                    or was_pressed(imgui.Key.escape):
                 out.append(A.DismissError())
                 imgui.close_current_popup()
             mark("error.ok")
+            imgui.set_item_default_focus()
+            imgui.end_popup()
+        return out
+
+    def _confirm_quit_popup(self, state: AppState) -> list[A.Action]:
+        out: list[A.Action] = []
+        if _centred_modal(QUIT_POPUP, state.confirm_quit is not None):
+            imgui.push_text_wrap_pos(imgui.get_font_size() * 30)
+            imgui.text(state.confirm_quit or "")
+            imgui.pop_text_wrap_pos()
+            mark("quit.message", state.confirm_quit)
+            imgui.spacing()
+            if imgui.button("Discard and quit"):
+                out.append(A.Quit(force=True))
+                imgui.close_current_popup()
+            mark("quit.discard")
+            imgui.same_line()
+            if imgui.button("Keep working") or was_pressed(imgui.Key.escape) or state.confirm_quit is None:
+                out.append(A.CancelQuit())
+                imgui.close_current_popup()
+            mark("quit.cancel")
             imgui.set_item_default_focus()
             imgui.end_popup()
         return out
@@ -335,3 +357,14 @@ class Shell:
                 imgui.end_table()
             imgui.text_disabled("Mouse: left-drag orbit, right/middle-drag pan, wheel zoom.")
         imgui.end()
+
+
+def _centred_modal(name: str, wanted: bool) -> bool:
+    """Open modal ``name`` while ``wanted`` (centred on the window, sized to its contents) and
+    begin it; True when it is showing (then the caller draws it and calls ``end_popup``)."""
+    if wanted and not imgui.is_popup_open(name):
+        imgui.open_popup(name)
+    viewport = imgui.get_main_viewport()
+    imgui.set_next_window_pos(viewport.get_center(), imgui.Cond_.appearing, imgui.ImVec2(0.5, 0.5))
+    opened, _ = imgui.begin_popup_modal(name, None, imgui.WindowFlags_.always_auto_resize)
+    return opened

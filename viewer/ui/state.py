@@ -11,7 +11,6 @@ from dataclasses import dataclass, field
 
 from motionscope.engine.motion import Motion
 
-LAYOUTS = ("single", "side-by-side")
 #: Keys 1-4 select these camera presets (names from ``viewer.camera.PRESETS``).
 CAMERA_SHORTCUTS = ("front", "side", "top", "follow")
 SPEED_RANGE = (0.1, 4.0)
@@ -117,6 +116,8 @@ class AppState:
     #: What draws the frames (GL_RENDERER / GL_VERSION), for Help > About and bug reports.
     gl_info: str = ""
     quit_requested: bool = False
+    #: Set when a quit would lose unsaved work: what would be lost (the shell asks first).
+    confirm_quit: str | None = None
     _next_uid: int = 0
 
     @property
