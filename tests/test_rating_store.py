@@ -203,16 +203,17 @@ def test_concurrent_rater_processes_lose_nothing(tmp_path):
     with Store(path, create=True) as s:
         s.create_study(small_spec(n_items=6, raters=raters))
     procs = [_worker(tmp_path, path, r, rounds=3) for r in raters]
-    saved = []
-    for p in procs:
+    saved, outputs = [], {}
+    for rater, p in zip(raters, procs, strict=True):
         out, err = p.communicate(timeout=240)
         assert p.returncode == 0, err
+        outputs[rater] = (out[-500:], err[-500:])
         saved += [tuple(map(int, line.split()[1:])) for line in out.splitlines() if line.startswith("saved")]
     with Store(path) as s:
         assert s.integrity_check() == "ok"
         stored = {(r[0], r[1]) for r in s.db.execute("SELECT assignment_id, revision FROM submissions")}
         n_assign = s.db.execute("SELECT count(*) FROM assignments").fetchone()[0]
-    assert len(saved) == n_assign * 3 == len(stored)
+    assert len(saved) == n_assign * 3 == len(stored), (len(saved), n_assign, len(stored), outputs)
     assert set(saved) == stored
     assert {rev for _, rev in stored} == {1, 2, 3}
 
