@@ -29,10 +29,10 @@ def fit_debugger(body, out: Path, work: Path) -> None:
     from motionscope.cli.demo import demo_motion
     from motionscope.engine.fitting import fit_joints, history_path
     from motionscope.engine.io import save_motion
-    from motionscope.viewer.ui.app import App
     from motionscope.viewer.ui.driver import Driver
-    from motionscope.viewer.ui.fit_debugger import FitDebugger, fit_debugger_panel
     from motionscope.viewer.ui.platform_headless import HeadlessPlatform
+    from motionscope.viewer.ui.screens.fit_debugger import FitDebugger
+    from motionscope.viewer.ui.screens.registry import open_app
 
     walk = demo_motion(body, "walk").slice(0, 90).with_joints(body)
     paths = []
@@ -44,8 +44,7 @@ def fit_debugger(body, out: Path, work: Path) -> None:
         save_motion(result.to_motion(), path)
         paths.append(str(path))
     debugger = FitDebugger.from_files(paths)
-    app = App(HeadlessPlatform(SIZE, delta_time=1 / 30), panels=[fit_debugger_panel(debugger)],
-              layout="side-by-side", persist=False)
+    app = open_app("fit-debugger", debugger, HeadlessPlatform(SIZE, delta_time=1 / 30), persist=False)
     try:
         drive = Driver(app)
         drive.frames(4)
@@ -97,16 +96,16 @@ def rating_screen(body, out: Path, work: Path) -> None:
 
     store = work / "ratings.db"
     assert main(["study", "create", str(store), "--demo", "--raters", "ann,bob"]) == 0
+    from motionscope.engine.rating.session import RatingSession
     from motionscope.engine.rating.store import Store
-    from motionscope.viewer.ui.app import App
     from motionscope.viewer.ui.driver import Driver
     from motionscope.viewer.ui.platform_headless import HeadlessPlatform
-    from motionscope.viewer.ui.rating_screen import RatingSession, rating_panel
+    from motionscope.viewer.ui.screens.registry import open_app
 
     with Store(store) as s:
         session = RatingSession(s, rater="ann")
-        app = App(HeadlessPlatform((1280, 720), delta_time=1 / 30), body_model=body, panels=[rating_panel(session)],
-                  layout="side-by-side", persist=False)
+        app = open_app("rating", session, HeadlessPlatform((1280, 720), delta_time=1 / 30), body_model=body,
+                       persist=False)
         try:
             drive = Driver(app)
             drive.frames(6)

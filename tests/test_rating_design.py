@@ -318,24 +318,20 @@ def test_the_web_page_is_never_told_which_trials_are_repeats_or_gold(tmp_path):
 
 
 def test_the_desktop_screen_shows_a_repeat_exactly_like_any_trial(tmp_path):
-    pytest.importorskip("moderngl")
-    from motionscope.viewer.ui.app import App
+    from ui_helpers import require_gl
+
+    from motionscope.engine.rating.session import RatingSession
     from motionscope.viewer.ui.driver import Driver
     from motionscope.viewer.ui.platform_headless import HeadlessPlatform
-    from motionscope.viewer.ui.rating_screen import RatingSession, rating_panel
+    from motionscope.viewer.ui.screens.registry import open_app
 
     with Store(tmp_path / "desk.db", create=True) as s:
         info = s.create_study(designed_spec(raters=("ann", "bob"), n_items=3, core_items=3, gold_items=1,
                                             repeats=1, repeat_gap=2))
         design = s.study_design(info.id)
         session = RatingSession(s, rater="ann")
-        # what the screen holds of a trial has no field that could tell
-        assert not any(word in f.name.lower() for f in dataclasses.fields(session.current) for word in HIDDEN)
-        try:
-            app = App(HeadlessPlatform((1100, 1000), delta_time=0.05), panels=[rating_panel(session)],
-                      layout="side-by-side", persist=False)
-        except Exception as err:  # no EGL on this machine
-            pytest.skip(f"headless GL unavailable: {err}")
+        require_gl()
+        app = open_app("rating", session, HeadlessPlatform((1100, 1000), delta_time=0.05), persist=False)
         drive = Driver(app)
         shown = {}
         try:
@@ -347,13 +343,19 @@ def test_the_desktop_screen_shows_a_repeat_exactly_like_any_trial(tmp_path):
                     "marks": {k: m.text for k, m in marks.items() if k != "rating.progress"},
                     "items": sorted((it.name, it.viewport, it.motion.num_frames, float(it.motion.joints[5, 3, 0]))
                                     for it in app.state.items),
-                    "meta": [it.motion.meta for it in app.state.items]}
+                    "meta": [it.motion.meta for it in app.state.items],
+                    "held": dataclasses.asdict(session.current)}
                 for m in marks.values():
                     assert not any(word in (m.text or "").lower() for word in HIDDEN)
         finally:
             app.close()
         [(repeat, original)] = [(a, o) for a, o in design.repeat_of.items() if a in shown]
         assert shown[repeat]["marks"] == shown[original]["marks"]          # same prompt, same form, same buttons
+        # what the screen holds of the repeat is the original's trial with the sides swapped: nothing in it could tell
+        held, first = dict(shown[repeat]["held"]), shown[original]["held"]
+        held["left_sequence_id"], held["right_sequence_id"] = held["right_sequence_id"], held["left_sequence_id"]
+        assert {k: v for k, v in held.items() if k not in ("id", "position")} == \
+            {k: v for k, v in first.items() if k not in ("id", "position")}
         assert all(meta == {} for v in shown.values() for meta in v["meta"])
         swapped = sorted(("B" if n == "A" else "A", 1 - vp, f, x) for n, vp, f, x in shown[original]["items"])
         assert shown[repeat]["items"] == swapped                           # the same two motions, sides swapped

@@ -5,14 +5,14 @@ from __future__ import annotations
 import pytest
 from imgui_bundle import imgui
 
-from motionscope.engine.rating.store import Store
 from rating_fixtures import small_spec
+from ui_helpers import require_gl
 
-pytest.importorskip("moderngl")
-from motionscope.viewer.ui.app import App  # noqa: E402
-from motionscope.viewer.ui.driver import Driver  # noqa: E402
-from motionscope.viewer.ui.platform_headless import HeadlessPlatform  # noqa: E402
-from motionscope.viewer.ui.rating_screen import RatingSession, rating_panel  # noqa: E402
+from motionscope.engine.rating.session import RatingSession
+from motionscope.engine.rating.store import Store
+from motionscope.viewer.ui.driver import Driver
+from motionscope.viewer.ui.platform_headless import HeadlessPlatform
+from motionscope.viewer.ui.screens.registry import open_app
 
 K = imgui.Key
 
@@ -26,12 +26,9 @@ def store(tmp_path):
 
 
 def make_app(session):
-    try:
-        # tall, so the whole form fits without scrolling and every widget can be clicked
-        app = App(HeadlessPlatform((1100, 1000), delta_time=0.05), panels=[rating_panel(session)], layout="side-by-side",
-                  persist=False)
-    except Exception as err:  # no EGL on this machine
-        pytest.skip(f"headless GL unavailable: {err}")
+    require_gl()
+    # tall, so the whole form fits without scrolling and every widget can be clicked
+    app = open_app("rating", session, HeadlessPlatform((1100, 1000), delta_time=0.05), persist=False)
     Driver(app).frames(3)
     return app
 
@@ -127,7 +124,7 @@ def test_pick_up_where_you_left_off(store):
 
 def test_alignment_panel_lists_disagreements_and_opens_the_item(tmp_path):
     from motionscope.engine.rating.judges.heuristic import HeuristicJudge
-    from motionscope.viewer.ui.alignment_panel import AlignmentView, alignment_panel
+    from motionscope.engine.rating.alignment_view import AlignmentView
     from test_rating_cli import jitter_spec, rate_all
 
     with Store(tmp_path / "a.db", create=True) as s:
@@ -141,11 +138,8 @@ def test_alignment_panel_lists_disagreements_and_opens_the_item(tmp_path):
         worst = view.result.disagreements()[0]
         assert view.nearest(worst.judge + 0.1, worst.human_mean - 0.1).sequence_id == worst.sequence_id
         assert view.nearest(-5, 50) is None
-        try:
-            app = App(HeadlessPlatform((1100, 1000), delta_time=0.05), panels=[alignment_panel(view)],
-                      layout="side-by-side", persist=False)
-        except Exception as err:
-            pytest.skip(f"headless GL unavailable: {err}")
+        require_gl()
+        app = open_app("alignment", view, HeadlessPlatform((1100, 1000), delta_time=0.05), persist=False)
         try:
             drive = Driver(app)
             drive.frames(3)
@@ -175,8 +169,8 @@ def test_alignment_panel_lists_disagreements_and_opens_the_item(tmp_path):
 def signed_in_app_1280x720(store):
     """ann signed in, the rating screen in a 1280x720 app: the size the screen must fit."""
     session = RatingSession(store, rater="ann")
-    app = App(HeadlessPlatform((1280, 720), delta_time=0.05), panels=[rating_panel(session)], layout="side-by-side",
-              persist=False)
+    require_gl()
+    app = open_app("rating", session, HeadlessPlatform((1280, 720), delta_time=0.05), persist=False)
     return session, app
 
 

@@ -9,15 +9,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from motionscope.engine.io import load_motion, save_motion
-from ui_helpers import walking_joints
+from ui_helpers import require_gl, walking_joints
 
-pytest.importorskip("moderngl")
-from motionscope.viewer.testing import check_reference  # noqa: E402
-from motionscope.viewer.ui.app import App  # noqa: E402
-from motionscope.viewer.ui.driver import Driver  # noqa: E402
-from motionscope.viewer.ui.fit_debugger import FitDebugger, FitRun, fit_debugger_panel  # noqa: E402
-from motionscope.viewer.ui.platform_headless import HeadlessPlatform  # noqa: E402
+from motionscope.engine.io import load_motion, save_motion
+from motionscope.viewer.testing import check_reference
+from motionscope.viewer.ui.driver import Driver
+from motionscope.viewer.ui.platform_headless import HeadlessPlatform
+from motionscope.viewer.ui.screens.fit_debugger import FitDebugger, FitRun
+from motionscope.viewer.ui.screens.registry import open_app
 
 REFERENCE = Path(__file__).parent / "reference"
 FRAMES = 30
@@ -54,11 +53,8 @@ def fits(tmp_path_factory, default_body):
 
 
 def make_app(debugger, size=(1280, 800)):
-    try:
-        app = App(HeadlessPlatform(size, delta_time=0.05), panels=[fit_debugger_panel(debugger)],
-                  layout=debugger.layout, persist=False)
-    except Exception as err:  # no EGL here
-        pytest.skip(f"headless GL unavailable: {err}")
+    require_gl()
+    app = open_app("fit-debugger", debugger, HeadlessPlatform(size, delta_time=0.05), persist=False)
     Driver(app).frames(3)
     return app
 
@@ -218,11 +214,9 @@ def test_fit_a_joints_file_from_inside_the_app(tmp_path, default_body):
     path = tmp_path / "spiky.npz"
     save_motion(spiky_walk(), path)
     debugger = FitDebugger()
-    try:
-        app = App(HeadlessPlatform((1280, 800), delta_time=0.05), body_model=default_body,
-                  panels=[fit_debugger_panel(debugger)], persist=False)
-    except Exception as err:
-        pytest.skip(f"headless GL unavailable: {err}")
+    require_gl()
+    app = open_app("fit-debugger", debugger, HeadlessPlatform((1280, 800), delta_time=0.05), body_model=default_body,
+                   persist=False)
     drive = Driver(app)
     try:
         drive.frames(3)

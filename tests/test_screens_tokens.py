@@ -15,15 +15,14 @@ from motionscope.engine.io import load_motion, save_motion
 from motionscope.engine.tokenizer import FSQAE, PRESETS, MotionTokenizer, load_tokens, save_tokens
 from motionscope.engine.tokenizer.checkpoint import TokenizerCheckpoint, load_checkpoint, save_checkpoint
 from motionscope.engine.tokenizer.representation import Normalizer
+from imgui_bundle import imgui
+from ui_helpers import require_gl
 
-pytest.importorskip("moderngl")
-from imgui_bundle import imgui  # noqa: E402
-
-from motionscope.viewer.testing import check_reference  # noqa: E402
-from motionscope.viewer.ui.app import App  # noqa: E402
-from motionscope.viewer.ui.driver import Driver  # noqa: E402
-from motionscope.viewer.ui.platform_headless import HeadlessPlatform  # noqa: E402
-from motionscope.viewer.ui.token_scrubber import TokenSession, token_scrubber_panel  # noqa: E402
+from motionscope.viewer.testing import check_reference
+from motionscope.viewer.ui.app import App
+from motionscope.viewer.ui.driver import Driver
+from motionscope.viewer.ui.platform_headless import HeadlessPlatform
+from motionscope.viewer.ui.token_scrubber import TokenSession, token_scrubber_panel
 
 REFERENCE = Path(__file__).parent / "reference"
 FRAMES = 60
@@ -47,11 +46,9 @@ def walk(default_body):
 
 
 def make_app(session, size=(1280, 800)):
-    try:
-        app = App(HeadlessPlatform(size, delta_time=0.05), body_model=session.body,
-                  panels=[token_scrubber_panel(session)], layout="side-by-side", persist=False)
-    except Exception as err:  # no EGL here
-        pytest.skip(f"headless GL unavailable: {err}")
+    require_gl()
+    app = App(HeadlessPlatform(size, delta_time=0.05), body_model=session.body,
+              panels=[token_scrubber_panel(session)], layout="side-by-side", persist=False)
     Driver(app).frames(3)
     return app
 

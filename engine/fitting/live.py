@@ -10,7 +10,7 @@ The targets the fit sees (``target``: (T, F, 3) metres, NaN where missing, low-p
 ``lowpass_hz``) are prepared up front, so a viewer can show them before the first iteration.
 The optimiser's history hook (``FitHistory.maybe_record``) publishes the records: at most
 every ``PUBLISH_INTERVAL_S`` (a long clip's history is megabytes), always the first and the
-last. Nothing here draws; ``viewer.ui.fit_debugger`` only reads it.
+last. Nothing here draws; ``viewer.ui.screens.fit_debugger`` only reads it.
 """
 
 from __future__ import annotations

@@ -44,8 +44,8 @@ def view(args) -> int:
     from motionscope.cli.screen import open_platform
     from motionscope.cli.study import open_store
     from motionscope.engine.io._atomic import atomic_output
-    from motionscope.viewer.ui.alignment_panel import AlignmentView, alignment_panel
-    from motionscope.viewer.ui.app import App
+    from motionscope.engine.rating.alignment_view import AlignmentView
+    from motionscope.viewer.ui.screens.registry import open_app
 
     if args.headless and not args.screenshot:
         raise UserError("--headless needs --screenshot OUT.png")
@@ -54,8 +54,8 @@ def view(args) -> int:
         if panel_view.result is None:
             raise UserError(panel_view.error)
         platform = open_platform((1600, 900), args.headless)
-        app = App(platform, body_model=body_model_from_args(args), panels=[alignment_panel(panel_view)],
-                  layout="side-by-side", persist=not args.headless)
+        app = open_app("alignment", panel_view, platform, body_model=body_model_from_args(args),
+                       persist=not args.headless)
         try:
             if args.screenshot:
                 import imageio.v3 as iio

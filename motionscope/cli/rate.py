@@ -38,8 +38,8 @@ def run(args) -> int:
         raise UserError(f"{args.screenshot}: --screenshot writes a PNG")
     store = open_store(args.store)
     try:
-        from motionscope.viewer.ui.app import App
-        from motionscope.viewer.ui.rating_screen import RatingSession, rating_panel
+        from motionscope.engine.rating.session import RatingSession
+        from motionscope.viewer.ui.screens.registry import open_app
 
         try:
             session = RatingSession(store, rater=args.rater, study=args.study)
@@ -49,8 +49,7 @@ def run(args) -> int:
             raise UserError(f"{args.store}: {session.message}")
         platform = open_platform(size, args.headless, vsync=args.screenshot is None)
         body = body_model_from_args(args)
-        app = App(platform, body_model=body, panels=[rating_panel(session)], layout="side-by-side",
-                  persist=not args.headless)
+        app = open_app("rating", session, platform, body_model=body, persist=not args.headless)
         try:
             if args.screenshot:
                 capture(app, args.frames, args.screenshot)

@@ -1,8 +1,8 @@
-"""The alignment panel: judge vs mean human score for a store, live while a study runs, and
+"""The alignment screen: judge vs mean human score for a store, live while a study runs, and
 the place where disagreements get understood.
 
-    view = AlignmentView(store, judge="heuristic")
-    app = App(platform, panels=[alignment_panel(view)], layout="side-by-side")
+    view = AlignmentView(store, judge="heuristic")         # engine.rating.alignment_view
+    app = App(platform, panels=[panel(view)], layout="side-by-side")
 
 It shows the scatter (implot; colours: single / multi-action) with the fit line and r, a
 table of the overall, per-category and per-rater correlations and Krippendorff's alpha, and
@@ -15,87 +15,20 @@ The numbers are recomputed from the store every ``refresh_s`` seconds.
 
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass
-
 import numpy as np
 from imgui_bundle import imgui, implot
 
-from motionscope.engine.rating.alignment import align_store
+from motionscope.engine.rating.alignment_view import AlignmentView
 from motionscope.engine.rating.report import fit_label
 from motionscope.viewer.ui.panel import Panel
 from motionscope.viewer.ui.probe import mark
+from motionscope.viewer.ui.screens.common import ShowSideBySide
+from motionscope.viewer.ui.screens.registry import ScreenEntry
 
 CATEGORY_COLOURS = {"single": (0.12, 0.47, 0.71, 1.0), "multi": (0.84, 0.15, 0.16, 1.0)}
 
 
-class AlignmentView:
-    """Alignment numbers for one study and judge of a ``Store``, refreshed on demand."""
-
-    def __init__(self, store, judge: str | None = None, study: str | None = None, refresh_s: float = 2.0):
-        self.store = store
-        self.study_name = study
-        self.judge = judge
-        self.refresh_s = refresh_s
-        self.result = None
-        self.error = ""
-        self.selected: int | None = None   #: sequence id
-        self._last = -1e9
-        self.refresh()
-
-    def refresh(self) -> None:
-        from motionscope.engine.rating.store import StoreError
-
-        try:
-            # no bootstrap: it takes ~1 s a study, too long to redo every refresh_s (align --report has it)
-            self.result = align_store(self.store, self.study_name, self.judge, resamples=0)
-            self.judge = self.result.judge
-            self.error = ""
-        except StoreError as err:
-            self.result, self.error = None, str(err)
-        self._last = time.monotonic()
-
-    def maybe_refresh(self) -> None:
-        if time.monotonic() - self._last >= self.refresh_s:
-            self.refresh()
-
-    def point(self, sequence_id: int):
-        return next((p for p in self.result.points if p.sequence_id == sequence_id), None) if self.result else None
-
-    def nearest(self, g: float, h: float, max_distance: float = 0.6):
-        """The paired point closest to (judge g, human h), within ``max_distance`` score units."""
-        pts = self.result.paired() if self.result else []
-        if not pts:
-            return None
-        d = [np.hypot(p.judge - g, p.human_mean - h) for p in pts]
-        i = int(np.argmin(d))
-        return pts[i] if d[i] <= max_distance else None
-
-    def details(self, sequence_id: int) -> dict:
-        """Judge assessment and every rater's latest labels and score for one motion."""
-        study = self.store.study(self.result.study)
-        judge = next((a for a in self.store.assessments(study.id, self.judge) if a["sequence_id"] == sequence_id), None)
-        raters = {r["rater"]: r for r in self.store.rating_rows(study.id) if r["sequence_id"] == sequence_id}
-        return {"judge": judge, "raters": raters}
-
-
-@dataclass(frozen=True)
-class _ShowSequences:
-    """Show the given (name, Motion) pairs side by side, replacing what is shown."""
-
-    motions: tuple
-
-    def apply(self, app) -> None:
-        for item in list(app.state.items):
-            app.remove_item(item.uid)
-        app.set_layout("side-by-side")
-        for vp, (name, motion) in enumerate(self.motions):
-            app.add_motion(motion, name, viewport=vp)
-        app.state.playback.time = 0.0
-        app.state.playback.playing = True
-
-
-class _Panel:
+class _Screen:
     def __init__(self, view: AlignmentView):
         self.view = view
 
@@ -142,10 +75,9 @@ class _Panel:
                 spec.marker_line_color = imgui.ImVec4(*colour)
                 implot.plot_scatter(cat, np.array([p.judge for p in pts], np.float64),
                                     np.array([p.human_mean for p in pts], np.float64), spec)
-        if r.overall.ok:
-            g = np.array([p.judge for p in paired])
-            h = np.array([p.human_mean for p in paired])
-            slope, intercept = np.polyfit(g, h, 1)
+        line = v.fit_line()
+        if line is not None:
+            intercept, slope = line
             xs = np.array([0.0, 10.0])
             implot.plot_line(f"fit: {fit_label(intercept, slope)}", xs, intercept + slope * xs)
         sel = v.point(v.selected) if v.selected is not None else None
@@ -203,7 +135,7 @@ class _Panel:
         imgui.text_wrapped(f"{p.item} / {p.method}: \"{p.prompt}\"")
         mark("alignment.selected", f"{p.item}/{p.method}")
         if imgui.button("Show in the viewports"):
-            actions.append(self._show(p))
+            actions.append(ShowSideBySide(v.item_motions(p.sequence_id)))
         mark("alignment.show")
         d = v.details(p.sequence_id)
         j = d["judge"]
@@ -219,18 +151,11 @@ class _Panel:
             mark(f"alignment.rater.{rater}", f"{row['score']}: {labels}")
         return actions
 
-    def _show(self, p) -> _ShowSequences:
-        v = self.view
-        study = v.store.study(v.result.study)
-        same_item = [s for s in v.store.sequences(study.id) if s["key"] == p.item]
-        others = [s for s in same_item if s["id"] != p.sequence_id]
-        mean = {q.sequence_id: (q.human_mean if q.human_mean is not None else -1) for q in v.result.points}
-        pairs = [(p.method, v.store.sequence_motion(p.sequence_id))]
-        if others:
-            best = max(others, key=lambda s: mean.get(s["id"], -1))
-            pairs.append((best["method"], v.store.sequence_motion(best["id"])))
-        return _ShowSequences(tuple(pairs))
+
+def panel(view: AlignmentView) -> Panel:
+    """The alignment screen as a panel docked on the right of the app."""
+    return Panel(SCREEN.title, _Screen(view).draw, dock="right")
 
 
-def alignment_panel(view: AlignmentView) -> Panel:
-    return Panel("Alignment", _Panel(view).draw, dock="right")
+SCREEN = ScreenEntry("alignment", "Alignment", "judge vs human scores of a study, live (motionscope align --view)",
+                     panel, layout="side-by-side")

@@ -1,12 +1,12 @@
 """The rating screen: a rater signs in, sees two motions of one prompt side by side, fills in
 the rubric and a 1-10 score for each, optionally a preference, and submits.
 
-``RatingSession`` is the screen's state, with no imgui in it (tests drive it directly):
-which assignment is shown, the form, time spent. ``rating_panel(session)`` is a
+Its model is ``engine.rating.session.RatingSession`` (which assignment is shown, the form,
+time spent; tests drive it directly). ``panel(session)`` is the screen, a
 :class:`~motionscope.viewer.ui.panel.Panel` for the :class:`~motionscope.viewer.ui.app.App`:
 
     session = RatingSession(store, rater="ann")          # or rater=None: the panel asks
-    app = App(platform, panels=[rating_panel(session)], layout="side-by-side")
+    app = App(platform, panels=[panel(session)], layout="side-by-side")
 
 Blind by construction: the scene items are named "A" and "B", never the method; the store's
 method names are never read by this module, and the motions are shown without their
@@ -23,22 +23,19 @@ item; R replays from the start; , / . slower / faster; V switches which view the
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
 
 from imgui_bundle import imgui
 
-from motionscope import __version__
-from motionscope.engine.rating.store import utc_now
+from motionscope.engine.rating.session import SIDE_NAMES, RatingSession
 from motionscope.viewer.ui import actions as A
 from motionscope.viewer.ui import theme
 from motionscope.viewer.ui.panel import Panel
 from motionscope.viewer.ui.probe import mark
+from motionscope.viewer.ui.screens.common import ShowSideBySide
+from motionscope.viewer.ui.screens.registry import ScreenEntry
 from motionscope.viewer.ui.shortcuts import key_presses, was_pressed
 
-SIDE_NAMES = {"left": "A", "right": "B"}
-#: What the first -/= gives an unset score: the middle of the 1-10 scale, rounded down.
-SCORE_START = 5
 #: The panel's width in the default layout: every label, button and key fits at 1280x720.
 PANEL_WIDTH = 430
 #: Width of the field-name column (fits "transition"); the label cells share the rest.
@@ -46,193 +43,10 @@ _NAME_WIDTH = 74
 #: Rows of widgets in the always-visible footer (preference, comment, buttons) and its lines of text.
 _FOOTER_LINES = 3
 _FOCUS_COLOUR = (0.45, 0.68, 0.98, 1.0)
-PREFERENCE_CYCLE = (None, "left", "right", "tie")
 SPEEDS = (0.25, 0.5, 1.0, 1.5, 2.0)
 
 
-@dataclass
-class SideForm:
-    labels: dict[str, str] = field(default_factory=dict)
-    score: int | None = None
-
-
-class RatingSession:
-    """One rater's session on one study of a ``Store``.
-
-    ``index`` is the assignment shown; it starts at the first one not yet rated (pick up where
-    you left off). ``form`` holds what the rater has entered for the shown assignment (filled
-    from the latest revision when revisiting a rated one).
-    """
-
-    def __init__(self, store, rater: str | None = None, study: str | None = None, app_version: str = __version__):
-        self.store = store
-        self.study = store.study(study)
-        self.rubric = self.study.rubric
-        self.app_version = app_version
-        self.rater: str | None = None
-        self.assignments: list = []
-        self.index = 0
-        self.form: dict[str, SideForm] = {}
-        self.preference: str | None = None
-        self.comment = ""
-        self.time_spent = 0.0
-        self.message = ""
-        self.focus_side = "left"
-        self.focus_field = 0
-        if rater:
-            self.sign_in(rater)
-
-    # ------------------------------------------------------------------ navigation
-    def sign_in(self, rater: str) -> None:
-        from motionscope.engine.rating.store import StoreError
-
-        name = rater.strip()
-        if name not in self.store.raters(self.study.id) and name.isdigit():
-            row = self.store.db.execute("SELECT name FROM raters WHERE id = ? AND study_id = ?",
-                                        (int(name), self.study.id)).fetchone()
-            name = row[0] if row else name  # signed in by rater id
-        try:
-            self.assignments = self.store.assignments(self.study.id, name)
-        except StoreError:
-            self.message = f"no rater '{name}' in study '{self.study.name}'"
-            return
-        self.rater = name
-        first_open = next((i for i, a in enumerate(self.assignments) if a.revision == 0), len(self.assignments) - 1)
-        self.go_to(max(first_open, 0))
-        self.message = f"signed in as {name}"
-
-    @property
-    def signed_in(self) -> bool:
-        return self.rater is not None and bool(self.assignments)
-
-    @property
-    def current(self):
-        return self.assignments[self.index] if self.signed_in else None
-
-    @property
-    def done(self) -> int:
-        return sum(a.revision > 0 for a in self.assignments)
-
-    def go_to(self, index: int) -> None:
-        self.index = max(0, min(index, len(self.assignments) - 1))
-        a = self.current
-        self.assignments[self.index] = a = self.store.assignment(a.id)  # fresh revision count
-        previous = self.store.submission(a.id) if a.revision else None
-        self.form = {side: SideForm() for side in a.sides}
-        self.preference = None
-        self.comment = ""
-        if previous:
-            for side, r in previous["ratings"].items():
-                self.form[side] = SideForm(dict(r["labels"]), int(r["score"]))
-            self.preference = previous["preference"]
-            self.comment = previous["comment"]
-        self.time_spent = 0.0
-        self.started_at = utc_now()
-        self.focus_side, self.focus_field = "left", 0
-        self._as_loaded = self._snapshot()
-
-    def _snapshot(self) -> tuple:
-        return (tuple((side, tuple(sorted(f.labels.items())), f.score) for side, f in sorted(self.form.items())),
-                self.preference, self.comment)
-
-    def unsaved(self) -> str | None:
-        """What leaving now would lose: None when the form is as stored (or empty)."""
-        if not self.signed_in or self._snapshot() == self._as_loaded:
-            return None
-        return (f"Item {self.index + 1} has a rating that is not submitted yet; quitting discards it "
-                "(Enter submits it once every field is set).")
-
-    def motions(self) -> dict[str, Any]:
-        """side -> Motion of the shown assignment, without metadata (blind: no segment labels,
-        no degradation name, no source)."""
-        a = self.current
-        return {side: self.store.sequence_motion(a.sequence_id(side), blind=True) for side in a.sides}
-
-    # ------------------------------------------------------------------ the form
-    def dimensions(self):
-        return self.rubric.applicable(self.current.multi_action)
-
-    def fields(self) -> list[str]:
-        return [d.key for d in self.dimensions()] + ["score"]
-
-    def missing(self) -> list[str]:
-        out = []
-        for side in self.current.sides:
-            f = self.form[side]
-            out += [f"{SIDE_NAMES[side]}: {d.key}" for d in self.dimensions() if d.key not in f.labels]
-            if f.score is None:
-                out.append(f"{SIDE_NAMES[side]}: score")
-        return out
-
-    def set_label(self, side: str, dimension: str, label: str) -> None:
-        self.form[side].labels[dimension] = label
-
-    def set_score(self, side: str, score: int) -> None:
-        self.form[side].score = max(1, min(10, int(score)))
-
-    def nudge(self, delta: int) -> None:
-        """Change the focused field's value by ``delta`` steps."""
-        if self.focus_side not in self.form:
-            return
-        key = self.fields()[self.focus_field]
-        f = self.form[self.focus_side]
-        if key == "score":
-            # An unset score starts at the middle of the 1-10 scale (5, rounded down), whichever
-            # way the key points; later presses step by one.
-            self.set_score(self.focus_side, f.score + delta if f.score else SCORE_START)
-            return
-        labels = self.rubric.dimension(key).label_keys
-        i = labels.index(f.labels[key]) + delta if key in f.labels else (0 if delta > 0 else len(labels) - 1)
-        f.labels[key] = labels[i % len(labels)]
-
-    def cycle_preference(self) -> None:
-        if len(self.current.sides) < 2:
-            return
-        self.preference = PREFERENCE_CYCLE[(PREFERENCE_CYCLE.index(self.preference) + 1) % len(PREFERENCE_CYCLE)]
-
-    def submit(self) -> int | None:
-        """Store the form (committed before this returns) and move to the next item; the
-        revision number, or None (with ``message`` saying what is missing) when incomplete."""
-        from motionscope.engine.rating.store import RatingError
-
-        missing = self.missing()
-        if missing:
-            self.message = "not submitted: still to rate " + ", ".join(missing)
-            return None
-        a = self.current
-        ratings = {side: {"labels": dict(self.form[side].labels), "score": self.form[side].score} for side in a.sides}
-        try:
-            revision = self.store.submit(a.id, ratings, preference=self.preference, time_spent_s=self.time_spent,
-                                         app_version=self.app_version, client="desktop", rater=self.rater,
-                                         comment=self.comment, started_at=self.started_at)
-        except RatingError as err:
-            self.message = f"not submitted: {err}"
-            return None
-        self.message = f"saved item {self.index + 1}" + (f" (revision {revision})" if revision > 1 else "")
-        self.assignments[self.index] = self.store.assignment(a.id)
-        nxt = next((i for i in range(self.index + 1, len(self.assignments)) if self.assignments[i].revision == 0),
-                   min(self.index + 1, len(self.assignments) - 1))
-        self.go_to(nxt)
-        return revision
-
-
 # ---------------------------------------------------------------------- the panel
-@dataclass(frozen=True)
-class _ShowAssignment:
-    """Replace whatever the app shows by the two motions of the session's assignment."""
-
-    session: RatingSession
-
-    def apply(self, app) -> None:
-        for item in list(app.state.items):
-            app.remove_item(item.uid)
-        app.set_layout("side-by-side")
-        for side, motion in self.session.motions().items():
-            app.add_motion(motion, SIDE_NAMES[side], viewport=0 if side == "left" else 1)
-        app.state.playback.time = 0.0
-        app.state.playback.playing = True
-
-
 @dataclass(frozen=True)
 class _ActiveViewport:
     viewport: int
@@ -264,7 +78,7 @@ class _Screen:
         a = s.current
         if self.shown_id != a.id:
             self.shown_id = a.id
-            actions.append(_ShowAssignment(s))
+            actions.append(ShowSideBySide(tuple((SIDE_NAMES[side], motion) for side, motion in s.motions().items())))
         s.time_spent += imgui.get_io().delta_time
         actions += self._keys(state)
         imgui.text(f"{s.rater}: item {s.index + 1} of {len(s.assignments)}  ({s.done} rated)  "
@@ -428,6 +242,10 @@ def _radio_wrapped(id_: str, text: str, active: bool, tooltip: str = "") -> bool
     return clicked or imgui.is_item_clicked()
 
 
-def rating_panel(session: RatingSession) -> Panel:
+def panel(session: RatingSession) -> Panel:
     """The rating screen as a panel docked on the right of the app."""
-    return Panel("Rating", _Screen(session).draw, dock="right", quit_guard=session.unsaved, min_width=PANEL_WIDTH)
+    return Panel(SCREEN.title, _Screen(session).draw, dock="right", quit_guard=session.unsaved, min_width=PANEL_WIDTH)
+
+
+SCREEN = ScreenEntry("rating", "Rating", "blind side-by-side rating of a study's motions (motionscope rate)",
+                     panel, layout="side-by-side")
