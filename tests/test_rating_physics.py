@@ -15,21 +15,32 @@ from rating_fixtures import standing_joints
 FPS = 30.0
 
 
-def test_mean_jerk_of_a_cubic_is_exact():
+def test_the_report_measures_jerk_as_stats_does():
     t = np.arange(60) / FPS
     a = 12.0  # m/s^3: x = a t^3 / 6 has jerk a everywhere
     joints = np.zeros((60, 5, 3))
     joints[:, :, 0] = (a * t ** 3 / 6)[:, None]
-    assert physics.mean_jerk(joints, FPS) == pytest.approx(a, rel=1e-6)
+    assert physics.measure(joints, FPS).mean_jerk_m_s3 == pytest.approx(a, rel=1e-6)
     joints[:, :, 0] = 2.0 * t[:, None]  # constant velocity: no jerk
-    assert physics.mean_jerk(joints, FPS) == pytest.approx(0.0, abs=1e-9)
-    assert physics.mean_jerk(joints[:3], FPS) == 0.0
-
-
-def test_mean_jerk_scales_with_fps_cubed():
+    assert physics.measure(joints, FPS).mean_jerk_m_s3 == pytest.approx(0.0, abs=1e-9)
     rng = np.random.default_rng(0)
-    joints = rng.normal(size=(50, 4, 3))
-    assert physics.mean_jerk(joints, 60.0) == pytest.approx(8 * physics.mean_jerk(joints, 30.0))
+    noisy = rng.normal(size=(50, 4, 3))
+    assert physics.measure(noisy, 60.0).mean_jerk_m_s3 == pytest.approx(8 * physics.measure(noisy, 30.0).mean_jerk_m_s3)
+
+
+def test_a_clip_too_short_for_jerk_is_still_judged_and_says_so():
+    """Three frames have no third difference: the jerk is not measured (NaN, null in JSON),
+    as motionscope stats reports it, and the judge grades the rest."""
+    from motionscope.engine.motion import Motion
+    from motionscope.engine.rating.judges.heuristic import HeuristicJudge
+
+    joints = np.zeros((3, 55, 3))
+    joints[:, :, 1] = 0.9
+    report = physics.measure(joints, FPS)
+    assert np.isnan(report.mean_jerk_m_s3) and report.to_dict()["mean_jerk_m_s3"] is None
+    verdict = HeuristicJudge().assess(Motion(fps=FPS, joints=joints, joint_ids=tuple(range(55))), "stand", ["stand"])
+    assert verdict.details["grades"]["jerk"] == 0 and verdict.details["measures"]["mean_jerk_m_s3"] is None
+    assert "mean jerk not measured (fewer than 4 frames)" in verdict.rationale
 
 
 def _feet(height: float, speed: float, frames: int = 30) -> np.ndarray:

@@ -20,8 +20,9 @@ cites:
 - floating: the lowest joint more than ``float_height_m`` = 15 cm above the floor for a
   stretch longer than ``max_airborne_s`` = 0.8 s (a jump's flight is shorter); ratio of
   frames in such stretches.
-- mean jerk: the third finite difference at the clip's own fps, ``|x[t+3] - 3x[t+2] +
-  3x[t+1] - x[t]| * fps**3`` per joint, averaged over joints and frames (m/s^3).
+- mean jerk: ``stats.measures.mean_jerk``, the third finite difference at the clip's own
+  fps, ``|x[t+3] - 3x[t+2] + 3x[t+1] - x[t]| * fps**3`` per joint, averaged over joints and
+  frames (m/s^3); NaN (``null`` in ``to_dict``) for a clip shorter than 4 frames.
 - velocity discontinuity: per frame, the mean over joints of ``|v[t+1] - v[t]|`` with
   ``v = (x[t+1] - x[t]) * fps`` (m/s: how much the velocity changes in one frame). At an
   action boundary the peak of this within ``boundary_window_s`` = 0.2 s is compared with
@@ -152,14 +153,6 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return out
 
 
-def mean_jerk(joints: np.ndarray, fps: float) -> float:
-    """Mean jerk magnitude in m/s^3, as ``motionscope stats`` defines it
-    (``engine.stats.measures.mean_jerk``); 0 for clips shorter than 4 frames, so that a
-    grade can always be given."""
-    value = measures.mean_jerk(_check(joints, fps), fps)
-    return value if np.isfinite(value) else 0.0
-
-
 def velocity_change(joints: np.ndarray, fps: float) -> np.ndarray:
     """(T-2,) mean over joints of |v[t+1] - v[t]| in m/s, entry t for the change at frame t+1."""
     joints = _check(joints, fps)
@@ -252,14 +245,14 @@ class PhysicsReport:
     foot_skating: FootSkating
     penetration: GroundPenetration
     floating: Floating
-    mean_jerk_m_s3: float
+    mean_jerk_m_s3: float    #: NaN when the clip is too short to have one (< 4 frames)
     discontinuities: list[Discontinuity]
     #: the worst pose snap away from the checked boundaries (None when not measured)
     interior: Snap | None = None
 
     def to_dict(self) -> dict:
         return {"foot_skating": asdict(self.foot_skating), "penetration": asdict(self.penetration),
-                "floating": asdict(self.floating), "mean_jerk_m_s3": self.mean_jerk_m_s3,
+                "floating": asdict(self.floating), "mean_jerk_m_s3": (float(self.mean_jerk_m_s3) if np.isfinite(self.mean_jerk_m_s3) else None),
                 "discontinuities": [asdict(d) for d in self.discontinuities],
                 "interior": asdict(self.interior) if self.interior else None}
 
@@ -273,7 +266,7 @@ def measure(joints: np.ndarray, fps: float, joint_ids: Sequence[int] | None = No
         foot_skating=foot_skating(joints, fps, joint_ids, floor, thresholds),
         penetration=ground_penetration(joints, fps, floor, thresholds),
         floating=floating(joints, fps, floor, thresholds),
-        mean_jerk_m_s3=mean_jerk(joints, fps),
+        mean_jerk_m_s3=measures.mean_jerk(_check(joints, fps), fps),
         discontinuities=boundary_discontinuities(joints, fps, boundaries, thresholds) if boundaries != () else [],
         interior=worst_snap(joints, fps, boundaries, thresholds) if boundaries is not None else None,
     )

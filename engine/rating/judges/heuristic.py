@@ -30,6 +30,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Sequence
 
+import numpy as np
+
 from motionscope.engine.motion import Motion
 from motionscope.engine.rating import physics
 from motionscope.engine.rating.judges.base import Assessment, Judge, JudgeError, is_multi_action
@@ -54,6 +56,7 @@ class HeuristicThresholds:
 
 
 def _grade(value: float, minor: float, major: float) -> int:
+    """OK, MINOR or MAJOR; a measure the clip is too short for (NaN) is OK: nothing against it."""
     return MAJOR if value > major else MINOR if value > minor else OK
 
 
@@ -114,7 +117,7 @@ class HeuristicJudge(Judge):
         not_judged = tuple(d.key for d in self.rubric.applicable(multi) if d.key not in labels)
         scored = self.rubric.score(labels, multi, not_judged=not_judged, source="heuristic judge")
         rationale = ("Physics only; semantics (" + ", ".join(not_judged) + ") not judged. "
-                     + "; ".join(reasons) + f"; mean jerk {report.mean_jerk_m_s3:.1f} m/s^3, "
+                     + "; ".join(reasons) + f"; mean jerk {_jerk_text(report.mean_jerk_m_s3)}, "
                      f"skating ratio {report.foot_skating.ratio:.2f}.")
         return Assessment(judge=self.name, judge_version=self.version, rubric=self.rubric.identity,
                           labels=scored.labels, score=scored.score, not_judged=not_judged,
@@ -122,6 +125,10 @@ class HeuristicJudge(Judge):
                           details={"measures": report.to_dict(), "grades": grades,
                                    "measured_at_fps": MEASURE_FPS, "thresholds": asdict(th),
                                  "physics_thresholds": self.physics_thresholds.to_dict()})
+
+
+def _jerk_text(jerk: float) -> str:
+    return f"{jerk:.1f} m/s^3" if np.isfinite(jerk) else "not measured (fewer than 4 frames)"
 
 
 def _make(context) -> HeuristicJudge:
