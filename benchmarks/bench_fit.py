@@ -103,14 +103,13 @@ def other_proportions_clip(body) -> tuple[str, np.ndarray, float, np.ndarray]:
     """The walk's poses on a skeleton with other bone lengths (torso -35 %, forearms +15 %,
     shins -10 %): the truth is the walk on the body's own skeleton (--fit-bones' case)."""
     from motionscope.assets_procedural.motions import generate_clip
-    from motionscope.engine.fitting.paper import full_rotmats
     from motionscope.engine.fitting.shape import length_changes, rest_offsets
 
     motion = generate_clip("walk", seed=0, body=body, betas=np.zeros(10, np.float32))
     rest = body.rest_joints()[0]
     changes = length_changes(rest, {3: -0.35, 6: -0.35, 9: -0.35, 12: -0.35, 18: 0.15, 19: 0.15, 4: -0.1, 5: -0.1})
     as_t = lambda a: torch.as_tensor(a, dtype=torch.float32)
-    other = body.joints_from_rotmats(full_rotmats(as_t(motion.global_orient), as_t(motion.body_pose)),
+    other = body.joints_from_rotmats(body.full_pose_matrices(as_t(motion.global_orient), as_t(motion.body_pose)),
                                      as_t(motion.transl), rest_offsets=rest_offsets(rest, changes)).joints.numpy()
     return "proc-walk-other-proportions", other, motion.fps, motion.with_joints(body).joints
 

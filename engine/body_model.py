@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from motionscope.engine.rotations import axis_angle_to_matrix
-from motionscope.engine.skeleton import NUM_JOINTS, SMPLX_PARENTS
+from motionscope.engine.skeleton import NUM_BODY_JOINTS, NUM_JOINTS, SMPLX_PARENTS
 
 Tensor = torch.Tensor
 
@@ -213,19 +213,29 @@ class BodyModel(torch.nn.Module):
                            left_hand_pose: Tensor | None = None, right_hand_pose: Tensor | None = None,
                            jaw_pose: Tensor | None = None, leye_pose: Tensor | None = None,
                            reye_pose: Tensor | None = None) -> Tensor:
-        """Axis-angle parameters -> (B, 55, 3, 3) local joint rotations in joint-id order."""
+        """Axis-angle parameters -> (B, 55, 3, 3) local joint rotations in joint-id order.
+
+        global_orient (B, 3), body_pose (B, 63); the optional jaw / eye (B, 3) and hand (B, 45)
+        poses are zero when None, and the hands' mean pose (``flat_hand_mean``) is added as in
+        ``forward``. When only the body is given (a fitter's optimisation loop), the other 33
+        rotations are one constant block broadcast over the batch, not B x 33 conversions."""
         b = global_orient.shape[0]
-        z3 = global_orient.new_zeros(b, 3)
-        lh = (left_hand_pose if left_hand_pose is not None else global_orient.new_zeros(b, 45)) + self.hands_meanl
-        rh = (right_hand_pose if right_hand_pose is not None else global_orient.new_zeros(b, 45)) + self.hands_meanr
-        full = torch.cat([
-            global_orient.reshape(b, 3), body_pose.reshape(b, 63),
+        body = torch.cat([global_orient.reshape(b, 3), body_pose.reshape(b, 63)], dim=1)
+        posed = axis_angle_to_matrix(body.reshape(b, NUM_BODY_JOINTS + 1, 3))
+        rest = (jaw_pose, leye_pose, reye_pose, left_hand_pose, right_hand_pose)
+        if all(p is None for p in rest):
+            zeros = global_orient.new_zeros(9)
+            tail = axis_angle_to_matrix(torch.cat([zeros, self.hands_meanl, self.hands_meanr]).reshape(-1, 3))
+            return torch.cat([posed, tail.expand(b, -1, 3, 3)], dim=1)
+        z3, z45 = global_orient.new_zeros(b, 3), global_orient.new_zeros(b, 45)
+        tail = torch.cat([
             (jaw_pose if jaw_pose is not None else z3).reshape(b, 3),
             (leye_pose if leye_pose is not None else z3).reshape(b, 3),
             (reye_pose if reye_pose is not None else z3).reshape(b, 3),
-            lh.reshape(b, 45), rh.reshape(b, 45),
+            (left_hand_pose if left_hand_pose is not None else z45).reshape(b, 45) + self.hands_meanl,
+            (right_hand_pose if right_hand_pose is not None else z45).reshape(b, 45) + self.hands_meanr,
         ], dim=1)
-        return axis_angle_to_matrix(full.reshape(b, NUM_JOINTS, 3))
+        return torch.cat([posed, axis_angle_to_matrix(tail.reshape(b, -1, 3))], dim=1)
 
     # ------------------------------------------------------------------ forward
     def forward(self, global_orient: Tensor, body_pose: Tensor, transl: Tensor | None = None,

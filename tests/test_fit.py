@@ -310,13 +310,12 @@ OTHER_PROPORTIONS = {3: -0.35, 6: -0.35, 9: -0.35, 12: -0.35, 18: 0.15, 19: 0.15
 def other_proportions(body, params: dict) -> tuple[np.ndarray, torch.Tensor]:
     """The joints of ``params``' poses on a skeleton of ``OTHER_PROPORTIONS``. Returns
     (joints (T, 55, 3), the length changes (55,) metres)."""
-    from motionscope.engine.fitting.paper import full_rotmats
     from motionscope.engine.fitting.shape import length_changes, rest_offsets
 
     rest = body.rest_joints()[0]
     changes = length_changes(rest, OTHER_PROPORTIONS)
     as_t = lambda a: torch.as_tensor(a, dtype=torch.float32)
-    out = body.joints_from_rotmats(full_rotmats(as_t(params["global_orient"]), as_t(params["body_pose"])),
+    out = body.joints_from_rotmats(body.full_pose_matrices(as_t(params["global_orient"]), as_t(params["body_pose"])),
                                    as_t(params["transl"]), rest_offsets=rest_offsets(rest, changes))
     return out.joints.numpy(), changes
 

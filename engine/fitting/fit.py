@@ -341,9 +341,8 @@ def paper_objective(result: FitResult, target_joints, joint_ids, body_model, ang
     dev, dtype = body_model.v_template.device, body_model.v_template.dtype
     targets = prepare_targets(target_joints, joint_ids, mask, result.fit_joint_ids, dev, dtype)
     as_t = lambda a: torch.as_tensor(a, dtype=dtype, device=dev)
-    from motionscope.engine.fitting.paper import full_rotmats
     with torch.no_grad():
-        rot = full_rotmats(as_t(result.global_orient), as_t(result.body_pose))
+        rot = body_model.full_pose_matrices(as_t(result.global_orient), as_t(result.body_pose))
         joints = as_t(result.joints)[:, list(targets.fit_ids)]
         out = paper_loss(joints, targets.joints, targets.mask, rot[:, : len(POSED_JOINTS)],
                          result.fps, angvel_weight)

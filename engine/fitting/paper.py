@@ -13,19 +13,9 @@ import torch
 from motionscope.engine.fitting.init import kabsch_root_init
 from motionscope.engine.fitting.losses import paper_loss, per_frame_joint_error
 from motionscope.engine.fitting.targets import POSED_JOINTS, FitTargets
-from motionscope.engine.rotations import axis_angle_to_matrix, matrix_to_axis_angle
-from motionscope.engine.skeleton import NUM_JOINTS
+from motionscope.engine.rotations import matrix_to_axis_angle
 
 Tensor = torch.Tensor
-
-
-def full_rotmats(global_orient: Tensor, body_pose: Tensor) -> Tensor:
-    """(T, 3), (T, 63) axis-angle -> (T, 55, 3, 3) local rotations, identity beyond the body
-    (jaw, eyes and hands do not move the fitting joints' positions)."""
-    t = global_orient.shape[0]
-    posed = axis_angle_to_matrix(torch.cat([global_orient, body_pose], 1).reshape(t, len(POSED_JOINTS), 3))
-    rest = torch.eye(3, dtype=posed.dtype, device=posed.device).expand(t, NUM_JOINTS - len(POSED_JOINTS), 3, 3)
-    return torch.cat([posed, rest], dim=1)
 
 
 def fit_paper(body, targets: FitTargets, fps: float, recipe, fit_shape: bool = False,
@@ -49,7 +39,7 @@ def fit_paper(body, targets: FitTargets, fps: float, recipe, fit_shape: bool = F
     fit_idx = list(targets.fit_ids)
 
     def evaluate():
-        rot = full_rotmats(global_orient, body_pose)
+        rot = body.full_pose_matrices(global_orient, body_pose)
         out = body.joints_from_rotmats(rot, transl, betas)
         losses = paper_loss(out.joints[:, fit_idx], targets.joints, targets.mask,
                             rot[:, : len(POSED_JOINTS)], fps, recipe.angvel_weight, pair_mask)
