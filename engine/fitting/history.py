@@ -38,6 +38,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from motionscope.engine.io._atomic import atomic_output
+from motionscope.engine.io.tagged_npz import read_tagged_npz
+
 FORMAT = "motionscope-fit-history"
 VERSION = 1
 DEFAULT_MAX_BYTES = 16 * 1024 * 1024
@@ -135,15 +138,9 @@ class FitHistory:
         }
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write atomically (temp file in the same folder, then rename)."""
-        path = os.fspath(path)
-        tmp = f"{path}.tmp{os.getpid()}.npz"
-        try:
-            np.savez_compressed(tmp, **self.arrays())
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)
+        """Write atomically and with the user's umask (``engine.io.atomic_output``)."""
+        with atomic_output(path) as handle:
+            np.savez_compressed(handle, **self.arrays())
 
 
 class HistoryFormatError(ValueError):
@@ -153,15 +150,10 @@ class HistoryFormatError(ValueError):
 def load_history(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Read a history file back as a dict of arrays (see the module docstring), validated."""
     path = os.fspath(path)
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            data = {k: npz[k] for k in npz.files}
-    except Exception as err:
-        raise HistoryFormatError(f"{path}: not a readable history file ({err})") from None
-    if str(data.get("format", "")) != FORMAT:
-        raise HistoryFormatError(f"{path}: not a motionscope fit history (no format='{FORMAT}')")
-    if int(data["version"]) > VERSION:
-        raise HistoryFormatError(f"{path}: history version {int(data['version'])} is newer than {VERSION}")
+    data = read_tagged_npz(path, FORMAT, VERSION, HistoryFormatError, "fit history")
+    missing = [k for k in ("error", "joints", "target", "iterations", "joint_ids") if k not in data]
+    if missing:
+        raise HistoryFormatError(f"{path}: missing {', '.join(missing)}")
     r, t, f = data["error"].shape
     if data["joints"].shape != (r, t, f, 3) or data["target"].shape != (t, f, 3) \
             or data["iterations"].shape != (r,) or data["joint_ids"].shape != (f,):

@@ -22,8 +22,24 @@ from motionscope.engine.fitting.init import PAPER_KABSCH_JOINTS
 from motionscope.engine.skeleton import FIT_JOINTS_28
 
 
+class _Settings:
+    """What the fitter, the history and the live fit read of any recipe (both are frozen
+    dataclasses with ``name``, ``iterations`` and ``fit_joint_ids``)."""
+
+    iterations: int
+
+    @property
+    def max_iterations(self) -> int:
+        """The iteration budget (the history sizes its records by it)."""
+        return self.iterations
+
+    def settings(self) -> dict[str, Any]:
+        """Every constant by name, as written into a fit's report and history."""
+        return dataclasses.asdict(self)  # type: ignore[call-overload]  # subclasses are dataclasses
+
+
 @dataclass(frozen=True)
-class PaperRecipe:
+class PaperRecipe(_Settings):
     """Appendix A.1. Units: lr per step on axis-angle radians and metres; angvel in rad/s."""
 
     name: str = "paper"
@@ -33,16 +49,9 @@ class PaperRecipe:
     kabsch_joints: tuple[int, ...] = PAPER_KABSCH_JOINTS
     fit_joint_ids: tuple[int, ...] = FIT_JOINTS_28
 
-    @property
-    def max_iterations(self) -> int:
-        return self.iterations
-
-    def settings(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
 
 @dataclass(frozen=True)
-class DefaultRecipe:
+class DefaultRecipe(_Settings):
     """Analytic initialisation + Levenberg-Marquardt.
 
     angvel_weight: weight (m^2 s^2) of the squared angular velocity (rad/s) against squared
@@ -85,18 +94,12 @@ class DefaultRecipe:
     bone_rounds: int = 4
     fit_joint_ids: tuple[int, ...] = FIT_JOINTS_28
 
-    @property
-    def max_iterations(self) -> int:
-        return self.iterations
-
-    def settings(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
 
 RECIPES = {"default": DefaultRecipe, "paper": PaperRecipe}
+Recipe = PaperRecipe | DefaultRecipe
 
 
-def get_recipe(recipe: "str | PaperRecipe | DefaultRecipe" = "default", **overrides):
+def get_recipe(recipe: str | Recipe = "default", **overrides: Any) -> Recipe:
     """A recipe by name (``'default'``, ``'paper'``) or instance, with field overrides."""
     if isinstance(recipe, str):
         if recipe not in RECIPES:

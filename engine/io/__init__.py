@@ -76,6 +76,8 @@ _SOURCE = {
     "AMASS_Z_UP_TO_Y_UP": "npz_formats", "HUMANML3D_FPS": "npz_formats", "JOINT_LAYOUTS": "npz_formats",
     "rotate_root": "npz_formats", "write_joints_npz": "npz_formats", "write_params_npz": "npz_formats",
     "write_smplx85_npz": "npz_formats",
+    "npz_tag": "tagged_npz", "read_tagged_npz": "tagged_npz",
+    "JsonFileError": "json_files", "read_json": "json_files", "read_json_lines": "json_files",
 }
 
 
@@ -97,5 +99,5 @@ __all__ = [
     "bvh_to_motion", "smplx_mapping", "BVH_TO_SMPLX_SYNONYMS",
     "write_params_npz", "write_joints_npz", "write_smplx85_npz",
     "rotate_root", "AMASS_Z_UP_TO_Y_UP", "JOINT_LAYOUTS", "HUMANML3D_FPS",
-    "atomic_output",
+    "atomic_output", "read_tagged_npz", "npz_tag", "read_json", "read_json_lines", "JsonFileError",
 ]

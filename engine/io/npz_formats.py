@@ -16,6 +16,7 @@ import numpy as np
 from motionscope.engine.io._atomic import atomic_output
 from motionscope.engine.io.errors import MotionFormatError
 from motionscope.engine.io.formats import TOKEN_FILE_FORMAT
+from motionscope.engine.io.tagged_npz import npz_tag
 from motionscope.engine.motion import PARAM_FIELDS, Motion
 from motionscope.engine.skeleton import (BODY_JOINTS_22, FIT_JOINTS_28, NUM_JOINTS,
                                          SMPLX_NEUTRAL_PELVIS_SHIFT)
@@ -277,7 +278,7 @@ def joints_from_npz(path: str, data: Mapping[str, np.ndarray], fps: float | None
     if key not in data:
         candidates = [k for k, v in data.items() if np.asarray(v).ndim == 3]
         if len(data) != 1 or len(candidates) != 1:
-            if str(data.get("format", "")) == TOKEN_FILE_FORMAT:
+            if npz_tag(data) == TOKEN_FILE_FORMAT:
                 raise MotionFormatError(path, "a motionscope token file, not a motion: `motionscope info` "
                                               "describes it, `motionscope tokenizer decode` makes a motion of it, "
                                               "`motionscope scrub-tokens` opens it")

@@ -162,14 +162,9 @@ class Rubric:
 
     @classmethod
     def load(cls, path: str | Path) -> "Rubric":
-        path = Path(path)
-        try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except OSError as err:
-            raise RubricError(f"{path}: cannot read ({err.strerror})") from None
-        except json.JSONDecodeError as err:
-            raise RubricError(f"{path}: not valid JSON ({err.msg}, line {err.lineno})") from None
-        return cls.from_dict(data, source=str(path))
+        from motionscope.engine.io.json_files import read_json
+
+        return cls.from_dict(read_json(path, RubricError), source=str(path))
 
     @classmethod
     def from_json(cls, text: str, source: str = "rubric") -> "Rubric":

@@ -26,7 +26,6 @@ which trials are gold or repeats. ``study report`` shows what they tell about ea
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from motionscope.cli.common import UserError, log, print_json
@@ -133,13 +132,10 @@ def _spec_from_file(path: str, args):
     from motionscope.engine.rating.rubric import Rubric, RubricError
     from motionscope.engine.rating.study import DEFAULT_REPEAT_GAP, StudyItem, StudySpec
 
+    from motionscope.engine.io.json_files import read_json
+
     spec_path = Path(path)
-    try:
-        data = json.loads(spec_path.read_text(encoding="utf-8"))
-    except OSError as err:
-        raise UserError(f"{path}: cannot read ({err.strerror})") from None
-    except json.JSONDecodeError as err:
-        raise UserError(f"{path}: not valid JSON ({err.msg}, line {err.lineno})") from None
+    data = read_json(spec_path, UserError)
     if not isinstance(data, dict) or not isinstance(data.get("items"), list):
         raise UserError(f"{path}: needs an 'items' list")
     items = []

@@ -11,8 +11,9 @@ from __future__ import annotations
 import json
 import os
 import sys
-import tempfile
 from pathlib import Path
+
+from motionscope.engine.io._atomic import atomic_output
 
 MAX_RECENT = 10
 
@@ -65,9 +66,7 @@ class RecentFiles:
             return
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=".recent-", suffix=".json", dir=self.path.parent)
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                json.dump({"recent": self.paths}, f, indent=1)
-            os.replace(tmp, self.path)
+            with atomic_output(self.path) as handle:
+                handle.write(json.dumps({"recent": self.paths}, indent=1).encode("utf-8"))
         except OSError:
             pass

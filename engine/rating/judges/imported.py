@@ -15,13 +15,13 @@ This is also the format ``motionscope study export --what assessments`` writes.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Mapping, Sequence
 
 from motionscope.engine.rating.judges.base import Assessment, JudgeError
 from motionscope.engine.rating.judges.registry import JudgeEntry
+from motionscope.engine.io.json_files import read_json_lines
 from motionscope.engine.rating.rubric import Rubric, RubricError
 
 FIELDS = {"item", "method", "judge", "judge_version", "labels", "score", "rationale", "not_judged", "rubric",
@@ -33,21 +33,9 @@ def read_assessments(path: str | Path, rubric: Rubric, actions: Mapping[str, Seq
     """(item key, method, Assessment) per line. ``actions``: item key -> its actions;
     ``methods``: item key -> its method names."""
     path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except OSError as err:
-        raise JudgeError(f"{path}: cannot read ({err.strerror})") from None
-    except UnicodeDecodeError:
-        raise JudgeError(f"{path}: not a UTF-8 text file") from None
     out = []
-    for number, line in enumerate(lines, 1):
-        if not line.strip() or line.lstrip().startswith("#"):
-            continue
+    for number, rec in read_json_lines(path, JudgeError, comments=True):
         where = f"{path}:{number}"
-        try:
-            rec = json.loads(line)
-        except json.JSONDecodeError as err:
-            raise JudgeError(f"{where}: not valid JSON ({err.msg})") from None
         if not isinstance(rec, dict):
             raise JudgeError(f"{where}: each line must be a JSON object")
         unknown = set(rec) - FIELDS
