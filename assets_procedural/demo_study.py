@@ -128,7 +128,7 @@ def demo_study(name: str = "demo", raters: Sequence[str] = ("rater1", "rater2", 
     tokenizer = _tokenizer(tokenizer_checkpoint)
     clean = [_clip(actions, seed * 1000 + i, body) for i, actions in enumerate(prompts)]
     items = []
-    for i, (actions, clip) in enumerate(zip(prompts, clean)):
+    for i, (actions, clip) in enumerate(zip(prompts, clean, strict=True)):
         # the wrong action: the next prompt with the same number of actions, but other actions
         others = [j for j in range(len(prompts)) if len(prompts[j]) == len(actions) and
                   not set(prompts[j]) & set(actions)]

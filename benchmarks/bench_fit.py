@@ -36,7 +36,7 @@ import torch
 from motionscope.defaults import load_body_model
 from motionscope.engine.fitting import fit_joints
 from motionscope.engine.stats import mean_jerk
-from motionscope.engine.skeleton import BODY_JOINTS_22, FIT_JOINTS_28
+from motionscope.engine.skeleton import BODY_JOINTS_22
 
 CMU_DIR = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu"
 

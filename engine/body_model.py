@@ -72,7 +72,7 @@ def _validate(data: Mapping[str, np.ndarray], source: str) -> None:
     }
     for key, shape in expected.items():
         arr = np.asarray(data[key])
-        if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+        if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape, strict=True)):
             want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
             fail(f"'{key}' must have shape {want}, got {arr.shape}")
     sd = np.asarray(data["shapedirs"])
@@ -368,7 +368,7 @@ class BodyModel(torch.nn.Module):
         offsets = torch.where((local_parent < 0).view(1, -1, 1), rest, offsets)
         level_r = [rotmats[:, levels[0]]]
         level_p = [offsets[:, levels[0]]]
-        for lv, ppos in zip(levels[1:], parent_pos):
+        for lv, ppos in zip(levels[1:], parent_pos, strict=True):
             pr = level_r[-1][:, ppos]
             level_r.append(pr @ rotmats[:, lv])
             level_p.append(level_p[-1][:, ppos] + torch.einsum("bjcd,bjd->bjc", pr, offsets[:, lv]))

@@ -14,7 +14,7 @@ from motionscope.assets_procedural.body import NUM_VERTICES, generate_body_array
 from motionscope.assets_procedural.body_landmarks import SMPLX_EXTRA_VERTEX_IDS
 from motionscope.assets_procedural.body_rig import FLOOR_Y, finger_tip, rest_joints
 from motionscope.defaults import default_body_path, load_body_model
-from motionscope.engine.body_model import BodyModel, BodyModelError
+from motionscope.engine.body_model import BodyModelError
 from motionscope.engine.skeleton import (
     JOINT_ID,
     NUM_JOINTS,

@@ -411,7 +411,7 @@ def test_batched_sequences_fit_like_single_ones(default_body):
     batch = fit_joints_batch(inputs, default_body)
     assert [r.joints.shape[0] for r in batch] == [30, 20, 25]
     assert batch[2].fit_joint_ids == BODY_JOINTS_22 and batch[2].fps == 20
-    for result, (joints, ids, fps), truth in zip(batch, inputs, (a, b, c)):
+    for result, (joints, ids, fps), truth in zip(batch, inputs, (a, b, c), strict=True):
         single = fit_joints(joints, ids, fps, default_body)
         assert abs(result.mpjpe - single.mpjpe) < 1e-3
         assert fit_error_mm(result, truth, result.fit_joint_ids) < 5.0

@@ -181,7 +181,7 @@ def test_lowpass_is_recorded_and_a_changed_cut_off_refits(tmp_path, capsys, clip
 
 
 def test_batched_run_writes_every_output(tmp_path, capsys, clip_joints):
-    inputs = write_clips(tmp_path / "in", clip_joints, names=("a", "b", "c"))
+    write_clips(tmp_path / "in", clip_joints, names=("a", "b", "c"))
     bad = tmp_path / "in" / "bad.npy"
     bad.write_bytes(b"\x93NUMPY broken")
     code, rows, err = run_fit(capsys, tmp_path / "in", "--out", tmp_path / "out", "--batch-frames", "40")

@@ -69,7 +69,7 @@ def test_repeats_swap_sides_come_later_never_back_to_back_and_never_repeat_gold(
             o = mine[t.repeat_of]
             assert o.repeat_of is None and t.position - o.position >= 4
             assert (t.item_key, t.left, t.right) == (o.item_key, o.right, o.left) and t.item_key not in gold
-        for a, b in zip(mine, mine[1:]):   # no trial is followed by its own repeat
+        for a, b in zip(mine, mine[1:], strict=False):   # no trial is followed by its own repeat
             assert b.repeat_of != a.position
 
 
@@ -86,7 +86,7 @@ def test_repeats_are_never_back_to_back_for_any_seed_or_size(seed, n_items, repe
     for mine in by_rater(trials).values():
         check_repeats(mine, gap)
         assert sum(t.repeat_of is not None for t in mine) == repeats
-        assert all(b.repeat_of != a.position for a, b in zip(mine, mine[1:]))
+        assert all(b.repeat_of != a.position for a, b in zip(mine, mine[1:], strict=False))
 
 
 def _v4_plan(spec):
@@ -105,7 +105,7 @@ def _v4_plan(spec):
     for r_index, rater in enumerate(raters):
         rng = np.random.default_rng([spec.seed, 1 + r_index])
         pairs = []
-        for it, rs in zip(spec.items, who):
+        for it, rs in zip(spec.items, who, strict=True):
             if rater not in rs:
                 continue
             methods = sorted(it.motions)

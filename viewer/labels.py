@@ -45,15 +45,15 @@ class FontAtlas:
         fill = Image.new("L", (width, height), 0)
         outline = Image.new("L", (width, height), 0)
         draw_fill, draw_outline = ImageDraw.Draw(fill), ImageDraw.Draw(outline)
-        for ch, (cx, cy, _, _) in zip(chars, cells):
+        for ch, (cx, cy, _, _) in zip(chars, cells, strict=True):
             draw_fill.text((cx + pad, cy + pad), ch, font=font, fill=255)
             draw_outline.text((cx + pad, cy + pad), ch, font=font, fill=255, stroke_width=1, stroke_fill=255)
         data = np.stack([np.asarray(fill), np.asarray(outline)], axis=-1)
         self.size = (width, height)
         self.texture = ctx.texture(self.size, 2, np.ascontiguousarray(data).tobytes(), dtype="f1")
         self.texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        self.cells = {ch: cell for ch, cell in zip(chars, cells)}
-        self.advances = {ch: adv for ch, adv in zip(chars, advances)}
+        self.cells = {ch: cell for ch, cell in zip(chars, cells, strict=True)}
+        self.advances = {ch: adv for ch, adv in zip(chars, advances, strict=True)}
 
     def layout(self, text: str) -> list[tuple[float, tuple[int, int, int, int]]]:
         """[(pen x in pixels, atlas cell)] for each character of ``text``."""

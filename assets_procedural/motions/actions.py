@@ -130,7 +130,7 @@ def single_prompt(action: str, words: dict, rng: np.random.Generator) -> str:
 
 def composition_prompt(actions: list[str], words: list[dict], rng: np.random.Generator) -> str:
     """"a person walks forward, then does a cartwheel" (varied connectors)."""
-    parts = [_fill(str(rng.choice(ACTIONS[a].gerunds)), _words(a, w)) for a, w in zip(actions, words)]
+    parts = [_fill(str(rng.choice(ACTIONS[a].gerunds)), _words(a, w)) for a, w in zip(actions, words, strict=True)]
     subject = str(rng.choice(["a person", "someone", "the person", "a man", "a woman"]))
     text = parts[0]
     for nxt in parts[1:]:

@@ -110,7 +110,7 @@ def plan_foot(stances: list[Stance], frames: int, geo: FootGeometry,
     pitch = np.zeros(frames)
     contact = np.zeros(frames, bool)
     pieces = [_stance_frames(st, geo) for st in stances]
-    for st, (a, y, p) in zip(stances, pieces):
+    for st, (a, y, p) in zip(stances, pieces, strict=True):
         lo, hi = max(st.start, 0), min(st.end, frames - 1)
         if hi < lo:
             continue
@@ -123,7 +123,7 @@ def plan_foot(stances: list[Stance], frames: int, geo: FootGeometry,
     if last.end < frames - 1:
         ankle[last.end + 1:], yaw[last.end + 1:], pitch[last.end + 1:] = pieces[-1][0][-1], last.yaw, pieces[-1][2][-1]
     lifts = lift if isinstance(lift, (list, tuple, np.ndarray)) else [lift] * len(stances)
-    for i, (s0, s1) in enumerate(zip(stances[:-1], stances[1:])):
+    for i, (s0, s1) in enumerate(zip(stances[:-1], stances[1:], strict=True)):
         a0, y0, p0 = pieces[i]
         a1, y1, p1 = pieces[i + 1]
         span = s1.start - s0.end
@@ -154,4 +154,4 @@ def contact_intervals(contact: np.ndarray) -> list[tuple[int, int]]:
     """[(start, end_exclusive), ...] runs of True in a (T,) bool array."""
     padded = np.concatenate([[False], contact.astype(bool), [False]])
     edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
-    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2])]
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=False)]

@@ -280,7 +280,7 @@ def pick_up(sc: Scene) -> ClipBuilder:
     at_floor = (t > t_low) & (t < t_rise0)
     after = smoothstep((t - t_rise0) / rise)
     wrist_height = 0.16  # wrist above the floor when the fingers hold something lying there
-    for attempt in range(3):
+    for _attempt in range(3):
         b.local = arms_before.copy()
         b.limit_pelvis_height()
         b.solve_legs()
@@ -297,7 +297,7 @@ def pick_up(sc: Scene) -> ClipBuilder:
             break
         # the arm could not reach: bend the back further and crouch a little deeper
         extra = np.arctan2(short + 0.01, 0.45)
-        for j, w in zip(SPINE, (0.4, 0.3, 0.3)):
+        for j, w in zip(SPINE, (0.4, 0.3, 0.3), strict=True):
             arms_before[:, j] = rot_x(extra * w * low) @ arms_before[:, j]
         b.pelvis_pos[:, 1] -= 0.3 * (short + 0.01) * low
     b.words = {"hand": hand, "squat": squat_style, "wrist_above_floor_m": round(wrist_height + short, 3)}

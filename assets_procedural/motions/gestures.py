@@ -194,7 +194,7 @@ def slash(sc: Scene) -> ClipBuilder:
     kinds = ["down_diagonal", "up_diagonal", "horizontal", "overhead"]
     cuts = [(t_ready + k * cut_time, str(rng.choice(kinds)), 1 if k % 2 == 0 else -1) for k in range(n)]
     twist = np.zeros_like(t)
-    for t0, kind, d in cuts:
+    for t0, _kind, d in cuts:
         u = smoothstep((t - t0) / (cut_time * 0.55))
         env = window(t, t0, t0 + cut_time * 0.6, 0.15)
         twist += d * _sgn(hand) * (0.5 - u) * 0.7 * env

@@ -178,7 +178,7 @@ def gait(b: ClipBuilder, sc: Scene, style: GaitStyle, n_steps: int, curvature: f
     px, pz, ph = path.at(u)
     lateral = style.sway * c_mid * env  # towards the stance foot (+ = left)
     center = np.stack([px, pz], -1)
-    pos = np.array([pelvis_over(b.rig, foot_spot(c, h, l, 0.0), h) for c, h, l in zip(center, ph, lateral)])
+    pos = np.array([pelvis_over(b.rig, foot_spot(c, h, l, 0.0), h) for c, h, l in zip(center, ph, lateral, strict=True)])
     height = b.rig.pelvis_height - 0.01 - (0.06 if style.running else 0.015) * env
     b.pelvis_pos = np.stack([pos[:, 0], height + vertical, pos[:, 1]], -1)
     b.heading = ph

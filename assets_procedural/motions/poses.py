@@ -57,7 +57,7 @@ def smooth_noise(rng: np.random.Generator, t: np.ndarray, amplitude: float, peri
 def set_spine(b: ClipBuilder, flex=0.0, bend=0.0, twist=0.0, weights=(0.4, 0.3, 0.3)) -> None:
     """Distribute a torso flexion (forward +), lateral bend (to the left +) and twist (to the
     left +) over spine1..spine3, replacing their rotations."""
-    for j, w in zip(SPINE, weights):
+    for j, w in zip(SPINE, weights, strict=True):
         b.set(j, rot_y(np.asarray(twist) * w) @ rot_z(-np.asarray(bend) * w) @ rot_x(np.asarray(flex) * w))
 
 

@@ -93,7 +93,7 @@ class FitResult:
             "fps": float(self.fps),
             "mpjpe_mm": round(float(self.mpjpe) * 1e3, 4),
             "per_joint_error_mm": {SMPLX_JOINT_NAMES[j]: round(float(e) * 1e3, 4)
-                                   for j, e in zip(self.fit_joint_ids, self.per_joint_error)},
+                                   for j, e in zip(self.fit_joint_ids, self.per_joint_error, strict=True)},
             "fit_joint_ids": list(self.fit_joint_ids),
             "iterations": int(self.iterations),
             "seconds": round(float(self.seconds), 4),
@@ -326,11 +326,11 @@ def fit_joints_batch(sequences, body_model, recipe="default", device=None, lowpa
         pair_mask[torch.as_tensor(bounds[:-1] - 1, device=dev)] = False
         out = _optimise(body_model, targets, fps, recipe, False, None, None, pair_mask)
         seconds = time.perf_counter() - start
-        for i, n, end in zip(members, lengths, bounds):
+        for i, n, end in zip(members, lengths, bounds, strict=True):
             results[i] = _result(out, targets, slice(int(end - n), int(end)), fps, recipe, False,
                                  seconds * n / sum(lengths), None)
     if lowpass_hz is not None:
-        for result, (joints, joint_ids, _) in zip(results, sequences):
+        for result, (joints, joint_ids, _) in zip(results, sequences, strict=True):
             _add_input_error(result, joints, joint_ids, None, lowpass_hz, dev, dtype)
     return results
 

@@ -23,7 +23,6 @@ shrinks where it did (rejected frames are rolled back).
 
 from __future__ import annotations
 
-import numpy as np
 import torch
 
 from motionscope.engine.fitting.losses import relative_rotations

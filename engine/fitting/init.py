@@ -80,7 +80,7 @@ def kabsch_root_init(targets: FitTargets, rest: Tensor,
     """
     cols = [targets.column(j) for j in joints]
     if any(c is None for c in cols):
-        missing = [j for j, c in zip(joints, cols) if c is None]
+        missing = [j for j, c in zip(joints, cols, strict=True) if c is None]
         raise ValueError(f"Kabsch initialisation needs joints {joints}; the input lacks {missing}")
     template = rest[list(joints)] - rest[0]  # pelvis-centred template
     tgt = targets.filled[:, cols]

@@ -122,7 +122,7 @@ def figures(alignment: Alignment) -> dict[str, bytes]:
 
     cats = sorted({p.category for p in paired})
     fig, axes = plt.subplots(1, len(cats) + 1, figsize=(4.2 * (len(cats) + 1), 3.8), squeeze=False)
-    for ax, cat in zip(axes[0], cats):
+    for ax, cat in zip(axes[0], cats, strict=True):
         _scatter(ax, [p for p in paired if p.category == cat], cat, alignment.per_category[cat])
     _bars(axes[0][-1], alignment.per_family, "per action family")
     fig.tight_layout()

@@ -39,7 +39,7 @@ def figures(summaries: list[dict], tsne: dict[str, np.ndarray]) -> dict[str, str
     fig, ax = plt.subplots(figsize=(1.6 + 1.3 * len(names), 3.2))
     values = [s["mean_jerk_m_s3"] or 0.0 for s in summaries]
     bars = ax.bar(names, values, color=[colour[n] for n in names])
-    for bar, v in zip(bars, values):
+    for bar, v in zip(bars, values, strict=True):
         ax.annotate(f"{v:.2f}", (bar.get_x() + bar.get_width() / 2, v), ha="center", va="bottom", fontsize=9)
     ax.set_ylabel("mean jerk (m/s³)")
     ax.set_title("Mean jerk (lower is smoother)")

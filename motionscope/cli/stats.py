@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     body = body_model_from_args(args)
     progress = lambda it, total, desc: tqdm(it, total=total, desc=desc, unit="clip")
     datasets = [compute_dataset_stats(d, name=n, body_model=body, fps=args.fps, tsne_sample=args.tsne_sample,
-                                      progress=progress, measure_fps=args.measure_fps) for d, n in zip(args.dirs, names)]
+                                      progress=progress, measure_fps=args.measure_fps) for d, n in zip(args.dirs, names, strict=True)]
     for ds in datasets:
         for fail in ds.failed:
             log(f"skipped {fail['error']}")

@@ -185,7 +185,7 @@ class ImguiRenderer:
         solids = self._solid_rects(vertices, indices, (left, top), (scale_x, scale_y))
         # (clip rectangle in pixels from the top-left, texture, first index, end index) per command
         commands = []
-        for cmd_list, first in zip(draw_data.cmd_lists, firsts):
+        for cmd_list, first in zip(draw_data.cmd_lists, firsts, strict=True):
             for cmd in cmd_list.cmd_buffer:
                 clip = cmd.clip_rect
                 x0 = max(int((clip.x - left) * scale_x), 0)
@@ -303,7 +303,7 @@ class ImguiRenderer:
         solid = {}
         last = -2
         for t, rect, box, rgba, (u, v_) in zip(candidates[chosen].tolist(), rects[good].tolist(), bounds.tolist(),
-                                               col[chosen, 0].tolist(), uv[chosen, 0].tolist()):
+                                               col[chosen, 0].tolist(), uv[chosen, 0].tolist(), strict=True):
             if t == last + 1 or not self._opaque_white(atlas, u, v_):
                 continue  # (a fan's next pair shares a triangle with the one taken)
             rect = tuple(rect)
