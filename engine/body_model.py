@@ -108,6 +108,16 @@ class BodyModel(torch.nn.Module):
         source: a name for error messages (the file path).
     """
 
+    # Buffers (``register_buffer``), declared for the type checker.
+    v_template: Tensor
+    shapedirs: Tensor
+    J_regressor: Tensor
+    lbs_weights: Tensor
+    posedirs: Tensor | None
+    hands_meanl: Tensor
+    hands_meanr: Tensor
+    _joint_shapedirs: Tensor | None
+
     def __init__(self, data: Mapping[str, np.ndarray], num_betas: int = 10,
                  flat_hand_mean: bool = False, source: str = "<body model>",
                  dtype: torch.dtype = torch.float32):
@@ -331,18 +341,18 @@ class BodyModel(torch.nn.Module):
                 if p >= 0 and p not in pos:
                     raise ValueError(f"joint_ids must contain every joint's parent: {j} lacks {p}")
                 local_parent.append(pos[p] if p >= 0 else -1)
-            local_parent = np.asarray(local_parent)
+            parent_of = np.asarray(local_parent)
             depth = np.zeros(len(ids), np.int64)
             for i in np.argsort([self._depth_of(j) for j in ids], kind="stable"):
-                depth[i] = 0 if local_parent[i] < 0 else depth[local_parent[i]] + 1
+                depth[i] = 0 if parent_of[i] < 0 else depth[parent_of[i]] + 1
             levels = [np.flatnonzero(depth == d) for d in range(int(depth.max()) + 1)]
             in_level = np.zeros(len(ids), np.int64)
             for lv in levels:
                 in_level[lv] = np.arange(len(lv))
             self._chain_plans[ids] = (
                 torch.as_tensor(ids), [torch.as_tensor(lv) for lv in levels],
-                [torch.as_tensor(in_level[local_parent[lv]]) for lv in levels[1:]],
-                torch.as_tensor(np.argsort(np.concatenate(levels))), torch.as_tensor(local_parent))
+                [torch.as_tensor(in_level[parent_of[lv]]) for lv in levels[1:]],
+                torch.as_tensor(np.argsort(np.concatenate(levels))), torch.as_tensor(parent_of))
         return self._chain_plans[ids]
 
     def _depth_of(self, j: int) -> int:

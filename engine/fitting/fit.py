@@ -80,7 +80,8 @@ class FitResult:
 
     def report(self) -> dict[str, Any]:
         """JSON-ready summary: errors in millimetres, iterations, seconds, recipe settings."""
-        extra = {} if self.input_mpjpe is None else {"input_mpjpe_mm": round(float(self.input_mpjpe) * 1e3, 4)}
+        extra: dict[str, Any] = ({} if self.input_mpjpe is None
+                                 else {"input_mpjpe_mm": round(float(self.input_mpjpe) * 1e3, 4)})
         if self.bone_length_changes is not None:
             extra["body_mpjpe_mm"] = round(float(self.body_mpjpe) * 1e3, 4)
             extra["bone_length_change_cm"] = {f"{SMPLX_JOINT_NAMES[SMPLX_PARENTS[j]]}-{SMPLX_JOINT_NAMES[j]}":

@@ -150,7 +150,8 @@ class LevenbergMarquardt:
         for a in range(p):
             for b in range(a, p):
                 if POSED_JOINTS[a] in ancestors_or_self(POSED_JOINTS[b]):
-                    pa.append(a), pb.append(b)
+                    pa.append(a)
+                    pb.append(b)
         pa_t, pb_t = torch.as_tensor(pa), torch.as_tensor(pb)
         rows = 3 * (pa_t + 1)[:, None, None] + ij[None, :, None]   # (Q, 3, 3)
         cols = 3 * (pb_t + 1)[:, None, None] + ij[None, None, :]
@@ -251,7 +252,7 @@ class LevenbergMarquardt:
         rot = rot * (self.max_step / norm.clamp_min(self.max_step))
         return torch.cat([delta[:, :3], rot.reshape(t, 3 * p)], dim=1)
 
-    def apply(self, state: PoseState, delta: Tensor) -> tuple[Tensor, Tensor]:
+    def apply(self, state: PoseState, delta: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """Move ``state`` by ``delta`` in place; returns the previous (rotmats, transl, joints,
         global_rotmats)."""
         t, p = delta.shape[0], len(POSED_JOINTS)

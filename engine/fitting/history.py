@@ -140,7 +140,7 @@ class FitHistory:
     def save(self, path: str | os.PathLike) -> None:
         """Write atomically and with the user's umask (``engine.io.atomic_output``)."""
         with atomic_output(path) as handle:
-            np.savez_compressed(handle, **self.arrays())
+            np.savez_compressed(handle, **self.arrays())  # type: ignore[arg-type]  # as in npz_formats
 
 
 class HistoryFormatError(ValueError):

@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 
+from motionscope.engine.fitting.fit import FitResult
 from motionscope.engine.fitting.history import FitHistory
 
 #: A running fit hands its records to watchers at most this often, seconds.
@@ -69,7 +70,7 @@ class LiveFit:
         self.iteration = 0
         self.seconds = 0.0
         self.error_message = ""
-        self.result = None
+        self.result: FitResult | None = None
         self._lock = threading.Lock()
         self._records: dict | None = None
         self._version = 0

@@ -104,8 +104,10 @@ def get_recipe(recipe: str | Recipe = "default", **overrides: Any) -> Recipe:
     if isinstance(recipe, str):
         if recipe not in RECIPES:
             raise ValueError(f"unknown recipe '{recipe}' (choose from {', '.join(RECIPES)})")
-        recipe = RECIPES[recipe]()
-    unknown = set(overrides) - {f.name for f in dataclasses.fields(recipe)}
+        chosen: Recipe = RECIPES[recipe]()
+    else:
+        chosen = recipe
+    unknown = set(overrides) - {f.name for f in dataclasses.fields(chosen)}
     if unknown:
-        raise ValueError(f"recipe '{recipe.name}' has no setting(s) {sorted(unknown)}")
-    return dataclasses.replace(recipe, **overrides) if overrides else recipe
+        raise ValueError(f"recipe '{chosen.name}' has no setting(s) {sorted(unknown)}")
+    return dataclasses.replace(chosen, **overrides) if overrides else chosen

@@ -306,7 +306,7 @@ def params_from_npz(path: str, data: Mapping[str, np.ndarray], fps: float | None
     fps = fps if fps is not None else read_fps(path, data)
     if fps is None:
         raise MotionFormatError(path, "parameter file has no 'fps'; pass one (--fps N)")
-    extra = {}
+    extra: dict[str, Any] = {}
     if "joints" in data:
         joints = _joint_array(path, data["joints"])
         if joints.shape[0] != frames:
@@ -453,7 +453,7 @@ def _write_npz(path: str, arrays: dict[str, np.ndarray]) -> None:
     check_output_path(path)
     try:
         with atomic_output(path) as handle:
-            np.savez(handle, **arrays)
+            np.savez(handle, **arrays)  # type: ignore[arg-type]  # numpy stubs take **kwds as allow_pickle
     except OSError as err:
         raise MotionFormatError(path, f"cannot write ({err.strerror or err})") from None
 
@@ -482,7 +482,7 @@ def write_joints_npz(motion: Motion, path: str) -> None:
     if motion.joints is None:
         raise MotionFormatError(path, "cannot write a joint file: the motion has no joints "
                                 "(compute them with a body model first)")
-    arrays = {"joints": np.asarray(motion.joints, np.float32),
+    arrays: dict[str, np.ndarray] = {"joints": np.asarray(motion.joints, np.float32),
               "joint_ids": np.asarray(motion.joint_ids, np.int64),
               "fps": np.asarray(float(motion.fps))}
     arrays.update(_meta_entry(motion))

@@ -35,6 +35,7 @@ correlation and is left out (``used`` says how many were not).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy import stats
@@ -165,7 +166,7 @@ def reliability(ratings: np.ndarray, level: str = "interval", resamples: int = R
     counts_per_unit = np.isfinite(data).sum(axis=0)
     units, pairable = int((counts_per_unit > 0).sum()), int((counts_per_unit >= 2).sum())
     with_ratings = int(np.isfinite(data).any(axis=1).sum())
-    base = dict(level=level, raters=int(data.shape[0]), raters_with_ratings=with_ratings, units=units,
+    base: dict[str, Any] = dict(level=level, raters=int(data.shape[0]), raters_with_ratings=with_ratings, units=units,
                 pairable_units=pairable)
     if with_ratings < 2 or pairable == 0:
         why = f"{with_ratings} rater(s) with ratings" if with_ratings < 2 else "no unit was rated by two raters"

@@ -79,18 +79,17 @@ def correlate(x: Sequence[float], y: Sequence[float], x_name: str = "judge", y_n
               resamples: int = RESAMPLES, seed: int = SEED) -> Correlation:
     """Pearson (with t, p, Fisher-z and bootstrap CIs), Spearman (with a bootstrap CI) and
     Kendall between paired scores. ``resamples`` = 0 leaves the bootstrap out."""
-    x = np.asarray(x, dtype=np.float64)
-    y = np.asarray(y, dtype=np.float64)
-    if x.shape != y.shape:
-        raise ValueError(f"paired scores differ in length: {x.shape} vs {y.shape}")
-    n = int(x.size)
+    xs, ys = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    if xs.shape != ys.shape:
+        raise ValueError(f"paired scores differ in length: {xs.shape} vs {ys.shape}")
+    n = int(xs.size)
     if n < 3:
         return Correlation(n, "too_few", f"{n} paired score(s); a correlation needs at least 3")
-    for values, name in ((x, x_name), (y, y_name)):
+    for values, name in ((xs, x_name), (ys, y_name)):
         if np.ptp(values) == 0:
             return Correlation(n, "constant", f"{name} gave every item the same score ({values[0]:g}); "
                                               "correlation is undefined")
-    r = float(np.clip(stats.pearsonr(x, y).statistic, -1.0, 1.0))
+    r = float(np.clip(stats.pearsonr(xs, ys).statistic, -1.0, 1.0))
     df = n - 2
     perfect = abs(r) >= PERFECT
     if perfect:
@@ -113,11 +112,11 @@ def correlate(x: Sequence[float], y: Sequence[float], x_name: str = "judge", y_n
     else:
         reasons.append("n = 3: no Fisher-z interval (needs n > 3)")
     out.reason = "; ".join(reasons)
-    rho = stats.spearmanr(x, y)
-    tau = stats.kendalltau(x, y)
+    rho = stats.spearmanr(xs, ys)
+    tau = stats.kendalltau(xs, ys)
     out.spearman_rho, out.spearman_p = _finite(rho.statistic), _finite(rho.pvalue)
     out.kendall_tau, out.kendall_p = _finite(tau.statistic), _finite(tau.pvalue)
-    out.pearson_boot, out.spearman_boot = correlation_intervals(x, y, resamples, seed)
+    out.pearson_boot, out.spearman_boot = correlation_intervals(xs, ys, resamples, seed)
     return out
 
 

@@ -220,7 +220,7 @@ def repeat_consistency(records: Sequence[TrialRecord]) -> dict[str, RetestStats]
     pairs = repeat_pairs(records)
     for rater in sorted({t.rater for t in records}):
         mine = [(o, r) for o, r in pairs if o.rater == rater]
-        diffs, same_labels, pref = [], {}, [0, 0]
+        diffs, same_labels, pref = [], {}, [0, 0]  # type: list[float], dict[str, list[bool]], list[int]
         for o, r in mine:
             for side, seq in o.sequences.items():
                 other = next(s for s, q in r.sequences.items() if q == seq)

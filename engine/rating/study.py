@@ -256,7 +256,7 @@ def _insert_repeats(base: list[Trial], repeats: int, gap: int, not_repeated: fro
     chosen = sorted(int(p) for p in rng.choice(eligible, size=repeats, replace=False))
     slots = {p: int(rng.integers(p + gap, n + 1)) for p in chosen}
     # sort key: (slot, 0 = the inserted copies before the base trial at that slot, random tie-break)
-    keyed = [((t.position, 1, 0.0), t, None) for t in base]
+    keyed: list[tuple[tuple[int, int, float], Trial, int | None]] = [((t.position, 1, 0.0), t, None) for t in base]
     keyed += [((slots[p], 0, float(rng.random())), base[p], p) for p in chosen]
     keyed.sort(key=lambda k: k[0])
     final_pos = {}
