@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from typing import Mapping
+from typing import Any, Mapping
 
 import numpy as np
 import torch
@@ -171,7 +171,7 @@ class BodyModel(torch.nn.Module):
 
     # ------------------------------------------------------------------ loading
     @classmethod
-    def from_file(cls, path: str | os.PathLike, **kwargs) -> "BodyModel":
+    def from_file(cls, path: str | os.PathLike, **kwargs: Any) -> "BodyModel":
         """Load an SMPL-X model file (``.npz``, official format). Errors name the file and key."""
         path = os.fspath(path)
         if not os.path.exists(path):

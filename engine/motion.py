@@ -16,11 +16,14 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TYPE_CHECKING
 
 import numpy as np
 
 from motionscope.engine.skeleton import NUM_JOINTS
+
+if TYPE_CHECKING:
+    from motionscope.engine.body_model import BodyModel
 
 SMPLX85_DIM = 85
 #: Slices of the MotionMillion ``smplx_85`` layout (DESIGN.md).
@@ -182,7 +185,7 @@ class Motion:
         return cls(fps=fps, global_orient=array[:, 0:3], body_pose=array[:, 3:66],
                    transl=array[:, 72:75], betas=array[:, 75:85].mean(axis=0), meta=dict(meta or {}))
 
-    def compute_joints(self, body_model, batch: int = 4096) -> np.ndarray:
+    def compute_joints(self, body_model: BodyModel, batch: int = 4096) -> np.ndarray:
         """(T, 55, 3) float32 joint positions through ``body_model`` (a ``BodyModel``)."""
         if not self.has_params:
             raise MotionError(f"{self.meta.get('source', 'motion')}: has no SMPL-X parameters")
@@ -199,7 +202,7 @@ class Motion:
                 out.append(body_model(betas=betas, **part).joints.cpu().numpy())
         return np.concatenate(out).astype(np.float32)
 
-    def with_joints(self, body_model) -> "Motion":
+    def with_joints(self, body_model: BodyModel) -> "Motion":
         """This motion with ``joints`` (all 55) filled from its parameters."""
         return dataclasses.replace(self, joints=self.compute_joints(body_model),
                                    joint_ids=tuple(range(NUM_JOINTS)), meta=dict(self.meta))

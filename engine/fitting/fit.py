@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Sequence, TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -28,6 +28,10 @@ from motionscope.engine.fitting.targets import POSED_JOINTS, FitTargets, prepare
 from motionscope.engine.motion import Motion
 from motionscope.engine.rotations import matrix_to_axis_angle
 from motionscope.engine.skeleton import NUM_JOINTS, SMPLX_JOINT_NAMES, SMPLX_PARENTS
+
+if TYPE_CHECKING:
+    from motionscope.engine.body_model import BodyModel
+    from motionscope.engine.fitting.recipes import Recipe
 
 Tensor = torch.Tensor
 
@@ -108,7 +112,7 @@ class FitResult:
         }
 
 
-def _fit_default(body, targets: FitTargets, fps: float, recipe: DefaultRecipe, fit_shape: bool,
+def _fit_default(body: BodyModel, targets: FitTargets, fps: float, recipe: DefaultRecipe, fit_shape: bool,
                  betas: Tensor | None, history: FitHistory | None, pair_mask: Tensor | None = None,
                  fit_bones: bool = False) -> dict:
     dtype, device = targets.joints.dtype, targets.joints.device
@@ -128,13 +132,13 @@ def _fit_default(body, targets: FitTargets, fps: float, recipe: DefaultRecipe, f
         prior = float(solver.prior_cost(st).sum())
         return {"total": data + smooth + prior, "joint_sse": data, "angvel_sse": smooth, "pose_prior": prior}
 
-    def record(it, st, r, e):
+    def record(it: int, st: PoseState, r: Tensor, e: Tensor):
         if history is not None:
             pred = st.joints[:, fit_idx]
             history.maybe_record(it, pred, per_frame_joint_error(pred, targets.joints, targets.mask),
                                  losses_of(r, e, st))
 
-    def reshape(it, st) -> bool:
+    def reshape(it: int, st: PoseState) -> bool:
         nonlocal length_changes  # the bone lengths behind st.rest_offsets
         if not (fit_shape or fit_bones) or it > recipe.shape_iterations:
             return False
@@ -176,10 +180,10 @@ def _fit_default(body, targets: FitTargets, fps: float, recipe: DefaultRecipe, f
     return out
 
 
-def fit_joints(target_joints, joint_ids, fps: float, body_model, recipe="default",
-               fit_shape: bool = False, mask=None, device=None, history: bool | FitHistory | None = None,
-               betas=None, lowpass_hz: float | None = None, fit_bones: bool = False,
-               **recipe_overrides) -> FitResult:
+def fit_joints(target_joints: np.ndarray, joint_ids: Sequence[int], fps: float, body_model: BodyModel, recipe: str | Recipe = "default",
+               fit_shape: bool = False, mask: np.ndarray | None = None, device: torch.device | str | None = None, history: bool | FitHistory | None = None,
+               betas: Tensor | None = None, lowpass_hz: float | None = None, fit_bones: bool = False,
+               **recipe_overrides: Any) -> FitResult:
     """Fit SMPL-X parameters (global_orient, transl, body_pose, optionally betas) to joints.
 
     Args:
@@ -231,7 +235,7 @@ def fit_joints(target_joints, joint_ids, fps: float, body_model, recipe="default
     return result
 
 
-def _add_input_error(result: FitResult, target_joints, joint_ids, mask, lowpass_hz: float, device, dtype) -> None:
+def _add_input_error(result: FitResult, target_joints: np.ndarray, joint_ids: Sequence[int], mask: np.ndarray | None, lowpass_hz: float, device: torch.device | str | None, dtype: torch.dtype) -> None:
     """Record the cut-off and the error to the unfiltered input (what noise the filter removed
     shows there; the fit's own errors are to the filtered targets)."""
     given = prepare_targets(target_joints, joint_ids, mask, result.fit_joint_ids, device, dtype)
@@ -240,12 +244,12 @@ def _add_input_error(result: FitResult, target_joints, joint_ids, mask, lowpass_
     result.input_mpjpe = float(mpjpe(pred, given.joints, given.mask))
 
 
-def _check_fps(fps) -> None:
+def _check_fps(fps: float) -> None:
     if not (isinstance(fps, (int, float, np.number)) and np.isfinite(fps) and fps > 0):
         raise ValueError(f"fps must be a positive number, got {fps!r}")
 
 
-def _optimise(body, targets, fps, recipe, fit_shape, betas, history, pair_mask, fit_bones=False) -> dict:
+def _optimise(body: BodyModel, targets: FitTargets, fps: float, recipe: Recipe, fit_shape: bool, betas: Tensor | None, history: FitHistory | None, pair_mask: Tensor | None, fit_bones: bool = False) -> dict:
     if isinstance(recipe, PaperRecipe):
         if fit_bones:
             raise ValueError("fit_bones: only the default recipe fits bone lengths (the paper's has none)")
@@ -256,8 +260,8 @@ def _optimise(body, targets, fps, recipe, fit_shape, betas, history, pair_mask, 
     raise TypeError(f"unknown recipe type {type(recipe).__name__}")
 
 
-def _result(out: dict, targets: FitTargets, frames: slice, fps: float, recipe, fit_shape: bool,
-            seconds: float, history) -> FitResult:
+def _result(out: dict, targets: FitTargets, frames: slice, fps: float, recipe: Recipe, fit_shape: bool,
+            seconds: float, history: FitHistory | None) -> FitResult:
     """The ``FitResult`` of frames ``frames`` of an optimisation output."""
     np32 = lambda x: None if x is None else x.detach().cpu().numpy().astype(np.float32)
     fit_idx = list(targets.fit_ids)
@@ -287,8 +291,8 @@ def frame_runs(flags: np.ndarray) -> list[tuple[int, int]]:
     return [(int(a), int(b) - 1) for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True)]
 
 
-def fit_joints_batch(sequences, body_model, recipe="default", device=None, lowpass_hz: float | None = None,
-                     **recipe_overrides) -> list[FitResult]:
+def fit_joints_batch(sequences: Sequence[tuple[np.ndarray, Sequence[int], float]], body_model: BodyModel, recipe: str | Recipe = "default", device: torch.device | str | None = None, lowpass_hz: float | None = None,
+                     **recipe_overrides: Any) -> list[FitResult]:
     """Fit many sequences in few optimisations: the frames of sequences that share their
     fitting joints and fps are concatenated (the angular-velocity term is cut between
     sequences, so each result equals fitting it alone up to the stopping rule) -- on a GPU
@@ -336,8 +340,8 @@ def fit_joints_batch(sequences, body_model, recipe="default", device=None, lowpa
     return results
 
 
-def paper_objective(result: FitResult, target_joints, joint_ids, body_model, angvel_weight=0.03,
-                    mask=None) -> dict[str, float]:
+def paper_objective(result: FitResult, target_joints: np.ndarray, joint_ids: Sequence[int], body_model: BodyModel, angvel_weight: float = 0.03,
+                    mask: np.ndarray | None = None) -> dict[str, float]:
     """The paper's loss terms evaluated on a finished fit (to compare recipes on one scale)."""
     dev, dtype = body_model.v_template.device, body_model.v_template.dtype
     targets = prepare_targets(target_joints, joint_ids, mask, result.fit_joint_ids, dev, dtype)

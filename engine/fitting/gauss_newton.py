@@ -23,12 +23,16 @@ shrinks where it did (rejected frames are rolled back).
 
 from __future__ import annotations
 
+from typing import Callable, TYPE_CHECKING
 import torch
 
 from motionscope.engine.fitting.losses import relative_rotations
 from motionscope.engine.fitting.targets import POSED_JOINTS, FitTargets, ancestors_or_self, descendant_mask
 from motionscope.engine.rotations import axis_angle_to_matrix, geodesic_angle, matrix_to_axis_angle
 from motionscope.engine.skeleton import NUM_JOINTS, SMPLX_PARENTS
+
+if TYPE_CHECKING:
+    from motionscope.engine.body_model import BodyModel
 
 Tensor = torch.Tensor
 
@@ -45,7 +49,7 @@ class PoseState:
     rest_offsets (55, 3) or None (a retargeted skeleton, ``shape.rest_offsets``), and the
     forward kinematics of that state (joints (T, 55, 3), global rotations)."""
 
-    def __init__(self, body, rotmats: Tensor, transl: Tensor, betas: Tensor | None,
+    def __init__(self, body: BodyModel, rotmats: Tensor, transl: Tensor, betas: Tensor | None,
                  rest_offsets: Tensor | None = None):
         self.body = body
         self.rotmats = rotmats
@@ -137,7 +141,7 @@ class LevenbergMarquardt:
         return c
 
     # ------------------------------------------------------------------ step
-    def _pair_tables(self, device) -> None:
+    def _pair_tables(self, device: torch.device | str | None) -> None:
         """Where the normal matrix can be non-zero, as flat indices into a (3+3P)^2 matrix.
 
         Joint blocks (a, b) are non-zero when a is an ancestor of b or a == b (then b's
@@ -267,7 +271,7 @@ class LevenbergMarquardt:
         return prev
 
     def run(self, state: PoseState, iterations: int, tolerance: float,
-            on_iteration=None, between_iterations=None) -> int:
+            on_iteration: Callable[[int, PoseState, Tensor, Tensor], None] | None = None, between_iterations: Callable[[int, PoseState], bool] | None = None) -> int:
         """Iterate until ``iterations`` or the relative cost decrease falls below
         ``tolerance``. ``on_iteration(i, state, r, e)`` is called after each accepted state
         (i = 0 is the initial one). ``between_iterations(i, state)`` may change the state

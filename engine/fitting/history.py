@@ -33,6 +33,7 @@ last (``choose_stride``).
 
 from __future__ import annotations
 
+from typing import Any
 import os
 from dataclasses import dataclass, field
 
@@ -94,7 +95,7 @@ class FitHistory:
     def wants(self, iteration: int) -> bool:
         return iteration % self.stride == 0
 
-    def maybe_record(self, iteration: int, joints, error, losses: dict[str, float]) -> None:
+    def maybe_record(self, iteration: int, joints: Any, error: Any, losses: dict[str, float]) -> None:
         """Record when ``iteration`` is on the stride; otherwise remember it as the latest
         state, so ``finish`` can add the final one. joints (T, F, 3), error (T, F) metres."""
         entry = (iteration, joints, error, losses)
@@ -109,7 +110,7 @@ class FitHistory:
             self._append(*self._pending)
             self._pending = None
 
-    def _append(self, iteration, joints, error, losses) -> None:
+    def _append(self, iteration: int, joints: Any, error: Any, losses: dict[str, float]) -> None:
         self.iterations.append(int(iteration))
         self.joints.append(np.asarray(_numpy(joints), dtype=np.float32))
         self.error.append(np.asarray(_numpy(error), dtype=np.float32))
@@ -161,7 +162,7 @@ def load_history(path: str | os.PathLike) -> dict[str, np.ndarray]:
     return data
 
 
-def _numpy(x):
+def _numpy(x: Any):
     return x.detach().cpu().numpy() if hasattr(x, "detach") else x
 
 

@@ -15,6 +15,7 @@ last. Nothing here draws; ``viewer.ui.screens.fit_debugger`` only reads it.
 
 from __future__ import annotations
 
+from typing import Any, Sequence, TYPE_CHECKING
 import threading
 import time
 
@@ -22,6 +23,10 @@ import numpy as np
 
 from motionscope.engine.fitting.fit import FitResult
 from motionscope.engine.fitting.history import FitHistory
+
+if TYPE_CHECKING:
+    from motionscope.engine.body_model import BodyModel
+    from motionscope.engine.fitting.recipes import Recipe
 
 #: A running fit hands its records to watchers at most this often, seconds.
 PUBLISH_INTERVAL_S = 0.2
@@ -35,12 +40,12 @@ class _PublishingHistory(FitHistory):
     """A ``FitHistory`` that publishes its records to its ``LiveFit`` and can stop the fit:
     ``fit_joints`` calls ``maybe_record`` every iteration, which is the hook."""
 
-    def __init__(self, live: "LiveFit", *args, **kwargs):
+    def __init__(self, live: "LiveFit", *args: Any, **kwargs: Any):
         self._live = live
         self._published = 0.0
         super().__init__(*args, **kwargs)
 
-    def maybe_record(self, iteration, joints, error, losses) -> None:
+    def maybe_record(self, iteration: int, joints: Any, error: Any, losses: dict[str, float]) -> None:
         if self._live._stop.is_set():
             raise FitStopped()
         super().maybe_record(iteration, joints, error, losses)
@@ -61,7 +66,7 @@ class LiveFit:
     None).
     """
 
-    def __init__(self, recipe, fps: float, fit_joint_ids: tuple[int, ...], target: np.ndarray):
+    def __init__(self, recipe: Recipe, fps: float, fit_joint_ids: tuple[int, ...], target: np.ndarray):
         self.recipe = recipe.name
         self.max_iterations = int(recipe.max_iterations)
         self.fps = float(fps)
@@ -78,8 +83,8 @@ class LiveFit:
         self._thread: threading.Thread | None = None
 
     @classmethod
-    def start(cls, joints: np.ndarray, joint_ids, fps: float, body_model, recipe="default",
-              lowpass_hz: float | None = None, fit_bones: bool = False, **recipe_overrides) -> "LiveFit":
+    def start(cls, joints: np.ndarray, joint_ids: Sequence[int], fps: float, body_model: BodyModel, recipe: str | Recipe = "default",
+              lowpass_hz: float | None = None, fit_bones: bool = False, **recipe_overrides: Any) -> "LiveFit":
         """Start fitting ``joints`` (T, J, 3) metres (NaN = missing) with SMPL-X ids
         ``joint_ids``; arguments as ``fit_joints``. Returns at once; the fit runs on a daemon
         thread."""

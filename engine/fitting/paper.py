@@ -8,6 +8,7 @@ turns at most ~0.3 rad; bent knees and elbows stay far off (DESIGN.md).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
 import torch
 
 from motionscope.engine.fitting.init import kabsch_root_init
@@ -15,11 +16,16 @@ from motionscope.engine.fitting.losses import paper_loss, per_frame_joint_error
 from motionscope.engine.fitting.targets import POSED_JOINTS, FitTargets
 from motionscope.engine.rotations import matrix_to_axis_angle
 
+if TYPE_CHECKING:
+    from motionscope.engine.body_model import BodyModel
+    from motionscope.engine.fitting.history import FitHistory
+    from motionscope.engine.fitting.recipes import PaperRecipe
+
 Tensor = torch.Tensor
 
 
-def fit_paper(body, targets: FitTargets, fps: float, recipe, fit_shape: bool = False,
-              betas: Tensor | None = None, history=None, pair_mask: Tensor | None = None) -> dict:
+def fit_paper(body: BodyModel, targets: FitTargets, fps: float, recipe: PaperRecipe, fit_shape: bool = False,
+              betas: Tensor | None = None, history: FitHistory | None = None, pair_mask: Tensor | None = None) -> dict:
     """Run the paper recipe. Returns a dict of tensors: global_orient (T, 3), transl (T, 3),
     body_pose (T, 63), betas (S,) or None, joints (T, 55, 3), losses, iterations.
     ``pair_mask`` (T-1,) is False between sequences fitted together in one batch."""

@@ -17,10 +17,14 @@ a device of the fit: the SMPL-X parameters it writes are for the body's own skel
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
 import torch
 
 from motionscope.engine.fitting.targets import FitTargets, ancestors_or_self
 from motionscope.engine.skeleton import NUM_JOINTS, SMPLX_PARENTS
+
+if TYPE_CHECKING:
+    from motionscope.engine.body_model import BodyModel
 
 Tensor = torch.Tensor
 
@@ -29,7 +33,7 @@ _PARENTS = [max(p, 0) for p in SMPLX_PARENTS]
 MIN_LENGTH_FRACTION = 0.2
 
 
-def joint_shapedirs(body) -> Tensor:
+def joint_shapedirs(body: BodyModel) -> Tensor:
     """(55, 3, S) change of each rest joint per unit beta."""
     return torch.einsum("jv,vcs->jcs", body.J_regressor, body.shapedirs)
 
@@ -41,7 +45,7 @@ def _parent_frames(global_rotmats: Tensor) -> Tensor:
     return g_parent
 
 
-def _chains(targets: FitTargets, dtype, device) -> Tensor:
+def _chains(targets: FitTargets, dtype: torch.dtype, device: torch.device | str | None) -> Tensor:
     """(F, 55): 1 where joint a lies on fitting joint k's chain to the root (itself included)."""
     chain = torch.zeros(len(targets.fit_ids), NUM_JOINTS, dtype=dtype, device=device)
     for k, joint in enumerate(targets.fit_ids):
@@ -67,7 +71,7 @@ def _solve_with_translation(q: Tensor, base: Tensor, targets: FitTargets, ridge:
     return x, ((targets.joints - pred) * m).sum(1) / count[:, 0]
 
 
-def solve_betas(body, targets: FitTargets, global_rotmats: Tensor, joints: Tensor,
+def solve_betas(body: BodyModel, targets: FitTargets, global_rotmats: Tensor, joints: Tensor,
                 transl: Tensor, betas: Tensor, prior: float,
                 limit: float | None = None) -> tuple[Tensor, Tensor]:
     """Best betas and translations for the current global rotations.

@@ -12,6 +12,7 @@ interpolation over time that only the initialisation reads.
 
 from __future__ import annotations
 
+from typing import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,7 +50,7 @@ def descendant_mask(fit_ids: tuple[int, ...], posed: tuple[int, ...] = POSED_JOI
     return out
 
 
-def fill_missing(joints: np.ndarray, valid: np.ndarray, joint_ids=None) -> np.ndarray:
+def fill_missing(joints: np.ndarray, valid: np.ndarray, joint_ids: Sequence[int] | None = None) -> np.ndarray:
     """Fill missing entries by linear interpolation over time (nearest value past the ends).
 
     joints (T, J, 3), valid (T, J) bool -> (T, J, 3) with every joint that is valid in at
@@ -118,8 +119,8 @@ class FitTargets:
         return self.fit_ids.index(joint) if joint in self.fit_ids else None
 
 
-def prepare_targets(target_joints, joint_ids, mask=None, fit_joint_ids=FIT_JOINTS_28,
-                    device="cpu", dtype=torch.float32, lowpass_hz: float | None = None,
+def prepare_targets(target_joints: np.ndarray, joint_ids: Sequence[int], mask: np.ndarray | None = None, fit_joint_ids: Sequence[int] = FIT_JOINTS_28,
+                    device: torch.device | str = "cpu", dtype: torch.dtype = torch.float32, lowpass_hz: float | None = None,
                     fps: float | None = None) -> FitTargets:
     """Select the fitting joints present in the input, build the mask, fill gaps for init.
 

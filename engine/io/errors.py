@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from motionscope.engine.motion import MotionError
 
 
@@ -14,7 +15,7 @@ class MotionFormatError(MotionError):
     catches both unreadable files and inconsistent motion data.
     """
 
-    def __init__(self, path, problem: str):
+    def __init__(self, path: str | os.PathLike, problem: str):
         self.path = str(path)
         self.problem = problem
         super().__init__(f"{self.path}: {problem}")

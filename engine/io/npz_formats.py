@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 import os
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence, TYPE_CHECKING
 
 import numpy as np
 
@@ -20,6 +20,9 @@ from motionscope.engine.io.tagged_npz import npz_tag
 from motionscope.engine.motion import PARAM_FIELDS, Motion
 from motionscope.engine.skeleton import (BODY_JOINTS_22, FIT_JOINTS_28, NUM_JOINTS,
                                          SMPLX_NEUTRAL_PELVIS_SHIFT)
+
+if TYPE_CHECKING:
+    from motionscope.engine.body_model import BodyModel
 
 #: Largest magnitude accepted in a motion array (metres or radians); beyond it a file is corrupt.
 MAX_ABS_VALUE = 1e6
@@ -188,7 +191,7 @@ def _betas(path: str, data: Mapping[str, np.ndarray], meta: dict) -> np.ndarray 
     return betas
 
 
-def _motion(path: str, **kwargs) -> Motion:
+def _motion(path: str, **kwargs: Any) -> Motion:
     """Build the Motion; its own validation errors are re-raised naming the file."""
     from motionscope.engine.motion import MotionError
 
@@ -204,7 +207,7 @@ def _motion(path: str, **kwargs) -> Motion:
 
 
 # ---------------------------------------------------------------------------- joints
-def joint_layout(path: str, joints: np.ndarray, joint_ids: np.ndarray | None,
+def joint_layout(path: str, joints: np.ndarray, joint_ids: np.ndarray | Sequence[int] | None,
                  expected_format: str | None = None) -> tuple[str, tuple[int, ...]]:
     """Decide (format name, joint ids) for a (T, J, 3) joint array.
 
@@ -256,7 +259,7 @@ def _joint_array(path: str, value: np.ndarray, key: str = "joints") -> np.ndarra
     return arr
 
 
-def joints_from_array(path: str, joints: np.ndarray, joint_ids=None, fps: float | None = None,
+def joints_from_array(path: str, joints: np.ndarray, joint_ids: np.ndarray | Sequence[int] | None = None, fps: float | None = None,
                       meta: dict | None = None, expected_format: str | None = None
                       ) -> tuple[str, Motion]:
     """(format name, Motion) from a (T, J, 3) array. ``fps`` None: 20 for humanml22, else an
@@ -339,7 +342,7 @@ def rotate_root(global_orient: np.ndarray, transl: np.ndarray, rotation: np.ndar
     return orient.numpy(), new_t
 
 
-def rest_pelvis(body_model=None, betas: np.ndarray | None = None) -> np.ndarray:
+def rest_pelvis(body_model: BodyModel | None = None, betas: np.ndarray | None = None) -> np.ndarray:
     """(3,) rest pelvis of ``body_model`` with ``betas``; without a body model the published
     SMPL-X neutral pelvis (``skeleton.SMPLX_NEUTRAL_PELVIS_SHIFT``)."""
     if body_model is None:
@@ -362,7 +365,7 @@ _AMASS_LAYOUTS = {
 
 
 def amass_from_npz(path: str, data: Mapping[str, np.ndarray], fps: float | None,
-                   body_model=None) -> Motion:
+                   body_model: BodyModel | None = None) -> Motion:
     """An AMASS archive, rotated from AMASS's Z-up world to motionscope's Y-up world.
 
     Keys: ``poses`` (T, 165 SMPL-X | 156 SMPL+H | 72 SMPL) axis-angle, ``trans`` (T, 3) m,

@@ -35,7 +35,7 @@ correlation and is left out (``used`` says how many were not).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 from scipy import stats
@@ -185,7 +185,7 @@ def reliability(ratings: np.ndarray, level: str = "interval", resamples: int = R
     return Reliability(alpha=point, status="ok", reason="", ci=ci, **base)
 
 
-def reliability_levels(ratings: np.ndarray, levels=LEVELS, resamples: int = RESAMPLES,
+def reliability_levels(ratings: np.ndarray, levels: Sequence[str] = LEVELS, resamples: int = RESAMPLES,
                        seed: int = SEED) -> dict[str, Reliability]:
     return {level: reliability(ratings, level, resamples, seed) for level in levels}
 
@@ -201,7 +201,7 @@ def _rowwise_pearson(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.where(den > 1e-12 * max(1.0, float(np.abs(den).max(initial=0.0))), r, np.nan)
 
 
-def correlation_intervals(x, y, resamples: int = RESAMPLES, seed: int = SEED,
+def correlation_intervals(x: np.ndarray, y: np.ndarray, resamples: int = RESAMPLES, seed: int = SEED,
                           confidence: float = CONFIDENCE) -> tuple[Interval | None, Interval | None]:
     """(Pearson, Spearman) percentile bootstrap intervals over the (x, y) pairs."""
     x = np.asarray(x, np.float64)
@@ -225,7 +225,7 @@ def wilson_interval(successes: int, n: int, confidence: float = CONFIDENCE) -> t
     return float(ci.low), float(ci.high)
 
 
-def regression_band(x, y, grid, confidence: float = CONFIDENCE) -> tuple[float, float, np.ndarray, np.ndarray] | None:
+def regression_band(x: np.ndarray, y: np.ndarray, grid: np.ndarray, confidence: float = CONFIDENCE) -> tuple[float, float, np.ndarray, np.ndarray] | None:
     """Least-squares line of y on x and the pointwise confidence band of its mean at ``grid``:
     ``(intercept, slope, low, high)`` with ``yhat +- t(n-2) s sqrt(1/n + (g - xbar)^2 / Sxx)``.
     None for fewer than 3 points or a constant x."""

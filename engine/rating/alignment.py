@@ -31,13 +31,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence, TYPE_CHECKING
 
 import numpy as np
 from scipy import stats
 
 from motionscope.engine.rating.agreement import (LEVELS, PERFECT, RESAMPLES, SEED, Interval, Reliability,
                                                  correlation_intervals, reliability)
+
+if TYPE_CHECKING:
+    from motionscope.engine.rating.rubric import Rubric
+    from motionscope.engine.rating.store import Store
 
 CONFIDENCE = 0.95
 HEADLINE_LEVEL = "interval"
@@ -70,7 +74,7 @@ class Correlation:
         return self.pearson_r is not None and abs(self.pearson_r) == 1.0
 
 
-def _finite(v) -> float | None:
+def _finite(v: Any) -> float | None:
     v = float(v)
     return v if math.isfinite(v) else None
 
@@ -188,7 +192,7 @@ class Alignment:
         }
 
 
-def _group(points: list[Point], key, resamples: int, seed: int) -> dict[str, Correlation]:
+def _group(points: list[Point], key: Callable[[Point], str], resamples: int, seed: int) -> dict[str, Correlation]:
     groups: dict[str, list[Point]] = {}
     for p in points:
         if key(p):
@@ -208,7 +212,7 @@ def rater_matrix(points: Sequence[Point], raters: Sequence[str]) -> np.ndarray:
     return matrix
 
 
-def dimension_matrices(points: Sequence[Point], raters: Sequence[str], rubric) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def dimension_matrices(points: Sequence[Point], raters: Sequence[str], rubric: Rubric) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """dimension -> (label ranks, label points), each (raters, sequences the dimension applies
     to) with NaN = missing. Ranks order a dimension's labels by their points (nominal and
     ordinal alpha); points are the rubric's (interval and ratio)."""
@@ -244,7 +248,7 @@ def leave_one_out(points: Sequence[Point], raters: Sequence[str], resamples: int
     return out
 
 
-def human_agreement(points: Sequence[Point], raters: Sequence[str], rubric=None, resamples: int = RESAMPLES,
+def human_agreement(points: Sequence[Point], raters: Sequence[str], rubric: Rubric | None = None, resamples: int = RESAMPLES,
                     seed: int = SEED) -> tuple[dict[str, Reliability], dict[str, dict[str, Reliability]],
                                                dict[str, Correlation]]:
     """What needs no judge: alpha of the score at every level, alpha of each rubric dimension
@@ -259,7 +263,7 @@ def human_agreement(points: Sequence[Point], raters: Sequence[str], rubric=None,
 
 
 def analyse(points: list[Point], study: str = "", judge: str = "", raters: Sequence[str] | None = None,
-            rubric=None, resamples: int = RESAMPLES, seed: int = SEED) -> Alignment:
+            rubric: Rubric | None = None, resamples: int = RESAMPLES, seed: int = SEED) -> Alignment:
     """The alignment numbers for ``points``. ``raters``: every enrolled rater (default: the
     ones with a rating); those with none are listed as such. ``rubric``: for alpha per
     dimension. ``resamples``: bootstrap resamples of every interval (0: none)."""
@@ -293,7 +297,7 @@ def analyse(points: list[Point], study: str = "", judge: str = "", raters: Seque
     )
 
 
-def collect(store, study_id: int, judge: str | None) -> tuple[list[Point], dict[str, int]]:
+def collect(store: Store, study_id: int, judge: str | None) -> tuple[list[Point], dict[str, int]]:
     """Points for a study from a ``Store`` -- latest human scores and labels at each
     sequence's first showing, the judge's latest scores (none with ``judge`` None) -- and the
     counts of what was left out: gold sequences and ratings from repeat trials."""
@@ -317,7 +321,7 @@ def collect(store, study_id: int, judge: str | None) -> tuple[list[Point], dict[
     return list(points.values()), excluded
 
 
-def align_store(store, study_name: str | None = None, judge: str | None = None,
+def align_store(store: Store, study_name: str | None = None, judge: str | None = None,
                 resamples: int = RESAMPLES, seed: int = SEED) -> Alignment:
     """The whole analysis for one study of a store. ``judge`` may be left out when the study
     has assessments from exactly one judge; with none at all the result has ``judge`` None and

@@ -39,12 +39,16 @@ Flags (``QualityThresholds``; each flag says its numbers):
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, Sequence, TYPE_CHECKING
 
 import numpy as np
 from scipy import stats
 
 from motionscope.engine.rating.agreement import RESAMPLES, SEED, Reliability, reliability, wilson_interval
+
+if TYPE_CHECKING:
+    from motionscope.engine.rating.rubric import Rubric
+    from motionscope.engine.rating.store import Store
 
 
 @dataclass(frozen=True)
@@ -83,7 +87,7 @@ class TrialRecord:
         return self.revisions > 0
 
 
-def trial_records(store, study_id: int) -> list[TrialRecord]:
+def trial_records(store: Store, study_id: int) -> list[TrialRecord]:
     """Every rater's trials, rated or not, in presentation order."""
     design = store.study_design(study_id)
     records: dict[int, TrialRecord] = {}
@@ -121,7 +125,7 @@ class Share:
         return cls(n, correct, correct / n if n else None, wilson_interval(correct, n))
 
 
-def _gold_preference(t: TrialRecord, gold: Mapping[int, Mapping[str, str]], rubric) -> str | None:
+def _gold_preference(t: TrialRecord, gold: Mapping[int, Mapping[str, str]], rubric: Rubric) -> str | None:
     """The side whose gold labels give more points over the dimensions known for both."""
     if len(t.sequences) < 2 or not all(s in gold for s in t.sequences.values()):
         return None
@@ -135,7 +139,7 @@ def _gold_preference(t: TrialRecord, gold: Mapping[int, Mapping[str, str]], rubr
     return "left" if pts["left"] > pts["right"] else "right"
 
 
-def gold_accuracy(records: Sequence[TrialRecord], gold: Mapping[int, Mapping[str, str]], rubric) -> dict[str, dict]:
+def gold_accuracy(records: Sequence[TrialRecord], gold: Mapping[int, Mapping[str, str]], rubric: Rubric) -> dict[str, dict]:
     """rater -> {"overall": Share, "dimensions": {dim: Share}, "preference": Share} over the
     rater's rated gold motions (raters with no gold rating get empty shares)."""
     out: dict[str, dict] = {}
@@ -172,7 +176,7 @@ def judge_gold_accuracy(assessments: Sequence[Mapping], gold: Mapping[int, Mappi
             "dimensions": {d: Share.of(c, n) for d, (c, n) in sorted(hits.items())}}
 
 
-def gold_summary(store, study_id: int, judge: str | None = None) -> dict[str, Any]:
+def gold_summary(store: Store, study_id: int, judge: str | None = None) -> dict[str, Any]:
     """JSON-ready gold accuracy of every rater (and of ``judge``) for ``align``."""
     design = store.study_design(study_id)
     if not design.gold:
@@ -185,7 +189,7 @@ def gold_summary(store, study_id: int, judge: str | None = None) -> dict[str, An
     return out
 
 
-def _plain(v):
+def _plain(v: Any):
     if isinstance(v, Share):
         return asdict(v)
     if isinstance(v, dict):
@@ -332,7 +336,7 @@ def time_per_item(records: Sequence[TrialRecord]) -> dict[str, TimeStats]:
     return out
 
 
-def _f(v) -> float | None:
+def _f(v: Any) -> float | None:
     return None if v is None else float(v)
 
 
@@ -344,7 +348,7 @@ class Flag:
 
 
 def rater_flags(rater: str, rated: int, time: TimeStats, gold: dict | None, bias: SideBias, retest: RetestStats,
-                agreement, limits: QualityThresholds | None = None) -> list[Flag]:
+                agreement: Any, limits: QualityThresholds | None = None) -> list[Flag]:
     """The flags of one rater (see the module docstring); ``agreement`` is the rater's
     ``Correlation`` against the other raters' mean."""
     limits = limits or QualityThresholds()

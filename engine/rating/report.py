@@ -9,6 +9,7 @@ least-squares fit with its 95 % confidence band (``agreement.regression_band``).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 import base64
 import html
 import io
@@ -19,10 +20,14 @@ import numpy as np
 from motionscope.engine.rating.agreement import LEVELS, regression_band
 from motionscope.engine.rating.alignment import Alignment, Correlation
 
+if TYPE_CHECKING:
+    from motionscope.engine.rating.agreement import Interval, Reliability
+    from motionscope.engine.rating.alignment import Point
+
 CATEGORY_COLOURS = {"single": "#1f77b4", "multi": "#d62728"}
 
 
-def _fmt(v, digits: int = 3) -> str:
+def _fmt(v: Any, digits: int = 3) -> str:
     if v is None:
         return "–"
     if isinstance(v, float):
@@ -32,7 +37,7 @@ def _fmt(v, digits: int = 3) -> str:
     return html.escape(str(v))
 
 
-def _png(fig) -> bytes:
+def _png(fig: Any) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
     import matplotlib.pyplot as plt
@@ -58,7 +63,7 @@ def fit_label(intercept: float, slope: float, y: str = "H", x: str = "G") -> str
     return f"{y} = {_number(intercept)} {'−' if b < 0 else '+'} {_number(abs(b))} {x}"
 
 
-def _scatter(ax, points, title_prefix: str, corr: Correlation) -> None:
+def _scatter(ax: Any, points: Sequence[Point], title_prefix: str, corr: Correlation) -> None:
     g = np.array([p.judge for p in points], float)
     h = np.array([p.human_mean for p in points], float)
     colours = [CATEGORY_COLOURS.get(p.category, "#555555") for p in points]
@@ -84,7 +89,7 @@ def _scatter(ax, points, title_prefix: str, corr: Correlation) -> None:
     ax.grid(alpha=0.25)
 
 
-def _bars(ax, groups: dict[str, Correlation], title: str) -> None:
+def _bars(ax: Any, groups: dict[str, Correlation], title: str) -> None:
     names = list(groups)
     r = [groups[n].pearson_r if groups[n].ok else 0.0 for n in names]
     lo = [groups[n].pearson_r - groups[n].ci_low if groups[n].ok and groups[n].ci_low is not None else 0.0 for n in names]
@@ -122,7 +127,7 @@ def figures(alignment: Alignment) -> dict[str, bytes]:
 
     cats = sorted({p.category for p in paired})
     fig, axes = plt.subplots(1, len(cats) + 1, figsize=(4.2 * (len(cats) + 1), 3.8), squeeze=False)
-    for ax, cat in zip(axes[0], cats, strict=True):
+    for ax, cat in zip(axes[0], cats, strict=False):  # the last axes hold the per-family bars
         _scatter(ax, [p for p in paired if p.category == cat], cat, alignment.per_category[cat])
     _bars(axes[0][-1], alignment.per_family, "per action family")
     fig.tight_layout()
@@ -145,11 +150,11 @@ def figures(alignment: Alignment) -> dict[str, bytes]:
     return out
 
 
-def ci_text(low, high, digits: int = 2) -> str:
+def ci_text(low: float | None, high: float | None, digits: int = 2) -> str:
     return f"[{_number(low, digits)}, {_number(high, digits)}]" if low is not None and high is not None else "–"
 
 
-def interval_text(interval, digits: int = 2) -> str:
+def interval_text(interval: Interval | None, digits: int = 2) -> str:
     """A bootstrap ``Interval`` as "[lo, hi]" ("–" when there is none)."""
     return ci_text(interval.low, interval.high, digits) if interval is not None else "–"
 
@@ -169,7 +174,7 @@ def _corr_table(groups: dict[str, Correlation], first: str) -> str:
     return f"<table>{head}{''.join(rows)}</table>"
 
 
-def alpha_cell(rel) -> str:
+def alpha_cell(rel: Reliability) -> str:
     if rel.alpha is None:
         return f"<span title='{html.escape(rel.reason)}'>{html.escape(rel.status)}</span>"
     return f"{_number(rel.alpha, 3)} <span class='ci'>{interval_text(rel.ci)}</span>"
@@ -195,7 +200,7 @@ ALPHA_NOTE = ("Krippendorff's α, missing ratings allowed; in brackets a 95% uni
               "their points, interval and ratio α on the points.")
 
 
-def gold_table(gold: dict, dims) -> str:
+def gold_table(gold: dict, dims: Sequence[str]) -> str:
     """Gold accuracy per rater (and the judge) per rubric dimension: correct/n and the share."""
     if not gold:
         return "<p>This study has no gold items.</p>"
@@ -205,7 +210,7 @@ def gold_table(gold: dict, dims) -> str:
     head = ("<tr><th>rater</th><th>all known labels</th>" + "".join(f"<th>{html.escape(d)}</th>" for d in dims)
             + "<th>preferred the better motion</th></tr>")
 
-    def cell(share) -> str:
+    def cell(share: Mapping[str, Any] | None) -> str:
         if not share or not share["n"]:
             return "–"
         lo, hi = share["ci"]

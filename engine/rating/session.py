@@ -19,7 +19,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from motionscope import __version__
-from motionscope.engine.rating.store import RatingError, Store, StoreError, utc_now
+from motionscope.engine.rating.rubric import Dimension
+from motionscope.engine.rating.store import Assignment, RatingError, Store, StoreError, utc_now
 
 SIDE_NAMES = {"left": "A", "right": "B"}
 #: What the first -/= gives an unset score: the middle of the 1-10 scale, rounded down.
@@ -87,7 +88,7 @@ class RatingSession:
         return self.rater is not None and bool(self.assignments)
 
     @property
-    def current(self):
+    def current(self) -> Assignment | None:
         return self.assignments[self.index] if self.signed_in else None
 
     @property
@@ -130,7 +131,7 @@ class RatingSession:
         return {side: self.store.sequence_motion(a.sequence_id(side), blind=True) for side in a.sides}
 
     # ------------------------------------------------------------------ the form
-    def dimensions(self):
+    def dimensions(self) -> tuple[Dimension, ...]:
         return self.rubric.applicable(self.current.multi_action)
 
     def fields(self) -> list[str]:

@@ -237,7 +237,7 @@ def plan_rater_trials(rater: str, rater_index: int, items: Sequence[tuple[str, S
     return _insert_repeats(base, repeats, repeat_gap, not_repeated, np.random.default_rng([seed, 1 + rater_index, 0x2E9]))
 
 
-def _insert_repeats(base: list[Trial], repeats: int, gap: int, not_repeated: frozenset[str], rng) -> list[Trial]:
+def _insert_repeats(base: list[Trial], repeats: int, gap: int, not_repeated: frozenset[str], rng: np.random.Generator) -> list[Trial]:
     """Insert ``repeats`` sides-swapped copies into ``base`` (positions 0..N-1).
 
     An original at base position p is eligible when it has two sides, its item may be

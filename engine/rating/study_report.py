@@ -17,7 +17,7 @@ import html
 from dataclasses import asdict, dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any
+from typing import Any, TYPE_CHECKING
 
 import numpy as np
 
@@ -26,6 +26,10 @@ from motionscope.engine.rating.agreement import RESAMPLES, SEED, Reliability
 from motionscope.engine.rating.alignment import Alignment, Correlation, align_store, collect, human_agreement
 from motionscope.engine.rating.report import (ALPHA_NOTE, STYLE, _corr_table, _number, _png, _scatter, _signed,
                                               alpha_table, ci_text, gold_table, interval_text, write_text_atomic)
+
+if TYPE_CHECKING:
+    from motionscope.engine.rating.quality import Flag, Share
+    from motionscope.engine.rating.store import Store
 
 FLAG_TEXT = {"click_through": "clicking through?", "fast": "fast", "low_gold_accuracy": "low gold accuracy",
              "side_bias": "side bias", "inconsistent": "inconsistent on repeats", "low_agreement": "disagrees with others",
@@ -100,7 +104,7 @@ class StudyQuality:
         return out
 
 
-def _plain(v):
+def _plain(v: Any):
     if isinstance(v, dict):
         return {k: _plain(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
@@ -108,7 +112,7 @@ def _plain(v):
     return v
 
 
-def study_quality(store, study_name: str | None = None, judge: str | None = None,
+def study_quality(store: Store, study_name: str | None = None, judge: str | None = None,
                   thresholds: Q.QualityThresholds | None = None, resamples: int = RESAMPLES,
                   seed: int = SEED, alignment: Alignment | None = None) -> StudyQuality:
     """Everything the study report shows. ``judge``: whose scores to align with the humans
@@ -235,7 +239,7 @@ def figures(q: StudyQuality) -> dict[str, bytes]:
 
 
 # ---------------------------------------------------------------------------- HTML
-def _esc(v) -> str:
+def _esc(v: Any) -> str:
     return html.escape(str(v))
 
 
@@ -250,7 +254,7 @@ def _alpha_headline(rel: Reliability) -> tuple[str, str]:
     return _number(rel.alpha, 3), f"95% CI {interval_text(rel.ci)} · {rel.pairable_units} sequences rated by 2+"
 
 
-def _pct(share) -> str:
+def _pct(share: Share | None) -> str:
     if share is None or not share.n:
         return "–"
     return f"{share.share:.0%} <span class='ci'>({share.correct}/{share.n})</span>"
@@ -299,7 +303,7 @@ def _flag_list(q: StudyQuality) -> str:
     return f"<ul class='flags'>{items}</ul>{waiting}"
 
 
-def _chip(flag, title: bool = True) -> str:
+def _chip(flag: Flag, title: bool = True) -> str:
     kind = "flag idle" if flag.code == "no_ratings" else "flag"
     hover = f" title='{_esc(flag.message)}'" if title else ""
     return f"<span class='{kind}'{hover}>{_esc(FLAG_TEXT.get(flag.code, flag.code))}</span>"

@@ -3,6 +3,7 @@ in short steps, and never leaves a half-open transaction behind."""
 
 from __future__ import annotations
 
+from types import TracebackType
 import random
 import sqlite3
 import time
@@ -61,6 +62,6 @@ class Transaction:
     def __enter__(self):
         return self.begin()
 
-    def __exit__(self, exc_type, exc, tb):
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None):
         self.end(failed=exc_type is not None)
         return False

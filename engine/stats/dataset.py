@@ -14,13 +14,16 @@ import os
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator
+from typing import TYPE_CHECKING, Callable, Iterable, Iterator, Sequence
 
 import numpy as np
 
 from motionscope.engine.motion import Motion, MotionError
 from motionscope.engine.skeleton import JOINT_ID
 from motionscope.engine.stats.measures import ClipStats, clip_stats, finite_or_none, resample_joints
+
+if TYPE_CHECKING:
+    from motionscope.engine.body_model import BodyModel
 
 MOTION_SUFFIXES = (".npz", ".npy", ".bvh")
 #: Body parts of the pose features, as (from, to) joint segments present in SMPL-X and in the
@@ -43,7 +46,7 @@ def motion_files(folder: str | os.PathLike) -> list[Path]:
     return sorted(p for p in folder.rglob("*") if p.is_file() and p.suffix.lower() in MOTION_SUFFIXES)
 
 
-def clip_joints(motion: Motion, body_model=None) -> tuple[np.ndarray, tuple[int, ...]]:
+def clip_joints(motion: Motion, body_model: BodyModel | None = None) -> tuple[np.ndarray, tuple[int, ...]]:
     """(T, J, 3) joints and their SMPL-X ids, without added T-pose frames."""
     if motion.has_joints:
         joints, ids = motion.joints, motion.joint_ids
@@ -57,7 +60,7 @@ def clip_joints(motion: Motion, body_model=None) -> tuple[np.ndarray, tuple[int,
     return np.asarray(joints, np.float64), tuple(ids)
 
 
-def pose_features(joints: np.ndarray, joint_ids) -> np.ndarray | None:
+def pose_features(joints: np.ndarray, joint_ids: Sequence[int]) -> np.ndarray | None:
     """(T, 30) body-part pose features: the unit direction of each ``POSE_SEGMENTS`` body part,
     turned so the hips face +Z (heading removed). Directions, not positions, so skeletons
     with other proportions or joint placements (CMU vs SMPL-X) compare. None when a needed
@@ -156,7 +159,7 @@ class DatasetStats:
         }
 
 
-def stream_dataset(folder: str | os.PathLike, body_model=None, fps: float | None = None,
+def stream_dataset(folder: str | os.PathLike, body_model: BodyModel | None = None, fps: float | None = None,
                    files: list[Path] | None = None, measure_fps: float | None = None
                    ) -> Iterator[tuple[Path, ClipStats | None, np.ndarray | None, str | None]]:
     """(path, stats, pose features, error) for each motion file, one at a time: a file that
@@ -183,15 +186,15 @@ def stream_dataset(folder: str | os.PathLike, body_model=None, fps: float | None
         yield path, stats, pose_features(joints[::stride], ids), None
 
 
-def compute_dataset_stats(folder: str | os.PathLike, name: str | None = None, body_model=None,
-                          fps: float | None = None, tsne_sample: int = TSNE_SAMPLE, progress=None,
+def compute_dataset_stats(folder: str | os.PathLike, name: str | None = None, body_model: BodyModel | None = None,
+                          fps: float | None = None, tsne_sample: int = TSNE_SAMPLE, progress: Callable[..., Iterable] | None = None,
                           measure_fps: float | None = None) -> DatasetStats:
     """Stream every clip of ``folder`` into a ``DatasetStats``. ``progress`` wraps the file
     iterator (e.g. tqdm) when given; ``measure_fps`` as in ``stream_dataset``."""
     folder = Path(folder)
     ds = DatasetStats(name=name or folder.name, folder=str(folder), tsne_sample=tsne_sample)
     files = motion_files(folder)
-    items = stream_dataset(folder, body_model, fps, files, measure_fps)
+    items: Iterable = stream_dataset(folder, body_model, fps, files, measure_fps)
     if progress is not None:
         items = progress(items, total=len(files), desc=ds.name)
     for path, stats, feats, error in items:

@@ -20,6 +20,7 @@ Definitions (the numbers ``motionscope stats`` reports):
 
 from __future__ import annotations
 
+from typing import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,7 +63,7 @@ def mean_jerk(joints: np.ndarray, fps: float) -> float:
     return float(np.nanmean(mag))
 
 
-def foot_contacts(joints: np.ndarray, fps: float, joint_ids=None, floor: float | None = None,
+def foot_contacts(joints: np.ndarray, fps: float, joint_ids: Sequence[int] | None = None, floor: float | None = None,
                   height: float = FOOT_HEIGHT) -> tuple[np.ndarray, np.ndarray]:
     """The one definition of foot contact and foot speed, for ``stats`` and the judges.
 
@@ -88,20 +89,20 @@ def foot_contacts(joints: np.ndarray, fps: float, joint_ids=None, floor: float |
     return speed, low[1:] & low[:-1] & np.isfinite(speed)
 
 
-def foot_skating_counts(joints: np.ndarray, fps: float, joint_ids=None) -> tuple[int, int]:
+def foot_skating_counts(joints: np.ndarray, fps: float, joint_ids: Sequence[int] | None = None) -> tuple[int, int]:
     """(sliding, low): how many low foot-joint samples there are and how many of them slide
     (see module docstring). (0, 0) when the clip has no foot joints."""
     speed, low = foot_contacts(joints, fps, joint_ids)
     return int(np.sum(speed[low] > SKATE_SPEED)), int(low.sum())
 
 
-def foot_skating_ratio(joints: np.ndarray, fps: float, joint_ids=None) -> float:
+def foot_skating_ratio(joints: np.ndarray, fps: float, joint_ids: Sequence[int] | None = None) -> float:
     """Fraction of low foot-joint samples that slide; NaN when there are none."""
     sliding, low = foot_skating_counts(joints, fps, joint_ids)
     return sliding / low if low else float("nan")
 
 
-def body_joint_columns(joint_ids) -> list[int]:
+def body_joint_columns(joint_ids: Sequence[int]) -> list[int]:
     """Columns of a joint array that hold the 22 SMPL-X body joints (the ones present)."""
     ids = list(joint_ids)
     return [ids.index(j) for j in BODY_JOINTS_22 if j in ids]
@@ -133,12 +134,12 @@ class ClipStats:
                 "foot_skating_ratio": finite_or_none(self.foot_skating_ratio), "labels": self.labels}
 
 
-def finite_or_none(v: float, digits: int = 6):
+def finite_or_none(v: float | None, digits: int = 6) -> float | None:
     """A JSON-ready number: rounded, or None for NaN/inf."""
     return None if v is None or not np.isfinite(v) else round(float(v), digits)
 
 
-def clip_stats(file: str, joints: np.ndarray, joint_ids, fps: float, labels=()) -> ClipStats:
+def clip_stats(file: str, joints: np.ndarray, joint_ids: Sequence[int], fps: float, labels: Sequence[str] = ()) -> ClipStats:
     """Measures of one clip from its joints (T, J, 3) and their SMPL-X ids."""
     cols = body_joint_columns(joint_ids)
     body = joints[:, cols] if cols else joints

@@ -4,6 +4,7 @@ of body-part poses with the datasets overlaid), embedded as PNG images in one fi
 
 from __future__ import annotations
 
+from typing import Any
 import base64
 import html
 import io
@@ -17,7 +18,7 @@ from motionscope.engine.stats.measures import FOOT_HEIGHT, SKATE_SPEED
 _COLOURS = ("#d62728", "#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f")
 
 
-def _png(fig) -> str:
+def _png(fig: Any) -> str:
     import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
@@ -92,7 +93,7 @@ def figures(summaries: list[dict], tsne: dict[str, np.ndarray]) -> dict[str, str
     return out
 
 
-def _fmt(v, digits: int = 3) -> str:
+def _fmt(v: Any, digits: int = 3) -> str:
     if v is None:
         return "–"
     if isinstance(v, float):

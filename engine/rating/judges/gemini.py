@@ -39,12 +39,15 @@ import time
 import urllib.error
 import urllib.request
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Sequence, TYPE_CHECKING
 
 from motionscope.engine.motion import Motion
 from motionscope.engine.rating.judges.base import Assessment, Judge, JudgeError, is_multi_action, motion_content_hash
 from motionscope.engine.rating.judges.registry import JudgeEntry
 from motionscope.engine.rating.rubric import NOT_APPLICABLE, Rubric, RubricError
+
+if TYPE_CHECKING:
+    from motionscope.engine.rating.judges.registry import JudgeContext
 
 log = logging.getLogger("motionscope.rating.gemini")
 
@@ -230,7 +233,7 @@ class GeminiJudge(Judge):
         raise JudgeError("gemini: retries exhausted")  # pragma: no cover - the loop returns or raises
 
 
-def describe_error(status: int, payload: bytes, headers) -> tuple[str, float | None]:
+def describe_error(status: int, payload: bytes, headers: Any) -> tuple[str, float | None]:
     """(message, seconds to wait or None) from an error response."""
     message = f"HTTP {status}"
     wait = None
@@ -278,7 +281,7 @@ def parse_answer(response: dict) -> dict:
     return answer
 
 
-def _make(context) -> GeminiJudge:
+def _make(context: JudgeContext) -> GeminiJudge:
     """The CLI's Gemini judge: videos from ``context.render_video``; options ``model``,
     ``base_url`` and ``cache`` (default: ``.motionscope-gemini-cache`` beside the store)."""
     o = context.options

@@ -28,7 +28,7 @@ on the clip resampled to ``MEASURE_FPS`` = 30 fps, so the thresholds mean the sa
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Sequence
+from typing import Sequence, TYPE_CHECKING
 
 import numpy as np
 
@@ -38,6 +38,10 @@ from motionscope.engine.rating.judges.base import Assessment, Judge, JudgeError,
 from motionscope.engine.rating.judges.registry import JudgeEntry
 from motionscope.engine.rating.rubric import Rubric
 from motionscope.engine.stats import measures
+
+if TYPE_CHECKING:
+    from motionscope.engine.body_model import BodyModel
+    from motionscope.engine.rating.judges.registry import JudgeContext
 
 OK, MINOR, MAJOR = 0, 1, 2
 MEASURE_FPS = 30.0
@@ -64,7 +68,7 @@ class HeuristicJudge(Judge):
     name = "heuristic"
     version = "1"
 
-    def __init__(self, rubric: Rubric | None = None, body_model=None, floor: float = 0.0,
+    def __init__(self, rubric: Rubric | None = None, body_model: BodyModel | None = None, floor: float = 0.0,
                  thresholds: HeuristicThresholds = HeuristicThresholds(),
                  physics_thresholds: physics.PhysicsThresholds = physics.DEFAULT_THRESHOLDS):
         """``body_model`` (a ``BodyModel``) turns parameter-only motions into joints."""
@@ -131,7 +135,7 @@ def _jerk_text(jerk: float) -> str:
     return f"{jerk:.1f} m/s^3" if np.isfinite(jerk) else "not measured (fewer than 4 frames)"
 
 
-def _make(context) -> HeuristicJudge:
+def _make(context: JudgeContext) -> HeuristicJudge:
     return HeuristicJudge(context.rubric)
 
 
