@@ -12,8 +12,8 @@ ears, finger tips, big and small toes, heels):
 - ``v_template`` (V, 3): a closed-part mesh of lofted tubes and ellipsoids
   (``body_mesh.py``): trunk, neck, head (its lower front skinned to the jaw), nose and
   eyeballs, arms, palms, fingers and thumbs, legs, feet. About 1.82 m tall, soles on the floor 1.0 m below the pelvis.
-- rest joints (``J_regressor @ v_template``): exactly the DESIGN.md table (the published
-  SMPL-X neutral joints) for the joints it lists, and plausible positions for the jaw,
+- rest joints (``J_regressor @ v_template``): exactly ``skeleton.SMPLX_NEUTRAL_REST_JOINTS`` (the
+  published SMPL-X neutral joints) for the joints it lists, and plausible positions for the jaw,
   the other finger joints and the thumbs (``body_rig.py``). The model origin is placed as
   in the real model: the rest pelvis sits at ``SMPLX_NEUTRAL_PELVIS_SHIFT`` =
   (0.001, -0.367, 0.013) m from it, so the paper's ``transl = T - shift`` means the same.

@@ -1,8 +1,8 @@
 """The procedural body's skeleton: all 55 SMPL-X rest joints and the bone segments that skin it.
 
 Positions are relative to the pelvis, metres, Y up, the body facing +Z, the subject's left
-on +X (SMPL-X convention). The joints DESIGN.md publishes (``SMPLX_NEUTRAL_REST_JOINTS``:
-body, eyes, index1 and ring1 of each hand) are taken from there unchanged; the others
+on +X (SMPL-X convention). The published joints in ``skeleton.SMPLX_NEUTRAL_REST_JOINTS``
+(body, eyes, index1 and ring1 of each hand) are taken from there unchanged; the others
 (jaw, the remaining finger joints, thumbs) are placed here with ordinary adult proportions:
 
 - jaw: 2 cm below and 2.7 cm in front of the head joint, at the temporomandibular joint;

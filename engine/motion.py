@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     from motionscope.engine.body_model import BodyModel
 
 SMPLX85_DIM = 85
-#: Slices of the MotionMillion ``smplx_85`` layout (DESIGN.md).
+#: Slices of the MotionMillion ``smplx_85`` layout (``docs/architecture.md``, Conventions).
 SMPLX85_SLICES = {
     "global_orient": slice(0, 3),
     "body_pose": slice(3, 66),

@@ -227,7 +227,7 @@ def test_wrong_tree_and_bad_faces(tmp_path, small_valid):
 
 # ---------------------------------------------------------------------------- gradients
 def test_zero_body_pose_gets_a_gradient(default_body):
-    """A body pose initialised at zero must move under gradient descent (DESIGN.md pitfall)."""
+    """A body pose initialised at zero must move under gradient descent (docs/architecture.md, Conventions)."""
     body_pose = torch.zeros(2, 63, requires_grad=True)
     target = torch.randn(2, NUM_JOINTS, 3, generator=torch.Generator().manual_seed(0)) * 0.1
     out = default_body(torch.zeros(2, 3), body_pose, return_verts=True)

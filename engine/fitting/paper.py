@@ -3,7 +3,7 @@ frames together, loss = joint MSE over the fitting joints + weight x angular vel
 
 Kept faithful on purpose, as the baseline the default recipe is measured against: with
 lr 1e-3 each parameter moves about 1e-3 per step, so in 300 steps a zero-initialised joint
-turns at most ~0.3 rad; bent knees and elbows stay far off (DESIGN.md).
+turns at most ~0.3 rad; bent knees and elbows stay far off (``docs/architecture.md``).
 """
 
 from __future__ import annotations

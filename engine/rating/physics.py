@@ -5,8 +5,8 @@ marks a missing joint and is ignored. ``joint_ids`` says which SMPL-X joint each
 (default: columns are SMPL-X ids 0..J-1), so the feet can be found. The floor is the plane
 ``y = floor`` (0 by default: motionscope's procedural clips and loaders put the ground there).
 
-Definitions and default thresholds (``PhysicsThresholds``), from the literature DESIGN.md
-cites:
+Definitions and default thresholds (``PhysicsThresholds``), from the motion literature
+(``docs/architecture.md``, "Facts that shaped the code"):
 
 - foot skating: a foot joint (ankles and feet, ``skeleton.FOOT_JOINTS``) is *in contact*
   when it is below ``contact_height_m`` = 5 cm above the floor in two consecutive frames; it

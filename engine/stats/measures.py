@@ -15,7 +15,7 @@ Definitions (the numbers ``motionscope stats`` reports):
   which it moves faster than ``SKATE_SPEED`` (0.5 m/s) horizontally. Measured from the
   lowest foot-joint level rather than from y = 0, so clips recorded with a floor offset are
   treated alike; for an SMPL-X body, whose planted toe joint sits ~2.6 cm above the sole,
-  this is DESIGN.md's "foot below ~5 cm" measure.
+  this is the literature's "foot below ~5 cm" measure (``docs/architecture.md``).
 """
 
 from __future__ import annotations
