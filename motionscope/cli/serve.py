@@ -82,8 +82,8 @@ def run(args) -> int:
     print(f"{args.store}: serving the rating page at {url}/ (Ctrl-C stops)", flush=True)
     log(f"serve: invite a rater with: motionscope study invite {args.store} --rater NAME --url {url}")
     # Everything loaded so far (numpy, the store, the page's shaders: ~180k objects) lives as
-    # long as the server: out of the collector's sight, a full collection no longer stalls
-    # every request for ~140 ms (it did, a few times a minute under load).
+    # long as the server: frozen out of the collector's sight, so that a full collection,
+    # which would walk them all for ~140 ms, does not stall the requests that arrive meanwhile.
     gc.collect()
     gc.freeze()
     # uvicorn's own access log would print query strings; ours prints paths only. No proxy
