@@ -155,8 +155,10 @@ def generate_body_arrays() -> dict[str, np.ndarray]:
     segments = skin_segments(joints)
     part_joints = [p.skin_joints for p in parts]
     weights = skinning_weights(verts, part_of_vertex, part_joints, segments, faces=faces)
-    candidates = [np.flatnonzero(np.isin(part_of_vertex, [i for i, p in enumerate(parts) if j in p.skin_joints]))
-                  for j in range(NUM_JOINTS)]
+    candidates = [
+        np.flatnonzero(np.isin(part_of_vertex, [i for i, p in enumerate(parts) if j in p.skin_joints]))
+        for j in range(NUM_JOINTS)
+    ]
     regressor = joint_regressor(verts, joints, candidates)
     shapedirs = shape_directions(verts, joints, weights, segments)
     lmk = body_landmarks.face_landmarks(verts, faces, part_of_vertex, [p.name for p in parts], joints)

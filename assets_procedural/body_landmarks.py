@@ -19,11 +19,27 @@ from motionscope.engine.skeleton import JOINT_ID
 
 #: smplx's vertex ids for its extra joints (smplx/vertex_ids.py, 'smplx' table).
 SMPLX_EXTRA_VERTEX_IDS: dict[str, int] = {
-    "nose": 9120, "reye": 9929, "leye": 9448, "rear": 616, "lear": 6,
-    "rthumb": 8079, "rindex": 7669, "rmiddle": 7794, "rring": 7905, "rpinky": 8022,
-    "lthumb": 5361, "lindex": 4933, "lmiddle": 5058, "lring": 5169, "lpinky": 5286,
-    "LBigToe": 5770, "LSmallToe": 5780, "LHeel": 8846,
-    "RBigToe": 8463, "RSmallToe": 8474, "RHeel": 8635,
+    "nose": 9120,
+    "reye": 9929,
+    "leye": 9448,
+    "rear": 616,
+    "lear": 6,
+    "rthumb": 8079,
+    "rindex": 7669,
+    "rmiddle": 7794,
+    "rring": 7905,
+    "rpinky": 8022,
+    "lthumb": 5361,
+    "lindex": 4933,
+    "lmiddle": 5058,
+    "lring": 5169,
+    "lpinky": 5286,
+    "LBigToe": 5770,
+    "LSmallToe": 5780,
+    "LHeel": 8846,
+    "RBigToe": 8463,
+    "RSmallToe": 8474,
+    "RHeel": 8635,
 }
 
 
@@ -35,8 +51,9 @@ def _nearest(vertices: np.ndarray, ids: np.ndarray, target: np.ndarray) -> int:
     return int(ids[np.argmin(np.linalg.norm(vertices[ids] - target, axis=1))])
 
 
-def smplx_vertex_placements(vertices: np.ndarray, part_of_vertex: np.ndarray, names: list[str],
-                            joints: np.ndarray) -> dict[int, int]:
+def smplx_vertex_placements(
+    vertices: np.ndarray, part_of_vertex: np.ndarray, names: list[str], joints: np.ndarray
+) -> dict[int, int]:
     """{smplx vertex id: our vertex index} for the 21 extra-joint vertices."""
     ids = lambda name: _part_ids(part_of_vertex, names, name)  # noqa: E731
     out: dict[str, int] = {}
@@ -57,8 +74,12 @@ def smplx_vertex_placements(vertices: np.ndarray, part_of_vertex: np.ndarray, na
         foot_ids = ids(f"{s}_foot")
         toe = joints[JOINT_ID[f"{s}_foot"]]
         ankle = joints[JOINT_ID[f"{s}_ankle"]]
-        out[f"{pre}BigToe"] = _nearest(vertices, foot_ids, np.array([toe[0] - 0.02 * sx, FLOOR_Y + 0.015, toe[2] + 0.08]))
-        out[f"{pre}SmallToe"] = _nearest(vertices, foot_ids, np.array([toe[0] + 0.04 * sx, FLOOR_Y + 0.01, toe[2] + 0.04]))
+        out[f"{pre}BigToe"] = _nearest(
+            vertices, foot_ids, np.array([toe[0] - 0.02 * sx, FLOOR_Y + 0.015, toe[2] + 0.08])
+        )
+        out[f"{pre}SmallToe"] = _nearest(
+            vertices, foot_ids, np.array([toe[0] + 0.04 * sx, FLOOR_Y + 0.01, toe[2] + 0.04])
+        )
         out[f"{pre}Heel"] = _nearest(vertices, foot_ids, np.array([ankle[0], FLOOR_Y, ankle[2] - 0.12]))
     assert len(set(out.values())) == len(out), "extra-joint vertices must be distinct"
     return {SMPLX_EXTRA_VERTEX_IDS[k]: v for k, v in out.items()}
@@ -85,8 +106,9 @@ def _face_targets(joints: np.ndarray) -> np.ndarray:
     return np.asarray(pts)
 
 
-def face_landmarks(vertices: np.ndarray, faces: np.ndarray, part_of_vertex: np.ndarray,
-                   names: list[str], joints: np.ndarray) -> dict[str, np.ndarray]:
+def face_landmarks(
+    vertices: np.ndarray, faces: np.ndarray, part_of_vertex: np.ndarray, names: list[str], joints: np.ndarray
+) -> dict[str, np.ndarray]:
     """Landmark arrays of the SMPL-X format, on the faces of the head and nose."""
     head_parts = [names.index(n) for n in ("head", "nose")]
     on_head = np.all(np.isin(part_of_vertex[faces], head_parts), axis=1)

@@ -76,8 +76,9 @@ def _outward(verts: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return verts, faces
 
 
-def loft(points, radii, up, n_around: int, n_along: int, cap_start: float = 1.0,
-         cap_end: float = 1.0, n_cap: int = 4) -> tuple[np.ndarray, np.ndarray]:
+def loft(
+    points, radii, up, n_around: int, n_along: int, cap_start: float = 1.0, cap_end: float = 1.0, n_cap: int = 4
+) -> tuple[np.ndarray, np.ndarray]:
     """A closed tube through key points.
 
     Args:
@@ -103,8 +104,11 @@ def loft(points, radii, up, n_around: int, n_along: int, cap_start: float = 1.0,
         centres = points[0] + t[:, None] * (points[1] - points[0])
         tangents = np.repeat((points[1] - points[0])[None], n_along, 0)
     tangents = _normalise(tangents)
-    rad = PchipInterpolator(chord, radii, axis=0)(s) if len(points) > 2 else (
-        radii[0] + (s / chord[-1])[:, None] * (radii[1] - radii[0]))
+    rad = (
+        PchipInterpolator(chord, radii, axis=0)(s)
+        if len(points) > 2
+        else (radii[0] + (s / chord[-1])[:, None] * (radii[1] - radii[0]))
+    )
     up = np.asarray(up, dtype=np.float64)
     u = _normalise(up - (tangents @ up)[:, None] * tangents)
     v = np.cross(tangents, u)
@@ -151,43 +155,73 @@ def build_parts(joints: np.ndarray, torso_rings: int = 36) -> list[Part]:
         parts.append(Part(name, vf[0], vf[1], tuple(JOINT_ID[s] if isinstance(s, str) else s for s in skin)))
 
     # Torso: pelvis to the base of the neck, elliptical sections (half-depth z, half-width x).
-    torso = np.array([  # y, z-centre, half-depth, half-width
-        [-0.115, -0.010, 0.085, 0.125],
-        [-0.060, -0.015, 0.098, 0.155],
-        [0.000, -0.015, 0.102, 0.160],
-        [0.100, -0.010, 0.092, 0.138],
-        [0.200, -0.005, 0.098, 0.145],
-        [0.300, 0.000, 0.108, 0.160],
-        [0.380, -0.012, 0.100, 0.168],
-        [0.445, -0.025, 0.082, 0.160],
-        [0.490, -0.035, 0.062, 0.110],
-    ])
+    torso = np.array(
+        [  # y, z-centre, half-depth, half-width
+            [-0.115, -0.010, 0.085, 0.125],
+            [-0.060, -0.015, 0.098, 0.155],
+            [0.000, -0.015, 0.102, 0.160],
+            [0.100, -0.010, 0.092, 0.138],
+            [0.200, -0.005, 0.098, 0.145],
+            [0.300, 0.000, 0.108, 0.160],
+            [0.380, -0.012, 0.100, 0.168],
+            [0.445, -0.025, 0.082, 0.160],
+            [0.490, -0.035, 0.062, 0.110],
+        ]
+    )
     pts = np.stack([np.zeros(len(torso)), torso[:, 0], torso[:, 1]], 1)
-    add("torso", loft(pts, torso[:, 2:4], up=(0, 0, 1), n_around=32, n_along=torso_rings,
-                      cap_start=0.5, cap_end=0.45, n_cap=4),
-        ["pelvis", "left_hip", "right_hip", "spine1", "spine2", "spine3", "neck",
-         "left_collar", "right_collar", "left_shoulder", "right_shoulder"])
+    add(
+        "torso",
+        loft(pts, torso[:, 2:4], up=(0, 0, 1), n_around=32, n_along=torso_rings, cap_start=0.5, cap_end=0.45, n_cap=4),
+        [
+            "pelvis",
+            "left_hip",
+            "right_hip",
+            "spine1",
+            "spine2",
+            "spine3",
+            "neck",
+            "left_collar",
+            "right_collar",
+            "left_shoulder",
+            "right_shoulder",
+        ],
+    )
 
     neck_pts = [j("neck") + [0, -0.04, 0.005], j("neck") + [0, 0.04, 0.01], j("head") + [0, -0.005, 0.0]]
-    add("neck", loft(neck_pts, [[0.064, 0.062], [0.056, 0.058], [0.050, 0.052]], up=(0, 0, 1),
-                     n_around=24, n_along=10, cap_end=0.3, n_cap=2), ["spine3", "neck", "head"])
+    add(
+        "neck",
+        loft(
+            neck_pts,
+            [[0.064, 0.062], [0.056, 0.058], [0.050, 0.052]],
+            up=(0, 0, 1),
+            n_around=24,
+            n_along=10,
+            cap_end=0.3,
+            n_cap=2,
+        ),
+        ["spine3", "neck", "head"],
+    )
 
     # Head: a loft up the face, elliptical sections (half-depth z, half-width x) whose centre
     # moves forward at the chin and back at the skull, so jaw, cheeks and brow read.
     eye_y = j("left_eye_smplhf")[1]
-    head = np.array([  # y relative to the eyes, z-centre, half-depth, half-width
-        [-0.098, 0.026, 0.026, 0.032],
-        [-0.086, 0.016, 0.046, 0.046],
-        [-0.064, -0.002, 0.068, 0.062],
-        [-0.035, -0.018, 0.082, 0.070],
-        [0.000, -0.030, 0.090, 0.076],
-        [0.040, -0.032, 0.097, 0.079],
-        [0.075, -0.034, 0.093, 0.075],
-    ])
+    head = np.array(
+        [  # y relative to the eyes, z-centre, half-depth, half-width
+            [-0.098, 0.026, 0.026, 0.032],
+            [-0.086, 0.016, 0.046, 0.046],
+            [-0.064, -0.002, 0.068, 0.062],
+            [-0.035, -0.018, 0.082, 0.070],
+            [0.000, -0.030, 0.090, 0.076],
+            [0.040, -0.032, 0.097, 0.079],
+            [0.075, -0.034, 0.093, 0.075],
+        ]
+    )
     hpts = np.stack([np.full(len(head), j("head")[0] * 0.0), eye_y + head[:, 0], head[:, 1]], 1)
-    add("head", loft(hpts, head[:, 2:4], up=(0, 0, 1), n_around=32, n_along=22, cap_start=0.5,
-                     cap_end=0.62, n_cap=5),
-        ["neck", "head", "jaw"])
+    add(
+        "head",
+        loft(hpts, head[:, 2:4], up=(0, 0, 1), n_around=32, n_along=22, cap_start=0.5, cap_end=0.62, n_cap=5),
+        ["neck", "head", "jaw"],
+    )
     nose_tip = np.array([0.0, j("left_eye_smplhf")[1] - 0.030, 0.0])
     nose_tip[2] = j("left_eye_smplhf")[2] + 0.026
     add("nose", ellipsoid(nose_tip - [0, 0, 0.012], [0.0078, 0.015, 0.012], n_around=12, n_rows=8), ["head"])
@@ -197,53 +231,126 @@ def build_parts(joints: np.ndarray, torso_rings: int = 36) -> list[Part]:
 
     for side, sx in (("left", 1.0), ("right", -1.0)):
         hip, knee, ankle = j(f"{side}_hip"), j(f"{side}_knee"), j(f"{side}_ankle")
-        leg_pts = [hip + [0.004 * sx, 0.07, -0.005], hip + [0.006 * sx, 0, 0], 0.5 * (hip + knee),
-                   0.82 * knee + 0.18 * hip, knee, 0.7 * knee + 0.3 * ankle, 0.2 * knee + 0.8 * ankle, ankle]
-        leg_r = [[0.084, 0.086], [0.088, 0.088], [0.071, 0.069], [0.056, 0.054], [0.050, 0.049],
-                 [0.054, 0.050], [0.036, 0.034], [0.034, 0.032]]
-        add(f"{side}_leg", loft(leg_pts, leg_r, up=(0, 0, 1), n_around=24, n_along=36,
-                                cap_start=0.6, cap_end=0.9, n_cap=4),
-            ["pelvis", f"{side}_hip", f"{side}_knee", f"{side}_ankle"])
+        leg_pts = [
+            hip + [0.004 * sx, 0.07, -0.005],
+            hip + [0.006 * sx, 0, 0],
+            0.5 * (hip + knee),
+            0.82 * knee + 0.18 * hip,
+            knee,
+            0.7 * knee + 0.3 * ankle,
+            0.2 * knee + 0.8 * ankle,
+            ankle,
+        ]
+        leg_r = [
+            [0.084, 0.086],
+            [0.088, 0.088],
+            [0.071, 0.069],
+            [0.056, 0.054],
+            [0.050, 0.049],
+            [0.054, 0.050],
+            [0.036, 0.034],
+            [0.034, 0.032],
+        ]
+        add(
+            f"{side}_leg",
+            loft(leg_pts, leg_r, up=(0, 0, 1), n_around=24, n_along=36, cap_start=0.6, cap_end=0.9, n_cap=4),
+            ["pelvis", f"{side}_hip", f"{side}_knee", f"{side}_ankle"],
+        )
 
         foot = j(f"{side}_foot")
         toe_tip = foot + [0.008 * sx, 0.0, 0.07]
         heel = np.array([ankle[0] - 0.004 * sx, 0.0, ankle[2] - 0.035])
-        stations = np.array([heel, [ankle[0], 0, ankle[2] + 0.02],
-                             [foot[0], 0, foot[2]], toe_tip])
+        stations = np.array([heel, [ankle[0], 0, ankle[2] + 0.02], [foot[0], 0, foot[2]], toe_tip])
         half_h = np.array([0.036, 0.040, 0.021, 0.014])
         half_w = np.array([0.030, 0.040, 0.046, 0.040])
         stations[:, 1] = FLOOR_Y + half_h
-        add(f"{side}_foot", loft(stations, np.stack([half_h, half_w], 1), up=(0, 1, 0), n_around=16,
-                                 n_along=18, cap_start=0.9, cap_end=0.6, n_cap=4),
-            [f"{side}_knee", f"{side}_ankle", f"{side}_foot"])
+        add(
+            f"{side}_foot",
+            loft(
+                stations,
+                np.stack([half_h, half_w], 1),
+                up=(0, 1, 0),
+                n_around=16,
+                n_along=18,
+                cap_start=0.9,
+                cap_end=0.6,
+                n_cap=4,
+            ),
+            [f"{side}_knee", f"{side}_ankle", f"{side}_foot"],
+        )
 
-        collar, shoulder, elbow, wrist = (j(f"{side}_collar"), j(f"{side}_shoulder"),
-                                          j(f"{side}_elbow"), j(f"{side}_wrist"))
-        arm_pts = [collar + [0.04 * sx, 0.03, -0.01], shoulder, 0.55 * shoulder + 0.45 * elbow,
-                   elbow, 0.7 * elbow + 0.3 * wrist, wrist, wrist + [0.012 * sx, 0, 0]]
-        arm_r = [[0.062, 0.060], [0.055, 0.056], [0.042, 0.043], [0.034, 0.036], [0.036, 0.040],
-                 [0.022, 0.029], [0.020, 0.030]]
-        add(f"{side}_arm", loft(arm_pts, arm_r, up=(0, 1, 0), n_around=20, n_along=34, cap_start=0.6,
-                                cap_end=0.5, n_cap=3),
-            ["spine3", f"{side}_collar", f"{side}_shoulder", f"{side}_elbow", f"{side}_wrist"])
+        collar, shoulder, elbow, wrist = (
+            j(f"{side}_collar"),
+            j(f"{side}_shoulder"),
+            j(f"{side}_elbow"),
+            j(f"{side}_wrist"),
+        )
+        arm_pts = [
+            collar + [0.04 * sx, 0.03, -0.01],
+            shoulder,
+            0.55 * shoulder + 0.45 * elbow,
+            elbow,
+            0.7 * elbow + 0.3 * wrist,
+            wrist,
+            wrist + [0.012 * sx, 0, 0],
+        ]
+        arm_r = [
+            [0.062, 0.060],
+            [0.055, 0.056],
+            [0.042, 0.043],
+            [0.034, 0.036],
+            [0.036, 0.040],
+            [0.022, 0.029],
+            [0.020, 0.030],
+        ]
+        add(
+            f"{side}_arm",
+            loft(arm_pts, arm_r, up=(0, 1, 0), n_around=20, n_along=34, cap_start=0.6, cap_end=0.5, n_cap=3),
+            ["spine3", f"{side}_collar", f"{side}_shoulder", f"{side}_elbow", f"{side}_wrist"],
+        )
 
         knuckle = j(f"{side}_middle1")
         palm_pts = [wrist + [0.005 * sx, 0.0, 0.0], 0.5 * (wrist + knuckle), knuckle - [0.006 * sx, 0, 0]]
         palm_pts = [p + [0, 0.0, -0.006] for p in palm_pts]
-        add(f"{side}_palm", loft(palm_pts, [[0.016, 0.034], [0.016, 0.044], [0.013, 0.047]], up=(0, 1, 0),
-                                 n_around=16, n_along=8, cap_start=0.4, cap_end=0.35, n_cap=3),
-            [f"{side}_elbow", f"{side}_wrist"] + [f"{side}_{f}1" for f in FINGERS])
+        add(
+            f"{side}_palm",
+            loft(
+                palm_pts,
+                [[0.016, 0.034], [0.016, 0.044], [0.013, 0.047]],
+                up=(0, 1, 0),
+                n_around=16,
+                n_along=8,
+                cap_start=0.4,
+                cap_end=0.35,
+                n_cap=3,
+            ),
+            [f"{side}_elbow", f"{side}_wrist"] + [f"{side}_{f}1" for f in FINGERS],
+        )
         for finger in FINGERS:
             d = finger_direction(side, finger)
             f1, f2, f3 = (j(f"{side}_{finger}{k}") for k in (1, 2, 3))
             tip = finger_tip(joints, side, finger)
             base = f1 - d * (0.018 if finger == "thumb" else 0.008)
-            r = (np.array([0.0125, 0.0115, 0.0100, 0.0090, 0.0080]) if finger == "thumb"
-                 else np.array([0.0095, 0.0092, 0.0085, 0.0078, 0.0070]))
+            r = (
+                np.array([0.0125, 0.0115, 0.0100, 0.0090, 0.0080])
+                if finger == "thumb"
+                else np.array([0.0095, 0.0092, 0.0085, 0.0078, 0.0070])
+            )
             if finger == "pinky":
                 r = r * 0.85
             fpts = [base, f1, f2, f3, tip - d * 0.006]
-            add(f"{side}_{finger}", loft(fpts, np.stack([r * 0.9, r], 1), up=(0, 1, 0), n_around=8,
-                                         n_along=10, cap_start=0.6, cap_end=1.0, n_cap=3),
-                [f"{side}_wrist"] + [f"{side}_{finger}{k}" for k in (1, 2, 3)])
+            add(
+                f"{side}_{finger}",
+                loft(
+                    fpts,
+                    np.stack([r * 0.9, r], 1),
+                    up=(0, 1, 0),
+                    n_around=8,
+                    n_along=10,
+                    cap_start=0.6,
+                    cap_end=1.0,
+                    n_cap=3,
+                ),
+                [f"{side}_wrist"] + [f"{side}_{finger}{k}" for k in (1, 2, 3)],
+            )
     return parts

@@ -117,8 +117,7 @@ def skin_segments(joints: np.ndarray) -> dict[int, list[tuple[np.ndarray, np.nda
     jid = JOINT_ID
     seg: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
     pelvis = joints[0]
-    seg[0] = [(joints[jid["left_hip"]], joints[jid["right_hip"]]),
-              (pelvis, pelvis + np.array([0.0, -0.09, 0.0]))]
+    seg[0] = [(joints[jid["left_hip"]], joints[jid["right_hip"]]), (pelvis, pelvis + np.array([0.0, -0.09, 0.0]))]
     for j in range(1, NUM_JOINTS):
         name = SMPLX_JOINT_NAMES[j]
         kids = children[j]
@@ -141,4 +140,3 @@ def skin_segments(joints: np.ndarray) -> dict[int, list[tuple[np.ndarray, np.nda
         else:
             seg[j] = [(joints[j], joints[kids[0]])]
     return seg
-

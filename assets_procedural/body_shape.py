@@ -50,8 +50,12 @@ def _bone_projection(vertices: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.n
     return a + t[:, None] * ab
 
 
-def shape_directions(vertices: np.ndarray, joints: np.ndarray, weights: np.ndarray,
-                     segments: dict[int, list[tuple[np.ndarray, np.ndarray]]]) -> np.ndarray:
+def shape_directions(
+    vertices: np.ndarray,
+    joints: np.ndarray,
+    weights: np.ndarray,
+    segments: dict[int, list[tuple[np.ndarray, np.ndarray]]],
+) -> np.ndarray:
     """(V, 3) rest vertices (relative to the pelvis), (55, 3) joints, (V, 55) skin weights
     -> (V, 3, 20) shapedirs, metres per unit beta."""
     v = vertices
@@ -91,14 +95,26 @@ def shape_directions(vertices: np.ndarray, joints: np.ndarray, weights: np.ndarr
     radial = np.zeros_like(v)
     for j, segs in segments.items():
         if j in trunk:
-            radial += weights[:, j: j + 1] * trunk_radial
+            radial += weights[:, j : j + 1] * trunk_radial
         else:
             a, b = segs[0]
-            radial += weights[:, j: j + 1] * (v - _bone_projection(v, a, b))
-    rigid = _weight_sum(weights, ["head", "jaw", "left_eye_smplhf", "right_eye_smplhf",
-                                  "left_foot", "right_foot", "left_ankle", "right_ankle",
-                                  "left_wrist", "right_wrist"]
-                        + [n for n in JOINT_ID if n.endswith(("1", "2", "3")) and "spine" not in n])
+            radial += weights[:, j : j + 1] * (v - _bone_projection(v, a, b))
+    rigid = _weight_sum(
+        weights,
+        [
+            "head",
+            "jaw",
+            "left_eye_smplhf",
+            "right_eye_smplhf",
+            "left_foot",
+            "right_foot",
+            "left_ankle",
+            "right_ankle",
+            "left_wrist",
+            "right_wrist",
+        ]
+        + [n for n in JOINT_ID if n.endswith(("1", "2", "3")) and "spine" not in n],
+    )
     above_ankles = _smoothstep(y, ankle_y - 0.01, ankle_y + 0.05)
     dirs[:, :, 4] = 0.08 * radial * ((1.0 - rigid) * above_ankles)[:, None]
 
@@ -126,8 +142,10 @@ def shape_directions(vertices: np.ndarray, joints: np.ndarray, weights: np.ndarr
     # 9 foot length: stretch in z about the ankle, below the ankle only.
     for s in ("left", "right"):
         ankle = joints[JOINT_ID[f"{s}_ankle"]]
-        mask = (_weight_sum(weights, [f"{s}_ankle", f"{s}_foot"])
-                * (1.0 - _smoothstep(y, ankle[1] - 0.03, ankle[1] + 0.02))
-                * (side == (1 if s == "left" else -1)))
+        mask = (
+            _weight_sum(weights, [f"{s}_ankle", f"{s}_foot"])
+            * (1.0 - _smoothstep(y, ankle[1] - 0.03, ankle[1] + 0.02))
+            * (side == (1 if s == "left" else -1))
+        )
         dirs[:, 2, 9] += 0.06 * (z - ankle[2]) * mask
     return dirs

@@ -27,10 +27,16 @@ def point_segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> 
     return np.linalg.norm(points - (a + t[:, None] * ab), axis=1)
 
 
-def skinning_weights(vertices: np.ndarray, part_of_vertex: np.ndarray, part_joints: list[tuple[int, ...]],
-                     segments: dict[int, list[tuple[np.ndarray, np.ndarray]]], power: float = 4.0,
-                     max_influences: int = 4, faces: np.ndarray | None = None,
-                     smoothing_steps: int = 8) -> np.ndarray:
+def skinning_weights(
+    vertices: np.ndarray,
+    part_of_vertex: np.ndarray,
+    part_joints: list[tuple[int, ...]],
+    segments: dict[int, list[tuple[np.ndarray, np.ndarray]]],
+    power: float = 4.0,
+    max_influences: int = 4,
+    faces: np.ndarray | None = None,
+    smoothing_steps: int = 8,
+) -> np.ndarray:
     """(V, 3) vertices -> (V, 55) weights, rows summing to 1.
 
     part_of_vertex: (V,) index into ``part_joints``, the joints allowed for each part.
@@ -51,8 +57,9 @@ def skinning_weights(vertices: np.ndarray, part_of_vertex: np.ndarray, part_join
         # half a unit across one ring of a coarse tube (wrist, collar), which creases bends.
         n = len(vertices)
         e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], 0)
-        adj = sparse.coo_matrix((np.ones(len(e) * 2), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])),
-                                shape=(n, n)).tocsr()
+        adj = sparse.coo_matrix(
+            (np.ones(len(e) * 2), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), shape=(n, n)
+        ).tocsr()
         adj.data[:] = 1.0
         mean = sparse.diags(1.0 / np.asarray(adj.sum(axis=1)).ravel()) @ adj
         for _ in range(smoothing_steps):
@@ -60,7 +67,7 @@ def skinning_weights(vertices: np.ndarray, part_of_vertex: np.ndarray, part_join
     if max_influences < NUM_JOINTS:
         # Subtract the (k+1)-th strongest weight rather than cutting at the k-th: the result
         # still has at most k influences but changes continuously where two swap rank.
-        next_best = -np.sort(-w, axis=1)[:, max_influences: max_influences + 1]
+        next_best = -np.sort(-w, axis=1)[:, max_influences : max_influences + 1]
         w = np.maximum(w - next_best, 0.0)
     return w / w.sum(axis=1, keepdims=True)
 
@@ -100,7 +107,7 @@ def joint_regressor(vertices: np.ndarray, joints: np.ndarray, candidates: list[n
             near = ids[d <= radius]
             if len(near) >= 4:
                 dn = d[d <= radius]
-                prior = np.exp(-(dn / radius) ** 2 * 2.0)
+                prior = np.exp(-((dn / radius) ** 2) * 2.0)
                 prior /= prior.sum()
                 w = _convex_weights(vertices[near], joints[j], prior)
                 if w is not None:

@@ -38,9 +38,13 @@ def jitter(motion: Motion, seed: int = 0, rotation_sigma_rad: float = 0.05, root
     rng = np.random.default_rng(seed)
     if motion.has_params:
         noisy = lambda a, s: (a + rng.normal(0.0, s, a.shape)).astype(np.float32)  # noqa: E731
-        return _copy(motion, "jitter", body_pose=noisy(motion.body_pose, rotation_sigma_rad),
-                     global_orient=noisy(motion.global_orient, rotation_sigma_rad / 2),
-                     transl=noisy(motion.transl, root_sigma_m))
+        return _copy(
+            motion,
+            "jitter",
+            body_pose=noisy(motion.body_pose, rotation_sigma_rad),
+            global_orient=noisy(motion.global_orient, rotation_sigma_rad / 2),
+            transl=noisy(motion.transl, root_sigma_m),
+        )
     j = motion.joints + rng.normal(0.0, root_sigma_m, motion.joints.shape).astype(np.float32)
     return _copy(motion, "jitter", joints=j)
 
@@ -108,8 +112,11 @@ def missing_action(motion: Motion) -> Motion:
     if len(segments) < 2:
         raise ValueError("missing_action needs a composition (meta['segments'] with two or more actions)")
     end = int(segments[0][1])
-    changes = {name: getattr(motion, name)[:end].copy() for name in PARAM_FIELDS + ("joints",)
-               if getattr(motion, name) is not None}
+    changes = {
+        name: getattr(motion, name)[:end].copy()
+        for name in PARAM_FIELDS + ("joints",)
+        if getattr(motion, name) is not None
+    }
     out = _copy(motion, "missing_action", **changes)
     out.meta["segments"] = [list(segments[0])]
     out.meta.pop("transition", None)

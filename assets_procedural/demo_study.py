@@ -43,9 +43,18 @@ from motionscope.engine.rating.study import StudyItem, StudySpec
 
 #: The prompts, in order: singles and compositions alternate so any prefix is balanced.
 DEMO_PROMPTS: tuple[tuple[str, ...], ...] = (
-    ("walk",), ("cartwheel", "slash"), ("wave",), ("walk", "sit_stand"),
-    ("pick_up",), ("run", "jump"), ("jump",), ("punch", "kick"),
-    ("squat",), ("walk", "wave"), ("slash",), ("turn", "pick_up"),
+    ("walk",),
+    ("cartwheel", "slash"),
+    ("wave",),
+    ("walk", "sit_stand"),
+    ("pick_up",),
+    ("run", "jump"),
+    ("jump",),
+    ("punch", "kick"),
+    ("squat",),
+    ("walk", "wave"),
+    ("slash",),
+    ("turn", "pick_up"),
 )
 #: Gold items: (actions, defect, the defect's known labels), in order.
 GOLD_DEFECTS: tuple[tuple[tuple[str, ...], str, dict[str, str]], ...] = (
@@ -99,18 +108,33 @@ def gold_items(num_gold: int, seed: int, body) -> list[StudyItem]:
     items = []
     for g, (actions, defect, known) in enumerate(GOLD_DEFECTS[:num_gold]):
         clip = _clip(actions, seed * 1000 + 500 + g, body)
-        items.append(StudyItem(key=f"g{g + 1:02d}-{'-'.join(actions)}", prompt=clip.meta["prompt"], actions=actions,
-                               motions={"clean": clip, defect: _degraded(defect, clip, seed * 1000 + 500 + g)},
-                               family=clip.meta.get("category", ""),
-                               gold={"clean": dict(GOLD_CLEAN), defect: dict(known)}))
+        items.append(
+            StudyItem(
+                key=f"g{g + 1:02d}-{'-'.join(actions)}",
+                prompt=clip.meta["prompt"],
+                actions=actions,
+                motions={"clean": clip, defect: _degraded(defect, clip, seed * 1000 + 500 + g)},
+                family=clip.meta.get("category", ""),
+                gold={"clean": dict(GOLD_CLEAN), defect: dict(known)},
+            )
+        )
     return items
 
 
-def demo_study(name: str = "demo", raters: Sequence[str] = ("rater1", "rater2", "rater3", "rater4"),
-               raters_per_item: int | None = None, seed: int = 0, num_prompts: int = 8,
-               rubric: Rubric | None = None, body=None, tokenizer_checkpoint: str | Path | None = None,
-               num_gold: int = 4, repeats: int | None = None, repeat_gap: int | None = None,
-               core_items: int = 0) -> StudySpec:
+def demo_study(
+    name: str = "demo",
+    raters: Sequence[str] = ("rater1", "rater2", "rater3", "rater4"),
+    raters_per_item: int | None = None,
+    seed: int = 0,
+    num_prompts: int = 8,
+    rubric: Rubric | None = None,
+    body=None,
+    tokenizer_checkpoint: str | Path | None = None,
+    num_gold: int = 4,
+    repeats: int | None = None,
+    repeat_gap: int | None = None,
+    core_items: int = 0,
+) -> StudySpec:
     """The demo ``StudySpec``: ``num_prompts`` prompts (at most ``len(DEMO_PROMPTS)``), each
     with the clean clip and its degraded versions, and ``num_gold`` gold items; ``seed``
     drives the clips and the study's assignment order; ``repeats``, ``repeat_gap`` and
@@ -130,8 +154,9 @@ def demo_study(name: str = "demo", raters: Sequence[str] = ("rater1", "rater2", 
     items = []
     for i, (actions, clip) in enumerate(zip(prompts, clean, strict=True)):
         # the wrong action: the next prompt with the same number of actions, but other actions
-        others = [j for j in range(len(prompts)) if len(prompts[j]) == len(actions) and
-                  not set(prompts[j]) & set(actions)]
+        others = [
+            j for j in range(len(prompts)) if len(prompts[j]) == len(actions) and not set(prompts[j]) & set(actions)
+        ]
         if others:
             wrong = clean[min(others, key=lambda j: (j - i) % len(prompts))]
         else:  # a one-prompt study: make another action up
@@ -148,14 +173,31 @@ def demo_study(name: str = "demo", raters: Sequence[str] = ("rater1", "rater2", 
         if tokenizer is not None:
             motions["tokenizer"] = _reconstructed(tokenizer, clip)
         family = clip.meta.get("category", "")
-        items.append(StudyItem(key=f"p{i + 1:02d}-{'-'.join(actions)}", prompt=clip.meta["prompt"],
-                               actions=tuple(actions), motions=motions, family=family))
-    description = ("Demo study from the procedural library: clean clips and degraded versions "
-                   f"({', '.join(items[0].motions)}).")
+        items.append(
+            StudyItem(
+                key=f"p{i + 1:02d}-{'-'.join(actions)}",
+                prompt=clip.meta["prompt"],
+                actions=tuple(actions),
+                motions=motions,
+                family=family,
+            )
+        )
+    description = (
+        f"Demo study from the procedural library: clean clips and degraded versions ({', '.join(items[0].motions)})."
+    )
     gold = gold_items(num_gold, seed, body)
     if gold:
         defects = ", ".join(method for g in gold for method in g.motions if method != "clean")
         description += f" {len(gold)} gold items: a clean clip against {defects}."
-    return StudySpec(name=name, items=items + gold, raters=list(raters), raters_per_item=raters_per_item, seed=seed,
-                     rubric=rubric or Rubric.default(), description=description, core_items=core_items,
-                     repeats=repeats, repeat_gap=repeat_gap)
+    return StudySpec(
+        name=name,
+        items=items + gold,
+        raters=list(raters),
+        raters_per_item=raters_per_item,
+        seed=seed,
+        rubric=rubric or Rubric.default(),
+        description=description,
+        core_items=core_items,
+        repeats=repeats,
+        repeat_gap=repeat_gap,
+    )

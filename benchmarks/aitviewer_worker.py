@@ -35,8 +35,9 @@ def main() -> int:
         image = np.asarray(viewer.get_frame())  # render + read back, as motionscope's side does
         times.append((time.perf_counter() - start) * 1e3)
     viewer.get_frame().save(work / "aitviewer_last.png")
-    (work / "times.json").write_text(json.dumps({"ms": times, "image_shape": list(image.shape),
-                                                  "gl": viewer.ctx.info["GL_RENDERER"]}))
+    (work / "times.json").write_text(
+        json.dumps({"ms": times, "image_shape": list(image.shape), "gl": viewer.ctx.info["GL_RENDERER"]})
+    )
     return 0
 
 

@@ -35,8 +35,10 @@ def main() -> None:
     truth = rng.normal(5.5, 2.0, args.units)
     data = np.clip(np.round(truth + rng.normal(0, 1.0, (args.raters, args.units))), 1, 10)
     data[rng.random(data.shape) < 0.1] = np.nan
-    worst = max(abs(reliability(data, lv, 0).alpha - krippendorff.alpha(reliability_data=data, level_of_measurement=lv))
-                for lv in LEVELS)
+    worst = max(
+        abs(reliability(data, lv, 0).alpha - krippendorff.alpha(reliability_data=data, level_of_measurement=lv))
+        for lv in LEVELS
+    )
     sample = max(1, args.resamples // 10)
     for run in range(args.runs):
         t = time.perf_counter()
@@ -46,11 +48,14 @@ def main() -> None:
         t = time.perf_counter()
         for lv in LEVELS:
             for _ in range(sample):
-                krippendorff.alpha(reliability_data=data[:, rng.integers(0, args.units, args.units)],
-                                   level_of_measurement=lv)
+                krippendorff.alpha(
+                    reliability_data=data[:, rng.integers(0, args.units, args.units)], level_of_measurement=lv
+                )
         package = (time.perf_counter() - t) * args.resamples / sample
-        print(f"run {run + 1}: 4 levels x {args.resamples} resamples, {args.raters}x{args.units}: "
-              f"vectorised {ours:.2f} s, package per resample {package:.1f} s ({package / ours:.0f}x)")
+        print(
+            f"run {run + 1}: 4 levels x {args.resamples} resamples, {args.raters}x{args.units}: "
+            f"vectorised {ours:.2f} s, package per resample {package:.1f} s ({package / ours:.0f}x)"
+        )
     print(f"largest |alpha - krippendorff.alpha| over the 4 levels: {worst:.1e}")
 
 

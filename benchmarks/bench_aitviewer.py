@@ -88,8 +88,11 @@ def main() -> int:
         work = Path(work)
         np.save(work / "vertices.npy", vertices)
         np.save(work / "faces.npy", np.asarray(body.faces, np.int32))
-        (work / "camera.json").write_text(json.dumps({"size": list(SIZE), "eye": [float(v) for v in cam.eye],
-                                                      "target": [float(v) for v in cam.target]}))
+        (work / "camera.json").write_text(
+            json.dumps(
+                {"size": list(SIZE), "eye": [float(v) for v in cam.eye], "target": [float(v) for v in cam.target]}
+            )
+        )
         command = [args.aitviewer_python, str(Path(__file__).with_name("aitviewer_worker.py")), str(work)]
         if not os.environ.get("DISPLAY"):
             if shutil.which("xvfb-run") is None:
@@ -101,10 +104,14 @@ def main() -> int:
         theirs = json.loads((work / "times.json").read_text())
         shutil.copyfile(work / "aitviewer_last.png", Path(tempfile.gettempdir()) / "bench_aitviewer_last.png")
 
-    print(f"{motion.num_frames} frames of the demo walk ({vertices.shape[1]} vertices), {SIZE[0]}x{SIZE[1]}, 4x MSAA, "
-          f"render + read-back per frame; load average {os.getloadavg()[0]:.2f}")
+    print(
+        f"{motion.num_frames} frames of the demo walk ({vertices.shape[1]} vertices), {SIZE[0]}x{SIZE[1]}, 4x MSAA, "
+        f"render + read-back per frame; load average {os.getloadavg()[0]:.2f}"
+    )
     print(f"  motionscope ({gl}, GPU skinning): {summary(ours)}   image {list(image.shape)}")
-    print(f"  aitviewer   ({theirs['gl']}, per-frame vertices): {summary(theirs['ms'])}   image {theirs['image_shape']}")
+    print(
+        f"  aitviewer   ({theirs['gl']}, per-frame vertices): {summary(theirs['ms'])}   image {theirs['image_shape']}"
+    )
     print(f"  aitviewer / motionscope, medians: {statistics.median(theirs['ms']) / statistics.median(ours):.2f}x")
     return 0
 

@@ -57,8 +57,14 @@ def resample(motion, frames: int):
     q = _slerp(quat[i0], quat[i0 + 1], u[:, None])
     rv = roma.unitquat_to_rotvec(q).reshape(frames, 66).numpy()
     transl = np.stack([np.interp(t_new, t_old, motion.transl[:, c]) for c in range(3)], 1)
-    return Motion(fps=motion.fps * (frames - 1) / (motion.num_frames - 1), global_orient=rv[:, :3],
-                  body_pose=rv[:, 3:], transl=transl, betas=motion.betas, meta=dict(motion.meta))
+    return Motion(
+        fps=motion.fps * (frames - 1) / (motion.num_frames - 1),
+        global_orient=rv[:, :3],
+        body_pose=rv[:, 3:],
+        transl=transl,
+        betas=motion.betas,
+        meta=dict(motion.meta),
+    )
 
 
 def _slerp(q0: torch.Tensor, q1: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
@@ -109,8 +115,11 @@ def other_proportions_clip(body) -> tuple[str, np.ndarray, float, np.ndarray]:
     rest = body.rest_joints()[0]
     changes = length_changes(rest, {3: -0.35, 6: -0.35, 9: -0.35, 12: -0.35, 18: 0.15, 19: 0.15, 4: -0.1, 5: -0.1})
     as_t = lambda a: torch.as_tensor(a, dtype=torch.float32)
-    other = body.joints_from_rotmats(body.full_pose_matrices(as_t(motion.global_orient), as_t(motion.body_pose)),
-                                     as_t(motion.transl), rest_offsets=rest_offsets(rest, changes)).joints.numpy()
+    other = body.joints_from_rotmats(
+        body.full_pose_matrices(as_t(motion.global_orient), as_t(motion.body_pose)),
+        as_t(motion.transl),
+        rest_offsets=rest_offsets(rest, changes),
+    ).joints.numpy()
     return "proc-walk-other-proportions", other, motion.fps, motion.with_joints(body).joints
 
 
@@ -134,11 +143,17 @@ def row(name, recipe, result, target, ids, fps, truth=None) -> dict:
     ref_cols = [ids.index(j) for j in body22]
     err22 = np.nanmean(np.linalg.norm(result.joints[:, body22] - ref[:, ref_cols], axis=-1)) * 1e3
     return {
-        "input": name, "recipe": recipe, "frames": result.joints.shape[0],
-        "seconds": result.seconds, "fps_fit": result.joints.shape[0] / result.seconds,
-        "mpjpe": result.mpjpe * 1e3, "err22": err22, "truth": truth is not None,
+        "input": name,
+        "recipe": recipe,
+        "frames": result.joints.shape[0],
+        "seconds": result.seconds,
+        "fps_fit": result.joints.shape[0] / result.seconds,
+        "mpjpe": result.mpjpe * 1e3,
+        "err22": err22,
+        "truth": truth is not None,
         "jerk": mean_jerk(result.joints[:, list(result.fit_joint_ids)], fps),
-        "jerk_target": mean_jerk(target[:, fit_cols], fps), "iterations": result.iterations,
+        "jerk_target": mean_jerk(target[:, fit_cols], fps),
+        "iterations": result.iterations,
         # plausibility: mean rotation of spine1-3 (an exact fit to a shorter torso folds it)
         "spine": float(np.linalg.norm(result.body_pose.reshape(-1, 21, 3)[:, [2, 5, 8]], axis=-1).mean()),
     }
@@ -175,8 +190,18 @@ def main() -> None:
     if not args.no_cmu:  # another skeleton: the settings `motionscope fit` suggests for BVH
         for name, joints, ids, fps in cmu_clips(args.quick):
             jobs.append((name + " (shape, prior)", joints, ids, fps, None, True, {"pose_prior": 1e-3}, None))
-            jobs.append((name + " (bones, prior)", joints, ids, fps, None, True,
-                         {"fit_shape": False, "fit_bones": True, "pose_prior": 1e-3}, None))
+            jobs.append(
+                (
+                    name + " (bones, prior)",
+                    joints,
+                    ids,
+                    fps,
+                    None,
+                    True,
+                    {"fit_shape": False, "fit_bones": True, "pose_prior": 1e-3},
+                    None,
+                )
+            )
 
     # Warm up both code paths once (first-call allocations, lazy imports).
     fit_joints(jobs[0][1][:10], jobs[0][2], jobs[0][3], body)
@@ -190,13 +215,18 @@ def main() -> None:
             result = fit_joints(target, ids, fps, body, recipe=recipe, **kwargs)
             cpu = time.process_time() - cpu
             rows.append(row(name, recipe, result, target, list(ids), fps, truth) | {"cpu": cpu})
-            print(f"  {name:28s} {recipe:8s} {result.seconds:7.2f} s  {result.mpjpe * 1e3:7.2f} mm",
-                  file=sys.stderr, flush=True)
+            print(
+                f"  {name:28s} {recipe:8s} {result.seconds:7.2f} s  {result.mpjpe * 1e3:7.2f} mm",
+                file=sys.stderr,
+                flush=True,
+            )
 
     width = max(len(r["input"]) for r in rows)
-    head = (f"{'input':{width}s} {'recipe':8s} {'frames':>6s} {'seconds':>8s} {'frames/s':>9s} "
-            f"{'mean mm':>8s} {'22-body mm':>10s} {'jerk':>8s} {'target jerk':>11s} {'speed-up':>8s} "
-            f"{'cpu s':>7s} {'cpu speed-up':>12s} {'spine rad':>9s}")
+    head = (
+        f"{'input':{width}s} {'recipe':8s} {'frames':>6s} {'seconds':>8s} {'frames/s':>9s} "
+        f"{'mean mm':>8s} {'22-body mm':>10s} {'jerk':>8s} {'target jerk':>11s} {'speed-up':>8s} "
+        f"{'cpu s':>7s} {'cpu speed-up':>12s} {'spine rad':>9s}"
+    )
     print(f"torch threads: {torch.get_num_threads()}; body: {body.source}")
     print("22-body mm is against the noise-free truth for procedural inputs (* = vs the target)")
     print(head)
@@ -207,17 +237,21 @@ def main() -> None:
             speed = f"{p['seconds'] / d['seconds']:7.1f}x" if r is d else ""
             cpu_speed = f"{p['cpu'] / d['cpu']:11.1f}x" if r is d else ""
             mark = "" if r["truth"] else "*"
-            print(f"{r['input']:{width}s} {r['recipe']:8s} {r['frames']:6d} {r['seconds']:8.3f} "
-                  f"{r['fps_fit']:9.0f} {r['mpjpe']:8.2f} {r['err22']:9.2f}{mark:1s} "
-                  f"{r['jerk']:8.1f} {r['jerk_target']:11.1f} {speed:>8s} {r['cpu']:7.2f} {cpu_speed:>12s} "
-                  f"{r['spine']:9.2f}")
+            print(
+                f"{r['input']:{width}s} {r['recipe']:8s} {r['frames']:6d} {r['seconds']:8.3f} "
+                f"{r['fps_fit']:9.0f} {r['mpjpe']:8.2f} {r['err22']:9.2f}{mark:1s} "
+                f"{r['jerk']:8.1f} {r['jerk_target']:11.1f} {speed:>8s} {r['cpu']:7.2f} {cpu_speed:>12s} "
+                f"{r['spine']:9.2f}"
+            )
     total_d = sum(r["seconds"] for r in rows[0::2])
     total_p = sum(r["seconds"] for r in rows[1::2])
     print(f"total: default {total_d:.2f} s, paper {total_p:.2f} s, ratio {total_p / total_d:.1f}x")
     cpu_d = sum(r["cpu"] for r in rows[0::2])
     cpu_p = sum(r["cpu"] for r in rows[1::2])
-    print(f"total CPU time: default {cpu_d:.2f} s, paper {cpu_p:.2f} s, ratio {cpu_p / cpu_d:.1f}x "
-          "(process CPU seconds: with 1 thread, close to wall time on an idle machine)")
+    print(
+        f"total CPU time: default {cpu_d:.2f} s, paper {cpu_p:.2f} s, ratio {cpu_p / cpu_d:.1f}x "
+        "(process CPU seconds: with 1 thread, close to wall time on an idle machine)"
+    )
 
 
 if __name__ == "__main__":

@@ -33,10 +33,14 @@ def _params(frames: int, seed: int = 0) -> dict[str, torch.Tensor]:
     g = torch.Generator().manual_seed(seed)
     r = lambda *s, scale: torch.randn(*s, generator=g) * scale  # noqa: E731
     return {
-        "global_orient": r(frames, 3, scale=0.5), "body_pose": r(frames, 63, scale=0.3),
-        "transl": r(frames, 3, scale=1.0), "left_hand_pose": r(frames, 45, scale=0.2),
-        "right_hand_pose": r(frames, 45, scale=0.2), "jaw_pose": r(frames, 3, scale=0.1),
-        "leye_pose": r(frames, 3, scale=0.1), "reye_pose": r(frames, 3, scale=0.1),
+        "global_orient": r(frames, 3, scale=0.5),
+        "body_pose": r(frames, 63, scale=0.3),
+        "transl": r(frames, 3, scale=1.0),
+        "left_hand_pose": r(frames, 45, scale=0.2),
+        "right_hand_pose": r(frames, 45, scale=0.2),
+        "jaw_pose": r(frames, 3, scale=0.1),
+        "leye_pose": r(frames, 3, scale=0.1),
+        "reye_pose": r(frames, 3, scale=0.1),
     }
 
 
@@ -85,13 +89,20 @@ def main() -> None:
         if smplx is not None:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                models = {n: smplx.create(str(path), "smplx", use_pca=False, batch_size=n, num_betas=10)
-                          for n in {c.stop - c.start for c in chunks}}
+                models = {
+                    n: smplx.create(str(path), "smplx", use_pca=False, batch_size=n, num_betas=10)
+                    for n in {c.stop - c.start for c in chunks}
+                }
 
             def theirs():
-                return [models[c.stop - c.start](**{k: v[c] for k, v in params.items()},
-                                                 betas=betas.expand(c.stop - c.start, -1),
-                                                 return_verts=True).joints[:, :55] for c in chunks]
+                return [
+                    models[c.stop - c.start](
+                        **{k: v[c] for k, v in params.items()},
+                        betas=betas.expand(c.stop - c.start, -1),
+                        return_verts=True,
+                    ).joints[:, :55]
+                    for c in chunks
+                ]
 
             t, ref = _best_of(args.repeats, theirs)
             rows.append(("smplx (always skins vertices)", t, f"{len(chunks)} calls of {args.chunk}"))
@@ -104,8 +115,10 @@ def main() -> None:
     for name, (wall, cpu), calls in rows:
         print(f"{name:32s} {wall * 1e3:10.1f} {args.frames / wall:10.0f} {cpu * 1e3:10.1f}  {calls}")
     if len(rows) == 3:
-        print(f"wall-time ratios: smplx / motionscope-with-vertices = {rows[2][1][0] / rows[1][1][0]:.2f}, "
-              f"smplx / motionscope-joints-only = {rows[2][1][0] / rows[0][1][0]:.1f}")
+        print(
+            f"wall-time ratios: smplx / motionscope-with-vertices = {rows[2][1][0] / rows[1][1][0]:.2f}, "
+            f"smplx / motionscope-joints-only = {rows[2][1][0] / rows[0][1][0]:.1f}"
+        )
     if max_diff is not None:
         print(f"max |joints motionscope - smplx| = {max_diff:.2e} m")
 

@@ -65,8 +65,10 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for n in (1, args.writers):
             rate, lat = run(n, args.items, Path(tmp))
-            print(f"{n} writer(s): {len(lat)} submissions, {rate:.0f} submissions/s, "
-                  f"p50 {1e3 * np.percentile(lat, 50):.1f} ms, p99 {1e3 * np.percentile(lat, 99):.1f} ms")
+            print(
+                f"{n} writer(s): {len(lat)} submissions, {rate:.0f} submissions/s, "
+                f"p50 {1e3 * np.percentile(lat, 50):.1f} ms, p99 {1e3 * np.percentile(lat, 99):.1f} ms"
+            )
 
 
 if __name__ == "__main__":

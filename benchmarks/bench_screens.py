@@ -44,8 +44,13 @@ def main() -> None:
     session = TokenSession(tok, body, motion=walk, name="walk")
     raw = LiveDecoder(tok, session.tokens)
     raw.edit(80, session.ids[80:81].copy())  # warm-up, as the session does
-    app = App(HeadlessPlatform((1280, 720), delta_time=1 / 30), body_model=body,
-              panels=[token_scrubber_panel(session)], layout="side-by-side", persist=False)
+    app = App(
+        HeadlessPlatform((1280, 720), delta_time=1 / 30),
+        body_model=body,
+        panels=[token_scrubber_panel(session)],
+        layout="side-by-side",
+        persist=False,
+    )
     drive = Driver(app)
     drive.frames(4)
     screen = app.panels[-1].draw.__self__
@@ -61,20 +66,28 @@ def main() -> None:
         edit_ms.append(1e3 * (time.perf_counter() - t))
         ui_ms.append(float(drive.widget("tokens.latency").text))
         t = time.perf_counter()
-        raw.edit(start, session.ids[start:start + 1].copy())
+        raw.edit(start, session.ids[start : start + 1].copy())
         raw_ms.append(1e3 * (time.perf_counter() - t))
         t = time.perf_counter()
         drive.frames(1)
         frame_ms.append(1e3 * (time.perf_counter() - t))
     app.close()
-    out = {"frames": session.num_frames, "threads": args.threads, "repeats": args.repeats,
-           "ui_decode_ms": statistics.median(ui_ms), "live_decoder_ms": statistics.median(raw_ms),
-           "joints_ms": session.last.joints_ms, "frame_ms_after_edit": statistics.median(frame_ms),
-           "edit_frames_ms": statistics.median(edit_ms)}
+    out = {
+        "frames": session.num_frames,
+        "threads": args.threads,
+        "repeats": args.repeats,
+        "ui_decode_ms": statistics.median(ui_ms),
+        "live_decoder_ms": statistics.median(raw_ms),
+        "joints_ms": session.last.joints_ms,
+        "frame_ms_after_edit": statistics.median(frame_ms),
+        "edit_frames_ms": statistics.median(edit_ms),
+    }
     if args.json:
         print(json.dumps(out))
         return
-    print(f"{out['frames']}-frame clip, demo checkpoint, {args.threads} thread(s), median of {args.repeats} one-token edits")
+    print(
+        f"{out['frames']}-frame clip, demo checkpoint, {args.threads} thread(s), median of {args.repeats} one-token edits"
+    )
     print(f"  decode latency shown in the token scrubber: {out['ui_decode_ms']:6.1f} ms")
     print(f"  LiveDecoder.edit alone (bench_tokenizer):   {out['live_decoder_ms']:6.1f} ms")
     print(f"  app frame after an edit (idle UI):          {out['frame_ms_after_edit']:6.1f} ms")

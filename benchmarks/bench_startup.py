@@ -52,7 +52,9 @@ def timed(argv: list[str], repeat: int) -> list[float]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=7)
-    default_bvh = Path(os.environ.get("MOTIONSCOPE_CMU_DIR", Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cmu"))
+    default_bvh = Path(
+        os.environ.get("MOTIONSCOPE_CMU_DIR", Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cmu")
+    )
     parser.add_argument("--bvh", default=str(default_bvh / "12_01.bvh"))
     args = parser.parse_args()
     if not Path(args.bvh).is_file():
@@ -62,18 +64,24 @@ def main() -> int:
         ("motionscope --help", MOTIONSCOPE + ["--help"], 0.3),
         ("motionscope --version", MOTIONSCOPE + ["--version"], 0.3),
         (f"motionscope info {Path(args.bvh).name}", MOTIONSCOPE + ["info", args.bvh], 1.0),
-        (f"motionscope view {Path(args.bvh).name} --headless, first frame written",
-         MOTIONSCOPE + ["view", args.bvh, "--headless", "--screenshot", str(shot), "--frames", "1",
-                        "--size", "1280x720"], None),
+        (
+            f"motionscope view {Path(args.bvh).name} --headless, first frame written",
+            MOTIONSCOPE
+            + ["view", args.bvh, "--headless", "--screenshot", str(shot), "--frames", "1", "--size", "1280x720"],
+            None,
+        ),
         ("python -c pass (the interpreter alone)", [sys.executable, "-c", "pass"], None),
         ("python -c 'import torch' (for scale)", [sys.executable, "-c", "import torch"], None),
     ]
     print(f"load average before: {os.getloadavg()[0]:.2f} (1 min, {os.cpu_count()} cores)")
     for name, argv, goal in cases:
         t = timed(argv, args.repeat)
-        verdict = "" if goal is None else (f"  goal <= {goal} s: " + ("met" if statistics.median(t) <= goal else "MISSED"))
-        print(f"{name:<58} median {statistics.median(t):.3f} s  (min {min(t):.3f}, max {max(t):.3f}, "
-              f"n={len(t)}){verdict}")
+        verdict = (
+            "" if goal is None else (f"  goal <= {goal} s: " + ("met" if statistics.median(t) <= goal else "MISSED"))
+        )
+        print(
+            f"{name:<58} median {statistics.median(t):.3f} s  (min {min(t):.3f}, max {max(t):.3f}, n={len(t)}){verdict}"
+        )
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     return 0
 

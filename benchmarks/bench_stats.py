@@ -69,11 +69,15 @@ def main() -> None:
     emb = tsne_embedding([ds])
     tsne_s = time.perf_counter() - start
     s = ds.summary()
-    print(f"stats pass: {s['clips']} clips, {s['total_seconds'] / 3600:.2f} h of motion in {elapsed:.1f} s "
-          f"= {s['clips'] / elapsed:.1f} clips/s ({s['frames'] / elapsed:.0f} frames/s), threads={args.threads}")
+    print(
+        f"stats pass: {s['clips']} clips, {s['total_seconds'] / 3600:.2f} h of motion in {elapsed:.1f} s "
+        f"= {s['clips'] / elapsed:.1f} clips/s ({s['frames'] / elapsed:.0f} frames/s), threads={args.threads}"
+    )
     print(f"t-SNE of {len(emb.get('procedural', []))} pose frames: {tsne_s:.1f} s")
-    print(f"mean jerk {s['mean_jerk_m_s3']:.2f} m/s^3, foot skating {s['foot_skating_ratio']:.4f}, "
-          f"{len(s['actions'])} actions, failed {len(s['failed'])}")
+    print(
+        f"mean jerk {s['mean_jerk_m_s3']:.2f} m/s^3, foot skating {s['foot_skating_ratio']:.4f}, "
+        f"{len(s['actions'])} actions, failed {len(s['failed'])}"
+    )
 
 
 if __name__ == "__main__":

@@ -47,17 +47,21 @@ def cases(body, cmu_dir: Path | None):
     out = [("fit, 160-frame procedural walk", lambda: fit_joints(walk.joints, walk.joint_ids, walk.fps, body))]
     if cmu_dir is not None and (cmu_dir / "01_01.bvh").is_file():
         cmu = load_motion(cmu_dir / "01_01.bvh")
-        out.append((f"fit, CMU 01_01 ({cmu.num_frames} frames)",
-                    lambda: fit_joints(cmu.joints, cmu.joint_ids, cmu.fps, body)))
+        out.append(
+            (f"fit, CMU 01_01 ({cmu.num_frames} frames)", lambda: fit_joints(cmu.joints, cmu.joint_ids, cmu.fps, body))
+        )
     rng = np.random.default_rng(0)
     for frames in (300, 10_000):
-        params = {"global_orient": torch.as_tensor(rng.normal(0, 0.3, (frames, 3)), dtype=torch.float32),
-                  "body_pose": torch.as_tensor(rng.normal(0, 0.3, (frames, 63)), dtype=torch.float32),
-                  "transl": torch.zeros(frames, 3)}
+        params = {
+            "global_orient": torch.as_tensor(rng.normal(0, 0.3, (frames, 3)), dtype=torch.float32),
+            "body_pose": torch.as_tensor(rng.normal(0, 0.3, (frames, 63)), dtype=torch.float32),
+            "transl": torch.zeros(frames, 3),
+        }
 
         def fk(p=params):
             with torch.no_grad():
                 body(**p)
+
         out.append((f"forward kinematics, {frames} frames (stats, judge)", fk))
     try:
         from motionscope.cli.tokenizer import DEMO_CHECKPOINT
@@ -66,12 +70,17 @@ def cases(body, cmu_dir: Path | None):
 
         tok = MotionTokenizer(load_checkpoint(DEMO_CHECKPOINT))
         clip = demo_motion(body, "walk")
-        long = clip.__class__(fps=clip.fps, global_orient=np.tile(clip.global_orient, (4, 1)),
-                              body_pose=np.tile(clip.body_pose, (4, 1)), transl=np.tile(clip.transl, (4, 1)),
-                              betas=clip.betas)
+        long = clip.__class__(
+            fps=clip.fps,
+            global_orient=np.tile(clip.global_orient, (4, 1)),
+            body_pose=np.tile(clip.body_pose, (4, 1)),
+            transl=np.tile(clip.transl, (4, 1)),
+            betas=clip.betas,
+        )
 
         def tokens():
             tok.decode(tok.encode(long))
+
         out.append((f"tokenizer encode + decode, {long.num_frames} frames (demo)", tokens))
     except Exception as err:  # noqa: BLE001 - the tokenizer's API belongs to another module
         print(f"(tokenizer case skipped: {err})", file=sys.stderr)
@@ -90,7 +99,7 @@ def main() -> int:
     all_threads = os.cpu_count() or 1
     work = cases(body, cmu if cmu.is_dir() else None)
     print(f"{all_threads} cores; torch {torch.__version__}; load average {os.getloadavg()[0]:.2f} at start")
-    for loaded in ([False] if args.no_load else [False, True]):
+    for loaded in [False] if args.no_load else [False, True]:
         spinners = [mp.Process(target=_spin, daemon=True) for _ in range(all_threads)] if loaded else []
         for p in spinners:
             p.start()
@@ -103,8 +112,10 @@ def main() -> int:
                     for n in times:
                         times[n].append(timed(fn, n))
                 one, many = statistics.median(times[1]), statistics.median(times[all_threads])
-                print(f"  {name:<52} 1 thread {one:8.3f} s   {all_threads} threads {many:8.3f} s   "
-                      f"{all_threads} / 1 = {many / one:5.2f}")
+                print(
+                    f"  {name:<52} 1 thread {one:8.3f} s   {all_threads} threads {many:8.3f} s   "
+                    f"{all_threads} / 1 = {many / one:5.2f}"
+                )
         finally:
             for p in spinners:
                 p.terminate()

@@ -66,9 +66,14 @@ class PauseProbe:
         self.realtime = False
 
     def __enter__(self) -> "PauseProbe":
-        self.procs = {cpu: subprocess.Popen([sys.executable, __file__, "--seconds", "0", "--min-ms", str(self.min_ms),
-                                             "--cpu", str(cpu), "--raw"], stdout=subprocess.PIPE, text=True)
-                      for cpu in self.cores}
+        self.procs = {
+            cpu: subprocess.Popen(
+                [sys.executable, __file__, "--seconds", "0", "--min-ms", str(self.min_ms), "--cpu", str(cpu), "--raw"],
+                stdout=subprocess.PIPE,
+                text=True,
+            )
+            for cpu in self.cores
+        }
         time.sleep(0.3)  # started and sleeping before the load begins
         return self
 
@@ -101,20 +106,34 @@ def main() -> None:
         time.sleep(args.seconds)
     lengths = sorted((b - a) * 1000.0 for a, b, _ in found.pauses)
     shared = sum(1 for a, b, c in found.pauses if any(c2 != c and a2 < b and b2 > a for a2, b2, c2 in found.pauses))
-    summary = {"seconds": args.seconds, "cores": cores, "realtime": found.realtime, "min_ms": args.min_ms,
-               "pauses": len(lengths), "per_second": round(len(lengths) / args.seconds, 2),
-               "at_least_20_ms": sum(ms >= 20 for ms in lengths), "at_least_50_ms": sum(ms >= 50 for ms in lengths),
-               "longest_ms": round(lengths[-1], 1) if lengths else 0.0,
-               "paused_share": round(sum(lengths) / 1000.0 / args.seconds / len(cores), 4),
-               "overlapping_another_core": shared}
+    summary = {
+        "seconds": args.seconds,
+        "cores": cores,
+        "realtime": found.realtime,
+        "min_ms": args.min_ms,
+        "pauses": len(lengths),
+        "per_second": round(len(lengths) / args.seconds, 2),
+        "at_least_20_ms": sum(ms >= 20 for ms in lengths),
+        "at_least_50_ms": sum(ms >= 50 for ms in lengths),
+        "longest_ms": round(lengths[-1], 1) if lengths else 0.0,
+        "paused_share": round(sum(lengths) / 1000.0 / args.seconds / len(cores), 4),
+        "overlapping_another_core": shared,
+    }
     if args.json:
         print(json.dumps(summary))
         return
-    mode = "real-time priority" if found.realtime else "normal priority (not allowed real-time: gaps include ordinary scheduling)"
-    print(f"pauses of {len(cores)} core(s) over {args.seconds:g} s ({mode}): {len(lengths)} of >= {args.min_ms:g} ms "
-          f"({summary['per_second']}/s), {summary['at_least_20_ms']} >= 20 ms, {summary['at_least_50_ms']} >= 50 ms, "
-          f"longest {summary['longest_ms']:.1f} ms; each core stood still {summary['paused_share'] * 100:.1f}% of the time; "
-          f"{shared} of the pauses overlap one of another core")
+    mode = (
+        "real-time priority"
+        if found.realtime
+        else "normal priority (not allowed real-time: gaps include ordinary scheduling)"
+    )
+    print(
+        f"pauses of {len(cores)} core(s) over {args.seconds:g} s ({mode}): {len(lengths)} of >= {args.min_ms:g} ms "
+        f"({summary['per_second']}/s), {summary['at_least_20_ms']} >= 20 ms, {summary['at_least_50_ms']} >= 50 ms, "
+        f"longest {summary['longest_ms']:.1f} ms; each core stood still {summary['paused_share'] * 100:.1f}% of the time; "
+        f"{shared} of the pauses overlap one of another core"
+    )
+
 
 if __name__ == "__main__":
     main()

@@ -30,8 +30,17 @@ _NUM_POSE_FEATURES = (NUM_JOINTS - 1) * 9  # 486 pose-corrective inputs
 
 
 #: Keys the model reads; anything else in a file (pickled dicts, UV maps) is ignored.
-_ARRAY_KEYS = ("v_template", "f", "weights", "J_regressor", "kintree_table", "shapedirs", "posedirs",
-               "hands_meanl", "hands_meanr")
+_ARRAY_KEYS = (
+    "v_template",
+    "f",
+    "weights",
+    "J_regressor",
+    "kintree_table",
+    "shapedirs",
+    "posedirs",
+    "hands_meanl",
+    "hands_meanr",
+)
 
 
 class BodyModelError(ValueError):
@@ -58,8 +67,10 @@ def _validate(data: Mapping[str, np.ndarray], source: str) -> None:
 
     for key in ("v_template", "f", "weights", "J_regressor", "kintree_table", "shapedirs"):
         if key not in data:
-            fail(f"missing key '{key}' (an SMPL-X npz needs v_template, f, weights, "
-                 "J_regressor, kintree_table, shapedirs)")
+            fail(
+                f"missing key '{key}' (an SMPL-X npz needs v_template, f, weights, "
+                "J_regressor, kintree_table, shapedirs)"
+            )
     v = np.asarray(data["v_template"])
     if v.ndim != 2 or v.shape[1] != 3 or v.shape[0] < 1:
         fail(f"'v_template' must have shape (V, 3), got {v.shape}")
@@ -118,9 +129,14 @@ class BodyModel(torch.nn.Module):
     hands_meanr: Tensor
     _joint_shapedirs: Tensor | None
 
-    def __init__(self, data: Mapping[str, np.ndarray], num_betas: int = 10,
-                 flat_hand_mean: bool = False, source: str = "<body model>",
-                 dtype: torch.dtype = torch.float32):
+    def __init__(
+        self,
+        data: Mapping[str, np.ndarray],
+        num_betas: int = 10,
+        flat_hand_mean: bool = False,
+        source: str = "<body model>",
+        dtype: torch.dtype = torch.float32,
+    ):
         super().__init__()
         _validate(data, source)
         self.source = source
@@ -143,10 +159,18 @@ class BodyModel(torch.nn.Module):
             self.posedirs = None
         zeros45 = np.zeros(45)
         use_mean = not flat_hand_mean
-        self.register_buffer("hands_meanl", torch.as_tensor(
-            np.asarray(data.get("hands_meanl", zeros45), dtype=np.float64).reshape(45) * use_mean, dtype=dtype))
-        self.register_buffer("hands_meanr", torch.as_tensor(
-            np.asarray(data.get("hands_meanr", zeros45), dtype=np.float64).reshape(45) * use_mean, dtype=dtype))
+        self.register_buffer(
+            "hands_meanl",
+            torch.as_tensor(
+                np.asarray(data.get("hands_meanl", zeros45), dtype=np.float64).reshape(45) * use_mean, dtype=dtype
+            ),
+        )
+        self.register_buffer(
+            "hands_meanr",
+            torch.as_tensor(
+                np.asarray(data.get("hands_meanr", zeros45), dtype=np.float64).reshape(45) * use_mean, dtype=dtype
+            ),
+        )
         self.faces = np.asarray(data["f"], dtype=np.int64)
         self.parents = np.asarray(SMPLX_PARENTS, dtype=np.int64)
 
@@ -219,10 +243,16 @@ class BodyModel(torch.nn.Module):
             betas = torch.nn.functional.pad(betas, (0, self.num_betas - betas.shape[1]))
         return betas.expand(batch, -1) if betas.shape[0] == 1 and batch > 1 else betas
 
-    def full_pose_matrices(self, global_orient: Tensor, body_pose: Tensor,
-                           left_hand_pose: Tensor | None = None, right_hand_pose: Tensor | None = None,
-                           jaw_pose: Tensor | None = None, leye_pose: Tensor | None = None,
-                           reye_pose: Tensor | None = None) -> Tensor:
+    def full_pose_matrices(
+        self,
+        global_orient: Tensor,
+        body_pose: Tensor,
+        left_hand_pose: Tensor | None = None,
+        right_hand_pose: Tensor | None = None,
+        jaw_pose: Tensor | None = None,
+        leye_pose: Tensor | None = None,
+        reye_pose: Tensor | None = None,
+    ) -> Tensor:
         """Axis-angle parameters -> (B, 55, 3, 3) local joint rotations in joint-id order.
 
         global_orient (B, 3), body_pose (B, 63); the optional jaw / eye (B, 3) and hand (B, 45)
@@ -238,21 +268,32 @@ class BodyModel(torch.nn.Module):
             tail = axis_angle_to_matrix(torch.cat([zeros, self.hands_meanl, self.hands_meanr]).reshape(-1, 3))
             return torch.cat([posed, tail.expand(b, -1, 3, 3)], dim=1)
         z3, z45 = global_orient.new_zeros(b, 3), global_orient.new_zeros(b, 45)
-        tail = torch.cat([
-            (jaw_pose if jaw_pose is not None else z3).reshape(b, 3),
-            (leye_pose if leye_pose is not None else z3).reshape(b, 3),
-            (reye_pose if reye_pose is not None else z3).reshape(b, 3),
-            (left_hand_pose if left_hand_pose is not None else z45).reshape(b, 45) + self.hands_meanl,
-            (right_hand_pose if right_hand_pose is not None else z45).reshape(b, 45) + self.hands_meanr,
-        ], dim=1)
+        tail = torch.cat(
+            [
+                (jaw_pose if jaw_pose is not None else z3).reshape(b, 3),
+                (leye_pose if leye_pose is not None else z3).reshape(b, 3),
+                (reye_pose if reye_pose is not None else z3).reshape(b, 3),
+                (left_hand_pose if left_hand_pose is not None else z45).reshape(b, 45) + self.hands_meanl,
+                (right_hand_pose if right_hand_pose is not None else z45).reshape(b, 45) + self.hands_meanr,
+            ],
+            dim=1,
+        )
         return torch.cat([posed, axis_angle_to_matrix(tail.reshape(b, -1, 3))], dim=1)
 
     # ------------------------------------------------------------------ forward
-    def forward(self, global_orient: Tensor, body_pose: Tensor, transl: Tensor | None = None,
-                betas: Tensor | None = None, left_hand_pose: Tensor | None = None,
-                right_hand_pose: Tensor | None = None, jaw_pose: Tensor | None = None,
-                leye_pose: Tensor | None = None, reye_pose: Tensor | None = None,
-                return_verts: bool = False) -> BodyOutput:
+    def forward(
+        self,
+        global_orient: Tensor,
+        body_pose: Tensor,
+        transl: Tensor | None = None,
+        betas: Tensor | None = None,
+        left_hand_pose: Tensor | None = None,
+        right_hand_pose: Tensor | None = None,
+        jaw_pose: Tensor | None = None,
+        leye_pose: Tensor | None = None,
+        reye_pose: Tensor | None = None,
+        return_verts: bool = False,
+    ) -> BodyOutput:
         """SMPL-X parameters -> joints (and vertices).
 
         Args:
@@ -263,12 +304,14 @@ class BodyModel(torch.nn.Module):
             left_hand_pose / right_hand_pose: (B, 45); jaw_pose, leye_pose, reye_pose: (B, 3).
             return_verts: also skin the mesh (costs V x 55 per frame).
         """
-        rotmats = self.full_pose_matrices(global_orient, body_pose, left_hand_pose,
-                                          right_hand_pose, jaw_pose, leye_pose, reye_pose)
+        rotmats = self.full_pose_matrices(
+            global_orient, body_pose, left_hand_pose, right_hand_pose, jaw_pose, leye_pose, reye_pose
+        )
         return self.forward_rotmats(rotmats, transl=transl, betas=betas, return_verts=return_verts)
 
-    def forward_rotmats(self, rotmats: Tensor, transl: Tensor | None = None,
-                        betas: Tensor | None = None, return_verts: bool = False) -> BodyOutput:
+    def forward_rotmats(
+        self, rotmats: Tensor, transl: Tensor | None = None, betas: Tensor | None = None, return_verts: bool = False
+    ) -> BodyOutput:
         """Like ``forward`` but from (B, 55, 3, 3) local rotation matrices (for optimisers
         that parameterise rotations differently, e.g. 6D)."""
         if not return_verts:
@@ -296,10 +339,14 @@ class BodyModel(torch.nn.Module):
             joints, vertices = joints + t, vertices + t
         return BodyOutput(joints=joints, vertices=vertices, rotmats=glob_r)
 
-    def joints_from_rotmats(self, rotmats: Tensor, transl: Tensor | None = None,
-                            betas: Tensor | None = None,
-                            joint_ids: tuple[int, ...] | None = None,
-                            rest_offsets: Tensor | None = None) -> BodyOutput:
+    def joints_from_rotmats(
+        self,
+        rotmats: Tensor,
+        transl: Tensor | None = None,
+        betas: Tensor | None = None,
+        joint_ids: tuple[int, ...] | None = None,
+        rest_offsets: Tensor | None = None,
+    ) -> BodyOutput:
         """Joints-only ``forward_rotmats``, never touching the V vertices (for training losses
         over many frames). Shape enters through the J_regressor-projected shape directions
         (55, 3, S), exact because the regressor and the shape blend are both linear.
@@ -350,9 +397,12 @@ class BodyModel(torch.nn.Module):
             for lv in levels:
                 in_level[lv] = np.arange(len(lv))
             self._chain_plans[ids] = (
-                torch.as_tensor(ids), [torch.as_tensor(lv) for lv in levels],
+                torch.as_tensor(ids),
+                [torch.as_tensor(lv) for lv in levels],
                 [torch.as_tensor(in_level[parent_of[lv]]) for lv in levels[1:]],
-                torch.as_tensor(np.argsort(np.concatenate(levels))), torch.as_tensor(parent_of))
+                torch.as_tensor(np.argsort(np.concatenate(levels))),
+                torch.as_tensor(parent_of),
+            )
         return self._chain_plans[ids]
 
     def _depth_of(self, j: int) -> int:
@@ -361,8 +411,7 @@ class BodyModel(torch.nn.Module):
             j, d = int(self.parents[j]), d + 1
         return d
 
-    def _kinematics(self, rotmats: Tensor, rest: Tensor,
-                    ids: tuple[int, ...] | None = None) -> tuple[Tensor, Tensor]:
+    def _kinematics(self, rotmats: Tensor, rest: Tensor, ids: tuple[int, ...] | None = None) -> tuple[Tensor, Tensor]:
         """Chain local rotations down the tree, over all 55 joints or the subset ``ids``.
 
         rotmats (B, 55, 3, 3) or (B, K, 3, 3) local, rest (B, 55, 3) rest joints ->

@@ -35,10 +35,26 @@ SMPLX85_SLICES = {
     "betas": slice(75, 85),
 }
 
-PARAM_FIELDS = ("global_orient", "transl", "body_pose", "left_hand_pose", "right_hand_pose",
-                "jaw_pose", "leye_pose", "reye_pose")
-_PARAM_WIDTH = {"global_orient": 3, "transl": 3, "body_pose": 63, "left_hand_pose": 45,
-                "right_hand_pose": 45, "jaw_pose": 3, "leye_pose": 3, "reye_pose": 3}
+PARAM_FIELDS = (
+    "global_orient",
+    "transl",
+    "body_pose",
+    "left_hand_pose",
+    "right_hand_pose",
+    "jaw_pose",
+    "leye_pose",
+    "reye_pose",
+)
+_PARAM_WIDTH = {
+    "global_orient": 3,
+    "transl": 3,
+    "body_pose": 63,
+    "left_hand_pose": 45,
+    "right_hand_pose": 45,
+    "jaw_pose": 3,
+    "leye_pose": 3,
+    "reye_pose": 3,
+}
 
 
 class MotionError(ValueError):
@@ -150,8 +166,7 @@ class Motion:
     # ------------------------------------------------------------------ edits
     def slice(self, start: int, stop: int) -> "Motion":
         """Frames [start, stop) as a new Motion (metadata copied)."""
-        changes = {n: getattr(self, n)[start:stop] for n in PARAM_FIELDS + ("joints",)
-                   if getattr(self, n) is not None}
+        changes = {n: getattr(self, n)[start:stop] for n in PARAM_FIELDS + ("joints",) if getattr(self, n) is not None}
         return dataclasses.replace(self, meta=dict(self.meta), **changes)
 
     def params_dict(self) -> dict[str, np.ndarray]:
@@ -165,7 +180,9 @@ class Motion:
     def to_smplx85(self) -> np.ndarray:
         """(T, 85) float32 in the ``smplx_85`` layout; betas padded/cut to 10."""
         if not self.has_params:
-            raise MotionError(f"{self.meta.get('source', 'motion')}: smplx_85 needs SMPL-X parameters (fit joints first)")
+            raise MotionError(
+                f"{self.meta.get('source', 'motion')}: smplx_85 needs SMPL-X parameters (fit joints first)"
+            )
         t = self.num_frames
         out = np.zeros((t, SMPLX85_DIM), np.float32)
         out[:, SMPLX85_SLICES["global_orient"]] = self.global_orient
@@ -173,7 +190,7 @@ class Motion:
         out[:, SMPLX85_SLICES["transl"]] = self.transl
         if self.betas is not None:
             b = self.betas[:10]
-            out[:, 75:75 + len(b)] = b
+            out[:, 75 : 75 + len(b)] = b
         return out
 
     @classmethod
@@ -182,8 +199,14 @@ class Motion:
         array = np.asarray(array, dtype=np.float32)
         if array.ndim != 2 or array.shape[1] != SMPLX85_DIM:
             raise MotionError(f"smplx_85 array must have shape (T, 85), got {array.shape}")
-        return cls(fps=fps, global_orient=array[:, 0:3], body_pose=array[:, 3:66],
-                   transl=array[:, 72:75], betas=array[:, 75:85].mean(axis=0), meta=dict(meta or {}))
+        return cls(
+            fps=fps,
+            global_orient=array[:, 0:3],
+            body_pose=array[:, 3:66],
+            transl=array[:, 72:75],
+            betas=array[:, 75:85].mean(axis=0),
+            meta=dict(meta or {}),
+        )
 
     def compute_joints(self, body_model: BodyModel, batch: int = 4096) -> np.ndarray:
         """(T, 55, 3) float32 joint positions through ``body_model`` (a ``BodyModel``)."""
@@ -196,13 +219,17 @@ class Motion:
         out = []
         with torch.no_grad():
             for s in range(0, self.num_frames, batch):
-                part = {n: torch.as_tensor(v[s:s + batch], device=device, dtype=dtype)
-                        for n, v in self.params_dict().items() if n != "betas"}
+                part = {
+                    n: torch.as_tensor(v[s : s + batch], device=device, dtype=dtype)
+                    for n, v in self.params_dict().items()
+                    if n != "betas"
+                }
                 betas = None if self.betas is None else torch.as_tensor(self.betas, device=device, dtype=dtype)
                 out.append(body_model(betas=betas, **part).joints.cpu().numpy())
         return np.concatenate(out).astype(np.float32)
 
     def with_joints(self, body_model: BodyModel) -> "Motion":
         """This motion with ``joints`` (all 55) filled from its parameters."""
-        return dataclasses.replace(self, joints=self.compute_joints(body_model),
-                                   joint_ids=tuple(range(NUM_JOINTS)), meta=dict(self.meta))
+        return dataclasses.replace(
+            self, joints=self.compute_joints(body_model), joint_ids=tuple(range(NUM_JOINTS)), meta=dict(self.meta)
+        )

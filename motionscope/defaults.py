@@ -36,8 +36,10 @@ def default_body_path() -> Path:
         try:
             write_body_file(path)
         except OSError as err:
-            raise BodyModelError(f"{path}: cannot write the default body ({err.strerror or err}); "
-                                 "set MOTIONSCOPE_CACHE to a writable folder") from None
+            raise BodyModelError(
+                f"{path}: cannot write the default body ({err.strerror or err}); "
+                "set MOTIONSCOPE_CACHE to a writable folder"
+            ) from None
         remove_stale_bodies(path)
     return path
 
@@ -78,7 +80,9 @@ def load_body_model(path: str | os.PathLike | None = None, **kwargs) -> BodyMode
     if path.is_dir():  # a models folder, as smplx.create takes: <dir>/[smplx/]SMPLX_NEUTRAL.npz
         found = [p for p in (path / "SMPLX_NEUTRAL.npz", path / "smplx" / "SMPLX_NEUTRAL.npz") if p.is_file()]
         if not found:
-            raise BodyModelError(f"{path}: is a folder without SMPLX_NEUTRAL.npz (or smplx/SMPLX_NEUTRAL.npz); "
-                                 "give the SMPL-X .npz file itself")
+            raise BodyModelError(
+                f"{path}: is a folder without SMPLX_NEUTRAL.npz (or smplx/SMPLX_NEUTRAL.npz); "
+                "give the SMPL-X .npz file itself"
+            )
         path = found[0]
     return BodyModel.from_file(path, **kwargs)

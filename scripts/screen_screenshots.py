@@ -104,8 +104,9 @@ def rating_screen(body, out: Path, work: Path) -> None:
 
     with Store(store) as s:
         session = RatingSession(s, rater="ann")
-        app = open_app("rating", session, HeadlessPlatform((1280, 720), delta_time=1 / 30), body_model=body,
-                       persist=False)
+        app = open_app(
+            "rating", session, HeadlessPlatform((1280, 720), delta_time=1 / 30), body_model=body, persist=False
+        )
         try:
             drive = Driver(app)
             drive.frames(6)
@@ -127,10 +128,16 @@ def token_scrubber(body, out: Path) -> None:
     from motionscope.viewer.ui.token_scrubber import TokenSession, token_scrubber_panel
 
     tokenizer = MotionTokenizer(load_checkpoint(DEMO_CHECKPOINT))
-    session = TokenSession(tokenizer, body, motion=demo_motion(body, "walk"),
-                           second=demo_motion(body, "jump"), name="walk")
-    app = App(HeadlessPlatform(SIZE, delta_time=1 / 30), body_model=body, panels=[token_scrubber_panel(session, source="walk.npz")],
-              layout="side-by-side", persist=False)
+    session = TokenSession(
+        tokenizer, body, motion=demo_motion(body, "walk"), second=demo_motion(body, "jump"), name="walk"
+    )
+    app = App(
+        HeadlessPlatform(SIZE, delta_time=1 / 30),
+        body_model=body,
+        panels=[token_scrubber_panel(session, source="walk.npz")],
+        layout="side-by-side",
+        persist=False,
+    )
     try:
         drive = Driver(app)
         drive.frames(4)
@@ -152,7 +159,8 @@ def save(image: np.ndarray, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     # 256 colours keep a UI capture sharp and well under 300 KB (the README's budget)
     Image.fromarray(image).quantize(256, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE).save(
-        path, optimize=True)
+        path, optimize=True
+    )
     print(f"wrote {path} ({path.stat().st_size // 1024} KB)")
 
 

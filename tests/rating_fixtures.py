@@ -22,17 +22,35 @@ def standing_joints(frames: int = 40, joints: int = 22, seed: int = 0) -> np.nda
     return (rest[None] + sway).astype(np.float32)
 
 
-def small_spec(name: str = "s", n_items: int = 4, methods=("a", "b", "c"), raters=("r1", "r2", "r3"),
-               raters_per_item=None, seed: int = 7) -> StudySpec:
+def small_spec(
+    name: str = "s",
+    n_items: int = 4,
+    methods=("a", "b", "c"),
+    raters=("r1", "r2", "r3"),
+    raters_per_item=None,
+    seed: int = 7,
+) -> StudySpec:
     items = []
     for i in range(n_items):
         actions = ("walk",) if i % 2 == 0 else ("walk", "wave")
         # meta as the procedural library writes it: a blind screen must not show any of it
-        motions = {m: Motion(fps=30.0, joints=standing_joints(seed=10 * i + k),
-                             meta={"degradation": m, "segments": [[0, 40, actions[0]]], "labels": list(actions)})
-                   for k, m in enumerate(methods)}
-        items.append(StudyItem(key=f"item{i}", prompt=" then ".join(actions), actions=actions, motions=motions,
-                               family="locomotion" if i % 2 == 0 else "gesture"))
+        motions = {
+            m: Motion(
+                fps=30.0,
+                joints=standing_joints(seed=10 * i + k),
+                meta={"degradation": m, "segments": [[0, 40, actions[0]]], "labels": list(actions)},
+            )
+            for k, m in enumerate(methods)
+        }
+        items.append(
+            StudyItem(
+                key=f"item{i}",
+                prompt=" then ".join(actions),
+                actions=actions,
+                motions=motions,
+                family="locomotion" if i % 2 == 0 else "gesture",
+            )
+        )
     return StudySpec(name=name, items=items, raters=list(raters), raters_per_item=raters_per_item, seed=seed)
 
 

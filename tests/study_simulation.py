@@ -36,8 +36,10 @@ def simulated_spec(seed: int = 0, n_items: int = 20, n_gold: int = 4) -> tuple[S
         actions = ("walk", "wave") if multi else ("walk",)
         gold = i >= n_items
         key = f"{'g' if gold else 'p'}{i:02d}"
-        motions = {m: Motion(30.0, joints=standing_joints(frames=20, seed=2 * i + k), meta={"method": m})
-                   for k, m in enumerate(("clean", "defect"))}
+        motions = {
+            m: Motion(30.0, joints=standing_joints(frames=20, seed=2 * i + k), meta={"method": m})
+            for k, m in enumerate(("clean", "defect"))
+        }
         clean_q, defect_q = float(rng.uniform(6.5, 9.5)), float(rng.uniform(1.5, 5.0))
         clean_labels = dict(GOLD_CLEAN) | ({"order": "yes", "transition": "seamless"} if multi else {})
         defect_labels = {"correct": "all_correct", "physical": "major_issues" if defect_q < 3.5 else "minor_issues"}
@@ -47,10 +49,19 @@ def simulated_spec(seed: int = 0, n_items: int = 20, n_gold: int = 4) -> tuple[S
             defect_labels["physical"] = "major_issues"
         truth[(key, "clean")] = (clean_q, clean_labels)
         truth[(key, "defect")] = (defect_q, defect_labels)
-        items.append(StudyItem(key, " then ".join(actions), actions, motions, family="locomotion",
-                               gold={"clean": dict(GOLD_CLEAN), "defect": dict(GOLD_DEFECT)} if gold else {}))
-    spec = StudySpec("simulated", items, raters=list(RATERS), raters_per_item=3, seed=seed, core_items=10,
-                     repeats=4, repeat_gap=3)
+        items.append(
+            StudyItem(
+                key,
+                " then ".join(actions),
+                actions,
+                motions,
+                family="locomotion",
+                gold={"clean": dict(GOLD_CLEAN), "defect": dict(GOLD_DEFECT)} if gold else {},
+            )
+        )
+    spec = StudySpec(
+        "simulated", items, raters=list(RATERS), raters_per_item=3, seed=seed, core_items=10, repeats=4, repeat_gap=3
+    )
     return spec, truth
 
 
@@ -99,10 +110,19 @@ def rate(store: Store, truth: dict, seed: int = 0) -> None:
             else:
                 d = scores["left"] - scores["right"]
                 preference = "tie" if d == 0 else ("left" if d > 0 else "right")
-            seconds = float(rng.lognormal(np.log(2.5), 0.3)) if rater == "rand" else \
-                float(rng.lognormal(np.log(20 + 4 * r_index), 0.35))
-            store.submit(a.id, ratings, preference=preference, time_spent_s=seconds, app_version="simulation",
-                         client="web" if r_index % 2 else "desktop")
+            seconds = (
+                float(rng.lognormal(np.log(2.5), 0.3))
+                if rater == "rand"
+                else float(rng.lognormal(np.log(20 + 4 * r_index), 0.35))
+            )
+            store.submit(
+                a.id,
+                ratings,
+                preference=preference,
+                time_spent_s=seconds,
+                app_version="simulation",
+                client="web" if r_index % 2 else "desktop",
+            )
 
 
 def simulated_store(path, seed: int = 0) -> Store:

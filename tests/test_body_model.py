@@ -49,12 +49,17 @@ def _random_body_arrays(seed: int, n_verts: int = NUM_VERTICES, shape_columns: i
     kintree = np.stack([np.asarray(SMPLX_PARENTS), np.arange(NUM_JOINTS)])
     kintree[0, 0] = -1
     return {
-        "v_template": v, "f": faces, "weights": weights, "J_regressor": reg,
+        "v_template": v,
+        "f": faces,
+        "weights": weights,
+        "J_regressor": reg,
         "kintree_table": kintree,
         "shapedirs": rng.normal(0, 0.02, (n_verts, 3, shape_columns)),
         "posedirs": rng.normal(0, 0.005, (n_verts, 3, 486)),
-        "hands_componentsl": np.eye(45), "hands_componentsr": np.eye(45),
-        "hands_meanl": rng.normal(0, 0.3, 45), "hands_meanr": rng.normal(0, 0.3, 45),
+        "hands_componentsl": np.eye(45),
+        "hands_componentsr": np.eye(45),
+        "hands_meanl": rng.normal(0, 0.3, 45),
+        "hands_meanr": rng.normal(0, 0.3, 45),
         "lmk_faces_idx": rng.integers(0, len(faces), 51),
         "lmk_bary_coords": np.full((51, 3), 1 / 3),
         "dynamic_lmk_faces_idx": rng.integers(0, len(faces), (79, 17)),
@@ -66,10 +71,14 @@ def _random_params(batch: int, seed: int, dtype=torch.float32, num_betas: int = 
     g = torch.Generator().manual_seed(seed)
     r = lambda *s, scale=1.0: torch.randn(*s, generator=g, dtype=dtype) * scale  # noqa: E731
     return {
-        "global_orient": r(batch, 3, scale=0.8), "body_pose": r(batch, 63, scale=0.5),
-        "transl": r(batch, 3), "betas": r(batch, num_betas),
-        "left_hand_pose": r(batch, 45, scale=0.4), "right_hand_pose": r(batch, 45, scale=0.4),
-        "jaw_pose": r(batch, 3, scale=0.2), "leye_pose": r(batch, 3, scale=0.2),
+        "global_orient": r(batch, 3, scale=0.8),
+        "body_pose": r(batch, 63, scale=0.5),
+        "transl": r(batch, 3),
+        "betas": r(batch, num_betas),
+        "left_hand_pose": r(batch, 45, scale=0.4),
+        "right_hand_pose": r(batch, 45, scale=0.4),
+        "jaw_pose": r(batch, 3, scale=0.2),
+        "leye_pose": r(batch, 3, scale=0.2),
         "reye_pose": r(batch, 3, scale=0.2),
     }
 
@@ -77,8 +86,9 @@ def _random_params(batch: int, seed: int, dtype=torch.float32, num_betas: int = 
 def _smplx_model(path, batch: int, flat_hand_mean: bool = False, num_betas: int = 10):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return smplx.create(str(path), "smplx", use_pca=False, batch_size=batch, num_betas=num_betas,
-                            flat_hand_mean=flat_hand_mean)
+        return smplx.create(
+            str(path), "smplx", use_pca=False, batch_size=batch, num_betas=num_betas, flat_hand_mean=flat_hand_mean
+        )
 
 
 def _compare_with_smplx(path, flat_hand_mean: bool, seed: int, batch: int = 6, num_betas: int = 10) -> None:
@@ -189,11 +199,18 @@ def test_missing_key_is_named(tmp_path, small_valid, key):
         load_body_model(path)
 
 
-@pytest.mark.parametrize("key, bad_shape", [
-    ("weights", (60, 54)), ("J_regressor", (55, 59)), ("v_template", (60, 2)),
-    ("shapedirs", (60, 2, 10)), ("posedirs", (60, 3, 100)), ("hands_meanl", (44,)),
-    ("kintree_table", (2, 52)),
-])
+@pytest.mark.parametrize(
+    "key, bad_shape",
+    [
+        ("weights", (60, 54)),
+        ("J_regressor", (55, 59)),
+        ("v_template", (60, 2)),
+        ("shapedirs", (60, 2, 10)),
+        ("posedirs", (60, 3, 100)),
+        ("hands_meanl", (44,)),
+        ("kintree_table", (2, 52)),
+    ],
+)
 def test_wrong_shape_is_named(tmp_path, small_valid, key, bad_shape):
     small_valid[key] = np.zeros(bad_shape)
     path = _write(tmp_path, small_valid)
@@ -232,8 +249,11 @@ def test_zero_body_pose_gets_a_gradient(default_body):
     target = torch.randn(2, NUM_JOINTS, 3, generator=torch.Generator().manual_seed(0)) * 0.1
     out = default_body(torch.zeros(2, 3), body_pose, return_verts=True)
     rest = default_body.rest_joints()
-    loss = ((out.joints - rest - target) ** 2).sum() + out.vertices[:, :: 7].pow(2).sum() * 1e-3 \
+    loss = (
+        ((out.joints - rest - target) ** 2).sum()
+        + out.vertices[:, ::7].pow(2).sum() * 1e-3
         + (out.vertices * torch.linspace(-1, 1, 3)).sum() * 1e-3
+    )
     loss.backward()
     per_joint = body_pose.grad.reshape(2, 21, 3).norm(dim=-1)
     assert torch.all(per_joint > 1e-6), per_joint
@@ -327,10 +347,18 @@ def _bone(joints, a, b):
 def _measures(body, betas):
     j = body.rest_joints(torch.as_tensor(betas, dtype=torch.float32)[None])
     v = body.shaped_vertices(torch.as_tensor(betas, dtype=torch.float32)[None])[0]
-    legs = 0.5 * (_bone(j, "left_hip", "left_knee") + _bone(j, "left_knee", "left_ankle")
-                  + _bone(j, "right_hip", "right_knee") + _bone(j, "right_knee", "right_ankle"))
-    arms = 0.5 * (_bone(j, "left_shoulder", "left_elbow") + _bone(j, "left_elbow", "left_wrist")
-                  + _bone(j, "right_shoulder", "right_elbow") + _bone(j, "right_elbow", "right_wrist"))
+    legs = 0.5 * (
+        _bone(j, "left_hip", "left_knee")
+        + _bone(j, "left_knee", "left_ankle")
+        + _bone(j, "right_hip", "right_knee")
+        + _bone(j, "right_knee", "right_ankle")
+    )
+    arms = 0.5 * (
+        _bone(j, "left_shoulder", "left_elbow")
+        + _bone(j, "left_elbow", "left_wrist")
+        + _bone(j, "right_shoulder", "right_elbow")
+        + _bone(j, "right_elbow", "right_wrist")
+    )
     hip, knee = j[0, JOINT_ID["left_hip"]], j[0, JOINT_ID["left_knee"]]
     axis = (knee - hip) / (knee - hip).norm()
     t = (v - hip) @ axis / (knee - hip).norm()
@@ -339,7 +367,8 @@ def _measures(body, betas):
     return {
         "height": float(v[:, 1].max() - v[:, 1].min()),
         "floor": float(v[:, 1].min()),
-        "legs": legs, "arms": arms,
+        "legs": legs,
+        "arms": arms,
         "shoulders": _bone(j, "left_shoulder", "right_shoulder"),
         "hips": _bone(j, "left_hip", "right_hip"),
         "torso": _bone(j, "pelvis", "spine3"),
@@ -352,11 +381,19 @@ def _measures(body, betas):
 
 # beta -> (the measure it must change, by how much per unit, roughly)
 _SHAPE_EFFECTS = {
-    0: ("height", 0.04 * 1.82), 1: ("legs", 0.04), 2: ("arms", 0.03), 3: ("shoulders", 0.04),
-    5: ("torso", 0.03), 7: ("hips", 0.02), 8: ("hand", 0.08 * 0.175),
+    0: ("height", 0.04 * 1.82),
+    1: ("legs", 0.04),
+    2: ("arms", 0.03),
+    3: ("shoulders", 0.04),
+    5: ("torso", 0.03),
+    7: ("hips", 0.02),
+    8: ("hand", 0.08 * 0.175),
 }
 # girth, head size, foot length: relative growth of a measure per unit
-_RELATIVE_EFFECTS = {4: ("thigh_radius", 0.08), 6: ("head_width", 0.06), 9: ("foot", 0.06),
+_RELATIVE_EFFECTS = {
+    4: ("thigh_radius", 0.08),
+    6: ("head_width", 0.06),
+    9: ("foot", 0.06),
 }
 
 
@@ -433,11 +470,21 @@ def test_unwritable_cache_is_a_body_model_error(tmp_path, monkeypatch):
         default_body_path()
 
 
-_BONES = [("left_hip", "left_knee"), ("left_knee", "left_ankle"), ("right_hip", "right_knee"),
-          ("right_knee", "right_ankle"), ("left_shoulder", "left_elbow"), ("left_elbow", "left_wrist"),
-          ("right_shoulder", "right_elbow"), ("right_elbow", "right_wrist"),
-          ("left_shoulder", "right_shoulder"), ("left_hip", "right_hip"), ("pelvis", "spine3"),
-          ("spine3", "head"), ("left_ankle", "left_foot")]
+_BONES = [
+    ("left_hip", "left_knee"),
+    ("left_knee", "left_ankle"),
+    ("right_hip", "right_knee"),
+    ("right_knee", "right_ankle"),
+    ("left_shoulder", "left_elbow"),
+    ("left_elbow", "left_wrist"),
+    ("right_shoulder", "right_elbow"),
+    ("right_elbow", "right_wrist"),
+    ("left_shoulder", "right_shoulder"),
+    ("left_hip", "right_hip"),
+    ("pelvis", "spine3"),
+    ("spine3", "head"),
+    ("left_ankle", "left_foot"),
+]
 
 
 def _bone_lengths(body, betas):
@@ -485,8 +532,11 @@ def test_writing_a_new_default_body_removes_long_unused_old_versions(tmp_path):
     from motionscope.defaults import remove_stale_bodies
 
     current = tmp_path / "SMPLX_PROCEDURAL_v9-new.npz"
-    old, recent, other = (tmp_path / "SMPLX_PROCEDURAL_v1-old.npz", tmp_path / "SMPLX_PROCEDURAL_v8-recent.npz",
-                          tmp_path / "SMPLX_NEUTRAL.npz")
+    old, recent, other = (
+        tmp_path / "SMPLX_PROCEDURAL_v1-old.npz",
+        tmp_path / "SMPLX_PROCEDURAL_v8-recent.npz",
+        tmp_path / "SMPLX_NEUTRAL.npz",
+    )
     for p in (current, old, recent, other):
         p.write_bytes(b"x")
     month_ago = time.time() - 30 * 86400

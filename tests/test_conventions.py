@@ -32,8 +32,9 @@ def test_view_headless_screenshot_after_a_load_error_exits_2(tmp_path, capsys):
     bad = tmp_path / "broken.bvh"
     bad.write_text("HIERARCHY\nROOT hips {\n")
     shot = tmp_path / "shot.png"
-    code = main(["view", str(bad), "--headless", "--screenshot", str(shot), "--frames", "2", "--size", "320x240",
-                 "--json"])
+    code = main(
+        ["view", str(bad), "--headless", "--screenshot", str(shot), "--frames", "2", "--size", "320x240", "--json"]
+    )
     out, err = capsys.readouterr()
     assert code == 2
     assert str(bad) in err and "error" in err

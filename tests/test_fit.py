@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from motionscope.engine.fitting import (FitHistory, FitInputError, fit_joints, get_recipe, load_history,
-                                        paper_objective)
+from motionscope.engine.fitting import FitHistory, FitInputError, fit_joints, get_recipe, load_history, paper_objective
 from motionscope.engine.fitting.gauss_newton import LevenbergMarquardt, PoseState
 from motionscope.engine.fitting.history import choose_stride, num_records, record_bytes
 from motionscope.engine.fitting.init import analytic_init, kabsch_root_init
@@ -21,8 +20,9 @@ from motionscope.engine.rotations import axis_angle_to_matrix, geodesic_angle
 from motionscope.engine.skeleton import BODY_JOINTS_22, FIT_JOINTS_28
 
 
-def smooth_motion(body, frames: int, fps: float, seed: int = 0, amplitude: float = 0.5,
-                  betas=None) -> tuple[dict, np.ndarray]:
+def smooth_motion(
+    body, frames: int, fps: float, seed: int = 0, amplitude: float = 0.5, betas=None
+) -> tuple[dict, np.ndarray]:
     """Smooth random, anatomically plausible SMPL-X parameters and the body's 55 joints.
 
     Every body-pose angle is a sinusoid of up to ``amplitude`` rad (0.17-1 Hz), except knees
@@ -37,14 +37,15 @@ def smooth_motion(body, frames: int, fps: float, seed: int = 0, amplitude: float
     flex = 0.85 * (1 - torch.cos(2 * math.pi * freq * t / 3 + phase))  # (T, 63) in [0, 1.7]
     for joint, axis, sign in ((4, 0, 1.0), (5, 0, 1.0), (18, 1, -1.0), (19, 1, 1.0)):
         col = 3 * (joint - 1)
-        body_pose[:, col:col + 3] = 0.0
+        body_pose[:, col : col + 3] = 0.0
         body_pose[:, col + axis] = sign * flex[:, col + axis]
     global_orient = torch.cat([0.2 * torch.sin(t), 0.8 * torch.sin(0.5 * t), 0.1 * torch.cos(t)], 1)
     transl = torch.cat([0.4 * t, 0.9 + 0.05 * torch.sin(3 * t), 0.2 * torch.sin(t)], 1)
     params = {"global_orient": global_orient, "body_pose": body_pose, "transl": transl}
     with torch.no_grad():
-        joints = body(betas=None if betas is None else torch.as_tensor(betas, dtype=torch.float32),
-                      **params).joints.numpy()
+        joints = body(
+            betas=None if betas is None else torch.as_tensor(betas, dtype=torch.float32), **params
+        ).joints.numpy()
     return params, joints
 
 
@@ -57,8 +58,7 @@ def fit_error_mm(result, truth: np.ndarray, ids) -> float:
 # ---------------------------------------------------------------------- paper loss by hand
 def test_paper_loss_terms_match_a_hand_computation():
     # Two frames, two fitting joints, one observed coordinate error pattern.
-    pred = torch.tensor([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]],
-                         [[0.0, 0.1, 0.0], [1.0, 0.0, 0.2]]])
+    pred = torch.tensor([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]], [[0.0, 0.1, 0.0], [1.0, 0.0, 0.2]]])
     target = torch.zeros(2, 2, 3)
     target[:, 1, 0] = 1.0
     mask = torch.tensor([[True, True], [True, False]])  # frame 1, joint 1 is missing
@@ -128,7 +128,7 @@ def test_analytic_init_keeps_an_unobserved_joint_between_observed_ones_at_rest(d
     ids = [j for j in range(22) if j != 6]
     short = joints[:, ids].copy()
     col = {j: i for i, j in enumerate(ids)}
-    pelvis = short[:, col[0]:col[0] + 1]
+    pelvis = short[:, col[0] : col[0] + 1]
     torso = [col[j] for j in (9, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21)]
     short[:, torso] = pelvis + 0.62 * (short[:, torso] - pelvis)  # a 38 % shorter torso
     local, _ = analytic_init(prepare_targets(short, ids), default_body.rest_joints()[0])
@@ -189,17 +189,19 @@ def test_pose_prior_normal_equations_match_the_autograd_jacobian(default_body):
         def prior_residuals(delta):
             probe = PoseState(body, rot.clone(), transl.clone(), None)
             with_prior.apply(probe, delta)
-            return (w ** 0.5) * with_prior.prior_residuals(probe)
+            return (w**0.5) * with_prior.prior_residuals(probe)
 
         jac = per_frame_jacobian(prior_residuals, t)
         res = prior_residuals(torch.zeros(t, 69, dtype=torch.float64)).reshape(t, -1, 1)
         # step() = -(H + prior) ^-1 (g + prior); recover the prior's part from two solves.
         delta = with_prior.step(state, r, e)
-        expected = -torch.linalg.solve(hess0 + jac.mT @ jac + LevenbergMarquardt.DAMPING_FLOOR * torch.eye(69),
-                                       (grad0 + (jac.mT @ res).squeeze(-1)).unsqueeze(-1)).squeeze(-1)
+        expected = -torch.linalg.solve(
+            hess0 + jac.mT @ jac + LevenbergMarquardt.DAMPING_FLOOR * torch.eye(69),
+            (grad0 + (jac.mT @ res).squeeze(-1)).unsqueeze(-1),
+        ).squeeze(-1)
         torch.testing.assert_close(delta, expected, atol=1e-6, rtol=1e-4)
         costs = with_prior.frame_costs(r, e, state)
-        torch.testing.assert_close(costs - without.frame_costs(r, e), (res ** 2).sum((1, 2)))
+        torch.testing.assert_close(costs - without.frame_costs(r, e), (res**2).sum((1, 2)))
     finally:
         default_body.float()
 
@@ -228,8 +230,9 @@ def test_default_recipe_is_accurate_and_smooth_on_clean_joints(default_body):
     report = result.report()
     assert report["frames"] == 90 and len(report["per_joint_error_mm"]) == 28
     motion = result.to_motion()
-    np.testing.assert_allclose(motion.compute_joints(default_body)[:, list(FIT_JOINTS_28)],
-                               joints[:, list(FIT_JOINTS_28)], atol=5e-3)
+    np.testing.assert_allclose(
+        motion.compute_joints(default_body)[:, list(FIT_JOINTS_28)], joints[:, list(FIT_JOINTS_28)], atol=5e-3
+    )
 
 
 def test_default_recipe_fits_humanml3d_22_joints(default_body):
@@ -315,8 +318,11 @@ def other_proportions(body, params: dict) -> tuple[np.ndarray, torch.Tensor]:
     rest = body.rest_joints()[0]
     changes = length_changes(rest, OTHER_PROPORTIONS)
     as_t = lambda a: torch.as_tensor(a, dtype=torch.float32)
-    out = body.joints_from_rotmats(body.full_pose_matrices(as_t(params["global_orient"]), as_t(params["body_pose"])),
-                                   as_t(params["transl"]), rest_offsets=rest_offsets(rest, changes))
+    out = body.joints_from_rotmats(
+        body.full_pose_matrices(as_t(params["global_orient"]), as_t(params["body_pose"])),
+        as_t(params["transl"]),
+        rest_offsets=rest_offsets(rest, changes),
+    )
     return out.joints.numpy(), changes
 
 
@@ -327,12 +333,14 @@ def test_fit_bones_recovers_the_pose_of_a_skeleton_with_other_proportions(defaul
     bones = fit_joints(other, range(55), 30, default_body, fit_bones=True)
     np.testing.assert_allclose(bones.bone_length_changes, changes.numpy(), atol=0.005)  # within 5 mm
     assert bones.mpjpe * 1e3 < 1.0 and bones.body_mpjpe > 0.02
+
     # The point: the parameters, on the body's own skeleton, give the true pose's joints
     # (measured 0.2 mm root-relative; a fit on the body's own bones is 72 mm off).
     def pose_error_mm(result):
         own = result.joints[:, BODY_JOINTS_22] - result.joints[:, :1]
         true = joints[:, BODY_JOINTS_22] - joints[:, :1]
         return float(np.linalg.norm(own - true, axis=-1).mean() * 1e3)
+
     assert pose_error_mm(bones) < 2.0 and pose_error_mm(plain) > 30.0
     report = bones.report()
     assert report["fit_bones"] is True and report["bone_length_change_cm"]["pelvis-spine1"] < -3.0
@@ -378,8 +386,9 @@ def test_history_stride_keeps_memory_bounded():
 
 def test_history_round_trip_and_budget(default_body, tmp_path):
     _, joints = smooth_motion(default_body, 12, 30, seed=7)
-    history = FitHistory(12, FIT_JOINTS_28, max_iterations=30, fps=30, recipe="paper",
-                         max_bytes=4 * record_bytes(12, 28))
+    history = FitHistory(
+        12, FIT_JOINTS_28, max_iterations=30, fps=30, recipe="paper", max_bytes=4 * record_bytes(12, 28)
+    )
     result = fit_joints(joints, range(55), 30, default_body, recipe="paper", iterations=30, history=history)
     assert history.nbytes <= 4 * record_bytes(12, 28)
     assert history.iterations[0] == 0 and history.iterations[-1] == 30

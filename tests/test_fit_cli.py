@@ -136,8 +136,9 @@ def test_bvh_fit_hints_at_the_foreign_skeleton_settings_and_takes_them(tmp_path,
     code, rows, err = run_fit(capsys, cmu_dir / "12_01.bvh", "--out", tmp_path / "a")
     assert code == 0 and "hint" in err and "--fit-bones --pose-prior 1e-3" in err
     plain_mm = rows[0]["mpjpe_mm"]
-    code, rows, err = run_fit(capsys, cmu_dir / "12_01.bvh", "--out", tmp_path / "b", "--fit-bones",
-                              "--pose-prior", "1e-3")
+    code, rows, err = run_fit(
+        capsys, cmu_dir / "12_01.bvh", "--out", tmp_path / "b", "--fit-bones", "--pose-prior", "1e-3"
+    )
     assert code == 0 and "hint" not in err
     report = load_motion(tmp_path / "b" / "12_01.npz").meta["fit"]
     assert report["settings"]["pose_prior"] == 1e-3 and report["fit_bones"] is True
@@ -152,9 +153,14 @@ def test_bvh_fit_hints_at_the_foreign_skeleton_settings_and_takes_them(tmp_path,
     assert "bone lengths fitted (largest: " in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("extra, message", [(["--pose-prior", "-1"], "must be >= 0"),
-                                            (["--recipe", "paper", "--pose-prior", "1e-3"], "only the default recipe"),
-                                            (["--recipe", "paper", "--fit-bones"], "only the default recipe")])
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--pose-prior", "-1"], "must be >= 0"),
+        (["--recipe", "paper", "--pose-prior", "1e-3"], "only the default recipe"),
+        (["--recipe", "paper", "--fit-bones"], "only the default recipe"),
+    ],
+)
 def test_bad_pose_prior_is_a_clear_error(tmp_path, capsys, clip_joints, extra, message):
     inputs = write_clips(tmp_path / "in", clip_joints, names=("a",))
     assert main(["fit", *inputs, "--out", str(tmp_path / "out"), *extra]) == 2
@@ -225,8 +231,9 @@ def test_a_changed_body_model_fps_or_input_format_refits(tmp_path, capsys, clip_
     assert run_fit(capsys, *inputs, "--out", out, "--body-model", bigger)[1][0]["status"] == "skipped"
     code, rows, _ = run_fit(capsys, *inputs, "--out", out, "--body-model", bigger, "--fps", "60")
     assert rows[0]["status"] == "fitted" and rows[0]["fps"] == 60
-    code, rows, _ = run_fit(capsys, *inputs, "--out", out, "--body-model", bigger, "--fps", "60",
-                            "--input-format", "joints")
+    code, rows, _ = run_fit(
+        capsys, *inputs, "--out", out, "--body-model", bigger, "--fps", "60", "--input-format", "joints"
+    )
     assert rows[0]["status"] == "fitted"
 
 

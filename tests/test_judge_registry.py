@@ -69,7 +69,7 @@ def test_a_judge_dropped_into_the_judges_folder_is_one_file(tmp_path, store_path
     monkeypatch.setattr(judges_package, "__path__", list(judges_package.__path__) + [str(folder)])
     monkeypatch.delitem(sys.modules, "motionscope.engine.rating.judges.steady", raising=False)
     assert main(["judge", str(store_path), "--judge", "steady", "--set", "label=minor_issues", "--json"]) == 0
-    assert json.loads(capsys.readouterr().out)["assessed"] == 6          # 2 items x 3 methods
+    assert json.loads(capsys.readouterr().out)["assessed"] == 6  # 2 items x 3 methods
     with Store(store_path) as s:
         got = s.assessments(s.study().id, "steady")
     assert len(got) == 6 and {a["labels"]["physical"] for a in got} == {"minor_issues"}

@@ -10,7 +10,12 @@ import numpy as np
 import pytest
 
 from motionscope.assets_procedural.motions import (
-    ACTION_NAMES, CATEGORIES, generate_clip, generate_composition, generate_dataset)
+    ACTION_NAMES,
+    CATEGORIES,
+    generate_clip,
+    generate_composition,
+    generate_dataset,
+)
 from motionscope.cli import main
 from motionscope.engine.io import load_motion
 from motionscope.engine.skeleton import JOINT_ID
@@ -97,9 +102,14 @@ def test_cartwheel_rolls_on_planted_hands_and_feet(clips, default_body):
     # the support points, from forward kinematics of the saved parameters
     b = ClipBuilder(Rig(default_body, m.betas), m.num_frames)
     import torch
+
     with torch.no_grad():
-        out = default_body(global_orient=torch.as_tensor(m.global_orient), body_pose=torch.as_tensor(m.body_pose),
-                           transl=torch.as_tensor(m.transl), betas=torch.as_tensor(m.betas))
+        out = default_body(
+            global_orient=torch.as_tensor(m.global_orient),
+            body_pose=torch.as_tensor(m.body_pose),
+            transl=torch.as_tensor(m.transl),
+            betas=torch.as_tensor(m.betas),
+        )
     points, _ = cartwheel.contact_points(b, out.joints.double().numpy(), out.rotmats.double().numpy())
     lowest = points[..., 1].argmin(axis=1)
     assert np.abs(points[np.arange(len(lowest)), lowest, 1]).max() < 0.002, "the support is on the floor"
@@ -122,9 +132,13 @@ def test_nothing_goes_through_the_floor_and_feet_touch_it(clips, default_body):
         # the feet are on the floor in the first frame (standing): the lowest vertex of the
         # mesh is at the floor (+-1.5 cm), so the rendered soles neither float nor sink
         with torch.no_grad():
-            out = default_body(global_orient=torch.as_tensor(m.global_orient[:1]),
-                               body_pose=torch.as_tensor(m.body_pose[:1]), transl=torch.as_tensor(m.transl[:1]),
-                               betas=torch.as_tensor(m.betas), return_verts=True)
+            out = default_body(
+                global_orient=torch.as_tensor(m.global_orient[:1]),
+                body_pose=torch.as_tensor(m.body_pose[:1]),
+                transl=torch.as_tensor(m.transl[:1]),
+                betas=torch.as_tensor(m.betas),
+                return_verts=True,
+            )
         assert abs(float(out.vertices[0, :, 1].min())) < 0.015, action
 
 
@@ -136,27 +150,46 @@ def test_walk_advances_along_its_heading(default_body):
     joints = m.compute_joints(default_body)
     from motionscope.engine.rotations import axis_angle_to_matrix
     import torch
+
     facing = axis_angle_to_matrix(torch.as_tensor(m.global_orient[0]))[:, 2].numpy()
     facing = facing[[0, 2]] / np.linalg.norm(facing[[0, 2]])
     travel = joints[-1, 0, [0, 2]] - joints[0, 0, [0, 2]]
     steps = m.meta["params"][0]["steps"]
     assert travel @ facing > 0.35 * steps, "a step is longer than 35 cm"
-    assert abs(facing[0] * travel[1] - facing[1] * travel[0]) < 0.15 * np.linalg.norm(travel), "a straight walk stays on its line"
+    assert abs(facing[0] * travel[1] - facing[1] * travel[0]) < 0.15 * np.linalg.norm(travel), (
+        "a straight walk stays on its line"
+    )
     speed = np.linalg.norm(np.diff(joints[:, 0, [0, 2]], axis=0), axis=-1) * FPS
     assert 0.5 < np.percentile(speed, 75) < 2.2
     # arms swing opposite to the legs: left wrist forward when the right ankle is forward
     rel = lambda j: (joints[:, j, [0, 2]] - joints[:, 0, [0, 2]]) @ facing
-    corr = np.corrcoef(rel(JOINT_ID["left_wrist"]) - rel(JOINT_ID["right_wrist"]),
-                       rel(ANKLE["left"]) - rel(ANKLE["right"]))[0, 1]
+    corr = np.corrcoef(
+        rel(JOINT_ID["left_wrist"]) - rel(JOINT_ID["right_wrist"]), rel(ANKLE["left"]) - rel(ANKLE["right"])
+    )[0, 1]
     assert corr < -0.5
 
 
 #: Largest plausible rotation (deg) of each joint from the rest T-pose, and for knees and
 #: elbows the flexion range (no hyperextension).
-LIMITS = {"left_hip": 145, "right_hip": 145, "spine1": 45, "spine2": 45, "spine3": 45,
-          "left_knee": 150, "right_knee": 150, "left_ankle": 70, "right_ankle": 70,
-          "neck": 60, "head": 60, "left_collar": 40, "right_collar": 40, "left_elbow": 150,
-          "right_elbow": 150, "left_wrist": 80, "right_wrist": 80}
+LIMITS = {
+    "left_hip": 145,
+    "right_hip": 145,
+    "spine1": 45,
+    "spine2": 45,
+    "spine3": 45,
+    "left_knee": 150,
+    "right_knee": 150,
+    "left_ankle": 70,
+    "right_ankle": 70,
+    "neck": 60,
+    "head": 60,
+    "left_collar": 40,
+    "right_collar": 40,
+    "left_elbow": 150,
+    "right_elbow": 150,
+    "left_wrist": 80,
+    "right_wrist": 80,
+}
 
 
 def test_joint_angles_stay_within_human_limits_and_are_continuous(clips):
@@ -199,8 +232,8 @@ def test_composition_is_continuous_through_the_transition(default_body):
     assert start < s1 < end
     joints = m.compute_joints(default_body)
     step = np.linalg.norm(np.diff(joints[:, :22], axis=0), axis=-1).max(axis=1)  # (T-1,) m/frame
-    around = step[start - 2:end + 2]
-    elsewhere = np.r_[step[:start - 2], step[end + 2:]]
+    around = step[start - 2 : end + 2]
+    elsewhere = np.r_[step[: start - 2], step[end + 2 :]]
     assert around.max() <= 1.05 * elsewhere.max()
     # feet stay planted through the blend
     for side in ("left", "right"):

@@ -60,12 +60,14 @@ def test_kendall_matches_hand_count():
 # section C: 4 observers, 12 units, values 1-5, missing data. Published there: nominal .743,
 # ordinal .815, interval .849, ratio .797.
 NAN = np.nan
-KRIPPENDORFF_2011 = np.array([
-    [1, 2, 3, 3, 2, 1, 4, 1, 2, NAN, NAN, NAN],
-    [1, 2, 3, 3, 2, 2, 4, 1, 2, 5, NAN, 3],
-    [NAN, 3, 3, 3, 2, 3, 4, 2, 2, 5, 1, NAN],
-    [1, 2, 3, 3, 2, 4, 4, 1, 2, 5, 1, NAN],
-])
+KRIPPENDORFF_2011 = np.array(
+    [
+        [1, 2, 3, 3, 2, 1, 4, 1, 2, NAN, NAN, NAN],
+        [1, 2, 3, 3, 2, 2, 4, 1, 2, 5, NAN, 3],
+        [NAN, 3, 3, 3, 2, 3, 4, 2, 2, 5, 1, NAN],
+        [1, 2, 3, 3, 2, 4, 4, 1, 2, 5, 1, NAN],
+    ]
+)
 PUBLISHED_2011 = {"nominal": 0.743, "ordinal": 0.815, "interval": 0.849, "ratio": 0.797}
 # The same paper, section A: two observers, ten units, binary values; published alpha = 0.095.
 KRIPPENDORFF_2011_BINARY = np.array([[0, 1, 0, 0, 0, 0, 0, 0, 1, 0], [1, 1, 1, 0, 0, 1, 0, 0, 0, 0]], float)
@@ -76,8 +78,9 @@ def test_alpha_at_every_level_matches_the_published_values_and_the_package(level
     rel = reliability(KRIPPENDORFF_2011, level)
     assert rel.status == "ok" and rel.level == level
     assert rel.alpha == pytest.approx(PUBLISHED_2011[level], abs=5e-4)
-    assert rel.alpha == pytest.approx(krippendorff.alpha(reliability_data=KRIPPENDORFF_2011,
-                                                         level_of_measurement=level), abs=1e-12)
+    assert rel.alpha == pytest.approx(
+        krippendorff.alpha(reliability_data=KRIPPENDORFF_2011, level_of_measurement=level), abs=1e-12
+    )
     assert (rel.raters, rel.raters_with_ratings, rel.units, rel.pairable_units) == (4, 4, 12, 11)
     assert rel.ci is not None and rel.ci.low <= rel.alpha <= rel.ci.high <= 1.0
     assert rel.ci.method == "percentile bootstrap over units" and rel.ci.resamples == 2000
@@ -118,7 +121,7 @@ def test_alpha_interval_is_seeded_and_narrows_with_more_units():
     truth = rng.normal(5, 2, 400)
     data = np.clip(np.round(truth + rng.normal(0, 1, (4, 400))), 1, 10)
     small, large = reliability(data[:, :40]), reliability(data)
-    assert small.ci == reliability(data[:, :40]).ci                      # same data, same interval
+    assert small.ci == reliability(data[:, :40]).ci  # same data, same interval
     assert small.ci.low < small.alpha < small.ci.high and large.ci.low < large.alpha < large.ci.high
     assert (large.ci.high - large.ci.low) < 0.6 * (small.ci.high - small.ci.low)
 
@@ -141,8 +144,8 @@ def test_a_perfect_correlation_is_one_case_with_one_answer():
         c = correlate([1, 2, 3, 4, 5], y)
         r = c.pearson_r
         assert abs(r) == 1.0 and c.perfect and c.t is None and c.p == 0.0 and "perfect" in c.reason
-        assert c.ci_low == c.ci_high == r                                    # Fisher's z at its limit
-        assert c.pearson_boot.low == c.pearson_boot.high == r                # every resample is perfect too
+        assert c.ci_low == c.ci_high == r  # Fisher's z at its limit
+        assert c.pearson_boot.low == c.pearson_boot.high == r  # every resample is perfect too
         json.dumps(c.__dict__ | {"pearson_boot": None, "spearman_boot": None}, allow_nan=False)
 
 
@@ -166,12 +169,15 @@ def test_regression_band_is_narrowest_at_the_mean_and_contains_the_line():
     assert regression_band([1, 1, 1], [1, 2, 3], grid) is None
 
 
-@pytest.mark.parametrize("x, y, status, words", [
-    ([1, 2], [3, 4], "too_few", "2 paired"),
-    ([], [], "too_few", "0 paired"),
-    ([1, 2, 3, 4], [7, 7, 7, 7], "constant", "the same score (7)"),
-    ([5, 5, 5], [1, 2, 3], "constant", "judge gave every item"),
-])
+@pytest.mark.parametrize(
+    "x, y, status, words",
+    [
+        ([1, 2], [3, 4], "too_few", "2 paired"),
+        ([], [], "too_few", "0 paired"),
+        ([1, 2, 3, 4], [7, 7, 7, 7], "constant", "the same score (7)"),
+        ([5, 5, 5], [1, 2, 3], "constant", "judge gave every item"),
+    ],
+)
 def test_degenerate_correlation_reported_not_nan(x, y, status, words):
     c = correlate(x, y)
     assert c.status == status and words in c.reason
@@ -185,11 +191,14 @@ def test_n3_correlation_has_no_fisher_interval_and_no_nan():
     json.dumps(c3.__dict__, allow_nan=False)
 
 
-@pytest.mark.parametrize("data, status", [
-    (np.array([[1, 2, NAN], [NAN, NAN, 3]]), "no_overlap"),
-    (np.array([[1, 2, 3]]), "no_overlap"),
-    (np.array([[4, 4, NAN], [4, 4, 4]]), "no_variation"),
-])
+@pytest.mark.parametrize(
+    "data, status",
+    [
+        (np.array([[1, 2, NAN], [NAN, NAN, 3]]), "no_overlap"),
+        (np.array([[1, 2, 3]]), "no_overlap"),
+        (np.array([[4, 4, NAN], [4, 4, 4]]), "no_variation"),
+    ],
+)
 def test_degenerate_reliability(data, status):
     for level in LEVELS:
         rel = reliability(data, level)
@@ -203,8 +212,10 @@ def _synthetic_points(n=40, seed=0, constant_rater=False):
         g = float(rng.integers(0, 11))
         cat = "single" if i % 3 else "multi"
         fam = ("locomotion", "gesture", "full-body")[i % 3]
-        humans = {r: float(np.clip(round(g * 0.9 + 1 + rng.normal(0, 0.8 + (cat == "multi"))), 1, 10))
-                  for r in ("ann", "bob", "cy")}
+        humans = {
+            r: float(np.clip(round(g * 0.9 + 1 + rng.normal(0, 0.8 + (cat == "multi"))), 1, 10))
+            for r in ("ann", "bob", "cy")
+        }
         if constant_rater:
             humans["dee"] = 6.0
         if i % 5 == 0:
@@ -226,8 +237,11 @@ def test_analysis_groups_and_degenerate_rater():
     assert set(al.reliability_levels) == set(LEVELS)
     assert al.reliability.ci.low < al.reliability.alpha < al.reliability.ci.high
     # eve is enrolled and has rated nothing: listed as such, not dropped
-    assert al.raters == {"enrolled": ["ann", "bob", "cy", "dee", "eve"], "with_ratings": ["ann", "bob", "cy", "dee"],
-                         "without_ratings": ["eve"]}
+    assert al.raters == {
+        "enrolled": ["ann", "bob", "cy", "dee", "eve"],
+        "with_ratings": ["ann", "bob", "cy", "dee"],
+        "without_ratings": ["eve"],
+    }
     assert al.per_evaluator["eve"].status == "no_ratings" and al.per_rater_vs_others["eve"].status == "no_ratings"
     assert (al.reliability.raters, al.reliability.raters_with_ratings) == (5, 4)
     # against the others' mean: the honest raters agree, the constant one has no correlation

@@ -23,9 +23,15 @@ def jitter_spec(name="cli") -> StudySpec:
         actions = ("stand",) if i % 2 else ("stand", "sway")
         clean = standing_joints(frames=45, seed=i)
         noisy = clean + rng.normal(0, 0.01 + 0.01 * i, clean.shape).astype(np.float32)
-        items.append(StudyItem(f"it{i}", " then ".join(actions), actions,
-                               {"clean": Motion(30.0, joints=clean), "jitter": Motion(30.0, joints=noisy)},
-                               family=("locomotion", "gesture")[i % 2]))
+        items.append(
+            StudyItem(
+                f"it{i}",
+                " then ".join(actions),
+                actions,
+                {"clean": Motion(30.0, joints=clean), "jitter": Motion(30.0, joints=noisy)},
+                family=("locomotion", "gesture")[i % 2],
+            )
+        )
     return StudySpec(name, items, raters=["ann", "bob", "cy"], seed=1)
 
 
@@ -82,10 +88,17 @@ def test_heuristic_judge_then_align_report(rated_store, tmp_path, capsys):
 
 def test_import_judge_and_bad_lines(rated_store, tmp_path, capsys):
     good = tmp_path / "a.jsonl"
-    lines = [{"item": f"it{i}", "method": m, "judge": "vlm", "score": 9.0 if m == "clean" else 2.0}
-             for i in range(6) for m in ("clean", "jitter")]
-    lines[0] = {"item": "it0", "method": "clean", "judge": "vlm",
-                "labels": {"correct": "all_correct", "order": "yes", "transition": "abrupt", "physical": "good"}}
+    lines = [
+        {"item": f"it{i}", "method": m, "judge": "vlm", "score": 9.0 if m == "clean" else 2.0}
+        for i in range(6)
+        for m in ("clean", "jitter")
+    ]
+    lines[0] = {
+        "item": "it0",
+        "method": "clean",
+        "judge": "vlm",
+        "labels": {"correct": "all_correct", "order": "yes", "transition": "abrupt", "physical": "good"},
+    }
     good.write_text("\n".join(json.dumps(x) for x in lines) + "\n")
     code, out, _ = run_cli(capsys, "judge", rated_store, "--judge", "import", good, "--json")
     assert code == 0 and json.loads(out)["assessed"] == 12
@@ -93,12 +106,16 @@ def test_import_judge_and_bad_lines(rated_store, tmp_path, capsys):
         got = {(x["item"], x["method"]): x["score"] for x in s.assessments(s.study().id, "vlm")}
     assert got[("it0", "clean")] == 8.0 and got[("it1", "jitter")] == 2.0
     bad = tmp_path / "bad.jsonl"
-    bad.write_text(json.dumps(lines[1]) + "\n" + json.dumps({"item": "it0", "method": "clean", "judge": "vlm",
-                                                             "labels": {"correct": "nope"}}) + "\n")
+    bad.write_text(
+        json.dumps(lines[1])
+        + "\n"
+        + json.dumps({"item": "it0", "method": "clean", "judge": "vlm", "labels": {"correct": "nope"}})
+        + "\n"
+    )
     code, _, err = run_cli(capsys, "judge", rated_store, "--judge", "import", bad)
     assert code == 2 and f"{bad}:2" in err and "unknown label 'nope'" in err and len(err.strip().splitlines()) == 1
     code, out, _ = run_cli(capsys, "align", rated_store, "--json")
-    assert code == 0 and json.loads(out)["judge"] == "vlm"            # the only judge
+    assert code == 0 and json.loads(out)["judge"] == "vlm"  # the only judge
     second = tmp_path / "b.jsonl"
     second.write_text(json.dumps(lines[1] | {"judge": "other"}) + "\n")
     assert run_cli(capsys, "judge", rated_store, "--judge", "import", second)[0] == 0
@@ -111,7 +128,7 @@ def test_import_judge_and_bad_lines(rated_store, tmp_path, capsys):
 def test_export_import_round_trip(rated_store, tmp_path, capsys):
     with Store(rated_store) as s:
         a = s.assignments(s.study().id, "ann")[0]
-        s.submit(a.id, complete_rating(a, 10), app_version="test", time_spent_s=1.0)   # a revision
+        s.submit(a.id, complete_rating(a, 10), app_version="test", time_spent_s=1.0)  # a revision
         before = s.rating_rows(s.study().id, latest_only=False)
     for ext in ("csv", "jsonl"):
         out_file = tmp_path / f"ratings.{ext}"
@@ -129,12 +146,24 @@ def test_export_import_round_trip(rated_store, tmp_path, capsys):
         code, out, _ = run_cli(capsys, "study", "import", fresh, out_file)
         assert code == 0 and "0 ratings added" in out
     header = (tmp_path / "ratings.csv").read_text().splitlines()[0].split(",")
-    for col in ("rater", "item", "method", "side", "position", "revision", "score", "label_physical",
-                "preference", "time_spent_s", "submitted_at", "app_version"):
+    for col in (
+        "rater",
+        "item",
+        "method",
+        "side",
+        "position",
+        "revision",
+        "score",
+        "label_physical",
+        "preference",
+        "time_spent_s",
+        "submitted_at",
+        "app_version",
+    ):
         assert col in header
     other = tmp_path / "other.db"
     with Store(other, create=True) as s:
-        s.create_study(small_spec(name="cli"))          # same name, different items
+        s.create_study(small_spec(name="cli"))  # same name, different items
     code, _, err = run_cli(capsys, "study", "import", other, tmp_path / "ratings.csv")
     assert code == 2 and "ratings.csv:" in err
 
@@ -142,9 +171,20 @@ def test_export_import_round_trip(rated_store, tmp_path, capsys):
 def test_create_from_spec_list_and_errors(tmp_path, capsys):
     for i, m in enumerate(("a", "b")):
         save_motion(Motion(30.0, joints=standing_joints(frames=30, seed=i)), tmp_path / f"{m}.npz")
-    spec = {"name": "mine", "raters": ["x", "y"], "seed": 5,
-            "items": [{"key": "k1", "prompt": "wave", "actions": ["wave"], "family": "gesture",
-                       "motions": {"m1": "a.npz", "m2": "b.npz"}}]}
+    spec = {
+        "name": "mine",
+        "raters": ["x", "y"],
+        "seed": 5,
+        "items": [
+            {
+                "key": "k1",
+                "prompt": "wave",
+                "actions": ["wave"],
+                "family": "gesture",
+                "motions": {"m1": "a.npz", "m2": "b.npz"},
+            }
+        ],
+    }
     (tmp_path / "spec.json").write_text(json.dumps(spec))
     store = tmp_path / "s.db"
     code, out, _ = run_cli(capsys, "study", "create", store, "--spec", tmp_path / "spec.json", "--json")

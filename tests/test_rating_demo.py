@@ -71,8 +71,12 @@ def test_study_create_demo_cli(tmp_path, capsys):
 
 def test_demo_gold_items_are_a_clean_clip_against_a_known_defect(spec, default_body):
     gold = [it for it in spec.items if it.is_gold]
-    assert [next(m for m in it.motions if m != "clean") for it in gold] == \
-        ["foot_sliding", "jitter", "penetration", "missing_action"]
+    assert [next(m for m in it.motions if m != "clean") for it in gold] == [
+        "foot_sliding",
+        "jitter",
+        "penetration",
+        "missing_action",
+    ]
     for it in gold:
         assert set(it.gold) == set(it.motions) and it.gold["clean"] == {"correct": "all_correct", "physical": "good"}
     missing = gold[3]
@@ -80,7 +84,9 @@ def test_demo_gold_items_are_a_clean_clip_against_a_known_defect(spec, default_b
     cut, clean = missing.motions["missing_action"], missing.motions["clean"]
     assert cut.num_frames == clean.meta["segments"][1][0] and cut.meta["shown_actions"] == ["walk"]
     sunk = gold[2].motions["penetration"]
-    assert float(gold[2].motions["clean"].transl[:, 1].mean() - sunk.transl[:, 1].mean()) == pytest.approx(0.15, abs=1e-5)
+    assert float(gold[2].motions["clean"].transl[:, 1].mean() - sunk.transl[:, 1].mean()) == pytest.approx(
+        0.15, abs=1e-5
+    )
 
 
 def test_tokenizer_reconstruction_when_a_checkpoint_is_given(tmp_path, default_body):
@@ -103,6 +109,6 @@ def test_tokenizer_reconstruction_when_a_checkpoint_is_given(tmp_path, default_b
     clean = item.motions["clean"]
     assert rec.has_params and rec.meta["degradation"] == "tokenizer" and rec.meta["prompt"] == clean.meta["prompt"]
     assert abs(rec.num_frames - clean.num_frames) <= 1
-    assert not np.allclose(rec.body_pose[:10], clean.body_pose[:10], atol=1e-3)   # it did change
+    assert not np.allclose(rec.body_pose[:10], clean.body_pose[:10], atol=1e-3)  # it did change
     with pytest.raises(FileNotFoundError, match="missing.pt"):
         demo_study(num_prompts=1, body=default_body, tokenizer_checkpoint=tmp_path / "missing.pt")

@@ -23,10 +23,12 @@ CASE2 = {"correct": "partially_correct", "order": "yes", "transition": "abrupt",
 
 def ok_response(answer, model="gemini-test") -> dict:
     text = answer if isinstance(answer, str) else json.dumps(answer)
-    return {"candidates": [{"content": {"parts": [{"text": text}], "role": "model"}, "finishReason": "STOP",
-                            "index": 0}],
-            "usageMetadata": {"promptTokenCount": 812, "candidatesTokenCount": 40, "totalTokenCount": 852},
-            "modelVersion": model, "responseId": "abc123"}
+    return {
+        "candidates": [{"content": {"parts": [{"text": text}], "role": "model"}, "finishReason": "STOP", "index": 0}],
+        "usageMetadata": {"promptTokenCount": 812, "candidatesTokenCount": 40, "totalTokenCount": 852},
+        "modelVersion": model,
+        "responseId": "abc123",
+    }
 
 
 def error_response(code: int, status: str, message: str, retry_delay: str | None = None) -> dict:
@@ -52,8 +54,11 @@ class FakeGemini:
                 body = self.rfile.read(int(self.headers["Content-Length"]))
                 fake.requests.append({"path": self.path, "headers": dict(self.headers), "body": body})
                 if self.headers.get("x-goog-api-key") != KEY:
-                    status, payload, headers = 400, error_response(
-                        400, "INVALID_ARGUMENT", "API key not valid. Please pass a valid API key."), {}
+                    status, payload, headers = (
+                        400,
+                        error_response(400, "INVALID_ARGUMENT", "API key not valid. Please pass a valid API key."),
+                        {},
+                    )
                 else:
                     status, payload, headers = fake.script.pop(0)
                 raw = payload if isinstance(payload, bytes) else json.dumps(payload).encode()
@@ -95,15 +100,25 @@ def make_judge(fake, tmp_path, **kw):
         renders.append(m)
         return VIDEO
 
-    judge = GeminiJudge(render, model="gemini-test", api_key=kw.pop("api_key", KEY), base_url=fake.url,
-                        cache_dir=tmp_path / "cache", sleep=sleeps.append, timeout_s=10, **kw)
+    judge = GeminiJudge(
+        render,
+        model="gemini-test",
+        api_key=kw.pop("api_key", KEY),
+        base_url=fake.url,
+        cache_dir=tmp_path / "cache",
+        sleep=sleeps.append,
+        timeout_s=10,
+        **kw,
+    )
     return judge, renders, sleeps
 
 
 def test_request_is_well_formed_and_answer_scored(fake, tmp_path, motion):
     fake.script.append((200, ok_response(CASE2 | {"rationale": "snaps to standing"}), {}))
     judge, renders, _ = make_judge(fake, tmp_path)
-    a = judge.assess(motion, "Perform a cartwheel and then transition into a sword dance.", ["cartwheel", "sword dance"])
+    a = judge.assess(
+        motion, "Perform a cartwheel and then transition into a sword dance.", ["cartwheel", "sword dance"]
+    )
     assert a.score == 5 and a.labels == CASE2 and a.rationale == "snaps to standing"
     assert a.judge == "gemini" and a.judge_version == "1/gemini-test" and a.rubric == "paper@1"
     (req,) = fake.requests
@@ -128,9 +143,21 @@ def test_request_is_well_formed_and_answer_scored(fake, tmp_path, motion):
 
 
 def test_single_action_prompt_asks_not_applicable(fake, tmp_path, motion):
-    fake.script.append((200, ok_response({"correct": "all_correct", "order": "not_applicable",
-                                          "transition": "not_applicable", "physical": "minor_issues",
-                                          "rationale": ""}), {}))
+    fake.script.append(
+        (
+            200,
+            ok_response(
+                {
+                    "correct": "all_correct",
+                    "order": "not_applicable",
+                    "transition": "not_applicable",
+                    "physical": "minor_issues",
+                    "rationale": "",
+                }
+            ),
+            {},
+        )
+    )
     judge, _, _ = make_judge(fake, tmp_path)
     a = judge.assess(motion, "a person waves", ["wave"])
     assert a.score == pytest.approx(10 * 5 / 6)
@@ -142,7 +169,7 @@ def test_rerun_is_served_from_cache(fake, tmp_path, motion):
     fake.script.append((200, ok_response(CASE2 | {"rationale": "x"}), {}))
     judge, renders, _ = make_judge(fake, tmp_path)
     first = judge.assess(motion, "p", ["a", "b"])
-    again, renders2, _ = make_judge(fake, tmp_path)   # a new process would be a new judge
+    again, renders2, _ = make_judge(fake, tmp_path)  # a new process would be a new judge
     second = again.assess(motion, "p", ["a", "b"])
     assert len(fake.requests) == 1 and renders2 == [] and again.api_calls == 0
     assert second.score == first.score and second.details["cached"] is True
@@ -155,8 +182,11 @@ def test_rerun_is_served_from_cache(fake, tmp_path, motion):
 
 def test_429_honours_retry_after_and_retry_info(fake, tmp_path, motion):
     fake.script += [
-        (429, error_response(429, "RESOURCE_EXHAUSTED", "Resource has been exhausted (e.g. check quota)."),
-         {"Retry-After": "7"}),
+        (
+            429,
+            error_response(429, "RESOURCE_EXHAUSTED", "Resource has been exhausted (e.g. check quota)."),
+            {"Retry-After": "7"},
+        ),
         (429, error_response(429, "RESOURCE_EXHAUSTED", "Quota exceeded", retry_delay="13s"), {}),
         (200, ok_response(CASE2 | {"rationale": ""}), {}),
     ]
@@ -166,9 +196,11 @@ def test_429_honours_retry_after_and_retry_info(fake, tmp_path, motion):
 
 
 def test_5xx_backs_off_exponentially_then_gives_up(fake, tmp_path, motion):
-    fake.script += [(500, error_response(500, "INTERNAL", "An internal error has occurred."), {}),
-                    (503, error_response(503, "UNAVAILABLE", "The model is overloaded."), {}),
-                    (200, ok_response(CASE2 | {"rationale": ""}), {})]
+    fake.script += [
+        (500, error_response(500, "INTERNAL", "An internal error has occurred."), {}),
+        (503, error_response(503, "UNAVAILABLE", "The model is overloaded."), {}),
+        (200, ok_response(CASE2 | {"rationale": ""}), {}),
+    ]
     judge, _, sleeps = make_judge(fake, tmp_path, backoff_s=0.5)
     judge.assess(motion, "p", ["a", "b"])
     assert sleeps == [0.5, 1.0]
@@ -188,15 +220,17 @@ def test_client_error_fails_at_once_with_api_message(fake, tmp_path, motion):
 
 
 def test_malformed_json_answer_is_asked_again_then_fails(fake, tmp_path, motion):
-    fake.script += [(200, ok_response('{"correct": "all_correct", "order": '), {}),
-                    (200, ok_response("```json\n" + json.dumps(CASE2 | {"rationale": ""}) + "\n```"), {})]
+    fake.script += [
+        (200, ok_response('{"correct": "all_correct", "order": '), {}),
+        (200, ok_response("```json\n" + json.dumps(CASE2 | {"rationale": ""}) + "\n```"), {}),
+    ]
     judge, _, _ = make_judge(fake, tmp_path)
-    assert judge.assess(motion, "p", ["a", "b"]).score == 5        # second answer, fenced, parses
+    assert judge.assess(motion, "p", ["a", "b"]).score == 5  # second answer, fenced, parses
     fake.script += [(200, ok_response("not json at all"), {})] * 2
     judge2, _, _ = make_judge(fake, tmp_path / "c2")
     with pytest.raises(JudgeError, match="answer is not valid JSON"):
         judge2.assess(motion, "p", ["a", "b"])
-    assert list((tmp_path / "c2").glob("*.json")) == []           # failures are not cached
+    assert list((tmp_path / "c2").glob("*.json")) == []  # failures are not cached
 
 
 def test_unknown_label_and_missing_candidates(fake, tmp_path, motion):
@@ -223,22 +257,32 @@ def test_api_key_from_environment_and_never_logged(fake, tmp_path, motion, monke
     judge, renders, _ = make_judge(fake, tmp_path, api_key=None)
     with pytest.raises(JudgeError, match="set the GEMINI_API_KEY environment variable"):
         judge.assess(motion, "p", ["a"])
-    assert renders == []                                          # failed before rendering
+    assert renders == []  # failed before rendering
     monkeypatch.setenv("GEMINI_API_KEY", KEY)
-    fake.script += [(429, error_response(429, "RESOURCE_EXHAUSTED", "slow down"), {}),
-                    (200, ok_response({"correct": "all_correct", "physical": "good", "rationale": ""}), {})]
+    fake.script += [
+        (429, error_response(429, "RESOURCE_EXHAUSTED", "slow down"), {}),
+        (200, ok_response({"correct": "all_correct", "physical": "good", "rationale": ""}), {}),
+    ]
     assert judge.assess(motion, "p", ["a"]).score == 10
     assert caplog.records and all(KEY not in r.getMessage() for r in caplog.records)
     monkeypatch.setenv("GEMINI_API_KEY", "wrong-key")
     with pytest.raises(JudgeError) as info:
         GeminiJudge(lambda m: VIDEO, model="gemini-test", base_url=fake.url, sleep=lambda s: None).assess(
-            motion, "q", ["a"])
+            motion, "q", ["a"]
+        )
     assert "API key not valid" in str(info.value) and "wrong-key" not in str(info.value)
 
 
 def test_unreachable_server_is_retried_then_reported(tmp_path, motion):
-    judge = GeminiJudge(lambda m: VIDEO, model="m", api_key=KEY, base_url="http://127.0.0.1:9/v1beta",
-                        max_retries=2, sleep=lambda s: None, timeout_s=2)
+    judge = GeminiJudge(
+        lambda m: VIDEO,
+        model="m",
+        api_key=KEY,
+        base_url="http://127.0.0.1:9/v1beta",
+        max_retries=2,
+        sleep=lambda s: None,
+        timeout_s=2,
+    )
     with pytest.raises(JudgeError, match="cannot reach http://127.0.0.1:9"):
         judge.assess(motion, "p", ["a"])
     assert judge.api_calls == 3
@@ -252,18 +296,36 @@ def test_cli_judge_gemini_renders_real_video_and_reruns_free(fake, tmp_path, mon
     store = tmp_path / "g.db"
     with Store(store, create=True) as s:
         s.create_study(small_spec(n_items=1, methods=("a", "b"), raters=("r",)))
-    answer = {"correct": "all_correct", "order": "not_applicable", "transition": "not_applicable",
-              "physical": "minor_issues", "rationale": "slight sway"}
+    answer = {
+        "correct": "all_correct",
+        "order": "not_applicable",
+        "transition": "not_applicable",
+        "physical": "minor_issues",
+        "rationale": "slight sway",
+    }
     fake.script += [(200, ok_response(answer), {})] * 2
     monkeypatch.setenv("GEMINI_API_KEY", KEY)
-    argv = ["judge", str(store), "--judge", "gemini", "--base-url", fake.url, "--model", "gemini-test",
-            "--cache", str(tmp_path / "cache"), "--video-size", "160x120", "--json"]
+    argv = [
+        "judge",
+        str(store),
+        "--judge",
+        "gemini",
+        "--base-url",
+        fake.url,
+        "--model",
+        "gemini-test",
+        "--cache",
+        str(tmp_path / "cache"),
+        "--video-size",
+        "160x120",
+        "--json",
+    ]
     assert main(argv) == 0
     out, err = capsys.readouterr()
     assert json.loads(out.splitlines()[-1])["assessed"] == 2 and KEY not in out + err
     video = base64.b64decode(json.loads(fake.requests[0]["body"])["contents"][0]["parts"][0]["inlineData"]["data"])
-    assert video[4:8] == b"ftyp" and len(video) > 1000            # a real MP4 from the headless renderer
-    assert main(argv + ["--force"]) == 0                           # rerun: all from the cache
+    assert video[4:8] == b"ftyp" and len(video) > 1000  # a real MP4 from the headless renderer
+    assert main(argv + ["--force"]) == 0  # rerun: all from the cache
     assert len(fake.requests) == 2
     with Store(store) as s:
         rows = s.assessments(s.study().id, "gemini")

@@ -19,7 +19,7 @@ def test_the_report_measures_jerk_as_stats_does():
     t = np.arange(60) / FPS
     a = 12.0  # m/s^3: x = a t^3 / 6 has jerk a everywhere
     joints = np.zeros((60, 5, 3))
-    joints[:, :, 0] = (a * t ** 3 / 6)[:, None]
+    joints[:, :, 0] = (a * t**3 / 6)[:, None]
     assert physics.measure(joints, FPS).mean_jerk_m_s3 == pytest.approx(a, rel=1e-6)
     joints[:, :, 0] = 2.0 * t[:, None]  # constant velocity: no jerk
     assert physics.measure(joints, FPS).mean_jerk_m_s3 == pytest.approx(0.0, abs=1e-9)
@@ -54,9 +54,9 @@ def _feet(height: float, speed: float, frames: int = 30) -> np.ndarray:
 def test_foot_skating_thresholds():
     ids = (7, 8, 10, 11)
     assert physics.foot_skating(_feet(0.02, 1.0), FPS, ids).ratio == 1.0
-    assert physics.foot_skating(_feet(0.02, 0.3), FPS, ids).ratio == 0.0       # slower than 0.5 m/s
+    assert physics.foot_skating(_feet(0.02, 0.3), FPS, ids).ratio == 0.0  # slower than 0.5 m/s
     lifted = physics.foot_skating(_feet(0.30, 1.0), FPS, ids)
-    assert lifted.ratio == 0.0 and lifted.contact_frames == 0                  # not in contact
+    assert lifted.ratio == 0.0 and lifted.contact_frames == 0  # not in contact
     s = physics.foot_skating(_feet(0.02, 1.0), FPS, ids)
     assert s.max_speed_m_s == pytest.approx(1.0)
     assert physics.foot_skating(_feet(0.02, 1.0), FPS, (0, 1, 2, 3)).contact_frames == 0  # no feet found
@@ -72,7 +72,7 @@ def test_penetration_and_floating():
     floating = j + np.array([0, 0.5, 0])
     assert physics.floating(floating, FPS).ratio == 1.0
     jump = j.copy()
-    jump[20:32] += np.array([0, 0.4, 0])                                       # 0.4 s flight: a jump
+    jump[20:32] += np.array([0, 0.4, 0])  # 0.4 s flight: a jump
     f = physics.floating(jump, FPS)
     assert f.ratio == 0.0 and f.longest_airborne_s == pytest.approx(0.4)
 
@@ -113,7 +113,7 @@ def test_heuristic_judge_scores_defects_apart():
     assert slide.labels["physical"] != "good" and slide.details["measures"]["foot_skating"]["ratio"] > 0.3
     cut = judge.assess(degrade.abrupt_cut(clean), "p", actions)
     assert cut.labels["transition"] == "abrupt" and cut.score == pytest.approx(5.0)  # not counted twice
-    skip = judge.assess(degrade.abrupt_cut(clean), "p", ("raise arms",))             # a single action
+    skip = judge.assess(degrade.abrupt_cut(clean), "p", ("raise arms",))  # a single action
     assert skip.labels == {"physical": "minor_issues"} and skip.details["grades"]["snap"] == 1
     single = judge.assess(Motion(FPS, joints=standing_joints(frames=60)), "stand", ("stand",))
     assert single.labels == {"physical": "good"} and single.score == 10
@@ -129,8 +129,9 @@ def test_heuristic_needs_joints_or_a_body():
 def test_heuristic_on_param_motion_with_default_body(default_body):
     rng = np.random.default_rng(0)
     frames = 40
-    params = Motion(FPS, global_orient=np.zeros((frames, 3)), body_pose=np.zeros((frames, 63)),
-                    transl=np.zeros((frames, 3)))
+    params = Motion(
+        FPS, global_orient=np.zeros((frames, 3)), body_pose=np.zeros((frames, 63)), transl=np.zeros((frames, 3))
+    )
     rest = params.compute_joints(default_body)
     params.transl[:, 1] -= rest[:, :, 1].min()  # stand on the floor
     a = HeuristicJudge(body_model=default_body).assess(params, "stand still", ("stand",))
@@ -155,12 +156,12 @@ def test_real_mocap_is_physically_good_and_the_added_tpose_is_a_cut(cmu_dir):
     from motionscope.engine.io import load_motion
 
     judge = HeuristicJudge()
-    walk = load_motion(cmu_dir / "12_01.bvh")   # frame 0 is an added T-pose: a snap into the walk
+    walk = load_motion(cmu_dir / "12_01.bvh")  # frame 0 is an added T-pose: a snap into the walk
     trimmed = walk.slice(1, walk.num_frames)
     for m in (trimmed, load_motion(cmu_dir / "131_03.bvh")):
         a = judge.assess(m, "walk", ("walk",))
         assert a.labels == {"physical": "good"}, a.rationale
     snapped = judge.assess(walk, "walk", ("walk",))
     assert snapped.labels == {"physical": "minor_issues"} and snapped.details["grades"]["snap"] == 1
-    assert judge.assess(walk, "p", ("a", "b")).labels["transition"] == "abrupt"   # no segments: scanned
+    assert judge.assess(walk, "p", ("a", "b")).labels["transition"] == "abrupt"  # no segments: scanned
     assert judge.assess(trimmed, "p", ("a", "b")).labels["transition"] == "seamless"

@@ -38,7 +38,7 @@ def fill_by_keys(drive: Driver, session: RatingSession, score_steps: int) -> Non
     for side_key in (K.a, K.b):
         drive.press(side_key)
         for _ in session.dimensions():
-            drive.press(K.equal)          # picks the first (best) label
+            drive.press(K.equal)  # picks the first (best) label
             drive.press(K.down_arrow)
         for _ in range(score_steps):
             drive.press(K.equal)
@@ -56,20 +56,20 @@ def test_sign_in_rate_by_keyboard_and_mouse_then_revise(store):
         assert session.rater == "bob" and session.index == 0
         assert drive.widget("rating.progress").text == "item 1 of 2"
         names = sorted(it.name for it in app.state.items)
-        assert names == ["A", "B"] and app.state.layout == "side-by-side"          # blind: no method names
+        assert names == ["A", "B"] and app.state.layout == "side-by-side"  # blind: no method names
         assert {it.viewport for it in app.state.items} == {0, 1}
         assert all(it.motion.meta == {} and it.path is None for it in app.state.items)  # no labels, no source
         assert drive.widget("rating.prompt").text == session.current.prompt
         first = session.current
 
-        drive.press(K.enter)                                                       # incomplete: refused
+        drive.press(K.enter)  # incomplete: refused
         assert "not submitted" in session.message and store.submission(first.id) is None
-        fill_by_keys(drive, session, score_steps=2)                                # unset -> 5 (the middle of 1-10) -> 6
-        drive.press(K.p)                                                           # preference: A
+        fill_by_keys(drive, session, score_steps=2)  # unset -> 5 (the middle of 1-10) -> 6
+        drive.press(K.p)  # preference: A
         drive.click("rating.comment")
         drive.type_text("B slides")
-        drive.click("rating.prompt")                                               # leave the text field
-        drive.frames(8)                                                            # 0.4 s pass
+        drive.click("rating.prompt")  # leave the text field
+        drive.frames(8)  # 0.4 s pass
         drive.press(K.enter)
         sub = store.submission(first.id)
         assert sub is not None and sub["revision"] == 1 and sub["preference"] == "left"
@@ -90,15 +90,17 @@ def test_sign_in_rate_by_keyboard_and_mouse_then_revise(store):
         drive.click("rating.submit")
         sub2 = store.submission(second.id)
         assert sub2 is not None and all(r["score"] >= 1 for r in sub2["ratings"].values())
-        assert all(set(r["labels"]) == {d.key for d in session.rubric.applicable(second.multi_action)}
-                   for r in sub2["ratings"].values())
+        assert all(
+            set(r["labels"]) == {d.key for d in session.rubric.applicable(second.multi_action)}
+            for r in sub2["ratings"].values()
+        )
 
         # go back and revise the first item: a new revision, the old one kept
         drive.press(K.page_up)
         drive.frames(2)
-        assert session.index == 0 and session.form["left"].score == 6                 # form shows the rating
+        assert session.index == 0 and session.form["left"].score == 6  # form shows the rating
         drive.press(K.a)
-        drive.press(K.up_arrow)                                                     # focus the score
+        drive.press(K.up_arrow)  # focus the score
         drive.press(K.minus)
         drive.press(K.enter)
         assert store.submission(first.id)["revision"] == 2
@@ -117,7 +119,7 @@ def test_pick_up_where_you_left_off(store):
     session = RatingSession(store, rater="ann")
     assert session.index == 1 and session.done == 1
     rater_id = store.db.execute("SELECT id FROM raters WHERE name = 'bob'").fetchone()[0]
-    assert RatingSession(store, rater=str(rater_id)).rater == "bob"                 # by id
+    assert RatingSession(store, rater=str(rater_id)).rater == "bob"  # by id
     nobody = RatingSession(store, rater="nobody")
     assert not nobody.signed_in and nobody.message.startswith("no rater 'nobody'")
 
@@ -159,6 +161,7 @@ def test_alignment_panel_lists_disagreements_and_opens_the_item(tmp_path):
             s.add_rater(study.id, "late")
             a = s.assignments(study.id, "late")[0]
             from rating_fixtures import complete_rating
+
             s.submit(a.id, complete_rating(a, 9), app_version="t")
             drive.frames(2)
             assert "late" in view.result.per_evaluator and view.result.overall.n == before
@@ -180,13 +183,22 @@ def test_at_1280x720_nothing_is_cut_off_and_the_labels_stay_put(store):
     try:
         drive.frames(4)
         w = app.widgets
-        names = ["rating.next", "rating.previous", "rating.submit", "rating.preference.tie", "rating.keys",
-                 "rating.comment", "rating.right.score"]
+        names = [
+            "rating.next",
+            "rating.previous",
+            "rating.submit",
+            "rating.preference.tie",
+            "rating.keys",
+            "rating.comment",
+            "rating.right.score",
+        ]
         names += [n for n in w if n.startswith("rating.left.") or n.startswith("rating.right.")]
         for name in names:
             m = w[name]
             assert 0 <= m.x0 and m.x1 <= 1280 and 0 <= m.y0 and m.y1 <= 720 - 110, f"{name} cut off: {m}"
-        before = {n: (m.x0, m.y0) for n, m in w.items() if n.startswith("rating.left.") or n.startswith("rating.right.")}
+        before = {
+            n: (m.x0, m.y0) for n, m in w.items() if n.startswith("rating.left.") or n.startswith("rating.right.")
+        }
         drive.press(K.b)  # the keyboard focus moves to the other motion and down its fields
         drive.press(K.down_arrow)
         after = {n: (m.x0, m.y0) for n, m in app.widgets.items() if n in before}

@@ -45,11 +45,11 @@ def test_assignments_are_balanced_seeded_and_blind_to_method_order(tmp_path):
     for t in trials:
         per_item[(t.item_key, t.rater)] += 1
     raters_of_item = Counter(k for k, _ in per_item)
-    assert set(raters_of_item.values()) == {2}                       # each item: exactly 2 raters
+    assert set(raters_of_item.values()) == {2}  # each item: exactly 2 raters
     load = Counter(t.rater for t in trials)
-    assert max(load.values()) - min(load.values()) <= 2              # 3 methods -> 2 trials per item
+    assert max(load.values()) - min(load.values()) <= 2  # 3 methods -> 2 trials per item
     # every rater who sees an item rates each of its 3 methods exactly once
-    for (key, rater) in per_item:
+    for key, rater in per_item:
         shown = [m for t in trials if t.item_key == key and t.rater == rater for m in (t.left, t.right) if m]
         assert sorted(shown) == ["a", "b", "c"]
     # left/right placement is random: method "a" is not always on the left
@@ -76,8 +76,16 @@ def test_submit_revisions_never_overwrite(store):
     info = store.study()
     a = store.assignments(info.id, "r1")[0]
     assert a.revision == 0
-    assert store.submit(a.id, complete_rating(a, 4), app_version="t", time_spent_s=3.5,
-                        preference="left" if len(a.sides) == 2 else None) == 1
+    assert (
+        store.submit(
+            a.id,
+            complete_rating(a, 4),
+            app_version="t",
+            time_spent_s=3.5,
+            preference="left" if len(a.sides) == 2 else None,
+        )
+        == 1
+    )
     assert store.submit(a.id, complete_rating(a, 9), app_version="t", time_spent_s=1.0) == 2
     assert store.assignment(a.id).revision == 2
     first, latest = store.submission(a.id, 1), store.submission(a.id)
@@ -88,15 +96,18 @@ def test_submit_revisions_never_overwrite(store):
     assert len(store.rating_rows(info.id, latest_only=False)) == 2 * len(a.sides)
 
 
-@pytest.mark.parametrize("mutate, message", [
-    (lambda r, a: r.pop("left"), "the left motion is not rated"),
-    (lambda r, a: r["left"].update(score=11), r"score: must be an integer 1-10, got 11"),
-    (lambda r, a: r["left"].update(score=7.5), "score: must be an integer"),
-    (lambda r, a: r["left"].pop("score"), "score: missing"),
-    (lambda r, a: r["left"]["labels"].update(physical="meh"), "unknown label 'meh'"),
-    (lambda r, a: r["left"]["labels"].pop("correct"), "dimension 'correct' is missing"),
-    (lambda r, a: r.update(middle={}), "side 'middle' is not shown"),
-])
+@pytest.mark.parametrize(
+    "mutate, message",
+    [
+        (lambda r, a: r.pop("left"), "the left motion is not rated"),
+        (lambda r, a: r["left"].update(score=11), r"score: must be an integer 1-10, got 11"),
+        (lambda r, a: r["left"].update(score=7.5), "score: must be an integer"),
+        (lambda r, a: r["left"].pop("score"), "score: missing"),
+        (lambda r, a: r["left"]["labels"].update(physical="meh"), "unknown label 'meh'"),
+        (lambda r, a: r["left"]["labels"].pop("correct"), "dimension 'correct' is missing"),
+        (lambda r, a: r.update(middle={}), "side 'middle' is not shown"),
+    ],
+)
 def test_incomplete_or_invalid_rating_is_refused_and_nothing_stored(store, mutate, message):
     info = store.study()
     a = store.assignments(info.id, "r1")[0]
@@ -141,8 +152,10 @@ def test_migration_from_v1_keeps_data(tmp_path):
     path = tmp_path / "old.db"
     db = sqlite3.connect(path)
     db.executescript(MIGRATIONS[0] + "PRAGMA user_version = 1;")
-    db.execute("INSERT INTO studies (name, rubric_json, rubric_id, seed, created_at) VALUES ('old', ?, 'paper@1', 1, 'now')",
-               (__import__("motionscope.engine.rating", fromlist=["Rubric"]).Rubric.default().to_json(),))
+    db.execute(
+        "INSERT INTO studies (name, rubric_json, rubric_id, seed, created_at) VALUES ('old', ?, 'paper@1', 1, 'now')",
+        (__import__("motionscope.engine.rating", fromlist=["Rubric"]).Rubric.default().to_json(),),
+    )
     db.commit()
     db.close()
     with Store(path) as s:
@@ -193,8 +206,13 @@ def _worker(tmp_path, store_path, rater, rounds):
     script = tmp_path / "worker.py"
     script.write_text(WORKER.format(tests=str(TESTS)))
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    return subprocess.Popen([sys.executable, str(script), str(store_path), rater, str(rounds)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    return subprocess.Popen(
+        [sys.executable, str(script), str(store_path), rater, str(rounds)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
 
 
 def test_concurrent_rater_processes_lose_nothing(tmp_path):
@@ -237,12 +255,14 @@ def test_sigkill_mid_session_loses_no_submitted_rating(tmp_path):
         stored = {(r[0], r[1]) for r in s.db.execute("SELECT assignment_id, revision FROM submissions")}
         # every acknowledged rating is there, with all its sides; at most one unacknowledged extra
         assert set(acknowledged) <= stored and len(stored) - len(acknowledged) <= 1
-        orphans = s.db.execute("SELECT count(*) FROM submissions sub WHERE NOT EXISTS"
-                               " (SELECT 1 FROM ratings r WHERE r.submission_id = sub.id)").fetchone()[0]
+        orphans = s.db.execute(
+            "SELECT count(*) FROM submissions sub WHERE NOT EXISTS"
+            " (SELECT 1 FROM ratings r WHERE r.submission_id = sub.id)"
+        ).fetchone()[0]
         assert orphans == 0
         assert s.db.execute("PRAGMA foreign_key_check").fetchall() == []
         a = s.assignments(s.study().id, "r1")[0]
-        assert s.submit(a.id, complete_rating(a), app_version="after") >= 1   # still writable
+        assert s.submit(a.id, complete_rating(a), app_version="after") >= 1  # still writable
 
 
 def test_a_failed_commit_leaves_no_transaction_behind(store):
@@ -252,8 +272,9 @@ def test_a_failed_commit_leaves_no_transaction_behind(store):
     request = dict(assignment_id=a.id, ratings=complete_rating(a, 5), app_version="t")
     assert store.stage_many([request, request]) == [1, 2]
     store.db.execute("PRAGMA defer_foreign_keys = ON")
-    store.db.execute("INSERT INTO ratings (submission_id, sequence_id, side, score, labels_json)"
-                     " VALUES (999999, 1, 'left', 5, '{}')")
+    store.db.execute(
+        "INSERT INTO ratings (submission_id, sequence_id, side, score, labels_json) VALUES (999999, 1, 'left', 5, '{}')"
+    )
     with pytest.raises(sqlite3.IntegrityError):
         store.commit_staged()
     assert not store.db.in_transaction

@@ -136,8 +136,7 @@ def test_exp_map_gradient_at_zero_is_the_skew_generator():
 def test_log_map_is_differentiable(angle):
     r = torch.tensor([0.3, -0.5, 0.8], dtype=f64)
     r = r / r.norm() * angle
-    jac = torch.autograd.functional.jacobian(
-        lambda v: rot.matrix_to_axis_angle(rot.axis_angle_to_matrix(v)), r)
+    jac = torch.autograd.functional.jacobian(lambda v: rot.matrix_to_axis_angle(rot.axis_angle_to_matrix(v)), r)
     assert torch.all(torch.isfinite(jac))
     assert torch.allclose(jac, torch.eye(3, dtype=f64), atol=1e-5)  # log(exp(r)) = r
 

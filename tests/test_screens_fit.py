@@ -89,7 +89,7 @@ def test_iteration_slider_moves_predicted_joints_toward_target(fits):
         assert debugger.views[0].record == run.num_records - 1
         last = mean_distance(debugger)
         assert 0 < middle_record < run.num_records - 1
-        assert first > middle > last                          # the drawn joints converge on the target
+        assert first > middle > last  # the drawn joints converge on the target
         assert debugger.views[0].predicted.version > version  # and were re-uploaded
         np.testing.assert_allclose(debugger.views[0].predicted.data, run.joints[-1])
         # the error vectors follow: their lengths are the recorded errors
@@ -173,7 +173,7 @@ def test_live_fit_runs_off_the_ui_thread_and_stops(default_body):
     try:
         frames = 0
         while run.num_records < 3 and run.running and frames < 4000:
-            drive.frames(1)                      # the UI keeps drawing while the fit runs
+            drive.frames(1)  # the UI keeps drawing while the fit runs
             frames += 1
         assert run.running and run.num_records >= 3
         assert "fit.stop" in app.widgets
@@ -181,9 +181,9 @@ def test_live_fit_runs_off_the_ui_thread_and_stops(default_body):
         run.wait(60)
         assert not run.running and not run.error_message
         drive.frames(2)
-        assert 3 <= run.num_records and run.iterations[-1] < 2000      # stopped early, records kept
-        assert run.result is None                                        # no result for a stopped fit
-        assert debugger.views[0].record == run.num_records - 1           # the view follows the fit
+        assert 3 <= run.num_records and run.iterations[-1] < 2000  # stopped early, records kept
+        assert run.result is None  # no result for a stopped fit
+        assert debugger.views[0].record == run.num_records - 1  # the view follows the fit
         np.testing.assert_allclose(debugger.views[0].predicted.data, run.joints[-1])
     finally:
         debugger.stop()
@@ -215,8 +215,9 @@ def test_fit_a_joints_file_from_inside_the_app(tmp_path, default_body):
     save_motion(spiky_walk(), path)
     debugger = FitDebugger()
     require_gl()
-    app = open_app("fit-debugger", debugger, HeadlessPlatform((1280, 800), delta_time=0.05), body_model=default_body,
-                   persist=False)
+    app = open_app(
+        "fit-debugger", debugger, HeadlessPlatform((1280, 800), delta_time=0.05), body_model=default_body, persist=False
+    )
     drive = Driver(app)
     try:
         drive.frames(3)
@@ -232,9 +233,9 @@ def test_fit_a_joints_file_from_inside_the_app(tmp_path, default_body):
         run = debugger.runs[0]
         assert run.result is not None and run.num_records >= 2
         assert debugger.views[0].record == run.num_records - 1 and "fit.error_strip.0" in app.widgets
-        assert "fit.path" not in app.widgets                        # the form folds away once a fit shows
+        assert "fit.path" not in app.widgets  # the form folds away once a fit shows
         drive.click("fit.form")
-        drive.click("fit.path")                                    # a missing file: a message, no crash
+        drive.click("fit.path")  # a missing file: a message, no crash
         drive.type_text("-nope")
         drive.click("fit.start")
         drive.frames(1)
@@ -261,7 +262,7 @@ def test_cmu_clip_live_fit_and_cli_capture(cmu_dir, default_body, tmp_path):
     from motionscope.cli import main
 
     walk = load_motion(cmu_dir / "12_01.bvh")
-    clip = walk.slice(1, 49)                                      # 0.4 s after the T-pose frame
+    clip = walk.slice(1, 49)  # 0.4 s after the T-pose frame
     path = tmp_path / "cmu_walk.npz"
     save_motion(clip, path)
     debugger = FitDebugger.start(clip, default_body, ["default"])
@@ -269,19 +270,35 @@ def test_cmu_clip_live_fit_and_cli_capture(cmu_dir, default_body, tmp_path):
     run = debugger.runs[0]
     assert not run.error_message and run.result is not None
     errors = [float(np.nanmean(run.error[r])) for r in range(run.num_records)]
-    assert errors[-1] < errors[0] and errors[-1] < 0.05           # CMU bones differ from SMPL-X
+    assert errors[-1] < errors[0] and errors[-1] < 0.05  # CMU bones differ from SMPL-X
     boned = FitDebugger.start(clip, default_body, ["paper", "default"], fit_bones=True, iterations=3)
     try:
         paper, bones = boned.runs
         paper.wait(120), bones.wait(120)
-        assert "bones" in bones.name and "bones" not in paper.name   # the paper recipe has none
+        assert "bones" in bones.name and "bones" not in paper.name  # the paper recipe has none
         assert bones.result.meta["fit"]["fit_bones"] and not paper.result.meta["fit"]["fit_bones"]
-        assert np.nanmean(bones.error[-1]) < 0.6 * errors[-1]         # CMU's bone lengths, fitted
+        assert np.nanmean(bones.error[-1]) < 0.6 * errors[-1]  # CMU's bone lengths, fitted
     finally:
         boned.stop()
     shot = tmp_path / "cmu.png"
-    assert main(["debug-fit", "--joints", str(path), "--recipe", "default", "--fit-bones", "--headless",
-                 "--screenshot", str(shot), "--size", "800x500"]) == 0
+    assert (
+        main(
+            [
+                "debug-fit",
+                "--joints",
+                str(path),
+                "--recipe",
+                "default",
+                "--fit-bones",
+                "--headless",
+                "--screenshot",
+                str(shot),
+                "--size",
+                "800x500",
+            ]
+        )
+        == 0
+    )
     assert shot.stat().st_size > 10_000
     assert main(["debug-fit", "--joints", str(path), "--recipe", "paper", "--fit-bones"]) == 2
 

@@ -29,8 +29,11 @@ def test_every_screen_module_registers_itself_under_its_own_name():
 def test_each_screen_builds_its_panel_for_its_model(tmp_path):
     with Store(tmp_path / "r.db", create=True) as store:
         store.create_study(small_spec(n_items=2, methods=("m_one", "m_two"), raters=("ann",)))
-        models = {"fit-debugger": FitDebugger(), "rating": RatingSession(store, rater="ann"),
-                  "alignment": AlignmentView(store)}
+        models = {
+            "fit-debugger": FitDebugger(),
+            "rating": RatingSession(store, rater="ann"),
+            "alignment": AlignmentView(store),
+        }
         for name, model in models.items():
             entry = registry.get(name)
             panel = entry.panel(model)

@@ -34,8 +34,9 @@ def tokenizer():
     this keeps the tests independent of any trained file)."""
     torch.manual_seed(0)
     model = FSQAE(PRESETS["tiny"]).eval()
-    return MotionTokenizer(TokenizerCheckpoint(model, Normalizer.identity(), 30.0, "tiny", "tiny-test",
-                                               root="velocity"))
+    return MotionTokenizer(
+        TokenizerCheckpoint(model, Normalizer.identity(), 30.0, "tiny", "tiny-test", root="velocity")
+    )
 
 
 @pytest.fixture(scope="module")
@@ -47,8 +48,13 @@ def walk(default_body):
 
 def make_app(session, size=(1280, 800)):
     require_gl()
-    app = App(HeadlessPlatform(size, delta_time=0.05), body_model=session.body,
-              panels=[token_scrubber_panel(session)], layout="side-by-side", persist=False)
+    app = App(
+        HeadlessPlatform(size, delta_time=0.05),
+        body_model=session.body,
+        panels=[token_scrubber_panel(session)],
+        layout="side-by-side",
+        persist=False,
+    )
     Driver(app).frames(3)
     return app
 
@@ -88,16 +94,16 @@ def test_edit_a_range_changes_only_nearby_frames_and_undo_restores_exactly(token
         drive.click("tokens.nudge_up" if up else "tokens.nudge_down")
         drive.frames(2)
         changed = np.flatnonzero(session.ids != before_ids)
-        assert changed.tolist() == list(range(30, 35))                       # the selection, nothing else
+        assert changed.tolist() == list(range(30, 35))  # the selection, nothing else
         r = tokenizer.model.decoder_receptive_radius
         assert session.affected == (30 - r, 35 + r)
         after = decoded(app)
         lo, hi = session.affected
-        for key in ("body_pose", "global_orient"):                           # poses: only near the edit
+        for key in ("body_pose", "global_orient"):  # poses: only near the edit
             a, b = getattr(before, key), getattr(after, key)
             assert np.array_equal(a[:lo], b[:lo]) and np.array_equal(a[hi:], b[hi:]), key
         assert not np.allclose(before.body_pose[lo:hi], after.body_pose[lo:hi])
-        assert np.array_equal(before.transl[:lo], after.transl[:lo])         # later frames may move rigidly
+        assert np.array_equal(before.transl[:lo], after.transl[:lo])  # later frames may move rigidly
         # the decoded body is the edited clip: its floor stays put, and the mesh's skin data
         # is reused (only the per-frame transforms are rebuilt after each edit)
         nodes = app._nodes[app.state.items[1].uid]
@@ -107,12 +113,12 @@ def test_edit_a_range_changes_only_nearby_frames_and_undo_restores_exactly(token
         assert message.startswith("nudge dim 2") and "decode" in message and " ms" in message
         assert float(drive.widget("tokens.latency").text) == pytest.approx(session.last.decode_ms, abs=1e-3)
 
-        drive.press(imgui.Key.z, ctrl=True)                                  # undo
+        drive.press(imgui.Key.z, ctrl=True)  # undo
         drive.frames(2)
         assert np.array_equal(session.ids, before_ids)
         assert_same_motion(decoded(app), before)
         assert np.array_equal(session.error, before_error)
-        drive.press(imgui.Key.y, ctrl=True)                                  # redo
+        drive.press(imgui.Key.y, ctrl=True)  # redo
         drive.frames(2)
         assert changed.tolist() == np.flatnonzero(session.ids != before_ids).tolist()
         assert_same_motion(decoded(app), after)
@@ -122,7 +128,7 @@ def test_edit_a_range_changes_only_nearby_frames_and_undo_restores_exactly(token
         assert app.state.playback.frame == 50 and session.ids[50] == int(drive.widget("tokens.current").text)
         image = app.capture()
         check_reference(image[::2, ::2], REFERENCE / "screen_token_scrubber.png", max_changed=0.02, max_mean=4.0)
-        drive.click("tokens.ghost")                                           # both in one view
+        drive.click("tokens.ghost")  # both in one view
         drive.frames(1)
         assert app.state.layout == "single" and len(app.state.items_in(0)) == 2
         drive.click("tokens.ghost")
@@ -145,12 +151,12 @@ def test_set_copy_paste_splice_undo_and_save(tokenizer, default_body, walk, tmp_
     assert np.array_equal(session.ids[50:55], session.ids[0:5])
     session.splice(0, 10, 20)
     assert np.array_equal(session.ids[20:30], session.second.ids[0:10])
-    session.paste(58)                                   # clipped at the clip's end
+    session.paste(58)  # clipped at the clip's end
     assert np.array_equal(session.ids[58:], session.ids[0:2])
     with pytest.raises(ValueError, match="outside the clip"):
         session.set_id(55, 70, 1)
     with pytest.raises(ValueError, match="must lie in"):
-        session.set_id(0, 2, 10 ** 6)
+        session.set_id(0, 2, 10**6)
     with pytest.raises(ValueError, match="second motion"):
         session.splice(30, 60, 0)
     edited = session.ids.copy()
@@ -171,10 +177,10 @@ def test_set_copy_paste_splice_undo_and_save(tokenizer, default_body, walk, tmp_
 def test_cmu_clip(cmu_dir, tokenizer, default_body):
     from motionscope.engine.fitting import fit_joints
 
-    bvh = load_motion(cmu_dir / "12_01.bvh").slice(1, 181)             # 1.5 s at 120 fps
+    bvh = load_motion(cmu_dir / "12_01.bvh").slice(1, 181)  # 1.5 s at 120 fps
     fit = fit_joints(bvh.joints, bvh.joint_ids, bvh.fps, default_body).to_motion()
     session = TokenSession(tokenizer, default_body, motion=fit, name="12_01")
-    assert session.num_frames == 46                                     # 1.49 s at 30 fps
+    assert session.num_frames == 46  # 1.49 s at 30 fps
     app = make_app(session)
     drive = Driver(app)
     try:
@@ -183,8 +189,8 @@ def test_cmu_clip(cmu_dir, tokenizer, default_body):
         drive.frames(2)
         r = tokenizer.model.decoder_receptive_radius
         after = decoded(app)
-        assert np.array_equal(before.body_pose[:20 - r], after.body_pose[:20 - r])
-        assert np.array_equal(before.body_pose[22 + r:], after.body_pose[22 + r:])
+        assert np.array_equal(before.body_pose[: 20 - r], after.body_pose[: 20 - r])
+        assert np.array_equal(before.body_pose[22 + r :], after.body_pose[22 + r :])
         assert np.isfinite(session.error).all()
         drive.click("tokens.undo")
         drive.frames(2)
@@ -219,15 +225,34 @@ def test_cli_checkpoint_argument(tmp_path, tokenizer, walk):
     motion_path = tmp_path / "walk.npz"
     save_motion(walk, motion_path)
     shot = tmp_path / "t.png"
-    assert main(["scrub-tokens", str(motion_path), "--checkpoint", str(ckpt), "--headless",
-                 "--screenshot", str(shot), "--size", "640x400"]) == 0
+    assert (
+        main(
+            [
+                "scrub-tokens",
+                str(motion_path),
+                "--checkpoint",
+                str(ckpt),
+                "--headless",
+                "--screenshot",
+                str(shot),
+                "--size",
+                "640x400",
+            ]
+        )
+        == 0
+    )
     assert shot.exists()
-    assert main(["scrub-tokens", str(motion_path), "--checkpoint", str(tmp_path / "none.pt"),
-                 "--headless", "--frames", "1"]) == 2
+    assert (
+        main(
+            ["scrub-tokens", str(motion_path), "--checkpoint", str(tmp_path / "none.pt"), "--headless", "--frames", "1"]
+        )
+        == 2
+    )
 
 
-def test_save_offers_paths_beside_the_input_and_info_says_what_a_token_file_is(tmp_path, tokenizer, default_body,
-                                                                                walk, capsys):
+def test_save_offers_paths_beside_the_input_and_info_says_what_a_token_file_is(
+    tmp_path, tokenizer, default_body, walk, capsys
+):
     from motionscope.cli import main
     from motionscope.viewer.ui.token_scrubber import default_save_paths
 
@@ -246,8 +271,22 @@ def test_save_offers_paths_beside_the_input_and_info_says_what_a_token_file_is(t
     assert main(["info", tokens_default, "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["format"] == "tokens" and info["tokens"] == FRAMES
-    assert main(["view", tokens_default, "--headless", "--screenshot", str(tmp_path / "v.png"), "--frames", "1",
-                 "--size", "320x240"]) == 2
+    assert (
+        main(
+            [
+                "view",
+                tokens_default,
+                "--headless",
+                "--screenshot",
+                str(tmp_path / "v.png"),
+                "--frames",
+                "1",
+                "--size",
+                "320x240",
+            ]
+        )
+        == 2
+    )
     assert "a motionscope token file, not a motion" in capsys.readouterr().err
 
 
@@ -261,7 +300,7 @@ def test_the_error_strip_of_a_reopened_edited_file_is_flat(tmp_path, tokenizer, 
     try:
         Driver(app).frames(3)
         m = app.widgets["tokens.error_strip"]
-        image = app.platform.screenshot()[int(m.y0) + 14:int(m.y1) - 1, int(m.x0) + 2:int(m.x1) - 2].astype(int)
+        image = app.platform.screenshot()[int(m.y0) + 14 : int(m.y1) - 1, int(m.x0) + 2 : int(m.x1) - 2].astype(int)
         background = np.array([0.1, 0.105, 0.12]) * 255
         bars = np.abs(image - background).max(axis=2) > 40
         assert bars.mean() < 0.05, f"{bars.mean():.2f} of the strip is bars for a ~0 mm error"

@@ -16,7 +16,7 @@ from motionscope.engine.stats import foot_skating_ratio, mean_jerk, pose_feature
 
 def _cubic(fps: float, seconds: float = 2.0, jerk: float = 6.0, joints: int = 5) -> np.ndarray:
     t = np.arange(int(seconds * fps)) / fps
-    x = jerk * t ** 3 / 6.0  # third derivative = jerk, exactly
+    x = jerk * t**3 / 6.0  # third derivative = jerk, exactly
     out = np.zeros((len(t), joints, 3))
     out[..., 0] = x[:, None]
     return out
@@ -33,7 +33,7 @@ def test_mean_jerk_of_a_sinusoid_matches_the_analytic_average():
     joints = np.zeros((len(t), 2, 3))
     joints[:, :, 1] = (amp * np.sin(omega * t))[:, None]
     # |d3/dt3 A sin(wt)| = A w^3 |cos(wt)|, averaging to A w^3 * 2/pi over whole periods
-    assert mean_jerk(joints, fps) == pytest.approx(amp * omega ** 3 * 2 / np.pi, rel=0.01)
+    assert mean_jerk(joints, fps) == pytest.approx(amp * omega**3 * 2 / np.pi, rel=0.01)
     assert np.isnan(mean_jerk(joints[:3], fps))
 
 
@@ -84,8 +84,14 @@ def test_filter_drops_a_clip_with_injected_jitter(tmp_path, procedural_dir, defa
         m = load_motion(path)
         jerks.append(clip_stats(path.name, m.compute_joints(default_body), range(55), m.fps).mean_jerk_m_s3)
     m = load_motion(clean[0])
-    noisy = Motion(fps=m.fps, global_orient=m.global_orient, transl=m.transl, betas=m.betas, meta=dict(m.meta),
-                   body_pose=m.body_pose + np.random.default_rng(0).normal(0, 0.03, m.body_pose.shape))
+    noisy = Motion(
+        fps=m.fps,
+        global_orient=m.global_orient,
+        transl=m.transl,
+        betas=m.betas,
+        meta=dict(m.meta),
+        body_pose=m.body_pose + np.random.default_rng(0).normal(0, 0.03, m.body_pose.shape),
+    )
     save_motion(noisy, src / "jittery.npz")
     threshold = 1.5 * max(jerks)
     out = tmp_path / "out"
@@ -105,8 +111,24 @@ def test_filter_drops_a_clip_with_injected_jitter(tmp_path, procedural_dir, defa
 
 def test_stats_json_and_report_for_procedural_and_cmu(tmp_path, procedural_dir, cmu_dir, capsys):
     report = tmp_path / "report.html"
-    assert main(["stats", str(procedural_dir), str(cmu_dir), "--names", "procedural,cmu", "--json",
-                 "--report", str(report), "--tsne-sample", "60", "--per-clip"]) == 0
+    assert (
+        main(
+            [
+                "stats",
+                str(procedural_dir),
+                str(cmu_dir),
+                "--names",
+                "procedural,cmu",
+                "--json",
+                "--report",
+                str(report),
+                "--tsne-sample",
+                "60",
+                "--per-clip",
+            ]
+        )
+        == 0
+    )
     out = json.loads(capsys.readouterr().out)
     proc, cmu = out["datasets"]
     manifest = [json.loads(l) for l in (procedural_dir / "index.jsonl").read_text().splitlines()]
@@ -144,6 +166,7 @@ def test_measure_fps_compares_cmu_at_the_procedural_rate(tmp_path, cmu_dir, caps
         assert main(["stats", str(cmu_dir), "--json", "--tsne-sample", "0", "--per-clip", *extra]) == 0
         out = json.loads(capsys.readouterr().out)
         return out, out["datasets"][0]
+
     native_out, native = cmu_jerk()
     at30_out, at30 = cmu_jerk("--measure-fps", "30")
     assert native_out["measure_fps"] is None and at30_out["measure_fps"] == 30

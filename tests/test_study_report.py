@@ -33,7 +33,7 @@ def test_the_flags_recognise_the_random_the_left_biased_and_the_consistent_rater
     with simulated_store(tmp_path / "s.db", seed) as store:
         q = study_quality(store, resamples=200)
     flags = flags_of(q)
-    assert "click_through" in flags["rand"]                  # fast and wrong on gold
+    assert "click_through" in flags["rand"]  # fast and wrong on gold
     assert "side_bias" in flags["lefty"] and "side_bias" not in flags["rand"]
     for rater in CONSISTENT:
         assert flags[rater] == set(), (rater, [f.message for r in q.raters if r.rater == rater for f in r.flags])
@@ -54,7 +54,7 @@ def test_the_numbers_behind_the_flags(simulated):
     assert all(x.repeats_total == 4 for x in q.raters)
     assert r["cara"].retest.pairs == 4 and r["cara"].retest.mean_abs_diff < 1.5
     assert r["cara"].retest.preference.share == 1.0
-    assert r["lefty"].retest.preference.share == 0.0          # always left: never the same motion twice
+    assert r["lefty"].retest.preference.share == 0.0  # always left: never the same motion twice
     assert r["rand"].retest.mean_abs_diff > 2
     # side bias: lefty always left, with +2 on the left motion
     assert r["lefty"].side.left_share == 1.0 and r["lefty"].side.p_preference < 1e-4
@@ -66,7 +66,9 @@ def test_the_numbers_behind_the_flags(simulated):
     for rel in q.alpha_levels.values():
         assert rel.ci is not None and rel.ci.low <= rel.alpha <= rel.ci.high
     assert set(q.alpha_dimensions) == {"correct", "order", "transition", "physical"}
-    assert q.alpha_dimensions["order"]["nominal"].pairable_units < q.alpha_dimensions["physical"]["nominal"].pairable_units
+    assert (
+        q.alpha_dimensions["order"]["nominal"].pairable_units < q.alpha_dimensions["physical"]["nominal"].pairable_units
+    )
     assert q.retest.level == "interval" and q.retest.pairable_units == 5 * 4 * 2
     assert q.excluded == {"gold_sequences": 8, "repeat_ratings": 5 * 4 * 2}
     json.dumps(q.to_dict(), allow_nan=False)
@@ -87,18 +89,32 @@ def test_dropping_the_random_rater_raises_alpha(simulated):
 
 def test_retest_and_side_bias_on_hand_made_records():
     def rec(i, rater, left, right, scores, pref, repeat_of=None, time_s=10.0):
-        return Q.TrialRecord(i, rater, i, "it", False, {"left": left, "right": right}, repeat_of,
-                             scores={"left": scores[0], "right": scores[1]},
-                             labels={"left": {"physical": "good"}, "right": {"physical": "major_issues"}},
-                             preference=pref, time_s=time_s, revisions=1)
+        return Q.TrialRecord(
+            i,
+            rater,
+            i,
+            "it",
+            False,
+            {"left": left, "right": right},
+            repeat_of,
+            scores={"left": scores[0], "right": scores[1]},
+            labels={"left": {"physical": "good"}, "right": {"physical": "major_issues"}},
+            preference=pref,
+            time_s=time_s,
+            revisions=1,
+        )
 
-    records = [rec(1, "a", 10, 11, (8, 3), "left"), rec(2, "a", 12, 13, (7, 7), "tie"),
-               rec(3, "a", 11, 10, (4, 7), "right", repeat_of=1),   # same motions, sides swapped: consistent
-               rec(4, "b", 10, 11, (8, 3), "left"), rec(5, "b", 11, 10, (3, 9), "left", repeat_of=4)]
+    records = [
+        rec(1, "a", 10, 11, (8, 3), "left"),
+        rec(2, "a", 12, 13, (7, 7), "tie"),
+        rec(3, "a", 11, 10, (4, 7), "right", repeat_of=1),  # same motions, sides swapped: consistent
+        rec(4, "b", 10, 11, (8, 3), "left"),
+        rec(5, "b", 11, 10, (3, 9), "left", repeat_of=4),
+    ]
     retest = Q.repeat_consistency(records)
-    assert retest["a"].pairs == 1 and retest["a"].mean_abs_diff == pytest.approx(1.0)   # |8-7|, |3-4|
+    assert retest["a"].pairs == 1 and retest["a"].mean_abs_diff == pytest.approx(1.0)  # |8-7|, |3-4|
     assert retest["a"].preference.share == 1.0 and retest["a"].labels == {"physical": 0.0}
-    assert retest["b"].preference.share == 0.0 and retest["b"].mean_abs_diff == pytest.approx(0.5)   # |8-9|, |3-3|
+    assert retest["b"].preference.share == 0.0 and retest["b"].mean_abs_diff == pytest.approx(0.5)  # |8-9|, |3-3|
     side = Q.side_bias(records)
     assert (side["b"].left, side["b"].right, side["b"].left_share) == (2, 0, 1.0)
     assert side["a"].tie == 1 and side["a"].trials == 3
@@ -106,7 +122,9 @@ def test_retest_and_side_bias_on_hand_made_records():
     # (4 - 7) - (3 - 8) = 2; trial 2's motions b never saw
     assert side["a"].score_trials == 2 and side["a"].score_diff == pytest.approx(1.0)
     gold = {10: {"physical": "good"}, 11: {"physical": "major_issues"}}
-    acc = Q.gold_accuracy(records, gold, __import__("motionscope.engine.rating.rubric", fromlist=["Rubric"]).Rubric.default())
+    acc = Q.gold_accuracy(
+        records, gold, __import__("motionscope.engine.rating.rubric", fromlist=["Rubric"]).Rubric.default()
+    )
     # trial 3 shows 11 on the left, labelled good: wrong; preferred the right one (10): right
     assert acc["a"]["dimensions"]["physical"].correct == 2 and acc["a"]["dimensions"]["physical"].n == 4
     assert (acc["a"]["preference"].correct, acc["a"]["preference"].n) == (2, 2)
@@ -117,8 +135,13 @@ def test_report_html_shows_what_a_study_lead_needs(simulated):
     with Store(simulated) as store:
         q = study_quality(store, resamples=200)
     text = render_html(q)
-    for heading in ("Raters to look at", "Raters", "Gold accuracy per rubric dimension",
-                    "Repeat consistency (test–retest)", "Agreement among raters"):
+    for heading in (
+        "Raters to look at",
+        "Raters",
+        "Gold accuracy per rubric dimension",
+        "Repeat consistency (test–retest)",
+        "Agreement among raters",
+    ):
         assert f">{heading}<" in text, heading
     for level in ("nominal", "ordinal", "interval", "ratio"):
         assert f"<th>{level}</th>" in text
@@ -154,9 +177,16 @@ def test_align_report_links_the_study_report_and_reports_gold(simulated, tmp_pat
         study = store.study()
         for s in store.sequences(study.id):
             good = s["method"] == "clean"
-            store.add_assessment(s["id"], Assessment("fake", "1", "paper@1",
-                                                     {"physical": "good" if good else "major_issues"},
-                                                     float(np.clip((8 if good else 3) + rng.normal(0, 1), 0, 10))))
+            store.add_assessment(
+                s["id"],
+                Assessment(
+                    "fake",
+                    "1",
+                    "paper@1",
+                    {"physical": "good" if good else "major_issues"},
+                    float(np.clip((8 if good else 3) + rng.normal(0, 1), 0, 10)),
+                ),
+            )
     report = tmp_path / "align.html"
     assert main(["align", str(path), "--report", str(report), "--json", "--resamples", "200"]) == 0
     data = json.loads(capsys.readouterr().out)
@@ -196,9 +226,16 @@ def _judged_copy(simulated, tmp_path):
     with Store(path) as store:
         for s in store.sequences(store.study().id):
             quality, _ = truth[(s["key"], s["method"])]
-            store.add_assessment(s["id"], Assessment("heuristic", "1", "paper@1",
-                                                     {"physical": "good" if s["method"] == "clean" else "major_issues"},
-                                                     float(np.clip(quality + rng.normal(0, 1.2), 0, 10))))
+            store.add_assessment(
+                s["id"],
+                Assessment(
+                    "heuristic",
+                    "1",
+                    "paper@1",
+                    {"physical": "good" if s["method"] == "clean" else "major_issues"},
+                    float(np.clip(quality + rng.normal(0, 1.2), 0, 10)),
+                ),
+            )
     return path
 
 
@@ -229,8 +266,10 @@ def test_the_report_renders_in_a_browser_and_fits_the_page(simulated, tmp_path):
             sizes = page.eval_on_selector_all("img", "imgs => imgs.map(i => [i.complete, i.naturalWidth])")
             assert len(sizes) == 2 and all(done and width > 300 for done, width in sizes)
             assert page.evaluate("document.documentElement.scrollWidth") <= 1280
-            flagged = page.eval_on_selector_all("table.raters tr.flagged td:first-child", "cells => cells.map(c => c.innerText)")
-            assert flagged == ["rand", "lefty"]                       # zoe has not started: no red mark
+            flagged = page.eval_on_selector_all(
+                "table.raters tr.flagged td:first-child", "cells => cells.map(c => c.innerText)"
+            )
+            assert flagged == ["rand", "lefty"]  # zoe has not started: no red mark
             assert "Judge vs humans" in page.inner_text("body")
             shot = Path(os.environ.get(SCREENSHOT_ENV) or tmp_path / "study-report.png")
             page.screenshot(path=str(shot), full_page=True)

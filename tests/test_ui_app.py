@@ -29,7 +29,7 @@ def app():
 def viewport_pixels(app: App, index: int = 0) -> np.ndarray:
     r = app.viewports.rects[index]
     image = app.platform.screenshot()
-    return image[int(r.y) + 30:int(r.y + r.h) - 4, int(r.x) + 4:int(r.x + r.w) - 4].astype(np.int16)
+    return image[int(r.y) + 30 : int(r.y + r.h) - 4, int(r.x) + 4 : int(r.x + r.w) - 4].astype(np.int16)
 
 
 def test_play_button_advances_frame_and_redraws_the_body(app):
@@ -419,8 +419,14 @@ def test_a_quick_ctrl_o_inside_one_frame_opens_the_dialog_and_esc_closes_every_m
     drive = Driver(app)
     K = imgui.Key
     # Ctrl down, O down and up, Ctrl up, all before the next frame (a 5 fps frame, a quick hand).
-    for key, down in ((K.mod_ctrl, True), (K.left_ctrl, True), (K.o, True), (K.o, False),
-                      (K.left_ctrl, False), (K.mod_ctrl, False)):
+    for key, down in (
+        (K.mod_ctrl, True),
+        (K.left_ctrl, True),
+        (K.o, True),
+        (K.o, False),
+        (K.left_ctrl, False),
+        (K.mod_ctrl, False),
+    ):
         app.platform.input.key(key, down)
     drive.frames(2)
     assert app.shell.open_dialog.visible

@@ -73,6 +73,7 @@ def test_growing_the_atlas_updates_the_texture(gl):
             imgui.text("Glyphs @#%&")
             imgui.pop_font()
             imgui.end()
+
         return draw
 
     small = frame(renderer, target, body(13))
@@ -133,8 +134,7 @@ def test_shutdown_releases_textures_and_a_new_renderer_rebuilds_them(gl):
 
     frame(renderer, target, body)
     renderer.shutdown()
-    assert all(t.status == imgui.ImTextureStatus.destroyed or t.tex_id == 0
-               for t in imgui.get_platform_io().textures)
+    assert all(t.status == imgui.ImTextureStatus.destroyed or t.tex_id == 0 for t in imgui.get_platform_io().textures)
     fresh = ImguiRenderer(ctx)
     try:
         frame(fresh, target, body)
@@ -164,11 +164,11 @@ def test_solid_rectangles_cleared_instead_of_drawn_give_the_same_pixels(gl, monk
         imgui.button("A button")
         imgui.end()
         dl = imgui.get_foreground_draw_list()
-        dl.add_rect_filled((10, 20), (120, 90), 0xFF3050A0)             # solid: cleared
-        dl.add_rect_filled((30, 40), (100, 120), 0x8000FF00)            # translucent, over it
-        dl.add_rect_filled((20, 130), (120, 190), 0xFF2080F0, 6.0)      # rounded: drawn
+        dl.add_rect_filled((10, 20), (120, 90), 0xFF3050A0)  # solid: cleared
+        dl.add_rect_filled((30, 40), (100, 120), 0x8000FF00)  # translucent, over it
+        dl.add_rect_filled((20, 130), (120, 190), 0xFF2080F0, 6.0)  # rounded: drawn
         dl.push_clip_rect((40, 150), (80, 170), False)
-        dl.add_rect_filled((0, 100), (140, 200), 0xFFFFFFFF)            # solid, clipped
+        dl.add_rect_filled((0, 100), (140, 200), 0xFFFFFFFF)  # solid, clipped
         dl.pop_clip_rect()
 
     def render(clear_solids: bool):
@@ -186,8 +186,9 @@ def test_solid_rectangles_cleared_instead_of_drawn_give_the_same_pixels(gl, monk
 
     found = []
     original = imgui_renderer.ImguiRenderer._solid_rects
-    monkeypatch.setattr(imgui_renderer.ImguiRenderer, "_solid_rects",
-                        lambda self, *a: found.append(original(self, *a)) or found[-1])
+    monkeypatch.setattr(
+        imgui_renderer.ImguiRenderer, "_solid_rects", lambda self, *a: found.append(original(self, *a)) or found[-1]
+    )
     drawn, drawn_depth = render(clear_solids=False)
     cleared, cleared_depth = render(clear_solids=True)
     solids = [rect for by_texture in found[-1].values() for rect, _, _ in by_texture.values()]
@@ -225,8 +226,12 @@ def test_fill_paints_only_what_neither_the_views_nor_opaque_ui_cover(gl):
         target.fbo.use()
         target.fbo.clear(0.2, 0.4, 0.6, 1.0)  # "the views' background"
         if not use_fill:
-            for x0, y0, x1, y1 in ((0, 0, W, view[1]), (0, view[3], W, H), (0, view[1], view[0], view[3]),
-                                   (view[2], view[1], W, view[3])):
+            for x0, y0, x1, y1 in (
+                (0, 0, W, view[1]),
+                (0, view[3], W, H),
+                (0, view[1], view[0], view[3]),
+                (view[2], view[1], W, view[3]),
+            ):
                 target.fbo.clear(1.0, 0.0, 0.0, 1.0, viewport=(x0, H - y1, x1 - x0, y1 - y0))
         renderer.render(imgui.get_draw_data(), target.fbo, fill=((1.0, 0.0, 0.0), [view]) if use_fill else None)
         return target.read()

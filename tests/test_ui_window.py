@@ -20,8 +20,9 @@ from ui_helpers import walking_joints
 
 from motionscope.engine.io import save_motion
 
-pytestmark = pytest.mark.skipif(shutil.which("Xvfb") is None,
-                                reason="Xvfb not installed (scripts/setup.sh installs Debian's xvfb)")
+pytestmark = pytest.mark.skipif(
+    shutil.which("Xvfb") is None, reason="Xvfb not installed (scripts/setup.sh installs Debian's xvfb)"
+)
 
 
 def _free_display() -> int:
@@ -34,8 +35,11 @@ def _free_display() -> int:
 @pytest.fixture(scope="module")
 def xvfb():
     number = _free_display()
-    proc = subprocess.Popen(["Xvfb", f":{number}", "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        ["Xvfb", f":{number}", "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
     socket = Path(f"/tmp/.X11-unix/X{number}")
     deadline = time.monotonic() + 20
     while not socket.exists():
@@ -55,9 +59,25 @@ def test_window_opens_draws_captures_and_closes(xvfb, tmp_path):
     env = dict(os.environ, DISPLAY=xvfb, MOTIONSCOPE_CONFIG_DIR=str(tmp_path / "config"))
     env.pop("WAYLAND_DISPLAY", None)
     result = subprocess.run(
-        [sys.executable, "-m", "motionscope", "view", str(clip), "--size", "800x500", "--play",
-         "--frames", "20", "--screenshot", str(shot)],
-        env=env, capture_output=True, text=True, timeout=120)
+        [
+            sys.executable,
+            "-m",
+            "motionscope",
+            "view",
+            str(clip),
+            "--size",
+            "800x500",
+            "--play",
+            "--frames",
+            "20",
+            "--screenshot",
+            str(shot),
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 0, result.stderr
     assert "Traceback" not in result.stderr
     image = iio.imread(shot)
@@ -92,15 +112,14 @@ def test_headless_screenshot_needs_no_display(tmp_path, monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     monkeypatch.setenv("MOTIONSCOPE_CONFIG_DIR", str(tmp_path / "config"))
-    assert main(["view", str(clip), "--headless", "--size", "640x400", "--frames", "3",
-                 "--screenshot", str(shot)]) == 0
+    assert main(["view", str(clip), "--headless", "--size", "640x400", "--frames", "3", "--screenshot", str(shot)]) == 0
     image = iio.imread(shot)
     assert image.shape[:2] == (400, 640) and image.std() > 20
     assert not (tmp_path / "config").exists()  # headless runs do not touch user settings
     assert main(["view", str(clip), "--headless"]) == 2  # nothing to show, no window to run
 
 
-GLFW_SCRIPT = r'''
+GLFW_SCRIPT = r"""
 import sys
 import glfw
 from ui_helpers import walking_joints
@@ -159,15 +178,21 @@ platform.request_close()
 assert not app.step()
 app.close()
 print("glfw platform ok")
-'''
+"""
 
 
 def test_glfw_platform_events_resize_and_drop(xvfb, tmp_path):
-    env = dict(os.environ, DISPLAY=xvfb, MOTIONSCOPE_CONFIG_DIR=str(tmp_path / "config"),
-               PYTHONPATH=str(Path(__file__).parent))
+    env = dict(
+        os.environ, DISPLAY=xvfb, MOTIONSCOPE_CONFIG_DIR=str(tmp_path / "config"), PYTHONPATH=str(Path(__file__).parent)
+    )
     env.pop("WAYLAND_DISPLAY", None)
-    result = subprocess.run([sys.executable, "-c", GLFW_SCRIPT, str(tmp_path / "dropped.npz")],
-                            env=env, capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [sys.executable, "-c", GLFW_SCRIPT, str(tmp_path / "dropped.npz")],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 0, result.stderr
     assert "glfw platform ok" in result.stdout
 
@@ -182,8 +207,10 @@ def test_view_refuses_bad_arguments_naming_them(tmp_path, capsys):
     save_motion(walking_joints(frames=10), clip)
     bad_body = tmp_path / "body.npz"
     bad_body.write_text("not a model")
-    assert main(["view", str(clip), "--body-model", str(bad_body), "--headless",
-                 "--screenshot", str(tmp_path / "a.png")]) == 2
+    assert (
+        main(["view", str(clip), "--body-model", str(bad_body), "--headless", "--screenshot", str(tmp_path / "a.png")])
+        == 2
+    )
     assert str(bad_body) in capsys.readouterr().err
     assert main(["view", str(clip), "--size", "12x34000", "--headless", "--frames", "1"]) == 2
     assert "--size" in capsys.readouterr().err
@@ -198,8 +225,24 @@ def test_headless_screenshot_json_reports_what_was_shown(tmp_path, monkeypatch, 
     broken.write_bytes(b"PK\x03\x04 not really a zip")
     monkeypatch.setenv("MOTIONSCOPE_CONFIG_DIR", str(tmp_path / "config"))
     shot = tmp_path / "s.png"
-    assert main(["view", str(clip), str(broken), "--headless", "--size", "320x240", "--frames", "2",
-                 "--screenshot", str(shot), "--json"]) == 2  # one file could not be read: bad input
+    assert (
+        main(
+            [
+                "view",
+                str(clip),
+                str(broken),
+                "--headless",
+                "--size",
+                "320x240",
+                "--frames",
+                "2",
+                "--screenshot",
+                str(shot),
+                "--json",
+            ]
+        )
+        == 2
+    )  # one file could not be read: bad input
     import json
 
     out = json.loads(capsys.readouterr().out)

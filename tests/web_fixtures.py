@@ -19,14 +19,23 @@ def web_spec(n_items: int = 3, frames: int = FRAMES, raters=("ann", "bob")) -> S
     items = []
     for i in range(n_items):
         actions = ("walk", "wave") if i % 2 == 0 else ("jump",)
-        motions = {m: Motion(fps=30.0, joints=standing_joints(frames=frames, seed=10 * i + k),
-                             meta={"source": f"{SECRET_DIR}/{m}/clip{i}.npz", "method": m})
-                   for k, m in enumerate(METHODS)}
-        items.append(StudyItem(key=f"key-{i}-hidden", prompt=f"prompt {i}: " + " then ".join(actions),
-                               actions=actions, motions=motions))
+        motions = {
+            m: Motion(
+                fps=30.0,
+                joints=standing_joints(frames=frames, seed=10 * i + k),
+                meta={"source": f"{SECRET_DIR}/{m}/clip{i}.npz", "method": m},
+            )
+            for k, m in enumerate(METHODS)
+        }
+        items.append(
+            StudyItem(
+                key=f"key-{i}-hidden", prompt=f"prompt {i}: " + " then ".join(actions), actions=actions, motions=motions
+            )
+        )
     # an organiser's description may well name the methods: the page must never show it
-    return StudySpec(name="webstudy", items=items, raters=list(raters), seed=3,
-                     description=f"{METHODS[0]} against {METHODS[1]}")
+    return StudySpec(
+        name="webstudy", items=items, raters=list(raters), seed=3, description=f"{METHODS[0]} against {METHODS[1]}"
+    )
 
 
 def make_store(path: Path, **kwargs) -> tuple[Path, dict[str, str]]:

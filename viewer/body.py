@@ -41,7 +41,7 @@ def joint_transforms(body_model, motion, batch: int = 1024) -> tuple[np.ndarray,
         transforms, joints = [], []
         params = {n: v for n, v in motion.params_dict().items() if n != "betas"}
         for s in range(0, motion.num_frames, batch):
-            part = {n: torch.as_tensor(v[s:s + batch], device=device, dtype=dtype) for n, v in params.items()}
+            part = {n: torch.as_tensor(v[s : s + batch], device=device, dtype=dtype) for n, v in params.items()}
             out = body_model(betas=betas, **part)
             r = out.rotmats  # (B, 55, 3, 3) world rotations
             t = out.joints - torch.einsum("bjcd,jd->bjc", r, rest)
@@ -50,8 +50,9 @@ def joint_transforms(body_model, motion, batch: int = 1024) -> tuple[np.ndarray,
     return np.concatenate(transforms).astype(np.float32), np.concatenate(joints).astype(np.float32)
 
 
-def body_mesh_node(body_model, motion, color=BODY_COLORS[0], name: str = "body",
-                   like: BodyMeshNode | None = None) -> BodyMeshNode:
+def body_mesh_node(
+    body_model, motion, color=BODY_COLORS[0], name: str = "body", like: BodyMeshNode | None = None
+) -> BodyMeshNode:
     """A ``BodyMeshNode`` for a motion with SMPL-X parameters, through ``body_model``.
 
     ``like``: a node made earlier with the same body model (an edited version of the same
@@ -67,19 +68,23 @@ def body_mesh_node(body_model, motion, color=BODY_COLORS[0], name: str = "body",
         rest_vertices = body_model.shaped_vertices(betas)[0].cpu().numpy()
     if like is not None:
         faces, ids, weights = like.faces, like.skin_joints, like.skin_weights
-        same_shape = like.rest_vertices.shape == rest_vertices.shape and np.array_equal(like.rest_vertices, rest_vertices)
+        same_shape = like.rest_vertices.shape == rest_vertices.shape and np.array_equal(
+            like.rest_vertices, rest_vertices
+        )
         normals = like.rest_normals if same_shape else None
     else:
         faces = np.asarray(body_model.faces, np.int32)
         ids, weights = top_skin_weights(body_model.lbs_weights.cpu().numpy())
         normals = None
     transforms, joints = joint_transforms(body_model, motion)
-    return BodyMeshNode(rest_vertices, faces, ids, weights, transforms, joints, color=color, name=name,
-                        rest_normals=normals)
+    return BodyMeshNode(
+        rest_vertices, faces, ids, weights, transforms, joints, color=color, name=name, rest_normals=normals
+    )
 
 
-def skeleton_node(motion, body_model=None, color=None, name: str = "skeleton",
-                  body_joints_only: bool = False) -> SkeletonNode:
+def skeleton_node(
+    motion, body_model=None, color=None, name: str = "skeleton", body_joints_only: bool = False
+) -> SkeletonNode:
     """A ``SkeletonNode`` for a motion: its joints, or joints computed through ``body_model``.
 
     ``body_joints_only`` keeps the pelvis + 21 body joints (and drops hands, jaw, eyes).

@@ -41,7 +41,8 @@ def create_headless_context(require: int = GL_VERSION):
     except Exception as err:  # glcontext raises bare Exceptions with the loader's message
         raise ContextError(
             f"cannot create a headless OpenGL {require // 100}.{require // 10 % 10} context through EGL "
-            f"({err}); on Debian/Ubuntu install: apt-get install {_MESA_PACKAGES}") from None
+            f"({err}); on Debian/Ubuntu install: apt-get install {_MESA_PACKAGES}"
+        ) from None
 
 
 def display_available() -> bool:
@@ -84,8 +85,14 @@ class Window:
             glfw.terminate()
 
 
-def create_window(width: int = 1280, height: int = 720, title: str = "motionscope",
-                  visible: bool = True, vsync: bool = True, samples: int = 4) -> Window:
+def create_window(
+    width: int = 1280,
+    height: int = 720,
+    title: str = "motionscope",
+    visible: bool = True,
+    vsync: bool = True,
+    samples: int = 4,
+) -> Window:
     """Open a glfw window with an OpenGL 3.3 core (forward-compatible, for macOS) context.
 
     Raises ``ContextError`` when there is no display or glfw cannot create the window.

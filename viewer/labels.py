@@ -95,9 +95,13 @@ class LabelsDrawable:
         self.instance_buffer = ctx.buffer(inst.tobytes()) if self.count else None
         self.vao = None
         if self.count:
-            self.vao = ctx.vertex_array(self.program, [
-                (self.corner_buffer, "2f", "in_corner"),
-                (self.instance_buffer, "1i 2f 4f /i", "in_point", "in_offset", "in_glyph")])
+            self.vao = ctx.vertex_array(
+                self.program,
+                [
+                    (self.corner_buffer, "2f", "in_corner"),
+                    (self.instance_buffer, "1i 2f 4f /i", "in_point", "in_offset", "in_glyph"),
+                ],
+            )
 
     def draw(self, state: FrameState, frame: int) -> None:
         if self.vao is None or state.shadow_pass:

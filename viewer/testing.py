@@ -25,7 +25,7 @@ import numpy as np
 class ImageDiff:
     """How two (H, W, 3) uint8 images differ."""
 
-    mean_abs: float          # mean absolute difference over all channels, 0..255
+    mean_abs: float  # mean absolute difference over all channels, 0..255
     changed_fraction: float  # fraction of pixels whose largest channel difference > threshold
 
     def within(self, max_changed: float = 0.003, max_mean: float = 1.5) -> bool:
@@ -42,8 +42,9 @@ def image_diff(a: np.ndarray, b: np.ndarray, threshold: int = 32) -> ImageDiff:
     return ImageDiff(float(d.mean()), float((d.max(axis=-1) > threshold).mean()))
 
 
-def check_reference(image: np.ndarray, path: str | os.PathLike, max_changed: float = 0.003,
-                    max_mean: float = 1.5) -> ImageDiff:
+def check_reference(
+    image: np.ndarray, path: str | os.PathLike, max_changed: float = 0.003, max_mean: float = 1.5
+) -> ImageDiff:
     """Compare ``image`` with the PNG at ``path``; raise AssertionError when it differs more
     than ``max_changed`` (fraction of pixels) or ``max_mean`` (mean level).
 
@@ -58,14 +59,14 @@ def check_reference(image: np.ndarray, path: str | os.PathLike, max_changed: flo
         iio.imwrite(path, image)
         return ImageDiff(0.0, 0.0)
     if not path.exists():
-        raise AssertionError(f"{path}: no reference image; run with MOTIONSCOPE_UPDATE_REFERENCES=1 "
-                             "to create it (and look at it)")
+        raise AssertionError(
+            f"{path}: no reference image; run with MOTIONSCOPE_UPDATE_REFERENCES=1 to create it (and look at it)"
+        )
     diff = reference_diff(image, path)
     if not diff.within(max_changed, max_mean):
         actual = path.with_suffix(".actual.png")
         iio.imwrite(actual, image)
-        raise AssertionError(f"{path.name}: render differs from the reference ({diff.describe()}); "
-                             f"see {actual}")
+        raise AssertionError(f"{path.name}: render differs from the reference ({diff.describe()}); see {actual}")
     return diff
 
 
@@ -99,11 +100,11 @@ def known_pose_joints() -> tuple[np.ndarray, tuple[int, ...]]:
     rest = {j: np.asarray(SMPLX_NEUTRAL_REST_JOINTS[j], np.float64) for j in ids}
     local = {j: np.eye(3) for j in ids}
     local[0] = Rotation.from_euler("y", 20, degrees=True).as_matrix()
-    local[16] = Rotation.from_euler("z", -65, degrees=True).as_matrix()   # left shoulder down
-    local[17] = Rotation.from_euler("z", 20, degrees=True).as_matrix()    # right shoulder slightly
-    local[19] = Rotation.from_euler("y", 80, degrees=True).as_matrix()    # right elbow bent
-    local[1] = Rotation.from_euler("x", -35, degrees=True).as_matrix()    # left hip flexed
-    local[4] = Rotation.from_euler("x", 60, degrees=True).as_matrix()     # left knee bent
+    local[16] = Rotation.from_euler("z", -65, degrees=True).as_matrix()  # left shoulder down
+    local[17] = Rotation.from_euler("z", 20, degrees=True).as_matrix()  # right shoulder slightly
+    local[19] = Rotation.from_euler("y", 80, degrees=True).as_matrix()  # right elbow bent
+    local[1] = Rotation.from_euler("x", -35, degrees=True).as_matrix()  # left hip flexed
+    local[4] = Rotation.from_euler("x", 60, degrees=True).as_matrix()  # left knee bent
     glob_r, glob_p = {}, {}
     for j in ids:
         p = SMPLX_PARENTS[j]

@@ -11,7 +11,22 @@ planted.
 
 from motionscope.assets_procedural.motions.actions import ACTION_NAMES, ACTIONS, CATEGORIES
 from motionscope.assets_procedural.motions.library import (
-    FPS, GENERATOR, generate_clip, generate_composition, generate_dataset, sample_betas)
+    FPS,
+    GENERATOR,
+    generate_clip,
+    generate_composition,
+    generate_dataset,
+    sample_betas,
+)
 
-__all__ = ["ACTION_NAMES", "ACTIONS", "CATEGORIES", "FPS", "GENERATOR", "generate_clip",
-           "generate_composition", "generate_dataset", "sample_betas"]
+__all__ = [
+    "ACTION_NAMES",
+    "ACTIONS",
+    "CATEGORIES",
+    "FPS",
+    "GENERATOR",
+    "generate_clip",
+    "generate_composition",
+    "generate_dataset",
+    "sample_betas",
+]

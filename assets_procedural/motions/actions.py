@@ -27,8 +27,15 @@ class Action:
 
 
 def _count(n: int) -> str:
-    return {1: "once", 2: "twice", 3: "three times", 4: "four times", 5: "five times",
-            6: "six times", 7: "seven times"}.get(int(n), f"{n} times")
+    return {
+        1: "once",
+        2: "twice",
+        3: "three times",
+        4: "four times",
+        5: "five times",
+        6: "six times",
+        7: "seven times",
+    }.get(int(n), f"{n} times")
 
 
 def _words(action: str, w: dict) -> dict:
@@ -53,72 +60,182 @@ def _words(action: str, w: dict) -> dict:
         out["how"] = "high above the head" if w["high"] else ""
     if action == "squat":
         out["how"] = "deep" if w["deep"] else ""
-        out["arms"] = {"forward": "with the arms stretched forward", "hips": "with hands on the hips",
-                       "chest": "with hands held at the chest"}[w["arms"]]
+        out["arms"] = {
+            "forward": "with the arms stretched forward",
+            "hips": "with hands on the hips",
+            "chest": "with hands held at the chest",
+        }[w["arms"]]
     return out
 
 
-ACTIONS: dict[str, Action] = {a.name: a for a in (
-    Action("walk", "locomotion", locomotion.walk,
-           ("a person walks {pace} {path}", "someone walks {path} {pace}", "a person takes {steps} steps {path}",
-            "walking {pace} {path}", "a man walks {path}", "the person walks {path} and stops"),
-           ("walks {path}", "takes a few steps {path}")),
-    Action("run", "locomotion", locomotion.run,
-           ("a person runs {pace} {path}", "someone jogs {path}", "a person runs {path}",
-            "running {path} {pace}", "the person runs {path} and comes to a stop"),
-           ("runs {path}", "jogs {path}")),
-    Action("turn", "locomotion", locomotion.turn,
-           ("a person turns around to the {direction}", "someone turns {degrees} degrees to the {direction} on the spot",
-            "the person turns in place to the {direction}", "turning around in place"),
-           ("turns to the {direction}", "turns around")),
-    Action("jump", "full-body", full_body.jump,
-           ("a person jumps {how} {where}", "someone does a {how} jump {where}", "the person jumps {where} and lands",
-            "jumping {where}"),
-           ("jumps {where}", "jumps")),
-    Action("squat", "full-body", full_body.squat,
-           ("a person does {how} squats {arms}", "someone squats down {times} {arms}",
-            "the person squats {times}", "squatting {times}"),
-           ("squats {times}", "does a squat")),
-    Action("kick", "full-body", full_body.kick,
-           ("a person kicks {how} with {leg}", "someone does a front kick with {leg} {times}",
-            "the person kicks forward {times}", "kicking forward with {leg}"),
-           ("kicks with {leg}", "kicks forward")),
-    Action("sit_stand", "full-body", full_body.sit_stand,
-           ("a person sits down and stands back up", "someone sits on a chair and then gets up",
-            "the person sits down for a moment, then stands", "sitting down and standing up again"),
-           ("sits down and stands up", "sits down, then gets up")),
-    Action("pick_up", "manipulation", full_body.pick_up,
-           ("a person {how} and picks something up from the floor with {hand}",
-            "someone picks up an object from the ground", "the person bends down to pick something up",
-            "picking up an object from the floor with {hand}"),
-           ("picks something up from the floor", "picks up an object")),
-    Action("cartwheel", "full-body", cartwheel.cartwheel,
-           ("a person does a cartwheel to the {direction}", "someone performs a cartwheel",
-            "the person cartwheels to the {direction}", "doing a cartwheel"),
-           ("does a cartwheel", "cartwheels to the {direction}")),
-    Action("slash", "manipulation", gestures.slash,
-           ("a person performs a sword dance, slashing {grip}", "someone swings an imaginary sword {times}",
-            "the person slashes with a sword {grip}", "sword dancing with slashing cuts"),
-           ("does a sword dance", "slashes with a sword")),
-    Action("wave", "gesture", gestures.wave,
-           ("a person waves {hand} {how}", "someone raises {hand} and waves", "the person waves hello",
-            "waving {hand}"),
-           ("waves {hand}", "waves")),
-    Action("punch", "gesture", gestures.punch,
-           ("a person throws punches", "someone boxes, punching {times}", "the person punches forward {times}",
-            "throwing jabs and crosses"),
-           ("throws a few punches", "punches")),
-)}
+ACTIONS: dict[str, Action] = {
+    a.name: a
+    for a in (
+        Action(
+            "walk",
+            "locomotion",
+            locomotion.walk,
+            (
+                "a person walks {pace} {path}",
+                "someone walks {path} {pace}",
+                "a person takes {steps} steps {path}",
+                "walking {pace} {path}",
+                "a man walks {path}",
+                "the person walks {path} and stops",
+            ),
+            ("walks {path}", "takes a few steps {path}"),
+        ),
+        Action(
+            "run",
+            "locomotion",
+            locomotion.run,
+            (
+                "a person runs {pace} {path}",
+                "someone jogs {path}",
+                "a person runs {path}",
+                "running {path} {pace}",
+                "the person runs {path} and comes to a stop",
+            ),
+            ("runs {path}", "jogs {path}"),
+        ),
+        Action(
+            "turn",
+            "locomotion",
+            locomotion.turn,
+            (
+                "a person turns around to the {direction}",
+                "someone turns {degrees} degrees to the {direction} on the spot",
+                "the person turns in place to the {direction}",
+                "turning around in place",
+            ),
+            ("turns to the {direction}", "turns around"),
+        ),
+        Action(
+            "jump",
+            "full-body",
+            full_body.jump,
+            (
+                "a person jumps {how} {where}",
+                "someone does a {how} jump {where}",
+                "the person jumps {where} and lands",
+                "jumping {where}",
+            ),
+            ("jumps {where}", "jumps"),
+        ),
+        Action(
+            "squat",
+            "full-body",
+            full_body.squat,
+            (
+                "a person does {how} squats {arms}",
+                "someone squats down {times} {arms}",
+                "the person squats {times}",
+                "squatting {times}",
+            ),
+            ("squats {times}", "does a squat"),
+        ),
+        Action(
+            "kick",
+            "full-body",
+            full_body.kick,
+            (
+                "a person kicks {how} with {leg}",
+                "someone does a front kick with {leg} {times}",
+                "the person kicks forward {times}",
+                "kicking forward with {leg}",
+            ),
+            ("kicks with {leg}", "kicks forward"),
+        ),
+        Action(
+            "sit_stand",
+            "full-body",
+            full_body.sit_stand,
+            (
+                "a person sits down and stands back up",
+                "someone sits on a chair and then gets up",
+                "the person sits down for a moment, then stands",
+                "sitting down and standing up again",
+            ),
+            ("sits down and stands up", "sits down, then gets up"),
+        ),
+        Action(
+            "pick_up",
+            "manipulation",
+            full_body.pick_up,
+            (
+                "a person {how} and picks something up from the floor with {hand}",
+                "someone picks up an object from the ground",
+                "the person bends down to pick something up",
+                "picking up an object from the floor with {hand}",
+            ),
+            ("picks something up from the floor", "picks up an object"),
+        ),
+        Action(
+            "cartwheel",
+            "full-body",
+            cartwheel.cartwheel,
+            (
+                "a person does a cartwheel to the {direction}",
+                "someone performs a cartwheel",
+                "the person cartwheels to the {direction}",
+                "doing a cartwheel",
+            ),
+            ("does a cartwheel", "cartwheels to the {direction}"),
+        ),
+        Action(
+            "slash",
+            "manipulation",
+            gestures.slash,
+            (
+                "a person performs a sword dance, slashing {grip}",
+                "someone swings an imaginary sword {times}",
+                "the person slashes with a sword {grip}",
+                "sword dancing with slashing cuts",
+            ),
+            ("does a sword dance", "slashes with a sword"),
+        ),
+        Action(
+            "wave",
+            "gesture",
+            gestures.wave,
+            (
+                "a person waves {hand} {how}",
+                "someone raises {hand} and waves",
+                "the person waves hello",
+                "waving {hand}",
+            ),
+            ("waves {hand}", "waves"),
+        ),
+        Action(
+            "punch",
+            "gesture",
+            gestures.punch,
+            (
+                "a person throws punches",
+                "someone boxes, punching {times}",
+                "the person punches forward {times}",
+                "throwing jabs and crosses",
+            ),
+            ("throws a few punches", "punches"),
+        ),
+    )
+}
 
 ACTION_NAMES: tuple[str, ...] = tuple(ACTIONS)
-_CONNECTORS = ("{a}, then {b}", "{a} and then {b}", "first {a}, then {b}", "{a}, after that {b}",
-               "{a}, followed by {b}")
+_CONNECTORS = (
+    "{a}, then {b}",
+    "{a} and then {b}",
+    "first {a}, then {b}",
+    "{a}, after that {b}",
+    "{a}, followed by {b}",
+)
 
 
 def _fill(template: str, words: dict) -> str:
     class Blank(dict):
         def __missing__(self, key):
             return ""
+
     text = template.format_map(Blank(words))
     return " ".join(text.split())
 
@@ -129,7 +246,7 @@ def single_prompt(action: str, words: dict, rng: np.random.Generator) -> str:
 
 
 def composition_prompt(actions: list[str], words: list[dict], rng: np.random.Generator) -> str:
-    """"a person walks forward, then does a cartwheel" (varied connectors)."""
+    """ "a person walks forward, then does a cartwheel" (varied connectors)."""
     parts = [_fill(str(rng.choice(ACTIONS[a].gerunds)), _words(a, w)) for a, w in zip(actions, words, strict=True)]
     subject = str(rng.choice(["a person", "someone", "the person", "a man", "a woman"]))
     text = parts[0]

@@ -13,9 +13,15 @@ import numpy as np
 
 from motionscope.assets_procedural.motions.feet import FootTrack, contact_intervals
 from motionscope.assets_procedural.motions.kinematics import (
-    exp_rotvec, log_rotmat, normalize, rot_x, rot_y, slerp_rotmats, two_bone_ik)
-from motionscope.assets_procedural.motions.rig import (
-    ARM, ELBOW_AXIS, HEAD, KNEE_AXIS, LEG, NECK, SIDES, Rig)
+    exp_rotvec,
+    log_rotmat,
+    normalize,
+    rot_x,
+    rot_y,
+    slerp_rotmats,
+    two_bone_ik,
+)
+from motionscope.assets_procedural.motions.rig import ARM, ELBOW_AXIS, HEAD, KNEE_AXIS, LEG, NECK, SIDES, Rig
 from motionscope.engine.motion import Motion
 from motionscope.engine.skeleton import JOINT_ID
 
@@ -147,13 +153,14 @@ class ClipBuilder:
             hip_rel = np.einsum("tij,j->ti", self.pelvis_rot, self.rig.offset(hip, 0))
             target = self.feet[side].ankle
             dxz = target[:, [0, 2]] - self.pelvis_pos[:, [0, 2]] - hip_rel[:, [0, 2]]
-            room = np.sqrt(np.maximum(reach ** 2 - np.sum(dxz ** 2, -1), 0.0))
+            room = np.sqrt(np.maximum(reach**2 - np.sum(dxz**2, -1), 0.0))
             # only planted feet bound the pelvis; a swing foot out of reach just stays short
             planted = self.feet[side].contact
             limit = np.minimum(limit, np.where(planted, target[:, 1] - hip_rel[:, 1] + room, np.inf))
         y = np.minimum(self.pelvis_pos[:, 1], limit - 0.004)
         if smooth_frames > 0:
             from scipy.ndimage import gaussian_filter1d, minimum_filter1d
+
             width = int(np.ceil(3 * smooth_frames))
             y = gaussian_filter1d(minimum_filter1d(y, 2 * width + 1, mode="nearest"), smooth_frames, mode="nearest")
             y = np.minimum(y, limit)
@@ -176,8 +183,14 @@ class ClipBuilder:
             if pole is None:
                 pole = forward + 0.15 * outward
             r_hip, r_knee, miss = two_bone_ik(
-                self.hip_world(side), self.pelvis_rot, self.rig.offset(knee, hip),
-                self.rig.offset(ankle, knee), KNEE_AXIS, track.ankle, normalize(pole))
+                self.hip_world(side),
+                self.pelvis_rot,
+                self.rig.offset(knee, hip),
+                self.rig.offset(ankle, knee),
+                KNEE_AXIS,
+                track.ankle,
+                normalize(pole),
+            )
             self.local[:, hip], self.local[:, knee] = r_hip, r_knee
             shin_world = self.pelvis_rot @ r_hip @ r_knee
             ankle_rot = np.swapaxes(shin_world, -1, -2) @ track.rot
@@ -186,12 +199,14 @@ class ClipBuilder:
             self.local[:, ankle] = ankle_rot
             # toes stay flat on the floor while the heel is up
             self.local[:, foot] = np.swapaxes(track.rot, -1, -2) @ np.where(
-                (track.pitch < 0)[:, None, None], track.flat_rot, track.rot)
+                (track.pitch < 0)[:, None, None], track.flat_rot, track.rot
+            )
             self.ik_miss = max(self.ik_miss, float(miss.max()))
 
     # ------------------------------------------------------------------ arms
-    def solve_arm(self, side: str, target: np.ndarray, pole: np.ndarray, weight: np.ndarray,
-                  hand_rot: np.ndarray | None = None) -> None:
+    def solve_arm(
+        self, side: str, target: np.ndarray, pole: np.ndarray, weight: np.ndarray, hand_rot: np.ndarray | None = None
+    ) -> None:
         """Blend the arm towards an IK solution that puts the wrist on ``target`` (T,3).
 
         ``weight`` (T,) in [0,1] fades between the current (FK) arm and the IK arm;
@@ -201,8 +216,15 @@ class ClipBuilder:
         collar, shoulder, elbow, wrist = ARM[side]
         joints, world = self.fk()
         parent_rot = world[:, collar]
-        r_sh, r_el, _ = two_bone_ik(joints[:, shoulder], parent_rot, self.rig.offset(elbow, shoulder),
-                                    self.rig.offset(wrist, elbow), ELBOW_AXIS[side], target, normalize(pole))
+        r_sh, r_el, _ = two_bone_ik(
+            joints[:, shoulder],
+            parent_rot,
+            self.rig.offset(elbow, shoulder),
+            self.rig.offset(wrist, elbow),
+            ELBOW_AXIS[side],
+            target,
+            normalize(pole),
+        )
         w = np.clip(weight, 0.0, 1.0)
         self.local[:, shoulder] = slerp_rotmats(self.local[:, shoulder], r_sh, w)
         self.local[:, elbow] = slerp_rotmats(self.local[:, elbow], r_el, w)
@@ -212,8 +234,9 @@ class ClipBuilder:
             self.local[:, wrist] = slerp_rotmats(self.local[:, wrist], r_wr, w)
 
     # ------------------------------------------------------------------ head
-    def level_head(self, amount: float = 0.8, look_yaw: np.ndarray | float = 0.0,
-                   look_pitch: np.ndarray | float = 0.0) -> None:
+    def level_head(
+        self, amount: float = 0.8, look_yaw: np.ndarray | float = 0.0, look_pitch: np.ndarray | float = 0.0
+    ) -> None:
         """Counter-rotate neck and head so the gaze stays level along ``heading + look_yaw``
         (``amount`` of the correction; the rest of the torso motion shows through)."""
         spine_top = self.chain_world_rot(JOINT_ID["spine3"])
@@ -239,5 +262,11 @@ class ClipBuilder:
         rotvec = continuous_rotvecs(log_rotmat(local))  # (T,22,3)
         meta = dict(meta)
         meta.setdefault("contacts", self.contacts())
-        return Motion(fps=self.fps, global_orient=rotvec[:, 0], body_pose=rotvec[:, 1:].reshape(self.frames, 63),
-                      transl=self.rig.transl_from_pelvis(self.pelvis_pos), betas=self.rig.betas, meta=meta)
+        return Motion(
+            fps=self.fps,
+            global_orient=rotvec[:, 0],
+            body_pose=rotvec[:, 1:].reshape(self.frames, 63),
+            transl=self.rig.transl_from_pelvis(self.pelvis_pos),
+            betas=self.rig.betas,
+            meta=meta,
+        )

@@ -22,7 +22,17 @@ from motionscope.assets_procedural.motions.builder import ClipBuilder
 from motionscope.assets_procedural.motions.feet import FootTrack
 from motionscope.assets_procedural.motions.kinematics import rot_x, rot_y, rot_z, side_rot
 from motionscope.assets_procedural.motions.poses import (
-    DEG, Scene, hip_rot, keys, pelvis_over, set_arm, set_spine, smoothstep, stand, window)
+    DEG,
+    Scene,
+    hip_rot,
+    keys,
+    pelvis_over,
+    set_arm,
+    set_spine,
+    smoothstep,
+    stand,
+    window,
+)
 from motionscope.assets_procedural.motions.rig import ARM, LEG, PALM_CLEARANCE, SIDES
 
 #: Contact height (m) below which a limb counts as touching the floor.
@@ -104,15 +114,23 @@ def cartwheel(sc: Scene) -> ClipBuilder:
     phase_w = smoothstep((t - t_w0) / wheel)
     # limbs change shape only while in the air (or while they are the support), never in
     # the frames a foot lands: rolling rigidly, a landing foot comes straight down
-    lead_ab = keys([0, t0, t_w0, t_w0 + 0.3 * wheel, t_w0 + 0.5 * wheel, t_w0 + 0.75 * wheel, t_w1 + 0.1 * close,
-                    t_c1, total], [a0, a0, prep_spread, spread, spread, prep_spread, prep_spread, a0, a0], t)
-    trail_ab = keys([0, t0, t_w0, t_w0 + 0.25 * wheel, t_w0 + 0.4 * wheel, t_w0 + 0.6 * wheel, t_w1 + 0.3 * close,
-                     t_c1, total], [a0, a0, prep_spread, spread, spread, prep_spread, prep_spread, a0, a0], t)
+    lead_ab = keys(
+        [0, t0, t_w0, t_w0 + 0.3 * wheel, t_w0 + 0.5 * wheel, t_w0 + 0.75 * wheel, t_w1 + 0.1 * close, t_c1, total],
+        [a0, a0, prep_spread, spread, spread, prep_spread, prep_spread, a0, a0],
+        t,
+    )
+    trail_ab = keys(
+        [0, t0, t_w0, t_w0 + 0.25 * wheel, t_w0 + 0.4 * wheel, t_w0 + 0.6 * wheel, t_w1 + 0.3 * close, t_c1, total],
+        [a0, a0, prep_spread, spread, spread, prep_spread, prep_spread, a0, a0],
+        t,
+    )
     lift_lead = np.sin(np.pi * np.clip((t - t0) / prep, 0, 1)) ** 2  # the lead foot steps out
     lift_trail = np.sin(np.pi * np.clip((t - t_w1 - 0.1 * close) / (0.9 * close), 0, 1)) ** 2  # and closes
     # the lead knee gives into a lunge as the hands go down, the trail knee as it lands
-    lunge = {lead: 1.2 * window(t, t_w0 - 0.05, t_w0 + 0.15 * wheel, 0.2 * wheel),
-             trail: 0.6 * window(t, t_w0 + 0.85 * wheel, t_w1, 0.1 * wheel)}
+    lunge = {
+        lead: 1.2 * window(t, t_w0 - 0.05, t_w0 + 0.15 * wheel, 0.2 * wheel),
+        trail: 0.6 * window(t, t_w0 + 0.85 * wheel, t_w1, 0.1 * wheel),
+    }
     for side, ab, lift in ((lead, lead_ab, lift_lead), (trail, trail_ab, lift_trail)):
         hip, knee, ankle, foot = LEG[side]
         twist = sc.toe_out * (1 - window(t, t_w0, t_w1, 0.3))
@@ -124,12 +142,20 @@ def cartwheel(sc: Scene) -> ClipBuilder:
     raise_ = keys([0, t0, t_w0 - 0.1, t_w1, t_c1, total], [0, 0, 1, 1, 0, 0], t)
     for side in SIDES:
         abduct = 0.12 + (np.pi - arms_open - 0.12) * raise_
-        set_arm(b, side, flex=0.1 * raise_ * (1 - raise_), abduct=abduct, twist=0.2 - 0.6 * raise_,
-                elbow=0.22 * (1 - raise_) + 0.05)
+        set_arm(
+            b,
+            side,
+            flex=0.1 * raise_ * (1 - raise_),
+            abduct=abduct,
+            twist=0.2 - 0.6 * raise_,
+            elbow=0.22 * (1 - raise_) + 0.05,
+        )
     # the wheel: one turn about the facing axis; the body bends a little towards the lead hand
     roll = -d * 2 * np.pi * phase_w
     b.pelvis_rot = rot_y(b.heading) @ rot_z(roll)
-    tip = window(t, t_w0, t_w0 + 0.25 * wheel, 0.2 * wheel) - 0.8 * window(t, t_w1 - 0.3 * wheel, t_w1 - 0.1 * wheel, 0.2 * wheel)
+    tip = window(t, t_w0, t_w0 + 0.25 * wheel, 0.2 * wheel) - 0.8 * window(
+        t, t_w1 - 0.3 * wheel, t_w1 - 0.1 * wheel, 0.2 * wheel
+    )
     set_spine(b, flex=0.0, bend=d * 0.55 * tip)
     b.level_head(0.0)
     # grounding: where the body stands and rolls, from forward kinematics
@@ -141,9 +167,13 @@ def cartwheel(sc: Scene) -> ClipBuilder:
     # foot tracks from the result, so compositions and checks see the planted feet
     for side in SIDES:
         ankle = LEG[side][2]
-        b.feet[side] = FootTrack(ankle=joints[:, ankle].copy(), rot=world[:, ankle].copy(),
-                                 flat_rot=rot_y(b.heading), contact=flags[f"{side}_foot"],
-                                 pitch=np.zeros(b.frames))
+        b.feet[side] = FootTrack(
+            ankle=joints[:, ankle].copy(),
+            rot=world[:, ankle].copy(),
+            flat_rot=rot_y(b.heading),
+            contact=flags[f"{side}_foot"],
+            pitch=np.zeros(b.frames),
+        )
         b.hand_contact[side] = flags[f"{side}_hand"]
     feet_mid = 0.5 * (joints[-1, LEG["left"][2]] + joints[-1, LEG["right"][2]])
     b.end_center, b.end_heading = (float(feet_mid[0]), float(feet_mid[2])), sc.heading

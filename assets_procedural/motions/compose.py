@@ -49,14 +49,16 @@ def join(first: ClipBuilder, second: ClipBuilder, overlap: int) -> ClipBuilder:
     for side in SIDES:
         fa, fb = first.feet[side], second.feet[side]
         out.feet[side] = FootTrack(
-            ankle=_join(fa.ankle, fb.ankle, w, _lerp), rot=_join(fa.rot, fb.rot, w, _slerp),
+            ankle=_join(fa.ankle, fb.ankle, w, _lerp),
+            rot=_join(fa.rot, fb.rot, w, _slerp),
             flat_rot=_join(fa.flat_rot, fb.flat_rot, w, _slerp),
             contact=_join(fa.contact, fb.contact, w, lambda x, y, _: x & y),
-            pitch=_join(fa.pitch, fb.pitch, w, _lerp))
+            pitch=_join(fa.pitch, fb.pitch, w, _lerp),
+        )
         out.hand_contact[side] = _join(first.hand_contact[side], second.hand_contact[side], w, lambda x, y, _: x & y)
         out.knee_pole[side] = None
     window = np.zeros(out.frames, bool)
-    window[first.frames - overlap:first.frames] = True
+    window[first.frames - overlap : first.frames] = True
     out.solve_legs(frames=window)
     out.ik_miss = max(first.ik_miss, second.ik_miss, out.ik_miss)
     out.end_center, out.end_heading = second.end_center, second.end_heading

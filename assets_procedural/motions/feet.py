@@ -60,7 +60,7 @@ def _ease_out(u):
 
 
 def _ease_in(u):
-    return u ** 2
+    return u**2
 
 
 def _stance_frames(st: Stance, geo: FootGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -76,8 +76,8 @@ def _stance_frames(st: Stance, geo: FootGeometry) -> tuple[np.ndarray, np.ndarra
     if st.lift_frames > 0 and st.lift_pitch != 0.0:
         k = min(st.lift_frames, n)
         u = (np.arange(k) + 1) / st.lift_frames
-        pitch[n - k:] = st.lift_pitch * _ease_in(u)
-        pivot[n - k:] = geo.ball if st.lift_pitch < 0 else geo.heel
+        pitch[n - k :] = st.lift_pitch * _ease_in(u)
+        pivot[n - k :] = geo.ball if st.lift_pitch < 0 else geo.heel
     yaw = np.full(n, st.yaw)
     flat = rot_y(yaw)
     rolled = foot_rotation(yaw, pitch)
@@ -89,15 +89,14 @@ def _stance_frames(st: Stance, geo: FootGeometry) -> tuple[np.ndarray, np.ndarra
 
 def _hermite(p0, m0, p1, m1, u):
     u = u[:, None]
-    h00 = 2 * u ** 3 - 3 * u ** 2 + 1
-    h10 = u ** 3 - 2 * u ** 2 + u
-    h01 = -2 * u ** 3 + 3 * u ** 2
-    h11 = u ** 3 - u ** 2
+    h00 = 2 * u**3 - 3 * u**2 + 1
+    h10 = u**3 - 2 * u**2 + u
+    h01 = -2 * u**3 + 3 * u**2
+    h11 = u**3 - u**2
     return h00 * p0 + h10 * m0 + h01 * p1 + h11 * m1
 
 
-def plan_foot(stances: list[Stance], frames: int, geo: FootGeometry,
-              lift: float | list[float] = 0.06) -> FootTrack:
+def plan_foot(stances: list[Stance], frames: int, geo: FootGeometry, lift: float | list[float] = 0.06) -> FootTrack:
     """Per-frame targets from a time-ordered list of stances covering frame 0 and the last.
 
     ``lift`` is the extra ankle height at mid-swing (one value, or one per swing).
@@ -115,13 +114,17 @@ def plan_foot(stances: list[Stance], frames: int, geo: FootGeometry,
         if hi < lo:
             continue
         sl = slice(lo - st.start, hi - st.start + 1)
-        ankle[lo:hi + 1], yaw[lo:hi + 1], pitch[lo:hi + 1] = a[sl], y[sl], p[sl]
-        contact[lo:hi + 1] = True
+        ankle[lo : hi + 1], yaw[lo : hi + 1], pitch[lo : hi + 1] = a[sl], y[sl], p[sl]
+        contact[lo : hi + 1] = True
     first, last = stances[0], stances[-1]
     if first.start > 0:  # hold the first pose before it (a clip normally starts planted)
-        ankle[:first.start], yaw[:first.start], pitch[:first.start] = pieces[0][0][0], first.yaw, pieces[0][2][0]
+        ankle[: first.start], yaw[: first.start], pitch[: first.start] = pieces[0][0][0], first.yaw, pieces[0][2][0]
     if last.end < frames - 1:
-        ankle[last.end + 1:], yaw[last.end + 1:], pitch[last.end + 1:] = pieces[-1][0][-1], last.yaw, pieces[-1][2][-1]
+        ankle[last.end + 1 :], yaw[last.end + 1 :], pitch[last.end + 1 :] = (
+            pieces[-1][0][-1],
+            last.yaw,
+            pieces[-1][2][-1],
+        )
     lifts = lift if isinstance(lift, (list, tuple, np.ndarray)) else [lift] * len(stances)
     for i, (s0, s1) in enumerate(zip(stances[:-1], stances[1:], strict=True)):
         a0, y0, p0 = pieces[i]
@@ -142,12 +145,12 @@ def plan_foot(stances: list[Stance], frames: int, geo: FootGeometry,
         frames_idx = np.arange(s0.end + 1, s1.start)
         keep = (frames_idx >= 0) & (frames_idx < frames)
         ankle[frames_idx[keep]] = seg[keep]
-        smooth = 3 * u ** 2 - 2 * u ** 3
+        smooth = 3 * u**2 - 2 * u**3
         yaw[frames_idx[keep]] = (y0[-1] + dyaw * smooth)[keep]
-        pitch[frames_idx[keep]] = _hermite(np.array([p0[-1]]), np.array([0.5 * w0 * span]),
-                                           np.array([p1[0]]), np.array([0.5 * w1 * span]), u)[keep, 0]
-    return FootTrack(ankle=ankle, rot=foot_rotation(yaw, pitch), flat_rot=rot_y(yaw),
-                     contact=contact, pitch=pitch)
+        pitch[frames_idx[keep]] = _hermite(
+            np.array([p0[-1]]), np.array([0.5 * w0 * span]), np.array([p1[0]]), np.array([0.5 * w1 * span]), u
+        )[keep, 0]
+    return FootTrack(ankle=ankle, rot=foot_rotation(yaw, pitch), flat_rot=rot_y(yaw), contact=contact, pitch=pitch)
 
 
 def contact_intervals(contact: np.ndarray) -> list[tuple[int, int]]:

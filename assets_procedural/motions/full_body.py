@@ -13,8 +13,19 @@ from motionscope.assets_procedural.motions.builder import ClipBuilder
 from motionscope.assets_procedural.motions.feet import Stance
 from motionscope.assets_procedural.motions.kinematics import rot_x, rot_y, slerp_rotmats
 from motionscope.assets_procedural.motions.poses import (
-    DEG, Scene, apply_foot_plan, foot_spot, keys, pelvis_over, set_arm, set_spine, smooth_noise,
-    smoothstep, stand, window)
+    DEG,
+    Scene,
+    apply_foot_plan,
+    foot_spot,
+    keys,
+    pelvis_over,
+    set_arm,
+    set_spine,
+    smooth_noise,
+    smoothstep,
+    stand,
+    window,
+)
 from motionscope.assets_procedural.motions.rig import ARM, LEG, SIDES, SPINE
 
 GRAVITY = 9.81
@@ -54,8 +65,13 @@ def jump(sc: Scene) -> ClipBuilder:
     f_off, f_land = sc.frames(t_off), sc.frames(t_land)
     push = max(3, f_off - sc.frames(t_dip))
     home, far = sc.spots(), sc.spots(center=tuple(end_center))
-    plan = {s: [Stance(0, f_off, *home[s], lift_pitch=-40 * DEG, lift_frames=push),
-                Stance(f_land, b.frames - 1, *far[s], land_pitch=-25 * DEG, land_frames=4)] for s in SIDES}
+    plan = {
+        s: [
+            Stance(0, f_off, *home[s], lift_pitch=-40 * DEG, lift_frames=push),
+            Stance(f_land, b.frames - 1, *far[s], land_pitch=-25 * DEG, land_frames=4),
+        ]
+        for s in SIDES
+    }
     apply_foot_plan(b, plan, lift=0.0)
     # pelvis: dip, extend, ballistic flight, absorb, stand
     y0 = b.pelvis_pos[0, 1]
@@ -66,8 +82,11 @@ def jump(sc: Scene) -> ClipBuilder:
     yk = [y0, y0, y0 - crouch] + list(yf) + [y0 - crouch * rng.uniform(0.6, 1.0), y0, y0]
     b.pelvis_pos[:, 1] = keys(tk, yk, t)
     p0, p1 = pelvis_over(sc.rig, sc.center, sc.heading), pelvis_over(sc.rig, end_center, sc.heading)
-    prog = keys([0, t_dip0, t_dip, t_off, t_land, t_absorb, total],
-                [0, 0, -0.05, 0.05, 0.95, 1.0, 1.0], t) if distance > 0 else np.zeros_like(t)
+    prog = (
+        keys([0, t_dip0, t_dip, t_off, t_land, t_absorb, total], [0, 0, -0.05, 0.05, 0.95, 1.0, 1.0], t)
+        if distance > 0
+        else np.zeros_like(t)
+    )
     xz = p0 + (p1 - p0) * prog[:, None]
     b.pelvis_pos[:, 0], b.pelvis_pos[:, 2] = xz[:, 0], xz[:, 1]
     # in the air the feet follow the pelvis, tucked up a little
@@ -84,8 +103,11 @@ def jump(sc: Scene) -> ClipBuilder:
     lean = 0.15 if distance > 0 else 0.05
     b.pelvis_rot = rot_y(b.heading) @ rot_x(0.05 + 0.45 * dip + lean * window(t, t_off, t_land, 0.2))
     set_spine(b, flex=0.25 * dip - 0.05 * window(t, t_off, t_land, 0.15))
-    arm = keys([0, t_dip0, t_dip, t_off + 0.05, t_land, t_absorb, t_up, total],
-               [0.05, 0.05, -0.7, 2.4 if rng.random() < 0.5 else 1.6, 1.2, 0.4, 0.05, 0.05], t)
+    arm = keys(
+        [0, t_dip0, t_dip, t_off + 0.05, t_land, t_absorb, t_up, total],
+        [0.05, 0.05, -0.7, 2.4 if rng.random() < 0.5 else 1.6, 1.2, 0.4, 0.05, 0.05],
+        t,
+    )
     for s in SIDES:
         set_arm(b, s, flex=arm, abduct=0.15 + 0.1 * np.clip(arm, 0, None), twist=0.2, elbow=0.3 + 0.1 * np.abs(arm))
     b.level_head(0.8)
@@ -150,26 +172,38 @@ def kick(sc: Scene) -> ClipBuilder:
     fwd, left = _basis(b.heading)
     spots = sc.spots()
     lift_f, down_f = sc.frames(t0), sc.frames(t0 + n * kick_time)
-    plan = {stand_side: [Stance(0, b.frames - 1, *spots[stand_side])],
-            side: [Stance(0, lift_f, *spots[side]), Stance(down_f, b.frames - 1, *spots[side], land_frames=3)]}
+    plan = {
+        stand_side: [Stance(0, b.frames - 1, *spots[stand_side])],
+        side: [Stance(0, lift_f, *spots[side]), Stance(down_f, b.frames - 1, *spots[side], land_frames=3)],
+    }
     apply_foot_plan(b, plan, lift=0.1)
     # weight over the standing foot, slight crouch
     shift = window(t, t_shift + 0.3, t0 + n * kick_time + 0.1, 0.35)
     b.pelvis_pos += left * (_sgn(stand_side) * sc.half_width * 0.9 * shift)[:, None]
     b.pelvis_pos[:, 1] -= 0.03 * shift
     hip = b.hip_world(side)
-    reach = (np.linalg.norm(sc.rig.offset(LEG[side][1], LEG[side][0])) +
-             np.linalg.norm(sc.rig.offset(LEG[side][2], LEG[side][1]))) * 0.97
+    reach = (
+        np.linalg.norm(sc.rig.offset(LEG[side][1], LEG[side][0]))
+        + np.linalg.norm(sc.rig.offset(LEG[side][2], LEG[side][1]))
+    ) * 0.97
     rest_ankle = b.feet[side].ankle.copy()
     ext_dir_y = np.clip(height - hip[:, 1], -0.6 * reach, 0.9 * reach)
-    ext = hip + fwd * np.sqrt(np.maximum(reach ** 2 - ext_dir_y ** 2, 0.0))[:, None] + np.stack(
-        [0 * t, ext_dir_y, 0 * t], -1)
+    ext = (
+        hip + fwd * np.sqrt(np.maximum(reach**2 - ext_dir_y**2, 0.0))[:, None] + np.stack([0 * t, ext_dir_y, 0 * t], -1)
+    )
     chamber = hip + fwd * 0.25 + np.array([0.0, -0.45, 0.0])
     ankle = rest_ankle.copy()
     extension = np.zeros_like(t)
     for k in range(n):
         k0 = t0 + k * kick_time
-        tk = [k0, k0 + 0.3 * kick_time, k0 + 0.48 * kick_time, k0 + 0.62 * kick_time, k0 + 0.8 * kick_time, k0 + kick_time]
+        tk = [
+            k0,
+            k0 + 0.3 * kick_time,
+            k0 + 0.48 * kick_time,
+            k0 + 0.62 * kick_time,
+            k0 + 0.8 * kick_time,
+            k0 + kick_time,
+        ]
         ext_w = keys(tk, [0, 0, 1, 1, 0, 0], t)
         cham_w = keys(tk, [0, 1, 1, 1, 1, 0 if k == n - 1 else 1], t)
         inside = (t > k0) & (t < k0 + kick_time)
@@ -182,13 +216,15 @@ def kick(sc: Scene) -> ClipBuilder:
     tr.ankle[swing] = ankle[swing]
     b.knee_pole[side] = fwd + np.array([0.0, 0.8, 0.0])
     from scipy.ndimage import distance_transform_edt
+
     in_air = smoothstep(distance_transform_edt(~tr.contact) / 6.0)  # 0 on the ground, ramps in the air
     # counterbalance: the torso leans back as the leg extends; guard up
     b.pelvis_rot = rot_y(b.heading) @ rot_x(0.05 - 0.12 * extension)
     set_spine(b, flex=-0.12 * extension + 0.05 * shift, twist=-_sgn(side) * 0.1 * extension)
     for s in SIDES:
-        set_arm(b, s, flex=0.05 + 0.8 * shift, abduct=0.12 + 0.3 * shift, twist=0.15 + 0.6 * shift,
-                elbow=0.22 + 1.6 * shift)
+        set_arm(
+            b, s, flex=0.05 + 0.8 * shift, abduct=0.12 + 0.3 * shift, twist=0.15 + 0.6 * shift, elbow=0.22 + 1.6 * shift
+        )
     b.level_head(0.9)
     b.limit_pelvis_height()
     b.solve_legs()

@@ -13,8 +13,22 @@ from scipy.ndimage import gaussian_filter1d
 from motionscope.assets_procedural.motions.builder import ClipBuilder
 from motionscope.assets_procedural.motions.kinematics import rot_y, rot_z
 from motionscope.assets_procedural.motions.poses import (
-    DEG, Scene, apply_foot_plan, collar_rot, elbow_rot, foot_spot, pelvis_over, set_arm,
-    set_spine, shoulder_rot, smooth_noise, smoothstep, stand, step_plan, window)
+    DEG,
+    Scene,
+    apply_foot_plan,
+    collar_rot,
+    elbow_rot,
+    foot_spot,
+    pelvis_over,
+    set_arm,
+    set_spine,
+    shoulder_rot,
+    smooth_noise,
+    smoothstep,
+    stand,
+    step_plan,
+    window,
+)
 from motionscope.assets_procedural.motions.rig import ARM, SIDES
 
 _OTHER = {"left": "right", "right": "left"}
@@ -45,7 +59,7 @@ def wave(sc: Scene) -> ClipBuilder:
     up = window(t, t_up + t_raise, t_up + t_raise + t_wave, t_raise)
     phase = 2 * np.pi * freq * np.clip(t - t_up - t_raise, 0, None)
     amp = rng.uniform(18, 30) * DEG
-    for s in ([side, _OTHER[side]] if both else [side]):
+    for s in [side, _OTHER[side]] if both else [side]:
         collar, shoulder, elbow, wrist = ARM[s]
         abduct = (150 if high else 95) * DEG + rng.uniform(-8, 8) * DEG
         flex = rng.uniform(5, 25) * DEG
@@ -58,8 +72,10 @@ def wave(sc: Scene) -> ClipBuilder:
         else:  # upper arm out to the side, forearm up, waving at the elbow
             goal = {"flex": flex, "abduct": abduct, "twist": -80 * DEG, "elbow": 95 * DEG - oscillation * 1.3}
         mix = {k: hang[k] + (goal[k] - hang[k]) * up for k in hang}
-        b.set(shoulder, shoulder_rot(s, flex=mix["flex"], abduct=mix["abduct"], twist=mix["twist"],
-                                     slope=sc.rig.arm_slope(s)))
+        b.set(
+            shoulder,
+            shoulder_rot(s, flex=mix["flex"], abduct=mix["abduct"], twist=mix["twist"], slope=sc.rig.arm_slope(s)),
+        )
         b.set(elbow, elbow_rot(s, mix["elbow"], sc.rig.elbow_kink(s)))
         b.post(collar, collar_rot(s, elevate=0.12 * up))
         b.set(wrist, rot_z(_sgn(s) * 0.3 * np.sin(phase + 0.6) * up))
@@ -79,8 +95,9 @@ def _stance_step(sc: Scene, rear: str, back: float, turn: float):
     return spots
 
 
-def _step_into_and_out(b: ClipBuilder, sc: Scene, rear: str, stance: dict, t_in: float, t_out: float,
-                       swing: float = 0.35) -> None:
+def _step_into_and_out(
+    b: ClipBuilder, sc: Scene, rear: str, stance: dict, t_in: float, t_out: float, swing: float = 0.35
+) -> None:
     sw = sc.frames(swing)
     home = sc.spots()
     steps = [(sc.frames(t_in) + sw, rear, stance[rear]), (sc.frames(t_out) + sw, rear, home[rear])]
@@ -122,18 +139,32 @@ def punch(sc: Scene) -> ClipBuilder:
     b.pelvis_rot = rot_y(body_turn + twist * 0.4) @ b.pelvis_rot
     set_spine(b, flex=0.12 * guard, twist=twist * 0.6 - body_turn * 0.3)
     for s in SIDES:
-        set_arm(b, s, flex=_lerp_angle(0.05, 0.95, guard), abduct=_lerp_angle(0.12, 0.35, guard),
-                twist=_lerp_angle(0.15, 0.9, guard), elbow=_lerp_angle(0.22, 2.2, guard),
-                collar_elevate=0.06 * guard)
+        set_arm(
+            b,
+            s,
+            flex=_lerp_angle(0.05, 0.95, guard),
+            abduct=_lerp_angle(0.12, 0.35, guard),
+            twist=_lerp_angle(0.15, 0.9, guard),
+            elbow=_lerp_angle(0.22, 2.2, guard),
+            collar_elevate=0.06 * guard,
+        )
     joints, _ = b.fk()
     fwd = np.stack([np.sin(b.heading), np.zeros(b.frames), np.cos(b.heading)], -1)
     for t0, hand in throws:
         out = window(t, t0 + 0.1, t0 + 0.12, 0.1)
         shoulder = ARM[hand][1]
-        reach = np.linalg.norm(sc.rig.offset(ARM[hand][2], shoulder)) + np.linalg.norm(sc.rig.offset(ARM[hand][3], ARM[hand][2]))
-        target = joints[:, shoulder] + fwd * reach * 0.95 + np.array([0.0, 0.03, 0.0]) \
+        reach = np.linalg.norm(sc.rig.offset(ARM[hand][2], shoulder)) + np.linalg.norm(
+            sc.rig.offset(ARM[hand][3], ARM[hand][2])
+        )
+        target = (
+            joints[:, shoulder]
+            + fwd * reach * 0.95
+            + np.array([0.0, 0.03, 0.0])
             - np.stack([np.cos(b.heading), np.zeros(b.frames), -np.sin(b.heading)], -1) * _sgn(hand) * 0.12
-        pole = np.array([0.0, -0.3, 0.0]) + np.stack([np.cos(b.heading), np.zeros(b.frames), -np.sin(b.heading)], -1) * _sgn(hand)
+        )
+        pole = np.array([0.0, -0.3, 0.0]) + np.stack(
+            [np.cos(b.heading), np.zeros(b.frames), -np.sin(b.heading)], -1
+        ) * _sgn(hand)
         b.solve_arm(hand, target, pole, out)
     b.level_head(0.9)
     b.limit_pelvis_height()
@@ -211,10 +242,12 @@ def slash(sc: Scene) -> ClipBuilder:
     # unit directions from the sword shoulder, in the body's frame (fwd, side, up)
     # (cuts stay within ~45 deg across the body's midline: further needs the shoulder girdle,
     # and the arm's rotation from the T-pose would near 180 deg, where axis-angle flips)
-    poses = {"down_diagonal": ((0.35, 0.55, 0.75), (0.8, -0.3, -0.5)),
-             "up_diagonal": ((0.7, -0.3, -0.45), (0.45, 0.55, 0.65)),
-             "horizontal": ((0.4, 0.85, 0.25), (0.85, -0.35, 0.1)),
-             "overhead": ((0.2, 0.15, 1.0), (0.9, 0.0, -0.4))}
+    poses = {
+        "down_diagonal": ((0.35, 0.55, 0.75), (0.8, -0.3, -0.5)),
+        "up_diagonal": ((0.7, -0.3, -0.45), (0.45, 0.55, 0.65)),
+        "horizontal": ((0.4, 0.85, 0.25), (0.85, -0.35, 0.1)),
+        "overhead": ((0.2, 0.15, 1.0), (0.9, 0.0, -0.4)),
+    }
     direction = np.tile(np.array([0.6, 0.1, -0.6]), (b.frames, 1))  # ready: blade held in front
     weight = ready.copy()
     for t0, kind, d in cuts:
@@ -225,7 +258,9 @@ def slash(sc: Scene) -> ClipBuilder:
         arc = np.where((t >= t0 - cut_time * 0.4)[:, None], (1 - u)[:, None] * start + u[:, None] * end, direction)
         inside = (t >= t0 - cut_time * 0.4) & (t < t0 + cut_time * 0.6)
         direction = np.where(inside[:, None], arc, direction)
-    direction = np.apply_along_axis(lambda c: np.convolve(np.pad(c, 3, mode="edge"), np.ones(7) / 7, "valid"), 0, direction)
+    direction = np.apply_along_axis(
+        lambda c: np.convolve(np.pad(c, 3, mode="edge"), np.ones(7) / 7, "valid"), 0, direction
+    )
     dirs = direction[:, :1] * fwd + direction[:, 1:2] * out_side + direction[:, 2:3] * up
     dirs /= np.linalg.norm(dirs, axis=-1, keepdims=True)
     target = joints[:, sh] + dirs * reach * 0.88

@@ -64,10 +64,17 @@ def _frame(primary: np.ndarray, secondary: np.ndarray) -> np.ndarray:
     return np.stack([e1, e2, np.cross(e1, e2)], -1)
 
 
-def two_bone_ik(root_pos: np.ndarray, parent_rot: np.ndarray, offset_mid: np.ndarray,
-                offset_end: np.ndarray, hinge_axis: np.ndarray, target: np.ndarray,
-                pole: np.ndarray, max_reach: float = 0.999,
-                max_flex: float = 2.4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def two_bone_ik(
+    root_pos: np.ndarray,
+    parent_rot: np.ndarray,
+    offset_mid: np.ndarray,
+    offset_end: np.ndarray,
+    hinge_axis: np.ndarray,
+    target: np.ndarray,
+    pole: np.ndarray,
+    max_reach: float = 0.999,
+    max_flex: float = 2.4,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Analytic IK for a hip-knee-ankle or shoulder-elbow-wrist chain.
 
     Args:

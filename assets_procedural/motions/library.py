@@ -28,8 +28,7 @@ from typing import Iterator, Sequence
 import numpy as np
 import torch
 
-from motionscope.assets_procedural.motions.actions import (
-    ACTION_NAMES, ACTIONS, composition_prompt, single_prompt)
+from motionscope.assets_procedural.motions.actions import ACTION_NAMES, ACTIONS, composition_prompt, single_prompt
 from motionscope.assets_procedural.motions.compose import join
 from motionscope.assets_procedural.motions.poses import Scene
 from motionscope.assets_procedural.motions.rig import NUM_BETAS, Rig
@@ -58,6 +57,7 @@ def _default_body(body):
     if body is not None:
         return body
     from motionscope.defaults import load_body_model
+
     return load_body_model()
 
 
@@ -81,8 +81,9 @@ def _scene(rig: Rig, rng: np.random.Generator, heading: float | None) -> Scene:
     return Scene(rig, rng, center_xz=(0.0, 0.0), heading=h, fps=FPS)
 
 
-def generate_clip(action: str, seed: int, body=None, betas: np.ndarray | None = None,
-                  heading: float | None = None) -> Motion:
+def generate_clip(
+    action: str, seed: int, body=None, betas: np.ndarray | None = None, heading: float | None = None
+) -> Motion:
     """One clip of ``action`` (see ``ACTION_NAMES``), randomised by ``seed``: speed, size,
     counts, side, style, heading (unless given) and body shape (unless ``betas`` given)."""
     _check_action(action)
@@ -94,17 +95,22 @@ def generate_clip(action: str, seed: int, body=None, betas: np.ndarray | None = 
         b = ACTIONS[action].synthesise(_scene(rig, rng, heading))
         meta = {
             "prompt": single_prompt(action, b.words, rng),
-            "labels": [action], "category": ACTIONS[action].category,
-            "categories": [ACTIONS[action].category], "multi_action": False,
-            "segments": [[0, b.frames, action]], "params": [b.words],
-            "seed": int(seed), "generator": GENERATOR,
+            "labels": [action],
+            "category": ACTIONS[action].category,
+            "categories": [ACTIONS[action].category],
+            "multi_action": False,
+            "segments": [[0, b.frames, action]],
+            "params": [b.words],
+            "seed": int(seed),
+            "generator": GENERATOR,
         }
         return b.to_motion(meta)
 
 
-def generate_composition(first: str, second: str, seed: int, body=None,
-                         betas: np.ndarray | None = None, heading: float | None = None) -> Motion:
-    """"``first`` then ``second``": the second action starts where the first ends, joined by a
+def generate_composition(
+    first: str, second: str, seed: int, body=None, betas: np.ndarray | None = None, heading: float | None = None
+) -> Motion:
+    """ "``first`` then ``second``": the second action starts where the first ends, joined by a
     ``TRANSITION_SECONDS`` blend with continuous root and pose."""
     _check_action(first)
     _check_action(second)
@@ -115,8 +121,15 @@ def generate_composition(first: str, second: str, seed: int, body=None,
         rig = Rig(body, shape)
         sc_a = _scene(rig, rng, heading)
         a = ACTIONS[first].synthesise(sc_a)
-        sc_b = Scene(rig, rng, center_xz=a.end_center, heading=a.end_heading,
-                     half_width=sc_a.half_width, toe_out=sc_a.toe_out, fps=FPS)
+        sc_b = Scene(
+            rig,
+            rng,
+            center_xz=a.end_center,
+            heading=a.end_heading,
+            half_width=sc_a.half_width,
+            toe_out=sc_a.toe_out,
+            fps=FPS,
+        )
         b = ACTIONS[second].synthesise(sc_b)
         overlap = int(round(TRANSITION_SECONDS * FPS))
         joined = join(a, b, overlap)
@@ -125,17 +138,22 @@ def generate_composition(first: str, second: str, seed: int, body=None,
         cats = [ACTIONS[first].category, ACTIONS[second].category]
         meta = {
             "prompt": composition_prompt([first, second], [a.words, b.words], rng),
-            "labels": [first, second], "category": cats[0] if cats[0] == cats[1] else "mixed",
-            "categories": cats, "multi_action": True,
+            "labels": [first, second],
+            "category": cats[0] if cats[0] == cats[1] else "mixed",
+            "categories": cats,
+            "multi_action": True,
             "segments": [[0, int(seam), first], [int(seam), joined.frames, second]],
-            "transition": [int(start), int(end)], "params": [a.words, b.words],
-            "seed": int(seed), "generator": GENERATOR,
+            "transition": [int(start), int(end)],
+            "params": [a.words, b.words],
+            "seed": int(seed),
+            "generator": GENERATOR,
         }
         return joined.to_motion(meta)
 
 
-def generate_dataset(n: int, seed: int, actions: Sequence[str] | None = None,
-                     multi_fraction: float = 0.3, body=None) -> Iterator[Motion]:
+def generate_dataset(
+    n: int, seed: int, actions: Sequence[str] | None = None, multi_fraction: float = 0.3, body=None
+) -> Iterator[Motion]:
     """``n`` clips, lazily: each single (one action) or, with probability ``multi_fraction``,
     a composition of two different actions; clip i depends only on (seed, i)."""
     names = list(actions) if actions else list(ACTION_NAMES)

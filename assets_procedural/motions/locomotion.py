@@ -18,9 +18,19 @@ from motionscope.assets_procedural.motions.builder import ClipBuilder
 from motionscope.assets_procedural.motions.feet import Stance
 from motionscope.assets_procedural.motions.kinematics import rot_x, rot_y, rot_z
 from motionscope.assets_procedural.motions.poses import (
-    stand, step_plan,
-    DEG, Scene, apply_foot_plan, foot_spot, pelvis_over, keys, set_arm, set_spine,
-    smooth_noise, smoothstep)
+    stand,
+    step_plan,
+    DEG,
+    Scene,
+    apply_foot_plan,
+    foot_spot,
+    pelvis_over,
+    keys,
+    set_arm,
+    set_spine,
+    smooth_noise,
+    smoothstep,
+)
 from motionscope.assets_procedural.motions.rig import SIDES, Rig
 
 
@@ -48,24 +58,47 @@ def walk_style(rng: np.random.Generator, rig: Rig, speed: float | None = None) -
     v = float(speed if speed is not None else rng.uniform(0.8, 1.7))
     scale = rig.leg_length / 0.92
     step = (0.30 + 0.28 * v) * scale * rng.uniform(0.93, 1.07)
-    return GaitStyle(speed=v, step_length=step, duty=0.62 - 0.03 * (v - 1.2), half_width=rng.uniform(0.07, 0.11),
-                     toe_out=rng.uniform(3, 10) * DEG, bob=0.012 + 0.012 * v, sway=rng.uniform(0.015, 0.035),
-                     pelvis_yaw=(3 + 3 * v) * DEG, pelvis_roll=rng.uniform(2, 5) * DEG,
-                     lean=(2 + 2 * v) * DEG + rng.uniform(-2, 3) * DEG,
-                     arm_swing=(10 + 14 * v) * DEG * rng.uniform(0.6, 1.3), elbow=rng.uniform(12, 28) * DEG,
-                     lift=0.04 + 0.02 * v, heel_strike=rng.uniform(12, 20) * DEG, toe_off=-rng.uniform(25, 40) * DEG)
+    return GaitStyle(
+        speed=v,
+        step_length=step,
+        duty=0.62 - 0.03 * (v - 1.2),
+        half_width=rng.uniform(0.07, 0.11),
+        toe_out=rng.uniform(3, 10) * DEG,
+        bob=0.012 + 0.012 * v,
+        sway=rng.uniform(0.015, 0.035),
+        pelvis_yaw=(3 + 3 * v) * DEG,
+        pelvis_roll=rng.uniform(2, 5) * DEG,
+        lean=(2 + 2 * v) * DEG + rng.uniform(-2, 3) * DEG,
+        arm_swing=(10 + 14 * v) * DEG * rng.uniform(0.6, 1.3),
+        elbow=rng.uniform(12, 28) * DEG,
+        lift=0.04 + 0.02 * v,
+        heel_strike=rng.uniform(12, 20) * DEG,
+        toe_off=-rng.uniform(25, 40) * DEG,
+    )
 
 
 def run_style(rng: np.random.Generator, rig: Rig, speed: float | None = None) -> GaitStyle:
     v = float(speed if speed is not None else rng.uniform(2.4, 3.9))
     scale = rig.leg_length / 0.92
     step = (0.55 + 0.17 * v) * scale * rng.uniform(0.93, 1.07)
-    return GaitStyle(speed=v, step_length=step, duty=0.34 - 0.03 * (v - 3.0), half_width=rng.uniform(0.03, 0.07),
-                     toe_out=rng.uniform(2, 8) * DEG, bob=0.03 + 0.006 * v, sway=rng.uniform(0.01, 0.02),
-                     pelvis_yaw=(6 + 2 * v) * DEG, pelvis_roll=rng.uniform(2, 5) * DEG,
-                     lean=(6 + 2 * v) * DEG, arm_swing=(30 + 8 * v) * DEG * rng.uniform(0.8, 1.15),
-                     elbow=rng.uniform(75, 100) * DEG, lift=0.07 + 0.025 * v, heel_strike=rng.uniform(0, 8) * DEG,
-                     toe_off=-rng.uniform(20, 30) * DEG, running=True)
+    return GaitStyle(
+        speed=v,
+        step_length=step,
+        duty=0.34 - 0.03 * (v - 3.0),
+        half_width=rng.uniform(0.03, 0.07),
+        toe_out=rng.uniform(2, 8) * DEG,
+        bob=0.03 + 0.006 * v,
+        sway=rng.uniform(0.01, 0.02),
+        pelvis_yaw=(6 + 2 * v) * DEG,
+        pelvis_roll=rng.uniform(2, 5) * DEG,
+        lean=(6 + 2 * v) * DEG,
+        arm_swing=(30 + 8 * v) * DEG * rng.uniform(0.8, 1.15),
+        elbow=rng.uniform(75, 100) * DEG,
+        lift=0.07 + 0.025 * v,
+        heel_strike=rng.uniform(0, 8) * DEG,
+        toe_off=-rng.uniform(20, 30) * DEG,
+        running=True,
+    )
 
 
 class Path:
@@ -88,8 +121,15 @@ class Path:
 IDLE_START = 0.6  # seconds of standing before the first step (and ~after the last)
 
 
-def gait(b: ClipBuilder, sc: Scene, style: GaitStyle, n_steps: int, curvature: float = 0.0,
-         lead: str = "left", idle_start: float = IDLE_START) -> None:
+def gait(
+    b: ClipBuilder,
+    sc: Scene,
+    style: GaitStyle,
+    n_steps: int,
+    curvature: float = 0.0,
+    lead: str = "left",
+    idle_start: float = IDLE_START,
+) -> None:
     """Fill ``b`` with ``n_steps`` steps of walking or running from standing to standing."""
     fps = b.fps
     rng, heading, start_xz = sc.rng, sc.heading, sc.center
@@ -117,7 +157,10 @@ def gait(b: ClipBuilder, sc: Scene, style: GaitStyle, n_steps: int, curvature: f
     sides = (lead, "right" if lead == "left" else "left")
     stances = {s: [] for s in SIDES}
 
-    def footprint(arc, side, ):
+    def footprint(
+        arc,
+        side,
+    ):
         x, z, h = path.at(arc)
         s = 1.0 if side == "left" else -1.0
         fx, fz = foot_spot((x, z), h, s * style.half_width, 0.0)
@@ -142,19 +185,39 @@ def gait(b: ClipBuilder, sc: Scene, style: GaitStyle, n_steps: int, curvature: f
         lift_off = max(td - int(round(sw * fps)), last_touch[side] + 2)
         stance_len = lift_off - last_touch[side]
         x, z, yaw = last_spot[side]
-        stances[side].append(Stance(last_touch[side], lift_off, x, z, yaw,
-                                    land_pitch=0.0 if last_touch[side] == 0 else style.heel_strike,
-                                    land_frames=land, lift_pitch=style.toe_off if i < len(events) - 1 else style.toe_off * 0.5,
-                                    lift_frames=max(2, int(stance_len * (0.6 if style.running else 0.3)))))
+        stances[side].append(
+            Stance(
+                last_touch[side],
+                lift_off,
+                x,
+                z,
+                yaw,
+                land_pitch=0.0 if last_touch[side] == 0 else style.heel_strike,
+                land_frames=land,
+                lift_pitch=style.toe_off if i < len(events) - 1 else style.toe_off * 0.5,
+                lift_frames=max(2, int(stance_len * (0.6 if style.running else 0.3))),
+            )
+        )
         last_touch[side] = td
         last_spot[side] = footprint(arc, side)
     for side in SIDES:
         x, z, yaw = last_spot[side]
-        stances[side].append(Stance(last_touch[side], frames - 1, x, z, yaw,
-                                    land_pitch=style.heel_strike * 0.5 if last_touch[side] > 0 else 0.0,
-                                    land_frames=land))
-    lifts = {s: [style.lift * (0.8 if i in (0, len(stances[s]) - 2) else 1.0)
-                 for i in range(len(stances[s]) - 1)] or [style.lift] for s in SIDES}
+        stances[side].append(
+            Stance(
+                last_touch[side],
+                frames - 1,
+                x,
+                z,
+                yaw,
+                land_pitch=style.heel_strike * 0.5 if last_touch[side] > 0 else 0.0,
+                land_frames=land,
+            )
+        )
+    lifts = {
+        s: [style.lift * (0.8 if i in (0, len(stances[s]) - 2) else 1.0) for i in range(len(stances[s]) - 1)]
+        or [style.lift]
+        for s in SIDES
+    }
     apply_foot_plan(b, stances, lift=lifts)
 
     # pelvis progress along the path: midway between the feet at every touchdown
@@ -164,8 +227,11 @@ def gait(b: ClipBuilder, sc: Scene, style: GaitStyle, n_steps: int, curvature: f
     u_keys = [0.0, 0.0] + [arcs[k] - behind[k] * lengths[k] for k in range(n_steps)] + [arcs[-1], arcs[-1]]
     t_keys = [0.0, idle_start] + list(touch) + [close_time, total]
     u = keys(t_keys, u_keys, t)
-    psi = keys([0.0, idle_start] + list(touch) + [close_time, total],
-               [0.0, 0.3] + list(range(1, n_steps + 1)) + [n_steps + 1, n_steps + 1.5], t)
+    psi = keys(
+        [0.0, idle_start] + list(touch) + [close_time, total],
+        [0.0, 0.3] + list(range(1, n_steps + 1)) + [n_steps + 1, n_steps + 1.5],
+        t,
+    )
     speed = np.gradient(u, 1 / fps)
     env = smoothstep(np.clip(speed / style.speed, 0, 1) * 1.3)
     sigma = 1.0 if lead == "left" else -1.0
@@ -178,7 +244,9 @@ def gait(b: ClipBuilder, sc: Scene, style: GaitStyle, n_steps: int, curvature: f
     px, pz, ph = path.at(u)
     lateral = style.sway * c_mid * env  # towards the stance foot (+ = left)
     center = np.stack([px, pz], -1)
-    pos = np.array([pelvis_over(b.rig, foot_spot(c, h, l, 0.0), h) for c, h, l in zip(center, ph, lateral, strict=True)])
+    pos = np.array(
+        [pelvis_over(b.rig, foot_spot(c, h, l, 0.0), h) for c, h, l in zip(center, ph, lateral, strict=True)]
+    )
     height = b.rig.pelvis_height - 0.01 - (0.06 if style.running else 0.015) * env
     b.pelvis_pos = np.stack([pos[:, 0], height + vertical, pos[:, 1]], -1)
     b.heading = ph
@@ -190,15 +258,20 @@ def gait(b: ClipBuilder, sc: Scene, style: GaitStyle, n_steps: int, curvature: f
     b.solve_legs()
 
     # upper body: lean, counter-rotation, arm swing opposite to the legs
-    set_spine(b, flex=(style.lean * 0.6 - 0.0) * env + smooth_noise(rng, t, 0.01),
-              bend=-0.6 * roll, twist=-1.6 * yaw)
+    set_spine(b, flex=(style.lean * 0.6 - 0.0) * env + smooth_noise(rng, t, 0.01), bend=-0.6 * roll, twist=-1.6 * yaw)
     swing_amp = style.arm_swing * env
     for side in SIDES:
         s = 1.0 if side == "left" else -1.0
         arm = -s * c_heel * swing_amp  # left arm back when the left heel strikes
         elbow = style.elbow * (0.5 + 0.5 * env) + np.maximum(arm, 0) * (0.4 if not style.running else 0.3)
-        set_arm(b, side, flex=arm + 0.06, abduct=(0.12 if not style.running else 0.18) + 0.02 * s * c_mid,
-                twist=0.15 + (0.25 if style.running else 0.0) * env, elbow=elbow)
+        set_arm(
+            b,
+            side,
+            flex=arm + 0.06,
+            abduct=(0.12 if not style.running else 0.18) + 0.02 * s * c_mid,
+            twist=0.15 + (0.25 if style.running else 0.0) * env,
+            elbow=elbow,
+        )
     b.level_head(0.85)
     ex, ez, eh = path.at(arcs[-1])
     b.end_center, b.end_heading = (float(ex), float(ez)), float(eh)
@@ -227,8 +300,12 @@ def walk(sc: Scene) -> ClipBuilder:
     lead = str(rng.choice(["left", "right"]))
     b = ClipBuilder(sc.rig, gait_frames(style, n_steps, sc.fps), sc.fps)
     gait(b, sc, style, n_steps, curvature, lead)
-    b.words = {"pace": "slowly" if style.speed < 1.05 else ("briskly" if style.speed > 1.45 else ""),
-               "path": _path_words(curvature), "steps": n_steps, "speed_m_s": round(style.speed, 2)}
+    b.words = {
+        "pace": "slowly" if style.speed < 1.05 else ("briskly" if style.speed > 1.45 else ""),
+        "path": _path_words(curvature),
+        "steps": n_steps,
+        "speed_m_s": round(style.speed, 2),
+    }
     return b
 
 
@@ -240,8 +317,12 @@ def run(sc: Scene) -> ClipBuilder:
     lead = str(rng.choice(["left", "right"]))
     b = ClipBuilder(sc.rig, gait_frames(style, n_steps, sc.fps), sc.fps)
     gait(b, sc, style, n_steps, curvature, lead)
-    b.words = {"pace": "fast" if style.speed > 3.6 else ("lightly" if style.speed < 2.9 else ""),
-               "path": _path_words(curvature), "steps": n_steps, "speed_m_s": round(style.speed, 2)}
+    b.words = {
+        "pace": "fast" if style.speed > 3.6 else ("lightly" if style.speed < 2.9 else ""),
+        "path": _path_words(curvature),
+        "steps": n_steps,
+        "speed_m_s": round(style.speed, 2),
+    }
     return b
 
 

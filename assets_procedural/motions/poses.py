@@ -12,8 +12,7 @@ from scipy.interpolate import PchipInterpolator
 
 from motionscope.assets_procedural.motions.builder import ClipBuilder
 from motionscope.assets_procedural.motions.feet import Stance, plan_foot
-from motionscope.assets_procedural.motions.kinematics import (
-    rot_x, rot_y, rot_z, side_rot)
+from motionscope.assets_procedural.motions.kinematics import rot_x, rot_y, rot_z, side_rot
 from motionscope.assets_procedural.motions.rig import ARM, LEG, SIDES, SPINE
 
 DEG = np.pi / 180.0
@@ -69,8 +68,9 @@ def shoulder_rot(side: str, flex=0.0, abduct=0.0, twist=0.0, slope: float = 0.0)
     twist: internal (+) rotation of the upper arm about its own axis.
     slope: how far the body's rest upper arm already points below horizontal (``Rig.arm_slope``).
     """
-    flex, abduct, twist = np.broadcast_arrays(*(np.atleast_1d(np.asarray(v, np.float64))
-                                                for v in (flex, abduct, twist)))
+    flex, abduct, twist = np.broadcast_arrays(
+        *(np.atleast_1d(np.asarray(v, np.float64)) for v in (flex, abduct, twist))
+    )
     # from the T-pose: turn the arm about its own axis, lower it to the side, swing it forward
     lower = -(np.pi / 2 - abduct - slope)
     left = rot_x(-flex) @ rot_z(lower) @ rot_x(twist)
@@ -95,12 +95,17 @@ def collar_rot(side: str, elevate=0.0, protract=0.0) -> np.ndarray:
 
 def hip_rot(side: str, flex=0.0, abduct=0.0, twist=0.0) -> np.ndarray:
     """Hip local rotation: flexion (leg forward +), abduction (outward +), external twist +."""
-    left = rot_z(np.asarray(abduct, np.float64)) @ rot_x(-np.asarray(flex, np.float64)) @ rot_y(np.asarray(twist, np.float64))
+    left = (
+        rot_z(np.asarray(abduct, np.float64))
+        @ rot_x(-np.asarray(flex, np.float64))
+        @ rot_y(np.asarray(twist, np.float64))
+    )
     return side_rot(left, side)
 
 
-def set_arm(b: ClipBuilder, side: str, flex=0.0, abduct=0.1, twist=0.0, elbow=0.2,
-            collar_elevate=0.0, collar_protract=0.0) -> None:
+def set_arm(
+    b: ClipBuilder, side: str, flex=0.0, abduct=0.1, twist=0.0, elbow=0.2, collar_elevate=0.0, collar_protract=0.0
+) -> None:
     collar, shoulder, elbow_j, _ = ARM[side]
     b.set(collar, collar_rot(side, collar_elevate, collar_protract))
     b.set(shoulder, shoulder_rot(side, flex, abduct, twist, b.rig.arm_slope(side)))
@@ -111,9 +116,14 @@ def hanging_arms(b: ClipBuilder, rng: np.random.Generator, relax: float = 1.0) -
     """Arms hanging relaxed at the sides with a little idle drift."""
     t = b.time
     for side in SIDES:
-        set_arm(b, side, flex=0.05 + smooth_noise(rng, t, 0.03 * relax, 3.0),
-                abduct=0.12 + smooth_noise(rng, t, 0.02 * relax, 3.5), twist=0.15,
-                elbow=0.22 + smooth_noise(rng, t, 0.05 * relax, 2.5))
+        set_arm(
+            b,
+            side,
+            flex=0.05 + smooth_noise(rng, t, 0.03 * relax, 3.0),
+            abduct=0.12 + smooth_noise(rng, t, 0.02 * relax, 3.5),
+            twist=0.15,
+            elbow=0.22 + smooth_noise(rng, t, 0.05 * relax, 2.5),
+        )
 
 
 # ---------------------------------------------------------------------- feet
@@ -121,14 +131,14 @@ def foot_spot(center_xz, heading: float, lateral: float, forward: float) -> tupl
     """World floor point ``lateral`` to the body's left and ``forward`` ahead of a centre."""
     fx, fz = np.sin(heading), np.cos(heading)
     lx, lz = np.cos(heading), -np.sin(heading)  # the body's left, +X at heading 0
-    return (float(center_xz[0] + lateral * lx + forward * fx),
-            float(center_xz[1] + lateral * lz + forward * fz))
+    return (float(center_xz[0] + lateral * lx + forward * fx), float(center_xz[1] + lateral * lz + forward * fz))
 
 
 def apply_foot_plan(b: ClipBuilder, plan: dict, lift=0.06) -> None:
     for side in SIDES:
-        b.feet[side] = plan_foot(plan[side], b.frames, b.rig.feet[side],
-                                 lift=lift[side] if isinstance(lift, dict) else lift)
+        b.feet[side] = plan_foot(
+            plan[side], b.frames, b.rig.feet[side], lift=lift[side] if isinstance(lift, dict) else lift
+        )
 
 
 # ---------------------------------------------------------------------- scenes and standing
@@ -137,8 +147,16 @@ class Scene:
     start around, the heading the body faces, and the stance (shared by all the actions of a
     composition so that one action ends exactly where the next begins)."""
 
-    def __init__(self, rig, rng: np.random.Generator, center_xz=(0.0, 0.0), heading: float = 0.0,
-                 half_width: float | None = None, toe_out: float | None = None, fps: float = 30.0):
+    def __init__(
+        self,
+        rig,
+        rng: np.random.Generator,
+        center_xz=(0.0, 0.0),
+        heading: float = 0.0,
+        half_width: float | None = None,
+        toe_out: float | None = None,
+        fps: float = 30.0,
+    ):
         self.rig = rig
         self.rng = rng
         self.center = (float(center_xz[0]), float(center_xz[1]))
@@ -182,16 +200,20 @@ def stand(b: ClipBuilder, sc: Scene, sway: float = 0.008) -> None:
     y = sc.rig.pelvis_height - STAND_DROP + smooth_noise(rng, t, 0.003, 3.0)
     b.pelvis_pos = np.stack([px + lx * side_sway, np.broadcast_to(y, t.shape), pz + lz * side_sway], -1)
     b.heading = np.full(b.frames, sc.heading)
-    b.pelvis_rot = rot_y(b.heading + smooth_noise(rng, t, 0.02, 5.0)) @ rot_z(-side_sway * 1.5) @ rot_x(
-        np.full(b.frames, 0.05))
+    b.pelvis_rot = (
+        rot_y(b.heading + smooth_noise(rng, t, 0.02, 5.0)) @ rot_z(-side_sway * 1.5) @ rot_x(np.full(b.frames, 0.05))
+    )
     apply_foot_plan(b, {s: [Stance(0, b.frames - 1, *sc.spots()[s])] for s in SIDES})
-    set_spine(b, flex=-0.03 + smooth_noise(rng, t, 0.01, 4.0), bend=side_sway * 1.5, twist=-smooth_noise(rng, t, 0.015, 5.0))
+    set_spine(
+        b, flex=-0.03 + smooth_noise(rng, t, 0.01, 4.0), bend=side_sway * 1.5, twist=-smooth_noise(rng, t, 0.015, 5.0)
+    )
     hanging_arms(b, rng)
     b.end_center, b.end_heading = sc.center, sc.heading
 
 
-def step_plan(frames: int, start_spots: dict, steps: list, land_frames: int = 3,
-              swing_frames: int = 12, lift_pitch: float = -0.25) -> dict:
+def step_plan(
+    frames: int, start_spots: dict, steps: list, land_frames: int = 3, swing_frames: int = 12, lift_pitch: float = -0.25
+) -> dict:
     """Stances for a sequence of steps.
 
     ``steps``: list of (touchdown_frame, side, (x, z, yaw)) in time order; each foot starts
@@ -202,8 +224,17 @@ def step_plan(frames: int, start_spots: dict, steps: list, land_frames: int = 3,
     for td, side, spot in steps:
         t0, sp = last[side]
         lift = max(td - swing_frames, t0 + 2)
-        out[side].append(Stance(t0, lift, *sp, land_pitch=0.0, land_frames=0,
-                                lift_pitch=lift_pitch, lift_frames=max(2, min(6, (lift - t0) // 3))))
+        out[side].append(
+            Stance(
+                t0,
+                lift,
+                *sp,
+                land_pitch=0.0,
+                land_frames=0,
+                lift_pitch=lift_pitch,
+                lift_frames=max(2, min(6, (lift - t0) // 3)),
+            )
+        )
         last[side] = (td, spot)
     for side in SIDES:
         t0, sp = last[side]

@@ -19,10 +19,11 @@ SIDES = ("left", "right")
 NUM_BETAS = 10
 
 #: Joint ids per side of the chains the synthesiser drives.
-LEG = {s: (JOINT_ID[f"{s}_hip"], JOINT_ID[f"{s}_knee"], JOINT_ID[f"{s}_ankle"], JOINT_ID[f"{s}_foot"])
-       for s in SIDES}
-ARM = {s: (JOINT_ID[f"{s}_collar"], JOINT_ID[f"{s}_shoulder"], JOINT_ID[f"{s}_elbow"], JOINT_ID[f"{s}_wrist"])
-       for s in SIDES}
+LEG = {s: (JOINT_ID[f"{s}_hip"], JOINT_ID[f"{s}_knee"], JOINT_ID[f"{s}_ankle"], JOINT_ID[f"{s}_foot"]) for s in SIDES}
+ARM = {
+    s: (JOINT_ID[f"{s}_collar"], JOINT_ID[f"{s}_shoulder"], JOINT_ID[f"{s}_elbow"], JOINT_ID[f"{s}_wrist"])
+    for s in SIDES
+}
 SPINE = (JOINT_ID["spine1"], JOINT_ID["spine2"], JOINT_ID["spine3"])
 NECK, HEAD = JOINT_ID["neck"], JOINT_ID["head"]
 
@@ -66,8 +67,7 @@ class Rig:
         betas_t = torch.as_tensor(self.betas, dtype=dtype).unsqueeze(0)
         with torch.no_grad():
             verts = self.body.shaped_vertices(betas_t, 1)[0].double().numpy()
-            self.rest = torch.einsum("jv,vc->jc", self.body.J_regressor.double(),
-                                     torch.from_numpy(verts)).numpy()
+            self.rest = torch.einsum("jv,vc->jc", self.body.J_regressor.double(), torch.from_numpy(verts)).numpy()
         owner = self.body.lbs_weights.argmax(dim=1).numpy()
         self.feet = {}
         soles = []
@@ -92,7 +92,8 @@ class Rig:
                 ankle_height=h,
                 heel=np.array([0.0, -h, -heel_back]),
                 ball=f - a,
-                toe_joint_height=float(f[1] - self.floor_y))
+                toe_joint_height=float(f[1] - self.floor_y),
+            )
 
     # ------------------------------------------------------------------ measurements
     def offset(self, child: int, parent: int) -> np.ndarray:
@@ -106,8 +107,11 @@ class Rig:
     @property
     def leg_length(self) -> float:
         hip, knee, ankle, _ = LEG["left"]
-        return float(np.linalg.norm(self.offset(knee, hip)) + np.linalg.norm(self.offset(ankle, knee))
-                     + self.feet["left"].ankle_height)
+        return float(
+            np.linalg.norm(self.offset(knee, hip))
+            + np.linalg.norm(self.offset(ankle, knee))
+            + self.feet["left"].ankle_height
+        )
 
     @property
     def height(self) -> float:

@@ -11,5 +11,17 @@ from motionscope.engine.fitting.live import LiveFit
 from motionscope.engine.fitting.recipes import DefaultRecipe, PaperRecipe, get_recipe
 from motionscope.engine.fitting.targets import FitInputError
 
-__all__ = ["fit_joints", "fit_joints_batch", "FitResult", "paper_objective", "FitHistory", "load_history",
-           "history_path", "DefaultRecipe", "PaperRecipe", "get_recipe", "FitInputError", "LiveFit"]
+__all__ = [
+    "fit_joints",
+    "fit_joints_batch",
+    "FitResult",
+    "paper_objective",
+    "FitHistory",
+    "load_history",
+    "history_path",
+    "DefaultRecipe",
+    "PaperRecipe",
+    "get_recipe",
+    "FitInputError",
+    "LiveFit",
+]

@@ -19,8 +19,7 @@ import torch
 from motionscope.engine.fitting.gauss_newton import LevenbergMarquardt, PoseState
 from motionscope.engine.fitting.history import FitHistory
 from motionscope.engine.fitting.init import analytic_init
-from motionscope.engine.fitting.losses import (mpjpe, paper_loss, per_frame_joint_error,
-                                               per_joint_error)
+from motionscope.engine.fitting.losses import mpjpe, paper_loss, per_frame_joint_error, per_joint_error
 from motionscope.engine.fitting.paper import fit_paper
 from motionscope.engine.fitting.recipes import DefaultRecipe, PaperRecipe, get_recipe
 from motionscope.engine.fitting.shape import rest_offsets, solve_betas, solve_bone_lengths
@@ -79,26 +78,37 @@ class FitResult:
         """The fit as a ``Motion`` in parameter form (with the fit report in ``meta['fit']``)."""
         m = dict(self.meta if meta is None else meta)
         m["fit"] = self.report()
-        return Motion(fps=self.fps, global_orient=self.global_orient, transl=self.transl,
-                      body_pose=self.body_pose, betas=self.betas, meta=m)
+        return Motion(
+            fps=self.fps,
+            global_orient=self.global_orient,
+            transl=self.transl,
+            body_pose=self.body_pose,
+            betas=self.betas,
+            meta=m,
+        )
 
     def report(self) -> dict[str, Any]:
         """JSON-ready summary: errors in millimetres, iterations, seconds, recipe settings."""
-        extra: dict[str, Any] = ({} if self.input_mpjpe is None
-                                 else {"input_mpjpe_mm": round(float(self.input_mpjpe) * 1e3, 4)})
+        extra: dict[str, Any] = (
+            {} if self.input_mpjpe is None else {"input_mpjpe_mm": round(float(self.input_mpjpe) * 1e3, 4)}
+        )
         if self.bone_length_changes is not None:
             extra["body_mpjpe_mm"] = round(float(self.body_mpjpe) * 1e3, 4)
-            extra["bone_length_change_cm"] = {f"{SMPLX_JOINT_NAMES[SMPLX_PARENTS[j]]}-{SMPLX_JOINT_NAMES[j]}":
-                                              round(float(c) * 100, 2)
-                                              for j, c in enumerate(self.bone_length_changes) if c != 0}
+            extra["bone_length_change_cm"] = {
+                f"{SMPLX_JOINT_NAMES[SMPLX_PARENTS[j]]}-{SMPLX_JOINT_NAMES[j]}": round(float(c) * 100, 2)
+                for j, c in enumerate(self.bone_length_changes)
+                if c != 0
+            }
         return {
             "recipe": self.recipe,
             "settings": {k: list(v) if isinstance(v, tuple) else v for k, v in self.settings.items()},
             "frames": int(self.joints.shape[0]),
             "fps": float(self.fps),
             "mpjpe_mm": round(float(self.mpjpe) * 1e3, 4),
-            "per_joint_error_mm": {SMPLX_JOINT_NAMES[j]: round(float(e) * 1e3, 4)
-                                   for j, e in zip(self.fit_joint_ids, self.per_joint_error, strict=True)},
+            "per_joint_error_mm": {
+                SMPLX_JOINT_NAMES[j]: round(float(e) * 1e3, 4)
+                for j, e in zip(self.fit_joint_ids, self.per_joint_error, strict=True)
+            },
             "fit_joint_ids": list(self.fit_joint_ids),
             "iterations": int(self.iterations),
             "seconds": round(float(self.seconds), 4),
@@ -112,9 +122,17 @@ class FitResult:
         }
 
 
-def _fit_default(body: BodyModel, targets: FitTargets, fps: float, recipe: DefaultRecipe, fit_shape: bool,
-                 betas: Tensor | None, history: FitHistory | None, pair_mask: Tensor | None = None,
-                 fit_bones: bool = False) -> dict:
+def _fit_default(
+    body: BodyModel,
+    targets: FitTargets,
+    fps: float,
+    recipe: DefaultRecipe,
+    fit_shape: bool,
+    betas: Tensor | None,
+    history: FitHistory | None,
+    pair_mask: Tensor | None = None,
+    fit_bones: bool = False,
+) -> dict:
     dtype, device = targets.joints.dtype, targets.joints.device
     if fit_shape and betas is None:
         betas = torch.zeros(body.num_betas, dtype=dtype, device=device)
@@ -122,21 +140,23 @@ def _fit_default(body: BodyModel, targets: FitTargets, fps: float, recipe: Defau
     rotmats, transl = analytic_init(targets, rest)
     state = PoseState(body, rotmats, transl, betas)
     length_changes = torch.zeros(NUM_JOINTS, dtype=dtype, device=device)
-    solver = LevenbergMarquardt(targets, fps, recipe.angvel_weight, recipe.damping, recipe.max_step,
-                                pair_mask, recipe.pose_prior)
+    solver = LevenbergMarquardt(
+        targets, fps, recipe.angvel_weight, recipe.damping, recipe.max_step, pair_mask, recipe.pose_prior
+    )
     fit_idx = list(targets.fit_ids)
 
     def losses_of(r: Tensor, e: Tensor, st: PoseState) -> dict[str, float]:
-        data = float((r ** 2).sum())
-        smooth = float(recipe.angvel_weight * (e ** 2).sum())
+        data = float((r**2).sum())
+        smooth = float(recipe.angvel_weight * (e**2).sum())
         prior = float(solver.prior_cost(st).sum())
         return {"total": data + smooth + prior, "joint_sse": data, "angvel_sse": smooth, "pose_prior": prior}
 
     def record(it: int, st: PoseState, r: Tensor, e: Tensor):
         if history is not None:
             pred = st.joints[:, fit_idx]
-            history.maybe_record(it, pred, per_frame_joint_error(pred, targets.joints, targets.mask),
-                                 losses_of(r, e, st))
+            history.maybe_record(
+                it, pred, per_frame_joint_error(pred, targets.joints, targets.mask), losses_of(r, e, st)
+            )
 
     def reshape(it: int, st: PoseState) -> bool:
         nonlocal length_changes  # the bone lengths behind st.rest_offsets
@@ -145,13 +165,15 @@ def _fit_default(body: BodyModel, targets: FitTargets, fps: float, recipe: Defau
         # With bone lengths, betas are solved in the first rounds only: afterwards the two
         # trade off (measured: a worse pose on the body's own skeleton than lengths alone).
         if fit_shape and not (fit_bones and it > 0):
-            st.betas, st.transl = solve_betas(body, targets, st.global_rotmats, st.joints, st.transl,
-                                              st.betas, recipe.betas_prior, recipe.betas_limit)
+            st.betas, st.transl = solve_betas(
+                body, targets, st.global_rotmats, st.joints, st.transl, st.betas, recipe.betas_prior, recipe.betas_limit
+            )
             st.update_kinematics()
         if fit_bones:
             rest = body.rest_joints(st.betas)[0]
-            length_changes, st.transl = solve_bone_lengths(rest, targets, st.global_rotmats, st.joints, st.transl,
-                                                           length_changes, recipe.bone_prior)
+            length_changes, st.transl = solve_bone_lengths(
+                rest, targets, st.global_rotmats, st.joints, st.transl, length_changes, recipe.bone_prior
+            )
             st.rest_offsets = rest_offsets(rest, length_changes)
             st.update_kinematics()
         return True
@@ -164,13 +186,18 @@ def _fit_default(body: BodyModel, targets: FitTargets, fps: float, recipe: Defau
         rotmats, _ = analytic_init(targets, rest if state.rest_offsets is None else rest + state.rest_offsets)
         state.rotmats = rotmats
         state.update_kinematics()
-    iterations = solver.run(state, recipe.iterations, recipe.tolerance, on_iteration=record,
-                            between_iterations=reshape)
+    iterations = solver.run(state, recipe.iterations, recipe.tolerance, on_iteration=record, between_iterations=reshape)
     r, e = solver.residuals(state)
     g = matrix_to_axis_angle(state.rotmats)  # (T, 22, 3)
-    out = {"global_orient": g[:, 0], "transl": state.transl, "body_pose": g[:, 1:].reshape(-1, 63),
-           "betas": state.betas, "joints": state.joints, "losses": losses_of(r, e, state),
-           "iterations": iterations}
+    out = {
+        "global_orient": g[:, 0],
+        "transl": state.transl,
+        "body_pose": g[:, 1:].reshape(-1, 63),
+        "betas": state.betas,
+        "joints": state.joints,
+        "losses": losses_of(r, e, state),
+        "iterations": iterations,
+    }
     if fit_bones:  # what was fitted, and the joints of the parameters on the body's own skeleton
         out["fitted_joints"] = state.joints
         out["bone_length_changes"] = length_changes
@@ -180,10 +207,21 @@ def _fit_default(body: BodyModel, targets: FitTargets, fps: float, recipe: Defau
     return out
 
 
-def fit_joints(target_joints: np.ndarray, joint_ids: Sequence[int], fps: float, body_model: BodyModel, recipe: str | Recipe = "default",
-               fit_shape: bool = False, mask: np.ndarray | None = None, device: torch.device | str | None = None, history: bool | FitHistory | None = None,
-               betas: Tensor | None = None, lowpass_hz: float | None = None, fit_bones: bool = False,
-               **recipe_overrides: Any) -> FitResult:
+def fit_joints(
+    target_joints: np.ndarray,
+    joint_ids: Sequence[int],
+    fps: float,
+    body_model: BodyModel,
+    recipe: str | Recipe = "default",
+    fit_shape: bool = False,
+    mask: np.ndarray | None = None,
+    device: torch.device | str | None = None,
+    history: bool | FitHistory | None = None,
+    betas: Tensor | None = None,
+    lowpass_hz: float | None = None,
+    fit_bones: bool = False,
+    **recipe_overrides: Any,
+) -> FitResult:
     """Fit SMPL-X parameters (global_orient, transl, body_pose, optionally betas) to joints.
 
     Args:
@@ -219,8 +257,7 @@ def fit_joints(target_joints: np.ndarray, joint_ids: Sequence[int], fps: float, 
         betas = torch.as_tensor(np.asarray(betas, dtype=np.float32), dtype=dtype, device=dev).reshape(-1)
         betas = torch.nn.functional.pad(betas, (0, max(0, body_model.num_betas - len(betas))))[: body_model.num_betas]
     if history is True:
-        history = FitHistory(targets.num_frames, targets.fit_ids, recipe.max_iterations, float(fps),
-                             recipe=recipe.name)
+        history = FitHistory(targets.num_frames, targets.fit_ids, recipe.max_iterations, float(fps), recipe=recipe.name)
     elif history is False:
         history = None
     if history is not None:
@@ -235,7 +272,15 @@ def fit_joints(target_joints: np.ndarray, joint_ids: Sequence[int], fps: float, 
     return result
 
 
-def _add_input_error(result: FitResult, target_joints: np.ndarray, joint_ids: Sequence[int], mask: np.ndarray | None, lowpass_hz: float, device: torch.device | str | None, dtype: torch.dtype) -> None:
+def _add_input_error(
+    result: FitResult,
+    target_joints: np.ndarray,
+    joint_ids: Sequence[int],
+    mask: np.ndarray | None,
+    lowpass_hz: float,
+    device: torch.device | str | None,
+    dtype: torch.dtype,
+) -> None:
     """Record the cut-off and the error to the unfiltered input (what noise the filter removed
     shows there; the fit's own errors are to the filtered targets)."""
     given = prepare_targets(target_joints, joint_ids, mask, result.fit_joint_ids, device, dtype)
@@ -249,7 +294,17 @@ def _check_fps(fps: float) -> None:
         raise ValueError(f"fps must be a positive number, got {fps!r}")
 
 
-def _optimise(body: BodyModel, targets: FitTargets, fps: float, recipe: Recipe, fit_shape: bool, betas: Tensor | None, history: FitHistory | None, pair_mask: Tensor | None, fit_bones: bool = False) -> dict:
+def _optimise(
+    body: BodyModel,
+    targets: FitTargets,
+    fps: float,
+    recipe: Recipe,
+    fit_shape: bool,
+    betas: Tensor | None,
+    history: FitHistory | None,
+    pair_mask: Tensor | None,
+    fit_bones: bool = False,
+) -> dict:
     if isinstance(recipe, PaperRecipe):
         if fit_bones:
             raise ValueError("fit_bones: only the default recipe fits bone lengths (the paper's has none)")
@@ -260,8 +315,16 @@ def _optimise(body: BodyModel, targets: FitTargets, fps: float, recipe: Recipe, 
     raise TypeError(f"unknown recipe type {type(recipe).__name__}")
 
 
-def _result(out: dict, targets: FitTargets, frames: slice, fps: float, recipe: Recipe, fit_shape: bool,
-            seconds: float, history: FitHistory | None) -> FitResult:
+def _result(
+    out: dict,
+    targets: FitTargets,
+    frames: slice,
+    fps: float,
+    recipe: Recipe,
+    fit_shape: bool,
+    seconds: float,
+    history: FitHistory | None,
+) -> FitResult:
     """The ``FitResult`` of frames ``frames`` of an optimisation output."""
     np32 = lambda x: None if x is None else x.detach().cpu().numpy().astype(np.float32)
     fit_idx = list(targets.fit_ids)
@@ -272,16 +335,30 @@ def _result(out: dict, targets: FitTargets, frames: slice, fps: float, recipe: R
         pje = per_joint_error(pred, tgt, mask)
         err = float(mpjpe(pred, tgt, mask))
         if "bone_length_changes" in out:
-            bones = {"bone_length_changes": np32(out["bone_length_changes"]),
-                     "body_mpjpe": float(mpjpe(out["joints"][frames][:, fit_idx], tgt, mask))}
-    return FitResult(**bones,
-        global_orient=np32(out["global_orient"][frames]), transl=np32(out["transl"][frames]),
-        body_pose=np32(out["body_pose"][frames]), betas=np32(out["betas"]),
-        joints=np32(out["joints"][frames]), fps=fps, fit_joint_ids=targets.fit_ids,
-        per_joint_error=np32(pje), mpjpe=err, iterations=int(out["iterations"]), seconds=seconds,
-        recipe=recipe.name, settings=recipe.settings(), losses=out["losses"],
-        fit_shape=bool(fit_shape), history=history,
-        empty_frame_ranges=frame_runs(~mask.any(dim=1).cpu().numpy()))
+            bones = {
+                "bone_length_changes": np32(out["bone_length_changes"]),
+                "body_mpjpe": float(mpjpe(out["joints"][frames][:, fit_idx], tgt, mask)),
+            }
+    return FitResult(
+        **bones,
+        global_orient=np32(out["global_orient"][frames]),
+        transl=np32(out["transl"][frames]),
+        body_pose=np32(out["body_pose"][frames]),
+        betas=np32(out["betas"]),
+        joints=np32(out["joints"][frames]),
+        fps=fps,
+        fit_joint_ids=targets.fit_ids,
+        per_joint_error=np32(pje),
+        mpjpe=err,
+        iterations=int(out["iterations"]),
+        seconds=seconds,
+        recipe=recipe.name,
+        settings=recipe.settings(),
+        losses=out["losses"],
+        fit_shape=bool(fit_shape),
+        history=history,
+        empty_frame_ranges=frame_runs(~mask.any(dim=1).cpu().numpy()),
+    )
 
 
 def frame_runs(flags: np.ndarray) -> list[tuple[int, int]]:
@@ -291,8 +368,14 @@ def frame_runs(flags: np.ndarray) -> list[tuple[int, int]]:
     return [(int(a), int(b) - 1) for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True)]
 
 
-def fit_joints_batch(sequences: Sequence[tuple[np.ndarray, Sequence[int], float]], body_model: BodyModel, recipe: str | Recipe = "default", device: torch.device | str | None = None, lowpass_hz: float | None = None,
-                     **recipe_overrides: Any) -> list[FitResult]:
+def fit_joints_batch(
+    sequences: Sequence[tuple[np.ndarray, Sequence[int], float]],
+    body_model: BodyModel,
+    recipe: str | Recipe = "default",
+    device: torch.device | str | None = None,
+    lowpass_hz: float | None = None,
+    **recipe_overrides: Any,
+) -> list[FitResult]:
     """Fit many sequences in few optimisations: the frames of sequences that share their
     fitting joints and fps are concatenated (the angular-velocity term is cut between
     sequences, so each result equals fitting it alone up to the stopping rule) -- on a GPU
@@ -314,8 +397,9 @@ def fit_joints_batch(sequences: Sequence[tuple[np.ndarray, Sequence[int], float]
     prepared = []
     for joints, joint_ids, fps in sequences:
         _check_fps(fps)
-        prepared.append((prepare_targets(joints, joint_ids, None, recipe.fit_joint_ids, dev, dtype, lowpass_hz, fps),
-                         float(fps)))
+        prepared.append(
+            (prepare_targets(joints, joint_ids, None, recipe.fit_joint_ids, dev, dtype, lowpass_hz, fps), float(fps))
+        )
     groups: dict[tuple, list[int]] = {}
     for i, (tg, fps) in enumerate(prepared):
         groups.setdefault((tg.fit_ids, fps), []).append(i)
@@ -324,24 +408,35 @@ def fit_joints_batch(sequences: Sequence[tuple[np.ndarray, Sequence[int], float]
         start = time.perf_counter()
         parts = [prepared[i][0] for i in members]
         lengths = [p.num_frames for p in parts]
-        targets = FitTargets(joints=torch.cat([p.joints for p in parts]), mask=torch.cat([p.mask for p in parts]),
-                             filled=torch.cat([p.filled for p in parts]), fit_ids=fit_ids)
+        targets = FitTargets(
+            joints=torch.cat([p.joints for p in parts]),
+            mask=torch.cat([p.mask for p in parts]),
+            filled=torch.cat([p.filled for p in parts]),
+            fit_ids=fit_ids,
+        )
         pair_mask = torch.ones(max(sum(lengths) - 1, 0), dtype=torch.bool, device=dev)
         bounds = np.cumsum(lengths)
         pair_mask[torch.as_tensor(bounds[:-1] - 1, device=dev)] = False
         out = _optimise(body_model, targets, fps, recipe, False, None, None, pair_mask)
         seconds = time.perf_counter() - start
         for i, n, end in zip(members, lengths, bounds, strict=True):
-            results[i] = _result(out, targets, slice(int(end - n), int(end)), fps, recipe, False,
-                                 seconds * n / sum(lengths), None)
+            results[i] = _result(
+                out, targets, slice(int(end - n), int(end)), fps, recipe, False, seconds * n / sum(lengths), None
+            )
     if lowpass_hz is not None:
         for result, (joints, joint_ids, _) in zip(results, sequences, strict=True):
             _add_input_error(result, joints, joint_ids, None, lowpass_hz, dev, dtype)
     return results
 
 
-def paper_objective(result: FitResult, target_joints: np.ndarray, joint_ids: Sequence[int], body_model: BodyModel, angvel_weight: float = 0.03,
-                    mask: np.ndarray | None = None) -> dict[str, float]:
+def paper_objective(
+    result: FitResult,
+    target_joints: np.ndarray,
+    joint_ids: Sequence[int],
+    body_model: BodyModel,
+    angvel_weight: float = 0.03,
+    mask: np.ndarray | None = None,
+) -> dict[str, float]:
     """The paper's loss terms evaluated on a finished fit (to compare recipes on one scale)."""
     dev, dtype = body_model.v_template.device, body_model.v_template.dtype
     targets = prepare_targets(target_joints, joint_ids, mask, result.fit_joint_ids, dev, dtype)
@@ -349,6 +444,5 @@ def paper_objective(result: FitResult, target_joints: np.ndarray, joint_ids: Seq
     with torch.no_grad():
         rot = body_model.full_pose_matrices(as_t(result.global_orient), as_t(result.body_pose))
         joints = as_t(result.joints)[:, list(targets.fit_ids)]
-        out = paper_loss(joints, targets.joints, targets.mask, rot[:, : len(POSED_JOINTS)],
-                         result.fps, angvel_weight)
+        out = paper_loss(joints, targets.joints, targets.mask, rot[:, : len(POSED_JOINTS)], result.fps, angvel_weight)
     return {k: float(v) for k, v in out.items()}

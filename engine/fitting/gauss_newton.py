@@ -49,15 +49,15 @@ class PoseState:
     rest_offsets (55, 3) or None (a retargeted skeleton, ``shape.rest_offsets``), and the
     forward kinematics of that state (joints (T, 55, 3), global rotations)."""
 
-    def __init__(self, body: BodyModel, rotmats: Tensor, transl: Tensor, betas: Tensor | None,
-                 rest_offsets: Tensor | None = None):
+    def __init__(
+        self, body: BodyModel, rotmats: Tensor, transl: Tensor, betas: Tensor | None, rest_offsets: Tensor | None = None
+    ):
         self.body = body
         self.rotmats = rotmats
         self.transl = transl
         self.betas = betas
         self.rest_offsets = rest_offsets
-        self._full = torch.eye(3, dtype=rotmats.dtype, device=rotmats.device).repeat(
-            rotmats.shape[0], NUM_JOINTS, 1, 1)
+        self._full = torch.eye(3, dtype=rotmats.dtype, device=rotmats.device).repeat(rotmats.shape[0], NUM_JOINTS, 1, 1)
         self.update_kinematics()
 
     def update_kinematics(self) -> None:
@@ -85,8 +85,16 @@ class LevenbergMarquardt:
     #: limbs, joints with no observed child) where they are
     DAMPING_FLOOR = 1e-6
 
-    def __init__(self, targets: FitTargets, fps: float, angvel_weight: float, damping: float,
-                 max_step: float, pair_mask: Tensor | None = None, pose_prior: float = 0.0):
+    def __init__(
+        self,
+        targets: FitTargets,
+        fps: float,
+        angvel_weight: float,
+        damping: float,
+        max_step: float,
+        pair_mask: Tensor | None = None,
+        pose_prior: float = 0.0,
+    ):
         self.targets = targets
         self.pose_prior = float(pose_prior)
         self.fps = float(fps)
@@ -100,8 +108,9 @@ class LevenbergMarquardt:
         self.is_root = torch.as_tensor([SMPLX_PARENTS[j] < 0 for j in POSED_JOINTS], device=dev)
         below = torch.as_tensor(descendant_mask(targets.fit_ids), dtype=dt, device=dev)  # (F, P)
         self.jac_pattern = below[None] * targets.mask.to(dt)[:, :, None]  # (T, F, P)
-        self.pair_mask = (torch.ones(max(t - 1, 0), dtype=torch.bool, device=dev)
-                          if pair_mask is None else pair_mask.to(dev))
+        self.pair_mask = (
+            torch.ones(max(t - 1, 0), dtype=torch.bool, device=dev) if pair_mask is None else pair_mask.to(dev)
+        )
         self.mu = torch.full((t,), float(damping), dtype=dt, device=dev)
 
     # ------------------------------------------------------------------ cost
@@ -125,16 +134,16 @@ class LevenbergMarquardt:
             return state.transl.new_zeros(state.transl.shape[0])
         local = state.rotmats[:, 1:]
         angle = geodesic_angle(local, torch.eye(3, dtype=local.dtype, device=local.device).expand_as(local))
-        return self.pose_prior * (angle ** 2).sum(1)
+        return self.pose_prior * (angle**2).sum(1)
 
     def frame_costs(self, r: Tensor, e: Tensor, state: PoseState | None = None) -> Tensor:
         """(T,) cost attributed to each frame: its data term, its pose prior (with ``state``)
         and half of each smoothness pair it belongs to (so the frames' costs sum to the total)."""
-        c = (r ** 2).sum((1, 2))
+        c = (r**2).sum((1, 2))
         if state is not None and self.pose_prior:
             c = c + self.prior_cost(state)
         if e.shape[0]:
-            pair = self.angvel_weight * (e ** 2).sum((1, 2))
+            pair = self.angvel_weight * (e**2).sum((1, 2))
             c = c.clone()
             c[:-1] += 0.5 * pair
             c[1:] += 0.5 * pair
@@ -157,7 +166,7 @@ class LevenbergMarquardt:
                     pa.append(a)
                     pb.append(b)
         pa_t, pb_t = torch.as_tensor(pa), torch.as_tensor(pb)
-        rows = 3 * (pa_t + 1)[:, None, None] + ij[None, :, None]   # (Q, 3, 3)
+        rows = 3 * (pa_t + 1)[:, None, None] + ij[None, :, None]  # (Q, 3, 3)
         cols = 3 * (pb_t + 1)[:, None, None] + ij[None, None, :]
         off = pa_t != pb_t
         self._pa, self._pb = pa_t.to(device), pb_t.to(device)
@@ -165,7 +174,7 @@ class LevenbergMarquardt:
         self._lower = (cols[off] * size + rows[off]).reshape(-1).to(device)
         self._off = off.to(device)
         jr = 3 * (torch.arange(p) + 1)[:, None, None] + ij[None, None, :]  # joint columns
-        tr = ij[None, :, None].expand(p, 3, 3)                              # transl rows
+        tr = ij[None, :, None].expand(p, 3, 3)  # transl rows
         self._tr_joint = (tr * size + jr).reshape(-1).to(device)
         self._joint_tr = (jr * size + tr).reshape(-1).to(device)
         self._tr_tr = (ij * size + ij).to(device)
@@ -183,30 +192,30 @@ class LevenbergMarquardt:
         if not hasattr(self, "_pa"):
             self._pair_tables(r.device)
         t, p = r.shape[0], len(POSED_JOINTS)
-        pf = state.joints[:, self.fit_idx]                        # (T, F, 3)
-        pj = state.joints[:, self.posed_idx]                      # (T, P, 3)
-        w = self.jac_pattern                                      # (T, F, P) mask * below
-        n = w.sum(1)                                              # (T, P)
-        s1 = torch.einsum("tkp,tkc->tpc", w, pf)                  # (T, P, 3)
+        pf = state.joints[:, self.fit_idx]  # (T, F, 3)
+        pj = state.joints[:, self.posed_idx]  # (T, P, 3)
+        w = self.jac_pattern  # (T, F, P) mask * below
+        n = w.sum(1)  # (T, P)
+        s1 = torch.einsum("tkp,tkc->tpc", w, pf)  # (T, P, 3)
         m2 = torch.einsum("tkp,tkx->tpx", w, (pf[..., :, None] * pf[..., None, :]).reshape(t, -1, 9))
-        c = s1 / n.clamp_min(1)[..., None]                         # subtree centroids
+        c = s1 / n.clamp_min(1)[..., None]  # subtree centroids
         scatter = m2.reshape(t, p, 3, 3) - n[..., None, None] * c[..., :, None] * c[..., None, :]
         eye = torch.eye(3, dtype=r.dtype, device=r.device)
         k_sub = torch.diagonal(scatter, dim1=-2, dim2=-1).sum(-1)[..., None, None] * eye - scatter
         a, b = self._pa, self._pb
         cb = c[:, b]
-        v, u = cb - pj[:, a], cb - pj[:, b]                       # (T, Q, 3)
+        v, u = cb - pj[:, a], cb - pj[:, b]  # (T, Q, 3)
         outer = u[..., :, None] * v[..., None, :]
         outer.diagonal(dim1=-2, dim2=-1).sub_((u * v).sum(-1, keepdim=True))
-        blocks = k_sub[:, b] - n[:, b, None, None] * outer        # (T, Q, 3, 3)
+        blocks = k_sub[:, b] - n[:, b, None, None] * outer  # (T, Q, 3, 3)
         hess = r.new_zeros(t, self._size * self._size)
         hess[:, self._upper] = blocks.reshape(t, -1)
         hess[:, self._lower] = blocks[:, self._off].reshape(t, -1)  # (b, a) = (a, b)^T by index
         # Translation blocks: J_tr = I on observed rows; J_tr^T J_j = -skew(sum_k d_kj).
         hess[:, self._tr_tr] = self.targets.mask.to(r.dtype).sum(1)[:, None]
-        cross = skew(s1 - n[..., None] * pj)                       # (T, P, 3, 3)
+        cross = skew(s1 - n[..., None] * pj)  # (T, P, 3, 3)
         hess[:, self._tr_joint] = -cross.reshape(t, -1)
-        hess[:, self._joint_tr] = -cross.reshape(t, -1)           # transpose of a skew = minus
+        hess[:, self._joint_tr] = -cross.reshape(t, -1)  # transpose of a skew = minus
         hess = hess.reshape(t, self._size, self._size)
         # Gradient: sum_k r_k (translation), sum_k d_kj x r_k = sum p_k x r_k - p_j x sum r_k.
         rs = torch.einsum("tkp,tkc->tpc", w, r)
@@ -224,10 +233,10 @@ class LevenbergMarquardt:
             # e_t = log(R_t^T R_t+1) * fps changes by fps * (C_t delta_{t+1} - A_t delta_t) with
             # A_t = G_j,t^T and C_t = R_t^T G_parent,t+1^T (world-axis steps, small-angle).
             w = self.angvel_weight
-            g_joint = state.global_rotmats[:, self.posed_idx]     # (T, P, 3, 3)
+            g_joint = state.global_rotmats[:, self.posed_idx]  # (T, P, 3, 3)
             g_parent = state.global_rotmats[:, self.parent_idx].clone()
             g_parent[:, self.is_root] = torch.eye(3, dtype=r.dtype, device=r.device)
-            back = (g_joint[:-1] @ e.unsqueeze(-1)).squeeze(-1)                       # A_t^T e_t
+            back = (g_joint[:-1] @ e.unsqueeze(-1)).squeeze(-1)  # A_t^T e_t
             fwd = (g_parent[1:] @ (state.rotmats[:-1] @ e.unsqueeze(-1))).squeeze(-1)  # C_t^T e_t
             g_smooth = torch.zeros(t, p, 3, dtype=r.dtype, device=r.device)
             g_smooth[:-1] -= self.fps * back
@@ -237,7 +246,7 @@ class LevenbergMarquardt:
             pm = self.pair_mask.to(r.dtype)
             pairs[:-1] += pm
             pairs[1:] += pm
-            torch.diagonal(hess, dim1=1, dim2=2)[:, 3:] += (w * self.fps ** 2 * pairs)[:, None]
+            torch.diagonal(hess, dim1=1, dim2=2)[:, 3:] += (w * self.fps**2 * pairs)[:, None]
 
         if self.pose_prior:
             # Residual sqrt(w) log R_j with d(local)/d(world step) = G_parent^T, taking the
@@ -270,8 +279,14 @@ class LevenbergMarquardt:
         state.update_kinematics()
         return prev
 
-    def run(self, state: PoseState, iterations: int, tolerance: float,
-            on_iteration: Callable[[int, PoseState, Tensor, Tensor], None] | None = None, between_iterations: Callable[[int, PoseState], bool] | None = None) -> int:
+    def run(
+        self,
+        state: PoseState,
+        iterations: int,
+        tolerance: float,
+        on_iteration: Callable[[int, PoseState, Tensor, Tensor], None] | None = None,
+        between_iterations: Callable[[int, PoseState], bool] | None = None,
+    ) -> int:
         """Iterate until ``iterations`` or the relative cost decrease falls below
         ``tolerance``. ``on_iteration(i, state, r, e)`` is called after each accepted state
         (i = 0 is the initial one). ``between_iterations(i, state)`` may change the state

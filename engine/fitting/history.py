@@ -57,8 +57,7 @@ def num_records(iterations: int, stride: int) -> int:
     return iterations // stride + 1 + (1 if iterations % stride else 0)
 
 
-def choose_stride(iterations: int, num_frames: int, num_joints: int,
-                  max_bytes: int = DEFAULT_MAX_BYTES) -> int:
+def choose_stride(iterations: int, num_frames: int, num_joints: int, max_bytes: int = DEFAULT_MAX_BYTES) -> int:
     """Smallest stride whose records fit in ``max_bytes`` (at least 1; at most ``iterations``,
     which keeps only the initial and final states)."""
     per = record_bytes(num_frames, num_joints)
@@ -88,8 +87,7 @@ class FitHistory:
 
     def __post_init__(self) -> None:
         if self.stride is None:
-            self.stride = choose_stride(self.max_iterations, self.num_frames, len(self.joint_ids),
-                                        self.max_bytes)
+            self.stride = choose_stride(self.max_iterations, self.num_frames, len(self.joint_ids), self.max_bytes)
         self._pending: tuple | None = None
 
     def wants(self, iteration: int) -> bool:
@@ -125,8 +123,10 @@ class FitHistory:
         names = list(self.losses[0]) if self.losses else []
         err = np.stack(self.error) if self.error else np.zeros((0, self.num_frames, len(self.joint_ids)), np.float32)
         return {
-            "format": np.asarray(FORMAT), "version": np.asarray(VERSION),
-            "recipe": np.asarray(self.recipe), "fps": np.asarray(float(self.fps)),
+            "format": np.asarray(FORMAT),
+            "version": np.asarray(VERSION),
+            "recipe": np.asarray(self.recipe),
+            "fps": np.asarray(float(self.fps)),
             "stride": np.asarray(int(self.stride)),
             "iterations": np.asarray(self.iterations, dtype=np.int32),
             "joint_ids": np.asarray(self.joint_ids, dtype=np.int32),
@@ -134,7 +134,9 @@ class FitHistory:
             "joints": np.stack(self.joints) if self.joints else np.zeros((0,) + err.shape[1:] + (3,), np.float32),
             "error": err,
             "loss_names": np.asarray(names, dtype=str),
-            "losses": np.asarray([[d[n] for n in names] for d in self.losses], dtype=np.float64).reshape(len(self.losses), len(names)),
+            "losses": np.asarray([[d[n] for n in names] for d in self.losses], dtype=np.float64).reshape(
+                len(self.losses), len(names)
+            ),
             "mpjpe": np.asarray([np.nanmean(e) for e in self.error], dtype=np.float64),
         }
 
@@ -156,8 +158,12 @@ def load_history(path: str | os.PathLike) -> dict[str, np.ndarray]:
     if missing:
         raise HistoryFormatError(f"{path}: missing {', '.join(missing)}")
     r, t, f = data["error"].shape
-    if data["joints"].shape != (r, t, f, 3) or data["target"].shape != (t, f, 3) \
-            or data["iterations"].shape != (r,) or data["joint_ids"].shape != (f,):
+    if (
+        data["joints"].shape != (r, t, f, 3)
+        or data["target"].shape != (t, f, 3)
+        or data["iterations"].shape != (r,)
+        or data["joint_ids"].shape != (f,)
+    ):
         raise HistoryFormatError(f"{path}: inconsistent array shapes")
     return data
 
@@ -170,4 +176,3 @@ def history_path(result_path: str | os.PathLike) -> str:
     """Where the history of a result ``DIR/<stem>.npz`` goes: ``DIR/<stem>.history.npz``."""
     root, _ = os.path.splitext(os.fspath(result_path))
     return root + ".history.npz"
-

@@ -68,8 +68,9 @@ def _root_translation(pelvis_target: Tensor, rest_pelvis: Tensor) -> Tensor:
     return pelvis_target - rest_pelvis
 
 
-def kabsch_root_init(targets: FitTargets, rest: Tensor,
-                     joints: tuple[int, ...] = PAPER_KABSCH_JOINTS) -> tuple[Tensor, Tensor]:
+def kabsch_root_init(
+    targets: FitTargets, rest: Tensor, joints: tuple[int, ...] = PAPER_KABSCH_JOINTS
+) -> tuple[Tensor, Tensor]:
     """Global orientation and translation from a batched Kabsch of rest joints onto targets.
 
     Args:
@@ -133,13 +134,13 @@ def analytic_init(targets: FitTargets, rest: Tensor) -> tuple[Tensor, Tensor]:
             joints = below + deeper
             src = rest[joints] - rest[j]
             dst = y[:, [targets.column(c) for c in joints]] - pos[j].unsqueeze(1)
-            weight = torch.tensor([1.0] * len(below) + [GRANDCHILD_WEIGHT] * len(deeper),
-                                  dtype=y.dtype, device=y.device)
+            weight = torch.tensor(
+                [1.0] * len(below) + [GRANDCHILD_WEIGHT] * len(deeper), dtype=y.dtype, device=y.device
+            )
             weight = weight * (src.norm(dim=-1) > MIN_BONE) * (dst.norm(dim=-1) > MIN_BONE)
             # Grandchildren only where fewer than two children give a direction.
             enough = (weight[:, : len(below)] > 0).sum(-1, keepdim=True) >= 2
-            weight = torch.cat([weight[:, : len(below)],
-                                torch.where(enough, 0.0, weight[:, len(below):])], dim=1)
+            weight = torch.cat([weight[:, : len(below)], torch.where(enough, 0.0, weight[:, len(below) :])], dim=1)
             g = align_vectors(_unit(src).expand(num_frames, -1, -1), _unit(dst), weight)
         else:
             c = below[0]

@@ -51,8 +51,11 @@ class _PublishingHistory(FitHistory):
         super().maybe_record(iteration, joints, error, losses)
         self._live.iteration = int(iteration)
         now = time.perf_counter()
-        if self.iterations and self.iterations[-1] == iteration and (
-                len(self.iterations) == 1 or now - self._published > PUBLISH_INTERVAL_S):
+        if (
+            self.iterations
+            and self.iterations[-1] == iteration
+            and (len(self.iterations) == 1 or now - self._published > PUBLISH_INTERVAL_S)
+        ):
             self._published = now
             self._live._publish(self)
 
@@ -83,8 +86,17 @@ class LiveFit:
         self._thread: threading.Thread | None = None
 
     @classmethod
-    def start(cls, joints: np.ndarray, joint_ids: Sequence[int], fps: float, body_model: BodyModel, recipe: str | Recipe = "default",
-              lowpass_hz: float | None = None, fit_bones: bool = False, **recipe_overrides: Any) -> "LiveFit":
+    def start(
+        cls,
+        joints: np.ndarray,
+        joint_ids: Sequence[int],
+        fps: float,
+        body_model: BodyModel,
+        recipe: str | Recipe = "default",
+        lowpass_hz: float | None = None,
+        fit_bones: bool = False,
+        **recipe_overrides: Any,
+    ) -> "LiveFit":
         """Start fitting ``joints`` (T, J, 3) metres (NaN = missing) with SMPL-X ids
         ``joint_ids``; arguments as ``fit_joints``. Returns at once; the fit runs on a daemon
         thread."""
@@ -94,18 +106,28 @@ class LiveFit:
         from motionscope.engine.fitting.targets import prepare_targets
 
         rec = get_recipe(recipe, **recipe_overrides) if isinstance(recipe, str) else recipe
-        targets = prepare_targets(joints, joint_ids, None, rec.fit_joint_ids, torch.device("cpu"), torch.float32,
-                                  lowpass_hz, fps)
+        targets = prepare_targets(
+            joints, joint_ids, None, rec.fit_joint_ids, torch.device("cpu"), torch.float32, lowpass_hz, fps
+        )
         target = np.where(targets.mask.numpy()[..., None], targets.joints.numpy(), np.nan).astype(np.float32)
         live = cls(rec, fps, targets.fit_ids, target)
-        history = _PublishingHistory(live, target.shape[0], live.fit_joint_ids, rec.max_iterations, float(fps),
-                                     recipe=rec.name)
+        history = _PublishingHistory(
+            live, target.shape[0], live.fit_joint_ids, rec.max_iterations, float(fps), recipe=rec.name
+        )
 
         def work() -> None:
             t0 = time.perf_counter()
             try:
-                live.result = fit_joints(joints, joint_ids, fps, body_model, recipe=rec, history=history,
-                                         lowpass_hz=lowpass_hz, fit_bones=fit_bones)
+                live.result = fit_joints(
+                    joints,
+                    joint_ids,
+                    fps,
+                    body_model,
+                    recipe=rec,
+                    history=history,
+                    lowpass_hz=lowpass_hz,
+                    fit_bones=fit_bones,
+                )
                 live._publish(history)
             except FitStopped:
                 history.finish()

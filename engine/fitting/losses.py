@@ -55,8 +55,15 @@ def angular_velocity(local_rotmats: Tensor, fps: float, pair_mask: Tensor | None
     return (speed * m).sum() / m.sum().clamp_min(1)
 
 
-def paper_loss(pred: Tensor, target: Tensor, mask: Tensor, local_rotmats: Tensor, fps: float,
-               angvel_weight: float, pair_mask: Tensor | None = None) -> dict[str, Tensor]:
+def paper_loss(
+    pred: Tensor,
+    target: Tensor,
+    mask: Tensor,
+    local_rotmats: Tensor,
+    fps: float,
+    angvel_weight: float,
+    pair_mask: Tensor | None = None,
+) -> dict[str, Tensor]:
     """The paper's objective and its terms: {'total', 'joint_mse', 'angular_velocity'}."""
     mse = joint_mse(pred, target, mask)
     av = angular_velocity(local_rotmats, fps, pair_mask)

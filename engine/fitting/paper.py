@@ -24,8 +24,16 @@ if TYPE_CHECKING:
 Tensor = torch.Tensor
 
 
-def fit_paper(body: BodyModel, targets: FitTargets, fps: float, recipe: PaperRecipe, fit_shape: bool = False,
-              betas: Tensor | None = None, history: FitHistory | None = None, pair_mask: Tensor | None = None) -> dict:
+def fit_paper(
+    body: BodyModel,
+    targets: FitTargets,
+    fps: float,
+    recipe: PaperRecipe,
+    fit_shape: bool = False,
+    betas: Tensor | None = None,
+    history: FitHistory | None = None,
+    pair_mask: Tensor | None = None,
+) -> dict:
     """Run the paper recipe. Returns a dict of tensors: global_orient (T, 3), transl (T, 3),
     body_pose (T, 63), betas (S,) or None, joints (T, 55, 3), losses, iterations.
     ``pair_mask`` (T-1,) is False between sequences fitted together in one batch."""
@@ -38,8 +46,9 @@ def fit_paper(body: BodyModel, targets: FitTargets, fps: float, recipe: PaperRec
     body_pose = torch.zeros(t, 63, dtype=dtype, device=device, requires_grad=True)
     params = [global_orient, transl, body_pose]
     if fit_shape:
-        betas = (torch.zeros(body.num_betas, dtype=dtype, device=device) if betas is None
-                 else betas.detach().clone()).requires_grad_(True)
+        betas = (
+            torch.zeros(body.num_betas, dtype=dtype, device=device) if betas is None else betas.detach().clone()
+        ).requires_grad_(True)
         params.append(betas)
     optimizer = torch.optim.Adam(params, lr=recipe.lr)
     fit_idx = list(targets.fit_ids)
@@ -47,8 +56,15 @@ def fit_paper(body: BodyModel, targets: FitTargets, fps: float, recipe: PaperRec
     def evaluate():
         rot = body.full_pose_matrices(global_orient, body_pose)
         out = body.joints_from_rotmats(rot, transl, betas)
-        losses = paper_loss(out.joints[:, fit_idx], targets.joints, targets.mask,
-                            rot[:, : len(POSED_JOINTS)], fps, recipe.angvel_weight, pair_mask)
+        losses = paper_loss(
+            out.joints[:, fit_idx],
+            targets.joints,
+            targets.mask,
+            rot[:, : len(POSED_JOINTS)],
+            fps,
+            recipe.angvel_weight,
+            pair_mask,
+        )
         return out.joints, losses
 
     for it in range(recipe.iterations + 1):
@@ -56,13 +72,22 @@ def fit_paper(body: BodyModel, targets: FitTargets, fps: float, recipe: PaperRec
         joints, losses = evaluate()
         if history is not None:
             pred = joints[:, fit_idx].detach()
-            history.maybe_record(it, pred, per_frame_joint_error(pred, targets.joints, targets.mask),
-                                 {k: float(v.detach()) for k, v in losses.items()})
+            history.maybe_record(
+                it,
+                pred,
+                per_frame_joint_error(pred, targets.joints, targets.mask),
+                {k: float(v.detach()) for k, v in losses.items()},
+            )
         if it == recipe.iterations:
             break  # the last evaluation is the final state; no step after it
         losses["total"].backward()
         optimizer.step()
-    return {"global_orient": global_orient.detach(), "transl": transl.detach(),
-            "body_pose": body_pose.detach(), "betas": None if betas is None else betas.detach(),
-            "joints": joints.detach(), "losses": {k: float(v.detach()) for k, v in losses.items()},
-            "iterations": recipe.iterations}
+    return {
+        "global_orient": global_orient.detach(),
+        "transl": transl.detach(),
+        "body_pose": body_pose.detach(),
+        "betas": None if betas is None else betas.detach(),
+        "joints": joints.detach(),
+        "losses": {k: float(v.detach()) for k, v in losses.items()},
+        "iterations": recipe.iterations,
+    }

@@ -60,8 +60,8 @@ def _solve_with_translation(q: Tensor, base: Tensor, targets: FitTargets, ridge:
     q (T, F, 3, S) d p_k / d x; base (T, F, 3) the joints without translation or x's terms.
     Returns (x (S,), transl (T, 3)).
     """
-    m = targets.mask.to(q.dtype)[..., None]                 # (T, F, 1)
-    count = m.sum(1, keepdim=True).clamp_min(1)             # (T, 1, 1)
+    m = targets.mask.to(q.dtype)[..., None]  # (T, F, 1)
+    count = m.sum(1, keepdim=True).clamp_min(1)  # (T, 1, 1)
     y = targets.joints - base
     y_c = (y - (y * m).sum(1, keepdim=True) / count) * m
     q_c = (q - (q * m[..., None]).sum(1, keepdim=True) / count[..., None]) * m[..., None]
@@ -71,9 +71,16 @@ def _solve_with_translation(q: Tensor, base: Tensor, targets: FitTargets, ridge:
     return x, ((targets.joints - pred) * m).sum(1) / count[:, 0]
 
 
-def solve_betas(body: BodyModel, targets: FitTargets, global_rotmats: Tensor, joints: Tensor,
-                transl: Tensor, betas: Tensor, prior: float,
-                limit: float | None = None) -> tuple[Tensor, Tensor]:
+def solve_betas(
+    body: BodyModel,
+    targets: FitTargets,
+    global_rotmats: Tensor,
+    joints: Tensor,
+    transl: Tensor,
+    betas: Tensor,
+    prior: float,
+    limit: float | None = None,
+) -> tuple[Tensor, Tensor]:
     """Best betas and translations for the current global rotations.
 
     Args:
@@ -87,9 +94,9 @@ def solve_betas(body: BodyModel, targets: FitTargets, global_rotmats: Tensor, jo
     Returns:
         (betas (S,), transl (T, 3)).
     """
-    sj = joint_shapedirs(body).to(joints.dtype)            # (55, 3, S)
+    sj = joint_shapedirs(body).to(joints.dtype)  # (55, 3, S)
     bone = sj - sj[_PARENTS]
-    bone[0] = sj[0]                                        # the root "bone" is the rest pelvis
+    bone[0] = sj[0]  # the root "bone" is the rest pelvis
     moved = torch.einsum("tacd,ads->tacs", _parent_frames(global_rotmats), bone)  # (T, 55, 3, S)
     q = torch.einsum("ka,tacs->tkcs", _chains(targets, joints.dtype, joints.device), moved)
     base = joints[:, list(targets.fit_ids)] - transl[:, None] - torch.einsum("tkcs,s->tkc", q, betas)
@@ -136,8 +143,15 @@ def rest_offsets(rest: Tensor, changes: Tensor) -> Tensor:
     return out
 
 
-def solve_bone_lengths(rest: Tensor, targets: FitTargets, global_rotmats: Tensor, joints: Tensor,
-                       transl: Tensor, changes: Tensor, prior: float) -> tuple[Tensor, Tensor]:
+def solve_bone_lengths(
+    rest: Tensor,
+    targets: FitTargets,
+    global_rotmats: Tensor,
+    joints: Tensor,
+    transl: Tensor,
+    changes: Tensor,
+    prior: float,
+) -> tuple[Tensor, Tensor]:
     """Best bone-length changes and translations for the current global rotations.
 
     Args:

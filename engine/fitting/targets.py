@@ -87,8 +87,10 @@ def lowpass(x: np.ndarray, fps: float, cutoff_hz: float) -> np.ndarray:
     """
     nyquist = fps / 2
     if not (np.isfinite(cutoff_hz) and 0 < cutoff_hz < nyquist):
-        raise FitInputError(f"low-pass cut-off must be between 0 and half the frame rate "
-                            f"({nyquist:g} Hz at {fps:g} fps), got {cutoff_hz:g} Hz")
+        raise FitInputError(
+            f"low-pass cut-off must be between 0 and half the frame rate "
+            f"({nyquist:g} Hz at {fps:g} fps), got {cutoff_hz:g} Hz"
+        )
     if x.shape[0] < 2:
         return x.copy()
     sos = butter(2, cutoff_hz / nyquist, output="sos")
@@ -119,9 +121,16 @@ class FitTargets:
         return self.fit_ids.index(joint) if joint in self.fit_ids else None
 
 
-def prepare_targets(target_joints: np.ndarray, joint_ids: Sequence[int], mask: np.ndarray | None = None, fit_joint_ids: Sequence[int] = FIT_JOINTS_28,
-                    device: torch.device | str = "cpu", dtype: torch.dtype = torch.float32, lowpass_hz: float | None = None,
-                    fps: float | None = None) -> FitTargets:
+def prepare_targets(
+    target_joints: np.ndarray,
+    joint_ids: Sequence[int],
+    mask: np.ndarray | None = None,
+    fit_joint_ids: Sequence[int] = FIT_JOINTS_28,
+    device: torch.device | str = "cpu",
+    dtype: torch.dtype = torch.float32,
+    lowpass_hz: float | None = None,
+    fps: float | None = None,
+) -> FitTargets:
     """Select the fitting joints present in the input, build the mask, fill gaps for init.
 
     Args:
@@ -160,6 +169,9 @@ def prepare_targets(target_joints: np.ndarray, joint_ids: Sequence[int], mask: n
         filled = lowpass(filled, fps, lowpass_hz)
         joints = filled
     as_t = lambda a: torch.as_tensor(a, dtype=dtype, device=device)
-    return FitTargets(joints=as_t(np.where(valid[..., None], joints, 0.0)),
-                      mask=torch.as_tensor(valid, device=device), filled=as_t(filled),
-                      fit_ids=fit_ids)
+    return FitTargets(
+        joints=as_t(np.where(valid[..., None], joints, 0.0)),
+        mask=torch.as_tensor(valid, device=device),
+        filled=as_t(filled),
+        fit_ids=fit_ids,
+    )

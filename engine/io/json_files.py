@@ -36,8 +36,9 @@ def read_json(path: str | os.PathLike, error: type[Exception] = JsonFileError) -
         raise error(f"{path}: not valid JSON ({err.msg}, line {err.lineno})") from None
 
 
-def read_json_lines(path: str | os.PathLike, error: type[Exception] = JsonFileError,
-                    comments: bool = False) -> list[tuple[int, Any]]:
+def read_json_lines(
+    path: str | os.PathLike, error: type[Exception] = JsonFileError, comments: bool = False
+) -> list[tuple[int, Any]]:
     """(line number, value) for each non-blank line of the JSON-lines file at ``path``;
     with ``comments``, lines starting with ``#`` are skipped too."""
     path = Path(path)

@@ -18,8 +18,7 @@ from motionscope.engine.io.errors import MotionFormatError
 from motionscope.engine.io.formats import TOKEN_FILE_FORMAT
 from motionscope.engine.io.tagged_npz import npz_tag
 from motionscope.engine.motion import PARAM_FIELDS, Motion
-from motionscope.engine.skeleton import (BODY_JOINTS_22, FIT_JOINTS_28, NUM_JOINTS,
-                                         SMPLX_NEUTRAL_PELVIS_SHIFT)
+from motionscope.engine.skeleton import BODY_JOINTS_22, FIT_JOINTS_28, NUM_JOINTS, SMPLX_NEUTRAL_PELVIS_SHIFT
 
 if TYPE_CHECKING:
     from motionscope.engine.body_model import BodyModel
@@ -43,15 +42,32 @@ HUMANML3D_FPS = 20.0
 #: i.e. -90 degrees about X. Z (up) becomes Y; Y becomes -Z.
 AMASS_Z_UP_TO_Y_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 
-_PARAM_WIDTH = {"global_orient": 3, "transl": 3, "body_pose": 63, "left_hand_pose": 45,
-                "right_hand_pose": 45, "jaw_pose": 3, "leye_pose": 3, "reye_pose": 3}
+_PARAM_WIDTH = {
+    "global_orient": 3,
+    "transl": 3,
+    "body_pose": 63,
+    "left_hand_pose": 45,
+    "right_hand_pose": 45,
+    "jaw_pose": 3,
+    "leye_pose": 3,
+    "reye_pose": 3,
+}
 
 
 # ---------------------------------------------------------------------------- reading arrays
 #: Keys whose content a reader uses; any other key holding pickled objects (AMASS SMPL-X files
 #: carry e.g. ``markers_latent_vids``) is skipped, never unpickled.
-MOTION_KEYS = frozenset(PARAM_FIELDS) | {"betas", "joints", "joint_ids", "meta_json", "poses", "trans",
-                                          "smplx85", "gender", *("fps", "mocap_framerate", "mocap_frame_rate")}
+MOTION_KEYS = frozenset(PARAM_FIELDS) | {
+    "betas",
+    "joints",
+    "joint_ids",
+    "meta_json",
+    "poses",
+    "trans",
+    "smplx85",
+    "gender",
+    *("fps", "mocap_framerate", "mocap_frame_rate"),
+}
 
 
 def read_npz(path: str) -> dict[str, np.ndarray]:
@@ -69,8 +85,9 @@ def read_npz(path: str) -> dict[str, np.ndarray]:
                     if "pickle" not in str(err):
                         raise
                     if key in MOTION_KEYS or len(npz.files) == 1:
-                        raise MotionFormatError(path, f"'{key}' holds pickled Python objects; motionscope "
-                                                "reads only plain numeric arrays") from None
+                        raise MotionFormatError(
+                            path, f"'{key}' holds pickled Python objects; motionscope reads only plain numeric arrays"
+                        ) from None
             return out
     except MotionFormatError:
         raise
@@ -84,8 +101,9 @@ def read_npy(path: str) -> np.ndarray:
         arr = np.load(path, allow_pickle=False)
     except ValueError as err:
         if "pickle" in str(err):
-            raise MotionFormatError(path, "holds pickled Python objects; motionscope reads only "
-                                    "plain numeric arrays") from None
+            raise MotionFormatError(
+                path, "holds pickled Python objects; motionscope reads only plain numeric arrays"
+            ) from None
         raise MotionFormatError(path, f"not a readable .npy file ({err})") from None
     except Exception as err:
         raise MotionFormatError(path, f"not a readable .npy file ({type(err).__name__}: {err})") from None
@@ -110,8 +128,9 @@ def _check_magnitude(path: str, key: str, arr: np.ndarray) -> None:
     with np.errstate(invalid="ignore"):
         big = np.nanmax(np.abs(arr), initial=0.0)
     if big > MAX_ABS_VALUE:
-        raise MotionFormatError(path, f"'{key}' holds a value of {big:.3g}; motion values must stay "
-                                f"below {MAX_ABS_VALUE:.0e} in magnitude")
+        raise MotionFormatError(
+            path, f"'{key}' holds a value of {big:.3g}; motion values must stay below {MAX_ABS_VALUE:.0e} in magnitude"
+        )
 
 
 def _frames_by_width(path: str, key: str, value: np.ndarray, width: int) -> np.ndarray:
@@ -134,8 +153,9 @@ def read_fps(path: str, data: Mapping[str, np.ndarray]) -> float | None:
         if key in data:
             value = np.asarray(data[key])
             if value.dtype.kind not in "fiu" or value.size != 1:
-                raise MotionFormatError(path, f"'{key}' must be one number (frames per second), "
-                                        f"got dtype {value.dtype} shape {value.shape}")
+                raise MotionFormatError(
+                    path, f"'{key}' must be one number (frames per second), got dtype {value.dtype} shape {value.shape}"
+                )
             fps = float(value.reshape(-1)[0])
             if not np.isfinite(fps) or fps <= 0:
                 raise MotionFormatError(path, f"'{key}' must be a positive frame rate, got {fps}")
@@ -162,8 +182,7 @@ def read_meta(path: str, data: Mapping[str, np.ndarray]) -> dict[str, Any]:
         return {}
     raw = np.asarray(data["meta_json"])
     if raw.dtype.kind not in "US" or raw.size != 1:
-        raise MotionFormatError(path, f"'meta_json' must be one JSON string, got dtype {raw.dtype} "
-                                f"shape {raw.shape}")
+        raise MotionFormatError(path, f"'meta_json' must be one JSON string, got dtype {raw.dtype} shape {raw.shape}")
     text = raw.reshape(-1)[0]
     if isinstance(text, bytes):
         text = text.decode("utf-8", errors="replace")
@@ -203,12 +222,13 @@ def _motion(path: str, **kwargs: Any) -> Motion:
     except MotionError as err:
         msg = str(err)
         prefix = f"{path}: "
-        raise MotionFormatError(path, msg[len(prefix):] if msg.startswith(prefix) else msg) from None
+        raise MotionFormatError(path, msg[len(prefix) :] if msg.startswith(prefix) else msg) from None
 
 
 # ---------------------------------------------------------------------------- joints
-def joint_layout(path: str, joints: np.ndarray, joint_ids: np.ndarray | Sequence[int] | None,
-                 expected_format: str | None = None) -> tuple[str, tuple[int, ...]]:
+def joint_layout(
+    path: str, joints: np.ndarray, joint_ids: np.ndarray | Sequence[int] | None, expected_format: str | None = None
+) -> tuple[str, tuple[int, ...]]:
     """Decide (format name, joint ids) for a (T, J, 3) joint array.
 
     With ``joint_ids`` in the file they are used (and checked); otherwise J picks the layout:
@@ -218,8 +238,9 @@ def joint_layout(path: str, joints: np.ndarray, joint_ids: np.ndarray | Sequence
     if joint_ids is not None:
         ids = np.asarray(joint_ids)
         if ids.dtype.kind not in "iu" or ids.ndim != 1:
-            raise MotionFormatError(path, f"'joint_ids' must be a 1-D integer array, got dtype "
-                                    f"{ids.dtype} shape {ids.shape}")
+            raise MotionFormatError(
+                path, f"'joint_ids' must be a 1-D integer array, got dtype {ids.dtype} shape {ids.shape}"
+            )
         if ids.shape[0] != j:
             raise MotionFormatError(path, f"'joint_ids' names {ids.shape[0]} joints, 'joints' has {j}")
         if np.any(ids < 0) or np.any(ids >= NUM_JOINTS) or len(set(ids.tolist())) != j:
@@ -229,14 +250,18 @@ def joint_layout(path: str, joints: np.ndarray, joint_ids: np.ndarray | Sequence
     else:
         name = next((n for n, lay in JOINT_LAYOUTS.items() if len(lay) == j), None)
         if name is None:
-            raise MotionFormatError(path, f"joint array has {j} joints and no 'joint_ids'; expected "
-                                    "55 (smplx55), 28 (smplx28) or 22 (humanml22)")
+            raise MotionFormatError(
+                path,
+                f"joint array has {j} joints and no 'joint_ids'; expected 55 (smplx55), 28 (smplx28) or 22 (humanml22)",
+            )
         ids_t = JOINT_LAYOUTS[name]
     if expected_format in JOINT_LAYOUTS and JOINT_LAYOUTS[expected_format] != ids_t:
         want = len(JOINT_LAYOUTS[expected_format])
-        raise MotionFormatError(path, f"--input-format {expected_format} expects {want} joints in "
-                                f"its order, the file has {j} joints"
-                                + (" with other joint_ids" if j == want else ""))
+        raise MotionFormatError(
+            path,
+            f"--input-format {expected_format} expects {want} joints in "
+            f"its order, the file has {j} joints" + (" with other joint_ids" if j == want else ""),
+        )
     return name, ids_t
 
 
@@ -259,9 +284,14 @@ def _joint_array(path: str, value: np.ndarray, key: str = "joints") -> np.ndarra
     return arr
 
 
-def joints_from_array(path: str, joints: np.ndarray, joint_ids: np.ndarray | Sequence[int] | None = None, fps: float | None = None,
-                      meta: dict | None = None, expected_format: str | None = None
-                      ) -> tuple[str, Motion]:
+def joints_from_array(
+    path: str,
+    joints: np.ndarray,
+    joint_ids: np.ndarray | Sequence[int] | None = None,
+    fps: float | None = None,
+    meta: dict | None = None,
+    expected_format: str | None = None,
+) -> tuple[str, Motion]:
     """(format name, Motion) from a (T, J, 3) array. ``fps`` None: 20 for humanml22, else an
     error asking for one. NaN marks a missing joint (kept); inf is refused."""
     joints = _joint_array(path, joints)
@@ -273,8 +303,9 @@ def joints_from_array(path: str, joints: np.ndarray, joint_ids: np.ndarray | Seq
     return name, _motion(path, fps=fps, joints=joints, joint_ids=ids, meta=dict(meta or {}))
 
 
-def joints_from_npz(path: str, data: Mapping[str, np.ndarray], fps: float | None,
-                    expected_format: str | None = None) -> tuple[str, Motion]:
+def joints_from_npz(
+    path: str, data: Mapping[str, np.ndarray], fps: float | None, expected_format: str | None = None
+) -> tuple[str, Motion]:
     """A joint archive: ``joints`` (T, J, 3) [+ ``joint_ids``, ``fps``, ``meta_json``], or an
     archive holding one (T, J, 3) array under any name (``np.savez(path, arr)``)."""
     key = "joints"
@@ -282,9 +313,12 @@ def joints_from_npz(path: str, data: Mapping[str, np.ndarray], fps: float | None
         candidates = [k for k, v in data.items() if np.asarray(v).ndim == 3]
         if len(data) != 1 or len(candidates) != 1:
             if npz_tag(data) == TOKEN_FILE_FORMAT:
-                raise MotionFormatError(path, "a motionscope token file, not a motion: `motionscope info` "
-                                              "describes it, `motionscope tokenizer decode` makes a motion of it, "
-                                              "`motionscope scrub-tokens` opens it")
+                raise MotionFormatError(
+                    path,
+                    "a motionscope token file, not a motion: `motionscope info` "
+                    "describes it, `motionscope tokenizer decode` makes a motion of it, "
+                    "`motionscope scrub-tokens` opens it",
+                )
             raise MotionFormatError(path, f"no 'joints' array (keys: {sorted(data)})")
         key = candidates[0]
     joints = _joint_array(path, data[key], key)
@@ -297,11 +331,13 @@ def params_from_npz(path: str, data: Mapping[str, np.ndarray], fps: float | None
     """A SMPL-X parameter archive (format in the package docstring)."""
     missing = [k for k in ("global_orient", "body_pose") if k not in data]
     if missing:
-        raise MotionFormatError(path, f"SMPL-X parameter file lacks {', '.join(map(repr, missing))} "
-                                f"(keys: {sorted(data)})")
+        raise MotionFormatError(
+            path, f"SMPL-X parameter file lacks {', '.join(map(repr, missing))} (keys: {sorted(data)})"
+        )
     meta = read_meta(path, data)
-    params = {name: _frames_by_width(path, name, data[name], _PARAM_WIDTH[name])
-              for name in PARAM_FIELDS if name in data}
+    params = {
+        name: _frames_by_width(path, name, data[name], _PARAM_WIDTH[name]) for name in PARAM_FIELDS if name in data
+    }
     frames = params["body_pose"].shape[0]
     for name, arr in params.items():
         if arr.shape[0] != frames:
@@ -320,8 +356,9 @@ def params_from_npz(path: str, data: Mapping[str, np.ndarray], fps: float | None
 
 
 # ---------------------------------------------------------------------------- AMASS
-def rotate_root(global_orient: np.ndarray, transl: np.ndarray, rotation: np.ndarray,
-                pelvis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def rotate_root(
+    global_orient: np.ndarray, transl: np.ndarray, rotation: np.ndarray, pelvis: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Rotate a whole SMPL-X motion by ``rotation`` (3, 3) about the world origin.
 
     The body rotates about its rest pelvis ``pelvis`` (3,) (the root joint's position with
@@ -356,16 +393,28 @@ def rest_pelvis(body_model: BodyModel | None = None, betas: np.ndarray | None = 
 
 #: AMASS ``poses`` widths -> slices of (name, start, stop).
 _AMASS_LAYOUTS = {
-    165: (("global_orient", 0, 3), ("body_pose", 3, 66), ("jaw_pose", 66, 69), ("leye_pose", 69, 72),
-          ("reye_pose", 72, 75), ("left_hand_pose", 75, 120), ("right_hand_pose", 120, 165)),  # SMPL-X
-    156: (("global_orient", 0, 3), ("body_pose", 3, 66), ("left_hand_pose", 66, 111),
-          ("right_hand_pose", 111, 156)),  # SMPL+H
+    165: (
+        ("global_orient", 0, 3),
+        ("body_pose", 3, 66),
+        ("jaw_pose", 66, 69),
+        ("leye_pose", 69, 72),
+        ("reye_pose", 72, 75),
+        ("left_hand_pose", 75, 120),
+        ("right_hand_pose", 120, 165),
+    ),  # SMPL-X
+    156: (
+        ("global_orient", 0, 3),
+        ("body_pose", 3, 66),
+        ("left_hand_pose", 66, 111),
+        ("right_hand_pose", 111, 156),
+    ),  # SMPL+H
     72: (("global_orient", 0, 3), ("body_pose", 3, 66)),  # SMPL (the two hand slots dropped)
 }
 
 
-def amass_from_npz(path: str, data: Mapping[str, np.ndarray], fps: float | None,
-                   body_model: BodyModel | None = None) -> Motion:
+def amass_from_npz(
+    path: str, data: Mapping[str, np.ndarray], fps: float | None, body_model: BodyModel | None = None
+) -> Motion:
     """An AMASS archive, rotated from AMASS's Z-up world to motionscope's Y-up world.
 
     Keys: ``poses`` (T, 165 SMPL-X | 156 SMPL+H | 72 SMPL) axis-angle, ``trans`` (T, 3) m,
@@ -395,7 +444,8 @@ def amass_from_npz(path: str, data: Mapping[str, np.ndarray], fps: float | None,
     betas = _betas(path, data, meta)
     params = {name: poses[:, a:b] for name, a, b in _AMASS_LAYOUTS[poses.shape[1]]}
     params["global_orient"], params["transl"] = rotate_root(
-        params["global_orient"], trans, AMASS_Z_UP_TO_Y_UP, rest_pelvis(body_model, betas))
+        params["global_orient"], trans, AMASS_Z_UP_TO_Y_UP, rest_pelvis(body_model, betas)
+    )
     return _motion(path, fps=fps, betas=betas, meta=meta, **params)
 
 
@@ -409,8 +459,15 @@ def smplx85_from_npz(path: str, data: Mapping[str, np.ndarray], fps: float | Non
     if fps is None:
         raise MotionFormatError(path, "smplx85 file has no 'fps'; pass one (--fps N)")
     # Same split as Motion.from_smplx85 (betas averaged: one shape per clip).
-    return _motion(path, fps=fps, global_orient=arr[:, 0:3], body_pose=arr[:, 3:66],
-                   transl=arr[:, 72:75], betas=arr[:, 75:85].mean(axis=0), meta=read_meta(path, data))
+    return _motion(
+        path,
+        fps=fps,
+        global_orient=arr[:, 0:3],
+        body_pose=arr[:, 3:66],
+        transl=arr[:, 72:75],
+        betas=arr[:, 75:85].mean(axis=0),
+        meta=read_meta(path, data),
+    )
 
 
 # ---------------------------------------------------------------------------- writing
@@ -475,19 +532,23 @@ def params_arrays(motion: Motion) -> dict[str, np.ndarray]:
 def write_params_npz(motion: Motion, path: str) -> None:
     """Write ``motion``'s SMPL-X parameters (and joints, if any) as a parameter npz, atomically."""
     if not motion.has_params:
-        raise MotionFormatError(path, "cannot write a parameter file: the motion has only joints "
-                                "(fit them first: motionscope fit)")
+        raise MotionFormatError(
+            path, "cannot write a parameter file: the motion has only joints (fit them first: motionscope fit)"
+        )
     _write_npz(path, params_arrays(motion))
 
 
 def write_joints_npz(motion: Motion, path: str) -> None:
     """Write ``joints``, ``joint_ids``, ``fps`` (+ ``meta_json``) atomically."""
     if motion.joints is None:
-        raise MotionFormatError(path, "cannot write a joint file: the motion has no joints "
-                                "(compute them with a body model first)")
-    arrays: dict[str, np.ndarray] = {"joints": np.asarray(motion.joints, np.float32),
-              "joint_ids": np.asarray(motion.joint_ids, np.int64),
-              "fps": np.asarray(float(motion.fps))}
+        raise MotionFormatError(
+            path, "cannot write a joint file: the motion has no joints (compute them with a body model first)"
+        )
+    arrays: dict[str, np.ndarray] = {
+        "joints": np.asarray(motion.joints, np.float32),
+        "joint_ids": np.asarray(motion.joint_ids, np.int64),
+        "fps": np.asarray(float(motion.fps)),
+    }
     arrays.update(_meta_entry(motion))
     _write_npz(path, arrays)
 
@@ -495,8 +556,9 @@ def write_joints_npz(motion: Motion, path: str) -> None:
 def write_smplx85_npz(motion: Motion, path: str) -> None:
     """Write ``smplx85`` (T, 85) float32 + ``fps`` (+ ``meta_json``) atomically."""
     if not motion.has_params:
-        raise MotionFormatError(path, "cannot write smplx85: the motion has only joints "
-                                "(fit them first: motionscope fit)")
+        raise MotionFormatError(
+            path, "cannot write smplx85: the motion has only joints (fit them first: motionscope fit)"
+        )
     arrays = {"smplx85": motion.to_smplx85(), "fps": np.asarray(float(motion.fps))}
     arrays.update(_meta_entry(motion))
     _write_npz(path, arrays)

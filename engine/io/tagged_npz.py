@@ -24,8 +24,9 @@ def npz_tag(data: Mapping[str, np.ndarray]) -> str:
     return str(data["format"]) if "format" in data else ""
 
 
-def read_tagged_npz(path: str | os.PathLike, tag: str, version: int, error: type[Exception],
-                    what: str) -> dict[str, np.ndarray]:
+def read_tagged_npz(
+    path: str | os.PathLike, tag: str, version: int, error: type[Exception], what: str
+) -> dict[str, np.ndarray]:
     """The arrays of the ``tag`` archive at ``path``, of ``version`` or older.
 
     ``what`` names the kind of file in messages ("fit history", "token file"); ``error`` is

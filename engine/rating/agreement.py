@@ -44,7 +44,7 @@ LEVELS = ("nominal", "ordinal", "interval", "ratio")
 CONFIDENCE = 0.95
 RESAMPLES = 2000
 SEED = 0
-PERFECT = 1.0 - 1e-12   #: |r| at or above this is a perfect correlation (taken as exactly +-1)
+PERFECT = 1.0 - 1e-12  #: |r| at or above this is a perfect correlation (taken as exactly +-1)
 
 
 @dataclass
@@ -62,7 +62,7 @@ class Interval:
 
 def _percentiles(values: np.ndarray, resamples: int, what: str, confidence: float) -> Interval | None:
     ok = values[np.isfinite(values)]
-    if ok.size < max(10, resamples // 2):   # most resamples undefined: no honest interval
+    if ok.size < max(10, resamples // 2):  # most resamples undefined: no honest interval
         return None
     q = (1 - confidence) / 2
     low, high = np.quantile(ok, [q, 1 - q])
@@ -145,7 +145,7 @@ class Reliability:
 
     level: str
     alpha: float | None
-    status: str            #: ok | no_overlap | no_variation
+    status: str  #: ok | no_overlap | no_variation
     reason: str
     raters: int
     raters_with_ratings: int
@@ -154,8 +154,13 @@ class Reliability:
     ci: Interval | None = None
 
 
-def reliability(ratings: np.ndarray, level: str = "interval", resamples: int = RESAMPLES, seed: int = SEED,
-                confidence: float = CONFIDENCE) -> Reliability:
+def reliability(
+    ratings: np.ndarray,
+    level: str = "interval",
+    resamples: int = RESAMPLES,
+    seed: int = SEED,
+    confidence: float = CONFIDENCE,
+) -> Reliability:
     """Krippendorff's alpha of ``ratings`` (raters, units; NaN = missing) at ``level``, with a
     unit-resampling percentile bootstrap interval (``resamples`` = 0: no interval)."""
     if level not in LEVELS:
@@ -166,15 +171,17 @@ def reliability(ratings: np.ndarray, level: str = "interval", resamples: int = R
     counts_per_unit = np.isfinite(data).sum(axis=0)
     units, pairable = int((counts_per_unit > 0).sum()), int((counts_per_unit >= 2).sum())
     with_ratings = int(np.isfinite(data).any(axis=1).sum())
-    base: dict[str, Any] = dict(level=level, raters=int(data.shape[0]), raters_with_ratings=with_ratings, units=units,
-                pairable_units=pairable)
+    base: dict[str, Any] = dict(
+        level=level, raters=int(data.shape[0]), raters_with_ratings=with_ratings, units=units, pairable_units=pairable
+    )
     if with_ratings < 2 or pairable == 0:
         why = f"{with_ratings} rater(s) with ratings" if with_ratings < 2 else "no unit was rated by two raters"
         return Reliability(alpha=None, status="no_overlap", reason=f"{why}: agreement cannot be measured", **base)
     values, counts = value_counts(data[:, counts_per_unit >= 2])
     if values.size < 2:
-        return Reliability(alpha=None, status="no_variation", reason=f"every rating is {values[0]:g}: alpha is undefined",
-                           **base)
+        return Reliability(
+            alpha=None, status="no_variation", reason=f"every rating is {values[0]:g}: alpha is undefined", **base
+        )
     per_unit = unit_coincidences(counts)
     point = float(alpha_from_coincidences(per_unit.sum(axis=0), values, level))
     ci = None
@@ -185,8 +192,9 @@ def reliability(ratings: np.ndarray, level: str = "interval", resamples: int = R
     return Reliability(alpha=point, status="ok", reason="", ci=ci, **base)
 
 
-def reliability_levels(ratings: np.ndarray, levels: Sequence[str] = LEVELS, resamples: int = RESAMPLES,
-                       seed: int = SEED) -> dict[str, Reliability]:
+def reliability_levels(
+    ratings: np.ndarray, levels: Sequence[str] = LEVELS, resamples: int = RESAMPLES, seed: int = SEED
+) -> dict[str, Reliability]:
     return {level: reliability(ratings, level, resamples, seed) for level in levels}
 
 
@@ -197,12 +205,13 @@ def _rowwise_pearson(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     den = np.sqrt((xc * xc).sum(axis=-1) * (yc * yc).sum(axis=-1))
     with np.errstate(divide="ignore", invalid="ignore"):
         r = (xc * yc).sum(axis=-1) / den
-    r = np.where(np.abs(r) >= PERFECT, np.sign(r), np.clip(r, -1, 1))   # as ``alignment.correlate`` does
+    r = np.where(np.abs(r) >= PERFECT, np.sign(r), np.clip(r, -1, 1))  # as ``alignment.correlate`` does
     return np.where(den > 1e-12 * max(1.0, float(np.abs(den).max(initial=0.0))), r, np.nan)
 
 
-def correlation_intervals(x: np.ndarray, y: np.ndarray, resamples: int = RESAMPLES, seed: int = SEED,
-                          confidence: float = CONFIDENCE) -> tuple[Interval | None, Interval | None]:
+def correlation_intervals(
+    x: np.ndarray, y: np.ndarray, resamples: int = RESAMPLES, seed: int = SEED, confidence: float = CONFIDENCE
+) -> tuple[Interval | None, Interval | None]:
     """(Pearson, Spearman) percentile bootstrap intervals over the (x, y) pairs."""
     x = np.asarray(x, np.float64)
     y = np.asarray(y, np.float64)
@@ -212,8 +221,9 @@ def correlation_intervals(x: np.ndarray, y: np.ndarray, resamples: int = RESAMPL
     idx = np.random.default_rng([seed, n, 0xC0]).integers(0, n, (resamples, n))
     xs, ys = x[idx], y[idx]
     pearson = _percentiles(_rowwise_pearson(xs, ys), resamples, "pairs", confidence)
-    spearman = _percentiles(_rowwise_pearson(stats.rankdata(xs, axis=1), stats.rankdata(ys, axis=1)),
-                            resamples, "pairs", confidence)
+    spearman = _percentiles(
+        _rowwise_pearson(stats.rankdata(xs, axis=1), stats.rankdata(ys, axis=1)), resamples, "pairs", confidence
+    )
     return pearson, spearman
 
 
@@ -225,7 +235,9 @@ def wilson_interval(successes: int, n: int, confidence: float = CONFIDENCE) -> t
     return float(ci.low), float(ci.high)
 
 
-def regression_band(x: np.ndarray, y: np.ndarray, grid: np.ndarray, confidence: float = CONFIDENCE) -> tuple[float, float, np.ndarray, np.ndarray] | None:
+def regression_band(
+    x: np.ndarray, y: np.ndarray, grid: np.ndarray, confidence: float = CONFIDENCE
+) -> tuple[float, float, np.ndarray, np.ndarray] | None:
     """Least-squares line of y on x and the pointwise confidence band of its mean at ``grid``:
     ``(intercept, slope, low, high)`` with ``yhat +- t(n-2) s sqrt(1/n + (g - xbar)^2 / Sxx)``.
     None for fewer than 3 points or a constant x."""
@@ -241,7 +253,7 @@ def regression_band(x: np.ndarray, y: np.ndarray, grid: np.ndarray, confidence: 
     slope = float(((x - x.mean()) * (y - y.mean())).sum() / sxx)
     intercept = float(y.mean() - slope * x.mean())
     resid = y - (intercept + slope * x)
-    s = float(np.sqrt((resid ** 2).sum() / (n - 2)))
+    s = float(np.sqrt((resid**2).sum() / (n - 2)))
     half = stats.t.ppf(0.5 + confidence / 2, n - 2) * s * np.sqrt(1.0 / n + (grid - x.mean()) ** 2 / sxx)
     fit = intercept + slope * grid
     return intercept, slope, fit - half, fit + half

@@ -36,8 +36,16 @@ from typing import Any, Callable, Sequence, TYPE_CHECKING
 import numpy as np
 from scipy import stats
 
-from motionscope.engine.rating.agreement import (LEVELS, PERFECT, RESAMPLES, SEED, Interval, Reliability,
-                                                 correlation_intervals, reliability)
+from motionscope.engine.rating.agreement import (
+    LEVELS,
+    PERFECT,
+    RESAMPLES,
+    SEED,
+    Interval,
+    Reliability,
+    correlation_intervals,
+    reliability,
+)
 
 if TYPE_CHECKING:
     from motionscope.engine.rating.rubric import Rubric
@@ -50,10 +58,10 @@ HEADLINE_LEVEL = "interval"
 @dataclass
 class Correlation:
     n: int
-    status: str = "ok"           #: ok | too_few | constant | no_ratings
+    status: str = "ok"  #: ok | too_few | constant | no_ratings
     reason: str = ""
     pearson_r: float | None = None
-    t: float | None = None       #: None when infinite (a perfect correlation)
+    t: float | None = None  #: None when infinite (a perfect correlation)
     df: int | None = None
     p: float | None = None
     ci_low: float | None = None  #: Fisher-z 95% interval of r
@@ -62,7 +70,7 @@ class Correlation:
     spearman_p: float | None = None
     kendall_tau: float | None = None
     kendall_p: float | None = None
-    pearson_boot: Interval | None = None     #: percentile bootstrap over pairs
+    pearson_boot: Interval | None = None  #: percentile bootstrap over pairs
     spearman_boot: Interval | None = None
 
     @property
@@ -79,8 +87,14 @@ def _finite(v: Any) -> float | None:
     return v if math.isfinite(v) else None
 
 
-def correlate(x: Sequence[float], y: Sequence[float], x_name: str = "judge", y_name: str = "humans",
-              resamples: int = RESAMPLES, seed: int = SEED) -> Correlation:
+def correlate(
+    x: Sequence[float],
+    y: Sequence[float],
+    x_name: str = "judge",
+    y_name: str = "humans",
+    resamples: int = RESAMPLES,
+    seed: int = SEED,
+) -> Correlation:
     """Pearson (with t, p, Fisher-z and bootstrap CIs), Spearman (with a bootstrap CI) and
     Kendall between paired scores. ``resamples`` = 0 leaves the bootstrap out."""
     xs, ys = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
@@ -91,8 +105,9 @@ def correlate(x: Sequence[float], y: Sequence[float], x_name: str = "judge", y_n
         return Correlation(n, "too_few", f"{n} paired score(s); a correlation needs at least 3")
     for values, name in ((xs, x_name), (ys, y_name)):
         if np.ptp(values) == 0:
-            return Correlation(n, "constant", f"{name} gave every item the same score ({values[0]:g}); "
-                                              "correlation is undefined")
+            return Correlation(
+                n, "constant", f"{name} gave every item the same score ({values[0]:g}); correlation is undefined"
+            )
     r = float(np.clip(stats.pearsonr(xs, ys).statistic, -1.0, 1.0))
     df = n - 2
     perfect = abs(r) >= PERFECT
@@ -141,7 +156,7 @@ class Point:
     family: str
     judge: float | None
     humans: dict[str, float] = field(default_factory=dict)
-    labels: dict[str, dict[str, str]] = field(default_factory=dict)   #: rater -> {dimension: label}
+    labels: dict[str, dict[str, str]] = field(default_factory=dict)  #: rater -> {dimension: label}
 
     @property
     def human_mean(self) -> float | None:
@@ -157,14 +172,14 @@ class Alignment:
     per_category: dict[str, Correlation]
     per_family: dict[str, Correlation]
     per_evaluator: dict[str, Correlation]
-    reliability: Reliability                       #: the score, interval level (the paper's alpha)
+    reliability: Reliability  #: the score, interval level (the paper's alpha)
     skipped: dict[str, int]
-    raters: dict[str, list[str]] = field(default_factory=dict)   #: enrolled / with_ratings / without_ratings
+    raters: dict[str, list[str]] = field(default_factory=dict)  #: enrolled / with_ratings / without_ratings
     per_rater_vs_others: dict[str, Correlation] = field(default_factory=dict)
-    reliability_levels: dict[str, Reliability] = field(default_factory=dict)               #: score, each level
+    reliability_levels: dict[str, Reliability] = field(default_factory=dict)  #: score, each level
     reliability_dimensions: dict[str, dict[str, Reliability]] = field(default_factory=dict)  #: dim -> level
-    excluded: dict[str, int] = field(default_factory=dict)   #: gold sequences, repeat ratings left out
-    gold: dict[str, Any] = field(default_factory=dict)       #: rater -> gold accuracy (quality.py), "judge" too
+    excluded: dict[str, int] = field(default_factory=dict)  #: gold sequences, repeat ratings left out
+    gold: dict[str, Any] = field(default_factory=dict)  #: rater -> gold accuracy (quality.py), "judge" too
 
     def paired(self) -> list[Point]:
         return [p for p in self.points if p.judge is not None and p.humans]
@@ -175,9 +190,13 @@ class Alignment:
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            "study": self.study, "judge": self.judge,
-            "n_sequences": len(self.points), "n_paired": len(self.paired()), "skipped": self.skipped,
-            "excluded": self.excluded, "raters": self.raters,
+            "study": self.study,
+            "judge": self.judge,
+            "n_sequences": len(self.points),
+            "n_paired": len(self.paired()),
+            "skipped": self.skipped,
+            "excluded": self.excluded,
+            "raters": self.raters,
             "overall": asdict(self.overall),
             "per_category": {k: asdict(v) for k, v in self.per_category.items()},
             "per_family": {k: asdict(v) for k, v in self.per_family.items()},
@@ -185,8 +204,9 @@ class Alignment:
             "per_rater_vs_others": {k: asdict(v) for k, v in self.per_rater_vs_others.items()},
             "krippendorff_alpha": asdict(self.reliability),
             "krippendorff_alpha_levels": {k: asdict(v) for k, v in self.reliability_levels.items()},
-            "krippendorff_alpha_dimensions": {d: {k: asdict(v) for k, v in levels.items()}
-                                              for d, levels in self.reliability_dimensions.items()},
+            "krippendorff_alpha_dimensions": {
+                d: {k: asdict(v) for k, v in levels.items()} for d, levels in self.reliability_dimensions.items()
+            },
             "gold": self.gold,
             "points": [asdict(p) | {"human_mean": p.human_mean} for p in self.points],
         }
@@ -197,8 +217,10 @@ def _group(points: list[Point], key: Callable[[Point], str], resamples: int, see
     for p in points:
         if key(p):
             groups.setdefault(key(p), []).append(p)
-    return {g: correlate([p.judge for p in ps], [p.human_mean for p in ps], "the judge", "the humans", resamples, seed)
-            for g, ps in sorted(groups.items())}
+    return {
+        g: correlate([p.judge for p in ps], [p.human_mean for p in ps], "the judge", "the humans", resamples, seed)
+        for g, ps in sorted(groups.items())
+    }
 
 
 def rater_matrix(points: Sequence[Point], raters: Sequence[str]) -> np.ndarray:
@@ -212,7 +234,9 @@ def rater_matrix(points: Sequence[Point], raters: Sequence[str]) -> np.ndarray:
     return matrix
 
 
-def dimension_matrices(points: Sequence[Point], raters: Sequence[str], rubric: Rubric) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def dimension_matrices(
+    points: Sequence[Point], raters: Sequence[str], rubric: Rubric
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """dimension -> (label ranks, label points), each (raters, sequences the dimension applies
     to) with NaN = missing. Ranks order a dimension's labels by their points (nominal and
     ordinal alpha); points are the rubric's (interval and ratio)."""
@@ -233,8 +257,9 @@ def dimension_matrices(points: Sequence[Point], raters: Sequence[str], rubric: R
     return out
 
 
-def leave_one_out(points: Sequence[Point], raters: Sequence[str], resamples: int = RESAMPLES,
-                  seed: int = SEED) -> dict[str, Correlation]:
+def leave_one_out(
+    points: Sequence[Point], raters: Sequence[str], resamples: int = RESAMPLES, seed: int = SEED
+) -> dict[str, Correlation]:
     """Each rater's scores against the mean of the other raters' scores, over the sequences
     the rater and at least one other rater have rated."""
     out = {}
@@ -248,22 +273,34 @@ def leave_one_out(points: Sequence[Point], raters: Sequence[str], resamples: int
     return out
 
 
-def human_agreement(points: Sequence[Point], raters: Sequence[str], rubric: Rubric | None = None, resamples: int = RESAMPLES,
-                    seed: int = SEED) -> tuple[dict[str, Reliability], dict[str, dict[str, Reliability]],
-                                               dict[str, Correlation]]:
+def human_agreement(
+    points: Sequence[Point],
+    raters: Sequence[str],
+    rubric: Rubric | None = None,
+    resamples: int = RESAMPLES,
+    seed: int = SEED,
+) -> tuple[dict[str, Reliability], dict[str, dict[str, Reliability]], dict[str, Correlation]]:
     """What needs no judge: alpha of the score at every level, alpha of each rubric dimension
     at every level (with a rubric), and each rater against the others."""
     levels = {lv: reliability(rater_matrix(points, raters), lv, resamples, seed) for lv in LEVELS}
     dims = {}
     if rubric is not None:
         for key, (ranks, pts) in dimension_matrices(points, raters, rubric).items():
-            dims[key] = {lv: reliability(ranks if lv in ("nominal", "ordinal") else pts, lv, resamples, seed)
-                         for lv in LEVELS}
+            dims[key] = {
+                lv: reliability(ranks if lv in ("nominal", "ordinal") else pts, lv, resamples, seed) for lv in LEVELS
+            }
     return levels, dims, leave_one_out(points, raters, resamples, seed)
 
 
-def analyse(points: list[Point], study: str = "", judge: str = "", raters: Sequence[str] | None = None,
-            rubric: Rubric | None = None, resamples: int = RESAMPLES, seed: int = SEED) -> Alignment:
+def analyse(
+    points: list[Point],
+    study: str = "",
+    judge: str = "",
+    raters: Sequence[str] | None = None,
+    rubric: Rubric | None = None,
+    resamples: int = RESAMPLES,
+    seed: int = SEED,
+) -> Alignment:
     """The alignment numbers for ``points``. ``raters``: every enrolled rater (default: the
     ones with a rating); those with none are listed as such. ``rubric``: for alpha per
     dimension. ``resamples``: bootstrap resamples of every interval (0: none)."""
@@ -277,23 +314,34 @@ def analyse(points: list[Point], study: str = "", judge: str = "", raters: Seque
             per_evaluator[r] = no_ratings(r)
             continue
         mine = [p for p in points if p.judge is not None and r in p.humans]
-        per_evaluator[r] = correlate([p.judge for p in mine], [p.humans[r] for p in mine], "the judge", f"rater {r}",
-                                     resamples, seed)
+        per_evaluator[r] = correlate(
+            [p.judge for p in mine], [p.humans[r] for p in mine], "the judge", f"rater {r}", resamples, seed
+        )
     levels, dims, loo = human_agreement(points, enrolled, rubric, resamples, seed)
     return Alignment(
-        study=study, judge=judge, points=points,
-        overall=correlate([p.judge for p in paired], [p.human_mean for p in paired], "the judge", "the humans",
-                          resamples, seed),
+        study=study,
+        judge=judge,
+        points=points,
+        overall=correlate(
+            [p.judge for p in paired], [p.human_mean for p in paired], "the judge", "the humans", resamples, seed
+        ),
         per_category=_group(paired, lambda p: p.category, resamples, seed),
         per_family=_group(paired, lambda p: p.family, resamples, seed),
         per_evaluator=per_evaluator,
         reliability=levels[HEADLINE_LEVEL],
-        skipped={"no_judge_score": sum(p.judge is None and bool(p.humans) for p in points),
-                 "no_human_score": sum(p.judge is not None and not p.humans for p in points),
-                 "neither": sum(p.judge is None and not p.humans for p in points)},
-        raters={"enrolled": enrolled, "with_ratings": [r for r in enrolled if r in rated],
-                "without_ratings": [r for r in enrolled if r not in rated]},
-        per_rater_vs_others=loo, reliability_levels=levels, reliability_dimensions=dims,
+        skipped={
+            "no_judge_score": sum(p.judge is None and bool(p.humans) for p in points),
+            "no_human_score": sum(p.judge is not None and not p.humans for p in points),
+            "neither": sum(p.judge is None and not p.humans for p in points),
+        },
+        raters={
+            "enrolled": enrolled,
+            "with_ratings": [r for r in enrolled if r in rated],
+            "without_ratings": [r for r in enrolled if r not in rated],
+        },
+        per_rater_vs_others=loo,
+        reliability_levels=levels,
+        reliability_dimensions=dims,
     )
 
 
@@ -302,8 +350,11 @@ def collect(store: Store, study_id: int, judge: str | None) -> tuple[list[Point]
     sequence's first showing, the judge's latest scores (none with ``judge`` None) -- and the
     counts of what was left out: gold sequences and ratings from repeat trials."""
     design = store.study_design(study_id)
-    points = {s["id"]: Point(s["id"], s["key"], s["method"], s["prompt"], s["category"], s["family"], None)
-              for s in store.sequences(study_id) if s["key"] not in design.gold_items}
+    points = {
+        s["id"]: Point(s["id"], s["key"], s["method"], s["prompt"], s["category"], s["family"], None)
+        for s in store.sequences(study_id)
+        if s["key"] not in design.gold_items
+    }
     if judge is not None:
         for a in store.assessments(study_id, judge):
             if a["sequence_id"] in points:
@@ -321,8 +372,9 @@ def collect(store: Store, study_id: int, judge: str | None) -> tuple[list[Point]
     return list(points.values()), excluded
 
 
-def align_store(store: Store, study_name: str | None = None, judge: str | None = None,
-                resamples: int = RESAMPLES, seed: int = SEED) -> Alignment:
+def align_store(
+    store: Store, study_name: str | None = None, judge: str | None = None, resamples: int = RESAMPLES, seed: int = SEED
+) -> Alignment:
     """The whole analysis for one study of a store. ``judge`` may be left out when the study
     has assessments from exactly one judge; with none at all the result has ``judge`` None and
     only the agreement among raters (``reliability``)."""
@@ -339,12 +391,16 @@ def align_store(store: Store, study_name: str | None = None, judge: str | None =
         return out
     if judge is None:
         if len(judges) != 1:
-            raise StoreError(f"{store.path}: study '{study.name}' has assessments from "
-                             f"{len(judges)} judges ({', '.join(judges) or 'none'}); name one with --judge")
+            raise StoreError(
+                f"{store.path}: study '{study.name}' has assessments from "
+                f"{len(judges)} judges ({', '.join(judges) or 'none'}); name one with --judge"
+            )
         judge = judges[0]
     elif judge not in judges:
-        raise StoreError(f"{store.path}: study '{study.name}' has no assessments by judge '{judge}' "
-                         f"(has: {', '.join(judges) or 'none'}; run `motionscope judge` first)")
+        raise StoreError(
+            f"{store.path}: study '{study.name}' has no assessments by judge '{judge}' "
+            f"(has: {', '.join(judges) or 'none'}; run `motionscope judge` first)"
+        )
     points, excluded = collect(store, study.id, judge)
     out = analyse(points, study.name, judge, store.raters(study.id), study.rubric, resamples, seed)
     out.excluded = excluded

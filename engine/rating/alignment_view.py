@@ -29,7 +29,7 @@ class AlignmentView:
         self.refresh_s = refresh_s
         self.result: Alignment | None = None
         self.error = ""
-        self.selected: int | None = None   #: sequence id
+        self.selected: int | None = None  #: sequence id
         self._last = -1e9
         self.refresh()
 

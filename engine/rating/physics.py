@@ -75,14 +75,19 @@ def _check(joints: np.ndarray, fps: float) -> np.ndarray:
 # ---------------------------------------------------------------------------- measures
 @dataclass(frozen=True)
 class FootSkating:
-    ratio: float            #: skating foot-frames / contact foot-frames (0 with no contact)
-    contact_frames: int     #: foot-frames in contact (summed over the foot joints found)
+    ratio: float  #: skating foot-frames / contact foot-frames (0 with no contact)
+    contact_frames: int  #: foot-frames in contact (summed over the foot joints found)
     skating_frames: int
-    max_speed_m_s: float    #: fastest horizontal speed of a foot in contact
+    max_speed_m_s: float  #: fastest horizontal speed of a foot in contact
 
 
-def foot_skating(joints: np.ndarray, fps: float, joint_ids: Sequence[int] | None = None,
-                 floor: float = 0.0, thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS) -> FootSkating:
+def foot_skating(
+    joints: np.ndarray,
+    fps: float,
+    joint_ids: Sequence[int] | None = None,
+    floor: float = 0.0,
+    thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS,
+) -> FootSkating:
     """Contact and speed as ``stats`` defines them (``measures.foot_contacts``), against the
     floor plane and this module's thresholds."""
     joints = _check(joints, fps)
@@ -91,8 +96,12 @@ def foot_skating(joints: np.ndarray, fps: float, joint_ids: Sequence[int] | None
     if not n_contact:
         return FootSkating(0.0, 0, 0, 0.0)
     skating = int((speed[contact] > thresholds.skate_speed_m_s).sum())
-    return FootSkating(ratio=skating / n_contact, contact_frames=n_contact, skating_frames=skating,
-                       max_speed_m_s=float(speed[contact].max()))
+    return FootSkating(
+        ratio=skating / n_contact,
+        contact_frames=n_contact,
+        skating_frames=skating,
+        max_speed_m_s=float(speed[contact].max()),
+    )
 
 
 def lowest_height(joints: np.ndarray, floor: float = 0.0) -> np.ndarray:
@@ -107,29 +116,32 @@ def lowest_height(joints: np.ndarray, floor: float = 0.0) -> np.ndarray:
 
 @dataclass(frozen=True)
 class GroundPenetration:
-    max_depth_m: float   #: deepest the lowest joint goes below the floor (0 if never)
-    ratio: float         #: frames more than the tolerance below the floor / frames
+    max_depth_m: float  #: deepest the lowest joint goes below the floor (0 if never)
+    ratio: float  #: frames more than the tolerance below the floor / frames
 
 
-def ground_penetration(joints: np.ndarray, fps: float, floor: float = 0.0,
-                       thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS) -> GroundPenetration:
+def ground_penetration(
+    joints: np.ndarray, fps: float, floor: float = 0.0, thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS
+) -> GroundPenetration:
     joints = _check(joints, fps)
     low = lowest_height(joints, floor)
     low = low[np.isfinite(low)]
     if low.size == 0:
         return GroundPenetration(0.0, 0.0)
-    return GroundPenetration(max_depth_m=float(max(0.0, -low.min())),
-                             ratio=float(np.mean(low < -thresholds.penetration_tolerance_m)))
+    return GroundPenetration(
+        max_depth_m=float(max(0.0, -low.min())), ratio=float(np.mean(low < -thresholds.penetration_tolerance_m))
+    )
 
 
 @dataclass(frozen=True)
 class Floating:
-    ratio: float            #: frames in airborne stretches longer than max_airborne_s / frames
+    ratio: float  #: frames in airborne stretches longer than max_airborne_s / frames
     longest_airborne_s: float
 
 
-def floating(joints: np.ndarray, fps: float, floor: float = 0.0,
-             thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS) -> Floating:
+def floating(
+    joints: np.ndarray, fps: float, floor: float = 0.0, thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS
+) -> Floating:
     joints = _check(joints, fps)
     low = lowest_height(joints, floor)
     airborne = np.nan_to_num(low, nan=0.0) > thresholds.float_height_m
@@ -167,14 +179,15 @@ def velocity_change(joints: np.ndarray, fps: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Discontinuity:
-    frame: int            #: the boundary frame checked (or the frame of the peak for a scan)
-    peak_m_s: float       #: largest one-frame velocity change near it
-    median_m_s: float     #: the clip's median one-frame velocity change
+    frame: int  #: the boundary frame checked (or the frame of the peak for a scan)
+    peak_m_s: float  #: largest one-frame velocity change near it
+    median_m_s: float  #: the clip's median one-frame velocity change
     abrupt: bool
 
 
-def boundary_discontinuities(joints: np.ndarray, fps: float, boundaries: Sequence[int] | None,
-                             thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS) -> list[Discontinuity]:
+def boundary_discontinuities(
+    joints: np.ndarray, fps: float, boundaries: Sequence[int] | None, thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS
+) -> list[Discontinuity]:
     """One ``Discontinuity`` per boundary frame (where one action hands over to the next).
 
     With ``boundaries=None`` (not known) the whole clip is scanned and the single worst frame
@@ -216,13 +229,14 @@ def speed_spikes(joints: np.ndarray, fps: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Snap:
-    frame: int         #: the frame the pose jumps to
-    spike_m_s: float   #: its speed spike (``speed_spikes``)
-    snap: bool         #: spike above ``snap_spike_m_s``
+    frame: int  #: the frame the pose jumps to
+    spike_m_s: float  #: its speed spike (``speed_spikes``)
+    snap: bool  #: spike above ``snap_spike_m_s``
 
 
-def worst_snap(joints: np.ndarray, fps: float, exclude: Sequence[int] = (),
-               thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS) -> Snap | None:
+def worst_snap(
+    joints: np.ndarray, fps: float, exclude: Sequence[int] = (), thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS
+) -> Snap | None:
     """The largest speed spike in the clip, except within ``boundary_window_s`` of the
     ``exclude`` frames (action boundaries, judged on their own): a pose snap inside an action,
     e.g. a skipped stretch. None for clips shorter than 2 frames."""
@@ -231,7 +245,7 @@ def worst_snap(joints: np.ndarray, fps: float, exclude: Sequence[int] = (),
         return None
     half = max(1, int(round(thresholds.boundary_window_s * fps)))
     for b in exclude:
-        spikes[max(0, b - 1 - half):max(0, b + half)] = -np.inf
+        spikes[max(0, b - 1 - half) : max(0, b + half)] = -np.inf
     if not np.isfinite(spikes).any():
         return None
     t = int(np.argmax(spikes))
@@ -245,21 +259,30 @@ class PhysicsReport:
     foot_skating: FootSkating
     penetration: GroundPenetration
     floating: Floating
-    mean_jerk_m_s3: float    #: NaN when the clip is too short to have one (< 4 frames)
+    mean_jerk_m_s3: float  #: NaN when the clip is too short to have one (< 4 frames)
     discontinuities: list[Discontinuity]
     #: the worst pose snap away from the checked boundaries (None when not measured)
     interior: Snap | None = None
 
     def to_dict(self) -> dict:
-        return {"foot_skating": asdict(self.foot_skating), "penetration": asdict(self.penetration),
-                "floating": asdict(self.floating), "mean_jerk_m_s3": (float(self.mean_jerk_m_s3) if np.isfinite(self.mean_jerk_m_s3) else None),
-                "discontinuities": [asdict(d) for d in self.discontinuities],
-                "interior": asdict(self.interior) if self.interior else None}
+        return {
+            "foot_skating": asdict(self.foot_skating),
+            "penetration": asdict(self.penetration),
+            "floating": asdict(self.floating),
+            "mean_jerk_m_s3": (float(self.mean_jerk_m_s3) if np.isfinite(self.mean_jerk_m_s3) else None),
+            "discontinuities": [asdict(d) for d in self.discontinuities],
+            "interior": asdict(self.interior) if self.interior else None,
+        }
 
 
-def measure(joints: np.ndarray, fps: float, joint_ids: Sequence[int] | None = None,
-            boundaries: Sequence[int] | None = (), floor: float = 0.0,
-            thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS) -> PhysicsReport:
+def measure(
+    joints: np.ndarray,
+    fps: float,
+    joint_ids: Sequence[int] | None = None,
+    boundaries: Sequence[int] | None = (),
+    floor: float = 0.0,
+    thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS,
+) -> PhysicsReport:
     """Every measure above for one clip. ``boundaries=()`` checks no boundary; ``None`` scans
     the whole clip for its worst frame (and then no separate interior snap is measured)."""
     return PhysicsReport(

@@ -53,13 +53,13 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class QualityThresholds:
-    fast_ratio: float = 0.4        #: median time below this share of the other raters' median: fast
-    low_gold: float = 0.6          #: gold accuracy (every known label pooled) below this: low
-    min_gold: int = 5              #: gold checks needed before accuracy is judged
-    side_bias_p: float = 0.01      #: binomial / Wilcoxon p below this: side bias
-    min_trials: int = 8            #: trials needed to judge side bias or agreement, 5 for speed
-    max_retest_diff: float = 2.0   #: mean |score difference| on repeats above this: inconsistent
-    min_agreement: float = 0.4     #: Pearson r against the other raters' mean below this: low
+    fast_ratio: float = 0.4  #: median time below this share of the other raters' median: fast
+    low_gold: float = 0.6  #: gold accuracy (every known label pooled) below this: low
+    min_gold: int = 5  #: gold checks needed before accuracy is judged
+    side_bias_p: float = 0.01  #: binomial / Wilcoxon p below this: side bias
+    min_trials: int = 8  #: trials needed to judge side bias or agreement, 5 for speed
+    max_retest_diff: float = 2.0  #: mean |score difference| on repeats above this: inconsistent
+    min_agreement: float = 0.4  #: Pearson r against the other raters' mean below this: low
 
 
 # ---------------------------------------------------------------------------- what was rated
@@ -72,12 +72,12 @@ class TrialRecord:
     position: int
     item: str
     multi_action: bool
-    sequences: dict[str, int]            #: side -> sequence id
-    repeat_of: int | None                #: the assignment a repeat trial shows again
+    sequences: dict[str, int]  #: side -> sequence id
+    repeat_of: int | None  #: the assignment a repeat trial shows again
     scores: dict[str, int] = field(default_factory=dict)
     labels: dict[str, dict[str, str]] = field(default_factory=dict)
     preference: str | None = None
-    time_s: float = 0.0                  #: seconds over all revisions
+    time_s: float = 0.0  #: seconds over all revisions
     revisions: int = 0
     client: str | None = None
     submitted_at: str | None = None
@@ -94,15 +94,16 @@ def trial_records(store: Store, study_id: int) -> list[TrialRecord]:
     for rater in store.raters(study_id):
         for a in store.assignments(study_id, rater):
             sides = {side: a.sequence_id(side) for side in a.sides}
-            records[a.id] = TrialRecord(a.id, rater, a.position, a.item_key, a.multi_action, sides,
-                                        design.repeat_of.get(a.id))
+            records[a.id] = TrialRecord(
+                a.id, rater, a.position, a.item_key, a.multi_action, sides, design.repeat_of.get(a.id)
+            )
     seen_revisions: set[tuple[int, int]] = set()
     for row in store.rating_rows(study_id, latest_only=False):
         t = records[row["assignment_id"]]
         if (t.assignment_id, row["revision"]) not in seen_revisions:
             seen_revisions.add((t.assignment_id, row["revision"]))
             t.time_s += float(row["time_spent_s"] or 0.0)
-        if row["revision"] >= t.revisions:   # rows come in revision order: the last one wins
+        if row["revision"] >= t.revisions:  # rows come in revision order: the last one wins
             t.revisions = row["revision"]
             t.scores[row["side"]] = int(row["score"])
             t.labels[row["side"]] = dict(row["labels"])
@@ -133,13 +134,17 @@ def _gold_preference(t: TrialRecord, gold: Mapping[int, Mapping[str, str]], rubr
     common = set(left) & set(right)
     if not common:
         return None
-    pts = {side: sum(rubric.dimension(d).points(g[d]) for d in common) for side, g in (("left", left), ("right", right))}
+    pts = {
+        side: sum(rubric.dimension(d).points(g[d]) for d in common) for side, g in (("left", left), ("right", right))
+    }
     if pts["left"] == pts["right"]:
         return None
     return "left" if pts["left"] > pts["right"] else "right"
 
 
-def gold_accuracy(records: Sequence[TrialRecord], gold: Mapping[int, Mapping[str, str]], rubric: Rubric) -> dict[str, dict]:
+def gold_accuracy(
+    records: Sequence[TrialRecord], gold: Mapping[int, Mapping[str, str]], rubric: Rubric
+) -> dict[str, dict]:
     """rater -> {"overall": Share, "dimensions": {dim: Share}, "preference": Share} over the
     rater's rated gold motions (raters with no gold rating get empty shares)."""
     out: dict[str, dict] = {}
@@ -158,8 +163,11 @@ def gold_accuracy(records: Sequence[TrialRecord], gold: Mapping[int, Mapping[str
                 pref[1] += 1
                 pref[0] += int(t.preference == better)
         dims = {d: Share.of(c, n) for d, (c, n) in hits.items() if n}
-        out[rater] = {"overall": Share.of(sum(c for c, _ in hits.values()), sum(n for _, n in hits.values())),
-                      "dimensions": dims, "preference": Share.of(*pref)}
+        out[rater] = {
+            "overall": Share.of(sum(c for c, _ in hits.values()), sum(n for _, n in hits.values())),
+            "dimensions": dims,
+            "preference": Share.of(*pref),
+        }
     return out
 
 
@@ -172,8 +180,10 @@ def judge_gold_accuracy(assessments: Sequence[Mapping], gold: Mapping[int, Mappi
                 h = hits.setdefault(dim, [0, 0])
                 h[1] += 1
                 h[0] += int(a["labels"][dim] == label)
-    return {"overall": Share.of(sum(c for c, _ in hits.values()), sum(n for _, n in hits.values())),
-            "dimensions": {d: Share.of(c, n) for d, (c, n) in sorted(hits.items())}}
+    return {
+        "overall": Share.of(sum(c for c, _ in hits.values()), sum(n for _, n in hits.values())),
+        "dimensions": {d: Share.of(c, n) for d, (c, n) in sorted(hits.items())},
+    }
 
 
 def gold_summary(store: Store, study_id: int, judge: str | None = None) -> dict[str, Any]:
@@ -200,20 +210,23 @@ def _plain(v: Any):
 # ---------------------------------------------------------------------------- repeats
 @dataclass
 class RetestStats:
-    pairs: int                        #: repeat trials rated together with their original
-    scores: int                       #: motions compared (two per pair)
+    pairs: int  #: repeat trials rated together with their original
+    scores: int  #: motions compared (two per pair)
     mean_abs_diff: float | None
-    identical: float | None           #: share of motions given the same score both times
+    identical: float | None  #: share of motions given the same score both times
     within_one: float | None
-    labels: dict[str, float]          #: dimension -> share of identical labels
-    preference: Share                 #: preference followed the motion
+    labels: dict[str, float]  #: dimension -> share of identical labels
+    preference: Share  #: preference followed the motion
 
 
 def repeat_pairs(records: Sequence[TrialRecord]) -> list[tuple[TrialRecord, TrialRecord]]:
     """(original, repeat) pairs of rated trials."""
     by_id = {t.assignment_id: t for t in records}
-    return [(by_id[t.repeat_of], t) for t in records
-            if t.repeat_of is not None and t.rated and t.repeat_of in by_id and by_id[t.repeat_of].rated]
+    return [
+        (by_id[t.repeat_of], t)
+        for t in records
+        if t.repeat_of is not None and t.rated and t.repeat_of in by_id and by_id[t.repeat_of].rated
+    ]
 
 
 SWAPPED = {"left": "right", "right": "left", "tie": "tie"}
@@ -236,9 +249,15 @@ def repeat_consistency(records: Sequence[TrialRecord]) -> dict[str, RetestStats]
                 pref[1] += 1
                 pref[0] += int(SWAPPED[o.preference] == r.preference)
         d = np.asarray(diffs, float)
-        out[rater] = RetestStats(len(mine), int(d.size), float(d.mean()) if d.size else None,
-                                 float((d == 0).mean()) if d.size else None, float((d <= 1).mean()) if d.size else None,
-                                 {k: float(np.mean(v)) for k, v in sorted(same_labels.items())}, Share.of(*pref))
+        out[rater] = RetestStats(
+            len(mine),
+            int(d.size),
+            float(d.mean()) if d.size else None,
+            float((d == 0).mean()) if d.size else None,
+            float((d <= 1).mean()) if d.size else None,
+            {k: float(np.mean(v)) for k, v in sorted(same_labels.items())},
+            Share.of(*pref),
+        )
     return out
 
 
@@ -258,16 +277,16 @@ def retest_reliability(records: Sequence[TrialRecord], resamples: int = RESAMPLE
 # ---------------------------------------------------------------------------- side bias and time
 @dataclass
 class SideBias:
-    trials: int                       #: rated two-motion trials
+    trials: int  #: rated two-motion trials
     left: int
     right: int
     tie: int
-    left_share: float | None          #: left / (left + right)
+    left_share: float | None  #: left / (left + right)
     left_share_ci: tuple[float, float] | None
-    p_preference: float | None        #: two-sided binomial test of left vs right against 1/2
-    score_trials: int                 #: trials whose two motions the other raters scored too
-    score_diff: float | None          #: mean of (left - right) - (the others' left - right)
-    p_score: float | None             #: Wilcoxon signed-rank test of those differences against 0
+    p_preference: float | None  #: two-sided binomial test of left vs right against 1/2
+    score_trials: int  #: trials whose two motions the other raters scored too
+    score_diff: float | None  #: mean of (left - right) - (the others' left - right)
+    p_score: float | None  #: Wilcoxon signed-rank test of those differences against 0
 
 
 def _others_mean(records: Sequence[TrialRecord]) -> dict[tuple[int, str], float]:
@@ -309,9 +328,18 @@ def side_bias(records: Sequence[TrialRecord]) -> dict[str, SideBias]:
             p_score = float(stats.wilcoxon(d, zero_method="wilcox").pvalue)
         elif d.size:
             p_score = 1.0
-        out[rater] = SideBias(len(two), left, right, tie, left / decided if decided else None,
-                              wilson_interval(left, decided), p_pref, int(d.size),
-                              float(d.mean()) if d.size else None, p_score)
+        out[rater] = SideBias(
+            len(two),
+            left,
+            right,
+            tie,
+            left / decided if decided else None,
+            wilson_interval(left, decided),
+            p_pref,
+            int(d.size),
+            float(d.mean()) if d.size else None,
+            p_score,
+        )
     return out
 
 
@@ -321,7 +349,7 @@ class TimeStats:
     median_s: float | None
     q1_s: float | None
     q3_s: float | None
-    others_median_s: float | None     #: median over every other rater's trials
+    others_median_s: float | None  #: median over every other rater's trials
 
 
 def time_per_item(records: Sequence[TrialRecord]) -> dict[str, TimeStats]:
@@ -331,8 +359,9 @@ def time_per_item(records: Sequence[TrialRecord]) -> dict[str, TimeStats]:
         mine = np.array([t.time_s for t in rated if t.rater == rater], float)
         others = np.array([t.time_s for t in rated if t.rater != rater], float)
         q = np.quantile(mine, [0.25, 0.5, 0.75]) if mine.size else [None] * 3
-        out[rater] = TimeStats(int(mine.size), _f(q[1]), _f(q[0]), _f(q[2]),
-                               float(np.median(others)) if others.size else None)
+        out[rater] = TimeStats(
+            int(mine.size), _f(q[1]), _f(q[0]), _f(q[2]), float(np.median(others)) if others.size else None
+        )
     return out
 
 
@@ -347,20 +376,31 @@ class Flag:
     message: str
 
 
-def rater_flags(rater: str, rated: int, time: TimeStats, gold: dict | None, bias: SideBias, retest: RetestStats,
-                agreement: Any, limits: QualityThresholds | None = None) -> list[Flag]:
+def rater_flags(
+    rater: str,
+    rated: int,
+    time: TimeStats,
+    gold: dict | None,
+    bias: SideBias,
+    retest: RetestStats,
+    agreement: Any,
+    limits: QualityThresholds | None = None,
+) -> list[Flag]:
     """The flags of one rater (see the module docstring); ``agreement`` is the rater's
     ``Correlation`` against the other raters' mean."""
     limits = limits or QualityThresholds()
     if rated == 0:
         return [Flag("no_ratings", f"{rater} has not rated anything yet")]
     flags = []
-    fast = (time.median_s is not None and time.others_median_s and time.trials >= 5
-            and time.median_s < limits.fast_ratio * time.others_median_s)
+    fast = (
+        time.median_s is not None
+        and time.others_median_s
+        and time.trials >= 5
+        and time.median_s < limits.fast_ratio * time.others_median_s
+    )
     g = gold["overall"] if gold else None
     low_gold = g is not None and g.n >= limits.min_gold and g.share < limits.low_gold
-    speed = (f"median {time.median_s:.1f} s per item against {time.others_median_s:.1f} s for the others"
-             if fast else "")
+    speed = f"median {time.median_s:.1f} s per item against {time.others_median_s:.1f} s for the others" if fast else ""
     accuracy = f"gold accuracy {g.correct}/{g.n} = {g.share:.0%}" if low_gold else ""
     if fast and low_gold:
         flags.append(Flag("click_through", f"{speed}, and {accuracy}: likely clicking through"))
@@ -369,19 +409,29 @@ def rater_flags(rater: str, rated: int, time: TimeStats, gold: dict | None, bias
     elif low_gold:
         flags.append(Flag("low_gold_accuracy", f"{accuracy} (below {limits.low_gold:.0%})"))
     side = []
-    if bias.left + bias.right >= limits.min_trials and bias.p_preference is not None and bias.p_preference < limits.side_bias_p:
-        side.append(f"preferred the left motion {bias.left} times of {bias.left + bias.right} "
-                    f"(binomial p = {bias.p_preference:.2g})")
+    if (
+        bias.left + bias.right >= limits.min_trials
+        and bias.p_preference is not None
+        and bias.p_preference < limits.side_bias_p
+    ):
+        side.append(
+            f"preferred the left motion {bias.left} times of {bias.left + bias.right} "
+            f"(binomial p = {bias.p_preference:.2g})"
+        )
     if bias.score_trials >= limits.min_trials and bias.p_score is not None and bias.p_score < limits.side_bias_p:
-        side.append(f"scored the left motion {abs(bias.score_diff):.1f} points "
-                    f"{'higher' if bias.score_diff > 0 else 'lower'} against the right than the other raters did "
-                    f"(Wilcoxon p = {bias.p_score:.2g}, {bias.score_trials} trials)")
+        side.append(
+            f"scored the left motion {abs(bias.score_diff):.1f} points "
+            f"{'higher' if bias.score_diff > 0 else 'lower'} against the right than the other raters did "
+            f"(Wilcoxon p = {bias.p_score:.2g}, {bias.score_trials} trials)"
+        )
     if side:
         flags.append(Flag("side_bias", "; ".join(side)))
     retest_bits = []
     if retest.pairs >= 2 and retest.mean_abs_diff is not None and retest.mean_abs_diff > limits.max_retest_diff:
-        retest_bits.append(f"scores of the same motion differ by {retest.mean_abs_diff:.1f} points on average "
-                           f"over {retest.pairs} repeats")
+        retest_bits.append(
+            f"scores of the same motion differ by {retest.mean_abs_diff:.1f} points on average "
+            f"over {retest.pairs} repeats"
+        )
     p = retest.preference
     if p.n >= 3 and p.share < 0.5:
         retest_bits.append(f"the preference followed the motion in {p.correct} of {p.n} repeats")
@@ -391,7 +441,10 @@ def rater_flags(rater: str, rated: int, time: TimeStats, gold: dict | None, bias
         if agreement.status == "constant" and agreement.n >= limits.min_trials:
             flags.append(Flag("low_agreement", agreement.reason))
         elif agreement.ok and agreement.n >= limits.min_trials and agreement.pearson_r < limits.min_agreement:
-            flags.append(Flag("low_agreement", f"r = {agreement.pearson_r:.2f} against the other raters' mean "
-                                               f"over {agreement.n} motions"))
+            flags.append(
+                Flag(
+                    "low_agreement",
+                    f"r = {agreement.pearson_r:.2f} against the other raters' mean over {agreement.n} motions",
+                )
+            )
     return flags
-

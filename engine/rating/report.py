@@ -31,9 +31,9 @@ def _fmt(v: Any, digits: int = 3) -> str:
     if v is None:
         return "–"
     if isinstance(v, float):
-        if v != 0 and abs(v) < 10 ** -digits:
+        if v != 0 and abs(v) < 10**-digits:
             return f"{v:.2e}"
-        return f"{v + 0.0:.{digits}f}"   # + 0.0: never "-0.000"
+        return f"{v + 0.0:.{digits}f}"  # + 0.0: never "-0.000"
     return html.escape(str(v))
 
 
@@ -49,7 +49,7 @@ def _png(fig: Any) -> bytes:
 def _number(v: float, digits: int = 2) -> str:
     """``v`` rounded, never "-0.00"."""
     v = round(float(v), digits)
-    return f"{v + 0.0:.{digits}f}"   # + 0.0 turns -0.0 into 0.0
+    return f"{v + 0.0:.{digits}f}"  # + 0.0 turns -0.0 into 0.0
 
 
 def _signed(v: float, digits: int = 2) -> str:
@@ -92,15 +92,19 @@ def _scatter(ax: Any, points: Sequence[Point], title_prefix: str, corr: Correlat
 def _bars(ax: Any, groups: dict[str, Correlation], title: str) -> None:
     names = list(groups)
     r = [groups[n].pearson_r if groups[n].ok else 0.0 for n in names]
-    lo = [groups[n].pearson_r - groups[n].ci_low if groups[n].ok and groups[n].ci_low is not None else 0.0 for n in names]
-    hi = [groups[n].ci_high - groups[n].pearson_r if groups[n].ok and groups[n].ci_high is not None else 0.0 for n in names]
+    lo = [
+        groups[n].pearson_r - groups[n].ci_low if groups[n].ok and groups[n].ci_low is not None else 0.0 for n in names
+    ]
+    hi = [
+        groups[n].ci_high - groups[n].pearson_r if groups[n].ok and groups[n].ci_high is not None else 0.0
+        for n in names
+    ]
     x = np.arange(len(names))
     ax.bar(x, r, color=["#4c72b0" if groups[n].ok else "#cccccc" for n in names], yerr=[lo, hi], capsize=4)
     for i, n in enumerate(names):
         label = _number(groups[n].pearson_r) if groups[n].ok else groups[n].status
         top = 0.02 if not groups[n].ok or r[i] < 0 else r[i] + hi[i] + 0.02
-        ax.text(i, top, f"{label}\nn={groups[n].n}",
-                ha="center", va="bottom", fontsize=7)
+        ax.text(i, top, f"{label}\nn={groups[n].n}", ha="center", va="bottom", fontsize=7)
     ax.set_xticks(x, names, rotation=20, ha="right", fontsize=8)
     lows = [groups[n].ci_low for n in names if groups[n].ok and groups[n].ci_low is not None]
     ax.set_ylim(max(-1.05, min([-0.1] + [v - 0.05 for v in lows + r])), 1.25)
@@ -138,8 +142,9 @@ def figures(alignment: Alignment) -> dict[str, bytes]:
     raters = list(alignment.per_evaluator)
     for i, r in enumerate(raters):
         mine = [p for p in paired if r in p.humans]
-        axes[1].scatter([p.judge + 0.1 * (i - len(raters) / 2) for p in mine], [p.humans[r] for p in mine],
-                        s=14, alpha=0.7, label=r)
+        axes[1].scatter(
+            [p.judge + 0.1 * (i - len(raters) / 2) for p in mine], [p.humans[r] for p in mine], s=14, alpha=0.7, label=r
+        )
     axes[1].set_xlabel("judge score G")
     axes[1].set_ylabel("rater's score")
     axes[1].set_title("per-rater scores", fontsize=10)
@@ -160,17 +165,21 @@ def interval_text(interval: Interval | None, digits: int = 2) -> str:
 
 
 def _corr_table(groups: dict[str, Correlation], first: str) -> str:
-    head = ("<tr><th>{}</th><th>n</th><th>Pearson r</th><th>t</th><th>df</th><th>p</th><th>95% CI (Fisher z)</th>"
-            "<th>95% CI (bootstrap)</th><th>Spearman ρ</th><th>ρ 95% CI (bootstrap)</th><th>Kendall τ</th>"
-            "<th>status</th></tr>").format(html.escape(first))
+    head = (
+        "<tr><th>{}</th><th>n</th><th>Pearson r</th><th>t</th><th>df</th><th>p</th><th>95% CI (Fisher z)</th>"
+        "<th>95% CI (bootstrap)</th><th>Spearman ρ</th><th>ρ 95% CI (bootstrap)</th><th>Kendall τ</th>"
+        "<th>status</th></tr>"
+    ).format(html.escape(first))
     rows = []
     for name, c in groups.items():
         status = c.status + (f": {html.escape(c.reason)}" if c.reason else "")
         t = "∞" if c.perfect else _fmt(c.t)
-        rows.append(f"<tr><td>{html.escape(name)}</td><td>{c.n}</td><td>{_fmt(c.pearson_r)}</td><td>{t}</td>"
-                    f"<td>{_fmt(c.df)}</td><td>{_fmt(c.p)}</td><td>{ci_text(c.ci_low, c.ci_high, 3)}</td>"
-                    f"<td>{interval_text(c.pearson_boot, 3)}</td><td>{_fmt(c.spearman_rho)}</td>"
-                    f"<td>{interval_text(c.spearman_boot, 3)}</td><td>{_fmt(c.kendall_tau)}</td><td>{status}</td></tr>")
+        rows.append(
+            f"<tr><td>{html.escape(name)}</td><td>{c.n}</td><td>{_fmt(c.pearson_r)}</td><td>{t}</td>"
+            f"<td>{_fmt(c.df)}</td><td>{_fmt(c.p)}</td><td>{ci_text(c.ci_low, c.ci_high, 3)}</td>"
+            f"<td>{interval_text(c.pearson_boot, 3)}</td><td>{_fmt(c.spearman_rho)}</td>"
+            f"<td>{interval_text(c.spearman_boot, 3)}</td><td>{_fmt(c.kendall_tau)}</td><td>{status}</td></tr>"
+        )
     return f"<table>{head}{''.join(rows)}</table>"
 
 
@@ -189,15 +198,20 @@ def alpha_table(score_levels: dict, dimensions: dict) -> str:
         if not levels:
             continue
         any_level = next(iter(levels.values()))
-        rows.append(f"<tr><td>{html.escape(name)}</td>" + "".join(f"<td>{alpha_cell(levels[lv])}</td>" for lv in LEVELS)
-                    + f"<td>{any_level.pairable_units}</td></tr>")
+        rows.append(
+            f"<tr><td>{html.escape(name)}</td>"
+            + "".join(f"<td>{alpha_cell(levels[lv])}</td>" for lv in LEVELS)
+            + f"<td>{any_level.pairable_units}</td></tr>"
+        )
     return f"<table>{head}{''.join(rows)}</table>"
 
 
-ALPHA_NOTE = ("Krippendorff's α, missing ratings allowed; in brackets a 95% unit-resampling percentile bootstrap "
-              "interval (sequences drawn with replacement, 2000 resamples; not Hayes &amp; Krippendorff's "
-              "bootstrap over coincidences). Rubric dimensions: nominal and ordinal α on the labels ordered by "
-              "their points, interval and ratio α on the points.")
+ALPHA_NOTE = (
+    "Krippendorff's α, missing ratings allowed; in brackets a 95% unit-resampling percentile bootstrap "
+    "interval (sequences drawn with replacement, 2000 resamples; not Hayes &amp; Krippendorff's "
+    "bootstrap over coincidences). Rubric dimensions: nominal and ordinal α on the labels ordered by "
+    "their points, interval and ratio α on the points."
+)
 
 
 def gold_table(gold: dict, dims: Sequence[str]) -> str:
@@ -207,8 +221,11 @@ def gold_table(gold: dict, dims: Sequence[str]) -> str:
     rows = dict(gold.get("raters", {}))
     if gold.get("judge"):
         rows["(judge)"] = gold["judge"]
-    head = ("<tr><th>rater</th><th>all known labels</th>" + "".join(f"<th>{html.escape(d)}</th>" for d in dims)
-            + "<th>preferred the better motion</th></tr>")
+    head = (
+        "<tr><th>rater</th><th>all known labels</th>"
+        + "".join(f"<th>{html.escape(d)}</th>" for d in dims)
+        + "<th>preferred the better motion</th></tr>"
+    )
 
     def cell(share: Mapping[str, Any] | None) -> str:
         if not share or not share["n"]:
@@ -216,9 +233,12 @@ def gold_table(gold: dict, dims: Sequence[str]) -> str:
         lo, hi = share["ci"]
         return f"{share['correct']}/{share['n']} = {share['share']:.0%} <span class='ci'>[{lo:.0%}, {hi:.0%}]</span>"
 
-    body = "".join(f"<tr><td>{html.escape(r)}</td><td>{cell(g['overall'])}</td>"
-                   + "".join(f"<td>{cell(g['dimensions'].get(d))}</td>" for d in dims)
-                   + f"<td>{cell(g.get('preference'))}</td></tr>" for r, g in rows.items())
+    body = "".join(
+        f"<tr><td>{html.escape(r)}</td><td>{cell(g['overall'])}</td>"
+        + "".join(f"<td>{cell(g['dimensions'].get(d))}</td>" for d in dims)
+        + f"<td>{cell(g.get('preference'))}</td></tr>"
+        for r, g in rows.items()
+    )
     return f"<table>{head}{body}</table>"
 
 
@@ -236,35 +256,51 @@ def render_html(alignment: Alignment, notes: list[str] | None = None, study_repo
     """The report's HTML; ``study_report``: the href of the study report to link to."""
     figs = {k: base64.b64encode(v).decode() for k, v in figures(alignment).items()}
     rel = alignment.reliability
-    alpha = (f"α = {_number(rel.alpha, 3)} {interval_text(rel.ci, 3)}" if rel.alpha is not None
-             else f"undefined ({html.escape(rel.reason)})")
+    alpha = (
+        f"α = {_number(rel.alpha, 3)} {interval_text(rel.ci, 3)}"
+        if rel.alpha is not None
+        else f"undefined ({html.escape(rel.reason)})"
+    )
     dis = "".join(
         f"<tr><td>{html.escape(p.item)}</td><td>{html.escape(p.method)}</td><td>{html.escape(p.prompt)}</td>"
         f"<td>{p.judge:.2f}</td><td>{p.human_mean:.2f}</td><td>{_signed(p.judge - p.human_mean)}</td>"
         f"<td>{html.escape(', '.join(f'{r}: {s:g}' for r, s in sorted(p.humans.items())))}</td></tr>"
-        for p in alignment.disagreements()[:15])
+        for p in alignment.disagreements()[:15]
+    )
     skipped = ", ".join(f"{k.replace('_', ' ')}: {v}" for k, v in alignment.skipped.items() if v) or "none"
     excluded = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in alignment.excluded.items() if v)
     note_html = "".join(f"<p class='note'>{html.escape(n)}</p>" for n in notes or [])
     raters = alignment.raters
     without = raters.get("without_ratings") or []
-    rater_line = (f"{len(raters.get('enrolled', []))} raters enrolled, {len(raters.get('with_ratings', []))} with ratings"
-                  + (f"; no ratings yet: {html.escape(', '.join(without))}" if without else "")) if raters else ""
-    link = (f"<p class='note'>How much to trust each rater (gold accuracy, repeat consistency, side bias, time per "
-            f"item, flags): <a href='{html.escape(study_report)}'>the study report</a>.</p>") if study_report else ""
+    rater_line = (
+        (
+            f"{len(raters.get('enrolled', []))} raters enrolled, {len(raters.get('with_ratings', []))} with ratings"
+            + (f"; no ratings yet: {html.escape(', '.join(without))}" if without else "")
+        )
+        if raters
+        else ""
+    )
+    link = (
+        (
+            f"<p class='note'>How much to trust each rater (gold accuracy, repeat consistency, side bias, time per "
+            f"item, flags): <a href='{html.escape(study_report)}'>the study report</a>.</p>"
+        )
+        if study_report
+        else ""
+    )
     dims = [d for d in alignment.reliability_dimensions]
     return f"""<!doctype html>
-<html><head><meta charset="utf-8"><title>Alignment: {html.escape(alignment.judge or 'no judge yet')} vs humans — {html.escape(alignment.study)}</title>
+<html><head><meta charset="utf-8"><title>Alignment: {html.escape(alignment.judge or "no judge yet")} vs humans — {html.escape(alignment.study)}</title>
 <style>{STYLE}</style></head><body>
 <h1>Judge–human alignment</h1>
-<p>Study <b>{html.escape(alignment.study)}</b>, judge <b>{html.escape(alignment.judge or 'no judge yet')}</b>:
+<p>Study <b>{html.escape(alignment.study)}</b>, judge <b>{html.escape(alignment.judge or "no judge yet")}</b>:
 {len(alignment.paired())} sequences with both a judge score and human scores (skipped — {skipped}).
 H<sub>i</sub> is the mean of the raters' latest 1–10 scores, G<sub>i</sub> the judge's rubric score (0–10).
-{rater_line}.{' Left out: ' + excluded + ' (gold items are quality checks; repeats measure test–retest).' if excluded else ''}</p>
+{rater_line}.{" Left out: " + excluded + " (gold items are quality checks; repeats measure test–retest)." if excluded else ""}</p>
 {link}{note_html}
 <h2>Overall</h2>
-<img alt="scatter" src="data:image/png;base64,{figs['scatter']}">
-{_corr_table({'all sequences': alignment.overall}, 'set')}
+<img alt="scatter" src="data:image/png;base64,{figs["scatter"]}">
+{_corr_table({"all sequences": alignment.overall}, "set")}
 <p class="method">Fisher z: atanh r ± 1.96/√(n−3). Bootstrap: 95% percentile intervals over sequences (pairs drawn
 with replacement, 2000 resamples). The band around the fit is the 95% confidence band of the least-squares line.</p>
 <h2>Inter-rater reliability</h2>
@@ -273,15 +309,15 @@ with replacement, 2000 resamples). The band around the fit is the 95% confidence
 {alpha_table(alignment.reliability_levels, alignment.reliability_dimensions)}
 <p class="method">{ALPHA_NOTE}</p>
 <h2>Per category and action family</h2>
-<img alt="categories" src="data:image/png;base64,{figs['categories']}">
-{_corr_table(alignment.per_category, 'category')}
-{_corr_table(alignment.per_family, 'action family')}
+<img alt="categories" src="data:image/png;base64,{figs["categories"]}">
+{_corr_table(alignment.per_category, "category")}
+{_corr_table(alignment.per_family, "action family")}
 <h2>Per evaluator</h2>
-<img alt="evaluators" src="data:image/png;base64,{figs['evaluators']}">
+<img alt="evaluators" src="data:image/png;base64,{figs["evaluators"]}">
 <h3>Each rater against the judge</h3>
-{_corr_table(alignment.per_evaluator, 'rater')}
+{_corr_table(alignment.per_evaluator, "rater")}
 <h3>Each rater against the mean of the other raters (leave one out)</h3>
-{_corr_table(alignment.per_rater_vs_others, 'rater')}
+{_corr_table(alignment.per_rater_vs_others, "rater")}
 <h3>Gold accuracy</h3>
 {gold_table(alignment.gold, dims)}
 <h2>Largest disagreements</h2>
@@ -300,7 +336,8 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
     return path
 
 
-def write_report(alignment: Alignment, path: str | Path, notes: list[str] | None = None,
-                 study_report: str | None = None) -> Path:
+def write_report(
+    alignment: Alignment, path: str | Path, notes: list[str] | None = None, study_report: str | None = None
+) -> Path:
     """Write the HTML report atomically; ``study_report``: the study report's href to link to."""
     return write_text_atomic(path, render_html(alignment, notes, study_report))

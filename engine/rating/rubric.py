@@ -157,8 +157,9 @@ class Rubric:
             dims.append(dim)
         if not any(d.applies_to == "all" for d in dims):
             fail("at least one dimension must apply to every prompt ('applies_to': 'all')")
-        return cls(str(data["name"]), str(data["version"]), tuple(dims), float(max_score),
-                   str(data.get("description", "")))
+        return cls(
+            str(data["name"]), str(data["version"]), tuple(dims), float(max_score), str(data.get("description", ""))
+        )
 
     @classmethod
     def load(cls, path: str | Path) -> "Rubric":
@@ -182,11 +183,18 @@ class Rubric:
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            "format": RUBRIC_FORMAT, "name": self.name, "version": self.version,
-            "description": self.description, "max_score": self.max_score,
+            "format": RUBRIC_FORMAT,
+            "name": self.name,
+            "version": self.version,
+            "description": self.description,
+            "max_score": self.max_score,
             "dimensions": [
-                {"key": d.key, "question": d.question, "applies_to": d.applies_to,
-                 "labels": [{"key": lab.key, "points": lab.points, "text": lab.text} for lab in d.labels]}
+                {
+                    "key": d.key,
+                    "question": d.question,
+                    "applies_to": d.applies_to,
+                    "labels": [{"key": lab.key, "points": lab.points, "text": lab.text} for lab in d.labels],
+                }
                 for d in self.dimensions
             ],
         }
@@ -213,8 +221,9 @@ class Rubric:
     def applicable(self, multi_action: bool) -> tuple[Dimension, ...]:
         return tuple(d for d in self.dimensions if d.applies(multi_action))
 
-    def score(self, labels: Mapping[str, Any], multi_action: bool, not_judged: Iterable[str] = (),
-              source: str = "assessment") -> RubricScore:
+    def score(
+        self, labels: Mapping[str, Any], multi_action: bool, not_judged: Iterable[str] = (), source: str = "assessment"
+    ) -> RubricScore:
         """Validate ``labels`` (dimension key -> label key) and score them.
 
         Raises ``RubricError`` naming ``source`` and the unknown dimension, the unknown label
@@ -225,7 +234,9 @@ class Rubric:
         not_judged = set(not_judged)
         for key in list(labels) + sorted(not_judged):
             if key not in self.keys:
-                raise RubricError(f"{source}: unknown dimension '{key}' (rubric {self.identity} has: {', '.join(self.keys)})")
+                raise RubricError(
+                    f"{source}: unknown dimension '{key}' (rubric {self.identity} has: {', '.join(self.keys)})"
+                )
         out_labels: dict[str, str] = {}
         points: dict[str, float] = {}
         skipped: dict[str, str] = {}
@@ -235,8 +246,9 @@ class Rubric:
             value = labels.get(d.key)
             applies = d.applies(multi_action)
             if value is not None and value != NOT_APPLICABLE and value not in d.label_keys:
-                raise RubricError(f"{source}: dimension '{d.key}': unknown label {value!r} "
-                                  f"(allowed: {', '.join(d.label_keys)})")
+                raise RubricError(
+                    f"{source}: dimension '{d.key}': unknown label {value!r} (allowed: {', '.join(d.label_keys)})"
+                )
             if not applies:
                 skipped[d.key] = "not_applicable"
                 continue
@@ -246,13 +258,21 @@ class Rubric:
             if value is None or value == NOT_APPLICABLE:
                 why = "missing" if value is None else f"'{NOT_APPLICABLE}' but it applies to this prompt"
                 kind = "multi-action" if multi_action else "single-action"
-                raise RubricError(f"{source}: dimension '{d.key}' is {why} (required for a {kind} prompt; "
-                                  f"allowed: {', '.join(d.label_keys)})")
+                raise RubricError(
+                    f"{source}: dimension '{d.key}' is {why} (required for a {kind} prompt; "
+                    f"allowed: {', '.join(d.label_keys)})"
+                )
             out_labels[d.key] = value
             points[d.key] = d.points(value)
             got += points[d.key]
             best += d.max_points
         if best == 0:
             raise RubricError(f"{source}: no dimension left to score (all not judged or not applicable)")
-        return RubricScore(score=self.max_score * got / best, labels=out_labels, points=points,
-                           max_points=best, scored=tuple(out_labels), skipped=skipped)
+        return RubricScore(
+            score=self.max_score * got / best,
+            labels=out_labels,
+            points=points,
+            max_points=best,
+            scored=tuple(out_labels),
+            skipped=skipped,
+        )

@@ -48,8 +48,9 @@ class RatingSession:
     from the latest revision when revisiting a rated one).
     """
 
-    def __init__(self, store: Store, rater: str | None = None, study: str | None = None,
-                 app_version: str = __version__):
+    def __init__(
+        self, store: Store, rater: str | None = None, study: str | None = None, app_version: str = __version__
+    ):
         self.store = store
         self.study = store.study(study)
         self.rubric = self.study.rubric
@@ -114,15 +115,20 @@ class RatingSession:
         self._as_loaded = self._snapshot()
 
     def _snapshot(self) -> tuple:
-        return (tuple((side, tuple(sorted(f.labels.items())), f.score) for side, f in sorted(self.form.items())),
-                self.preference, self.comment)
+        return (
+            tuple((side, tuple(sorted(f.labels.items())), f.score) for side, f in sorted(self.form.items())),
+            self.preference,
+            self.comment,
+        )
 
     def unsaved(self) -> str | None:
         """What leaving now would lose: None when the form is as stored (or empty)."""
         if not self.signed_in or self._snapshot() == self._as_loaded:
             return None
-        return (f"Item {self.index + 1} has a rating that is not submitted yet; quitting discards it "
-                "(Enter submits it once every field is set).")
+        return (
+            f"Item {self.index + 1} has a rating that is not submitted yet; quitting discards it "
+            "(Enter submits it once every field is set)."
+        )
 
     def motions(self) -> dict[str, Any]:
         """side -> Motion of the shown assignment, without metadata (blind: no segment labels,
@@ -182,15 +188,25 @@ class RatingSession:
         a = self.current
         ratings = {side: {"labels": dict(self.form[side].labels), "score": self.form[side].score} for side in a.sides}
         try:
-            revision = self.store.submit(a.id, ratings, preference=self.preference, time_spent_s=self.time_spent,
-                                         app_version=self.app_version, client="desktop", rater=self.rater,
-                                         comment=self.comment, started_at=self.started_at)
+            revision = self.store.submit(
+                a.id,
+                ratings,
+                preference=self.preference,
+                time_spent_s=self.time_spent,
+                app_version=self.app_version,
+                client="desktop",
+                rater=self.rater,
+                comment=self.comment,
+                started_at=self.started_at,
+            )
         except RatingError as err:
             self.message = f"not submitted: {err}"
             return None
         self.message = f"saved item {self.index + 1}" + (f" (revision {revision})" if revision > 1 else "")
         self.assignments[self.index] = self.store.assignment(a.id)
-        nxt = next((i for i in range(self.index + 1, len(self.assignments)) if self.assignments[i].revision == 0),
-                   min(self.index + 1, len(self.assignments) - 1))
+        nxt = next(
+            (i for i in range(self.index + 1, len(self.assignments)) if self.assignments[i].revision == 0),
+            min(self.index + 1, len(self.assignments) - 1),
+        )
         self.go_to(nxt)
         return revision

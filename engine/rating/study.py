@@ -47,7 +47,7 @@ from motionscope.engine.motion import Motion
 from motionscope.engine.rating.rubric import Rubric
 
 CATEGORIES = ("single", "multi")
-MIN_REPEAT_GAP = 2      #: a repeat is at least this many positions after its original: never back to back
+MIN_REPEAT_GAP = 2  #: a repeat is at least this many positions after its original: never back to back
 DEFAULT_REPEAT_GAP = 5
 
 
@@ -57,12 +57,12 @@ class StudyError(ValueError):
 
 @dataclass
 class StudyItem:
-    key: str                      #: unique within the study, e.g. "p03-walk"
+    key: str  #: unique within the study, e.g. "p03-walk"
     prompt: str
-    actions: tuple[str, ...]      #: the prompt's actions, in order; one = single-action
-    motions: dict[str, Motion]    #: method name -> motion
-    family: str = ""              #: action family: locomotion / manipulation / gesture / full-body
-    category: str = ""            #: "single" or "multi"; derived from ``actions`` when empty
+    actions: tuple[str, ...]  #: the prompt's actions, in order; one = single-action
+    motions: dict[str, Motion]  #: method name -> motion
+    family: str = ""  #: action family: locomotion / manipulation / gesture / full-body
+    category: str = ""  #: "single" or "multi"; derived from ``actions`` when empty
     #: gold: method -> {dimension: label} known for that motion; empty: not a gold item
     gold: dict[str, dict[str, str]] = field(default_factory=dict)
 
@@ -81,12 +81,12 @@ class StudySpec:
     name: str
     items: list[StudyItem]
     raters: list[str]
-    raters_per_item: int | None = None   #: None: every rater sees every item (see core_items)
+    raters_per_item: int | None = None  #: None: every rater sees every item (see core_items)
     seed: int = 0
     rubric: Rubric = field(default_factory=Rubric.default)
     description: str = ""
-    core_items: int = 0                  #: planned overlap: K non-gold items every rater sees
-    repeats: int = 0                     #: per rater: trials shown again later, sides swapped
+    core_items: int = 0  #: planned overlap: K non-gold items every rater sees
+    repeats: int = 0  #: per rater: trials shown again later, sides swapped
     repeat_gap: int = DEFAULT_REPEAT_GAP  #: positions from a trial to its repeat, at least 2
 
     def validate(self) -> None:
@@ -115,17 +115,22 @@ class StudySpec:
         if len(set(names)) != len(names) or any(not n.strip() for n in names):
             raise StudyError(f"study '{self.name}': rater names must be unique and non-empty")
         if self.raters_per_item is not None and not (1 <= self.raters_per_item <= max(1, len(names))):
-            raise StudyError(f"study '{self.name}': raters_per_item must be between 1 and {len(names)}, "
-                             f"got {self.raters_per_item}")
+            raise StudyError(
+                f"study '{self.name}': raters_per_item must be between 1 and {len(names)}, got {self.raters_per_item}"
+            )
         plain = sum(not it.is_gold for it in self.items)
         if not isinstance(self.core_items, int) or not 0 <= self.core_items <= plain:
-            raise StudyError(f"study '{self.name}': core_items must be between 0 and {plain} "
-                             f"(the items that are not gold), got {self.core_items!r}")
+            raise StudyError(
+                f"study '{self.name}': core_items must be between 0 and {plain} "
+                f"(the items that are not gold), got {self.core_items!r}"
+            )
         if not isinstance(self.repeats, int) or self.repeats < 0:
             raise StudyError(f"study '{self.name}': repeats must be a non-negative integer, got {self.repeats!r}")
         if not isinstance(self.repeat_gap, int) or self.repeat_gap < MIN_REPEAT_GAP:
-            raise StudyError(f"study '{self.name}': repeat_gap must be at least {MIN_REPEAT_GAP} "
-                             f"(a repeat is never shown right after its original), got {self.repeat_gap!r}")
+            raise StudyError(
+                f"study '{self.name}': repeat_gap must be at least {MIN_REPEAT_GAP} "
+                f"(a repeat is never shown right after its original), got {self.repeat_gap!r}"
+            )
 
     @property
     def split_raters_per_item(self) -> int | None:
@@ -139,28 +144,41 @@ class StudySpec:
         return {"core_items": self.core_items, "repeats": self.repeats, "repeat_gap": self.repeat_gap}
 
 
-def validate_gold(gold: Mapping[str, Mapping[str, str]], methods: Sequence[str] | Mapping, rubric: Rubric,
-                  multi_action: bool, where: str) -> None:
+def validate_gold(
+    gold: Mapping[str, Mapping[str, str]],
+    methods: Sequence[str] | Mapping,
+    rubric: Rubric,
+    multi_action: bool,
+    where: str,
+) -> None:
     """Check an item's gold labels: known methods, rubric dimensions that apply, rubric labels."""
     if not isinstance(gold, Mapping):
         raise StudyError(f"{where}: gold must map methods to {{dimension: label}}")
     for method, labels in gold.items():
         if method not in methods:
-            raise StudyError(f"{where}: gold names method '{method}', which the item does not have "
-                             f"(has: {', '.join(sorted(methods))})")
+            raise StudyError(
+                f"{where}: gold names method '{method}', which the item does not have "
+                f"(has: {', '.join(sorted(methods))})"
+            )
         if not isinstance(labels, Mapping) or not labels:
             raise StudyError(f"{where}: gold '{method}': give at least one {{dimension: label}}")
         for dim, label in labels.items():
             if dim not in rubric.keys:
-                raise StudyError(f"{where}: gold '{method}': unknown dimension '{dim}' "
-                                 f"(rubric {rubric.identity} has: {', '.join(rubric.keys)})")
+                raise StudyError(
+                    f"{where}: gold '{method}': unknown dimension '{dim}' "
+                    f"(rubric {rubric.identity} has: {', '.join(rubric.keys)})"
+                )
             d = rubric.dimension(dim)
             if not d.applies(multi_action):
-                raise StudyError(f"{where}: gold '{method}': dimension '{dim}' does not apply to a "
-                                 f"{'multi' if multi_action else 'single'}-action prompt")
+                raise StudyError(
+                    f"{where}: gold '{method}': dimension '{dim}' does not apply to a "
+                    f"{'multi' if multi_action else 'single'}-action prompt"
+                )
             if label not in d.label_keys:
-                raise StudyError(f"{where}: gold '{method}': dimension '{dim}': unknown label {label!r} "
-                                 f"(allowed: {', '.join(d.label_keys)})")
+                raise StudyError(
+                    f"{where}: gold '{method}': dimension '{dim}': unknown label {label!r} "
+                    f"(allowed: {', '.join(d.label_keys)})"
+                )
 
 
 @dataclass(frozen=True)
@@ -185,10 +203,10 @@ class StudyDesign:
     repeats: int
     repeat_gap: int
     raters_per_item: int | None
-    core: frozenset[str]                      #: item keys in the planned overlap
-    gold_items: frozenset[str]                #: item keys of gold items
-    gold: dict[int, dict[str, str]]           #: sequence id -> its known labels
-    repeat_of: dict[int, int]                 #: repeat assignment id -> the assignment it repeats
+    core: frozenset[str]  #: item keys in the planned overlap
+    gold_items: frozenset[str]  #: item keys of gold items
+    gold: dict[int, dict[str, str]]  #: sequence id -> its known labels
+    repeat_of: dict[int, int]  #: repeat assignment id -> the assignment it repeats
 
 
 def core_item_keys(items: Sequence[StudyItem], core_items: int, seed: int) -> frozenset[str]:
@@ -198,8 +216,9 @@ def core_item_keys(items: Sequence[StudyItem], core_items: int, seed: int) -> fr
     return frozenset(plain[i] for i in order[:core_items])
 
 
-def item_raters(num_items: int, raters: Sequence[str], raters_per_item: int | None, seed: int,
-                shared: Sequence[bool] | None = None) -> list[list[str]]:
+def item_raters(
+    num_items: int, raters: Sequence[str], raters_per_item: int | None, seed: int, shared: Sequence[bool] | None = None
+) -> list[list[str]]:
     """For each item, the raters who see it (balanced, seeded). ``shared[i]``: item i goes to
     every rater (gold and core items); the others are split ``raters_per_item`` ways."""
     shared = list(shared) if shared is not None else [False] * num_items
@@ -217,9 +236,15 @@ def item_raters(num_items: int, raters: Sequence[str], raters_per_item: int | No
     return out
 
 
-def plan_rater_trials(rater: str, rater_index: int, items: Sequence[tuple[str, Sequence[str]]], seed: int,
-                      repeats: int = 0, repeat_gap: int = DEFAULT_REPEAT_GAP,
-                      not_repeated: frozenset[str] = frozenset()) -> list[Trial]:
+def plan_rater_trials(
+    rater: str,
+    rater_index: int,
+    items: Sequence[tuple[str, Sequence[str]]],
+    seed: int,
+    repeats: int = 0,
+    repeat_gap: int = DEFAULT_REPEAT_GAP,
+    not_repeated: frozenset[str] = frozenset(),
+) -> list[Trial]:
     """One rater's trials: ``items`` are (item key, method names) of the items this rater
     sees; ``repeats`` of the two-motion trials whose item is not in ``not_repeated`` (gold) are
     shown again, sides swapped, at least ``repeat_gap`` positions later."""
@@ -228,16 +253,20 @@ def plan_rater_trials(rater: str, rater_index: int, items: Sequence[tuple[str, S
     for key, methods in items:
         shuffled = [methods[i] for i in rng.permutation(len(methods))]
         for s in range(0, len(shuffled), 2):
-            chunk = shuffled[s:s + 2]
+            chunk = shuffled[s : s + 2]
             pairs.append((key, chunk[0], chunk[1] if len(chunk) > 1 else None))
     order = rng.permutation(len(pairs))
     base = [Trial(rater, pos, *pairs[i]) for pos, i in enumerate(order)]
     if repeats == 0:
         return base
-    return _insert_repeats(base, repeats, repeat_gap, not_repeated, np.random.default_rng([seed, 1 + rater_index, 0x2E9]))
+    return _insert_repeats(
+        base, repeats, repeat_gap, not_repeated, np.random.default_rng([seed, 1 + rater_index, 0x2E9])
+    )
 
 
-def _insert_repeats(base: list[Trial], repeats: int, gap: int, not_repeated: frozenset[str], rng: np.random.Generator) -> list[Trial]:
+def _insert_repeats(
+    base: list[Trial], repeats: int, gap: int, not_repeated: frozenset[str], rng: np.random.Generator
+) -> list[Trial]:
     """Insert ``repeats`` sides-swapped copies into ``base`` (positions 0..N-1).
 
     An original at base position p is eligible when it has two sides, its item may be
@@ -247,12 +276,15 @@ def _insert_repeats(base: list[Trial], repeats: int, gap: int, not_repeated: fro
     """
     n = len(base)
     rater = base[0].rater if base else "?"
-    eligible = [t.position for t in base if t.right is not None and t.item_key not in not_repeated
-                and t.position + gap <= n]
+    eligible = [
+        t.position for t in base if t.right is not None and t.item_key not in not_repeated and t.position + gap <= n
+    ]
     if len(eligible) < repeats:
-        raise StudyError(f"rater '{rater}': {repeats} repeat(s) at least {gap} trials after their original "
-                         f"need {repeats} two-motion trials early enough in {n} trials; only {len(eligible)} are "
-                         "(lower repeats or repeat_gap, or give this rater more items)")
+        raise StudyError(
+            f"rater '{rater}': {repeats} repeat(s) at least {gap} trials after their original "
+            f"need {repeats} two-motion trials early enough in {n} trials; only {len(eligible)} are "
+            "(lower repeats or repeat_gap, or give this rater more items)"
+        )
     chosen = sorted(int(p) for p in rng.choice(eligible, size=repeats, replace=False))
     slots = {p: int(rng.integers(p + gap, n + 1)) for p in chosen}
     # sort key: (slot, 0 = the inserted copies before the base trial at that slot, random tie-break)
@@ -267,8 +299,12 @@ def _insert_repeats(base: list[Trial], repeats: int, gap: int, not_repeated: fro
             out.append(Trial(t.rater, pos, t.item_key, t.left, t.right))
         else:
             out.append(Trial(t.rater, pos, t.item_key, t.right, t.left, repeat_of=original))
-    out = [Trial(t.rater, t.position, t.item_key, t.left, t.right, final_pos[t.repeat_of]) if t.repeat_of is not None
-           else t for t in out]
+    out = [
+        Trial(t.rater, t.position, t.item_key, t.left, t.right, final_pos[t.repeat_of])
+        if t.repeat_of is not None
+        else t
+        for t in out
+    ]
     check_repeats(out, gap)
     return out
 

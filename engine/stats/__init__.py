@@ -3,9 +3,25 @@ distribution, per-action counts, pose diversity (t-SNE). See ``measures.py`` for
 definitions."""
 
 from motionscope.engine.stats.dataset import (
-    DatasetStats, compute_dataset_stats, motion_files, pose_features, stream_dataset, tsne_embedding)
-from motionscope.engine.stats.measures import (
-    ClipStats, clip_stats, foot_skating_counts, foot_skating_ratio, mean_jerk)
+    DatasetStats,
+    compute_dataset_stats,
+    motion_files,
+    pose_features,
+    stream_dataset,
+    tsne_embedding,
+)
+from motionscope.engine.stats.measures import ClipStats, clip_stats, foot_skating_counts, foot_skating_ratio, mean_jerk
 
-__all__ = ["ClipStats", "DatasetStats", "clip_stats", "compute_dataset_stats", "foot_skating_counts",
-           "foot_skating_ratio", "mean_jerk", "motion_files", "pose_features", "stream_dataset", "tsne_embedding"]
+__all__ = [
+    "ClipStats",
+    "DatasetStats",
+    "clip_stats",
+    "compute_dataset_stats",
+    "foot_skating_counts",
+    "foot_skating_ratio",
+    "mean_jerk",
+    "motion_files",
+    "pose_features",
+    "stream_dataset",
+    "tsne_embedding",
+]

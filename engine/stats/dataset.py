@@ -28,10 +28,21 @@ if TYPE_CHECKING:
 MOTION_SUFFIXES = (".npz", ".npy", ".bvh")
 #: Body parts of the pose features, as (from, to) joint segments present in SMPL-X and in the
 #: CMU mapping: thighs, shins, upper arms, forearms, trunk, neck-to-head.
-POSE_SEGMENTS: tuple[tuple[int, int], ...] = tuple((JOINT_ID[a], JOINT_ID[b]) for a, b in (
-    ("left_hip", "left_knee"), ("right_hip", "right_knee"), ("left_knee", "left_ankle"),
-    ("right_knee", "right_ankle"), ("left_shoulder", "left_elbow"), ("right_shoulder", "right_elbow"),
-    ("left_elbow", "left_wrist"), ("right_elbow", "right_wrist"), ("pelvis", "neck"), ("neck", "head")))
+POSE_SEGMENTS: tuple[tuple[int, int], ...] = tuple(
+    (JOINT_ID[a], JOINT_ID[b])
+    for a, b in (
+        ("left_hip", "left_knee"),
+        ("right_hip", "right_knee"),
+        ("left_knee", "left_ankle"),
+        ("right_knee", "right_ankle"),
+        ("left_shoulder", "left_elbow"),
+        ("right_shoulder", "right_elbow"),
+        ("left_elbow", "left_wrist"),
+        ("right_elbow", "right_wrist"),
+        ("pelvis", "neck"),
+        ("neck", "head"),
+    )
+)
 #: Default t-SNE sample: pose frames per dataset.
 TSNE_SAMPLE = 1000
 #: Pose frames per second of motion offered to the t-SNE reservoir.
@@ -140,35 +151,51 @@ class DatasetStats:
         actions = Counter(label for c in clips for label in c.labels)
         labelled = [c for c in clips if c.labels]
         return {
-            "name": self.name, "folder": self.folder, "clips": len(clips), "failed": self.failed,
-            "total_seconds": round(float(seconds.sum()), 3), "frames": int(sum(c.frames for c in clips)),
+            "name": self.name,
+            "folder": self.folder,
+            "clips": len(clips),
+            "failed": self.failed,
+            "total_seconds": round(float(seconds.sum()), 3),
+            "frames": int(sum(c.frames for c in clips)),
             "mean_jerk_m_s3": finite_or_none(pooled_jerk),
             "median_clip_jerk_m_s3": finite_or_none(float(np.nanmedian(jerk)) if ok.any() else float("nan")),
             "foot_skating_ratio": finite_or_none(sliding / low if low else float("nan")),
-            "seconds": {"min": finite_or_none(seconds.min() if len(seconds) else float("nan")),
-                        "mean": finite_or_none(seconds.mean() if len(seconds) else float("nan")),
-                        "max": finite_or_none(seconds.max() if len(seconds) else float("nan"))},
-            "length_histogram": {"bin_edges_s": edges.tolist(), "counts": counts.tolist(),
-                                 "cumulative_fraction": [round(float(v), 6) for v in cumulative]},
+            "seconds": {
+                "min": finite_or_none(seconds.min() if len(seconds) else float("nan")),
+                "mean": finite_or_none(seconds.mean() if len(seconds) else float("nan")),
+                "max": finite_or_none(seconds.max() if len(seconds) else float("nan")),
+            },
+            "length_histogram": {
+                "bin_edges_s": edges.tolist(),
+                "counts": counts.tolist(),
+                "cumulative_fraction": [round(float(v), 6) for v in cumulative],
+            },
             "actions": dict(sorted(actions.items(), key=lambda kv: (-kv[1], kv[0]))),
             "labelled_clips": len(labelled),
             "multi_action_clips": sum(1 for c in labelled if len(c.labels) > 1),
-            "tsne_sample": {"requested": self.tsne_sample, "taken": len(self.reservoir.rows),
-                            "frames_seen": self.reservoir.seen},
+            "tsne_sample": {
+                "requested": self.tsne_sample,
+                "taken": len(self.reservoir.rows),
+                "frames_seen": self.reservoir.seen,
+            },
             "per_clip": [c.as_dict() for c in clips],
         }
 
 
-def stream_dataset(folder: str | os.PathLike, body_model: BodyModel | None = None, fps: float | None = None,
-                   files: list[Path] | None = None, measure_fps: float | None = None
-                   ) -> Iterator[tuple[Path, ClipStats | None, np.ndarray | None, str | None]]:
+def stream_dataset(
+    folder: str | os.PathLike,
+    body_model: BodyModel | None = None,
+    fps: float | None = None,
+    files: list[Path] | None = None,
+    measure_fps: float | None = None,
+) -> Iterator[tuple[Path, ClipStats | None, np.ndarray | None, str | None]]:
     """(path, stats, pose features, error) for each motion file, one at a time: a file that
     cannot be read yields its one-line error instead of stopping the run. ``measure_fps``:
     measure every clip at this rate (``measures.resample_joints``) instead of its own."""
     from motionscope.engine.io import load_motion
 
     folder = Path(folder)
-    for path in (files if files is not None else motion_files(folder)):
+    for path in files if files is not None else motion_files(folder):
         rel = str(path.relative_to(folder)) if path.is_relative_to(folder) else str(path)
         try:
             motion = load_motion(path, fps=fps)
@@ -186,9 +213,15 @@ def stream_dataset(folder: str | os.PathLike, body_model: BodyModel | None = Non
         yield path, stats, pose_features(joints[::stride], ids), None
 
 
-def compute_dataset_stats(folder: str | os.PathLike, name: str | None = None, body_model: BodyModel | None = None,
-                          fps: float | None = None, tsne_sample: int = TSNE_SAMPLE, progress: Callable[..., Iterable] | None = None,
-                          measure_fps: float | None = None) -> DatasetStats:
+def compute_dataset_stats(
+    folder: str | os.PathLike,
+    name: str | None = None,
+    body_model: BodyModel | None = None,
+    fps: float | None = None,
+    tsne_sample: int = TSNE_SAMPLE,
+    progress: Callable[..., Iterable] | None = None,
+    measure_fps: float | None = None,
+) -> DatasetStats:
     """Stream every clip of ``folder`` into a ``DatasetStats``. ``progress`` wraps the file
     iterator (e.g. tqdm) when given; ``measure_fps`` as in ``stream_dataset``."""
     folder = Path(folder)
@@ -220,6 +253,6 @@ def tsne_embedding(datasets: list[DatasetStats], seed: int = 0, perplexity: floa
     emb = TSNE(n_components=2, perplexity=perplexity, init="pca", random_state=seed).fit_transform(data)
     out, start = {}, 0
     for name, arr in parts:
-        out[name] = emb[start:start + len(arr)]
+        out[name] = emb[start : start + len(arr)]
         start += len(arr)
     return out

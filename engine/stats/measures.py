@@ -63,8 +63,13 @@ def mean_jerk(joints: np.ndarray, fps: float) -> float:
     return float(np.nanmean(mag))
 
 
-def foot_contacts(joints: np.ndarray, fps: float, joint_ids: Sequence[int] | None = None, floor: float | None = None,
-                  height: float = FOOT_HEIGHT) -> tuple[np.ndarray, np.ndarray]:
+def foot_contacts(
+    joints: np.ndarray,
+    fps: float,
+    joint_ids: Sequence[int] | None = None,
+    floor: float | None = None,
+    height: float = FOOT_HEIGHT,
+) -> tuple[np.ndarray, np.ndarray]:
     """The one definition of foot contact and foot speed, for ``stats`` and the judges.
 
     Args:
@@ -129,9 +134,15 @@ class ClipStats:
         return self.skating_sliding / self.skating_low if self.skating_low else float("nan")
 
     def as_dict(self) -> dict:
-        return {"file": self.file, "frames": self.frames, "fps": self.fps, "seconds": round(self.seconds, 4),
-                "mean_jerk_m_s3": finite_or_none(self.mean_jerk_m_s3),
-                "foot_skating_ratio": finite_or_none(self.foot_skating_ratio), "labels": self.labels}
+        return {
+            "file": self.file,
+            "frames": self.frames,
+            "fps": self.fps,
+            "seconds": round(self.seconds, 4),
+            "mean_jerk_m_s3": finite_or_none(self.mean_jerk_m_s3),
+            "foot_skating_ratio": finite_or_none(self.foot_skating_ratio),
+            "labels": self.labels,
+        }
 
 
 def finite_or_none(v: float | None, digits: int = 6) -> float | None:
@@ -139,10 +150,19 @@ def finite_or_none(v: float | None, digits: int = 6) -> float | None:
     return None if v is None or not np.isfinite(v) else round(float(v), digits)
 
 
-def clip_stats(file: str, joints: np.ndarray, joint_ids: Sequence[int], fps: float, labels: Sequence[str] = ()) -> ClipStats:
+def clip_stats(
+    file: str, joints: np.ndarray, joint_ids: Sequence[int], fps: float, labels: Sequence[str] = ()
+) -> ClipStats:
     """Measures of one clip from its joints (T, J, 3) and their SMPL-X ids."""
     cols = body_joint_columns(joint_ids)
     body = joints[:, cols] if cols else joints
     sliding, low = foot_skating_counts(joints, fps, joint_ids)
-    return ClipStats(file=file, frames=int(joints.shape[0]), fps=float(fps), mean_jerk_m_s3=mean_jerk(body, fps),
-                     skating_sliding=sliding, skating_low=low, labels=list(labels))
+    return ClipStats(
+        file=file,
+        frames=int(joints.shape[0]),
+        fps=float(fps),
+        mean_jerk_m_s3=mean_jerk(body, fps),
+        skating_sliding=sliding,
+        skating_low=low,
+        labels=list(labels),
+    )

@@ -53,8 +53,15 @@ def figures(summaries: list[dict], tsne: dict[str, np.ndarray]) -> dict[str, str
         h = s["length_histogram"]
         edges = np.asarray(h["bin_edges_s"])
         left = edges[:-1] + (i + 0.1) * width * (edges[1] - edges[0])
-        ax.bar(left, h["counts"], width=width * (edges[1] - edges[0]), align="edge", color=colour[s["name"]],
-               alpha=0.75, label=f"{s['name']} (clips)")
+        ax.bar(
+            left,
+            h["counts"],
+            width=width * (edges[1] - edges[0]),
+            align="edge",
+            color=colour[s["name"]],
+            alpha=0.75,
+            label=f"{s['name']} (clips)",
+        )
         ax2.plot(edges[1:], h["cumulative_fraction"], color=colour[s["name"]], lw=2, label=f"{s['name']} (cumulative)")
     ax.set_xlabel("clip length (s)")
     ax.set_ylabel("clips")
@@ -73,8 +80,13 @@ def figures(summaries: list[dict], tsne: dict[str, np.ndarray]) -> dict[str, str
         width = 0.8 / len(labelled)
         x = np.arange(len(actions))
         for i, s in enumerate(labelled):
-            ax.bar(x + i * width, [s["actions"].get(a, 0) for a in actions], width=width,
-                   color=colour[s["name"]], label=s["name"])
+            ax.bar(
+                x + i * width,
+                [s["actions"].get(a, 0) for a in actions],
+                width=width,
+                color=colour[s["name"]],
+                label=s["name"],
+            )
         ax.set_xticks(x + 0.4 - width / 2, actions, rotation=35, ha="right")
         ax.set_ylabel("clips with the label")
         ax.legend(fontsize=8)
@@ -107,8 +119,10 @@ def render_html(summaries: list[dict], tsne: dict[str, np.ndarray]) -> str:
         f"<tr><td>{html.escape(s['name'])}</td><td>{s['clips']}</td><td>{len(s['failed'])}</td>"
         f"<td>{_fmt(s['total_seconds'] / 60, 2)}</td><td>{_fmt(s['seconds']['mean'], 2)}</td>"
         f"<td>{_fmt(s['seconds']['max'], 2)}</td><td>{_fmt(s['mean_jerk_m_s3'], 2)}</td>"
-        f"<td>{_fmt(s['foot_skating_ratio'], 4)}</td><td>{s['tsne_sample']['taken']}</td></tr>" for s in summaries)
-    img = lambda key, alt: (f'<p><img alt="{alt}" src="data:image/png;base64,{figs[key]}"></p>' if key in figs else "")
+        f"<td>{_fmt(s['foot_skating_ratio'], 4)}</td><td>{s['tsne_sample']['taken']}</td></tr>"
+        for s in summaries
+    )
+    img = lambda key, alt: f'<p><img alt="{alt}" src="data:image/png;base64,{figs[key]}"></p>' if key in figs else ""
     return f"""<!doctype html>
 <html><head><meta charset="utf-8"><title>motionscope dataset statistics</title>
 <style>body{{font-family:sans-serif;max-width:1000px;margin:2em auto}} td,th{{padding:3px 10px;text-align:right}}

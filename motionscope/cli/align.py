@@ -21,19 +21,33 @@ from motionscope.cli.common import UserError, log, print_json
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("align", help="judge-human alignment: correlations, alpha, HTML report",
-                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = subparsers.add_parser(
+        "align",
+        help="judge-human alignment: correlations, alpha, HTML report",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("store", metavar="STORE", help="rating store (SQLite file)")
     parser.add_argument("--judge", default=None, help="judge name (default: the study's only judge)")
     parser.add_argument("--study", default=None, help="study name (default: the store's only study)")
-    parser.add_argument("--body-model", default=None, metavar="PATH", help="--view: SMPL-X model .npz (default: procedural body)")
+    parser.add_argument(
+        "--body-model", default=None, metavar="PATH", help="--view: SMPL-X model .npz (default: procedural body)"
+    )
     parser.add_argument("--report", default=None, metavar="OUT.html", help="write the HTML report here")
     parser.add_argument("--json", action="store_true", help="print every number as one JSON object")
-    parser.add_argument("--resamples", type=int, default=2000, metavar="B",
-                        help="bootstrap resamples of every interval (default 2000; 0: none)")
-    parser.add_argument("--view", action="store_true",
-                        help="open the alignment panel in the app (live: refreshes while a study runs; "
-                             "click a point to see the item with the judge's and the raters' labels)")
+    parser.add_argument(
+        "--resamples",
+        type=int,
+        default=2000,
+        metavar="B",
+        help="bootstrap resamples of every interval (default 2000; 0: none)",
+    )
+    parser.add_argument(
+        "--view",
+        action="store_true",
+        help="open the alignment panel in the app (live: refreshes while a study runs; "
+        "click a point to see the item with the judge's and the raters' labels)",
+    )
     parser.add_argument("--headless", action="store_true", help="--view offscreen; use with --screenshot")
     parser.add_argument("--screenshot", metavar="OUT.png", help="--view: save a capture after 30 frames and exit")
     parser.set_defaults(func=run)
@@ -54,8 +68,9 @@ def view(args) -> int:
         if panel_view.result is None:
             raise UserError(panel_view.error)
         platform = open_platform((1600, 900), args.headless)
-        app = open_app("alignment", panel_view, platform, body_model=body_model_from_args(args),
-                       persist=not args.headless)
+        app = open_app(
+            "alignment", panel_view, platform, body_model=body_model_from_args(args), persist=not args.headless
+        )
         try:
             if args.screenshot:
                 import imageio.v3 as iio
@@ -79,21 +94,25 @@ def _line(name: str, c) -> str:
     boot = f"[{c.pearson_boot.low:.2f}, {c.pearson_boot.high:.2f}]" if c.pearson_boot else "[-]"
     rho_boot = f" {c.spearman_boot.low:.2f}..{c.spearman_boot.high:.2f}" if c.spearman_boot else ""
     t = f"{c.t:.2f}" if c.t is not None else "inf"
-    return (f"  {name:<22} n={c.n:<4} r={c.pearson_r:+.3f} t={t} p={c.p:.3g} 95% CI {ci} (Fisher z) {boot} (bootstrap) "
-            f"rho={c.spearman_rho:+.3f}{rho_boot} tau={c.kendall_tau:+.3f}")
+    return (
+        f"  {name:<22} n={c.n:<4} r={c.pearson_r:+.3f} t={t} p={c.p:.3g} 95% CI {ci} (Fisher z) {boot} (bootstrap) "
+        f"rho={c.spearman_rho:+.3f}{rho_boot} tau={c.kendall_tau:+.3f}"
+    )
 
 
 def study_report_path(report: str) -> str:
     """Where ``align --report OUT.html`` puts the study report: OUT.study.html beside it."""
-    return report[:-len(".html")] + ".study.html"
+    return report[: -len(".html")] + ".study.html"
 
 
 def judge_notes(store, study_id: int, judge: str) -> list[str]:
     not_judged = sorted({d for a in store.assessments(study_id, judge) for d in a["not_judged"]})
     if not not_judged:
         return []
-    return [f"Judge '{judge}' does not judge {', '.join(not_judged)}: its scores are rubric scores over the "
-            "other dimensions, rescaled to 10."]
+    return [
+        f"Judge '{judge}' does not judge {', '.join(not_judged)}: its scores are rubric scores over the "
+        "other dimensions, rescaled to 10."
+    ]
 
 
 def run(args) -> int:
@@ -117,13 +136,18 @@ def run(args) -> int:
         except StoreError as err:
             raise UserError(str(err)) from None
         if result.judge is None:
-            notes = [f"study '{result.study}' has no judge scores yet: run `motionscope judge {args.store} "
-                     "--judge heuristic` (or another judge) first; below is the agreement among the raters only."]
+            notes = [
+                f"study '{result.study}' has no judge scores yet: run `motionscope judge {args.store} "
+                "--judge heuristic` (or another judge) first; below is the agreement among the raters only."
+            ]
             log(f"align: {notes[0]}")
         else:
             notes = judge_notes(store, store.study(result.study).id, result.judge)
-        quality = (study_quality(store, result.study, result.judge, resamples=args.resamples, alignment=result)
-                   if args.report else None)
+        quality = (
+            study_quality(store, result.study, result.judge, resamples=args.resamples, alignment=result)
+            if args.report
+            else None
+        )
     if args.report:
         study_path = study_report_path(args.report)
         write_study_report(quality, study_path, align_report=os.path.basename(args.report))
@@ -140,7 +164,9 @@ def run(args) -> int:
     if result.judge is None:
         print(f"study '{result.study}': no judge scores (run `motionscope judge` first); agreement among raters:")
     else:
-        print(f"study '{result.study}', judge '{result.judge}': {len(result.paired())} motions with judge and human scores")
+        print(
+            f"study '{result.study}', judge '{result.judge}': {len(result.paired())} motions with judge and human scores"
+        )
         for n in notes:
             print(f"note: {n}")
         print(_line("overall", result.overall))
@@ -156,8 +182,11 @@ def run(args) -> int:
     if without:
         print(f"  raters with no ratings yet: {', '.join(without)}")
     for level, rel in result.reliability_levels.items():
-        alpha = (f"{rel.alpha:.3f}" + (f" [{rel.ci.low:.2f}, {rel.ci.high:.2f}]" if rel.ci else "")
-                 if rel.alpha is not None else f"undefined ({rel.reason})")
+        alpha = (
+            f"{rel.alpha:.3f}" + (f" [{rel.ci.low:.2f}, {rel.ci.high:.2f}]" if rel.ci else "")
+            if rel.alpha is not None
+            else f"undefined ({rel.reason})"
+        )
         print(f"  Krippendorff's alpha (score, {level}): {alpha} over {rel.pairable_units} motions rated by 2+ raters")
     if any(result.excluded.values()):
         print("  left out: " + ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in result.excluded.items() if v))

@@ -47,10 +47,13 @@ def add_body_model_argument(parser) -> None:
     the generated procedural default body.
     """
     parser.add_argument(
-        "--body-model", metavar="PATH", default=None,
+        "--body-model",
+        metavar="PATH",
+        default=None,
         help="SMPL-X model file (.npz, e.g. the licensed SMPLX_NEUTRAL.npz) or a folder holding "
-             "SMPLX_NEUTRAL.npz; default: the generated procedural body (cached in "
-             "$MOTIONSCOPE_CACHE or ~/.cache/motionscope)")
+        "SMPLX_NEUTRAL.npz; default: the generated procedural body (cached in "
+        "$MOTIONSCOPE_CACHE or ~/.cache/motionscope)",
+    )
 
 
 def load_body(path=None, **kwargs):
@@ -76,16 +79,31 @@ def add_input_arguments(parser) -> None:
     motion file takes it (read it with ``read_input``)."""
     from motionscope.engine.io.formats import CMU_SCALE, INPUT_FORMATS
 
-    parser.add_argument("file", metavar="FILE", help="motion file: .npz (SMPL-X parameters, AMASS, "
-                        "joints, smplx85), .npy joints (T, J, 3), or .bvh")
-    parser.add_argument("--fps", type=float, default=None,
-                        help="frame rate of the input; overrides the file's (needed for joint "
-                             "arrays that carry none; HumanML3D 22-joint files default to 20)")
-    parser.add_argument("--input-format", choices=INPUT_FORMATS, default="auto",
-                        help="input format (default: decided by the file's content)")
-    parser.add_argument("--bvh-scale", type=float, default=CMU_SCALE, metavar="M",
-                        help=f"BVH length unit in metres (default {CMU_SCALE}, the CMU unit; 0.01 for "
-                             "a BVH in centimetres)")
+    parser.add_argument(
+        "file",
+        metavar="FILE",
+        help="motion file: .npz (SMPL-X parameters, AMASS, joints, smplx85), .npy joints (T, J, 3), or .bvh",
+    )
+    parser.add_argument(
+        "--fps",
+        type=float,
+        default=None,
+        help="frame rate of the input; overrides the file's (needed for joint "
+        "arrays that carry none; HumanML3D 22-joint files default to 20)",
+    )
+    parser.add_argument(
+        "--input-format",
+        choices=INPUT_FORMATS,
+        default="auto",
+        help="input format (default: decided by the file's content)",
+    )
+    parser.add_argument(
+        "--bvh-scale",
+        type=float,
+        default=CMU_SCALE,
+        metavar="M",
+        help=f"BVH length unit in metres (default {CMU_SCALE}, the CMU unit; 0.01 for a BVH in centimetres)",
+    )
 
 
 def read_input(args, body_model=None):
@@ -95,8 +113,13 @@ def read_input(args, body_model=None):
     from motionscope.engine.motion import MotionError
 
     try:
-        return load_motion(args.file, fps=args.fps, input_format=args.input_format, body_model=body_model,
-                           bvh_scale=getattr(args, "bvh_scale", CMU_SCALE))
+        return load_motion(
+            args.file,
+            fps=args.fps,
+            input_format=args.input_format,
+            body_model=body_model,
+            bvh_scale=getattr(args, "bvh_scale", CMU_SCALE),
+        )
     except MotionError as err:
         raise UserError(str(err)) from None
 
@@ -121,11 +144,13 @@ def add_window_arguments(parser, frames_default: int | None = None, frames_note:
     ``--headless`` (a capture without a display is how tests and READMEs get real screenshots)."""
     parser.add_argument("--size", default="1600x900", metavar="WxH", help="window size (default 1600x900)")
     parser.add_argument("--screenshot", metavar="OUT.png", help="save a capture after --frames frames and exit")
-    frames_help = "run N frames, then exit" + (f" (default {frames_default})" if frames_default is not None
-                                               else f" ({frames_note})" if frames_note else "")
+    frames_help = "run N frames, then exit" + (
+        f" (default {frames_default})" if frames_default is not None else f" ({frames_note})" if frames_note else ""
+    )
     parser.add_argument("--frames", type=int, default=frames_default, metavar="N", help=frames_help)
-    parser.add_argument("--headless", action="store_true",
-                        help="render offscreen (no display needed); use with --screenshot")
+    parser.add_argument(
+        "--headless", action="store_true", help="render offscreen (no display needed); use with --screenshot"
+    )
 
 
 #: Work (frames) from which a fit or forward kinematics may use more than one thread.
@@ -134,10 +159,15 @@ LARGE_INPUT_FRAMES = 5000
 
 def add_threads_argument(parser) -> None:
     """``--threads N``: torch's CPU threads (see ``use_threads`` for the default)."""
-    parser.add_argument("--threads", type=int, default=None, metavar="N",
-                        help="torch CPU threads (default: 1, or for large inputs the cores left idle by "
-                             "the machine's load; torch's own default, every core, runs many times slower "
-                             "on a busy machine)")
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        metavar="N",
+        help="torch CPU threads (default: 1, or for large inputs the cores left idle by "
+        "the machine's load; torch's own default, every core, runs many times slower "
+        "on a busy machine)",
+    )
 
 
 def default_threads(frames: int | None = None) -> int:

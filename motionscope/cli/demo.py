@@ -15,16 +15,28 @@ from motionscope.cli.common import UserError, add_body_model_argument, body_mode
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
-        "demo", help="open the viewer on a built-in motion (or, headless, render it to PNG + MP4)",
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", default="motionscope-demo", metavar="DIR",
-                        help="folder for the headless PNG and MP4 (default ./motionscope-demo)")
+        "demo",
+        help="open the viewer on a built-in motion (or, headless, render it to PNG + MP4)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "--out",
+        default="motionscope-demo",
+        metavar="DIR",
+        help="folder for the headless PNG and MP4 (default ./motionscope-demo)",
+    )
     parser.add_argument("--action", default="walk", help="procedural action to show (default walk)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the procedural motion (default 0)")
     parser.add_argument("--headless", action="store_true", help="render files even when a display exists")
     parser.add_argument("--size", default="1280x720", help="headless image size WxH (default 1280x720)")
-    parser.add_argument("--frames", type=int, default=None, metavar="N",
-                        help="headless: put only the first N frames in the MP4 (default: the whole clip)")
+    parser.add_argument(
+        "--frames",
+        type=int,
+        default=None,
+        metavar="N",
+        help="headless: put only the first N frames in the MP4 (default: the whole clip)",
+    )
     add_body_model_argument(parser)
     parser.add_argument("--json", action="store_true", help="print the written paths as JSON")
     parser.set_defaults(func=run)
@@ -56,20 +68,24 @@ def simple_walk(seconds: float = 4.0, fps: float = 30.0, speed: float = 1.2):
     phase = 2 * np.pi * t * speed / 1.3  # one stride (two steps) per 1.3 m
     pose = np.zeros((len(t), 21, 3), np.float32)
     swing = np.sin(phase)
-    pose[:, 0, 0] = -0.45 * swing           # left hip flex (joint 1)
-    pose[:, 1, 0] = 0.45 * swing            # right hip (joint 2)
-    pose[:, 3, 0] = 0.9 * np.clip(np.sin(phase - 1.2), 0, None)   # left knee, bends in swing
+    pose[:, 0, 0] = -0.45 * swing  # left hip flex (joint 1)
+    pose[:, 1, 0] = 0.45 * swing  # right hip (joint 2)
+    pose[:, 3, 0] = 0.9 * np.clip(np.sin(phase - 1.2), 0, None)  # left knee, bends in swing
     pose[:, 4, 0] = 0.9 * np.clip(-np.sin(phase - 1.2), 0, None)  # right knee
-    pose[:, 15, 2] = -1.25                  # left shoulder down from the T-pose
-    pose[:, 16, 2] = 1.25                   # right shoulder down
-    pose[:, 15, 0] = 0.35 * swing           # arms swing against the legs
+    pose[:, 15, 2] = -1.25  # left shoulder down from the T-pose
+    pose[:, 16, 2] = 1.25  # right shoulder down
+    pose[:, 15, 0] = 0.35 * swing  # arms swing against the legs
     pose[:, 16, 0] = -0.35 * swing
-    pose[:, 17, 1] = -0.35                  # elbows a little bent
+    pose[:, 17, 1] = -0.35  # elbows a little bent
     pose[:, 18, 1] = 0.35
     transl = np.stack([np.zeros_like(t), 0.012 * np.cos(2 * phase), speed * t], axis=1)
-    motion = Motion(fps=fps, global_orient=np.zeros((len(t), 3)), body_pose=pose.reshape(len(t), 63),
-                    transl=transl, meta={"prompt": "a person walks forward", "labels": ["walk"],
-                                         "source": "built-in walk cycle"})
+    motion = Motion(
+        fps=fps,
+        global_orient=np.zeros((len(t), 3)),
+        body_pose=pose.reshape(len(t), 63),
+        transl=transl,
+        meta={"prompt": "a person walks forward", "labels": ["walk"], "source": "built-in walk cycle"},
+    )
     return motion
 
 
@@ -94,6 +110,7 @@ def _can_open_window() -> bool:
         return False
     try:
         import motionscope.cli.view  # noqa: F401  the app (viewer/ui) may not be installed
+
         return True
     except ImportError:
         return False
@@ -113,8 +130,9 @@ def run(args) -> int:
     return render_headless(motion, body_model, args.out, args.size, args.json, args.frames)
 
 
-def render_headless(motion, body_model, out_dir: str, size_text: str, as_json: bool,
-                    max_frames: int | None = None) -> int:
+def render_headless(
+    motion, body_model, out_dir: str, size_text: str, as_json: bool, max_frames: int | None = None
+) -> int:
     """Write ``demo.png`` (middle frame) and ``demo.mp4`` (the clip, or its first
     ``max_frames`` frames) into ``out_dir``; print the paths."""
     from motionscope.cli.common import parse_size
@@ -148,8 +166,10 @@ def render_headless(motion, body_model, out_dir: str, size_text: str, as_json: b
     png, mp4 = os.path.join(out_dir, "demo.png"), os.path.join(out_dir, "demo.mp4")
     video_frames = list(range(motion.num_frames if max_frames is None else min(max_frames, motion.num_frames)))
     try:
-        for path, write in ((png, lambda tmp: iio.imwrite(tmp, draw(motion.num_frames // 2), extension=".png")),
-                            (mp4, lambda tmp: write_video(tmp, video_frames, motion.fps, draw))):
+        for path, write in (
+            (png, lambda tmp: iio.imwrite(tmp, draw(motion.num_frames // 2), extension=".png")),
+            (mp4, lambda tmp: write_video(tmp, video_frames, motion.fps, draw)),
+        ):
             tmp = temp_path(path)
             try:
                 write(tmp)
@@ -163,8 +183,15 @@ def render_headless(motion, body_model, out_dir: str, size_text: str, as_json: b
         ctx.release()
     paths = [os.path.abspath(png), os.path.abspath(mp4)]
     if as_json:
-        print_json({"png": paths[0], "mp4": paths[1], "frames": len(video_frames), "fps": motion.fps,
-                    "prompt": motion.meta.get("prompt")})
+        print_json(
+            {
+                "png": paths[0],
+                "mp4": paths[1],
+                "frames": len(video_frames),
+                "fps": motion.fps,
+                "prompt": motion.meta.get("prompt"),
+            }
+        )
     else:
         print("\n".join(paths))
     return 0

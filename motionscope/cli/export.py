@@ -18,8 +18,15 @@ from __future__ import annotations
 
 import argparse
 
-from motionscope.cli.common import (UserError, add_body_model_argument, add_input_arguments, body_model_from_args,
-                                     log, print_json, read_input)
+from motionscope.cli.common import (
+    UserError,
+    add_body_model_argument,
+    add_input_arguments,
+    body_model_from_args,
+    log,
+    print_json,
+    read_input,
+)
 
 TARGETS = ("joints", "params", "smplx85")
 
@@ -34,8 +41,10 @@ def run(args: argparse.Namespace) -> int:
     motion = read_input(args, body_model)
     src = args.file
     if not motion.has_params and args.to != "joints":
-        raise UserError(f"{src}: holds joints only, no SMPL-X parameters; to get {args.to} fit them "
-                        f"first: motionscope fit {src} --out FITTED.npz")
+        raise UserError(
+            f"{src}: holds joints only, no SMPL-X parameters; to get {args.to} fit them "
+            f"first: motionscope fit {src} --out FITTED.npz"
+        )
     try:
         if args.out.lower().endswith(".npy"):
             return _write_bare_array(args, motion, body_model)
@@ -45,8 +54,10 @@ def run(args: argparse.Namespace) -> int:
                     body_model = body_model_from_args(args)
                     if motion.meta.get("format") == "amass":  # its Z-up rotation uses this body's pelvis
                         motion = read_input(args, body_model)
-                log(f"{src}: computing 55 joints for {motion.num_frames} frames with body model "
-                    f"{getattr(body_model, 'source', '<body model>')}")
+                log(
+                    f"{src}: computing 55 joints for {motion.num_frames} frames with body model "
+                    f"{getattr(body_model, 'source', '<body model>')}"
+                )
                 out_motion = motion.with_joints(body_model)
             else:
                 out_motion = motion
@@ -57,8 +68,7 @@ def run(args: argparse.Namespace) -> int:
             write_smplx85_npz(motion, args.out)
     except MotionError as err:
         raise UserError(str(err)) from None
-    result = {"file": src, "to": args.to, "out": args.out, "frames": motion.num_frames,
-              "fps": float(motion.fps)}
+    result = {"file": src, "to": args.to, "out": args.out, "frames": motion.num_frames, "fps": float(motion.fps)}
     if args.to == "joints":
         result["joints"] = int(out_motion.joints.shape[1])
     if args.json:
@@ -79,8 +89,10 @@ def _write_bare_array(args, motion, body_model) -> int:
     from motionscope.engine.io import atomic_output
 
     if args.to == "params":
-        raise UserError(f"{args.out}: SMPL-X parameters are several arrays; a .npy holds one (write .npz, "
-                        "or --to smplx85 for one (T, 85) array)")
+        raise UserError(
+            f"{args.out}: SMPL-X parameters are several arrays; a .npy holds one (write .npz, "
+            "or --to smplx85 for one (T, 85) array)"
+        )
     if args.to == "joints":
         if motion.has_params:
             body_model = body_model or body_model_from_args(args)
@@ -94,23 +106,36 @@ def _write_bare_array(args, motion, body_model) -> int:
     np.save(buffer, array)
     with atomic_output(args.out) as handle:
         handle.write(buffer.getvalue())
-    log(f"{args.out}: the bare {what} array at {motion.fps:g} fps (a .npy keeps no fps or joint ids; "
-        "write .npz to keep them)")
+    log(
+        f"{args.out}: the bare {what} array at {motion.fps:g} fps (a .npy keeps no fps or joint ids; "
+        "write .npz to keep them)"
+    )
     if args.json:
-        print_json({"file": args.file, "to": args.to, "out": args.out, "frames": int(array.shape[0]),
-                    "fps": float(motion.fps), "shape": list(array.shape)})
+        print_json(
+            {
+                "file": args.file,
+                "to": args.to,
+                "out": args.out,
+                "frames": int(array.shape[0]),
+                "fps": float(motion.fps),
+                "shape": list(array.shape),
+            }
+        )
     else:
         print(args.out)
     return 0
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("export", help="convert a motion file to joints, SMPL-X parameters or smplx85",
-                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = subparsers.add_parser(
+        "export",
+        help="convert a motion file to joints, SMPL-X parameters or smplx85",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     add_input_arguments(parser)
     parser.add_argument("--to", required=True, choices=TARGETS, help="what to write")
     parser.add_argument("--out", required=True, metavar="OUT.npz", help="output file (.npz)")
     add_body_model_argument(parser)
     parser.add_argument("--json", action="store_true", help="print the result as one JSON object")
     parser.set_defaults(func=run)
-

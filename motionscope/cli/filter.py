@@ -21,13 +21,21 @@ MANIFEST = "filter.jsonl"
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("filter", help="keep the clips that pass jerk / skating / length thresholds",
-                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = subparsers.add_parser(
+        "filter",
+        help="keep the clips that pass jerk / skating / length thresholds",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("dir", metavar="DIR", help="dataset folder")
     parser.add_argument("--out", required=True, metavar="DIR", help="folder for the kept clips and filter.jsonl")
     parser.add_argument("--max-jerk", type=float, default=None, metavar="X", help="drop clips with mean jerk > X m/s^3")
-    parser.add_argument("--max-skating", type=float, default=None, metavar="Y", help="drop clips with foot-skating ratio > Y")
-    parser.add_argument("--min-seconds", type=float, default=None, metavar="S", help="drop clips shorter than S seconds")
+    parser.add_argument(
+        "--max-skating", type=float, default=None, metavar="Y", help="drop clips with foot-skating ratio > Y"
+    )
+    parser.add_argument(
+        "--min-seconds", type=float, default=None, metavar="S", help="drop clips shorter than S seconds"
+    )
     parser.add_argument("--max-seconds", type=float, default=None, metavar="S", help="drop clips longer than S seconds")
     parser.add_argument("--fps", type=float, default=None, help="frame rate for files that carry none")
     add_body_model_argument(parser)
@@ -87,15 +95,22 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"{src}: holds no motion files (.npz, .npy, .bvh)")
     body = body_model_from_args(args)
     rows, kept = [], []
-    for path, stats, _, error in tqdm(stream_dataset(src, body, args.fps, files), total=len(files),
-                                      desc="filter", unit="clip"):
+    for path, stats, _, error in tqdm(
+        stream_dataset(src, body, args.fps, files), total=len(files), desc="filter", unit="clip"
+    ):
         rel = str(path.relative_to(src))
         if error is not None:
             rows.append({"file": rel, "kept": False, "reasons": [f"unreadable: {error}"]})
             continue
         why = reasons_to_drop(stats, args)
-        rows.append({"file": rel, "kept": not why, "reasons": why, **{k: v for k, v in stats.as_dict().items()
-                                                                      if k not in ("file", "labels")}})
+        rows.append(
+            {
+                "file": rel,
+                "kept": not why,
+                "reasons": why,
+                **{k: v for k, v in stats.as_dict().items() if k not in ("file", "labels")},
+            }
+        )
         if not why:
             _copy_atomic(path, out / rel)
             kept.append(rel)
@@ -106,8 +121,14 @@ def run(args: argparse.Namespace) -> int:
         lines = [json.loads(l) for l in index.read_text(encoding="utf-8").splitlines() if l.strip()]
         _write_lines(out / "index.jsonl", [r for r in lines if r.get("file") in keep])
     dropped = len(rows) - len(kept)
-    summary = {"input": str(src), "out": str(out), "clips": len(rows), "kept": len(kept), "dropped": dropped,
-               "manifest": str(out / MANIFEST)}
+    summary = {
+        "input": str(src),
+        "out": str(out),
+        "clips": len(rows),
+        "kept": len(kept),
+        "dropped": dropped,
+        "manifest": str(out / MANIFEST),
+    }
     if args.json:
         print_json(summary)
     else:

@@ -23,8 +23,9 @@ def register_study_actions(sub) -> None:
     inv.add_argument("store", metavar="STORE")
     inv.add_argument("--rater", required=True, metavar="NAME", help="an enrolled rater (see `study add-rater`)")
     inv.add_argument("--study", default=None, help="study name (default: the store's only study)")
-    inv.add_argument("--url", default=DEFAULT_URL,
-                     help=f"the address raters reach `motionscope serve` at (default {DEFAULT_URL})")
+    inv.add_argument(
+        "--url", default=DEFAULT_URL, help=f"the address raters reach `motionscope serve` at (default {DEFAULT_URL})"
+    )
     inv.add_argument("--json", action="store_true", help="print {rater, study, link} as JSON")
     inv.set_defaults(func=run_invite)
 

@@ -26,23 +26,46 @@ from motionscope.cli.common import UserError, add_threads_argument, log, print_j
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("judge", help="score a study's motions with a rubric judge",
-                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = subparsers.add_parser(
+        "judge",
+        help="score a study's motions with a rubric judge",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("store", metavar="STORE", help="rating store (SQLite file)")
-    parser.add_argument("--judge", nargs="+", required=True, metavar="NAME",
-                        help="heuristic | gemini | import FILE | another registered judge | list")
+    parser.add_argument(
+        "--judge",
+        nargs="+",
+        required=True,
+        metavar="NAME",
+        help="heuristic | gemini | import FILE | another registered judge | list",
+    )
     parser.add_argument("--study", default=None, help="study name (default: the store's only study)")
-    parser.add_argument("--body-model", default=None, metavar="PATH",
-                        help="SMPL-X model .npz for joints and rendering (default: the procedural body)")
+    parser.add_argument(
+        "--body-model",
+        default=None,
+        metavar="PATH",
+        help="SMPL-X model .npz for joints and rendering (default: the procedural body)",
+    )
     parser.add_argument("--model", default=None, help="gemini: model name (default gemini-2.5-flash)")
     parser.add_argument("--base-url", default=None, help="gemini: API base URL (default the public v1beta endpoint)")
-    parser.add_argument("--cache", default=None, metavar="DIR",
-                        help="gemini: answer cache (default: STORE's folder/.motionscope-gemini-cache)")
+    parser.add_argument(
+        "--cache",
+        default=None,
+        metavar="DIR",
+        help="gemini: answer cache (default: STORE's folder/.motionscope-gemini-cache)",
+    )
     parser.add_argument("--video-size", default="640x480", help="gemini: rendered video size (default 640x480)")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="an option of the judge (repeatable; `--judge list` shows each judge's)")
-    parser.add_argument("--force", action="store_true",
-                        help="re-judge motions that already have an assessment from this judge version")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="an option of the judge (repeatable; `--judge list` shows each judge's)",
+    )
+    parser.add_argument(
+        "--force", action="store_true", help="re-judge motions that already have an assessment from this judge version"
+    )
     parser.add_argument("--json", action="store_true", help="print a JSON summary")
     add_threads_argument(parser)
     parser.set_defaults(func=run)
@@ -69,8 +92,12 @@ def _parse_judge(values: list[str]):
 
 def _options(args, entry) -> dict[str, str]:
     """The judge's options: the named flags that were given, then ``--set KEY=VALUE``."""
-    named = {"model": args.model, "base_url": args.base_url, "cache": args.cache,
-             "video_size": args.video_size if args.video_size != "640x480" else None}
+    named = {
+        "model": args.model,
+        "base_url": args.base_url,
+        "cache": args.cache,
+        "video_size": args.video_size if args.video_size != "640x480" else None,
+    }
     options = {k: v for k, v in named.items() if v is not None}
     for item in args.set:
         key, sep, value = item.partition("=")
@@ -149,9 +176,13 @@ def run(args) -> int:
         seqs = store.sequences(study.id)
         by_key = {(s["key"], s["method"]): s for s in seqs}
         size = options.get("video_size", args.video_size)
-        context = JudgeContext(study.rubric, args.store, options, file=file,
-                               render_video=(lambda m: render_video_bytes(m, args.body_model, size))
-                               if "video" in entry.needs else None)
+        context = JudgeContext(
+            study.rubric,
+            args.store,
+            options,
+            file=file,
+            render_video=(lambda m: render_video_bytes(m, args.body_model, size)) if "video" in entry.needs else None,
+        )
         try:
             judge = entry.make(context)
         except JudgeError as err:
@@ -189,14 +220,22 @@ def run(args) -> int:
             for f in failures:
                 log(f"judge: {f}")
             if failures and not written:
-                raise UserError(f"{args.store}: judge '{entry.name}' failed on all {len(failures)} motions "
-                                f"(first: {failures[0]})")
+                raise UserError(
+                    f"{args.store}: judge '{entry.name}' failed on all {len(failures)} motions (first: {failures[0]})"
+                )
             judges = [judge.name]
-    summary = {"store": args.store, "study": study.name, "judges": judges, "assessed": written,
-               "skipped_already_assessed": skipped}
+    summary = {
+        "store": args.store,
+        "study": study.name,
+        "judges": judges,
+        "assessed": written,
+        "skipped_already_assessed": skipped,
+    }
     if args.json:
         print_json(summary)
     else:
-        print(f"{args.store}: {written} assessments by {', '.join(judges)} stored"
-              + (f" ({skipped} already there; --force to redo)" if skipped else ""))
+        print(
+            f"{args.store}: {written} assessments by {', '.join(judges)} stored"
+            + (f" ({skipped} already there; --force to redo)" if skipped else "")
+        )
     return 0

@@ -21,15 +21,25 @@ MANIFEST = "index.jsonl"
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("procedural", help="write a dataset of procedural SMPL-X motions",
-                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = subparsers.add_parser(
+        "procedural",
+        help="write a dataset of procedural SMPL-X motions",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     parser.add_argument("--n", type=int, default=100, metavar="N", help="number of clips (default 100)")
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
-    parser.add_argument("--actions", default=None, metavar="A,B,...",
-                        help="comma-separated subset of actions (default: all)")
-    parser.add_argument("--multi-fraction", type=float, default=0.3, metavar="F",
-                        help="fraction of clips that are two-action compositions (default 0.3)")
+    parser.add_argument(
+        "--actions", default=None, metavar="A,B,...", help="comma-separated subset of actions (default: all)"
+    )
+    parser.add_argument(
+        "--multi-fraction",
+        type=float,
+        default=0.3,
+        metavar="F",
+        help="fraction of clips that are two-action compositions (default 0.3)",
+    )
     add_body_model_argument(parser)
     parser.add_argument("--json", action="store_true", help="print a summary as one JSON object")
     parser.set_defaults(func=run)
@@ -43,8 +53,10 @@ def _parse_actions(text: str | None) -> list[str] | None:
     names = [a.strip() for a in text.split(",") if a.strip()]
     unknown = [a for a in names if a not in ACTION_NAMES]
     if unknown or not names:
-        raise UserError(f"--actions: unknown action(s) {', '.join(unknown) or '(none given)'}; "
-                        f"choose from {', '.join(ACTION_NAMES)}")
+        raise UserError(
+            f"--actions: unknown action(s) {', '.join(unknown) or '(none given)'}; "
+            f"choose from {', '.join(ACTION_NAMES)}"
+        )
     return names
 
 
@@ -83,14 +95,28 @@ def run(args: argparse.Namespace) -> int:
         meta = motion.meta
         name = f"{meta['index']:06d}_{'+'.join(meta['labels'])}.npz"
         save_motion(motion, folder / name)
-        rows.append({"file": name, "prompt": meta["prompt"], "labels": meta["labels"],
-                     "category": meta["category"], "multi_action": meta["multi_action"],
-                     "frames": motion.num_frames, "seconds": round(motion.duration, 4)})
+        rows.append(
+            {
+                "file": name,
+                "prompt": meta["prompt"],
+                "labels": meta["labels"],
+                "category": meta["category"],
+                "multi_action": meta["multi_action"],
+                "frames": motion.num_frames,
+                "seconds": round(motion.duration, 4),
+            }
+        )
         seconds += motion.duration
     manifest = _write_manifest(folder, rows)
     elapsed = time.perf_counter() - started
-    summary = {"out": str(folder), "manifest": str(manifest), "clips": len(rows),
-               "total_seconds": round(seconds, 2), "seed": args.seed, "elapsed_s": round(elapsed, 2)}
+    summary = {
+        "out": str(folder),
+        "manifest": str(manifest),
+        "clips": len(rows),
+        "total_seconds": round(seconds, 2),
+        "seed": args.seed,
+        "elapsed_s": round(elapsed, 2),
+    }
     if args.json:
         print_json(summary)
     else:

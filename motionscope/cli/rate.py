@@ -16,8 +16,12 @@ from motionscope.cli.common import UserError, add_body_model_argument, add_windo
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("rate", help="rate a study's motions (the blind side-by-side rating screen)",
-                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = subparsers.add_parser(
+        "rate",
+        help="rate a study's motions (the blind side-by-side rating screen)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("store", metavar="STORE", help="rating store (SQLite file)")
     p.add_argument("--rater", default=None, help="sign in as this rater (default: asked on screen)")
     p.add_argument("--study", default=None, help="study name (default: the store's only study)")

@@ -42,8 +42,10 @@ def open_platform(size: tuple[int, int], headless: bool, vsync: bool = True):
     from motionscope.viewer.ui.platform_glfw import GlfwPlatform
 
     if not display_available():
-        raise UserError("no display to open a window on (DISPLAY / WAYLAND_DISPLAY unset); "
-                        "use --headless --screenshot OUT.png for a capture (or 'motionscope render' for images)")
+        raise UserError(
+            "no display to open a window on (DISPLAY / WAYLAND_DISPLAY unset); "
+            "use --headless --screenshot OUT.png for a capture (or 'motionscope render' for images)"
+        )
     try:
         return GlfwPlatform(size, vsync=vsync)
     except ContextError as err:

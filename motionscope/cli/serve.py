@@ -25,11 +25,18 @@ DEFAULT_PORT = 8765
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("serve", help="serve the web rating page for remote raters",
-                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = subparsers.add_parser(
+        "serve",
+        help="serve the web rating page for remote raters",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("store", metavar="STORE", help="rating store (SQLite file)")
-    p.add_argument("--host", default="127.0.0.1",
-                   help="address to bind (default 127.0.0.1: this machine only; 0.0.0.0 for every interface)")
+    p.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to bind (default 127.0.0.1: this machine only; 0.0.0.0 for every interface)",
+    )
     p.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"port (default {DEFAULT_PORT})")
     add_body_model_argument(p)
     p.add_argument("--quiet", action="store_true", help="no per-request log lines")
@@ -70,8 +77,10 @@ def run(args) -> int:
     except OSError as err:
         raise UserError(f"{args.host}:{args.port}: cannot listen ({err.strerror})") from None
     if not _is_loopback(args.host):
-        log(f"serve: listening on {args.host}, reachable from other machines; sign-in tokens travel with "
-            "every request, so put this behind HTTPS (a reverse proxy) for raters outside your network")
+        log(
+            f"serve: listening on {args.host}, reachable from other machines; sign-in tokens travel with "
+            "every request, so put this behind HTTPS (a reverse proxy) for raters outside your network"
+        )
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("%(asctime)s %(message)s", "%H:%M:%S"))
     web_log = logging.getLogger("motionscope.web")

@@ -16,23 +16,44 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from motionscope.cli.common import (UserError, add_body_model_argument, add_threads_argument, body_model_from_args, log,
-                                     print_json, use_threads)
+from motionscope.cli.common import (
+    UserError,
+    add_body_model_argument,
+    add_threads_argument,
+    body_model_from_args,
+    log,
+    print_json,
+    use_threads,
+)
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("stats", help="dataset statistics: jerk, skating, lengths, actions, pose t-SNE",
-                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = subparsers.add_parser(
+        "stats",
+        help="dataset statistics: jerk, skating, lengths, actions, pose t-SNE",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("dirs", nargs="+", metavar="DIR", help="dataset folders")
     parser.add_argument("--names", default=None, metavar="A,B", help="display names, one per DIR")
     parser.add_argument("--report", default=None, metavar="OUT.html", help="write an HTML report with plots")
-    parser.add_argument("--tsne-sample", type=int, default=1000, metavar="N",
-                        help="pose frames per dataset for the t-SNE (default 1000; 0 skips it)")
+    parser.add_argument(
+        "--tsne-sample",
+        type=int,
+        default=1000,
+        metavar="N",
+        help="pose frames per dataset for the t-SNE (default 1000; 0 skips it)",
+    )
     parser.add_argument("--fps", type=float, default=None, help="frame rate for files that carry none")
-    parser.add_argument("--measure-fps", type=float, default=None, metavar="F",
-                        help="resample every clip's joints to F fps before measuring jerk and foot "
-                             "skating (datasets at different rates compare only at one rate; "
-                             "default: each clip's own rate)")
+    parser.add_argument(
+        "--measure-fps",
+        type=float,
+        default=None,
+        metavar="F",
+        help="resample every clip's joints to F fps before measuring jerk and foot "
+        "skating (datasets at different rates compare only at one rate; "
+        "default: each clip's own rate)",
+    )
     parser.add_argument("--per-clip", action="store_true", help="include every clip's numbers in --json")
     add_body_model_argument(parser)
     add_threads_argument(parser)
@@ -69,8 +90,18 @@ def run(args: argparse.Namespace) -> int:
     use_threads(args)  # clip by clip: one thread unless told (see common.default_threads)
     body = body_model_from_args(args)
     progress = lambda it, total, desc: tqdm(it, total=total, desc=desc, unit="clip")
-    datasets = [compute_dataset_stats(d, name=n, body_model=body, fps=args.fps, tsne_sample=args.tsne_sample,
-                                      progress=progress, measure_fps=args.measure_fps) for d, n in zip(args.dirs, names, strict=True)]
+    datasets = [
+        compute_dataset_stats(
+            d,
+            name=n,
+            body_model=body,
+            fps=args.fps,
+            tsne_sample=args.tsne_sample,
+            progress=progress,
+            measure_fps=args.measure_fps,
+        )
+        for d, n in zip(args.dirs, names, strict=True)
+    ]
     for ds in datasets:
         for fail in ds.failed:
             log(f"skipped {fail['error']}")
@@ -91,7 +122,9 @@ def run(args: argparse.Namespace) -> int:
         for s in summaries:
             jerk = "n/a" if s["mean_jerk_m_s3"] is None else f"{s['mean_jerk_m_s3']:.2f}"
             skate = "n/a" if s["foot_skating_ratio"] is None else f"{s['foot_skating_ratio']:.4f}"
-            print(f"{s['name']}: {s['clips']} clips, {s['total_seconds'] / 60:.1f} min, mean jerk {jerk} m/s^3, "
-                  f"foot skating {skate}, {len(s['actions'])} actions"
-                  + (f" (measured at {args.measure_fps:g} fps)" if args.measure_fps else ""))
+            print(
+                f"{s['name']}: {s['clips']} clips, {s['total_seconds'] / 60:.1f} min, mean jerk {jerk} m/s^3, "
+                f"foot skating {skate}, {len(s['actions'])} actions"
+                + (f" (measured at {args.measure_fps:g} fps)" if args.measure_fps else "")
+            )
     return 0

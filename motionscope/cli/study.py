@@ -32,15 +32,22 @@ from motionscope.cli.common import UserError, log, print_json
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("study", help="create, list, export and import rating studies",
-                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = subparsers.add_parser(
+        "study",
+        help="create, list, export and import rating studies",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="study_command", metavar="ACTION", required=True)
 
     create = sub.add_parser("create", help="create a study in a store (the store is created if needed)")
     create.add_argument("store", metavar="STORE", help="rating store (SQLite file)")
     source = create.add_mutually_exclusive_group(required=True)
-    source.add_argument("--demo", action="store_true",
-                        help="the demo study from the procedural library (clean clips and degraded versions)")
+    source.add_argument(
+        "--demo",
+        action="store_true",
+        help="the demo study from the procedural library (clean clips and degraded versions)",
+    )
     source.add_argument("--spec", metavar="FILE", help="a study spec JSON file (see `motionscope study --help`)")
     create.add_argument("--name", default=None, help="study name (default: 'demo' or the spec's)")
     create.add_argument("--raters", default=None, help="comma-separated rater names (demo default: rater1..rater4)")
@@ -48,17 +55,41 @@ def register(subparsers) -> None:
     create.add_argument("--seed", type=int, default=None, help="seed of the assignment order and sides (default 0)")
     create.add_argument("--prompts", type=int, default=None, help="demo: number of prompts (default 8)")
     create.add_argument("--rubric", default=None, metavar="FILE", help="rubric JSON (default: the paper's rubric)")
-    create.add_argument("--gold", type=int, default=None, metavar="N",
-                        help="demo: gold items (a clean clip against one with a known defect; default 4, at most 4)")
-    create.add_argument("--repeats", type=int, default=None, metavar="R",
-                        help="trials per rater shown again later, sides swapped (demo default 2, spec default 0)")
-    create.add_argument("--repeat-gap", type=int, default=None, metavar="G",
-                        help="a repeat comes at least G trials after its original (default: demo 3, spec 5; at least 2)")
-    create.add_argument("--core-items", type=int, default=None, metavar="K",
-                        help="planned overlap: K items every rater sees; the rest go to --raters-per-item raters (default 1)")
-    create.add_argument("--tokenizer", default=None, metavar="CKPT",
-                        help="demo: tokenizer checkpoint for the 'tokenizer' reconstruction version "
-                             "(default: the shipped motionscope/data/tokenizer_demo.pt when present)")
+    create.add_argument(
+        "--gold",
+        type=int,
+        default=None,
+        metavar="N",
+        help="demo: gold items (a clean clip against one with a known defect; default 4, at most 4)",
+    )
+    create.add_argument(
+        "--repeats",
+        type=int,
+        default=None,
+        metavar="R",
+        help="trials per rater shown again later, sides swapped (demo default 2, spec default 0)",
+    )
+    create.add_argument(
+        "--repeat-gap",
+        type=int,
+        default=None,
+        metavar="G",
+        help="a repeat comes at least G trials after its original (default: demo 3, spec 5; at least 2)",
+    )
+    create.add_argument(
+        "--core-items",
+        type=int,
+        default=None,
+        metavar="K",
+        help="planned overlap: K items every rater sees; the rest go to --raters-per-item raters (default 1)",
+    )
+    create.add_argument(
+        "--tokenizer",
+        default=None,
+        metavar="CKPT",
+        help="demo: tokenizer checkpoint for the 'tokenizer' reconstruction version "
+        "(default: the shipped motionscope/data/tokenizer_demo.pt when present)",
+    )
     create.add_argument("--json", action="store_true", help="print the result as JSON")
     create.set_defaults(func=run_create)
 
@@ -67,19 +98,31 @@ def register(subparsers) -> None:
     lst.add_argument("--json", action="store_true")
     lst.set_defaults(func=run_list)
 
-    report = sub.add_parser("report", help="the study report: progress, rater quality, alpha and r with intervals",
-                            description="Progress per rater, gold accuracy per rubric dimension, repeat consistency "
-                                        "(test-retest), side bias, time per item, agreement with the other raters, "
-                                        "flags, Krippendorff's alpha at every level and the judge-human r, with 95% "
-                                        "intervals. Writes one self-contained HTML file.")
+    report = sub.add_parser(
+        "report",
+        help="the study report: progress, rater quality, alpha and r with intervals",
+        description="Progress per rater, gold accuracy per rubric dimension, repeat consistency "
+        "(test-retest), side bias, time per item, agreement with the other raters, "
+        "flags, Krippendorff's alpha at every level and the judge-human r, with 95% "
+        "intervals. Writes one self-contained HTML file.",
+    )
     report.add_argument("store", metavar="STORE")
-    report.add_argument("--out", default=None, metavar="REPORT.html",
-                        help="HTML output (default: STORE's name with .report.html, next to it; with --json: none)")
+    report.add_argument(
+        "--out",
+        default=None,
+        metavar="REPORT.html",
+        help="HTML output (default: STORE's name with .report.html, next to it; with --json: none)",
+    )
     report.add_argument("--json", action="store_true", help="print every number as one JSON object")
     report.add_argument("--judge", default=None, help="judge to align with the humans (default: the study's only one)")
     report.add_argument("--study", default=None, help="study name (default: the store's only study)")
-    report.add_argument("--resamples", type=int, default=2000, metavar="B",
-                        help="bootstrap resamples of every interval (default 2000; 0: none)")
+    report.add_argument(
+        "--resamples",
+        type=int,
+        default=2000,
+        metavar="B",
+        help="bootstrap resamples of every interval (default 2000; 0: none)",
+    )
     report.set_defaults(func=run_report)
 
     add = sub.add_parser("add-rater", help="enrol a rater (they see every item, in their own seeded order)")
@@ -151,22 +194,34 @@ def _spec_from_file(path: str, args):
         gold = it.get("gold") or {}
         if not isinstance(gold, dict):
             raise UserError(f"{path}: item '{it['key']}': 'gold' must map methods to {{dimension: label}}")
-        items.append(StudyItem(key=str(it["key"]), prompt=str(it["prompt"]), actions=tuple(it["actions"]),
-                               motions=motions, family=str(it.get("family", "")), category=str(it.get("category", "")),
-                               gold={str(m): dict(v) if isinstance(v, dict) else v for m, v in gold.items()}))
+        items.append(
+            StudyItem(
+                key=str(it["key"]),
+                prompt=str(it["prompt"]),
+                actions=tuple(it["actions"]),
+                motions=motions,
+                family=str(it.get("family", "")),
+                category=str(it.get("category", "")),
+                gold={str(m): dict(v) if isinstance(v, dict) else v for m, v in gold.items()},
+            )
+        )
     rubric_file = args.rubric or (str(spec_path.parent / data["rubric"]) if data.get("rubric") else None)
     try:
         rubric = Rubric.load(rubric_file) if rubric_file else Rubric.default()
     except RubricError as err:
         raise UserError(str(err)) from None
-    return StudySpec(name=args.name or str(data.get("name", spec_path.stem)), items=items,
-                     raters=_raters(args.raters, list(data.get("raters") or [])),
-                     raters_per_item=args.raters_per_item if args.raters_per_item is not None else data.get("raters_per_item"),
-                     seed=args.seed if args.seed is not None else int(data.get("seed", 0)), rubric=rubric,
-                     description=str(data.get("description", "")),
-                     core_items=_design_value(args.core_items, data, "core_items", 0, path),
-                     repeats=_design_value(args.repeats, data, "repeats", 0, path),
-                     repeat_gap=_design_value(args.repeat_gap, data, "repeat_gap", DEFAULT_REPEAT_GAP, path))
+    return StudySpec(
+        name=args.name or str(data.get("name", spec_path.stem)),
+        items=items,
+        raters=_raters(args.raters, list(data.get("raters") or [])),
+        raters_per_item=args.raters_per_item if args.raters_per_item is not None else data.get("raters_per_item"),
+        seed=args.seed if args.seed is not None else int(data.get("seed", 0)),
+        rubric=rubric,
+        description=str(data.get("description", "")),
+        core_items=_design_value(args.core_items, data, "core_items", 0, path),
+        repeats=_design_value(args.repeats, data, "repeats", 0, path),
+        repeat_gap=_design_value(args.repeat_gap, data, "repeat_gap", DEFAULT_REPEAT_GAP, path),
+    )
 
 
 def _design_value(option, data: dict, key: str, default: int, path: str) -> int:
@@ -190,12 +245,19 @@ def run_create(args) -> int:
             raise UserError(str(err)) from None
         log("study: generating the demo study's motions ...")
         try:
-            spec = demo_study(name=args.name or "demo",
-                              raters=_raters(args.raters, [f"rater{i}" for i in range(1, 5)]),
-                              raters_per_item=args.raters_per_item, seed=args.seed or 0,
-                              num_prompts=args.prompts or 8, rubric=rubric, tokenizer_checkpoint=args.tokenizer,
-                              num_gold=4 if args.gold is None else args.gold, repeats=args.repeats,
-                              repeat_gap=args.repeat_gap, core_items=args.core_items or 0)
+            spec = demo_study(
+                name=args.name or "demo",
+                raters=_raters(args.raters, [f"rater{i}" for i in range(1, 5)]),
+                raters_per_item=args.raters_per_item,
+                seed=args.seed or 0,
+                num_prompts=args.prompts or 8,
+                rubric=rubric,
+                tokenizer_checkpoint=args.tokenizer,
+                num_gold=4 if args.gold is None else args.gold,
+                repeats=args.repeats,
+                repeat_gap=args.repeat_gap,
+                core_items=args.core_items or 0,
+            )
         except (ValueError, FileNotFoundError) as err:
             raise UserError(f"--demo: {err}") from None
     else:
@@ -203,7 +265,7 @@ def run_create(args) -> int:
             raise UserError("--gold: only with --demo (a spec marks its gold items with 'gold' labels)")
         spec = _spec_from_file(args.spec, args)
     try:
-        plan_assignments(spec)   # every design error before the store file is touched
+        plan_assignments(spec)  # every design error before the store file is touched
     except StudyError as err:
         raise UserError(f"{args.spec or 'demo'}: {err}") from None
     with open_store(args.store, create=True) as store:
@@ -218,9 +280,11 @@ def run_create(args) -> int:
         print_json(summary)
     else:
         d = summary["design"]
-        print(f"{args.store}: study '{info.name}': {summary['items']} items ({d['gold_items']} gold), "
-              f"{summary['sequences']} motions, {len(summary['raters'])} raters ({', '.join(summary['raters'])}), "
-              f"{d['repeats']} repeats per rater, {d['core_items']} core items, seed {info.seed}")
+        print(
+            f"{args.store}: study '{info.name}': {summary['items']} items ({d['gold_items']} gold), "
+            f"{summary['sequences']} motions, {len(summary['raters'])} raters ({', '.join(summary['raters'])}), "
+            f"{d['repeats']} repeats per rater, {d['core_items']} core items, seed {info.seed}"
+        )
     return 0
 
 
@@ -231,12 +295,24 @@ def _summary(store, info) -> dict:
         mine = store.assignments(info.id, r)
         progress[r] = {"done": sum(a.revision > 0 for a in mine), "total": len(mine)}
     design = store.study_design(info.id)
-    return {"study": info.name, "rubric": info.rubric.identity, "seed": info.seed,
-            "raters_per_item": info.raters_per_item, "items": len(store.items(info.id)),
-            "design": {"gold_items": len(design.gold_items), "core_items": design.core_items,
-                       "repeats": design.repeats, "repeat_gap": design.repeat_gap},
-            "sequences": len(store.sequences(info.id)), "raters": raters, "progress": progress,
-            "judges": store.judges(info.id), "created_at": info.created_at}
+    return {
+        "study": info.name,
+        "rubric": info.rubric.identity,
+        "seed": info.seed,
+        "raters_per_item": info.raters_per_item,
+        "items": len(store.items(info.id)),
+        "design": {
+            "gold_items": len(design.gold_items),
+            "core_items": design.core_items,
+            "repeats": design.repeats,
+            "repeat_gap": design.repeat_gap,
+        },
+        "sequences": len(store.sequences(info.id)),
+        "raters": raters,
+        "progress": progress,
+        "judges": store.judges(info.id),
+        "created_at": info.created_at,
+    }
 
 
 def run_list(args) -> int:
@@ -250,8 +326,10 @@ def run_list(args) -> int:
     for s in summaries:
         done = sum(p["done"] for p in s["progress"].values())
         total = sum(p["total"] for p in s["progress"].values())
-        print(f"{s['study']}: {s['items']} items, {s['sequences']} motions, rubric {s['rubric']}, "
-              f"{done}/{total} trials rated, judges: {', '.join(s['judges']) or 'none'}")
+        print(
+            f"{s['study']}: {s['items']} items, {s['sequences']} motions, rubric {s['rubric']}, "
+            f"{done}/{total} trials rated, judges: {', '.join(s['judges']) or 'none'}"
+        )
         for r, p in s["progress"].items():
             print(f"  {r}: {p['done']}/{p['total']}")
     return 0
@@ -270,8 +348,7 @@ def run_report(args) -> int:
         raise UserError(f"--resamples: must be 0 or more, got {args.resamples}")
     with open_store(args.store) as store:
         try:
-            log("study report: computing (bootstrap intervals: "
-                f"{args.resamples} resamples) ...")
+            log(f"study report: computing (bootstrap intervals: {args.resamples} resamples) ...")
             quality = study_quality(store, args.study, args.judge, resamples=args.resamples)
         except StoreError as err:
             raise UserError(str(err)) from None
@@ -288,8 +365,10 @@ def run_report(args) -> int:
     total = sum(r.total for r in quality.raters)
     alpha = quality.alpha_levels["interval"]
     ci = f" [{alpha.ci.low:.2f}, {alpha.ci.high:.2f}]" if alpha.ci else ""
-    print(f"study '{quality.study}': {done}/{total} trials rated; Krippendorff's alpha (score, interval) "
-          + (f"{alpha.alpha:.3f}{ci}" if alpha.alpha is not None else alpha.reason))
+    print(
+        f"study '{quality.study}': {done}/{total} trials rated; Krippendorff's alpha (score, interval) "
+        + (f"{alpha.alpha:.3f}{ci}" if alpha.alpha is not None else alpha.reason)
+    )
     for r in quality.raters:
         flags = "; ".join(f"{f.code}: {f.message}" for f in r.flags) or "no flags"
         print(f"  {r.rater:<12} {r.done}/{r.total}  {flags}")

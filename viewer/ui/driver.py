@@ -53,8 +53,9 @@ class Driver:
         """Click widget ``name`` at fractions (fx, fy) of its rectangle."""
         self.click_at(*self.widget(name).at(fx, fy), button=button)
 
-    def drag_between(self, start: tuple[float, float], end: tuple[float, float], steps: int = 6,
-                     button: int = 0) -> None:
+    def drag_between(
+        self, start: tuple[float, float], end: tuple[float, float], steps: int = 6, button: int = 0
+    ) -> None:
         self.move(*start)
         self.input.mouse_button(button, True)
         self.frames(1)
@@ -64,8 +65,9 @@ class Driver:
         self.input.mouse_button(button, False)
         self.frames(1)
 
-    def drag(self, name: str, start: tuple[float, float], end: tuple[float, float], steps: int = 6,
-             button: int = 0) -> None:
+    def drag(
+        self, name: str, start: tuple[float, float], end: tuple[float, float], steps: int = 6, button: int = 0
+    ) -> None:
         """Drag inside widget ``name`` between fractional positions of its rectangle."""
         mark = self.widget(name)
         self.drag_between(mark.at(*start), mark.at(*end), steps=steps, button=button)

@@ -36,7 +36,9 @@ def _view(address: int, count: int, dtype) -> np.ndarray:
     """Zero-copy numpy view of ``count`` items of ``dtype`` at ``address`` (imgui's vectors)."""
     if count == 0:
         return np.zeros(0, dtype)
-    return np.ctypeslib.as_array((ctypes.c_ubyte * (count * np.dtype(dtype).itemsize)).from_address(address)).view(dtype)
+    return np.ctypeslib.as_array((ctypes.c_ubyte * (count * np.dtype(dtype).itemsize)).from_address(address)).view(
+        dtype
+    )
 
 
 class ImguiRenderer:
@@ -52,7 +54,8 @@ class ImguiRenderer:
             raise RuntimeError("ImguiRenderer needs a current imgui context (imgui.create_context())")
         assert imgui.VERTEX_SIZE == _VERTEX_SIZE and imgui.INDEX_SIZE == _INDEX_SIZE, (
             "imgui-bundle's vertex/index layout changed: "
-            f"vertex {imgui.VERTEX_SIZE} bytes, index {imgui.INDEX_SIZE} bytes")
+            f"vertex {imgui.VERTEX_SIZE} bytes, index {imgui.INDEX_SIZE} bytes"
+        )
         self.ctx = ctx
         self.program = load_program(ctx, "imgui.vert", "imgui.frag")
         self.program["u_texture"].value = 0
@@ -126,7 +129,7 @@ class ImguiRenderer:
         bpp = tex.bytes_per_pixel
         pixels = tex.get_pixels_array().reshape(tex.height, tex.width, bpp)
         for r in tex.updates:
-            block = np.ascontiguousarray(pixels[r.y:r.y + r.h, r.x:r.x + r.w])
+            block = np.ascontiguousarray(pixels[r.y : r.y + r.h, r.x : r.x + r.w])
             gl_tex.write(block, viewport=(r.x, r.y, r.w, r.h))
         tex.status = _STATUS.ok
 
@@ -139,8 +142,12 @@ class ImguiRenderer:
         tex.status = _STATUS.destroyed
 
     # ------------------------------------------------------------------ drawing
-    def render(self, draw_data: imgui.ImDrawData, framebuffer: moderngl.Framebuffer,
-               fill: tuple[tuple[float, float, float], list[tuple[int, int, int, int]]] | None = None) -> None:
+    def render(
+        self,
+        draw_data: imgui.ImDrawData,
+        framebuffer: moderngl.Framebuffer,
+        fill: tuple[tuple[float, float, float], list[tuple[int, int, int, int]]] | None = None,
+    ) -> None:
         """Draw ``draw_data`` over the current contents of ``framebuffer``.
 
         Args:
@@ -162,12 +169,17 @@ class ImguiRenderer:
             return
         left, top = draw_data.display_pos.x, draw_data.display_pos.y
         right, bottom = left + width, top + height
-        self.program["u_projection"].write(np.array([
-            [2.0 / (right - left), 0.0, 0.0, 0.0],
-            [0.0, 2.0 / (top - bottom), 0.0, 0.0],
-            [0.0, 0.0, -1.0, 0.0],
-            [(right + left) / (left - right), (top + bottom) / (bottom - top), 0.0, 1.0],
-        ], dtype="f4").tobytes())
+        self.program["u_projection"].write(
+            np.array(
+                [
+                    [2.0 / (right - left), 0.0, 0.0, 0.0],
+                    [0.0, 2.0 / (top - bottom), 0.0, 0.0],
+                    [0.0, 0.0, -1.0, 0.0],
+                    [(right + left) / (left - right), (top + bottom) / (bottom - top), 0.0, 1.0],
+                ],
+                dtype="f4",
+            ).tobytes()
+        )
 
         ctx = self.ctx
         framebuffer.use()
@@ -198,10 +210,16 @@ class ImguiRenderer:
         # Each solid rectangle within its clip rect, in drawing order; then what of it no later
         # one covers (a dock node's background under its window's, a bar under its own
         # colour): only that is cleared, the rest would be overwritten anyway.
-        covered = [(k, _intersect(rect, clip)) for clip, tex_id, start, end in commands
-                   for k, (rect, _, _) in solids.get(tex_id, {}).items() if start <= k < end]
-        visible = {k: [r for r in _subtract([rect], [later for _, later in covered[n + 1:]]) if r[2] > r[0] and r[3] > r[1]]
-                   for n, (k, rect) in enumerate(covered)}
+        covered = [
+            (k, _intersect(rect, clip))
+            for clip, tex_id, start, end in commands
+            for k, (rect, _, _) in solids.get(tex_id, {}).items()
+            if start <= k < end
+        ]
+        visible = {
+            k: [r for r in _subtract([rect], [later for _, later in covered[n + 1 :]]) if r[2] > r[0] and r[3] > r[1]]
+            for n, (k, rect) in enumerate(covered)
+        }
         if fill is not None:
             self._fill(framebuffer, fill, [rect for _, rect in covered], fb_w, fb_h)
         textures = self._textures
@@ -254,8 +272,9 @@ class ImguiRenderer:
         finally:
             framebuffer.depth_mask = depth_mask
 
-    def _solid_rects(self, vertices: np.ndarray, indices: np.ndarray, origin: tuple[float, float],
-                     scale: tuple[float, float]) -> dict:
+    def _solid_rects(
+        self, vertices: np.ndarray, indices: np.ndarray, origin: tuple[float, float], scale: tuple[float, float]
+    ) -> dict:
         """Large opaque one-colour quads among the draw data, to be cleared, not drawn.
 
         Most of the UI's pixels are window, panel and bar backgrounds: quads of one opaque
@@ -302,8 +321,14 @@ class ImguiRenderer:
         bounds = np.concatenate([np.floor(lo[chosen]), np.ceil(hi[chosen])], axis=1).astype(np.int64)
         solid = {}
         last = -2
-        for t, rect, box, rgba, (u, v_) in zip(candidates[chosen].tolist(), rects[good].tolist(), bounds.tolist(),
-                                               col[chosen, 0].tolist(), uv[chosen, 0].tolist(), strict=True):
+        for t, rect, box, rgba, (u, v_) in zip(
+            candidates[chosen].tolist(),
+            rects[good].tolist(),
+            bounds.tolist(),
+            col[chosen, 0].tolist(),
+            uv[chosen, 0].tolist(),
+            strict=True,
+        ):
             if t == last + 1 or not self._opaque_white(atlas, u, v_):
                 continue  # (a fan's next pair shares a triangle with the one taken)
             rect = tuple(rect)
@@ -345,8 +370,11 @@ class ImguiRenderer:
     def _warn_unknown(self, tex_id: int) -> None:
         if tex_id not in self._warned:
             self._warned.add(tex_id)
-            warnings.warn(f"imgui drew texture {tex_id}, which is not registered with "
-                          "ImguiRenderer.register_texture; skipped", RuntimeWarning, stacklevel=3)
+            warnings.warn(
+                f"imgui drew texture {tex_id}, which is not registered with ImguiRenderer.register_texture; skipped",
+                RuntimeWarning,
+                stacklevel=3,
+            )
 
     @staticmethod
     def _upload(buffer: moderngl.Buffer, data: np.ndarray) -> None:
@@ -421,8 +449,15 @@ def _inscribed_rects(quads: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     # pixel i's centre is i + 0.5: the first strictly right of xs[1], the last strictly left of xs[2]
     x0, x1 = np.floor(xs[:, 1] - 0.5) + 1, np.ceil(xs[:, 2] + 0.5) - 1
     y0, y1 = np.floor(ys[:, 1] - 0.5) + 1, np.ceil(ys[:, 2] + 0.5) - 1
-    centres = np.stack([np.stack([x0 + 0.5, y0 + 0.5], -1), np.stack([x1 - 0.5, y0 + 0.5], -1),
-                        np.stack([x1 - 0.5, y1 - 0.5], -1), np.stack([x0 + 0.5, y1 - 0.5], -1)], axis=1)  # (Q, 4, 2)
+    centres = np.stack(
+        [
+            np.stack([x0 + 0.5, y0 + 0.5], -1),
+            np.stack([x1 - 0.5, y0 + 0.5], -1),
+            np.stack([x1 - 0.5, y1 - 0.5], -1),
+            np.stack([x0 + 0.5, y1 - 0.5], -1),
+        ],
+        axis=1,
+    )  # (Q, 4, 2)
     rel = centres[:, :, None, :] - quads[:, None, :, :]  # (Q, corner, edge start, 2)
     side = edges[:, None, :, 0] * rel[..., 1] - edges[:, None, :, 1] * rel[..., 0]
     # inside every edge by a margin (no pixel centre on an edge, where the fill rule decides)

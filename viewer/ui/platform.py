@@ -16,9 +16,22 @@ import moderngl
 from imgui_bundle import imgui
 
 
-_MODIFIER_KEYS = frozenset((imgui.Key.left_ctrl, imgui.Key.right_ctrl, imgui.Key.left_shift, imgui.Key.right_shift,
-                            imgui.Key.left_alt, imgui.Key.right_alt, imgui.Key.left_super, imgui.Key.right_super,
-                            imgui.Key.mod_ctrl, imgui.Key.mod_shift, imgui.Key.mod_alt, imgui.Key.mod_super))
+_MODIFIER_KEYS = frozenset(
+    (
+        imgui.Key.left_ctrl,
+        imgui.Key.right_ctrl,
+        imgui.Key.left_shift,
+        imgui.Key.right_shift,
+        imgui.Key.left_alt,
+        imgui.Key.right_alt,
+        imgui.Key.left_super,
+        imgui.Key.right_super,
+        imgui.Key.mod_ctrl,
+        imgui.Key.mod_shift,
+        imgui.Key.mod_alt,
+        imgui.Key.mod_super,
+    )
+)
 
 
 @dataclass

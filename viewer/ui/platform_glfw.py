@@ -33,28 +33,60 @@ def _key_map() -> dict[int, imgui.Key]:
     keys.update({getattr(glfw, f"KEY_F{n}"): getattr(K, f"f{n}") for n in range(1, 13)})
     keys.update({getattr(glfw, f"KEY_KP_{d}"): getattr(K, f"keypad{d}") for d in range(10)})
     named = {
-        "TAB": K.tab, "BACKSPACE": K.backspace, "ENTER": K.enter, "ESCAPE": K.escape,
-        "INSERT": K.insert, "DELETE": K.delete, "SPACE": K.space, "LEFT": K.left_arrow,
-        "RIGHT": K.right_arrow, "UP": K.up_arrow, "DOWN": K.down_arrow, "PAGE_UP": K.page_up,
-        "PAGE_DOWN": K.page_down, "HOME": K.home, "END": K.end, "KP_ENTER": K.keypad_enter,
-        "KP_DECIMAL": K.keypad_decimal, "KP_ADD": K.keypad_add, "KP_SUBTRACT": K.keypad_subtract,
-        "KP_MULTIPLY": K.keypad_multiply, "KP_DIVIDE": K.keypad_divide,
-        "LEFT_CONTROL": K.left_ctrl, "RIGHT_CONTROL": K.right_ctrl, "LEFT_SHIFT": K.left_shift,
-        "RIGHT_SHIFT": K.right_shift, "LEFT_ALT": K.left_alt, "RIGHT_ALT": K.right_alt,
-        "LEFT_SUPER": K.left_super, "RIGHT_SUPER": K.right_super, "APOSTROPHE": K.apostrophe,
-        "COMMA": K.comma, "MINUS": K.minus, "PERIOD": K.period, "SLASH": K.slash,
-        "SEMICOLON": K.semicolon, "EQUAL": K.equal, "LEFT_BRACKET": K.left_bracket,
-        "RIGHT_BRACKET": K.right_bracket, "BACKSLASH": K.backslash, "GRAVE_ACCENT": K.grave_accent,
+        "TAB": K.tab,
+        "BACKSPACE": K.backspace,
+        "ENTER": K.enter,
+        "ESCAPE": K.escape,
+        "INSERT": K.insert,
+        "DELETE": K.delete,
+        "SPACE": K.space,
+        "LEFT": K.left_arrow,
+        "RIGHT": K.right_arrow,
+        "UP": K.up_arrow,
+        "DOWN": K.down_arrow,
+        "PAGE_UP": K.page_up,
+        "PAGE_DOWN": K.page_down,
+        "HOME": K.home,
+        "END": K.end,
+        "KP_ENTER": K.keypad_enter,
+        "KP_DECIMAL": K.keypad_decimal,
+        "KP_ADD": K.keypad_add,
+        "KP_SUBTRACT": K.keypad_subtract,
+        "KP_MULTIPLY": K.keypad_multiply,
+        "KP_DIVIDE": K.keypad_divide,
+        "LEFT_CONTROL": K.left_ctrl,
+        "RIGHT_CONTROL": K.right_ctrl,
+        "LEFT_SHIFT": K.left_shift,
+        "RIGHT_SHIFT": K.right_shift,
+        "LEFT_ALT": K.left_alt,
+        "RIGHT_ALT": K.right_alt,
+        "LEFT_SUPER": K.left_super,
+        "RIGHT_SUPER": K.right_super,
+        "APOSTROPHE": K.apostrophe,
+        "COMMA": K.comma,
+        "MINUS": K.minus,
+        "PERIOD": K.period,
+        "SLASH": K.slash,
+        "SEMICOLON": K.semicolon,
+        "EQUAL": K.equal,
+        "LEFT_BRACKET": K.left_bracket,
+        "RIGHT_BRACKET": K.right_bracket,
+        "BACKSLASH": K.backslash,
+        "GRAVE_ACCENT": K.grave_accent,
     }
     keys.update({getattr(glfw, f"KEY_{name}"): key for name, key in named.items()})
     return keys
 
 
 _MODIFIERS = {
-    imgui.Key.left_ctrl: imgui.Key.mod_ctrl, imgui.Key.right_ctrl: imgui.Key.mod_ctrl,
-    imgui.Key.left_shift: imgui.Key.mod_shift, imgui.Key.right_shift: imgui.Key.mod_shift,
-    imgui.Key.left_alt: imgui.Key.mod_alt, imgui.Key.right_alt: imgui.Key.mod_alt,
-    imgui.Key.left_super: imgui.Key.mod_super, imgui.Key.right_super: imgui.Key.mod_super,
+    imgui.Key.left_ctrl: imgui.Key.mod_ctrl,
+    imgui.Key.right_ctrl: imgui.Key.mod_ctrl,
+    imgui.Key.left_shift: imgui.Key.mod_shift,
+    imgui.Key.right_shift: imgui.Key.mod_shift,
+    imgui.Key.left_alt: imgui.Key.mod_alt,
+    imgui.Key.right_alt: imgui.Key.mod_alt,
+    imgui.Key.left_super: imgui.Key.mod_super,
+    imgui.Key.right_super: imgui.Key.mod_super,
 }
 
 
@@ -72,11 +104,18 @@ class GlfwPlatform:
         WindowError: when glfw cannot initialise (no display) or no 3.3 core context exists.
     """
 
-    def __init__(self, size: tuple[int, int] = (1600, 900), title: str = "motionscope",
-                 vsync: bool = True, visible: bool = True, samples: int = 0):
+    def __init__(
+        self,
+        size: tuple[int, int] = (1600, 900),
+        title: str = "motionscope",
+        vsync: bool = True,
+        visible: bool = True,
+        samples: int = 0,
+    ):
         try:
-            self._window = create_window(int(size[0]), int(size[1]), title=title, visible=visible,
-                                         vsync=vsync, samples=samples)
+            self._window = create_window(
+                int(size[0]), int(size[1]), title=title, visible=visible, vsync=vsync, samples=samples
+            )
         except ContextError as err:
             raise WindowError(f"cannot open a window: {err}") from None
         self.window = self._window.handle
@@ -155,11 +194,17 @@ class GlfwPlatform:
         platform_io.platform_set_clipboard_text_fn = self._set_clipboard
         imgui.get_io().backend_flags |= imgui.BackendFlags_.has_mouse_cursors
         C = imgui.MouseCursor_
-        shapes = {C.arrow: glfw.ARROW_CURSOR, C.text_input: glfw.IBEAM_CURSOR,
-                  C.resize_all: glfw.RESIZE_ALL_CURSOR, C.resize_ns: glfw.RESIZE_NS_CURSOR,
-                  C.resize_ew: glfw.RESIZE_EW_CURSOR, C.resize_nesw: glfw.RESIZE_NESW_CURSOR,
-                  C.resize_nwse: glfw.RESIZE_NWSE_CURSOR, C.hand: glfw.POINTING_HAND_CURSOR,
-                  C.not_allowed: glfw.NOT_ALLOWED_CURSOR}
+        shapes = {
+            C.arrow: glfw.ARROW_CURSOR,
+            C.text_input: glfw.IBEAM_CURSOR,
+            C.resize_all: glfw.RESIZE_ALL_CURSOR,
+            C.resize_ns: glfw.RESIZE_NS_CURSOR,
+            C.resize_ew: glfw.RESIZE_EW_CURSOR,
+            C.resize_nesw: glfw.RESIZE_NESW_CURSOR,
+            C.resize_nwse: glfw.RESIZE_NWSE_CURSOR,
+            C.hand: glfw.POINTING_HAND_CURSOR,
+            C.not_allowed: glfw.NOT_ALLOWED_CURSOR,
+        }
         self._cursors = {}
         for imgui_cursor, shape in shapes.items():
             try:

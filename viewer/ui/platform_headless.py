@@ -33,9 +33,14 @@ class HeadlessPlatform:
         samples: MSAA samples of the offscreen target (0 = none, the cheapest on llvmpipe).
     """
 
-    def __init__(self, size: tuple[int, int] = (1280, 720), framebuffer_scale: float = 1.0,
-                 delta_time: float = 1.0 / 60.0, ctx: moderngl.Context | None = None,
-                 samples: int = 0):
+    def __init__(
+        self,
+        size: tuple[int, int] = (1280, 720),
+        framebuffer_scale: float = 1.0,
+        delta_time: float = 1.0 / 60.0,
+        ctx: moderngl.Context | None = None,
+        samples: int = 0,
+    ):
         self.ctx = ctx if ctx is not None else create_headless_context()
         self._owns_ctx = ctx is None
         self.input = InputQueue()

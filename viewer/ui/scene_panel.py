@@ -49,8 +49,9 @@ def _item(state: AppState, item: SceneItem) -> list[A.Action]:
     if changed:
         out.append(A.EditItem(item.uid, {"colour": tuple(float(c) for c in colour)}))
     imgui.same_line()
-    opened = imgui.tree_node_ex(f"{item.name}##node", imgui.TreeNodeFlags_.default_open
-                                | imgui.TreeNodeFlags_.span_avail_width)
+    opened = imgui.tree_node_ex(
+        f"{item.name}##node", imgui.TreeNodeFlags_.default_open | imgui.TreeNodeFlags_.span_avail_width
+    )
     mark(f"scene.{item.uid}.name", item.name)
     if not opened:
         return out

@@ -82,8 +82,9 @@ class OpenDialog:
             imgui.open_popup(OPEN_POPUP)
             self._want_open = False
         viewport = imgui.get_main_viewport()
-        imgui.set_next_window_size(imgui.ImVec2(min(640, viewport.size.x * 0.9), min(460, viewport.size.y * 0.8)),
-                                   imgui.Cond_.appearing)
+        imgui.set_next_window_size(
+            imgui.ImVec2(min(640, viewport.size.x * 0.9), min(460, viewport.size.y * 0.8)), imgui.Cond_.appearing
+        )
         imgui.set_next_window_pos(viewport.get_center(), imgui.Cond_.appearing, imgui.ImVec2(0.5, 0.5))
         opened, _ = imgui.begin_popup_modal(OPEN_POPUP, True)
         self.visible = opened
@@ -105,15 +106,15 @@ class OpenDialog:
             else:
                 out.append(A.OpenFiles((target,)))
                 imgui.close_current_popup()
-        if imgui.begin_child("##listing", imgui.ImVec2(0, -imgui.get_frame_height_with_spacing()),
-                             imgui.ChildFlags_.borders):
+        if imgui.begin_child(
+            "##listing", imgui.ImVec2(0, -imgui.get_frame_height_with_spacing()), imgui.ChildFlags_.borders
+        ):
             folder = self.folder()
             if imgui.selectable(f"{theme.ICON_FOLDER_OPEN}  ..", False)[0]:
                 self.path = str(folder.parent).rstrip(os.sep) + os.sep
             for name, is_dir in self.listing():
                 icon = theme.ICON_FOLDER_OPEN if is_dir else theme.ICON_FILE
-                clicked, _ = imgui.selectable(f"{icon}  {name}", False,
-                                              imgui.SelectableFlags_.allow_double_click)
+                clicked, _ = imgui.selectable(f"{icon}  {name}", False, imgui.SelectableFlags_.allow_double_click)
                 if clicked:
                     full = str(folder / name)
                     if is_dir:
@@ -176,8 +177,12 @@ class Shell:
             if imgui.menu_item_simple("Link cameras", None, state.link_cameras, state.num_viewports > 1):
                 out.append(A.SetLinkCameras(not state.link_cameras))
             imgui.separator_text("Camera")
-            for name, title in (("camera_front", "Front"), ("camera_side", "Side"),
-                                ("camera_top", "Top"), ("camera_follow", "Follow the root")):
+            for name, title in (
+                ("camera_front", "Front"),
+                ("camera_side", "Side"),
+                ("camera_top", "Top"),
+                ("camera_follow", "Follow the root"),
+            ):
                 if imgui.menu_item_simple(title, label(name)):
                     out.append(A.CameraPreset(name.split("_", 1)[1]))
                 mark(f"menu.view.{name}")
@@ -227,11 +232,9 @@ class Shell:
 
     # ------------------------------------------------------------------ status bar
     def draw_status_bar(self, state: AppState) -> None:
-        flags = (imgui.WindowFlags_.no_scrollbar | imgui.WindowFlags_.no_saved_settings
-                 | imgui.WindowFlags_.menu_bar)
+        flags = imgui.WindowFlags_.no_scrollbar | imgui.WindowFlags_.no_saved_settings | imgui.WindowFlags_.menu_bar
         height = imgui.get_frame_height()
-        if imgui.internal.begin_viewport_side_bar("##status", imgui.get_main_viewport(), imgui.Dir.down,
-                                                  height, flags):
+        if imgui.internal.begin_viewport_side_bar("##status", imgui.get_main_viewport(), imgui.Dir.down, height, flags):
             if imgui.begin_menu_bar():
                 pb = state.playback
                 imgui.text_disabled(f"{state.fps_measured:5.1f} fps")
@@ -278,9 +281,9 @@ class Shell:
         from motionscope import __version__
 
         imgui.set_next_window_size(imgui.ImVec2(420, 0), imgui.Cond_.appearing)
-        expanded, self._show_about = imgui.begin("About motionscope", self._show_about,
-                                                 imgui.WindowFlags_.no_docking
-                                                 | imgui.WindowFlags_.always_auto_resize)
+        expanded, self._show_about = imgui.begin(
+            "About motionscope", self._show_about, imgui.WindowFlags_.no_docking | imgui.WindowFlags_.always_auto_resize
+        )
         if expanded:
             imgui.text(f"motionscope {__version__}")
             imgui.text_disabled("Motion research toolkit and viewer")
@@ -303,8 +306,11 @@ class Shell:
             imgui.pop_text_wrap_pos()
             mark("error.message", state.pending_error)
             imgui.spacing()
-            if imgui.button("OK", imgui.ImVec2(120, 0)) or was_pressed(imgui.Key.enter) \
-                    or was_pressed(imgui.Key.escape):
+            if (
+                imgui.button("OK", imgui.ImVec2(120, 0))
+                or was_pressed(imgui.Key.enter)
+                or was_pressed(imgui.Key.escape)
+            ):
                 out.append(A.DismissError())
                 imgui.close_current_popup()
             mark("error.ok")
@@ -337,16 +343,28 @@ class Shell:
         if not self._show_shortcuts:
             return
         imgui.set_next_window_size(imgui.ImVec2(360, 0), imgui.Cond_.appearing)
-        expanded, self._show_shortcuts = imgui.begin("Keyboard shortcuts", self._show_shortcuts,
-                                                     imgui.WindowFlags_.no_docking
-                                                     | imgui.WindowFlags_.always_auto_resize)
+        expanded, self._show_shortcuts = imgui.begin(
+            "Keyboard shortcuts",
+            self._show_shortcuts,
+            imgui.WindowFlags_.no_docking | imgui.WindowFlags_.always_auto_resize,
+        )
         if expanded:
-            rows = (("play", "Play / pause"), ("step_back", "Step back"), ("step_forward", "Step forward"),
-                    ("first", "First frame"), ("last", "Last frame"), ("loop", "Loop on/off"),
-                    ("frame_body", "Frame the body"), ("camera_front", "Camera: front"),
-                    ("camera_side", "Camera: side"), ("camera_top", "Camera: top"),
-                    ("camera_follow", "Camera: follow the root"), ("open", "Open files"),
-                    ("screenshot", "Save a screenshot"), ("quit", "Quit"))
+            rows = (
+                ("play", "Play / pause"),
+                ("step_back", "Step back"),
+                ("step_forward", "Step forward"),
+                ("first", "First frame"),
+                ("last", "Last frame"),
+                ("loop", "Loop on/off"),
+                ("frame_body", "Frame the body"),
+                ("camera_front", "Camera: front"),
+                ("camera_side", "Camera: side"),
+                ("camera_top", "Camera: top"),
+                ("camera_follow", "Camera: follow the root"),
+                ("open", "Open files"),
+                ("screenshot", "Save a screenshot"),
+                ("quit", "Quit"),
+            )
             if imgui.begin_table("##keys", 2, imgui.TableFlags_.row_bg):
                 for name, text in rows:
                     imgui.table_next_row()

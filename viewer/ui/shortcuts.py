@@ -79,8 +79,13 @@ def was_pressed(key: imgui.Key, ctrl: bool = False) -> int:
 def key_presses(key: imgui.Key, ctrl: bool = False, repeat: bool = False) -> int:
     """``was_pressed``, plus (``repeat``) one for each key repeat while the key is held."""
     count = was_pressed(key, ctrl)
-    if (not count and repeat and imgui.get_io().key_ctrl == ctrl
-            and imgui.is_key_pressed(key, True) and not imgui.is_key_pressed(key, False)):
+    if (
+        not count
+        and repeat
+        and imgui.get_io().key_ctrl == ctrl
+        and imgui.is_key_pressed(key, True)
+        and not imgui.is_key_pressed(key, False)
+    ):
         count = 1  # a repeat of a held key (its first press came through the events)
     return count
 

@@ -47,8 +47,9 @@ def draw(state: AppState) -> list[A.Action]:
         out.append(A.StepFrames(-1))
     imgui.same_line(0, 2)
     icon = theme.ICON_PAUSE if pb.playing else theme.ICON_PLAY
-    if _icon_button(icon, f"{'Pause' if pb.playing else 'Play'} ({label('play')})", "play", button_w * 1.6,
-                    active=pb.playing):
+    if _icon_button(
+        icon, f"{'Pause' if pb.playing else 'Play'} ({label('play')})", "play", button_w * 1.6, active=pb.playing
+    ):
         out.append(A.SetPlaying(None))
     imgui.same_line(0, 2)
     if _icon_button(theme.ICON_STEP_FORWARD, f"Step forward ({label('step_forward')})", "step_forward", button_w):
@@ -65,8 +66,9 @@ def draw(state: AppState) -> list[A.Action]:
     imgui.text_disabled("Speed")
     imgui.same_line()
     imgui.set_next_item_width(130)
-    changed, speed = imgui.slider_float("##speed", pb.speed, SPEED_RANGE[0], SPEED_RANGE[1], "%.2fx",
-                                        imgui.SliderFlags_.logarithmic)
+    changed, speed = imgui.slider_float(
+        "##speed", pb.speed, SPEED_RANGE[0], SPEED_RANGE[1], "%.2fx", imgui.SliderFlags_.logarithmic
+    )
     mark("timeline.speed")
     if changed:
         out.append(A.SetSpeed(speed))
@@ -143,7 +145,9 @@ def _scrub_bar(state: AppState) -> int | None:
         except (TypeError, ValueError, IndexError):
             continue
         sx0, sx1 = x0 + width * start / last, x0 + width * min(end, last) / last
-        draw_list.add_rect_filled((sx0, track_top), (sx1, track_bottom), _SEGMENT_COLOURS[i % len(_SEGMENT_COLOURS)], 2.0)
+        draw_list.add_rect_filled(
+            (sx0, track_top), (sx1, track_bottom), _SEGMENT_COLOURS[i % len(_SEGMENT_COLOURS)], 2.0
+        )
         draw_list.add_line((sx0, track_top), (sx0, track_bottom), col(imgui.Col_.window_bg), 2.0)
         draw_list.push_clip_rect((sx0, track_top), (sx1, track_bottom), True)
         draw_list.add_text((sx0 + 4.0, track_top + 2.0), col(imgui.Col_.text), text)
@@ -162,13 +166,18 @@ def _scrub_bar(state: AppState) -> int | None:
 
     head_col = col(imgui.Col_.slider_grab_active if (hovered or imgui.is_item_active()) else imgui.Col_.text)
     draw_list.add_line((progress_x, y0 + 8.0), (progress_x, track_bottom), head_col, 2.0)
-    draw_list.add_triangle_filled((progress_x - 5.0, y0 + 6.0), (progress_x + 5.0, y0 + 6.0),
-                                  (progress_x, y0 + 13.0), head_col)
+    draw_list.add_triangle_filled(
+        (progress_x - 5.0, y0 + 6.0), (progress_x + 5.0, y0 + 6.0), (progress_x, y0 + 13.0), head_col
+    )
     if hovered and not imgui.is_item_active() and pb.num_frames > 1:
         fx = min(max((imgui.get_mouse_pos().x - x0) / width, 0.0), 1.0)
         imgui.set_tooltip(f"frame {int(round(fx * last))}")
     return seek
 
 
-PANEL = Panel(title="Timeline", draw=draw, dock="bottom",
-              window_flags=imgui.WindowFlags_.no_scrollbar | imgui.WindowFlags_.no_scroll_with_mouse)
+PANEL = Panel(
+    title="Timeline",
+    draw=draw,
+    dock="bottom",
+    window_flags=imgui.WindowFlags_.no_scrollbar | imgui.WindowFlags_.no_scroll_with_mouse,
+)

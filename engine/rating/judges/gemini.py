@@ -62,11 +62,22 @@ RETRY_STATUS = (429, 500, 502, 503, 504)
 class GeminiJudge(Judge):
     name = "gemini"
 
-    def __init__(self, render: Callable[[Motion], bytes], rubric: Rubric | None = None,
-                 model: str = DEFAULT_MODEL, api_key: str | None = None, base_url: str = DEFAULT_BASE_URL,
-                 cache_dir: str | Path | None = None, max_retries: int = 5, backoff_s: float = 2.0,
-                 max_backoff_s: float = 60.0, timeout_s: float = 180.0, answer_retries: int = 1,
-                 sleep: Callable[[float], None] = time.sleep, video_mime_type: str = "video/mp4"):
+    def __init__(
+        self,
+        render: Callable[[Motion], bytes],
+        rubric: Rubric | None = None,
+        model: str = DEFAULT_MODEL,
+        api_key: str | None = None,
+        base_url: str = DEFAULT_BASE_URL,
+        cache_dir: str | Path | None = None,
+        max_retries: int = 5,
+        backoff_s: float = 2.0,
+        max_backoff_s: float = 60.0,
+        timeout_s: float = 180.0,
+        answer_retries: int = 1,
+        sleep: Callable[[float], None] = time.sleep,
+        video_mime_type: str = "video/mp4",
+    ):
         super().__init__(rubric)
         self.render = render
         self.model = model
@@ -90,19 +101,22 @@ class GeminiJudge(Judge):
             "You are an expert evaluator of 3D human motion. The video shows a motion generated for this text prompt:",
             f'"{prompt}"',
             f"The prompt asks for {len(actions)} action(s), in this order: "
-            + ", then ".join(a.replace("_", " ") for a in actions) + ".",
+            + ", then ".join(a.replace("_", " ") for a in actions)
+            + ".",
             "",
             "Assess the motion on each dimension of the rubric below and answer with one JSON object whose keys "
-            "are the dimension keys and whose values are label keys, plus a short \"rationale\" string.",
+            'are the dimension keys and whose values are label keys, plus a short "rationale" string.',
         ]
         for d in self.rubric.dimensions:
             applies = d.applies(multi)
             lines.append("")
-            lines.append(f"- \"{d.key}\": {d.question}" + ("" if applies else
-                         f" This prompt has a single action, so answer \"{NOT_APPLICABLE}\"."))
+            lines.append(
+                f'- "{d.key}": {d.question}'
+                + ("" if applies else f' This prompt has a single action, so answer "{NOT_APPLICABLE}".')
+            )
             if applies:
                 for lab in d.labels:
-                    lines.append(f"    \"{lab.key}\" ({lab.points:g} points): {lab.text}")
+                    lines.append(f'    "{lab.key}" ({lab.points:g} points): {lab.text}')
         lines += ["", "Judge only what is visible. Answer with the JSON object only."]
         return "\n".join(lines)
 
@@ -111,23 +125,45 @@ class GeminiJudge(Judge):
         for d in self.rubric.dimensions:
             props[d.key] = {"type": "STRING", "enum": list(d.label_keys) if d.applies(multi) else [NOT_APPLICABLE]}
         props["rationale"] = {"type": "STRING"}
-        return {"type": "OBJECT", "properties": props, "required": list(self.rubric.keys) + ["rationale"],
-                "propertyOrdering": list(self.rubric.keys) + ["rationale"]}
+        return {
+            "type": "OBJECT",
+            "properties": props,
+            "required": list(self.rubric.keys) + ["rationale"],
+            "propertyOrdering": list(self.rubric.keys) + ["rationale"],
+        }
 
     def request_body(self, video: bytes, text: str, multi: bool) -> dict[str, Any]:
         return {
-            "contents": [{"role": "user", "parts": [
-                {"inlineData": {"mimeType": self.video_mime_type, "data": base64.b64encode(video).decode("ascii")}},
-                {"text": text},
-            ]}],
-            "generationConfig": {"responseMimeType": "application/json",
-                                 "responseSchema": self.response_schema(multi), "temperature": 0},
+            "contents": [
+                {
+                    "role": "user",
+                    "parts": [
+                        {
+                            "inlineData": {
+                                "mimeType": self.video_mime_type,
+                                "data": base64.b64encode(video).decode("ascii"),
+                            }
+                        },
+                        {"text": text},
+                    ],
+                }
+            ],
+            "generationConfig": {
+                "responseMimeType": "application/json",
+                "responseSchema": self.response_schema(multi),
+                "temperature": 0,
+            },
         }
 
     # ------------------------------------------------------------------ cache
     def cache_key(self, motion: Motion, text: str) -> str:
-        parts = [motion_content_hash(motion), hashlib.sha256(text.encode()).hexdigest(), self.rubric.identity,
-                 self.model, PROMPT_VERSION]
+        parts = [
+            motion_content_hash(motion),
+            hashlib.sha256(text.encode()).hexdigest(),
+            self.rubric.identity,
+            self.model,
+            PROMPT_VERSION,
+        ]
         return hashlib.sha256("\n".join(parts).encode()).hexdigest()
 
     def _cache_read(self, key: str) -> dict | None:
@@ -166,8 +202,10 @@ class GeminiJudge(Judge):
         body = self.request_body(bytes(video), text, multi)
         size = len(json.dumps(body))
         if size > MAX_INLINE_BYTES:
-            raise JudgeError(f"gemini: request is {size / 2**20:.1f} MiB, over the API's 20 MiB inline limit "
-                             "(render smaller or shorter video)")
+            raise JudgeError(
+                f"gemini: request is {size / 2**20:.1f} MiB, over the API's 20 MiB inline limit "
+                "(render smaller or shorter video)"
+            )
         last: JudgeError | None = None
         for _ in range(1 + self.answer_retries):
             response = self._post(body)
@@ -177,8 +215,16 @@ class GeminiJudge(Judge):
                 last = err
                 log.warning("%s; asking again", err)
                 continue
-            self._cache_write(key, response, {"motion": motion_content_hash(motion), "rubric": self.rubric.identity,
-                                              "model": self.model, "prompt_sha256": hashlib.sha256(text.encode()).hexdigest()})
+            self._cache_write(
+                key,
+                response,
+                {
+                    "motion": motion_content_hash(motion),
+                    "rubric": self.rubric.identity,
+                    "model": self.model,
+                    "prompt_sha256": hashlib.sha256(text.encode()).hexdigest(),
+                },
+            )
             return assessment
         raise last
 
@@ -189,10 +235,21 @@ class GeminiJudge(Judge):
             scored = self.rubric.score(answer, multi, source="gemini answer")
         except RubricError as err:
             raise JudgeError(str(err)) from None
-        return Assessment(judge=self.name, judge_version=self.version, rubric=self.rubric.identity,
-                          labels=scored.labels, score=scored.score, rationale=rationale,
-                          details={"model": self.model, "model_version": response.get("modelVersion"),
-                                   "usage": response.get("usageMetadata"), "cached": cached, "answer": answer})
+        return Assessment(
+            judge=self.name,
+            judge_version=self.version,
+            rubric=self.rubric.identity,
+            labels=scored.labels,
+            score=scored.score,
+            rationale=rationale,
+            details={
+                "model": self.model,
+                "model_version": response.get("modelVersion"),
+                "usage": response.get("usageMetadata"),
+                "cached": cached,
+                "answer": answer,
+            },
+        )
 
     # ------------------------------------------------------------------ HTTP
     def _key(self) -> str:
@@ -205,8 +262,12 @@ class GeminiJudge(Judge):
         url = f"{self.base_url}/models/{self.model}:generateContent"
         data = json.dumps(body).encode("utf-8")
         for attempt in range(self.max_retries + 1):
-            request = urllib.request.Request(url, data=data, method="POST", headers={
-                "Content-Type": "application/json", "x-goog-api-key": self._key()})
+            request = urllib.request.Request(
+                url,
+                data=data,
+                method="POST",
+                headers={"Content-Type": "application/json", "x-goog-api-key": self._key()},
+            )
             self.api_calls += 1
             try:
                 with urllib.request.urlopen(request, timeout=self.timeout_s) as resp:
@@ -225,7 +286,7 @@ class GeminiJudge(Judge):
                 message, wait = f"cannot reach {self.base_url} ({reason})", None
                 if attempt == self.max_retries:
                     raise JudgeError(f"gemini: {message}") from None
-            delay = min(self.max_backoff_s, self.backoff_s * 2 ** attempt)
+            delay = min(self.max_backoff_s, self.backoff_s * 2**attempt)
             if wait is not None:
                 delay = max(delay, wait)
             log.warning("gemini: %s; retry %d/%d in %.1f s", message, attempt + 1, self.max_retries, delay)
@@ -286,13 +347,24 @@ def _make(context: JudgeContext) -> GeminiJudge:
     ``base_url`` and ``cache`` (default: ``.motionscope-gemini-cache`` beside the store)."""
     o = context.options
     cache = o.get("cache") or str(Path(context.store_path).resolve().parent / ".motionscope-gemini-cache")
-    return GeminiJudge(context.render_video, context.rubric, model=o.get("model") or DEFAULT_MODEL,
-                       base_url=o.get("base_url") or DEFAULT_BASE_URL, cache_dir=cache)
+    return GeminiJudge(
+        context.render_video,
+        context.rubric,
+        model=o.get("model") or DEFAULT_MODEL,
+        base_url=o.get("base_url") or DEFAULT_BASE_URL,
+        cache_dir=cache,
+    )
 
 
-JUDGE = JudgeEntry("gemini", f"each motion rendered to MP4 and judged by the Gemini API (key from {API_KEY_ENV})",
-                   _make, needs=frozenset({"video"}),
-                   options={"model": f"model name (default {DEFAULT_MODEL})",
-                            "base_url": "API base URL (default the public v1beta endpoint)",
-                            "cache": "answer cache folder (default: the store's folder/.motionscope-gemini-cache)",
-                            "video_size": "rendered video size, WxH (default 640x480)"})
+JUDGE = JudgeEntry(
+    "gemini",
+    f"each motion rendered to MP4 and judged by the Gemini API (key from {API_KEY_ENV})",
+    _make,
+    needs=frozenset({"video"}),
+    options={
+        "model": f"model name (default {DEFAULT_MODEL})",
+        "base_url": "API base URL (default the public v1beta endpoint)",
+        "cache": "answer cache folder (default: the store's folder/.motionscope-gemini-cache)",
+        "video_size": "rendered video size, WxH (default 640x480)",
+    },
+)

@@ -68,9 +68,14 @@ class HeuristicJudge(Judge):
     name = "heuristic"
     version = "1"
 
-    def __init__(self, rubric: Rubric | None = None, body_model: BodyModel | None = None, floor: float = 0.0,
-                 thresholds: HeuristicThresholds = HeuristicThresholds(),
-                 physics_thresholds: physics.PhysicsThresholds = physics.DEFAULT_THRESHOLDS):
+    def __init__(
+        self,
+        rubric: Rubric | None = None,
+        body_model: BodyModel | None = None,
+        floor: float = 0.0,
+        thresholds: HeuristicThresholds = HeuristicThresholds(),
+        physics_thresholds: physics.PhysicsThresholds = physics.DEFAULT_THRESHOLDS,
+    ):
         """``body_model`` (a ``BodyModel``) turns parameter-only motions into joints."""
         super().__init__(rubric)
         self.body_model = body_model
@@ -84,8 +89,9 @@ class HeuristicJudge(Judge):
         if motion.joints is not None:
             return motion.joints, motion.joint_ids
         if self.body_model is None:
-            raise JudgeError(f"{motion.meta.get('source', 'motion')}: heuristic judge needs joints "
-                             "or a body model to compute them")
+            raise JudgeError(
+                f"{motion.meta.get('source', 'motion')}: heuristic judge needs joints or a body model to compute them"
+            )
         return motion.compute_joints(self.body_model), None
 
     def assess(self, motion: Motion, prompt: str, actions: Sequence[str]) -> Assessment:
@@ -95,8 +101,9 @@ class HeuristicJudge(Judge):
         scale = MEASURE_FPS / motion.fps
         boundaries = [int(round(s[0] * scale)) for s in segments[1:]] if segments else None
         joints = measures.resample_joints(joints, motion.fps, MEASURE_FPS)
-        report = physics.measure(joints, MEASURE_FPS, joint_ids, boundaries if multi else (),
-                                 self.floor, self.physics_thresholds)
+        report = physics.measure(
+            joints, MEASURE_FPS, joint_ids, boundaries if multi else (), self.floor, self.physics_thresholds
+        )
         th = self.thresholds
         grades = {
             "foot_skating": _grade(report.foot_skating.ratio, th.skating_minor, th.skating_major),
@@ -120,15 +127,30 @@ class HeuristicJudge(Judge):
             reasons.append(f"transition velocity jump: {peaks or 'none measured'}")
         not_judged = tuple(d.key for d in self.rubric.applicable(multi) if d.key not in labels)
         scored = self.rubric.score(labels, multi, not_judged=not_judged, source="heuristic judge")
-        rationale = ("Physics only; semantics (" + ", ".join(not_judged) + ") not judged. "
-                     + "; ".join(reasons) + f"; mean jerk {_jerk_text(report.mean_jerk_m_s3)}, "
-                     f"skating ratio {report.foot_skating.ratio:.2f}.")
-        return Assessment(judge=self.name, judge_version=self.version, rubric=self.rubric.identity,
-                          labels=scored.labels, score=scored.score, not_judged=not_judged,
-                          rationale=rationale,
-                          details={"measures": report.to_dict(), "grades": grades,
-                                   "measured_at_fps": MEASURE_FPS, "thresholds": asdict(th),
-                                 "physics_thresholds": self.physics_thresholds.to_dict()})
+        rationale = (
+            "Physics only; semantics ("
+            + ", ".join(not_judged)
+            + ") not judged. "
+            + "; ".join(reasons)
+            + f"; mean jerk {_jerk_text(report.mean_jerk_m_s3)}, "
+            f"skating ratio {report.foot_skating.ratio:.2f}."
+        )
+        return Assessment(
+            judge=self.name,
+            judge_version=self.version,
+            rubric=self.rubric.identity,
+            labels=scored.labels,
+            score=scored.score,
+            not_judged=not_judged,
+            rationale=rationale,
+            details={
+                "measures": report.to_dict(),
+                "grades": grades,
+                "measured_at_fps": MEASURE_FPS,
+                "thresholds": asdict(th),
+                "physics_thresholds": self.physics_thresholds.to_dict(),
+            },
+        )
 
 
 def _jerk_text(jerk: float) -> str:
@@ -139,5 +161,10 @@ def _make(context: JudgeContext) -> HeuristicJudge:
     return HeuristicJudge(context.rubric)
 
 
-JUDGE = JudgeEntry("heuristic", "physics measurements (foot skating, penetration, floating, jerk, transitions); "
-                   "no network; does not judge semantics", _make, needs=frozenset({"joints"}))
+JUDGE = JudgeEntry(
+    "heuristic",
+    "physics measurements (foot skating, penetration, floating, jerk, transitions); "
+    "no network; does not judge semantics",
+    _make,
+    needs=frozenset({"joints"}),
+)

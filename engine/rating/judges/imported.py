@@ -24,12 +24,27 @@ from motionscope.engine.rating.judges.registry import JudgeEntry
 from motionscope.engine.io.json_files import read_json_lines
 from motionscope.engine.rating.rubric import Rubric, RubricError
 
-FIELDS = {"item", "method", "judge", "judge_version", "labels", "score", "rationale", "not_judged", "rubric",
-          "details", "created_at", "study", "category", "family"}
+FIELDS = {
+    "item",
+    "method",
+    "judge",
+    "judge_version",
+    "labels",
+    "score",
+    "rationale",
+    "not_judged",
+    "rubric",
+    "details",
+    "created_at",
+    "study",
+    "category",
+    "family",
+}
 
 
-def read_assessments(path: str | Path, rubric: Rubric, actions: Mapping[str, Sequence[str]],
-                     methods: Mapping[str, Sequence[str]]) -> list[tuple[str, str, Assessment]]:
+def read_assessments(
+    path: str | Path, rubric: Rubric, actions: Mapping[str, Sequence[str]], methods: Mapping[str, Sequence[str]]
+) -> list[tuple[str, str, Assessment]]:
     """(item key, method, Assessment) per line. ``actions``: item key -> its actions;
     ``methods``: item key -> its method names."""
     path = Path(path)
@@ -54,8 +69,12 @@ def read_assessments(path: str | Path, rubric: Rubric, actions: Mapping[str, Seq
         labels, score = rec.get("labels"), rec.get("score")
         if labels is None and score is None:
             raise JudgeError(f"{where}: needs 'labels' or 'score'")
-        if score is not None and (isinstance(score, bool) or not isinstance(score, (int, float))
-                                  or not math.isfinite(score) or not 0 <= score <= rubric.max_score):
+        if score is not None and (
+            isinstance(score, bool)
+            or not isinstance(score, (int, float))
+            or not math.isfinite(score)
+            or not 0 <= score <= rubric.max_score
+        ):
             raise JudgeError(f"{where}: 'score' must be a number in 0..{rubric.max_score:g}, got {score!r}")
         scored_labels: dict[str, str] = {}
         if labels is not None:
@@ -64,13 +83,26 @@ def read_assessments(path: str | Path, rubric: Rubric, actions: Mapping[str, Seq
             except RubricError as err:
                 raise JudgeError(str(err)) from None
             if score is not None and abs(score - scored.score) > 1e-6:
-                raise JudgeError(f"{where}: 'score' {score:g} disagrees with the rubric score "
-                                 f"{scored.score:g} of its labels")
+                raise JudgeError(
+                    f"{where}: 'score' {score:g} disagrees with the rubric score {scored.score:g} of its labels"
+                )
             score, scored_labels = scored.score, scored.labels
-        out.append((item, method, Assessment(
-            judge=rec["judge"], judge_version=str(rec.get("judge_version", "")), rubric=rubric.identity,
-            labels=scored_labels, score=float(score), not_judged=not_judged,
-            rationale=str(rec.get("rationale", "")), details={"imported_from": str(path), "line": number})))
+        out.append(
+            (
+                item,
+                method,
+                Assessment(
+                    judge=rec["judge"],
+                    judge_version=str(rec.get("judge_version", "")),
+                    rubric=rubric.identity,
+                    labels=scored_labels,
+                    score=float(score),
+                    not_judged=not_judged,
+                    rationale=str(rec.get("rationale", "")),
+                    details={"imported_from": str(path), "line": number},
+                ),
+            )
+        )
     if not out:
         raise JudgeError(f"{path}: no assessments in the file")
     return out
@@ -90,5 +122,9 @@ class ImportedAssessments:
         return read_assessments(self.file, self.rubric, actions, methods)
 
 
-JUDGE = JudgeEntry("import", "assessments from a JSONL file, any judge's (--judge import FILE)",
-                   lambda context: ImportedAssessments(context.file, context.rubric), needs=frozenset({"file"}))
+JUDGE = JudgeEntry(
+    "import",
+    "assessments from a JSONL file, any judge's (--judge import FILE)",
+    lambda context: ImportedAssessments(context.file, context.rubric),
+    needs=frozenset({"file"}),
+)

@@ -44,8 +44,8 @@ class JudgeContext:
     rubric: Rubric
     store_path: str
     options: dict[str, str] = field(default_factory=dict)
-    render_video: Callable[[Any], bytes] | None = None   #: Motion -> MP4 bytes ("video")
-    file: str | None = None                               #: the judge's file argument ("file")
+    render_video: Callable[[Any], bytes] | None = None  #: Motion -> MP4 bytes ("video")
+    file: str | None = None  #: the judge's file argument ("file")
 
 
 class StudyJudge(Protocol):
@@ -58,11 +58,11 @@ class StudyJudge(Protocol):
 
 @dataclass(frozen=True)
 class JudgeEntry:
-    name: str                                   #: what ``--judge`` takes
-    summary: str                                #: one line for listings
+    name: str  #: what ``--judge`` takes
+    summary: str  #: one line for listings
     make: Callable[[JudgeContext], Judge | StudyJudge]
-    needs: frozenset[str] = frozenset()         #: of NEEDS
-    options: Mapping[str, str] = field(default_factory=dict)   #: option key -> help
+    needs: frozenset[str] = frozenset()  #: of NEEDS
+    options: Mapping[str, str] = field(default_factory=dict)  #: option key -> help
 
     def __post_init__(self) -> None:
         unknown = set(self.needs) - set(NEEDS)

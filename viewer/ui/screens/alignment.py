@@ -43,12 +43,14 @@ class _Screen:
             return actions
         r = v.result
         c = r.overall
-        headline = (f"r = {c.pearson_r:.3f} (n = {c.n}, p = {c.p:.2g})" if c.ok else f"{c.status}: {c.reason}")
+        headline = f"r = {c.pearson_r:.3f} (n = {c.n}, p = {c.p:.2g})" if c.ok else f"{c.status}: {c.reason}"
         imgui.text(f"{r.study} · judge {r.judge}: {headline}")
         mark("alignment.headline", headline)
         alpha = r.reliability
-        imgui.text(f"Krippendorff's alpha (score, {alpha.level}): "
-                   + (f"{alpha.alpha:.3f}" if alpha.alpha is not None else alpha.reason))
+        imgui.text(
+            f"Krippendorff's alpha (score, {alpha.level}): "
+            + (f"{alpha.alpha:.3f}" if alpha.alpha is not None else alpha.reason)
+        )
         if imgui.small_button("refresh"):
             v.refresh()
         self._scatter()
@@ -73,8 +75,12 @@ class _Screen:
                 spec.marker = implot.Marker_.circle
                 spec.marker_fill_color = imgui.ImVec4(*colour)
                 spec.marker_line_color = imgui.ImVec4(*colour)
-                implot.plot_scatter(cat, np.array([p.judge for p in pts], np.float64),
-                                    np.array([p.human_mean for p in pts], np.float64), spec)
+                implot.plot_scatter(
+                    cat,
+                    np.array([p.judge for p in pts], np.float64),
+                    np.array([p.human_mean for p in pts], np.float64),
+                    spec,
+                )
         line = v.fit_line()
         if line is not None:
             intercept, slope = line
@@ -104,9 +110,13 @@ class _Screen:
             imgui.table_headers_row()
             for name, c in rows:
                 imgui.table_next_row()
-                cells = (name, str(c.n), f"{c.pearson_r:.2f}" if c.ok else "-",
-                         f"[{c.ci_low:.2f}, {c.ci_high:.2f}]" if c.ci_low is not None else "-",
-                         "ok" if c.ok else c.status)
+                cells = (
+                    name,
+                    str(c.n),
+                    f"{c.pearson_r:.2f}" if c.ok else "-",
+                    f"[{c.ci_low:.2f}, {c.ci_high:.2f}]" if c.ci_low is not None else "-",
+                    "ok" if c.ok else c.status,
+                )
                 for i, text in enumerate(cells):
                     imgui.table_set_column_index(i)
                     imgui.text(text)
@@ -132,7 +142,7 @@ class _Screen:
             return []
         actions = []
         imgui.separator()
-        imgui.text_wrapped(f"{p.item} / {p.method}: \"{p.prompt}\"")
+        imgui.text_wrapped(f'{p.item} / {p.method}: "{p.prompt}"')
         mark("alignment.selected", f"{p.item}/{p.method}")
         if imgui.button("Show in the viewports"):
             actions.append(ShowSideBySide(v.item_motions(p.sequence_id)))
@@ -141,8 +151,10 @@ class _Screen:
         j = d["judge"]
         if j is not None:
             labels = ", ".join(f"{k}={val}" for k, val in j["labels"].items())
-            imgui.text_wrapped(f"judge {j['judge']} {j['score']:.1f}: {labels}"
-                               + (f" (not judged: {', '.join(j['not_judged'])})" if j["not_judged"] else ""))
+            imgui.text_wrapped(
+                f"judge {j['judge']} {j['score']:.1f}: {labels}"
+                + (f" (not judged: {', '.join(j['not_judged'])})" if j["not_judged"] else "")
+            )
             if j["rationale"]:
                 imgui.text_wrapped(j["rationale"])
         for rater, row in sorted(d["raters"].items()):
@@ -157,5 +169,10 @@ def panel(view: AlignmentView) -> Panel:
     return Panel(SCREEN.title, _Screen(view).draw, dock="right")
 
 
-SCREEN = ScreenEntry("alignment", "Alignment", "judge vs human scores of a study, live (motionscope align --view)",
-                     panel, layout="side-by-side")
+SCREEN = ScreenEntry(
+    "alignment",
+    "Alignment",
+    "judge vs human scores of a study, live (motionscope align --view)",
+    panel,
+    layout="side-by-side",
+)

@@ -60,8 +60,9 @@ class FitRun:
     ``target`` (T, F, 3), ``joints`` (R, T, F, 3), ``error`` (R, T, F) metres, ``losses``
     (R, L) with ``loss_names``, ``joint_ids`` (F,). ``version`` goes up when records arrive."""
 
-    def __init__(self, data: dict, name: str, result: Motion | None = None, source: str = "",
-                 live: LiveFit | None = None):
+    def __init__(
+        self, data: dict, name: str, result: Motion | None = None, source: str = "", live: LiveFit | None = None
+    ):
         self.name = name
         self.result = result
         self.source = source
@@ -105,20 +106,44 @@ class FitRun:
 
     # ------------------------------------------------------------------ live
     @classmethod
-    def start(cls, motion: Motion, body_model, recipe: str = "default", name: str | None = None,
-              lowpass_hz: float | None = None, fit_bones: bool = False, **recipe_overrides) -> "FitRun":
+    def start(
+        cls,
+        motion: Motion,
+        body_model,
+        recipe: str = "default",
+        name: str | None = None,
+        lowpass_hz: float | None = None,
+        fit_bones: bool = False,
+        **recipe_overrides,
+    ) -> "FitRun":
         """Fit ``motion``'s joints (or its body's joints) live (``engine.fitting.live.LiveFit``);
         ``refresh`` brings in the records the optimiser has made. ``lowpass_hz``, ``fit_bones``:
         as in ``fit_joints``; the targets shown are then the filtered ones, the predicted joints
         the fitted skeleton's."""
         if not motion.has_joints:
             motion = motion.with_joints(body_model)
-        live = LiveFit.start(motion.joints, motion.joint_ids, motion.fps, body_model, recipe,
-                             lowpass_hz=lowpass_hz, fit_bones=fit_bones, **recipe_overrides)
+        live = LiveFit.start(
+            motion.joints,
+            motion.joint_ids,
+            motion.fps,
+            body_model,
+            recipe,
+            lowpass_hz=lowpass_hz,
+            fit_bones=fit_bones,
+            **recipe_overrides,
+        )
         t, f = live.target.shape[:2]
-        empty = {"recipe": live.recipe, "fps": motion.fps, "iterations": np.zeros(0, np.int64),
-                 "joint_ids": live.fit_joint_ids, "target": live.target, "joints": np.zeros((0, t, f, 3), np.float32),
-                 "error": np.zeros((0, t, f), np.float32), "loss_names": [], "losses": np.zeros((0, 0))}
+        empty = {
+            "recipe": live.recipe,
+            "fps": motion.fps,
+            "iterations": np.zeros(0, np.int64),
+            "joint_ids": live.fit_joint_ids,
+            "target": live.target,
+            "joints": np.zeros((0, t, f, 3), np.float32),
+            "error": np.zeros((0, t, f), np.float32),
+            "loss_names": [],
+            "losses": np.zeros((0, 0)),
+        }
         stem = Path(str(motion.meta.get("source") or "joints")).name.split(".")[0]
         extras = ([f"low-pass {lowpass_hz:g} Hz"] if lowpass_hz is not None else []) + (["bones"] if fit_bones else [])
         return cls(empty, name=name or f"{stem} ({', '.join([live.recipe, *extras])})", live=live)
@@ -186,8 +211,12 @@ class FitRun:
 
     def target_motion(self) -> Motion:
         """The targets as a joint motion (what the app's clock and camera follow)."""
-        return Motion(fps=self.fps, joints=np.nan_to_num(self.target, nan=np.nan), joint_ids=self.joint_ids,
-                      meta={"source": self.source or self.name})
+        return Motion(
+            fps=self.fps,
+            joints=np.nan_to_num(self.target, nan=np.nan),
+            joint_ids=self.joint_ids,
+            meta={"source": self.source or self.name},
+        )
 
 
 class _FitView:
@@ -201,9 +230,15 @@ class _FitView:
         self.seen_records = run.num_records
         self.item_uid: int | None = None
         self.shown: tuple | None = None
-        self.predicted = SkeletonNode(self._predicted(), run.joint_ids, color=PREDICTED_COLOUR,
-                                      joint_color=(1.0, 0.75, 0.45), joint_radius=0.022, bone_radius=0.011,
-                                      name="predicted")
+        self.predicted = SkeletonNode(
+            self._predicted(),
+            run.joint_ids,
+            color=PREDICTED_COLOUR,
+            joint_color=(1.0, 0.75, 0.45),
+            joint_radius=0.022,
+            bone_radius=0.011,
+            name="predicted",
+        )
         self.errors = LinesNode.error_vectors(run.target, self._predicted(), ramp_length=ERROR_FULL, radius=0.005)
 
     def _predicted(self) -> np.ndarray:
@@ -262,12 +297,25 @@ class FitDebugger:
         return cls([FitRun.from_file(p) for p in paths])
 
     @classmethod
-    def start(cls, motion: Motion, body_model, recipes=("default",), lowpass_hz: float | None = None,
-              fit_bones: bool = False, **overrides) -> "FitDebugger":
+    def start(
+        cls,
+        motion: Motion,
+        body_model,
+        recipes=("default",),
+        lowpass_hz: float | None = None,
+        fit_bones: bool = False,
+        **overrides,
+    ) -> "FitDebugger":
         """One live run per recipe; ``fit_bones`` applies to the default recipe's (the paper's
         has no bone lengths)."""
-        return cls([FitRun.start(motion, body_model, r, lowpass_hz=lowpass_hz, fit_bones=fit_bones and r == "default",
-                                 **overrides) for r in recipes])
+        return cls(
+            [
+                FitRun.start(
+                    motion, body_model, r, lowpass_hz=lowpass_hz, fit_bones=fit_bones and r == "default", **overrides
+                )
+                for r in recipes
+            ]
+        )
 
     @property
     def layout(self) -> str:
@@ -294,8 +342,9 @@ class FitDebugger:
             self.playing_iterations = False
 
     def overlay(self, viewport: int) -> list:
-        return [n for v in self.views if v.viewport == viewport or len(self.views) == 1
-                for n in (v.errors, v.predicted)]
+        return [
+            n for v in self.views if v.viewport == viewport or len(self.views) == 1 for n in (v.errors, v.predicted)
+        ]
 
     def stop(self) -> None:
         for run in self.runs:
@@ -354,7 +403,7 @@ class _Screen:
         self.installed = False
         self.item_uids: list[int] = []
         self.fit_path = ""
-        self.fit_recipe = 0          # index into FIT_CHOICES
+        self.fit_recipe = 0  # index into FIT_CHOICES
 
     def draw(self, state) -> list:
         dbg = self.debugger
@@ -437,8 +486,9 @@ class _Screen:
             rec = min(view.record, run.num_records - 1)
             it = int(run.iterations[rec])
             imgui.set_next_item_width(-1)
-            changed, value = imgui.slider_int("##record", rec, 0, max(run.num_records - 1, 0),
-                                              f"iteration {it} (record {rec + 1}/{run.num_records})")
+            changed, value = imgui.slider_int(
+                "##record", rec, 0, max(run.num_records - 1, 0), f"iteration {it} (record {rec + 1}/{run.num_records})"
+            )
             mark(f"fit.iteration.{i}", str(it))
             if changed:
                 self.debugger.playing_iterations = False
@@ -476,13 +526,18 @@ class _Screen:
                 implot.setup_axis_limits(implot.ImAxis_.x1, 0.0, x_end, implot.Cond_.always)
                 implot.setup_axis_scale(implot.ImAxis_.y1, implot.Scale_.log10)
                 implot.setup_axis_limits(implot.ImAxis_.y1, lo / 2.0, hi * 2.0, implot.Cond_.always)
-                implot.setup_legend(implot.Location_.south, implot.LegendFlags_.outside
-                                    | implot.LegendFlags_.no_highlight_item | implot.LegendFlags_.horizontal)
+                implot.setup_legend(
+                    implot.Location_.south,
+                    implot.LegendFlags_.outside
+                    | implot.LegendFlags_.no_highlight_item
+                    | implot.LegendFlags_.horizontal,
+                )
                 for k, name in enumerate(run.loss_names):
                     implot.plot_line(name, x, np.ascontiguousarray(np.maximum(y[:, k], lo / 2.0)))
                 cursor = np.array([float(run.iterations[min(v.record, run.num_records - 1)])])
-                implot.plot_inf_lines(f"##cursor{i}", cursor, implot.Spec(line_color=imgui.ImVec4(1, 1, 1, 0.8),
-                                                                          line_weight=1.5))
+                implot.plot_inf_lines(
+                    f"##cursor{i}", cursor, implot.Spec(line_color=imgui.ImVec4(1, 1, 1, 0.8), line_weight=1.5)
+                )
                 implot.end_plot()
             mark(f"fit.loss_plot.{i}", f"{lo / 2.0!r} {hi * 2.0!r} 0 {x_end!r}")  # the axes limits
             if n == 0:
@@ -495,8 +550,11 @@ class _Screen:
             return
         names = run.joint_names()
         height = 12.0 * len(names) + 44
-        if implot.begin_plot("Joint error at this frame (mm)##fit", imgui.ImVec2(-1, height),
-                             implot.Flags_.no_legend | implot.Flags_.no_mouse_text):
+        if implot.begin_plot(
+            "Joint error at this frame (mm)##fit",
+            imgui.ImVec2(-1, height),
+            implot.Flags_.no_legend | implot.Flags_.no_mouse_text,
+        ):
             implot.setup_axes("", "", implot.AxisFlags_.auto_fit, implot.AxisFlags_.auto_fit | implot.AxisFlags_.invert)
             implot.setup_axis_ticks(implot.ImAxis_.y1, np.arange(len(names), dtype=np.float64), names, False)
             for i, v in enumerate(dbg.views):
@@ -506,9 +564,17 @@ class _Screen:
                 e = np.nan_to_num(r.error[min(v.record, r.num_records - 1), min(frame, r.num_frames - 1)]) * 1e3
                 width = 0.8 / len(dbg.views)
                 shift = (i - (len(dbg.views) - 1) / 2) * width
-                implot.plot_bars(r.recipe, np.ascontiguousarray(e, np.float64), width, shift,
-                                 implot.Spec(flags=implot.BarsFlags_.horizontal, fill_color=_vec4(BAR_COLOURS[i]),
-                                             line_color=_vec4(BAR_COLOURS[i])))
+                implot.plot_bars(
+                    r.recipe,
+                    np.ascontiguousarray(e, np.float64),
+                    width,
+                    shift,
+                    implot.Spec(
+                        flags=implot.BarsFlags_.horizontal,
+                        fill_color=_vec4(BAR_COLOURS[i]),
+                        line_color=_vec4(BAR_COLOURS[i]),
+                    ),
+                )
             implot.end_plot()
         mark("fit.joint_bars")
 
@@ -544,7 +610,9 @@ class _Screen:
                 dbg.hovered = name
                 fg = imgui.get_foreground_draw_list()
                 fg.add_circle((float(p[0]), float(p[1])), 9.0, u32(1, 1, 1, 0.9), 0, 2.0)
-                imgui.set_tooltip(f"{name} ({kind})\nerror {err * 1e3:.1f} mm" if np.isfinite(err) else f"{name} ({kind})")
+                imgui.set_tooltip(
+                    f"{name} ({kind})\nerror {err * 1e3:.1f} mm" if np.isfinite(err) else f"{name} ({kind})"
+                )
             break
 
     def _strip(self, state) -> list:
@@ -560,8 +628,16 @@ class _Screen:
                     continue
                 x0, width = axis
                 label = f"{run.recipe}: per-frame error at iteration {int(run.iterations[rec])}"
-                clicked = value_strip(f"fit.error_strip.{i}", run.frame_error(rec), state.playback.frame, x0, width,
-                                      30.0, ERROR_FULL / 2, label=label)
+                clicked = value_strip(
+                    f"fit.error_strip.{i}",
+                    run.frame_error(rec),
+                    state.playback.frame,
+                    x0,
+                    width,
+                    30.0,
+                    ERROR_FULL / 2,
+                    label=label,
+                )
                 if clicked is not None:
                     out += [A.SetPlaying(False), A.SeekFrame(clicked)]
         return out
@@ -572,8 +648,12 @@ def panel(debugger: FitDebugger) -> Panel:
     return Panel(SCREEN.title, _Screen(debugger).draw, dock="right")
 
 
-SCREEN = ScreenEntry("fit-debugger", "Fit debugger",
-                     "a joints -> SMPL-X fit, iteration by iteration (motionscope debug-fit)",
-                     panel, layout=lambda debugger: debugger.layout)
+SCREEN = ScreenEntry(
+    "fit-debugger",
+    "Fit debugger",
+    "a joints -> SMPL-X fit, iteration by iteration (motionscope debug-fit)",
+    panel,
+    layout=lambda debugger: debugger.layout,
+)
 
 __all__ = ["FitRun", "FitDebugger", "panel", "SCREEN"]

@@ -81,8 +81,10 @@ class _Screen:
             actions.append(ShowSideBySide(tuple((SIDE_NAMES[side], motion) for side, motion in s.motions().items())))
         s.time_spent += imgui.get_io().delta_time
         actions += self._keys(state)
-        imgui.text(f"{s.rater}: item {s.index + 1} of {len(s.assignments)}  ({s.done} rated)  "
-                   f"· {s.time_spent:.0f} s" + (f" · revising (rev {a.revision})" if a.revision else ""))
+        imgui.text(
+            f"{s.rater}: item {s.index + 1} of {len(s.assignments)}  ({s.done} rated)  "
+            f"· {s.time_spent:.0f} s" + (f" · revising (rev {a.revision})" if a.revision else "")
+        )
         mark("rating.progress", f"item {s.index + 1} of {len(s.assignments)}")
         imgui.text_wrapped(f"Prompt: {a.prompt}")
         mark("rating.prompt", a.prompt)
@@ -142,8 +144,10 @@ class _Screen:
             imgui.set_tooltip(status)
         if s.message:
             mark("rating.message", s.message)
-        imgui.text_wrapped("Keys: A/B motion · Up/Down field · -/= value · P prefer · Enter submit · "
-                           "PgUp/PgDn prev/next · R replay · V view · 1-4 camera · Space play")
+        imgui.text_wrapped(
+            "Keys: A/B motion · Up/Down field · -/= value · P prefer · Enter submit · "
+            "PgUp/PgDn prev/next · R replay · V view · 1-4 camera · Space play"
+        )
         mark("rating.keys")
         return actions
 
@@ -155,8 +159,10 @@ class _Screen:
         focused = s.focus_side == side
         dims = s.dimensions()
         columns = max(len(d.labels) for d in dims)
-        imgui.text_colored(_FOCUS_COLOUR if focused else theme.DIM_TEXT,
-                           f"Motion {SIDE_NAMES[side]}" + ("  (keys act here)" if focused else ""))
+        imgui.text_colored(
+            _FOCUS_COLOUR if focused else theme.DIM_TEXT,
+            f"Motion {SIDE_NAMES[side]}" + ("  (keys act here)" if focused else ""),
+        )
         flags = imgui.TableFlags_.sizing_stretch_same | imgui.TableFlags_.pad_outer_x
         if not imgui.begin_table(f"##rating.{side}", 1 + columns, flags):
             return
@@ -172,8 +178,12 @@ class _Screen:
                 imgui.set_tooltip(dim.question)
             for label in dim.labels:
                 imgui.table_next_column()
-                if _radio_wrapped(f"{side}.{dim.key}.{label.key}", label.key.replace("_", " "),
-                                  f.labels.get(dim.key) == label.key, label.text):
+                if _radio_wrapped(
+                    f"{side}.{dim.key}.{label.key}",
+                    label.key.replace("_", " "),
+                    f.labels.get(dim.key) == label.key,
+                    label.text,
+                ):
                     s.set_label(side, dim.key, label.key)
                 mark(f"rating.{side}.{dim.key}.{label.key}")
         imgui.end_table()
@@ -185,8 +195,9 @@ class _Screen:
             imgui.text(name)
         imgui.same_line(_NAME_WIDTH + imgui.get_style().cell_padding.x * 2)
         imgui.set_next_item_width(-1)
-        changed, value = imgui.slider_int(f"##score.{side}", f.score or 0, 0, 10,
-                                          "%d / 10" if f.score else "not set (1-10)")
+        changed, value = imgui.slider_int(
+            f"##score.{side}", f.score or 0, 0, 10, "%d / 10" if f.score else "not set (1-10)"
+        )
         if changed and value >= 1:
             s.set_score(side, value)
         mark(f"rating.{side}.score")
@@ -247,5 +258,10 @@ def panel(session: RatingSession) -> Panel:
     return Panel(SCREEN.title, _Screen(session).draw, dock="right", quit_guard=session.unsaved, min_width=PANEL_WIDTH)
 
 
-SCREEN = ScreenEntry("rating", "Rating", "blind side-by-side rating of a study's motions (motionscope rate)",
-                     panel, layout="side-by-side")
+SCREEN = ScreenEntry(
+    "rating",
+    "Rating",
+    "blind side-by-side rating of a study's motions (motionscope rate)",
+    panel,
+    layout="side-by-side",
+)

@@ -65,8 +65,10 @@ def available() -> dict[str, ScreenEntry]:
         if not isinstance(entry, ScreenEntry):
             raise TypeError(f"viewer/ui/screens/{info.name}.py defines no SCREEN = ScreenEntry(...)")
         if entry.name != info.name.replace("_", "-"):
-            raise ValueError(f"viewer/ui/screens/{info.name}.py registers '{entry.name}'; a screen is named "
-                             f"after its module: '{info.name.replace('_', '-')}'")
+            raise ValueError(
+                f"viewer/ui/screens/{info.name}.py registers '{entry.name}'; a screen is named "
+                f"after its module: '{info.name.replace('_', '-')}'"
+            )
         out[entry.name] = entry
     return out
 
