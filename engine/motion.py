@@ -45,7 +45,8 @@ PARAM_FIELDS = (
     "leye_pose",
     "reye_pose",
 )
-_PARAM_WIDTH = {
+#: Values per frame of each parameter field (axis-angle: 3 per joint).
+PARAM_WIDTH = {
     "global_orient": 3,
     "transl": 3,
     "body_pose": 63,
@@ -134,7 +135,7 @@ class Motion:
                 arr = getattr(self, name)
                 if arr is None:
                     continue
-                width = _PARAM_WIDTH[name]
+                width = PARAM_WIDTH[name]
                 if arr.ndim != 2 or arr.shape[1] != width:
                     fail(f"'{name}' must have shape (T, {width}), got {arr.shape}")
                 if frames is None:

@@ -17,7 +17,7 @@ from motionscope.engine.io._atomic import atomic_output
 from motionscope.engine.io.errors import MotionFormatError
 from motionscope.engine.io.formats import TOKEN_FILE_FORMAT
 from motionscope.engine.io.tagged_npz import npz_tag
-from motionscope.engine.motion import PARAM_FIELDS, Motion
+from motionscope.engine.motion import PARAM_FIELDS, PARAM_WIDTH, Motion
 from motionscope.engine.skeleton import BODY_JOINTS_22, FIT_JOINTS_28, NUM_JOINTS, SMPLX_NEUTRAL_PELVIS_SHIFT
 
 if TYPE_CHECKING:
@@ -41,17 +41,6 @@ HUMANML3D_FPS = 20.0
 #: Rotation taking AMASS's Z-up world to motionscope's Y-up world: (x, y, z) -> (x, z, -y),
 #: i.e. -90 degrees about X. Z (up) becomes Y; Y becomes -Z.
 AMASS_Z_UP_TO_Y_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
-
-_PARAM_WIDTH = {
-    "global_orient": 3,
-    "transl": 3,
-    "body_pose": 63,
-    "left_hand_pose": 45,
-    "right_hand_pose": 45,
-    "jaw_pose": 3,
-    "leye_pose": 3,
-    "reye_pose": 3,
-}
 
 
 # ---------------------------------------------------------------------------- reading arrays
@@ -336,7 +325,7 @@ def params_from_npz(path: str, data: Mapping[str, np.ndarray], fps: float | None
         )
     meta = read_meta(path, data)
     params = {
-        name: _frames_by_width(path, name, data[name], _PARAM_WIDTH[name]) for name in PARAM_FIELDS if name in data
+        name: _frames_by_width(path, name, data[name], PARAM_WIDTH[name]) for name in PARAM_FIELDS if name in data
     }
     frames = params["body_pose"].shape[0]
     for name, arr in params.items():
