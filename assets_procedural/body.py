@@ -12,8 +12,8 @@ ears, finger tips, big and small toes, heels):
 - ``v_template`` (V, 3): a closed-part mesh of lofted tubes and ellipsoids
   (``body_mesh.py``): trunk, neck, head (its lower front skinned to the jaw), nose and
   eyeballs, arms, palms, fingers and thumbs, legs, feet. About 1.82 m tall, soles on the floor 1.0 m below the pelvis.
-- rest joints (``J_regressor @ v_template``): exactly the DESIGN.md table (the published
-  SMPL-X neutral joints) for the joints it lists, and plausible positions for the jaw,
+- rest joints (``J_regressor @ v_template``): exactly ``skeleton.SMPLX_NEUTRAL_REST_JOINTS`` (the
+  published SMPL-X neutral joints) for the joints it lists, and plausible positions for the jaw,
   the other finger joints and the thumbs (``body_rig.py``). The model origin is placed as
   in the real model: the rest pelvis sits at ``SMPLX_NEUTRAL_PELVIS_SHIFT`` =
   (0.001, -0.367, 0.013) m from it, so the paper's ``transl = T - shift`` means the same.
@@ -155,8 +155,10 @@ def generate_body_arrays() -> dict[str, np.ndarray]:
     segments = skin_segments(joints)
     part_joints = [p.skin_joints for p in parts]
     weights = skinning_weights(verts, part_of_vertex, part_joints, segments, faces=faces)
-    candidates = [np.flatnonzero(np.isin(part_of_vertex, [i for i, p in enumerate(parts) if j in p.skin_joints]))
-                  for j in range(NUM_JOINTS)]
+    candidates = [
+        np.flatnonzero(np.isin(part_of_vertex, [i for i, p in enumerate(parts) if j in p.skin_joints]))
+        for j in range(NUM_JOINTS)
+    ]
     regressor = joint_regressor(verts, joints, candidates)
     shapedirs = shape_directions(verts, joints, weights, segments)
     lmk = body_landmarks.face_landmarks(verts, faces, part_of_vertex, [p.name for p in parts], joints)

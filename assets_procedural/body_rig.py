@@ -1,8 +1,8 @@
 """The procedural body's skeleton: all 55 SMPL-X rest joints and the bone segments that skin it.
 
 Positions are relative to the pelvis, metres, Y up, the body facing +Z, the subject's left
-on +X (SMPL-X convention). The joints DESIGN.md publishes (``SMPLX_NEUTRAL_REST_JOINTS``:
-body, eyes, index1 and ring1 of each hand) are taken from there unchanged; the others
+on +X (SMPL-X convention). The published joints in ``skeleton.SMPLX_NEUTRAL_REST_JOINTS``
+(body, eyes, index1 and ring1 of each hand) are taken from there unchanged; the others
 (jaw, the remaining finger joints, thumbs) are placed here with ordinary adult proportions:
 
 - jaw: 2 cm below and 2.7 cm in front of the head joint, at the temporomandibular joint;
@@ -117,8 +117,7 @@ def skin_segments(joints: np.ndarray) -> dict[int, list[tuple[np.ndarray, np.nda
     jid = JOINT_ID
     seg: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
     pelvis = joints[0]
-    seg[0] = [(joints[jid["left_hip"]], joints[jid["right_hip"]]),
-              (pelvis, pelvis + np.array([0.0, -0.09, 0.0]))]
+    seg[0] = [(joints[jid["left_hip"]], joints[jid["right_hip"]]), (pelvis, pelvis + np.array([0.0, -0.09, 0.0]))]
     for j in range(1, NUM_JOINTS):
         name = SMPLX_JOINT_NAMES[j]
         kids = children[j]
@@ -141,4 +140,3 @@ def skin_segments(joints: np.ndarray) -> dict[int, list[tuple[np.ndarray, np.nda
         else:
             seg[j] = [(joints[j], joints[kids[0]])]
     return seg
-

@@ -15,21 +15,32 @@ from rating_fixtures import standing_joints
 FPS = 30.0
 
 
-def test_mean_jerk_of_a_cubic_is_exact():
+def test_the_report_measures_jerk_as_stats_does():
     t = np.arange(60) / FPS
     a = 12.0  # m/s^3: x = a t^3 / 6 has jerk a everywhere
     joints = np.zeros((60, 5, 3))
-    joints[:, :, 0] = (a * t ** 3 / 6)[:, None]
-    assert physics.mean_jerk(joints, FPS) == pytest.approx(a, rel=1e-6)
+    joints[:, :, 0] = (a * t**3 / 6)[:, None]
+    assert physics.measure(joints, FPS).mean_jerk_m_s3 == pytest.approx(a, rel=1e-6)
     joints[:, :, 0] = 2.0 * t[:, None]  # constant velocity: no jerk
-    assert physics.mean_jerk(joints, FPS) == pytest.approx(0.0, abs=1e-9)
-    assert physics.mean_jerk(joints[:3], FPS) == 0.0
-
-
-def test_mean_jerk_scales_with_fps_cubed():
+    assert physics.measure(joints, FPS).mean_jerk_m_s3 == pytest.approx(0.0, abs=1e-9)
     rng = np.random.default_rng(0)
-    joints = rng.normal(size=(50, 4, 3))
-    assert physics.mean_jerk(joints, 60.0) == pytest.approx(8 * physics.mean_jerk(joints, 30.0))
+    noisy = rng.normal(size=(50, 4, 3))
+    assert physics.measure(noisy, 60.0).mean_jerk_m_s3 == pytest.approx(8 * physics.measure(noisy, 30.0).mean_jerk_m_s3)
+
+
+def test_a_clip_too_short_for_jerk_is_still_judged_and_says_so():
+    """Three frames have no third difference: the jerk is not measured (NaN, null in JSON),
+    as motionscope stats reports it, and the judge grades the rest."""
+    from motionscope.engine.motion import Motion
+    from motionscope.engine.rating.judges.heuristic import HeuristicJudge
+
+    joints = np.zeros((3, 55, 3))
+    joints[:, :, 1] = 0.9
+    report = physics.measure(joints, FPS)
+    assert np.isnan(report.mean_jerk_m_s3) and report.to_dict()["mean_jerk_m_s3"] is None
+    verdict = HeuristicJudge().assess(Motion(fps=FPS, joints=joints, joint_ids=tuple(range(55))), "stand", ["stand"])
+    assert verdict.details["grades"]["jerk"] == 0 and verdict.details["measures"]["mean_jerk_m_s3"] is None
+    assert "mean jerk not measured (fewer than 4 frames)" in verdict.rationale
 
 
 def _feet(height: float, speed: float, frames: int = 30) -> np.ndarray:
@@ -43,9 +54,9 @@ def _feet(height: float, speed: float, frames: int = 30) -> np.ndarray:
 def test_foot_skating_thresholds():
     ids = (7, 8, 10, 11)
     assert physics.foot_skating(_feet(0.02, 1.0), FPS, ids).ratio == 1.0
-    assert physics.foot_skating(_feet(0.02, 0.3), FPS, ids).ratio == 0.0       # slower than 0.5 m/s
+    assert physics.foot_skating(_feet(0.02, 0.3), FPS, ids).ratio == 0.0  # slower than 0.5 m/s
     lifted = physics.foot_skating(_feet(0.30, 1.0), FPS, ids)
-    assert lifted.ratio == 0.0 and lifted.contact_frames == 0                  # not in contact
+    assert lifted.ratio == 0.0 and lifted.contact_frames == 0  # not in contact
     s = physics.foot_skating(_feet(0.02, 1.0), FPS, ids)
     assert s.max_speed_m_s == pytest.approx(1.0)
     assert physics.foot_skating(_feet(0.02, 1.0), FPS, (0, 1, 2, 3)).contact_frames == 0  # no feet found
@@ -61,7 +72,7 @@ def test_penetration_and_floating():
     floating = j + np.array([0, 0.5, 0])
     assert physics.floating(floating, FPS).ratio == 1.0
     jump = j.copy()
-    jump[20:32] += np.array([0, 0.4, 0])                                       # 0.4 s flight: a jump
+    jump[20:32] += np.array([0, 0.4, 0])  # 0.4 s flight: a jump
     f = physics.floating(jump, FPS)
     assert f.ratio == 0.0 and f.longest_airborne_s == pytest.approx(0.4)
 
@@ -102,7 +113,7 @@ def test_heuristic_judge_scores_defects_apart():
     assert slide.labels["physical"] != "good" and slide.details["measures"]["foot_skating"]["ratio"] > 0.3
     cut = judge.assess(degrade.abrupt_cut(clean), "p", actions)
     assert cut.labels["transition"] == "abrupt" and cut.score == pytest.approx(5.0)  # not counted twice
-    skip = judge.assess(degrade.abrupt_cut(clean), "p", ("raise arms",))             # a single action
+    skip = judge.assess(degrade.abrupt_cut(clean), "p", ("raise arms",))  # a single action
     assert skip.labels == {"physical": "minor_issues"} and skip.details["grades"]["snap"] == 1
     single = judge.assess(Motion(FPS, joints=standing_joints(frames=60)), "stand", ("stand",))
     assert single.labels == {"physical": "good"} and single.score == 10
@@ -118,8 +129,9 @@ def test_heuristic_needs_joints_or_a_body():
 def test_heuristic_on_param_motion_with_default_body(default_body):
     rng = np.random.default_rng(0)
     frames = 40
-    params = Motion(FPS, global_orient=np.zeros((frames, 3)), body_pose=np.zeros((frames, 63)),
-                    transl=np.zeros((frames, 3)))
+    params = Motion(
+        FPS, global_orient=np.zeros((frames, 3)), body_pose=np.zeros((frames, 63)), transl=np.zeros((frames, 3))
+    )
     rest = params.compute_joints(default_body)
     params.transl[:, 1] -= rest[:, :, 1].min()  # stand on the floor
     a = HeuristicJudge(body_model=default_body).assess(params, "stand still", ("stand",))
@@ -144,12 +156,12 @@ def test_real_mocap_is_physically_good_and_the_added_tpose_is_a_cut(cmu_dir):
     from motionscope.engine.io import load_motion
 
     judge = HeuristicJudge()
-    walk = load_motion(cmu_dir / "12_01.bvh")   # frame 0 is an added T-pose: a snap into the walk
+    walk = load_motion(cmu_dir / "12_01.bvh")  # frame 0 is an added T-pose: a snap into the walk
     trimmed = walk.slice(1, walk.num_frames)
     for m in (trimmed, load_motion(cmu_dir / "131_03.bvh")):
         a = judge.assess(m, "walk", ("walk",))
         assert a.labels == {"physical": "good"}, a.rationale
     snapped = judge.assess(walk, "walk", ("walk",))
     assert snapped.labels == {"physical": "minor_issues"} and snapped.details["grades"]["snap"] == 1
-    assert judge.assess(walk, "p", ("a", "b")).labels["transition"] == "abrupt"   # no segments: scanned
+    assert judge.assess(walk, "p", ("a", "b")).labels["transition"] == "abrupt"  # no segments: scanned
     assert judge.assess(trimmed, "p", ("a", "b")).labels["transition"] == "seamless"

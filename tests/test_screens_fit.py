@@ -9,15 +9,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from motionscope.engine.io import load_motion, save_motion
-from ui_helpers import walking_joints
+from ui_helpers import require_gl, walking_joints
 
-pytest.importorskip("moderngl")
-from motionscope.viewer.testing import check_reference  # noqa: E402
-from motionscope.viewer.ui.app import App  # noqa: E402
-from motionscope.viewer.ui.driver import Driver  # noqa: E402
-from motionscope.viewer.ui.fit_debugger import FitDebugger, FitRun, fit_debugger_panel  # noqa: E402
-from motionscope.viewer.ui.platform_headless import HeadlessPlatform  # noqa: E402
+from motionscope.engine.io import load_motion, save_motion
+from motionscope.viewer.testing import check_reference
+from motionscope.viewer.ui.driver import Driver
+from motionscope.viewer.ui.platform_headless import HeadlessPlatform
+from motionscope.viewer.ui.screens.fit_debugger import FitDebugger, FitRun
+from motionscope.viewer.ui.screens.registry import open_app
 
 REFERENCE = Path(__file__).parent / "reference"
 FRAMES = 30
@@ -54,11 +53,8 @@ def fits(tmp_path_factory, default_body):
 
 
 def make_app(debugger, size=(1280, 800)):
-    try:
-        app = App(HeadlessPlatform(size, delta_time=0.05), panels=[fit_debugger_panel(debugger)],
-                  layout=debugger.layout, persist=False)
-    except Exception as err:  # no EGL here
-        pytest.skip(f"headless GL unavailable: {err}")
+    require_gl()
+    app = open_app("fit-debugger", debugger, HeadlessPlatform(size, delta_time=0.05), persist=False)
     Driver(app).frames(3)
     return app
 
@@ -93,7 +89,7 @@ def test_iteration_slider_moves_predicted_joints_toward_target(fits):
         assert debugger.views[0].record == run.num_records - 1
         last = mean_distance(debugger)
         assert 0 < middle_record < run.num_records - 1
-        assert first > middle > last                          # the drawn joints converge on the target
+        assert first > middle > last  # the drawn joints converge on the target
         assert debugger.views[0].predicted.version > version  # and were re-uploaded
         np.testing.assert_allclose(debugger.views[0].predicted.data, run.joints[-1])
         # the error vectors follow: their lengths are the recorded errors
@@ -177,7 +173,7 @@ def test_live_fit_runs_off_the_ui_thread_and_stops(default_body):
     try:
         frames = 0
         while run.num_records < 3 and run.running and frames < 4000:
-            drive.frames(1)                      # the UI keeps drawing while the fit runs
+            drive.frames(1)  # the UI keeps drawing while the fit runs
             frames += 1
         assert run.running and run.num_records >= 3
         assert "fit.stop" in app.widgets
@@ -185,9 +181,9 @@ def test_live_fit_runs_off_the_ui_thread_and_stops(default_body):
         run.wait(60)
         assert not run.running and not run.error_message
         drive.frames(2)
-        assert 3 <= run.num_records and run.iterations[-1] < 2000      # stopped early, records kept
-        assert run.result is None                                        # no result for a stopped fit
-        assert debugger.views[0].record == run.num_records - 1           # the view follows the fit
+        assert 3 <= run.num_records and run.iterations[-1] < 2000  # stopped early, records kept
+        assert run.result is None  # no result for a stopped fit
+        assert debugger.views[0].record == run.num_records - 1  # the view follows the fit
         np.testing.assert_allclose(debugger.views[0].predicted.data, run.joints[-1])
     finally:
         debugger.stop()
@@ -218,11 +214,10 @@ def test_fit_a_joints_file_from_inside_the_app(tmp_path, default_body):
     path = tmp_path / "spiky.npz"
     save_motion(spiky_walk(), path)
     debugger = FitDebugger()
-    try:
-        app = App(HeadlessPlatform((1280, 800), delta_time=0.05), body_model=default_body,
-                  panels=[fit_debugger_panel(debugger)], persist=False)
-    except Exception as err:
-        pytest.skip(f"headless GL unavailable: {err}")
+    require_gl()
+    app = open_app(
+        "fit-debugger", debugger, HeadlessPlatform((1280, 800), delta_time=0.05), body_model=default_body, persist=False
+    )
     drive = Driver(app)
     try:
         drive.frames(3)
@@ -238,9 +233,9 @@ def test_fit_a_joints_file_from_inside_the_app(tmp_path, default_body):
         run = debugger.runs[0]
         assert run.result is not None and run.num_records >= 2
         assert debugger.views[0].record == run.num_records - 1 and "fit.error_strip.0" in app.widgets
-        assert "fit.path" not in app.widgets                        # the form folds away once a fit shows
+        assert "fit.path" not in app.widgets  # the form folds away once a fit shows
         drive.click("fit.form")
-        drive.click("fit.path")                                    # a missing file: a message, no crash
+        drive.click("fit.path")  # a missing file: a message, no crash
         drive.type_text("-nope")
         drive.click("fit.start")
         drive.frames(1)
@@ -267,7 +262,7 @@ def test_cmu_clip_live_fit_and_cli_capture(cmu_dir, default_body, tmp_path):
     from motionscope.cli import main
 
     walk = load_motion(cmu_dir / "12_01.bvh")
-    clip = walk.slice(1, 49)                                      # 0.4 s after the T-pose frame
+    clip = walk.slice(1, 49)  # 0.4 s after the T-pose frame
     path = tmp_path / "cmu_walk.npz"
     save_motion(clip, path)
     debugger = FitDebugger.start(clip, default_body, ["default"])
@@ -275,19 +270,35 @@ def test_cmu_clip_live_fit_and_cli_capture(cmu_dir, default_body, tmp_path):
     run = debugger.runs[0]
     assert not run.error_message and run.result is not None
     errors = [float(np.nanmean(run.error[r])) for r in range(run.num_records)]
-    assert errors[-1] < errors[0] and errors[-1] < 0.05           # CMU bones differ from SMPL-X
+    assert errors[-1] < errors[0] and errors[-1] < 0.05  # CMU bones differ from SMPL-X
     boned = FitDebugger.start(clip, default_body, ["paper", "default"], fit_bones=True, iterations=3)
     try:
         paper, bones = boned.runs
         paper.wait(120), bones.wait(120)
-        assert "bones" in bones.name and "bones" not in paper.name   # the paper recipe has none
+        assert "bones" in bones.name and "bones" not in paper.name  # the paper recipe has none
         assert bones.result.meta["fit"]["fit_bones"] and not paper.result.meta["fit"]["fit_bones"]
-        assert np.nanmean(bones.error[-1]) < 0.6 * errors[-1]         # CMU's bone lengths, fitted
+        assert np.nanmean(bones.error[-1]) < 0.6 * errors[-1]  # CMU's bone lengths, fitted
     finally:
         boned.stop()
     shot = tmp_path / "cmu.png"
-    assert main(["debug-fit", "--joints", str(path), "--recipe", "default", "--fit-bones", "--headless",
-                 "--screenshot", str(shot), "--size", "800x500"]) == 0
+    assert (
+        main(
+            [
+                "debug-fit",
+                "--joints",
+                str(path),
+                "--recipe",
+                "default",
+                "--fit-bones",
+                "--headless",
+                "--screenshot",
+                str(shot),
+                "--size",
+                "800x500",
+            ]
+        )
+        == 0
+    )
     assert shot.stat().st_size > 10_000
     assert main(["debug-fit", "--joints", str(path), "--recipe", "paper", "--fit-bones"]) == 2
 

@@ -33,10 +33,14 @@ last (``choose_stride``).
 
 from __future__ import annotations
 
+from typing import Any
 import os
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from motionscope.engine.io._atomic import atomic_output
+from motionscope.engine.io.tagged_npz import read_tagged_npz
 
 FORMAT = "motionscope-fit-history"
 VERSION = 1
@@ -53,8 +57,7 @@ def num_records(iterations: int, stride: int) -> int:
     return iterations // stride + 1 + (1 if iterations % stride else 0)
 
 
-def choose_stride(iterations: int, num_frames: int, num_joints: int,
-                  max_bytes: int = DEFAULT_MAX_BYTES) -> int:
+def choose_stride(iterations: int, num_frames: int, num_joints: int, max_bytes: int = DEFAULT_MAX_BYTES) -> int:
     """Smallest stride whose records fit in ``max_bytes`` (at least 1; at most ``iterations``,
     which keeps only the initial and final states)."""
     per = record_bytes(num_frames, num_joints)
@@ -84,14 +87,13 @@ class FitHistory:
 
     def __post_init__(self) -> None:
         if self.stride is None:
-            self.stride = choose_stride(self.max_iterations, self.num_frames, len(self.joint_ids),
-                                        self.max_bytes)
+            self.stride = choose_stride(self.max_iterations, self.num_frames, len(self.joint_ids), self.max_bytes)
         self._pending: tuple | None = None
 
     def wants(self, iteration: int) -> bool:
         return iteration % self.stride == 0
 
-    def maybe_record(self, iteration: int, joints, error, losses: dict[str, float]) -> None:
+    def maybe_record(self, iteration: int, joints: Any, error: Any, losses: dict[str, float]) -> None:
         """Record when ``iteration`` is on the stride; otherwise remember it as the latest
         state, so ``finish`` can add the final one. joints (T, F, 3), error (T, F) metres."""
         entry = (iteration, joints, error, losses)
@@ -106,7 +108,7 @@ class FitHistory:
             self._append(*self._pending)
             self._pending = None
 
-    def _append(self, iteration, joints, error, losses) -> None:
+    def _append(self, iteration: int, joints: Any, error: Any, losses: dict[str, float]) -> None:
         self.iterations.append(int(iteration))
         self.joints.append(np.asarray(_numpy(joints), dtype=np.float32))
         self.error.append(np.asarray(_numpy(error), dtype=np.float32))
@@ -121,8 +123,10 @@ class FitHistory:
         names = list(self.losses[0]) if self.losses else []
         err = np.stack(self.error) if self.error else np.zeros((0, self.num_frames, len(self.joint_ids)), np.float32)
         return {
-            "format": np.asarray(FORMAT), "version": np.asarray(VERSION),
-            "recipe": np.asarray(self.recipe), "fps": np.asarray(float(self.fps)),
+            "format": np.asarray(FORMAT),
+            "version": np.asarray(VERSION),
+            "recipe": np.asarray(self.recipe),
+            "fps": np.asarray(float(self.fps)),
             "stride": np.asarray(int(self.stride)),
             "iterations": np.asarray(self.iterations, dtype=np.int32),
             "joint_ids": np.asarray(self.joint_ids, dtype=np.int32),
@@ -130,20 +134,16 @@ class FitHistory:
             "joints": np.stack(self.joints) if self.joints else np.zeros((0,) + err.shape[1:] + (3,), np.float32),
             "error": err,
             "loss_names": np.asarray(names, dtype=str),
-            "losses": np.asarray([[d[n] for n in names] for d in self.losses], dtype=np.float64).reshape(len(self.losses), len(names)),
+            "losses": np.asarray([[d[n] for n in names] for d in self.losses], dtype=np.float64).reshape(
+                len(self.losses), len(names)
+            ),
             "mpjpe": np.asarray([np.nanmean(e) for e in self.error], dtype=np.float64),
         }
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write atomically (temp file in the same folder, then rename)."""
-        path = os.fspath(path)
-        tmp = f"{path}.tmp{os.getpid()}.npz"
-        try:
-            np.savez_compressed(tmp, **self.arrays())
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)
+        """Write atomically and with the user's umask (``engine.io.atomic_output``)."""
+        with atomic_output(path) as handle:
+            np.savez_compressed(handle, **self.arrays())  # type: ignore[arg-type]  # as in npz_formats
 
 
 class HistoryFormatError(ValueError):
@@ -153,23 +153,22 @@ class HistoryFormatError(ValueError):
 def load_history(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Read a history file back as a dict of arrays (see the module docstring), validated."""
     path = os.fspath(path)
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            data = {k: npz[k] for k in npz.files}
-    except Exception as err:
-        raise HistoryFormatError(f"{path}: not a readable history file ({err})") from None
-    if str(data.get("format", "")) != FORMAT:
-        raise HistoryFormatError(f"{path}: not a motionscope fit history (no format='{FORMAT}')")
-    if int(data["version"]) > VERSION:
-        raise HistoryFormatError(f"{path}: history version {int(data['version'])} is newer than {VERSION}")
+    data = read_tagged_npz(path, FORMAT, VERSION, HistoryFormatError, "fit history")
+    missing = [k for k in ("error", "joints", "target", "iterations", "joint_ids") if k not in data]
+    if missing:
+        raise HistoryFormatError(f"{path}: missing {', '.join(missing)}")
     r, t, f = data["error"].shape
-    if data["joints"].shape != (r, t, f, 3) or data["target"].shape != (t, f, 3) \
-            or data["iterations"].shape != (r,) or data["joint_ids"].shape != (f,):
+    if (
+        data["joints"].shape != (r, t, f, 3)
+        or data["target"].shape != (t, f, 3)
+        or data["iterations"].shape != (r,)
+        or data["joint_ids"].shape != (f,)
+    ):
         raise HistoryFormatError(f"{path}: inconsistent array shapes")
     return data
 
 
-def _numpy(x):
+def _numpy(x: Any):
     return x.detach().cpu().numpy() if hasattr(x, "detach") else x
 
 
@@ -177,4 +176,3 @@ def history_path(result_path: str | os.PathLike) -> str:
     """Where the history of a result ``DIR/<stem>.npz`` goes: ``DIR/<stem>.history.npz``."""
     root, _ = os.path.splitext(os.fspath(result_path))
     return root + ".history.npz"
-

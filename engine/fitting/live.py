@@ -10,17 +10,23 @@ The targets the fit sees (``target``: (T, F, 3) metres, NaN where missing, low-p
 ``lowpass_hz``) are prepared up front, so a viewer can show them before the first iteration.
 The optimiser's history hook (``FitHistory.maybe_record``) publishes the records: at most
 every ``PUBLISH_INTERVAL_S`` (a long clip's history is megabytes), always the first and the
-last. Nothing here draws; ``viewer.ui.fit_debugger`` only reads it.
+last. Nothing here draws; ``viewer.ui.screens.fit_debugger`` only reads it.
 """
 
 from __future__ import annotations
 
+from typing import Any, Sequence, TYPE_CHECKING
 import threading
 import time
 
 import numpy as np
 
+from motionscope.engine.fitting.fit import FitResult
 from motionscope.engine.fitting.history import FitHistory
+
+if TYPE_CHECKING:
+    from motionscope.engine.body_model import BodyModel
+    from motionscope.engine.fitting.recipes import Recipe
 
 #: A running fit hands its records to watchers at most this often, seconds.
 PUBLISH_INTERVAL_S = 0.2
@@ -34,19 +40,22 @@ class _PublishingHistory(FitHistory):
     """A ``FitHistory`` that publishes its records to its ``LiveFit`` and can stop the fit:
     ``fit_joints`` calls ``maybe_record`` every iteration, which is the hook."""
 
-    def __init__(self, live: "LiveFit", *args, **kwargs):
+    def __init__(self, live: "LiveFit", *args: Any, **kwargs: Any):
         self._live = live
         self._published = 0.0
         super().__init__(*args, **kwargs)
 
-    def maybe_record(self, iteration, joints, error, losses) -> None:
+    def maybe_record(self, iteration: int, joints: Any, error: Any, losses: dict[str, float]) -> None:
         if self._live._stop.is_set():
             raise FitStopped()
         super().maybe_record(iteration, joints, error, losses)
         self._live.iteration = int(iteration)
         now = time.perf_counter()
-        if self.iterations and self.iterations[-1] == iteration and (
-                len(self.iterations) == 1 or now - self._published > PUBLISH_INTERVAL_S):
+        if (
+            self.iterations
+            and self.iterations[-1] == iteration
+            and (len(self.iterations) == 1 or now - self._published > PUBLISH_INTERVAL_S)
+        ):
             self._published = now
             self._live._publish(self)
 
@@ -60,7 +69,7 @@ class LiveFit:
     None).
     """
 
-    def __init__(self, recipe, fps: float, fit_joint_ids: tuple[int, ...], target: np.ndarray):
+    def __init__(self, recipe: Recipe, fps: float, fit_joint_ids: tuple[int, ...], target: np.ndarray):
         self.recipe = recipe.name
         self.max_iterations = int(recipe.max_iterations)
         self.fps = float(fps)
@@ -69,7 +78,7 @@ class LiveFit:
         self.iteration = 0
         self.seconds = 0.0
         self.error_message = ""
-        self.result = None
+        self.result: FitResult | None = None
         self._lock = threading.Lock()
         self._records: dict | None = None
         self._version = 0
@@ -77,8 +86,17 @@ class LiveFit:
         self._thread: threading.Thread | None = None
 
     @classmethod
-    def start(cls, joints: np.ndarray, joint_ids, fps: float, body_model, recipe="default",
-              lowpass_hz: float | None = None, fit_bones: bool = False, **recipe_overrides) -> "LiveFit":
+    def start(
+        cls,
+        joints: np.ndarray,
+        joint_ids: Sequence[int],
+        fps: float,
+        body_model: BodyModel,
+        recipe: str | Recipe = "default",
+        lowpass_hz: float | None = None,
+        fit_bones: bool = False,
+        **recipe_overrides: Any,
+    ) -> "LiveFit":
         """Start fitting ``joints`` (T, J, 3) metres (NaN = missing) with SMPL-X ids
         ``joint_ids``; arguments as ``fit_joints``. Returns at once; the fit runs on a daemon
         thread."""
@@ -88,18 +106,28 @@ class LiveFit:
         from motionscope.engine.fitting.targets import prepare_targets
 
         rec = get_recipe(recipe, **recipe_overrides) if isinstance(recipe, str) else recipe
-        targets = prepare_targets(joints, joint_ids, None, rec.fit_joint_ids, torch.device("cpu"), torch.float32,
-                                  lowpass_hz, fps)
+        targets = prepare_targets(
+            joints, joint_ids, None, rec.fit_joint_ids, torch.device("cpu"), torch.float32, lowpass_hz, fps
+        )
         target = np.where(targets.mask.numpy()[..., None], targets.joints.numpy(), np.nan).astype(np.float32)
         live = cls(rec, fps, targets.fit_ids, target)
-        history = _PublishingHistory(live, target.shape[0], live.fit_joint_ids, rec.max_iterations, float(fps),
-                                     recipe=rec.name)
+        history = _PublishingHistory(
+            live, target.shape[0], live.fit_joint_ids, rec.max_iterations, float(fps), recipe=rec.name
+        )
 
         def work() -> None:
             t0 = time.perf_counter()
             try:
-                live.result = fit_joints(joints, joint_ids, fps, body_model, recipe=rec, history=history,
-                                         lowpass_hz=lowpass_hz, fit_bones=fit_bones)
+                live.result = fit_joints(
+                    joints,
+                    joint_ids,
+                    fps,
+                    body_model,
+                    recipe=rec,
+                    history=history,
+                    lowpass_hz=lowpass_hz,
+                    fit_bones=fit_bones,
+                )
                 live._publish(history)
             except FitStopped:
                 history.finish()

@@ -17,10 +17,14 @@ a device of the fit: the SMPL-X parameters it writes are for the body's own skel
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
 import torch
 
 from motionscope.engine.fitting.targets import FitTargets, ancestors_or_self
 from motionscope.engine.skeleton import NUM_JOINTS, SMPLX_PARENTS
+
+if TYPE_CHECKING:
+    from motionscope.engine.body_model import BodyModel
 
 Tensor = torch.Tensor
 
@@ -29,7 +33,7 @@ _PARENTS = [max(p, 0) for p in SMPLX_PARENTS]
 MIN_LENGTH_FRACTION = 0.2
 
 
-def joint_shapedirs(body) -> Tensor:
+def joint_shapedirs(body: BodyModel) -> Tensor:
     """(55, 3, S) change of each rest joint per unit beta."""
     return torch.einsum("jv,vcs->jcs", body.J_regressor, body.shapedirs)
 
@@ -41,7 +45,7 @@ def _parent_frames(global_rotmats: Tensor) -> Tensor:
     return g_parent
 
 
-def _chains(targets: FitTargets, dtype, device) -> Tensor:
+def _chains(targets: FitTargets, dtype: torch.dtype, device: torch.device | str | None) -> Tensor:
     """(F, 55): 1 where joint a lies on fitting joint k's chain to the root (itself included)."""
     chain = torch.zeros(len(targets.fit_ids), NUM_JOINTS, dtype=dtype, device=device)
     for k, joint in enumerate(targets.fit_ids):
@@ -56,8 +60,8 @@ def _solve_with_translation(q: Tensor, base: Tensor, targets: FitTargets, ridge:
     q (T, F, 3, S) d p_k / d x; base (T, F, 3) the joints without translation or x's terms.
     Returns (x (S,), transl (T, 3)).
     """
-    m = targets.mask.to(q.dtype)[..., None]                 # (T, F, 1)
-    count = m.sum(1, keepdim=True).clamp_min(1)             # (T, 1, 1)
+    m = targets.mask.to(q.dtype)[..., None]  # (T, F, 1)
+    count = m.sum(1, keepdim=True).clamp_min(1)  # (T, 1, 1)
     y = targets.joints - base
     y_c = (y - (y * m).sum(1, keepdim=True) / count) * m
     q_c = (q - (q * m[..., None]).sum(1, keepdim=True) / count[..., None]) * m[..., None]
@@ -67,9 +71,16 @@ def _solve_with_translation(q: Tensor, base: Tensor, targets: FitTargets, ridge:
     return x, ((targets.joints - pred) * m).sum(1) / count[:, 0]
 
 
-def solve_betas(body, targets: FitTargets, global_rotmats: Tensor, joints: Tensor,
-                transl: Tensor, betas: Tensor, prior: float,
-                limit: float | None = None) -> tuple[Tensor, Tensor]:
+def solve_betas(
+    body: BodyModel,
+    targets: FitTargets,
+    global_rotmats: Tensor,
+    joints: Tensor,
+    transl: Tensor,
+    betas: Tensor,
+    prior: float,
+    limit: float | None = None,
+) -> tuple[Tensor, Tensor]:
     """Best betas and translations for the current global rotations.
 
     Args:
@@ -83,9 +94,9 @@ def solve_betas(body, targets: FitTargets, global_rotmats: Tensor, joints: Tenso
     Returns:
         (betas (S,), transl (T, 3)).
     """
-    sj = joint_shapedirs(body).to(joints.dtype)            # (55, 3, S)
+    sj = joint_shapedirs(body).to(joints.dtype)  # (55, 3, S)
     bone = sj - sj[_PARENTS]
-    bone[0] = sj[0]                                        # the root "bone" is the rest pelvis
+    bone[0] = sj[0]  # the root "bone" is the rest pelvis
     moved = torch.einsum("tacd,ads->tacs", _parent_frames(global_rotmats), bone)  # (T, 55, 3, S)
     q = torch.einsum("ka,tacs->tkcs", _chains(targets, joints.dtype, joints.device), moved)
     base = joints[:, list(targets.fit_ids)] - transl[:, None] - torch.einsum("tkcs,s->tkc", q, betas)
@@ -132,8 +143,15 @@ def rest_offsets(rest: Tensor, changes: Tensor) -> Tensor:
     return out
 
 
-def solve_bone_lengths(rest: Tensor, targets: FitTargets, global_rotmats: Tensor, joints: Tensor,
-                       transl: Tensor, changes: Tensor, prior: float) -> tuple[Tensor, Tensor]:
+def solve_bone_lengths(
+    rest: Tensor,
+    targets: FitTargets,
+    global_rotmats: Tensor,
+    joints: Tensor,
+    transl: Tensor,
+    changes: Tensor,
+    prior: float,
+) -> tuple[Tensor, Tensor]:
     """Best bone-length changes and translations for the current global rotations.
 
     Args:

@@ -12,6 +12,7 @@ interpolation over time that only the initialisation reads.
 
 from __future__ import annotations
 
+from typing import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,7 +50,7 @@ def descendant_mask(fit_ids: tuple[int, ...], posed: tuple[int, ...] = POSED_JOI
     return out
 
 
-def fill_missing(joints: np.ndarray, valid: np.ndarray, joint_ids=None) -> np.ndarray:
+def fill_missing(joints: np.ndarray, valid: np.ndarray, joint_ids: Sequence[int] | None = None) -> np.ndarray:
     """Fill missing entries by linear interpolation over time (nearest value past the ends).
 
     joints (T, J, 3), valid (T, J) bool -> (T, J, 3) with every joint that is valid in at
@@ -86,8 +87,10 @@ def lowpass(x: np.ndarray, fps: float, cutoff_hz: float) -> np.ndarray:
     """
     nyquist = fps / 2
     if not (np.isfinite(cutoff_hz) and 0 < cutoff_hz < nyquist):
-        raise FitInputError(f"low-pass cut-off must be between 0 and half the frame rate "
-                            f"({nyquist:g} Hz at {fps:g} fps), got {cutoff_hz:g} Hz")
+        raise FitInputError(
+            f"low-pass cut-off must be between 0 and half the frame rate "
+            f"({nyquist:g} Hz at {fps:g} fps), got {cutoff_hz:g} Hz"
+        )
     if x.shape[0] < 2:
         return x.copy()
     sos = butter(2, cutoff_hz / nyquist, output="sos")
@@ -118,9 +121,16 @@ class FitTargets:
         return self.fit_ids.index(joint) if joint in self.fit_ids else None
 
 
-def prepare_targets(target_joints, joint_ids, mask=None, fit_joint_ids=FIT_JOINTS_28,
-                    device="cpu", dtype=torch.float32, lowpass_hz: float | None = None,
-                    fps: float | None = None) -> FitTargets:
+def prepare_targets(
+    target_joints: np.ndarray,
+    joint_ids: Sequence[int],
+    mask: np.ndarray | None = None,
+    fit_joint_ids: Sequence[int] = FIT_JOINTS_28,
+    device: torch.device | str = "cpu",
+    dtype: torch.dtype = torch.float32,
+    lowpass_hz: float | None = None,
+    fps: float | None = None,
+) -> FitTargets:
     """Select the fitting joints present in the input, build the mask, fill gaps for init.
 
     Args:
@@ -159,6 +169,9 @@ def prepare_targets(target_joints, joint_ids, mask=None, fit_joint_ids=FIT_JOINT
         filled = lowpass(filled, fps, lowpass_hz)
         joints = filled
     as_t = lambda a: torch.as_tensor(a, dtype=dtype, device=device)
-    return FitTargets(joints=as_t(np.where(valid[..., None], joints, 0.0)),
-                      mask=torch.as_tensor(valid, device=device), filled=as_t(filled),
-                      fit_ids=fit_ids)
+    return FitTargets(
+        joints=as_t(np.where(valid[..., None], joints, 0.0)),
+        mask=torch.as_tensor(valid, device=device),
+        filled=as_t(filled),
+        fit_ids=fit_ids,
+    )

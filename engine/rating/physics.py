@@ -5,8 +5,8 @@ marks a missing joint and is ignored. ``joint_ids`` says which SMPL-X joint each
 (default: columns are SMPL-X ids 0..J-1), so the feet can be found. The floor is the plane
 ``y = floor`` (0 by default: motionscope's procedural clips and loaders put the ground there).
 
-Definitions and default thresholds (``PhysicsThresholds``), from the literature DESIGN.md
-cites:
+Definitions and default thresholds (``PhysicsThresholds``), from the motion literature
+(``docs/architecture.md``, "Facts that shaped the code"):
 
 - foot skating: a foot joint (ankles and feet, ``skeleton.FOOT_JOINTS``) is *in contact*
   when it is below ``contact_height_m`` = 5 cm above the floor in two consecutive frames; it
@@ -20,8 +20,9 @@ cites:
 - floating: the lowest joint more than ``float_height_m`` = 15 cm above the floor for a
   stretch longer than ``max_airborne_s`` = 0.8 s (a jump's flight is shorter); ratio of
   frames in such stretches.
-- mean jerk: the third finite difference at the clip's own fps, ``|x[t+3] - 3x[t+2] +
-  3x[t+1] - x[t]| * fps**3`` per joint, averaged over joints and frames (m/s^3).
+- mean jerk: ``stats.measures.mean_jerk``, the third finite difference at the clip's own
+  fps, ``|x[t+3] - 3x[t+2] + 3x[t+1] - x[t]| * fps**3`` per joint, averaged over joints and
+  frames (m/s^3); NaN (``null`` in ``to_dict``) for a clip shorter than 4 frames.
 - velocity discontinuity: per frame, the mean over joints of ``|v[t+1] - v[t]|`` with
   ``v = (x[t+1] - x[t]) * fps`` (m/s: how much the velocity changes in one frame). At an
   action boundary the peak of this within ``boundary_window_s`` = 0.2 s is compared with
@@ -74,14 +75,19 @@ def _check(joints: np.ndarray, fps: float) -> np.ndarray:
 # ---------------------------------------------------------------------------- measures
 @dataclass(frozen=True)
 class FootSkating:
-    ratio: float            #: skating foot-frames / contact foot-frames (0 with no contact)
-    contact_frames: int     #: foot-frames in contact (summed over the foot joints found)
+    ratio: float  #: skating foot-frames / contact foot-frames (0 with no contact)
+    contact_frames: int  #: foot-frames in contact (summed over the foot joints found)
     skating_frames: int
-    max_speed_m_s: float    #: fastest horizontal speed of a foot in contact
+    max_speed_m_s: float  #: fastest horizontal speed of a foot in contact
 
 
-def foot_skating(joints: np.ndarray, fps: float, joint_ids: Sequence[int] | None = None,
-                 floor: float = 0.0, thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS) -> FootSkating:
+def foot_skating(
+    joints: np.ndarray,
+    fps: float,
+    joint_ids: Sequence[int] | None = None,
+    floor: float = 0.0,
+    thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS,
+) -> FootSkating:
     """Contact and speed as ``stats`` defines them (``measures.foot_contacts``), against the
     floor plane and this module's thresholds."""
     joints = _check(joints, fps)
@@ -90,8 +96,12 @@ def foot_skating(joints: np.ndarray, fps: float, joint_ids: Sequence[int] | None
     if not n_contact:
         return FootSkating(0.0, 0, 0, 0.0)
     skating = int((speed[contact] > thresholds.skate_speed_m_s).sum())
-    return FootSkating(ratio=skating / n_contact, contact_frames=n_contact, skating_frames=skating,
-                       max_speed_m_s=float(speed[contact].max()))
+    return FootSkating(
+        ratio=skating / n_contact,
+        contact_frames=n_contact,
+        skating_frames=skating,
+        max_speed_m_s=float(speed[contact].max()),
+    )
 
 
 def lowest_height(joints: np.ndarray, floor: float = 0.0) -> np.ndarray:
@@ -106,29 +116,32 @@ def lowest_height(joints: np.ndarray, floor: float = 0.0) -> np.ndarray:
 
 @dataclass(frozen=True)
 class GroundPenetration:
-    max_depth_m: float   #: deepest the lowest joint goes below the floor (0 if never)
-    ratio: float         #: frames more than the tolerance below the floor / frames
+    max_depth_m: float  #: deepest the lowest joint goes below the floor (0 if never)
+    ratio: float  #: frames more than the tolerance below the floor / frames
 
 
-def ground_penetration(joints: np.ndarray, fps: float, floor: float = 0.0,
-                       thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS) -> GroundPenetration:
+def ground_penetration(
+    joints: np.ndarray, fps: float, floor: float = 0.0, thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS
+) -> GroundPenetration:
     joints = _check(joints, fps)
     low = lowest_height(joints, floor)
     low = low[np.isfinite(low)]
     if low.size == 0:
         return GroundPenetration(0.0, 0.0)
-    return GroundPenetration(max_depth_m=float(max(0.0, -low.min())),
-                             ratio=float(np.mean(low < -thresholds.penetration_tolerance_m)))
+    return GroundPenetration(
+        max_depth_m=float(max(0.0, -low.min())), ratio=float(np.mean(low < -thresholds.penetration_tolerance_m))
+    )
 
 
 @dataclass(frozen=True)
 class Floating:
-    ratio: float            #: frames in airborne stretches longer than max_airborne_s / frames
+    ratio: float  #: frames in airborne stretches longer than max_airborne_s / frames
     longest_airborne_s: float
 
 
-def floating(joints: np.ndarray, fps: float, floor: float = 0.0,
-             thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS) -> Floating:
+def floating(
+    joints: np.ndarray, fps: float, floor: float = 0.0, thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS
+) -> Floating:
     joints = _check(joints, fps)
     low = lowest_height(joints, floor)
     airborne = np.nan_to_num(low, nan=0.0) > thresholds.float_height_m
@@ -152,14 +165,6 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return out
 
 
-def mean_jerk(joints: np.ndarray, fps: float) -> float:
-    """Mean jerk magnitude in m/s^3, as ``motionscope stats`` defines it
-    (``engine.stats.measures.mean_jerk``); 0 for clips shorter than 4 frames, so that a
-    grade can always be given."""
-    value = measures.mean_jerk(_check(joints, fps), fps)
-    return value if np.isfinite(value) else 0.0
-
-
 def velocity_change(joints: np.ndarray, fps: float) -> np.ndarray:
     """(T-2,) mean over joints of |v[t+1] - v[t]| in m/s, entry t for the change at frame t+1."""
     joints = _check(joints, fps)
@@ -174,14 +179,15 @@ def velocity_change(joints: np.ndarray, fps: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Discontinuity:
-    frame: int            #: the boundary frame checked (or the frame of the peak for a scan)
-    peak_m_s: float       #: largest one-frame velocity change near it
-    median_m_s: float     #: the clip's median one-frame velocity change
+    frame: int  #: the boundary frame checked (or the frame of the peak for a scan)
+    peak_m_s: float  #: largest one-frame velocity change near it
+    median_m_s: float  #: the clip's median one-frame velocity change
     abrupt: bool
 
 
-def boundary_discontinuities(joints: np.ndarray, fps: float, boundaries: Sequence[int] | None,
-                             thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS) -> list[Discontinuity]:
+def boundary_discontinuities(
+    joints: np.ndarray, fps: float, boundaries: Sequence[int] | None, thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS
+) -> list[Discontinuity]:
     """One ``Discontinuity`` per boundary frame (where one action hands over to the next).
 
     With ``boundaries=None`` (not known) the whole clip is scanned and the single worst frame
@@ -223,13 +229,14 @@ def speed_spikes(joints: np.ndarray, fps: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Snap:
-    frame: int         #: the frame the pose jumps to
-    spike_m_s: float   #: its speed spike (``speed_spikes``)
-    snap: bool         #: spike above ``snap_spike_m_s``
+    frame: int  #: the frame the pose jumps to
+    spike_m_s: float  #: its speed spike (``speed_spikes``)
+    snap: bool  #: spike above ``snap_spike_m_s``
 
 
-def worst_snap(joints: np.ndarray, fps: float, exclude: Sequence[int] = (),
-               thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS) -> Snap | None:
+def worst_snap(
+    joints: np.ndarray, fps: float, exclude: Sequence[int] = (), thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS
+) -> Snap | None:
     """The largest speed spike in the clip, except within ``boundary_window_s`` of the
     ``exclude`` frames (action boundaries, judged on their own): a pose snap inside an action,
     e.g. a skipped stretch. None for clips shorter than 2 frames."""
@@ -238,7 +245,7 @@ def worst_snap(joints: np.ndarray, fps: float, exclude: Sequence[int] = (),
         return None
     half = max(1, int(round(thresholds.boundary_window_s * fps)))
     for b in exclude:
-        spikes[max(0, b - 1 - half):max(0, b + half)] = -np.inf
+        spikes[max(0, b - 1 - half) : max(0, b + half)] = -np.inf
     if not np.isfinite(spikes).any():
         return None
     t = int(np.argmax(spikes))
@@ -252,28 +259,37 @@ class PhysicsReport:
     foot_skating: FootSkating
     penetration: GroundPenetration
     floating: Floating
-    mean_jerk_m_s3: float
+    mean_jerk_m_s3: float  #: NaN when the clip is too short to have one (< 4 frames)
     discontinuities: list[Discontinuity]
     #: the worst pose snap away from the checked boundaries (None when not measured)
     interior: Snap | None = None
 
     def to_dict(self) -> dict:
-        return {"foot_skating": asdict(self.foot_skating), "penetration": asdict(self.penetration),
-                "floating": asdict(self.floating), "mean_jerk_m_s3": self.mean_jerk_m_s3,
-                "discontinuities": [asdict(d) for d in self.discontinuities],
-                "interior": asdict(self.interior) if self.interior else None}
+        return {
+            "foot_skating": asdict(self.foot_skating),
+            "penetration": asdict(self.penetration),
+            "floating": asdict(self.floating),
+            "mean_jerk_m_s3": (float(self.mean_jerk_m_s3) if np.isfinite(self.mean_jerk_m_s3) else None),
+            "discontinuities": [asdict(d) for d in self.discontinuities],
+            "interior": asdict(self.interior) if self.interior else None,
+        }
 
 
-def measure(joints: np.ndarray, fps: float, joint_ids: Sequence[int] | None = None,
-            boundaries: Sequence[int] | None = (), floor: float = 0.0,
-            thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS) -> PhysicsReport:
+def measure(
+    joints: np.ndarray,
+    fps: float,
+    joint_ids: Sequence[int] | None = None,
+    boundaries: Sequence[int] | None = (),
+    floor: float = 0.0,
+    thresholds: PhysicsThresholds = DEFAULT_THRESHOLDS,
+) -> PhysicsReport:
     """Every measure above for one clip. ``boundaries=()`` checks no boundary; ``None`` scans
     the whole clip for its worst frame (and then no separate interior snap is measured)."""
     return PhysicsReport(
         foot_skating=foot_skating(joints, fps, joint_ids, floor, thresholds),
         penetration=ground_penetration(joints, fps, floor, thresholds),
         floating=floating(joints, fps, floor, thresholds),
-        mean_jerk_m_s3=mean_jerk(joints, fps),
+        mean_jerk_m_s3=measures.mean_jerk(_check(joints, fps), fps),
         discontinuities=boundary_discontinuities(joints, fps, boundaries, thresholds) if boundaries != () else [],
         interior=worst_snap(joints, fps, boundaries, thresholds) if boundaries is not None else None,
     )

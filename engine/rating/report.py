@@ -9,6 +9,7 @@ least-squares fit with its 95 % confidence band (``agreement.regression_band``).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 import base64
 import html
 import io
@@ -19,20 +20,24 @@ import numpy as np
 from motionscope.engine.rating.agreement import LEVELS, regression_band
 from motionscope.engine.rating.alignment import Alignment, Correlation
 
+if TYPE_CHECKING:
+    from motionscope.engine.rating.agreement import Interval, Reliability
+    from motionscope.engine.rating.alignment import Point
+
 CATEGORY_COLOURS = {"single": "#1f77b4", "multi": "#d62728"}
 
 
-def _fmt(v, digits: int = 3) -> str:
+def _fmt(v: Any, digits: int = 3) -> str:
     if v is None:
         return "–"
     if isinstance(v, float):
-        if v != 0 and abs(v) < 10 ** -digits:
+        if v != 0 and abs(v) < 10**-digits:
             return f"{v:.2e}"
-        return f"{v + 0.0:.{digits}f}"   # + 0.0: never "-0.000"
+        return f"{v + 0.0:.{digits}f}"  # + 0.0: never "-0.000"
     return html.escape(str(v))
 
 
-def _png(fig) -> bytes:
+def _png(fig: Any) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
     import matplotlib.pyplot as plt
@@ -44,7 +49,7 @@ def _png(fig) -> bytes:
 def _number(v: float, digits: int = 2) -> str:
     """``v`` rounded, never "-0.00"."""
     v = round(float(v), digits)
-    return f"{v + 0.0:.{digits}f}"   # + 0.0 turns -0.0 into 0.0
+    return f"{v + 0.0:.{digits}f}"  # + 0.0 turns -0.0 into 0.0
 
 
 def _signed(v: float, digits: int = 2) -> str:
@@ -58,7 +63,7 @@ def fit_label(intercept: float, slope: float, y: str = "H", x: str = "G") -> str
     return f"{y} = {_number(intercept)} {'−' if b < 0 else '+'} {_number(abs(b))} {x}"
 
 
-def _scatter(ax, points, title_prefix: str, corr: Correlation) -> None:
+def _scatter(ax: Any, points: Sequence[Point], title_prefix: str, corr: Correlation) -> None:
     g = np.array([p.judge for p in points], float)
     h = np.array([p.human_mean for p in points], float)
     colours = [CATEGORY_COLOURS.get(p.category, "#555555") for p in points]
@@ -84,18 +89,22 @@ def _scatter(ax, points, title_prefix: str, corr: Correlation) -> None:
     ax.grid(alpha=0.25)
 
 
-def _bars(ax, groups: dict[str, Correlation], title: str) -> None:
+def _bars(ax: Any, groups: dict[str, Correlation], title: str) -> None:
     names = list(groups)
     r = [groups[n].pearson_r if groups[n].ok else 0.0 for n in names]
-    lo = [groups[n].pearson_r - groups[n].ci_low if groups[n].ok and groups[n].ci_low is not None else 0.0 for n in names]
-    hi = [groups[n].ci_high - groups[n].pearson_r if groups[n].ok and groups[n].ci_high is not None else 0.0 for n in names]
+    lo = [
+        groups[n].pearson_r - groups[n].ci_low if groups[n].ok and groups[n].ci_low is not None else 0.0 for n in names
+    ]
+    hi = [
+        groups[n].ci_high - groups[n].pearson_r if groups[n].ok and groups[n].ci_high is not None else 0.0
+        for n in names
+    ]
     x = np.arange(len(names))
     ax.bar(x, r, color=["#4c72b0" if groups[n].ok else "#cccccc" for n in names], yerr=[lo, hi], capsize=4)
     for i, n in enumerate(names):
         label = _number(groups[n].pearson_r) if groups[n].ok else groups[n].status
         top = 0.02 if not groups[n].ok or r[i] < 0 else r[i] + hi[i] + 0.02
-        ax.text(i, top, f"{label}\nn={groups[n].n}",
-                ha="center", va="bottom", fontsize=7)
+        ax.text(i, top, f"{label}\nn={groups[n].n}", ha="center", va="bottom", fontsize=7)
     ax.set_xticks(x, names, rotation=20, ha="right", fontsize=8)
     lows = [groups[n].ci_low for n in names if groups[n].ok and groups[n].ci_low is not None]
     ax.set_ylim(max(-1.05, min([-0.1] + [v - 0.05 for v in lows + r])), 1.25)
@@ -122,7 +131,7 @@ def figures(alignment: Alignment) -> dict[str, bytes]:
 
     cats = sorted({p.category for p in paired})
     fig, axes = plt.subplots(1, len(cats) + 1, figsize=(4.2 * (len(cats) + 1), 3.8), squeeze=False)
-    for ax, cat in zip(axes[0], cats):
+    for ax, cat in zip(axes[0], cats, strict=False):  # the last axes hold the per-family bars
         _scatter(ax, [p for p in paired if p.category == cat], cat, alignment.per_category[cat])
     _bars(axes[0][-1], alignment.per_family, "per action family")
     fig.tight_layout()
@@ -133,8 +142,9 @@ def figures(alignment: Alignment) -> dict[str, bytes]:
     raters = list(alignment.per_evaluator)
     for i, r in enumerate(raters):
         mine = [p for p in paired if r in p.humans]
-        axes[1].scatter([p.judge + 0.1 * (i - len(raters) / 2) for p in mine], [p.humans[r] for p in mine],
-                        s=14, alpha=0.7, label=r)
+        axes[1].scatter(
+            [p.judge + 0.1 * (i - len(raters) / 2) for p in mine], [p.humans[r] for p in mine], s=14, alpha=0.7, label=r
+        )
     axes[1].set_xlabel("judge score G")
     axes[1].set_ylabel("rater's score")
     axes[1].set_title("per-rater scores", fontsize=10)
@@ -145,31 +155,35 @@ def figures(alignment: Alignment) -> dict[str, bytes]:
     return out
 
 
-def ci_text(low, high, digits: int = 2) -> str:
+def ci_text(low: float | None, high: float | None, digits: int = 2) -> str:
     return f"[{_number(low, digits)}, {_number(high, digits)}]" if low is not None and high is not None else "–"
 
 
-def interval_text(interval, digits: int = 2) -> str:
+def interval_text(interval: Interval | None, digits: int = 2) -> str:
     """A bootstrap ``Interval`` as "[lo, hi]" ("–" when there is none)."""
     return ci_text(interval.low, interval.high, digits) if interval is not None else "–"
 
 
 def _corr_table(groups: dict[str, Correlation], first: str) -> str:
-    head = ("<tr><th>{}</th><th>n</th><th>Pearson r</th><th>t</th><th>df</th><th>p</th><th>95% CI (Fisher z)</th>"
-            "<th>95% CI (bootstrap)</th><th>Spearman ρ</th><th>ρ 95% CI (bootstrap)</th><th>Kendall τ</th>"
-            "<th>status</th></tr>").format(html.escape(first))
+    head = (
+        "<tr><th>{}</th><th>n</th><th>Pearson r</th><th>t</th><th>df</th><th>p</th><th>95% CI (Fisher z)</th>"
+        "<th>95% CI (bootstrap)</th><th>Spearman ρ</th><th>ρ 95% CI (bootstrap)</th><th>Kendall τ</th>"
+        "<th>status</th></tr>"
+    ).format(html.escape(first))
     rows = []
     for name, c in groups.items():
         status = c.status + (f": {html.escape(c.reason)}" if c.reason else "")
         t = "∞" if c.perfect else _fmt(c.t)
-        rows.append(f"<tr><td>{html.escape(name)}</td><td>{c.n}</td><td>{_fmt(c.pearson_r)}</td><td>{t}</td>"
-                    f"<td>{_fmt(c.df)}</td><td>{_fmt(c.p)}</td><td>{ci_text(c.ci_low, c.ci_high, 3)}</td>"
-                    f"<td>{interval_text(c.pearson_boot, 3)}</td><td>{_fmt(c.spearman_rho)}</td>"
-                    f"<td>{interval_text(c.spearman_boot, 3)}</td><td>{_fmt(c.kendall_tau)}</td><td>{status}</td></tr>")
+        rows.append(
+            f"<tr><td>{html.escape(name)}</td><td>{c.n}</td><td>{_fmt(c.pearson_r)}</td><td>{t}</td>"
+            f"<td>{_fmt(c.df)}</td><td>{_fmt(c.p)}</td><td>{ci_text(c.ci_low, c.ci_high, 3)}</td>"
+            f"<td>{interval_text(c.pearson_boot, 3)}</td><td>{_fmt(c.spearman_rho)}</td>"
+            f"<td>{interval_text(c.spearman_boot, 3)}</td><td>{_fmt(c.kendall_tau)}</td><td>{status}</td></tr>"
+        )
     return f"<table>{head}{''.join(rows)}</table>"
 
 
-def alpha_cell(rel) -> str:
+def alpha_cell(rel: Reliability) -> str:
     if rel.alpha is None:
         return f"<span title='{html.escape(rel.reason)}'>{html.escape(rel.status)}</span>"
     return f"{_number(rel.alpha, 3)} <span class='ci'>{interval_text(rel.ci)}</span>"
@@ -184,36 +198,47 @@ def alpha_table(score_levels: dict, dimensions: dict) -> str:
         if not levels:
             continue
         any_level = next(iter(levels.values()))
-        rows.append(f"<tr><td>{html.escape(name)}</td>" + "".join(f"<td>{alpha_cell(levels[lv])}</td>" for lv in LEVELS)
-                    + f"<td>{any_level.pairable_units}</td></tr>")
+        rows.append(
+            f"<tr><td>{html.escape(name)}</td>"
+            + "".join(f"<td>{alpha_cell(levels[lv])}</td>" for lv in LEVELS)
+            + f"<td>{any_level.pairable_units}</td></tr>"
+        )
     return f"<table>{head}{''.join(rows)}</table>"
 
 
-ALPHA_NOTE = ("Krippendorff's α, missing ratings allowed; in brackets a 95% unit-resampling percentile bootstrap "
-              "interval (sequences drawn with replacement, 2000 resamples; not Hayes &amp; Krippendorff's "
-              "bootstrap over coincidences). Rubric dimensions: nominal and ordinal α on the labels ordered by "
-              "their points, interval and ratio α on the points.")
+ALPHA_NOTE = (
+    "Krippendorff's α, missing ratings allowed; in brackets a 95% unit-resampling percentile bootstrap "
+    "interval (sequences drawn with replacement, 2000 resamples; not Hayes &amp; Krippendorff's "
+    "bootstrap over coincidences). Rubric dimensions: nominal and ordinal α on the labels ordered by "
+    "their points, interval and ratio α on the points."
+)
 
 
-def gold_table(gold: dict, dims) -> str:
+def gold_table(gold: dict, dims: Sequence[str]) -> str:
     """Gold accuracy per rater (and the judge) per rubric dimension: correct/n and the share."""
     if not gold:
         return "<p>This study has no gold items.</p>"
     rows = dict(gold.get("raters", {}))
     if gold.get("judge"):
         rows["(judge)"] = gold["judge"]
-    head = ("<tr><th>rater</th><th>all known labels</th>" + "".join(f"<th>{html.escape(d)}</th>" for d in dims)
-            + "<th>preferred the better motion</th></tr>")
+    head = (
+        "<tr><th>rater</th><th>all known labels</th>"
+        + "".join(f"<th>{html.escape(d)}</th>" for d in dims)
+        + "<th>preferred the better motion</th></tr>"
+    )
 
-    def cell(share) -> str:
+    def cell(share: Mapping[str, Any] | None) -> str:
         if not share or not share["n"]:
             return "–"
         lo, hi = share["ci"]
         return f"{share['correct']}/{share['n']} = {share['share']:.0%} <span class='ci'>[{lo:.0%}, {hi:.0%}]</span>"
 
-    body = "".join(f"<tr><td>{html.escape(r)}</td><td>{cell(g['overall'])}</td>"
-                   + "".join(f"<td>{cell(g['dimensions'].get(d))}</td>" for d in dims)
-                   + f"<td>{cell(g.get('preference'))}</td></tr>" for r, g in rows.items())
+    body = "".join(
+        f"<tr><td>{html.escape(r)}</td><td>{cell(g['overall'])}</td>"
+        + "".join(f"<td>{cell(g['dimensions'].get(d))}</td>" for d in dims)
+        + f"<td>{cell(g.get('preference'))}</td></tr>"
+        for r, g in rows.items()
+    )
     return f"<table>{head}{body}</table>"
 
 
@@ -231,35 +256,51 @@ def render_html(alignment: Alignment, notes: list[str] | None = None, study_repo
     """The report's HTML; ``study_report``: the href of the study report to link to."""
     figs = {k: base64.b64encode(v).decode() for k, v in figures(alignment).items()}
     rel = alignment.reliability
-    alpha = (f"α = {_number(rel.alpha, 3)} {interval_text(rel.ci, 3)}" if rel.alpha is not None
-             else f"undefined ({html.escape(rel.reason)})")
+    alpha = (
+        f"α = {_number(rel.alpha, 3)} {interval_text(rel.ci, 3)}"
+        if rel.alpha is not None
+        else f"undefined ({html.escape(rel.reason)})"
+    )
     dis = "".join(
         f"<tr><td>{html.escape(p.item)}</td><td>{html.escape(p.method)}</td><td>{html.escape(p.prompt)}</td>"
         f"<td>{p.judge:.2f}</td><td>{p.human_mean:.2f}</td><td>{_signed(p.judge - p.human_mean)}</td>"
         f"<td>{html.escape(', '.join(f'{r}: {s:g}' for r, s in sorted(p.humans.items())))}</td></tr>"
-        for p in alignment.disagreements()[:15])
+        for p in alignment.disagreements()[:15]
+    )
     skipped = ", ".join(f"{k.replace('_', ' ')}: {v}" for k, v in alignment.skipped.items() if v) or "none"
     excluded = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in alignment.excluded.items() if v)
     note_html = "".join(f"<p class='note'>{html.escape(n)}</p>" for n in notes or [])
     raters = alignment.raters
     without = raters.get("without_ratings") or []
-    rater_line = (f"{len(raters.get('enrolled', []))} raters enrolled, {len(raters.get('with_ratings', []))} with ratings"
-                  + (f"; no ratings yet: {html.escape(', '.join(without))}" if without else "")) if raters else ""
-    link = (f"<p class='note'>How much to trust each rater (gold accuracy, repeat consistency, side bias, time per "
-            f"item, flags): <a href='{html.escape(study_report)}'>the study report</a>.</p>") if study_report else ""
+    rater_line = (
+        (
+            f"{len(raters.get('enrolled', []))} raters enrolled, {len(raters.get('with_ratings', []))} with ratings"
+            + (f"; no ratings yet: {html.escape(', '.join(without))}" if without else "")
+        )
+        if raters
+        else ""
+    )
+    link = (
+        (
+            f"<p class='note'>How much to trust each rater (gold accuracy, repeat consistency, side bias, time per "
+            f"item, flags): <a href='{html.escape(study_report)}'>the study report</a>.</p>"
+        )
+        if study_report
+        else ""
+    )
     dims = [d for d in alignment.reliability_dimensions]
     return f"""<!doctype html>
-<html><head><meta charset="utf-8"><title>Alignment: {html.escape(alignment.judge or 'no judge yet')} vs humans — {html.escape(alignment.study)}</title>
+<html><head><meta charset="utf-8"><title>Alignment: {html.escape(alignment.judge or "no judge yet")} vs humans — {html.escape(alignment.study)}</title>
 <style>{STYLE}</style></head><body>
 <h1>Judge–human alignment</h1>
-<p>Study <b>{html.escape(alignment.study)}</b>, judge <b>{html.escape(alignment.judge or 'no judge yet')}</b>:
+<p>Study <b>{html.escape(alignment.study)}</b>, judge <b>{html.escape(alignment.judge or "no judge yet")}</b>:
 {len(alignment.paired())} sequences with both a judge score and human scores (skipped — {skipped}).
 H<sub>i</sub> is the mean of the raters' latest 1–10 scores, G<sub>i</sub> the judge's rubric score (0–10).
-{rater_line}.{' Left out: ' + excluded + ' (gold items are quality checks; repeats measure test–retest).' if excluded else ''}</p>
+{rater_line}.{" Left out: " + excluded + " (gold items are quality checks; repeats measure test–retest)." if excluded else ""}</p>
 {link}{note_html}
 <h2>Overall</h2>
-<img alt="scatter" src="data:image/png;base64,{figs['scatter']}">
-{_corr_table({'all sequences': alignment.overall}, 'set')}
+<img alt="scatter" src="data:image/png;base64,{figs["scatter"]}">
+{_corr_table({"all sequences": alignment.overall}, "set")}
 <p class="method">Fisher z: atanh r ± 1.96/√(n−3). Bootstrap: 95% percentile intervals over sequences (pairs drawn
 with replacement, 2000 resamples). The band around the fit is the 95% confidence band of the least-squares line.</p>
 <h2>Inter-rater reliability</h2>
@@ -268,15 +309,15 @@ with replacement, 2000 resamples). The band around the fit is the 95% confidence
 {alpha_table(alignment.reliability_levels, alignment.reliability_dimensions)}
 <p class="method">{ALPHA_NOTE}</p>
 <h2>Per category and action family</h2>
-<img alt="categories" src="data:image/png;base64,{figs['categories']}">
-{_corr_table(alignment.per_category, 'category')}
-{_corr_table(alignment.per_family, 'action family')}
+<img alt="categories" src="data:image/png;base64,{figs["categories"]}">
+{_corr_table(alignment.per_category, "category")}
+{_corr_table(alignment.per_family, "action family")}
 <h2>Per evaluator</h2>
-<img alt="evaluators" src="data:image/png;base64,{figs['evaluators']}">
+<img alt="evaluators" src="data:image/png;base64,{figs["evaluators"]}">
 <h3>Each rater against the judge</h3>
-{_corr_table(alignment.per_evaluator, 'rater')}
+{_corr_table(alignment.per_evaluator, "rater")}
 <h3>Each rater against the mean of the other raters (leave one out)</h3>
-{_corr_table(alignment.per_rater_vs_others, 'rater')}
+{_corr_table(alignment.per_rater_vs_others, "rater")}
 <h3>Gold accuracy</h3>
 {gold_table(alignment.gold, dims)}
 <h2>Largest disagreements</h2>
@@ -295,7 +336,8 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
     return path
 
 
-def write_report(alignment: Alignment, path: str | Path, notes: list[str] | None = None,
-                 study_report: str | None = None) -> Path:
+def write_report(
+    alignment: Alignment, path: str | Path, notes: list[str] | None = None, study_report: str | None = None
+) -> Path:
     """Write the HTML report atomically; ``study_report``: the study report's href to link to."""
     return write_text_atomic(path, render_html(alignment, notes, study_report))

@@ -16,8 +16,12 @@ from motionscope.cli.common import UserError, add_body_model_argument, add_windo
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("rate", help="rate a study's motions (the blind side-by-side rating screen)",
-                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = subparsers.add_parser(
+        "rate",
+        help="rate a study's motions (the blind side-by-side rating screen)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("store", metavar="STORE", help="rating store (SQLite file)")
     p.add_argument("--rater", default=None, help="sign in as this rater (default: asked on screen)")
     p.add_argument("--study", default=None, help="study name (default: the store's only study)")
@@ -38,8 +42,8 @@ def run(args) -> int:
         raise UserError(f"{args.screenshot}: --screenshot writes a PNG")
     store = open_store(args.store)
     try:
-        from motionscope.viewer.ui.app import App
-        from motionscope.viewer.ui.rating_screen import RatingSession, rating_panel
+        from motionscope.engine.rating.session import RatingSession
+        from motionscope.viewer.ui.screens.registry import open_app
 
         try:
             session = RatingSession(store, rater=args.rater, study=args.study)
@@ -49,8 +53,7 @@ def run(args) -> int:
             raise UserError(f"{args.store}: {session.message}")
         platform = open_platform(size, args.headless, vsync=args.screenshot is None)
         body = body_model_from_args(args)
-        app = App(platform, body_model=body, panels=[rating_panel(session)], layout="side-by-side",
-                  persist=not args.headless)
+        app = open_app("rating", session, platform, body_model=body, persist=not args.headless)
         try:
             if args.screenshot:
                 capture(app, args.frames, args.screenshot)

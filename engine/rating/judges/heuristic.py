@@ -28,7 +28,9 @@ on the clip resampled to ``MEASURE_FPS`` = 30 fps, so the thresholds mean the sa
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Sequence
+from typing import Sequence, TYPE_CHECKING
+
+import numpy as np
 
 from motionscope.engine.motion import Motion
 from motionscope.engine.rating import physics
@@ -36,6 +38,10 @@ from motionscope.engine.rating.judges.base import Assessment, Judge, JudgeError,
 from motionscope.engine.rating.judges.registry import JudgeEntry
 from motionscope.engine.rating.rubric import Rubric
 from motionscope.engine.stats import measures
+
+if TYPE_CHECKING:
+    from motionscope.engine.body_model import BodyModel
+    from motionscope.engine.rating.judges.registry import JudgeContext
 
 OK, MINOR, MAJOR = 0, 1, 2
 MEASURE_FPS = 30.0
@@ -54,6 +60,7 @@ class HeuristicThresholds:
 
 
 def _grade(value: float, minor: float, major: float) -> int:
+    """OK, MINOR or MAJOR; a measure the clip is too short for (NaN) is OK: nothing against it."""
     return MAJOR if value > major else MINOR if value > minor else OK
 
 
@@ -61,9 +68,14 @@ class HeuristicJudge(Judge):
     name = "heuristic"
     version = "1"
 
-    def __init__(self, rubric: Rubric | None = None, body_model=None, floor: float = 0.0,
-                 thresholds: HeuristicThresholds = HeuristicThresholds(),
-                 physics_thresholds: physics.PhysicsThresholds = physics.DEFAULT_THRESHOLDS):
+    def __init__(
+        self,
+        rubric: Rubric | None = None,
+        body_model: BodyModel | None = None,
+        floor: float = 0.0,
+        thresholds: HeuristicThresholds = HeuristicThresholds(),
+        physics_thresholds: physics.PhysicsThresholds = physics.DEFAULT_THRESHOLDS,
+    ):
         """``body_model`` (a ``BodyModel``) turns parameter-only motions into joints."""
         super().__init__(rubric)
         self.body_model = body_model
@@ -77,8 +89,9 @@ class HeuristicJudge(Judge):
         if motion.joints is not None:
             return motion.joints, motion.joint_ids
         if self.body_model is None:
-            raise JudgeError(f"{motion.meta.get('source', 'motion')}: heuristic judge needs joints "
-                             "or a body model to compute them")
+            raise JudgeError(
+                f"{motion.meta.get('source', 'motion')}: heuristic judge needs joints or a body model to compute them"
+            )
         return motion.compute_joints(self.body_model), None
 
     def assess(self, motion: Motion, prompt: str, actions: Sequence[str]) -> Assessment:
@@ -88,8 +101,9 @@ class HeuristicJudge(Judge):
         scale = MEASURE_FPS / motion.fps
         boundaries = [int(round(s[0] * scale)) for s in segments[1:]] if segments else None
         joints = measures.resample_joints(joints, motion.fps, MEASURE_FPS)
-        report = physics.measure(joints, MEASURE_FPS, joint_ids, boundaries if multi else (),
-                                 self.floor, self.physics_thresholds)
+        report = physics.measure(
+            joints, MEASURE_FPS, joint_ids, boundaries if multi else (), self.floor, self.physics_thresholds
+        )
         th = self.thresholds
         grades = {
             "foot_skating": _grade(report.foot_skating.ratio, th.skating_minor, th.skating_major),
@@ -113,20 +127,44 @@ class HeuristicJudge(Judge):
             reasons.append(f"transition velocity jump: {peaks or 'none measured'}")
         not_judged = tuple(d.key for d in self.rubric.applicable(multi) if d.key not in labels)
         scored = self.rubric.score(labels, multi, not_judged=not_judged, source="heuristic judge")
-        rationale = ("Physics only; semantics (" + ", ".join(not_judged) + ") not judged. "
-                     + "; ".join(reasons) + f"; mean jerk {report.mean_jerk_m_s3:.1f} m/s^3, "
-                     f"skating ratio {report.foot_skating.ratio:.2f}.")
-        return Assessment(judge=self.name, judge_version=self.version, rubric=self.rubric.identity,
-                          labels=scored.labels, score=scored.score, not_judged=not_judged,
-                          rationale=rationale,
-                          details={"measures": report.to_dict(), "grades": grades,
-                                   "measured_at_fps": MEASURE_FPS, "thresholds": asdict(th),
-                                 "physics_thresholds": self.physics_thresholds.to_dict()})
+        rationale = (
+            "Physics only; semantics ("
+            + ", ".join(not_judged)
+            + ") not judged. "
+            + "; ".join(reasons)
+            + f"; mean jerk {_jerk_text(report.mean_jerk_m_s3)}, "
+            f"skating ratio {report.foot_skating.ratio:.2f}."
+        )
+        return Assessment(
+            judge=self.name,
+            judge_version=self.version,
+            rubric=self.rubric.identity,
+            labels=scored.labels,
+            score=scored.score,
+            not_judged=not_judged,
+            rationale=rationale,
+            details={
+                "measures": report.to_dict(),
+                "grades": grades,
+                "measured_at_fps": MEASURE_FPS,
+                "thresholds": asdict(th),
+                "physics_thresholds": self.physics_thresholds.to_dict(),
+            },
+        )
 
 
-def _make(context) -> HeuristicJudge:
+def _jerk_text(jerk: float) -> str:
+    return f"{jerk:.1f} m/s^3" if np.isfinite(jerk) else "not measured (fewer than 4 frames)"
+
+
+def _make(context: JudgeContext) -> HeuristicJudge:
     return HeuristicJudge(context.rubric)
 
 
-JUDGE = JudgeEntry("heuristic", "physics measurements (foot skating, penetration, floating, jerk, transitions); "
-                   "no network; does not judge semantics", _make, needs=frozenset({"joints"}))
+JUDGE = JudgeEntry(
+    "heuristic",
+    "physics measurements (foot skating, penetration, floating, jerk, transitions); "
+    "no network; does not judge semantics",
+    _make,
+    needs=frozenset({"joints"}),
+)
