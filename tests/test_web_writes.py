@@ -62,13 +62,15 @@ def test_ratings_wait_for_a_held_write_lock_then_commit_together(tmp_path, monke
     with BackgroundServer(create_app(path)) as url:
         trials = first_trials(url, tokens)
         payloads = {r: body(trials[r]) for r in raters}
-        payloads["r3"] = body(trials["r3"], score=11)  # refused on its own, never anyone else's
+        payloads["r3"] = body(trials["r3"], score=11)  # refused on its own, never joining the others' group
         other = hold_write_lock(path)
         try:
             with concurrent.futures.ThreadPoolExecutor(len(raters)) as pool:
                 sent = {r: pool.submit(post, url, tokens[r], trials[r]["id"], payloads[r]) for r in raters}
                 time.sleep(0.5)
-                assert not any(f.done() for f in sent.values())  # not answered: not committed yet
+                # refused at once (checked before it joins a group), the others wait: not committed yet
+                assert sent["r3"].done() and sent["r3"].result().status_code == 422
+                assert not any(f.done() for r, f in sent.items() if r != "r3")
                 # ... while the server goes on answering everyone else at once
                 t0 = time.perf_counter()
                 with httpx.Client(base_url=url, headers={"Authorization": f"Bearer {tokens['r0']}"}, timeout=30) as c:
@@ -83,7 +85,7 @@ def test_ratings_wait_for_a_held_write_lock_then_commit_together(tmp_path, monke
     assert {r: a.status_code for r, a in answers.items()} == {r: 422 if r == "r3" else 200 for r in raters}
     assert "score" in answers["r3"].json()["error"]
     assert all(answers[r].json()["revision"] == 1 and answers[r].json()["done"] == 1 for r in raters if r != "r3")
-    assert max(batches) == len(raters)  # the six waited together: one transaction, one disk sync
+    assert max(batches) == len(raters) - 1  # the five waited together: one transaction, one disk sync
     with Store(path) as store:
         rows = store.rating_rows(store.study().id)
     assert sorted({row["rater"] for row in rows}) == [r for r in raters if r != "r3"]

@@ -12,6 +12,11 @@ must hold the same study (same items, raters and seed, e.g. ``study create --dem
 same options), and a row whose item or method does not match the assignment is refused with
 its line. A submission already present (same assignment, revision and ``submitted_at``) is
 skipped, so importing a file twice adds nothing.
+
+No CSV text cell starts a spreadsheet formula: a cell that would begin with ``= + - @``, a
+tab or a carriage return (a study's, rater's or prompt's name, a comment) is written after an
+apostrophe, as spreadsheets themselves mark text, and so is one that begins with an
+apostrophe; an import takes that one apostrophe off again, so the round trip is exact.
 """
 
 from __future__ import annotations
@@ -29,6 +34,21 @@ from motionscope.engine.rating.store import RatingError, Store, StoreError
 RATING_COLUMNS = ("study", "rater", "item", "prompt", "category", "family", "method", "side", "position",
                   "revision", "score")
 TRAILING_COLUMNS = ("preference", "comment", "time_spent_s", "started_at", "submitted_at", "app_version", "client")
+#: What a spreadsheet reads as the start of a formula (OWASP's list), and the apostrophe that marks text.
+_FORMULA_START = ("=", "+", "-", "@", "\t", "\r", "'")
+
+
+def csv_cell(value: Any) -> Any:
+    """A value as written to a CSV cell: text that a spreadsheet would run as a formula (or
+    that starts with the apostrophe) gets a leading apostrophe; numbers stay numbers."""
+    if isinstance(value, str) and value.startswith(_FORMULA_START):
+        return "'" + value
+    return value
+
+
+def csv_text(cell: str) -> str:
+    """Inverse of ``csv_cell`` for a cell read back."""
+    return cell[1:] if cell.startswith("'") else cell
 
 
 def _format(path: Path) -> str:
@@ -64,8 +84,8 @@ def export_ratings(store: Store, study_name: str | None, path: str | Path, lates
         writer = csv.writer(buf)
         writer.writerow(RATING_COLUMNS + tuple(f"label_{d}" for d in dims) + TRAILING_COLUMNS)
         for r in rows:
-            writer.writerow([r[k] for k in RATING_COLUMNS] + [r["labels"].get(d, "") for d in dims]
-                            + ["" if r[k] is None else r[k] for k in TRAILING_COLUMNS])
+            writer.writerow([csv_cell(v) for v in [r[k] for k in RATING_COLUMNS] + [r["labels"].get(d, "") for d in dims]
+                             + ["" if r[k] is None else r[k] for k in TRAILING_COLUMNS]])
         text = buf.getvalue()
     _write_atomic(path, text)
     return len(rows)
@@ -106,6 +126,7 @@ def _read_rows(path: Path, dims: list[str]) -> list[tuple[int, dict[str, Any]]]:
     if missing:
         raise StoreError(f"{path}: missing column(s) {', '.join(missing)}")
     for n, row in enumerate(reader, 2):
+        row = {k: csv_text(v) if isinstance(v, str) else v for k, v in row.items()}
         row["labels"] = {d: row.pop(f"label_{d}") for d in dims if row.get(f"label_{d}")}
         for k in [k for k in row if k.startswith("label_")]:
             row.pop(k)

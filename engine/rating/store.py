@@ -24,7 +24,6 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import math
 import secrets
 import sqlite3
 from dataclasses import dataclass
@@ -35,6 +34,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from motionscope.engine.motion import PARAM_FIELDS, Motion
+from motionscope.engine.rating import fields
 from motionscope.engine.rating.judges.base import Assessment, motion_content_hash
 from motionscope.engine.rating.rubric import Rubric, RubricError
 from motionscope.engine.rating.schema import MIGRATIONS, SCHEMA_VERSION
@@ -52,6 +52,11 @@ class StoreError(ValueError):
 
 class RatingError(ValueError):
     """A submitted rating is incomplete or invalid; the message names the field."""
+
+
+class ClientKeyConflict(RatingError):
+    """A submission's ``client_key`` names a stored rating with other content (a client that
+    reuses its keys): nothing is stored, the stored rating stays."""
 
 
 def utc_now() -> str:
@@ -207,6 +212,14 @@ class Store:
         if row is None:
             raise StoreError(f"{self.path}: no motion {motion_id}")
         return motion_from_blob(row["data"], json.loads(row["meta_json"]))
+
+    def motion_ids(self, limit: int | None = None) -> list[int]:
+        """Ids of the stored motions, oldest first (at most ``limit``)."""
+        return [r[0] for r in self.db.execute("SELECT id FROM motions ORDER BY id LIMIT ?", (_limit(limit),))]
+
+    def sequence_ids(self, limit: int | None = None) -> list[int]:
+        """Ids of every study's sequences, oldest first (at most ``limit``)."""
+        return [r[0] for r in self.db.execute("SELECT id FROM sequences ORDER BY id LIMIT ?", (_limit(limit),))]
 
     def sequence_motion(self, sequence_id: int, blind: bool = False) -> Motion:
         """The motion of a sequence. ``blind=True`` drops its metadata (segment labels, the
@@ -419,23 +432,25 @@ class Store:
         revision instead of adding one. Raises ``RatingError``
         naming the field for anything incomplete or invalid; nothing is stored then.
         """
-        a = self.assignment(assignment_id)
-        study = self.study_of_assignment(assignment_id)
-        if rater is not None and rater != a.rater:
-            raise RatingError(f"assignment {assignment_id} belongs to another rater")
-        clean = self._validate(a, study.rubric, ratings, preference, time_spent_s)
+        a, clean, time_spent_s, started_at, comment = self._checked(
+            assignment_id, ratings, preference, time_spent_s, started_at, comment, rater)
+        if client_key is not None and not (isinstance(client_key, str) and 0 < len(client_key) <= 128
+                                           and fields.is_valid_unicode(client_key)):
+            raise RatingError("client_key: must be 1-128 characters of text")
         with self._tx():
             if client_key is not None:
-                stored = self.db.execute("SELECT revision FROM submissions WHERE assignment_id = ? AND client_key = ?",
+                stored = self.db.execute("SELECT id, revision, preference, comment, time_spent_s, started_at"
+                                         " FROM submissions WHERE assignment_id = ? AND client_key = ?",
                                          (assignment_id, client_key)).fetchone()
                 if stored:
-                    return int(stored[0])
+                    self._same_as_stored(stored, clean, preference, comment, time_spent_s, started_at)
+                    return int(stored["revision"])
             revision = 1 + self.db.execute("SELECT coalesce(max(revision), 0) FROM submissions WHERE assignment_id = ?",
                                            (assignment_id,)).fetchone()[0]
             sub_id = self.db.execute(
                 "INSERT INTO submissions (assignment_id, revision, preference, comment, time_spent_s, started_at,"
                 " submitted_at, app_version, client, client_key) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                (assignment_id, revision, preference, comment, float(time_spent_s), started_at, submitted_at or utc_now(),
+                (assignment_id, revision, preference, comment, time_spent_s, started_at, submitted_at or utc_now(),
                  str(app_version), client, client_key)).lastrowid
             for side, (labels, score) in clean.items():
                 self.db.execute("INSERT INTO ratings (submission_id, sequence_id, side, score, labels_json)"
@@ -464,15 +479,20 @@ class Store:
         if self._staged is not None:
             raise StoreError(f"{self.path}: a staged group of ratings is not committed yet")
         tx = self._tx().begin()
-        results: list[int | RatingError | StoreError] = []
+        results: list[int | Exception] = []
         try:
             for request in requests:
                 try:
                     results.append(self.submit(**request))
                 except (RatingError, StoreError) as err:
                     results.append(err)
+                except Exception as err:  # rolled back to its savepoint: the others stay staged
+                    if not self.db.in_transaction:  # SQLite ended the whole transaction (I/O error, full disk)
+                        raise
+                    results.append(err)
         except BaseException:
-            tx.end(failed=True)
+            if self.db.in_transaction:
+                tx.end(failed=True)
             raise
         self._staged = tx
         return results
@@ -485,13 +505,49 @@ class Store:
             raise StoreError(f"{self.path}: no staged ratings to commit")
         tx.end(failed=False)
 
+    def _same_as_stored(self, stored, clean: dict, preference, comment: str, time_spent_s: float,
+                        started_at: str | None) -> None:
+        """Raise ``ClientKeyConflict`` unless the stored submission ``stored`` (a row) holds
+        what this request holds: a retry of one rating, not a new rating under an old key."""
+        sides = {r["side"]: (json.loads(r["labels_json"]), r["score"]) for r in self.db.execute(
+            "SELECT side, labels_json, score FROM ratings WHERE submission_id = ?", (stored["id"],))}
+        if (sides != clean or stored["preference"] != preference or stored["comment"] != comment
+                or stored["time_spent_s"] != time_spent_s or stored["started_at"] != started_at):
+            raise ClientKeyConflict(f"this Idempotency-Key already names revision {stored['revision']} of this "
+                                    "trial, with other content: a new rating needs a new key (nothing stored)")
+
+    def check_submission(self, assignment_id: int, ratings: Mapping[str, Mapping[str, Any]], *,
+                         preference: str | None = None, time_spent_s: float = 0.0, started_at: str | None = None,
+                         comment: str = "", rater: str | None = None) -> dict[str, Any]:
+        """Every check ``submit`` makes, without writing: raises ``RatingError`` naming the
+        field (``StoreError`` for an unknown assignment), else returns the fields as ``submit``
+        stores them (``time_spent_s`` a float, ``started_at`` in UTC). The web server checks a
+        rating here before it joins a group commit, so no value can fail the group."""
+        _, _, time_spent_s, started_at, comment = self._checked(
+            assignment_id, ratings, preference, time_spent_s, started_at, comment, rater)
+        return {"time_spent_s": time_spent_s, "started_at": started_at, "comment": comment}
+
+    def _checked(self, assignment_id, ratings, preference, time_spent_s, started_at, comment, rater):
+        a = self.assignment(assignment_id)
+        study = self.study_of_assignment(assignment_id)
+        if rater is not None and rater != a.rater:
+            raise RatingError(f"assignment {assignment_id} belongs to another rater")
+        clean = self._validate(a, study.rubric, ratings, preference)
+        try:
+            time_spent_s, started_at = fields.time_spent(time_spent_s), fields.started_at(started_at)
+            comment = fields.text(comment, "comment")
+        except ValueError as err:
+            raise RatingError(str(err)) from None
+        return a, clean, time_spent_s, started_at, comment
+
     @staticmethod
-    def _validate(a: Assignment, rubric: Rubric, ratings, preference, time_spent_s) -> dict[str, tuple[dict, int]]:
+    def _validate(a: Assignment, rubric: Rubric, ratings, preference) -> dict[str, tuple[dict, int]]:
         if not isinstance(ratings, Mapping):
             raise RatingError("ratings: must map sides to ratings")
         for side in ratings:
             if side not in a.sides:
-                raise RatingError(f"ratings: side '{side}' is not shown in this trial (sides: {', '.join(a.sides)})")
+                raise RatingError(f"ratings: side {fields.shown(side)} is not shown in this trial "
+                                  f"(sides: {', '.join(a.sides)})")
         out = {}
         for side in a.sides:
             if side not in ratings:
@@ -507,7 +563,8 @@ class Store:
                 raise RatingError(f"ratings.{side}.score: missing (an integer {SCORE_RANGE[0]}-{SCORE_RANGE[1]})")
             if isinstance(score, bool) or not isinstance(score, (int, np.integer)) or \
                     not SCORE_RANGE[0] <= int(score) <= SCORE_RANGE[1]:
-                raise RatingError(f"ratings.{side}.score: must be an integer {SCORE_RANGE[0]}-{SCORE_RANGE[1]}, got {score!r}")
+                raise RatingError(f"ratings.{side}.score: must be an integer {SCORE_RANGE[0]}-{SCORE_RANGE[1]}, "
+                                  f"got {fields.shown(score)}")
             try:
                 scored = rubric.score(r.get("labels") or {}, a.multi_action, source=f"ratings.{side}.labels")
             except RubricError as err:
@@ -515,11 +572,10 @@ class Store:
             out[side] = (scored.labels, int(score))
         if preference is not None:
             if preference not in PREFERENCES:
-                raise RatingError(f"preference: must be one of {', '.join(PREFERENCES)} or empty, got {preference!r}")
+                raise RatingError(f"preference: must be one of {', '.join(PREFERENCES)} or empty, "
+                                  f"got {fields.shown(preference)}")
             if len(a.sides) < 2:
                 raise RatingError("preference: this trial shows one motion; there is nothing to prefer")
-        if not isinstance(time_spent_s, (int, float)) or not math.isfinite(time_spent_s) or time_spent_s < 0:
-            raise RatingError(f"time_spent_s: must be a non-negative number of seconds, got {time_spent_s!r}")
         return out
 
     def submission(self, assignment_id: int, revision: int | None = None) -> dict[str, Any] | None:
@@ -599,3 +655,7 @@ class Store:
 
 def _token_digest(token: str) -> str:
     return hashlib.sha256(token.encode("utf-8")).hexdigest()
+
+
+def _limit(limit: int | None) -> int:
+    return -1 if limit is None else max(int(limit), 0)  # SQLite: LIMIT -1 is no limit

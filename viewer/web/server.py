@@ -50,13 +50,16 @@ from typing import Any, Callable
 
 import anyio.to_thread
 from starlette.applications import Starlette
+from starlette.exceptions import HTTPException
 from starlette.middleware import Middleware
 from starlette.requests import Request
 from starlette.responses import JSONResponse, Response
 from starlette.routing import Route
 
 from motionscope import __version__
-from motionscope.engine.rating.store import PREFERENCES, SCORE_RANGE, SIDES, RatingError, Store, StoreError
+from motionscope.engine.rating import fields
+from motionscope.engine.rating.store import (PREFERENCES, SCORE_RANGE, SIDES, ClientKeyConflict, RatingError, Store,
+                                             StoreError)
 from motionscope.viewer.camera import PRESETS
 from motionscope.viewer.web import glsl_es, motion_codec
 
@@ -73,6 +76,8 @@ MAX_BODY_BYTES = 64 * 1024          # a rating is well under 2 kB
 MAX_BATCH = 256                     # ratings committed together at most
 WRITE_LOCK_WAIT_S = 60.0            # how long a rating waits for another program's write lock
 MOTION_CACHE_SIZE = 64              # encoded motions kept in memory (~80 kB each for 20 s)
+MAX_ID = 2 ** 63 - 1                # the largest id SQLite can hold
+MAX_JSON_DEPTH = 6                  # a rating is {"ratings": {side: {"labels": {dim: label}}}}: 4 deep
 SUBMIT_FIELDS = {"ratings", "preference", "time_spent_s", "started_at"}
 _CLIENT_KEY = re.compile(r"[\x21-\x7e]{1,128}")  # an Idempotency-Key header: visible ASCII
 _SECURITY_HEADERS = {
@@ -93,8 +98,16 @@ class ApiError(Exception):
         self.reason = reason
 
 
+class _AsciiJSON(JSONResponse):
+    """JSON with every non-ASCII character escaped: a message quoting a rater's text can hold
+    a lone surrogate, which has no UTF-8 form but a perfectly good JSON one."""
+
+    def render(self, content: Any) -> bytes:
+        return json.dumps(content, ensure_ascii=True, allow_nan=False, separators=(",", ":")).encode("ascii")
+
+
 def _json(data: Any, status: int = 200) -> JSONResponse:
-    return JSONResponse(data, status_code=status, headers={"Cache-Control": "no-store"})
+    return _AsciiJSON(data, status_code=status, headers={"Cache-Control": "no-store"})
 
 
 def _static_text(name: str) -> bytes:
@@ -162,12 +175,11 @@ class RatingService:
         """Load the body model now if the store holds parameter motions (seconds, the first
         time), so no rater waits for it."""
         try:
-            rows = self.store().db.execute("SELECT id FROM motions ORDER BY id LIMIT 4").fetchall()
-            if any(self.store().motion(r[0]).joints is None for r in rows):
+            store = self.store()
+            if any(store.motion(i).joints is None for i in store.motion_ids(limit=4)):
                 self.body_model()
             # then the first motions of the store, while no rater is waiting yet
-            for (sequence_id,) in self.store().db.execute("SELECT id FROM sequences ORDER BY id LIMIT ?",
-                                                          (MOTION_CACHE_SIZE // 2,)).fetchall():
+            for sequence_id in store.sequence_ids(limit=MOTION_CACHE_SIZE // 2):
                 self._encoded(sequence_id)
         except Exception as err:  # reported again, with its message, when a motion needs it
             log.warning("could not prepare the motions: %s", err)
@@ -188,6 +200,8 @@ class RatingService:
     def _own(self, study_id: int, rater: str, assignment_id: int):
         """The signed-in rater's assignment ``assignment_id`` (403 when it is anyone else's)."""
         store = self.store()
+        if not 0 < assignment_id <= MAX_ID:  # SQLite's integers are 64-bit: a larger id names nothing
+            raise ApiError(404, f"no trial {assignment_id}")
         try:
             a = store.assignment(assignment_id)
         except StoreError:
@@ -290,21 +304,31 @@ class RatingService:
         ``key`` (the request's ``Idempotency-Key``) names this submission: sent again with the
         same key (a retry after a lost answer), it returns the stored revision, storing nothing new."""
         a = self._own(study_id, rater, assignment_id)  # 403/404 before it is queued (an owner never changes)
+        request = dict(assignment_id=a.id, ratings=body["ratings"], preference=body.get("preference"),
+                       time_spent_s=body.get("time_spent_s", 0.0), started_at=body.get("started_at"),
+                       app_version=__version__, client="web", rater=rater, client_key=key)
+        try:  # every check the store makes, before the rating joins a group: it cannot fail the group
+            request |= self.store().check_submission(**{k: request[k] for k in _CHECKED})
+        except (RatingError, StoreError) as err:
+            raise ApiError(422, str(err)) from None
         future = asyncio.get_running_loop().create_future()
-        self._queue_write(_Write(future, time.monotonic(), dict(
-            assignment_id=a.id, ratings=body["ratings"], preference=body.get("preference"),
-            time_spent_s=body.get("time_spent_s", 0.0), started_at=body.get("started_at"),
-            app_version=__version__, client="web", rater=rater, client_key=key)))
+        self._queue_write(_Write(future, time.monotonic(), request))
         revision = await future
+        if isinstance(revision, ClientKeyConflict):
+            raise ApiError(409, str(revision))
         if isinstance(revision, (RatingError, StoreError)):
             raise ApiError(422, str(revision))
-        if isinstance(revision, BaseException):  # ApiError 503: not stored
+        if isinstance(revision, ApiError):  # 503: not stored
             raise revision
+        if isinstance(revision, BaseException):
+            log.error("a rating could not be stored: %s: %s", type(revision).__name__, revision)
+            raise ApiError(500, "the server could not store this rating (an error on the server), so it was not stored")
         done, total = self.store().progress(study_id, rater)
         return {"id": a.id, "revision": revision, "done": done, "total": total}
 
     def _queue_write(self, write: "_Write", delay_s: float = 0.0) -> None:
-        """Add ``write`` to this loop's next group commit, scheduling it if none is."""
+        """Add ``write`` to this loop's next group commit, scheduling it if none is. A write
+        marked ``alone`` is committed in a transaction of its own."""
         pending = self._local.__dict__.setdefault("pending", [])
         pending.append(write)
         if len(pending) == 1:
@@ -331,11 +355,13 @@ class RatingService:
         """
         if self._local.__dict__.get("committing"):
             return  # the group being committed starts the next one when it is done
-        batch = [w for w in self._local.__dict__.pop("pending", []) if not w.future.cancelled()]
-        later = batch[MAX_BATCH:]
-        batch = batch[:MAX_BATCH]
-        for w in later:
-            self._queue_write(w)
+        waiting = [w for w in self._local.__dict__.pop("pending", []) if not w.future.cancelled()]
+        alone = next((w for w in waiting if w.alone), None)
+        batch = [alone] if alone is not None else waiting[:MAX_BATCH]
+        chosen = {id(w) for w in batch}
+        for w in waiting:
+            if id(w) not in chosen:
+                self._queue_write(w)
         if not batch:
             return
         writer = self._write_store()
@@ -351,10 +377,10 @@ class RatingService:
                     else:
                         self._queue_write(w, delay_s=random.uniform(0.001, 0.003))
                 return
-            self._resolve(batch, [err] * len(batch))
+            self._failed_group(batch, err)
             return
         except Exception as err:  # the transaction failed as a whole: nothing of it is stored
-            self._resolve(batch, [err] * len(batch))
+            self._failed_group(batch, err)
             return
         self._local.committing = True
         commit = asyncio.get_running_loop().run_in_executor(self._committer, writer.commit_staged)
@@ -365,17 +391,30 @@ class RatingService:
         stage the ratings that arrived meanwhile."""
         self._local.committing = False
         failed = commit.exception() if not commit.cancelled() else asyncio.CancelledError()
-        if failed is not None:  # rolled back: none of the group is stored, and each rater is told so
-            log.error("a group of %d ratings could not be committed: %s: %s", len(batch), type(failed).__name__, failed)
-            results = [ApiError(503, "the rating store could not save it (an error on the server's disk), "
-                                     "so this rating was not stored")] * len(batch)
-        self._resolve(batch, results)
+        if failed is not None:  # rolled back: none of the group is stored
+            self._failed_group(batch, ApiError(503, "the rating store could not save it (an error on the server's "
+                                                    "disk), so this rating was not stored"), cause=failed)
+        else:
+            self._resolve(batch, results)
         if self._local.__dict__.get("pending"):
             self._commit_pending()
 
+    def _failed_group(self, batch: list["_Write"], err: BaseException, cause: BaseException | None = None) -> None:
+        """A group's transaction failed as a whole (nothing of it stored). One rating alone:
+        it is refused with ``err``. Several: each is tried again in a transaction of its own,
+        so whatever failed the group fails only its own rating."""
+        cause = cause or err
+        log.error("a group of %d rating(s) could not be committed: %s: %s", len(batch), type(cause).__name__, cause)
+        if len(batch) == 1:
+            self._resolve(batch, [err])
+            return
+        for w in batch:
+            w.alone = True
+            self._queue_write(w)
+
     @staticmethod
     def _resolve(batch: list["_Write"], results: list) -> None:
-        for w, result in zip(batch, results):
+        for w, result in zip(batch, results, strict=True):
             if not w.future.done():
                 w.future.set_result(result)
 
@@ -395,10 +434,40 @@ class _Write:
     future: asyncio.Future   #: resolved with the revision, or the exception refusing it
     queued_at: float         #: time.monotonic() when the request arrived
     request: dict            #: ``Store.submit`` arguments
+    alone: bool = False      #: its group failed as a whole: commit it in a transaction of its own
+
+
+#: The ``Store.submit`` arguments ``Store.check_submission`` takes.
+_CHECKED = ("assignment_id", "ratings", "preference", "time_spent_s", "started_at", "rater")
 
 
 def _sides(right_sequence_id: int | None) -> list[str]:
     return list(SIDES if right_sequence_id is not None else SIDES[:1])
+
+
+def parse_json(raw: bytes) -> Any:
+    """A request body as JSON: UTF-8, no NaN or Infinity, at most ``MAX_JSON_DEPTH`` deep, and
+    every string valid Unicode (``"\\ud800"`` is valid JSON but no text). Else ApiError 400."""
+    try:
+        body = json.loads(raw.decode("utf-8"), parse_constant=_refuse_constant)
+    except RecursionError:
+        raise ApiError(400, f"the rating is not valid JSON (nested more than {MAX_JSON_DEPTH} deep)") from None
+    except (UnicodeDecodeError, json.JSONDecodeError, ValueError) as err:
+        raise ApiError(400, f"the rating is not valid JSON ({getattr(err, 'msg', err)})") from None
+    stack = [(body, 1)]
+    while stack:
+        value, depth = stack.pop()
+        if isinstance(value, (dict, list)):
+            if depth > MAX_JSON_DEPTH:
+                raise ApiError(400, f"the rating is not valid JSON (nested more than {MAX_JSON_DEPTH} deep)")
+            items = value.items() if isinstance(value, dict) else enumerate(value)
+            for k, v in items:
+                if isinstance(k, str) and not fields.is_valid_unicode(k):
+                    raise ApiError(400, "the rating holds text that is not valid Unicode (a lone surrogate)")
+                stack.append((v, depth + 1))
+        elif isinstance(value, str) and not fields.is_valid_unicode(value):
+            raise ApiError(400, "the rating holds text that is not valid Unicode (a lone surrogate)")
+    return body
 
 
 def check_submission(body: Any) -> dict:
@@ -410,9 +479,6 @@ def check_submission(body: Any) -> dict:
         raise ApiError(422, f"unknown field(s) {sorted(unknown)} (allowed: {', '.join(sorted(SUBMIT_FIELDS))})")
     if "ratings" not in body:
         raise ApiError(422, "ratings: missing")
-    started = body.get("started_at")
-    if started is not None and (not isinstance(started, str) or len(started) > 40):
-        raise ApiError(422, "started_at: must be an ISO time string or null")
     pref = body.get("preference")
     if pref is not None and not isinstance(pref, str):
         raise ApiError(422, "preference: must be left, right, tie or null")
@@ -483,11 +549,7 @@ def create_app(store_path: str | Path, body_model=None, body_model_loader: Calla
             if size > MAX_BODY_BYTES:
                 raise ApiError(413, f"the rating is larger than {MAX_BODY_BYTES} bytes")
             chunks.append(chunk)
-        raw = b"".join(chunks)
-        try:
-            body = json.loads(raw.decode("utf-8"), parse_constant=_refuse_constant)
-        except (UnicodeDecodeError, json.JSONDecodeError, ValueError) as err:
-            raise ApiError(400, f"the rating is not valid JSON ({getattr(err, 'msg', err)})") from None
+        body = parse_json(b"".join(chunks))
         key = request.headers.get("idempotency-key")
         if key is not None and not _CLIENT_KEY.fullmatch(key):
             raise ApiError(400, "Idempotency-Key: must be 1-128 visible ASCII characters")
@@ -523,8 +585,9 @@ def create_app(store_path: str | Path, body_model=None, body_model_loader: Calla
         yield
         service.close()
 
-    app = Starlette(routes=routes, exception_handlers={ApiError: api_error, 404: http_error, 405: http_error},
+    app = Starlette(routes=routes, exception_handlers={ApiError: api_error, HTTPException: http_error},
                     middleware=[Middleware(HeadersAndLog)], lifespan=lifespan)
+    app.router.redirect_slashes = False  # its redirect names the request's Host header: a 404 instead
     app.state.service = service
     return app
 
@@ -551,11 +614,31 @@ class HeadersAndLog:
                 message = dict(message, headers=headers + [h for h in _SECURITY_HEADER_BYTES if h[0] not in have])
             await send(message)
 
+        method, path = printable(scope.get("method", "?")), printable(scope.get("path", "?"))
         try:
             await self.app(scope, receive, send_with_headers)
+        except Exception as err:  # a bug: the page still gets JSON, with the headers, and the log says what
+            log.error("%s %s: unhandled %s", method, path, type(err).__name__, exc_info=err)
+            if status[0]:  # the response had started: all that is left is to end it
+                raise
+            response = _json({"error": "the server failed on this request (an internal error); nothing was changed"},
+                             500)
+            await response(scope, receive, send_with_headers)
         finally:
-            log.info("%s %s %d %.1f ms", scope.get("method", "?"), scope.get("path", "?"), status[0],
-                     (time.perf_counter() - start) * 1000.0)
+            log.info("%s %s %d %.1f ms", method, path, status[0], (time.perf_counter() - start) * 1000.0)
+
+
+_ESCAPES = {"\\": "\\\\", "\n": "\\n", "\r": "\\r", "\t": "\\t"}
+
+
+def printable(text: str) -> str:
+    """``text`` with every character that is not printable (controls, line and paragraph
+    separators, format characters) and the backslash escaped: one request, one log line."""
+    if text.isprintable() and "\\" not in text:
+        return text
+    return "".join(c if c.isprintable() and c != "\\" else _ESCAPES.get(c) or
+                   (f"\\x{ord(c):02x}" if ord(c) < 0x100 else f"\\u{ord(c):04x}" if ord(c) < 0x10000
+                    else f"\\U{ord(c):08x}") for c in text)
 
 
 def _refuse_constant(name: str):
