@@ -303,3 +303,83 @@ def test_a_rating_the_store_could_not_take_is_kept_and_sent_again(browser_page, 
     page.wait_for_selector("#conn:text-is('connected')", timeout=10000)
     assert page.is_hidden("#banner")
     assert not [e for e in errors if "503" not in e], errors
+
+
+def test_a_link_for_another_rater_asks_before_switching(browser_page):
+    """Opening bob's link in a browser signed in as ann asks first; staying keeps ann in every
+    tab, switching signs this browser in as bob, and a tab still open as ann is told."""
+    path, tokens, url, context, page, errors = browser_page
+    token_now = "localStorage.getItem('motionscope.token')"
+    page.goto(f"{url}/#t={tokens['ann']}")
+    wait_for_item(page, 0)
+    page.keyboard.press(" ")
+    second = context.new_page()
+    second.goto(f"{url}/#t={tokens['bob']}")
+    second.wait_for_selector("#switch:not([hidden])", timeout=30000)
+    text = second.inner_text("#switch")
+    assert "This link signs in as bob" in text and "signed in as ann" in text, text
+    assert second.evaluate("location.hash") == ""
+    assert second.evaluate(token_now) == tokens["ann"]  # nothing switched while it asks
+    assert second.is_hidden("#main")
+    second.click("#switch-stay")
+    second.wait_for_selector("#rater:text-is('signed in as ann')", timeout=30000)
+    assert second.evaluate(token_now) == tokens["ann"]
+    second.close()
+    third = context.new_page()
+    third.goto(f"{url}/#t={tokens['bob']}")
+    third.wait_for_selector("#switch:not([hidden])", timeout=30000)
+    third.click("#switch-to")
+    third.wait_for_selector("#rater:text-is('signed in as bob')", timeout=30000)
+    assert third.evaluate(token_now) == tokens["bob"]
+    page.wait_for_selector("#banner:not([hidden])", timeout=10000)  # the tab still rating as ann says so
+    assert "rates as ann" in page.inner_text("#banner")
+    assert page.inner_text("#rater") == "signed in as ann"
+    # a new link of the same rater (the organiser sent another) switches without asking
+    with Store(path) as store:
+        fresh = store.create_invite(store.study().id, "bob")
+    third.goto(f"{url}/#t={fresh}")  # the same page: only its #fragment changes
+    third.wait_for_function(f"location.hash === '' && {token_now} === '{fresh}'", timeout=30000)
+    third.wait_for_selector("#rater:text-is('signed in as bob')", timeout=30000)
+    assert third.is_hidden("#switch")
+    # a link that is not valid leaves the sign-in this browser keeps alone
+    third.goto(f"{url}/#t=forged-token-0123456789")
+    third.wait_for_selector("#signin:not([hidden])", timeout=30000)
+    assert "not valid" in third.inner_text("#signin-text")
+    assert third.evaluate(token_now) == fresh
+    assert not errors, errors
+
+
+def _rgb(css: str) -> tuple[float, ...]:
+    return tuple(float(v) for v in css[css.index("(") + 1:css.index(")")].split(",")[:3])
+
+
+def _contrast(a: tuple[float, ...], b: tuple[float, ...]) -> float:
+    """WCAG 2 contrast ratio of two sRGB colours (0-255)."""
+    def lum(c):
+        lin = [(v / 255) / 12.92 if v / 255 <= 0.03928 else ((v / 255 + 0.055) / 1.055) ** 2.4 for v in c]
+        return 0.2126 * lin[0] + 0.7152 * lin[1] + 0.0722 * lin[2]
+    hi, lo = sorted((lum(a), lum(b)), reverse=True)
+    return (hi + 0.05) / (lo + 0.05)
+
+
+def test_the_submit_label_stays_readable_under_the_mouse(browser_page):
+    path, tokens, url, context, page, errors = browser_page
+    page.goto(f"{url}/#t={tokens['ann']}")
+    wait_for_item(page, 0)
+    page.keyboard.press(" ")
+    style = "(() => { const s = getComputedStyle(document.getElementById('submit')); return [s.color, s.backgroundColor]; })()"
+    for state in ("incomplete", "complete"):
+        if state == "complete":
+            for side_key, side in (("a", "left"), ("b", "right")):
+                page.keyboard.press(side_key)
+                for _ in range(len(page.query_selector_all(f"#form-{side} .field"))):
+                    page.keyboard.press("=")
+                    page.keyboard.press("ArrowDown")
+            assert "ready" in page.get_attribute("#submit", "class")
+        page.mouse.move(0, 0)
+        away = page.evaluate(style)
+        page.hover("#submit")
+        page.wait_for_timeout(100)
+        over = page.evaluate(style)
+        for colour, background in (away, over):
+            assert _contrast(_rgb(colour), _rgb(background)) >= 4.5, (state, away, over)

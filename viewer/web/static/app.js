@@ -562,14 +562,66 @@ function onKey(e) {
 }
 
 // ------------------------------------------------------------------ start
-async function start() {
+// Who a token signs in as: {rater, study}, or null when the server says it is not valid.
+async function whoIs(token) {
+  try {
+    const s = await (await api("/api/session", {}, token)).json();
+    return { rater: s.rater, study: s.study.name };
+  } catch (err) {
+    if (err instanceof ApiError && err.status === 401) return null;
+    throw err;
+  }
+}
+
+// A link's token replaces the one this browser keeps only when that signs in as the same
+// rater, is no longer valid, or the rater says so: opening someone else's link never
+// silently makes every tab of this browser rate as them.
+async function takeLinkToken() {
   const hash = new URLSearchParams(location.hash.slice(1));
-  if (hash.get("t")) {
-    localStorage.setItem(TOKEN_KEY, hash.get("t"));
-    history.replaceState(null, "", location.pathname);  // the token leaves the address bar
+  const link = hash.get("t");
+  if (!link) return;
+  history.replaceState(null, "", location.pathname + location.search);  // the token leaves the address bar
+  const kept = localStorage.getItem(TOKEN_KEY);
+  if (!kept || kept === link) { localStorage.setItem(TOKEN_KEY, link); return; }
+  const [mine, theirs] = await Promise.all([whoIs(kept), whoIs(link)]);
+  if (!theirs) {  // a link that is not valid leaves the kept sign-in alone, and says so
+    S.badLink = true;
+    return;
+  }
+  if (!mine || (mine.rater === theirs.rater && mine.study === theirs.study)) { localStorage.setItem(TOKEN_KEY, link); return; }
+  const who = (w) => `${w.rater} (study “${w.study}”)`;
+  $("switch-text").textContent = `This link signs in as ${who(theirs)}. This browser is signed in as ${who(mine)}.`;
+  $("switch-to").textContent = `Switch to ${theirs.rater}`;
+  $("switch-stay").textContent = `Stay as ${mine.rater}`;
+  $("switch").hidden = false;
+  const choice = await new Promise((resolve) => {
+    $("switch-to").onclick = () => resolve(true);
+    $("switch-stay").onclick = () => resolve(false);
+  });
+  $("switch").hidden = true;
+  if (choice) localStorage.setItem(TOKEN_KEY, link);
+}
+
+async function start() {
+  try {
+    await takeLinkToken();
+  } catch (err) {
+    showBanner("Cannot reach the rating server. Retrying…", "offline");
+    setTimeout(start, 3000);
+    return;
   }
   S.token = localStorage.getItem(TOKEN_KEY);
-  if (!S.token) { $("signin").hidden = false; return; }
+  if (!S.token || S.badLink) {
+    if (S.badLink) $("signin-text").textContent = "This sign-in link is not valid (unknown or revoked); ask the study's organiser for a new one.";
+    $("signin").hidden = false;
+    return;
+  }
+  // another tab may sign this browser in as someone else: this tab goes on as who it is, and says so
+  window.addEventListener("storage", (e) => {
+    if (e.key === TOKEN_KEY && e.newValue !== S.token && S.session) {
+      showBanner(`This tab rates as ${S.session.rater}. Another tab signed this browser in with another link; reload to continue as that rater.`, "error");
+    }
+  });
   let shaders, prims;
   try {
     [S.session, shaders, prims] = await Promise.all([
@@ -616,4 +668,6 @@ async function start() {
   requestAnimationFrame(tick);
 }
 
+// a link opened in this tab while it is open (only the #fragment changes: no page load)
+window.addEventListener("hashchange", () => { if (new URLSearchParams(location.hash.slice(1)).get("t")) location.reload(); });
 start();
