@@ -5,15 +5,12 @@ uniform mat4 u_view_proj;
 uniform vec2 u_center;       // world x, z
 uniform float u_extent;      // half size, metres
 uniform float u_height;      // ground height, metres
-uniform mat4 u_shadow_proj;  // world -> shadow texture clip space (orthographic from above)
 
 layout(location = 0) in vec2 in_corner;  // (-1, -1) .. (1, 1)
 
 out vec3 v_world;
-out vec2 v_shadow_uv;  // affine in the ground plane, so interpolating it is exact
 
 void main() {
     v_world = vec3(u_center.x + in_corner.x * u_extent, u_height, u_center.y + in_corner.y * u_extent);
-    v_shadow_uv = (u_shadow_proj * vec4(v_world, 1.0)).xy * 0.5 + 0.5;
     gl_Position = u_view_proj * vec4(v_world, 1.0);
 }

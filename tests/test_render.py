@@ -123,14 +123,11 @@ def test_framing_keeps_the_box_in_view():
 # ---------------------------------------------------------------------- shaders
 def test_every_shipped_program_compiles(ctx):
     pairs = [("spheres.vert", "lit.frag"), ("segments.vert", "lit.frag"), ("skinned_mesh.vert", "mesh.frag"),
-             ("spheres.vert", "shadow.frag"), ("segments.vert", "shadow.frag"),
-             ("skinned_mesh.vert", "shadow.frag"), ("ground.vert", "ground.frag"), ("labels.vert", "labels.frag"),
-             ("shadow_splat.vert", "shadow_splat.frag")]
+             ("ground.vert", "ground.frag"), ("labels.vert", "labels.frag"), ("shadow_splat.vert", "shadow_splat.frag")]
     for vert, frag in pairs:
         assert programs.load_program(ctx, vert, frag) is not None
     # the variants the renderer builds with defines
     assert programs.load_program(ctx, "shadow_splat.vert", "shadow_splat.frag", {"SPHERES": 1}) is not None
-    assert programs.load_program(ctx, "ground.vert", "ground.frag", {"CONTACT_SHADOW": 0}) is not None
 
 
 def test_compile_error_names_file_and_line(ctx, monkeypatch):

@@ -226,10 +226,12 @@ def test_motion_arrives_binary_and_matches_the_stored_joints(web):
     decoded = motion_codec.decode(data)
     with Store(path) as store:
         stored = store.sequence_motion(store.assignment(trial["id"]).right_sequence_id)
-    assert decoded.joints.shape == (60, 22, 3)
+    assert decoded.joints.shape == (60, 22, 3) and decoded.skin is None  # a joint motion: its skeleton
     step = (stored.joints.max(axis=(0, 1)) - stored.joints.min(axis=(0, 1))) / 65534
     assert np.all(np.abs(decoded.joints - stored.joints) <= step / 2 + 1e-6)
     assert len(data) == motion_codec.HEADER_SIZE + 8 * 21 + 4 * 22 + 6 * 60 * 22
+    plain = client.get(f"/api/trials/{trial['id']}/motion/right", headers=auth(tokens["ann"]) | {"Accept-Encoding": "identity"})
+    assert "content-encoding" not in plain.headers and plain.content == data  # unpacked for a client without gzip
 
 
 # ---------------------------------------------------------------------------- traversal, headers, logs
@@ -337,12 +339,38 @@ def test_parameter_motions_reach_the_page_as_the_body_models_joints(tmp_path, de
         a = store.assignments(info.id, "ann")[0]
         stored = store.sequence_motion(a.left_sequence_id)
     with TestClient(create_app(tmp_path / "p.db", body_model=default_body)) as client:
-        data = client.get(f"/api/trials/{a.id}/motion/left", headers=auth(token)).content
-    got = motion_codec.decode(data).joints
-    want = stored.compute_joints(default_body)[:, :22]
-    assert got.shape == (frames, 22, 3)
-    step = (want.max(axis=(0, 1)) - want.min(axis=(0, 1))) / 65534
-    assert np.all(np.abs(got - want) <= step / 2 + 1e-5)
+        r = client.get(f"/api/trials/{a.id}/motion/left", headers=auth(token))
+        assert r.headers["content-encoding"] == "gzip"
+        page = motion_codec.decode(r.content)
+        session = client.get("/api/session", headers=auth(token)).json()
+        body_url = f"/api/body/{page.body_id.hex()}"
+        assert session["body"] == body_url  # made at start-up: the page can fetch it at once
+        body = client.get(body_url, headers=auth(token))
+        assert body.status_code == 200 and "immutable" in body.headers["cache-control"]
+        assert body.headers["etag"] == f'"{page.body_id.hex()}"'
+        assert client.get("/api/body/0123456789abcdef", headers=auth(token)).status_code == 404
+        assert client.get(body_url).status_code == 401
+    # the body as the desktop skins it: the page's vertices, skinned with the page's
+    # transforms, are the desktop's (``viewer.body.body_mesh_node``) to a fraction of a millimetre
+    from motionscope.viewer.body import body_mesh_node
+    from motionscope.viewer.web import body_codec
+
+    want = body_mesh_node(default_body, stored)
+    got_body = body_codec.decode(body.content)
+    assert page.joints.shape == (frames, 55, 3) and page.skeleton_joints == 22
+    step = (want.joints.max(axis=(0, 1)) - want.joints.min(axis=(0, 1))) / 65534
+    assert np.all(np.abs(page.joints - want.joints) <= step / 2 + 1e-5)
+    rest = got_body.shaped_vertices(page.skin.betas)
+    assert np.abs(rest - want.rest_vertices).max() < 1e-5
+    assert np.array_equal(got_body.faces, want.faces) and np.array_equal(got_body.skin_joints, want.skin_joints)
+
+    def skin(transforms, ids, weights, vertices):  # linear blend skinning, as skinned_mesh.vert
+        blended = np.einsum("vk,tvkcd->tvcd", weights, transforms[:, ids])
+        return np.einsum("tvcd,vd->tvc", blended, np.concatenate([vertices, np.ones((len(vertices), 1))], axis=1))
+
+    desktop = skin(want.transforms, want.skin_joints, want.skin_weights, want.rest_vertices)
+    web = skin(page.skin.transforms(page.joints), got_body.skin_joints, got_body.skin_weights, rest)
+    assert np.abs(web - desktop).max() < 5e-4  # metres
 
 
 def test_a_chunked_oversized_body_is_cut_off(web):

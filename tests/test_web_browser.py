@@ -63,11 +63,22 @@ def mouse_click(page, selector: str) -> None:
     page.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
 
 
-def canvas_pixels(page, side: str) -> np.ndarray:
+def snapshot(page, ground: bool = True) -> dict:
+    """The page's one canvas, drawn and read in one task (``window.motionscope.snapshot``):
+    its image and, per side, the view's pixels, camera and frame."""
     import imageio.v3 as iio
 
-    url = page.evaluate(f"document.getElementById('canvas-{side}').toDataURL('image/png')")
-    return iio.imread(io.BytesIO(base64.b64decode(url.split(",", 1)[1])))[..., :3].astype(int)
+    snap = page.evaluate(f"window.motionscope.snapshot({{ground: {'true' if ground else 'false'}}})")
+    image = iio.imread(io.BytesIO(base64.b64decode(snap["url"].split(",", 1)[1])))[..., :3].astype(int)
+    snap["views"] = {}
+    for side, rect in snap["rects"].items():
+        x, y, w, h = (int(round(v * snap["scale"])) for v in rect)
+        snap["views"][side] = image[y:y + h, x:x + w]
+    return snap
+
+
+def canvas_pixels(page, side: str) -> np.ndarray:
+    return snapshot(page)["views"][side]
 
 
 def assert_figure_drawn(img: np.ndarray) -> None:
@@ -114,7 +125,7 @@ def test_rate_by_keyboard_and_mouse_reload_resume_offline(browser_page, tmp_path
     assert page.evaluate("window.motionscope.viewpoint") == {"left": "side", "right": "side"}
     page.click("[data-field='view.right'][data-value='top']")
     assert page.evaluate("[window.motionscope.views.right.camera.pitch, window.motionscope.views.left.camera.pitch]") == [89, 89]
-    box = page.locator("#canvas-left").bounding_box()
+    box = page.locator("#viewport-left").bounding_box()
     page.mouse.move(box["x"] + 200, box["y"] + 150)
     page.mouse.down()
     page.mouse.move(box["x"] + 300, box["y"] + 100, steps=5)
@@ -270,9 +281,9 @@ def test_a_rating_the_store_could_not_take_is_kept_and_sent_again(browser_page, 
     """The server is reachable but answers 503 (here: another program holds the store's write
     lock for longer than a rating waits): the page keeps the rating, says so, and sends it
     again by itself; it is stored once, under the key it was first sent with."""
-    from motionscope.viewer.web import server as web_server
+    from motionscope.viewer.web import service as web_service
 
-    monkeypatch.setattr(web_server, "WRITE_LOCK_WAIT_S", 0.3)
+    monkeypatch.setattr(web_service, "WRITE_LOCK_WAIT_S", 0.3)
     path, tokens, url, context, page, errors = browser_page
     page.goto(f"{url}/#t={tokens['ann']}")
     wait_for_item(page, 0)

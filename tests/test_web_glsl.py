@@ -9,11 +9,13 @@ import warnings
 
 import pytest
 
-from motionscope.viewer.programs import ShaderError, expand
+from motionscope.viewer.programs import ShaderError, expand, with_defines
 from motionscope.viewer.web import glsl_es
 
 GLSLANG = shutil.which("glslangValidator")
-PAGE_STAGES = sorted({s for pair in glsl_es.page_programs().values() for s in pair})
+#: (file, defines) of every stage the page compiles
+PAGE_STAGES = sorted({(stage, tuple(sorted(defines.items())))
+                      for v, f, defines in glsl_es.PAGE_PROGRAMS.values() for stage in (v, f)})
 
 
 def validate_es(source: str, stage: str, tmp_path) -> subprocess.CompletedProcess:
@@ -24,15 +26,16 @@ def validate_es(source: str, stage: str, tmp_path) -> subprocess.CompletedProces
     return subprocess.run([GLSLANG, str(f)], capture_output=True, text=True, timeout=60)
 
 
-@pytest.mark.parametrize("name", PAGE_STAGES)
-def test_every_page_stage_translates_and_validates_as_glsl_es(name, tmp_path):
-    es = glsl_es.translate(name)
+@pytest.mark.parametrize("name,defines", PAGE_STAGES, ids=[glsl_es.stage_key(n, dict(d)) for n, d in PAGE_STAGES])
+def test_every_page_stage_translates_and_validates_as_glsl_es(name, defines, tmp_path):
+    es = glsl_es.translate(name, dict(defines))
     lines = es.splitlines()
     assert lines[0] == "#version 300 es"
     assert "precision highp float;" in lines[1:4]
     assert "#include" not in es and "core" not in lines[0]
-    # the desktop source, includes expanded by the desktop loader, is all there: nothing copied by hand
-    desktop, _ = expand(name)
+    # the desktop source, includes and defines put in by the desktop loader, is all there:
+    # nothing copied by hand
+    desktop, _ = with_defines(*expand(name), name, dict(defines))
     body = [line for line in desktop.splitlines()[1:] if line.strip()]
     assert all(line in lines for line in body)
     result = validate_es(es, name.rsplit(".", 1)[1], tmp_path)
@@ -70,6 +73,8 @@ def test_the_page_receives_exactly_the_translations(tmp_path):
     path, tokens = make_store(tmp_path / "s.db", n_items=1, frames=5)
     with TestClient(create_app(path)) as client:
         got = client.get("/api/shaders", headers={"Authorization": f"Bearer {tokens['ann']}"}).json()
-    assert got["programs"] == {k: list(v) for k, v in glsl_es.page_programs().items()}
-    assert got["sources"] == {name: glsl_es.translate(name) for name in PAGE_STAGES}
-    assert {"ground.frag", "ground.vert", "lit.frag", "segments.vert", "shadow.frag", "spheres.vert"} <= set(got["sources"])
+    assert got["programs"] == glsl_es.page_programs()
+    assert got["sources"] == {glsl_es.stage_key(n, dict(d)): glsl_es.translate(n, dict(d)) for n, d in PAGE_STAGES}
+    # the desktop's programs for a body, a skeleton, their contact shadows and the ground
+    assert {"skinned_mesh.vert", "mesh.frag", "ground.frag", "ground.vert", "lit.frag", "segments.vert", "spheres.vert",
+            "shadow_splat.vert", "shadow_splat.vert+SPHERES=1"} <= set(got["sources"])

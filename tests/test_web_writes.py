@@ -15,6 +15,7 @@ httpx = pytest.importorskip("httpx")
 
 from motionscope.engine.rating.store import RatingError, Store  # noqa: E402
 from motionscope.viewer.web import server as web_server  # noqa: E402
+from motionscope.viewer.web import service as web_service  # noqa: E402
 from motionscope.viewer.web.server import BackgroundServer, create_app  # noqa: E402
 from web_fixtures import make_store  # noqa: E402
 
@@ -92,7 +93,7 @@ def test_ratings_wait_for_a_held_write_lock_then_commit_together(tmp_path, monke
 
 
 def test_a_rating_refused_when_the_store_stays_locked(tmp_path, monkeypatch):
-    monkeypatch.setattr(web_server, "WRITE_LOCK_WAIT_S", 0.3)
+    monkeypatch.setattr(web_service, "WRITE_LOCK_WAIT_S", 0.3)
     path, tokens = make_store(tmp_path / "s.db", n_items=2, frames=10)
     with BackgroundServer(create_app(path)) as url:
         trial = first_trials(url, {"ann": tokens["ann"]})["ann"]

@@ -21,6 +21,8 @@ DATA_UNIT = 0
 SHADOW_RADIUS_SCALE = 1.8
 #: How much full contact darkens the ground (1 - strength at a touching caster).
 SHADOW_STRENGTH = 0.65
+#: Height (metres) over which a caster's shadow fades out.
+SHADOW_FALLOFF = 0.45
 
 
 @dataclass
@@ -51,7 +53,7 @@ def set_view(program, state: FrameState) -> None:
     set_uniform(program, "u_eye", tuple(float(v) for v in state.eye))
     set_uniform(program, "u_key_dir", state.key_dir)
     set_uniform(program, "u_ground_height", float(state.ground_height))
-    set_uniform(program, "u_falloff", 0.45)
+    set_uniform(program, "u_falloff", SHADOW_FALLOFF)
     set_uniform(program, "u_shadow_strength", SHADOW_STRENGTH)
 
 

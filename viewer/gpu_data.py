@@ -133,6 +133,13 @@ def unit_capsule(rings: int = 4, segments: int = 12) -> tuple[np.ndarray, np.nda
     return np.asarray(offsets, np.float32), np.asarray(ts, np.float32), np.asarray(faces, np.int32)
 
 
+def splat_quad() -> tuple[np.ndarray, np.ndarray]:
+    """The quad a contact-shadow caster is drawn as: (4, 2) float32 corners (0 | 1 along the
+    caster's axis, -1 | 1 across it: ``shadow_splat.vert``'s ``in_corner``), (2, 3) int32 faces."""
+    corners = np.array([[0, -1], [0, 1], [1, -1], [1, 1]], np.float32)
+    return corners, np.array([[0, 1, 2], [2, 1, 3]], np.int32)
+
+
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(V, 3) area-weighted unit vertex normals of a triangle mesh."""
     v = np.asarray(vertices, np.float64)

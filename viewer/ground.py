@@ -2,8 +2,7 @@
 shadow that the renderer gathered in the view's alpha channel first (``Renderer._shadow_pass``).
 
 One quad centred under the view target, as large as the distance at which it has faded into
-the background. The desktop builds ``ground.frag`` without its shadow-texture tap
-(``CONTACT_SHADOW 0``); the web page, which renders the shadow into a texture, keeps it.
+the background. The web page draws it the same way (``viewer/web/static/gl.js``).
 """
 
 from __future__ import annotations
@@ -15,6 +14,8 @@ from motionscope.viewer.drawables import set_uniform, set_view
 BASE_COLOR = (0.86, 0.865, 0.875)
 LINE_COLOR = (0.60, 0.62, 0.66)
 CELL = 0.25  # minor grid spacing, metres
+#: The ground fades into the background at max(FADE_MIN_RADIUS, FADE_PER_DISTANCE x camera distance) metres.
+FADE_MIN_RADIUS, FADE_PER_DISTANCE = 6.0, 2.5
 
 _QUAD = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], np.float32)
 _INDICES = np.array([0, 1, 2, 0, 2, 3], np.int32)
@@ -25,7 +26,7 @@ class Ground:
 
     def __init__(self, renderer):
         ctx = renderer.ctx
-        self.program = renderer.program("ground.vert", "ground.frag", defines={"CONTACT_SHADOW": 0})
+        self.program = renderer.program("ground.vert", "ground.frag")
         self.corners = ctx.buffer(_QUAD.tobytes())
         self.indices = ctx.buffer(_INDICES.tobytes())
         self.vao = ctx.vertex_array(self.program, [(self.corners, "2f", "in_corner")], index_buffer=self.indices,
@@ -34,7 +35,7 @@ class Ground:
     def draw(self, camera, state, ground_height: float, background) -> None:
         """Draw the ground seen by ``camera`` (``state``: the view's ``FrameState``)."""
         target = np.asarray(camera.target, np.float64)
-        fade_radius = float(max(6.0, 2.5 * camera.distance))
+        fade_radius = float(max(FADE_MIN_RADIUS, FADE_PER_DISTANCE * camera.distance))
         prog = self.program
         set_view(prog, state)
         set_uniform(prog, "u_center", (float(target[0]), float(target[2])))

@@ -65,6 +65,16 @@ def expand(name: str, _stack: tuple[str, ...] = ()) -> tuple[str, list[tuple[str
     return "\n".join(out) + "\n", line_map
 
 
+def with_defines(text: str, line_map: list[tuple[str, int]], name: str,
+                 defines: dict[str, object] | None) -> tuple[str, list[tuple[str, int]]]:
+    """An expanded source (and its line map) with ``#define NAME VALUE`` lines after ``#version``."""
+    if not defines:
+        return text, line_map
+    head, _, rest = text.partition("\n")
+    extra = [f"#define {k} {v}" for k, v in defines.items()]
+    return "\n".join([head, *extra, rest]), line_map[:1] + [(name, 1)] * len(extra) + line_map[1:]
+
+
 def _locate(message: str, line_map: list[tuple[str, int]], fallback: str) -> str:
     """Rewrite driver error lines into ``file:line: message``."""
     lines = []
@@ -96,13 +106,7 @@ def load_program(ctx, vertex: str, fragment: str, defines: dict[str, object] | N
     sources = {}
     maps = {}
     for stage, name in (("vertex", vertex), ("fragment", fragment)):
-        text, line_map = expand(name)
-        if defines:
-            head, _, rest = text.partition("\n")
-            extra = [f"#define {k} {v}" for k, v in defines.items()]
-            text = "\n".join([head, *extra, rest])
-            line_map = line_map[:1] + [(name, 1)] * len(extra) + line_map[1:]
-        sources[stage], maps[stage] = text, line_map
+        sources[stage], maps[stage] = with_defines(*expand(name), name, defines)
     try:
         program = ctx.program(vertex_shader=sources["vertex"], fragment_shader=sources["fragment"])
     except Exception as err:

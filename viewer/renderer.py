@@ -28,12 +28,16 @@ import numpy as np
 from motionscope.viewer.camera import Camera, gl_bytes
 from motionscope.viewer.drawables import (AxesDrawable, FrameState, LinesDrawable, MarkersDrawable,
                                           SkeletonDrawable, set_uniform, set_view)
-from motionscope.viewer.gpu_data import uv_sphere, unit_capsule
+from motionscope.viewer.gpu_data import splat_quad, unit_capsule, uv_sphere
 from motionscope.viewer.ground import Ground
 from motionscope.viewer.programs import load_program
 from motionscope.viewer.scene import (AxesNode, BodyMeshNode, LabelsNode, LinesNode, MarkersNode,
                                       Scene, SkeletonNode)
 
+
+
+#: Where the key light comes from, in view space: up-left behind the camera (``lighting.glsl``).
+KEY_LIGHT_VIEW = (-0.45, 0.65, 0.6)
 
 
 def viewport_from_top(x: int, y: int, w: int, h: int, target_height: int) -> tuple[int, int, int, int]:
@@ -102,8 +106,7 @@ class Renderer:
     def splat_quad(self):
         """The quad a contact-shadow caster is drawn as (``shadow_splat.vert``'s corners)."""
         if "splat" not in self._unit_meshes:
-            corners = np.array([[0, -1], [0, 1], [1, -1], [1, 1]], np.float32)
-            faces = np.array([[0, 1, 2], [2, 1, 3]], np.int32)
+            corners, faces = splat_quad()
             self._unit_meshes["splat"] = ([(self.ctx.buffer(corners.tobytes()), "2f", "in_corner")],
                                           self.ctx.buffer(faces.tobytes()))
         return self._unit_meshes["splat"]
@@ -168,8 +171,7 @@ class Renderer:
         frame = int(frame)
         view = camera.view_matrix()
         proj = camera.projection_matrix(w / h)
-        # The key light sits up-left behind the camera (view space), taken to world space.
-        key = view[:3, :3].T.astype(np.float64) @ np.array([-0.45, 0.65, 0.6])
+        key = view[:3, :3].T.astype(np.float64) @ np.array(KEY_LIGHT_VIEW)
         state = FrameState(view_proj=gl_bytes(proj @ view), eye=tuple(float(v) for v in camera.eye),
                            key_dir=tuple(float(v) for v in key / np.linalg.norm(key)),
                            viewport=(x, y, w, h), ground_height=scene.ground_height)

@@ -32,6 +32,8 @@ RIGHT_COLOR = (0.23, 0.52, 0.85)   # blue: the body's right
 CENTER_COLOR = (0.80, 0.81, 0.84)  # light grey: spine, head
 JOINT_COLOR = (0.96, 0.96, 0.97)
 BODY_COLORS = ((0.62, 0.70, 0.84), (0.86, 0.66, 0.56), (0.62, 0.80, 0.66), (0.80, 0.68, 0.86))
+#: Opacity of a body mesh while its skeleton is shown inside it (the app's and the web page's x-ray view).
+XRAY_ALPHA = 0.45
 
 
 def side_color(joint_id: int) -> tuple[float, float, float]:

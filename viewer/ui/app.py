@@ -30,7 +30,7 @@ from imgui_bundle import imgui, implot
 
 from motionscope.engine.motion import Motion, MotionError
 from motionscope.viewer.renderer import Renderer
-from motionscope.viewer.scene import BODY_COLORS, BodyMeshNode, Node, Scene
+from motionscope.viewer.scene import BODY_COLORS, XRAY_ALPHA, BodyMeshNode, Node, Scene
 from motionscope.viewer.ui import actions as A
 from motionscope.viewer.ui import probe as probe_mod
 from motionscope.viewer.ui import scene_panel, shortcuts, theme, timeline
@@ -46,8 +46,6 @@ DOCKSPACE_ID = 0x6D730001  # fixed, so the saved layout (imgui.ini) finds its do
 #: Colour around and between the viewports (matches the theme's docking background).
 CLEAR_COLOUR = (20 / 255, 21 / 255, 24 / 255)
 VIEWPORT_BACKGROUND = (0.17, 0.18, 0.2)
-#: Opacity of a body mesh while its skeleton is shown inside it.
-XRAY_ALPHA = 0.45
 #: Longest playback step per frame, seconds.
 MAX_PLAYBACK_STEP = 0.25
 

@@ -5,7 +5,8 @@ The page draws with the very files the desktop viewer uses. ``translate(name)`` 
 desktop-only spellings that have an ES equivalent, refuses the ones that have none (naming
 file and line), and swaps the header (``viewer.programs.to_glsl_es``: ``#version 300 es``
 and default precisions, which ES fragment shaders need). The server hands the page these
-translations (``page_shaders``); nothing is copied by hand.
+translations (``page_shaders``); nothing is copied by hand. Defines go in as the desktop's
+``load_program`` puts them, so a stage built with a define is the desktop's variant.
 """
 
 from __future__ import annotations
@@ -13,17 +14,19 @@ from __future__ import annotations
 import re
 from functools import lru_cache
 
-from motionscope.viewer.programs import ShaderError, expand, to_glsl_es
+from motionscope.viewer.programs import ShaderError, expand, to_glsl_es, with_defines
 
-#: The programs the page draws with: name -> (vertex stage, fragment stage). The skeleton is
-#: spheres (joints) and capsules (bones) lit like the desktop's; the ground carries the same
-#: grid and contact shadow, whose casters are drawn with ``shadow.frag``.
-PAGE_PROGRAMS: dict[str, tuple[str, str]] = {
-    "spheres": ("spheres.vert", "lit.frag"),
-    "segments": ("segments.vert", "lit.frag"),
-    "spheres_shadow": ("spheres.vert", "shadow.frag"),
-    "segments_shadow": ("segments.vert", "shadow.frag"),
-    "ground": ("ground.vert", "ground.frag"),
+#: The programs the page draws with, as the desktop renderer builds them: name -> (vertex
+#: stage, fragment stage, defines). The skinned body (``viewer.draw_mesh``), the skeleton's
+#: spheres and capsules (``viewer.drawables``), their contact-shadow splats and the ground
+#: (``viewer.ground``).
+PAGE_PROGRAMS: dict[str, tuple[str, str, dict[str, object]]] = {
+    "mesh": ("skinned_mesh.vert", "mesh.frag", {}),
+    "spheres": ("spheres.vert", "lit.frag", {}),
+    "segments": ("segments.vert", "lit.frag", {}),
+    "splat_spheres": ("shadow_splat.vert", "shadow_splat.frag", {"SPHERES": 1}),
+    "splat_segments": ("shadow_splat.vert", "shadow_splat.frag", {}),
+    "ground": ("ground.vert", "ground.frag", {}),
 }
 
 # Desktop spellings with an exact ES 3.00 equivalent: (pattern, replacement, why).
@@ -68,27 +71,32 @@ def translate_source(text: str, line_map: list[tuple[str, int]], name: str = "sh
     return to_glsl_es("\n".join(out) + "\n")
 
 
+def stage_key(name: str, defines: dict[str, object] | None = None) -> str:
+    """The name the page knows a translated stage by: the file, then its defines."""
+    return name + "".join(f"+{k}={v}" for k, v in sorted((defines or {}).items()))
+
+
 @lru_cache(maxsize=None)
-def translate(name: str) -> str:
-    """``shaders/<name>`` with its includes expanded, as GLSL ES 3.00 source."""
-    text, line_map = expand(name)
+def _translate(name: str, defines: tuple[tuple[str, object], ...]) -> str:
+    text, line_map = with_defines(*expand(name), name, dict(defines))
     return translate_source(text, line_map, name)
 
 
-#: The ground's wide contact-shadow penumbra, when the ground shader samples a blurred copy
-#: (``u_shadow_soft``): the desktop renderer's separable blur of the shadow texture.
-BLUR_PROGRAM = ("fullscreen.vert", "blur.frag")
+def translate(name: str, defines: dict[str, object] | None = None) -> str:
+    """``shaders/<name>`` with its includes expanded (and ``defines`` after the version line,
+    as the desktop loader puts them), as GLSL ES 3.00 source."""
+    return _translate(name, tuple(sorted((defines or {}).items())))
 
 
-def page_programs() -> dict[str, tuple[str, str]]:
-    """The programs the page links: ``PAGE_PROGRAMS``, plus ``blur`` when the ground uses it."""
-    programs = dict(PAGE_PROGRAMS)
-    if "u_shadow_soft" in expand("ground.frag")[0]:
-        programs["blur"] = BLUR_PROGRAM
-    return programs
+def page_programs() -> dict[str, dict[str, str]]:
+    """The programs the page links: name -> {"vertex": stage key, "fragment": stage key}."""
+    return {name: {"vertex": stage_key(v, d), "fragment": stage_key(f, d)} for name, (v, f, d) in PAGE_PROGRAMS.items()}
 
 
 def page_shaders() -> dict[str, str]:
-    """Every stage the page uses: file name -> GLSL ES 3.00 source."""
-    stages = sorted({stage for pair in page_programs().values() for stage in pair})
-    return {stage: translate(stage) for stage in stages}
+    """Every stage the page uses: stage key -> GLSL ES 3.00 source."""
+    out = {}
+    for vertex, fragment, defines in PAGE_PROGRAMS.values():
+        for stage in (vertex, fragment):
+            out[stage_key(stage, defines)] = translate(stage, defines)
+    return out

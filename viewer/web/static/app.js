@@ -1,12 +1,14 @@
 // The rating page: sign in by link, rate each item's two motions (blind: "A" and "B"),
 // submit; progress, resume, keyboard shortcuts, and an outbox in localStorage so a rating
 // made while the server is unreachable is kept and retried, never lost silently.
-import { View, decodeMotion, decodePrimitives } from "./gl.js";
+import { Camera } from "./camera.js";
+import { decodeBody, decodeMotion, decodePrimitives } from "./codec.js";
+import { Stage } from "./gl.js";
 
 const $ = (id) => document.getElementById(id);
 const SIDE_NAME = { left: "A", right: "B" };
 const SPEEDS = [0.25, 0.5, 1, 1.5, 2];
-const VIEWPOINTS = [["front", "Front", "1"], ["side", "Side", "2"], ["top", "Top", "3"], ["three_quarter", "3/4", "4"]];
+const VIEWPOINTS = [["front", "Front", "1"], ["side", "Side", "2"], ["top", "Top", "3"], ["three_quarter", "3/4", "4"], ["follow", "Follow", "5"]];
 const TOKEN_KEY = "motionscope.token";
 const OUTBOX_KEY = "motionscope.outbox";
 const DRAFT_KEY = (id) => `motionscope.draft.${id}`;
@@ -16,10 +18,21 @@ const S = {
   time: 0, duration: 0, playing: true, speed: 2, lastTick: 0,
   form: {}, preference: null, focusSide: "left", focusField: 0, activeView: "left", linked: true,
   viewpoint: { left: "three_quarter", right: "three_quarter" }, shownAt: 0, startedAt: null,
-  retryDelay: 2000, retryTimer: null, online: true, shaders: null, primitives: null,
-  motionCache: new Map(), trialCache: new Map(), loading: false, metrics: { trialLoadMs: [], trialLoad: [] },
+  retryDelay: 2000, retryTimer: null, online: true, stage: null, skeleton: false,
+  motionCache: new Map(), trialCache: new Map(), bodyCache: new Map(), loading: false, metrics: { trialLoadMs: [], trialLoad: [] },
 };
 window.motionscope = S;  // for the browser test and the curious
+/** The page's pixels now (drawn in this task, so the canvas still holds them), and where each
+ * view is on it (CSS pixels): for the browser test. */
+S.snapshot = ({ ground = true } = {}) => {
+  drawAll({ ground });
+  const url = S.stage.canvas.toDataURL("image/png");
+  const cameras = Object.fromEntries(["left", "right"].map((side) => {
+    const c = S.views[side].camera;
+    return [side, { target: c.target, yaw: c.yaw, pitch: c.pitch, distance: c.distance, fovY: c.fovY }];
+  }));
+  return { url, rects: viewRects(), scale: S.stage.canvas.width / S.stage.canvas.clientWidth, cameras, frames: framesNow() };
+};
 
 // ------------------------------------------------------------------ API
 class ApiError extends Error {
@@ -63,6 +76,22 @@ function motionBytes(id, side) {
     if (S.motionCache.size > 12) S.motionCache.delete(S.motionCache.keys().next().value);
   }
   return S.motionCache.get(key);
+}
+
+// The body model: once per page (and by the browser's cache, under its content hash, once
+// until it changes); ``id`` is the hash every skinned motion names.
+function bodyBytes(id) {
+  if (!S.bodyCache.has(id)) {
+    const p = api(`/api/body/${id}`).then((r) => r.arrayBuffer());
+    p.catch(() => S.bodyCache.delete(id));
+    S.bodyCache.set(id, p);
+  }
+  return S.bodyCache.get(id);
+}
+
+async function ensureBody(id) {
+  if (S.stage.body && S.stage.body.id === id) return;
+  S.stage.setBody(decodeBody(await bodyBytes(id)), id);
 }
 
 // ------------------------------------------------------------------ outbox (unsent ratings)
@@ -201,20 +230,32 @@ async function showTrial(index) {
   if (S.index !== index) return;  // the rater moved on while this loaded
   S.loading = false;
   const tFetched = performance.now();
-  S.trial = trial;
-  S.motions = {};
-  entry.sides.forEach((side, i) => { S.motions[side] = decodeMotion(buffers[i]); });
-  const tDecoded = performance.now();
-  for (const side of ["left", "right"]) {
-    const view = S.views[side];
-    if (S.motions[side]) view.setMotion(S.motions[side]); else view.release();
-    document.querySelector(`.view[data-side=${side}]`).classList.toggle("empty", !S.motions[side]);
+  const motions = {};
+  entry.sides.forEach((side, i) => { motions[side] = decodeMotion(buffers[i]); });
+  try {
+    for (const m of Object.values(motions)) if (m.skin) await ensureBody(m.bodyId);
+  } catch (err) {
+    S.loading = false;
+    if (err instanceof ApiError) showBanner(`Could not load item ${index + 1}: ${err.message}`, "error");
+    else { updateConn(); setTimeout(() => { if (S.index === index) showTrial(index); }, 3000); }
+    return;
   }
+  if (S.index !== index) return;
+  S.trial = trial;
+  S.motions = motions;
+  const tDecoded = performance.now();
+  ["left", "right"].forEach((side, i) => {
+    const view = S.views[side];
+    if (view.drawable) view.drawable.release();
+    view.drawable = S.motions[side] ? S.stage.motion(S.motions[side], S.stage.look.body_colors[i]) : null;
+    document.querySelector(`.view[data-side=${side}]`).classList.toggle("empty", !S.motions[side]);
+  });
   S.duration = Math.max(...Object.values(S.motions).map((m) => (m.frames - 1) / m.fps), 0);
   S.time = 0;
   S.playing = true;
   S.fps = Math.max(...Object.values(S.motions).map((m) => m.fps));
   $("scrub").max = String(Math.max(1, Math.round(S.duration * S.fps)));
+  for (const side of ["left", "right"]) S.viewpoint[side] = S.motions[side] ? initialViewpoint(S.motions[side]) : "three_quarter";
   frameViews();
   // the form: a draft from before a reload, else the rater's own earlier rating, else empty
   const draft = JSON.parse(localStorage.getItem(DRAFT_KEY(trial.id)) || "null");
@@ -233,7 +274,7 @@ async function showTrial(index) {
   $("form-status").textContent = prev ? `You rated this item before (revision ${prev.revision}); submitting again saves a new revision.` : "";
   renderForm();
   drawAll();
-  S.views.left.gl.finish();  // drawn, not just queued (on the screen two frames later: below)
+  S.stage.gl.finish();  // drawn, not just queued (on the screen two frames later: below)
   const tDrawn = performance.now();
   S.metrics.trialLoadMs.push(tDrawn - t0);
   const load = { fetch: tFetched - t0, decode: tDecoded - tFetched, uploadDraw: tDrawn - tDecoded };
@@ -258,17 +299,33 @@ function prefetch(index) {
   for (const side of next.sides) motionBytes(next.id, side).catch(() => {});
 }
 
+/** A clip whose root travels further than this (metres, horizontally) opens with the follow camera
+ * (viewer/ui/viewports.py initial_preset). */
+const FOLLOW_TRAVEL = 2.5;
+
+function initialViewpoint(m) {
+  const travel = Math.hypot(m.hi[0] - m.lo[0], m.hi[2] - m.lo[2]);
+  return travel > FOLLOW_TRAVEL + 1.0 ? "follow" : "three_quarter";
+}
+
+/** Aim each view's camera at its own motion (viewer/ui/viewports.py Viewports.frame). */
 function frameViews() {
-  const ms = Object.values(S.motions);
-  if (!ms.length) return;
-  const lo = [0, 1, 2].map((i) => Math.min(...ms.map((m) => m.lo[i]))), hi = [0, 1, 2].map((i) => Math.max(...ms.map((m) => m.hi[i])));
-  const pad = 0.06;  // viewer/motion_scene.py framed_camera
   for (const side of ["left", "right"]) {
-    const view = S.views[side], name = S.viewpoint[side];
-    const preset = S.session.camera_presets[name];
+    const view = S.views[side], m = S.motions[side], name = S.viewpoint[side];
+    const preset = S.session.camera_presets[name === "follow" ? "three_quarter" : name];
     if (preset) [view.camera.yaw, view.camera.pitch] = preset;
-    const c = view.canvas;
-    view.camera.frame(lo.map((v) => v - pad), hi.map((v) => v + pad), Math.max(c.clientWidth, 1) / Math.max(c.clientHeight, 1));
+    view.camera.follow = name === "follow";
+    if (!m) continue;
+    let lo = m.lo, hi = m.hi;
+    if (view.camera.follow && view.drawable) {
+      const root = view.drawable.root(Math.floor(S.time * m.fps)) || [0, 0, 0];
+      lo = [root[0] - 0.6, m.lo[1], root[2] - 0.6];
+      hi = [root[0] + 0.6, m.hi[1], root[2] + 0.6];
+    }
+    lo = [lo[0] - 0.08, Math.min(lo[1], m.ground) - 0.04, lo[2] - 0.08];
+    hi = [hi[0] + 0.08, hi[1] + 0.18, hi[2] + 0.08];
+    const el = view.el;
+    view.camera.frame(lo, hi, Math.max(el.clientWidth, 1) / Math.max(el.clientHeight, 1));
   }
   renderViewpoints();
 }
@@ -288,10 +345,24 @@ function framesNow() {
   });
 }
 
-function drawAll() {
-  const frames = framesNow();
-  S.views.left.draw(frames[0]);
-  S.views.right.draw(frames[1]);
+function viewRects() {
+  const base = S.stage.canvas.getBoundingClientRect();
+  const out = {};
+  for (const side of ["left", "right"]) {
+    const r = S.views[side].el.getBoundingClientRect();
+    out[side] = [r.left - base.left, r.top - base.top, r.width, r.height];
+  }
+  return out;
+}
+
+function drawAll(options = {}) {
+  const frames = framesNow(), rects = viewRects();
+  const views = ["left", "right"].map((side, i) => {
+    const v = S.views[side];
+    if (v.drawable && v.camera.follow) v.camera.update(v.drawable.root(frames[i]));
+    return { rect: rects[side], camera: v.camera, motion: v.drawable, frame: frames[i], skeleton: S.skeleton };
+  }).filter((v) => v.motion);
+  S.stage.draw(views, options);
   S.drawn = frames.join(",");
   const frame = Math.round(S.time * (S.fps || 30));
   $("scrub").value = String(frame);
@@ -309,6 +380,12 @@ function tick(now) {
     if (framesNow().join(",") !== S.drawn) drawAll();
   }
   requestAnimationFrame(tick);
+}
+
+function setSkeleton(on) {
+  S.skeleton = on;
+  $("skeleton").checked = on;
+  drawAll();
 }
 
 function seek(t) { S.time = Math.min(Math.max(t, 0), S.duration); drawAll(); }
@@ -496,7 +573,7 @@ function renderViewpoints() {
 }
 
 function bindOrbit(side) {
-  const canvas = S.views[side].canvas;
+  const canvas = S.views[side].el;
   let drag = null;
   canvas.addEventListener("pointerdown", (e) => { drag = [e.clientX, e.clientY]; canvas.setPointerCapture(e.pointerId); S.activeView = side; });
   canvas.addEventListener("pointerup", () => { drag = null; });
@@ -520,7 +597,8 @@ function bindOrbit(side) {
 
 const KEYS = [
   ["Space", "play / pause"], ["R", "replay"], ["← / →", "step a frame (Shift: 1 s)"], [", / .", "slower / faster"],
-  ["1 2 3 4", "front / side / top / 3⁄4 view"], ["V", "switch the view keys 1–4 act on"], ["L", "link / unlink views"],
+  ["1 2 3 4 5", "front / side / top / 3⁄4 / follow"], ["V", "switch the view keys 1–5 act on"], ["L", "link / unlink views"],
+  ["X", "x-ray: the skeleton inside the body"],
   ["A / B", "rate motion A / B"], ["↑ / ↓", "previous / next question"], ["− / =", "change the answer"],
   ["P", "preference: none → A → B → tie"], ["Enter", "submit & next"], ["PgUp / PgDn", "previous / next item"],
 ];
@@ -543,7 +621,8 @@ function onKey(e) {
     handled();
   } else if (k === ",") setSpeed(S.speed - 1);
   else if (k === ".") setSpeed(S.speed + 1);
-  else if ("1234".includes(k) && k.length === 1) setViewpoint(S.activeView, VIEWPOINTS[Number(k) - 1][0]);
+  else if ("12345".includes(k) && k.length === 1) setViewpoint(S.activeView, VIEWPOINTS[Number(k) - 1][0]);
+  else if (k === "x" || k === "X") setSkeleton(!S.skeleton);
   else if (k === "v" || k === "V") { S.activeView = S.activeView === "left" ? "right" : "left"; renderViewpoints(); }
   else if (k === "l" || k === "L") { S.linked = !S.linked; $("linked").checked = S.linked; renderViewpoints(); }
   else if ((k === "a" || k === "A") && S.trial.sides.includes("left")) { S.focusSide = "left"; renderForm(); }
@@ -644,9 +723,13 @@ async function start() {
   $("main").hidden = false;
   $("study-name").textContent = S.session.study.name;
   $("rater").textContent = `signed in as ${S.session.rater}`;
-  const primitives = decodePrimitives(prims);
-  for (const side of ["left", "right"]) {
-    if (!S.views[side]) { S.views[side] = new View($(`canvas-${side}`), shaders, primitives); bindOrbit(side); }
+  if (S.session.body) bodyBytes(S.session.body.split("/").pop()).catch(() => {});  // while the rest starts
+  if (!S.stage) {
+    S.stage = new Stage($("stage"), shaders, decodePrimitives(prims));
+    for (const side of ["left", "right"]) {
+      S.views[side] = { camera: new Camera(), el: $(`viewport-${side}`), drawable: null };
+      bindOrbit(side);
+    }
   }
   renderKeys();
   renderSpeeds();
@@ -654,6 +737,7 @@ async function start() {
   $("replay").onclick = () => replay();
   $("scrub").oninput = (e) => { S.playing = false; seek(Number(e.target.value) / (S.fps || 30)); };
   $("linked").onchange = (e) => { S.linked = e.target.checked; renderViewpoints(); };
+  $("skeleton").onchange = (e) => setSkeleton(e.target.checked);
   $("submit").onclick = () => submit();
   $("prev").onclick = () => { if (S.index > 0) showTrial(S.index - 1); };
   $("next").onclick = () => { if (S.index + 1 < S.session.total) showTrial(S.index + 1); };

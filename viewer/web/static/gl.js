@@ -1,153 +1,52 @@
-// WebGL2 drawing for the rating page: the desktop viewer's skeleton renderer
-// (viewer/renderer.py + viewer/drawables.py) over the same shaders, which the server
-// translates to GLSL ES 3.00 (viewer/web/glsl_es.py) and sends as /api/shaders.
+// WebGL2 drawing for the rating page: the desktop renderer (viewer/renderer.py with
+// viewer/draw_mesh.py, viewer/drawables.py and viewer/ground.py) over the same shaders, which
+// the server translates to GLSL ES 3.00 (viewer/web/glsl_es.py) and sends as /api/shaders
+// with the renderer's constants ("look").
 //
-// A motion arrives in motion_codec's binary form and is uploaded once: its joints of every
-// frame go to an RGBA32F data texture (xyz, w = 1 present / 0 missing), laid out as
-// viewer/gpu_data.py DataTexture lays it out for shaders/frame_data.glsl; changing frame is
-// one uniform. The layout follows what the shaders ask for: whole frames packed into rows
-// and a `u_origin` texel per frame, or (older shaders) one flat run of texels with
-// `u_frame` / `u_points_per_frame`.
+// One WebGL context for the whole page (a Stage): every program is compiled once, and each
+// motion is drawn into its own viewport of the one canvas, which lies over the views' boxes
+// and shows through where nothing is drawn. A motion is uploaded once: its joints of every
+// frame to a data texture (shaders/frame_data.glsl), and for a skinned body its joints'
+// skinning transforms to another; the body's mesh and skin weights are uploaded once per
+// page. Changing frame is a uniform.
+
+import { mul, norm } from "./camera.js";
+import { shapedVertices, vertexNormals } from "./codec.js";
 
 const DATA_TEXTURE_WIDTH = 4096;  // viewer/gpu_data.py
-const SHADOW_SIZE = 128;          // viewer/renderer.py
-const DATA_UNIT = 0;
-const SHADOW_UNIT = 1;
-const SHADOW_SOFT_UNIT = 3;
-const KEY_LIGHT_VIEW = [-0.45, 0.65, 0.6];  // viewer/renderer.py: up-left behind the camera
-export const BACKGROUND = [0.925, 0.93, 0.945];  // viewer/scene.py Scene.background
-
-// ------------------------------------------------------------------ binary motion
-const MISSING = 65535;
-
-/** Decode a motion message (viewer/web/motion_codec.py). Returns typed arrays only. */
-export function decodeMotion(buffer) {
-  const view = new DataView(buffer);
-  const magic = String.fromCharCode(...new Uint8Array(buffer, 0, 4));
-  if (magic !== "MSMO" || view.getUint16(4, true) !== 1) throw new Error("not a motion message");
-  const frames = view.getUint32(8, true), joints = view.getUint16(12, true), bones = view.getUint16(14, true);
-  const f = (o) => view.getFloat32(o, true);
-  const vec = (o) => [f(o), f(o + 4), f(o + 8)];
-  const m = {
-    frames, joints, bones, fps: f(16), ground: f(20), jointRadius: f(24), boneRadius: f(28),
-    lo: vec(32), hi: vec(44),
-  };
-  const origin = vec(56), step = vec(68);
-  let at = 80;
-  m.boneEnds = new Uint16Array(buffer.slice(at, at + 4 * bones)); at += 4 * bones;
-  m.jointColors = new Uint8Array(buffer.slice(at, at + 4 * joints)); at += 4 * joints;
-  m.boneColors = new Uint8Array(buffer.slice(at, at + 4 * bones)); at += 4 * bones;
-  const q = new Uint16Array(buffer, at, 3 * frames * joints);
-  const texels = new Float32Array(4 * frames * joints);
-  for (let i = 0, n = frames * joints; i < n; i++) {
-    const a = q[3 * i], b = q[3 * i + 1], c = q[3 * i + 2];
-    if (a === MISSING || b === MISSING || c === MISSING) continue;  // stays (0, 0, 0, 0): missing
-    texels[4 * i] = origin[0] + a * step[0];
-    texels[4 * i + 1] = origin[1] + b * step[1];
-    texels[4 * i + 2] = origin[2] + c * step[2];
-    texels[4 * i + 3] = 1.0;
-  }
-  m.texels = texels;
-  return m;
-}
-
-// ------------------------------------------------------------------ maths (column-major)
-const norm = (v) => { const l = Math.hypot(v[0], v[1], v[2]) || 1e-12; return [v[0] / l, v[1] / l, v[2] / l]; };
-const cross = (a, b) => [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
-const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-const rad = (d) => d * Math.PI / 180;
-
-/** Rows of viewer/camera.py look_at: right, up, -forward (world -> view). */
-function viewAxes(eye, target, up) {
-  const forward = norm([target[0] - eye[0], target[1] - eye[1], target[2] - eye[2]]);
-  let right = cross(forward, up);
-  if (Math.hypot(...right) < 1e-9) right = cross(forward, [0, 0, -1]);
-  right = norm(right);
-  return [right, cross(right, forward), [-forward[0], -forward[1], -forward[2]]];
-}
-
-function mul(a, b) {  // 4x4 column-major a * b
-  const o = new Float32Array(16);
-  for (let c = 0; c < 4; c++) for (let r = 0; r < 4; r++) {
-    let s = 0;
-    for (let k = 0; k < 4; k++) s += a[k * 4 + r] * b[c * 4 + k];
-    o[c * 4 + r] = s;
-  }
-  return o;
-}
-
-/** The desktop's orbit camera (viewer/camera.py): target, yaw, pitch, distance, 40 deg fov. */
-export class Camera {
-  constructor() { this.target = [0, 0.9, 0]; this.yaw = 35; this.pitch = 15; this.distance = 4; this.fovY = 40; }
-  get direction() {
-    const y = rad(this.yaw), p = rad(this.pitch);
-    return [Math.cos(p) * Math.sin(y), Math.sin(p), Math.cos(p) * Math.cos(y)];
-  }
-  get eye() { const d = this.direction; return [0, 1, 2].map((i) => this.target[i] + this.distance * d[i]); }
-  axes() {
-    let up = [0, 1, 0];
-    if (Math.abs(this.pitch) > 89.5) up = [-Math.sin(rad(this.yaw)), 0, -Math.cos(rad(this.yaw))];
-    return viewAxes(this.eye, this.target, up);
-  }
-  viewMatrix() {
-    const [r, u, b] = this.axes(), e = this.eye;
-    return new Float32Array([r[0], u[0], b[0], 0, r[1], u[1], b[1], 0, r[2], u[2], b[2], 0,
-      -dot(r, e), -dot(u, e), -dot(b, e), 1]);
-  }
-  projectionMatrix(aspect) {
-    const near = Math.max(0.02, 0.02 * this.distance), far = Math.max(60, 30 * this.distance);
-    const f = 1 / Math.tan(rad(this.fovY) / 2);
-    return new Float32Array([f / aspect, 0, 0, 0, 0, f, 0, 0, 0, 0, (far + near) / (near - far), -1,
-      0, 0, 2 * far * near / (near - far), 0]);
-  }
-  orbit(dYaw, dPitch) {
-    this.yaw = ((this.yaw + dYaw) % 360 + 360) % 360;
-    this.pitch = Math.min(89, Math.max(-89, this.pitch + dPitch));
-  }
-  zoom(factor) { this.distance = Math.min(500, Math.max(0.05, this.distance * factor)); }
-  /** viewer/camera.py Camera.frame: aim at the box and back off until every corner fits. */
-  frame(lo, hi, aspect, margin = 1.12) {
-    this.target = [0, 1, 2].map((i) => (lo[i] + hi[i]) / 2);
-    const corners = [];
-    for (const x of [lo[0], hi[0]]) for (const y of [lo[1], hi[1]]) for (const z of [lo[2], hi[2]]) corners.push([x, y, z]);
-    const axes = this.axes();
-    const tanY = Math.tan(rad(this.fovY) / 2) / margin, tanX = tanY * aspect;
-    for (let round = 0; round < 4; round++) {
-      const local = corners.map((c) => { const d = [c[0] - this.target[0], c[1] - this.target[1], c[2] - this.target[2]]; return axes.map((a) => dot(a, d)); });
-      let need = 0.3;
-      for (const l of local) need = Math.max(need, l[2] + Math.abs(l[0]) / tanX, l[2] + Math.abs(l[1]) / tanY);
-      this.distance = need;
-      if (round === 3) break;
-      const depth = local.map((l) => this.distance - l[2]);
-      if (depth.some((d) => d <= 1e-3)) break;
-      const nx = local.map((l, i) => l[0] / (depth[i] * tanX)), ny = local.map((l, i) => l[1] / (depth[i] * tanY));
-      const mx = (Math.min(...nx) + Math.max(...nx)) / 2, my = (Math.min(...ny) + Math.max(...ny)) / 2;
-      for (let i = 0; i < 3; i++) this.target[i] += this.distance * (mx * tanX * axes[0][i] + my * tanY * axes[1][i]);
-    }
-  }
-}
+const DATA_UNIT = 0;              // viewer/drawables.py
 
 // ------------------------------------------------------------------ GL plumbing
 function compile(gl, type, source, name) {
   const s = gl.createShader(type);
   gl.shaderSource(s, source);
   gl.compileShader(s);
-  if (!gl.getShaderParameter(s, gl.COMPILE_STATUS)) throw new Error(`${name}: ${gl.getShaderInfoLog(s)}`);
-  return s;
+  return { shader: s, name };
 }
 
-function link(gl, vsName, fsName, sources) {
+function link(gl, vs, fs) {
   const p = gl.createProgram();
-  gl.attachShader(p, compile(gl, gl.VERTEX_SHADER, sources[vsName], vsName));
-  gl.attachShader(p, compile(gl, gl.FRAGMENT_SHADER, sources[fsName], fsName));
+  gl.attachShader(p, vs.shader);
+  gl.attachShader(p, fs.shader);
   gl.linkProgram(p);
-  if (!gl.getProgramParameter(p, gl.LINK_STATUS)) throw new Error(`${vsName} + ${fsName}: ${gl.getProgramInfoLog(p)}`);
-  const uniforms = {};
-  for (let i = 0, n = gl.getProgramParameter(p, gl.ACTIVE_UNIFORMS); i < n; i++) {
-    const info = gl.getActiveUniform(p, i);
-    uniforms[info.name] = { loc: gl.getUniformLocation(p, info.name), type: info.type };
+  return { program: p, vs, fs, uniforms: null };
+}
+
+/** Check a linked program (after every program was sent: the driver may compile them in
+ * parallel meanwhile) and read its uniforms. */
+function finish(gl, prog) {
+  if (!gl.getProgramParameter(prog.program, gl.LINK_STATUS)) {
+    for (const st of [prog.vs, prog.fs]) {
+      if (!gl.getShaderParameter(st.shader, gl.COMPILE_STATUS)) throw new Error(`${st.name}: ${gl.getShaderInfoLog(st.shader)}`);
+    }
+    throw new Error(`${prog.vs.name} + ${prog.fs.name}: ${gl.getProgramInfoLog(prog.program)}`);
   }
-  return { program: p, uniforms };
+  prog.uniforms = {};
+  for (let i = 0, n = gl.getProgramParameter(prog.program, gl.ACTIVE_UNIFORMS); i < n; i++) {
+    const info = gl.getActiveUniform(prog.program, i);
+    prog.uniforms[info.name] = { loc: gl.getUniformLocation(prog.program, info.name), type: info.type };
+  }
+  return prog;
 }
 
 function setUniform(gl, prog, name, value) {
@@ -160,55 +59,29 @@ function setUniform(gl, prog, name, value) {
     case gl.FLOAT_VEC2: gl.uniform2fv(u.loc, value); break;
     case gl.FLOAT_VEC3: gl.uniform3fv(u.loc, value); break;
     case gl.FLOAT_VEC4: gl.uniform4fv(u.loc, value); break;
-    case gl.FLOAT_MAT3: gl.uniformMatrix3fv(u.loc, false, value); break;
     case gl.FLOAT_MAT4: gl.uniformMatrix4fv(u.loc, false, value); break;
     default: throw new Error(`uniform ${name}: unsupported type ${u.type}`);
   }
 }
 
-/** An RGBA32F texture of ``frames`` x ``perFrame`` texels (``texels``: Float32Array, 4 a texel).
- * ``packed``: whole frames side by side in rows (origin(f) = texel of frame f's first item);
- * else one flat run of texels, ``DATA_TEXTURE_WIDTH`` wide. */
-function dataTexture(gl, texels, frames, perFrame, packed) {
-  let width, rows, padded, origin;
-  if (packed) {
-    const limit = gl.getParameter(gl.MAX_TEXTURE_SIZE);
-    const perRow = Math.max(1, Math.floor(Math.min(DATA_TEXTURE_WIDTH, limit) / perFrame));
-    rows = Math.ceil(frames / perRow);
-    width = perFrame * Math.min(perRow, frames);
-    padded = new Float32Array(width * rows * 4);
-    for (let f = 0; f < frames; f++) {
-      const at = ((f / perRow | 0) * width + (f % perRow) * perFrame) * 4;
-      padded.set(texels.subarray(f * perFrame * 4, (f + 1) * perFrame * 4), at);
-    }
-    origin = (f) => { const c = Math.min(Math.max(f, 0), frames - 1); return [(c % perRow) * perFrame, c / perRow | 0]; };
-  } else {
-    const count = Math.max(texels.length / 4, 1);
-    width = Math.min(DATA_TEXTURE_WIDTH, count);
-    rows = Math.ceil(count / width);
-    padded = new Float32Array(width * rows * 4);
-    padded.set(texels);
-    origin = () => [0, 0];
+/** viewer/gpu_data.py DataTexture: ``frames`` x ``perFrame`` RGBA32F texels (``texels``, 4
+ * floats a texel), whole frames side by side in rows; ``origin(f)`` is frame f's first texel. */
+function dataTexture(gl, texels, frames, perFrame) {
+  const limit = gl.getParameter(gl.MAX_TEXTURE_SIZE);
+  const perRow = Math.max(1, Math.floor(Math.min(DATA_TEXTURE_WIDTH, limit) / perFrame));
+  const rows = Math.ceil(frames / perRow), width = perFrame * Math.min(perRow, frames);
+  const padded = new Float32Array(width * rows * 4);
+  for (let f = 0; f < frames; f++) {
+    const at = ((f / perRow | 0) * width + (f % perRow) * perFrame) * 4;
+    padded.set(texels.subarray(f * perFrame * 4, (f + 1) * perFrame * 4), at);
   }
   const tex = gl.createTexture();
   gl.bindTexture(gl.TEXTURE_2D, tex);
   gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGBA32F, width, rows, 0, gl.RGBA, gl.FLOAT, padded);
   for (const p of [gl.TEXTURE_MIN_FILTER, gl.TEXTURE_MAG_FILTER]) gl.texParameteri(gl.TEXTURE_2D, p, gl.NEAREST);
   for (const p of [gl.TEXTURE_WRAP_S, gl.TEXTURE_WRAP_T]) gl.texParameteri(gl.TEXTURE_2D, p, gl.CLAMP_TO_EDGE);
+  const origin = (f) => { const c = Math.min(Math.max(f, 0), frames - 1); return [(c % perRow) * perFrame, c / perRow | 0]; };
   return { tex, origin };
-}
-
-function shadowTarget(gl) {
-  const tex = gl.createTexture();
-  gl.bindTexture(gl.TEXTURE_2D, tex);
-  gl.texImage2D(gl.TEXTURE_2D, 0, gl.R8, SHADOW_SIZE, SHADOW_SIZE, 0, gl.RED, gl.UNSIGNED_BYTE, null);
-  for (const p of [gl.TEXTURE_MIN_FILTER, gl.TEXTURE_MAG_FILTER]) gl.texParameteri(gl.TEXTURE_2D, p, gl.LINEAR);
-  for (const p of [gl.TEXTURE_WRAP_S, gl.TEXTURE_WRAP_T]) gl.texParameteri(gl.TEXTURE_2D, p, gl.CLAMP_TO_EDGE);
-  const fbo = gl.createFramebuffer();
-  gl.bindFramebuffer(gl.FRAMEBUFFER, fbo);
-  gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0, gl.TEXTURE_2D, tex, 0);
-  gl.bindFramebuffer(gl.FRAMEBUFFER, null);
-  return { tex, fbo };
 }
 
 function buffer(gl, target, data) {
@@ -218,230 +91,309 @@ function buffer(gl, target, data) {
   return b;
 }
 
-/** Parse /api/primitives: the desktop's unit sphere and capsule (viewer/gpu_data.py). */
-export function decodePrimitives(buf) {
-  const c = new Uint32Array(buf, 0, 4);
-  let at = 16;
-  const take = (Type, n) => { const a = new Type(buf.slice(at, at + n * 4)); at += n * 4; return a; };
-  return {
-    sphere: { positions: take(Float32Array, 3 * c[0]), indices: take(Uint32Array, c[1]) },
-    capsule: { offsets: take(Float32Array, 3 * c[2]), t: take(Float32Array, c[2]), indices: take(Uint32Array, c[3]) },
-  };
+/** A vertex array: ``attrs`` = [location, buffer, size, type, stride, offset, {int, divisor, normalized}]. */
+function vertexArray(gl, attrs, ibo = null) {
+  const vao = gl.createVertexArray();
+  gl.bindVertexArray(vao);
+  for (const [loc, buf, size, type, stride, offset, opt = {}] of attrs) {
+    gl.bindBuffer(gl.ARRAY_BUFFER, buf);
+    gl.enableVertexAttribArray(loc);
+    if (opt.int) gl.vertexAttribIPointer(loc, size, type, stride, offset);
+    else gl.vertexAttribPointer(loc, size, type, Boolean(opt.normalized), stride, offset);
+    if (opt.divisor) gl.vertexAttribDivisor(loc, opt.divisor);
+  }
+  if (ibo) gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, ibo);
+  gl.bindVertexArray(null);
+  return vao;
 }
 
-// ------------------------------------------------------------------ renderer
-/** One canvas: ground with contact shadow, and one skeleton, as viewer/renderer.py draws them. */
-export class View {
+/** Instances of spheres (one point each) or capsules (two): the buffer of
+ * viewer/drawables.py sphere_set / segment_set (point(s) int, RGBA, radius). */
+function instances(gl, points, colors, radii) {
+  const ends = points[0].length, stride = 4 * ends + 20;
+  const data = new ArrayBuffer(points.length * stride), v = new DataView(data);
+  points.forEach((p, i) => {
+    p.forEach((e, k) => v.setInt32(i * stride + 4 * k, e, true));
+    for (let k = 0; k < 4; k++) v.setFloat32(i * stride + 4 * ends + 4 * k, colors[i][k], true);
+    v.setFloat32(i * stride + 4 * ends + 16, radii[i], true);
+  });
+  return { buf: buffer(gl, gl.ARRAY_BUFFER, data), count: points.length, ends, stride };
+}
+
+// ------------------------------------------------------------------ the stage
+/** The page's one WebGL2 context: programs, unit meshes, the body, and the views' drawing. */
+export class Stage {
   constructor(canvas, shaders, primitives) {
-    const gl = canvas.getContext("webgl2", { antialias: true, preserveDrawingBuffer: true });
+    const gl = canvas.getContext("webgl2", { antialias: true, alpha: true, premultipliedAlpha: true });
     if (!gl) throw new Error("this browser has no WebGL2");
     this.gl = gl;
     this.canvas = canvas;
-    this.camera = new Camera();
+    this.look = shaders.look;
+    const stages = {};
+    const stage = (key, type) => stages[key] || (stages[key] = compile(gl, type, shaders.sources[key], key));
+    const linked = {};
+    for (const [name, p] of Object.entries(shaders.programs)) {
+      linked[name] = link(gl, stage(p.vertex, gl.VERTEX_SHADER), stage(p.fragment, gl.FRAGMENT_SHADER));
+    }
     this.programs = {};
-    for (const [name, [vs, fs]] of Object.entries(shaders.programs)) this.programs[name] = link(gl, vs, fs, shaders.sources);
-    const sp = primitives.sphere, cp = primitives.capsule;
+    for (const [name, prog] of Object.entries(linked)) this.programs[name] = finish(gl, prog);
+    const sp = primitives.sphere, cp = primitives.capsule, qp = primitives.splat;
     this.sphere = { pos: buffer(gl, gl.ARRAY_BUFFER, sp.positions), ibo: buffer(gl, gl.ELEMENT_ARRAY_BUFFER, sp.indices), count: sp.indices.length };
     this.capsule = { off: buffer(gl, gl.ARRAY_BUFFER, cp.offsets), t: buffer(gl, gl.ARRAY_BUFFER, cp.t), ibo: buffer(gl, gl.ELEMENT_ARRAY_BUFFER, cp.indices), count: cp.indices.length };
-    this.quad = buffer(gl, gl.ARRAY_BUFFER, new Float32Array([-1, -1, 1, -1, -1, 1, 1, 1]));
-    this.groundVao = gl.createVertexArray();
-    gl.bindVertexArray(this.groundVao);
-    gl.bindBuffer(gl.ARRAY_BUFFER, this.quad);
-    gl.enableVertexAttribArray(0);
-    gl.vertexAttribPointer(0, 2, gl.FLOAT, false, 0, 0);
-    gl.bindVertexArray(null);
-    // contact shadow: sharp coverage, and (when the ground samples one) its separable blur
-    this.shadow = { sharp: shadowTarget(gl) };
-    if (this.programs.blur) {
-      this.shadow.temp = shadowTarget(gl);
-      this.shadow.soft = shadowTarget(gl);
-      this.emptyVao = gl.createVertexArray();
-    }
-    this.packed = "u_origin" in this.programs.spheres.uniforms;
-    this.motion = null;
+    this.splat = { corners: buffer(gl, gl.ARRAY_BUFFER, qp.corners), ibo: buffer(gl, gl.ELEMENT_ARRAY_BUFFER, qp.indices), count: qp.indices.length };
+    const quad = buffer(gl, gl.ARRAY_BUFFER, new Float32Array([-1, -1, 1, -1, -1, 1, 1, 1]));
+    this.groundVao = vertexArray(gl, [[0, quad, 2, gl.FLOAT, 0, 0]]);
+    this.body = null;
+    this.shapes = new Map();  // betas -> the shaped rest mesh's positions and normals
   }
 
-  /** Upload a decoded motion (replacing the previous one). */
-  setMotion(m) {
+  /** Upload the body model (decodeBody) once: faces, skin joints and weights. */
+  setBody(body, id) {
     const gl = this.gl;
-    this.release();
-    const jointInst = new ArrayBuffer(m.joints * 24), ji = new DataView(jointInst);  // i4 point, 4f colour, f radius
-    for (let j = 0; j < m.joints; j++) {
-      ji.setInt32(24 * j, j, true);
-      for (let k = 0; k < 4; k++) ji.setFloat32(24 * j + 4 + 4 * k, m.jointColors[4 * j + k] / 255, true);
-      ji.setFloat32(24 * j + 20, m.jointRadius, true);
-    }
-    const boneInst = new ArrayBuffer(m.bones * 28), bi = new DataView(boneInst);  // 2i ends, 4f colour, f radius
-    for (let b = 0; b < m.bones; b++) {
-      bi.setInt32(28 * b, m.boneEnds[2 * b], true);
-      bi.setInt32(28 * b + 4, m.boneEnds[2 * b + 1], true);
-      for (let k = 0; k < 4; k++) bi.setFloat32(28 * b + 8 + 4 * k, m.boneColors[4 * b + k] / 255, true);
-      bi.setFloat32(28 * b + 24, m.boneRadius, true);
-    }
-    const jointBuf = buffer(gl, gl.ARRAY_BUFFER, jointInst), boneBuf = buffer(gl, gl.ARRAY_BUFFER, boneInst);
-    const vaoSpheres = gl.createVertexArray();
-    gl.bindVertexArray(vaoSpheres);
-    gl.bindBuffer(gl.ARRAY_BUFFER, this.sphere.pos);
-    gl.enableVertexAttribArray(0); gl.vertexAttribPointer(0, 3, gl.FLOAT, false, 0, 0);
-    gl.bindBuffer(gl.ARRAY_BUFFER, jointBuf);
-    gl.enableVertexAttribArray(1); gl.vertexAttribIPointer(1, 1, gl.INT, 24, 0); gl.vertexAttribDivisor(1, 1);
-    gl.enableVertexAttribArray(2); gl.vertexAttribPointer(2, 4, gl.FLOAT, false, 24, 4); gl.vertexAttribDivisor(2, 1);
-    gl.enableVertexAttribArray(3); gl.vertexAttribPointer(3, 1, gl.FLOAT, false, 24, 20); gl.vertexAttribDivisor(3, 1);
-    gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, this.sphere.ibo);
-    const vaoSegments = gl.createVertexArray();
-    gl.bindVertexArray(vaoSegments);
-    gl.bindBuffer(gl.ARRAY_BUFFER, this.capsule.off);
-    gl.enableVertexAttribArray(0); gl.vertexAttribPointer(0, 3, gl.FLOAT, false, 0, 0);
-    gl.bindBuffer(gl.ARRAY_BUFFER, this.capsule.t);
-    gl.enableVertexAttribArray(1); gl.vertexAttribPointer(1, 1, gl.FLOAT, false, 0, 0);
-    gl.bindBuffer(gl.ARRAY_BUFFER, boneBuf);
-    gl.enableVertexAttribArray(2); gl.vertexAttribIPointer(2, 2, gl.INT, 28, 0); gl.vertexAttribDivisor(2, 1);
-    gl.enableVertexAttribArray(3); gl.vertexAttribPointer(3, 4, gl.FLOAT, false, 28, 8); gl.vertexAttribDivisor(3, 1);
-    gl.enableVertexAttribArray(4); gl.vertexAttribPointer(4, 1, gl.FLOAT, false, 28, 24); gl.vertexAttribDivisor(4, 1);
-    gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, this.capsule.ibo);
-    gl.bindVertexArray(null);
-    const data = dataTexture(gl, m.texels, m.frames, m.joints, this.packed);
-    this.motion = { m, tex: data.tex, origin: data.origin, jointBuf, boneBuf, vaoSpheres, vaoSegments };
+    this.body = {
+      id, data: body, faces: buffer(gl, gl.ELEMENT_ARRAY_BUFFER, body.faces),
+      indexType: body.faces instanceof Uint32Array ? gl.UNSIGNED_INT : gl.UNSIGNED_SHORT, count: body.faces.length,
+      joints: buffer(gl, gl.ARRAY_BUFFER, body.skinJoints), weights: buffer(gl, gl.ARRAY_BUFFER, body.skinWeights),
+    };
+    this.shapes.clear();
   }
 
-  release() {
-    if (!this.motion) return;
-    const gl = this.gl, o = this.motion;
-    gl.deleteTexture(o.tex); gl.deleteBuffer(o.jointBuf); gl.deleteBuffer(o.boneBuf);
-    gl.deleteVertexArray(o.vaoSpheres); gl.deleteVertexArray(o.vaoSegments);
-    this.motion = null;
+  /** The rest mesh of a shape (viewer/body.py body_mesh_node: shaped vertices and their normals), made once a shape. */
+  shape(betas) {
+    const key = Array.from(betas).join(",");
+    let s = this.shapes.get(key);
+    if (!s) {
+      const gl = this.gl, v = shapedVertices(this.body.data, betas);
+      s = { pos: buffer(gl, gl.ARRAY_BUFFER, v), normal: buffer(gl, gl.ARRAY_BUFFER, vertexNormals(v, this.body.data.faces)) };
+      this.shapes.set(key, s);
+      if (this.shapes.size > 8) {
+        const [oldKey, old] = this.shapes.entries().next().value;
+        gl.deleteBuffer(old.pos); gl.deleteBuffer(old.normal);
+        this.shapes.delete(oldKey);
+      }
+    }
+    return s;
   }
 
-  /** Resize the drawing buffer to the element's size (device pixels). */
+  /** A decoded motion, uploaded; ``color`` is its body's RGB (the rating screen's colour for its side). */
+  motion(m, color) { return new MotionDrawable(this, m, color); }
+
+  /** Fit the drawing buffer to the canvas's size on the page (device pixels); returns the scale. */
   fit() {
     const dpr = Math.min(window.devicePixelRatio || 1, 2);
     const w = Math.max(1, Math.round(this.canvas.clientWidth * dpr)), h = Math.max(1, Math.round(this.canvas.clientHeight * dpr));
     if (this.canvas.width !== w || this.canvas.height !== h) { this.canvas.width = w; this.canvas.height = h; }
-    return [w, h];
+    return dpr;
   }
 
-  _drawSkeleton(shadow, state, frame) {
-    const gl = this.gl, o = this.motion, m = o.m;
-    const f = Math.min(Math.max(frame, 0), m.frames - 1);
-    for (const [kind, vao, count, inst] of [["spheres", o.vaoSpheres, this.sphere.count, m.joints],
-      ["segments", o.vaoSegments, this.capsule.count, m.bones]]) {
-      if (!inst) continue;
-      const prog = this.programs[shadow ? kind + "_shadow" : kind];
-      gl.useProgram(prog.program);
-      this._setView(prog, state);
-      gl.activeTexture(gl.TEXTURE0 + DATA_UNIT);
-      gl.bindTexture(gl.TEXTURE_2D, o.tex);
-      setUniform(gl, prog, "u_points", DATA_UNIT);
-      setUniform(gl, prog, "u_origin", o.origin(f));
-      setUniform(gl, prog, "u_frame", f);
-      setUniform(gl, prog, "u_points_per_frame", m.joints);
-      setUniform(gl, prog, "u_radius_scale", 1.0);
-      setUniform(gl, prog, "u_ramp_length", 0.0);
-      gl.bindVertexArray(vao);
-      gl.drawElementsInstanced(gl.TRIANGLES, count, gl.UNSIGNED_INT, 0, inst);
+  /** Draw every view: [{rect: [x, y, w, h] CSS pixels from the canvas's top-left, camera,
+   * motion (a MotionDrawable or null), frame, skeleton (bool: the x-ray skeleton)}].
+   * ``ground: false`` draws the bodies alone (their silhouettes, for the browser test). */
+  draw(views, { ground = true } = {}) {
+    this.withGround = ground;
+    const gl = this.gl, dpr = this.fit();
+    gl.disable(gl.SCISSOR_TEST);
+    gl.viewport(0, 0, this.canvas.width, this.canvas.height);
+    gl.clearColor(0, 0, 0, 0);  // transparent between the views: the page shows through
+    gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
+    gl.enable(gl.SCISSOR_TEST);
+    for (const v of views) {
+      const x = Math.round(v.rect[0] * dpr), w = Math.round((v.rect[0] + v.rect[2]) * dpr) - x;
+      const top = Math.round(v.rect[1] * dpr), h = Math.round((v.rect[1] + v.rect[3]) * dpr) - top;
+      if (w > 0 && h > 0) this._drawView(v, [x, this.canvas.height - top - h, w, h]);
     }
-    gl.bindVertexArray(null);
+    gl.disable(gl.SCISSOR_TEST);
   }
 
-  _setView(prog, state) {  // viewer/drawables.py set_view
-    const gl = this.gl;
-    setUniform(gl, prog, "u_view_proj", state.viewProj);
-    setUniform(gl, prog, "u_eye", state.eye);
-    setUniform(gl, prog, "u_view_rot", state.viewRot);
-    setUniform(gl, prog, "u_key_dir", state.keyDir);
-    setUniform(gl, prog, "u_ground_height", this.motion ? this.motion.m.ground : 0);
-    setUniform(gl, prog, "u_falloff", 0.45);
-  }
-
-  /** Draw frame ``frame`` (clamped to the motion's length). */
-  draw(frame) {
-    const gl = this.gl;
-    const [w, h] = this.fit();
-    const cam = this.camera;
+  _drawView(v, [x, y, w, h]) {  // viewer/renderer.py Renderer.render, as the rating screen fills its scene
+    const gl = this.gl, look = this.look, cam = v.camera, m = v.motion;
+    gl.viewport(x, y, w, h);
+    gl.scissor(x, y, w, h);
     const view = cam.viewMatrix();
-    const viewRot = new Float32Array([view[0], view[1], view[2], view[4], view[5], view[6], view[8], view[9], view[10]]);
-    const [r, u, b] = cam.axes(), kv = KEY_LIGHT_VIEW;  // view -> world: R^T v
-    const keyDir = norm([0, 1, 2].map((i) => kv[0] * r[i] + kv[1] * u[i] + kv[2] * b[i]));
-    const state = { viewProj: mul(cam.projectionMatrix(w / h), view), eye: cam.eye, viewRot, keyDir };
-    const m = this.motion && this.motion.m;
-    let shadowProj = null;
-    if (m) {  // viewer/renderer.py _shadow_pass: casters from straight above, MAX blending
-      const f = Math.min(Math.max(frame, 0), m.frames - 1);
-      const lo = [Infinity, Infinity, Infinity], hi = [-Infinity, -Infinity, -Infinity];
-      for (let j = 0; j < m.joints; j++) {
-        const i = 4 * (f * m.joints + j);
-        if (!m.texels[i + 3]) continue;
-        for (let k = 0; k < 3; k++) { lo[k] = Math.min(lo[k], m.texels[i + k]); hi[k] = Math.max(hi[k], m.texels[i + k]); }
-      }
-      if (lo[0] <= hi[0]) {
-        const cx = (lo[0] + hi[0]) / 2, cz = (lo[2] + hi[2]) / 2;
-        const half = Math.max(1.6, 0.5 * Math.max(hi[0] - lo[0], hi[2] - lo[2]) + 0.6);
-        // rows (x -> clip x, z -> clip y, clip z = 0, w = 1), column-major
-        shadowProj = new Float32Array([1 / half, 0, 0, 0, 0, 0, 0, 0, 0, 1 / half, 0, 0, -cx / half, -cz / half, 0, 1]);
-        gl.bindFramebuffer(gl.FRAMEBUFFER, this.shadow.sharp.fbo);
-        gl.viewport(0, 0, SHADOW_SIZE, SHADOW_SIZE);
-        gl.clearColor(0, 0, 0, 0);
-        gl.clear(gl.COLOR_BUFFER_BIT);
-        gl.disable(gl.DEPTH_TEST);
-        gl.enable(gl.BLEND);
-        gl.blendFunc(gl.ONE, gl.ONE);
-        gl.blendEquation(gl.MAX);
-        this._drawSkeleton(true, { viewProj: shadowProj, eye: state.eye, viewRot, keyDir }, frame);
-        gl.blendEquation(gl.FUNC_ADD);
-        gl.disable(gl.BLEND);
-        if (this.programs.blur) {  // sharp -> temp -> soft, as viewer/renderer.py
-          const blur = this.programs.blur, step = 2.5 / SHADOW_SIZE;
-          gl.useProgram(blur.program);
-          gl.bindVertexArray(this.emptyVao);
-          for (const [src, dst, dir] of [["sharp", "temp", [step, 0]], ["temp", "soft", [0, step]]]) {
-            gl.bindFramebuffer(gl.FRAMEBUFFER, this.shadow[dst].fbo);
-            gl.activeTexture(gl.TEXTURE0 + SHADOW_UNIT);
-            gl.bindTexture(gl.TEXTURE_2D, this.shadow[src].tex);
-            setUniform(gl, blur, "u_source", SHADOW_UNIT);
-            setUniform(gl, blur, "u_step", dir);
-            gl.drawArrays(gl.TRIANGLES, 0, 3);
-          }
-          gl.bindVertexArray(null);
-        }
-        gl.bindFramebuffer(gl.FRAMEBUFFER, null);
-      }
-    }
-    gl.viewport(0, 0, w, h);
-    gl.clearColor(BACKGROUND[0], BACKGROUND[1], BACKGROUND[2], 1);
+    const [r, u, b] = cam.axes(), kv = look.key_light_view;  // view -> world: R^T v
+    const state = {
+      viewProj: mul(cam.projectionMatrix(w / h), view), eye: cam.eye,
+      keyDir: norm([0, 1, 2].map((i) => kv[0] * r[i] + kv[1] * u[i] + kv[2] * b[i])), ground: m ? m.m.ground : 0,
+    };
+    const bg = look.background;
+    gl.clearColor(bg[0], bg[1], bg[2], 0);  // alpha 0: the contact shadow is gathered there
     gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
     gl.enable(gl.DEPTH_TEST);
     gl.disable(gl.CULL_FACE);
-    const g = this.programs.ground;  // viewer/renderer.py _draw_ground
-    gl.useProgram(g.program);
-    this._setView(g, state);
-    setUniform(gl, g, "u_center", [cam.target[0], cam.target[2]]);
-    const fadeRadius = Math.max(6, 2.5 * cam.distance);
-    setUniform(gl, g, "u_extent", this.programs.blur ? fadeRadius : Math.max(12, 6 * cam.distance));
-    setUniform(gl, g, "u_height", m ? m.ground : 0);
-    setUniform(gl, g, "u_base", [0.86, 0.865, 0.875]);
-    setUniform(gl, g, "u_line", [0.60, 0.62, 0.66]);
-    setUniform(gl, g, "u_background", BACKGROUND);
-    setUniform(gl, g, "u_cell", 0.25);
-    setUniform(gl, g, "u_fade_center", [cam.target[0], cam.target[2]]);
-    setUniform(gl, g, "u_fade_radius", fadeRadius);
-    gl.activeTexture(gl.TEXTURE0 + SHADOW_UNIT);
-    gl.bindTexture(gl.TEXTURE_2D, this.shadow.sharp.tex);
-    setUniform(gl, g, "u_shadow", SHADOW_UNIT);
-    gl.activeTexture(gl.TEXTURE0 + SHADOW_SOFT_UNIT);
-    gl.bindTexture(gl.TEXTURE_2D, (this.shadow.soft || this.shadow.sharp).tex);
-    setUniform(gl, g, "u_shadow_soft", SHADOW_SOFT_UNIT);
-    if (shadowProj) {
-      setUniform(gl, g, "u_shadow_proj", shadowProj);
-      setUniform(gl, g, "u_shadow_strength", 0.6);
-    } else setUniform(gl, g, "u_shadow_strength", 0.0);
-    gl.bindVertexArray(this.groundVao);
-    gl.drawArrays(gl.TRIANGLE_STRIP, 0, 4);
-    gl.bindVertexArray(null);
+    gl.disable(gl.BLEND);
+    const mesh = m && m.mesh, skeleton = m && (!mesh || v.skeleton);
+    if (mesh && !skeleton) m.drawMesh(state, v.frame, 1.0);  // opaque first: the ground behind it is not shaded
+    if (m && this.withGround) {  // the contact shadow, into alpha (Renderer._shadow_pass)
+      gl.colorMask(false, false, false, true);
+      gl.depthMask(false);
+      gl.enable(gl.BLEND);
+      gl.blendFunc(gl.ONE, gl.ONE);
+      gl.blendEquation(gl.MAX);
+      if (mesh) m.drawShadowProxy(state, v.frame);
+      if (skeleton) m.drawSkeleton(state, v.frame, true);
+      gl.blendEquation(gl.FUNC_ADD);
+      gl.colorMask(true, true, true, true);
+      gl.depthMask(true);
+    }
+    if (this.withGround) this._drawGround(state, cam);
     if (m) {
       gl.enable(gl.BLEND);
       gl.blendFunc(gl.SRC_ALPHA, gl.ONE_MINUS_SRC_ALPHA);
-      this._drawSkeleton(false, state, frame);
-      gl.disable(gl.BLEND);
+      if (skeleton) m.drawSkeleton(state, v.frame, false);
+      if (mesh && skeleton) m.drawMesh(state, v.frame, look.xray_alpha);  // see-through: the skeleton shows inside
     }
+    gl.disable(gl.BLEND);
+    gl.disable(gl.DEPTH_TEST);
+    // the page composites this canvas over the page: the view is opaque whatever its alpha held
+    gl.colorMask(false, false, false, true);
+    gl.clearColor(0, 0, 0, 1);
+    gl.clear(gl.COLOR_BUFFER_BIT);
+    gl.colorMask(true, true, true, true);
+  }
+
+  _drawGround(state, cam) {  // viewer/ground.py Ground.draw, blended as Renderer._draw_ground
+    const gl = this.gl, g = this.programs.ground, look = this.look.ground;
+    gl.enable(gl.BLEND);
+    gl.blendFuncSeparate(gl.ONE_MINUS_DST_ALPHA, gl.ZERO, gl.ONE, gl.ZERO);  // colour x (1 - shadow), alpha 1
+    gl.useProgram(g.program);
+    this.setView(g, state);
+    const fade = Math.max(look.fade_min_radius, look.fade_per_distance * cam.distance);
+    setUniform(gl, g, "u_center", [cam.target[0], cam.target[2]]);
+    setUniform(gl, g, "u_extent", fade);
+    setUniform(gl, g, "u_height", state.ground);
+    setUniform(gl, g, "u_base", look.base);
+    setUniform(gl, g, "u_line", look.line);
+    setUniform(gl, g, "u_background", this.look.background);
+    setUniform(gl, g, "u_cell", look.cell);
+    setUniform(gl, g, "u_fade_center", [cam.target[0], cam.target[2]]);
+    setUniform(gl, g, "u_fade_radius", fade);
+    gl.bindVertexArray(this.groundVao);
+    gl.drawArrays(gl.TRIANGLE_STRIP, 0, 4);
+    gl.bindVertexArray(null);
+    gl.disable(gl.BLEND);
+  }
+
+  setView(prog, state) {  // viewer/drawables.py set_view
+    const gl = this.gl, shadow = this.look.shadow;
+    setUniform(gl, prog, "u_view_proj", state.viewProj);
+    setUniform(gl, prog, "u_eye", state.eye);
+    setUniform(gl, prog, "u_key_dir", state.keyDir);
+    setUniform(gl, prog, "u_ground_height", state.ground);
+    setUniform(gl, prog, "u_falloff", shadow.falloff);
+    setUniform(gl, prog, "u_shadow_strength", shadow.strength);
+  }
+}
+
+// ------------------------------------------------------------------ a motion on the GPU
+/** One motion uploaded: its points (and skinning transforms), skeleton instances, and for a
+ * body the mesh's vertex array and shadow proxy (viewer/draw_mesh.py MeshDrawable). */
+class MotionDrawable {
+  constructor(stage, m, color) {
+    const gl = stage.gl;
+    this.stage = stage;
+    this.m = m;
+    this.color = color;
+    this.objects = { textures: [], buffers: [], vaos: [] };
+    this.points = this._texture(m.points, m.frames, m.joints);
+    const K = m.skeletonJoints, col = (arr, i) => [0, 1, 2, 3].map((k) => arr[4 * i + k] / 255);
+    const joints = Array.from({ length: K }, (_, j) => [j]);
+    const bones = Array.from({ length: m.bones }, (_, i) => [m.boneEnds[2 * i], m.boneEnds[2 * i + 1]]);
+    this.spheres = this._instances(joints, joints.map((_, j) => col(m.jointColors, j)), joints.map(() => m.jointRadius));
+    this.segments = this._instances(bones, bones.map((_, i) => col(m.boneColors, i)), bones.map(() => m.boneRadius));
+    this.mesh = null;
+    if (m.skin) {
+      const body = stage.body;
+      if (!body || body.id !== m.bodyId) throw new Error("the motion's body is not loaded");
+      this.transforms = this._texture(m.skin.transforms, m.frames, 3 * m.joints);
+      const shape = stage.shape(m.skin.betas);
+      this.mesh = vertexArray(gl, [[0, shape.pos, 3, gl.FLOAT, 0, 0], [1, shape.normal, 3, gl.FLOAT, 0, 0],
+        [2, body.joints, 4, gl.BYTE, 0, 0, { int: true }], [3, body.weights, 4, gl.UNSIGNED_SHORT, 0, 0, { normalized: true }]], body.faces);
+      this.objects.vaos.push(this.mesh);
+      const proxy = stage.look.shadow_proxy, white = [1, 1, 1, 1];
+      this.proxyBones = this._instances(proxy.bones.map((b) => [b[0], b[1]]), proxy.bones.map(() => white), proxy.bones.map((b) => b[2]));
+      this.proxyHead = this._instances([[proxy.head[0]]], [white], [proxy.head[1]]);
+    }
+  }
+
+  _texture(texels, frames, perFrame) {
+    const t = dataTexture(this.stage.gl, texels, frames, perFrame);
+    this.objects.textures.push(t.tex);
+    return t;
+  }
+
+  /** Instances with their lit and their shadow-splat vertex arrays (viewer/drawables.py _Instanced). */
+  _instances(points, colors, radii) {
+    if (!points.length) return null;
+    const gl = this.stage.gl, st = this.stage, inst = instances(gl, points, colors, radii);
+    const one = inst.ends === 1, s = inst.stride, endsType = [1, inst.ends, gl.INT, s, 0, { int: true, divisor: 1 }];
+    const color = [4, gl.FLOAT, s, 4 * inst.ends, { divisor: 1 }], radius = [1, gl.FLOAT, s, 4 * inst.ends + 16, { divisor: 1 }];
+    const lit = one
+      ? vertexArray(gl, [[0, st.sphere.pos, 3, gl.FLOAT, 0, 0], [1, inst.buf, ...endsType.slice(1)], [2, inst.buf, ...color], [3, inst.buf, ...radius]], st.sphere.ibo)
+      : vertexArray(gl, [[0, st.capsule.off, 3, gl.FLOAT, 0, 0], [1, st.capsule.t, 1, gl.FLOAT, 0, 0], [2, inst.buf, ...endsType.slice(1)],
+        [3, inst.buf, ...color], [4, inst.buf, ...radius]], st.capsule.ibo);
+    const splat = vertexArray(gl, [[0, st.splat.corners, 2, gl.FLOAT, 0, 0], [1, inst.buf, ...endsType.slice(1)], [2, inst.buf, ...radius]], st.splat.ibo);
+    this.objects.buffers.push(inst.buf);
+    this.objects.vaos.push(lit, splat);
+    return { lit, splat, count: inst.count, spheres: one };
+  }
+
+  _drawInstances(set, state, frame, shadow, texture) {
+    if (!set) return;
+    const gl = this.stage.gl, st = this.stage;
+    const prog = st.programs[shadow ? (set.spheres ? "splat_spheres" : "splat_segments") : (set.spheres ? "spheres" : "segments")];
+    gl.useProgram(prog.program);
+    st.setView(prog, state);
+    gl.activeTexture(gl.TEXTURE0 + DATA_UNIT);
+    gl.bindTexture(gl.TEXTURE_2D, texture.tex);
+    setUniform(gl, prog, "u_points", DATA_UNIT);
+    setUniform(gl, prog, "u_origin", texture.origin(frame));
+    setUniform(gl, prog, "u_radius_scale", shadow ? st.look.shadow.radius_scale : 1.0);
+    setUniform(gl, prog, "u_ramp_length", 0.0);
+    gl.bindVertexArray(shadow ? set.splat : set.lit);
+    const count = shadow ? st.splat.count : set.spheres ? st.sphere.count : st.capsule.count;
+    gl.drawElementsInstanced(gl.TRIANGLES, count, gl.UNSIGNED_INT, 0, set.count);
+    gl.bindVertexArray(null);
+  }
+
+  drawSkeleton(state, frame, shadow) {
+    this._drawInstances(this.spheres, state, frame, shadow, this.points);
+    this._drawInstances(this.segments, state, frame, shadow, this.points);
+  }
+
+  drawShadowProxy(state, frame) {
+    this._drawInstances(this.proxyBones, state, frame, true, this.points);
+    this._drawInstances(this.proxyHead, state, frame, true, this.points);
+  }
+
+  drawMesh(state, frame, alpha) {  // viewer/draw_mesh.py MeshDrawable.draw
+    const gl = this.stage.gl, st = this.stage, prog = st.programs.mesh, body = st.body;
+    gl.useProgram(prog.program);
+    st.setView(prog, state);
+    gl.activeTexture(gl.TEXTURE0 + DATA_UNIT);
+    gl.bindTexture(gl.TEXTURE_2D, this.transforms.tex);
+    setUniform(gl, prog, "u_transforms", DATA_UNIT);
+    setUniform(gl, prog, "u_origin", this.transforms.origin(frame));
+    setUniform(gl, prog, "u_color", [...this.color, alpha]);
+    gl.frontFace(body.data.clockwise ? gl.CW : gl.CCW);
+    gl.cullFace(gl.BACK);
+    gl.enable(gl.CULL_FACE);
+    gl.bindVertexArray(this.mesh);
+    gl.drawElements(gl.TRIANGLES, body.count, body.indexType, 0);
+    gl.bindVertexArray(null);
+    gl.disable(gl.CULL_FACE);
+  }
+
+  /** World position of the root (column 0) at ``frame``, or null when missing. */
+  root(frame) {
+    const m = this.m, f = Math.min(Math.max(frame, 0), m.frames - 1), i = 4 * f * m.joints;
+    return m.points[i + 3] ? [m.points[i], m.points[i + 1], m.points[i + 2]] : null;
+  }
+
+  release() {
+    const gl = this.stage.gl, o = this.objects;
+    o.textures.forEach((t) => gl.deleteTexture(t));
+    o.buffers.forEach((b) => gl.deleteBuffer(b));
+    o.vaos.forEach((v) => gl.deleteVertexArray(v));
+    this.objects = { textures: [], buffers: [], vaos: [] };
   }
 }
