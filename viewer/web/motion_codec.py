@@ -53,6 +53,7 @@ import numpy as np
 
 # imported here, not on first use: the server's first motion should not pay for the imports
 from motionscope.viewer.body import body_mesh_node, skeleton_node
+from motionscope.viewer.camera import Extent
 from motionscope.viewer.motion_scene import place_ground
 from motionscope.viewer.scene import Scene
 
@@ -102,6 +103,9 @@ class PageMotion:
     skeleton_joints: int = -1   #: spheres at columns 0..K-1 (-1: every column)
     skin: PageSkin | None = None
     body_id: bytes = bytes(8)   #: the first 8 bytes of the body message's SHA-256 (``body_codec.content_hash``)
+    #: What ``camera.frame_camera`` frames the view with: the extent of the desktop's scene of
+    #: this motion (``Scene.extent``). The server's, not sent.
+    extent: Extent | None = None
 
     def __post_init__(self):
         if self.skeleton_joints < 0:
@@ -130,7 +134,8 @@ def page_motion(motion, body_model=None, body_id: bytes = bytes(8)) -> PageMotio
         mesh = body_mesh_node(body_model, motion)
         posed = dataclasses.replace(motion, joints=mesh.joints, joint_ids=tuple(range(mesh.joints.shape[1])))
         node = skeleton_node(posed, body_joints_only=True)
-        ground = place_ground(Scene(nodes=[mesh, node]))
+        scene = Scene(nodes=[mesh, node])
+        ground = place_ground(scene)
         skin = PageSkin(betas=_betas(motion, body_model), rest_joints=_rest_joints(body_model, motion),
                         rotations=_quaternions(mesh.transforms[..., :3]))
         k = len(node.joint_ids)  # the body joints are the first columns of all 55
@@ -139,7 +144,7 @@ def page_motion(motion, body_model=None, body_id: bytes = bytes(8)) -> PageMotio
         return PageMotion(fps=float(motion.fps), joints=mesh.joints, bones=np.asarray(node.bones(), np.int64).reshape(-1, 2),
                           joint_colors=colors, bone_colors=np.asarray(node.bone_colors(), np.float64),
                           joint_radius=XRAY_JOINT_RADIUS, bone_radius=XRAY_BONE_RADIUS, ground_height=float(ground),
-                          skeleton_joints=k, skin=skin, body_id=body_id)
+                          skeleton_joints=k, skin=skin, body_id=body_id, extent=scene.extent())
     node = skeleton_node(motion, body_model, body_joints_only=True)
     if not node.joint_ids:  # a joint file without body joints: draw what it has
         node = skeleton_node(motion, body_model)
@@ -150,7 +155,8 @@ def page_motion(motion, body_model=None, body_id: bytes = bytes(8)) -> PageMotio
                       bones=np.asarray(node.bones(), np.int64).reshape(-1, 2),
                       joint_colors=np.asarray(node.joint_colors(), np.float64),
                       bone_colors=np.asarray(node.bone_colors(), np.float64),
-                      joint_radius=node.joint_radius, bone_radius=node.bone_radius, ground_height=float(ground))
+                      joint_radius=node.joint_radius, bone_radius=node.bone_radius, ground_height=float(ground),
+                      extent=scene.extent())
 
 
 def _betas(motion, body_model) -> np.ndarray:

@@ -190,6 +190,16 @@ def create_app(store_path: str | Path, body_model=None, body_model_loader: Calla
         data = await in_thread(service.motion, study_id, rater, request.path_params["trial"], side)
         return _gzipped(request, data, "private, max-age=3600")
 
+    async def cameras(request: Request) -> Response:
+        study_id, rater = await signed_in(request)
+        try:
+            aspect = float(request.query_params.get("aspect", "1.7778"))
+        except ValueError:
+            aspect = float("nan")
+        if not 0.1 <= aspect <= 10.0:  # (NaN fails this too)
+            raise ApiError(400, "aspect: a view's width / height, between 0.1 and 10")
+        return _json(await in_thread(service.cameras, study_id, rater, request.path_params["trial"], aspect))
+
     async def body(request: Request) -> Response:
         await signed_in(request)
         digest, data = await in_thread(service.body)
@@ -228,6 +238,7 @@ def create_app(store_path: str | Path, body_model=None, body_model_loader: Calla
         Route("/api/body/{digest:str}", body, methods=["GET"]),
         Route("/api/trials/{trial:int}", trial, methods=["GET"]),
         Route("/api/trials/{trial:int}/motion/{side:str}", motion, methods=["GET"]),
+        Route("/api/trials/{trial:int}/cameras", cameras, methods=["GET"]),
         Route("/api/trials/{trial:int}/rating", rating, methods=["POST"]),
         Route("/api/{rest:path}", api_not_found),
     ]

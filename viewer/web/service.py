@@ -20,7 +20,7 @@ from typing import Callable
 from motionscope import __version__
 from motionscope.engine.rating.store import (PREFERENCES, SCORE_RANGE, SIDES, ClientKeyConflict, RatingError, Store,
                                              StoreError)
-from motionscope.viewer.camera import PRESETS
+from motionscope.viewer.camera import CAMERA_CHOICES, PRESETS, Extent, frame_camera
 from motionscope.viewer.web import body_codec, motion_codec
 
 log = logging.getLogger("motionscope.web")
@@ -58,7 +58,7 @@ class RatingService:
         self._body_model_loader = body_model_loader
         self._body_lock = threading.Lock()
         self._body_message: tuple[bytes, bytes] | None = None  # (content hash, gzipped message)
-        self._motions: OrderedDict[int, bytes] = OrderedDict()  # sequence id -> gzipped message
+        self._motions: OrderedDict[int, _Prepared] = OrderedDict()  # sequence id -> its page form
         self._motions_lock = threading.Lock()
         self._encoding: dict[int, Future] = {}  # sequence id -> the encode in progress
         # encodes the motions a rater is about to see while the page is still starting up
@@ -210,11 +210,22 @@ class RatingService:
         a = self._own(study_id, rater, assignment_id)
         if side not in a.sides:
             raise ApiError(404, f"trial {assignment_id} has no {side} motion")
-        return self._encoded(a.sequence_id(side))
+        return self._encoded(a.sequence_id(side)).data
 
-    def _encoded(self, sequence_id: int) -> bytes:
-        """The page's binary form of a sequence's motion, gzipped (cached; one encode at a
-        time each)."""
+    def cameras(self, study_id: int, rater: str, assignment_id: int, aspect: float) -> dict:
+        """Each view's camera at every preset for views of ``aspect`` (width / height): what
+        ``camera.frame_camera`` gives the desktop for the same motion, each view framed on its
+        own motion (``auto``: the preset the desktop opens with, named in its ``preset``)."""
+        a = self._own(study_id, rater, assignment_id)
+        out: dict = {"aspect": aspect}
+        for side in a.sides:
+            extent = self._encoded(a.sequence_id(side)).extent
+            out[side] = {name: frame_camera([extent], aspect, name).to_dict() for name in ("auto", *CAMERA_CHOICES)}
+        return out
+
+    def _encoded(self, sequence_id: int) -> "_Prepared":
+        """The page's binary form of a sequence's motion, gzipped, and its extent (cached; one
+        encode at a time each)."""
         with self._motions_lock:
             if sequence_id in self._motions:
                 self._motions.move_to_end(sequence_id)
@@ -231,7 +242,7 @@ class RatingService:
                 page = motion_codec.page_motion(motion, self.body_model(), body_id=body_id)
             else:
                 page = motion_codec.page_motion(motion)
-            data = gzip.compress(motion_codec.encode(page), GZIP_LEVEL, mtime=0)
+            data = _Prepared(gzip.compress(motion_codec.encode(page), GZIP_LEVEL, mtime=0), page.extent)
         except BaseException as err:
             mine.set_exception(err)
             raise
@@ -376,6 +387,12 @@ class RatingService:
             with self._stores_lock:
                 self._stores.append(s)
         return s
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    data: bytes      #: the gzipped ``motion_codec`` message
+    extent: Extent   #: what its views are framed on
 
 
 @dataclass

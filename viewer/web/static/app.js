@@ -19,7 +19,7 @@ const S = {
   form: {}, preference: null, focusSide: "left", focusField: 0, activeView: "left", linked: true,
   viewpoint: { left: "three_quarter", right: "three_quarter" }, shownAt: 0, startedAt: null,
   retryDelay: 2000, retryTimer: null, online: true, stage: null, skeleton: false,
-  motionCache: new Map(), trialCache: new Map(), bodyCache: new Map(), loading: false, metrics: { trialLoadMs: [], trialLoad: [] },
+  motionCache: new Map(), trialCache: new Map(), bodyCache: new Map(), cameraCache: new Map(), cameras: null, loading: false, metrics: { trialLoadMs: [], trialLoad: [] },
 };
 window.motionscope = S;  // for the browser test and the curious
 /** The page's pixels now (drawn in this task, so the canvas still holds them), and where each
@@ -65,6 +65,24 @@ function trialJson(id) {  // a prefetched trial is used once: a later visit asks
   const p = S.trialCache.get(id) || api(`/api/trials/${id}`).then((r) => r.json());
   S.trialCache.delete(id);
   return p;
+}
+
+/** The views' width / height, as the cameras are framed for. */
+function viewAspect() {
+  const el = S.views.left.el;
+  return Math.round(1000 * Math.max(el.clientWidth, 1) / Math.max(el.clientHeight, 1)) / 1000;
+}
+
+/** Each view's camera at every preset, framed by the server (the desktop's frame_camera). */
+function camerasJson(id, aspect = viewAspect()) {
+  const key = `${id}@${aspect}`;
+  if (!S.cameraCache.has(key)) {
+    const p = api(`/api/trials/${id}/cameras?aspect=${aspect}`).then((r) => r.json());
+    p.catch(() => S.cameraCache.delete(key));
+    S.cameraCache.set(key, p);
+    if (S.cameraCache.size > 12) S.cameraCache.delete(S.cameraCache.keys().next().value);
+  }
+  return S.cameraCache.get(key);
 }
 
 function motionBytes(id, side) {
@@ -215,10 +233,10 @@ async function showTrial(index) {
   S.index = index;
   S.loading = true;  // no drawing of the old item meanwhile: the main thread is the new one's
   renderProgress();
-  let trial, buffers;
+  let trial, cameras, buffers;
   try {
-    [trial, ...buffers] = await Promise.all([
-      trialJson(entry.id),
+    [trial, cameras, ...buffers] = await Promise.all([
+      trialJson(entry.id), camerasJson(entry.id),
       ...entry.sides.map((side) => motionBytes(entry.id, side)),
     ]);
   } catch (err) {
@@ -243,6 +261,7 @@ async function showTrial(index) {
   if (S.index !== index) return;
   S.trial = trial;
   S.motions = motions;
+  S.cameras = cameras;
   const tDecoded = performance.now();
   ["left", "right"].forEach((side, i) => {
     const view = S.views[side];
@@ -255,7 +274,7 @@ async function showTrial(index) {
   S.playing = true;
   S.fps = Math.max(...Object.values(S.motions).map((m) => m.fps));
   $("scrub").max = String(Math.max(1, Math.round(S.duration * S.fps)));
-  for (const side of ["left", "right"]) S.viewpoint[side] = S.motions[side] ? initialViewpoint(S.motions[side]) : "three_quarter";
+  for (const side of ["left", "right"]) S.viewpoint[side] = cameras[side] ? cameras[side].auto.preset : "three_quarter";
   frameViews();
   // the form: a draft from before a reload, else the rater's own earlier rating, else empty
   const draft = JSON.parse(localStorage.getItem(DRAFT_KEY(trial.id)) || "null");
@@ -297,37 +316,26 @@ function prefetch(index) {
     S.trialCache.set(next.id, p);
   }
   for (const side of next.sides) motionBytes(next.id, side).catch(() => {});
+  camerasJson(next.id).catch(() => {});
 }
 
-/** A clip whose root travels further than this (metres, horizontally) opens with the follow camera
- * (viewer/ui/viewports.py initial_preset). */
-const FOLLOW_TRAVEL = 2.5;
-
-function initialViewpoint(m) {
-  const travel = Math.hypot(m.hi[0] - m.lo[0], m.hi[2] - m.lo[2]);
-  return travel > FOLLOW_TRAVEL + 1.0 ? "follow" : "three_quarter";
-}
-
-/** Aim each view's camera at its own motion (viewer/ui/viewports.py Viewports.frame). */
+/** Each view's camera at its viewpoint, as the server framed it for this motion; when the
+ * views' shape has changed (a resized window), framed again for the new one. */
 function frameViews() {
   for (const side of ["left", "right"]) {
-    const view = S.views[side], m = S.motions[side], name = S.viewpoint[side];
-    const preset = S.session.camera_presets[name === "follow" ? "three_quarter" : name];
-    if (preset) [view.camera.yaw, view.camera.pitch] = preset;
-    view.camera.follow = name === "follow";
-    if (!m) continue;
-    let lo = m.lo, hi = m.hi;
-    if (view.camera.follow && view.drawable) {
-      const root = view.drawable.root(Math.floor(S.time * m.fps)) || [0, 0, 0];
-      lo = [root[0] - 0.6, m.lo[1], root[2] - 0.6];
-      hi = [root[0] + 0.6, m.hi[1], root[2] + 0.6];
-    }
-    lo = [lo[0] - 0.08, Math.min(lo[1], m.ground) - 0.04, lo[2] - 0.08];
-    hi = [hi[0] + 0.08, hi[1] + 0.18, hi[2] + 0.08];
-    const el = view.el;
-    view.camera.frame(lo, hi, Math.max(el.clientWidth, 1) / Math.max(el.clientHeight, 1));
+    const c = S.cameras && S.cameras[side] && S.cameras[side][S.viewpoint[side]];
+    if (c) S.views[side].camera.assign(c);
   }
   renderViewpoints();
+  const aspect = viewAspect(), trialId = S.trial && S.trial.id;
+  if (S.cameras && Math.abs(aspect / S.cameras.aspect - 1) > 0.01) {
+    camerasJson(trialId, aspect).then((cameras) => {
+      if (!S.trial || S.trial.id !== trialId) return;
+      S.cameras = cameras;
+      frameViews();
+      drawAll();
+    }).catch(() => {});
+  }
 }
 
 function setViewpoint(side, name) {

@@ -1,5 +1,7 @@
-// The desktop's orbit camera (viewer/camera.py) for the page: the same presets, projection,
-// framing and follow mode, in column-major matrices for WebGL.
+// The desktop's orbit camera (viewer/camera.py) for the page: the same projection, orbit and
+// follow mode, in column-major matrices for WebGL. Framing is not done here: the server frames
+// every view with the desktop's one framing function (camera.frame_camera) and the page takes
+// its cameras (/api/trials/{id}/cameras).
 
 const norm = (v) => { const l = Math.hypot(v[0], v[1], v[2]) || 1e-12; return [v[0] / l, v[1] / l, v[2] / l]; };
 const cross = (a, b) => [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
@@ -57,27 +59,10 @@ export class Camera {
     this.pitch = Math.min(89, Math.max(-89, this.pitch + dPitch));
   }
   zoom(factor) { this.distance = Math.min(500, Math.max(0.05, this.distance * factor)); }
-  /** viewer/camera.py Camera.frame: aim at the box and back off until every corner fits. */
-  frame(lo, hi, aspect, margin = 1.12) {
-    this.target = [0, 1, 2].map((i) => (lo[i] + hi[i]) / 2);
-    const corners = [];
-    for (const x of [lo[0], hi[0]]) for (const y of [lo[1], hi[1]]) for (const z of [lo[2], hi[2]]) corners.push([x, y, z]);
-    const axes = this.axes();
-    const tanY = Math.tan(rad(this.fovY) / 2) / margin, tanX = tanY * aspect;
-    for (let round = 0; round < 4; round++) {
-      const local = corners.map((c) => { const d = [c[0] - this.target[0], c[1] - this.target[1], c[2] - this.target[2]]; return axes.map((a) => dot(a, d)); });
-      let need = 0.3;
-      for (const l of local) need = Math.max(need, l[2] + Math.abs(l[0]) / tanX, l[2] + Math.abs(l[1]) / tanY);
-      this.distance = need;
-      if (round === 3) break;
-      const depth = local.map((l) => this.distance - l[2]);
-      if (depth.some((d) => d <= 1e-3)) break;
-      const nx = local.map((l, i) => l[0] / (depth[i] * tanX)), ny = local.map((l, i) => l[1] / (depth[i] * tanY));
-      const mx = (Math.min(...nx) + Math.max(...nx)) / 2, my = (Math.min(...ny) + Math.max(...ny)) / 2;
-      for (let i = 0; i < 3; i++) this.target[i] += this.distance * (mx * tanX * axes[0][i] + my * tanY * axes[1][i]);
-    }
-    this.followHeight = this.target[1];
-    this.followOffset = [this.target[0] - (lo[0] + hi[0]) / 2, this.target[2] - (lo[2] + hi[2]) / 2];
+  /** Take a camera the server framed (viewer/camera.py frame_camera(...).to_dict()). */
+  assign(c) {
+    this.target = [...c.target]; this.yaw = c.yaw; this.pitch = c.pitch; this.distance = c.distance; this.fovY = c.fov_y;
+    this.follow = c.follow; this.followHeight = c.follow_height; this.followOffset = [...c.follow_offset];
   }
   /** viewer/camera.py Camera.update: in follow mode, keep the target over the root (x, z). */
   update(root) {
