@@ -34,16 +34,13 @@ from typing import Any, Mapping
 import numpy as np
 
 from motionscope.engine.motion import PARAM_FIELDS, Motion
-from motionscope.engine.rating import fields
+from motionscope.engine.rating import validation
 from motionscope.engine.rating.judges.base import Assessment, motion_content_hash
-from motionscope.engine.rating.rubric import Rubric, RubricError
+from motionscope.engine.rating.rubric import Rubric
 from motionscope.engine.rating.schema import MIGRATIONS, SCHEMA_VERSION
 from motionscope.engine.rating.study import StudySpec, plan_assignments, plan_rater_trials
 from motionscope.engine.rating.transaction import Transaction
-
-SIDES = ("left", "right")
-PREFERENCES = ("left", "right", "tie")
-SCORE_RANGE = (1, 10)
+from motionscope.engine.rating.validation import PREFERENCES, SCORE_RANGE, SIDES  # noqa: F401  (the store's API)
 
 
 class StoreError(ValueError):
@@ -435,7 +432,7 @@ class Store:
         a, clean, time_spent_s, started_at, comment = self._checked(
             assignment_id, ratings, preference, time_spent_s, started_at, comment, rater)
         if client_key is not None and not (isinstance(client_key, str) and 0 < len(client_key) <= 128
-                                           and fields.is_valid_unicode(client_key)):
+                                           and validation.is_valid_unicode(client_key)):
             raise RatingError("client_key: must be 1-128 characters of text")
         with self._tx():
             if client_key is not None:
@@ -532,51 +529,13 @@ class Store:
         study = self.study_of_assignment(assignment_id)
         if rater is not None and rater != a.rater:
             raise RatingError(f"assignment {assignment_id} belongs to another rater")
-        clean = self._validate(a, study.rubric, ratings, preference)
         try:
-            time_spent_s, started_at = fields.time_spent(time_spent_s), fields.started_at(started_at)
-            comment = fields.text(comment, "comment")
-        except ValueError as err:
+            clean = validation.check_ratings(a.sides, a.multi_action, study.rubric, ratings, preference)
+            time_spent_s, started_at = validation.time_spent(time_spent_s), validation.started_at(started_at)
+            comment = validation.text(comment, "comment")
+        except ValueError as err:  # (a RubricError too)
             raise RatingError(str(err)) from None
         return a, clean, time_spent_s, started_at, comment
-
-    @staticmethod
-    def _validate(a: Assignment, rubric: Rubric, ratings, preference) -> dict[str, tuple[dict, int]]:
-        if not isinstance(ratings, Mapping):
-            raise RatingError("ratings: must map sides to ratings")
-        for side in ratings:
-            if side not in a.sides:
-                raise RatingError(f"ratings: side {fields.shown(side)} is not shown in this trial "
-                                  f"(sides: {', '.join(a.sides)})")
-        out = {}
-        for side in a.sides:
-            if side not in ratings:
-                raise RatingError(f"ratings: the {side} motion is not rated")
-            r = ratings[side]
-            if not isinstance(r, Mapping):
-                raise RatingError(f"ratings.{side}: must be an object with 'labels' and 'score'")
-            unknown = set(r) - {"labels", "score"}
-            if unknown:
-                raise RatingError(f"ratings.{side}: unknown field(s) {sorted(unknown)}")
-            score = r.get("score")
-            if score is None:
-                raise RatingError(f"ratings.{side}.score: missing (an integer {SCORE_RANGE[0]}-{SCORE_RANGE[1]})")
-            if isinstance(score, bool) or not isinstance(score, (int, np.integer)) or \
-                    not SCORE_RANGE[0] <= int(score) <= SCORE_RANGE[1]:
-                raise RatingError(f"ratings.{side}.score: must be an integer {SCORE_RANGE[0]}-{SCORE_RANGE[1]}, "
-                                  f"got {fields.shown(score)}")
-            try:
-                scored = rubric.score(r.get("labels") or {}, a.multi_action, source=f"ratings.{side}.labels")
-            except RubricError as err:
-                raise RatingError(str(err)) from None
-            out[side] = (scored.labels, int(score))
-        if preference is not None:
-            if preference not in PREFERENCES:
-                raise RatingError(f"preference: must be one of {', '.join(PREFERENCES)} or empty, "
-                                  f"got {fields.shown(preference)}")
-            if len(a.sides) < 2:
-                raise RatingError("preference: this trial shows one motion; there is nothing to prefer")
-        return out
 
     def submission(self, assignment_id: int, revision: int | None = None) -> dict[str, Any] | None:
         """A submitted rating (the latest revision by default) with its per-side ratings."""

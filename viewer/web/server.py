@@ -12,22 +12,34 @@ uvicorn on loopback. What it guarantees (tests/test_web_api.py checks each):
   that is not the signed-in rater's is refused (403); their own earlier ratings come back so
   they can resume or revise, nobody else's ever do.
 - **Blind by construction.** Nothing the page receives names a method, a file path, a motion
-  id or another rater: trials carry the prompt and sides "left"/"right", motions come as
-  joint positions in ``motion_codec``'s binary form, built from numbers only.
-- **Validated, then committed, then answered.** A rating is checked against the study's
-  rubric by ``Store.submit`` (4xx with the reason, nothing stored) and is committed, with
+  id or another rater: trials carry the prompt and sides "left"/"right", motions come in
+  ``motion_codec``'s binary form (joints, and for a body its shape and joint rotations), the
+  body model in ``body_codec``'s, the views' cameras as numbers, all built from numbers only.
+- **Drawn as the desktop draws.** The page gets the desktop's shaders (``glsl_es``), the
+  renderer's constants (``page_data``), the body model once (``/api/body/<content hash>``,
+  cached by the browser) and each view's camera from the desktop's framing function
+  (``/api/trials/{id}/cameras``: ``camera.frame_camera`` of that view's own motion).
+- **Checked, then committed, then answered.** A rating gets every check the store makes
+  (``Store.check_submission``: the rubric, bounded finite numbers, a real ISO-8601
+  ``started_at``, valid Unicode) before it joins a group commit, so no value one rater sends
+  can fail another's rating (4xx with the reason, nothing stored). It is committed, with
   ``synchronous = FULL``, before the response is sent. The ratings that arrive in the same
   turn of the event loop are committed together in one transaction (``Store.stage_many``,
-  each in its own savepoint: one refused rating refuses nobody else's), so fifty raters
-  submitting at once wait for one disk sync, not fifty; the sync itself runs on a worker
-  thread, so the server goes on answering while the disk works. While another program
-  holds the write lock the commit is retried every few ms without blocking the server.
-- **No path traversal.** Static files are a fixed name -> file table, not a folder lookup;
-  every other route is a typed pattern (``/api/trials/{int}``).
+  each in its own savepoint), so fifty raters submitting at once wait for one disk sync, not
+  fifty; the sync itself runs on a worker thread, so the server goes on answering while the
+  disk works. Should a group still fail as a whole, each of its ratings is tried again in a
+  transaction of its own. While another program holds the write lock the commit is retried
+  every few ms without blocking the server.
+- **No path traversal, no redirects.** Static files are a fixed name -> file table, not a
+  folder lookup; every other route is a typed pattern (``/api/trials/{int}``); nothing
+  redirects (a redirect would be built from the request's Host header).
 - **A retry stores nothing twice.** The page names each rating it sends (``Idempotency-Key``,
-  the key of its outbox entry); a retry after a lost answer gets the stored revision back.
-- **No secrets in logs.** One line per request: method, path (never the query or headers),
-  status and time.
+  the key of its outbox entry); a retry after a lost answer gets the stored revision back,
+  the same key with another rating a 409.
+- **Every answer has the security headers**, and every error is JSON, unhandled ones included
+  (a 500 that names no internals; the log has the traceback).
+- **No secrets in logs, one line per request.** Method, path (never the query or headers),
+  status and time, with control characters escaped (a path cannot forge a log line).
 """
 
 from __future__ import annotations
@@ -51,7 +63,7 @@ from starlette.requests import Request
 from starlette.responses import JSONResponse, Response
 from starlette.routing import Route
 
-from motionscope.engine.rating import fields
+from motionscope.engine.rating import validation
 from motionscope.viewer.web import page_data
 from motionscope.viewer.web.service import ApiError, RatingService
 
@@ -114,10 +126,10 @@ def parse_json(raw: bytes) -> Any:
                 raise ApiError(400, f"the rating is not valid JSON (nested more than {MAX_JSON_DEPTH} deep)")
             items = value.items() if isinstance(value, dict) else enumerate(value)
             for k, v in items:
-                if isinstance(k, str) and not fields.is_valid_unicode(k):
+                if isinstance(k, str) and not validation.is_valid_unicode(k):
                     raise ApiError(400, "the rating holds text that is not valid Unicode (a lone surrogate)")
                 stack.append((v, depth + 1))
-        elif isinstance(value, str) and not fields.is_valid_unicode(value):
+        elif isinstance(value, str) and not validation.is_valid_unicode(value):
             raise ApiError(400, "the rating holds text that is not valid Unicode (a lone surrogate)")
     return body
 

@@ -1,9 +1,10 @@
-"""Checks on a rating's free fields (time spent, start time, comment), made before anything is
-written: a value that passes is one SQLite stores as given and an export writes as given.
+"""The checks a submitted rating passes before anything of it is written: its ratings against
+the study's rubric, and its free fields (time spent, start time, comment). A value that
+passes is one SQLite stores as given and an export writes as given.
 
 Every check raises ``ValueError`` with a message naming the field; ``Store`` turns it into a
-``RatingError``. The web server runs the same checks before a rating joins a group commit, so
-no rater's input can make a transaction fail for the others.
+``RatingError``. The web server has the store run them before a rating joins a group commit
+(``Store.check_submission``), so no rater's input can make a transaction fail for the others.
 """
 
 from __future__ import annotations
@@ -11,8 +12,12 @@ from __future__ import annotations
 import math
 import re
 from datetime import datetime, timezone
-from numbers import Real
-from typing import Any
+from numbers import Integral, Real
+from typing import Any, Mapping, Sequence
+
+SIDES = ("left", "right")
+PREFERENCES = ("left", "right", "tie")
+SCORE_RANGE = (1, 10)
 
 #: The most time a rater can have spent on one item: a week (a page left open over a weekend
 #: still counts; 1e308 seconds does not).
@@ -40,6 +45,44 @@ def is_valid_unicode(value: str) -> bool:
     except UnicodeEncodeError:
         return False
     return True
+
+
+def check_ratings(sides: Sequence[str], multi_action: bool, rubric, ratings: Any,
+                  preference: Any) -> dict[str, tuple[dict, int]]:
+    """A trial's ratings (``{side: {"labels": {dimension: label}, "score": 1..10}}`` for each
+    of its ``sides``) and preference against ``rubric``: side -> (the rubric's labels, score)."""
+    if not isinstance(ratings, Mapping):
+        raise ValueError("ratings: must map sides to ratings")
+    for side in ratings:
+        if side not in sides:
+            raise ValueError(f"ratings: side {shown(side)} is not shown in this trial "
+                             f"(sides: {', '.join(sides)})")
+    out = {}
+    for side in sides:
+        if side not in ratings:
+            raise ValueError(f"ratings: the {side} motion is not rated")
+        r = ratings[side]
+        if not isinstance(r, Mapping):
+            raise ValueError(f"ratings.{side}: must be an object with 'labels' and 'score'")
+        unknown = set(r) - {"labels", "score"}
+        if unknown:
+            raise ValueError(f"ratings.{side}: unknown field(s) {sorted(unknown)}")
+        score = r.get("score")
+        if score is None:
+            raise ValueError(f"ratings.{side}.score: missing (an integer {SCORE_RANGE[0]}-{SCORE_RANGE[1]})")
+        if isinstance(score, bool) or not isinstance(score, Integral) or \
+                not SCORE_RANGE[0] <= int(score) <= SCORE_RANGE[1]:
+            raise ValueError(f"ratings.{side}.score: must be an integer {SCORE_RANGE[0]}-{SCORE_RANGE[1]}, "
+                             f"got {shown(score)}")
+        scored = rubric.score(r.get("labels") or {}, multi_action, source=f"ratings.{side}.labels")  # RubricError
+        out[side] = (scored.labels, int(score))
+    if preference is not None:
+        if preference not in PREFERENCES:
+            raise ValueError(f"preference: must be one of {', '.join(PREFERENCES)} or empty, "
+                             f"got {shown(preference)}")
+        if len(sides) < 2:
+            raise ValueError("preference: this trial shows one motion; there is nothing to prefer")
+    return out
 
 
 def time_spent(value: Any) -> float:
