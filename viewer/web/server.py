@@ -76,6 +76,9 @@ STATIC_FILES = {
     "gl.js": ("gl.js", "text/javascript; charset=utf-8"),
     "camera.js": ("camera.js", "text/javascript; charset=utf-8"),
     "codec.js": ("codec.js", "text/javascript; charset=utf-8"),
+    "form.js": ("form.js", "text/javascript; charset=utf-8"),
+    "signin.js": ("signin.js", "text/javascript; charset=utf-8"),
+    "state.js": ("state.js", "text/javascript; charset=utf-8"),
     "style.css": ("style.css", "text/css; charset=utf-8"),
 }
 MAX_BODY_BYTES = 64 * 1024          # a rating is well under 2 kB

@@ -3,25 +3,13 @@
 // made while the server is unreachable is kept and retried, never lost silently.
 import { Camera } from "./camera.js";
 import { decodeBody, decodeMotion, decodePrimitives } from "./codec.js";
+import { choice, fields, missingFields, renderForm, saveDraft, stepValue } from "./form.js";
 import { Stage } from "./gl.js";
+import { takeLinkToken } from "./signin.js";
+import { $, ApiError, DRAFT_KEY, OUTBOX_KEY, S, SIDE_NAME, SPEEDS, TOKEN_KEY, VIEWPOINTS, api, refusedForGood } from "./state.js";
 
-const $ = (id) => document.getElementById(id);
-const SIDE_NAME = { left: "A", right: "B" };
-const SPEEDS = [0.25, 0.5, 1, 1.5, 2];
-const VIEWPOINTS = [["front", "Front", "1"], ["side", "Side", "2"], ["top", "Top", "3"], ["three_quarter", "3/4", "4"], ["follow", "Follow", "5"]];
-const TOKEN_KEY = "motionscope.token";
-const OUTBOX_KEY = "motionscope.outbox";
-const DRAFT_KEY = (id) => `motionscope.draft.${id}`;
-
-const S = {
-  token: null, session: null, index: 0, trial: null, views: {}, motions: {},
-  time: 0, duration: 0, playing: true, speed: 2, lastTick: 0,
-  form: {}, preference: null, focusSide: "left", focusField: 0, activeView: "left", linked: true,
-  viewpoint: { left: "three_quarter", right: "three_quarter" }, shownAt: 0, startedAt: null,
-  retryDelay: 2000, retryTimer: null, online: true, stage: null, skeleton: false,
-  motionCache: new Map(), trialCache: new Map(), bodyCache: new Map(), cameraCache: new Map(), cameras: null, loading: false, metrics: { trialLoadMs: [], trialLoad: [] },
-};
 window.motionscope = S;  // for the browser test and the curious
+S.onConnection = (ok) => setOnline(ok);
 /** The page's pixels now (drawn in this task, so the canvas still holds them), and where each
  * view is on it (CSS pixels): for the browser test. */
 S.snapshot = ({ ground = true } = {}) => {
@@ -33,33 +21,6 @@ S.snapshot = ({ ground = true } = {}) => {
   }));
   return { url, rects: viewRects(), scale: S.stage.canvas.width / S.stage.canvas.clientWidth, cameras, frames: framesNow() };
 };
-
-// ------------------------------------------------------------------ API
-class ApiError extends Error {
-  constructor(status, reason) { super(reason); this.status = status; }
-}
-// The server looked at the rating and will never take it as it is (a 4xx other than a lost
-// sign-in or a timeout). Anything else (unreachable, 5xx: the store busy or failing) is kept
-// in the outbox and sent again.
-const refusedForGood = (err) => err instanceof ApiError && err.status >= 400 && err.status < 500
-  && ![401, 408, 429].includes(err.status);
-
-async function api(path, options = {}, token = S.token) {
-  let response;
-  try {
-    response = await fetch(path, { ...options, headers: { ...(options.headers || {}), Authorization: `Bearer ${token}` } });
-  } catch (err) {
-    setOnline(false);
-    throw err;  // network: the server is unreachable
-  }
-  setOnline(true);
-  if (!response.ok) {
-    let reason = response.statusText;
-    try { reason = (await response.json()).error || reason; } catch (_) { /* not JSON */ }
-    throw new ApiError(response.status, reason);
-  }
-  return response;
-}
 
 function trialJson(id) {  // a prefetched trial is used once: a later visit asks again (it may be rated by then)
   const p = S.trialCache.get(id) || api(`/api/trials/${id}`).then((r) => r.json());
@@ -222,11 +183,6 @@ function renderProgress() {
 }
 
 // ------------------------------------------------------------------ trial
-function dimensionsFor(trial) {
-  return S.session.rubric.dimensions.filter((d) => d.applies_to === "all" || trial.multi_action);
-}
-function fields(trial) { return [...dimensionsFor(trial).map((d) => d.key), "score"]; }
-
 async function showTrial(index) {
   const t0 = performance.now();
   const entry = S.session.trials[index];
@@ -401,112 +357,6 @@ function togglePlay() { S.playing = !S.playing; drawAll(); }
 function replay() { S.time = 0; S.playing = true; drawAll(); }
 function setSpeed(i) { S.speed = Math.min(Math.max(i, 0), SPEEDS.length - 1); renderSpeeds(); }
 
-// ------------------------------------------------------------------ the form
-function human(key) { return key.replace(/_/g, " "); }
-
-function renderForm() {
-  const trial = S.trial;
-  for (const side of ["left", "right"]) {
-    const el = $(`form-${side}`);
-    el.innerHTML = "";
-    el.classList.toggle("hidden", !trial.sides.includes(side));
-    if (!trial.sides.includes(side)) continue;
-    el.classList.toggle("focus", S.focusSide === side);
-    const head = document.createElement("div");
-    head.className = "form-head";
-    head.innerHTML = `<span class="tag">${SIDE_NAME[side]}</span> Motion ${SIDE_NAME[side]}`;
-    el.appendChild(head);
-    const f = S.form[side];
-    fields(trial).forEach((key, i) => {
-      const row = document.createElement("div");
-      row.className = "field" + (S.focusSide === side && S.focusField === i ? " focused" : "");
-      const title = document.createElement("div");
-      title.className = "field-title";
-      const seg = document.createElement("div");
-      seg.className = "seg";
-      if (key === "score") {
-        title.textContent = "Overall score (1 = worst, 10 = best)";
-        for (let v = S.session.score_range[0]; v <= S.session.score_range[1]; v++) {
-          seg.appendChild(choice(String(v), f.score === v, `${side}.score`, String(v), () => { f.score = v; changed(side, i); }));
-        }
-      } else {
-        const dim = S.session.rubric.dimensions.find((d) => d.key === key);
-        title.textContent = dim.question || human(dim.key);
-        for (const lab of dim.labels) {
-          const b = choice(human(lab.key), f.labels[key] === lab.key, `${side}.${key}`, lab.key, () => { f.labels[key] = lab.key; changed(side, i); });
-          b.title = lab.text;
-          seg.appendChild(b);
-        }
-        const chosen = dim.labels.find((l) => l.key === f.labels[key]);
-        if (chosen && chosen.text) { const d = document.createElement("div"); d.className = "hint"; d.textContent = chosen.text; row.appendChild(d); }
-      }
-      row.prepend(seg);
-      row.prepend(title);
-      el.appendChild(row);
-    });
-  }
-  const pref = $("preference");
-  pref.innerHTML = "";
-  const two = trial.sides.length > 1;
-  pref.parentElement.classList.toggle("disabled", !two);
-  for (const [value, text] of [[null, "None"], ["left", "A better"], ["right", "B better"], ["tie", "Tie"]]) {
-    const b = choice(text, S.preference === value, "preference", String(value), () => { S.preference = value; saveDraft(); renderForm(); });
-    b.disabled = !two;
-    pref.appendChild(b);
-  }
-  const missing = missingFields();
-  $("submit").disabled = false;
-  $("submit").classList.toggle("ready", !missing.length);
-}
-
-function choice(text, on, field, value, onClick) {
-  const b = document.createElement("button");
-  b.type = "button";
-  b.textContent = text;
-  b.className = on ? "on" : "";
-  b.dataset.field = field;
-  b.dataset.value = value;
-  b.addEventListener("click", (e) => { onClick(); e.currentTarget.blur(); });
-  return b;
-}
-
-function changed(side, fieldIndex) {
-  S.focusSide = side;
-  S.focusField = fieldIndex;
-  saveDraft();
-  renderForm();
-}
-
-function saveDraft() {
-  localStorage.setItem(DRAFT_KEY(S.trial.id), JSON.stringify({ form: S.form, preference: S.preference }));
-}
-
-function missingFields() {
-  const out = [];
-  for (const side of S.trial.sides) {
-    for (const key of fields(S.trial)) {
-      const f = S.form[side];
-      if (key === "score" ? f.score == null : !f.labels[key]) out.push(`${SIDE_NAME[side]}: ${human(key)}`);
-    }
-  }
-  return out;
-}
-
-function stepValue(delta) {
-  const side = S.focusSide, key = fields(S.trial)[S.focusField], f = S.form[side];
-  if (key === "score") {
-    const [lo, hi] = S.session.score_range;
-    f.score = Math.min(hi, Math.max(lo, (f.score ?? (delta > 0 ? 5 : 6)) + delta));  // as the desktop screen
-  } else {
-    const labels = S.session.rubric.dimensions.find((d) => d.key === key).labels.map((l) => l.key);
-    const i = labels.indexOf(f.labels[key]);
-    const next = i < 0 ? (delta > 0 ? 0 : labels.length - 1) : (i + delta + labels.length) % labels.length;
-    f.labels[key] = labels[next];
-  }
-  saveDraft();
-  renderForm();
-}
-
 async function submit() {
   const missing = missingFields();
   if (missing.length) {
@@ -649,46 +499,6 @@ function onKey(e) {
 }
 
 // ------------------------------------------------------------------ start
-// Who a token signs in as: {rater, study}, or null when the server says it is not valid.
-async function whoIs(token) {
-  try {
-    const s = await (await api("/api/session", {}, token)).json();
-    return { rater: s.rater, study: s.study.name };
-  } catch (err) {
-    if (err instanceof ApiError && err.status === 401) return null;
-    throw err;
-  }
-}
-
-// A link's token replaces the one this browser keeps only when that signs in as the same
-// rater, is no longer valid, or the rater says so: opening someone else's link never
-// silently makes every tab of this browser rate as them.
-async function takeLinkToken() {
-  const hash = new URLSearchParams(location.hash.slice(1));
-  const link = hash.get("t");
-  if (!link) return;
-  history.replaceState(null, "", location.pathname + location.search);  // the token leaves the address bar
-  const kept = localStorage.getItem(TOKEN_KEY);
-  if (!kept || kept === link) { localStorage.setItem(TOKEN_KEY, link); return; }
-  const [mine, theirs] = await Promise.all([whoIs(kept), whoIs(link)]);
-  if (!theirs) {  // a link that is not valid leaves the kept sign-in alone, and says so
-    S.badLink = true;
-    return;
-  }
-  if (!mine || (mine.rater === theirs.rater && mine.study === theirs.study)) { localStorage.setItem(TOKEN_KEY, link); return; }
-  const who = (w) => `${w.rater} (study “${w.study}”)`;
-  $("switch-text").textContent = `This link signs in as ${who(theirs)}. This browser is signed in as ${who(mine)}.`;
-  $("switch-to").textContent = `Switch to ${theirs.rater}`;
-  $("switch-stay").textContent = `Stay as ${mine.rater}`;
-  $("switch").hidden = false;
-  const choice = await new Promise((resolve) => {
-    $("switch-to").onclick = () => resolve(true);
-    $("switch-stay").onclick = () => resolve(false);
-  });
-  $("switch").hidden = true;
-  if (choice) localStorage.setItem(TOKEN_KEY, link);
-}
-
 async function start() {
   try {
     await takeLinkToken();
