@@ -28,7 +28,8 @@
 5. With ``--browser`` (needs Debian's chromium and Playwright): time from asking for an item
    to the browser compositing the frame that shows both motions: an item that was not
    prefetched (the page's caches emptied first), the next ones (prefetched), and the first
-   item after the page opens (it waits for WebGL to start).
+   item after the page opens (``bench_web_page.py`` times bodies too, and another checkout's
+   page side by side).
 
 Bounded: at most a few thousand requests, a 120 s timeout on each phase, loopback only.
 Figures depend on what else the machine runs: re-measure on a quiet machine.
@@ -333,8 +334,9 @@ def main() -> None:
                 session = c.get("/api/session").json()
                 last = session["trials"][-1]
                 t0 = time.perf_counter()
-                data = c.get(f"/api/trials/{last['id']}/motion/left").content
+                response = c.get(f"/api/trials/{last['id']}/motion/left")
                 cold = time.perf_counter() - t0
+                data, wire = response.content, response.num_bytes_downloaded  # httpx unpacks the gzip
                 warm = []
                 for _ in range(20):
                     t0 = time.perf_counter()
@@ -350,7 +352,8 @@ def main() -> None:
             joints = decode(data).joints
             as_json = len(json.dumps(np.round(joints, 4).tolist()))
             print(f"motion: 20 s clip ({joints.shape[0]} frames x {joints.shape[1]} joints) is {len(data) / 1000:.1f} kB "
-                  f"binary vs {as_json / 1000:.0f} kB as a JSON array ({as_json / len(data):.1f}x); "
+                  f"binary ({wire / 1000:.1f} kB gzipped on the wire) vs {as_json / 1000:.0f} kB as a JSON array "
+                  f"({as_json / len(data):.1f}x); "
                   f"first request {cold * 1000:.1f} ms, cached p50 {ms(warm, 50):.1f} ms; "
                   f"trial JSON p50 {ms(trial_ms, 50):.1f} ms")
             if args.browser:
@@ -362,40 +365,20 @@ def main() -> None:
 
 
 def browser_timing(url: str, token: str, tmp: Path) -> None:
-    chromium = "/usr/bin/chromium"
-    if not os.path.exists(chromium):
+    """The page in Debian's chromium over this server (``bench_web_page.page_timing``)."""
+    if not os.path.exists("/usr/bin/chromium"):
         print("browser: skipped (no /usr/bin/chromium)")
         return
-    from playwright.sync_api import sync_playwright
+    from bench_web_page import page_timing
 
-    args = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-            "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-    with sync_playwright() as pw:
-        ctx = pw.chromium.launch_persistent_context(str(tmp / "profile"), executable_path=chromium, args=args,
-                                                    viewport={"width": 1440, "height": 1000}, bypass_csp=True)
-        page = ctx.pages[0] if ctx.pages else ctx.new_page()
-        page.goto(f"{url}/#t={token}")
-        shown = "window.motionscope && window.motionscope.metrics.trialLoad.length >= {k} && window.motionscope.metrics.trialLoad[{k} - 1].shown !== undefined"
-        page.wait_for_function(shown.format(k=1), timeout=60000)
-        for k in range(2, 5):
-            page.wait_for_timeout(500)  # the prefetch of the next item has time to land
-            page.keyboard.press("PageDown")
-            page.wait_for_function(shown.format(k=k), timeout=60000)
-        page.wait_for_timeout(500)
-        page.evaluate("window.motionscope.motionCache.clear(); window.motionscope.trialCache.clear()")  # nothing prefetched
-        page.keyboard.press("PageDown")
-        page.wait_for_function(shown.format(k=5), timeout=60000)
-        loads = page.evaluate("window.motionscope.metrics.trialLoad")
-        ctx.close()
-    first, cold = loads[0], loads[4]
-    prefetched = ", ".join(f"{d['shown']:.0f}" for d in loads[1:4])
-    print(f"browser: a 20 s item (two motions) on the screen, from asking for it to the browser compositing the frame "
-          f"that shows it (two frames later; software WebGL and compositing here, ~50 ms a frame): "
-          f"not prefetched, in a running page {cold['shown']:.0f} ms (fetch {cold['fetch']:.0f}, decode {cold['decode']:.0f}, "
-          f"upload+draw {cold['uploadDraw']:.0f}, then on the screen) (goal < 200 ms); "
-          f"prefetched {prefetched} ms; the first item after the page opens "
-          f"{first['shown']:.0f} ms (fetch {first['fetch']:.0f}, decode {first['decode']:.0f}, upload+draw {first['uploadDraw']:.0f}), "
-          f"{first['sinceOpen']:.0f} ms after the page was opened")
+    t = page_timing(url, token, tmp / "profile")
+    parts = ", ".join(f"{k} {v:.0f}" for k, v in t["cold_parts"].items())
+    print(f"browser: a 20 s item (two skeletons) on the screen, from asking for it to the browser compositing the frame "
+          f"that shows it (software WebGL and compositing here): not prefetched, in a running page {t['cold']:.0f} ms "
+          f"({parts}) (goal < 200 ms); prefetched {t['prefetched']:.0f} ms; the first item after the page opens "
+          f"{t['first']:.0f} ms (goal < 300 ms), {t['first_since_open']:.0f} ms after the page was opened "
+          f"(bench_web_page.py: bodies, and another checkout side by side)")
+
 
 if __name__ == "__main__":
     main()

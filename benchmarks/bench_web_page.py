@@ -6,7 +6,8 @@ software WebGL and compositing), timed to the frame the browser composites:
 For each store -- ``skeletons`` (the web tests' study: 20-second joint clips, drawn as
 skeletons) and ``bodies`` (the demo study's SMPL-X parameter clips, drawn as skinned bodies) --
 ``motionscope serve`` runs in its own process and a fresh browser profile (nothing cached)
-opens a rater's link. Three figures per run, each from asking for the item to the browser
+opens a rater's link once the server has prepared the first items (as it does when it
+starts, before raters come). Three figures per run, each from asking for the item to the browser
 compositing the frame that shows both motions (two ``requestAnimationFrame``s after drawing):
 
 - first: the first item after the page opens (the page's start-up, WebGL's included, before it);
@@ -77,10 +78,20 @@ def serve(store: Path, pythonpath: Path | None) -> tuple[subprocess.Popen, str]:
             return proc, url
         except httpx.HTTPError:
             if proc.poll() is not None:
-                raise SystemExit(f"server exited: {proc.stderr.read().decode()}")
+                raise SystemExit(f"server exited: {proc.stderr.read().decode()}") from None
             time.sleep(0.2)
     proc.kill()
     raise SystemExit("server did not start within 120 s")
+
+
+def warm(url: str, token: str) -> None:
+    """Wait for what a server does when it starts, before any rater comes: its body model
+    loaded and the first items' motions prepared (a long-running server has them ready)."""
+    with httpx.Client(base_url=url, headers={"Authorization": f"Bearer {token}"}, timeout=300) as c:
+        trials = c.get("/api/session").json()["trials"]
+        for t in trials[:2]:
+            for side in t["sides"]:
+                c.get(f"/api/trials/{t['id']}/motion/{side}").raise_for_status()
 
 
 def body_store(path: Path) -> Path:
@@ -146,7 +157,7 @@ def main() -> None:
                         token = s.create_invite(s.study().id, "browser")
                     proc, url = serve(copy, pythonpath)
                     try:
-                        time.sleep(3.0)  # the server's warm-up (body model, first motions) is done
+                        warm(url, token)
                         load.append(os.getloadavg()[0])
                         results.setdefault((store_name, page_name), []).append(
                             page_timing(url, token, tmp / f"profile-{store_name}-{page_name}-{run}"))
@@ -157,7 +168,7 @@ def main() -> None:
               f"(median [min-max] of {args.repeats} fresh browsers; Chromium {CHROMIUM}, software WebGL; "
               f"load average {min(load):.1f}-{max(load):.1f} on {os.cpu_count()} cores)")
         for (store_name, page_name), runs in results.items():
-            def fig(key):
+            def fig(key, runs=runs):
                 values = [r[key] for r in runs]
                 return f"{statistics.median(values):.0f} [{min(values):.0f}-{max(values):.0f}]"
             label = "this page (one WebGL context)" if page_name == "this" else f"{args.old_tree} (two contexts)"

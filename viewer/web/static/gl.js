@@ -120,12 +120,32 @@ function instances(gl, points, colors, radii) {
   return { buf: buffer(gl, gl.ARRAY_BUFFER, data), count: points.length, ends, stride };
 }
 
+/** Whether WebGL draws on the CPU here (SwiftShader, llvmpipe: no GPU it may use). */
+function softwareRenderer(gl) {
+  const info = gl.getExtension("WEBGL_debug_renderer_info");
+  const name = String(gl.getParameter(info ? info.UNMASKED_RENDERER_WEBGL : gl.RENDERER));
+  return /swiftshader|llvmpipe|softpipe|software/i.test(name);
+}
+
 // ------------------------------------------------------------------ the stage
 /** The page's one WebGL2 context: programs, unit meshes, the body, and the views' drawing. */
 export class Stage {
   constructor(canvas, shaders, primitives) {
-    const gl = canvas.getContext("webgl2", { antialias: true, alpha: true, premultipliedAlpha: true });
+    // Multisampled on a GPU. On a software rasterizer multisampling halves the frame rate
+    // (SwiftShader: ~6 -> ~12 frames a second for two bodies on the 2-core dev machine), so
+    // there the context is made again, on a fresh canvas, without it.
+    const attrs = { alpha: true, premultipliedAlpha: true };
+    let gl = canvas.getContext("webgl2", { ...attrs, antialias: true });
     if (!gl) throw new Error("this browser has no WebGL2");
+    this.software = softwareRenderer(gl);
+    if (this.software) {
+      const fresh = canvas.cloneNode(false);
+      canvas.replaceWith(fresh);
+      const lose = gl.getExtension("WEBGL_lose_context");
+      if (lose) lose.loseContext();
+      canvas = fresh;
+      gl = canvas.getContext("webgl2", { ...attrs, antialias: false });
+    }
     this.gl = gl;
     this.canvas = canvas;
     this.look = shaders.look;
