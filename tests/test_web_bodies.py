@@ -110,7 +110,9 @@ def desktop_scene(motion, body, index: int, ground: bool):
     return Scene(nodes=[mesh], fps=motion.fps, ground=ground, ground_height=height)
 
 
-def desktop_render(scene, camera: dict, frame: int, size: tuple[int, int], shadows: bool = True) -> np.ndarray:
+def desktop_render(scene, camera: dict, frame: int, size: tuple[int, int], samples: int, shadows: bool = True) -> np.ndarray:
+    """The desktop renderer's image of ``scene``; ``samples``: MSAA, as the page's context has it
+    (none on a software rasterizer such as this machine's)."""
     from motionscope.viewer.camera import Camera
     from motionscope.viewer.context import OffscreenTarget, create_headless_context
     from motionscope.viewer.renderer import Renderer
@@ -119,7 +121,7 @@ def desktop_render(scene, camera: dict, frame: int, size: tuple[int, int], shado
     try:
         cam = Camera(target=np.array(camera["target"], np.float64), yaw=camera["yaw"], pitch=camera["pitch"],
                      distance=camera["distance"], fov_y=camera["fovY"])
-        target = OffscreenTarget(ctx, size)
+        target = OffscreenTarget(ctx, size, samples=samples)
         renderer = Renderer(ctx, shadows=shadows)
         renderer.render(scene, cam, frame, target=target.fbo)
         image = target.read().astype(int)
@@ -148,25 +150,27 @@ def test_the_page_draws_each_body_as_the_desktop_renders_it(body_page, punch_sto
     trial = show(page, 0)
     motions = stored_motions(punch_store, trial["id"])
     bare, full = snapshot(page, 1.5, ground=False), snapshot(page, 1.5, ground=True)
+    samples = 4 if page.evaluate("window.motionscope.stage.gl.getContextAttributes().antialias") else 0
     for i, side in enumerate(("left", "right")):
         web = bare["views"][side]
         h, w = web.shape[:2]
         frame = bare["frames"][i]
         camera = bare["cameras"][side]
-        desk = desktop_render(desktop_scene(motions[side], default_body, i, ground=False), camera, frame, (w, h))
+        desk = desktop_render(desktop_scene(motions[side], default_body, i, ground=False), camera, frame, (w, h), samples)
         a, b = silhouette(web), silhouette(desk)
         iou = (a & b).sum() / (a | b).sum()
         assert a.sum() > 2000, side  # a body, not a speck
+        print(f"{side}: silhouette IoU {iou:.4f}")
         assert iou > 0.95, (side, iou)
         inside = a & b
         assert np.abs(web - desk)[inside].mean() < 3.0, side  # lit the same (0-255)
         scene = desktop_scene(motions[side], default_body, i, ground=True)
-        desk_full = desktop_render(scene, camera, frame, (w, h))
+        desk_full = desktop_render(scene, camera, frame, (w, h), samples)
         diff = np.abs(full["views"][side] - desk_full)
         assert diff.mean() < 1.5 and (diff.max(axis=2) > 32).mean() < 0.01, (side, diff.mean())
         # the contact shadow is the desktop's: where the desktop's shadow darkens the ground,
         # the page matches the shadowed render, not the one without shadows
-        unshadowed = desktop_render(scene, camera, frame, (w, h), shadows=False)
+        unshadowed = desktop_render(scene, camera, frame, (w, h), samples, shadows=False)
         shadow = np.abs(desk_full - unshadowed).max(axis=2) > 8
         assert shadow.sum() > 200, side
         assert diff[shadow].mean() < 3.0, side
