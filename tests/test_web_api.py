@@ -358,8 +358,8 @@ def test_parameter_motions_reach_the_page_as_the_body_models_joints(tmp_path, de
     want = body_mesh_node(default_body, stored)
     got_body = body_codec.decode(body.content)
     assert page.joints.shape == (frames, 55, 3) and page.skeleton_joints == 22
-    step = (want.joints.max(axis=(0, 1)) - want.joints.min(axis=(0, 1))) / 65534
-    assert np.all(np.abs(page.joints - want.joints) <= step / 2 + 1e-5)
+    # chained from the root and the int16 local rotations, as the page chains them
+    assert np.abs(page.joints - want.joints).max() < 2e-4  # metres
     rest = got_body.shaped_vertices(page.skin.betas)
     assert np.abs(rest - want.rest_vertices).max() < 1e-5
     assert np.array_equal(got_body.faces, want.faces) and np.array_equal(got_body.skin_joints, want.skin_joints)
@@ -369,7 +369,7 @@ def test_parameter_motions_reach_the_page_as_the_body_models_joints(tmp_path, de
         return np.einsum("tvcd,vd->tvc", blended, np.concatenate([vertices, np.ones((len(vertices), 1))], axis=1))
 
     desktop = skin(want.transforms, want.skin_joints, want.skin_weights, want.rest_vertices)
-    web = skin(page.skin.transforms(page.joints), got_body.skin_joints, got_body.skin_weights, rest)
+    web = skin(page.skin.transforms(page.joints[:, 0]), got_body.skin_joints, got_body.skin_weights, rest)
     assert np.abs(web - desktop).max() < 5e-4  # metres
 
 

@@ -26,18 +26,23 @@ method name, path or metadata (the page is blind by construction).
     92      uint16 x 2B     bones: (parent column, child column)
     ...     uint8 x 4J      joint colours, RGBA
     ...     uint8 x 4B      bone colours, RGBA
-    ...     uint16 x 3TJ    positions: origin + q * step; q = 65535 marks a missing joint
+    ...     uint16 x 3TP    positions: origin + q * step; q = 65535 marks a missing joint. P = J
+                            columns for a skeleton; for a skinned body P = 1, its root (joint 0)
     skinned only (J = 55, the body model's joints in id order):
+    ...     int16 x J       parents (-1 for the root)
     ...     float32 x S     betas the body is shaped with
     ...     float32 x 3J    the shaped body's rest joints, metres
-    ...     int16 x 4TJ     world rotation of every joint, unit quaternion (x, y, z, w) x 32767
+    ...     int16 x 4TJ     each joint's rotation relative to its parent (the body model's pose,
+                            ``BodyModel.full_pose_matrices``), unit quaternion (x, y, z, w) x 32767
 
 Both arrays of frames are *planar and delta-coded*: channel by channel (a joint's x over all
 frames, then its y, ...), each value the difference (mod 2^16) from the frame before. A motion
-changes little from frame to frame, so the bytes compress well: the server gzips the message
-once and serves it with ``Content-Encoding: gzip`` (a 20-second body motion is ~170 kB on the
-wire, 460 kB decoded). The page restores each joint's skinning transform as the desktop's
-``viewer.body.joint_transforms`` makes it: ``[R | J - R rest]``.
+changes little from frame to frame, and a joint the motion does not move (most fingers, the
+eyes) not at all, so the bytes compress well: the server gzips the message once and serves it
+with ``Content-Encoding: gzip``. The page chains the rotations down the tree as the body
+model's forward kinematics does (``R_j = R_parent r_j``, ``J_j = J_parent + R_parent (rest_j -
+rest_parent)``) and restores each joint's skinning transform as ``viewer.body.joint_transforms``
+makes it: ``[R | J - R rest]``.
 
 Positions are quantised per axis over the clip's range: 65,534 steps, so the error is at most
 half a step (0.05 mm on a 6 m walk); a quaternion component is off by at most 1.5e-5.
@@ -74,16 +79,31 @@ class PageSkin:
 
     betas: np.ndarray        #: (S,) float32
     rest_joints: np.ndarray  #: (55, 3) float32, the shaped body's rest joints
-    rotations: np.ndarray    #: (T, 55, 4) float32 world rotations, unit quaternions (x, y, z, w)
+    rotations: np.ndarray    #: (T, 55, 4) float32 rotations relative to the parent, unit quaternions (x, y, z, w)
+    parents: np.ndarray      #: (55,) int, -1 for the root; a parent comes before its children
 
-    def transforms(self, joints: np.ndarray) -> np.ndarray:
-        """(T, 55, 3, 4) skinning transforms ``[R | J - R rest]`` (``viewer.body.joint_transforms``)."""
+    def world(self, root: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(T, 55, 3, 3) world rotations and (T, 55, 3) joints, chained from ``root`` (T, 3)
+        as the page does (``BodyModel``'s forward kinematics)."""
         import torch
 
         from motionscope.engine.rotations import quaternion_to_matrix
 
-        r = quaternion_to_matrix(torch.as_tensor(self.rotations, dtype=torch.float64)).numpy()
-        t = np.asarray(joints, np.float64) - np.einsum("tjcd,jd->tjc", r, self.rest_joints.astype(np.float64))
+        local = quaternion_to_matrix(torch.as_tensor(self.rotations, dtype=torch.float64)).numpy()
+        rest = self.rest_joints.astype(np.float64)
+        r, p = np.empty_like(local), np.empty(local.shape[:2] + (3,))
+        for j, parent in enumerate(self.parents):
+            if parent < 0:
+                r[:, j], p[:, j] = local[:, j], root
+            else:
+                r[:, j] = r[:, parent] @ local[:, j]
+                p[:, j] = p[:, parent] + np.einsum("tcd,d->tc", r[:, parent], rest[j] - rest[parent])
+        return r, p
+
+    def transforms(self, root: np.ndarray) -> np.ndarray:
+        """(T, 55, 3, 4) skinning transforms ``[R | J - R rest]`` (``viewer.body.joint_transforms``)."""
+        r, p = self.world(root)
+        t = p - np.einsum("tjcd,jd->tjc", r, self.rest_joints.astype(np.float64))
         return np.concatenate([r, t[..., None]], axis=-1).astype(np.float32)
 
 
@@ -136,8 +156,11 @@ def page_motion(motion, body_model=None, body_id: bytes = bytes(8)) -> PageMotio
         node = skeleton_node(posed, body_joints_only=True)
         scene = Scene(nodes=[mesh, node])
         ground = place_ground(scene)
+        parents = np.asarray(body_model.parents, np.int64)
+        if np.any(parents >= np.arange(len(parents))):
+            raise ValueError("the body model's joints must come after their parents")
         skin = PageSkin(betas=_betas(motion, body_model), rest_joints=_rest_joints(body_model, motion),
-                        rotations=_quaternions(mesh.transforms[..., :3]))
+                        rotations=_quaternions(_local_rotations(body_model, motion)), parents=parents)
         k = len(node.joint_ids)  # the body joints are the first columns of all 55
         colors = np.ones((mesh.joints.shape[1], 4))
         colors[:k] = node.joint_colors()
@@ -174,6 +197,20 @@ def _rest_joints(body_model, motion) -> np.ndarray:
     with torch.no_grad():
         betas = None if motion.betas is None else torch.as_tensor(motion.betas)
         return body_model.rest_joints(betas)[0].cpu().numpy().astype(np.float32)
+
+
+def _local_rotations(body_model, motion, batch: int = 1024) -> np.ndarray:
+    """(T, 55, 3, 3) the body model's local joint rotations of a parameter motion."""
+    import torch
+
+    device, dtype = body_model.v_template.device, body_model.v_template.dtype
+    params = {n: v for n, v in motion.params_dict().items() if n not in ("betas", "transl")}
+    out = []
+    with torch.no_grad():
+        for s in range(0, motion.num_frames, batch):
+            part = {n: torch.as_tensor(v[s:s + batch], device=device, dtype=dtype) for n, v in params.items()}
+            out.append(body_model.full_pose_matrices(**part).cpu().numpy())
+    return np.concatenate(out).astype(np.float64)
 
 
 def _quaternions(rotations: np.ndarray) -> np.ndarray:
@@ -219,6 +256,8 @@ def encode(m: PageMotion) -> bytes:
     present = np.all(np.isfinite(joints), axis=2)
     lo, hi = m.bounds()
     finite = joints[present]
+    if m.skin is not None:  # only the root's positions are sent: quantised over its range
+        finite = joints[:, 0][present[:, 0]]
     origin = finite.min(axis=0) if len(finite) else np.zeros(3)
     span = (finite.max(axis=0) - origin) if len(finite) else np.zeros(3)
     step = np.where(span > 0, span / _LEVELS, 1.0).astype(np.float32).astype(np.float64)
@@ -226,6 +265,8 @@ def encode(m: PageMotion) -> bytes:
     q = np.clip(np.round((np.where(present[..., None], joints, origin) - origin) / step), 0, _LEVELS)
     q = np.where(present[..., None], q, MISSING).astype(np.uint16)
     skin = m.skin
+    if skin is not None:
+        q = q[:, :1]  # the root: the page chains the other joints from it
     s = 0 if skin is None else len(skin.betas)
     header = _HEADER.pack(MAGIC, VERSION, FLAG_SKINNED if skin is not None else 0, t, j, b, float(m.fps),
                           float(m.ground_height), float(m.joint_radius), float(m.bone_radius), *lo, *hi, *origin, *step,
@@ -235,8 +276,8 @@ def encode(m: PageMotion) -> bytes:
         if skin.rotations.shape != (t, j, 4):
             raise ValueError(f"rotations must be ({t}, {j}, 4), got {skin.rotations.shape}")
         rot = np.round(np.clip(skin.rotations, -1.0, 1.0) * 32767.0).astype(np.int16).view(np.uint16)
-        parts += [np.asarray(skin.betas, "<f4").tobytes(), np.asarray(skin.rest_joints, "<f4").tobytes(),
-                  _planar_delta(rot)]
+        parts += [np.asarray(skin.parents, "<i2").tobytes(), np.asarray(skin.betas, "<f4").tobytes(),
+                  np.asarray(skin.rest_joints, "<f4").tobytes(), _planar_delta(rot)]
     return b"".join(parts)
 
 
@@ -250,7 +291,8 @@ def decode(data: bytes) -> PageMotion:
         raise ValueError(f"not a motion message (magic {magic!r}, version {version})")
     origin, step, (k, s, body_id) = np.array(rest[6:9]), np.array(rest[9:12]), rest[12:15]
     skinned = bool(flags & FLAG_SKINNED)
-    expected = HEADER_SIZE + 4 * b + 4 * j + 4 * b + 6 * t * j + ((4 * s + 12 * j + 8 * t * j) if skinned else 0)
+    columns = 1 if skinned else j
+    expected = HEADER_SIZE + 4 * b + 4 * j + 4 * b + 6 * t * columns + ((2 * j + 4 * s + 12 * j + 8 * t * j) if skinned else 0)
     if len(data) != expected:
         raise ValueError(f"motion message is {len(data)} bytes, its header says {expected}")
     at = HEADER_SIZE
@@ -260,17 +302,21 @@ def decode(data: bytes) -> PageMotion:
     at += 4 * j
     bc = np.frombuffer(data, np.uint8, 4 * b, at).reshape(b, 4) / 255.0
     at += 4 * b
-    q = _undo_planar_delta(data[at:at + 6 * t * j], t, (j, 3), "<u2")
-    at += 6 * t * j
+    q = _undo_planar_delta(data[at:at + 6 * t * columns], t, (columns, 3), "<u2")
+    at += 6 * t * columns
     joints = (origin + q * step).astype(np.float32)
     joints[np.any(q == MISSING, axis=2)] = np.nan
     skin = None
     if skinned:
+        parents = np.frombuffer(data, "<i2", j, at).astype(np.int64)
+        at += 2 * j
         betas = np.frombuffer(data, "<f4", s, at).copy()
         at += 4 * s
         rest_joints = np.frombuffer(data, "<f4", 3 * j, at).reshape(j, 3).copy()
         at += 12 * j
         rot = _undo_planar_delta(data[at:], t, (j, 4), "<i2").astype(np.float32) / 32767.0
-        skin = PageSkin(betas=betas, rest_joints=rest_joints, rotations=rot)
+        rot /= np.linalg.norm(rot, axis=-1, keepdims=True)  # the int16 rounding, as the page does
+        skin = PageSkin(betas=betas, rest_joints=rest_joints, rotations=rot, parents=parents)
+        joints = skin.world(joints[:, 0].astype(np.float64))[1].astype(np.float32)
     return PageMotion(fps=fps, joints=joints, bones=bones, joint_colors=jc, bone_colors=bc, joint_radius=jr,
                       bone_radius=br, ground_height=ground, skeleton_joints=k, skin=skin, body_id=body_id)

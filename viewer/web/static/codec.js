@@ -24,7 +24,8 @@ function undoPlanarDelta(buffer, at, frames, channels) {
 /** A motion message. Returns sizes, colours, bounds, `points` (frames x joints RGBA32F texels:
  * xyz, w = 1 present / 0 missing) and, for a skinned body, `skin`: betas, rest joints and
  * `transforms` (frames x joints x 3 RGBA32F texels: the rows of [R | J - R rest], as
- * viewer/body.py joint_transforms and the data texture of viewer/draw_mesh.py lay them out). */
+ * viewer/body.py joint_transforms and the data texture of viewer/draw_mesh.py lay them out);
+ * a body's joints are chained from its root and local rotations (motion_codec.PageSkin.world). */
 export function decodeMotion(buffer) {
   const view = new DataView(buffer);
   const magic = String.fromCharCode(...new Uint8Array(buffer, 0, 4));
@@ -43,36 +44,62 @@ export function decodeMotion(buffer) {
   m.boneEnds = new Uint16Array(buffer.slice(at, at + 4 * bones)); at += 4 * bones;
   m.jointColors = new Uint8Array(buffer.slice(at, at + 4 * joints)); at += 4 * joints;
   m.boneColors = new Uint8Array(buffer.slice(at, at + 4 * bones)); at += 4 * bones;
+  const skinned = Boolean(flags & FLAG_SKINNED), columns = skinned ? 1 : joints;  // a body: its root only
+  const q = undoPlanarDelta(buffer, at, frames, 3 * columns); at += 6 * frames * columns;
   const n = frames * joints;
-  const q = undoPlanarDelta(buffer, at, frames, 3 * joints); at += 6 * n;
   const points = new Float32Array(4 * n);
-  for (let i = 0; i < n; i++) {
-    const a = q[3 * i], b = q[3 * i + 1], c = q[3 * i + 2];
-    if (a === MISSING || b === MISSING || c === MISSING) continue;  // stays (0, 0, 0, 0): missing
-    points[4 * i] = origin[0] + a * step[0];
-    points[4 * i + 1] = origin[1] + b * step[1];
-    points[4 * i + 2] = origin[2] + c * step[2];
-    points[4 * i + 3] = 1.0;
+  for (let t = 0; t < frames; t++) {
+    for (let c = 0; c < columns; c++) {
+      const i = t * columns + c, o = 4 * (t * joints + c);
+      const a = q[3 * i], b = q[3 * i + 1], d = q[3 * i + 2];
+      if (a === MISSING || b === MISSING || d === MISSING) continue;  // stays (0, 0, 0, 0): missing
+      points[o] = origin[0] + a * step[0];
+      points[o + 1] = origin[1] + b * step[1];
+      points[o + 2] = origin[2] + d * step[2];
+      points[o + 3] = 1.0;
+    }
   }
   m.points = points;
   m.skin = null;
-  if (flags & FLAG_SKINNED) {
+  if (skinned) {
+    const parents = new Int16Array(buffer.slice(at, at + 2 * joints)); at += 2 * joints;
     const betas = new Float32Array(buffer.slice(at, at + 4 * betaCount)); at += 4 * betaCount;
     const rest = new Float32Array(buffer.slice(at, at + 12 * joints)); at += 12 * joints;
     const rq = new Int16Array(undoPlanarDelta(buffer, at, frames, 4 * joints).buffer);
+    const world = new Float64Array(9 * joints);  // this frame's world rotations, row-major
     const transforms = new Float32Array(12 * n);
-    for (let i = 0; i < n; i++) {
-      const s = 1 / 32767, x = rq[4 * i] * s, y = rq[4 * i + 1] * s, z = rq[4 * i + 2] * s, w = rq[4 * i + 3] * s;
-      // roma.unitquat_to_rotmat (x, y, z, w), normalised first (the int16 rounding)
-      const l = Math.hypot(x, y, z, w) || 1, qx = x / l, qy = y / l, qz = z / l, qw = w / l;
-      const r = [1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw),
-        2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw),
-        2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)];
-      const j = i % joints, rx = rest[3 * j], ry = rest[3 * j + 1], rz = rest[3 * j + 2];
-      for (let row = 0; row < 3; row++) {
-        const o = 12 * i + 4 * row;
-        transforms[o] = r[3 * row]; transforms[o + 1] = r[3 * row + 1]; transforms[o + 2] = r[3 * row + 2];
-        transforms[o + 3] = points[4 * i + row] - (r[3 * row] * rx + r[3 * row + 1] * ry + r[3 * row + 2] * rz);
+    for (let t = 0; t < frames; t++) {
+      for (let j = 0; j < joints; j++) {
+        const i = t * joints + j, s = 1 / 32767;
+        // roma.unitquat_to_rotmat (x, y, z, w), normalised first (the int16 rounding)
+        const x0 = rq[4 * i] * s, y0 = rq[4 * i + 1] * s, z0 = rq[4 * i + 2] * s, w0 = rq[4 * i + 3] * s;
+        const l = Math.hypot(x0, y0, z0, w0) || 1, x = x0 / l, y = y0 / l, z = z0 / l, w = w0 / l;
+        const r = [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+          2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+          2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)];
+        const p = parents[j], o = 4 * i;
+        if (p < 0) {
+          for (let k = 0; k < 9; k++) world[9 * j + k] = r[k];
+        } else {  // the body model's forward kinematics: R_j = R_parent r_j, J_j = J_parent + R_parent (rest_j - rest_parent)
+          const P = 9 * p, op = 4 * (t * joints + p);
+          for (let row = 0; row < 3; row++) {
+            for (let col = 0; col < 3; col++) {
+              world[9 * j + 3 * row + col] = world[P + 3 * row] * r[col] + world[P + 3 * row + 1] * r[3 + col] + world[P + 3 * row + 2] * r[6 + col];
+            }
+          }
+          const dx = rest[3 * j] - rest[3 * p], dy = rest[3 * j + 1] - rest[3 * p + 1], dz = rest[3 * j + 2] - rest[3 * p + 2];
+          for (let row = 0; row < 3; row++) {
+            points[o + row] = points[op + row] + world[P + 3 * row] * dx + world[P + 3 * row + 1] * dy + world[P + 3 * row + 2] * dz;
+          }
+          points[o + 3] = points[op + 3];
+        }
+        // the skinning transform's rows: [R | J - R rest]
+        const R = 9 * j, rx = rest[3 * j], ry = rest[3 * j + 1], rz = rest[3 * j + 2];
+        for (let row = 0; row < 3; row++) {
+          const to = 12 * i + 4 * row, a = world[R + 3 * row], b = world[R + 3 * row + 1], c = world[R + 3 * row + 2];
+          transforms[to] = a; transforms[to + 1] = b; transforms[to + 2] = c;
+          transforms[to + 3] = points[o + row] - (a * rx + b * ry + c * rz);
+        }
       }
     }
     m.skin = { betas, rest, transforms };
