@@ -196,8 +196,9 @@ def test_nothing_a_rater_receives_names_a_method_a_path_or_another_rater(web):
     path, tokens, client = web
     leaks = secrets_of(path) + ["bob"]
     bodies = []
-    for url in ("/", "/static/app.js", "/static/gl.js", "/static/style.css", "/api/session", "/api/shaders",
-                "/api/primitives"):
+    from motionscope.viewer.web.server import STATIC_FILES
+
+    for url in ["/", *(f"/static/{name}" for name in STATIC_FILES), "/api/session", "/api/shaders", "/api/primitives"]:
         r = client.get(url, headers=auth(tokens["ann"]))
         assert r.status_code == 200, url
         bodies.append(r.content)
@@ -205,6 +206,7 @@ def test_nothing_a_rater_receives_names_a_method_a_path_or_another_rater(web):
     for t in session["trials"]:
         trial = client.get(f"/api/trials/{t['id']}", headers=auth(tokens["ann"]))
         bodies.append(trial.content)
+        bodies.append(client.get(f"/api/trials/{t['id']}/cameras?aspect=1.5", headers=auth(tokens["ann"])).content)
         for side in t["sides"]:
             motion = client.get(f"/api/trials/{t['id']}/motion/{side}", headers=auth(tokens["ann"]))
             assert motion.headers["content-type"] == "application/octet-stream"
@@ -403,3 +405,28 @@ def test_session_lists_the_same_trials_as_the_store(web):
     assert session["resume"] == next(a.id for a in mine if a.revision == 0) and session["done"] == 1
     last = client.get(f"/api/trials/{mine[-1].id}", headers=auth(tokens["bob"])).json()
     assert (last["position"], last["total"]) == (len(mine), len(mine))
+
+
+def test_each_view_gets_the_desktops_framing_of_its_own_motion(web):
+    """``/api/trials/{id}/cameras``: per view and preset, ``camera.frame_camera`` of that view's
+    motion alone (a motion far from the other is framed in its own view, not shrunk into a
+    shared box), for the aspect the page asks for."""
+    from motionscope.viewer.camera import CAMERA_CHOICES, Extent, frame_camera
+
+    path, tokens, client = web
+    trial = first_trial(client, tokens["ann"])
+    got = client.get(f"/api/trials/{trial['id']}/cameras?aspect=1.6", headers=auth(tokens["ann"])).json()
+    assert got["aspect"] == 1.6 and set(got) == {"aspect", *trial["sides"]}
+    for side in trial["sides"]:
+        page = motion_codec.decode(client.get(f"/api/trials/{trial['id']}/motion/{side}", headers=auth(tokens["ann"])).content)
+        extent = Extent.of_points(page.joints, ground=page.ground_height)
+        assert set(got[side]) == {"auto", *CAMERA_CHOICES}
+        for preset, cam in got[side].items():
+            want = frame_camera([extent], 1.6, preset)
+            assert cam["preset"] == want.preset_name and cam["follow"] == want.follow
+            assert np.allclose(cam["target"], want.target, atol=1e-3) and abs(cam["distance"] - want.distance) < 1e-3
+    bobs = first_trial(client, tokens["bob"])
+    assert client.get(f"/api/trials/{bobs['id']}/cameras", headers=auth(tokens["ann"])).status_code == 403
+    for bad in ("0", "nan", "inf", "x", "11"):
+        r = client.get(f"/api/trials/{trial['id']}/cameras?aspect={bad}", headers=auth(tokens["ann"]))
+        assert r.status_code == 400 and "aspect" in r.json()["error"], bad

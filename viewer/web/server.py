@@ -155,8 +155,9 @@ def check_submission(body: Any) -> dict:
 def create_app(store_path: str | Path, body_model=None, body_model_loader: Callable | None = None) -> Starlette:
     """The Starlette app serving ``store_path`` (see the module docstring).
 
-    ``body_model`` (or ``body_model_loader``, called once on first need) turns parameter-only
-    motions into joints; the default is motionscope's default body.
+    ``body_model`` (or ``body_model_loader``, called once on first need) is the body the page
+    draws parameter motions with (the server sends it once, and poses it per motion); the
+    default is motionscope's default body.
     """
     service = RatingService(store_path, body_model, body_model_loader)
     # what every page asks for first, made now rather than on a rater's first request
