@@ -33,13 +33,9 @@ from pathlib import Path
 import httpx
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-from web_fixtures import make_store  # noqa: E402
+from web_fixtures import CHROMIUM, CHROMIUM_ARGS, make_store  # noqa: E402
 
 from motionscope.engine.rating.store import Store  # noqa: E402
-
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 #: The package folders of a checkout, mapped under ``motionscope`` (pyproject.toml's package-dir).
 PACKAGE_DIRS = ("engine", "viewer", "shaders", "assets_procedural")
 
@@ -68,13 +64,17 @@ def serve(store: Path, pythonpath: Path | None) -> tuple[subprocess.Popen, str]:
     env = dict(os.environ)
     if pythonpath is not None:
         env["PYTHONPATH"] = str(pythonpath)
+    # run from the store's folder: ``-m`` puts the working directory first on sys.path, and a
+    # checkout's own motionscope/ folder there would shadow the PYTHONPATH one
     proc = subprocess.Popen([sys.executable, "-m", "motionscope", "serve", str(store), "--port", str(port), "--quiet"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env, cwd=store.parent)
     url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
         try:
             httpx.get(url + "/", timeout=1.0)
+            code = pythonpath / "motionscope" if pythonpath is not None else Path(__file__).resolve().parent.parent
+            print(f"serving {store.name} with the code in {code}", file=sys.stderr)
             return proc, url
         except httpx.HTTPError:
             if proc.poll() is not None:

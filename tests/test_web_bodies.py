@@ -12,27 +12,22 @@ WebGL2, driven by Playwright), on the demo study's "punches, followed by kicks" 
 
 from __future__ import annotations
 
-import base64
 import dataclasses
-import io
 import logging
 import os
-import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from web_fixtures import CHROMIUM, CHROMIUM_ARGS, snapshot
+
 sync_api = pytest.importorskip("playwright.sync_api")
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 if not os.path.exists(CHROMIUM):
     pytest.skip("Debian's chromium is not installed (scripts/setup.sh installs it)", allow_module_level=True)
 
 from motionscope.engine.rating.store import Store  # noqa: E402
 from motionscope.viewer.web.server import BackgroundServer, create_app  # noqa: E402
-
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 #: where the body page's screenshot goes (to look at); default: the test's tmp folder
 SCREENSHOT_ENV = "MOTIONSCOPE_WEB_BODY_SCREENSHOT"
 
@@ -81,20 +76,6 @@ def show(page, index: int) -> dict:
                            timeout=60000)
     page.evaluate("window.motionscope.playing = false")
     return page.evaluate("window.motionscope.trial")
-
-
-def snapshot(page, time_s: float, ground: bool) -> dict:
-    """The page at ``time_s`` (drawn and read in one task): per side the view's pixels, camera, frame."""
-    import imageio.v3 as iio
-
-    snap = page.evaluate(f"(() => {{ window.motionscope.time = {time_s}; "
-                         f"return window.motionscope.snapshot({{ground: {'true' if ground else 'false'}}}); }})()")
-    image = iio.imread(io.BytesIO(base64.b64decode(snap["url"].split(",", 1)[1])))[..., :3].astype(int)
-    snap["views"] = {}
-    for side, rect in snap["rects"].items():
-        x, y, w, h = (int(round(v * snap["scale"])) for v in rect)
-        snap["views"][side] = image[y:y + h, x:x + w]
-    return snap
 
 
 def desktop_scene(motion, body, index: int, ground: bool):
@@ -149,7 +130,7 @@ def test_the_page_draws_each_body_as_the_desktop_renders_it(body_page, punch_sto
     page, errors, _ = body_page
     trial = show(page, 0)
     motions = stored_motions(punch_store, trial["id"])
-    bare, full = snapshot(page, 1.5, ground=False), snapshot(page, 1.5, ground=True)
+    bare, full = snapshot(page, ground=False, time_s=1.5), snapshot(page, ground=True, time_s=1.5)
     samples = 4 if page.evaluate("window.motionscope.stage.gl.getContextAttributes().antialias") else 0
     for i, side in enumerate(("left", "right")):
         web = bare["views"][side]
@@ -194,9 +175,9 @@ def test_each_view_frames_its_own_motion_with_the_desktops_framing(body_page, pu
         motions = stored_motions(punch_store, trial["id"])
         duration = page.evaluate("window.motionscope.duration")
         for time_s in np.linspace(0.0, duration, 6):
-            snap = snapshot(page, float(time_s), ground=False)
+            snap = snapshot(page, ground=False, time_s=float(time_s))
             heights = {}
-            for i, side in enumerate(("left", "right")):
+            for side in ("left", "right"):
                 mask = silhouette(snap["views"][side])
                 ys, xs = np.nonzero(mask)
                 h, w = mask.shape
@@ -227,12 +208,12 @@ def test_the_skeleton_toggle_shows_the_skeleton_inside_the_body(body_page):
             out.append(((r > 170) & (r - b > 90) & (g < 150)).sum() + ((b > 150) & (b - r > 90)).sum())
         return out
 
-    assert all(n < 30 for n in side_colours(snapshot(page, 1.0, ground=True)))
+    assert all(n < 30 for n in side_colours(snapshot(page, time_s=1.0)))
     page.keyboard.press("x")
     assert page.is_checked("#skeleton")
-    assert all(n > 100 for n in side_colours(snapshot(page, 1.0, ground=True)))
+    assert all(n > 100 for n in side_colours(snapshot(page, time_s=1.0)))
     page.click("#skeleton")
-    assert all(n < 30 for n in side_colours(snapshot(page, 1.0, ground=True)))
+    assert all(n < 30 for n in side_colours(snapshot(page, time_s=1.0)))
     assert not errors, errors
 
 

@@ -4,10 +4,7 @@ lose the server and keep the rating, and check the store holds exactly what was 
 
 from __future__ import annotations
 
-import base64
-import io
 import os
-import shutil
 import sqlite3
 import time
 from pathlib import Path
@@ -15,17 +12,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from web_fixtures import CHROMIUM, CHROMIUM_ARGS, make_store, snapshot
+
 sync_api = pytest.importorskip("playwright.sync_api")
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 if not os.path.exists(CHROMIUM):
     pytest.skip("Debian's chromium is not installed (scripts/setup.sh installs it)", allow_module_level=True)
 
 from motionscope.engine.rating.store import Store  # noqa: E402
 from motionscope.viewer.web.server import BackgroundServer, create_app  # noqa: E402
-from web_fixtures import make_store  # noqa: E402
-
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 #: where the page's screenshot goes (a test artefact to look at); default: the test's tmp folder
 SCREENSHOT_ENV = "MOTIONSCOPE_WEB_SCREENSHOT"
 
@@ -61,20 +55,6 @@ def mouse_click(page, selector: str) -> None:
     page.locator(selector).scroll_into_view_if_needed()
     box = page.locator(selector).bounding_box()
     page.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
-
-
-def snapshot(page, ground: bool = True) -> dict:
-    """The page's one canvas, drawn and read in one task (``window.motionscope.snapshot``):
-    its image and, per side, the view's pixels, camera and frame."""
-    import imageio.v3 as iio
-
-    snap = page.evaluate(f"window.motionscope.snapshot({{ground: {'true' if ground else 'false'}}})")
-    image = iio.imread(io.BytesIO(base64.b64decode(snap["url"].split(",", 1)[1])))[..., :3].astype(int)
-    snap["views"] = {}
-    for side, rect in snap["rects"].items():
-        x, y, w, h = (int(round(v * snap["scale"])) for v in rect)
-        snap["views"][side] = image[y:y + h, x:x + w]
-    return snap
 
 
 def canvas_pixels(page, side: str) -> np.ndarray:

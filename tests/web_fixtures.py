@@ -3,6 +3,9 @@ test can scan every response for them), 20-second joint-only clips, two raters w
 
 from __future__ import annotations
 
+import base64
+import io
+import shutil
 from pathlib import Path
 
 from motionscope.engine.motion import Motion
@@ -44,3 +47,25 @@ def secrets_of(store_path: Path) -> list[str]:
         out = list(METHODS) + [SECRET_DIR, "key-0-hidden", str(store_path), store_path.name]
         out += [r[0] for r in store.db.execute("SELECT content_hash FROM motions")]
     return out
+
+
+# ---------------------------------------------------------------------------- the browser
+#: Debian's Chromium, run headless with software WebGL by the browser tests and benchmarks.
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+
+def snapshot(page, ground: bool = True, time_s: float | None = None) -> dict:
+    """The page's one canvas, drawn and read in one task (``window.motionscope.snapshot``),
+    at ``time_s`` (default: now): its image and, per side, the view's pixels, camera, frame."""
+    import imageio.v3 as iio
+
+    seek = "" if time_s is None else f"window.motionscope.time = {float(time_s)}; "
+    snap = page.evaluate(f"(() => {{ {seek}return window.motionscope.snapshot({{ground: {'true' if ground else 'false'}}}); }})()")
+    image = iio.imread(io.BytesIO(base64.b64decode(snap["url"].split(",", 1)[1])))[..., :3].astype(int)
+    snap["views"] = {}
+    for side, rect in snap["rects"].items():
+        x, y, w, h = (int(round(v * snap["scale"])) for v in rect)
+        snap["views"][side] = image[y:y + h, x:x + w]
+    return snap
