@@ -515,18 +515,23 @@ class Store:
 
     def check_submission(self, assignment_id: int, ratings: Mapping[str, Mapping[str, Any]], *,
                          preference: str | None = None, time_spent_s: float = 0.0, started_at: str | None = None,
-                         comment: str = "", rater: str | None = None) -> dict[str, Any]:
+                         comment: str = "", rater: str | None = None, assignment: Assignment | None = None,
+                         study: StudyInfo | None = None) -> dict[str, Any]:
         """Every check ``submit`` makes, without writing: raises ``RatingError`` naming the
         field (``StoreError`` for an unknown assignment), else returns the fields as ``submit``
         stores them (``time_spent_s`` a float, ``started_at`` in UTC). The web server checks a
-        rating here before it joins a group commit, so no value can fail the group."""
+        rating here before it joins a group commit, so no value can fail the group; it passes
+        the ``assignment`` and its ``study``, which it has read already."""
         _, _, time_spent_s, started_at, comment = self._checked(
-            assignment_id, ratings, preference, time_spent_s, started_at, comment, rater)
+            assignment_id, ratings, preference, time_spent_s, started_at, comment, rater, assignment, study)
         return {"time_spent_s": time_spent_s, "started_at": started_at, "comment": comment}
 
-    def _checked(self, assignment_id, ratings, preference, time_spent_s, started_at, comment, rater):
-        a = self.assignment(assignment_id)
-        study = self.study_of_assignment(assignment_id)
+    def _checked(self, assignment_id, ratings, preference, time_spent_s, started_at, comment, rater,
+                 a: Assignment | None = None, study: StudyInfo | None = None):
+        if a is None or a.id != assignment_id:
+            a = self.assignment(assignment_id)
+        if study is None:
+            study = self.study_of_assignment(assignment_id)
         if rater is not None and rater != a.rater:
             raise RatingError(f"assignment {assignment_id} belongs to another rater")
         try:

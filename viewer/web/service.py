@@ -142,6 +142,10 @@ class RatingService:
 
     def _own(self, study_id: int, rater: str, assignment_id: int):
         """The signed-in rater's assignment ``assignment_id`` (403 when it is anyone else's)."""
+        return self._owned(study_id, rater, assignment_id)[0]
+
+    def _owned(self, study_id: int, rater: str, assignment_id: int):
+        """``_own``'s assignment and its study."""
         store = self.store()
         if not 0 < assignment_id <= MAX_ID:  # SQLite's integers are 64-bit: a larger id names nothing
             raise ApiError(404, f"no trial {assignment_id}")
@@ -149,9 +153,10 @@ class RatingService:
             a = store.assignment(assignment_id)
         except StoreError:
             raise ApiError(404, f"no trial {assignment_id}") from None
-        if a.rater != rater or store.study_of_assignment(assignment_id).id != study_id:
+        study = store.study_of_assignment(assignment_id) if a.rater == rater else None
+        if study is None or study.id != study_id:
             raise ApiError(403, f"trial {assignment_id} is not one of your trials")
-        return a
+        return a, study
 
     # -------------------------------------------------------------- reads
     def session(self, study_id: int, rater: str) -> dict:
@@ -263,12 +268,12 @@ class RatingService:
 
         ``key`` (the request's ``Idempotency-Key``) names this submission: sent again with the
         same key (a retry after a lost answer), it returns the stored revision, storing nothing new."""
-        a = self._own(study_id, rater, assignment_id)  # 403/404 before it is queued (an owner never changes)
+        a, study = self._owned(study_id, rater, assignment_id)  # 403/404 before it is queued (an owner never changes)
         request = dict(assignment_id=a.id, ratings=body["ratings"], preference=body.get("preference"),
                        time_spent_s=body.get("time_spent_s", 0.0), started_at=body.get("started_at"),
                        app_version=__version__, client="web", rater=rater, client_key=key)
         try:  # every check the store makes, before the rating joins a group: it cannot fail the group
-            request |= self.store().check_submission(**{k: request[k] for k in _CHECKED})
+            request |= self.store().check_submission(**{k: request[k] for k in _CHECKED}, assignment=a, study=study)
         except (RatingError, StoreError) as err:
             raise ApiError(422, str(err)) from None
         future = asyncio.get_running_loop().create_future()
