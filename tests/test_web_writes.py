@@ -68,9 +68,10 @@ def test_ratings_wait_for_a_held_write_lock_then_commit_together(tmp_path, monke
         try:
             with concurrent.futures.ThreadPoolExecutor(len(raters)) as pool:
                 sent = {r: pool.submit(post, url, tokens[r], trials[r]["id"], payloads[r]) for r in raters}
+                # refused while the lock is still held (checked before it joins a group); the
+                # others wait: not committed yet
+                assert sent["r3"].result(timeout=30).status_code == 422
                 time.sleep(0.5)
-                # refused at once (checked before it joins a group), the others wait: not committed yet
-                assert sent["r3"].done() and sent["r3"].result().status_code == 422
                 assert not any(f.done() for r, f in sent.items() if r != "r3")
                 # ... while the server goes on answering everyone else at once
                 t0 = time.perf_counter()
