@@ -15,6 +15,7 @@ httpx = pytest.importorskip("httpx")
 
 from motionscope.engine.rating.store import RatingError, Store  # noqa: E402
 from motionscope.viewer.web import server as web_server  # noqa: E402
+from motionscope.viewer.web import service as web_service  # noqa: E402
 from motionscope.viewer.web.server import BackgroundServer, create_app  # noqa: E402
 from web_fixtures import make_store  # noqa: E402
 
@@ -62,13 +63,16 @@ def test_ratings_wait_for_a_held_write_lock_then_commit_together(tmp_path, monke
     with BackgroundServer(create_app(path)) as url:
         trials = first_trials(url, tokens)
         payloads = {r: body(trials[r]) for r in raters}
-        payloads["r3"] = body(trials["r3"], score=11)  # refused on its own, never anyone else's
+        payloads["r3"] = body(trials["r3"], score=11)  # refused on its own, never joining the others' group
         other = hold_write_lock(path)
         try:
             with concurrent.futures.ThreadPoolExecutor(len(raters)) as pool:
                 sent = {r: pool.submit(post, url, tokens[r], trials[r]["id"], payloads[r]) for r in raters}
+                # refused while the lock is still held (checked before it joins a group); the
+                # others wait: not committed yet
+                assert sent["r3"].result(timeout=30).status_code == 422
                 time.sleep(0.5)
-                assert not any(f.done() for f in sent.values())  # not answered: not committed yet
+                assert not any(f.done() for r, f in sent.items() if r != "r3")
                 # ... while the server goes on answering everyone else at once
                 t0 = time.perf_counter()
                 with httpx.Client(base_url=url, headers={"Authorization": f"Bearer {tokens['r0']}"}, timeout=30) as c:
@@ -83,14 +87,14 @@ def test_ratings_wait_for_a_held_write_lock_then_commit_together(tmp_path, monke
     assert {r: a.status_code for r, a in answers.items()} == {r: 422 if r == "r3" else 200 for r in raters}
     assert "score" in answers["r3"].json()["error"]
     assert all(answers[r].json()["revision"] == 1 and answers[r].json()["done"] == 1 for r in raters if r != "r3")
-    assert max(batches) == len(raters)  # the six waited together: one transaction, one disk sync
+    assert max(batches) == len(raters) - 1  # the five waited together: one transaction, one disk sync
     with Store(path) as store:
         rows = store.rating_rows(store.study().id)
     assert sorted({row["rater"] for row in rows}) == [r for r in raters if r != "r3"]
 
 
 def test_a_rating_refused_when_the_store_stays_locked(tmp_path, monkeypatch):
-    monkeypatch.setattr(web_server, "WRITE_LOCK_WAIT_S", 0.3)
+    monkeypatch.setattr(web_service, "WRITE_LOCK_WAIT_S", 0.3)
     path, tokens = make_store(tmp_path / "s.db", n_items=2, frames=10)
     with BackgroundServer(create_app(path)) as url:
         trial = first_trials(url, {"ann": tokens["ann"]})["ann"]

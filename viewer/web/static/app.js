@@ -1,57 +1,49 @@
 // The rating page: sign in by link, rate each item's two motions (blind: "A" and "B"),
 // submit; progress, resume, keyboard shortcuts, and an outbox in localStorage so a rating
 // made while the server is unreachable is kept and retried, never lost silently.
-import { View, decodeMotion, decodePrimitives } from "./gl.js";
+import { Camera } from "./camera.js";
+import { decodeBody, decodeMotion, decodePrimitives } from "./codec.js";
+import { choice, fields, missingFields, renderForm, saveDraft, stepValue } from "./form.js";
+import { Stage } from "./gl.js";
+import { takeLinkToken } from "./signin.js";
+import { $, ApiError, DRAFT_KEY, OUTBOX_KEY, S, SIDE_NAME, SPEEDS, TOKEN_KEY, VIEWPOINTS, api, refusedForGood } from "./state.js";
 
-const $ = (id) => document.getElementById(id);
-const SIDE_NAME = { left: "A", right: "B" };
-const SPEEDS = [0.25, 0.5, 1, 1.5, 2];
-const VIEWPOINTS = [["front", "Front", "1"], ["side", "Side", "2"], ["top", "Top", "3"], ["three_quarter", "3/4", "4"]];
-const TOKEN_KEY = "motionscope.token";
-const OUTBOX_KEY = "motionscope.outbox";
-const DRAFT_KEY = (id) => `motionscope.draft.${id}`;
-
-const S = {
-  token: null, session: null, index: 0, trial: null, views: {}, motions: {},
-  time: 0, duration: 0, playing: true, speed: 2, lastTick: 0,
-  form: {}, preference: null, focusSide: "left", focusField: 0, activeView: "left", linked: true,
-  viewpoint: { left: "three_quarter", right: "three_quarter" }, shownAt: 0, startedAt: null,
-  retryDelay: 2000, retryTimer: null, online: true, shaders: null, primitives: null,
-  motionCache: new Map(), trialCache: new Map(), loading: false, metrics: { trialLoadMs: [], trialLoad: [] },
-};
 window.motionscope = S;  // for the browser test and the curious
-
-// ------------------------------------------------------------------ API
-class ApiError extends Error {
-  constructor(status, reason) { super(reason); this.status = status; }
-}
-// The server looked at the rating and will never take it as it is (a 4xx other than a lost
-// sign-in or a timeout). Anything else (unreachable, 5xx: the store busy or failing) is kept
-// in the outbox and sent again.
-const refusedForGood = (err) => err instanceof ApiError && err.status >= 400 && err.status < 500
-  && ![401, 408, 429].includes(err.status);
-
-async function api(path, options = {}, token = S.token) {
-  let response;
-  try {
-    response = await fetch(path, { ...options, headers: { ...(options.headers || {}), Authorization: `Bearer ${token}` } });
-  } catch (err) {
-    setOnline(false);
-    throw err;  // network: the server is unreachable
-  }
-  setOnline(true);
-  if (!response.ok) {
-    let reason = response.statusText;
-    try { reason = (await response.json()).error || reason; } catch (_) { /* not JSON */ }
-    throw new ApiError(response.status, reason);
-  }
-  return response;
-}
+S.onConnection = (ok) => setOnline(ok);
+/** The page's pixels now (drawn in this task, so the canvas still holds them), and where each
+ * view is on it (CSS pixels): for the browser test. */
+S.snapshot = ({ ground = true } = {}) => {
+  drawAll({ ground });
+  const url = S.stage.canvas.toDataURL("image/png");
+  const cameras = Object.fromEntries(["left", "right"].map((side) => {
+    const c = S.views[side].camera;
+    return [side, { target: c.target, yaw: c.yaw, pitch: c.pitch, distance: c.distance, fovY: c.fovY }];
+  }));
+  return { url, rects: viewRects(), scale: S.stage.canvas.width / S.stage.canvas.clientWidth, cameras, frames: framesNow() };
+};
 
 function trialJson(id) {  // a prefetched trial is used once: a later visit asks again (it may be rated by then)
   const p = S.trialCache.get(id) || api(`/api/trials/${id}`).then((r) => r.json());
   S.trialCache.delete(id);
   return p;
+}
+
+/** The views' width / height, as the cameras are framed for. */
+function viewAspect() {
+  const el = S.views.left.el;
+  return Math.round(1000 * Math.max(el.clientWidth, 1) / Math.max(el.clientHeight, 1)) / 1000;
+}
+
+/** Each view's camera at every preset, framed by the server (the desktop's frame_camera). */
+function camerasJson(id, aspect = viewAspect()) {
+  const key = `${id}@${aspect}`;
+  if (!S.cameraCache.has(key)) {
+    const p = api(`/api/trials/${id}/cameras?aspect=${aspect}`).then((r) => r.json());
+    p.catch(() => S.cameraCache.delete(key));
+    S.cameraCache.set(key, p);
+    if (S.cameraCache.size > 12) S.cameraCache.delete(S.cameraCache.keys().next().value);
+  }
+  return S.cameraCache.get(key);
 }
 
 function motionBytes(id, side) {
@@ -63,6 +55,22 @@ function motionBytes(id, side) {
     if (S.motionCache.size > 12) S.motionCache.delete(S.motionCache.keys().next().value);
   }
   return S.motionCache.get(key);
+}
+
+// The body model: once per page (and by the browser's cache, under its content hash, once
+// until it changes); ``id`` is the hash every skinned motion names.
+function bodyBytes(id) {
+  if (!S.bodyCache.has(id)) {
+    const p = api(`/api/body/${id}`).then((r) => r.arrayBuffer());
+    p.catch(() => S.bodyCache.delete(id));
+    S.bodyCache.set(id, p);
+  }
+  return S.bodyCache.get(id);
+}
+
+async function ensureBody(id) {
+  if (S.stage.body && S.stage.body.id === id) return;
+  S.stage.setBody(decodeBody(await bodyBytes(id)), id);
 }
 
 // ------------------------------------------------------------------ outbox (unsent ratings)
@@ -175,21 +183,16 @@ function renderProgress() {
 }
 
 // ------------------------------------------------------------------ trial
-function dimensionsFor(trial) {
-  return S.session.rubric.dimensions.filter((d) => d.applies_to === "all" || trial.multi_action);
-}
-function fields(trial) { return [...dimensionsFor(trial).map((d) => d.key), "score"]; }
-
 async function showTrial(index) {
   const t0 = performance.now();
   const entry = S.session.trials[index];
   S.index = index;
   S.loading = true;  // no drawing of the old item meanwhile: the main thread is the new one's
   renderProgress();
-  let trial, buffers;
+  let trial, cameras, buffers;
   try {
-    [trial, ...buffers] = await Promise.all([
-      trialJson(entry.id),
+    [trial, cameras, ...buffers] = await Promise.all([
+      trialJson(entry.id), camerasJson(entry.id),
       ...entry.sides.map((side) => motionBytes(entry.id, side)),
     ]);
   } catch (err) {
@@ -201,20 +204,33 @@ async function showTrial(index) {
   if (S.index !== index) return;  // the rater moved on while this loaded
   S.loading = false;
   const tFetched = performance.now();
-  S.trial = trial;
-  S.motions = {};
-  entry.sides.forEach((side, i) => { S.motions[side] = decodeMotion(buffers[i]); });
-  const tDecoded = performance.now();
-  for (const side of ["left", "right"]) {
-    const view = S.views[side];
-    if (S.motions[side]) view.setMotion(S.motions[side]); else view.release();
-    document.querySelector(`.view[data-side=${side}]`).classList.toggle("empty", !S.motions[side]);
+  const motions = {};
+  entry.sides.forEach((side, i) => { motions[side] = decodeMotion(buffers[i]); });
+  try {
+    for (const m of Object.values(motions)) if (m.skin) await ensureBody(m.bodyId);
+  } catch (err) {
+    S.loading = false;
+    if (err instanceof ApiError) showBanner(`Could not load item ${index + 1}: ${err.message}`, "error");
+    else { updateConn(); setTimeout(() => { if (S.index === index) showTrial(index); }, 3000); }
+    return;
   }
+  if (S.index !== index) return;
+  S.trial = trial;
+  S.motions = motions;
+  S.cameras = cameras;
+  const tDecoded = performance.now();
+  ["left", "right"].forEach((side, i) => {
+    const view = S.views[side];
+    if (view.drawable) view.drawable.release();
+    view.drawable = S.motions[side] ? S.stage.motion(S.motions[side], S.stage.look.body_colors[i]) : null;
+    document.querySelector(`.view[data-side=${side}]`).classList.toggle("empty", !S.motions[side]);
+  });
   S.duration = Math.max(...Object.values(S.motions).map((m) => (m.frames - 1) / m.fps), 0);
   S.time = 0;
   S.playing = true;
   S.fps = Math.max(...Object.values(S.motions).map((m) => m.fps));
   $("scrub").max = String(Math.max(1, Math.round(S.duration * S.fps)));
+  for (const side of ["left", "right"]) S.viewpoint[side] = cameras[side] ? cameras[side].auto.preset : "three_quarter";
   frameViews();
   // the form: a draft from before a reload, else the rater's own earlier rating, else empty
   const draft = JSON.parse(localStorage.getItem(DRAFT_KEY(trial.id)) || "null");
@@ -233,7 +249,7 @@ async function showTrial(index) {
   $("form-status").textContent = prev ? `You rated this item before (revision ${prev.revision}); submitting again saves a new revision.` : "";
   renderForm();
   drawAll();
-  S.views.left.gl.finish();  // drawn, not just queued (on the screen two frames later: below)
+  S.stage.gl.finish();  // drawn, not just queued (on the screen two frames later: below)
   const tDrawn = performance.now();
   S.metrics.trialLoadMs.push(tDrawn - t0);
   const load = { fetch: tFetched - t0, decode: tDecoded - tFetched, uploadDraw: tDrawn - tDecoded };
@@ -256,21 +272,26 @@ function prefetch(index) {
     S.trialCache.set(next.id, p);
   }
   for (const side of next.sides) motionBytes(next.id, side).catch(() => {});
+  camerasJson(next.id).catch(() => {});
 }
 
+/** Each view's camera at its viewpoint, as the server framed it for this motion; when the
+ * views' shape has changed (a resized window), framed again for the new one. */
 function frameViews() {
-  const ms = Object.values(S.motions);
-  if (!ms.length) return;
-  const lo = [0, 1, 2].map((i) => Math.min(...ms.map((m) => m.lo[i]))), hi = [0, 1, 2].map((i) => Math.max(...ms.map((m) => m.hi[i])));
-  const pad = 0.06;  // viewer/motion_scene.py framed_camera
   for (const side of ["left", "right"]) {
-    const view = S.views[side], name = S.viewpoint[side];
-    const preset = S.session.camera_presets[name];
-    if (preset) [view.camera.yaw, view.camera.pitch] = preset;
-    const c = view.canvas;
-    view.camera.frame(lo.map((v) => v - pad), hi.map((v) => v + pad), Math.max(c.clientWidth, 1) / Math.max(c.clientHeight, 1));
+    const c = S.cameras && S.cameras[side] && S.cameras[side][S.viewpoint[side]];
+    if (c) S.views[side].camera.assign(c);
   }
   renderViewpoints();
+  const aspect = viewAspect(), trialId = S.trial && S.trial.id;
+  if (S.cameras && Math.abs(aspect / S.cameras.aspect - 1) > 0.01) {
+    camerasJson(trialId, aspect).then((cameras) => {
+      if (!S.trial || S.trial.id !== trialId) return;
+      S.cameras = cameras;
+      frameViews();
+      drawAll();
+    }).catch(() => {});
+  }
 }
 
 function setViewpoint(side, name) {
@@ -288,10 +309,24 @@ function framesNow() {
   });
 }
 
-function drawAll() {
-  const frames = framesNow();
-  S.views.left.draw(frames[0]);
-  S.views.right.draw(frames[1]);
+function viewRects() {
+  const base = S.stage.canvas.getBoundingClientRect();
+  const out = {};
+  for (const side of ["left", "right"]) {
+    const r = S.views[side].el.getBoundingClientRect();
+    out[side] = [r.left - base.left, r.top - base.top, r.width, r.height];
+  }
+  return out;
+}
+
+function drawAll(options = {}) {
+  const frames = framesNow(), rects = viewRects();
+  const views = ["left", "right"].map((side, i) => {
+    const v = S.views[side];
+    if (v.drawable && v.camera.follow) v.camera.update(v.drawable.root(frames[i]));
+    return { rect: rects[side], camera: v.camera, motion: v.drawable, frame: frames[i], skeleton: S.skeleton };
+  }).filter((v) => v.motion);
+  S.stage.draw(views, options);
   S.drawn = frames.join(",");
   const frame = Math.round(S.time * (S.fps || 30));
   $("scrub").value = String(frame);
@@ -311,116 +346,16 @@ function tick(now) {
   requestAnimationFrame(tick);
 }
 
+function setSkeleton(on) {
+  S.skeleton = on;
+  $("skeleton").checked = on;
+  drawAll();
+}
+
 function seek(t) { S.time = Math.min(Math.max(t, 0), S.duration); drawAll(); }
 function togglePlay() { S.playing = !S.playing; drawAll(); }
 function replay() { S.time = 0; S.playing = true; drawAll(); }
 function setSpeed(i) { S.speed = Math.min(Math.max(i, 0), SPEEDS.length - 1); renderSpeeds(); }
-
-// ------------------------------------------------------------------ the form
-function human(key) { return key.replace(/_/g, " "); }
-
-function renderForm() {
-  const trial = S.trial;
-  for (const side of ["left", "right"]) {
-    const el = $(`form-${side}`);
-    el.innerHTML = "";
-    el.classList.toggle("hidden", !trial.sides.includes(side));
-    if (!trial.sides.includes(side)) continue;
-    el.classList.toggle("focus", S.focusSide === side);
-    const head = document.createElement("div");
-    head.className = "form-head";
-    head.innerHTML = `<span class="tag">${SIDE_NAME[side]}</span> Motion ${SIDE_NAME[side]}`;
-    el.appendChild(head);
-    const f = S.form[side];
-    fields(trial).forEach((key, i) => {
-      const row = document.createElement("div");
-      row.className = "field" + (S.focusSide === side && S.focusField === i ? " focused" : "");
-      const title = document.createElement("div");
-      title.className = "field-title";
-      const seg = document.createElement("div");
-      seg.className = "seg";
-      if (key === "score") {
-        title.textContent = "Overall score (1 = worst, 10 = best)";
-        for (let v = S.session.score_range[0]; v <= S.session.score_range[1]; v++) {
-          seg.appendChild(choice(String(v), f.score === v, `${side}.score`, String(v), () => { f.score = v; changed(side, i); }));
-        }
-      } else {
-        const dim = S.session.rubric.dimensions.find((d) => d.key === key);
-        title.textContent = dim.question || human(dim.key);
-        for (const lab of dim.labels) {
-          const b = choice(human(lab.key), f.labels[key] === lab.key, `${side}.${key}`, lab.key, () => { f.labels[key] = lab.key; changed(side, i); });
-          b.title = lab.text;
-          seg.appendChild(b);
-        }
-        const chosen = dim.labels.find((l) => l.key === f.labels[key]);
-        if (chosen && chosen.text) { const d = document.createElement("div"); d.className = "hint"; d.textContent = chosen.text; row.appendChild(d); }
-      }
-      row.prepend(seg);
-      row.prepend(title);
-      el.appendChild(row);
-    });
-  }
-  const pref = $("preference");
-  pref.innerHTML = "";
-  const two = trial.sides.length > 1;
-  pref.parentElement.classList.toggle("disabled", !two);
-  for (const [value, text] of [[null, "None"], ["left", "A better"], ["right", "B better"], ["tie", "Tie"]]) {
-    const b = choice(text, S.preference === value, "preference", String(value), () => { S.preference = value; saveDraft(); renderForm(); });
-    b.disabled = !two;
-    pref.appendChild(b);
-  }
-  const missing = missingFields();
-  $("submit").disabled = false;
-  $("submit").classList.toggle("ready", !missing.length);
-}
-
-function choice(text, on, field, value, onClick) {
-  const b = document.createElement("button");
-  b.type = "button";
-  b.textContent = text;
-  b.className = on ? "on" : "";
-  b.dataset.field = field;
-  b.dataset.value = value;
-  b.addEventListener("click", (e) => { onClick(); e.currentTarget.blur(); });
-  return b;
-}
-
-function changed(side, fieldIndex) {
-  S.focusSide = side;
-  S.focusField = fieldIndex;
-  saveDraft();
-  renderForm();
-}
-
-function saveDraft() {
-  localStorage.setItem(DRAFT_KEY(S.trial.id), JSON.stringify({ form: S.form, preference: S.preference }));
-}
-
-function missingFields() {
-  const out = [];
-  for (const side of S.trial.sides) {
-    for (const key of fields(S.trial)) {
-      const f = S.form[side];
-      if (key === "score" ? f.score == null : !f.labels[key]) out.push(`${SIDE_NAME[side]}: ${human(key)}`);
-    }
-  }
-  return out;
-}
-
-function stepValue(delta) {
-  const side = S.focusSide, key = fields(S.trial)[S.focusField], f = S.form[side];
-  if (key === "score") {
-    const [lo, hi] = S.session.score_range;
-    f.score = Math.min(hi, Math.max(lo, (f.score ?? (delta > 0 ? 5 : 6)) + delta));  // as the desktop screen
-  } else {
-    const labels = S.session.rubric.dimensions.find((d) => d.key === key).labels.map((l) => l.key);
-    const i = labels.indexOf(f.labels[key]);
-    const next = i < 0 ? (delta > 0 ? 0 : labels.length - 1) : (i + delta + labels.length) % labels.length;
-    f.labels[key] = labels[next];
-  }
-  saveDraft();
-  renderForm();
-}
 
 async function submit() {
   const missing = missingFields();
@@ -496,7 +431,7 @@ function renderViewpoints() {
 }
 
 function bindOrbit(side) {
-  const canvas = S.views[side].canvas;
+  const canvas = S.views[side].el;
   let drag = null;
   canvas.addEventListener("pointerdown", (e) => { drag = [e.clientX, e.clientY]; canvas.setPointerCapture(e.pointerId); S.activeView = side; });
   canvas.addEventListener("pointerup", () => { drag = null; });
@@ -520,7 +455,8 @@ function bindOrbit(side) {
 
 const KEYS = [
   ["Space", "play / pause"], ["R", "replay"], ["← / →", "step a frame (Shift: 1 s)"], [", / .", "slower / faster"],
-  ["1 2 3 4", "front / side / top / 3⁄4 view"], ["V", "switch the view keys 1–4 act on"], ["L", "link / unlink views"],
+  ["1 2 3 4 5", "front / side / top / 3⁄4 / follow"], ["V", "switch the view keys 1–5 act on"], ["L", "link / unlink views"],
+  ["X", "x-ray: the skeleton inside the body"],
   ["A / B", "rate motion A / B"], ["↑ / ↓", "previous / next question"], ["− / =", "change the answer"],
   ["P", "preference: none → A → B → tie"], ["Enter", "submit & next"], ["PgUp / PgDn", "previous / next item"],
 ];
@@ -543,7 +479,8 @@ function onKey(e) {
     handled();
   } else if (k === ",") setSpeed(S.speed - 1);
   else if (k === ".") setSpeed(S.speed + 1);
-  else if ("1234".includes(k) && k.length === 1) setViewpoint(S.activeView, VIEWPOINTS[Number(k) - 1][0]);
+  else if ("12345".includes(k) && k.length === 1) setViewpoint(S.activeView, VIEWPOINTS[Number(k) - 1][0]);
+  else if (k === "x" || k === "X") setSkeleton(!S.skeleton);
   else if (k === "v" || k === "V") { S.activeView = S.activeView === "left" ? "right" : "left"; renderViewpoints(); }
   else if (k === "l" || k === "L") { S.linked = !S.linked; $("linked").checked = S.linked; renderViewpoints(); }
   else if ((k === "a" || k === "A") && S.trial.sides.includes("left")) { S.focusSide = "left"; renderForm(); }
@@ -563,13 +500,25 @@ function onKey(e) {
 
 // ------------------------------------------------------------------ start
 async function start() {
-  const hash = new URLSearchParams(location.hash.slice(1));
-  if (hash.get("t")) {
-    localStorage.setItem(TOKEN_KEY, hash.get("t"));
-    history.replaceState(null, "", location.pathname);  // the token leaves the address bar
+  try {
+    await takeLinkToken();
+  } catch (err) {
+    showBanner("Cannot reach the rating server. Retrying…", "offline");
+    setTimeout(start, 3000);
+    return;
   }
   S.token = localStorage.getItem(TOKEN_KEY);
-  if (!S.token) { $("signin").hidden = false; return; }
+  if (!S.token || S.badLink) {
+    if (S.badLink) $("signin-text").textContent = "This sign-in link is not valid (unknown or revoked); ask the study's organiser for a new one.";
+    $("signin").hidden = false;
+    return;
+  }
+  // another tab may sign this browser in as someone else: this tab goes on as who it is, and says so
+  window.addEventListener("storage", (e) => {
+    if (e.key === TOKEN_KEY && e.newValue !== S.token && S.session) {
+      showBanner(`This tab rates as ${S.session.rater}. Another tab signed this browser in with another link; reload to continue as that rater.`, "error");
+    }
+  });
   let shaders, prims;
   try {
     [S.session, shaders, prims] = await Promise.all([
@@ -592,9 +541,13 @@ async function start() {
   $("main").hidden = false;
   $("study-name").textContent = S.session.study.name;
   $("rater").textContent = `signed in as ${S.session.rater}`;
-  const primitives = decodePrimitives(prims);
-  for (const side of ["left", "right"]) {
-    if (!S.views[side]) { S.views[side] = new View($(`canvas-${side}`), shaders, primitives); bindOrbit(side); }
+  if (S.session.body) bodyBytes(S.session.body.split("/").pop()).catch(() => {});  // while the rest starts
+  if (!S.stage) {
+    S.stage = new Stage($("stage"), shaders, decodePrimitives(prims));
+    for (const side of ["left", "right"]) {
+      S.views[side] = { camera: new Camera(), el: $(`viewport-${side}`), drawable: null };
+      bindOrbit(side);
+    }
   }
   renderKeys();
   renderSpeeds();
@@ -602,6 +555,7 @@ async function start() {
   $("replay").onclick = () => replay();
   $("scrub").oninput = (e) => { S.playing = false; seek(Number(e.target.value) / (S.fps || 30)); };
   $("linked").onchange = (e) => { S.linked = e.target.checked; renderViewpoints(); };
+  $("skeleton").onchange = (e) => setSkeleton(e.target.checked);
   $("submit").onclick = () => submit();
   $("prev").onclick = () => { if (S.index > 0) showTrial(S.index - 1); };
   $("next").onclick = () => { if (S.index + 1 < S.session.total) showTrial(S.index + 1); };
@@ -616,4 +570,6 @@ async function start() {
   requestAnimationFrame(tick);
 }
 
+// a link opened in this tab while it is open (only the #fragment changes: no page load)
+window.addEventListener("hashchange", () => { if (new URLSearchParams(location.hash.slice(1)).get("t")) location.reload(); });
 start();
