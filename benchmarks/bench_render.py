@@ -88,7 +88,7 @@ def python_time_per_frame(draw, frames: list[int]) -> float:
     profiler.disable()
     stats = pstats.Stats(profiler)
     total = c_time = 0.0
-    for (filename, _, name), (_, _, tottime, _, _) in stats.stats.items():
+    for (filename, _, _name), (_, _, tottime, _, _) in stats.stats.items():
         total += tottime
         if filename == "~":  # built-ins and C extension methods
             c_time += tottime
@@ -118,7 +118,7 @@ def main(argv=None) -> int:
     pair = [motion_scene([walk_motion(clip_len, phase0=p)], body) for p in (0.0, 1.3)]
     cam_single = frame_camera(single.extent(), SIZE[0] / SIZE[1], "follow")
     viewports = layout_viewports("side-by-side", SIZE, 2)
-    cams_pair = [frame_camera(s.extent(), vp[2] / vp[3], "follow") for s, vp in zip(pair, viewports)]
+    cams_pair = [frame_camera(s.extent(), vp[2] / vp[3], "follow") for s, vp in zip(pair, viewports, strict=True)]
 
     def draw_single(f):
         cam_single.update(single.root(f))
@@ -129,20 +129,28 @@ def main(argv=None) -> int:
         # scissored clear per view (a drawn quad there).
         target.fbo.use()
         target.fbo.clear(*pair[0].background, 0.0, depth=1.0)
-        for scene, cam, vp in zip(pair, cams_pair, viewports):
+        for scene, cam, vp in zip(pair, cams_pair, viewports, strict=True):
             cam.update(scene.root(f))
             renderer.render(scene, cam, f, viewport=vp, target=target.fbo, clear=False)
 
     frames = [i % clip_len for i in range(args.frames)]
-    results = {"size": list(SIZE), "samples": target.samples, "renderer": ctx.info["GL_RENDERER"],
-               "vertices_per_body": int(body.num_vertices), "triangles_per_body": int(len(body.faces))}
+    results = {
+        "size": list(SIZE),
+        "samples": target.samples,
+        "renderer": ctx.info["GL_RENDERER"],
+        "vertices_per_body": int(body.num_vertices),
+        "triangles_per_body": int(len(body.faces)),
+    }
     for name, draw in (("one_body", draw_single), ("side_by_side", draw_pair)):
         time_frames(ctx, draw, frames[:10])  # warm-up: uploads, shader compiles
         t = time_frames(ctx, draw, frames)
-        results[name] = {"frame_ms_mean": round(1e3 * t.mean(), 2), "frame_ms_p95": round(1e3 * np.percentile(t, 95), 2),
-                         "fps": round(1.0 / t.mean(), 1),
-                         "cpu_ms_per_frame_all_threads": round(1e3 * cpu_per_frame(ctx, draw, frames), 2),
-                         "python_ms_per_frame": round(1e3 * python_time_per_frame(draw, frames[:60]), 3)}
+        results[name] = {
+            "frame_ms_mean": round(1e3 * t.mean(), 2),
+            "frame_ms_p95": round(1e3 * np.percentile(t, 95), 2),
+            "fps": round(1.0 / t.mean(), 1),
+            "cpu_ms_per_frame_all_threads": round(1e3 * cpu_per_frame(ctx, draw, frames), 2),
+            "python_ms_per_frame": round(1e3 * python_time_per_frame(draw, frames[:60]), 3),
+        }
 
     # ---- the long clip: load once, then play every frame with memory sampled
     long_t0 = time.perf_counter()
@@ -176,8 +184,11 @@ def main(argv=None) -> int:
     spread = np.linspace(0, args.long_frames - 1, 200).astype(int).tolist()
     t_long = time_frames(ctx, lambda f: draw_long(f, target.fbo), spread)
     results["long_clip"] = {
-        "frames": args.long_frames, "build_s": round(build_s, 2), "first_draw_upload_s": round(upload_s, 3),
-        "rss_mb_before_load": round(rss_before, 1), "rss_mb_loaded": round(rss_loaded, 1),
+        "frames": args.long_frames,
+        "build_s": round(build_s, 2),
+        "first_draw_upload_s": round(upload_s, 3),
+        "rss_mb_before_load": round(rss_before, 1),
+        "rss_mb_loaded": round(rss_loaded, 1),
         "rss_mb_after_playing_all_frames": round(rss_after, 1),
         "rss_mb_growth_while_playing": round(max(samples_rss) - samples_rss[0], 1),
         "play_all_frames_64x36_s": round(play_s, 1),
@@ -194,20 +205,28 @@ def main(argv=None) -> int:
     if args.json:
         print(json.dumps(results))
         return 0
-    print(f"renderer: {results['renderer']}  {SIZE[0]}x{SIZE[1]}  MSAA {results['samples']}  "
-          f"body {results['vertices_per_body']} vertices / {results['triangles_per_body']} triangles")
+    print(
+        f"renderer: {results['renderer']}  {SIZE[0]}x{SIZE[1]}  MSAA {results['samples']}  "
+        f"body {results['vertices_per_body']} vertices / {results['triangles_per_body']} triangles"
+    )
     for name in ("one_body", "side_by_side"):
         r = results[name]
-        print(f"{name:13s} {r['frame_ms_mean']:7.2f} ms/frame (p95 {r['frame_ms_p95']:.2f})  {r['fps']:6.1f} fps   "
-              f"CPU {r['cpu_ms_per_frame_all_threads']:.2f} ms/frame (all threads)   "
-              f"Python {r['python_ms_per_frame']:.3f} ms/frame")
+        print(
+            f"{name:13s} {r['frame_ms_mean']:7.2f} ms/frame (p95 {r['frame_ms_p95']:.2f})  {r['fps']:6.1f} fps   "
+            f"CPU {r['cpu_ms_per_frame_all_threads']:.2f} ms/frame (all threads)   "
+            f"Python {r['python_ms_per_frame']:.3f} ms/frame"
+        )
     lc = results["long_clip"]
-    print(f"{lc['frames']}-frame clip: scene built in {lc['build_s']} s (FK once), uploaded on first draw in "
-          f"{lc['first_draw_upload_s']} s; RSS {lc['rss_mb_before_load']} -> {lc['rss_mb_loaded']} MiB loaded, "
-          f"{lc['rss_mb_after_playing_all_frames']} MiB after playing all frames "
-          f"(growth while playing {lc['rss_mb_growth_while_playing']} MiB)")
-    print(f"  played all frames at 64x36 in {lc['play_all_frames_64x36_s']} s; at 1280x720 over the clip: "
-          f"p50 {lc['frame_ms_1280x720_p50']} ms, p99 {lc['frame_ms_1280x720_p99']} ms, max {lc['frame_ms_1280x720_max']} ms")
+    print(
+        f"{lc['frames']}-frame clip: scene built in {lc['build_s']} s (FK once), uploaded on first draw in "
+        f"{lc['first_draw_upload_s']} s; RSS {lc['rss_mb_before_load']} -> {lc['rss_mb_loaded']} MiB loaded, "
+        f"{lc['rss_mb_after_playing_all_frames']} MiB after playing all frames "
+        f"(growth while playing {lc['rss_mb_growth_while_playing']} MiB)"
+    )
+    print(
+        f"  played all frames at 64x36 in {lc['play_all_frames_64x36_s']} s; at 1280x720 over the clip: "
+        f"p50 {lc['frame_ms_1280x720_p50']} ms, p99 {lc['frame_ms_1280x720_p99']} ms, max {lc['frame_ms_1280x720_max']} ms"
+    )
     print("(figures depend on machine load: re-measure on a quiet machine)", file=sys.stderr)
     return 0
 

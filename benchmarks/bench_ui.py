@@ -38,9 +38,13 @@ def walk(frames: int, speed: float):
     reps = -(-frames // base.num_frames)
     step = base.transl[-1] - base.transl[0] + (base.transl[1] - base.transl[0])
     transl = np.concatenate([base.transl + i * step * np.array([0, 0, 1]) for i in range(reps)])[:frames]
-    return Motion(fps=base.fps, global_orient=np.tile(base.global_orient, (reps, 1))[:frames],
-                  body_pose=np.tile(base.body_pose, (reps, 1))[:frames], transl=transl,
-                  meta={"source": f"walk x{frames}"})
+    return Motion(
+        fps=base.fps,
+        global_orient=np.tile(base.global_orient, (reps, 1))[:frames],
+        body_pose=np.tile(base.body_pose, (reps, 1))[:frames],
+        transl=transl,
+        meta={"source": f"walk x{frames}"},
+    )
 
 
 def rss_mb() -> float:
@@ -62,9 +66,13 @@ def measure(step, ctx, frames: int, app=None) -> dict:
         totals.append(time.process_time() - p0)
         if app is not None:
             uis.append(app.timings["ui"])
-    out = {"wall_ms": 1e3 * statistics.median(walls), "wall_p95_ms": 1e3 * float(np.percentile(walls, 95)),
-           "wall_max_ms": 1e3 * max(walls), "cpu_ms": 1e3 * statistics.median(cpus),
-           "all_cpu_ms": 1e3 * statistics.median(totals)}
+    out = {
+        "wall_ms": 1e3 * statistics.median(walls),
+        "wall_p95_ms": 1e3 * float(np.percentile(walls, 95)),
+        "wall_max_ms": 1e3 * max(walls),
+        "cpu_ms": 1e3 * statistics.median(cpus),
+        "all_cpu_ms": 1e3 * statistics.median(totals),
+    }
     out["ui_ms"] = 1e3 * statistics.median(uis) if uis else float("nan")
     return out
 
@@ -87,8 +95,10 @@ def main() -> None:
 
     body = load_body_model()
     ctx = create_headless_context()
-    print(f"GL: {ctx.info['GL_RENDERER']}; {size[0]}x{size[1]}; {args.frames} frames per scenario; "
-          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
+    print(
+        f"GL: {ctx.info['GL_RENDERER']}; {size[0]}x{size[1]}; {args.frames} frames per scenario; "
+        f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}"
+    )
     results = {}
 
     def run_app(name, motions, layout):
@@ -122,8 +132,9 @@ def main() -> None:
         # As the app draws its views: one whole-target clear to their background, no clear per view.
         target.fbo.use()
         target.fbo.clear(*background, 0.0, depth=1.0)
-        views.draw(renderer, [[(s, frame[0] % 240)] for s in scenes], target.fbo, (1.0, 1.0), size[1],
-                   cleared=background)
+        views.draw(
+            renderer, [[(s, frame[0] % 240)] for s in scenes], target.fbo, (1.0, 1.0), size[1], cleared=background
+        )
         frame[0] += 1
 
     results["side-by-side, two bodies, 3D only"] = measure(step3d, ctx, args.frames)
@@ -147,16 +158,24 @@ def main() -> None:
     results[f"{args.long_frames}-frame motion + UI"] = long_result
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
-    print(f"\n{'scenario':40s} {'wall ms':>8s} {'p95':>7s} {'max':>7s} {'fps':>6s} {'main-thread CPU ms':>19s} "
-          f"{'all-threads CPU ms':>19s} {'UI build ms':>12s}")
+    print(
+        f"\n{'scenario':40s} {'wall ms':>8s} {'p95':>7s} {'max':>7s} {'fps':>6s} {'main-thread CPU ms':>19s} "
+        f"{'all-threads CPU ms':>19s} {'UI build ms':>12s}"
+    )
     for name, r in results.items():
-        print(f"{name:40s} {r['wall_ms']:8.1f} {r['wall_p95_ms']:7.1f} {r['wall_max_ms']:7.1f} "
-              f"{1e3 / r['wall_ms']:6.1f} {r['cpu_ms']:19.1f} {r['all_cpu_ms']:19.1f} {r['ui_ms']:12.1f}")
+        print(
+            f"{name:40s} {r['wall_ms']:8.1f} {r['wall_p95_ms']:7.1f} {r['wall_max_ms']:7.1f} "
+            f"{1e3 / r['wall_ms']:6.1f} {r['cpu_ms']:19.1f} {r['all_cpu_ms']:19.1f} {r['ui_ms']:12.1f}"
+        )
     sbs, only3d = results["side-by-side, two bodies + UI"], results["side-by-side, two bodies, 3D only"]
-    print(f"\nUI cost in the side-by-side layout: {sbs['wall_ms'] - only3d['wall_ms']:.1f} ms per frame "
-          f"({sbs['wall_ms'] / only3d['wall_ms']:.2f}x the 3D-only frame)")
-    print(f"{args.long_frames}-frame motion: loaded and first frame drawn in {load_s:.1f} s; "
-          f"memory {rss0:.0f} -> {rss1:.0f} MB over {args.frames * 2} frames played (peak RSS {peak:.0f} MB)")
+    print(
+        f"\nUI cost in the side-by-side layout: {sbs['wall_ms'] - only3d['wall_ms']:.1f} ms per frame "
+        f"({sbs['wall_ms'] / only3d['wall_ms']:.2f}x the 3D-only frame)"
+    )
+    print(
+        f"{args.long_frames}-frame motion: loaded and first frame drawn in {load_s:.1f} s; "
+        f"memory {rss0:.0f} -> {rss1:.0f} MB over {args.frames * 2} frames played (peak RSS {peak:.0f} MB)"
+    )
     print("Figures depend on machine load: re-measure on a quiet machine.")
 
 

@@ -61,8 +61,10 @@ import httpx  # noqa: E402
 from motionscope.engine.rating.store import Store  # noqa: E402
 from pause_probe import PauseProbe  # noqa: E402
 
-COMPLETE = {True: {"correct": "all_correct", "order": "yes", "transition": "seamless", "physical": "good"},
-            False: {"correct": "all_correct", "physical": "good"}}
+COMPLETE = {
+    True: {"correct": "all_correct", "order": "yes", "transition": "seamless", "physical": "good"},
+    False: {"correct": "all_correct", "physical": "good"},
+}
 THINK_S = (0.2, 1.0)  # the paced raters' think time per item, uniform
 
 
@@ -73,8 +75,11 @@ def free_port() -> int:
 
 
 def start_server(store: Path, port: int) -> subprocess.Popen:
-    proc = subprocess.Popen([sys.executable, "-m", "motionscope", "serve", str(store), "--port", str(port), "--quiet"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "motionscope", "serve", str(store), "--port", str(port), "--quiet"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
         try:
@@ -82,7 +87,7 @@ def start_server(store: Path, port: int) -> subprocess.Popen:
             return proc
         except httpx.HTTPError:
             if proc.poll() is not None:
-                raise SystemExit(f"server exited: {proc.stderr.read().decode()}")
+                raise SystemExit(f"server exited: {proc.stderr.read().decode()}") from None
             time.sleep(0.1)
     proc.kill()
     raise SystemExit("server did not start within 60 s")
@@ -111,8 +116,10 @@ class RawClient:
     async def request(self, method: str, path: str, body: bytes = b"", extra: str = "") -> tuple[int, bytes]:
         if self.writer is None:
             self.reader, self.writer = await asyncio.open_connection("127.0.0.1", self.port)
-        head = (f"{method} {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nAuthorization: Bearer {self.token}\r\n{extra}"
-                f"Content-Type: application/json\r\nContent-Length: {len(body)}\r\n\r\n")
+        head = (
+            f"{method} {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nAuthorization: Bearer {self.token}\r\n{extra}"
+            f"Content-Type: application/json\r\nContent-Length: {len(body)}\r\n\r\n"
+        )
         self.writer.write(head.encode() + body)
         status_line = await self.reader.readline()
         length = 0
@@ -135,8 +142,11 @@ class RawClient:
     async def rate(self, trial: dict) -> tuple[float, float]:
         """Submit a complete rating of ``trial``; returns when it was sent and answered
         (``time.monotonic``, the clock ``PauseProbe`` reports on)."""
-        body = {"ratings": {s: {"labels": COMPLETE[trial["multi_action"]], "score": 5} for s in trial["sides"]},
-                "preference": "tie" if len(trial["sides"]) == 2 else None, "time_spent_s": 10.0}
+        body = {
+            "ratings": {s: {"labels": COMPLETE[trial["multi_action"]], "score": 5} for s in trial["sides"]},
+            "preference": "tie" if len(trial["sides"]) == 2 else None,
+            "time_spent_s": 10.0,
+        }
         key = f"Idempotency-Key: {uuid.uuid4().hex}\r\n"  # as the page sends (its outbox entry's key)
         t0 = time.monotonic()
         status, data = await self.request("POST", f"/api/trials/{trial['id']}/rating", json.dumps(body).encode(), key)
@@ -152,10 +162,12 @@ class RawClient:
 
 async def signed_in(port: int, tokens: dict[str, str], n: int) -> list[tuple[RawClient, list[dict]]]:
     """Every rater's connection, signed in, with its first ``n`` trials loaded (as the page does)."""
+
     async def one(token):
         client = RawClient(port, token)
         session = await client.json("/api/session")
         return client, [await client.json(f"/api/trials/{t['id']}") for t in session["trials"][:n]]
+
     return await asyncio.wait_for(asyncio.gather(*(one(tok) for tok in tokens.values())), timeout=120)
 
 
@@ -182,8 +194,15 @@ async def burst(raters: list[tuple[RawClient, list[dict]]], server_pid: int) -> 
     go.set()
     sent = sum(await asyncio.wait_for(asyncio.gather(*tasks), timeout=120))
     t1 = time.monotonic()
-    return dict(latencies, spans=spans, sent=sent, window=(t0, t1), wall=t1 - t0,
-                server_cpu=cpu_seconds(server_pid) - cpu0, client_cpu=cpu_seconds() - mine0)
+    return dict(
+        latencies,
+        spans=spans,
+        sent=sent,
+        window=(t0, t1),
+        wall=t1 - t0,
+        server_cpu=cpu_seconds(server_pid) - cpu0,
+        client_cpu=cpu_seconds() - mine0,
+    )
 
 
 async def paced(raters: list[tuple[RawClient, list[dict]]], seed: int = 0) -> dict:
@@ -207,8 +226,11 @@ async def paced(raters: list[tuple[RawClient, list[dict]]], seed: int = 0) -> di
         return len(trials)
 
     t0 = time.perf_counter()
-    sent = sum(await asyncio.wait_for(asyncio.gather(*(one(c, t, th) for (c, t), th in zip(raters, thinks))),
-                                      timeout=120))
+    sent = sum(
+        await asyncio.wait_for(
+            asyncio.gather(*(one(c, t, th) for (c, t), th in zip(raters, thinks, strict=True))), timeout=120
+        )
+    )
     return dict(latencies, sent=sent, wall=time.perf_counter() - t0)
 
 
@@ -247,8 +269,10 @@ def ms(values, q: float) -> float:
 def stored_ratings(store: Path) -> dict[str, list[tuple[int, int]]]:
     """rater -> sorted (assignment id, revision) of every stored submission."""
     with Store(store) as s:
-        rows = s.db.execute("SELECT r.name, sub.assignment_id, sub.revision FROM submissions sub"
-                            " JOIN assignments a ON a.id = sub.assignment_id JOIN raters r ON r.id = a.rater_id").fetchall()
+        rows = s.db.execute(
+            "SELECT r.name, sub.assignment_id, sub.revision FROM submissions sub"
+            " JOIN assignments a ON a.id = sub.assignment_id JOIN raters r ON r.id = a.rater_id"
+        ).fetchall()
     out: dict[str, list[tuple[int, int]]] = {}
     for name, assignment_id, revision in rows:
         out.setdefault(name, []).append((assignment_id, revision))
@@ -262,9 +286,11 @@ def pause_line(probe: PauseProbe, bursts: list[dict]) -> str:
     untouched = [t1 - t0 for t0, t1 in spans if not probe.within(t0, t1)]
     longest = max((b - a for a, b, _ in pauses), default=0.0) * 1000.0
     who = "a real-time 1 ms sleeper" if probe.realtime else "a 1 ms sleeper at normal priority (not allowed real-time)"
-    line = (f"machine pauses during the bursts (benchmarks/pause_probe.py: {who} on each core, in its own process): "
-            f"{len(pauses)} of >= {probe.min_ms:g} ms, longest {longest:.0f} ms; "
-            f"{len(spans) - len(untouched)} of {len(spans)} ratings were in flight during one")
+    line = (
+        f"machine pauses during the bursts (benchmarks/pause_probe.py: {who} on each core, in its own process): "
+        f"{len(pauses)} of >= {probe.min_ms:g} ms, longest {longest:.0f} ms; "
+        f"{len(spans) - len(untouched)} of {len(spans)} ratings were in flight during one"
+    )
     if untouched:
         line += f"; the other {len(untouched)}: p99 {ms(untouched, 99):.1f} ms"
     return line
@@ -280,8 +306,9 @@ def main() -> None:
     args = ap.parse_args()
     raters = [f"rater{i:02d}" for i in range(args.raters)]
     with tempfile.TemporaryDirectory() as tmp:
-        store, tokens = make_store(Path(tmp) / "bench.db", n_items=max(args.items, args.ratings, 2),
-                                   raters=raters + ["browser"])
+        store, tokens = make_store(
+            Path(tmp) / "bench.db", n_items=max(args.items, args.ratings, 2), raters=raters + ["browser"]
+        )
         browser_token = tokens.pop("browser")  # rates nothing in the load test: its items are all unrated
         port = free_port()
         url = f"http://127.0.0.1:{port}"
@@ -301,33 +328,49 @@ def main() -> None:
             server_cpu = sum(b["server_cpu"] for b in bursts)
             client_cpu = sum(b["client_cpu"] for b in bursts)
             each_p99 = ", ".join(f"{ms(b['submit'], 99):.0f}" for b in bursts)
-            print(f"load, burst: {args.raters} raters of a {max(args.items, args.ratings, 2)}-item study on loopback "
-                  f"released together, each sending {args.ratings} x "
-                  f"(session read, rating) back to back, {args.repeats} times: {len(sub)} ratings in "
-                  f"{sum(b['wall'] for b in bursts):.2f} s")
-            print(f"  submit latency p50 {ms(sub, 50):.1f} ms, p99 {ms(sub, 99):.1f} ms, max {max(sub) * 1000:.1f} ms "
-                  f"(goal p99 < 50 ms); p99 of each burst: {each_p99} ms")
+            print(
+                f"load, burst: {args.raters} raters of a {max(args.items, args.ratings, 2)}-item study on loopback "
+                f"released together, each sending {args.ratings} x "
+                f"(session read, rating) back to back, {args.repeats} times: {len(sub)} ratings in "
+                f"{sum(b['wall'] for b in bursts):.2f} s"
+            )
+            print(
+                f"  submit latency p50 {ms(sub, 50):.1f} ms, p99 {ms(sub, 99):.1f} ms, max {max(sub) * 1000:.1f} ms "
+                f"(goal p99 < 50 ms); p99 of each burst: {each_p99} ms"
+            )
             print("  " + pause_line(probe, bursts))
             print(f"  same load, session read: p50 {ms(ses, 50):.1f} ms, p99 {ms(ses, 99):.1f} ms")
-            print(f"  CPU: server {server_cpu / requests * 1000:.2f} ms per request (one process, one event loop), "
-                  f"client {client_cpu / requests * 1000:.2f} ms per request (this process, asyncio streams, "
-                  f"one keep-alive connection per rater); {os.cpu_count()} cores")
+            print(
+                f"  CPU: server {server_cpu / requests * 1000:.2f} ms per request (one process, one event loop), "
+                f"client {client_cpu / requests * 1000:.2f} ms per request (this process, asyncio streams, "
+                f"one keep-alive connection per rater); {os.cpu_count()} cores"
+            )
             got = stored_ratings(store)
             expected_ratings = args.ratings * (args.repeats + 1)  # the bursts, then the paced pass
             lost = sum(max(0, expected_ratings - len(got.get(r, []))) for r in raters)
             consecutive = all(
                 sorted(rev for a, rev in got.get(r, []) if a == a_id) == list(range(1, args.repeats + 2))
-                for r in raters for a_id in {a for a, _ in got.get(r, [])})
-            print(f"load, paced: the same raters, think time {THINK_S[0]}-{THINK_S[1]} s per item, each rating followed "
-                  f"by the next trial and its motions: {calm['sent']} ratings in {calm['wall']:.1f} s")
-            print(f"  submit latency p50 {ms(calm['submit'], 50):.1f} ms, p99 {ms(calm['submit'], 99):.1f} ms; "
-                  f"next trial + motions p50 {ms(calm['next'], 50):.1f} ms, p99 {ms(calm['next'], 99):.1f} ms")
-            print(f"  stored: {sum(len(v) for v in got.values())} submissions, lost: {lost}, every rater's own with "
-                  f"revisions 1..{args.repeats + 1}: {consecutive and all(len(got.get(r, [])) == expected_ratings for r in raters)}")
+                for r in raters
+                for a_id in {a for a, _ in got.get(r, [])}
+            )
+            print(
+                f"load, paced: the same raters, think time {THINK_S[0]}-{THINK_S[1]} s per item, each rating followed "
+                f"by the next trial and its motions: {calm['sent']} ratings in {calm['wall']:.1f} s"
+            )
+            print(
+                f"  submit latency p50 {ms(calm['submit'], 50):.1f} ms, p99 {ms(calm['submit'], 99):.1f} ms; "
+                f"next trial + motions p50 {ms(calm['next'], 50):.1f} ms, p99 {ms(calm['next'], 99):.1f} ms"
+            )
+            print(
+                f"  stored: {sum(len(v) for v in got.values())} submissions, lost: {lost}, every rater's own with "
+                f"revisions 1..{args.repeats + 1}: {consecutive and all(len(got.get(r, [])) == expected_ratings for r in raters)}"
+            )
             sync = fsync_ms(Path(tmp))
-            print(f"disk: fsync in the store's folder p50 {np.percentile(sync, 50):.2f} ms, p99 {np.percentile(sync, 99):.1f} ms, "
-                  f"max {sync.max():.1f} ms over {len(sync)} (each group commit waits for one; a slow one delays "
-                  f"every rating of its burst)")
+            print(
+                f"disk: fsync in the store's folder p50 {np.percentile(sync, 50):.2f} ms, p99 {np.percentile(sync, 99):.1f} ms, "
+                f"max {sync.max():.1f} ms over {len(sync)} (each group commit waits for one; a slow one delays "
+                f"every rating of its burst)"
+            )
 
             headers = {"Authorization": f"Bearer {browser_token}"}
             with httpx.Client(base_url=url, headers=headers, timeout=60) as c:
@@ -351,11 +394,13 @@ def main() -> None:
 
             joints = decode(data).joints
             as_json = len(json.dumps(np.round(joints, 4).tolist()))
-            print(f"motion: 20 s clip ({joints.shape[0]} frames x {joints.shape[1]} joints) is {len(data) / 1000:.1f} kB "
-                  f"binary ({wire / 1000:.1f} kB gzipped on the wire) vs {as_json / 1000:.0f} kB as a JSON array "
-                  f"({as_json / len(data):.1f}x); "
-                  f"first request {cold * 1000:.1f} ms, cached p50 {ms(warm, 50):.1f} ms; "
-                  f"trial JSON p50 {ms(trial_ms, 50):.1f} ms")
+            print(
+                f"motion: 20 s clip ({joints.shape[0]} frames x {joints.shape[1]} joints) is {len(data) / 1000:.1f} kB "
+                f"binary ({wire / 1000:.1f} kB gzipped on the wire) vs {as_json / 1000:.0f} kB as a JSON array "
+                f"({as_json / len(data):.1f}x); "
+                f"first request {cold * 1000:.1f} ms, cached p50 {ms(warm, 50):.1f} ms; "
+                f"trial JSON p50 {ms(trial_ms, 50):.1f} ms"
+            )
             if args.browser:
                 browser_timing(url, browser_token, Path(tmp))
         finally:
@@ -373,11 +418,13 @@ def browser_timing(url: str, token: str, tmp: Path) -> None:
 
     t = page_timing(url, token, tmp / "profile")
     parts = ", ".join(f"{k} {v:.0f}" for k, v in t["cold_parts"].items())
-    print(f"browser: a 20 s item (two skeletons) on the screen, from asking for it to the browser compositing the frame "
-          f"that shows it (software WebGL and compositing here): not prefetched, in a running page {t['cold']:.0f} ms "
-          f"({parts}) (goal < 200 ms); prefetched {t['prefetched']:.0f} ms; the first item after the page opens "
-          f"{t['first']:.0f} ms (goal < 300 ms), {t['first_since_open']:.0f} ms after the page was opened "
-          f"(bench_web_page.py: bodies, and another checkout side by side)")
+    print(
+        f"browser: a 20 s item (two skeletons) on the screen, from asking for it to the browser compositing the frame "
+        f"that shows it (software WebGL and compositing here): not prefetched, in a running page {t['cold']:.0f} ms "
+        f"({parts}) (goal < 200 ms); prefetched {t['prefetched']:.0f} ms; the first item after the page opens "
+        f"{t['first']:.0f} ms (goal < 300 ms), {t['first_since_open']:.0f} ms after the page was opened "
+        f"(bench_web_page.py: bodies, and another checkout side by side)"
+    )
 
 
 if __name__ == "__main__":

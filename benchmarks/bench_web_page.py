@@ -36,6 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 from web_fixtures import CHROMIUM, CHROMIUM_ARGS, make_store  # noqa: E402
 
 from motionscope.engine.rating.store import Store  # noqa: E402
+
 #: The package folders of a checkout, mapped under ``motionscope`` (pyproject.toml's package-dir).
 PACKAGE_DIRS = ("engine", "viewer", "shaders", "assets_procedural")
 
@@ -66,8 +67,13 @@ def serve(store: Path, pythonpath: Path | None) -> tuple[subprocess.Popen, str]:
         env["PYTHONPATH"] = str(pythonpath)
     # run from the store's folder: ``-m`` puts the working directory first on sys.path, and a
     # checkout's own motionscope/ folder there would shadow the PYTHONPATH one
-    proc = subprocess.Popen([sys.executable, "-m", "motionscope", "serve", str(store), "--port", str(port), "--quiet"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env, cwd=store.parent)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "motionscope", "serve", str(store), "--port", str(port), "--quiet"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        env=env,
+        cwd=store.parent,
+    )
     url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
@@ -109,27 +115,40 @@ def page_timing(url: str, token: str, profile: Path) -> dict:
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as pw:
-        ctx = pw.chromium.launch_persistent_context(str(profile), executable_path=CHROMIUM, args=CHROMIUM_ARGS,
-                                                    viewport={"width": 1440, "height": 1000}, bypass_csp=True)
+        ctx = pw.chromium.launch_persistent_context(
+            str(profile),
+            executable_path=CHROMIUM,
+            args=CHROMIUM_ARGS,
+            viewport={"width": 1440, "height": 1000},
+            bypass_csp=True,
+        )
         page = ctx.pages[0] if ctx.pages else ctx.new_page()
         page.goto(f"{url}/#t={token}")
-        shown = ("window.motionscope && window.motionscope.metrics.trialLoad.length >= {k} && "
-                 "window.motionscope.metrics.trialLoad[{k} - 1].shown !== undefined")
+        shown = (
+            "window.motionscope && window.motionscope.metrics.trialLoad.length >= {k} && "
+            "window.motionscope.metrics.trialLoad[{k} - 1].shown !== undefined"
+        )
         page.wait_for_function(shown.format(k=1), timeout=120000)
         for k in range(2, 5):
             page.wait_for_timeout(800)  # the prefetch of the next item has time to land
             page.keyboard.press("PageDown")
             page.wait_for_function(shown.format(k=k), timeout=120000)
         page.wait_for_timeout(800)
-        page.evaluate("window.motionscope.motionCache.clear(); window.motionscope.trialCache.clear();"
-                      " if (window.motionscope.cameraCache) window.motionscope.cameraCache.clear()")  # nothing prefetched
+        page.evaluate(
+            "window.motionscope.motionCache.clear(); window.motionscope.trialCache.clear();"
+            " if (window.motionscope.cameraCache) window.motionscope.cameraCache.clear()"
+        )  # nothing prefetched
         page.keyboard.press("PageDown")
         page.wait_for_function(shown.format(k=5), timeout=120000)
         loads = page.evaluate("window.motionscope.metrics.trialLoad")
         ctx.close()
-    return {"first": loads[0]["shown"], "first_since_open": loads[0]["sinceOpen"],
-            "prefetched": statistics.median(d["shown"] for d in loads[1:4]), "cold": loads[4]["shown"],
-            "cold_parts": {k: loads[4][k] for k in ("fetch", "decode", "uploadDraw")}}
+    return {
+        "first": loads[0]["shown"],
+        "first_since_open": loads[0]["sinceOpen"],
+        "prefetched": statistics.median(d["shown"] for d in loads[1:4]),
+        "cold": loads[4]["shown"],
+        "cold_parts": {k: loads[4][k] for k in ("fetch", "decode", "uploadDraw")},
+    }
 
 
 def main() -> None:
@@ -141,8 +160,10 @@ def main() -> None:
         raise SystemExit("needs Debian's chromium (scripts/setup.sh installs it)")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        stores = {"skeletons": make_store(tmp / "skeletons.db", n_items=6, raters=["browser"])[0],
-                  "bodies": body_store(tmp / "bodies.db")}
+        stores = {
+            "skeletons": make_store(tmp / "skeletons.db", n_items=6, raters=["browser"])[0],
+            "bodies": body_store(tmp / "bodies.db"),
+        }
         pages = {"this": None}
         if args.old_tree is not None:
             pages["old"] = old_package(args.old_tree.resolve(), tmp / "old")
@@ -160,21 +181,28 @@ def main() -> None:
                         warm(url, token)
                         load.append(os.getloadavg()[0])
                         results.setdefault((store_name, page_name), []).append(
-                            page_timing(url, token, tmp / f"profile-{store_name}-{page_name}-{run}"))
+                            page_timing(url, token, tmp / f"profile-{store_name}-{page_name}-{run}")
+                        )
                     finally:
                         proc.terminate()
                         proc.wait(timeout=30)
-        print(f"page: time from asking for an item to the browser compositing the frame that shows it, ms "
-              f"(median [min-max] of {args.repeats} fresh browsers; Chromium {CHROMIUM}, software WebGL; "
-              f"load average {min(load):.1f}-{max(load):.1f} on {os.cpu_count()} cores)")
+        print(
+            f"page: time from asking for an item to the browser compositing the frame that shows it, ms "
+            f"(median [min-max] of {args.repeats} fresh browsers; Chromium {CHROMIUM}, software WebGL; "
+            f"load average {min(load):.1f}-{max(load):.1f} on {os.cpu_count()} cores)"
+        )
         for (store_name, page_name), runs in results.items():
+
             def fig(key, runs=runs):
                 values = [r[key] for r in runs]
                 return f"{statistics.median(values):.0f} [{min(values):.0f}-{max(values):.0f}]"
+
             label = "this page (one WebGL context)" if page_name == "this" else f"{args.old_tree} (two contexts)"
-            print(f"  {store_name:9s} {label}: first item {fig('first')} (goal < 300), not prefetched {fig('cold')} "
-                  f"(goal < 200), prefetched {fig('prefetched')}; first item on screen {fig('first_since_open')} "
-                  f"after the page was opened")
+            print(
+                f"  {store_name:9s} {label}: first item {fig('first')} (goal < 300), not prefetched {fig('cold')} "
+                f"(goal < 200), prefetched {fig('prefetched')}; first item on screen {fig('first_since_open')} "
+                f"after the page was opened"
+            )
 
 
 if __name__ == "__main__":

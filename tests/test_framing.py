@@ -6,8 +6,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from motionscope.viewer.camera import (CAMERA_CHOICES, FLESH_PAD_HI, FLESH_PAD_LO, Camera, Extent, choose_preset,
-                                       frame_camera)
+from motionscope.viewer.camera import (
+    CAMERA_CHOICES,
+    FLESH_PAD_HI,
+    FLESH_PAD_LO,
+    Camera,
+    Extent,
+    choose_preset,
+    frame_camera,
+)
 from motionscope.viewer.scene import Scene, SkeletonNode
 from motionscope.viewer.testing import known_pose_joints
 

@@ -30,7 +30,7 @@ def skinned_vertices(node: BodyMeshNode, frame: int) -> np.ndarray:
     rest = np.concatenate([node.rest_vertices, np.ones((len(node.rest_vertices), 1), np.float32)], axis=1)
     out = np.zeros((len(rest), 3))
     for k in range(node.skin_joints.shape[1]):
-        out += node.skin_weights[:, k:k + 1] * np.einsum("vij,vj->vi", transforms[node.skin_joints[:, k]], rest)
+        out += node.skin_weights[:, k : k + 1] * np.einsum("vij,vj->vi", transforms[node.skin_joints[:, k]], rest)
     return out
 
 
@@ -56,11 +56,13 @@ def test_render_side_by_side_keeps_each_body_inside_its_view(motions, default_bo
             image = target.read().astype(np.int16)
             for index, (scene, _, (x, y, w, h)) in enumerate(views):
                 top = size[1] - (y + h)
-                view = image[top:top + h, x:x + w]
+                view = image[top : top + h, x : x + w]
                 body = np.abs(view - np.array(scene.background) * 255).max(axis=2) > 24
                 what = f"view {index} at {size[0]}x{size[1]}, frame {frame}"
                 assert body.sum() > 800, f"{what}: no body drawn"
-                border = np.concatenate([body[:3].ravel(), body[-3:].ravel(), body[:, :3].ravel(), body[:, -3:].ravel()])
+                border = np.concatenate(
+                    [body[:3].ravel(), body[-3:].ravel(), body[:, :3].ravel(), body[:, -3:].ravel()]
+                )
                 assert not border.any(), f"{what}: the body touches the view's edge"
                 rows = np.flatnonzero(body.any(axis=1))
                 assert rows[-1] - rows[0] > 0.2 * min(h, 2 * w), f"{what}: the body is tiny"
@@ -99,8 +101,9 @@ def test_view_side_by_side_keeps_each_body_inside_its_view(motions, default_body
                         points.append(joints[np.all(np.isfinite(joints), axis=1)])
                 px = app.viewports.cameras[index].project(np.concatenate(points), (rect.w, rect.h))
                 what = f"view {index} at {size[0]}x{size[1]}, frame {frame}"
-                assert (px >= 0).all() and (px[:, 0] <= rect.w).all() and (px[:, 1] <= rect.h).all(), \
+                assert (px >= 0).all() and (px[:, 0] <= rect.w).all() and (px[:, 1] <= rect.h).all(), (
                     f"{what}: body outside the view ({px.min(axis=0)}, {px.max(axis=0)} in {rect.w}x{rect.h})"
+                )
                 assert np.ptp(px[:, 1]) > 0.2 * rect.h, f"{what}: the body is tiny"
     finally:
         app.close()

@@ -72,7 +72,7 @@ def test_projected_joints_land_on_rendered_sphere_centres(ctx, renderer, preset)
     background = np.array(Scene().background) * 255
     for column in [ids.index(j) for j in (0, 4, 8, 15, 18, 21)]:
         scene = Scene(ground=False)
-        scene.add(MarkersNode(joints[column:column + 1], colors=(0.9, 0.1, 0.1), radius=0.03))
+        scene.add(MarkersNode(joints[column : column + 1], colors=(0.9, 0.1, 0.1), radius=0.03))
         image = render(ctx, renderer, scene, camera, samples=0)
         mask = np.abs(image.astype(float) - background).max(axis=-1) > 20
         centroid = blob_centroid(mask)
@@ -121,8 +121,14 @@ def test_framing_keeps_the_box_in_view():
 
 # ---------------------------------------------------------------------- shaders
 def test_every_shipped_program_compiles(ctx):
-    pairs = [("spheres.vert", "lit.frag"), ("segments.vert", "lit.frag"), ("skinned_mesh.vert", "mesh.frag"),
-             ("ground.vert", "ground.frag"), ("labels.vert", "labels.frag"), ("shadow_splat.vert", "shadow_splat.frag")]
+    pairs = [
+        ("spheres.vert", "lit.frag"),
+        ("segments.vert", "lit.frag"),
+        ("skinned_mesh.vert", "mesh.frag"),
+        ("ground.vert", "ground.frag"),
+        ("labels.vert", "labels.frag"),
+        ("shadow_splat.vert", "shadow_splat.frag"),
+    ]
     for vert, frag in pairs:
         assert programs.load_program(ctx, vert, frag) is not None
     # the variants the renderer builds with defines
@@ -132,7 +138,7 @@ def test_every_shipped_program_compiles(ctx):
 def test_compile_error_names_file_and_line(ctx, monkeypatch):
     sources = {
         "broken.vert": '#version 330 core\n#include "helper.glsl"\nin vec3 p;\nvoid main() {\n'
-                       '    gl_Position = vec4(p, 1.0);\n    undefined_name = 1.0;\n}\n',
+        "    gl_Position = vec4(p, 1.0);\n    undefined_name = 1.0;\n}\n",
         "helper.glsl": "float helper(float x) {\n    return x;\n}\n",
         "broken_include.vert": '#version 330 core\n#include "bad_helper.glsl"\nvoid main() { gl_Position = vec4(0.0); }\n',
         "bad_helper.glsl": "float helper(float x) {\n    return y;\n}\n",
@@ -173,8 +179,6 @@ def _motionscope(*args, capsys=None):
     return _Result(code, out.out, out.err)
 
 
-
-
 @pytest.fixture(scope="module")
 def joint_file(tmp_path_factory):
     """A 12-frame, 28-joint clip: the known pose walking slowly along +z."""
@@ -211,6 +215,7 @@ def test_render_command_writes_png_and_mp4(joint_file, tmp_path, capsys):
 def _has_pyav() -> bool:
     try:
         import av  # noqa: F401
+
         return True
     except ImportError:
         return False
@@ -226,12 +231,15 @@ def _ffmpeg_frames(path):
         reader.close()
 
 
-@pytest.mark.parametrize("extra, message", [
-    (["--out", "x.gif"], "must end in .png"),
-    (["--out", "OUT.png", "--frame", "99"], "out of range"),
-    (["--out", "OUT.png", "--size", "big"], "--size"),
-    (["--out", "OUT.png", "--show", "mesh"], "joints only"),
-])
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--out", "x.gif"], "must end in .png"),
+        (["--out", "OUT.png", "--frame", "99"], "out of range"),
+        (["--out", "OUT.png", "--size", "big"], "--size"),
+        (["--out", "OUT.png", "--show", "mesh"], "joints only"),
+    ],
+)
 def test_render_command_bad_usage_is_one_line_exit_2(joint_file, tmp_path, extra, message, capsys):
     extra = [str(tmp_path / e) if e == "OUT.png" else e for e in extra]
     res = _motionscope("render", joint_file, *extra, capsys=capsys)
@@ -249,8 +257,9 @@ def test_render_command_bad_file(tmp_path, capsys):
 def test_demo_headless_writes_png_and_mp4_and_prints_paths(tmp_path, capsys):
     import imageio.v3 as iio
 
-    res = _motionscope("demo", "--headless", "--out", tmp_path / "demo", "--size", "160x96", "--frames", "8",
-                       capsys=capsys)
+    res = _motionscope(
+        "demo", "--headless", "--out", tmp_path / "demo", "--size", "160x96", "--frames", "8", capsys=capsys
+    )
     assert res.returncode == 0, res.stderr
     paths = res.stdout.split()
     assert [Path(p).suffix for p in paths] == [".png", ".mp4"]

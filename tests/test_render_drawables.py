@@ -21,8 +21,7 @@ from motionscope.viewer.context import OffscreenTarget
 from motionscope.viewer.camera import frame_camera
 from motionscope.viewer.motion_scene import motion_scene, place_ground
 from motionscope.viewer.renderer import layout_viewports
-from motionscope.viewer.scene import (AxesNode, LabelsNode, LinesNode, MarkersNode, Scene,
-                                      SkeletonNode)
+from motionscope.viewer.scene import AxesNode, LabelsNode, LinesNode, MarkersNode, Scene, SkeletonNode
 from motionscope.viewer.testing import check_reference, image_diff, known_pose_joints
 
 from render_fixtures import ctx, current_context, renderer  # noqa: F401 (pytest fixtures)
@@ -45,16 +44,17 @@ def draw(ctx, renderer, views, size=SIZE, samples=4):
 def posed_motion(frames: int = 1) -> Motion:
     """A fixed SMPL-X pose: one arm lowered, the other bent forward, a step."""
     pose = np.zeros((frames, 21, 3), np.float32)
-    pose[:, 0, 0] = -0.5   # left hip flexed
-    pose[:, 3, 0] = 0.7    # left knee bent
-    pose[:, 1, 0] = 0.2    # right hip back
+    pose[:, 0, 0] = -0.5  # left hip flexed
+    pose[:, 3, 0] = 0.7  # left knee bent
+    pose[:, 1, 0] = 0.2  # right hip back
     pose[:, 15, 2] = -1.2  # left shoulder down
-    pose[:, 16, 2] = 0.5   # right shoulder a little down
-    pose[:, 18, 1] = 1.2   # right elbow bent
-    pose[:, 11, 1] = 0.3   # spine3 twist
+    pose[:, 16, 2] = 0.5  # right shoulder a little down
+    pose[:, 18, 1] = 1.2  # right elbow bent
+    pose[:, 11, 1] = 0.3  # spine3 twist
     orient = np.tile(np.array([[0.0, 0.4, 0.0]], np.float32), (frames, 1))
-    return Motion(fps=30, global_orient=orient, body_pose=pose.reshape(frames, 63),
-                  transl=np.zeros((frames, 3), np.float32))
+    return Motion(
+        fps=30, global_orient=orient, body_pose=pose.reshape(frames, 63), transl=np.zeros((frames, 3), np.float32)
+    )
 
 
 @pytest.fixture(scope="module")
@@ -92,9 +92,12 @@ def test_gpu_skinning_matches_the_body_model(ctx, renderer, default_body):
     gpu_mask = np.abs(image.astype(float) - np.array(scene.background) * 255).max(axis=-1) > 12
 
     with torch.no_grad():
-        out = default_body(global_orient=torch.as_tensor(motion.global_orient),
-                           body_pose=torch.as_tensor(motion.body_pose),
-                           transl=torch.as_tensor(motion.transl), return_verts=True)
+        out = default_body(
+            global_orient=torch.as_tensor(motion.global_orient),
+            body_pose=torch.as_tensor(motion.body_pose),
+            transl=torch.as_tensor(motion.transl),
+            return_verts=True,
+        )
     px = camera.project(out.vertices[0].numpy(), SIZE)
     canvas = Image.new("L", SIZE, 0)
     pen = ImageDraw.Draw(canvas)
@@ -135,8 +138,8 @@ def test_error_line_colour_follows_its_length(ctx, renderer):
     """A long error vector is drawn red, a short one green (colour ramp in the shader)."""
     a = np.array([[-0.3, 1.0, 0.0], [0.3, 1.0, 0.0]], np.float32)
     b = a + np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]], np.float32)
-    b[0, 1] -= 0.012   # 1.2 cm: green
-    b[1, 1] -= 0.30    # 30 cm: red (ramp ends at 10 cm)
+    b[0, 1] -= 0.012  # 1.2 cm: green
+    b[1, 1] -= 0.30  # 30 cm: red (ramp ends at 10 cm)
     scene = Scene(ground=False, nodes=[LinesNode.error_vectors(a, b, ramp_length=0.10, radius=0.02)])
     camera = Camera.preset("front", np.array([-0.5, 0.6, -0.1]), np.array([0.5, 1.1, 0.1]), SIZE[0] / SIZE[1])
     image = draw(ctx, renderer, [(scene, camera, None)], samples=0).astype(int)
@@ -160,13 +163,13 @@ def test_labels_reference(ctx, renderer):
     changed = np.abs(image.astype(int) - plain.astype(int)).max(axis=-1) > 60
     for j in (15, 20, 21):
         x, y = camera.project(joints[ids.index(j)], SIZE).astype(int)
-        assert changed[max(y - 12, 0):y + 4, x:x + 40].sum() > 15, f"no label text next to joint {j}"
+        assert changed[max(y - 12, 0) : y + 4, x : x + 40].sum() > 15, f"no label text next to joint {j}"
 
 
 def test_two_viewports_side_by_side_reference(ctx, renderer, body_scene):
     left = fit_debug_scene()
     views = []
-    for scene, vp in zip((left, body_scene), layout_viewports("side-by-side", SIZE, 2)):
+    for scene, vp in zip((left, body_scene), layout_viewports("side-by-side", SIZE, 2), strict=True):
         views.append((scene, frame_camera(scene.extent(), vp[2] / vp[3], "three_quarter"), vp))
     image = draw(ctx, renderer, views)
     check_reference(image, REFERENCE / "two_viewports.png")
@@ -187,8 +190,7 @@ def test_render_side_by_side_command(tmp_path, capsys, default_body):
     joints, ids = known_pose_joints()
     save_motion(Motion(fps=30, joints=np.repeat(joints[None], 4, axis=0), joint_ids=ids), b)
     out = tmp_path / "pair.png"
-    assert main(["render", str(a), str(b), "--out", str(out), "--layout", "side-by-side",
-                 "--size", "320x120"]) == 0
+    assert main(["render", str(a), str(b), "--out", str(out), "--layout", "side-by-side", "--size", "320x120"]) == 0
     import imageio.v3 as iio
 
     image = iio.imread(out)
@@ -259,7 +261,6 @@ def test_a_20000_frame_clip_is_one_upload_and_every_frame_lands_right(ctx, rende
         target.release()
 
 
-
 def test_contact_shadow_darkens_only_the_ground_under_a_caster_and_fades_with_height(ctx, renderer):
     """The shadow gathered in the view's alpha darkens the ground: never brightens it, is
     darkest for a caster touching the floor, much weaker half a metre up, and none at all
@@ -274,16 +275,18 @@ def test_contact_shadow_darkens_only_the_ground_under_a_caster_and_fades_with_he
     camera = Camera(target=(0.0, 0.0, 0.0), distance=2.0, pitch=-35.0)
     plain = Renderer(ctx, shadows=False)
     try:
+
         def darkening(height: float) -> np.ndarray:
             scene = scene_with_sphere(height)
             lit = draw(ctx, renderer, [(scene, camera, None)], samples=0).astype(float)
             unlit = draw(ctx, plain, [(scene, camera, None)], samples=0).astype(float)
             return (unlit - lit).mean(axis=-1)
+
         touching, lifted = darkening(0.08), darkening(0.6)
-        assert touching.min() > -1.0 and lifted.min() > -1.0   # only ever darker
-        assert touching.max() > 40.0                            # a visible contact shadow
-        assert lifted.max() < 0.5 * touching.max()              # fading with height
-        assert (touching > 5.0).sum() > 200                     # a soft blob, not a speck
+        assert touching.min() > -1.0 and lifted.min() > -1.0  # only ever darker
+        assert touching.max() > 40.0  # a visible contact shadow
+        assert lifted.max() < 0.5 * touching.max()  # fading with height
+        assert (touching > 5.0).sum() > 200  # a soft blob, not a speck
         empty = draw(ctx, renderer, [(Scene(), camera, None)], samples=0)
         assert np.array_equal(empty, draw(ctx, plain, [(Scene(), camera, None)], samples=0))
     finally:

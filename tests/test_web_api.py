@@ -22,8 +22,10 @@ from motionscope.viewer.web import motion_codec  # noqa: E402
 from motionscope.viewer.web.server import BackgroundServer, create_app  # noqa: E402
 from web_fixtures import make_store, secrets_of  # noqa: E402
 
-COMPLETE = {True: {"correct": "all_correct", "order": "yes", "transition": "seamless", "physical": "good"},
-            False: {"correct": "all_correct", "physical": "good"}}
+COMPLETE = {
+    True: {"correct": "all_correct", "order": "yes", "transition": "seamless", "physical": "good"},
+    False: {"correct": "all_correct", "physical": "good"},
+}
 
 
 @pytest.fixture()
@@ -43,8 +45,11 @@ def submissions(path) -> int:
 
 
 def valid_body(trial: dict, score: int = 7) -> dict:
-    return {"ratings": {s: {"labels": dict(COMPLETE[trial["multi_action"]]), "score": score} for s in trial["sides"]},
-            "preference": "left" if len(trial["sides"]) == 2 else None, "time_spent_s": 12.5}
+    return {
+        "ratings": {s: {"labels": dict(COMPLETE[trial["multi_action"]]), "score": score} for s in trial["sides"]},
+        "preference": "left" if len(trial["sides"]) == 2 else None,
+        "time_spent_s": 12.5,
+    }
 
 
 def first_trial(client, token) -> dict:
@@ -56,16 +61,25 @@ def first_trial(client, token) -> dict:
 API_GETS = ["/api/session", "/api/shaders", "/api/primitives", "/api/trials/1", "/api/trials/1/motion/left"]
 
 
-@pytest.mark.parametrize("headers", [{}, {"Authorization": "Bearer "}, {"Authorization": "Basic YW5uOng="},
-                                     {"Authorization": "Bearer forged-token-1234567890abcdefghijklmnopqrs"}],
-                         ids=["missing", "empty", "wrong-scheme", "forged"])
+@pytest.mark.parametrize(
+    "headers",
+    [
+        {},
+        {"Authorization": "Bearer "},
+        {"Authorization": "Basic YW5uOng="},
+        {"Authorization": "Bearer forged-token-1234567890abcdefghijklmnopqrs"},
+    ],
+    ids=["missing", "empty", "wrong-scheme", "forged"],
+)
 def test_every_api_request_needs_a_valid_token(web, headers):
     path, tokens, client = web
     for url in API_GETS:
         r = client.get(url, headers=headers)
         assert r.status_code == 401, url
         assert "sign" in r.json()["error"]
-    r = client.post("/api/trials/1/rating", headers=headers, json=valid_body({"multi_action": True, "sides": ["left", "right"]}))
+    r = client.post(
+        "/api/trials/1/rating", headers=headers, json=valid_body({"multi_action": True, "sides": ["left", "right"]})
+    )
     assert r.status_code == 401
     assert submissions(path) == 0
 
@@ -91,7 +105,10 @@ def test_invite_prints_a_link_that_signs_in(web, capsys):
     assert len(token) >= 43  # token_urlsafe(32): 256 bits
     assert client.get("/api/session", headers=auth(token)).json()["rater"] == "bob"
     with Store(path) as store:  # only a hash is kept
-        assert store.db.execute("SELECT count(*) FROM invites WHERE token_sha256 LIKE ?", (f"%{token}%",)).fetchone()[0] == 0
+        assert (
+            store.db.execute("SELECT count(*) FROM invites WHERE token_sha256 LIKE ?", (f"%{token}%",)).fetchone()[0]
+            == 0
+        )
     assert main(["study", "invite", str(path), "--rater", "nobody"]) == 2
     assert "no rater 'nobody'" in capsys.readouterr().err
     assert main(["study", "invite", str(path), "--rater", "bob", "--url", "ftp://x"]) == 2
@@ -113,7 +130,12 @@ def test_another_raters_trial_is_refused_with_nothing_stored(web):
 def test_a_rater_never_sees_anyone_elses_rating(web):
     path, tokens, client = web
     bobs = first_trial(client, tokens["bob"])
-    assert client.post(f"/api/trials/{bobs['id']}/rating", headers=auth(tokens["bob"]), json=valid_body(bobs, 9)).status_code == 200
+    assert (
+        client.post(
+            f"/api/trials/{bobs['id']}/rating", headers=auth(tokens["bob"]), json=valid_body(bobs, 9)
+        ).status_code
+        == 200
+    )
     session = client.get("/api/session", headers=auth(tokens["ann"])).json()
     assert session["done"] == 0 and session["rater"] == "ann"
     for t in session["trials"]:
@@ -162,7 +184,11 @@ def test_invalid_ratings_are_refused_with_a_reason_and_nothing_stored(web):
         assert r.status_code == 422, (what, r.text)
         assert r.json()["error"], what
     expectations = {
-        b"{not json": 400, b"": 400, b"[1, 2]": 400, b'"text"': 400, b"\xff\xfe": 400,
+        b"{not json": 400,
+        b"": 400,
+        b"[1, 2]": 400,
+        b'"text"': 400,
+        b"\xff\xfe": 400,
         b'{"ratings": {"left": {"labels": {}, "score": NaN}}}': 400,
         b"{" + b" " * (70 * 1024) + b"}": 413,
     }
@@ -211,8 +237,9 @@ def test_nothing_a_rater_receives_names_a_method_a_path_or_another_rater(web):
             motion = client.get(f"/api/trials/{t['id']}/motion/{side}", headers=auth(tokens["ann"]))
             assert motion.headers["content-type"] == "application/octet-stream"
             bodies.append(motion.content)
-        bodies.append(client.post(f"/api/trials/{t['id']}/rating", headers=auth(tokens["ann"]),
-                                  json={"ratings": {}}).content)  # error bodies too
+        bodies.append(
+            client.post(f"/api/trials/{t['id']}/rating", headers=auth(tokens["ann"]), json={"ratings": {}}).content
+        )  # error bodies too
     for body in bodies:
         text = body.decode("latin-1")
         for secret in leaks:
@@ -232,18 +259,33 @@ def test_motion_arrives_binary_and_matches_the_stored_joints(web):
     step = (stored.joints.max(axis=(0, 1)) - stored.joints.min(axis=(0, 1))) / 65534
     assert np.all(np.abs(decoded.joints - stored.joints) <= step / 2 + 1e-6)
     assert len(data) == motion_codec.HEADER_SIZE + 8 * 21 + 4 * 22 + 6 * 60 * 22
-    plain = client.get(f"/api/trials/{trial['id']}/motion/right", headers=auth(tokens["ann"]) | {"Accept-Encoding": "identity"})
+    plain = client.get(
+        f"/api/trials/{trial['id']}/motion/right", headers=auth(tokens["ann"]) | {"Accept-Encoding": "identity"}
+    )
     assert "content-encoding" not in plain.headers and plain.content == data  # unpacked for a client without gzip
 
 
 # ---------------------------------------------------------------------------- traversal, headers, logs
 def test_path_traversal_over_real_http_finds_nothing(tmp_path, caplog):
     path, tokens = make_store(tmp_path / "study.db", frames=30)
-    attempts = ["/static/../server.py", "/static/..%2Fserver.py", "/static/%2e%2e%2fserver.py", "/static/..%5cserver.py",
-                "/../../../etc/passwd", "/static/%2e%2e/%2e%2e/etc/passwd", "/static//etc/passwd",
-                "/static/app.js%00.html", "/api/trials/1/motion/..%2F..%2Fstudy.db", "/api/trials/..%2F1",
-                "/api/../study.db", "/study.db", "/static/index.html/../../server.py", "/api/trials/1/motion/left/../../../x",
-                "/%2e%2e/%2e%2e/etc/passwd", "/static/%252e%252e%252fserver.py"]
+    attempts = [
+        "/static/../server.py",
+        "/static/..%2Fserver.py",
+        "/static/%2e%2e%2fserver.py",
+        "/static/..%5cserver.py",
+        "/../../../etc/passwd",
+        "/static/%2e%2e/%2e%2e/etc/passwd",
+        "/static//etc/passwd",
+        "/static/app.js%00.html",
+        "/api/trials/1/motion/..%2F..%2Fstudy.db",
+        "/api/trials/..%2F1",
+        "/api/../study.db",
+        "/study.db",
+        "/static/index.html/../../server.py",
+        "/api/trials/1/motion/left/../../../x",
+        "/%2e%2e/%2e%2e/etc/passwd",
+        "/static/%252e%252e%252fserver.py",
+    ]
     caplog.set_level(logging.INFO, logger="motionscope.web")
     with BackgroundServer(create_app(path)) as url:
         host, port = url.rsplit("//", 1)[1].split(":")
@@ -287,9 +329,19 @@ def test_submit_many_commits_the_valid_and_refuses_the_invalid(tmp_path):
     with Store(path) as store:
         study = store.study()
         ann = store.assignments(study.id, "ann")
-        good = [dict(assignment_id=a.id, ratings={s: {"labels": dict(COMPLETE[a.multi_action]), "score": 5} for s in a.sides},
-                     app_version="t", client="web", rater="ann") for a in ann[:2]]
-        bad_score = dict(good[0], ratings={s: {"labels": dict(COMPLETE[ann[0].multi_action]), "score": 11} for s in ann[0].sides})
+        good = [
+            dict(
+                assignment_id=a.id,
+                ratings={s: {"labels": dict(COMPLETE[a.multi_action]), "score": 5} for s in a.sides},
+                app_version="t",
+                client="web",
+                rater="ann",
+            )
+            for a in ann[:2]
+        ]
+        bad_score = dict(
+            good[0], ratings={s: {"labels": dict(COMPLETE[ann[0].multi_action]), "score": 11} for s in ann[0].sides}
+        )
         not_hers = dict(good[1], rater="bob")
         results = store.submit_many([good[0], bad_score, not_hers, good[1], good[0]])
     assert results[0] == 1 and results[3] == 1 and results[4] == 2  # same trial twice: revisions 1, 2
@@ -307,6 +359,7 @@ def test_concurrent_raters_over_http_lose_nothing(tmp_path):
     raters = [f"r{i}" for i in range(12)]
     path, tokens = make_store(tmp_path / "s.db", n_items=2, frames=10, raters=raters)
     with BackgroundServer(create_app(path)) as url:
+
         def rate_all(rater):
             with httpx.Client(base_url=url, headers=auth(tokens[rater]), timeout=60) as c:
                 session = c.get("/api/session").json()
@@ -315,12 +368,15 @@ def test_concurrent_raters_over_http_lose_nothing(tmp_path):
                     trial = c.get(f"/api/trials/{t['id']}").json()
                     codes.append(c.post(f"/api/trials/{t['id']}/rating", json=valid_body(trial)).status_code)
                 return codes
+
         with concurrent.futures.ThreadPoolExecutor(len(raters)) as pool:
             codes = [c for cs in pool.map(rate_all, raters) for c in cs]
     assert codes == [200] * (2 * len(raters))
     with Store(path) as store:
         rows = store.rating_rows(store.study().id)
-    assert sorted({(r["rater"], r["item"]) for r in rows}) == sorted((r, f"key-{i}-hidden") for r in raters for i in range(2))
+    assert sorted({(r["rater"], r["item"]) for r in rows}) == sorted(
+        (r, f"key-{i}-hidden") for r in raters for i in range(2)
+    )
 
 
 def test_parameter_motions_reach_the_page_as_the_body_models_joints(tmp_path, default_body):
@@ -331,8 +387,13 @@ def test_parameter_motions_reach_the_page_as_the_body_models_joints(tmp_path, de
 
     def clip(seed):
         r = np.random.default_rng(seed)
-        return Motion(fps=30.0, global_orient=np.zeros((frames, 3)), transl=np.tile([0.0, 0.9, 0.0], (frames, 1)),
-                      body_pose=r.normal(0, 0.2, (frames, 63)), meta={"source": "/secret/params.npz"})
+        return Motion(
+            fps=30.0,
+            global_orient=np.zeros((frames, 3)),
+            transl=np.tile([0.0, 0.9, 0.0], (frames, 1)),
+            body_pose=r.normal(0, 0.2, (frames, 63)),
+            meta={"source": "/secret/params.npz"},
+        )
 
     spec = StudySpec("params", [StudyItem("k", "wave", ("wave",), {"m1": clip(1), "m2": clip(2)})], raters=["ann"])
     with Store(tmp_path / "p.db", create=True) as store:
@@ -385,8 +446,11 @@ def test_a_chunked_oversized_body_is_cut_off(web):
             yield b"x" * 1024
         yield b'"}'
 
-    r = client.post(f"/api/trials/{trial['id']}/rating", headers={**auth(tokens["ann"]), "Content-Type": "application/json"},
-                    content=chunks())
+    r = client.post(
+        f"/api/trials/{trial['id']}/rating",
+        headers={**auth(tokens["ann"]), "Content-Type": "application/json"},
+        content=chunks(),
+    )
     assert r.status_code == 413
     assert submissions(path) == 0
 
@@ -399,9 +463,11 @@ def test_session_lists_the_same_trials_as_the_store(web):
     with Store(path) as store:
         mine = store.assignments(store.study().id, "bob")
         assert store.trial_states(store.study().id, "bob") == [
-            (a.id, a.left_sequence_id, a.right_sequence_id, a.revision) for a in mine]
-    assert session["trials"] == [{"id": a.id, "position": i + 1, "done": a.revision > 0, "sides": list(a.sides)}
-                                 for i, a in enumerate(mine)]
+            (a.id, a.left_sequence_id, a.right_sequence_id, a.revision) for a in mine
+        ]
+    assert session["trials"] == [
+        {"id": a.id, "position": i + 1, "done": a.revision > 0, "sides": list(a.sides)} for i, a in enumerate(mine)
+    ]
     assert session["resume"] == next(a.id for a in mine if a.revision == 0) and session["done"] == 1
     last = client.get(f"/api/trials/{mine[-1].id}", headers=auth(tokens["bob"])).json()
     assert (last["position"], last["total"]) == (len(mine), len(mine))
@@ -418,7 +484,9 @@ def test_each_view_gets_the_desktops_framing_of_its_own_motion(web):
     got = client.get(f"/api/trials/{trial['id']}/cameras?aspect=1.6", headers=auth(tokens["ann"])).json()
     assert got["aspect"] == 1.6 and set(got) == {"aspect", *trial["sides"]}
     for side in trial["sides"]:
-        page = motion_codec.decode(client.get(f"/api/trials/{trial['id']}/motion/{side}", headers=auth(tokens["ann"])).content)
+        page = motion_codec.decode(
+            client.get(f"/api/trials/{trial['id']}/motion/{side}", headers=auth(tokens["ann"])).content
+        )
         extent = Extent.of_points(page.joints, ground=page.ground_height)
         assert set(got[side]) == {"auto", *CAMERA_CHOICES}
         for preset, cam in got[side].items():

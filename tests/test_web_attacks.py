@@ -27,8 +27,10 @@ from motionscope.viewer.web import server as web_server  # noqa: E402
 from motionscope.viewer.web.server import BackgroundServer, create_app  # noqa: E402
 from web_fixtures import make_store  # noqa: E402
 
-COMPLETE = {True: {"correct": "all_correct", "order": "yes", "transition": "seamless", "physical": "good"},
-            False: {"correct": "all_correct", "physical": "good"}}
+COMPLETE = {
+    True: {"correct": "all_correct", "order": "yes", "transition": "seamless", "physical": "good"},
+    False: {"correct": "all_correct", "physical": "good"},
+}
 SECURITY_HEADERS = ("x-content-type-options", "content-security-policy", "x-frame-options", "referrer-policy")
 
 
@@ -37,9 +39,12 @@ def auth(token: str) -> dict:
 
 
 def valid_body(trial: dict, score: int = 7) -> dict:
-    return {"ratings": {s: {"labels": dict(COMPLETE[trial["multi_action"]]), "score": score} for s in trial["sides"]},
-            "preference": "left" if len(trial["sides"]) == 2 else None, "time_spent_s": 12.5,
-            "started_at": "2025-03-01T10:00:00.000Z"}
+    return {
+        "ratings": {s: {"labels": dict(COMPLETE[trial["multi_action"]]), "score": score} for s in trial["sides"]},
+        "preference": "left" if len(trial["sides"]) == 2 else None,
+        "time_spent_s": 12.5,
+        "started_at": "2025-03-01T10:00:00.000Z",
+    }
 
 
 def valid_text(trial: dict) -> str:
@@ -123,14 +128,19 @@ def test_poison_values_never_fail_another_raters_rating(tmp_path):
                     barrier.wait(timeout=60)
                     if r == "mallory":
                         for name, text in poisons[k::rounds]:  # every poison, spread over the rounds
-                            resp = clients[r].post(f"/api/trials/{trials[r][k]['id']}/rating", content=text.encode(
-                                "utf-8", "surrogatepass"), headers={"Content-Type": "application/json",
-                                                                    "Idempotency-Key": f"m-{name}"})
+                            resp = clients[r].post(
+                                f"/api/trials/{trials[r][k]['id']}/rating",
+                                content=text.encode("utf-8", "surrogatepass"),
+                                headers={"Content-Type": "application/json", "Idempotency-Key": f"m-{name}"},
+                            )
                             refused.append((name, resp))
                     else:
                         t = trials[r][k]
-                        answers[(r, k)] = clients[r].post(f"/api/trials/{t['id']}/rating", json=valid_body(t, 1 + k),
-                                                          headers={"Idempotency-Key": f"{r}-{k}"})
+                        answers[(r, k)] = clients[r].post(
+                            f"/api/trials/{t['id']}/rating",
+                            json=valid_body(t, 1 + k),
+                            headers={"Idempotency-Key": f"{r}-{k}"},
+                        )
 
             threads = [threading.Thread(target=rater, args=(r,)) for r in clients]
             for t in threads:
@@ -148,13 +158,20 @@ def test_poison_values_never_fail_another_raters_rating(tmp_path):
         assert resp.status_code in (400, 413, 422), (name, resp.status_code, resp.text[:200])
         assert resp.json()["error"], name
     with Store(path) as store:
-        rows = store.db.execute("SELECT r.name, a.position, count(*), min(s.client_key) FROM submissions s"
-                                " JOIN assignments a ON a.id = s.assignment_id JOIN raters r ON r.id = a.rater_id"
-                                " GROUP BY a.id").fetchall()
-        scores = dict(store.db.execute("SELECT s.assignment_id, rt.score FROM ratings rt"
-                                       " JOIN submissions s ON s.id = rt.submission_id").fetchall())
-    assert all(count == 1 for _, _, count, _ in rows), rows          # exactly once
-    assert sorted((name, key) for name, _, _, key in rows) == sorted((r, f"{r}-{k}") for r in raters for k in range(rounds))
+        rows = store.db.execute(
+            "SELECT r.name, a.position, count(*), min(s.client_key) FROM submissions s"
+            " JOIN assignments a ON a.id = s.assignment_id JOIN raters r ON r.id = a.rater_id"
+            " GROUP BY a.id"
+        ).fetchall()
+        scores = dict(
+            store.db.execute(
+                "SELECT s.assignment_id, rt.score FROM ratings rt JOIN submissions s ON s.id = rt.submission_id"
+            ).fetchall()
+        )
+    assert all(count == 1 for _, _, count, _ in rows), rows  # exactly once
+    assert sorted((name, key) for name, _, _, key in rows) == sorted(
+        (r, f"{r}-{k}") for r in raters for k in range(rounds)
+    )
     assert all(scores[trials[r][k]["id"]] == 1 + k for r in raters for k in range(rounds))
 
 
@@ -173,7 +190,7 @@ def test_a_group_that_fails_as_a_whole_is_retried_rating_by_rating(tmp_path, mon
 
     def submit(self, assignment_id, ratings, **kw):  # r3's rating breaks the transaction it is in
         if kw.get("client_key") == "r3-poison":
-            self.db.execute("ROLLBACK")   # as SQLite does on a full disk or an I/O error
+            self.db.execute("ROLLBACK")  # as SQLite does on a full disk or an I/O error
             raise OSError("disk I/O error")
         return real_submit(self, assignment_id, ratings, **kw)
 
@@ -190,8 +207,9 @@ def test_a_group_that_fails_as_a_whole_is_retried_rating_by_rating(tmp_path, mon
         def send(r):
             barrier.wait(timeout=30)
             key = "r3-poison" if r == "r3" else f"{r}-ok"
-            answers[r] = clients[r].post(f"/api/trials/{trials[r]['id']}/rating", json=valid_body(trials[r]),
-                                         headers={"Idempotency-Key": key})
+            answers[r] = clients[r].post(
+                f"/api/trials/{trials[r]['id']}/rating", json=valid_body(trials[r]), headers={"Idempotency-Key": key}
+            )
 
         threads = [threading.Thread(target=send, args=(r,)) for r in raters]
         for t in threads:
@@ -200,22 +218,31 @@ def test_a_group_that_fails_as_a_whole_is_retried_rating_by_rating(tmp_path, mon
             t.join(timeout=60)
         for c in clients.values():
             c.close()
-    assert {r: a.status_code for r, a in answers.items()} == {r: 500 if r == "r3" else 200 for r in raters}, \
-        {r: a.text[:200] for r, a in answers.items()}
+    assert {r: a.status_code for r, a in answers.items()} == {r: 500 if r == "r3" else 200 for r in raters}, {
+        r: a.text[:200] for r, a in answers.items()
+    }
     assert "not stored" in answers["r3"].json()["error"]
     assert submissions(path) == len(raters) - 1
     assert max(groups) > 1  # they did arrive together
 
 
 # ---------------------------------------------------------------------------- 3. loose fields
-@pytest.mark.parametrize("field,value,why", [
-    ("time_spent_s", True, "time_spent_s"), ("time_spent_s", 1e308, "time_spent_s"),
-    ("time_spent_s", 10 ** 40, "time_spent_s"), ("time_spent_s", -0.5, "time_spent_s"),
-    ("time_spent_s", "12", "time_spent_s"),
-    ("started_at", "=HYPERLINK(\"http://evil\",\"x\")", "started_at"), ("started_at", "2025-13-01T00:00:00Z", "started_at"),
-    ("started_at", "1 March 2025", "started_at"), ("started_at", "2025-03-01", "started_at"),
-    ("started_at", 1740823200, "started_at"), ("preference", True, "preference"),
-])
+@pytest.mark.parametrize(
+    "field,value,why",
+    [
+        ("time_spent_s", True, "time_spent_s"),
+        ("time_spent_s", 1e308, "time_spent_s"),
+        ("time_spent_s", 10**40, "time_spent_s"),
+        ("time_spent_s", -0.5, "time_spent_s"),
+        ("time_spent_s", "12", "time_spent_s"),
+        ("started_at", '=HYPERLINK("http://evil","x")', "started_at"),
+        ("started_at", "2025-13-01T00:00:00Z", "started_at"),
+        ("started_at", "1 March 2025", "started_at"),
+        ("started_at", "2025-03-01", "started_at"),
+        ("started_at", 1740823200, "started_at"),
+        ("preference", True, "preference"),
+    ],
+)
 def test_loose_fields_are_refused_with_nothing_stored(web, field, value, why):
     path, tokens, client = web
     trial = first_trial(client, tokens["ann"])
@@ -228,8 +255,11 @@ def test_loose_fields_are_refused_with_nothing_stored(web, field, value, why):
 def test_started_at_is_stored_as_a_utc_iso_time(web):
     path, tokens, client = web
     trial = first_trial(client, tokens["ann"])
-    r = client.post(f"/api/trials/{trial['id']}/rating", headers=auth(tokens["ann"]),
-                    json=valid_body(trial) | {"started_at": "2025-03-01T11:30:00.250+01:00"})
+    r = client.post(
+        f"/api/trials/{trial['id']}/rating",
+        headers=auth(tokens["ann"]),
+        json=valid_body(trial) | {"started_at": "2025-03-01T11:30:00.250+01:00"},
+    )
     assert r.status_code == 200, r.text
     with Store(path) as store:
         assert store.submission(trial["id"])["started_at"] == "2025-03-01T10:30:00.250+00:00"
@@ -241,9 +271,15 @@ def test_the_store_refuses_loose_fields_from_any_client(tmp_path):
     with Store(path) as store:
         a = store.assignments(store.study().id, "ann")[0]
         ratings = {s: {"labels": dict(COMPLETE[a.multi_action]), "score": 5} for s in a.sides}
-        for kwargs in ({"time_spent_s": True}, {"time_spent_s": float("inf")}, {"time_spent_s": 10 ** 400},
-                       {"started_at": "=1+1"}, {"started_at": "\ud800"}, {"comment": "\ud800"},
-                       {"comment": "x" * 20000}):
+        for kwargs in (
+            {"time_spent_s": True},
+            {"time_spent_s": float("inf")},
+            {"time_spent_s": 10**400},
+            {"started_at": "=1+1"},
+            {"started_at": "\ud800"},
+            {"comment": "\ud800"},
+            {"comment": "x" * 20000},
+        ):
             with pytest.raises(RatingError):
                 store.submit(a.id, ratings, app_version="t", **kwargs)
         with pytest.raises(RatingError, match="labels"):
@@ -258,23 +294,37 @@ def test_no_exported_text_cell_starts_a_formula(tmp_path):
     from rating_fixtures import standing_joints
     from motionscope.engine.motion import Motion
 
-    tricky = ["=HYPERLINK(\"http://evil\",\"x\")", "+1+1", "-2+3", "@SUM(A1)", "\tTAB", "\rCR"]
-    items = [StudyItem(key=f"=k{i}", prompt=p, actions=("walk",),
-                       motions={m: Motion(fps=30.0, joints=standing_joints(frames=10, seed=i + k)) for k, m in
-                                enumerate(("=cmd|' /C calc'!A0", "+m2"))}) for i, p in enumerate(tricky)]
+    tricky = ['=HYPERLINK("http://evil","x")', "+1+1", "-2+3", "@SUM(A1)", "\tTAB", "\rCR"]
+    items = [
+        StudyItem(
+            key=f"=k{i}",
+            prompt=p,
+            actions=("walk",),
+            motions={
+                m: Motion(fps=30.0, joints=standing_joints(frames=10, seed=i + k))
+                for k, m in enumerate(("=cmd|' /C calc'!A0", "+m2"))
+            },
+        )
+        for i, p in enumerate(tricky)
+    ]
     spec = StudySpec(name="=study", items=items, raters=["@rater"], seed=1)
     out = tmp_path / "ratings.csv"
     with Store(tmp_path / "s.db", create=True) as store:
         info = store.create_study(spec)
         for a in store.assignments(info.id, "@rater"):
-            store.submit(a.id, {s: {"labels": dict(COMPLETE[False]), "score": 4} for s in a.sides},
-                         app_version="-1.0", comment="=2*3", started_at="2025-03-01T10:00:00Z")
+            store.submit(
+                a.id,
+                {s: {"labels": dict(COMPLETE[False]), "score": 4} for s in a.sides},
+                app_version="-1.0",
+                comment="=2*3",
+                started_at="2025-03-01T10:00:00Z",
+            )
         assert export_ratings(store, None, out) == 2 * len(tricky)
         with out.open(newline="", encoding="utf-8") as f:
             cells = [c for row in csv.reader(f) for c in row]
         for cell in cells:
             assert not cell or cell[0] not in "=+-@\t\r", cell
-        assert "'=HYPERLINK(\"http://evil\",\"x\")" in cells and "'=2*3" in cells
+        assert '\'=HYPERLINK("http://evil","x")' in cells and "'=2*3" in cells
         assert "-1.0" not in cells  # app_version is text too
     with Store(tmp_path / "t.db", create=True) as again:
         again.create_study(spec)
@@ -287,8 +337,13 @@ def test_no_exported_text_cell_starts_a_formula(tmp_path):
 # ---------------------------------------------------------------------------- 4. every error is JSON, with the headers
 def test_huge_ids_are_404s(web):
     path, tokens, client = web
-    for url in ("/api/trials/9223372036854775808", "/api/trials/9223372036854775807", "/api/trials/0",
-                "/api/trials/" + "9" * 400, "/api/trials/9223372036854775808/motion/left"):
+    for url in (
+        "/api/trials/9223372036854775808",
+        "/api/trials/9223372036854775807",
+        "/api/trials/0",
+        "/api/trials/" + "9" * 400,
+        "/api/trials/9223372036854775808/motion/left",
+    ):
         assert_error_json(client.get(url, headers=auth(tokens["ann"])), (404,))
     r = client.post("/api/trials/9223372036854775808/rating", headers=auth(tokens["ann"]), json={"ratings": {}})
     assert_error_json(r, (404,))
@@ -299,8 +354,11 @@ def test_deep_nesting_and_bad_unicode_are_400s(web):
     trial = first_trial(client, tokens["ann"])
     url = f"/api/trials/{trial['id']}/rating"
     for name, text in poison_texts(trial).items():
-        r = client.post(url, headers=auth(tokens["ann"]) | {"Content-Type": "application/json"},
-                        content=text.encode("utf-8", "surrogatepass"))
+        r = client.post(
+            url,
+            headers=auth(tokens["ann"]) | {"Content-Type": "application/json"},
+            content=text.encode("utf-8", "surrogatepass"),
+        )
         assert r.status_code != 200, name
         assert_error_json(r, (400, 413, 422))
     for raw in (b"\xff\xfe{}", b'{"ratings": "\xed\xa0\x80"}', b"{" * 40000):

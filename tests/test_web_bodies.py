@@ -28,6 +28,7 @@ if not os.path.exists(CHROMIUM):
 
 from motionscope.engine.rating.store import Store  # noqa: E402
 from motionscope.viewer.web.server import BackgroundServer, create_app  # noqa: E402
+
 #: where the body page's screenshot goes (to look at); default: the test's tmp folder
 SCREENSHOT_ENV = "MOTIONSCOPE_WEB_BODY_SCREENSHOT"
 
@@ -53,8 +54,12 @@ def body_page(punch_store, tmp_path, default_body, caplog):
     caplog.set_level(logging.INFO, logger="motionscope.web")
     with BackgroundServer(create_app(punch_store, body_model=default_body)) as url, sync_api.sync_playwright() as pw:
         context = pw.chromium.launch_persistent_context(
-            str(tmp_path / "profile"), executable_path=CHROMIUM, args=CHROMIUM_ARGS,
-            viewport={"width": 1440, "height": 1000}, bypass_csp=True)
+            str(tmp_path / "profile"),
+            executable_path=CHROMIUM,
+            args=CHROMIUM_ARGS,
+            viewport={"width": 1440, "height": 1000},
+            bypass_csp=True,
+        )
         page = context.pages[0] if context.pages else context.new_page()
         page.on("pageerror", lambda e: errors.append(str(e)))
         page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
@@ -71,9 +76,11 @@ def show(page, index: int) -> dict:
     current = page.evaluate("window.motionscope.index")
     for _ in range(abs(index - current)):
         page.keyboard.press("PageDown" if index > current else "PageUp")
-    page.wait_for_function(f"window.motionscope && window.motionscope.trial && window.motionscope.index === {index}"
-                           f" && window.motionscope.trial.id === window.motionscope.session.trials[{index}].id",
-                           timeout=60000)
+    page.wait_for_function(
+        f"window.motionscope && window.motionscope.trial && window.motionscope.index === {index}"
+        f" && window.motionscope.trial.id === window.motionscope.session.trials[{index}].id",
+        timeout=60000,
+    )
     page.evaluate("window.motionscope.playing = false")
     return page.evaluate("window.motionscope.trial")
 
@@ -91,7 +98,9 @@ def desktop_scene(motion, body, index: int, ground: bool):
     return Scene(nodes=[mesh], fps=motion.fps, ground=ground, ground_height=height)
 
 
-def desktop_render(scene, camera: dict, frame: int, size: tuple[int, int], samples: int, shadows: bool = True) -> np.ndarray:
+def desktop_render(
+    scene, camera: dict, frame: int, size: tuple[int, int], samples: int, shadows: bool = True
+) -> np.ndarray:
     """The desktop renderer's image of ``scene``; ``samples``: MSAA, as the page's context has it
     (none on a software rasterizer such as this machine's)."""
     from motionscope.viewer.camera import Camera
@@ -100,8 +109,13 @@ def desktop_render(scene, camera: dict, frame: int, size: tuple[int, int], sampl
 
     ctx = create_headless_context()
     try:
-        cam = Camera(target=np.array(camera["target"], np.float64), yaw=camera["yaw"], pitch=camera["pitch"],
-                     distance=camera["distance"], fov_y=camera["fovY"])
+        cam = Camera(
+            target=np.array(camera["target"], np.float64),
+            yaw=camera["yaw"],
+            pitch=camera["pitch"],
+            distance=camera["distance"],
+            fov_y=camera["fovY"],
+        )
         target = OffscreenTarget(ctx, size, samples=samples)
         renderer = Renderer(ctx, shadows=shadows)
         renderer.render(scene, cam, frame, target=target.fbo)
@@ -137,7 +151,9 @@ def test_the_page_draws_each_body_as_the_desktop_renders_it(body_page, punch_sto
         h, w = web.shape[:2]
         frame = bare["frames"][i]
         camera = bare["cameras"][side]
-        desk = desktop_render(desktop_scene(motions[side], default_body, i, ground=False), camera, frame, (w, h), samples)
+        desk = desktop_render(
+            desktop_scene(motions[side], default_body, i, ground=False), camera, frame, (w, h), samples
+        )
         a, b = silhouette(web), silhouette(desk)
         iou = (a & b).sum() / (a | b).sum()
         assert a.sum() > 2000, side  # a body, not a speck
@@ -190,7 +206,10 @@ def test_each_view_frames_its_own_motion_with_the_desktops_framing(body_page, pu
         for i, side in enumerate(("left", "right")):
             want = frame_camera([desktop_scene(motions[side], default_body, i, ground=True).extent()], aspect, "auto")
             got = page.evaluate(f"window.motionscope.views.{side}.camera")
-            assert got["follow"] == want.follow and page.evaluate(f"window.motionscope.viewpoint.{side}") == want.preset_name
+            assert (
+                got["follow"] == want.follow
+                and page.evaluate(f"window.motionscope.viewpoint.{side}") == want.preset_name
+            )
             assert abs(got["distance"] - want.distance) < 0.02 * want.distance  # the page's aspect is rounded
             assert (got["yaw"], got["pitch"]) == (want.yaw, want.pitch)
     assert not errors, errors

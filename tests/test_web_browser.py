@@ -20,6 +20,7 @@ if not os.path.exists(CHROMIUM):
 
 from motionscope.engine.rating.store import Store  # noqa: E402
 from motionscope.viewer.web.server import BackgroundServer, create_app  # noqa: E402
+
 #: where the page's screenshot goes (a test artefact to look at); default: the test's tmp folder
 SCREENSHOT_ENV = "MOTIONSCOPE_WEB_SCREENSHOT"
 
@@ -30,11 +31,14 @@ def browser_page(tmp_path, request):
     errors: list[str] = []
     with BackgroundServer(create_app(path)) as url, sync_api.sync_playwright() as pw:
         context = pw.chromium.launch_persistent_context(
-            str(tmp_path / "profile"), executable_path=CHROMIUM, args=CHROMIUM_ARGS,
+            str(tmp_path / "profile"),
+            executable_path=CHROMIUM,
+            args=CHROMIUM_ARGS,
             viewport={"width": 1440, "height": 1000},
             # Playwright's wait_for_function evaluates strings, which the page's CSP forbids;
             # a test marked real_csp keeps the policy on (and waits on selectors only)
-            bypass_csp=not getattr(request.function, "real_csp", False))
+            bypass_csp=not getattr(request.function, "real_csp", False),
+        )
         page = context.pages[0] if context.pages else context.new_page()
         page.on("pageerror", lambda e: errors.append(str(e)))
         page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
@@ -45,9 +49,12 @@ def browser_page(tmp_path, request):
 
 
 def wait_for_item(page, index: int) -> None:
-    page.wait_for_function(f"window.motionscope && window.motionscope.trial && window.motionscope.index === {index}"
-                           " && window.motionscope.trial.id === window.motionscope.session.trials["
-                           f"{index}].id", timeout=30000)
+    page.wait_for_function(
+        f"window.motionscope && window.motionscope.trial && window.motionscope.index === {index}"
+        " && window.motionscope.trial.id === window.motionscope.session.trials["
+        f"{index}].id",
+        timeout=30000,
+    )
 
 
 def mouse_click(page, selector: str) -> None:
@@ -64,7 +71,7 @@ def canvas_pixels(page, side: str) -> np.ndarray:
 def assert_figure_drawn(img: np.ndarray) -> None:
     """The skeleton's side colours are on screen (orange: the body's left, blue: its right),
     not just the grey ground and background."""
-    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    r, b = img[..., 0], img[..., 2]
     orange = (r > 170) & (r - b > 70)
     blue = (b > 150) & (b - r > 70)
     assert orange.sum() > 50 and blue.sum() > 50, (orange.sum(), blue.sum())
@@ -104,7 +111,9 @@ def test_rate_by_keyboard_and_mouse_reload_resume_offline(browser_page, tmp_path
     page.keyboard.press("2")
     assert page.evaluate("window.motionscope.viewpoint") == {"left": "side", "right": "side"}
     page.click("[data-field='view.right'][data-value='top']")
-    assert page.evaluate("[window.motionscope.views.right.camera.pitch, window.motionscope.views.left.camera.pitch]") == [89, 89]
+    assert page.evaluate(
+        "[window.motionscope.views.right.camera.pitch, window.motionscope.views.left.camera.pitch]"
+    ) == [89, 89]
     box = page.locator("#viewport-left").bounding_box()
     page.mouse.move(box["x"] + 200, box["y"] + 150)
     page.mouse.down()
@@ -144,8 +153,10 @@ def test_rate_by_keyboard_and_mouse_reload_resume_offline(browser_page, tmp_path
     assert page.evaluate("window.motionscope.playing") is False
     second = page.evaluate("window.motionscope.trial")
     single = not second["multi_action"]
-    picks = {"left": {"correct": "partially_correct", "physical": "minor_issues"},
-             "right": {"correct": "incorrect", "physical": "major_issues"}}
+    picks = {
+        "left": {"correct": "partially_correct", "physical": "minor_issues"},
+        "right": {"correct": "incorrect", "physical": "major_issues"},
+    }
     if not single:
         for side in picks:
             picks[side].update(order="no", transition="abrupt")
@@ -186,7 +197,11 @@ def test_rate_by_keyboard_and_mouse_reload_resume_offline(browser_page, tmp_path
             assert rating["sequence_id"] == a.sequence_id(side)
     kb = subs[first["id"]]
     want_labels = {d: ls[0] for d, ls in _first_labels(path, first["multi_action"]).items()}
-    assert kb["ratings"]["left"] == {"labels": want_labels, "score": 6, "sequence_id": by_trial[first["id"]].left_sequence_id}
+    assert kb["ratings"]["left"] == {
+        "labels": want_labels,
+        "score": 6,
+        "sequence_id": by_trial[first["id"]].left_sequence_id,
+    }
     assert kb["ratings"]["right"]["labels"] == want_labels and kb["ratings"]["right"]["score"] == 7
     assert kb["preference"] == "left" and kb["revision"] == 1
     ms = subs[second["id"]]
@@ -269,7 +284,7 @@ def test_a_rating_the_store_could_not_take_is_kept_and_sent_again(browser_page, 
     wait_for_item(page, 0)
     page.keyboard.press(" ")  # paused: software WebGL drawing slows every step
     trial = page.evaluate("window.motionscope.trial")
-    for side_key in ("a", "b")[:len(trial["sides"])]:
+    for side_key in ("a", "b")[: len(trial["sides"])]:
         page.keyboard.press(side_key)
         for _ in range(len(page.query_selector_all(f"#form-{'left' if side_key == 'a' else 'right'} .field"))):
             page.keyboard.press("=")
@@ -341,14 +356,16 @@ def test_a_link_for_another_rater_asks_before_switching(browser_page):
 
 
 def _rgb(css: str) -> tuple[float, ...]:
-    return tuple(float(v) for v in css[css.index("(") + 1:css.index(")")].split(",")[:3])
+    return tuple(float(v) for v in css[css.index("(") + 1 : css.index(")")].split(",")[:3])
 
 
 def _contrast(a: tuple[float, ...], b: tuple[float, ...]) -> float:
     """WCAG 2 contrast ratio of two sRGB colours (0-255)."""
+
     def lum(c):
         lin = [(v / 255) / 12.92 if v / 255 <= 0.03928 else ((v / 255 + 0.055) / 1.055) ** 2.4 for v in c]
         return 0.2126 * lin[0] + 0.7152 * lin[1] + 0.0722 * lin[2]
+
     hi, lo = sorted((lum(a), lum(b)), reverse=True)
     return (hi + 0.05) / (lo + 0.05)
 

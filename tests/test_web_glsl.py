@@ -14,8 +14,9 @@ from motionscope.viewer.web import glsl_es
 
 GLSLANG = shutil.which("glslangValidator")
 #: (file, defines) of every stage the page compiles
-PAGE_STAGES = sorted({(stage, tuple(sorted(defines.items())))
-                      for v, f, defines in glsl_es.PAGE_PROGRAMS.values() for stage in (v, f)})
+PAGE_STAGES = sorted(
+    {(stage, tuple(sorted(defines.items()))) for v, f, defines in glsl_es.PAGE_PROGRAMS.values() for stage in (v, f)}
+)
 
 
 def validate_es(source: str, stage: str, tmp_path) -> subprocess.CompletedProcess:
@@ -76,5 +77,14 @@ def test_the_page_receives_exactly_the_translations(tmp_path):
     assert got["programs"] == glsl_es.page_programs()
     assert got["sources"] == {glsl_es.stage_key(n, dict(d)): glsl_es.translate(n, dict(d)) for n, d in PAGE_STAGES}
     # the desktop's programs for a body, a skeleton, their contact shadows and the ground
-    assert {"skinned_mesh.vert", "mesh.frag", "ground.frag", "ground.vert", "lit.frag", "segments.vert", "spheres.vert",
-            "shadow_splat.vert", "shadow_splat.vert+SPHERES=1"} <= set(got["sources"])
+    assert {
+        "skinned_mesh.vert",
+        "mesh.frag",
+        "ground.frag",
+        "ground.vert",
+        "lit.frag",
+        "segments.vert",
+        "spheres.vert",
+        "shadow_splat.vert",
+        "shadow_splat.vert+SPHERES=1",
+    } <= set(got["sources"])

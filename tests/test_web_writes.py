@@ -19,13 +19,18 @@ from motionscope.viewer.web import service as web_service  # noqa: E402
 from motionscope.viewer.web.server import BackgroundServer, create_app  # noqa: E402
 from web_fixtures import make_store  # noqa: E402
 
-COMPLETE = {True: {"correct": "all_correct", "order": "yes", "transition": "seamless", "physical": "good"},
-            False: {"correct": "all_correct", "physical": "good"}}
+COMPLETE = {
+    True: {"correct": "all_correct", "order": "yes", "transition": "seamless", "physical": "good"},
+    False: {"correct": "all_correct", "physical": "good"},
+}
 
 
 def body(trial: dict, score: int = 6) -> dict:
-    return {"ratings": {s: {"labels": dict(COMPLETE[trial["multi_action"]]), "score": score} for s in trial["sides"]},
-            "preference": "tie" if len(trial["sides"]) == 2 else None, "time_spent_s": 3.0}
+    return {
+        "ratings": {s: {"labels": dict(COMPLETE[trial["multi_action"]]), "score": score} for s in trial["sides"]},
+        "preference": "tie" if len(trial["sides"]) == 2 else None,
+        "time_spent_s": 3.0,
+    }
 
 
 def first_trials(url: str, tokens: dict) -> dict:
@@ -151,7 +156,7 @@ def test_the_server_answers_while_a_commit_waits_for_the_disk(tmp_path, monkeypa
             with httpx.Client(base_url=url, headers={"Authorization": f"Bearer {tokens['r1']}"}, timeout=30) as c:
                 for _ in range(5):
                     assert c.get("/api/session").status_code == 200
-            assert time.perf_counter() - t0 < 5.0   # the loop is not waiting for the disk
+            assert time.perf_counter() - t0 < 5.0  # the loop is not waiting for the disk
             deadline = time.monotonic() + 30
             while len(queued) < len(raters) and time.monotonic() < deadline:  # all arrived, all waiting
                 time.sleep(0.02)
@@ -161,7 +166,7 @@ def test_the_server_answers_while_a_commit_waits_for_the_disk(tmp_path, monkeypa
             disk_busy.set()
             answers = [first.result(timeout=30)] + [f.result(timeout=30) for f in later.values()]
     assert [a.status_code for a in answers] == [200] * len(raters)
-    assert groups == [1, len(raters) - 1]   # the three that came during the sync: one group after it
+    assert groups == [1, len(raters) - 1]  # the three that came during the sync: one group after it
     assert submissions(path) == len(raters)
 
 
@@ -173,8 +178,10 @@ def test_a_failed_commit_stores_nothing_and_tells_each_rater(tmp_path, monkeypat
     def failing_commit(self):  # a real COMMIT that fails (a deferred constraint), once
         if failures.pop() if failures else 0:
             self.db.execute("PRAGMA defer_foreign_keys = ON")
-            self.db.execute("INSERT INTO ratings (submission_id, sequence_id, side, score, labels_json)"
-                            " VALUES (999999, 1, 'left', 5, '{}')")
+            self.db.execute(
+                "INSERT INTO ratings (submission_id, sequence_id, side, score, labels_json)"
+                " VALUES (999999, 1, 'left', 5, '{}')"
+            )
         return real_commit(self)
 
     monkeypatch.setattr(Store, "commit_staged", failing_commit)
@@ -195,7 +202,9 @@ def test_a_retry_with_the_same_key_stores_nothing_new(tmp_path):
 
         def send(key=None, score=6):
             headers = {"Authorization": f"Bearer {tokens['ann']}"} | ({"Idempotency-Key": key} if key else {})
-            return httpx.post(f"{url}/api/trials/{trial['id']}/rating", headers=headers, json=body(trial, score), timeout=30)
+            return httpx.post(
+                f"{url}/api/trials/{trial['id']}/rating", headers=headers, json=body(trial, score), timeout=30
+            )
 
         first = send("entry-1")
         assert first.status_code == 200 and first.json()["revision"] == 1
@@ -203,7 +212,7 @@ def test_a_retry_with_the_same_key_stores_nothing_new(tmp_path):
         assert retry.status_code == 200 and retry.json() == first.json()
         assert submissions(path) == 1
         assert send("entry-2", score=3).json()["revision"] == 2  # a new rating of the same trial: a revision
-        assert send().json()["revision"] == 3                    # no key: every request stores
+        assert send().json()["revision"] == 3  # no key: every request stores
         for bad in ("x" * 129, "has space", "tab\tkey"):
             r = send(bad)
             assert r.status_code == 400 and "Idempotency-Key" in r.json()["error"], bad
@@ -218,16 +227,25 @@ def test_store_keys_are_per_assignment_and_a_refused_retry_stays_refused(tmp_pat
         a, b = store.assignments(store.study().id, "ann")[:2]
 
         def req(x, key, score=5):
-            return dict(assignment_id=x.id, ratings={s: {"labels": dict(COMPLETE[x.multi_action]), "score": score}
-                                                     for s in x.sides}, app_version="t", client="web", client_key=key)
+            return dict(
+                assignment_id=x.id,
+                ratings={s: {"labels": dict(COMPLETE[x.multi_action]), "score": score} for s in x.sides},
+                app_version="t",
+                client="web",
+                client_key=key,
+            )
+
         # the same key twice in one batch (a retry arriving while the first waits), and on another trial
         assert store.submit_many([req(a, "k"), req(a, "k"), req(b, "k")]) == [1, 1, 1]
         assert isinstance(store.submit_many([req(a, "bad", score=0)])[0], RatingError)
         assert isinstance(store.submit_many([req(a, "bad", score=0)])[0], RatingError)
         assert store.db.execute("SELECT count(*) FROM submissions").fetchone()[0] == 2
         with pytest.raises(sqlite3.IntegrityError):  # the index holds even for a writer that skips the check
-            store.db.execute("INSERT INTO submissions (assignment_id, revision, time_spent_s, submitted_at, app_version,"
-                             " client_key) VALUES (?, 9, 0, 'now', 't', 'k')", (a.id,))
+            store.db.execute(
+                "INSERT INTO submissions (assignment_id, revision, time_spent_s, submitted_at, app_version,"
+                " client_key) VALUES (?, 9, 0, 'now', 't', 'k')",
+                (a.id,),
+            )
 
 
 def submissions(path) -> int:

@@ -61,8 +61,16 @@ def secrets_of(store_path: Path) -> list[str]:
 # ---------------------------------------------------------------------------- the browser
 #: Debian's Chromium, run headless with software WebGL by the browser tests and benchmarks.
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 
 
 def snapshot(page, ground: bool = True, time_s: float | None = None) -> dict:
@@ -71,10 +79,12 @@ def snapshot(page, ground: bool = True, time_s: float | None = None) -> dict:
     import imageio.v3 as iio
 
     seek = "" if time_s is None else f"window.motionscope.time = {float(time_s)}; "
-    snap = page.evaluate(f"(() => {{ {seek}return window.motionscope.snapshot({{ground: {'true' if ground else 'false'}}}); }})()")
+    snap = page.evaluate(
+        f"(() => {{ {seek}return window.motionscope.snapshot({{ground: {'true' if ground else 'false'}}}); }})()"
+    )
     image = iio.imread(io.BytesIO(base64.b64decode(snap["url"].split(",", 1)[1])))[..., :3].astype(int)
     snap["views"] = {}
     for side, rect in snap["rects"].items():
         x, y, w, h = (int(round(v * snap["scale"])) for v in rect)
-        snap["views"][side] = image[y:y + h, x:x + w]
+        snap["views"][side] = image[y : y + h, x : x + w]
     return snap

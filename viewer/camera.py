@@ -99,8 +99,7 @@ class Camera:
     def direction(self) -> np.ndarray:
         """(3,) unit vector from the target towards the eye."""
         yaw, pitch = math.radians(self.yaw), math.radians(self.pitch)
-        return np.array([math.cos(pitch) * math.sin(yaw), math.sin(pitch),
-                         math.cos(pitch) * math.cos(yaw)])
+        return np.array([math.cos(pitch) * math.sin(yaw), math.sin(pitch), math.cos(pitch) * math.cos(yaw)])
 
     @property
     def eye(self) -> np.ndarray:
@@ -163,8 +162,7 @@ class Camera:
         fit in the view (with ``margin`` > 1 of room) for the given aspect ratio."""
         lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
         self.target = (lo + hi) / 2.0
-        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                            for z in (lo[2], hi[2])])
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
         view = self.view_matrix()[:3, :3].astype(np.float64)  # rotation part only
         tan_y = math.tan(math.radians(self.fov_y) / 2.0) / margin
         tan_x = tan_y * aspect
@@ -174,8 +172,7 @@ class Camera:
         # centre of its image: re-centre the image of the box and solve again, a few rounds.
         for round_ in range(4):
             local = (corners - self.target) @ view.T
-            need = np.maximum(local[:, 2] + np.abs(local[:, 0]) / tan_x,
-                              local[:, 2] + np.abs(local[:, 1]) / tan_y)
+            need = np.maximum(local[:, 2] + np.abs(local[:, 0]) / tan_x, local[:, 2] + np.abs(local[:, 1]) / tan_y)
             self.distance = float(max(need.max(), 0.3))
             if round_ == 3:
                 break
@@ -197,8 +194,9 @@ class Camera:
             self.target = self.target_at(root)
 
     @classmethod
-    def preset(cls, name: str, lo: np.ndarray | None = None, hi: np.ndarray | None = None,
-               aspect: float = 4 / 3) -> "Camera":
+    def preset(
+        cls, name: str, lo: np.ndarray | None = None, hi: np.ndarray | None = None, aspect: float = 4 / 3
+    ) -> "Camera":
         """A camera at preset ``name`` (``CAMERA_CHOICES``), framing [lo, hi] when given."""
         if name not in PRESETS:
             raise ValueError(f"unknown camera preset {name!r} (choose from {', '.join(CAMERA_CHOICES)})")
@@ -233,10 +231,17 @@ class Camera:
 
     def to_dict(self) -> dict:
         """The camera as JSON-ready numbers (what the web page needs to draw the same view)."""
-        return {"target": [float(v) for v in self.target], "yaw": float(self.yaw), "pitch": float(self.pitch),
-                "distance": float(self.distance), "fov_y": float(self.fov_y), "follow": bool(self.follow),
-                "follow_height": float(self.follow_height),
-                "follow_offset": [float(v) for v in self.follow_offset], "preset": self.preset_name}
+        return {
+            "target": [float(v) for v in self.target],
+            "yaw": float(self.yaw),
+            "pitch": float(self.pitch),
+            "distance": float(self.distance),
+            "fov_y": float(self.fov_y),
+            "follow": bool(self.follow),
+            "follow_height": float(self.follow_height),
+            "follow_offset": [float(v) for v in self.follow_offset],
+            "preset": self.preset_name,
+        }
 
 
 @dataclass(frozen=True)
@@ -257,8 +262,7 @@ class Extent:
     ground: float | None = None
 
     @classmethod
-    def of_points(cls, points: np.ndarray, roots: np.ndarray | None = None,
-                  ground: float | None = None) -> "Extent":
+    def of_points(cls, points: np.ndarray, roots: np.ndarray | None = None, ground: float | None = None) -> "Extent":
         """From (T, N, 3) points (NaN = missing) and their (T, 3) roots (default: column 0
         where finite, else the mean of the frame's finite points)."""
         pts = np.asarray(points, np.float64)
@@ -333,9 +337,15 @@ def choose_preset(extents: "Extent | Sequence[Extent]") -> str:
     return "follow" if any(e.travel() > FOLLOW_TRAVEL for e in items) else "three_quarter"
 
 
-def frame_camera(extents: "Extent | Sequence[Extent]", aspect: float, preset: str = "auto",
-                 frame: int = 0, angles: tuple[float, float] | None = None, fov_y: float = 40.0,
-                 margin: float = 1.12) -> Camera:
+def frame_camera(
+    extents: "Extent | Sequence[Extent]",
+    aspect: float,
+    preset: str = "auto",
+    frame: int = 0,
+    angles: tuple[float, float] | None = None,
+    fov_y: float = 40.0,
+    margin: float = 1.12,
+) -> Camera:
     """The camera for a view of ``aspect`` (width / height) showing the motion of ``extents``,
     at ``preset`` (``CAMERA_CHOICES`` or ``auto``: see ``choose_preset``).
 

@@ -20,9 +20,29 @@ from motionscope.viewer.scene import BodyMeshNode
 #: Shadow proxy: the mesh's contact shadow is cast by fat capsules along the body bones
 #: (the shadow is soft anyway), which costs a few hundred vertices instead of the mesh's
 #: ten thousand skinned ones. Radius (m) of the capsule ending at each body joint.
-SHADOW_PROXY_RADIUS = {1: 0.09, 2: 0.09, 3: 0.12, 4: 0.065, 5: 0.065, 6: 0.13, 7: 0.05, 8: 0.05,
-                 9: 0.13, 10: 0.04, 11: 0.04, 12: 0.05, 13: 0.06, 14: 0.06, 15: 0.09,
-                 16: 0.05, 17: 0.05, 18: 0.045, 19: 0.045, 20: 0.04, 21: 0.04}
+SHADOW_PROXY_RADIUS = {
+    1: 0.09,
+    2: 0.09,
+    3: 0.12,
+    4: 0.065,
+    5: 0.065,
+    6: 0.13,
+    7: 0.05,
+    8: 0.05,
+    9: 0.13,
+    10: 0.04,
+    11: 0.04,
+    12: 0.05,
+    13: 0.06,
+    14: 0.06,
+    15: 0.09,
+    16: 0.05,
+    17: 0.05,
+    18: 0.045,
+    19: 0.045,
+    20: 0.04,
+    21: 0.04,
+}
 #: ... and a sphere (joint, radius in m) for the head.
 SHADOW_PROXY_HEAD = (15, 0.11)
 
@@ -48,18 +68,28 @@ class MeshDrawable:
         volume = np.einsum("ij,ij->i", v[f[:, 0]], np.cross(v[f[:, 1]], v[f[:, 2]])).sum() / 6.0
         self.front_face = "ccw" if volume >= 0 else "cw"
         self.program = renderer.program("skinned_mesh.vert", "mesh.frag")
-        self.vao = ctx.vertex_array(self.program, [(self.vbo, "3f 3f 4i 4f", "in_position", "in_normal",
-                                                    "in_joints", "in_weights")],
-                                    index_buffer=self.ibo, index_element_size=4)
+        self.vao = ctx.vertex_array(
+            self.program,
+            [(self.vbo, "3f 3f 4i 4f", "in_position", "in_normal", "in_joints", "in_weights")],
+            index_buffer=self.ibo,
+            index_element_size=4,
+        )
         # Shadow proxy over the joints (uploaded once too, T x 55 texels).
         self.joints = DataTexture(ctx, pack_points(node.joints))
         ids = np.array(sorted(SHADOW_PROXY_RADIUS), np.int32)
         radii = np.array([SHADOW_PROXY_RADIUS[j] for j in ids], np.float32)
         ends = np.stack([[SMPLX_PARENTS[j] for j in ids], ids], axis=1).astype(np.int32)
         white = np.ones((len(ids), 4), np.float32)
-        self.proxy = [segment_set(renderer, self.joints, ends, white, radii),
-                      sphere_set(renderer, self.joints, np.array([SHADOW_PROXY_HEAD[0]], np.int32), white[:1],
-                                 np.array([SHADOW_PROXY_HEAD[1]], np.float32))]
+        self.proxy = [
+            segment_set(renderer, self.joints, ends, white, radii),
+            sphere_set(
+                renderer,
+                self.joints,
+                np.array([SHADOW_PROXY_HEAD[0]], np.int32),
+                white[:1],
+                np.array([SHADOW_PROXY_HEAD[1]], np.float32),
+            ),
+        ]
 
     @property
     def opaque(self) -> bool:
@@ -92,4 +122,3 @@ class MeshDrawable:
             part.release()
         for obj in (self.vao, self.vbo, self.ibo, self.texture, self.joints):
             obj.release()
-

@@ -29,10 +29,10 @@ SHADOW_FALLOFF = 0.45
 class FrameState:
     """What every drawable needs to draw one view: matrices and viewport, set per render."""
 
-    view_proj: bytes          # column-major mat4
-    eye: tuple                # camera position (3,)
-    key_dir: tuple            # unit vector towards the key light, world
-    viewport: tuple           # (x, y, w, h) pixels
+    view_proj: bytes  # column-major mat4
+    eye: tuple  # camera position (3,)
+    key_dir: tuple  # unit vector towards the key light, world
+    viewport: tuple  # (x, y, w, h) pixels
     shadow_pass: bool = False
     ground_height: float = 0.0
 
@@ -65,9 +65,18 @@ class _Instanced:
     analytically, a few triangles instead of a tessellated capsule's hundred).
     """
 
-    def __init__(self, renderer, vertex_shader: str, unit_buffers, instance_format: str,
-                 instance_attrs: tuple[str, ...], instances: bytes, count: int, points: DataTexture,
-                 splat_defines: dict[str, object] | None = None):
+    def __init__(
+        self,
+        renderer,
+        vertex_shader: str,
+        unit_buffers,
+        instance_format: str,
+        instance_attrs: tuple[str, ...],
+        instances: bytes,
+        count: int,
+        points: DataTexture,
+        splat_defines: dict[str, object] | None = None,
+    ):
         ctx = renderer.ctx
         self.renderer = renderer
         self.count = count
@@ -83,8 +92,12 @@ class _Instanced:
             for shadow, prog in self.programs.items():
                 vbo_specs, ibo = unit_buffers[shadow]
                 self.vaos[shadow] = ctx.vertex_array(
-                    prog, [*vbo_specs, (self.instance_buffer, instance_format + " /i", *instance_attrs)],
-                    index_buffer=ibo, index_element_size=4, skip_errors=True)
+                    prog,
+                    [*vbo_specs, (self.instance_buffer, instance_format + " /i", *instance_attrs)],
+                    index_buffer=ibo,
+                    index_element_size=4,
+                    skip_errors=True,
+                )
         self.radius_scale = 1.0
         self.ramp_length = 0.0
 
@@ -108,25 +121,40 @@ class _Instanced:
             self.instance_buffer.release()
 
 
-def sphere_set(renderer, points: DataTexture, indices: np.ndarray, colors: np.ndarray,
-               radii: np.ndarray) -> _Instanced:
+def sphere_set(renderer, points: DataTexture, indices: np.ndarray, colors: np.ndarray, radii: np.ndarray) -> _Instanced:
     """Spheres at points ``indices`` of each frame, with (n, 4) colours and (n,) radii."""
     n = len(indices)
     inst = np.zeros(n, dtype=[("i", "i4"), ("c", "f4", 4), ("r", "f4")])
     inst["i"], inst["c"], inst["r"] = indices, colors, radii
-    return _Instanced(renderer, "spheres.vert", renderer.unit_sphere, "1i 4f 1f",
-                      ("in_point", "in_color", "in_radius"), inst.tobytes(), n, points, {"SPHERES": 1})
+    return _Instanced(
+        renderer,
+        "spheres.vert",
+        renderer.unit_sphere,
+        "1i 4f 1f",
+        ("in_point", "in_color", "in_radius"),
+        inst.tobytes(),
+        n,
+        points,
+        {"SPHERES": 1},
+    )
 
 
-def segment_set(renderer, points: DataTexture, ends: np.ndarray, colors: np.ndarray,
-                radii: np.ndarray) -> _Instanced:
+def segment_set(renderer, points: DataTexture, ends: np.ndarray, colors: np.ndarray, radii: np.ndarray) -> _Instanced:
     """Capsules between point pairs ``ends`` (n, 2) of each frame."""
     n = len(ends)
     inst = np.zeros(n, dtype=[("e", "i4", 2), ("c", "f4", 4), ("r", "f4")])
     if n:
         inst["e"], inst["c"], inst["r"] = np.asarray(ends).reshape(n, 2), colors, radii
-    return _Instanced(renderer, "segments.vert", renderer.unit_capsule, "2i 4f 1f",
-                      ("in_ends", "in_color", "in_radius"), inst.tobytes(), n, points)
+    return _Instanced(
+        renderer,
+        "segments.vert",
+        renderer.unit_capsule,
+        "2i 4f 1f",
+        ("in_ends", "in_color", "in_radius"),
+        inst.tobytes(),
+        n,
+        points,
+    )
 
 
 class PointsDrawable:
@@ -153,11 +181,17 @@ class SkeletonDrawable(PointsDrawable):
     def __init__(self, renderer, node: SkeletonNode):
         super().__init__(renderer, node.joints)
         j = self.per_frame
-        self.parts.append(sphere_set(renderer, self.texture, np.arange(j), node.joint_colors(),
-                                     np.full(j, node.joint_radius, np.float32)))
+        self.parts.append(
+            sphere_set(
+                renderer, self.texture, np.arange(j), node.joint_colors(), np.full(j, node.joint_radius, np.float32)
+            )
+        )
         bones = np.asarray(node.bones(), np.int32).reshape(-1, 2)
-        self.parts.append(segment_set(renderer, self.texture, bones, node.bone_colors(),
-                                      np.full(len(bones), node.bone_radius, np.float32)))
+        self.parts.append(
+            segment_set(
+                renderer, self.texture, bones, node.bone_colors(), np.full(len(bones), node.bone_radius, np.float32)
+            )
+        )
 
 
 class MarkersDrawable(PointsDrawable):
@@ -186,8 +220,13 @@ class AxesDrawable(PointsDrawable):
         super().__init__(renderer, node.data)
         ends = np.array([[0, 1], [0, 2], [0, 3]], np.int32)
         colors = np.array([[0.85, 0.2, 0.2, 1], [0.2, 0.7, 0.25, 1], [0.2, 0.35, 0.9, 1]], np.float32)
-        self.parts.append(segment_set(renderer, self.texture, ends, colors,
-                                      np.full(3, node.radius, np.float32)))
-        self.parts.append(sphere_set(renderer, self.texture, np.array([0]),
-                                     np.array([[0.9, 0.9, 0.9, 1]], np.float32),
-                                     np.array([node.radius * 1.8], np.float32)))
+        self.parts.append(segment_set(renderer, self.texture, ends, colors, np.full(3, node.radius, np.float32)))
+        self.parts.append(
+            sphere_set(
+                renderer,
+                self.texture,
+                np.array([0]),
+                np.array([[0.9, 0.9, 0.9, 1]], np.float32),
+                np.array([node.radius * 1.8], np.float32),
+            )
+        )

@@ -29,8 +29,9 @@ class Ground:
         self.program = renderer.program("ground.vert", "ground.frag")
         self.corners = ctx.buffer(_QUAD.tobytes())
         self.indices = ctx.buffer(_INDICES.tobytes())
-        self.vao = ctx.vertex_array(self.program, [(self.corners, "2f", "in_corner")], index_buffer=self.indices,
-                                    index_element_size=4)
+        self.vao = ctx.vertex_array(
+            self.program, [(self.corners, "2f", "in_corner")], index_buffer=self.indices, index_element_size=4
+        )
 
     def draw(self, camera, state, ground_height: float, background) -> None:
         """Draw the ground seen by ``camera`` (``state``: the view's ``FrameState``)."""

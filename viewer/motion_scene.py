@@ -14,15 +14,13 @@ import numpy as np
 
 from motionscope.viewer.body import body_mesh_node, skeleton_node
 from motionscope.viewer.options import SHOW_CHOICES
-from motionscope.viewer.scene import (BODY_COLORS, BodyMeshNode, LabelsNode, Scene, SkeletonNode,
-                                      default_joint_labels)
+from motionscope.viewer.scene import BODY_COLORS, BodyMeshNode, LabelsNode, Scene, SkeletonNode, default_joint_labels
 
 # Skeleton colours when several skeletons share one scene (the first keeps left/right colours).
 _OVERLAY_COLORS = (None, (0.86, 0.36, 0.40), (0.30, 0.66, 0.45), (0.58, 0.44, 0.80))
 
 
-def motion_nodes(motion, body_model=None, show: str = "auto", index: int = 0,
-                 labels: bool = False) -> list:
+def motion_nodes(motion, body_model=None, show: str = "auto", index: int = 0, labels: bool = False) -> list:
     """Scene nodes for one motion.
 
     Args:
@@ -45,12 +43,16 @@ def motion_nodes(motion, body_model=None, show: str = "auto", index: int = 0,
         raise ValueError(f"{source}: a body model is needed to show the mesh")
     nodes = []
     if want_mesh:
-        nodes.append(body_mesh_node(body_model, motion, color=BODY_COLORS[index % len(BODY_COLORS)],
-                                    name=f"{_short(source)} body"))
+        nodes.append(
+            body_mesh_node(
+                body_model, motion, color=BODY_COLORS[index % len(BODY_COLORS)], name=f"{_short(source)} body"
+            )
+        )
     if want_skeleton:
         color = _OVERLAY_COLORS[index % len(_OVERLAY_COLORS)]
-        skeleton = skeleton_node(motion, body_model, color=color, name=f"{_short(source)} skeleton",
-                                 body_joints_only=want_mesh)
+        skeleton = skeleton_node(
+            motion, body_model, color=color, name=f"{_short(source)} skeleton", body_joints_only=want_mesh
+        )
         if want_mesh:  # drawn inside the mesh: thinner so it reads as an x-ray guide
             skeleton.joint_radius, skeleton.bone_radius = 0.018, 0.010
         nodes.append(skeleton)

@@ -38,8 +38,11 @@ def shader_source(name: str) -> str:
     try:
         return resources.files("motionscope.shaders").joinpath(name).read_text(encoding="utf-8")
     except (FileNotFoundError, OSError):
-        available = sorted(p.name for p in resources.files("motionscope.shaders").iterdir()
-                           if p.name.endswith((".vert", ".frag", ".glsl")))
+        available = sorted(
+            p.name
+            for p in resources.files("motionscope.shaders").iterdir()
+            if p.name.endswith((".vert", ".frag", ".glsl"))
+        )
         raise ShaderError(f"{name}: no such shader (have: {', '.join(available)})") from None
 
 
@@ -65,8 +68,9 @@ def expand(name: str, _stack: tuple[str, ...] = ()) -> tuple[str, list[tuple[str
     return "\n".join(out) + "\n", line_map
 
 
-def with_defines(text: str, line_map: list[tuple[str, int]], name: str,
-                 defines: dict[str, object] | None) -> tuple[str, list[tuple[str, int]]]:
+def with_defines(
+    text: str, line_map: list[tuple[str, int]], name: str, defines: dict[str, object] | None
+) -> tuple[str, list[tuple[str, int]]]:
     """An expanded source (and its line map) with ``#define NAME VALUE`` lines after ``#version``."""
     if not defines:
         return text, line_map
@@ -147,5 +151,4 @@ def to_glsl_es(source: str) -> str:
     head, _, rest = source.partition("\n")
     if not head.startswith("#version 330"):
         raise ShaderError(f"expected '#version 330 core' as the first line, got {head!r}")
-    return ("#version 300 es\nprecision highp float;\nprecision highp int;\n"
-            "precision highp sampler2D;\n" + rest)
+    return "#version 300 es\nprecision highp float;\nprecision highp int;\nprecision highp sampler2D;\n" + rest

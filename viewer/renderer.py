@@ -26,14 +26,11 @@ import weakref
 import numpy as np
 
 from motionscope.viewer.camera import Camera, gl_bytes
-from motionscope.viewer.drawables import (AxesDrawable, FrameState, LinesDrawable, MarkersDrawable,
-                                          SkeletonDrawable, set_uniform, set_view)
+from motionscope.viewer.drawables import AxesDrawable, FrameState, LinesDrawable, MarkersDrawable, SkeletonDrawable
 from motionscope.viewer.gpu_data import splat_quad, unit_capsule, uv_sphere
 from motionscope.viewer.ground import Ground
 from motionscope.viewer.programs import load_program
-from motionscope.viewer.scene import (AxesNode, BodyMeshNode, LabelsNode, LinesNode, MarkersNode,
-                                      Scene, SkeletonNode)
-
+from motionscope.viewer.scene import AxesNode, BodyMeshNode, LabelsNode, LinesNode, MarkersNode, Scene, SkeletonNode
 
 
 #: Where the key light comes from, in view space: up-left behind the camera (``lighting.glsl``).
@@ -89,8 +86,10 @@ class Renderer:
         """([(vbo, format, attr)], ibo) of the unit sphere, shared by every sphere set."""
         if "sphere" not in self._unit_meshes:
             v, f = uv_sphere()
-            self._unit_meshes["sphere"] = ([(self.ctx.buffer(v.tobytes()), "3f", "in_position")],
-                                           self.ctx.buffer(f.tobytes()))
+            self._unit_meshes["sphere"] = (
+                [(self.ctx.buffer(v.tobytes()), "3f", "in_position")],
+                self.ctx.buffer(f.tobytes()),
+            )
         return self._unit_meshes["sphere"]
 
     @property
@@ -98,8 +97,10 @@ class Renderer:
         if "capsule" not in self._unit_meshes:
             offsets, ts, f = unit_capsule()
             data = np.concatenate([offsets, ts[:, None]], axis=1).astype(np.float32)
-            self._unit_meshes["capsule"] = ([(self.ctx.buffer(data.tobytes()), "3f 1f", "in_offset", "in_t")],
-                                            self.ctx.buffer(f.tobytes()))
+            self._unit_meshes["capsule"] = (
+                [(self.ctx.buffer(data.tobytes()), "3f 1f", "in_offset", "in_t")],
+                self.ctx.buffer(f.tobytes()),
+            )
         return self._unit_meshes["capsule"]
 
     @property
@@ -107,8 +108,10 @@ class Renderer:
         """The quad a contact-shadow caster is drawn as (``shadow_splat.vert``'s corners)."""
         if "splat" not in self._unit_meshes:
             corners, faces = splat_quad()
-            self._unit_meshes["splat"] = ([(self.ctx.buffer(corners.tobytes()), "2f", "in_corner")],
-                                          self.ctx.buffer(faces.tobytes()))
+            self._unit_meshes["splat"] = (
+                [(self.ctx.buffer(corners.tobytes()), "2f", "in_corner")],
+                self.ctx.buffer(faces.tobytes()),
+            )
         return self._unit_meshes["splat"]
 
     def drawable(self, node):
@@ -149,8 +152,15 @@ class Renderer:
             self._drawables.pop(key)[2].release()
 
     # ------------------------------------------------------------------ drawing
-    def render(self, scene: Scene, camera: Camera, frame: int, viewport: tuple[int, int, int, int] | None = None,
-               target=None, clear: bool = True) -> None:
+    def render(
+        self,
+        scene: Scene,
+        camera: Camera,
+        frame: int,
+        viewport: tuple[int, int, int, int] | None = None,
+        target=None,
+        clear: bool = True,
+    ) -> None:
         """Draw ``scene`` at ``frame`` seen by ``camera`` into ``viewport`` of ``target``.
 
         Args:
@@ -172,9 +182,13 @@ class Renderer:
         view = camera.view_matrix()
         proj = camera.projection_matrix(w / h)
         key = view[:3, :3].T.astype(np.float64) @ np.array(KEY_LIGHT_VIEW)
-        state = FrameState(view_proj=gl_bytes(proj @ view), eye=tuple(float(v) for v in camera.eye),
-                           key_dir=tuple(float(v) for v in key / np.linalg.norm(key)),
-                           viewport=(x, y, w, h), ground_height=scene.ground_height)
+        state = FrameState(
+            view_proj=gl_bytes(proj @ view),
+            eye=tuple(float(v) for v in camera.eye),
+            key_dir=tuple(float(v) for v in key / np.linalg.norm(key)),
+            viewport=(x, y, w, h),
+            ground_height=scene.ground_height,
+        )
         visible = [n for n in scene.nodes if n.visible]
         drawables = [(n, self.drawable(n)) for n in visible]
 

@@ -28,8 +28,8 @@ from motionscope.engine.skeleton import JOINT_ID, NUM_JOINTS, SMPLX_JOINT_NAMES,
 from motionscope.viewer.camera import Extent
 
 # Palette (sRGB 0..1), chosen to stay distinct side by side and on a light ground.
-LEFT_COLOR = (0.93, 0.47, 0.27)    # warm orange: the body's left
-RIGHT_COLOR = (0.23, 0.52, 0.85)   # blue: the body's right
+LEFT_COLOR = (0.93, 0.47, 0.27)  # warm orange: the body's left
+RIGHT_COLOR = (0.23, 0.52, 0.85)  # blue: the body's right
 CENTER_COLOR = (0.80, 0.81, 0.84)  # light grey: spine, head
 JOINT_COLOR = (0.96, 0.96, 0.97)
 BODY_COLORS = ((0.62, 0.70, 0.84), (0.86, 0.66, 0.56), (0.62, 0.80, 0.66), (0.80, 0.68, 0.86))
@@ -140,9 +140,16 @@ class SkeletonNode(PointsNode):
         joint_radius, bone_radius: metres.
     """
 
-    def __init__(self, joints: np.ndarray, joint_ids: Sequence[int] | None = None,
-                 color=None, joint_color=None, joint_radius: float = 0.026,
-                 bone_radius: float = 0.015, name: str = "skeleton"):
+    def __init__(
+        self,
+        joints: np.ndarray,
+        joint_ids: Sequence[int] | None = None,
+        color=None,
+        joint_color=None,
+        joint_radius: float = 0.026,
+        bone_radius: float = 0.015,
+        name: str = "skeleton",
+    ):
         super().__init__(joints, name)
         j = self.data.shape[1]
         self.joint_ids = tuple(range(j)) if joint_ids is None else tuple(int(i) for i in joint_ids)
@@ -228,8 +235,15 @@ class LinesNode(Node):
             at ``ramp_length`` metres) instead of ``colors``: error vectors read at a glance.
     """
 
-    def __init__(self, starts: np.ndarray, ends: np.ndarray, colors=(0.9, 0.2, 0.2),
-                 radius: float = 0.006, ramp_length: float = 0.0, name: str = "lines"):
+    def __init__(
+        self,
+        starts: np.ndarray,
+        ends: np.ndarray,
+        colors=(0.9, 0.2, 0.2),
+        radius: float = 0.006,
+        ramp_length: float = 0.0,
+        name: str = "lines",
+    ):
         super().__init__(name)
         a = _frames_points(starts, "starts")
         b = _frames_points(ends, "ends")
@@ -242,8 +256,14 @@ class LinesNode(Node):
         self.ramp_length = float(ramp_length)
 
     @classmethod
-    def error_vectors(cls, target: np.ndarray, predicted: np.ndarray, ramp_length: float = 0.10,
-                      radius: float = 0.006, name: str = "errors") -> "LinesNode":
+    def error_vectors(
+        cls,
+        target: np.ndarray,
+        predicted: np.ndarray,
+        ramp_length: float = 0.10,
+        radius: float = 0.006,
+        name: str = "errors",
+    ) -> "LinesNode":
         """Lines from each target joint to its predicted joint, coloured by error length."""
         return cls(target, predicted, radius=radius, ramp_length=ramp_length, name=name)
 
@@ -276,9 +296,18 @@ class BodyMeshNode(Node):
     Build one from a BodyModel and a Motion with ``viewer.body.body_mesh_node``.
     """
 
-    def __init__(self, rest_vertices: np.ndarray, faces: np.ndarray, skin_joints: np.ndarray,
-                 skin_weights: np.ndarray, transforms: np.ndarray, joints: np.ndarray,
-                 color=BODY_COLORS[0], rest_normals: np.ndarray | None = None, name: str = "body"):
+    def __init__(
+        self,
+        rest_vertices: np.ndarray,
+        faces: np.ndarray,
+        skin_joints: np.ndarray,
+        skin_weights: np.ndarray,
+        transforms: np.ndarray,
+        joints: np.ndarray,
+        color=BODY_COLORS[0],
+        rest_normals: np.ndarray | None = None,
+        name: str = "body",
+    ):
         super().__init__(name)
         self.rest_vertices = np.ascontiguousarray(rest_vertices, np.float32)
         self.faces = np.ascontiguousarray(faces, np.int32)
@@ -291,8 +320,10 @@ class BodyMeshNode(Node):
         if self.skin_joints.shape != (v, 4) or self.skin_weights.shape != (v, 4):
             raise ValueError(f"skin_joints and skin_weights must have shape ({v}, 4)")
         if self.transforms.shape[1:] != (NUM_JOINTS, 3, 4) or self.joints.shape != (t, NUM_JOINTS, 3):
-            raise ValueError(f"transforms must be (T, {NUM_JOINTS}, 3, 4) and joints (T, {NUM_JOINTS}, 3), "
-                             f"got {self.transforms.shape} and {self.joints.shape}")
+            raise ValueError(
+                f"transforms must be (T, {NUM_JOINTS}, 3, 4) and joints (T, {NUM_JOINTS}, 3), "
+                f"got {self.transforms.shape} and {self.joints.shape}"
+            )
         self.color = tuple(float(c) for c in color)
         if rest_normals is None:
             from motionscope.viewer.gpu_data import vertex_normals
@@ -334,8 +365,14 @@ class LabelsNode(PointsNode):
         offset_px: (dx, dy) from the projected anchor to the text's left edge, pixels.
     """
 
-    def __init__(self, points: np.ndarray, texts: Sequence[str], color=(1.0, 1.0, 1.0),
-                 offset_px=(6.0, -6.0), name: str = "labels"):
+    def __init__(
+        self,
+        points: np.ndarray,
+        texts: Sequence[str],
+        color=(1.0, 1.0, 1.0),
+        offset_px=(6.0, -6.0),
+        name: str = "labels",
+    ):
         super().__init__(points, name)
         if len(texts) != self.data.shape[1]:
             raise ValueError(f"{len(texts)} texts for {self.data.shape[1]} points")
@@ -344,8 +381,7 @@ class LabelsNode(PointsNode):
         self.offset_px = (float(offset_px[0]), float(offset_px[1]))
 
     @classmethod
-    def joint_names(cls, skeleton: SkeletonNode, joint_ids: Sequence[int] | None = None,
-                    **kwargs) -> "LabelsNode":
+    def joint_names(cls, skeleton: SkeletonNode, joint_ids: Sequence[int] | None = None, **kwargs) -> "LabelsNode":
         """Labels with the SMPL-X names of ``joint_ids`` (default: the skeleton's body joints)."""
         ids = [j for j in skeleton.joint_ids if j < 22] if joint_ids is None else list(joint_ids)
         cols = [skeleton.joint_ids.index(j) for j in ids]
@@ -457,5 +493,7 @@ def _nan_bounds(node: Node, pts: np.ndarray, whole: bool):
 
 def default_joint_labels() -> tuple[int, ...]:
     """Joint ids labelled when a user asks for labels without naming joints."""
-    return tuple(JOINT_ID[n] for n in ("pelvis", "left_knee", "right_knee", "left_wrist",
-                                       "right_wrist", "head", "left_ankle", "right_ankle"))
+    return tuple(
+        JOINT_ID[n]
+        for n in ("pelvis", "left_knee", "right_knee", "left_wrist", "right_wrist", "head", "left_ankle", "right_ankle")
+    )

@@ -29,8 +29,19 @@ from typing import Any
 
 from motionscope.engine.rating.store import RatingError, Store, StoreError
 
-RATING_COLUMNS = ("study", "rater", "item", "prompt", "category", "family", "method", "side", "position",
-                  "revision", "score")
+RATING_COLUMNS = (
+    "study",
+    "rater",
+    "item",
+    "prompt",
+    "category",
+    "family",
+    "method",
+    "side",
+    "position",
+    "revision",
+    "score",
+)
 TRAILING_COLUMNS = ("preference", "comment", "time_spent_s", "started_at", "submitted_at", "app_version", "client")
 #: What a spreadsheet reads as the start of a formula (OWASP's list), and the apostrophe that marks text.
 _FORMULA_START = ("=", "+", "-", "@", "\t", "\r", "'")
@@ -78,8 +89,14 @@ def export_ratings(store: Store, study_name: str | None, path: str | Path, lates
         writer = csv.writer(buf)
         writer.writerow(RATING_COLUMNS + tuple(f"label_{d}" for d in dims) + TRAILING_COLUMNS)
         for r in rows:
-            writer.writerow([csv_cell(v) for v in [r[k] for k in RATING_COLUMNS] + [r["labels"].get(d, "") for d in dims]
-                             + ["" if r[k] is None else r[k] for k in TRAILING_COLUMNS]])
+            writer.writerow(
+                [
+                    csv_cell(v)
+                    for v in [r[k] for k in RATING_COLUMNS]
+                    + [r["labels"].get(d, "") for d in dims]
+                    + ["" if r[k] is None else r[k] for k in TRAILING_COLUMNS]
+                ]
+            )
         text = buf.getvalue()
     _write_atomic(path, text)
     return len(rows)
@@ -92,9 +109,22 @@ def export_assessments(store: Store, study_name: str | None, path: str | Path, j
         raise StoreError(f"{path}: assessments are exported as .jsonl")
     study = store.study(study_name)
     rows = store.assessments(study.id, judge)
-    text = "".join(json.dumps({"item": a["item"], "method": a["method"], "judge": a["judge"],
-                               "judge_version": a["judge_version"], "labels": a["labels"], "score": a["score"],
-                               "not_judged": a["not_judged"], "rationale": a["rationale"]}) + "\n" for a in rows)
+    text = "".join(
+        json.dumps(
+            {
+                "item": a["item"],
+                "method": a["method"],
+                "judge": a["judge"],
+                "judge_version": a["judge_version"],
+                "labels": a["labels"],
+                "score": a["score"],
+                "not_judged": a["not_judged"],
+                "rationale": a["rationale"],
+            }
+        )
+        + "\n"
+        for a in rows
+    )
     _write_atomic(path, text)
     return len(rows)
 
@@ -115,8 +145,11 @@ def _read_rows(path: Path, dims: list[str]) -> list[tuple[int, dict[str, Any]]]:
                     raise StoreError(f"{path}:{n}: not valid JSON ({err.msg})") from None
         return out
     reader = csv.DictReader(io.StringIO(text))
-    missing = [c for c in ("rater", "item", "method", "side", "position", "revision", "score")
-               if c not in (reader.fieldnames or [])]
+    missing = [
+        c
+        for c in ("rater", "item", "method", "side", "position", "revision", "score")
+        if c not in (reader.fieldnames or [])
+    ]
     if missing:
         raise StoreError(f"{path}: missing column(s) {', '.join(missing)}")
     for n, row in enumerate(reader, 2):
@@ -156,8 +189,10 @@ def import_ratings(store: Store, study_name: str | None, path: str | Path) -> di
         seq_method = {s["id"]: s["method"] for s in store.sequences(study.id) if s["item_id"] == a.item_id}
         for n, row in members:
             if row["item"] != a.item_key:
-                raise StoreError(f"{path}:{n}: rater '{rater}' position {position} is item '{a.item_key}' in this "
-                                 f"store, the file says '{row['item']}' (was the study created with the same seed?)")
+                raise StoreError(
+                    f"{path}:{n}: rater '{rater}' position {position} is item '{a.item_key}' in this "
+                    f"store, the file says '{row['item']}' (was the study created with the same seed?)"
+                )
             side = row["side"]
             if side not in a.sides or seq_method.get(a.sequence_id(side)) != row["method"]:
                 raise StoreError(f"{path}:{n}: method '{row['method']}' is not on the {side} of this assignment")
@@ -173,10 +208,17 @@ def import_ratings(store: Store, study_name: str | None, path: str | Path) -> di
             skipped += 1
             continue
         try:
-            store.submit(a.id, ratings, preference=first.get("preference") or None,
-                         time_spent_s=float(first.get("time_spent_s") or 0.0), started_at=first.get("started_at") or None,
-                         app_version=str(first.get("app_version") or "import"), client=str(first.get("client") or "import"),
-                         comment=str(first.get("comment") or ""), submitted_at=submitted_at)
+            store.submit(
+                a.id,
+                ratings,
+                preference=first.get("preference") or None,
+                time_spent_s=float(first.get("time_spent_s") or 0.0),
+                started_at=first.get("started_at") or None,
+                app_version=str(first.get("app_version") or "import"),
+                client=str(first.get("client") or "import"),
+                comment=str(first.get("comment") or ""),
+                submitted_at=submitted_at,
+            )
         except RatingError as err:
             raise StoreError(f"{path}:{line}: {err}") from None
         added += 1

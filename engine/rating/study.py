@@ -33,7 +33,7 @@ raters starting at position ``i * raters_per_item`` (cyclically), so the load is
 Per rater, from ``(seed, rater index)``: each item's sequences are shuffled and cut into pairs
 (the shuffle decides left and right), and the rater's trials are shuffled into their
 presentation order; then the repeats are drawn and inserted (their own random stream, so a
-study without repeats is planned exactly as before). The same seed gives the same plan.
+study without repeats gets the same plan as when repeats did not exist). The same seed gives the same plan.
 """
 
 from __future__ import annotations

@@ -13,7 +13,10 @@ import math
 import re
 from datetime import datetime, timezone
 from numbers import Integral, Real
-from typing import Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
+
+if TYPE_CHECKING:
+    from motionscope.engine.rating.rubric import Rubric
 
 SIDES = ("left", "right")
 PREFERENCES = ("left", "right", "tie")
@@ -47,16 +50,16 @@ def is_valid_unicode(value: str) -> bool:
     return True
 
 
-def check_ratings(sides: Sequence[str], multi_action: bool, rubric, ratings: Any,
-                  preference: Any) -> dict[str, tuple[dict, int]]:
+def check_ratings(
+    sides: Sequence[str], multi_action: bool, rubric: Rubric, ratings: Any, preference: Any
+) -> dict[str, tuple[dict, int]]:
     """A trial's ratings (``{side: {"labels": {dimension: label}, "score": 1..10}}`` for each
     of its ``sides``) and preference against ``rubric``: side -> (the rubric's labels, score)."""
     if not isinstance(ratings, Mapping):
         raise ValueError("ratings: must map sides to ratings")
     for side in ratings:
         if side not in sides:
-            raise ValueError(f"ratings: side {shown(side)} is not shown in this trial "
-                             f"(sides: {', '.join(sides)})")
+            raise ValueError(f"ratings: side {shown(side)} is not shown in this trial (sides: {', '.join(sides)})")
     out = {}
     for side in sides:
         if side not in ratings:
@@ -70,16 +73,19 @@ def check_ratings(sides: Sequence[str], multi_action: bool, rubric, ratings: Any
         score = r.get("score")
         if score is None:
             raise ValueError(f"ratings.{side}.score: missing (an integer {SCORE_RANGE[0]}-{SCORE_RANGE[1]})")
-        if isinstance(score, bool) or not isinstance(score, Integral) or \
-                not SCORE_RANGE[0] <= int(score) <= SCORE_RANGE[1]:
-            raise ValueError(f"ratings.{side}.score: must be an integer {SCORE_RANGE[0]}-{SCORE_RANGE[1]}, "
-                             f"got {shown(score)}")
+        if (
+            isinstance(score, bool)
+            or not isinstance(score, Integral)
+            or not SCORE_RANGE[0] <= int(score) <= SCORE_RANGE[1]
+        ):
+            raise ValueError(
+                f"ratings.{side}.score: must be an integer {SCORE_RANGE[0]}-{SCORE_RANGE[1]}, got {shown(score)}"
+            )
         scored = rubric.score(r.get("labels") or {}, multi_action, source=f"ratings.{side}.labels")  # RubricError
         out[side] = (scored.labels, int(score))
     if preference is not None:
         if preference not in PREFERENCES:
-            raise ValueError(f"preference: must be one of {', '.join(PREFERENCES)} or empty, "
-                             f"got {shown(preference)}")
+            raise ValueError(f"preference: must be one of {', '.join(PREFERENCES)} or empty, got {shown(preference)}")
         if len(sides) < 2:
             raise ValueError("preference: this trial shows one motion; there is nothing to prefer")
     return out
@@ -103,8 +109,10 @@ def started_at(value: Any) -> str | None:
     if value is None:
         return None
     if not isinstance(value, str) or len(value) > 40 or not _ISO_TIME.fullmatch(value):
-        raise ValueError("started_at: must be an ISO-8601 date and time with its UTC offset "
-                         f"(e.g. 2025-03-01T10:30:00Z), got {shown(value)}")
+        raise ValueError(
+            "started_at: must be an ISO-8601 date and time with its UTC offset "
+            f"(e.g. 2025-03-01T10:30:00Z), got {shown(value)}"
+        )
     try:
         when = datetime.fromisoformat(value)
     except ValueError:

@@ -1,8 +1,11 @@
 """Edits panels ask for. A panel returns a list of these; the app applies them after drawing.
 
-Every change to the app goes through an action (menu items, buttons, keyboard shortcuts and
-tests alike), so there is one place where each kind of change happens. An action is any
-object with ``apply(app)``; a new screen defines its own small dataclasses next to its panel.
+Every change a panel, menu, keyboard shortcut or test asks of the app (what is shown, the
+clock, the layout, a camera preset) goes through an action, so there is one place where each
+kind of change happens. Two kinds of change do not: the mouse's camera drags belong to the
+viewports (``Viewports.handle_mouse``), and a screen changes its own model through that
+model's methods. An action is any object with ``apply(app)``; a screen defines its own in its
+module (``screens/common.py`` holds the shared ones).
 """
 
 from __future__ import annotations

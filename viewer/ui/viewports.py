@@ -135,7 +135,7 @@ class Viewports:
                 self._dragging = (hovered, button)
                 break
         if io.mouse_wheel:
-            self.cameras[hovered].zoom(ZOOM_PER_WHEEL_STEP ** io.mouse_wheel)
+            self.cameras[hovered].zoom(ZOOM_PER_WHEEL_STEP**io.mouse_wheel)
             self.framed_aspect[hovered] = None
             if linked:
                 self.copy_to_all(hovered)
@@ -145,11 +145,20 @@ class Viewports:
     def pixel_rects(self, fb_scale: tuple[float, float]) -> list[tuple[int, int, int, int]]:
         """Each view's (x0, y0, x1, y1) in framebuffer pixels, origin top-left."""
         sx, sy = fb_scale
-        return [(int(round(r.x * sx)), int(round(r.y * sy)), int(round((r.x + r.w) * sx)), int(round((r.y + r.h) * sy)))
-                for r in self.rects]
+        return [
+            (int(round(r.x * sx)), int(round(r.y * sy)), int(round((r.x + r.w) * sx)), int(round((r.y + r.h) * sy)))
+            for r in self.rects
+        ]
 
-    def draw(self, renderer: Renderer, passes: list[list[tuple[Scene, int]]], target, fb_scale: tuple[float, float],
-             fb_height: int, cleared: tuple[float, float, float] | None = None) -> None:
+    def draw(
+        self,
+        renderer: Renderer,
+        passes: list[list[tuple[Scene, int]]],
+        target,
+        fb_scale: tuple[float, float],
+        fb_height: int,
+        cleared: tuple[float, float, float] | None = None,
+    ) -> None:
         """Draw viewport ``i``'s passes ``[(scene, frame), ...]``: the first clears and draws the
         ground, later ones (motions at another frame rate) draw over it.
 
@@ -157,7 +166,7 @@ class Viewports:
         that background skips its own clear (on llvmpipe a scissored clear is a drawn quad,
         a whole-target clear is nearly free).
         """
-        for index, (scene_passes, (x0, y0, x1, y1)) in enumerate(zip(passes, self.pixel_rects(fb_scale))):
+        for index, (scene_passes, (x0, y0, x1, y1)) in enumerate(zip(passes, self.pixel_rects(fb_scale), strict=False)):
             if x1 - x0 < 1 or y1 - y0 < 1:
                 continue
             viewport = viewport_from_top(x0, y0, x1 - x0, y1 - y0, fb_height)

@@ -48,17 +48,19 @@ FLAG_CLOCKWISE = 2
 class PageBody:
     """What the page skins with (numpy): shapes in the field comments."""
 
-    template: np.ndarray      #: (V, 3) float32
-    faces: np.ndarray         #: (F, 3) int
-    skin_joints: np.ndarray   #: (V, 4) int
+    template: np.ndarray  #: (V, 3) float32
+    faces: np.ndarray  #: (F, 3) int
+    skin_joints: np.ndarray  #: (V, 4) int
     skin_weights: np.ndarray  #: (V, 4) float32, rows summing to 1
-    shapedirs: np.ndarray     #: (V, 3, S) float32
-    parents: np.ndarray       #: (J,) int, -1 for the root
-    clockwise: bool           #: the template's front faces wind clockwise (``MeshDrawable.front_face``)
+    shapedirs: np.ndarray  #: (V, 3, S) float32
+    parents: np.ndarray  #: (J,) int, -1 for the root
+    clockwise: bool  #: the template's front faces wind clockwise (``MeshDrawable.front_face``)
 
     def shaped_vertices(self, betas: np.ndarray) -> np.ndarray:
         """(S,) betas -> (V, 3) rest vertices, as ``BodyModel.shaped_vertices``."""
-        return (self.template + np.einsum("vcs,s->vc", self.shapedirs, np.asarray(betas, np.float32))).astype(np.float32)
+        return (self.template + np.einsum("vcs,s->vc", self.shapedirs, np.asarray(betas, np.float32))).astype(
+            np.float32
+        )
 
 
 def page_body(body_model) -> PageBody:
@@ -68,9 +70,15 @@ def page_body(body_model) -> PageBody:
     ids, weights = top_skin_weights(body_model.lbs_weights.detach().cpu().numpy())
     v = template.astype(np.float64)
     volume = np.einsum("ij,ij->i", v[faces[:, 0]], np.cross(v[faces[:, 1]], v[faces[:, 2]])).sum() / 6.0
-    return PageBody(template=template, faces=faces, skin_joints=ids, skin_weights=weights,
-                    shapedirs=body_model.shapedirs.detach().cpu().numpy().astype(np.float32),
-                    parents=np.asarray(body_model.parents, np.int64), clockwise=bool(volume < 0))
+    return PageBody(
+        template=template,
+        faces=faces,
+        skin_joints=ids,
+        skin_weights=weights,
+        shapedirs=body_model.shapedirs.detach().cpu().numpy().astype(np.float32),
+        parents=np.asarray(body_model.parents, np.int64),
+        clockwise=bool(volume < 0),
+    )
 
 
 def encode(body: PageBody) -> bytes:
@@ -84,11 +92,18 @@ def encode(body: PageBody) -> bytes:
     scale = scale.astype(np.float32)
     q = np.round(dirs / scale.astype(np.float64)[:, None, None]).clip(-32767, 32767).astype("<i2")
     w = np.round(np.asarray(body.skin_weights, np.float64) * 65535.0).clip(0, 65535).astype("<u2")
-    return b"".join([
-        _HEADER.pack(MAGIC, VERSION, flags, v, f, j, s), scale.astype("<f4").tobytes(),
-        np.asarray(body.parents, "<i2").tobytes(), np.asarray(body.template, "<f4").tobytes(),
-        np.asarray(body.faces, "<u4" if wide else "<u2").tobytes(),
-        np.asarray(body.skin_joints, np.uint8).tobytes(), w.tobytes(), q.tobytes()])
+    return b"".join(
+        [
+            _HEADER.pack(MAGIC, VERSION, flags, v, f, j, s),
+            scale.astype("<f4").tobytes(),
+            np.asarray(body.parents, "<i2").tobytes(),
+            np.asarray(body.template, "<f4").tobytes(),
+            np.asarray(body.faces, "<u4" if wide else "<u2").tobytes(),
+            np.asarray(body.skin_joints, np.uint8).tobytes(),
+            w.tobytes(),
+            q.tobytes(),
+        ]
+    )
 
 
 def decode(data: bytes) -> PageBody:
@@ -105,16 +120,19 @@ def decode(data: bytes) -> PageBody:
     at = _HEADER.size
     parts = []
     for size in sizes:
-        parts.append(data[at:at + size])
+        parts.append(data[at : at + size])
         at += size
     scale = np.frombuffer(parts[0], "<f4")
     dirs = np.frombuffer(parts[6], "<i2").reshape(s, v, 3) * scale.astype(np.float64)[:, None, None]
-    return PageBody(template=np.frombuffer(parts[2], "<f4").reshape(v, 3),
-                    faces=np.frombuffer(parts[3], "<u4" if face_size == 4 else "<u2").reshape(f, 3).astype(np.int64),
-                    skin_joints=np.frombuffer(parts[4], np.uint8).reshape(v, 4).astype(np.int64),
-                    skin_weights=(np.frombuffer(parts[5], "<u2").reshape(v, 4) / 65535.0).astype(np.float32),
-                    shapedirs=np.moveaxis(dirs, 0, 2).astype(np.float32),
-                    parents=np.frombuffer(parts[1], "<i2").astype(np.int64), clockwise=bool(flags & FLAG_CLOCKWISE))
+    return PageBody(
+        template=np.frombuffer(parts[2], "<f4").reshape(v, 3),
+        faces=np.frombuffer(parts[3], "<u4" if face_size == 4 else "<u2").reshape(f, 3).astype(np.int64),
+        skin_joints=np.frombuffer(parts[4], np.uint8).reshape(v, 4).astype(np.int64),
+        skin_weights=(np.frombuffer(parts[5], "<u2").reshape(v, 4) / 65535.0).astype(np.float32),
+        shapedirs=np.moveaxis(dirs, 0, 2).astype(np.float32),
+        parents=np.frombuffer(parts[1], "<i2").astype(np.int64),
+        clockwise=bool(flags & FLAG_CLOCKWISE),
+    )
 
 
 def content_hash(data: bytes) -> bytes:

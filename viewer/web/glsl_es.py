@@ -38,12 +38,18 @@ _MAPPED = (
 # Desktop constructs ES 3.00 cannot express: refused with file and line, so a shader edit
 # that would break the web page fails the tests, not a rater's browser.
 _REFUSED = (
-    (re.compile(r"\b(samplerBuffer|isamplerBuffer|usamplerBuffer|sampler1D\w*|samplerCubeArray\w*|sampler2DRect\w*)\b"),
-     "sampler type not in GLSL ES 3.00 (use a 2D texture and texelFetch)"),
+    (
+        re.compile(
+            r"\b(samplerBuffer|isamplerBuffer|usamplerBuffer|sampler1D\w*|samplerCubeArray\w*|sampler2DRect\w*)\b"
+        ),
+        "sampler type not in GLSL ES 3.00 (use a 2D texture and texelFetch)",
+    ),
     (re.compile(r"\b(double|dvec[234]|dmat[234](x[234])?)\b"), "double precision is not in GLSL ES 3.00"),
     (re.compile(r"\bgl_(ClipDistance|CullDistance|PrimitiveID|Layer|ViewportIndex)\b"), "built-in not in GLSL ES 3.00"),
-    (re.compile(r"\b(EmitVertex|EndPrimitive|imageLoad|imageStore|atomicAdd|barrier)\b"),
-     "geometry/compute/image functions are not in GLSL ES 3.00"),
+    (
+        re.compile(r"\b(EmitVertex|EndPrimitive|imageLoad|imageStore|atomicAdd|barrier)\b"),
+        "geometry/compute/image functions are not in GLSL ES 3.00",
+    ),
     (re.compile(r"^\s*#\s*extension\b"), "extensions differ between desktop GL and WebGL2"),
     (re.compile(r"\blayout\s*\([^)]*\b(std430|binding|index)\b"), "layout qualifier not in GLSL ES 3.00"),
     (re.compile(r"\bgl_FragColor\b"), "GLSL 1.x output (declare an `out vec4`)"),
@@ -65,7 +71,7 @@ def translate_source(text: str, line_map: list[tuple[str, int]], name: str = "sh
         for pattern, replacement, _why in _MAPPED:
             code_new = pattern.sub(replacement, code)
             if code_new != code:
-                line = code_new + line[len(code):]
+                line = code_new + line[len(code) :]
                 code = code_new
         out.append(line)
     return to_glsl_es("\n".join(out) + "\n")

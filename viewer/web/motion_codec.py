@@ -77,10 +77,10 @@ XRAY_JOINT_RADIUS, XRAY_BONE_RADIUS = 0.018, 0.010
 class PageSkin:
     """A skinned body's per-motion data: its shape and every frame's joint rotations."""
 
-    betas: np.ndarray        #: (S,) float32
+    betas: np.ndarray  #: (S,) float32
     rest_joints: np.ndarray  #: (55, 3) float32, the shaped body's rest joints
-    rotations: np.ndarray    #: (T, 55, 4) float32 rotations relative to the parent, unit quaternions (x, y, z, w)
-    parents: np.ndarray      #: (55,) int, -1 for the root; a parent comes before its children
+    rotations: np.ndarray  #: (T, 55, 4) float32 rotations relative to the parent, unit quaternions (x, y, z, w)
+    parents: np.ndarray  #: (55,) int, -1 for the root; a parent comes before its children
 
     def world(self, root: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(T, 55, 3, 3) world rotations and (T, 55, 3) joints, chained from ``root`` (T, 3)
@@ -113,16 +113,16 @@ class PageMotion:
     and for a parameter motion its skinning data."""
 
     fps: float
-    joints: np.ndarray          #: (T, J, 3) float32 metres
-    bones: np.ndarray           #: (B, 2) int, columns of ``joints``
-    joint_colors: np.ndarray    #: (J, 4) float RGBA 0..1
-    bone_colors: np.ndarray     #: (B, 4) float RGBA 0..1
+    joints: np.ndarray  #: (T, J, 3) float32 metres
+    bones: np.ndarray  #: (B, 2) int, columns of ``joints``
+    joint_colors: np.ndarray  #: (J, 4) float RGBA 0..1
+    bone_colors: np.ndarray  #: (B, 4) float RGBA 0..1
     joint_radius: float
     bone_radius: float
     ground_height: float
-    skeleton_joints: int = -1   #: spheres at columns 0..K-1 (-1: every column)
+    skeleton_joints: int = -1  #: spheres at columns 0..K-1 (-1: every column)
     skin: PageSkin | None = None
-    body_id: bytes = bytes(8)   #: the first 8 bytes of the body message's SHA-256 (``body_codec.content_hash``)
+    body_id: bytes = bytes(8)  #: the first 8 bytes of the body message's SHA-256 (``body_codec.content_hash``)
     #: What ``camera.frame_camera`` frames the view with: the extent of the desktop's scene of
     #: this motion (``Scene.extent``). The server's, not sent.
     extent: Extent | None = None
@@ -159,27 +159,46 @@ def page_motion(motion, body_model=None, body_id: bytes = bytes(8)) -> PageMotio
         parents = np.asarray(body_model.parents, np.int64)
         if np.any(parents >= np.arange(len(parents))):
             raise ValueError("the body model's joints must come after their parents")
-        skin = PageSkin(betas=_betas(motion, body_model), rest_joints=_rest_joints(body_model, motion),
-                        rotations=_quaternions(_local_rotations(body_model, motion)), parents=parents)
+        skin = PageSkin(
+            betas=_betas(motion, body_model),
+            rest_joints=_rest_joints(body_model, motion),
+            rotations=_quaternions(_local_rotations(body_model, motion)),
+            parents=parents,
+        )
         k = len(node.joint_ids)  # the body joints are the first columns of all 55
         colors = np.ones((mesh.joints.shape[1], 4))
         colors[:k] = node.joint_colors()
-        return PageMotion(fps=float(motion.fps), joints=mesh.joints, bones=np.asarray(node.bones(), np.int64).reshape(-1, 2),
-                          joint_colors=colors, bone_colors=np.asarray(node.bone_colors(), np.float64),
-                          joint_radius=XRAY_JOINT_RADIUS, bone_radius=XRAY_BONE_RADIUS, ground_height=float(ground),
-                          skeleton_joints=k, skin=skin, body_id=body_id, extent=scene.extent())
+        return PageMotion(
+            fps=float(motion.fps),
+            joints=mesh.joints,
+            bones=np.asarray(node.bones(), np.int64).reshape(-1, 2),
+            joint_colors=colors,
+            bone_colors=np.asarray(node.bone_colors(), np.float64),
+            joint_radius=XRAY_JOINT_RADIUS,
+            bone_radius=XRAY_BONE_RADIUS,
+            ground_height=float(ground),
+            skeleton_joints=k,
+            skin=skin,
+            body_id=body_id,
+            extent=scene.extent(),
+        )
     node = skeleton_node(motion, body_model, body_joints_only=True)
     if not node.joint_ids:  # a joint file without body joints: draw what it has
         node = skeleton_node(motion, body_model)
     scene = Scene(fps=float(motion.fps))
     scene.add(node)
     ground = place_ground(scene)
-    return PageMotion(fps=float(motion.fps), joints=np.asarray(node.joints, np.float32),
-                      bones=np.asarray(node.bones(), np.int64).reshape(-1, 2),
-                      joint_colors=np.asarray(node.joint_colors(), np.float64),
-                      bone_colors=np.asarray(node.bone_colors(), np.float64),
-                      joint_radius=node.joint_radius, bone_radius=node.bone_radius, ground_height=float(ground),
-                      extent=scene.extent())
+    return PageMotion(
+        fps=float(motion.fps),
+        joints=np.asarray(node.joints, np.float32),
+        bones=np.asarray(node.bones(), np.int64).reshape(-1, 2),
+        joint_colors=np.asarray(node.joint_colors(), np.float64),
+        bone_colors=np.asarray(node.bone_colors(), np.float64),
+        joint_radius=node.joint_radius,
+        bone_radius=node.bone_radius,
+        ground_height=float(ground),
+        extent=scene.extent(),
+    )
 
 
 def _betas(motion, body_model) -> np.ndarray:
@@ -208,7 +227,7 @@ def _local_rotations(body_model, motion, batch: int = 1024) -> np.ndarray:
     out = []
     with torch.no_grad():
         for s in range(0, motion.num_frames, batch):
-            part = {n: torch.as_tensor(v[s:s + batch], device=device, dtype=dtype) for n, v in params.items()}
+            part = {n: torch.as_tensor(v[s : s + batch], device=device, dtype=dtype) for n, v in params.items()}
             out.append(body_model.full_pose_matrices(**part).cpu().numpy())
     return np.concatenate(out).astype(np.float64)
 
@@ -268,16 +287,36 @@ def encode(m: PageMotion) -> bytes:
     if skin is not None:
         q = q[:, :1]  # the root: the page chains the other joints from it
     s = 0 if skin is None else len(skin.betas)
-    header = _HEADER.pack(MAGIC, VERSION, FLAG_SKINNED if skin is not None else 0, t, j, b, float(m.fps),
-                          float(m.ground_height), float(m.joint_radius), float(m.bone_radius), *lo, *hi, *origin, *step,
-                          int(m.skeleton_joints), s, bytes(m.body_id))
+    header = _HEADER.pack(
+        MAGIC,
+        VERSION,
+        FLAG_SKINNED if skin is not None else 0,
+        t,
+        j,
+        b,
+        float(m.fps),
+        float(m.ground_height),
+        float(m.joint_radius),
+        float(m.bone_radius),
+        *lo,
+        *hi,
+        *origin,
+        *step,
+        int(m.skeleton_joints),
+        s,
+        bytes(m.body_id),
+    )
     parts = [header, np.asarray(m.bones, "<u2").tobytes(), _u8(m.joint_colors), _u8(m.bone_colors), _planar_delta(q)]
     if skin is not None:
         if skin.rotations.shape != (t, j, 4):
             raise ValueError(f"rotations must be ({t}, {j}, 4), got {skin.rotations.shape}")
         rot = np.round(np.clip(skin.rotations, -1.0, 1.0) * 32767.0).astype(np.int16).view(np.uint16)
-        parts += [np.asarray(skin.parents, "<i2").tobytes(), np.asarray(skin.betas, "<f4").tobytes(),
-                  np.asarray(skin.rest_joints, "<f4").tobytes(), _planar_delta(rot)]
+        parts += [
+            np.asarray(skin.parents, "<i2").tobytes(),
+            np.asarray(skin.betas, "<f4").tobytes(),
+            np.asarray(skin.rest_joints, "<f4").tobytes(),
+            _planar_delta(rot),
+        ]
     return b"".join(parts)
 
 
@@ -292,7 +331,9 @@ def decode(data: bytes) -> PageMotion:
     origin, step, (k, s, body_id) = np.array(rest[6:9]), np.array(rest[9:12]), rest[12:15]
     skinned = bool(flags & FLAG_SKINNED)
     columns = 1 if skinned else j
-    expected = HEADER_SIZE + 4 * b + 4 * j + 4 * b + 6 * t * columns + ((2 * j + 4 * s + 12 * j + 8 * t * j) if skinned else 0)
+    expected = (
+        HEADER_SIZE + 4 * b + 4 * j + 4 * b + 6 * t * columns + ((2 * j + 4 * s + 12 * j + 8 * t * j) if skinned else 0)
+    )
     if len(data) != expected:
         raise ValueError(f"motion message is {len(data)} bytes, its header says {expected}")
     at = HEADER_SIZE
@@ -302,7 +343,7 @@ def decode(data: bytes) -> PageMotion:
     at += 4 * j
     bc = np.frombuffer(data, np.uint8, 4 * b, at).reshape(b, 4) / 255.0
     at += 4 * b
-    q = _undo_planar_delta(data[at:at + 6 * t * columns], t, (columns, 3), "<u2")
+    q = _undo_planar_delta(data[at : at + 6 * t * columns], t, (columns, 3), "<u2")
     at += 6 * t * columns
     joints = (origin + q * step).astype(np.float32)
     joints[np.any(q == MISSING, axis=2)] = np.nan
@@ -318,5 +359,16 @@ def decode(data: bytes) -> PageMotion:
         rot /= np.linalg.norm(rot, axis=-1, keepdims=True)  # the int16 rounding, as the page does
         skin = PageSkin(betas=betas, rest_joints=rest_joints, rotations=rot, parents=parents)
         joints = skin.world(joints[:, 0].astype(np.float64))[1].astype(np.float32)
-    return PageMotion(fps=fps, joints=joints, bones=bones, joint_colors=jc, bone_colors=bc, joint_radius=jr,
-                      bone_radius=br, ground_height=ground, skeleton_joints=k, skin=skin, body_id=body_id)
+    return PageMotion(
+        fps=fps,
+        joints=joints,
+        bones=bones,
+        joint_colors=jc,
+        bone_colors=bc,
+        joint_radius=jr,
+        bone_radius=br,
+        ground_height=ground,
+        skeleton_joints=k,
+        skin=skin,
+        body_id=body_id,
+    )

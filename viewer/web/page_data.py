@@ -27,15 +27,25 @@ def look() -> dict:
     proxy = draw_mesh.SHADOW_PROXY_RADIUS
     head, head_radius = draw_mesh.SHADOW_PROXY_HEAD
     return {
-        "background": list(Scene.background),      # the renderer's scene (``motionscope render``)
+        "background": list(Scene.background),  # the renderer's scene (``motionscope render``)
         "key_light_view": list(renderer.KEY_LIGHT_VIEW),
-        "ground": {"base": list(ground.BASE_COLOR), "line": list(ground.LINE_COLOR), "cell": ground.CELL,
-                   "fade_min_radius": ground.FADE_MIN_RADIUS, "fade_per_distance": ground.FADE_PER_DISTANCE},
-        "shadow": {"radius_scale": drawables.SHADOW_RADIUS_SCALE, "strength": drawables.SHADOW_STRENGTH,
-                   "falloff": drawables.SHADOW_FALLOFF},
+        "ground": {
+            "base": list(ground.BASE_COLOR),
+            "line": list(ground.LINE_COLOR),
+            "cell": ground.CELL,
+            "fade_min_radius": ground.FADE_MIN_RADIUS,
+            "fade_per_distance": ground.FADE_PER_DISTANCE,
+        },
+        "shadow": {
+            "radius_scale": drawables.SHADOW_RADIUS_SCALE,
+            "strength": drawables.SHADOW_STRENGTH,
+            "falloff": drawables.SHADOW_FALLOFF,
+        },
         # the body's shadow is cast by capsules along its bones (parent joint, joint, radius) and a head sphere
-        "shadow_proxy": {"bones": [[SMPLX_PARENTS[j], j, proxy[j]] for j in sorted(proxy)],
-                         "head": [head, head_radius]},
+        "shadow_proxy": {
+            "bones": [[SMPLX_PARENTS[j], j, proxy[j]] for j in sorted(proxy)],
+            "head": [head, head_radius],
+        },
         "xray_alpha": XRAY_ALPHA,
         # the rating screen's colours: motion A (left) is the first body, B (right) the second
         "body_colors": [list(BODY_COLORS[0]), list(BODY_COLORS[1])],
@@ -53,6 +63,15 @@ def primitives() -> bytes:
     co, ct, cf = unit_capsule()
     qc, qf = splat_quad()
     counts = np.array([len(sv), sf.size, len(co), cf.size, len(qc), qf.size], "<u4")
-    return b"".join([counts.tobytes(), sv.astype("<f4").tobytes(), sf.astype("<u4").tobytes(),
-                     co.astype("<f4").tobytes(), ct.astype("<f4").tobytes(), cf.astype("<u4").tobytes(),
-                     qc.astype("<f4").tobytes(), qf.astype("<u4").tobytes()])
+    return b"".join(
+        [
+            counts.tobytes(),
+            sv.astype("<f4").tobytes(),
+            sf.astype("<u4").tobytes(),
+            co.astype("<f4").tobytes(),
+            ct.astype("<f4").tobytes(),
+            cf.astype("<u4").tobytes(),
+            qc.astype("<f4").tobytes(),
+            qf.astype("<u4").tobytes(),
+        ]
+    )

@@ -81,16 +81,18 @@ STATIC_FILES = {
     "state.js": ("state.js", "text/javascript; charset=utf-8"),
     "style.css": ("style.css", "text/css; charset=utf-8"),
 }
-MAX_BODY_BYTES = 64 * 1024          # a rating is well under 2 kB
-MAX_JSON_DEPTH = 6                  # a rating is {"ratings": {side: {"labels": {dim: label}}}}: 4 deep
+MAX_BODY_BYTES = 64 * 1024  # a rating is well under 2 kB
+MAX_JSON_DEPTH = 6  # a rating is {"ratings": {side: {"labels": {dim: label}}}}: 4 deep
 SUBMIT_FIELDS = {"ratings", "preference", "time_spent_s", "started_at"}
 _CLIENT_KEY = re.compile(r"[\x21-\x7e]{1,128}")  # an Idempotency-Key header: visible ASCII
 _SECURITY_HEADERS = {
     "X-Content-Type-Options": "nosniff",
     "Referrer-Policy": "no-referrer",
     "X-Frame-Options": "DENY",
-    "Content-Security-Policy": ("default-src 'none'; script-src 'self'; style-src 'self'; connect-src 'self'; "
-                                "img-src 'self' data:; base-uri 'none'; form-action 'none'; frame-ancestors 'none'"),
+    "Content-Security-Policy": (
+        "default-src 'none'; script-src 'self'; style-src 'self'; connect-src 'self'; "
+        "img-src 'self' data:; base-uri 'none'; form-action 'none'; frame-ancestors 'none'"
+    ),
 }
 
 _SECURITY_HEADER_BYTES = [(k.lower().encode(), v.encode()) for k, v in _SECURITY_HEADERS.items()]
@@ -169,7 +171,7 @@ def create_app(store_path: str | Path, body_model=None, body_model_loader: Calla
 
     # Sign-in, a session and a trial are a few indexed reads (tens of us) on the event loop's own
     # connection: cheaper there than a thread hop, which under load waits for the GIL after
-    # every SQL statement (a burst's session reads went from p50 ~18 to ~9 ms). WAL readers
+    # every SQL statement (it about doubles a burst's session-read p50). WAL readers
     # never wait for a writer.
     async def signed_in(request: Request) -> tuple[int, str]:
         return service.rater(request.headers.get("authorization"))
@@ -191,8 +193,11 @@ def create_app(store_path: str | Path, body_model=None, body_model_loader: Calla
 
     async def primitives(request: Request) -> Response:
         await signed_in(request)
-        return Response(primitives_payload, media_type="application/octet-stream",
-                        headers={"Cache-Control": "private, max-age=3600"})
+        return Response(
+            primitives_payload,
+            media_type="application/octet-stream",
+            headers={"Cache-Control": "private, max-age=3600"},
+        )
 
     async def trial(request: Request) -> Response:
         study_id, rater = await signed_in(request)
@@ -273,8 +278,12 @@ def create_app(store_path: str | Path, body_model=None, body_model_loader: Calla
         yield
         service.close()
 
-    app = Starlette(routes=routes, exception_handlers={ApiError: api_error, HTTPException: http_error},
-                    middleware=[Middleware(HeadersAndLog)], lifespan=lifespan)
+    app = Starlette(
+        routes=routes,
+        exception_handlers={ApiError: api_error, HTTPException: http_error},
+        middleware=[Middleware(HeadersAndLog)],
+        lifespan=lifespan,
+    )
     app.router.redirect_slashes = False  # its redirect names the request's Host header: a 404 instead
     app.state.service = service
     return app
@@ -309,8 +318,9 @@ class HeadersAndLog:
             log.error("%s %s: unhandled %s", method, path, type(err).__name__, exc_info=err)
             if status[0]:  # the response had started: all that is left is to end it
                 raise
-            response = _json({"error": "the server failed on this request (an internal error); nothing was changed"},
-                             500)
+            response = _json(
+                {"error": "the server failed on this request (an internal error); nothing was changed"}, 500
+            )
             await response(scope, receive, send_with_headers)
         finally:
             log.info("%s %s %d %.1f ms", method, path, status[0], (time.perf_counter() - start) * 1000.0)
@@ -324,17 +334,24 @@ def printable(text: str) -> str:
     separators, format characters) and the backslash escaped: one request, one log line."""
     if text.isprintable() and "\\" not in text:
         return text
-    return "".join(c if c.isprintable() and c != "\\" else _ESCAPES.get(c) or
-                   (f"\\x{ord(c):02x}" if ord(c) < 0x100 else f"\\u{ord(c):04x}" if ord(c) < 0x10000
-                    else f"\\U{ord(c):08x}") for c in text)
+    return "".join(
+        c
+        if c.isprintable() and c != "\\"
+        else _ESCAPES.get(c)
+        or (f"\\x{ord(c):02x}" if ord(c) < 0x100 else f"\\u{ord(c):04x}" if ord(c) < 0x10000 else f"\\U{ord(c):08x}")
+        for c in text
+    )
 
 
 def _gzipped(request: Request, data: bytes, cache_control: str, etag: str | None = None) -> Response:
     """A gzipped binary message as it is (``Content-Encoding: gzip``) to a client that takes
     gzip (every browser), else unpacked."""
     headers = {"Cache-Control": cache_control, "Vary": "Accept-Encoding"} | ({"ETag": f'"{etag}"'} if etag else {})
-    accepted = {part.split(";")[0].strip() for part in request.headers.get("accept-encoding", "").split(",")
-                if not part.replace(" ", "").endswith(";q=0")}
+    accepted = {
+        part.split(";")[0].strip()
+        for part in request.headers.get("accept-encoding", "").split(",")
+        if not part.replace(" ", "").endswith(";q=0")
+    }
     if "gzip" in accepted or "*" in accepted:
         return Response(data, media_type="application/octet-stream", headers=headers | {"Content-Encoding": "gzip"})
     return Response(gzip.decompress(data), media_type="application/octet-stream", headers=headers)
@@ -350,8 +367,9 @@ class BackgroundServer:
     def __init__(self, app, host: str = "127.0.0.1", port: int = 0):
         import uvicorn
 
-        self.config = uvicorn.Config(app, host=host, port=port, log_level="warning", access_log=False,
-                                     lifespan="on", proxy_headers=False)
+        self.config = uvicorn.Config(
+            app, host=host, port=port, log_level="warning", access_log=False, lifespan="on", proxy_headers=False
+        )
         self.server = uvicorn.Server(self.config)
         self.thread = threading.Thread(target=self.server.run, daemon=True, name="motionscope-web")
         self.url = ""

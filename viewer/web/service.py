@@ -18,17 +18,24 @@ from pathlib import Path
 from typing import Callable
 
 from motionscope import __version__
-from motionscope.engine.rating.store import (PREFERENCES, SCORE_RANGE, SIDES, ClientKeyConflict, RatingError, Store,
-                                             StoreError)
+from motionscope.engine.rating.store import (
+    PREFERENCES,
+    SCORE_RANGE,
+    SIDES,
+    ClientKeyConflict,
+    RatingError,
+    Store,
+    StoreError,
+)
 from motionscope.viewer.camera import CAMERA_CHOICES, PRESETS, Extent, frame_camera
 from motionscope.viewer.web import body_codec, motion_codec
 
 log = logging.getLogger("motionscope.web")
 
-MAX_BATCH = 256                     # ratings committed together at most
-WRITE_LOCK_WAIT_S = 60.0            # how long a rating waits for another program's write lock
-MOTION_CACHE_SIZE = 64              # encoded motions kept in memory (gzipped: ~60-190 kB each for 20 s)
-MAX_ID = 2 ** 63 - 1                # the largest id SQLite can hold
+MAX_BATCH = 256  # ratings committed together at most
+WRITE_LOCK_WAIT_S = 60.0  # how long a rating waits for another program's write lock
+MOTION_CACHE_SIZE = 64  # encoded motions kept in memory (gzipped: ~60-190 kB each for 20 s)
+MAX_ID = 2**63 - 1  # the largest id SQLite can hold
 GZIP_LEVEL = 6
 
 
@@ -37,7 +44,6 @@ class ApiError(Exception):
         super().__init__(reason)
         self.status = status
         self.reason = reason
-
 
 
 class RatingService:
@@ -137,7 +143,9 @@ class RatingService:
             raise ApiError(401, "not signed in: expected 'Authorization: Bearer <token>'")
         found = self.store().rater_for_token(token.strip())
         if found is None:
-            raise ApiError(401, "this sign-in link is not valid (unknown or revoked); ask the study's organiser for a new one")
+            raise ApiError(
+                401, "this sign-in link is not valid (unknown or revoked); ask the study's organiser for a new one"
+            )
         return found
 
     def _own(self, study_id: int, rater: str, assignment_id: int):
@@ -165,7 +173,7 @@ class RatingService:
         mine = store.trial_states(study_id, rater)  # (id, left, right, revision), in order
         done = sum(revision > 0 for *_, revision in mine)
         at = next((i for i, (*_, revision) in enumerate(mine) if revision == 0), len(mine) - 1)
-        for _, *sequences, _ in mine[max(at, 0):at + 2]:  # the page asks for these motions next: have them ready
+        for _, *sequences, _ in mine[max(at, 0) : at + 2]:  # the page asks for these motions next: have them ready
             for sequence_id in sequences:
                 if sequence_id is not None and sequence_id not in self._motions:  # (membership needs no lock)
                     self._warmer.submit(self._warm, sequence_id)
@@ -173,19 +181,30 @@ class RatingService:
             "rater": rater,
             "study": {"name": study.name},  # not the description: an organiser may name the methods there
             "rubric": {
-                "name": study.rubric.name, "version": study.rubric.version,
-                "dimensions": [{"key": d.key, "question": d.question, "applies_to": d.applies_to,
-                                "labels": [{"key": lab.key, "text": lab.text} for lab in d.labels]}
-                               for d in study.rubric.dimensions],
+                "name": study.rubric.name,
+                "version": study.rubric.version,
+                "dimensions": [
+                    {
+                        "key": d.key,
+                        "question": d.question,
+                        "applies_to": d.applies_to,
+                        "labels": [{"key": lab.key, "text": lab.text} for lab in d.labels],
+                    }
+                    for d in study.rubric.dimensions
+                ],
             },
             "score_range": list(SCORE_RANGE),
             "preferences": list(PREFERENCES),
-            "trials": [{"id": a_id, "position": i + 1, "done": revision > 0, "sides": _sides(right)}
-                       for i, (a_id, _, right, revision) in enumerate(mine)],
+            "trials": [
+                {"id": a_id, "position": i + 1, "done": revision > 0, "sides": _sides(right)}
+                for i, (a_id, _, right, revision) in enumerate(mine)
+            ],
             "done": done,
             "total": len(mine),
             "resume": mine[at][0] if mine else None,
-            "camera_presets": {k: list(v) for k, v in PRESETS.items() if k in ("front", "side", "top", "three_quarter")},
+            "camera_presets": {
+                k: list(v) for k, v in PRESETS.items() if k in ("front", "side", "top", "three_quarter")
+            },
             "body": self.body_url(),  # null until made: each skinned motion names its body too
         }
 
@@ -197,12 +216,21 @@ class RatingService:
         previous = None
         if a.revision:
             sub = store.submission(a.id)
-            previous = {"revision": sub["revision"], "preference": sub["preference"],
-                        "ratings": {side: {"labels": r["labels"], "score": r["score"]}
-                                    for side, r in sub["ratings"].items()}}
-        return {"id": a.id, "position": position, "total": len(mine), "prompt": a.prompt,
-                "actions": list(a.actions), "multi_action": a.multi_action, "sides": list(a.sides),
-                "previous": previous}
+            previous = {
+                "revision": sub["revision"],
+                "preference": sub["preference"],
+                "ratings": {side: {"labels": r["labels"], "score": r["score"]} for side, r in sub["ratings"].items()},
+            }
+        return {
+            "id": a.id,
+            "position": position,
+            "total": len(mine),
+            "prompt": a.prompt,
+            "actions": list(a.actions),
+            "multi_action": a.multi_action,
+            "sides": list(a.sides),
+            "previous": previous,
+        }
 
     def _warm(self, sequence_id: int) -> None:
         """Encode one of the signed-in rater's next motions (only ever called with their own)."""
@@ -269,9 +297,17 @@ class RatingService:
         ``key`` (the request's ``Idempotency-Key``) names this submission: sent again with the
         same key (a retry after a lost answer), it returns the stored revision, storing nothing new."""
         a, study = self._owned(study_id, rater, assignment_id)  # 403/404 before it is queued (an owner never changes)
-        request = dict(assignment_id=a.id, ratings=body["ratings"], preference=body.get("preference"),
-                       time_spent_s=body.get("time_spent_s", 0.0), started_at=body.get("started_at"),
-                       app_version=__version__, client="web", rater=rater, client_key=key)
+        request = dict(
+            assignment_id=a.id,
+            ratings=body["ratings"],
+            preference=body.get("preference"),
+            time_spent_s=body.get("time_spent_s", 0.0),
+            started_at=body.get("started_at"),
+            app_version=__version__,
+            client="web",
+            rater=rater,
+            client_key=key,
+        )
         try:  # every check the store makes, before the rating joins a group: it cannot fail the group
             request |= self.store().check_submission(**{k: request[k] for k in _CHECKED}, assignment=a, study=study)
         except (RatingError, StoreError) as err:
@@ -309,10 +345,10 @@ class RatingService:
         ``_committed`` then resolves each request's future with its revision or its refusal.
 
         The statements run on the loop itself: on a worker thread each one would have to win
-        the GIL back from the busy loop (the submit p50 under a burst went from ~35 to ~19 ms
-        on the 2-core dev machine when they moved to the loop). Only the commit, which waits
-        for the disk with the GIL released, goes to the thread: a slow disk sync (10-50 ms
-        here, now and then) no longer stops the loop. One group at a time: the ratings that
+        the GIL back from the busy loop, which roughly doubles the submit p50 under a burst on
+        a 2-core machine. Only the commit, which waits for the disk with the GIL released, goes
+        to the thread, so a slow disk sync (10-50 ms on the dev machine, now and then) does not
+        stop the loop. One group at a time: the ratings that
         arrive meanwhile form the next. Waiting for the write lock does not block the loop
         either: while another process (the desktop screen, ``study invite``) holds it, the
         attempt fails at once and is repeated a few ms later, with whatever ratings arrived
@@ -337,8 +373,13 @@ class RatingService:
                 now = time.monotonic()
                 for w in batch:
                     if now - w.queued_at > WRITE_LOCK_WAIT_S:
-                        w.future.set_result(ApiError(503, "the rating store stayed busy (another program is "
-                                                          "writing to it), so this rating was not stored"))
+                        w.future.set_result(
+                            ApiError(
+                                503,
+                                "the rating store stayed busy (another program is "
+                                "writing to it), so this rating was not stored",
+                            )
+                        )
                     else:
                         self._queue_write(w, delay_s=random.uniform(0.001, 0.003))
                 return
@@ -357,8 +398,14 @@ class RatingService:
         self._local.committing = False
         failed = commit.exception() if not commit.cancelled() else asyncio.CancelledError()
         if failed is not None:  # rolled back: none of the group is stored
-            self._failed_group(batch, ApiError(503, "the rating store could not save it (an error on the server's "
-                                                    "disk), so this rating was not stored"), cause=failed)
+            self._failed_group(
+                batch,
+                ApiError(
+                    503,
+                    "the rating store could not save it (an error on the server's disk), so this rating was not stored",
+                ),
+                cause=failed,
+            )
         else:
             self._resolve(batch, results)
         if self._local.__dict__.get("pending"):
@@ -396,16 +443,16 @@ class RatingService:
 
 @dataclass(frozen=True)
 class _Prepared:
-    data: bytes      #: the gzipped ``motion_codec`` message
-    extent: Extent   #: what its views are framed on
+    data: bytes  #: the gzipped ``motion_codec`` message
+    extent: Extent  #: what its views are framed on
 
 
 @dataclass
 class _Write:
-    future: asyncio.Future   #: resolved with the revision, or the exception refusing it
-    queued_at: float         #: time.monotonic() when the request arrived
-    request: dict            #: ``Store.submit`` arguments
-    alone: bool = False      #: its group failed as a whole: commit it in a transaction of its own
+    future: asyncio.Future  #: resolved with the revision, or the exception refusing it
+    queued_at: float  #: time.monotonic() when the request arrived
+    request: dict  #: ``Store.submit`` arguments
+    alone: bool = False  #: its group failed as a whole: commit it in a transaction of its own
 
 
 #: The ``Store.submit`` arguments ``Store.check_submission`` takes.
