@@ -39,7 +39,8 @@ def punch_store(tmp_path_factory, default_body) -> Path:
     from motionscope.assets_procedural.demo_study import demo_study
 
     spec = demo_study(num_prompts=8, raters=["ann"], body=default_body)
-    spec = dataclasses.replace(spec, items=[it for it in spec.items if it.actions == ("punch", "kick")])
+    # that item alone, as a plain study: the demo's repeats and gold items need its other items
+    spec = dataclasses.replace(spec, items=[it for it in spec.items if it.actions == ("punch", "kick")], repeats=0)
     path = tmp_path_factory.mktemp("punch") / "demo.db"
     with Store(path, create=True) as store:
         store.create_study(spec)
