@@ -52,7 +52,7 @@ def run(writers: int, items: int, folder: Path) -> tuple[float, np.ndarray]:
         p.join()
     wall = time.perf_counter() - t0
     with Store(path) as s:
-        stored = s.db.execute("SELECT count(*) FROM submissions").fetchone()[0]
+        stored = s.submission_count()
         assert stored == len(lat), (stored, len(lat))
     return len(lat) / wall, lat
 

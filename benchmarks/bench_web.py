@@ -269,10 +269,7 @@ def ms(values, q: float) -> float:
 def stored_ratings(store: Path) -> dict[str, list[tuple[int, int]]]:
     """rater -> sorted (assignment id, revision) of every stored submission."""
     with Store(store) as s:
-        rows = s.db.execute(
-            "SELECT r.name, sub.assignment_id, sub.revision FROM submissions sub"
-            " JOIN assignments a ON a.id = sub.assignment_id JOIN raters r ON r.id = a.rater_id"
-        ).fetchall()
+        rows = s.submission_keys()
     out: dict[str, list[tuple[int, int]]] = {}
     for name, assignment_id, revision in rows:
         out.setdefault(name, []).append((assignment_id, revision))

@@ -96,6 +96,21 @@ def test_submit_revisions_never_overwrite(store):
     assert len(store.rating_rows(info.id, latest_only=False)) == 2 * len(a.sides)
 
 
+def test_raters_by_id_and_the_stored_submissions_are_read_through_the_store(store, tmp_path):
+    info = store.study()
+    other = store.create_study(small_spec(name="other", raters=("zed",)))
+    ids = {name: i for i, name in enumerate(("r1", "r2", "r3", "zed"), 1)}  # rater ids follow enrolment
+    assert store.rater_name(info.id, ids["r2"]) == "r2"
+    assert store.rater_name(info.id, ids["zed"]) is None  # another study's rater
+    assert store.rater_name(other.id, ids["zed"]) == "zed" and store.rater_name(info.id, 999) is None
+    assert store.submission_count() == 0 and store.submission_keys() == []
+    a = store.assignments(info.id, "r2")[0]
+    store.submit(a.id, complete_rating(a), app_version="t")
+    store.submit(a.id, complete_rating(a, 8), app_version="t")
+    assert store.submission_count() == 2
+    assert store.submission_keys() == [("r2", a.id, 1), ("r2", a.id, 2)]
+
+
 @pytest.mark.parametrize(
     "mutate, message",
     [

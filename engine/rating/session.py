@@ -28,12 +28,6 @@ SCORE_START = 5
 PREFERENCE_CYCLE = (None, "left", "right", "tie")
 
 
-def rater_name(store: Store, study_id: int, rater_id: int) -> str | None:
-    """The name of rater ``rater_id`` of study ``study_id`` (None: no such rater there)."""
-    row = store.db.execute("SELECT name FROM raters WHERE id = ? AND study_id = ?", (rater_id, study_id)).fetchone()
-    return row[0] if row else None
-
-
 @dataclass
 class SideForm:
     labels: dict[str, str] = field(default_factory=dict)
@@ -73,7 +67,7 @@ class RatingSession:
         """Sign in by name or by rater id; ``message`` says why when there is no such rater."""
         name = rater.strip()
         if name not in self.store.raters(self.study.id) and name.isdigit():
-            name = rater_name(self.store, self.study.id, int(name)) or name  # signed in by rater id
+            name = self.store.rater_name(self.study.id, int(name)) or name  # signed in by rater id
         try:
             self.assignments = self.store.assignments(self.study.id, name)
         except StoreError:
