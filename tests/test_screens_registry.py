@@ -18,7 +18,10 @@ from motionscope.viewer.ui.screens.fit_debugger import FitDebugger
 
 
 def test_every_screen_module_registers_itself_under_its_own_name():
-    modules = {info.name for info in pkgutil.iter_modules(screens.__path__)} - {"registry", "common"}
+    names = {info.name for info in pkgutil.iter_modules(screens.__path__)}
+    helpers = {name for name in names if name.startswith("_")}  # a screen's drawing split out: not screens
+    assert "_fit_plots" in helpers
+    modules = names - helpers - {"registry", "common"}
     found = registry.available()
     assert set(found) == {m.replace("_", "-") for m in modules}
     assert {"fit-debugger", "rating", "alignment"} <= set(found)
@@ -47,3 +50,5 @@ def test_an_unknown_screen_is_refused_with_the_known_names():
         registry.get("nope")
     with pytest.raises(KeyError, match="unknown screen 'registry'"):
         registry.get("registry")
+    with pytest.raises(KeyError, match="unknown screen '_fit-plots'"):
+        registry.get("_fit-plots")

@@ -8,6 +8,9 @@ session, a study's alignment numbers). Its module, ``viewer/ui/screens/<name>.py
 - ``panel(model) -> Panel``: the screen as a panel of the app;
 - ``SCREEN = ScreenEntry(name, title, summary, panel, layout)``: its registration.
 
+Drawing too long for one module goes in a helper module whose name starts with ``_``
+(``_fit_plots.py``: the fit debugger's plots), which the registry passes over.
+
 The model lives in ``engine/`` when it computes anything (``engine.rating.session``,
 ``engine.fitting.live``) or in the screen module when it only holds what is shown
 (``screens.fit_debugger.FitDebugger``); either way it has no imgui in it, so tests drive it
