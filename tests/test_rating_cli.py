@@ -166,6 +166,18 @@ def test_export_import_round_trip(rated_store, tmp_path, capsys):
         s.create_study(small_spec(name="cli"))  # same name, different items
     code, _, err = run_cli(capsys, "study", "import", other, tmp_path / "ratings.csv")
     assert code == 2 and "ratings.csv:" in err
+    # unreadable files: the messages of every JSON file a user writes (engine/io/json_files.py)
+    broken = tmp_path / "broken.jsonl"
+    broken.write_text((tmp_path / "ratings.jsonl").read_text().splitlines()[0] + "\n{not json\n")
+    binary = tmp_path / "binary.csv"
+    binary.write_bytes(b"\xff\xfe rater,item")
+    for path, message in (
+        (broken, f"{broken}:2: not valid JSON"),
+        (binary, f"{binary}: not a UTF-8 text file"),
+        (tmp_path / "missing.csv", "missing.csv: cannot read"),
+    ):
+        code, _, err = run_cli(capsys, "study", "import", rated_store, path)
+        assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
 
 
 def test_create_from_spec_list_and_errors(tmp_path, capsys):

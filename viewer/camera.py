@@ -6,7 +6,7 @@ from it, so they all frame a clip alike. Its input, ``Extent``, is plain numpy (
 box of the motion's points and the root a follow camera tracks), and nothing here imports GL,
 so the web server frames its pages with it too.
 
-World conventions (DESIGN.md): metres, Y up, a body in its rest pose faces +Z, its left is +X.
+World conventions (docs/architecture.md, Conventions): metres, Y up, a body in its rest pose faces +Z, its left is +X.
 So ``front`` looks at the face from +Z, ``side`` looks at the body's left side from +X,
 ``top`` looks down from +Y (the body's front towards the bottom of the image), and
 ``three_quarter`` (the default) sits between front and side, a little above.

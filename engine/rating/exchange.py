@@ -27,6 +27,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from motionscope.engine.io.json_files import read_json_lines, read_text
 from motionscope.engine.rating.store import RatingError, Store, StoreError
 
 RATING_COLUMNS = (
@@ -130,21 +131,10 @@ def export_assessments(store: Store, study_name: str | None, path: str | Path, j
 
 
 def _read_rows(path: Path, dims: list[str]) -> list[tuple[int, dict[str, Any]]]:
-    fmt = _format(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise StoreError(f"{path}: cannot read ({err.strerror})") from None
+    if _format(path) == "jsonl":
+        return read_json_lines(path, StoreError)
     out = []
-    if fmt == "jsonl":
-        for n, line in enumerate(text.splitlines(), 1):
-            if line.strip():
-                try:
-                    out.append((n, json.loads(line)))
-                except json.JSONDecodeError as err:
-                    raise StoreError(f"{path}:{n}: not valid JSON ({err.msg})") from None
-        return out
-    reader = csv.DictReader(io.StringIO(text))
+    reader = csv.DictReader(io.StringIO(read_text(path, StoreError)))
     missing = [
         c
         for c in ("rater", "item", "method", "side", "position", "revision", "score")
