@@ -4,6 +4,7 @@ filter dropping a jittered clip, and ``motionscope stats`` on procedural and CMU
 from __future__ import annotations
 
 import json
+import os
 import re
 
 import numpy as np
@@ -190,3 +191,92 @@ def test_stats_and_filter_reject_bad_input(tmp_path, capsys):
     assert main(["stats", str(empty), str(empty), "--names", "one"]) == 2
     assert main(["filter", str(empty), "--out", str(empty)]) == 2
     assert main(["filter", str(empty), "--out", str(tmp_path / "o"), "--max-jerk", "-1"]) == 2
+
+
+PLUGIN_METRIC = '''
+"""A metric of another package: the highest point the body reaches (m)."""
+import numpy as np
+
+from motionscope.engine.stats.metrics import Measurement, Metric
+
+
+def _peak(joints, fps):
+    return Measurement(float(np.nanmax(joints[..., 1])) if joints.size else float("nan"))
+
+
+METRIC = Metric(
+    key="peak_height_m",
+    name="peak height",
+    unit="m",
+    short="peak",
+    definition="the highest joint over the clip",
+    measure=_peak,
+    pool=lambda values, weights: float(np.nanmax(values)),
+    digits=3,
+)
+'''
+
+
+def test_a_metric_is_one_file_that_stats_and_filter_read(tmp_path, procedural_dir, default_body):
+    """A metric of another package (one module, named by a ``motionscope.metrics`` entry point)
+    shows up in ``stats --json`` per clip and per dataset, in the report, and in ``filter --max``."""
+    import subprocess
+    import sys
+
+    from motionscope.engine.io import load_motion
+    from motionscope.engine.stats.dataset import clip_joints
+
+    plugin = tmp_path / "plugin"
+    (plugin / "my_metric-0.1.dist-info").mkdir(parents=True)
+    (plugin / "my_metric.py").write_text(PLUGIN_METRIC)
+    (plugin / "my_metric-0.1.dist-info" / "METADATA").write_text(
+        "Metadata-Version: 2.1\nName: my_metric\nVersion: 0.1\n"
+    )
+    (plugin / "my_metric-0.1.dist-info" / "entry_points.txt").write_text(
+        "[motionscope.metrics]\npeak_height = my_metric:METRIC\n"
+    )
+    peaks = {
+        p.name: float(np.nanmax(clip_joints(load_motion(p), default_body)[0][..., 1]))
+        for p in sorted(procedural_dir.glob("*.npz"))
+    }
+    limit = float(np.median(list(peaks.values())))
+    report, out = tmp_path / "report.html", tmp_path / "kept"
+    script = (
+        "import sys\nfrom motionscope.cli import main\n"
+        f"assert main(['stats', {str(procedural_dir)!r}, '--json', '--per-clip', '--tsne-sample', '0',"
+        f" '--report', {str(report)!r}]) == 0\n"
+        f"sys.exit(main(['filter', {str(procedural_dir)!r}, '--out', {str(out)!r}, '--max', 'peak={limit!r}',"
+        " '--json']))\n"
+    )
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(plugin), os.environ.get("PYTHONPATH", "")])}
+    res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+    stats_out, end = json.JSONDecoder().raw_decode(res.stdout)  # stats' JSON, then filter's
+    filter_out = json.loads(res.stdout[end:])
+    ds = stats_out["datasets"][0]
+    assert ds["peak_height_m"] == pytest.approx(max(peaks.values()), abs=1e-5)  # pooled as the plugin says
+    assert {c["file"]: c["peak_height_m"] for c in ds["per_clip"]} == pytest.approx(peaks, abs=1e-5)
+    assert ds["mean_jerk_m_s3"] > 0 and ds["foot_skating_ratio"] is not None  # the shipped metrics still there
+    html_text = report.read_text()
+    assert "<th>peak height (m)</th>" in html_text and "Peak height: the highest joint over the clip." in html_text
+    assert filter_out["kept"] == sum(v <= limit for v in peaks.values())
+    rows = [json.loads(line) for line in (out / "filter.jsonl").read_text().splitlines()]
+    dropped = {r["file"]: r["reasons"] for r in rows if not r["kept"]}
+    assert set(dropped) == {name for name, v in peaks.items() if v > limit}
+    assert all(reasons[0].startswith("peak height ") and f"m > {limit:g}" in reasons[0] for reasons in dropped.values())
+
+
+def test_the_shipped_metrics_are_registered_in_order_and_filter_names_them():
+    from motionscope.engine.stats import metrics
+
+    found = metrics.available()
+    assert list(found)[:2] == ["mean_jerk_m_s3", "foot_skating_ratio"]
+    assert metrics.get("jerk") is found["mean_jerk_m_s3"] and metrics.get("foot_skating_ratio").short == "skating"
+    with pytest.raises(metrics.MetricError, match="unknown metric 'nope' .*jerk \\(mean_jerk_m_s3\\)"):
+        metrics.get("nope")
+
+
+def test_filter_refuses_an_unknown_metric_or_a_bad_limit(tmp_path, procedural_dir, capsys):
+    for bad, message in (("nope=1", "unknown metric 'nope'"), ("jerk", "give METRIC=X"), ("jerk=-1", ">= 0")):
+        assert main(["filter", str(procedural_dir), "--out", str(tmp_path / "o"), "--max", bad]) == 2
+        assert message in capsys.readouterr().err

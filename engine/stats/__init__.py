@@ -1,6 +1,6 @@
 """Dataset statistics and filtering measures (appendix F): mean jerk, foot skating, length
-distribution, per-action counts, pose diversity (t-SNE). See ``measures.py`` for the exact
-definitions."""
+distribution, per-action counts, pose diversity (t-SNE). Each measure is one module of
+``metrics/``, whose docstring gives its exact definition."""
 
 from motionscope.engine.stats.dataset import (
     DatasetStats,

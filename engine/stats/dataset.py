@@ -1,6 +1,7 @@
-"""Dataset statistics, streamed one clip at a time: counts, durations, mean jerk, foot
-skating, a length histogram with its cumulative curve, per-action counts, and a fixed-size
-reservoir sample of body-part pose features for a t-SNE.
+"""Dataset statistics, streamed one clip at a time: counts, durations, every registered metric
+(``engine/stats/metrics/``: mean jerk, foot skating, ...) pooled over the clips, a length
+histogram with its cumulative curve, per-action counts, and a fixed-size reservoir sample of
+body-part pose features for a t-SNE.
 
 A dataset is a folder of motion files in any format ``engine.io.load_motion`` reads
 (searched recursively: .npz, .npy, .bvh). SMPL-X parameter files are turned into joints by
@@ -20,6 +21,7 @@ import numpy as np
 
 from motionscope.engine.motion import Motion, MotionError
 from motionscope.engine.skeleton import JOINT_ID
+from motionscope.engine.stats import metrics
 from motionscope.engine.stats.measures import ClipStats, clip_stats, finite_or_none, resample_joints
 
 if TYPE_CHECKING:
@@ -138,12 +140,11 @@ class DatasetStats:
         """Every number, JSON-ready."""
         clips = self.clips
         seconds = np.array([c.seconds for c in clips]) if clips else np.zeros(0)
-        jerk = np.array([c.mean_jerk_m_s3 for c in clips], np.float64)
-        weight = np.array([max(c.frames - 3, 0) for c in clips], np.float64)
-        ok = np.isfinite(jerk) & (weight > 0)
-        pooled_jerk = float(np.sum(jerk[ok] * weight[ok]) / weight[ok].sum()) if ok.any() else float("nan")
-        sliding = sum(c.skating_sliding for c in clips)
-        low = sum(c.skating_low for c in clips)
+        pooled: dict[str, float | None] = {}
+        for key, metric in metrics.available().items():
+            values = np.array([c.measurements[key].value for c in clips], np.float64)
+            weights = np.array([c.measurements[key].weight for c in clips], np.float64)
+            pooled |= {k: finite_or_none(v) for k, v in metric.pooled(values, weights).items()}
         top = max(20.0, float(np.ceil(seconds.max() / LENGTH_BIN) * LENGTH_BIN)) if len(seconds) else 20.0
         edges = np.arange(0.0, top + LENGTH_BIN / 2, LENGTH_BIN)
         counts, _ = np.histogram(seconds, bins=edges)
@@ -157,9 +158,7 @@ class DatasetStats:
             "failed": self.failed,
             "total_seconds": round(float(seconds.sum()), 3),
             "frames": int(sum(c.frames for c in clips)),
-            "mean_jerk_m_s3": finite_or_none(pooled_jerk),
-            "median_clip_jerk_m_s3": finite_or_none(float(np.nanmedian(jerk)) if ok.any() else float("nan")),
-            "foot_skating_ratio": finite_or_none(sliding / low if low else float("nan")),
+            **pooled,  # each metric's dataset numbers (engine/stats/metrics/)
             "seconds": {
                 "min": finite_or_none(seconds.min() if len(seconds) else float("nan")),
                 "mean": finite_or_none(seconds.mean() if len(seconds) else float("nan")),

@@ -1,6 +1,8 @@
-"""The HTML report of ``motionscope stats --report``: a summary table and matplotlib plots
-(mean jerk per dataset, length histogram with its cumulative curve, per-action counts, t-SNE
-of body-part poses with the datasets overlaid), embedded as PNG images in one file."""
+"""The HTML report of ``motionscope stats --report``: a summary table (a column per registered
+metric, ``engine/stats/metrics/``) and matplotlib plots (each dataset's value of each metric
+that asks for a chart, mean jerk; the length histogram with its cumulative curve, per-action
+counts, a t-SNE of body-part poses with the datasets overlaid), embedded as PNG images in one
+file."""
 
 from __future__ import annotations
 
@@ -13,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from motionscope.engine.stats.measures import FOOT_HEIGHT, SKATE_SPEED
+from motionscope.engine.stats import metrics
 
 _COLOURS = ("#d62728", "#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f")
 
@@ -37,14 +39,19 @@ def figures(summaries: list[dict], tsne: dict[str, np.ndarray]) -> dict[str, str
     names = [s["name"] for s in summaries]
     colour = {n: _COLOURS[i % len(_COLOURS)] for i, n in enumerate(names)}
     out = {}
-    fig, ax = plt.subplots(figsize=(1.6 + 1.3 * len(names), 3.2))
-    values = [s["mean_jerk_m_s3"] or 0.0 for s in summaries]
-    bars = ax.bar(names, values, color=[colour[n] for n in names])
-    for bar, v in zip(bars, values, strict=True):
-        ax.annotate(f"{v:.2f}", (bar.get_x() + bar.get_width() / 2, v), ha="center", va="bottom", fontsize=9)
-    ax.set_ylabel("mean jerk (m/s³)")
-    ax.set_title("Mean jerk (lower is smoother)")
-    out["jerk"] = _png(fig)
+    for key, metric in metrics.available().items():
+        if metric.chart is None:
+            continue
+        fig, ax = plt.subplots(figsize=(1.6 + 1.3 * len(names), 3.2))
+        values = [s[key] or 0.0 for s in summaries]
+        bars = ax.bar(names, values, color=[colour[n] for n in names])
+        for bar, v in zip(bars, values, strict=True):
+            ax.annotate(
+                f"{v:.{metric.digits}f}", (bar.get_x() + bar.get_width() / 2, v), ha="center", va="bottom", fontsize=9
+            )
+        ax.set_ylabel(_heading(metric))
+        ax.set_title(metric.chart)
+        out[key] = _png(fig)
 
     fig, ax = plt.subplots(figsize=(7, 3.6))
     ax2 = ax.twinx()
@@ -113,16 +120,27 @@ def _fmt(v: Any, digits: int = 3) -> str:
     return html.escape(str(v))
 
 
+def _heading(metric: metrics.Metric) -> str:
+    return f"{metric.name} ({metric.unit})" if metric.unit else metric.name
+
+
 def render_html(summaries: list[dict], tsne: dict[str, np.ndarray]) -> str:
     figs = figures(summaries, tsne)
+    shown = metrics.available()
     rows = "\n".join(
         f"<tr><td>{html.escape(s['name'])}</td><td>{s['clips']}</td><td>{len(s['failed'])}</td>"
         f"<td>{_fmt(s['total_seconds'] / 60, 2)}</td><td>{_fmt(s['seconds']['mean'], 2)}</td>"
-        f"<td>{_fmt(s['seconds']['max'], 2)}</td><td>{_fmt(s['mean_jerk_m_s3'], 2)}</td>"
-        f"<td>{_fmt(s['foot_skating_ratio'], 4)}</td><td>{s['tsne_sample']['taken']}</td></tr>"
+        f"<td>{_fmt(s['seconds']['max'], 2)}</td>"
+        + "".join(f"<td>{_fmt(s[key], m.digits)}</td>" for key, m in shown.items())
+        + f"<td>{s['tsne_sample']['taken']}</td></tr>"
         for s in summaries
     )
+    headings = "".join(f"<th>{html.escape(_heading(m))}</th>" for m in shown.values())
+    definitions = " ".join(
+        f"{html.escape(m.name.capitalize(), False)}: {html.escape(m.definition, False)}." for m in shown.values()
+    )
     img = lambda key, alt: f'<p><img alt="{alt}" src="data:image/png;base64,{figs[key]}"></p>' if key in figs else ""
+    charts = "\n".join(img(key, html.escape(m.name)) for key, m in shown.items())
     return f"""<!doctype html>
 <html><head><meta charset="utf-8"><title>motionscope dataset statistics</title>
 <style>body{{font-family:sans-serif;max-width:1000px;margin:2em auto}} td,th{{padding:3px 10px;text-align:right}}
@@ -130,14 +148,11 @@ table{{border-collapse:collapse}} tr:nth-child(even){{background:#f3f3f3}} th:fi
 </head><body>
 <h1>Dataset statistics</h1>
 <table><tr><th>dataset</th><th>clips</th><th>unreadable</th><th>minutes</th><th>mean s</th><th>max s</th>
-<th>mean jerk (m/s³)</th><th>foot skating</th><th>t-SNE sample</th></tr>
+{headings}<th>t-SNE sample</th></tr>
 {rows}</table>
-<p>Mean jerk: third finite difference of the body-joint positions at each clip's own fps, times fps³,
-norm averaged over joints and frames (all clips' samples pooled). Foot skating: fraction of
-foot-joint samples within {FOOT_HEIGHT * 100:.1f} cm of the clip's lowest foot-joint level that move faster
-than {SKATE_SPEED} m/s horizontally. The t-SNE uses a uniform sample of pose frames per dataset
+<p>{definitions} The t-SNE uses a uniform sample of pose frames per dataset
 (unit directions of thighs, shins, upper arms, forearms, trunk and neck, heading removed).</p>
-{img("jerk", "mean jerk")}
+{charts}
 {img("lengths", "length distribution")}
 {img("actions", "actions")}
 {img("tsne", "t-SNE")}

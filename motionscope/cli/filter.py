@@ -1,11 +1,13 @@
-"""``motionscope filter DIR --out DIR [--max-jerk X] [--max-skating Y] [--min-seconds S] [--max-seconds S]``.
+"""``motionscope filter DIR --out DIR [--max METRIC=X ...] [--min-seconds S] [--max-seconds S]``.
 
-Keeps the clips that pass every given threshold (mean jerk in m/s³ and foot-skating ratio as
-``motionscope stats`` defines them; duration in seconds), copying them into ``--out`` with
-the same relative paths, and writes ``--out/filter.jsonl``: one line per input clip with
-``file``, ``kept``, ``reasons`` (why it was dropped: e.g. "mean jerk 412.3 > 100") and its
-measures. Unreadable files are dropped with the reason. A procedural ``index.jsonl`` is
-carried over for the kept clips.
+Keeps the clips that pass every given threshold (any metric ``motionscope stats`` measures,
+by its key or short name: ``--max jerk=100`` or ``--max mean_jerk_m_s3=100`` in m/s³,
+``--max skating=0.1``; ``--max-jerk`` and ``--max-skating`` are the same as those two;
+duration in seconds), copying them into ``--out`` with the same relative paths, and writes
+``--out/filter.jsonl``: one line per input clip with ``file``, ``kept``, ``reasons`` (why it
+was dropped: e.g. "mean jerk 412.30 m/s³ > 100") and its measures. A clip a metric cannot
+measure (too short for jerk, no foot joints) passes that threshold. Unreadable files are
+dropped with the reason. A procedural ``index.jsonl`` is carried over for the kept clips.
 """
 
 from __future__ import annotations
@@ -29,6 +31,14 @@ def register(subparsers) -> None:
     )
     parser.add_argument("dir", metavar="DIR", help="dataset folder")
     parser.add_argument("--out", required=True, metavar="DIR", help="folder for the kept clips and filter.jsonl")
+    parser.add_argument(
+        "--max",
+        action="append",
+        default=[],
+        metavar="METRIC=X",
+        help="drop clips whose METRIC (a key or short name of `motionscope stats`'s metrics: jerk, skating, ...) "
+        "is above X; repeatable",
+    )
     parser.add_argument("--max-jerk", type=float, default=None, metavar="X", help="drop clips with mean jerk > X m/s^3")
     parser.add_argument(
         "--max-skating", type=float, default=None, metavar="Y", help="drop clips with foot-skating ratio > Y"
@@ -43,14 +53,40 @@ def register(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
-def reasons_to_drop(stats, args) -> list[str]:
-    """Why a clip fails the thresholds (empty: it passes). Unmeasurable values pass."""
+def metric_limits(args: argparse.Namespace) -> dict:
+    """(Metric, X) for every ``--max METRIC=X`` (and ``--max-jerk``, ``--max-skating``)."""
+    from motionscope.engine.stats import metrics
+
+    given = [
+        (name, getattr(args, f"max_{name}")) for name in ("jerk", "skating") if getattr(args, f"max_{name}") is not None
+    ]
+    for option in args.max:
+        name, _, value = option.partition("=")
+        try:
+            given.append((name.strip(), float(value)))
+        except ValueError:  # no "=", or not a number after it
+            raise UserError(f"--max {option}: give METRIC=X with a number X (e.g. jerk=100)") from None
+    limits = {}
+    for name, value in given:
+        try:
+            metric = metrics.get(name)
+        except metrics.MetricError as err:
+            raise UserError(f"--max: {err}") from None
+        if not value >= 0:
+            raise UserError(f"--max {name}: must be a number >= 0, got {value}")
+        limits[metric] = value
+    return limits
+
+
+def reasons_to_drop(stats, args, limits: dict | None = None) -> list[str]:
+    """Why a clip fails the thresholds (empty: it passes). Unmeasurable values pass.
+    ``limits``: ``metric_limits(args)``."""
     out = []
-    jerk, skate, secs = stats.mean_jerk_m_s3, stats.foot_skating_ratio, stats.seconds
-    if args.max_jerk is not None and jerk == jerk and jerk > args.max_jerk:
-        out.append(f"mean jerk {jerk:.1f} > {args.max_jerk:g} m/s^3")
-    if args.max_skating is not None and skate == skate and skate > args.max_skating:
-        out.append(f"foot skating {skate:.4f} > {args.max_skating:g}")
+    for metric, limit in (limits if limits is not None else metric_limits(args)).items():
+        value = stats.measurements[metric.key].value
+        if value == value and value > limit:
+            out.append(f"{metric.name} {metric.text(value)} > {limit:g}")
+    secs = stats.seconds
     if args.min_seconds is not None and secs < args.min_seconds:
         out.append(f"{secs:.2f} s < {args.min_seconds:g} s")
     if args.max_seconds is not None and secs > args.max_seconds:
@@ -85,6 +121,7 @@ def run(args: argparse.Namespace) -> int:
         value = getattr(args, name)
         if value is not None and not value >= 0:
             raise UserError(f"--{name.replace('_', '-')}: must be a number >= 0, got {value}")
+    limits = metric_limits(args)
     if out.resolve() == src.resolve():
         raise UserError(f"{out}: the output folder must differ from the input folder")
     if out.exists() and not out.is_dir():
@@ -102,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
         if error is not None:
             rows.append({"file": rel, "kept": False, "reasons": [f"unreadable: {error}"]})
             continue
-        why = reasons_to_drop(stats, args)
+        why = reasons_to_drop(stats, args, limits)
         rows.append(
             {
                 "file": rel,

@@ -4,11 +4,14 @@ For each dataset (a folder of motion files in any format ``motionscope info`` re
 count, total duration, mean jerk (m/s³: third finite difference of the body-joint positions
 at the clip's own fps times fps³, norm averaged over joints and frames, all clips' samples
 pooled; ``--measure-fps F`` measures every clip at F fps instead: jerk grows with the
-sampling rate, so datasets recorded at different rates compare only at one rate), foot-skating ratio (foot joints within 2.5 cm of the clip's lowest foot-joint
-level moving faster than 0.5 m/s), length histogram with its cumulative curve, per-action counts (from the clips'
-labels), and a t-SNE of body-part poses on a uniform sample of ``--tsne-sample`` pose frames
-per dataset. Clips are streamed one at a time. ``--json`` prints every number (key
-``mean_jerk_m_s3`` per dataset); ``--report`` writes an HTML page with the plots.
+sampling rate, so datasets recorded at different rates compare only at one rate),
+foot-skating ratio (foot joints within 2.5 cm of the clip's lowest foot-joint level moving
+faster than 0.5 m/s), every other registered metric (``engine/stats/metrics/``), length
+histogram with its cumulative curve, per-action counts (from the clips' labels), and a t-SNE
+of body-part poses on a uniform sample of ``--tsne-sample`` pose frames per dataset. Clips
+are streamed one at a time. ``--json`` prints every number (a metric under its key, e.g.
+``mean_jerk_m_s3``, per dataset and with ``--per-clip`` per clip); ``--report`` writes an
+HTML page with the plots.
 """
 
 from __future__ import annotations
@@ -119,12 +122,13 @@ def run(args: argparse.Namespace) -> int:
             s["tsne_points"] = tsne[s["name"]].round(4).tolist() if s["name"] in tsne else []
         print_json({"datasets": summaries, "report": args.report, "measure_fps": args.measure_fps})
     else:
+        from motionscope.engine.stats import metrics
+
         for s in summaries:
-            jerk = "n/a" if s["mean_jerk_m_s3"] is None else f"{s['mean_jerk_m_s3']:.2f}"
-            skate = "n/a" if s["foot_skating_ratio"] is None else f"{s['foot_skating_ratio']:.4f}"
+            measured = "".join(f", {m.name} {m.text(s[key])}" for key, m in metrics.available().items())
             print(
-                f"{s['name']}: {s['clips']} clips, {s['total_seconds'] / 60:.1f} min, mean jerk {jerk} m/s^3, "
-                f"foot skating {skate}, {len(s['actions'])} actions"
+                f"{s['name']}: {s['clips']} clips, {s['total_seconds'] / 60:.1f} min{measured}, "
+                f"{len(s['actions'])} actions"
                 + (f" (measured at {args.measure_fps:g} fps)" if args.measure_fps else "")
             )
     return 0
