@@ -23,13 +23,11 @@ command refuses a key no entry reads.
 
 from __future__ import annotations
 
-import importlib
-import pkgutil
 from dataclasses import dataclass, field
-from importlib import metadata
 from typing import Any, Callable, Iterable, Mapping, Protocol, Sequence
 
 from motionscope.engine.rating.judges.base import Assessment, Judge, JudgeError
+from motionscope.engine.registries import entry_point_objects, package_modules
 from motionscope.engine.rating.rubric import Rubric
 
 NEEDS = ("joints", "video", "file")
@@ -71,30 +69,16 @@ class JudgeEntry:
 
 
 def _package_entries() -> Iterable[JudgeEntry]:
-    package = importlib.import_module("motionscope.engine.rating.judges")
-    for info in pkgutil.iter_modules(package.__path__):
-        if info.name in _NOT_JUDGES or info.name.startswith("_"):
-            continue
-        entry = getattr(importlib.import_module(f"{package.__name__}.{info.name}"), "JUDGE", None)
+    for _, module in package_modules("motionscope.engine.rating.judges", _NOT_JUDGES):
+        entry = getattr(module, "JUDGE", None)
         if isinstance(entry, JudgeEntry):
             yield entry
-
-
-def _plugin_entries() -> Iterable[JudgeEntry]:
-    for point in metadata.entry_points(group=ENTRY_POINT_GROUP):
-        try:
-            entry = point.load()
-        except Exception as err:  # a broken plugin must not hide the others
-            raise JudgeError(f"judge plugin '{point.name}' ({point.value}) failed to load: {err}") from err
-        if not isinstance(entry, JudgeEntry):
-            raise JudgeError(f"judge plugin '{point.name}' ({point.value}) is not a JudgeEntry")
-        yield entry
 
 
 def available() -> dict[str, JudgeEntry]:
     """Every registered judge by name (imports the judge modules: call it when judging)."""
     out: dict[str, JudgeEntry] = {}
-    for entry in list(_package_entries()) + list(_plugin_entries()):
+    for entry in [*_package_entries(), *entry_point_objects(ENTRY_POINT_GROUP, JudgeEntry, JudgeError, "judge")]:
         if entry.name in out:
             raise JudgeError(f"two judges are called '{entry.name}'")
         out[entry.name] = entry

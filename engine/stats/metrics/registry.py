@@ -15,13 +15,12 @@ how a dataset pools the clips' values, and how the report shows it.
 from __future__ import annotations
 
 import functools
-import importlib
-import pkgutil
 from dataclasses import dataclass
-from importlib import metadata
 from typing import Callable, Iterable, Sequence
 
 import numpy as np
+
+from motionscope.engine.registries import entry_point_objects, package_modules
 
 ENTRY_POINT_GROUP = "motionscope.metrics"
 _NOT_METRICS = {"registry"}
@@ -105,24 +104,10 @@ class Metric:
 
 
 def _package_metrics() -> Iterable[Metric]:
-    package = importlib.import_module("motionscope.engine.stats.metrics")
-    for info in pkgutil.iter_modules(package.__path__):
-        if info.name in _NOT_METRICS or info.name.startswith("_"):
-            continue
-        metric = getattr(importlib.import_module(f"{package.__name__}.{info.name}"), "METRIC", None)
+    for name, module in package_modules("motionscope.engine.stats.metrics", _NOT_METRICS):
+        metric = getattr(module, "METRIC", None)
         if not isinstance(metric, Metric):
-            raise MetricError(f"engine/stats/metrics/{info.name}.py defines no METRIC = Metric(...)")
-        yield metric
-
-
-def _plugin_metrics() -> Iterable[Metric]:
-    for point in metadata.entry_points(group=ENTRY_POINT_GROUP):
-        try:
-            metric = point.load()
-        except Exception as err:  # a broken plugin must not hide the others
-            raise MetricError(f"metric plugin '{point.name}' ({point.value}) failed to load: {err}") from err
-        if not isinstance(metric, Metric):
-            raise MetricError(f"metric plugin '{point.name}' ({point.value}) is not a Metric")
+            raise MetricError(f"engine/stats/metrics/{name}.py defines no METRIC = Metric(...)")
         yield metric
 
 
@@ -131,7 +116,10 @@ def available() -> dict[str, Metric]:
     """Every registered metric by key, in their ``order`` (found once per process)."""
     out: dict[str, Metric] = {}
     names: set[str] = set()
-    for metric in sorted([*_package_metrics(), *_plugin_metrics()], key=lambda m: (m.order, m.key)):
+    for metric in sorted(
+        [*_package_metrics(), *entry_point_objects(ENTRY_POINT_GROUP, Metric, MetricError, "metric")],
+        key=lambda m: (m.order, m.key),
+    ):
         if metric.key in out or {metric.key, metric.short} & names:
             raise MetricError(f"two metrics are called '{metric.key}' or '{metric.short}'")
         out[metric.key] = metric

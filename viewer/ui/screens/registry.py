@@ -23,10 +23,10 @@ screenshots (``scripts/screen_screenshots.py``) and the registry's test go throu
 from __future__ import annotations
 
 import importlib
-import pkgutil
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Callable
 
+from motionscope.engine.registries import package_modules
 from motionscope.viewer.options import LAYOUTS
 from motionscope.viewer.ui.panel import Panel
 
@@ -59,18 +59,15 @@ class ScreenEntry:
 
 def available() -> dict[str, ScreenEntry]:
     """Every registered screen by name (imports the screen modules, and so imgui)."""
-    package = importlib.import_module("motionscope.viewer.ui.screens")
     out: dict[str, ScreenEntry] = {}
-    for info in pkgutil.iter_modules(package.__path__):
-        if info.name in _NOT_SCREENS or info.name.startswith("_"):
-            continue
-        entry = getattr(importlib.import_module(f"{package.__name__}.{info.name}"), "SCREEN", None)
+    for module_name, module in package_modules("motionscope.viewer.ui.screens", _NOT_SCREENS):
+        entry = getattr(module, "SCREEN", None)
         if not isinstance(entry, ScreenEntry):
-            raise TypeError(f"viewer/ui/screens/{info.name}.py defines no SCREEN = ScreenEntry(...)")
-        if entry.name != info.name.replace("_", "-"):
+            raise TypeError(f"viewer/ui/screens/{module_name}.py defines no SCREEN = ScreenEntry(...)")
+        if entry.name != module_name.replace("_", "-"):
             raise ValueError(
-                f"viewer/ui/screens/{info.name}.py registers '{entry.name}'; a screen is named "
-                f"after its module: '{info.name.replace('_', '-')}'"
+                f"viewer/ui/screens/{module_name}.py registers '{entry.name}'; a screen is named "
+                f"after its module: '{module_name.replace('_', '-')}'"
             )
         out[entry.name] = entry
     return out
