@@ -1,6 +1,8 @@
 """A travelling CMU clip side by side with a procedural body that stays in place: each stays
 inside its view at its first, middle and last frame, drawn by ``motionscope render`` and by the
-app (``view``, cameras linked), at 1280x720 and at a tall 1000x900."""
+app (``view``, cameras linked), at 1280x720 and at a tall 1000x900. And the rating screen on
+the demo's punch/kick item, one of whose motions travels ~5 m: both bodies framed, at screen
+heights within a factor of 2 of each other."""
 
 from __future__ import annotations
 
@@ -183,3 +185,70 @@ def test_a_resized_window_frames_its_views_again_until_the_user_moves_the_camera
         assert cam.distance == zoomed
     finally:
         app.close()
+
+
+@pytest.fixture(scope="module")
+def punch_kick_study(tmp_path_factory, default_body):
+    """The demo study's "punches, followed by kicks" item alone (its clean clip, its degraded
+    versions and another prompt's clip, a cartwheel that travels ~5 m), one rater."""
+    import dataclasses
+
+    from motionscope.assets_procedural.demo_study import demo_study
+    from motionscope.engine.rating.store import Store
+
+    spec = demo_study(num_prompts=8, raters=["ann"], body=default_body)
+    spec = dataclasses.replace(spec, items=[it for it in spec.items if it.actions == ("punch", "kick")], repeats=0)
+    path = tmp_path_factory.mktemp("punch_kick") / "demo.db"
+    with Store(path, create=True) as store:
+        store.create_study(spec)
+    return path
+
+
+def test_the_rating_screen_frames_both_bodies_of_every_trial(punch_kick_study, default_body):
+    """The desktop rating screen at its target size (1280x720), on every trial of the punch/kick
+    item, the cartwheel's 5 m of travel among them: at frames over the whole clip each body (its
+    skinned mesh) is inside its view and at least a quarter of its height, and the two bodies'
+    screen heights are within a factor of 2 of each other (issue 15's check on the web page)."""
+    from ui_helpers import require_gl
+
+    from motionscope.engine.rating.session import RatingSession
+    from motionscope.engine.rating.store import Store
+    from motionscope.viewer.ui.driver import Driver
+    from motionscope.viewer.ui.platform_headless import HeadlessPlatform
+    from motionscope.viewer.ui.screens.registry import open_app
+
+    require_gl()
+    with Store(punch_kick_study) as store:
+        session = RatingSession(store, rater="ann")
+        app = open_app(
+            "rating", session, HeadlessPlatform((1280, 720), delta_time=1 / 30), body_model=default_body, persist=False
+        )
+        drive = Driver(app)
+        travels = []
+        try:
+            drive.frames(3)
+            for index in range(len(session.assignments)):
+                session.go_to(index)
+                drive.frames(3)  # the trial shown and framed
+                extents = [app._view_extent(v) for v in (0, 1)]
+                travels.append(max(e.travel() for e in extents))
+                last = app.state.playback.num_frames - 1
+                for frame in np.linspace(0, last, 6).astype(int):
+                    app.state.playback.playing = False
+                    app.state.playback.seek_frame(int(frame))
+                    drive.frames(1)  # drawn: each follow camera is at its view's root at this frame
+                    heights = []
+                    for view, rect in enumerate(app.viewports.rects):
+                        scene, scene_frame = app._scene_passes(view)[0]
+                        mesh = next(node for node in scene.nodes if isinstance(node, BodyMeshNode))
+                        px = app.viewports.cameras[view].project(skinned_vertices(mesh, scene_frame), (rect.w, rect.h))
+                        what = f"trial {index + 1} ({session.current.prompt}), view {'AB'[view]}, frame {frame}"
+                        assert (px >= 0).all() and (px[:, 0] <= rect.w).all() and (px[:, 1] <= rect.h).all(), (
+                            f"{what}: the body leaves the view ({px.min(axis=0)}, {px.max(axis=0)} in {rect.w}x{rect.h})"
+                        )
+                        heights.append(float(np.ptp(px[:, 1]) / rect.h))
+                        assert heights[-1] > 0.25, f"{what}: the body is {heights[-1]:.2f} of the view's height"
+                    assert 0.5 < heights[0] / heights[1] < 2.0, f"trial {index + 1}, frame {frame}: heights {heights}"
+        finally:
+            app.close()
+    assert max(travels) > 4.0  # the case this is about: one of the trials shows a motion that travels

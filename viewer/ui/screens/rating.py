@@ -10,15 +10,19 @@ time spent; tests drive it directly). ``panel(session)`` is the screen, a
 
 Blind by construction: the scene items are named "A" and "B", never the method; the store's
 method names are never read by this module, and the motions are shown without their
-metadata (a timeline would otherwise show segment labels such as the wrong action's name). Motions play in sync (the app's one clock),
-each viewport keeps its own camera. Every submission is committed to the store before the
-screen moves on; a submission of an earlier item is a new revision.
+metadata (a timeline would otherwise show segment labels such as the wrong action's name).
+Motions play in sync (the app's one clock). The two views' cameras are linked, as the app's
+are (View > Link cameras): one angle, both motions framed together so they show at one scale,
+each view following its own motion when one of them travels; a view's camera buttons (F S T
+W) frame that view alone. Every submission is committed to the store before the screen
+moves on; a submission of an earlier item is a new revision.
 
 Keys (also listed in the panel): A / B choose the motion being rated; Up / Down move between
 its fields (the rubric dimensions, then the score); - / = change the value; P cycles the
 preference (none, A, B, tie); Enter submits; Page Up / Page Down go to the previous / next
-item; R replays from the start; , / . slower / faster; V switches which view the camera keys
-(1-4: front, side, top, follow) act on; the mouse orbits a view freely.
+item; R replays from the start; , / . slower / faster; the camera keys (1-4: front, side, top,
+follow) act on both views, or with the cameras unlinked on the one V switches to; the mouse
+orbits the views.
 """
 
 from __future__ import annotations
