@@ -59,9 +59,13 @@ def bench_preset(name: str, ckpt: TokenizerCheckpoint, repeats: int, body=None) 
         dec_ms = _median_ms(lambda: tok.model.decode_ids(ids_t), repeats)
     live = LiveDecoder(tok, tokens)
     starts = rng.integers(50, FRAMES - 60, repeats + 1)
-    out = {"preset": name, "parameters": sum(p.numel() for p in tok.model.parameters()),
-           "encode_fps": FRAMES / enc_ms * 1000, "decode_fps": FRAMES / dec_ms * 1000,
-           "full_decode_ms": dec_ms}
+    out = {
+        "preset": name,
+        "parameters": sum(p.numel() for p in tok.model.parameters()),
+        "encode_fps": FRAMES / enc_ms * 1000,
+        "decode_fps": FRAMES / dec_ms * 1000,
+        "full_decode_ms": dec_ms,
+    }
     for width in (1, 8):
         lat, dev, dev_cm = [], [], []
         for s in starts:
@@ -105,25 +109,39 @@ def main() -> None:
     torch.manual_seed(0)
     results = []
     paper = FSQAE(PRESETS["paper"]).eval()
-    results.append(bench_preset("paper (random weights)", TokenizerCheckpoint(
-        paper, Normalizer.identity(), 30.0, "paper", "random"), args.repeats))
+    results.append(
+        bench_preset(
+            "paper (random weights)",
+            TokenizerCheckpoint(paper, Normalizer.identity(), 30.0, "paper", "random"),
+            args.repeats,
+        )
+    )
     if DEMO_CHECKPOINT.exists():
         results.append(bench_preset("demo (shipped checkpoint)", load_checkpoint(DEMO_CHECKPOINT), args.repeats, body))
     else:
         demo = FSQAE(PRESETS["demo"]).eval()
-        results.append(bench_preset("demo (random weights)", TokenizerCheckpoint(
-            demo, Normalizer.identity(), 30.0, "demo", "random"), args.repeats))
+        results.append(
+            bench_preset(
+                "demo (random weights)",
+                TokenizerCheckpoint(demo, Normalizer.identity(), 30.0, "demo", "random"),
+                args.repeats,
+            )
+        )
     if args.json:
         print(json.dumps({"threads": args.threads, "frames": FRAMES, "results": results}))
         return
     print(f"{FRAMES}-frame clip, {args.threads} CPU threads, median of {args.repeats}")
     for r in results:
         print(f"\n{r['preset']}: {r['parameters']:,} parameters")
-        print(f"  encode {r['encode_fps']:10.0f} frames/s   decode {r['decode_fps']:10.0f} frames/s   "
-              f"full decode {r['full_decode_ms']:.1f} ms")
+        print(
+            f"  encode {r['encode_fps']:10.0f} frames/s   decode {r['decode_fps']:10.0f} frames/s   "
+            f"full decode {r['full_decode_ms']:.1f} ms"
+        )
         for w in (1, 8):
-            line = (f"  edit {w} token(s) -> decoded: {r[f'edit{w}_ms']:.1f} ms ({r[f'edit{w}_speedup']:.1f}x faster "
-                    f"than a full decode); max deviation from a full decode {r[f'edit{w}_max_feature_dev']:.2e}")
+            line = (
+                f"  edit {w} token(s) -> decoded: {r[f'edit{w}_ms']:.1f} ms ({r[f'edit{w}_speedup']:.1f}x faster "
+                f"than a full decode); max deviation from a full decode {r[f'edit{w}_max_feature_dev']:.2e}"
+            )
             if f"edit{w}_max_joint_dev_cm" in r:
                 line += f" ({r[f'edit{w}_max_joint_dev_cm']:.3f} cm of joint position)"
             print(line)

@@ -7,8 +7,15 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from motionscope.engine.io import (CMU_SCALE, MotionFormatError, load_motion, parse_bvh, read_bvh,
-                                   smplx_mapping, world_positions)
+from motionscope.engine.io import (
+    CMU_SCALE,
+    MotionFormatError,
+    load_motion,
+    parse_bvh,
+    read_bvh,
+    smplx_mapping,
+    world_positions,
+)
 from motionscope.engine.skeleton import JOINT_ID
 
 # A small skeleton with mixed channel orders and a 6-channel non-root joint.
@@ -57,8 +64,16 @@ def small_bvh_text(seed: int = 0, frames: int = 3) -> str:
     rng = np.random.default_rng(seed)
     lines = []
     for _ in range(frames):
-        vals = np.concatenate([rng.normal(size=3) * 5, rng.uniform(-170, 170, 3), rng.uniform(-170, 170, 3),
-                               rng.uniform(-170, 170, 3), rng.normal(size=3), rng.uniform(-170, 170, 3)])
+        vals = np.concatenate(
+            [
+                rng.normal(size=3) * 5,
+                rng.uniform(-170, 170, 3),
+                rng.uniform(-170, 170, 3),
+                rng.uniform(-170, 170, 3),
+                rng.normal(size=3),
+                rng.uniform(-170, 170, 3),
+            ]
+        )
         lines.append(" ".join(f"{v:.4f}" for v in vals))
     return SMALL_BVH.replace("Frames: 3", f"Frames: {frames}") + "\n".join(lines) + "\n"
 
@@ -70,14 +85,17 @@ def oracle_positions(text: str, scale: float) -> np.ndarray:
     for t in range(bvh.num_frames):
         row = list(bvh.values[t])
         world = {}
-        for j, (name, parent) in enumerate(zip(bvh.names, bvh.parents)):
+        for j, (name, parent) in enumerate(zip(bvh.names, bvh.parents, strict=False)):
             chans = bvh.channels[j]
-            vals = dict(zip(chans, row[:len(chans)]))
-            del row[:len(chans)]
+            vals = dict(zip(chans, row[: len(chans)], strict=False))
+            del row[: len(chans)]
             local_t = np.array([vals.get(f"{a}position", bvh.offsets[j][k]) for k, a in enumerate("XYZ")])
             order = ORDERS[name]
-            rot = (Rotation.from_euler(order, [vals[f"{a}rotation"] for a in order], degrees=True).as_matrix()
-                   if order else np.eye(3))
+            rot = (
+                Rotation.from_euler(order, [vals[f"{a}rotation"] for a in order], degrees=True).as_matrix()
+                if order
+                else np.eye(3)
+            )
             if parent < 0:
                 world[j] = (rot, local_t)
             else:
@@ -103,7 +121,9 @@ def test_forward_kinematics_matches_scipy_oracle(scale):
     text = small_bvh_text(seed=4, frames=5)
     positions, rotations = world_positions(parse_bvh("small.bvh", text.encode()), scale=scale)
     np.testing.assert_allclose(positions, oracle_positions(text, scale), atol=1e-9)
-    np.testing.assert_allclose(rotations @ np.swapaxes(rotations, -1, -2), np.broadcast_to(np.eye(3), rotations.shape), atol=1e-12)
+    np.testing.assert_allclose(
+        rotations @ np.swapaxes(rotations, -1, -2), np.broadcast_to(np.eye(3), rotations.shape), atol=1e-12
+    )
 
 
 def test_end_sites_can_be_included():
@@ -128,17 +148,33 @@ def test_mapping_resolves_reused_names_by_priority():
     a = dict(smplx_mapping(["Hips", "Spine", "Spine1", "Neck", "Neck1", "LeftShoulder", "LeftArm"]))
     names_a = ["Hips", "Spine", "Spine1", "Neck", "Neck1", "LeftShoulder", "LeftArm"]
     assert {k: names_a[v] for k, v in a.items()} == {
-        0: "Hips", 3: "Spine", 9: "Spine1", 12: "Neck1", 13: "LeftShoulder", 16: "LeftArm"}
+        0: "Hips",
+        3: "Spine",
+        9: "Spine1",
+        12: "Neck1",
+        13: "LeftShoulder",
+        16: "LeftArm",
+    }
     # 131_* conversion: LeftCollar, then LeftShoulder is the shoulder; Neck is the neck.
     names_b = ["Hips", "Chest", "Chest2", "lowerneck", "Neck", "LeftCollar", "LeftShoulder"]
     b = dict(smplx_mapping(names_b))
     assert {k: names_b[v] for k, v in b.items()} == {
-        0: "Hips", 3: "Chest", 9: "Chest2", 12: "Neck", 13: "LeftCollar", 16: "LeftShoulder"}
+        0: "Hips",
+        3: "Chest",
+        9: "Chest2",
+        12: "Neck",
+        13: "LeftCollar",
+        16: "LeftShoulder",
+    }
     # Mixamo: three spine joints and a prefix.
     names_c = ["mixamorig:Hips", "mixamorig:Spine", "mixamorig:Spine1", "mixamorig:Spine2"]
     c = dict(smplx_mapping(names_c))
     assert {k: names_c[v] for k, v in c.items()} == {
-        0: "mixamorig:Hips", 3: "mixamorig:Spine", 6: "mixamorig:Spine1", 9: "mixamorig:Spine2"}
+        0: "mixamorig:Hips",
+        3: "mixamorig:Spine",
+        6: "mixamorig:Spine1",
+        9: "mixamorig:Spine2",
+    }
 
 
 # ---------------------------------------------------------------------------- broken files
@@ -149,7 +185,7 @@ def _error(tmp_path, text: str | bytes, name: str = "bad.bvh") -> str:
         load_motion(path)
     msg = str(info.value)
     assert msg.startswith(f"{path}: ") and "\n" not in msg
-    return msg[len(str(path)) + 2:]
+    return msg[len(str(path)) + 2 :]
 
 
 def test_broken_bvh_files_get_clear_errors(tmp_path):
@@ -168,14 +204,31 @@ def test_broken_bvh_files_get_clear_errors(tmp_path):
     assert _error(tmp_path, "\n".join(nan_value)) == "NaN or inf in frame 2 (line 40)"
     assert _error(tmp_path, good.replace("Frames: 3", "Frames: 0")) == "BVH has 0 frames (needs at least one)"
     assert _error(tmp_path, good.replace("Frames: 3", "Frames: x")) == "non-numeric frame count 'x'"
-    assert _error(tmp_path, good.replace("Frame Time: 0.0333333", "Frame Time: 0")) == "Frame Time must be positive, got 0.0"
-    assert _error(tmp_path, good.replace("Frame Time: 0.0333333", "Frame Time: -1")) == "Frame Time must be positive, got -1.0"
+    assert (
+        _error(tmp_path, good.replace("Frame Time: 0.0333333", "Frame Time: 0"))
+        == "Frame Time must be positive, got 0.0"
+    )
+    assert (
+        _error(tmp_path, good.replace("Frame Time: 0.0333333", "Frame Time: -1"))
+        == "Frame Time must be positive, got -1.0"
+    )
     assert _error(tmp_path, good.replace("Frames: 3", "Frames: 2")) == "MOTION section has 3 frames, 'Frames:' says 2"
-    assert _error(tmp_path, good.replace("Zrotation Xrotation Yrotation", "Zrotation Xrotation Wrotation")) == \
-        "joint LeftUpLeg: unknown channel 'Wrotation'"
-    assert _error(tmp_path, good.replace("CHANNELS 0", "CHANNELS 1 Xrotation")) == "frame 0 (line 38) has 18 values, the hierarchy declares 19 channels"
-    assert _error(tmp_path, good.replace("ROOT Hips", "ROOT Bone").replace("LeftUpLeg", "A").replace(
-        "LeftLeg", "B").replace("Spine", "C").replace("Head", "D")).startswith("no BVH joint name maps to an SMPL-X joint")
+    assert (
+        _error(tmp_path, good.replace("Zrotation Xrotation Yrotation", "Zrotation Xrotation Wrotation"))
+        == "joint LeftUpLeg: unknown channel 'Wrotation'"
+    )
+    assert (
+        _error(tmp_path, good.replace("CHANNELS 0", "CHANNELS 1 Xrotation"))
+        == "frame 0 (line 38) has 18 values, the hierarchy declares 19 channels"
+    )
+    assert _error(
+        tmp_path,
+        good.replace("ROOT Hips", "ROOT Bone")
+        .replace("LeftUpLeg", "A")
+        .replace("LeftLeg", "B")
+        .replace("Spine", "C")
+        .replace("Head", "D"),
+    ).startswith("no BVH joint name maps to an SMPL-X joint")
     assert _error(tmp_path, b"HIERARCHY\n\x00\x01garbage") == "not a BVH text file (contains NUL bytes)"
     assert _error(tmp_path, "HIERARCHY\n\u00e9t\u00e9") == "unexpected token '\u00e9t\u00e9' in hierarchy"
     assert _error(tmp_path, b"HIERARCHY\nROOT \xff\xfe").startswith("not a BVH text file (not UTF-8")
@@ -211,7 +264,7 @@ def test_all_cmu_files_load_with_23_smplx_joints(cmu_motions):
 
 
 def test_cmu_conversions_use_their_own_names(cmu_motions):
-    names = {k: dict(zip(m.joint_ids, m.meta["bvh_joint_names"])) for k, m in cmu_motions.items()}
+    names = {k: dict(zip(m.joint_ids, m.meta["bvh_joint_names"], strict=False)) for k, m in cmu_motions.items()}
     assert names["12_01"][12] == "Neck1" and names["131_01"][12] == "Neck"
     assert names["12_01"][16] == "LeftArm" and names["131_01"][16] == "LeftShoulder"
     assert names["12_01"][13] == "LeftShoulder" and names["131_01"][13] == "LeftCollar"
@@ -229,7 +282,9 @@ def test_cmu_bones_are_rigid_and_human_sized(cmu_motions):
     for name, m in cmu_motions.items():
         thigh = np.linalg.norm(m.joints[:, _col(m, "left_knee")] - m.joints[:, _col(m, "left_hip")], axis=-1)
         shin = np.linalg.norm(m.joints[:, _col(m, "left_ankle")] - m.joints[:, _col(m, "left_knee")], axis=-1)
-        shoulders = np.linalg.norm(m.joints[:, _col(m, "left_shoulder")] - m.joints[:, _col(m, "right_shoulder")], axis=-1)
+        shoulders = np.linalg.norm(
+            m.joints[:, _col(m, "left_shoulder")] - m.joints[:, _col(m, "right_shoulder")], axis=-1
+        )
         assert thigh.std() < 1e-5 and shin.std() < 1e-5, name  # forward kinematics keeps bones rigid
         assert 0.3 < thigh.mean() < 0.5 and 0.3 < shin.mean() < 0.5, name
         assert 0.25 < shoulders.mean() < 0.45, name

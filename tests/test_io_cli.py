@@ -11,7 +11,6 @@ import pytest
 
 from motionscope.cli import main
 from motionscope.engine.io import load_motion, save_motion
-from motionscope.engine.motion import Motion
 from motionscope.engine.skeleton import NUM_JOINTS
 
 from test_io_npz import random_params_motion, tiny_body_data
@@ -75,7 +74,9 @@ def test_info_json_joint_extents(capsys, tmp_path):
 
 
 def test_bvh_scale_flag(capsys, cmu_dir):
-    extent = lambda argv: json.loads(run_cli(capsys, "info", cmu_dir / "12_01.bvh", "--json", *argv)[1])["joints"]["extent_m"]["y"]
+    extent = lambda argv: json.loads(run_cli(capsys, "info", cmu_dir / "12_01.bvh", "--json", *argv)[1])["joints"][
+        "extent_m"
+    ]["y"]
     default, doubled = extent([]), extent(["--bvh-scale", str(2 * 0.056444)])
     assert doubled == pytest.approx([2 * default[0], 2 * default[1]], rel=1e-4)
     code, _, err = run_cli(capsys, "info", cmu_dir / "12_01.bvh", "--bvh-scale", "0")
@@ -86,11 +87,18 @@ def test_export_joints_with_named_body_model(capsys, params_file, tiny_body_file
     from motionscope.defaults import load_body_model
 
     out = tmp_path / "joints.npz"
-    code, stdout, err = run_cli(capsys, "export", params_file, "--to", "joints", "--out", out,
-                                "--body-model", tiny_body_file, "--json")
+    code, stdout, err = run_cli(
+        capsys, "export", params_file, "--to", "joints", "--out", out, "--body-model", tiny_body_file, "--json"
+    )
     assert code == 0, err
-    assert json.loads(stdout) == {"file": str(params_file), "to": "joints", "out": str(out), "frames": 12,
-                                  "fps": 30.0, "joints": NUM_JOINTS}
+    assert json.loads(stdout) == {
+        "file": str(params_file),
+        "to": "joints",
+        "out": str(out),
+        "frames": 12,
+        "fps": 30.0,
+        "joints": NUM_JOINTS,
+    }
     back = load_motion(out)
     assert back.meta["format"] == "smplx55" and back.meta["prompt"] == "a person waves"
     expected = load_motion(params_file).compute_joints(load_body_model(tiny_body_file))
@@ -100,8 +108,9 @@ def test_export_joints_with_named_body_model(capsys, params_file, tiny_body_file
 def test_export_joints_with_default_body(capsys, params_file, tmp_path, default_body):
     out = tmp_path / "j.npz"
     assert run_cli(capsys, "export", params_file, "--to", "joints", "--out", out)[0] == 0
-    np.testing.assert_allclose(load_motion(out).joints, load_motion(params_file).compute_joints(default_body),
-                               atol=1e-5)
+    np.testing.assert_allclose(
+        load_motion(out).joints, load_motion(params_file).compute_joints(default_body), atol=1e-5
+    )
 
 
 def test_export_params_and_smplx85(capsys, params_file, tmp_path):
@@ -124,20 +133,29 @@ def test_export_bvh_to_joints_keeps_its_joints(capsys, cmu_dir, tmp_path):
     np.testing.assert_allclose(back.joints, src.joints)
 
 
-@pytest.mark.parametrize("argv, fragment", [
-    (["info", "{tmp}/missing.npz"], "{tmp}/missing.npz: cannot read file"),
-    (["info", "{tmp}/bad.bvh"], "{tmp}/bad.bvh: truncated BVH"),
-    (["info", "{tmp}/joints.npy"], "{tmp}/joints.npy: joint file has no frame rate; pass one (--fps N)"),
-    (["info", "{tmp}/joints.npy", "--fps", "0"], "{tmp}/joints.npy: fps must be a positive frame rate, got 0.0"),
-    (["info", "{tmp}/joints.npy", "--fps", "-5"], "{tmp}/joints.npy: fps must be a positive frame rate"),
-    (["export", "{tmp}/joints.npy", "--fps", "30", "--to", "params", "--out", "{tmp}/o.npz"],
-     "{tmp}/joints.npy: holds joints only, no SMPL-X parameters; to get params fit them first: motionscope fit"),
-    (["export", "{tmp}/joints.npy", "--fps", "30", "--to", "smplx85", "--out", "{tmp}/o.npz"], "motionscope fit"),
-    (["export", "{tmp}/clip.npz", "--to", "params", "--out", "{tmp}/o.txt"],
-     "{tmp}/o.txt: motionscope writes motions as .npz"),
-    (["export", "{tmp}/clip.npz", "--to", "joints", "--out", "{tmp}/o.npz", "--body-model", "{tmp}/nope.npz"],
-     "{tmp}/nope.npz"),
-])
+@pytest.mark.parametrize(
+    "argv, fragment",
+    [
+        (["info", "{tmp}/missing.npz"], "{tmp}/missing.npz: cannot read file"),
+        (["info", "{tmp}/bad.bvh"], "{tmp}/bad.bvh: truncated BVH"),
+        (["info", "{tmp}/joints.npy"], "{tmp}/joints.npy: joint file has no frame rate; pass one (--fps N)"),
+        (["info", "{tmp}/joints.npy", "--fps", "0"], "{tmp}/joints.npy: fps must be a positive frame rate, got 0.0"),
+        (["info", "{tmp}/joints.npy", "--fps", "-5"], "{tmp}/joints.npy: fps must be a positive frame rate"),
+        (
+            ["export", "{tmp}/joints.npy", "--fps", "30", "--to", "params", "--out", "{tmp}/o.npz"],
+            "{tmp}/joints.npy: holds joints only, no SMPL-X parameters; to get params fit them first: motionscope fit",
+        ),
+        (["export", "{tmp}/joints.npy", "--fps", "30", "--to", "smplx85", "--out", "{tmp}/o.npz"], "motionscope fit"),
+        (
+            ["export", "{tmp}/clip.npz", "--to", "params", "--out", "{tmp}/o.txt"],
+            "{tmp}/o.txt: motionscope writes motions as .npz",
+        ),
+        (
+            ["export", "{tmp}/clip.npz", "--to", "joints", "--out", "{tmp}/o.npz", "--body-model", "{tmp}/nope.npz"],
+            "{tmp}/nope.npz",
+        ),
+    ],
+)
 def test_bad_input_exits_2_with_one_line(capsys, tmp_path, argv, fragment):
     save_motion(random_params_motion(), tmp_path / "clip.npz")
     np.save(tmp_path / "joints.npy", np.zeros((3, 55, 3)))
@@ -152,11 +170,17 @@ def test_bad_input_exits_2_with_one_line(capsys, tmp_path, argv, fragment):
 
 def test_subprocess_exit_code(tmp_path):
     (tmp_path / "x.bvh").write_bytes(b"\x00\x01\x02")
-    proc = subprocess.run([sys.executable, "-m", "motionscope", "info", str(tmp_path / "x.bvh")],
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-m", "motionscope", "info", str(tmp_path / "x.bvh")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 2 and proc.stdout == ""
-    assert proc.stderr.strip() == f"error: {tmp_path / 'x.bvh'}: not a motion file: the content is neither " \
-                                  "a NumPy .npz/.npy archive nor BVH text (starts with b'\\x00\\x01\\x02')"
+    assert (
+        proc.stderr.strip() == f"error: {tmp_path / 'x.bvh'}: not a motion file: the content is neither "
+        "a NumPy .npz/.npy archive nor BVH text (starts with b'\\x00\\x01\\x02')"
+    )
 
 
 @pytest.mark.parametrize("sub", ["info", "export"])
@@ -170,7 +194,6 @@ def test_help(capsys, sub):
         assert "--body-model" in out and "smplx85" in out
 
 
-
 def test_closed_stdout_pipe_ends_quietly(cmu_dir):
     """``motionscope info --json | head``: when the reader has gone, no traceback, exit 141."""
     import os
@@ -178,10 +201,15 @@ def test_closed_stdout_pipe_ends_quietly(cmu_dir):
     import sys
 
     read_end, write_end = os.pipe()
-    os.close(read_end)                      # every write by the child now fails with EPIPE
+    os.close(read_end)  # every write by the child now fails with EPIPE
     try:
-        done = subprocess.run([sys.executable, "-m", "motionscope", "info", str(cmu_dir / "12_01.bvh"), "--json"],
-                              stdout=write_end, stderr=subprocess.PIPE, text=True, timeout=120)
+        done = subprocess.run(
+            [sys.executable, "-m", "motionscope", "info", str(cmu_dir / "12_01.bvh"), "--json"],
+            stdout=write_end,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=120,
+        )
     finally:
         os.close(write_end)
     assert done.returncode == 141, done.stderr

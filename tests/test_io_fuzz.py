@@ -27,9 +27,13 @@ from test_io_bvh import small_bvh_text
 pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
 
 EXAMPLES = int(os.environ.get("MOTIONSCOPE_FUZZ_EXAMPLES", "150"))
-FUZZ = settings(max_examples=EXAMPLES, deadline=None, database=None,
-                derandomize=not os.environ.get("MOTIONSCOPE_FUZZ_RANDOM"),
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+FUZZ = settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    database=None,
+    derandomize=not os.environ.get("MOTIONSCOPE_FUZZ_RANDOM"),
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 
 VALID_BVH = small_bvh_text(seed=1, frames=4).encode()
 
@@ -42,11 +46,20 @@ def _npz_bytes(**arrays) -> bytes:
 
 _R, _T = np.random.default_rng(0), 3
 VALID_NPZ = {
-    "params": _npz_bytes(global_orient=_R.normal(size=(_T, 3)), transl=_R.normal(size=(_T, 3)),
-                         body_pose=_R.normal(size=(_T, 63)), betas=_R.normal(size=10), fps=np.float64(30),
-                         meta_json=np.asarray('{"prompt": "walk"}')),
-    "amass": _npz_bytes(poses=_R.normal(size=(_T, 156)), trans=_R.normal(size=(_T, 3)),
-                        betas=_R.normal(size=16), mocap_framerate=np.float64(120)),
+    "params": _npz_bytes(
+        global_orient=_R.normal(size=(_T, 3)),
+        transl=_R.normal(size=(_T, 3)),
+        body_pose=_R.normal(size=(_T, 63)),
+        betas=_R.normal(size=10),
+        fps=np.float64(30),
+        meta_json=np.asarray('{"prompt": "walk"}'),
+    ),
+    "amass": _npz_bytes(
+        poses=_R.normal(size=(_T, 156)),
+        trans=_R.normal(size=(_T, 3)),
+        betas=_R.normal(size=16),
+        mocap_framerate=np.float64(120),
+    ),
     "joints": _npz_bytes(joints=_R.normal(size=(_T, 22, 3)), joint_ids=np.arange(22), fps=np.float64(20)),
 }
 
@@ -88,8 +101,30 @@ def byte_flips(raw: bytes):
 
 
 _NUMBER = re.compile(rb"-?\d+(\.\d*)?(e-?\d+)?|-?\.\d+")
-BAD_NUMBERS = st.sampled_from([b"nan", b"inf", b"-inf", b"1e999", b"1e308", b"-", b".", b"abc", b"", b"1.2.3",
-                               b"0x10", b"1e", b"--1", b"\xff", b"1 2", b"\n", b"{", b"}", b"0", b"-0"])
+BAD_NUMBERS = st.sampled_from(
+    [
+        b"nan",
+        b"inf",
+        b"-inf",
+        b"1e999",
+        b"1e308",
+        b"-",
+        b".",
+        b"abc",
+        b"",
+        b"1.2.3",
+        b"0x10",
+        b"1e",
+        b"--1",
+        b"\xff",
+        b"1 2",
+        b"\n",
+        b"{",
+        b"}",
+        b"0",
+        b"-0",
+    ]
+)
 
 
 def number_corruptions(raw: bytes):
@@ -103,8 +138,12 @@ def number_corruptions(raw: bytes):
             out = out[:start] + replacement + out[end:]
         return out
 
-    return st.lists(st.tuples(st.integers(0, len(spans) - 1), BAD_NUMBERS | st.binary(max_size=4)),
-                    min_size=1, max_size=3, unique_by=lambda c: c[0]).map(apply)
+    return st.lists(
+        st.tuples(st.integers(0, len(spans) - 1), BAD_NUMBERS | st.binary(max_size=4)),
+        min_size=1,
+        max_size=3,
+        unique_by=lambda c: c[0],
+    ).map(apply)
 
 
 def line_edits(raw: bytes):
@@ -114,19 +153,18 @@ def line_edits(raw: bytes):
         index, action = args
         i = index % len(lines)
         if action == 0:
-            new = lines[:i] + lines[i + 1:]
+            new = lines[:i] + lines[i + 1 :]
         elif action == 1:
             new = lines[:i] + [lines[i]] + lines[i:]
         else:
-            new = lines[:i] + [lines[i][: len(lines[i]) // 2]] + lines[i + 1:]
+            new = lines[:i] + [lines[i][: len(lines[i]) // 2]] + lines[i + 1 :]
         return b"\n".join(new)
 
     return st.tuples(st.integers(0, len(lines) - 1), st.integers(0, 2)).map(apply)
 
 
 def bvh_mutations():
-    return (truncations(VALID_BVH) | byte_flips(VALID_BVH) | number_corruptions(VALID_BVH)
-            | line_edits(VALID_BVH))
+    return truncations(VALID_BVH) | byte_flips(VALID_BVH) | number_corruptions(VALID_BVH) | line_edits(VALID_BVH)
 
 
 @FUZZ
@@ -151,12 +189,46 @@ def test_fuzz_npz_bytes(kind, data):
 
 # Structured fuzzing: right keys, arbitrary shapes and dtypes.
 DTYPES = st.sampled_from([np.float32, np.float64, np.int64, np.uint8, np.bool_, np.complex64, "U3", "S2"])
-SHAPES = (st.lists(st.integers(0, 5), min_size=0, max_size=4).map(tuple)
-          | st.sampled_from([(), (1,), (10,), (3, 3), (3, 63), (3, 21, 3), (3, 45), (3, 22, 3), (3, 28, 3),
-                             (3, 55, 3), (3, 156), (3, 165), (3, 85), (22,), (0, 3), (0, 22, 3)]))
-KEYS = st.sampled_from(["global_orient", "transl", "body_pose", "betas", "left_hand_pose", "jaw_pose", "fps",
-                        "mocap_framerate", "joints", "joint_ids", "meta_json", "poses", "trans", "smplx85",
-                        "gender", "other"])
+SHAPES = st.lists(st.integers(0, 5), min_size=0, max_size=4).map(tuple) | st.sampled_from(
+    [
+        (),
+        (1,),
+        (10,),
+        (3, 3),
+        (3, 63),
+        (3, 21, 3),
+        (3, 45),
+        (3, 22, 3),
+        (3, 28, 3),
+        (3, 55, 3),
+        (3, 156),
+        (3, 165),
+        (3, 85),
+        (22,),
+        (0, 3),
+        (0, 22, 3),
+    ]
+)
+KEYS = st.sampled_from(
+    [
+        "global_orient",
+        "transl",
+        "body_pose",
+        "betas",
+        "left_hand_pose",
+        "jaw_pose",
+        "fps",
+        "mocap_framerate",
+        "joints",
+        "joint_ids",
+        "meta_json",
+        "poses",
+        "trans",
+        "smplx85",
+        "gender",
+        "other",
+    ]
+)
 
 
 @st.composite
@@ -170,8 +242,11 @@ def random_arrays(draw):
             out[key] = np.full(shape, "ab", dtype=dtype)
         else:
             with np.errstate(invalid="ignore", over="ignore"):
-                out[key] = np.full(shape, fill).astype(dtype) if np.dtype(dtype).kind in "fc" else \
-                    np.full(shape, 0 if not np.isfinite(fill) else min(fill, 200)).astype(dtype)
+                out[key] = (
+                    np.full(shape, fill).astype(dtype)
+                    if np.dtype(dtype).kind in "fc"
+                    else np.full(shape, 0 if not np.isfinite(fill) else min(fill, 200)).astype(dtype)
+                )
     return out
 
 

@@ -10,8 +10,14 @@ import pytest
 import torch
 
 from motionscope.engine.body_model import BodyModel
-from motionscope.engine.io import (AMASS_Z_UP_TO_Y_UP, MotionFormatError, load_motion, save_motion,
-                                   write_joints_npz, write_smplx85_npz)
+from motionscope.engine.io import (
+    AMASS_Z_UP_TO_Y_UP,
+    MotionFormatError,
+    load_motion,
+    save_motion,
+    write_joints_npz,
+    write_smplx85_npz,
+)
 from motionscope.engine.motion import Motion, MotionError
 from motionscope.engine.skeleton import FIT_JOINTS_28, NUM_JOINTS, SMPLX_NEUTRAL_PELVIS_SHIFT, SMPLX_PARENTS
 
@@ -40,11 +46,18 @@ def tiny_body() -> BodyModel:
 def random_params_motion(frames: int = 6, seed: int = 0, **extra) -> Motion:
     rng = np.random.default_rng(seed)
     return Motion(
-        fps=30.0, global_orient=rng.normal(size=(frames, 3)) * 0.5, transl=rng.normal(size=(frames, 3)),
-        body_pose=rng.normal(size=(frames, 63)) * 0.2, betas=rng.normal(size=10),
-        left_hand_pose=rng.normal(size=(frames, 45)) * 0.1, right_hand_pose=rng.normal(size=(frames, 45)) * 0.1,
-        jaw_pose=rng.normal(size=(frames, 3)) * 0.1, leye_pose=np.zeros((frames, 3)), reye_pose=np.zeros((frames, 3)),
-        **extra)
+        fps=30.0,
+        global_orient=rng.normal(size=(frames, 3)) * 0.5,
+        transl=rng.normal(size=(frames, 3)),
+        body_pose=rng.normal(size=(frames, 63)) * 0.2,
+        betas=rng.normal(size=10),
+        left_hand_pose=rng.normal(size=(frames, 45)) * 0.1,
+        right_hand_pose=rng.normal(size=(frames, 45)) * 0.1,
+        jaw_pose=rng.normal(size=(frames, 3)) * 0.1,
+        leye_pose=np.zeros((frames, 3)),
+        reye_pose=np.zeros((frames, 3)),
+        **extra,
+    )
 
 
 def error_of(path, **kwargs) -> str:
@@ -58,8 +71,12 @@ def error_of(path, **kwargs) -> str:
 
 # ---------------------------------------------------------------------------- round trips
 def test_params_round_trip_keeps_every_field_and_meta(tmp_path):
-    meta = {"prompt": "a person walks then waves", "labels": ["walk", "wave"], "category": "multi",
-            "segments": [[0, 3, "walk"], [3, 6, "wave"]]}
+    meta = {
+        "prompt": "a person walks then waves",
+        "labels": ["walk", "wave"],
+        "category": "multi",
+        "segments": [[0, 3, "walk"], [3, 6, "wave"]],
+    }
     m = random_params_motion(meta=dict(meta))
     path = tmp_path / "clip.npz"
     save_motion(m, path)
@@ -93,8 +110,10 @@ def test_joint_file_round_trip_with_explicit_ids(tmp_path):
     np.testing.assert_allclose(back.joints, m.joints, atol=1e-6)
 
 
-@pytest.mark.parametrize("num, name, ids", [(55, "smplx55", tuple(range(55))), (28, "smplx28", FIT_JOINTS_28),
-                                            (22, "humanml22", tuple(range(22)))])
+@pytest.mark.parametrize(
+    "num, name, ids",
+    [(55, "smplx55", tuple(range(55))), (28, "smplx28", FIT_JOINTS_28), (22, "humanml22", tuple(range(22)))],
+)
 def test_joint_arrays_are_recognised_by_joint_count(tmp_path, num, name, ids):
     arr = np.random.default_rng(2).normal(size=(8, num, 3)).astype(np.float32)
     np.save(tmp_path / "a.npy", arr)
@@ -159,8 +178,7 @@ def _amass_file(path, frames=5, width=156, seed=3, upright=False):
         poses[:, :3] = [np.pi / 2, 0, 0]
     trans = rng.normal(size=(frames, 3))
     betas = rng.normal(size=16)
-    np.savez(path, poses=poses, trans=trans, betas=betas, mocap_framerate=np.float64(120),
-             gender=np.asarray("female"))
+    np.savez(path, poses=poses, trans=trans, betas=betas, mocap_framerate=np.float64(120), gender=np.asarray("female"))
     return poses, trans, betas
 
 
@@ -170,9 +188,18 @@ def test_amass_z_up_conversion_rotates_the_whole_body(tmp_path, tiny_body, width
     poses, trans, betas = _amass_file(tmp_path / "a.npz", width=width)
     m = load_motion(tmp_path / "a.npz", body_model=tiny_body)
     assert m.meta["format"] == "amass" and m.fps == 120 and m.meta["gender"] == "female"
-    original = Motion(fps=120, global_orient=poses[:, :3], body_pose=poses[:, 3:66], transl=trans,
-                      betas=betas, left_hand_pose=m.left_hand_pose, right_hand_pose=m.right_hand_pose,
-                      jaw_pose=m.jaw_pose, leye_pose=m.leye_pose, reye_pose=m.reye_pose)
+    original = Motion(
+        fps=120,
+        global_orient=poses[:, :3],
+        body_pose=poses[:, 3:66],
+        transl=trans,
+        betas=betas,
+        left_hand_pose=m.left_hand_pose,
+        right_hand_pose=m.right_hand_pose,
+        jaw_pose=m.jaw_pose,
+        leye_pose=m.leye_pose,
+        reye_pose=m.reye_pose,
+    )
     np.testing.assert_allclose(m.body_pose, poses[:, 3:66], atol=1e-6)
     z_up = original.compute_joints(tiny_body)
     y_up = m.compute_joints(tiny_body)
@@ -203,11 +230,19 @@ def test_amass_with_default_body(tmp_path, request):
         pytest.skip("default_body fixture not available yet")
     poses, trans, betas = _amass_file(tmp_path / "d.npz", frames=3, width=165)
     m = load_motion(tmp_path / "d.npz", body_model=body)
-    original = Motion(fps=120, global_orient=poses[:, :3], body_pose=poses[:, 3:66], transl=trans,
-                      betas=betas, jaw_pose=m.jaw_pose, leye_pose=m.leye_pose, reye_pose=m.reye_pose,
-                      left_hand_pose=m.left_hand_pose, right_hand_pose=m.right_hand_pose)
-    np.testing.assert_allclose(m.compute_joints(body), original.compute_joints(body) @ AMASS_Z_UP_TO_Y_UP.T,
-                               atol=1e-4)
+    original = Motion(
+        fps=120,
+        global_orient=poses[:, :3],
+        body_pose=poses[:, 3:66],
+        transl=trans,
+        betas=betas,
+        jaw_pose=m.jaw_pose,
+        leye_pose=m.leye_pose,
+        reye_pose=m.reye_pose,
+        left_hand_pose=m.left_hand_pose,
+        right_hand_pose=m.right_hand_pose,
+    )
+    np.testing.assert_allclose(m.compute_joints(body), original.compute_joints(body) @ AMASS_Z_UP_TO_Y_UP.T, atol=1e-4)
 
 
 # ---------------------------------------------------------------------------- bad input
@@ -233,7 +268,9 @@ def test_bad_parameter_files_name_the_file_and_problem(tmp_path):
     assert "'global_orient' contains NaN or inf" in error_of(write("e.npz", global_orient=np.full((6, 3), np.inf)))
     assert "positive frame rate, got 0.0" in error_of(write("f.npz", fps=np.float64(0)))
     assert "positive frame rate, got -30.0" in error_of(write("g.npz", fps=np.float64(-30)))
-    assert "zero frames" in error_of(write("h.npz", **{k: np.zeros((0, v.shape[1])) for k, v in good.items() if k != "betas"}))
+    assert "zero frames" in error_of(
+        write("h.npz", **{k: np.zeros((0, v.shape[1])) for k, v in good.items() if k != "betas"})
+    )
     assert "no 'fps'" in error_of(write("i.npz", fps=None))
     assert "must be numeric" in error_of(write("j.npz", body_pose=np.full((6, 63), "x")))
     assert "'fps' must be one number" in error_of(write("k.npz", fps=np.array([30.0, 60.0])))
@@ -282,9 +319,16 @@ def test_pickled_arrays_are_refused_not_executed(tmp_path):
 def test_pickled_extras_of_amass_smplx_files_are_skipped(tmp_path):
     """AMASS SMPL-X (stage II) files carry pickled extras such as ``markers_latent_vids``."""
     poses, trans, betas = _amass_file(tmp_path / "plain.npz", width=165)
-    np.savez(tmp_path / "stageii.npz", poses=poses, trans=trans, betas=betas, mocap_frame_rate=np.float64(120),
-             gender=np.asarray("male"), surface_model_type=np.asarray("smplx"),
-             markers_latent_vids=np.array([{"C7": 3832}], dtype=object))
+    np.savez(
+        tmp_path / "stageii.npz",
+        poses=poses,
+        trans=trans,
+        betas=betas,
+        mocap_frame_rate=np.float64(120),
+        gender=np.asarray("male"),
+        surface_model_type=np.asarray("smplx"),
+        markers_latent_vids=np.array([{"C7": 3832}], dtype=object),
+    )
     m = load_motion(tmp_path / "stageii.npz")
     assert m.meta["format"] == "amass" and m.meta["gender"] == "male" and m.num_frames == 5
 
@@ -296,7 +340,9 @@ def test_content_decides_and_contradicting_extensions_are_refused(tmp_path):
     (tmp_path / "p.npy").write_bytes(raw)
     (tmp_path / "p.motion").write_bytes(raw)
     assert "extension .bvh says BVH text, but the content is a NumPy .npz archive" in error_of(tmp_path / "p.bvh")
-    assert "extension .npy says a NumPy .npy array, but the content is a NumPy .npz archive" in error_of(tmp_path / "p.npy")
+    assert "extension .npy says a NumPy .npy array, but the content is a NumPy .npz archive" in error_of(
+        tmp_path / "p.npy"
+    )
     assert load_motion(tmp_path / "p.motion").meta["format"] == "params"  # unknown extension: content decides
     (tmp_path / "t.npz").write_text("HIERARCHY\nROOT Hips\n")
     assert "the content is BVH text" in error_of(tmp_path / "t.npz")

@@ -32,8 +32,30 @@ def trained(tmp_path_factory):
     root = tmp_path_factory.mktemp("cli")
     data = write_clips(root / "data", 6, frames=50, seed=5)
     ckpt = root / "tiny.pt"
-    assert main(["tokenizer", "train", "--data", str(data), "--out", str(ckpt), "--preset", "tiny",
-                 "--steps", "3", "--batch", "4", "--crop", "16", "--no-progress", "--device", "cpu"]) == 0
+    assert (
+        main(
+            [
+                "tokenizer",
+                "train",
+                "--data",
+                str(data),
+                "--out",
+                str(ckpt),
+                "--preset",
+                "tiny",
+                "--steps",
+                "3",
+                "--batch",
+                "4",
+                "--crop",
+                "16",
+                "--no-progress",
+                "--device",
+                "cpu",
+            ]
+        )
+        == 0
+    )
     return data, ckpt
 
 
@@ -75,10 +97,28 @@ def test_errors_name_the_file(trained, tmp_path, capsys):
     assert "bogus.npz: not a motionscope token file" in capsys.readouterr().err
     joints_only = tmp_path / "joints.npz"
     save_motion(Motion(fps=30, joints=np.zeros((10, 22, 3), np.float32)), str(joints_only))
-    assert main(["tokenizer", "encode", str(joints_only), "--out", str(tmp_path / "t.npz"), "--checkpoint", str(ckpt)]) == 2
+    assert (
+        main(["tokenizer", "encode", str(joints_only), "--out", str(tmp_path / "t.npz"), "--checkpoint", str(ckpt)])
+        == 2
+    )
     assert "joints.npz" in capsys.readouterr().err
-    assert main(["tokenizer", "train", "--data", str(tmp_path / "missing"), "--out", str(tmp_path / "x.pt"),
-                 "--preset", "tiny", "--steps", "1"]) == 2
+    assert (
+        main(
+            [
+                "tokenizer",
+                "train",
+                "--data",
+                str(tmp_path / "missing"),
+                "--out",
+                str(tmp_path / "x.pt"),
+                "--preset",
+                "tiny",
+                "--steps",
+                "1",
+            ]
+        )
+        == 2
+    )
     assert "missing: data folder not found" in capsys.readouterr().err
 
 

@@ -17,20 +17,51 @@ import pytest
 from motionscope.engine.tokenizer.checkpoint import load_checkpoint
 from test_tokenizer_support import write_clips
 
-ARGS = ["tokenizer", "train", "--preset", "tiny", "--steps", "4", "--batch", "4", "--crop", "16",
-        "--lr", "3e-3", "--eval-every", "100", "--ckpt-every", "100", "--device", "cpu", "--no-progress"]
+ARGS = [
+    "tokenizer",
+    "train",
+    "--preset",
+    "tiny",
+    "--steps",
+    "4",
+    "--batch",
+    "4",
+    "--crop",
+    "16",
+    "--lr",
+    "3e-3",
+    "--eval-every",
+    "100",
+    "--ckpt-every",
+    "100",
+    "--device",
+    "cpu",
+    "--no-progress",
+]
 
 # One machine, so everything stays on loopback: the rendezvous store, the MASTER_ADDR the
 # workers are given (torchrun's default is the host's FQDN, which a sandbox may not resolve or
 # reach) and gloo's own sockets (by default gloo binds the address the hostname resolves to).
-TORCHRUN = [sys.executable, "-m", "torch.distributed.run", "--nnodes", "1", "--nproc_per_node", "2",
-            "--rdzv-backend", "c10d", "--rdzv-endpoint", "127.0.0.1:0", "--local-addr", "127.0.0.1"]
+TORCHRUN = [
+    sys.executable,
+    "-m",
+    "torch.distributed.run",
+    "--nnodes",
+    "1",
+    "--nproc_per_node",
+    "2",
+    "--rdzv-backend",
+    "c10d",
+    "--rdzv-endpoint",
+    "127.0.0.1:0",
+    "--local-addr",
+    "127.0.0.1",
+]
 RUN_LIMIT_S = 300  # each run takes ~10 s here; the limit only bounds a hang
 
 
 def _env() -> dict[str, str]:
-    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", GLOO_SOCKET_IFNAME="lo",
-               PYTHONFAULTHANDLER="1")
+    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", GLOO_SOCKET_IFNAME="lo", PYTHONFAULTHANDLER="1")
     for key in ("WORLD_SIZE", "RANK", "LOCAL_RANK", "MASTER_ADDR", "MASTER_PORT"):
         env.pop(key, None)
     return env
@@ -78,20 +109,37 @@ def _run(cmd: list[str], log_dir: Path, name: str) -> subprocess.CompletedProces
             time.sleep(3)
             _signal_all([proc.pid, *_descendants(proc.pid), *tree], signal.SIGKILL)
             proc.wait()
-            pytest.fail(f"{name} did not finish in {RUN_LIMIT_S} s; its stderr ends:\n"
-                        f"{err_path.read_text()[-6000:]}")
+            pytest.fail(f"{name} did not finish in {RUN_LIMIT_S} s; its stderr ends:\n{err_path.read_text()[-6000:]}")
     return subprocess.CompletedProcess(cmd, proc.returncode, out_path.read_text(), err_path.read_text())
 
 
 def test_two_processes_match_one(tmp_path, default_body):
     data = write_clips(tmp_path / "data" / "shard-0000", 6, frames=40)
     one, two = tmp_path / "one.pt", tmp_path / "two.pt"
-    single = _run([sys.executable, "-m", "motionscope", *ARGS, "--data", str(data.parent), "--out", str(one),
-                   "--threads", "1"], tmp_path, "single")
+    single = _run(
+        [sys.executable, "-m", "motionscope", *ARGS, "--data", str(data.parent), "--out", str(one), "--threads", "1"],
+        tmp_path,
+        "single",
+    )
     assert single.returncode == 0, single.stderr[-3000:]
-    proc = _run([*TORCHRUN, "--rdzv-id", uuid.uuid4().hex,
-                 "-m", "motionscope", *ARGS, "--data", str(data.parent), "--out", str(two), "--threads", "1"],
-                tmp_path, "torchrun")
+    proc = _run(
+        [
+            *TORCHRUN,
+            "--rdzv-id",
+            uuid.uuid4().hex,
+            "-m",
+            "motionscope",
+            *ARGS,
+            "--data",
+            str(data.parent),
+            "--out",
+            str(two),
+            "--threads",
+            "1",
+        ],
+        tmp_path,
+        "torchrun",
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     a, b = load_checkpoint(one), load_checkpoint(two)
     assert b.info["processes"] == 2 and a.info["processes"] == 1

@@ -21,8 +21,12 @@ def test_every_id_round_trips():
     assert torch.equal(fsq.codes_to_indices(codes), ids)
     # the codes are distinct grid points, each a fixed point of quantisation
     assert torch.unique(codes, dim=0).shape[0] == 15360
-    z = torch.atanh(((codes * fsq.half_width + torch.where(fsq.levels % 2 == 0, 0.5, 0.0))
-                     / ((fsq.levels - 1) * (1 + fsq.eps) / 2)).clamp(-0.999999, 0.999999))
+    z = torch.atanh(
+        (
+            (codes * fsq.half_width + torch.where(fsq.levels % 2 == 0, 0.5, 0.0))
+            / ((fsq.levels - 1) * (1 + fsq.eps) / 2)
+        ).clamp(-0.999999, 0.999999)
+    )
     z = z - torch.atanh(torch.where(fsq.levels % 2 == 0, 0.5, 0.0) / ((fsq.levels - 1) * (1 + fsq.eps) / 2))
     out_codes, out_ids = fsq(z)
     assert torch.equal(out_ids, ids)
@@ -32,8 +36,14 @@ def test_first_dimension_is_least_significant():
     fsq = FSQ()
     codes = fsq.indices_to_codes(torch.tensor([0, 1, 8, 64, 512, 3072]))
     digits = (codes * fsq.half_width + fsq.half_width).round().long()
-    assert digits.tolist() == [[0, 0, 0, 0, 0], [1, 0, 0, 0, 0], [0, 1, 0, 0, 0], [0, 0, 1, 0, 0],
-                               [0, 0, 0, 1, 0], [0, 0, 0, 0, 1]]
+    assert digits.tolist() == [
+        [0, 0, 0, 0, 0],
+        [1, 0, 0, 0, 0],
+        [0, 1, 0, 0, 0],
+        [0, 0, 1, 0, 0],
+        [0, 0, 0, 1, 0],
+        [0, 0, 0, 0, 1],
+    ]
 
 
 def test_levels_reachable_and_centred():
@@ -53,8 +63,10 @@ def test_levels_reachable_and_centred():
 def test_ids_never_out_of_range():
     fsq = FSQ()
     gen = torch.Generator().manual_seed(0)
-    z = torch.cat([torch.randn(5000, 5, generator=gen) * s for s in (0.1, 1, 10, 1e4)]
-                  + [torch.full((1, 5), float("inf")), torch.full((1, 5), -float("inf"))])
+    z = torch.cat(
+        [torch.randn(5000, 5, generator=gen) * s for s in (0.1, 1, 10, 1e4)]
+        + [torch.full((1, 5), float("inf")), torch.full((1, 5), -float("inf"))]
+    )
     _, ids = fsq(z)
     assert ids.min() >= 0 and ids.max() < fsq.codebook_size
     with pytest.raises(ValueError, match=r"\[0, 15360\)"):

@@ -47,7 +47,7 @@ def test_edit_is_exact_for_frozen_statistics_and_local(tokenizer):
     ids = tokens.ids.copy()
     ids[100:103] = new
     norms = [m for m in tokenizer.model.decoder.modules() if isinstance(m, SequenceGroupNorm)]
-    for n, s in zip(norms, stats):
+    for n, s in zip(norms, stats, strict=False):
         n.frozen = s
     with torch.no_grad():
         ref = tokenizer.model.decode_ids(torch.as_tensor(ids)[None])[0].numpy()
@@ -93,7 +93,7 @@ def test_root_displacement_edit_moves_later_frames_rigidly(root):
     after = live.features
     assert np.array_equal(after[:lo], before[:lo])
     np.testing.assert_allclose(after[hi:, 3:72], before[hi:, 3:72], atol=1e-6)  # pose unchanged
-    turn = np.array([heading_of(a) - heading_of(b) for a, b in zip(after[hi:, :3], before[hi:, :3])])
+    turn = np.array([heading_of(a) - heading_of(b) for a, b in zip(after[hi:, :3], before[hi:, :3], strict=False)])
     turn = np.angle(np.exp(1j * turn))
     np.testing.assert_allclose(turn, turn[0], atol=1e-4)  # one yaw for all later frames
     if root == "velocity":
@@ -107,7 +107,9 @@ def test_root_displacement_edit_moves_later_frames_rigidly(root):
     ids = tokens.ids.copy()
     ids[50:52] = [123, 456]
     dev = live.deviation()
-    assert dev["max_feature"] < 0.1 * np.abs(tok.decode_model_features(ids) - tok.decode_model_features(tokens.ids)).max()
+    assert (
+        dev["max_feature"] < 0.1 * np.abs(tok.decode_model_features(ids) - tok.decode_model_features(tokens.ids)).max()
+    )
     # with random weights the statistics' drift, summed over the frames after the edit,
     # moves the root by more: that is why the viewer refreshes when an edit is released
     assert dev["max_root_m"] >= dev["max_feature"]

@@ -24,24 +24,43 @@ def test_paper_preset_parameter_count():
 def test_paper_preset_layer_shapes():
     model = FSQAE()  # the paper preset is the default
     enc = [(type(m).__name__, tuple(m.weight.shape)) for m in model.encoder if isinstance(m, nn.Conv1d)]
-    assert enc == [("Conv1d", (256, 85, 3)), ("Conv1d", (512, 256, 7)), ("Conv1d", (1024, 512, 7)),
-                   ("Conv1d", (5, 1024, 1))]
-    dec = [(type(m).__name__, tuple(m.weight.shape)) for m in model.decoder
-           if isinstance(m, (nn.Conv1d, nn.ConvTranspose1d))]
+    assert enc == [
+        ("Conv1d", (256, 85, 3)),
+        ("Conv1d", (512, 256, 7)),
+        ("Conv1d", (1024, 512, 7)),
+        ("Conv1d", (5, 1024, 1)),
+    ]
+    dec = [
+        (type(m).__name__, tuple(m.weight.shape))
+        for m in model.decoder
+        if isinstance(m, (nn.Conv1d, nn.ConvTranspose1d))
+    ]
     # ConvTranspose1d weights are (in, out, k)
-    assert dec == [("Conv1d", (1024, 5, 1)), ("ConvTranspose1d", (1024, 512, 7)),
-                   ("ConvTranspose1d", (512, 256, 7)), ("Conv1d", (256, 256, 3)), ("Conv1d", (85, 256, 1))]
+    assert dec == [
+        ("Conv1d", (1024, 5, 1)),
+        ("ConvTranspose1d", (1024, 512, 7)),
+        ("ConvTranspose1d", (512, 256, 7)),
+        ("Conv1d", (256, 256, 3)),
+        ("Conv1d", (85, 256, 1)),
+    ]
     for m in model.decoder:
         if isinstance(m, (nn.Conv1d, nn.ConvTranspose1d)):
             assert m.stride == (1,) and m.padding == ((m.kernel_size[0] - 1) // 2,)
     blocks = [m for m in model.modules() if isinstance(m, ResidualBlock)]
     assert [b.conv.in_channels for b in blocks] == [1024, 1024, 512, 256]
     b = blocks[0]
-    assert _shapes(b) == [("conv.weight", (1024, 1024, 3)), ("conv.bias", (1024,)),
-                          ("norm.weight", (1024,)), ("norm.bias", (1024,)),
-                          ("mlp.0.weight", (1024,)), ("mlp.0.bias", (1024,)),
-                          ("mlp.1.weight", (1024, 1024)), ("mlp.1.bias", (1024,)),
-                          ("mlp.3.weight", (1024, 1024)), ("mlp.3.bias", (1024,))]
+    assert _shapes(b) == [
+        ("conv.weight", (1024, 1024, 3)),
+        ("conv.bias", (1024,)),
+        ("norm.weight", (1024,)),
+        ("norm.bias", (1024,)),
+        ("mlp.0.weight", (1024,)),
+        ("mlp.0.bias", (1024,)),
+        ("mlp.1.weight", (1024, 1024)),
+        ("mlp.1.bias", (1024,)),
+        ("mlp.3.weight", (1024, 1024)),
+        ("mlp.3.bias", (1024,)),
+    ]
     assert b.norm.num_groups == 8 and isinstance(b.mlp[0], nn.LayerNorm)
     assert model.fsq.levels_tuple == (8, 8, 8, 6, 5)
 
@@ -77,6 +96,7 @@ def test_decoder_receptive_field_is_ten_frames():
     assert model.decoder_receptive_radius == 10
     codes = model.fsq.indices_to_codes(torch.randint(0, 15360, (1, 60)))
     from motionscope.engine.tokenizer.blocks import SequenceGroupNorm
+
     norms = [m for m in model.decoder.modules() if isinstance(m, SequenceGroupNorm)]
     for n in norms:
         n.frozen = (torch.zeros(1, n.num_groups), torch.ones(1, n.num_groups))

@@ -23,8 +23,9 @@ def smooth_clip(rng: np.random.Generator, frames: int, fps: float = 30.0) -> Mot
     speed = rng.uniform(0.0, 1.2)
     transl = np.stack([speed * t * np.sin(yaw), 0.9 + 0.02 * np.sin(6 * t), speed * t * np.cos(yaw)], axis=1)
     transl += np.array([rng.uniform(-2, 2), 0.0, rng.uniform(-2, 2)])
-    return Motion(fps=fps, global_orient=global_orient, body_pose=body_pose, transl=transl,
-                  betas=rng.normal(0, 0.5, 10))
+    return Motion(
+        fps=fps, global_orient=global_orient, body_pose=body_pose, transl=transl, betas=rng.normal(0, 0.5, 10)
+    )
 
 
 def write_clips(folder: Path, count: int, frames: int = 80, seed: int = 0, fps: float = 30.0) -> Path:

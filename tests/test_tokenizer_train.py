@@ -25,8 +25,9 @@ def data_dir(tmp_path_factory):
 
 def _run(data_dir, out, steps, body, stop_after=None, **kw):
     settings = TrainSettings(steps=steps, **{**TINY, **kw})
-    return train(settings, [str(data_dir)], out, body, device="cpu", progress=False, log=lambda m: None,
-                 stop_after=stop_after)
+    return train(
+        settings, [str(data_dir)], out, body, device="cpu", progress=False, log=lambda m: None, stop_after=stop_after
+    )
 
 
 def test_short_run_lowers_loss_and_writes_checkpoint(data_dir, tmp_path, default_body):
@@ -135,9 +136,11 @@ def test_data_weights_set_each_folders_share_of_the_batch(tmp_path, default_body
     files = find_motion_files([big, small])
     clips = load_clips(files, 30.0)
     groups = [0 if root == big else 1 for root, _ in files]
+
     def small_share(sampler):
         picks = [ci for step in range(50) for ci, _ in sampler.picks(step)]
         return np.mean([groups[ci] == 1 for ci in picks])
+
     by_frames = CropSampler(clips, crop=24, batch=40, seed=0)
     mixed = CropSampler(clips, crop=24, batch=40, seed=0, groups=groups, group_weights=[3, 1])
     assert small_share(by_frames) < 0.03  # 17 of 1601 possible crops
@@ -197,9 +200,9 @@ def test_heading_displacements_are_the_same_step_whichever_way_the_person_faces(
     feats[:, 74] = np.cumsum(0.02 * np.cos(yaw))
     local = to_model_space(feats, "heading")
     world = to_model_space(feats, "velocity")
-    np.testing.assert_allclose(local[1:, 72], 0.0, atol=1e-5)   # no sideways step
+    np.testing.assert_allclose(local[1:, 72], 0.0, atol=1e-5)  # no sideways step
     np.testing.assert_allclose(local[1:, 74], 0.02, atol=1e-5)  # always 2 cm forward
-    assert np.ptp(world[1:, 74]) > 0.03 and t.size == 60       # in world axes the step turns
+    assert np.ptp(world[1:, 74]) > 0.03 and t.size == 60  # in world axes the step turns
     with pytest.raises(ValueError, match="root mode"):
         to_model_space(feats, "sideways")
 
@@ -215,6 +218,7 @@ def test_canonical_placement_round_trips(default_body):
     np.testing.assert_allclose(place(canon, origin, heading), feats, atol=1e-5)
     # the canonical clip is the same motion turned and moved: joint distances are kept
     from motionscope.engine.motion import Motion
+
     a = Motion.from_smplx85(feats, 30).compute_joints(default_body)
     b = Motion.from_smplx85(canon, 30).compute_joints(default_body)
     da = np.linalg.norm(a[:, :, None] - a[:, None], axis=-1)

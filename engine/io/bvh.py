@@ -116,7 +116,7 @@ def _parse_hierarchy(path: str, text: str) -> tuple[list, list, list, list, list
     def need(count: int, what: str) -> list[str]:
         if i + count > n:
             raise MotionFormatError(path, f"truncated BVH: hierarchy ends inside {what}")
-        return tokens[i:i + count]
+        return tokens[i : i + count]
 
     def top_joint(what: str) -> int:
         if not stack or isinstance(stack[-1], tuple):
@@ -163,7 +163,9 @@ def _parse_hierarchy(path: str, text: str) -> tuple[list, list, list, list, list
             try:
                 count = int(count_tok)
             except ValueError:
-                raise MotionFormatError(path, f"joint {names[joint]}: non-numeric channel count {count_tok!r}") from None
+                raise MotionFormatError(
+                    path, f"joint {names[joint]}: non-numeric channel count {count_tok!r}"
+                ) from None
             if not 0 <= count <= 6:
                 raise MotionFormatError(path, f"joint {names[joint]}: channel count must be 0..6, got {count}")
             chans = tuple(need(2 + count, "CHANNELS")[2:])
@@ -193,8 +195,11 @@ def _parse_hierarchy(path: str, text: str) -> tuple[list, list, list, list, list
     if not names:
         raise MotionFormatError(path, "BVH hierarchy has no ROOT joint")
     if stack:
-        raise MotionFormatError(path, f"truncated BVH: hierarchy ends inside joint "
-                                f"{names[stack[-1]] if not isinstance(stack[-1], tuple) else 'End Site'}")
+        raise MotionFormatError(
+            path,
+            f"truncated BVH: hierarchy ends inside joint "
+            f"{names[stack[-1]] if not isinstance(stack[-1], tuple) else 'End Site'}",
+        )
     if i < n:
         raise MotionFormatError(path, f"unexpected {tokens[i]!r} after the hierarchy (expected MOTION)")
     return names, parents, offsets, channels, end_sites
@@ -221,19 +226,24 @@ def _parse_motion(path: str, lines: list[str], first_line: int, num_channels: in
         raise MotionFormatError(path, f"BVH has {expected} frames (needs at least one)")
     m = _HEADER_TIME.match(rows[1][1])
     if not m:
-        raise MotionFormatError(path, f"line {rows[1][0]}: expected 'Frame Time: seconds', got {rows[1][1].strip()[:60]!r}")
+        raise MotionFormatError(
+            path, f"line {rows[1][0]}: expected 'Frame Time: seconds', got {rows[1][1].strip()[:60]!r}"
+        )
     frame_time = _number(path, m.group(1), "Frame Time")
     if frame_time <= 0:
         raise MotionFormatError(path, f"Frame Time must be positive, got {frame_time}")
     data = rows[2:]
     split = [line.split() for _, line in data]
-    for k, (tokens, (lineno, _)) in enumerate(zip(split, data)):
+    for k, (tokens, (lineno, _)) in enumerate(zip(split, data, strict=False)):
         if len(tokens) != num_channels:
             if k == len(data) - 1 and len(tokens) < num_channels and len(data) <= expected:
-                raise MotionFormatError(path, f"truncated BVH: frame {k} (line {lineno}) has "
-                                        f"{len(tokens)} of {num_channels} values")
-            raise MotionFormatError(path, f"frame {k} (line {lineno}) has {len(tokens)} values, "
-                                    f"the hierarchy declares {num_channels} channels")
+                raise MotionFormatError(
+                    path, f"truncated BVH: frame {k} (line {lineno}) has {len(tokens)} of {num_channels} values"
+                )
+            raise MotionFormatError(
+                path,
+                f"frame {k} (line {lineno}) has {len(tokens)} values, the hierarchy declares {num_channels} channels",
+            )
     if len(data) < expected:
         raise MotionFormatError(path, f"truncated BVH: MOTION section has {len(data)} frames, expected {expected}")
     if len(data) > expected:
@@ -241,12 +251,14 @@ def _parse_motion(path: str, lines: list[str], first_line: int, num_channels: in
     try:
         values = np.array([t for tokens in split for t in tokens], dtype=np.float64)
     except ValueError:
-        for k, (tokens, (lineno, _)) in enumerate(zip(split, data)):
+        for k, (tokens, (lineno, _)) in enumerate(zip(split, data, strict=False)):
             for t in tokens:
                 try:
                     float(t)
                 except ValueError:
-                    raise MotionFormatError(path, f"non-numeric value {t[:30]!r} in frame {k} (line {lineno})") from None
+                    raise MotionFormatError(
+                        path, f"non-numeric value {t[:30]!r} in frame {k} (line {lineno})"
+                    ) from None
         raise  # pragma: no cover - np.array and float() agree on what is a number
     values = values.reshape(expected, num_channels)
     if not np.all(np.isfinite(values)):
@@ -262,20 +274,26 @@ def parse_bvh(path: str, raw: bytes) -> BVHData:
     if not m:
         _parse_hierarchy(path, text)  # names the problem when the hierarchy itself is cut or bad
         raise MotionFormatError(path, "truncated BVH: no MOTION section after the hierarchy")
-    names, parents, offsets, channels, end_sites = _parse_hierarchy(path, text[:m.start()])
+    names, parents, offsets, channels, end_sites = _parse_hierarchy(path, text[: m.start()])
     num_channels = sum(len(c) for c in channels)
     if num_channels == 0:
         raise MotionFormatError(path, "BVH hierarchy declares no channels")
     first_line = text.count("\n", 0, m.end()) + 1
     # Normalise line endings: the CMU files mix CRLF and LF.
-    lines = text[m.end():].replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    lines = text[m.end() :].replace("\r\n", "\n").replace("\r", "\n").split("\n")
     if lines and not lines[0].strip():
         lines = lines[1:]
         first_line += 1
     frame_time, values = _parse_motion(path, lines, first_line, num_channels)
-    return BVHData(names=names, parents=np.asarray(parents, dtype=np.int64),
-                   offsets=np.stack(offsets).astype(np.float64), channels=channels,
-                   end_sites=end_sites, frame_time=frame_time, values=values)
+    return BVHData(
+        names=names,
+        parents=np.asarray(parents, dtype=np.int64),
+        offsets=np.stack(offsets).astype(np.float64),
+        channels=channels,
+        end_sites=end_sites,
+        frame_time=frame_time,
+        values=values,
+    )
 
 
 def read_bvh(path: str) -> BVHData:
@@ -308,8 +326,8 @@ def local_transforms(bvh: BVHData) -> tuple[np.ndarray, np.ndarray]:
     t, jn = bvh.num_frames, len(bvh.names)
     rot = np.broadcast_to(np.eye(3), (t, jn, 3, 3)).copy()
     trans = np.broadcast_to(bvh.offsets, (t, jn, 3)).copy()
-    for j, (chans, cols) in enumerate(zip(bvh.channels, bvh.channel_columns())):
-        for name, col in zip(chans, cols):
+    for j, (chans, cols) in enumerate(zip(bvh.channels, bvh.channel_columns(), strict=False)):
+        for name, col in zip(chans, cols, strict=False):
             if name in _ROTATION_CHANNELS:
                 rot[:, j] = rot[:, j] @ _axis_rotation(_ROTATION_CHANNELS[name], bvh.values[:, col])
             else:
@@ -317,8 +335,9 @@ def local_transforms(bvh: BVHData) -> tuple[np.ndarray, np.ndarray]:
     return rot, trans
 
 
-def world_positions(bvh: BVHData, scale: float = CMU_SCALE, path: str = "bvh",
-                    include_end_sites: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def world_positions(
+    bvh: BVHData, scale: float = CMU_SCALE, path: str = "bvh", include_end_sites: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """Forward kinematics.
 
     Returns (positions, world_rotations): (T, J, 3) world joint positions in metres
@@ -348,6 +367,7 @@ def world_positions(bvh: BVHData, scale: float = CMU_SCALE, path: str = "bvh",
         raise MotionFormatError(path, "BVH values too large: joint positions overflow")
     reach = float(np.abs(positions).max(initial=0.0))
     if reach > MAX_REACH_M:  # also keeps the float32 Motion arrays finite
-        raise MotionFormatError(path, f"BVH values too large: a joint lies {reach:.3g} m from the "
-                                f"origin (scale {scale})")
+        raise MotionFormatError(
+            path, f"BVH values too large: a joint lies {reach:.3g} m from the origin (scale {scale})"
+        )
     return positions, world_r

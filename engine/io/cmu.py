@@ -110,8 +110,8 @@ def added_tpose_frames(bvh: BVHData) -> list[int]:
     if bvh.num_frames < 2:
         return []
     rot_cols, pos_cols = [], []
-    for chans, cols in zip(bvh.channels, bvh.channel_columns()):
-        for name, col in zip(chans, cols):
+    for chans, cols in zip(bvh.channels, bvh.channel_columns(), strict=False):
+        for name, col in zip(chans, cols, strict=False):
             (rot_cols if name.endswith("rotation") else pos_cols).append(col)
     if not rot_cols:
         return []
@@ -131,8 +131,11 @@ def bvh_to_motion(bvh: BVHData, path: str, scale: float = CMU_SCALE, fps: float 
     """
     pairs = smplx_mapping(bvh.names)
     if not pairs:
-        raise MotionFormatError(path, "no BVH joint name maps to an SMPL-X joint (joints: "
-                                f"{', '.join(bvh.names[:8])}{', ...' if len(bvh.names) > 8 else ''})")
+        raise MotionFormatError(
+            path,
+            "no BVH joint name maps to an SMPL-X joint (joints: "
+            f"{', '.join(bvh.names[:8])}{', ...' if len(bvh.names) > 8 else ''})",
+        )
     positions, _ = world_positions(bvh, scale=scale, path=path)
     ids = [p[0] for p in pairs]
     cols = [p[1] for p in pairs]
@@ -146,5 +149,9 @@ def bvh_to_motion(bvh: BVHData, path: str, scale: float = CMU_SCALE, fps: float 
         "bvh_scale": float(scale),
         "tpose_frames": added_tpose_frames(bvh),
     }
-    return Motion(fps=bvh.fps if fps is None else fps, joints=positions[:, cols].astype(np.float32),
-                  joint_ids=tuple(ids), meta=meta)
+    return Motion(
+        fps=bvh.fps if fps is None else fps,
+        joints=positions[:, cols].astype(np.float32),
+        joint_ids=tuple(ids),
+        meta=meta,
+    )

@@ -19,8 +19,16 @@ from motionscope.engine.io.formats import INPUT_FORMATS
 from motionscope.engine.motion import Motion, MotionError
 
 
-_CONTAINER_OF_FORMAT = {"params": "npz", "amass": "npz", "smplx85": "npz", "joints": "npz",
-                        "smplx55": "npz|npy", "smplx28": "npz|npy", "humanml22": "npz|npy", "bvh": "bvh"}
+_CONTAINER_OF_FORMAT = {
+    "params": "npz",
+    "amass": "npz",
+    "smplx85": "npz",
+    "joints": "npz",
+    "smplx55": "npz|npy",
+    "smplx28": "npz|npy",
+    "humanml22": "npz|npy",
+    "bvh": "bvh",
+}
 _CONTAINER_WORDS = {"npz": "a NumPy .npz archive", "npy": "a NumPy .npy array", "bvh": "BVH text"}
 _EXTENSION_CONTAINER = {".npz": "npz", ".npy": "npy", ".bvh": "bvh"}
 
@@ -36,8 +44,10 @@ def sniff_container(path: str, head: bytes) -> str:
         return "bvh"
     if not head:
         raise MotionFormatError(path, "file is empty")
-    raise MotionFormatError(path, "not a motion file: the content is neither a NumPy .npz/.npy "
-                            f"archive nor BVH text (starts with {head[:16]!r})")
+    raise MotionFormatError(
+        path,
+        f"not a motion file: the content is neither a NumPy .npz/.npy archive nor BVH text (starts with {head[:16]!r})",
+    )
 
 
 def npz_format(data: dict) -> str:
@@ -51,8 +61,13 @@ def npz_format(data: dict) -> str:
     return "joints"
 
 
-def load_motion(path: str | os.PathLike, fps: float | None = None, input_format: str = "auto",
-                body_model=None, bvh_scale: float = CMU_SCALE) -> Motion:
+def load_motion(
+    path: str | os.PathLike,
+    fps: float | None = None,
+    input_format: str = "auto",
+    body_model=None,
+    bvh_scale: float = CMU_SCALE,
+) -> Motion:
     """Read a motion file into a ``Motion`` (Y-up, metres, radians).
 
     Args:
@@ -87,19 +102,25 @@ def load_motion(path: str | os.PathLike, fps: float | None = None, input_format:
     container = sniff_container(path, head)
     ext = os.path.splitext(path)[1].lower()
     if ext in _EXTENSION_CONTAINER and _EXTENSION_CONTAINER[ext] != container:
-        raise MotionFormatError(path, f"the extension {ext} says {_CONTAINER_WORDS[_EXTENSION_CONTAINER[ext]]}, "
-                                f"but the content is {_CONTAINER_WORDS[container]}")
+        raise MotionFormatError(
+            path,
+            f"the extension {ext} says {_CONTAINER_WORDS[_EXTENSION_CONTAINER[ext]]}, "
+            f"but the content is {_CONTAINER_WORDS[container]}",
+        )
     if input_format != "auto" and container not in _CONTAINER_OF_FORMAT[input_format].split("|"):
-        raise MotionFormatError(path, f"--input-format {input_format} expects "
-                                f"{' or '.join(_CONTAINER_WORDS[c] for c in _CONTAINER_OF_FORMAT[input_format].split('|'))}, "
-                                f"but the content is {_CONTAINER_WORDS[container]}")
+        raise MotionFormatError(
+            path,
+            f"--input-format {input_format} expects "
+            f"{' or '.join(_CONTAINER_WORDS[c] for c in _CONTAINER_OF_FORMAT[input_format].split('|'))}, "
+            f"but the content is {_CONTAINER_WORDS[container]}",
+        )
     try:
         name, motion = _read(path, container, fps, input_format, body_model, bvh_scale)
     except MotionFormatError:
         raise
     except MotionError as err:
         msg = str(err)
-        raise MotionFormatError(path, msg[len(path) + 2:] if msg.startswith(path + ": ") else msg) from None
+        raise MotionFormatError(path, msg[len(path) + 2 :] if msg.startswith(path + ": ") else msg) from None
     motion.meta["source"] = path
     motion.meta["format"] = name
     return motion
@@ -120,11 +141,16 @@ def _read(path: str, container: str, fps, input_format: str, body_model, bvh_sca
     found = npz_format(data)
     if wanted in nf.JOINT_LAYOUTS or wanted == "joints":
         if found != "joints":
-            raise MotionFormatError(path, f"--input-format {wanted} expects a joint array, the file is "
-                                    f"a {found} archive (keys: {sorted(data)})")
+            raise MotionFormatError(
+                path,
+                f"--input-format {wanted} expects a joint array, the file is a {found} archive (keys: {sorted(data)})",
+            )
     elif wanted is not None and wanted != found:
-        raise MotionFormatError(path, f"--input-format {wanted} does not match the file, which looks like "
-                                f"a {found} archive (keys: {sorted(data)})")
+        raise MotionFormatError(
+            path,
+            f"--input-format {wanted} does not match the file, which looks like "
+            f"a {found} archive (keys: {sorted(data)})",
+        )
     if found == "amass":
         return "amass", nf.amass_from_npz(path, data, fps, body_model)
     if found == "smplx85":

@@ -25,11 +25,30 @@ Typical use::
 """
 
 from motionscope.engine.tokenizer.autoencoder import FSQAE, PRESETS, FSQAEConfig
-from motionscope.engine.tokenizer.checkpoint import CheckpointError, TokenizerCheckpoint, load_checkpoint, save_checkpoint
+from motionscope.engine.tokenizer.checkpoint import (
+    CheckpointError,
+    TokenizerCheckpoint,
+    load_checkpoint,
+    save_checkpoint,
+)
 from motionscope.engine.tokenizer.codec import MotionTokenizer, TokenFileError, TokenSequence, load_tokens, save_tokens
 from motionscope.engine.tokenizer.fsq import FSQ, PAPER_LEVELS
 from motionscope.engine.tokenizer.live import LiveDecoder
 
-__all__ = ["FSQ", "PAPER_LEVELS", "FSQAE", "FSQAEConfig", "PRESETS", "CheckpointError", "TokenizerCheckpoint",
-           "load_checkpoint", "save_checkpoint", "MotionTokenizer", "TokenFileError", "TokenSequence",
-           "load_tokens", "save_tokens", "LiveDecoder"]
+__all__ = [
+    "FSQ",
+    "PAPER_LEVELS",
+    "FSQAE",
+    "FSQAEConfig",
+    "PRESETS",
+    "CheckpointError",
+    "TokenizerCheckpoint",
+    "load_checkpoint",
+    "save_checkpoint",
+    "MotionTokenizer",
+    "TokenFileError",
+    "TokenSequence",
+    "load_tokens",
+    "save_tokens",
+    "LiveDecoder",
+]

@@ -22,9 +22,8 @@ shipped CPU-trained checkpoint), ``tiny`` (for tests).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
-import torch
 from torch import Tensor, nn
 
 from motionscope.engine.tokenizer.blocks import ResidualBlock
@@ -48,8 +47,12 @@ class FSQAEConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> "FSQAEConfig":
-        return cls(in_dim=int(d["in_dim"]), widths=tuple(int(w) for w in d["widths"]),
-                   levels=tuple(int(l) for l in d["levels"]), expansion=int(d.get("expansion", 1)))
+        return cls(
+            in_dim=int(d["in_dim"]),
+            widths=tuple(int(w) for w in d["widths"]),
+            levels=tuple(int(l) for l in d["levels"]),
+            expansion=int(d.get("expansion", 1)),
+        )
 
 
 PRESETS: dict[str, FSQAEConfig] = {
@@ -85,20 +88,26 @@ class FSQAE(nn.Module):
         self.fsq = FSQ(config.levels)
         d = self.fsq.dim
         self.encoder = nn.Sequential(
-            nn.Conv1d(config.in_dim, w0, kernel_size=3, padding=1), nn.GELU(),
-            nn.Conv1d(w0, w1, kernel_size=7, padding=3), nn.GELU(),
-            nn.Conv1d(w1, w2, kernel_size=7, padding=3), nn.GELU(),
+            nn.Conv1d(config.in_dim, w0, kernel_size=3, padding=1),
+            nn.GELU(),
+            nn.Conv1d(w0, w1, kernel_size=7, padding=3),
+            nn.GELU(),
+            nn.Conv1d(w1, w2, kernel_size=7, padding=3),
+            nn.GELU(),
             ResidualBlock(w2, config.expansion),
             nn.Conv1d(w2, d, kernel_size=1),
         )
         self.decoder = nn.Sequential(
             nn.Conv1d(d, w2, kernel_size=1),
             ResidualBlock(w2, config.expansion),
-            nn.ConvTranspose1d(w2, w1, kernel_size=7, stride=1, padding=3), nn.GELU(),
+            nn.ConvTranspose1d(w2, w1, kernel_size=7, stride=1, padding=3),
+            nn.GELU(),
             ResidualBlock(w1, config.expansion),
-            nn.ConvTranspose1d(w1, w0, kernel_size=7, stride=1, padding=3), nn.GELU(),
+            nn.ConvTranspose1d(w1, w0, kernel_size=7, stride=1, padding=3),
+            nn.GELU(),
             ResidualBlock(w0, config.expansion),
-            nn.Conv1d(w0, w0, kernel_size=3, padding=1), nn.GELU(),
+            nn.Conv1d(w0, w0, kernel_size=3, padding=1),
+            nn.GELU(),
             nn.Conv1d(w0, config.in_dim, kernel_size=1),
         )
 

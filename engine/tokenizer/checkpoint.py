@@ -80,15 +80,31 @@ class TokenizerCheckpoint:
     root: str = "velocity"
 
 
-def save_checkpoint(path: str | os.PathLike, model: FSQAE, normalizer: Normalizer, fps: float,
-                    preset: str, info: dict | None = None, root: str = "velocity") -> str:
+def save_checkpoint(
+    path: str | os.PathLike,
+    model: FSQAE,
+    normalizer: Normalizer,
+    fps: float,
+    preset: str,
+    info: dict | None = None,
+    root: str = "velocity",
+) -> str:
     """Write an inference checkpoint atomically; returns its id."""
     state = {k: v.detach().cpu().to(torch.float32).clone() for k, v in model.state_dict().items()}
-    atomic_torch_save({
-        "format": FORMAT, "version": VERSION, "config": model.config.to_dict(), "preset": preset,
-        "fps": float(fps), "root": str(root), "normalizer": normalizer.to_dict(),
-        "model": state, "info": info or {},
-    }, path)
+    atomic_torch_save(
+        {
+            "format": FORMAT,
+            "version": VERSION,
+            "config": model.config.to_dict(),
+            "preset": preset,
+            "fps": float(fps),
+            "root": str(root),
+            "normalizer": normalizer.to_dict(),
+            "model": state,
+            "info": info or {},
+        },
+        path,
+    )
     return weights_id(model.config, state)
 
 
@@ -104,7 +120,9 @@ def load_checkpoint(path: str | os.PathLike, device: str | torch.device = "cpu")
     if not isinstance(raw, dict) or raw.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not a motionscope tokenizer checkpoint (no format '{FORMAT}')")
     if int(raw.get("version", 0)) > VERSION:
-        raise CheckpointError(f"{path}: checkpoint version {raw['version']} is newer than this motionscope reads ({VERSION})")
+        raise CheckpointError(
+            f"{path}: checkpoint version {raw['version']} is newer than this motionscope reads ({VERSION})"
+        )
     try:
         config = FSQAEConfig.from_dict(raw["config"])
         model = FSQAE(config)
@@ -116,6 +134,13 @@ def load_checkpoint(path: str | os.PathLike, device: str | torch.device = "cpu")
     if normalizer.mean.shape != (config.in_dim,) or not np.all(normalizer.std > 0):
         raise CheckpointError(f"{path}: normalisation statistics do not match {config.in_dim} channels")
     model.eval().to(device)
-    return TokenizerCheckpoint(model, normalizer, fps, str(raw.get("preset", "custom")),
-                               weights_id(config, raw["model"]), dict(raw.get("info", {})), path,
-                               str(raw.get("root", "velocity" if raw.get("root_velocity") else "absolute")))
+    return TokenizerCheckpoint(
+        model,
+        normalizer,
+        fps,
+        str(raw.get("preset", "custom")),
+        weights_id(config, raw["model"]),
+        dict(raw.get("info", {})),
+        path,
+        str(raw.get("root", "velocity" if raw.get("root_velocity") else "absolute")),
+    )

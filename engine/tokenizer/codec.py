@@ -56,11 +56,17 @@ class TokenSequence:
 
 
 def save_tokens(path: str | os.PathLike, tokens: TokenSequence) -> None:
-    arrays = dict(format=np.array(TOKENS_FORMAT), version=np.array(TOKENS_VERSION),
-                  ids=tokens.ids.astype(np.int32), fps=np.array(float(tokens.fps)),
-                  checkpoint_id=np.array(tokens.checkpoint_id), levels=np.array(tokens.levels, np.int32),
-                  origin=np.asarray(tokens.origin, np.float32), heading=np.array(float(tokens.heading)),
-                  source=np.array(tokens.source))
+    arrays = dict(
+        format=np.array(TOKENS_FORMAT),
+        version=np.array(TOKENS_VERSION),
+        ids=tokens.ids.astype(np.int32),
+        fps=np.array(float(tokens.fps)),
+        checkpoint_id=np.array(tokens.checkpoint_id),
+        levels=np.array(tokens.levels, np.int32),
+        origin=np.asarray(tokens.origin, np.float32),
+        heading=np.array(float(tokens.heading)),
+        source=np.array(tokens.source),
+    )
     atomic_write(path, lambda fh: np.savez(fh, **arrays))
 
 
@@ -88,9 +94,15 @@ def load_tokens(path: str | os.PathLike) -> TokenSequence:
     fps = float(data["fps"])
     if not np.isfinite(fps) or fps <= 0:
         raise TokenFileError(f"{path}: fps must be positive, got {fps}")
-    return TokenSequence(ids.astype(np.int64), fps, str(data["checkpoint_id"]), levels,
-                         np.asarray(data["origin"], np.float32).reshape(3), str(data.get("source", "")),
-                         float(data["heading"]))
+    return TokenSequence(
+        ids.astype(np.int64),
+        fps,
+        str(data["checkpoint_id"]),
+        levels,
+        np.asarray(data["origin"], np.float32).reshape(3),
+        str(data.get("source", "")),
+        float(data["heading"]),
+    )
 
 
 class MotionTokenizer:
@@ -107,8 +119,9 @@ class MotionTokenizer:
         feats = to_model_space(clip.features, self.ckpt.root)
         x = torch.from_numpy(self.ckpt.normalizer.normalize(feats)).to(self.device)[None]
         ids = self.model.tokenize(x)[0].cpu().numpy()
-        return TokenSequence(ids, self.ckpt.fps, self.ckpt.id, self.model.config.levels, clip.origin, source,
-                             clip.heading)
+        return TokenSequence(
+            ids, self.ckpt.fps, self.ckpt.id, self.model.config.levels, clip.origin, source, clip.heading
+        )
 
     @torch.no_grad()
     def decode_model_features(self, ids: np.ndarray) -> np.ndarray:
@@ -123,8 +136,11 @@ class MotionTokenizer:
 
     def decode(self, tokens: TokenSequence) -> Motion:
         if tuple(tokens.levels) != tuple(self.model.config.levels):
-            raise TokenFileError(f"{tokens.source or 'tokens'}: levels {list(tokens.levels)} do not match "
-                                 f"the checkpoint's {list(self.model.config.levels)}")
+            raise TokenFileError(
+                f"{tokens.source or 'tokens'}: levels {list(tokens.levels)} do not match "
+                f"the checkpoint's {list(self.model.config.levels)}"
+            )
         feats = self.decode_features(tokens.ids)
-        return features_to_motion(feats, tokens.fps, tokens.origin, tokens.heading,
-                                  meta={"tokenizer_checkpoint": self.ckpt.id})
+        return features_to_motion(
+            feats, tokens.fps, tokens.origin, tokens.heading, meta={"tokenizer_checkpoint": self.ckpt.id}
+        )

@@ -68,8 +68,11 @@ def find_motion_files(dirs: list[str | os.PathLike]) -> list[tuple[Path, Path]]:
             continue
         if not d.is_dir():
             raise DataError(f"{d}: data folder not found")
-        files = sorted(p for p in d.rglob("*") if p.suffix in MOTION_SUFFIXES and p.is_file()
-                       and not p.name.endswith(SKIPPED_SUFFIXES))
+        files = sorted(
+            p
+            for p in d.rglob("*")
+            if p.suffix in MOTION_SUFFIXES and p.is_file() and not p.name.endswith(SKIPPED_SUFFIXES)
+        )
         if not files:
             raise DataError(f"{d}: no motion files (.npz) found")
         found.extend((d, f) for f in files)
@@ -108,8 +111,9 @@ def is_holdout(root: Path, path: Path, fraction: float) -> bool:
     return h < fraction
 
 
-def split_holdout(files: list[tuple[Path, Path]], fraction: float = 0.1
-                  ) -> tuple[list[tuple[Path, Path]], list[tuple[Path, Path]]]:
+def split_holdout(
+    files: list[tuple[Path, Path]], fraction: float = 0.1
+) -> tuple[list[tuple[Path, Path]], list[tuple[Path, Path]]]:
     """(train, held-out) by path hash; at least one of each when there are >= 2 files."""
     held = [f for f in files if is_holdout(*f, fraction)]
     train = [f for f in files if not is_holdout(*f, fraction)]
@@ -144,8 +148,15 @@ class CropSampler:
             a chosen ratio instead of in proportion to its frames.
     """
 
-    def __init__(self, clips: list[Clip], crop: int, batch: int, seed: int,
-                 groups: list[int] | None = None, group_weights: list[float] | None = None):
+    def __init__(
+        self,
+        clips: list[Clip],
+        crop: int,
+        batch: int,
+        seed: int,
+        groups: list[int] | None = None,
+        group_weights: list[float] | None = None,
+    ):
         self.clips = clips
         self.crop = int(crop)
         self.batch = int(batch)
@@ -180,5 +191,5 @@ class CropSampler:
         picks = self.picks(step)[rank::world]
         crops = []
         for ci, start in picks:
-            crops.append(canonicalize(self.clips[ci].features[start:start + self.crop])[0])
+            crops.append(canonicalize(self.clips[ci].features[start : start + self.crop])[0])
         return torch.from_numpy(np.stack(crops))

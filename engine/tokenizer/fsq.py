@@ -97,8 +97,9 @@ class FSQ(nn.Module):
         """(...) integer ids -> (..., D) float32 normalised codes. Raises on out-of-range ids."""
         indices = torch.as_tensor(indices).to(torch.int64)
         if indices.numel() and (int(indices.min()) < 0 or int(indices.max()) >= self.codebook_size):
-            raise ValueError(f"token ids must lie in [0, {self.codebook_size}), got "
-                             f"[{int(indices.min())}, {int(indices.max())}]")
+            raise ValueError(
+                f"token ids must lie in [0, {self.codebook_size}), got [{int(indices.min())}, {int(indices.max())}]"
+            )
         digits = (indices.unsqueeze(-1) // self.basis.to(indices.device)) % self.levels.to(indices.device)
         hw = self.half_width.to(indices.device)
         return (digits.to(torch.float32) - hw) / hw

@@ -115,7 +115,7 @@ class LiveDecoder:
         with _norm_mode(self.norms, frozen=self.stats):
             out, out_lo = self._decode_window(in_lo, in_hi)
         # A window at a clip end is not trimmed there: keep just the frames [lo, hi).
-        out = out[lo - out_lo:hi - out_lo]
+        out = out[lo - out_lo : hi - out_lo]
         assert out.shape[0] == hi - lo, (out.shape, lo, hi)
         self.model_features[lo:hi] = self.tokenizer.ckpt.normalizer.denormalize(out.float().cpu().numpy())
         if self.tokenizer.ckpt.root != "absolute":  # summed displacements: later frames move too
@@ -138,14 +138,19 @@ class LiveDecoder:
             if r:
                 cut_lo = r if cur_lo > 0 else 0
                 cut_hi = r if cur_hi < self.num_frames else 0
-                x = x[:, :, cut_lo:x.shape[-1] - cut_hi]
+                x = x[:, :, cut_lo : x.shape[-1] - cut_hi]
                 cur_lo, cur_hi = cur_lo + cut_lo, cur_hi - cut_hi
         return x[0].transpose(0, 1), cur_lo
 
     def motion(self) -> Motion:
         """The current decoded clip as a ``Motion`` (origin and fps of the tokens)."""
-        return features_to_motion(self.features, self.tokens.fps, self.tokens.origin, self.tokens.heading,
-                                  meta={"tokenizer_checkpoint": self.tokenizer.ckpt.id})
+        return features_to_motion(
+            self.features,
+            self.tokens.fps,
+            self.tokens.origin,
+            self.tokens.heading,
+            meta={"tokenizer_checkpoint": self.tokenizer.ckpt.id},
+        )
 
     @torch.no_grad()
     def deviation(self) -> dict[str, float]:
@@ -158,5 +163,7 @@ class LiveDecoder:
         model_full = self.tokenizer.decode_model_features(self.ids)
         full = from_model_space(model_full, self.tokenizer.ckpt.root)
         cols = [72, 74]
-        return {"max_feature": float(np.abs(model_full - self.model_features).max()),
-                "max_root_m": float(np.abs(full[:, cols] - self.features[:, cols]).max())}
+        return {
+            "max_feature": float(np.abs(model_full - self.model_features).max()),
+            "max_root_m": float(np.abs(full[:, cols] - self.features[:, cols]).max()),
+        }

@@ -39,9 +39,12 @@ def _kinematics(features: Tensor, body_model) -> tuple[Tensor, Tensor, Tensor]:
     rot = torch.cat([flat[:, SMPLX85_SLICES["global_orient"]], flat[:, SMPLX85_SLICES["body_pose"]]], dim=1)
     local = axis_angle_to_matrix(rot.reshape(b * t, N_BODY_ROT, 3))
     leaves = torch.eye(3, dtype=local.dtype, device=local.device).expand(b * t, len(FIT_JOINTS_28) - N_BODY_ROT, 3, 3)
-    out = body_model.joints_from_rotmats(torch.cat([local, leaves], dim=1),
-                                         transl=flat[:, SMPLX85_SLICES["transl"]],
-                                         betas=flat[:, SMPLX85_SLICES["betas"]], joint_ids=FIT_JOINTS_28)
+    out = body_model.joints_from_rotmats(
+        torch.cat([local, leaves], dim=1),
+        transl=flat[:, SMPLX85_SLICES["transl"]],
+        betas=flat[:, SMPLX85_SLICES["betas"]],
+        joint_ids=FIT_JOINTS_28,
+    )
     return local, out.joints, out.rotmats
 
 

@@ -33,8 +33,15 @@ from motionscope.engine.rotations import geodesic_angle
 from motionscope.engine.tokenizer.losses import _kinematics
 
 BODY = slice(0, 22)
-METRIC_KEYS = ("local_rot_deg", "local_pos_cm", "global_rot_deg", "global_pos_cm", "vel_cm_s",
-               "codebook_usage", "perplexity")
+METRIC_KEYS = (
+    "local_rot_deg",
+    "local_pos_cm",
+    "global_rot_deg",
+    "global_pos_cm",
+    "vel_cm_s",
+    "codebook_usage",
+    "perplexity",
+)
 
 
 class ReconstructionMeter:
@@ -47,8 +54,14 @@ class ReconstructionMeter:
         self.histogram = np.zeros(self.codebook_size, np.int64)
 
     @torch.no_grad()
-    def add(self, target: np.ndarray | torch.Tensor, recon: np.ndarray | torch.Tensor, fps: float,
-            body_model, ids: np.ndarray | torch.Tensor | None = None) -> None:
+    def add(
+        self,
+        target: np.ndarray | torch.Tensor,
+        recon: np.ndarray | torch.Tensor,
+        fps: float,
+        body_model,
+        ids: np.ndarray | torch.Tensor | None = None,
+    ) -> None:
         """One clip: (T, 85) de-normalised features of the reference and reconstruction, and
         optionally its (T,) token ids."""
         tgt = torch.as_tensor(np.asarray(target), dtype=torch.float32)[None]
@@ -86,9 +99,13 @@ class ReconstructionMeter:
         else:
             perplexity = usage = float("nan")
         return {
-            "local_rot_deg": mean("local_rot"), "local_pos_cm": mean("local_pos"),
-            "global_rot_deg": mean("global_rot"), "global_pos_cm": mean("global_pos"),
-            "vel_cm_s": mean("vel"), "codebook_usage": usage, "perplexity": perplexity,
-            "codes_used": int((self.histogram > 0).sum()), "frames": total,
+            "local_rot_deg": mean("local_rot"),
+            "local_pos_cm": mean("local_pos"),
+            "global_rot_deg": mean("global_rot"),
+            "global_pos_cm": mean("global_pos"),
+            "vel_cm_s": mean("vel"),
+            "codebook_usage": usage,
+            "perplexity": perplexity,
+            "codes_used": int((self.histogram > 0).sum()),
+            "frames": total,
         }
-

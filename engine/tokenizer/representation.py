@@ -175,8 +175,9 @@ def from_model_space(features, root: str = "velocity"):
     return out.numpy() if is_np else out
 
 
-def features_to_motion(features: np.ndarray, fps: float, origin: np.ndarray | None = None,
-                       heading: float = 0.0, meta: dict | None = None) -> Motion:
+def features_to_motion(
+    features: np.ndarray, fps: float, origin: np.ndarray | None = None, heading: float = 0.0, meta: dict | None = None
+) -> Motion:
     """(T, 85) canonical features -> Motion placed back by ``origin`` (3,) and ``heading``."""
     return Motion.from_smplx85(place(features, origin, heading), fps=fps, meta=meta)
 
@@ -252,8 +253,10 @@ class Normalizer:
 
     def _like(self, x):
         if isinstance(x, torch.Tensor):
-            return (torch.as_tensor(self.mean, dtype=x.dtype, device=x.device),
-                    torch.as_tensor(self.std, dtype=x.dtype, device=x.device))
+            return (
+                torch.as_tensor(self.mean, dtype=x.dtype, device=x.device),
+                torch.as_tensor(self.std, dtype=x.dtype, device=x.device),
+            )
         return self.mean, self.std
 
     def to_dict(self) -> dict:

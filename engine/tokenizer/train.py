@@ -23,18 +23,24 @@ from __future__ import annotations
 
 import math
 import sys
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
 import torch
 
 from motionscope.engine.tokenizer import distributed
 from motionscope.engine.tokenizer.autoencoder import FSQAE, PRESETS
 from motionscope.engine.tokenizer.checkpoint import CheckpointError, atomic_torch_save, save_checkpoint
-from motionscope.engine.tokenizer.data import (Clip, CropSampler, DataError, find_motion_files, load_clips,
-                                               shard_files, split_holdout)
+from motionscope.engine.tokenizer.data import (
+    Clip,
+    CropSampler,
+    DataError,
+    find_motion_files,
+    load_clips,
+    shard_files,
+    split_holdout,
+)
 from motionscope.engine.tokenizer.losses import LOSSES, reconstruction_loss
 from motionscope.engine.tokenizer.metrics import ReconstructionMeter
 from motionscope.engine.tokenizer.representation import ROOT_MODES, Normalizer, from_model_space, to_model_space
@@ -56,8 +62,8 @@ class TrainSettings:
     loss: str = "global"
     steps: int | None = None  # None: PRESET_DEFAULTS[preset]
     batch: int | None = None  # global batch: crops per step over all processes
-    crop: int = 64            # frames per crop
-    lr: float | None = None   # peak learning rate
+    crop: int = 64  # frames per crop
+    lr: float | None = None  # peak learning rate
     weight_decay: float = 0.0
     seed: int = 0
     fps: float = 30.0
@@ -104,8 +110,9 @@ def lr_at(step: int, total: int, base: float) -> float:
 
 
 @torch.no_grad()
-def evaluate(model: FSQAE, normalizer: Normalizer, clips: list[Clip], body_model,
-             root: str = "velocity") -> dict[str, float]:
+def evaluate(
+    model: FSQAE, normalizer: Normalizer, clips: list[Clip], body_model, root: str = "velocity"
+) -> dict[str, float]:
     """Table A2's metrics (``metrics.py``) of ``model`` on whole clips."""
     was_training = model.training
     model.eval()
@@ -124,10 +131,18 @@ def _resume_path(out: Path) -> Path:
     return out.with_name(out.name + ".resume.pt")
 
 
-def train(settings: TrainSettings, data_dirs: list[str], out: str | Path, body_model,
-          device: str = "auto", fresh: bool = False, progress: bool = True,
-          log: Callable[[str], None] | None = None, eval_clips: int = 64,
-          stop_after: int | None = None) -> dict:
+def train(
+    settings: TrainSettings,
+    data_dirs: list[str],
+    out: str | Path,
+    body_model,
+    device: str = "auto",
+    fresh: bool = False,
+    progress: bool = True,
+    log: Callable[[str], None] | None = None,
+    eval_clips: int = 64,
+    stop_after: int | None = None,
+) -> dict:
     """Run (or resume) training; returns ``{"checkpoint_id", "eval", "history"}`` (main process).
 
     ``body_model``: a ``BodyModel`` (forward kinematics for the loss and metrics).
@@ -142,8 +157,10 @@ def train(settings: TrainSettings, data_dirs: list[str], out: str | Path, body_m
         raise ValueError(f"--batch {settings.batch} must be divisible by the {dist.world} processes")
 
     if settings.data_weights is not None and len(settings.data_weights) != len(data_dirs):
-        raise ValueError(f"{len(settings.data_weights)} data weights for {len(data_dirs)} data folders: "
-                         "give one weight per --data folder")
+        raise ValueError(
+            f"{len(settings.data_weights)} data weights for {len(data_dirs)} data folders: "
+            "give one weight per --data folder"
+        )
     files = find_motion_files(data_dirs)
     train_files, val_files = split_holdout(files, settings.holdout)
     if settings.shard_by_rank and dist.enabled:
@@ -157,26 +174,36 @@ def train(settings: TrainSettings, data_dirs: list[str], out: str | Path, body_m
     if settings.shard_by_rank:
         moments = distributed.all_reduce_sum(moments, dist)
     normalizer = Normalizer.from_moments(moments.numpy())
-    groups = [next(i for i, d in enumerate(map(Path, data_dirs)) if f == d or d in f.parents)
-              for _, f in train_files]  # which --data entry each clip came from
-    sampler = CropSampler(clips, settings.crop, settings.batch, settings.seed, groups,
-                          list(settings.data_weights) if settings.data_weights else None)
-    say(f"tokenizer: {len(clips)} training clips ({sum(c.num_frames for c in clips)} frames at "
+    groups = [
+        next(i for i, d in enumerate(map(Path, data_dirs)) if f == d or d in f.parents) for _, f in train_files
+    ]  # which --data entry each clip came from
+    sampler = CropSampler(
+        clips,
+        settings.crop,
+        settings.batch,
+        settings.seed,
+        groups,
+        list(settings.data_weights) if settings.data_weights else None,
+    )
+    say(
+        f"tokenizer: {len(clips)} training clips ({sum(c.num_frames for c in clips)} frames at "
         f"{settings.fps:g} fps), {len(val)} held out; preset {settings.preset}, loss {settings.loss}, "
-        f"{dist.world} process(es) on {dist.device}")
+        f"{dist.world} process(es) on {dist.device}"
+    )
 
     torch.manual_seed(settings.seed)
     model = FSQAE(PRESETS[settings.preset]).to(dist.device)
     body_model = body_model.to(dist.device)
-    opt = torch.optim.AdamW(model.parameters(), lr=settings.lr, betas=(0.9, 0.99),
-                            weight_decay=settings.weight_decay)
+    opt = torch.optim.AdamW(model.parameters(), lr=settings.lr, betas=(0.9, 0.99), weight_decay=settings.weight_decay)
     start, history, last_eval = 0, [], {}
     resume = _resume_path(out)
     if resume.exists() and not fresh:
         state = torch.load(resume, map_location="cpu", weights_only=True)
         if state.get("settings") != settings.resume_key():
-            raise CheckpointError(f"{resume}: was written by a run with other settings "
-                                  f"({state.get('settings')}); pass --fresh to start over")
+            raise CheckpointError(
+                f"{resume}: was written by a run with other settings "
+                f"({state.get('settings')}); pass --fresh to start over"
+            )
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
         normalizer = Normalizer.from_dict(state["normalizer"])
@@ -185,21 +212,38 @@ def train(settings: TrainSettings, data_dirs: list[str], out: str | Path, body_m
     net = distributed.wrap(model, dist)
 
     def info() -> dict:
-        return {"settings": asdict(settings), "data": [str(d) for d in data_dirs], "step": step_done,
-                "processes": dist.world, "history": history, "eval": last_eval,
-                "train_clips": len(clips), "heldout_clips": [c.source for c in val]}
+        return {
+            "settings": asdict(settings),
+            "data": [str(d) for d in data_dirs],
+            "step": step_done,
+            "processes": dist.world,
+            "history": history,
+            "eval": last_eval,
+            "train_clips": len(clips),
+            "heldout_clips": [c.source for c in val],
+        }
 
     def save() -> None:
         if not dist.is_main:
             return
-        atomic_torch_save({"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step_done,
-                           "settings": settings.resume_key(), "history": history, "eval": last_eval,
-                           "normalizer": normalizer.to_dict()}, resume)
+        atomic_torch_save(
+            {
+                "model": model.state_dict(),
+                "optimizer": opt.state_dict(),
+                "step": step_done,
+                "settings": settings.resume_key(),
+                "history": history,
+                "eval": last_eval,
+                "normalizer": normalizer.to_dict(),
+            },
+            resume,
+        )
         save_checkpoint(out, model, normalizer, settings.fps, settings.preset, info(), rv)
 
     bar = None
     if progress and dist.is_main and start < settings.steps:
         from tqdm import tqdm
+
         bar = tqdm(total=settings.steps, initial=start, desc="train", file=sys.stderr, dynamic_ncols=True)
     step_done = start
     model.train()
@@ -239,6 +283,7 @@ def train(settings: TrainSettings, data_dirs: list[str], out: str | Path, body_m
     result = {"checkpoint_id": None, "eval": last_eval, "history": history}
     if dist.is_main:
         from motionscope.engine.tokenizer.checkpoint import weights_id
+
         result["checkpoint_id"] = weights_id(model.config, model.state_dict())
     distributed.teardown(dist)
     return result

@@ -18,23 +18,46 @@ from motionscope.cli.screen import check_capture_args, run_screen, window_size
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "debug-fit", help="inspect a joints -> SMPL-X fit iteration by iteration (the fit debugger)",
+        "debug-fit",
+        help="inspect a joints -> SMPL-X fit iteration by iteration (the fit debugger)",
         description="Open fit results with their histories (from 'motionscope fit --history'), or fit a "
-                    "joints file live, in the fit debugger: target vs predicted joints with error vectors, "
-                    "iteration slider, loss curves, per-joint and per-frame errors.")
-    p.add_argument("results", nargs="*", metavar="RESULT.npz",
-                   help="one or two fit results (or .history.npz files); two are shown side by side")
+        "joints file live, in the fit debugger: target vs predicted joints with error vectors, "
+        "iteration slider, loss curves, per-joint and per-frame errors.",
+    )
+    p.add_argument(
+        "results",
+        nargs="*",
+        metavar="RESULT.npz",
+        help="one or two fit results (or .history.npz files); two are shown side by side",
+    )
     p.add_argument("--joints", metavar="FILE", help="fit this joints file (npz/npy/BVH) in the app instead")
-    p.add_argument("--recipe", choices=("default", "paper", "both"), default="both",
-                   help="with --joints: which recipe(s) to run (default: both, side by side)")
-    p.add_argument("--iterations", type=int, default=None, metavar="N",
-                   help="with --joints: iteration budget (default: each recipe's own)")
-    p.add_argument("--lowpass", type=float, default=None, metavar="HZ",
-                   help="with --joints: low-pass the joints at HZ before fitting, as 'motionscope fit "
-                        "--lowpass' does (the targets shown are the filtered ones)")
-    p.add_argument("--fit-bones", action="store_true",
-                   help="with --joints: the default recipe also fits bone lengths, as 'motionscope fit "
-                        "--fit-bones' does (for BVH); the paper recipe's run, if any, does not")
+    p.add_argument(
+        "--recipe",
+        choices=("default", "paper", "both"),
+        default="both",
+        help="with --joints: which recipe(s) to run (default: both, side by side)",
+    )
+    p.add_argument(
+        "--iterations",
+        type=int,
+        default=None,
+        metavar="N",
+        help="with --joints: iteration budget (default: each recipe's own)",
+    )
+    p.add_argument(
+        "--lowpass",
+        type=float,
+        default=None,
+        metavar="HZ",
+        help="with --joints: low-pass the joints at HZ before fitting, as 'motionscope fit "
+        "--lowpass' does (the targets shown are the filtered ones)",
+    )
+    p.add_argument(
+        "--fit-bones",
+        action="store_true",
+        help="with --joints: the default recipe also fits bone lengths, as 'motionscope fit "
+        "--fit-bones' does (for BVH); the paper recipe's run, if any, does not",
+    )
     p.add_argument("--frame", type=int, default=0, metavar="F", help="frame to show first")
     add_body_model_argument(p)
     add_window_arguments(p)
@@ -71,8 +94,9 @@ def run(args) -> int:
         recipes = ("paper", "default") if args.recipe == "both" else (args.recipe,)
         overrides = {"iterations": args.iterations} if args.iterations else {}
         try:
-            debugger = FitDebugger.start(motion, body, recipes, lowpass_hz=args.lowpass, fit_bones=args.fit_bones,
-                                         **overrides)
+            debugger = FitDebugger.start(
+                motion, body, recipes, lowpass_hz=args.lowpass, fit_bones=args.fit_bones, **overrides
+            )
         except ValueError as err:  # e.g. a cut-off above half the file's frame rate
             raise UserError(f"{args.joints}: {err}") from None
     else:
@@ -82,7 +106,12 @@ def run(args) -> int:
         except ValueError as err:
             raise UserError(str(err)) from None
     try:
-        return run_screen(fit_debugger_panel(debugger), args, layout=debugger.layout, body_model=body,
-                          before_capture=lambda: [r.wait() for r in debugger.runs])
+        return run_screen(
+            fit_debugger_panel(debugger),
+            args,
+            layout=debugger.layout,
+            body_model=body,
+            before_capture=lambda: [r.wait() for r in debugger.runs],
+        )
     finally:
         debugger.stop()

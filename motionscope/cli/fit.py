@@ -27,8 +27,15 @@ import sys
 import time
 from pathlib import Path
 
-from motionscope.cli.common import (UserError, add_body_model_argument, add_threads_argument, body_model_from_args, log,
-                                     print_json, use_threads)
+from motionscope.cli.common import (
+    UserError,
+    add_body_model_argument,
+    add_threads_argument,
+    body_model_from_args,
+    log,
+    print_json,
+    use_threads,
+)
 
 INPUT_SUFFIXES = (".npz", ".npy", ".bvh")
 #: What joints of another skeleton need: its bones have other lengths (CMU's torso is about
@@ -40,46 +47,83 @@ FIT_INPUT_FORMATS = ("auto", "smplx55", "smplx28", "humanml22", "joints", "bvh",
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
-        "fit", help="fit SMPL-X parameters to joint positions (joint files, BVH), in bulk",
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("inputs", nargs="+", metavar="INPUT",
-                        help="joint files (.npz/.npy), BVH files, or folders of them")
+        "fit",
+        help="fit SMPL-X parameters to joint positions (joint files, BVH), in bulk",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "inputs", nargs="+", metavar="INPUT", help="joint files (.npz/.npy), BVH files, or folders of them"
+    )
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder (created if needed)")
-    parser.add_argument("--recipe", choices=("default", "paper"), default="default",
-                        help="default: analytic init + Levenberg-Marquardt (fast, accurate); "
-                             "paper: appendix A.1 (Kabsch + Adam lr 1e-3, 300 iterations)")
-    parser.add_argument("--input-format", choices=FIT_INPUT_FORMATS, default="auto",
-                        help="input format (default auto: decided by content); SMPL-X parameter "
-                             "files are turned into joints through the body model first")
+    parser.add_argument(
+        "--recipe",
+        choices=("default", "paper"),
+        default="default",
+        help="default: analytic init + Levenberg-Marquardt (fast, accurate); "
+        "paper: appendix A.1 (Kabsch + Adam lr 1e-3, 300 iterations)",
+    )
+    parser.add_argument(
+        "--input-format",
+        choices=FIT_INPUT_FORMATS,
+        default="auto",
+        help="input format (default auto: decided by content); SMPL-X parameter "
+        "files are turned into joints through the body model first",
+    )
     parser.add_argument("--fps", type=float, default=None, help="frame rate of the inputs (overrides theirs)")
-    parser.add_argument("--fit-shape", action="store_true",
-                        help="also fit the body's shape (betas), for joints of another body or skeleton")
-    parser.add_argument("--fit-bones", action="store_true",
-                        help="default recipe: also fit the skeleton's bone lengths, for joints of another "
-                             "skeleton (BVH): the pose is fitted on bones as long as the input's, and "
-                             "written for the body's own skeleton. The report gives the length change of "
-                             "each bone (bone_length_change_cm, e.g. left_hip-left_knee for the thigh), "
-                             "the fitted skeleton's error (mpjpe_mm) "
-                             "and the body's own joints' error (body_mpjpe_mm)")
-    parser.add_argument("--pose-prior", type=float, default=None, metavar="W",
-                        help="default recipe: weight (m^2/rad^2) pulling joint rotations to rest "
-                             "(default 1e-5, no measurable bias on SMPL-X joints); for joints of "
-                             f"another skeleton (CMU BVH) use {FOREIGN_SKELETON_HINT}")
-    parser.add_argument("--lowpass", type=float, default=None, metavar="HZ",
-                        help="low-pass the input joints over time at HZ before fitting (zero-phase "
-                             "Butterworth, 4th-order roll-off), for noisy joints from video or "
-                             "markers; 6 is the usual cut-off for walking. Off by default: it also "
-                             "blunts fast motion (jumps, cartwheels). The report gives the error to "
-                             "the filtered targets and, as input_mpjpe_mm, to the joints as given")
-    parser.add_argument("--history", action="store_true",
-                        help="also write DIR/<stem>.history.npz (per-iteration joints, losses, errors)")
+    parser.add_argument(
+        "--fit-shape",
+        action="store_true",
+        help="also fit the body's shape (betas), for joints of another body or skeleton",
+    )
+    parser.add_argument(
+        "--fit-bones",
+        action="store_true",
+        help="default recipe: also fit the skeleton's bone lengths, for joints of another "
+        "skeleton (BVH): the pose is fitted on bones as long as the input's, and "
+        "written for the body's own skeleton. The report gives the length change of "
+        "each bone (bone_length_change_cm, e.g. left_hip-left_knee for the thigh), "
+        "the fitted skeleton's error (mpjpe_mm) "
+        "and the body's own joints' error (body_mpjpe_mm)",
+    )
+    parser.add_argument(
+        "--pose-prior",
+        type=float,
+        default=None,
+        metavar="W",
+        help="default recipe: weight (m^2/rad^2) pulling joint rotations to rest "
+        "(default 1e-5, no measurable bias on SMPL-X joints); for joints of "
+        f"another skeleton (CMU BVH) use {FOREIGN_SKELETON_HINT}",
+    )
+    parser.add_argument(
+        "--lowpass",
+        type=float,
+        default=None,
+        metavar="HZ",
+        help="low-pass the input joints over time at HZ before fitting (zero-phase "
+        "Butterworth, 4th-order roll-off), for noisy joints from video or "
+        "markers; 6 is the usual cut-off for walking. Off by default: it also "
+        "blunts fast motion (jumps, cartwheels). The report gives the error to "
+        "the filtered targets and, as input_mpjpe_mm, to the joints as given",
+    )
+    parser.add_argument(
+        "--history",
+        action="store_true",
+        help="also write DIR/<stem>.history.npz (per-iteration joints, losses, errors)",
+    )
     parser.add_argument("--device", default="cpu", help="torch device: cpu or cuda (default cpu)")
-    parser.add_argument("--shard", default=None, metavar="K/N",
-                        help="process only shard K of N (0 <= K < N) of the sorted inputs")
-    parser.add_argument("--batch-frames", type=int, default=None, metavar="N",
-                        help="fit inputs together in batches of about N frames (one optimisation "
-                             "per batch; default 200000 on cuda, 0 = one input at a time on cpu); "
-                             "not with --fit-shape, --fit-bones or --history")
+    parser.add_argument(
+        "--shard", default=None, metavar="K/N", help="process only shard K of N (0 <= K < N) of the sorted inputs"
+    )
+    parser.add_argument(
+        "--batch-frames",
+        type=int,
+        default=None,
+        metavar="N",
+        help="fit inputs together in batches of about N frames (one optimisation "
+        "per batch; default 200000 on cuda, 0 = one input at a time on cpu); "
+        "not with --fit-shape, --fit-bones or --history",
+    )
     parser.add_argument("--force", action="store_true", help="refit even when the output is up to date")
     parser.add_argument("--json", action="store_true", help="print one JSON object per input on stdout")
     add_threads_argument(parser)
@@ -105,8 +149,11 @@ def collect_inputs(paths: list[str]) -> list[Path]:
     found: set[Path] = set()
     for p in map(Path, paths):
         if p.is_dir():
-            found.update(f for f in p.rglob("*") if f.is_file() and f.suffix.lower() in INPUT_SUFFIXES
-                         and not f.name.endswith(".history.npz"))
+            found.update(
+                f
+                for f in p.rglob("*")
+                if f.is_file() and f.suffix.lower() in INPUT_SUFFIXES and not f.name.endswith(".history.npz")
+            )
         else:
             found.add(p)  # a missing file is reported per input, not fatal
     return sorted(found, key=lambda f: str(f))
@@ -124,9 +171,16 @@ def output_path(out_dir: Path, source: Path) -> Path:
 def _wanted_report(recipe, fit_shape: bool, lowpass_hz: float | None, fit_bones: bool, body_model, args) -> dict:
     """What a fit is made from besides its input file: an output whose report differs in any
     of these is stale (the input itself: by modification time)."""
-    return {"recipe": recipe.name, "settings": json.loads(json.dumps(recipe.settings())), "fit_shape": fit_shape,
-            "lowpass_hz": lowpass_hz, "fit_bones": fit_bones, "body_model_sha256": body_model.content_hash(),
-            "fps_option": args.fps, "input_format": args.input_format}
+    return {
+        "recipe": recipe.name,
+        "settings": json.loads(json.dumps(recipe.settings())),
+        "fit_shape": fit_shape,
+        "lowpass_hz": lowpass_hz,
+        "fit_bones": fit_bones,
+        "body_model_sha256": body_model.content_hash(),
+        "fps_option": args.fps,
+        "input_format": args.input_format,
+    }
 
 
 def existing_fit(out: Path, source: Path, wanted: dict, need_history: bool) -> dict | None:
@@ -178,8 +232,10 @@ def _write(result, motion, path: Path, out: Path, made_from: dict) -> dict:
     if result.empty_frame_ranges:
         runs = ", ".join(f"{a}-{b}" if b > a else f"{a}" for a, b in result.empty_frame_ranges[:8])
         more = " ..." if len(result.empty_frame_ranges) > 8 else ""
-        log(f"fit: {path}: {fitted.meta['fit']['frames_without_joints']} frames have no joint at all "
-            f"(frames {runs}{more}); their pose is interpolated, not fitted")
+        log(
+            f"fit: {path}: {fitted.meta['fit']['frames_without_joints']} frames have no joint at all "
+            f"(frames {runs}{more}); their pose is interpolated, not fitted"
+        )
     out.parent.mkdir(parents=True, exist_ok=True)
     if result.history is not None:
         result.history.save(history_path(out))
@@ -188,8 +244,12 @@ def _write(result, motion, path: Path, out: Path, made_from: dict) -> dict:
 
 
 def _made_from(args, body_model) -> dict:
-    return {"body_model_sha256": body_model.content_hash(), "body_model": str(body_model.source),
-            "fps_option": args.fps, "input_format": args.input_format}
+    return {
+        "body_model_sha256": body_model.content_hash(),
+        "body_model": str(body_model.source),
+        "fps_option": args.fps,
+        "input_format": args.input_format,
+    }
 
 
 def _fit_one(path: Path, out: Path, args, recipe, body_model) -> dict:
@@ -197,9 +257,18 @@ def _fit_one(path: Path, out: Path, args, recipe, body_model) -> dict:
 
     joints, joint_ids, fps, motion = _load_joints(path, args, body_model)
     use_threads(args, joints.shape[0])
-    result = fit_joints(joints, joint_ids, fps, body_model, recipe=recipe, fit_shape=args.fit_shape,
-                        device=args.device, history=bool(args.history), lowpass_hz=args.lowpass,
-                        fit_bones=args.fit_bones)
+    result = fit_joints(
+        joints,
+        joint_ids,
+        fps,
+        body_model,
+        recipe=recipe,
+        fit_shape=args.fit_shape,
+        device=args.device,
+        history=bool(args.history),
+        lowpass_hz=args.lowpass,
+        fit_bones=args.fit_bones,
+    )
     return _write(result, motion, path, out, _made_from(args, body_model))
 
 
@@ -224,8 +293,10 @@ def run(args) -> int:
     stems: dict[str, Path] = {}
     for p in everything:  # over all shards: two shards must never write the same output
         if p.stem in stems:
-            raise UserError(f"{p}: has the same stem as {stems[p.stem]}; both would write "
-                            f"{output_path(out_dir, p)} (fit them into different --out folders)")
+            raise UserError(
+                f"{p}: has the same stem as {stems[p.stem]}; both would write "
+                f"{output_path(out_dir, p)} (fit them into different --out folders)"
+            )
         stems[p.stem] = p
     inputs = shard_of(everything, k, n)
     if args.batch_frames is None:
@@ -241,8 +312,10 @@ def run(args) -> int:
         raise UserError("--fit-bones: only the default recipe fits bone lengths (the paper's has none)")
     recipe = get_recipe(args.recipe, **overrides)
     if any(p.suffix.lower() == ".bvh" for p in inputs) and not (args.fit_bones and args.pose_prior):
-        log(f"fit: hint: BVH joints come from another skeleton; {FOREIGN_SKELETON_HINT} fits its bone "
-            "lengths instead of folding the spine to match its proportions")
+        log(
+            f"fit: hint: BVH joints come from another skeleton; {FOREIGN_SKELETON_HINT} fits its bone "
+            "lengths instead of folding the spine to match its proportions"
+        )
     body_model = body_model_from_args(args).to(args.device)
     wanted = _wanted_report(recipe, bool(args.fit_shape), args.lowpass, bool(args.fit_bones), body_model, args)
 
@@ -253,13 +326,26 @@ def run(args) -> int:
     batching = args.batch_frames > 0 and not (args.fit_shape or args.fit_bones or args.history)
     pending: list[tuple[Path, Path, tuple]] = []  # loaded inputs waiting for a batch
 
-    def emit(path: Path, out: Path, report: dict | None, status: str, error: str | None = None,
-             wall: float | None = None) -> None:
-        row = {"file": str(path), "output": str(out), "frames": None, "recipe": recipe.name,
-               "mpjpe_mm": None, "seconds": None, "status": status}
+    def emit(
+        path: Path, out: Path, report: dict | None, status: str, error: str | None = None, wall: float | None = None
+    ) -> None:
+        row = {
+            "file": str(path),
+            "output": str(out),
+            "frames": None,
+            "recipe": recipe.name,
+            "mpjpe_mm": None,
+            "seconds": None,
+            "status": status,
+        }
         if report is not None:
-            row.update(frames=report["frames"], fps=report["fps"], mpjpe_mm=report["mpjpe_mm"],
-                       seconds=report["seconds"], iterations=report["iterations"])
+            row.update(
+                frames=report["frames"],
+                fps=report["fps"],
+                mpjpe_mm=report["mpjpe_mm"],
+                seconds=report["seconds"],
+                iterations=report["iterations"],
+            )
             for key in ("input_mpjpe_mm", "body_mpjpe_mm"):
                 if key in report:
                     row[key] = report[key]
@@ -274,8 +360,11 @@ def run(args) -> int:
             print_json(row)
         elif status != "failed":
             to_input = f" ({row['input_mpjpe_mm']:.2f} mm to the unfiltered input)" if "input_mpjpe_mm" in row else ""
-            print(f"{out}\t{row['frames']} frames\t{row['mpjpe_mm']:.2f} mm{to_input}\t{row['seconds']:.2f} s"
-                  + ("\t(up to date)" if status == "skipped" else ""), flush=True)
+            print(
+                f"{out}\t{row['frames']} frames\t{row['mpjpe_mm']:.2f} mm{to_input}\t{row['seconds']:.2f} s"
+                + ("\t(up to date)" if status == "skipped" else ""),
+                flush=True,
+            )
 
     def flush() -> None:
         from motionscope.engine.fitting import fit_joints_batch
@@ -285,20 +374,28 @@ def run(args) -> int:
         start = time.perf_counter()
         use_threads(args, sum(item[2][0].shape[0] for item in pending))
         try:
-            results = fit_joints_batch([item[2][:3] for item in pending], body_model, recipe=recipe,
-                                       lowpass_hz=args.lowpass)
+            results = fit_joints_batch(
+                [item[2][:3] for item in pending], body_model, recipe=recipe, lowpass_hz=args.lowpass
+            )
         except Exception as err:  # e.g. out of GPU memory: fall back to one input at a time
             log(f"fit: batch of {len(pending)} failed ({err}); fitting them one by one")
             results = [None] * len(pending)
         wall = (time.perf_counter() - start) / len(pending)
-        for (path, out, (_, _, _, motion)), result in zip(pending, results):
+        for (path, out, (_, _, _, motion)), result in zip(pending, results, strict=False):
             try:
                 if result is None:
                     t0 = time.perf_counter()
-                    emit(path, out, _fit_one(path, out, args, recipe, body_model), "fitted",
-                         wall=time.perf_counter() - t0)
+                    emit(
+                        path,
+                        out,
+                        _fit_one(path, out, args, recipe, body_model),
+                        "fitted",
+                        wall=time.perf_counter() - t0,
+                    )
                 else:
-                    emit(path, out, _write(result, motion, path, out, _made_from(args, body_model)), "fitted", wall=wall)
+                    emit(
+                        path, out, _write(result, motion, path, out, _made_from(args, body_model)), "fitted", wall=wall
+                    )
             except (ValueError, OSError) as err:
                 emit(path, out, None, "failed", _message(path, err))
         pending.clear()
@@ -322,8 +419,10 @@ def run(args) -> int:
         except (ValueError, OSError) as err:  # MotionFormatError, FitInputError, BodyModelError...
             emit(path, out, None, "failed", _message(path, err))
     flush()
-    log(f"fit: {counts['fitted']} fitted, {counts['skipped']} up to date, {counts['failed']} failed"
-        + (f" (shard {k}/{n} of the inputs)" if n > 1 else ""))
+    log(
+        f"fit: {counts['fitted']} fitted, {counts['skipped']} up to date, {counts['failed']} failed"
+        + (f" (shard {k}/{n} of the inputs)" if n > 1 else "")
+    )
     for path, msg in failed:
         log(f"  failed: {msg}")
     return 1 if failed else 0

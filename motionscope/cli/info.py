@@ -45,8 +45,11 @@ def describe(motion) -> dict:
         for name in PARAM_FIELDS:
             arr = getattr(motion, name)
             if arr is not None:
-                params[name] = {"shape": list(arr.shape), "unit": "m" if name == "transl" else "rad",
-                                "range": _range(arr)}
+                params[name] = {
+                    "shape": list(arr.shape),
+                    "unit": "m" if name == "transl" else "rad",
+                    "range": _range(arr),
+                }
         if motion.betas is not None:
             params["betas"] = {"shape": list(motion.betas.shape), "unit": "", "range": _range(motion.betas)}
         out["params"] = params
@@ -92,23 +95,31 @@ def fit_summary(report: dict) -> str:
 
 
 def print_text(info: dict) -> None:
-    rows = [("file", info["file"]), ("format", info["format"]), ("frames", info["frames"]),
-            ("fps", f"{info['fps']:g}"), ("duration", f"{info['duration_s']:.3f} s")]
+    rows = [
+        ("file", info["file"]),
+        ("format", info["format"]),
+        ("frames", info["frames"]),
+        ("fps", f"{info['fps']:g}"),
+        ("duration", f"{info['duration_s']:.3f} s"),
+    ]
     for name, p in info.get("params", {}).items():
         unit = f" {p['unit']}" if p["unit"] else ""
         rows.append((name, f"{tuple(p['shape'])} range {_fmt_range(p['range'])}{unit}"))
     if "joints" in info:
         jn = info["joints"]
         names = jn.get("source_names")
-        listing = ", ".join(f"{i} {n}" + (f" ({s})" if names else "")
-                            for i, n, s in zip(jn["ids"], jn["names"], names or jn["names"]))
+        listing = ", ".join(
+            f"{i} {n}" + (f" ({s})" if names else "")
+            for i, n, s in zip(jn["ids"], jn["names"], names or jn["names"], strict=False)
+        )
         rows.append(("joints", f"{jn['count']}: {listing}"))
         rows.append(("extent", "  ".join(f"{a} {_fmt_range(r)}" for a, r in jn["extent_m"].items()) + " m"))
         if jn["missing_values"]:
             rows.append(("missing", f"{jn['missing_values']} NaN coordinates"))
     else:
-        rows.append(("joints", "none stored (computed from the parameters by a body model: "
-                               "motionscope export --to joints)"))
+        rows.append(
+            ("joints", "none stored (computed from the parameters by a body model: motionscope export --to joints)")
+        )
     for key in _SHOWN_META:
         if key in info["meta"] and info["meta"][key] not in (None, [], ""):
             rows.append((key, info["meta"][key]))
@@ -132,11 +143,18 @@ def token_file_info(path: str) -> dict | None:
                 return None
             ids, fps = np.asarray(z["ids"]), float(z["fps"])
             levels = [int(v) for v in np.asarray(z["levels"]).reshape(-1)]
-            return {"file": path, "format": "tokens", "tokens": int(ids.size), "fps": fps,
-                    "duration_s": round(ids.size / fps, 6), "checkpoint_id": str(z["checkpoint_id"]),
-                    "fsq_levels": levels, "codebook_size": int(np.prod(levels)) if levels else 0,
-                    "distinct_ids": int(np.unique(ids).size),
-                    "source": str(z["source"]) if "source" in z.files else ""}
+            return {
+                "file": path,
+                "format": "tokens",
+                "tokens": int(ids.size),
+                "fps": fps,
+                "duration_s": round(ids.size / fps, 6),
+                "checkpoint_id": str(z["checkpoint_id"]),
+                "fsq_levels": levels,
+                "codebook_size": int(np.prod(levels)) if levels else 0,
+                "distinct_ids": int(np.unique(ids).size),
+                "source": str(z["source"]) if "source" in z.files else "",
+            }
     except Exception:  # noqa: BLE001 - not an npz, or not one of ours: the motion reader says why
         return None
 
@@ -151,12 +169,20 @@ def run(args: argparse.Namespace) -> int:
         if args.json:
             print_json(tokens)
         else:
-            rows = [("file", tokens["file"]), ("format", "motionscope token file (FSQ ids; decode it with "
-                                                        "motionscope tokenizer decode)"),
-                    ("tokens", f"{tokens['tokens']} at {tokens['fps']:g} fps ({tokens['duration_s']:.3f} s), "
-                               f"{tokens['distinct_ids']} distinct ids"),
-                    ("codebook", f"levels {tokens['fsq_levels']} ({tokens['codebook_size']} codes), "
-                                 f"checkpoint {tokens['checkpoint_id']}")]
+            rows = [
+                ("file", tokens["file"]),
+                ("format", "motionscope token file (FSQ ids; decode it with motionscope tokenizer decode)"),
+                (
+                    "tokens",
+                    f"{tokens['tokens']} at {tokens['fps']:g} fps ({tokens['duration_s']:.3f} s), "
+                    f"{tokens['distinct_ids']} distinct ids",
+                ),
+                (
+                    "codebook",
+                    f"levels {tokens['fsq_levels']} ({tokens['codebook_size']} codes), "
+                    f"checkpoint {tokens['checkpoint_id']}",
+                ),
+            ]
             if tokens["source"]:
                 rows.append(("source", tokens["source"]))
             width = max(len(k) for k, _ in rows)
@@ -171,8 +197,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("info", help="show what a motion file holds",
-                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = subparsers.add_parser(
+        "info",
+        help="show what a motion file holds",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     add_input_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)

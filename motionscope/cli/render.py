@@ -22,31 +22,47 @@ from motionscope.viewer.options import CAMERA_CHOICES, LAYOUTS, SHOW_CHOICES
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
-        "render", help="render motion files to a PNG or an MP4, headless",
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+        "render",
+        help="render motion files to a PNG or an MP4, headless",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("files", nargs="+", metavar="FILE", help="motion files (anything `motionscope info` reads)")
     parser.add_argument("--out", required=True, help="output .png (one frame) or .mp4 (the clip)")
-    parser.add_argument("--frame", type=int, default=None,
-                        help="frame to render to a PNG (default: the middle frame)")
+    parser.add_argument("--frame", type=int, default=None, help="frame to render to a PNG (default: the middle frame)")
     parser.add_argument("--start", type=int, default=0, help="first frame of a video (default 0)")
     parser.add_argument("--end", type=int, default=None, help="frame after the last of a video (default: all)")
     parser.add_argument("--size", default="1280x720", help="image size WxH in pixels (default 1280x720)")
-    parser.add_argument("--camera", choices=("auto",) + CAMERA_CHOICES, default="auto",
-                        help="camera preset; the fixed ones frame the whole motion, follow tracks "
-                             "the body's root (default auto: follow for clips that travel more "
-                             "than 2.5 m, else three_quarter)")
-    parser.add_argument("--layout", choices=LAYOUTS, default="single",
-                        help="several files: overlaid in one view, or side by side (default single)")
-    parser.add_argument("--show", choices=SHOW_CHOICES, default="auto",
-                        help="body mesh, skeleton or both (default auto: mesh for SMPL-X parameters, "
-                             "skeleton for joint files)")
+    parser.add_argument(
+        "--camera",
+        choices=("auto",) + CAMERA_CHOICES,
+        default="auto",
+        help="camera preset; the fixed ones frame the whole motion, follow tracks "
+        "the body's root (default auto: follow for clips that travel more "
+        "than 2.5 m, else three_quarter)",
+    )
+    parser.add_argument(
+        "--layout",
+        choices=LAYOUTS,
+        default="single",
+        help="several files: overlaid in one view, or side by side (default single)",
+    )
+    parser.add_argument(
+        "--show",
+        choices=SHOW_CHOICES,
+        default="auto",
+        help="body mesh, skeleton or both (default auto: mesh for SMPL-X parameters, skeleton for joint files)",
+    )
     parser.add_argument("--labels", action="store_true", help="label the main joints with their names")
     add_body_model_argument(parser)
     parser.add_argument("--fps", type=float, default=None, help="frame rate of the input files (overrides theirs)")
     parser.add_argument("--input-format", choices=INPUT_FORMATS, default="auto", help="input format (default auto)")
-    parser.add_argument("--video-fps", type=float, default=None,
-                        help="frame rate of the MP4 (default: the motion's, at most 60; frames are "
-                             "skipped evenly to get there)")
+    parser.add_argument(
+        "--video-fps",
+        type=float,
+        default=None,
+        help="frame rate of the MP4 (default: the motion's, at most 60; frames are skipped evenly to get there)",
+    )
     parser.add_argument("--samples", type=int, default=4, help="MSAA samples (0 = off; default 4)")
     parser.add_argument("--json", action="store_true", help="print a JSON object instead of the path")
     parser.set_defaults(func=run)
@@ -127,7 +143,7 @@ def run(args) -> int:
         for scene, camera, viewport in views:
             camera.update(scene.root(frame))
             renderer.render(scene, camera, frame, viewport=viewport, target=target.fbo)
-        for _, _, (x, y, w, h) in views[1:]:  # a thin divider between side-by-side views
+        for _, _, (x, y, _w, h) in views[1:]:  # a thin divider between side-by-side views
             target.fbo.clear(0.55, 0.57, 0.62, 1.0, viewport=(x - 1, y, 2, h))
         return target.read()
 
@@ -155,9 +171,18 @@ def run(args) -> int:
         ctx.release()
     seconds = time.perf_counter() - started
     if args.json:
-        print_json({"path": os.path.abspath(out), "frames": len(frames), "first_frame": frames[0],
-                    "size": list(size), "fps": video_fps, "seconds": round(seconds, 3),
-                    "layout": args.layout, "camera": camera_name})
+        print_json(
+            {
+                "path": os.path.abspath(out),
+                "frames": len(frames),
+                "first_frame": frames[0],
+                "size": list(size),
+                "fps": video_fps,
+                "seconds": round(seconds, 3),
+                "layout": args.layout,
+                "camera": camera_name,
+            }
+        )
     else:
         print(os.path.abspath(out))
     return 0
@@ -180,8 +205,9 @@ def write_video(path: str, frames: list[int], fps: float, draw) -> None:
     import imageio.v2 as imageio
     from tqdm import tqdm
 
-    writer = imageio.get_writer(path, fps=fps, codec="libx264", quality=8, pixelformat="yuv420p",
-                                macro_block_size=2, ffmpeg_log_level="error")
+    writer = imageio.get_writer(
+        path, fps=fps, codec="libx264", quality=8, pixelformat="yuv420p", macro_block_size=2, ffmpeg_log_level="error"
+    )
     try:
         for frame in tqdm(frames, desc="render", unit="frame", leave=False):
             writer.append_data(draw(frame))

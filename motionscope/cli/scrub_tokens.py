@@ -17,13 +17,16 @@ from motionscope.cli.common import UserError, add_body_model_argument, add_windo
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "scrub-tokens", help="edit a motion's tokens and watch the decoded motion (the token scrubber)",
+        "scrub-tokens",
+        help="edit a motion's tokens and watch the decoded motion (the token scrubber)",
         description="Show a motion's FSQ tokens along the timeline, edit them (set ids, nudge a digit, "
-                    "copy-paste, splice from a second motion) and see the decoded motion update live, "
-                    "with its reconstruction error per frame; save the edited tokens and decoded motion.")
+        "copy-paste, splice from a second motion) and see the decoded motion update live, "
+        "with its reconstruction error per frame; save the edited tokens and decoded motion.",
+    )
     p.add_argument("input", metavar="FILE", help="a motion (SMPL-X npz, BVH, joints) or a token file (.npz)")
-    p.add_argument("--checkpoint", metavar="CKPT", default=None,
-                   help="tokenizer checkpoint (default: the shipped demo checkpoint)")
+    p.add_argument(
+        "--checkpoint", metavar="CKPT", default=None, help="tokenizer checkpoint (default: the shipped demo checkpoint)"
+    )
     p.add_argument("--splice", metavar="FILE", default=None, help="a second motion (or token file) to splice from")
     p.add_argument("--frame", type=int, default=0, metavar="F", help="frame to show first")
     add_body_model_argument(p)
@@ -52,10 +55,14 @@ def read_input(path: str, tokenizer, body_model):
             except TokenFileError as err:
                 raise UserError(str(err)) from None
             if tuple(tokens.levels) != tuple(tokenizer.model.config.levels):
-                raise UserError(f"{path}: FSQ levels {list(tokens.levels)} do not match the checkpoint's "
-                                f"{list(tokenizer.model.config.levels)}")
+                raise UserError(
+                    f"{path}: FSQ levels {list(tokens.levels)} do not match the checkpoint's "
+                    f"{list(tokenizer.model.config.levels)}"
+                )
             if tokens.checkpoint_id != tokenizer.ckpt.id:
-                log(f"warning: {path} was written by checkpoint {tokens.checkpoint_id}, decoding with {tokenizer.ckpt.id}")
+                log(
+                    f"warning: {path} was written by checkpoint {tokens.checkpoint_id}, decoding with {tokenizer.ckpt.id}"
+                )
             return None, tokens
     try:
         motion = load_motion(path, body_model=body_model)

@@ -33,10 +33,12 @@ from motionscope.cli.common import UserError, add_threads_argument, body_model_f
 DEMO_CHECKPOINT = Path(__file__).resolve().parent.parent / "data" / "tokenizer_demo.pt"
 
 #: How the shipped demo checkpoint was made (``train --preset demo`` defaults to these).
-DEMO_RECIPE = ("motionscope procedural --out PROC --n 400 --seed 0 && "
-               "motionscope fit ../shared/data/cmu/*.bvh --out CMU --fit-shape --pose-prior 1e-3 && "
-               "motionscope tokenizer train --data PROC CMU --data-weights 3 1 --out tokenizer_demo.pt "
-               "--preset demo --threads 1")
+DEMO_RECIPE = (
+    "motionscope procedural --out PROC --n 400 --seed 0 && "
+    "motionscope fit ../shared/data/cmu/*.bvh --out CMU --fit-shape --pose-prior 1e-3 && "
+    "motionscope tokenizer train --data PROC CMU --data-weights 3 1 --out tokenizer_demo.pt "
+    "--preset demo --threads 1"
+)
 
 
 def load_checkpoint_arg(path):
@@ -46,7 +48,9 @@ def load_checkpoint_arg(path):
     try:
         return load_checkpoint(path)
     except CheckpointError as err:
-        hint = " (the shipped demo checkpoint is missing: reinstall motionscope)" if Path(path) == DEMO_CHECKPOINT else ""
+        hint = (
+            " (the shipped demo checkpoint is missing: reinstall motionscope)" if Path(path) == DEMO_CHECKPOINT else ""
+        )
         raise UserError(f"{err}{hint}") from None
 
 
@@ -58,70 +62,125 @@ def _threads(args) -> None:
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("tokenizer", help="train, evaluate and use the FSQ motion tokenizer",
-                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = subparsers.add_parser(
+        "tokenizer",
+        help="train, evaluate and use the FSQ motion tokenizer",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="tokenizer_command", metavar="ACTION")
     parser.set_defaults(func=lambda a: (parser.print_help(sys.stderr), 2)[1])
 
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("--body-model", default=None, metavar="NPZ",
-                        help="SMPL-X .npz for forward kinematics (default: the procedural default body)")
+    common.add_argument(
+        "--body-model",
+        default=None,
+        metavar="NPZ",
+        help="SMPL-X .npz for forward kinematics (default: the procedural default body)",
+    )
     add_threads_argument(common)
 
-    t = sub.add_parser("train", parents=[common], help="train a tokenizer on folders of SMPL-X parameter files",
-                       description="Train (or resume) an FSQ tokenizer. Resumes from OUT.resume.pt when it "
-                                   "exists and was written with the same settings.")
-    t.add_argument("--data", nargs="+", required=True, metavar="DIR",
-                   help="folders (searched recursively, shard sub-folders allowed) of .npz parameter files "
-                        "from `motionscope procedural` or `motionscope fit`")
-    t.add_argument("--data-weights", nargs="+", type=float, default=None, metavar="W",
-                   help="share of each batch per --data folder, in order (e.g. 3 1); default: in "
-                        "proportion to their frames")
+    t = sub.add_parser(
+        "train",
+        parents=[common],
+        help="train a tokenizer on folders of SMPL-X parameter files",
+        description="Train (or resume) an FSQ tokenizer. Resumes from OUT.resume.pt when it "
+        "exists and was written with the same settings.",
+    )
+    t.add_argument(
+        "--data",
+        nargs="+",
+        required=True,
+        metavar="DIR",
+        help="folders (searched recursively, shard sub-folders allowed) of .npz parameter files "
+        "from `motionscope procedural` or `motionscope fit`",
+    )
+    t.add_argument(
+        "--data-weights",
+        nargs="+",
+        type=float,
+        default=None,
+        metavar="W",
+        help="share of each batch per --data folder, in order (e.g. 3 1); default: in proportion to their frames",
+    )
     t.add_argument("--out", required=True, metavar="CKPT", help="checkpoint to write (.pt)")
-    t.add_argument("--preset", choices=("paper", "demo", "tiny"), default="paper",
-                   help="architecture widths: paper (256/512/1024, 21.6 M parameters; default), "
-                        "demo (64/128/256, 1.37 M; the shipped checkpoint), tiny (tests)")
-    t.add_argument("--loss", choices=("global", "local", "local+global"), default="global",
-                   help="training loss (Table A2; default global)")
-    t.add_argument("--steps", type=int, default=None,
-                   help="optimiser steps (default: paper 20000, demo 1500, tiny 100)")
-    t.add_argument("--batch", type=int, default=None,
-                   help="global batch in crops, summed over processes (default: paper 32, demo 16, tiny 4)")
+    t.add_argument(
+        "--preset",
+        choices=("paper", "demo", "tiny"),
+        default="paper",
+        help="architecture widths: paper (256/512/1024, 21.6 M parameters; default), "
+        "demo (64/128/256, 1.37 M; the shipped checkpoint), tiny (tests)",
+    )
+    t.add_argument(
+        "--loss",
+        choices=("global", "local", "local+global"),
+        default="global",
+        help="training loss (Table A2; default global)",
+    )
+    t.add_argument(
+        "--steps", type=int, default=None, help="optimiser steps (default: paper 20000, demo 1500, tiny 100)"
+    )
+    t.add_argument(
+        "--batch",
+        type=int,
+        default=None,
+        help="global batch in crops, summed over processes (default: paper 32, demo 16, tiny 4)",
+    )
     t.add_argument("--crop", type=int, default=64, help="frames per training crop (default 64)")
-    t.add_argument("--lr", type=float, default=None, help="peak learning rate (default: paper 2e-4, demo and tiny 1e-3)")
+    t.add_argument(
+        "--lr", type=float, default=None, help="peak learning rate (default: paper 2e-4, demo and tiny 1e-3)"
+    )
     t.add_argument("--seed", type=int, default=0, help="seed: initialisation and batches (default 0)")
     t.add_argument("--fps", type=float, default=30.0, help="token rate; clips are resampled to it (default 30)")
-    t.add_argument("--root", choices=("velocity", "heading", "absolute"), default="velocity",
-                   help="how the root enters the network: x/z as per-frame displacements (default); "
-                        "heading: HumanML3D's root (heading change, heading-free rotation, displacements "
-                        "in the heading frame); absolute: the smplx_85 layout taken literally. See "
-                        "engine/tokenizer/representation.py")
+    t.add_argument(
+        "--root",
+        choices=("velocity", "heading", "absolute"),
+        default="velocity",
+        help="how the root enters the network: x/z as per-frame displacements (default); "
+        "heading: HumanML3D's root (heading change, heading-free rotation, displacements "
+        "in the heading frame); absolute: the smplx_85 layout taken literally. See "
+        "engine/tokenizer/representation.py",
+    )
     t.add_argument("--holdout", type=float, default=0.1, help="fraction of files held out for evaluation (default 0.1)")
     t.add_argument("--eval-every", type=int, default=500, help="evaluate every N steps (default 500)")
     t.add_argument("--ckpt-every", type=int, default=250, help="write the checkpoint every N steps (default 250)")
     t.add_argument("--device", default="auto", help="auto (cuda if available), cpu, cuda (default auto)")
-    t.add_argument("--shard-by-rank", action="store_true",
-                   help="with torchrun: each process reads only its share of the shard sub-folders")
+    t.add_argument(
+        "--shard-by-rank",
+        action="store_true",
+        help="with torchrun: each process reads only its share of the shard sub-folders",
+    )
     t.add_argument("--fresh", action="store_true", help="ignore OUT.resume.pt and start over")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.add_argument("--json", action="store_true", help="print the result as JSON")
     t.set_defaults(func=run_train)
 
-    e = sub.add_parser("eval", parents=[common], help="Table A2's metrics of a checkpoint on motion files",
-                       description="Reconstruct every clip (encode, decode) and print local/global rotation "
-                                   "and position errors, velocity error, codebook usage and perplexity "
-                                   "(definitions: motionscope.engine.tokenizer.metrics).")
+    e = sub.add_parser(
+        "eval",
+        parents=[common],
+        help="Table A2's metrics of a checkpoint on motion files",
+        description="Reconstruct every clip (encode, decode) and print local/global rotation "
+        "and position errors, velocity error, codebook usage and perplexity "
+        "(definitions: motionscope.engine.tokenizer.metrics).",
+    )
     e.add_argument("checkpoint", nargs="?", default=None, metavar="CKPT", help="checkpoint (default: the shipped demo)")
     e.add_argument("--data", nargs="+", required=True, metavar="DIR", help="folders or files of parameter .npz")
-    e.add_argument("--split", choices=("all", "heldout"), default="all",
-                   help="all files, or only those the training hold-out rule keeps aside (default all)")
+    e.add_argument(
+        "--split",
+        choices=("all", "heldout"),
+        default="all",
+        help="all files, or only those the training hold-out rule keeps aside (default all)",
+    )
     e.add_argument("--holdout", type=float, default=0.1, help="hold-out fraction for --split heldout (default 0.1)")
     e.add_argument("--json", action="store_true", help="print one JSON object")
     e.set_defaults(func=run_eval)
 
-    en = sub.add_parser("encode", help="motion file -> token file",
-                        description="Encode a parameter-form motion into one token per frame (at the "
-                                    "checkpoint's fps). Token file format: motionscope.engine.tokenizer.codec.")
+    en = sub.add_parser(
+        "encode",
+        help="motion file -> token file",
+        description="Encode a parameter-form motion into one token per frame (at the "
+        "checkpoint's fps). Token file format: motionscope.engine.tokenizer.codec.",
+    )
     en.add_argument("motion", metavar="MOTION", help="motion .npz with SMPL-X parameters")
     en.add_argument("--out", required=True, metavar="TOKENS", help="token file to write (.npz)")
     en.add_argument("--checkpoint", default=None, metavar="CKPT", help="checkpoint (default: the shipped demo)")
@@ -143,25 +202,49 @@ def run_train(args) -> int:
 
     _threads(args)
     try:
-        settings = TrainSettings(preset=args.preset, loss=args.loss, steps=args.steps, batch=args.batch,
-                                 crop=args.crop, lr=args.lr, seed=args.seed, fps=args.fps, holdout=args.holdout,
-                                 eval_every=args.eval_every, ckpt_every=args.ckpt_every,
-                                 shard_by_rank=args.shard_by_rank, root=args.root,
-                                 data_weights=args.data_weights)
+        settings = TrainSettings(
+            preset=args.preset,
+            loss=args.loss,
+            steps=args.steps,
+            batch=args.batch,
+            crop=args.crop,
+            lr=args.lr,
+            seed=args.seed,
+            fps=args.fps,
+            holdout=args.holdout,
+            eval_every=args.eval_every,
+            ckpt_every=args.ckpt_every,
+            shard_by_rank=args.shard_by_rank,
+            root=args.root,
+            data_weights=args.data_weights,
+        )
     except ValueError as err:
         raise UserError(f"tokenizer train: {err}") from None
     body = body_model_from_args(args)
     try:
-        result = train(settings, args.data, args.out, body, device=args.device, fresh=args.fresh,
-                       progress=not args.no_progress, log=log)
+        result = train(
+            settings,
+            args.data,
+            args.out,
+            body,
+            device=args.device,
+            fresh=args.fresh,
+            progress=not args.no_progress,
+            log=log,
+        )
     except (DataError, CheckpointError) as err:
         raise UserError(str(err)) from None
     except ValueError as err:
         raise UserError(f"tokenizer train: {err}") from None
     if result["checkpoint_id"] is None:  # not the main process
         return 0
-    summary = {"checkpoint": str(args.out), "checkpoint_id": result["checkpoint_id"], "steps": settings.steps,
-               "final_loss": result["history"][-1] if result["history"] else None, "eval": result["eval"]}
+    summary = {
+        "checkpoint": str(args.out),
+        "checkpoint_id": result["checkpoint_id"],
+        "steps": settings.steps,
+        "final_loss": result["history"][-1] if result["history"] else None,
+        "eval": result["eval"],
+    }
     if args.json:
         print_json(summary)
     else:
@@ -192,10 +275,15 @@ def run_eval(args) -> int:
     if args.json:
         print_json(result)
         return 0
-    rows = [("local rotation error", "local_rot_deg", "deg"), ("local position error", "local_pos_cm", "cm"),
-            ("global rotation error", "global_rot_deg", "deg"), ("global position error", "global_pos_cm", "cm"),
-            ("velocity error", "vel_cm_s", "cm/s"), ("codebook usage", "codebook_usage", "fraction"),
-            ("perplexity", "perplexity", "codes")]
+    rows = [
+        ("local rotation error", "local_rot_deg", "deg"),
+        ("local position error", "local_pos_cm", "cm"),
+        ("global rotation error", "global_rot_deg", "deg"),
+        ("global position error", "global_pos_cm", "cm"),
+        ("velocity error", "vel_cm_s", "cm/s"),
+        ("codebook usage", "codebook_usage", "fraction"),
+        ("perplexity", "perplexity", "codes"),
+    ]
     print(f"{ckpt.path} (id {ckpt.id}) on {len(clips)} clips, {result['frames']} frames at {ckpt.fps:g} fps")
     for label, key, unit in rows:
         print(f"  {label:24s} {result[key]:10.4g} {unit}")
@@ -219,11 +307,17 @@ def run_encode(args) -> int:
         save_tokens(args.out, tokens)
     except OSError as err:
         raise UserError(f"{args.out}: cannot write ({err.strerror or err})") from None
-    summary = {"tokens": str(args.out), "frames": tokens.num_frames, "fps": tokens.fps,
-               "checkpoint_id": tokens.checkpoint_id, "distinct_ids": int(len(set(tokens.ids.tolist())))}
+    summary = {
+        "tokens": str(args.out),
+        "frames": tokens.num_frames,
+        "fps": tokens.fps,
+        "checkpoint_id": tokens.checkpoint_id,
+        "distinct_ids": int(len(set(tokens.ids.tolist()))),
+    }
     print_json(summary) if args.json else print(
         f"{args.out}: {tokens.num_frames} tokens at {tokens.fps:g} fps, {summary['distinct_ids']} distinct, "
-        f"checkpoint {tokens.checkpoint_id}")
+        f"checkpoint {tokens.checkpoint_id}"
+    )
     return 0
 
 

@@ -10,27 +10,42 @@ from __future__ import annotations
 
 import os
 
-from motionscope.cli.common import UserError, add_body_model_argument, add_window_arguments, body_model_from_args, print_json
+from motionscope.cli.common import (
+    UserError,
+    add_body_model_argument,
+    add_window_arguments,
+    body_model_from_args,
+    print_json,
+)
 from motionscope.cli.screen import capture, check_capture_args, open_platform, window_size
 from motionscope.viewer.options import LAYOUTS
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "view", help="open motion files in the interactive viewer",
+        "view",
+        help="open motion files in the interactive viewer",
         description="Open motion files (BVH, SMPL-X / AMASS / joint .npz, .npy) in the viewer. "
-                    "Keys: Space play/pause, Left/Right step, Home/End, F frame the body, "
-                    "1-4 camera presets (front, side, top, follow), Ctrl+O open, Ctrl+P screenshot.")
+        "Keys: Space play/pause, Left/Right step, Home/End, F frame the body, "
+        "1-4 camera presets (front, side, top, follow), Ctrl+O open, Ctrl+P screenshot.",
+    )
     p.add_argument("files", nargs="*", metavar="FILE", help="motion files to open")
-    p.add_argument("--layout", choices=LAYOUTS, default=None,
-                   help="one view with every motion, or two views side by side "
-                        "(default: side-by-side for exactly two files, else single)")
+    p.add_argument(
+        "--layout",
+        choices=LAYOUTS,
+        default=None,
+        help="one view with every motion, or two views side by side "
+        "(default: side-by-side for exactly two files, else single)",
+    )
     add_body_model_argument(p)
     p.add_argument("--play", action="store_true", help="start playing")
     add_window_arguments(p, frames_note="default with --screenshot: 30")
-    p.add_argument("--json", action="store_true",
-                   help="with --screenshot: print the capture's path, size, the motions shown and "
-                        "any load errors as one JSON object")
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="with --screenshot: print the capture's path, size, the motions shown and "
+        "any load errors as one JSON object",
+    )
     p.set_defaults(func=run)
 
 
@@ -43,13 +58,31 @@ def run(args) -> int:
     layout = args.layout or ("side-by-side" if len(args.files) == 2 else "single")
     body_model = body_model_from_args(args) if args.body_model else None
     frames = args.frames if args.frames is not None else (30 if args.screenshot else None)
-    return view(args.files, layout=layout, body_model=body_model, size=size, play=args.play,
-                screenshot=args.screenshot, frames=frames, headless=args.headless, as_json=args.json)
+    return view(
+        args.files,
+        layout=layout,
+        body_model=body_model,
+        size=size,
+        play=args.play,
+        screenshot=args.screenshot,
+        frames=frames,
+        headless=args.headless,
+        as_json=args.json,
+    )
 
 
-def view(files: list[str], layout: str = "single", body_model=None, size=(1600, 900), play: bool = False,
-         screenshot: str | None = None, frames: int | None = None, headless: bool = False,
-         motions=(), as_json: bool = False) -> int:
+def view(
+    files: list[str],
+    layout: str = "single",
+    body_model=None,
+    size=(1600, 900),
+    play: bool = False,
+    screenshot: str | None = None,
+    frames: int | None = None,
+    headless: bool = False,
+    motions=(),
+    as_json: bool = False,
+) -> int:
     """Open the app on ``files`` (and in-memory ``motions``: (Motion, name) pairs) and run it.
 
     Used by ``view`` and by ``demo``. Raises ``UserError`` when no window can be opened.
@@ -73,9 +106,15 @@ def view(files: list[str], layout: str = "single", body_model=None, size=(1600, 
             shape = capture(app, frames or 30, screenshot)
             errors = [text for text, is_error in app.state.messages if is_error]
             if as_json:
-                print_json({"screenshot": os.path.abspath(screenshot), "size": [shape[1], shape[0]],
-                            "frame": app.state.playback.frame,
-                            "motions": [it.path or it.name for it in app.state.items], "errors": errors})
+                print_json(
+                    {
+                        "screenshot": os.path.abspath(screenshot),
+                        "size": [shape[1], shape[0]],
+                        "frame": app.state.playback.frame,
+                        "motions": [it.path or it.name for it in app.state.items],
+                        "errors": errors,
+                    }
+                )
             else:
                 print(os.path.abspath(screenshot))
             if errors:  # the capture shows the error; the exit status says it, as for any bad input

@@ -87,8 +87,15 @@ class App:
             for tests so they neither read nor write it (recent files go to a throwaway list).
     """
 
-    def __init__(self, platform: Platform, body_model=None, body_model_path: str | None = None,
-                 panels: Iterable[Panel] = (), layout: str = "single", persist: bool = True):
+    def __init__(
+        self,
+        platform: Platform,
+        body_model=None,
+        body_model_path: str | None = None,
+        panels: Iterable[Panel] = (),
+        layout: str = "single",
+        persist: bool = True,
+    ):
         if layout not in LAYOUTS:
             raise ValueError(f"unknown layout {layout!r} (choose from {', '.join(LAYOUTS)})")
         self.platform = platform
@@ -119,12 +126,16 @@ class App:
         self.shell = Shell()
         self.panels: list[Panel] = [scene_panel.PANEL, timeline.PANEL, *panels]
         # Panel objects are module-level defaults: give each app its own copies.
-        self.panels = [Panel(p.title, p.draw, p.dock, p.open, p.window_flags, p.quit_guard, p.min_width)
-                       for p in self.panels]
+        self.panels = [
+            Panel(p.title, p.draw, p.dock, p.open, p.window_flags, p.quit_guard, p.min_width) for p in self.panels
+        ]
         self.viewports = Viewports()
         self.recent = RecentFiles(persist=persist)
-        self.state = AppState(layout=layout, recent_files=list(self.recent.paths),
-                              gl_info=f"{self.ctx.info['GL_RENDERER']}, OpenGL {self.ctx.info['GL_VERSION']}")
+        self.state = AppState(
+            layout=layout,
+            recent_files=list(self.recent.paths),
+            gl_info=f"{self.ctx.info['GL_RENDERER']}, OpenGL {self.ctx.info['GL_VERSION']}",
+        )
         self.probe = probe_mod.Probe()
         self._nodes: dict[int, _ItemNodes] = {}
         self._layout_built = False
@@ -238,17 +249,29 @@ class App:
         print(f"error: {message}", file=sys.stderr, flush=True)
         self.state.error(message, title="The file could not be read")
 
-    def add_motion(self, motion: Motion, name: str, path: str | None = None,
-                   viewport: int | None = None, nodes: _ItemNodes | None = None) -> SceneItem:
+    def add_motion(
+        self,
+        motion: Motion,
+        name: str,
+        path: str | None = None,
+        viewport: int | None = None,
+        nodes: _ItemNodes | None = None,
+    ) -> SceneItem:
         """Show ``motion``; raises when its nodes cannot be built (e.g. no body model)."""
         state = self.state
         index = len(state.items)
         if viewport is None:
             viewport = index % state.num_viewports
         palette = BODY_COLORS if motion.has_params else PALETTE
-        item = SceneItem(uid=state.new_uid(), name=name, motion=motion, path=path,
-                         colour=palette[index % len(palette)], viewport=viewport,
-                         show_skeleton=not motion.has_params)
+        item = SceneItem(
+            uid=state.new_uid(),
+            name=name,
+            motion=motion,
+            path=path,
+            colour=palette[index % len(palette)],
+            viewport=viewport,
+            show_skeleton=not motion.has_params,
+        )
         self._nodes[item.uid] = nodes if nodes is not None else self._build_nodes(motion)
         first_in_viewport = not state.items_in(viewport)
         state.items.append(item)
@@ -440,8 +463,12 @@ class App:
         io = imgui.get_io()
         # Nothing moving and no input for a few frames: let the window wait for events
         # (a viewer left open for hours should not keep a CPU core busy).
-        idle = (self._quiet_frames > 3 and not self.state.playback.playing and not self._loading
-                and not imgui.is_any_mouse_down())
+        idle = (
+            self._quiet_frames > 3
+            and not self.state.playback.playing
+            and not self._loading
+            and not imgui.is_any_mouse_down()
+        )
         self.platform.begin_frame(io, wait=idle)
         self._quiet_frames = 0 if self.platform.input.last_flush_count else self._quiet_frames + 1
         shortcuts.begin_frame(self.platform.input.last_presses)
@@ -488,8 +515,12 @@ class App:
         t1 = time.perf_counter()
         self._draw(imgui.get_draw_data())
         if self._first_frame_file is not None and self.report_first_frame_since is not None:
-            print(f"view: {self._first_frame_file} on screen {time.perf_counter() - self.report_first_frame_since:.2f} s "
-                  "after start", file=sys.stderr, flush=True)
+            print(
+                f"view: {self._first_frame_file} on screen {time.perf_counter() - self.report_first_frame_since:.2f} s "
+                "after start",
+                file=sys.stderr,
+                flush=True,
+            )
             self.report_first_frame_since = None
         if self._screenshot_path is not None:
             self._save_screenshot(self._screenshot_path)
@@ -518,8 +549,9 @@ class App:
             iio.imwrite(tmp, self.platform.screenshot())
             os.replace(tmp, path)  # never a half-written PNG under the real name
         except OSError as err:
-            self.state.error(f"{path}: cannot save the screenshot ({err.strerror or err})",
-                             title="The screenshot could not be saved")
+            self.state.error(
+                f"{path}: cannot save the screenshot ({err.strerror or err})", title="The screenshot could not be saved"
+            )
             return
         self.state.info(f"saved {os.path.abspath(path)}")
 
@@ -588,18 +620,26 @@ class App:
         internal = imgui.internal
         vp = imgui.get_main_viewport()
         internal.dock_builder_remove_node(DOCKSPACE_ID)
-        internal.dock_builder_add_node(DOCKSPACE_ID, imgui.DockNodeFlags_.passthru_central_node
-                                       | imgui.DockNodeFlags_.no_docking_over_central_node
-                                       | imgui.internal.DockNodeFlagsPrivate_.dock_space)
+        internal.dock_builder_add_node(
+            DOCKSPACE_ID,
+            imgui.DockNodeFlags_.passthru_central_node
+            | imgui.DockNodeFlags_.no_docking_over_central_node
+            | imgui.internal.DockNodeFlagsPrivate_.dock_space,
+        )
         internal.dock_builder_set_node_size(DOCKSPACE_ID, vp.work_size)
         style = imgui.get_style()
-        timeline_h = (imgui.get_frame_height_with_spacing() + 2 * style.item_spacing.y + timeline.SCRUB_HEIGHT
-                      + 2 * style.window_padding.y)
+        timeline_h = (
+            imgui.get_frame_height_with_spacing()
+            + 2 * style.item_spacing.y
+            + timeline.SCRUB_HEIGHT
+            + 2 * style.window_padding.y
+        )
         bottom_h = timeline_h / max(vp.work_size.y, 1)
         bottom, rest = internal.dock_builder_split_node_py(DOCKSPACE_ID, imgui.Dir.down, min(bottom_h, 0.4))[1:]
         right_w = max([330] + [p.min_width for p in self.panels if p.dock == "right"])
-        right, rest = internal.dock_builder_split_node_py(rest, imgui.Dir.right,
-                                                          min(right_w / max(vp.work_size.x, 1), 0.4))[1:]
+        right, rest = internal.dock_builder_split_node_py(
+            rest, imgui.Dir.right, min(right_w / max(vp.work_size.x, 1), 0.4)
+        )[1:]
         # The timeline needs no title: hide its tab bar while it is alone (a small triangle
         # in its corner brings the tab back for re-docking).
         bottom_node = internal.dock_builder_get_node(bottom)
@@ -626,20 +666,27 @@ class App:
             items = [it for it in self.state.items_in(index) if it.visible]
             if items:
                 width = max(imgui.calc_text_size(it.name).x for it in items)
-                draw_list.add_rect_filled((rect.x + 4, rect.y + 4),
-                                          (rect.x + 32 + width, rect.y + 10 + line_h * len(items)), pill, 5.0)
+                draw_list.add_rect_filled(
+                    (rect.x + 4, rect.y + 4), (rect.x + 32 + width, rect.y + 10 + line_h * len(items)), pill, 5.0
+                )
             y = rect.y + 7
             for item in items:
                 r, g, b = item.colour
-                draw_list.add_rect_filled((rect.x + 10, y + 4), (rect.x + 20, y + 14),
-                                          imgui.get_color_u32(imgui.ImVec4(r, g, b, 1.0)), 2.0)
+                draw_list.add_rect_filled(
+                    (rect.x + 10, y + 4), (rect.x + 20, y + 14), imgui.get_color_u32(imgui.ImVec4(r, g, b, 1.0)), 2.0
+                )
                 draw_list.add_text((rect.x + 26, y), text_col, item.name)
                 y += line_h
             if len(self.viewports.rects) > 1 and not self.state.link_cameras and index == self.state.active_viewport:
                 # Which view the camera keys act on, when the views move independently.
                 accent = imgui.get_color_u32(imgui.Col_.slider_grab)
-                draw_list.add_rect((rect.x + 1, rect.y + 1), (rect.x + rect.w - 1, rect.y + rect.h - 1), accent,
-                                   rounding=0.0, thickness=2.0)
+                draw_list.add_rect(
+                    (rect.x + 1, rect.y + 1),
+                    (rect.x + rect.w - 1, rect.y + rect.h - 1),
+                    accent,
+                    rounding=0.0,
+                    thickness=2.0,
+                )
             camera = self.viewports.preset_names[index].replace("_", "-")
             size = imgui.calc_text_size(camera)
             cx = rect.x + rect.w - size.x - 10
@@ -668,7 +715,7 @@ class App:
         fb.clear(*background, 0.0, depth=1.0)  # alpha 0: the views gather their contact shadow there
         self.viewports.draw(self.renderer, passes, fb, scale, fb_h, cleared=background)
         self._scene_draw_time = time.perf_counter() - t0
-        views = [r for r, p in zip(self.viewports.pixel_rects(scale), passes) if p]
+        views = [r for r, p in zip(self.viewports.pixel_rects(scale), passes, strict=False) if p]
         self.ui_renderer.render(draw_data, fb, fill=(CLEAR_COLOUR, views))
 
     def close(self) -> None:

@@ -17,10 +17,17 @@ from imgui_bundle import imgui
 
 from motionscope.viewer.ui.probe import mark
 
-STRIP_FLAGS = (imgui.WindowFlags_.no_title_bar | imgui.WindowFlags_.no_resize | imgui.WindowFlags_.no_move
-               | imgui.WindowFlags_.no_docking | imgui.WindowFlags_.no_saved_settings
-               | imgui.WindowFlags_.no_scrollbar | imgui.WindowFlags_.no_focus_on_appearing
-               | imgui.WindowFlags_.no_bring_to_front_on_focus | imgui.WindowFlags_.no_nav)
+STRIP_FLAGS = (
+    imgui.WindowFlags_.no_title_bar
+    | imgui.WindowFlags_.no_resize
+    | imgui.WindowFlags_.no_move
+    | imgui.WindowFlags_.no_docking
+    | imgui.WindowFlags_.no_saved_settings
+    | imgui.WindowFlags_.no_scrollbar
+    | imgui.WindowFlags_.no_focus_on_appearing
+    | imgui.WindowFlags_.no_bring_to_front_on_focus
+    | imgui.WindowFlags_.no_nav
+)
 
 
 def u32(r: float, g: float, b: float, a: float = 1.0) -> int:
@@ -118,9 +125,19 @@ def frame_at_mouse(x0: float, width: float, num_frames: int) -> int:
     return int(round(min(max(fx, 0.0), 1.0) * max(num_frames - 1, 0)))
 
 
-def value_strip(name: str, values: np.ndarray, frame: int, x0: float, width: float, height: float,
-                full: float, unit_scale: float = 1e3, unit: str = "mm", label: str = "",
-                highlight: tuple[int, int] | None = None) -> int | None:
+def value_strip(
+    name: str,
+    values: np.ndarray,
+    frame: int,
+    x0: float,
+    width: float,
+    height: float,
+    full: float,
+    unit_scale: float = 1e3,
+    unit: str = "mm",
+    label: str = "",
+    highlight: tuple[int, int] | None = None,
+) -> int | None:
     """Bars of ``values`` (T,) (NaN = none) over the frame axis, height relative to the largest,
     coloured by ``error_ramp(values, full)``; the playhead as a line; the worst frame marked.
     Returns the frame clicked, else None. Marked as ``name`` for scripted clicks."""
@@ -136,8 +153,11 @@ def value_strip(name: str, values: np.ndarray, frame: int, x0: float, width: flo
     dl.add_rect_filled((x0, y0), (x0 + width, y0 + height), u32(0.1, 0.105, 0.12, 1.0), 2.0)
     if highlight is not None:
         lo, hi = highlight
-        dl.add_rect_filled((_x_of(lo, x0, width, n) - 1, y0), (_x_of(max(hi - 1, lo), x0, width, n) + 1, y0 + height),
-                           u32(0.95, 0.8, 0.3, 0.22))
+        dl.add_rect_filled(
+            (_x_of(lo, x0, width, n) - 1, y0),
+            (_x_of(max(hi - 1, lo), x0, width, n) + 1, y0 + height),
+            u32(0.95, 0.8, 0.3, 0.22),
+        )
     finite = np.isfinite(values)
     top = float(np.nanmax(values)) if finite.any() else 0.0
     # Heights are relative to the largest value, but never to less than a tenth of ``full``:
@@ -155,20 +175,33 @@ def value_strip(name: str, values: np.ndarray, frame: int, x0: float, width: flo
         dl.add_triangle_filled((wx - 4, y0), (wx + 4, y0), (wx, y0 + 6), u32(1.0, 0.35, 0.3))
     px = float(_x_of(frame, x0, width, n))
     dl.add_line((px, y0), (px, y0 + height), u32(0.95, 0.95, 0.97, 0.9), 1.5)
-    text = f"{label}  max {top * unit_scale:.{1 if top * unit_scale >= 0.1 or top == 0 else 3}f} {unit}" if label else ""
+    text = (
+        f"{label}  max {top * unit_scale:.{1 if top * unit_scale >= 0.1 or top == 0 else 3}f} {unit}" if label else ""
+    )
     if text:
         dl.add_text((x0 + 4, y0 + 1), u32(0.85, 0.87, 0.9, 0.85), text)
     if hovered and n:
         f = frame_at_mouse(x0, width, n)
         v = values[f]
-        imgui.set_tooltip(f"frame {f}: " + (f"{v * unit_scale:.1f} {unit}" if np.isfinite(v) else "no data")
-                          + "\nclick to go to this frame")
+        imgui.set_tooltip(
+            f"frame {f}: "
+            + (f"{v * unit_scale:.1f} {unit}" if np.isfinite(v) else "no data")
+            + "\nclick to go to this frame"
+        )
     return clicked
 
 
-def cell_strip(name: str, colours: np.ndarray, frame: int, x0: float, width: float, height: float,
-               selection: tuple[int, int] | None = None, highlight: tuple[int, int] | None = None,
-               tooltip=None) -> tuple[str, int] | None:
+def cell_strip(
+    name: str,
+    colours: np.ndarray,
+    frame: int,
+    x0: float,
+    width: float,
+    height: float,
+    selection: tuple[int, int] | None = None,
+    highlight: tuple[int, int] | None = None,
+    tooltip=None,
+) -> tuple[str, int] | None:
     """One coloured cell per frame (``colours`` (T, 3)); the selection outlined, edited frames
     underlined. Returns ("press", f) when the mouse goes down on frame f, ("drag", f) while
     it is held and moved, ("release", f) when released, else None."""

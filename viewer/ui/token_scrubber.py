@@ -35,8 +35,7 @@ from motionscope.viewer.ui import actions as A
 from motionscope.viewer.ui.panel import Panel
 from motionscope.viewer.ui.probe import mark
 from motionscope.viewer.ui.shortcuts import was_pressed
-from motionscope.viewer.ui.strips import (cell_strip, frame_colours, fsq_digits, fsq_ids, timeline_strip,
-                                          value_strip)
+from motionscope.viewer.ui.strips import cell_strip, frame_colours, fsq_digits, fsq_ids, timeline_strip, value_strip
 
 ORIGINAL_COLOUR = (0.62, 0.70, 0.84)
 DECODED_COLOUR = (0.92, 0.66, 0.45)
@@ -81,8 +80,15 @@ class TokenSession:
         second: another motion (or ``TokenSequence``) whose tokens can be spliced in.
     """
 
-    def __init__(self, tokenizer: MotionTokenizer, body_model, motion: Motion | None = None,
-                 tokens: TokenSequence | None = None, second=None, name: str = "motion"):
+    def __init__(
+        self,
+        tokenizer: MotionTokenizer,
+        body_model,
+        motion: Motion | None = None,
+        tokens: TokenSequence | None = None,
+        second=None,
+        name: str = "motion",
+    ):
         if (motion is None) == (tokens is None):
             raise ValueError("give a motion or a token sequence")
         self.tokenizer = tokenizer
@@ -96,8 +102,9 @@ class TokenSession:
 
             tokens = tokenizer.encode(motion, source=name)
             clip = motion_to_clip(motion, tokenizer.ckpt.fps, name)
-            self.original = features_to_motion(clip.features, clip.fps, clip.origin, clip.heading,
-                                               meta={"source": name})
+            self.original = features_to_motion(
+                clip.features, clip.fps, clip.origin, clip.heading, meta={"source": name}
+            )
             self.original_is_decode = False
         else:
             self.original = tokenizer.decode(tokens)
@@ -127,7 +134,7 @@ class TokenSession:
         if self.num_frames < 2:
             return
         before = self._snapshot("warm-up")
-        self.live.edit(self.num_frames // 2, self.ids[self.num_frames // 2:self.num_frames // 2 + 1].copy())
+        self.live.edit(self.num_frames // 2, self.ids[self.num_frames // 2 : self.num_frames // 2 + 1].copy())
         self._restore(before)
         self.version = 0
 
@@ -244,8 +251,16 @@ class TokenSession:
     # ------------------------------------------------------------------ undo
     def _snapshot(self, label: str) -> _Snapshot:
         lv = self.live
-        return _Snapshot(lv.ids.copy(), lv.model_features.copy(), lv.features.copy(), list(lv.stats), lv.stale,
-                         self.affected, self.joints.copy(), label)
+        return _Snapshot(
+            lv.ids.copy(),
+            lv.model_features.copy(),
+            lv.features.copy(),
+            list(lv.stats),
+            lv.stale,
+            self.affected,
+            self.joints.copy(),
+            label,
+        )
 
     def _restore(self, s: _Snapshot) -> None:
         import torch
@@ -328,8 +343,10 @@ class _ShowDecoded:
         if last is not None and s.reported is not last:
             s.reported = last
             lo, hi = last.affected
-            app.state.info(f"{last.label}: decode {last.decode_ms:.1f} ms (frames {lo}-{hi - 1}), "
-                           f"joints {last.joints_ms:.1f} ms, scene {scene_ms:.1f} ms")
+            app.state.info(
+                f"{last.label}: decode {last.decode_ms:.1f} ms (frames {lo}-{hi - 1}), "
+                f"joints {last.joints_ms:.1f} ms, scene {scene_ms:.1f} ms"
+            )
 
 
 @dataclass(frozen=True)
@@ -350,7 +367,7 @@ class _Screen:
         self.shown_version = -1
         self.reported = None
         self.side_by_side = True
-        self.colour_by = 0           # 0: token id, 1..5: FSQ digit 0..4
+        self.colour_by = 0  # 0: token id, 1..5: FSQ digit 0..4
         self.selection = (0, 1)
         self._press: int | None = None
         self.set_token = 0
@@ -389,8 +406,11 @@ class _Screen:
         imgui.text("Colour cells by")
         imgui.same_line()
         imgui.set_next_item_width(-1)
-        _, self.colour_by = imgui.combo("##colour_by", self.colour_by,
-                                        ["token id"] + [f"FSQ digit {i} ({n} levels)" for i, n in enumerate(s.levels)])
+        _, self.colour_by = imgui.combo(
+            "##colour_by",
+            self.colour_by,
+            ["token id"] + [f"FSQ digit {i} ({n} levels)" for i, n in enumerate(s.levels)],
+        )
         mark("tokens.colour_by")
         imgui.separator()
         lo, hi = self.selection
@@ -445,8 +465,12 @@ class _Screen:
             a, b = self.splice_range
             changed, pair = imgui.input_int2("##splice", [a, b - 1])
             if changed:
-                a, b = sorted((int(np.clip(pair[0], 0, s.second.num_frames - 1)),
-                               int(np.clip(pair[1], 0, s.second.num_frames - 1))))
+                a, b = sorted(
+                    (
+                        int(np.clip(pair[0], 0, s.second.num_frames - 1)),
+                        int(np.clip(pair[1], 0, s.second.num_frames - 1)),
+                    )
+                )
                 self.splice_range = (a, b + 1)
             imgui.same_line()
             if imgui.button("Splice at selection"):
@@ -468,8 +492,10 @@ class _Screen:
         if imgui.button("Full decode"):
             s.refresh()
         if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
-            imgui.set_tooltip("Decode the whole sequence again (removes the small drift of the frozen\n"
-                              "normalisation statistics that live edits use)")
+            imgui.set_tooltip(
+                "Decode the whole sequence again (removes the small drift of the frozen\n"
+                "normalisation statistics that live edits use)"
+            )
         if s.last is not None:
             r = s.last
             imgui.text_disabled(f"last edit: {r.label}")
@@ -524,6 +550,7 @@ class _Screen:
 
                 def tip(f: int) -> str:
                     return f"frame {f}: id {int(s.ids[f])}, digits {list(int(v) for v in s.digits()[f])}"
+
                 event = cell_strip("tokens.strip", colours, frame, x0, width, 22.0, self.selection, s.affected, tip)
                 if event is not None:
                     kind, f = event
@@ -540,8 +567,17 @@ class _Screen:
             if axis is not None:
                 x0, width = axis
                 what = "this file's own decode (no original motion)" if s.original_is_decode else "original"
-                clicked = value_strip("tokens.error_strip", s.error, frame, x0, width, 22.0, ERROR_FULL / 2,
-                                      label=f"{'pose' if s.root_relative else 'world'} error vs {what}", highlight=s.affected)
+                clicked = value_strip(
+                    "tokens.error_strip",
+                    s.error,
+                    frame,
+                    x0,
+                    width,
+                    22.0,
+                    ERROR_FULL / 2,
+                    label=f"{'pose' if s.root_relative else 'world'} error vs {what}",
+                    highlight=s.affected,
+                )
                 if clicked is not None:
                     out += [A.SetPlaying(False), A.SeekFrame(clicked)]
         return out
