@@ -80,7 +80,7 @@ def run(args) -> int:
         raise UserError("--fit-bones: only the default recipe fits bone lengths (use --recipe default or both)")
     check_capture_args(args)
     window_size(args)  # a bad --size exits before any fitting starts
-    from motionscope.viewer.ui.fit_debugger import FitDebugger, fit_debugger_panel
+    from motionscope.viewer.ui.screens.fit_debugger import FitDebugger, panel
 
     body = None
     if args.joints:
@@ -107,7 +107,7 @@ def run(args) -> int:
             raise UserError(str(err)) from None
     try:
         return run_screen(
-            fit_debugger_panel(debugger),
+            panel(debugger),
             args,
             layout=debugger.layout,
             body_model=body,
