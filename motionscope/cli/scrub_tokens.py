@@ -38,7 +38,7 @@ def read_input(path: str, tokenizer, body_model):
     """(motion, tokens): exactly one of them set. Token files are told apart by their format key."""
     import numpy as np
 
-    from motionscope.engine.io import load_motion
+    from motionscope.engine.io import load_motion, npz_tag
     from motionscope.engine.tokenizer.codec import TOKENS_FORMAT, TokenFileError, load_tokens
 
     if not os.path.exists(path):
@@ -46,7 +46,7 @@ def read_input(path: str, tokenizer, body_model):
     if path.endswith(".npz"):
         try:
             with np.load(path, allow_pickle=False) as z:
-                is_tokens = "format" in z.files and str(z["format"]) == TOKENS_FORMAT
+                is_tokens = npz_tag(z) == TOKENS_FORMAT
         except Exception:  # noqa: BLE001 - let the motion loader say what is wrong
             is_tokens = False
         if is_tokens:
