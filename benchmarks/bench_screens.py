@@ -33,10 +33,10 @@ def main() -> None:
     from motionscope.cli.tokenizer import DEMO_CHECKPOINT
     from motionscope.defaults import load_body_model
     from motionscope.engine.tokenizer import LiveDecoder, MotionTokenizer, load_checkpoint
-    from motionscope.viewer.ui.app import App
+    from motionscope.engine.token_session import TokenSession
     from motionscope.viewer.ui.driver import Driver
     from motionscope.viewer.ui.platform_headless import HeadlessPlatform
-    from motionscope.viewer.ui.token_scrubber import TokenSession, token_scrubber_panel
+    from motionscope.viewer.ui.screens.registry import open_app
 
     body = load_body_model()
     tok = MotionTokenizer(load_checkpoint(DEMO_CHECKPOINT))
@@ -44,12 +44,8 @@ def main() -> None:
     session = TokenSession(tok, body, motion=walk, name="walk")
     raw = LiveDecoder(tok, session.tokens)
     raw.edit(80, session.ids[80:81].copy())  # warm-up, as the session does
-    app = App(
-        HeadlessPlatform((1280, 720), delta_time=1 / 30),
-        body_model=body,
-        panels=[token_scrubber_panel(session)],
-        layout="side-by-side",
-        persist=False,
+    app = open_app(
+        "token-scrubber", session, HeadlessPlatform((1280, 720), delta_time=1 / 30), body_model=body, persist=False
     )
     drive = Driver(app)
     drive.frames(4)

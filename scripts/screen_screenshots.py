@@ -122,22 +122,15 @@ def token_scrubber(body, out: Path) -> None:
     from motionscope.cli.demo import demo_motion
     from motionscope.cli.tokenizer import DEMO_CHECKPOINT
     from motionscope.engine.tokenizer import MotionTokenizer, load_checkpoint
-    from motionscope.viewer.ui.app import App
+    from motionscope.engine.token_session import TokenSession
     from motionscope.viewer.ui.driver import Driver
     from motionscope.viewer.ui.platform_headless import HeadlessPlatform
-    from motionscope.viewer.ui.token_scrubber import TokenSession, token_scrubber_panel
+    from motionscope.viewer.ui.screens.registry import open_app
 
     tokenizer = MotionTokenizer(load_checkpoint(DEMO_CHECKPOINT))
-    session = TokenSession(
-        tokenizer, body, motion=demo_motion(body, "walk"), second=demo_motion(body, "jump"), name="walk"
-    )
-    app = App(
-        HeadlessPlatform(SIZE, delta_time=1 / 30),
-        body_model=body,
-        panels=[token_scrubber_panel(session, source="walk.npz")],
-        layout="side-by-side",
-        persist=False,
-    )
+    walk, jump = demo_motion(body, "walk"), demo_motion(body, "jump")
+    session = TokenSession(tokenizer, body, motion=walk, second=jump, name="walk", source="walk.npz")
+    app = open_app("token-scrubber", session, HeadlessPlatform(SIZE, delta_time=1 / 30), body_model=body, persist=False)
     try:
         drive = Driver(app)
         drive.frames(4)

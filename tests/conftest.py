@@ -44,3 +44,18 @@ def default_body():
     from motionscope.defaults import load_body_model
 
     return load_body_model()
+
+
+@pytest.fixture(scope="session")
+def tiny_tokenizer():
+    """A ``MotionTokenizer`` of the tiny preset with fixed random weights: for screens and
+    tools that need a tokenizer but not a good one (independent of any trained file)."""
+    from motionscope.engine.tokenizer import FSQAE, PRESETS, MotionTokenizer
+    from motionscope.engine.tokenizer.checkpoint import TokenizerCheckpoint
+    from motionscope.engine.tokenizer.representation import Normalizer
+
+    torch.manual_seed(0)
+    model = FSQAE(PRESETS["tiny"]).eval()
+    return MotionTokenizer(
+        TokenizerCheckpoint(model, Normalizer.identity(), 30.0, "tiny", "tiny-test", root="velocity")
+    )

@@ -11,6 +11,7 @@ from rating_fixtures import small_spec
 from motionscope.engine.rating.alignment_view import AlignmentView
 from motionscope.engine.rating.session import RatingSession
 from motionscope.engine.rating.store import Store
+from motionscope.engine.token_session import TokenSession
 from motionscope.viewer.ui import screens
 from motionscope.viewer.ui.panel import Panel
 from motionscope.viewer.ui.screens import registry
@@ -24,18 +25,22 @@ def test_every_screen_module_registers_itself_under_its_own_name():
     modules = names - helpers - {"registry", "common"}
     found = registry.available()
     assert set(found) == {m.replace("_", "-") for m in modules}
-    assert {"fit-debugger", "rating", "alignment"} <= set(found)
+    assert {"fit-debugger", "rating", "alignment", "token-scrubber"} <= set(found)
     for name, entry in found.items():
         assert registry.get(name) is entry
 
 
-def test_each_screen_builds_its_panel_for_its_model(tmp_path):
+def test_each_screen_builds_its_panel_for_its_model(tmp_path, tiny_tokenizer, default_body):
+    from motionscope.cli.demo import demo_motion
+
+    walk = demo_motion(default_body, "walk").slice(0, 30)
     with Store(tmp_path / "r.db", create=True) as store:
         store.create_study(small_spec(n_items=2, methods=("m_one", "m_two"), raters=("ann",)))
         models = {
             "fit-debugger": FitDebugger(),
             "rating": RatingSession(store, rater="ann"),
             "alignment": AlignmentView(store),
+            "token-scrubber": TokenSession(tiny_tokenizer, default_body, motion=walk, name="walk"),
         }
         for name, model in models.items():
             entry = registry.get(name)
@@ -43,6 +48,7 @@ def test_each_screen_builds_its_panel_for_its_model(tmp_path):
             assert isinstance(panel, Panel) and panel.title == entry.title
         assert registry.get("rating").layout_for(models["rating"]) == "side-by-side"
         assert registry.get("fit-debugger").layout_for(models["fit-debugger"]) == "single"  # no fit loaded
+        assert registry.get("token-scrubber").layout_for(models["token-scrubber"]) == "side-by-side"
 
 
 def test_an_unknown_screen_is_refused_with_the_known_names():

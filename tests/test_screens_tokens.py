@@ -9,34 +9,21 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 
 from motionscope.engine.io import load_motion, save_motion
-from motionscope.engine.tokenizer import FSQAE, PRESETS, MotionTokenizer, load_tokens, save_tokens
-from motionscope.engine.tokenizer.checkpoint import TokenizerCheckpoint, load_checkpoint, save_checkpoint
-from motionscope.engine.tokenizer.representation import Normalizer
+from motionscope.engine.tokenizer import MotionTokenizer, load_tokens, save_tokens
+from motionscope.engine.tokenizer.checkpoint import load_checkpoint, save_checkpoint
 from imgui_bundle import imgui
 from ui_helpers import require_gl
 
+from motionscope.engine.token_session import TokenSession, default_save_paths
 from motionscope.viewer.testing import check_reference
-from motionscope.viewer.ui.app import App
 from motionscope.viewer.ui.driver import Driver
 from motionscope.viewer.ui.platform_headless import HeadlessPlatform
-from motionscope.viewer.ui.token_scrubber import TokenSession, token_scrubber_panel
+from motionscope.viewer.ui.screens.registry import open_app
 
 REFERENCE = Path(__file__).parent / "reference"
 FRAMES = 60
-
-
-@pytest.fixture(scope="module")
-def tokenizer():
-    """The tiny preset with fixed random weights (the screen does not care how good it is;
-    this keeps the tests independent of any trained file)."""
-    torch.manual_seed(0)
-    model = FSQAE(PRESETS["tiny"]).eval()
-    return MotionTokenizer(
-        TokenizerCheckpoint(model, Normalizer.identity(), 30.0, "tiny", "tiny-test", root="velocity")
-    )
 
 
 @pytest.fixture(scope="module")
@@ -48,12 +35,8 @@ def walk(default_body):
 
 def make_app(session, size=(1280, 800)):
     require_gl()
-    app = App(
-        HeadlessPlatform(size, delta_time=0.05),
-        body_model=session.body,
-        panels=[token_scrubber_panel(session)],
-        layout="side-by-side",
-        persist=False,
+    app = open_app(
+        "token-scrubber", session, HeadlessPlatform(size, delta_time=0.05), body_model=session.body, persist=False
     )
     Driver(app).frames(3)
     return app
@@ -72,8 +55,8 @@ def assert_same_motion(a, b):
         assert np.array_equal(getattr(a, key), getattr(b, key)), key
 
 
-def test_edit_a_range_changes_only_nearby_frames_and_undo_restores_exactly(tokenizer, default_body, walk):
-    session = TokenSession(tokenizer, default_body, motion=walk, name="walk")
+def test_edit_a_range_changes_only_nearby_frames_and_undo_restores_exactly(tiny_tokenizer, default_body, walk):
+    session = TokenSession(tiny_tokenizer, default_body, motion=walk, name="walk")
     app = make_app(session)
     drive = Driver(app)
     try:
@@ -95,7 +78,7 @@ def test_edit_a_range_changes_only_nearby_frames_and_undo_restores_exactly(token
         drive.frames(2)
         changed = np.flatnonzero(session.ids != before_ids)
         assert changed.tolist() == list(range(30, 35))  # the selection, nothing else
-        r = tokenizer.model.decoder_receptive_radius
+        r = tiny_tokenizer.model.decoder_receptive_radius
         assert session.affected == (30 - r, 35 + r)
         after = decoded(app)
         lo, hi = session.affected
@@ -138,11 +121,11 @@ def test_edit_a_range_changes_only_nearby_frames_and_undo_restores_exactly(token
         app.close()
 
 
-def test_set_copy_paste_splice_undo_and_save(tokenizer, default_body, walk, tmp_path):
+def test_set_copy_paste_splice_undo_and_save(tiny_tokenizer, default_body, walk, tmp_path):
     from motionscope.cli.demo import demo_motion
 
     jump = demo_motion(default_body, "jump").slice(0, 40)
-    session = TokenSession(tokenizer, default_body, motion=walk, second=jump, name="walk")
+    session = TokenSession(tiny_tokenizer, default_body, motion=walk, second=jump, name="walk")
     original = session.ids.copy()
     session.set_id(10, 13, 777)
     assert session.ids[10:13].tolist() == [777] * 3
@@ -170,16 +153,16 @@ def test_set_copy_paste_splice_undo_and_save(tokenizer, default_body, walk, tmp_
         pass
     assert np.array_equal(session.ids, original) and not session.undo()
     # the token file opens as the original of a new session
-    reopened = TokenSession(tokenizer, default_body, tokens=load_tokens(tok_path), name="edited")
+    reopened = TokenSession(tiny_tokenizer, default_body, tokens=load_tokens(tok_path), name="edited")
     assert reopened.original_is_decode and np.nanmax(reopened.error) < 1e-5
 
 
-def test_cmu_clip(cmu_dir, tokenizer, default_body):
+def test_cmu_clip(cmu_dir, tiny_tokenizer, default_body):
     from motionscope.engine.fitting import fit_joints
 
     bvh = load_motion(cmu_dir / "12_01.bvh").slice(1, 181)  # 1.5 s at 120 fps
     fit = fit_joints(bvh.joints, bvh.joint_ids, bvh.fps, default_body).to_motion()
-    session = TokenSession(tokenizer, default_body, motion=fit, name="12_01")
+    session = TokenSession(tiny_tokenizer, default_body, motion=fit, name="12_01")
     assert session.num_frames == 46  # 1.49 s at 30 fps
     app = make_app(session)
     drive = Driver(app)
@@ -187,7 +170,7 @@ def test_cmu_clip(cmu_dir, tokenizer, default_body):
         before = decoded(app)
         session.set_id(20, 22, 4242)
         drive.frames(2)
-        r = tokenizer.model.decoder_receptive_radius
+        r = tiny_tokenizer.model.decoder_receptive_radius
         after = decoded(app)
         assert np.array_equal(before.body_pose[: 20 - r], after.body_pose[: 20 - r])
         assert np.array_equal(before.body_pose[22 + r :], after.body_pose[22 + r :])
@@ -217,11 +200,11 @@ def test_cli_with_a_token_file_and_the_shipped_checkpoint(tmp_path, default_body
     assert main(["scrub-tokens", str(tmp_path / "missing.npz"), "--headless", "--frames", "1"]) == 2
 
 
-def test_cli_checkpoint_argument(tmp_path, tokenizer, walk):
+def test_cli_checkpoint_argument(tmp_path, tiny_tokenizer, walk):
     from motionscope.cli import main
 
     ckpt = tmp_path / "tiny.pt"
-    save_checkpoint(ckpt, tokenizer.model, tokenizer.ckpt.normalizer, 30.0, "tiny", root="velocity")
+    save_checkpoint(ckpt, tiny_tokenizer.model, tiny_tokenizer.ckpt.normalizer, 30.0, "tiny", root="velocity")
     motion_path = tmp_path / "walk.npz"
     save_motion(walk, motion_path)
     shot = tmp_path / "t.png"
@@ -251,17 +234,16 @@ def test_cli_checkpoint_argument(tmp_path, tokenizer, walk):
 
 
 def test_save_offers_paths_beside_the_input_and_info_says_what_a_token_file_is(
-    tmp_path, tokenizer, default_body, walk, capsys
+    tmp_path, tiny_tokenizer, default_body, walk, capsys
 ):
     from motionscope.cli import main
-    from motionscope.viewer.ui.token_scrubber import default_save_paths
 
     source = tmp_path / "clips" / "walk.npz"
     tokens_default, motion_default = default_save_paths(str(source))
     assert tokens_default == str(tmp_path / "clips" / "walk.edited.tokens.npz")
     assert motion_default == str(tmp_path / "clips" / "walk.edited.npz")
     assert default_save_paths(None) == ("", "")
-    session = TokenSession(tokenizer, default_body, motion=walk, name="walk")
+    session = TokenSession(tiny_tokenizer, default_body, motion=walk, name="walk")
     session.set_id(10, 13, 777)
     source.parent.mkdir()
     session.save(tokens_default, motion_default)
@@ -290,11 +272,11 @@ def test_save_offers_paths_beside_the_input_and_info_says_what_a_token_file_is(
     assert "a motionscope token file, not a motion" in capsys.readouterr().err
 
 
-def test_the_error_strip_of_a_reopened_edited_file_is_flat(tmp_path, tokenizer, default_body, walk):
-    session = TokenSession(tokenizer, default_body, motion=walk, name="walk")
+def test_the_error_strip_of_a_reopened_edited_file_is_flat(tmp_path, tiny_tokenizer, default_body, walk):
+    session = TokenSession(tiny_tokenizer, default_body, motion=walk, name="walk")
     session.set_id(10, 13, 777)
     session.save(str(tmp_path / "e.tokens.npz"))
-    reopened = TokenSession(tokenizer, default_body, tokens=load_tokens(tmp_path / "e.tokens.npz"), name="e")
+    reopened = TokenSession(tiny_tokenizer, default_body, tokens=load_tokens(tmp_path / "e.tokens.npz"), name="e")
     assert reopened.original_is_decode and np.nanmax(reopened.error) < 1e-4  # compared with itself
     app = make_app(reopened)
     try:

@@ -91,11 +91,15 @@ def run(args) -> int:
     if args.splice:
         m2, t2 = read_input(args.splice, tokenizer, body)
         second = t2 if t2 is not None else m2
-    from motionscope.viewer.ui.token_scrubber import TokenSession, token_scrubber_panel
+    from motionscope.engine.token_session import TokenSession
+    from motionscope.viewer.ui.screens.registry import get
 
     name = os.path.basename(args.input).split(".")[0]
     try:
-        session = TokenSession(tokenizer, body, motion=motion, tokens=tokens, second=second, name=name)
+        session = TokenSession(
+            tokenizer, body, motion=motion, tokens=tokens, second=second, name=name, source=args.input
+        )
     except ValueError as err:
         raise UserError(f"{args.input}: {err}") from None
-    return run_screen(token_scrubber_panel(session, source=args.input), args, layout="side-by-side", body_model=body)
+    screen = get("token-scrubber")
+    return run_screen(screen.panel(session), args, layout=screen.layout_for(session), body_model=body)

@@ -15,6 +15,7 @@ from contextlib import contextmanager
 import numpy as np
 from imgui_bundle import imgui
 
+from motionscope.engine.token_session import fsq_digits
 from motionscope.viewer.ui.probe import mark
 
 STRIP_FLAGS = (
@@ -55,26 +56,6 @@ def frame_colours(ids: np.ndarray, levels: tuple[int, ...] | None = None, digit:
         return _hsv(hue, 0.55 + 0.25 * ((ids // 7) % 2), 0.78 + 0.17 * ((ids // 3) % 2))
     value = fsq_digits(ids, levels)[:, digit] / max(levels[digit] - 1, 1)
     return np.stack([0.15 + 0.25 * value, 0.22 + 0.6 * value, 0.35 + 0.6 * value], axis=-1)
-
-
-def fsq_digits(ids: np.ndarray, levels: tuple[int, ...]) -> np.ndarray:
-    """(T,) ids -> (T, D) digits, first dimension fastest (the FSQ module's order)."""
-    out = np.zeros((len(ids), len(levels)), np.int64)
-    rest = np.asarray(ids, np.int64).copy()
-    for d, n in enumerate(levels):
-        out[:, d] = rest % n
-        rest //= n
-    return out
-
-
-def fsq_ids(digits: np.ndarray, levels: tuple[int, ...]) -> np.ndarray:
-    """Inverse of ``fsq_digits``."""
-    ids = np.zeros(len(digits), np.int64)
-    base = 1
-    for d, n in enumerate(levels):
-        ids += digits[:, d] * base
-        base *= n
-    return ids
 
 
 def _hsv(h, s, v) -> np.ndarray:

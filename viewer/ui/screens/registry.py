@@ -12,11 +12,12 @@ Drawing too long for one module goes in a helper module whose name starts with `
 (``_fit_plots.py``: the fit debugger's plots), which the registry passes over.
 
 The model lives in ``engine/`` when it computes anything (``engine.rating.session``,
-``engine.fitting.live``) or in the screen module when it only holds what is shown
-(``screens.fit_debugger.FitDebugger``); either way it has no imgui in it, so tests drive it
-directly. ``open_app(name, model, platform)`` opens the app on a registered screen, which is
-what the commands (``motionscope rate``, ``align --view``, ``debug-fit``) do; the docs'
-screenshots (``scripts/screen_screenshots.py``) and the registry's test go through it too.
+``engine.fitting.live``, ``engine.token_session``) or in the screen module when it only
+holds what is shown (``screens.fit_debugger.FitDebugger``); either way it has no imgui in
+it, so tests drive it directly. ``open_app(name, model, platform)`` opens the app on a
+registered screen, which is what the commands (``motionscope rate``, ``align --view``,
+``debug-fit``, ``scrub-tokens``) do; the docs' screenshots (``scripts/screen_screenshots.py``)
+and the registry's test go through it too.
 ``docs/architecture.md`` walks through adding one.
 """
 
