@@ -15,14 +15,12 @@ the UI is drawn over them.
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import sys
 import time
 import threading
 import traceback
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
 
@@ -33,45 +31,26 @@ from motionscope.engine.motion import Motion, MotionError
 from motionscope.viewer.camera import Extent
 from motionscope.viewer.options import LAYOUTS
 from motionscope.viewer.renderer import Renderer
-from motionscope.viewer.scene import BODY_COLORS, XRAY_ALPHA, BodyMeshNode, Node, Scene
+from motionscope.viewer.scene import BODY_COLORS, XRAY_ALPHA, Node, Scene
 from motionscope.viewer.ui import actions as A
 from motionscope.viewer.ui import probe as probe_mod
 from motionscope.viewer.ui import scene_panel, shortcuts, theme, timeline
+from motionscope.viewer.ui.dock import DockLayout
 from motionscope.viewer.ui.imgui_renderer import ImguiRenderer
+from motionscope.viewer.ui.item_nodes import ItemNodes, build_item_nodes, describe_load_error
 from motionscope.viewer.ui.panel import Panel
 from motionscope.viewer.ui.platform import Platform
 from motionscope.viewer.ui.recent import RecentFiles, config_dir
 from motionscope.viewer.ui.shell import Shell
 from motionscope.viewer.ui.state import PALETTE, AppState, SceneItem
-from motionscope.viewer.ui.viewports import Rect, Viewports
+from motionscope.viewer.ui.viewport_labels import draw_viewport_labels
+from motionscope.viewer.ui.viewports import Viewports
 
-DOCKSPACE_ID = 0x6D730001  # fixed, so the saved layout (imgui.ini) finds its dock space
 #: Colour around and between the viewports (matches the theme's docking background).
 CLEAR_COLOUR = (20 / 255, 21 / 255, 24 / 255)
 VIEWPORT_BACKGROUND = (0.17, 0.18, 0.2)
 #: Longest playback step per frame, seconds.
 MAX_PLAYBACK_STEP = 0.25
-
-
-@dataclass
-class _ItemNodes:
-    """GPU-facing scene nodes of one item (built once; the renderer uploads them once)."""
-
-    mesh: Node | None
-    skeleton: Node | None
-    #: Floor height under this motion (``motion_scene.place_ground``), metres.
-    ground_height: float = 0.0
-    #: Joint-name labels, made the first time they are asked for.
-    labels: Node | None = None
-
-    def label_node(self) -> Node:
-        if self.labels is None:
-            from motionscope.viewer.scene import LabelsNode, SkeletonNode, default_joint_labels
-
-            base = self.skeleton if self.mesh is None else SkeletonNode(self.mesh.joints)
-            ids = [j for j in default_joint_labels() if j in base.joint_ids]
-            self.labels = LabelsNode.joint_names(base, ids, name="labels")
-        return self.labels
 
 
 class App:
@@ -137,8 +116,8 @@ class App:
             gl_info=f"{self.ctx.info['GL_RENDERER']}, OpenGL {self.ctx.info['GL_VERSION']}",
         )
         self.probe = probe_mod.Probe()
-        self._nodes: dict[int, _ItemNodes] = {}
-        self._layout_built = False
+        self._nodes: dict[int, ItemNodes] = {}
+        self.dock = DockLayout()
         self._closed = False
         self.frame_count = 0
         self.last_capture = None
@@ -148,7 +127,6 @@ class App:
         self._scene_draw_time = 0.0
         self._title: str | None = None
         self._quiet_frames = 0
-        self._slots: dict[str, int] = {}
         self._body_lock = threading.Lock()
         self._loader: ThreadPoolExecutor | None = None
         self._loading: list[tuple[str, Future]] = []
@@ -177,7 +155,7 @@ class App:
                 self._body_model = load_body_model(self._body_model_path)
             return self._body_model
 
-    def _load(self, path: str) -> tuple[Motion, _ItemNodes]:
+    def _load(self, path: str) -> tuple[Motion, ItemNodes]:
         """Read a file and build its scene nodes (numpy/torch only: safe off the main thread)."""
         from motionscope.engine.io import load_motion
 
@@ -233,7 +211,7 @@ class App:
             self._loaded(path, motion, nodes)
         self._loading = still
 
-    def _loaded(self, path: str, motion: Motion, nodes: _ItemNodes) -> SceneItem:
+    def _loaded(self, path: str, motion: Motion, nodes: ItemNodes) -> SceneItem:
         item = self.add_motion(motion, Path(path).name, path=path, nodes=nodes)
         if self.report_first_frame_since is not None and self._first_frame_file is None:
             self._first_frame_file = path
@@ -245,7 +223,7 @@ class App:
     def _load_failed(self, path: str, err: Exception) -> None:
         if not isinstance(err, (MotionError, OSError, ValueError)):
             traceback.print_exception(err, file=sys.stderr)  # unexpected: keep the trace for a bug report
-        message = _describe(path, err)
+        message = describe_load_error(path, err)
         print(f"error: {message}", file=sys.stderr, flush=True)
         self.state.error(message, title="The file could not be read")
 
@@ -255,7 +233,7 @@ class App:
         name: str,
         path: str | None = None,
         viewport: int | None = None,
-        nodes: _ItemNodes | None = None,
+        nodes: ItemNodes | None = None,
     ) -> SceneItem:
         """Show ``motion``; raises when its nodes cannot be built (e.g. no body model)."""
         state = self.state
@@ -282,32 +260,8 @@ class App:
             self._frame_pending.add(vp)  # framed once the viewport's size is known
         return item
 
-    def _build_nodes(self, motion: Motion, previous: _ItemNodes | None = None) -> _ItemNodes:
-        """A motion's nodes, made once: a mesh plus its x-ray skeleton for parameter motions
-        (the scene panel toggles which are drawn), a skeleton for joint motions. Colours are
-        applied from the item when drawn. ``previous``: the nodes of the version this motion
-        replaces (an edit): its mesh data and floor height are kept."""
-        from motionscope.viewer.body import body_mesh_node, skeleton_node
-        from motionscope.viewer.motion_scene import motion_nodes, place_ground
-
-        like = previous.mesh if previous is not None and isinstance(previous.mesh, BodyMeshNode) else None
-        if motion.has_params:
-            if like is not None:
-                mesh = body_mesh_node(self.body_model, motion, color=like.color, name=like.name, like=like)
-            else:
-                (mesh,) = motion_nodes(motion, self.body_model, show="mesh")
-            # The x-ray skeleton from the mesh's joints: forward kinematics runs once, not twice
-            # (it is most of the load time of a long clip).
-            posed = dataclasses.replace(motion, joints=mesh.joints, joint_ids=tuple(range(mesh.joints.shape[1])))
-            skeleton = skeleton_node(posed, body_joints_only=True, name=f"{mesh.name} skeleton")
-            skeleton.joint_radius, skeleton.bone_radius = 0.018, 0.010  # thin: drawn inside the mesh
-        else:
-            mesh, (skeleton,) = None, motion_nodes(motion, None, show="skeleton")
-        if previous is not None:  # an edited clip keeps its floor: no jumping while editing
-            ground = previous.ground_height
-        else:
-            ground = place_ground(Scene(nodes=[n for n in (mesh, skeleton) if n is not None]))
-        return _ItemNodes(mesh=mesh, skeleton=skeleton, ground_height=ground)
+    def _build_nodes(self, motion: Motion, previous: ItemNodes | None = None) -> ItemNodes:
+        return build_item_nodes(motion, lambda: self.body_model, previous)
 
     def replace_motion(self, uid: int, motion: Motion) -> None:
         item = self.state.item(uid)
@@ -337,7 +291,7 @@ class App:
     def reset_layout(self) -> None:
         for panel in self.panels:
             panel.open = True
-        self._layout_built = False  # rebuilt at the start of the next frame
+        self.dock.reset()
 
     # ------------------------------------------------------------------ cameras
     def camera_targets(self, viewport: int | None) -> list[int]:
@@ -429,7 +383,7 @@ class App:
         if drawable.color[3] != alpha:
             drawable.color = (*drawable.color[:3], alpha)
 
-    def _sync_node_colours(self, item: SceneItem, nodes: _ItemNodes) -> None:
+    def _sync_node_colours(self, item: SceneItem, nodes: ItemNodes) -> None:
         colour = tuple(float(c) for c in item.colour)
         if nodes.mesh is not None and tuple(nodes.mesh.color[:3]) != colour:
             nodes.mesh.color = colour
@@ -492,7 +446,7 @@ class App:
         for panel in self.panels:
             if not panel.open:
                 continue
-            slot = self._dock_slot(panel.dock)
+            slot = self.dock.slot(panel.dock)
             if slot:  # a panel the saved layout has never seen goes where its ``dock`` says
                 imgui.set_next_window_dock_id(slot, imgui.Cond_.first_use_ever)
             expanded, still_open = imgui.begin(panel.title, True, panel.window_flags)
@@ -505,7 +459,7 @@ class App:
         hovered = self.viewports.handle_mouse(io, self.state.link_cameras and self.state.num_viewports > 1)
         if hovered is not None:
             self.state.active_viewport = hovered
-        self._overlay()
+        draw_viewport_labels(self.viewports, self.state)
         imgui.render()
         self.probe.end_frame()
 
@@ -575,23 +529,8 @@ class App:
             if max_frames is not None and self.frame_count >= max_frames:
                 break
 
-    def _central_rect(self) -> Rect:
-        node = imgui.internal.dock_builder_get_central_node(DOCKSPACE_ID)
-        if node is None:
-            vp = imgui.get_main_viewport()
-            return Rect(vp.work_pos.x, vp.work_pos.y, vp.work_size.x, vp.work_size.y)
-        return Rect(node.pos.x, node.pos.y, node.size.x, node.size.y)
-
     def _dockspace(self) -> None:
-        # The central node is where the 3D views are: panels dock around it, never over it.
-        flags = imgui.DockNodeFlags_.passthru_central_node | imgui.DockNodeFlags_.no_docking_over_central_node
-        if not self._layout_built:
-            existing = imgui.internal.dock_builder_get_node(DOCKSPACE_ID)
-            if self.frame_count > 0 or existing is None or not existing.is_split_node():
-                self._build_default_layout()  # first run, or View > Reset layout
-            self._layout_built = True
-        imgui.dock_space_over_viewport(DOCKSPACE_ID, imgui.get_main_viewport(), flags)
-        self.viewports.layout(self._central_rect(), self.state.num_viewports)
+        self.viewports.layout(self.dock.begin(self.panels, self.frame_count), self.state.num_viewports)
         if self.frame_count > 0:  # frame 0 has no dock layout yet
             # A resized window: views still as framed are framed again for their new aspect.
             self._frame_pending.update(self.viewports.needs_reframe(self.state.num_viewports))
@@ -604,100 +543,6 @@ class App:
                 self.frame_body(index, preset="auto" if fresh else None)
             self._frame_pending.clear()
             self._preset_pending.clear()
-
-    def _dock_slot(self, dock: str) -> int:
-        """The dock node of slot ``dock``: from the default layout, else (a layout restored from
-        imgui.ini) the node the built-in panel of that slot sits in; 0 when unknown."""
-        slot = self._slots.get(dock, 0)
-        if slot and imgui.internal.dock_builder_get_node(slot) is not None:
-            return slot
-        anchor = {"right": scene_panel.PANEL.title, "bottom": timeline.PANEL.title}.get(dock)
-        window = imgui.internal.find_window_by_name(anchor) if anchor else None
-        return int(window.dock_id) if window is not None and window.dock_id else 0
-
-    def _build_default_layout(self) -> None:
-        """Scene (and other "right" panels) on the right, timeline along the bottom."""
-        internal = imgui.internal
-        vp = imgui.get_main_viewport()
-        internal.dock_builder_remove_node(DOCKSPACE_ID)
-        internal.dock_builder_add_node(
-            DOCKSPACE_ID,
-            imgui.DockNodeFlags_.passthru_central_node
-            | imgui.DockNodeFlags_.no_docking_over_central_node
-            | imgui.internal.DockNodeFlagsPrivate_.dock_space,
-        )
-        internal.dock_builder_set_node_size(DOCKSPACE_ID, vp.work_size)
-        style = imgui.get_style()
-        timeline_h = (
-            imgui.get_frame_height_with_spacing()
-            + 2 * style.item_spacing.y
-            + timeline.SCRUB_HEIGHT
-            + 2 * style.window_padding.y
-        )
-        bottom_h = timeline_h / max(vp.work_size.y, 1)
-        bottom, rest = internal.dock_builder_split_node_py(DOCKSPACE_ID, imgui.Dir.down, min(bottom_h, 0.4))[1:]
-        right_w = max([330] + [p.min_width for p in self.panels if p.dock == "right"])
-        right, rest = internal.dock_builder_split_node_py(
-            rest, imgui.Dir.right, min(right_w / max(vp.work_size.x, 1), 0.4)
-        )[1:]
-        # The timeline needs no title: hide its tab bar while it is alone (a small triangle
-        # in its corner brings the tab back for re-docking).
-        bottom_node = internal.dock_builder_get_node(bottom)
-        if bottom_node is not None:
-            bottom_node.set_local_flags(bottom_node.local_flags | imgui.DockNodeFlags_.auto_hide_tab_bar)
-        left = None
-        for panel in self.panels:
-            if panel.dock == "left" and left is None:
-                left, rest = internal.dock_builder_split_node_py(rest, imgui.Dir.left, 0.25)[1:]
-            slot = {"right": right, "bottom": bottom, "left": left}[panel.dock]
-            internal.dock_builder_dock_window(panel.title, slot)
-        internal.dock_builder_finish(DOCKSPACE_ID)
-        self._slots = {"right": right, "bottom": bottom, **({"left": left} if left else {})}
-
-    def _overlay(self) -> None:
-        """Labels on the viewports: what each shows and its camera; a hint when empty. Text sits
-        on translucent dark pills so it reads over the sky and over the light floor alike."""
-        draw_list = imgui.get_background_draw_list()
-        text_col = imgui.get_color_u32(imgui.ImVec4(0.88, 0.9, 0.93, 0.95))
-        dim_col = imgui.get_color_u32(imgui.ImVec4(0.68, 0.7, 0.74, 0.95))
-        pill = imgui.get_color_u32(imgui.ImVec4(0.08, 0.09, 0.1, 0.62))
-        line_h = imgui.get_text_line_height_with_spacing()
-        for index, rect in enumerate(self.viewports.rects):
-            items = [it for it in self.state.items_in(index) if it.visible]
-            if items:
-                width = max(imgui.calc_text_size(it.name).x for it in items)
-                draw_list.add_rect_filled(
-                    (rect.x + 4, rect.y + 4), (rect.x + 32 + width, rect.y + 10 + line_h * len(items)), pill, 5.0
-                )
-            y = rect.y + 7
-            for item in items:
-                r, g, b = item.colour
-                draw_list.add_rect_filled(
-                    (rect.x + 10, y + 4), (rect.x + 20, y + 14), imgui.get_color_u32(imgui.ImVec4(r, g, b, 1.0)), 2.0
-                )
-                draw_list.add_text((rect.x + 26, y), text_col, item.name)
-                y += line_h
-            if len(self.viewports.rects) > 1 and not self.state.link_cameras and index == self.state.active_viewport:
-                # Which view the camera keys act on, when the views move independently.
-                accent = imgui.get_color_u32(imgui.Col_.slider_grab)
-                draw_list.add_rect(
-                    (rect.x + 1, rect.y + 1),
-                    (rect.x + rect.w - 1, rect.y + rect.h - 1),
-                    accent,
-                    rounding=0.0,
-                    thickness=2.0,
-                )
-            camera = self.viewports.preset_names[index].replace("_", "-")
-            size = imgui.calc_text_size(camera)
-            cx = rect.x + rect.w - size.x - 10
-            draw_list.add_rect_filled((cx - 6, rect.y + 4), (cx + size.x + 6, rect.y + 10 + line_h), pill, 5.0)
-            draw_list.add_text((cx, rect.y + 7), dim_col, camera)
-            if not self.state.items and index == 0:
-                hint = "Open a motion: File > Open (Ctrl+O), or drop files here"
-                size = imgui.calc_text_size(hint)
-                x, y = rect.x + (rect.w - size.x) / 2, rect.y + rect.h * 0.3
-                draw_list.add_rect_filled((x - 14, y - 9), (x + size.x + 14, y + size.y + 9), pill, 8.0)
-                draw_list.add_text((x, y), text_col, hint)
 
     def _draw(self, draw_data) -> None:
         fb = self.platform.framebuffer()
@@ -732,11 +577,3 @@ class App:
         implot.destroy_context(self.implot_context)
         imgui.destroy_context(self.imgui_context)
         self.platform.close()
-
-
-def _describe(path: str, err: Exception) -> str:
-    """One line naming the file and the problem (loader messages already start with the path)."""
-    text = str(err).strip() or type(err).__name__
-    if isinstance(err, OSError) and err.strerror:
-        text = err.strerror
-    return text if text.startswith(path) else f"{path}: {text}"
