@@ -199,6 +199,35 @@ def test_the_store_keeps_the_design(designed_store):
             assert by_id[r].position - by_id[o].position >= 4
 
 
+def test_the_export_says_which_ratings_are_gold_and_which_trial_a_repeat_shows_again(designed_store, tmp_path):
+    import csv
+
+    from motionscope.engine.rating.exchange import export_ratings
+
+    s = designed_store
+    study = s.study()
+    design = s.study_design(study.id)
+    method = {x["id"]: x["method"] for x in s.sequences(study.id)}
+    for a in s.assignments(study.id, "r1"):
+        s.submit(a.id, complete_rating(a, 5), app_version="test", time_spent_s=2.0)
+    out = tmp_path / "ratings.csv"
+    export_ratings(s, None, out)
+    rows = list(csv.DictReader(out.open()))
+    trials = {(r["position"], r["side"]): r for r in rows}
+    by_pos = {a.position: a for a in s.assignments(study.id, "r1")}
+    repeats = [r for r in rows if r["repeat_of_position"]]
+    assert len(repeats) == 2 * 3  # 3 repeats of r1's, two sides each
+    for r in repeats:
+        first = trials[(r["repeat_of_position"], "right" if r["side"] == "left" else "left")]
+        assert (first["item"], first["method"]) == (r["item"], r["method"])  # same pair, sides swapped
+        assert int(r["position"]) - int(r["repeat_of_position"]) >= 4
+    for r in rows:
+        seq = by_pos[int(r["position"])].sequence_id(r["side"])
+        assert r["gold"] == ("1" if seq in design.gold else "0")
+        assert method[seq] == r["method"]
+    assert {r["gold"] for r in rows} == {"0", "1"}
+
+
 def test_a_rater_enrolled_later_gets_the_repeats_too(designed_store):
     s = designed_store
     study = s.study()

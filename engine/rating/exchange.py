@@ -43,7 +43,19 @@ RATING_COLUMNS = (
     "revision",
     "score",
 )
-TRAILING_COLUMNS = ("preference", "comment", "time_spent_s", "started_at", "submitted_at", "app_version", "client")
+#: After the labels. ``gold``: 1 where the rated motion has known labels; ``repeat_of_position``:
+#: the position of the trial a repeat shows again (empty for a first showing).
+TRAILING_COLUMNS = (
+    "preference",
+    "comment",
+    "time_spent_s",
+    "started_at",
+    "submitted_at",
+    "app_version",
+    "client",
+    "gold",
+    "repeat_of_position",
+)
 #: What a spreadsheet reads as the start of a formula (OWASP's list), and the apostrophe that marks text.
 _FORMULA_START = ("=", "+", "-", "@", "\t", "\r", "'")
 

@@ -119,8 +119,10 @@ class Store(RatingWrites):
 
     def rating_rows(self, study_id: int, latest_only: bool = True) -> list[dict[str, Any]]:
         """One flat row per rated motion: study, rater, item, method, side, position, revision,
-        score, labels, preference, time spent, timestamps, app version, client, assignment id
-        and ``repeat_of`` (the assignment a repeat trial repeats, else None)."""
+        score, labels, preference, time spent, timestamps, app version, client, assignment id,
+        ``repeat_of`` (the assignment a repeat trial repeats, else None), ``repeat_of_position``
+        (that assignment's position in the rater's list) and ``gold`` (1 where the rated motion
+        has known labels, else 0)."""
         latest = (
             (
                 " AND sub.revision = (SELECT max(revision) FROM submissions s2"
@@ -133,9 +135,11 @@ class Store(RatingWrites):
             "SELECT st.name AS study, r.name AS rater, i.key AS item, i.prompt, i.category, i.family,"
             " sq.method, sq.id AS sequence_id, rt.side, a.position, sub.revision, rt.score, rt.labels_json,"
             " sub.preference, sub.comment, sub.time_spent_s, sub.started_at, sub.submitted_at,"
-            " sub.app_version, sub.client, a.id AS assignment_id, a.repeat_of"
+            " sub.app_version, sub.client, a.id AS assignment_id, a.repeat_of, orig.position AS repeat_of_position,"
+            " (sq.gold_json IS NOT NULL) AS gold"
             " FROM ratings rt JOIN submissions sub ON sub.id = rt.submission_id"
             " JOIN assignments a ON a.id = sub.assignment_id JOIN raters r ON r.id = a.rater_id"
+            " LEFT JOIN assignments orig ON orig.id = a.repeat_of"
             " JOIN sequences sq ON sq.id = rt.sequence_id JOIN items i ON i.id = sq.item_id"
             " JOIN studies st ON st.id = r.study_id WHERE st.id = ?"
             + latest
@@ -159,6 +163,7 @@ class Store(RatingWrites):
         rows = self.db.execute(
             "SELECT r.name, sub.assignment_id, sub.revision FROM submissions sub"
             " JOIN assignments a ON a.id = sub.assignment_id JOIN raters r ON r.id = a.rater_id"
+            " LEFT JOIN assignments orig ON orig.id = a.repeat_of"
             " ORDER BY r.name, sub.assignment_id, sub.revision"
         )
         return [(str(name), int(assignment_id), int(revision)) for name, assignment_id, revision in rows]
