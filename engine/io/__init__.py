@@ -58,8 +58,10 @@ published SMPL-X neutral pelvis ``skeleton.SMPLX_NEUTRAL_PELVIS_SHIFT``.
 the MotionMillion layout (``Motion.to_smplx85``: [0:3] global_orient, [3:66] body_pose,
 [66:72] zeros, [72:75] transl, [75:85] betas) and ``fps`` (+ ``meta_json``).
 
-``bvh`` — any BVH hierarchy (``bvh.py``): forward kinematics to metres (``bvh_scale``, CMU
-default 0.056444), then the documented name mapping to SMPL-X joint ids (``cmu.py``).
+``bvh`` — any BVH hierarchy (``bvh.py``): forward kinematics to metres (``bvh_scale``, or the
+unit detected from the skeleton's size), the rig's name map to SMPL-X joint ids (detected from
+the names: CMU, Character Creator, Mixamo-style; or the user's ``joint_map``, ``rigs.py``), and
+an added T-pose before the take dropped (``cmu.py``).
 """
 
 import importlib
@@ -74,9 +76,14 @@ _SOURCE = {
     "parse_bvh": "bvh",
     "read_bvh": "bvh",
     "world_positions": "bvh",
-    "BVH_TO_SMPLX_SYNONYMS": "cmu",
+    "BVH_TO_SMPLX_SYNONYMS": "rigs",
+    "CC_TO_SMPLX": "rigs",
+    "JointMap": "rigs",
+    "JointMapError": "rigs",
+    "match_rig": "rigs",
+    "read_joint_map": "rigs",
+    "smplx_mapping": "rigs",
     "bvh_to_motion": "cmu",
-    "smplx_mapping": "cmu",
     "MotionFormatError": "errors",
     "load_motion": "loader",
     "save_motion": "loader",
@@ -120,6 +127,11 @@ __all__ = [
     "bvh_to_motion",
     "smplx_mapping",
     "BVH_TO_SMPLX_SYNONYMS",
+    "CC_TO_SMPLX",
+    "JointMap",
+    "JointMapError",
+    "match_rig",
+    "read_joint_map",
     "write_params_npz",
     "write_joints_npz",
     "write_smplx85_npz",

@@ -8,15 +8,20 @@ content contradicts its extension is refused with a message saying both.
 from __future__ import annotations
 
 import os
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from motionscope.engine.io import npz_formats as nf
-from motionscope.engine.io.bvh import CMU_SCALE, parse_bvh
+from motionscope.engine.io.bvh import parse_bvh
 from motionscope.engine.io.cmu import bvh_to_motion
 from motionscope.engine.io.errors import MotionFormatError
 from motionscope.engine.io.formats import INPUT_FORMATS
+from motionscope.engine.io.rigs import JointMap
 from motionscope.engine.motion import Motion, MotionError
+
+if TYPE_CHECKING:
+    from motionscope.engine.body_model import BodyModel
 
 
 _CONTAINER_OF_FORMAT = {
@@ -50,7 +55,7 @@ def sniff_container(path: str, head: bytes) -> str:
     )
 
 
-def npz_format(data: dict) -> str:
+def npz_format(data: dict[str, np.ndarray]) -> str:
     """The motion format of an .npz archive, from its keys."""
     if "poses" in data:
         return "amass"
@@ -65,8 +70,10 @@ def load_motion(
     path: str | os.PathLike,
     fps: float | None = None,
     input_format: str = "auto",
-    body_model=None,
-    bvh_scale: float = CMU_SCALE,
+    body_model: BodyModel | None = None,
+    bvh_scale: float | None = None,
+    joint_map: JointMap | None = None,
+    keep_tpose: bool = False,
 ) -> Motion:
     """Read a motion file into a ``Motion`` (Y-up, metres, radians).
 
@@ -77,7 +84,10 @@ def load_motion(
         input_format: one of ``INPUT_FORMATS``; ``auto`` decides by content.
         body_model: a ``BodyModel``; AMASS files use its rest pelvis for the Z-up -> Y-up
             rotation (otherwise the published SMPL-X neutral pelvis).
-        bvh_scale: BVH length unit in metres (CMU default 0.056444).
+        bvh_scale: BVH length unit in metres; None (default) detects it from the skeleton's
+            size (``cmu.py``: metres, CMU units x 0.056444, centimetres or millimetres).
+        joint_map: a BVH joint map (``rigs.read_joint_map``) instead of the detected rig's names.
+        keep_tpose: keep a BVH's added T-pose frames (dropped by default, ``cmu.py``).
 
     Returns a Motion with ``meta['source']`` = path and ``meta['format']`` = the format read.
     Raises ``MotionFormatError`` (a ``MotionError``) naming the file and the problem.
@@ -86,12 +96,13 @@ def load_motion(
     if input_format not in INPUT_FORMATS:
         raise MotionFormatError(path, f"unknown input format {input_format!r} (choose from {', '.join(INPUT_FORMATS)})")
     fps = nf.check_fps(path, fps)
-    try:
-        bvh_scale = float(bvh_scale)
-    except (TypeError, ValueError):
-        bvh_scale = float("nan")
-    if not (np.isfinite(bvh_scale) and bvh_scale > 0):
-        raise MotionFormatError(path, f"BVH scale must be a positive number of metres per unit, got {bvh_scale!r}")
+    if bvh_scale is not None:
+        try:
+            bvh_scale = float(bvh_scale)
+        except (TypeError, ValueError):
+            bvh_scale = float("nan")
+        if not (np.isfinite(bvh_scale) and bvh_scale > 0):
+            raise MotionFormatError(path, f"BVH scale must be a positive number of metres per unit, got {bvh_scale!r}")
     try:
         with open(path, "rb") as handle:
             head = handle.read(64)
@@ -115,7 +126,7 @@ def load_motion(
             f"but the content is {_CONTAINER_WORDS[container]}",
         )
     try:
-        name, motion = _read(path, container, fps, input_format, body_model, bvh_scale)
+        name, motion = _read(path, container, fps, input_format, body_model, bvh_scale, joint_map, keep_tpose)
     except MotionFormatError:
         raise
     except MotionError as err:
@@ -126,7 +137,16 @@ def load_motion(
     return motion
 
 
-def _read(path: str, container: str, fps, input_format: str, body_model, bvh_scale) -> tuple[str, Motion]:
+def _read(
+    path: str,
+    container: str,
+    fps: float | None,
+    input_format: str,
+    body_model: BodyModel | None,
+    bvh_scale: float | None,
+    joint_map: JointMap | None,
+    keep_tpose: bool,
+) -> tuple[str, Motion]:
     wanted = None if input_format == "auto" else input_format
     if container == "bvh":
         try:
@@ -134,7 +154,8 @@ def _read(path: str, container: str, fps, input_format: str, body_model, bvh_sca
                 raw = handle.read()
         except OSError as err:
             raise MotionFormatError(path, f"cannot read file ({err.strerror or err})") from None
-        return "bvh", bvh_to_motion(parse_bvh(path, raw), path, scale=bvh_scale, fps=fps)
+        bvh = parse_bvh(path, raw)
+        return "bvh", bvh_to_motion(bvh, path, scale=bvh_scale, fps=fps, joint_map=joint_map, keep_tpose=keep_tpose)
     if container == "npy":
         return nf.joints_from_array(path, nf.read_npy(path), fps=fps, expected_format=wanted)
     data = nf.read_npz(path)

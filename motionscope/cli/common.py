@@ -75,9 +75,9 @@ def body_model_from_args(args, **kwargs):
 
 
 def add_input_arguments(parser) -> None:
-    """``FILE``, ``--fps``, ``--input-format``, ``--bvh-scale``: how every command that reads one
-    motion file takes it (read it with ``read_input``)."""
-    from motionscope.engine.io.formats import CMU_SCALE, INPUT_FORMATS
+    """``FILE``, ``--fps``, ``--input-format`` and the BVH options (``add_bvh_arguments``): how
+    every command that reads one motion file takes it (read it with ``read_input``)."""
+    from motionscope.engine.io.formats import INPUT_FORMATS
 
     parser.add_argument(
         "file",
@@ -97,29 +97,67 @@ def add_input_arguments(parser) -> None:
         default="auto",
         help="input format (default: decided by the file's content)",
     )
-    parser.add_argument(
+    add_bvh_arguments(parser)
+
+
+def add_bvh_arguments(parser) -> None:
+    """``--bvh-scale``, ``--joint-map``, ``--keep-tpose``: how a BVH is read, for every command
+    that reads motion files (pass ``bvh_options(args)`` to ``load_motion``)."""
+    from motionscope.engine.io.formats import CMU_SCALE
+
+    group = parser.add_argument_group("BVH input")
+    group.add_argument(
         "--bvh-scale",
         type=float,
-        default=CMU_SCALE,
+        default=None,
         metavar="M",
-        help=f"BVH length unit in metres (default {CMU_SCALE}, the CMU unit; 0.01 for a BVH in centimetres)",
+        help="BVH length unit in metres (default: detected from the skeleton's size: metres, "
+        f"CMU units = {CMU_SCALE}, centimetres = 0.01 or millimetres = 0.001)",
     )
+    group.add_argument(
+        "--joint-map",
+        metavar="FILE",
+        default=None,
+        help="JSON object from BVH joint names to SMPL-X joint names, e.g. "
+        '{"Hips": "pelvis", "LeftUpLeg": "left_hip"}, for a rig motionscope does not know '
+        "(known: CMU, Character Creator CC_Base_*, Mixamo-style names)",
+    )
+    group.add_argument(
+        "--keep-tpose",
+        action="store_true",
+        help="keep a T-pose added before the take (detected and dropped by default)",
+    )
+
+
+def bvh_options(args) -> dict:
+    """``load_motion``'s BVH keywords from ``add_bvh_arguments``' values (the joint map read
+    and checked here: a bad one is a ``UserError`` naming the map and the problem)."""
+    from motionscope.engine.io.rigs import JointMapError, read_joint_map
+
+    scale = getattr(args, "bvh_scale", None)
+    if scale is not None and not scale > 0:
+        raise UserError(f"--bvh-scale: must be a positive number of metres per unit, got {scale}")
+    joint_map = getattr(args, "joint_map", None)
+    if joint_map is not None and not hasattr(args, "_joint_map_read"):
+        try:
+            args._joint_map_read = read_joint_map(joint_map)
+        except JointMapError as err:
+            raise UserError(f"--joint-map {err}") from None
+    return {
+        "bvh_scale": scale,
+        "joint_map": getattr(args, "_joint_map_read", None),
+        "keep_tpose": bool(getattr(args, "keep_tpose", False)),
+    }
 
 
 def read_input(args, body_model=None):
     """``load_motion`` with ``add_input_arguments``' values; bad input becomes a one-line UserError."""
     from motionscope.engine.io import load_motion
-    from motionscope.engine.io.formats import CMU_SCALE
     from motionscope.engine.motion import MotionError
 
+    options = bvh_options(args)
     try:
-        return load_motion(
-            args.file,
-            fps=args.fps,
-            input_format=args.input_format,
-            body_model=body_model,
-            bvh_scale=getattr(args, "bvh_scale", CMU_SCALE),
-        )
+        return load_motion(args.file, fps=args.fps, input_format=args.input_format, body_model=body_model, **options)
     except MotionError as err:
         raise UserError(str(err)) from None
 

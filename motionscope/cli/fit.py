@@ -29,9 +29,11 @@ from pathlib import Path
 
 from motionscope.cli.common import (
     UserError,
+    add_bvh_arguments,
     add_body_model_argument,
     add_threads_argument,
     body_model_from_args,
+    bvh_options,
     log,
     print_json,
     use_threads,
@@ -126,6 +128,7 @@ def register(subparsers) -> None:
     )
     parser.add_argument("--force", action="store_true", help="refit even when the output is up to date")
     parser.add_argument("--json", action="store_true", help="print one JSON object per input on stdout")
+    add_bvh_arguments(parser)
     add_threads_argument(parser)
     add_body_model_argument(parser)
     parser.set_defaults(func=run)
@@ -180,6 +183,18 @@ def _wanted_report(recipe, fit_shape: bool, lowpass_hz: float | None, fit_bones:
         "body_model_sha256": body_model.content_hash(),
         "fps_option": args.fps,
         "input_format": args.input_format,
+        **_bvh_report(args),
+    }
+
+
+def _bvh_report(args) -> dict:
+    """How BVH inputs were read, for the report: a change refits."""
+    options = bvh_options(args)
+    joint_map = options["joint_map"]
+    return {
+        "bvh_scale_option": options["bvh_scale"],
+        "joint_map": None if joint_map is None else [list(pair) for pair in joint_map.pairs],
+        "keep_tpose": options["keep_tpose"],
     }
 
 
@@ -209,7 +224,7 @@ def _load_joints(path: Path, args, body_model):
     """(joints (T, J, 3), joint_ids, fps, motion) from any input the io layer reads."""
     from motionscope.engine.io import load_motion
 
-    motion = load_motion(path, fps=args.fps, input_format=args.input_format, body_model=body_model)
+    motion = load_motion(path, fps=args.fps, input_format=args.input_format, body_model=body_model, **bvh_options(args))
     if not motion.has_joints:  # SMPL-X parameters: their joints are the target
         motion = motion.with_joints(body_model)
     return motion.joints, motion.joint_ids, motion.fps, motion
@@ -249,6 +264,7 @@ def _made_from(args, body_model) -> dict:
         "body_model": str(body_model.source),
         "fps_option": args.fps,
         "input_format": args.input_format,
+        **_bvh_report(args),
     }
 
 
@@ -423,6 +439,6 @@ def run(args) -> int:
         f"fit: {counts['fitted']} fitted, {counts['skipped']} up to date, {counts['failed']} failed"
         + (f" (shard {k}/{n} of the inputs)" if n > 1 else "")
     )
-    for path, msg in failed:
+    for _, msg in failed:
         log(f"  failed: {msg}")
     return 1 if failed else 0

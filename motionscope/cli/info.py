@@ -12,7 +12,37 @@ import argparse
 from motionscope.cli.common import UserError, add_input_arguments, print_json, read_input
 
 #: Metadata keys worth showing (the rest stays in --json's "meta").
-_SHOWN_META = ("prompt", "labels", "category", "skeleton", "tpose_frames", "gender")
+_SHOWN_META = ("prompt", "labels", "category", "skeleton", "gender")
+
+
+def _frame_runs(frames: list[int]) -> str:
+    """[0, 1, 2, 5] -> '0-2, 5'."""
+    runs: list[list[int]] = []
+    for f in frames:
+        if runs and f == runs[-1][1] + 1:
+            runs[-1][1] = f
+        else:
+            runs.append([f, f])
+    return ", ".join(f"{a}-{b}" if b > a else f"{a}" for a, b in runs)
+
+
+def bvh_rows(meta: dict) -> list[tuple[str, str]]:
+    """What ``info`` says about how a BVH was read: its unit, its root, an added T-pose."""
+    rows = []
+    if "bvh_units" in meta:
+        given = meta["bvh_units"] == "given"
+        units = f"{meta['bvh_scale']:g} m per unit" + (" (given)" if given else f", {meta['bvh_units']}")
+        rows.append(("units", units))
+    if meta.get("bvh_root_offset_added"):
+        rows.append(("root", "position channels read as a displacement from the root's OFFSET (the exporter's way)"))
+    tpose = meta.get("bvh_tpose_frames") or []
+    if tpose:
+        what = f"file frame{'s' if len(tpose) > 1 else ''} {_frame_runs(tpose)}"
+        if meta.get("tpose_dropped"):
+            rows.append(("t-pose", f"added before the take: {what}, dropped (--keep-tpose keeps it)"))
+        else:
+            rows.append(("t-pose", f"added before the take: {what}, kept (frames {_frame_runs(meta['tpose_frames'])})"))
+    return rows
 
 
 def _range(arr) -> list[float]:
@@ -123,6 +153,7 @@ def print_text(info: dict) -> None:
     for key in _SHOWN_META:
         if key in info["meta"] and info["meta"][key] not in (None, [], ""):
             rows.append((key, info["meta"][key]))
+    rows += bvh_rows(info["meta"])
     if isinstance(info["meta"].get("fit"), dict):
         rows.append(("fit", fit_summary(info["meta"]["fit"])))
     width = max(len(k) for k, _ in rows)

@@ -15,7 +15,16 @@ import argparse
 import os
 import time
 
-from motionscope.cli.common import UserError, add_body_model_argument, body_model_from_args, log, parse_size, print_json
+from motionscope.cli.common import (
+    UserError,
+    add_body_model_argument,
+    add_bvh_arguments,
+    body_model_from_args,
+    bvh_options,
+    log,
+    parse_size,
+    print_json,
+)
 from motionscope.engine.io.formats import INPUT_FORMATS
 from motionscope.viewer.options import CAMERA_CHOICES, LAYOUTS, SHOW_CHOICES
 
@@ -57,6 +66,7 @@ def register(subparsers) -> None:
     add_body_model_argument(parser)
     parser.add_argument("--fps", type=float, default=None, help="frame rate of the input files (overrides theirs)")
     parser.add_argument("--input-format", choices=INPUT_FORMATS, default="auto", help="input format (default auto)")
+    add_bvh_arguments(parser)
     parser.add_argument(
         "--video-fps",
         type=float,
@@ -74,9 +84,10 @@ def _load(args) -> tuple[list, object]:
 
     body_model = None
     motions = []
+    options = bvh_options(args)
     for path in args.files:
         try:
-            motions.append(load_motion(path, fps=args.fps, input_format=args.input_format))
+            motions.append(load_motion(path, fps=args.fps, input_format=args.input_format, **options))
         except MotionError as err:
             raise UserError(str(err)) from None
     if any(m.has_params for m in motions) or args.show in ("mesh", "both") or args.body_model:
