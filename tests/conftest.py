@@ -1,5 +1,7 @@
 """Shared fixtures. Real data only: the CMU clips come from ../shared/data/cmu or from the
-directory named by MOTIONSCOPE_CMU_DIR; tests that need them skip with the reason when absent."""
+directory named by MOTIONSCOPE_CMU_DIR, the 57 more CMU takes on two skeletons (cmu31/, ccrig/)
+from ../shared/data/cmu_more or MOTIONSCOPE_CMU_MORE_DIR; tests that need them skip with the
+reason when absent."""
 
 from __future__ import annotations
 
@@ -23,6 +25,29 @@ def _cmu_dir() -> Path | None:
         if c.is_dir() and any(c.glob("*.bvh")):
             return c
     return None
+
+
+def _cmu_more_dir() -> Path | None:
+    env = os.environ.get("MOTIONSCOPE_CMU_MORE_DIR")
+    candidates = [Path(env)] if env else []
+    candidates.append(REPO_ROOT.parent / "shared" / "data" / "cmu_more")
+    for c in candidates:
+        if (c / "cmu31").is_dir() and (c / "ccrig").is_dir() and any((c / "ccrig").glob("*.bvh")):
+            return c
+    return None
+
+
+@pytest.fixture(scope="session")
+def cmu_more_dir() -> Path:
+    """Folder with cmu31/ (CMU's skeleton) and ccrig/ (a Character Creator rig) BVH takes (skips
+    when missing)."""
+    d = _cmu_more_dir()
+    if d is None:
+        pytest.skip(
+            "more CMU takes not found: set MOTIONSCOPE_CMU_MORE_DIR or provide ../shared/data/cmu_more "
+            "(with cmu31/ and ccrig/)"
+        )
+    return d
 
 
 @pytest.fixture(scope="session")

@@ -126,7 +126,7 @@ def test_cuda_device_without_cuda_is_a_clear_error(tmp_path, capsys, clip_joints
 
 def test_fit_shape_on_a_cmu_clip(tmp_path, capsys, cmu_dir):
     code, rows, _ = run_fit(capsys, cmu_dir / "12_01.bvh", "--out", tmp_path, "--fit-shape")
-    assert code == 0 and rows[0]["frames"] == 524
+    assert code == 0 and rows[0]["frames"] == 523  # the added T-pose (frame 0) dropped on read
     motion = load_motion(tmp_path / "12_01.npz")
     assert motion.betas is not None and motion.meta["fit"]["fit_shape"] is True
     assert rows[0]["mpjpe_mm"] < 40.0  # a different skeleton: joint centres differ, not just lengths

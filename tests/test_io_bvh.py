@@ -242,12 +242,13 @@ def test_huge_values_do_not_leak_numpy_overflow(tmp_path):
 
 
 # ---------------------------------------------------------------------------- CMU
-CMU = {"01_01": 2752, "12_01": 524, "131_01": 994, "131_03": 1102}
+CMU = {"01_01": 2752, "12_01": 524, "131_01": 994, "131_03": 1102}  # frames in the file
 
 
 @pytest.fixture(scope="module")
 def cmu_motions(cmu_dir):
-    return {name: load_motion(cmu_dir / f"{name}.bvh") for name in CMU}
+    """The CMU takes with their added T-pose kept (frame 0 of 01_01 and 12_01)."""
+    return {name: load_motion(cmu_dir / f"{name}.bvh", keep_tpose=True) for name in CMU}
 
 
 def _col(m, name):
@@ -271,11 +272,19 @@ def test_cmu_conversions_use_their_own_names(cmu_motions):
     assert names["12_01"][4] == "LeftLeg" and names["131_03"][4] == "LeftKnee"
 
 
-def test_cmu_added_tpose_is_recorded(cmu_motions):
+def test_cmu_added_tpose_is_found_and_dropped_unless_kept(cmu_motions, cmu_dir):
     assert cmu_motions["01_01"].meta["tpose_frames"] == [0]
     assert cmu_motions["12_01"].meta["tpose_frames"] == [0]
     assert cmu_motions["131_01"].meta["tpose_frames"] == []
     assert cmu_motions["131_03"].meta["tpose_frames"] == []
+    for name in ("01_01", "12_01", "131_01"):
+        kept = cmu_motions[name]
+        dropped = load_motion(cmu_dir / f"{name}.bvh")
+        k = len(kept.meta["tpose_frames"])
+        assert dropped.meta["bvh_tpose_frames"] == kept.meta["tpose_frames"]
+        assert dropped.meta["tpose_frames"] == [] and dropped.meta["tpose_dropped"] == (k > 0)
+        assert dropped.num_frames == CMU[name] - k
+        np.testing.assert_array_equal(dropped.joints, kept.joints[k:])
 
 
 def test_cmu_bones_are_rigid_and_human_sized(cmu_motions):

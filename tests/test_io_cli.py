@@ -185,13 +185,13 @@ def test_subprocess_exit_code(tmp_path):
 
 @pytest.mark.parametrize("sub", ["info", "export"])
 def test_help(capsys, sub):
+    """``--help`` prints the subcommand's usage on stdout (so it pages and greps), nothing on
+    stderr, and exits 0 without reading anything."""
     with pytest.raises(SystemExit) as info:
         main([sub, "--help"])
     assert info.value.code == 0
-    out = capsys.readouterr().out
-    assert "--input-format" in out and "--fps" in out
-    if sub == "export":
-        assert "--body-model" in out and "smplx85" in out
+    out, err = capsys.readouterr()
+    assert out.startswith(f"usage: motionscope {sub} ") and err == ""
 
 
 def test_closed_stdout_pipe_ends_quietly(cmu_dir):

@@ -156,7 +156,7 @@ def test_real_mocap_is_physically_good_and_the_added_tpose_is_a_cut(cmu_dir):
     from motionscope.engine.io import load_motion
 
     judge = HeuristicJudge()
-    walk = load_motion(cmu_dir / "12_01.bvh")  # frame 0 is an added T-pose: a snap into the walk
+    walk = load_motion(cmu_dir / "12_01.bvh", keep_tpose=True)  # frame 0, an added T-pose: a snap into the walk
     trimmed = walk.slice(1, walk.num_frames)
     for m in (trimmed, load_motion(cmu_dir / "131_03.bvh")):
         a = judge.assess(m, "walk", ("walk",))

@@ -136,7 +136,7 @@ def bvh_options(args) -> dict:
 
     scale = getattr(args, "bvh_scale", None)
     if scale is not None and not scale > 0:
-        raise UserError(f"--bvh-scale: must be a positive number of metres per unit, got {scale}")
+        raise UserError(f"--bvh-scale: BVH scale must be a positive number of metres per unit, got {scale}")
     joint_map = getattr(args, "joint_map", None)
     if joint_map is not None and not hasattr(args, "_joint_map_read"):
         try:
