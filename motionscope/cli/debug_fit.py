@@ -12,7 +12,14 @@ from __future__ import annotations
 
 import os
 
-from motionscope.cli.common import UserError, add_body_model_argument, add_window_arguments, body_model_from_args
+from motionscope.cli.common import (
+    UserError,
+    add_body_model_argument,
+    add_bvh_arguments,
+    add_window_arguments,
+    body_model_from_args,
+    bvh_options,
+)
 from motionscope.cli.screen import check_capture_args, run_screen, window_size
 
 
@@ -59,6 +66,7 @@ def register(subparsers) -> None:
         "--fit-bones' does (for BVH); the paper recipe's run, if any, does not",
     )
     p.add_argument("--frame", type=int, default=0, metavar="F", help="frame to show first")
+    add_bvh_arguments(p)
     add_body_model_argument(p)
     add_window_arguments(p)
     p.set_defaults(func=run)
@@ -88,7 +96,7 @@ def run(args) -> int:
 
         body = body_model_from_args(args)
         try:
-            motion = load_motion(args.joints, body_model=body)
+            motion = load_motion(args.joints, body_model=body, **bvh_options(args))
         except (OSError, ValueError) as err:
             raise UserError(str(err) if str(err).startswith(args.joints) else f"{args.joints}: {err}") from None
         recipes = ("paper", "default") if args.recipe == "both" else (args.recipe,)

@@ -13,8 +13,10 @@ import os
 from motionscope.cli.common import (
     UserError,
     add_body_model_argument,
+    add_bvh_arguments,
     add_window_arguments,
     body_model_from_args,
+    bvh_options,
     print_json,
 )
 from motionscope.cli.screen import capture, check_capture_args, open_platform, window_size
@@ -37,6 +39,7 @@ def register(subparsers) -> None:
         help="one view with every motion, or two views side by side "
         "(default: side-by-side for exactly two files, else single)",
     )
+    add_bvh_arguments(p)
     add_body_model_argument(p)
     p.add_argument("--play", action="store_true", help="start playing")
     add_window_arguments(p, frames_note="default with --screenshot: 30")
@@ -68,6 +71,7 @@ def run(args) -> int:
         frames=frames,
         headless=args.headless,
         as_json=args.json,
+        load_options=bvh_options(args),
     )
 
 
@@ -82,15 +86,17 @@ def view(
     headless: bool = False,
     motions=(),
     as_json: bool = False,
+    load_options: dict | None = None,
 ) -> int:
     """Open the app on ``files`` (and in-memory ``motions``: (Motion, name) pairs) and run it.
 
-    Used by ``view`` and by ``demo``. Raises ``UserError`` when no window can be opened.
+    ``load_options``: ``load_motion`` keywords for the files (``bvh_options``). Used by ``view``
+    and by ``demo``. Raises ``UserError`` when no window can be opened.
     """
     from motionscope.viewer.ui.app import App
 
     platform = open_platform(size, headless, vsync=screenshot is None)
-    app = App(platform, body_model=body_model, layout=layout, persist=not headless)
+    app = App(platform, body_model=body_model, layout=layout, persist=not headless, load_options=load_options)
     if files:
         from motionscope.cli import STARTED
 

@@ -95,6 +95,7 @@ class App:
         panels: Iterable[Panel] = (),
         layout: str = "single",
         persist: bool = True,
+        load_options: dict | None = None,
     ):
         if layout not in LAYOUTS:
             raise ValueError(f"unknown layout {layout!r} (choose from {', '.join(LAYOUTS)})")
@@ -102,6 +103,8 @@ class App:
         self.ctx = platform.ctx
         self._body_model = body_model
         self._body_model_path = body_model_path
+        #: Keywords for ``load_motion`` on every file opened (the command line's BVH options).
+        self.load_options: dict = dict(load_options or {})
         self.imgui_context = imgui.create_context()
         imgui.set_current_context(self.imgui_context)
         # Panels may plot (implot); the app owns that context so it dies with the imgui one.
@@ -181,7 +184,7 @@ class App:
         """Read a file and build its scene nodes (numpy/torch only: safe off the main thread)."""
         from motionscope.engine.io import load_motion
 
-        motion = load_motion(path, body_model=self._body_model)
+        motion = load_motion(path, body_model=self._body_model, **self.load_options)
         return motion, self._build_nodes(motion)
 
     def open_paths(self, paths: list[str]) -> list[SceneItem]:
