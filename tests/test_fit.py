@@ -209,7 +209,7 @@ def test_pose_prior_normal_equations_match_the_autograd_jacobian(default_body):
 def test_pose_prior_keeps_a_cmu_spine_straight(default_body, cmu_dir):
     from motionscope.engine.io import load_motion
 
-    m = load_motion(cmu_dir / "12_01.bvh")
+    m = load_motion(cmu_dir / "12_01.bvh", keep_tpose=True)  # the input the 0.4 rad bound was set on
     spine = [2, 5, 8]  # body_pose slots of spine1, spine2, spine3
     plain = fit_joints(m.joints, m.joint_ids, m.fps, default_body)
     fitted = fit_joints(m.joints, m.joint_ids, m.fps, default_body, fit_shape=True, pose_prior=1e-3)
