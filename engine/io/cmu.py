@@ -8,9 +8,9 @@ names, the ``--joint-map`` JSON format). Then, in this order:
 
 - **Units.** ``scale`` (metres per file unit) is given, or detected from the skeleton's size:
   the length of the bones from the head joint down to each ankle (OFFSETs only, so any pose
-  and any rest frame), in file units, says which unit makes it a person (``UNIT_RANGES``:
-  0.7-2.6 m; SMPL-X's neutral body measures 1.59 m, CMU subjects 1.35-1.45 m, the CC rig
-  1.70 m). A skeleton without a mapped head and ankle, or of a size no unit explains, is read
+  and any rest frame), in file units, says which of ``BVH_UNITS`` makes it a person
+  (``HUMAN_HEAD_TO_ANKLE_M``, 0.7-2.6 m; SMPL-X's neutral body measures 1.59 m, the CMU takes
+  23.6-24.8 units = 1.33-1.40 m, the CC rig 170.5 cm). A skeleton without a mapped head and ankle, or of a size no unit explains, is read
   in CMU units (the format's old default) and ``meta['bvh_units']`` says so.
 - **Root.** The BVH format says a root's position channels replace its OFFSET (CMU roots have
   OFFSET 0, so it is moot there). Character Creator's exporter writes them as a displacement

@@ -42,7 +42,8 @@ tilted 37 degrees forward at rest) bent the fitted spine. Fitting the same takes
 own skeleton (``cmu_more/cmu31``) and on this rig with ``--fit-bones --pose-prior 1e-3``, this
 table brings the two fits' root-relative SMPL-X joints within 5.7 cm (02_01) and 8.0 cm (05_06)
 of each other, against 7.2 and 11.7 cm with pelvis = Hip, spine1-3 = Waist, Spine01, Spine02
-(``tests/test_rigs.py``). The CC knuckles sit within 3 cm of SMPL-X's (relative to the wrist), the thumb's
+(``tests/test_rigs.py``; the only paired takes, which the table was chosen with, so not a
+held-out figure). The CC knuckles sit within 3 cm of SMPL-X's (relative to the wrist), the thumb's
 first joint 7 cm from the wrist against SMPL-X's 4.6 cm.
 
 Not mapped: ``RL_BoneRoot`` (the exporter's scene root), ``CC_Base_Hip`` and
