@@ -137,17 +137,13 @@ def bvh_options(args) -> dict:
     scale = getattr(args, "bvh_scale", None)
     if scale is not None and not scale > 0:
         raise UserError(f"--bvh-scale: BVH scale must be a positive number of metres per unit, got {scale}")
-    joint_map = getattr(args, "joint_map", None)
-    if joint_map is not None and not hasattr(args, "_joint_map_read"):
+    joint_map = None
+    if getattr(args, "joint_map", None) is not None:
         try:
-            args._joint_map_read = read_joint_map(joint_map)
+            joint_map = read_joint_map(args.joint_map)
         except JointMapError as err:
             raise UserError(f"--joint-map {err}") from None
-    return {
-        "bvh_scale": scale,
-        "joint_map": getattr(args, "_joint_map_read", None),
-        "keep_tpose": bool(getattr(args, "keep_tpose", False)),
-    }
+    return {"bvh_scale": scale, "joint_map": joint_map, "keep_tpose": bool(getattr(args, "keep_tpose", False))}
 
 
 def read_input(args, body_model=None):
