@@ -150,7 +150,11 @@ def test_joint_map_file_round_trip(capsys, tmp_path, cmu_more_dir):
 def test_bad_joint_map_is_a_clear_error(capsys, tmp_path, cmu_more_dir, content, problem):
     mapping = tmp_path / "map.json"
     mapping.write_text(content)
-    for command in (["info"], ["render", "--out", tmp_path / "x.png"]):
+    for command in (
+        ["info"],
+        ["render", "--out", tmp_path / "x.png"],
+        ["scrub-tokens", "--headless", "--screenshot", tmp_path / "s.png"],
+    ):
         code, out, err = _cli(
             capsys, command[0], cmu_more_dir / "cmu31" / "02_01.bvh", *command[1:], "--joint-map", mapping
         )

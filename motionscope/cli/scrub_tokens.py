@@ -12,7 +12,15 @@ from __future__ import annotations
 
 import os
 
-from motionscope.cli.common import UserError, add_body_model_argument, add_window_arguments, body_model_from_args, log
+from motionscope.cli.common import (
+    UserError,
+    add_body_model_argument,
+    add_bvh_arguments,
+    add_window_arguments,
+    body_model_from_args,
+    bvh_options,
+    log,
+)
 
 
 def register(subparsers) -> None:
@@ -30,12 +38,14 @@ def register(subparsers) -> None:
     p.add_argument("--splice", metavar="FILE", default=None, help="a second motion (or token file) to splice from")
     p.add_argument("--frame", type=int, default=0, metavar="F", help="frame to show first")
     add_body_model_argument(p)
+    add_bvh_arguments(p)
     add_window_arguments(p)
     p.set_defaults(func=run)
 
 
-def read_input(path: str, tokenizer, body_model):
-    """(motion, tokens): exactly one of them set. Token files are told apart by their format key."""
+def read_input(path: str, tokenizer, body_model, options: dict | None = None):
+    """(motion, tokens): exactly one of them set. Token files are told apart by their format key;
+    ``options``: ``load_motion``'s BVH keywords (``common.bvh_options``)."""
     import numpy as np
 
     from motionscope.engine.io import load_motion, npz_tag
@@ -65,7 +75,7 @@ def read_input(path: str, tokenizer, body_model):
                 )
             return None, tokens
     try:
-        motion = load_motion(path, body_model=body_model)
+        motion = load_motion(path, body_model=body_model, **(options or {}))
     except (OSError, ValueError) as err:
         raise UserError(str(err) if str(err).startswith(path) else f"{path}: {err}") from None
     if not motion.has_params:
@@ -86,10 +96,11 @@ def run(args) -> int:
     window_size(args)
     body = body_model_from_args(args)
     tokenizer = MotionTokenizer(load_checkpoint_arg(args.checkpoint))
-    motion, tokens = read_input(args.input, tokenizer, body)
+    options = bvh_options(args)
+    motion, tokens = read_input(args.input, tokenizer, body, options)
     second = None
     if args.splice:
-        m2, t2 = read_input(args.splice, tokenizer, body)
+        m2, t2 = read_input(args.splice, tokenizer, body, options)
         second = t2 if t2 is not None else m2
     from motionscope.engine.token_session import TokenSession
     from motionscope.viewer.ui.screens.registry import get
