@@ -42,14 +42,15 @@ def test_view_headless_screenshot_after_a_load_error_exits_2(tmp_path, capsys):
 
 
 def test_outputs_are_written_with_the_users_umask(tmp_path, capsys, umask_022):
-    from motionscope.engine.tokenizer.checkpoint import atomic_write
+    from motionscope.engine.tokenizer.codec import TokenSequence, save_tokens
 
     clip = tmp_path / "walk.npz"
     save_motion(walking_joints(frames=20), clip)
     assert mode(clip) == 0o644
     assert main(["export", str(clip), "--to", "joints", "--out", str(tmp_path / "j.npz")]) == 0
     assert mode(tmp_path / "j.npz") == 0o644
-    atomic_write(tmp_path / "edited.tokens.npz", lambda fh: fh.write(b"x"))  # tokens, checkpoints
+    tokens = TokenSequence(np.zeros(3, np.int64), 30.0, "id", (8, 8, 8, 6, 5), np.zeros(3, np.float32))
+    save_tokens(tmp_path / "edited.tokens.npz", tokens)  # token files and checkpoints: engine.io.atomic_output
     assert mode(tmp_path / "edited.tokens.npz") == 0o644
     assert main(["procedural", "--out", str(tmp_path / "proc"), "--n", "2", "--seed", "0"]) == 0
     assert main(["stats", str(tmp_path / "proc"), "--report", str(tmp_path / "stats.html"), "--tsne-sample", "0"]) == 0

@@ -146,7 +146,9 @@ class FSQAE(nn.Module):
         """(B, T, in_dim) -> (B, T) int64 token ids."""
         return self.quantize(self.encode(x))[1]
 
-    def forward(self, x: Tensor) -> tuple[Tensor, Tensor]:
-        """(B, T, in_dim) -> (reconstruction (B, T, in_dim), ids (B, T))."""
-        codes, ids = self.quantize(self.encode(x))
-        return self.decode_codes(codes), ids
+    def forward(self, x: Tensor, with_latents: bool = False) -> tuple[Tensor, ...]:
+        """(B, T, in_dim) -> (reconstruction (B, T, in_dim), ids (B, T)), and with
+        ``with_latents`` the (B, T, D) latents before FSQ (for ``losses.latent_range_penalty``)."""
+        z = self.encode(x)
+        codes, ids = self.quantize(z)
+        return (self.decode_codes(codes), ids, z) if with_latents else (self.decode_codes(codes), ids)

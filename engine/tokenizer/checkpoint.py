@@ -2,11 +2,12 @@
 
 Contents (a dict):
 
-- ``format``: ``"motionscope-fsqae"``, ``version``: 1
+- ``format``: ``"motionscope-fsqae"``, ``version``: 2 (1: before the ``rot6d`` root; both load)
 - ``config``: the architecture (``FSQAEConfig.to_dict()``), ``preset``: its name
 - ``fps``: the token rate (frames per second the model was trained at)
-- ``root``: how transl x/z enter the network: ``heading``, ``velocity`` or ``absolute``
-  (``representation``; files from before it have ``root_velocity``, True meaning ``velocity``)
+- ``root``: how the root enters the network: ``rot6d``, ``heading``, ``velocity`` or
+  ``absolute`` (``representation.ROOT_MODES``; files from before it have ``root_velocity``,
+  True meaning ``velocity``, and files with neither are ``absolute``)
 - ``normalizer``: per-channel ``mean`` and ``std`` (85,) of the training features
 - ``model``: the ``state_dict`` (float32)
 - ``info``: how it was trained (data folders, loss, steps, seed, batch, crop, learning rate,
@@ -33,29 +34,24 @@ import numpy as np
 import torch
 
 from motionscope.engine.tokenizer.autoencoder import FSQAE, FSQAEConfig
-from motionscope.engine.tokenizer.representation import Normalizer
+from motionscope.engine.tokenizer.representation import ROOT_MODES, Normalizer
 
 FORMAT = "motionscope-fsqae"
-VERSION = 1
+VERSION = 2
 
 
 class CheckpointError(ValueError):
     """A checkpoint file is missing, unreadable or not a tokenizer checkpoint."""
 
 
-def atomic_write(path: str | os.PathLike, write) -> None:
-    """Call ``write(binary_file)`` on a temporary file in the same folder, then ``os.replace``
-    it onto ``path`` (readers never see a half-written file)."""
+def atomic_torch_save(obj: object, path: str | os.PathLike) -> None:
+    """``torch.save`` through ``engine.io.atomic_output`` (readers never see a half-written file;
+    the file gets the user's umask, like any file they write); creates the folder."""
     from motionscope.engine.io import atomic_output
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_output(path) as fh:  # with the user's umask, like any file they write
-        write(fh)
-
-
-def atomic_torch_save(obj, path: str | os.PathLike) -> None:
-    atomic_write(path, lambda fh: torch.save(obj, fh))
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    with atomic_output(path) as fh:
+        torch.save(obj, fh)
 
 
 def weights_id(config: FSQAEConfig, state_dict: dict) -> str:
@@ -77,7 +73,7 @@ class TokenizerCheckpoint:
     id: str
     info: dict = field(default_factory=dict)
     path: str | None = None
-    root: str = "velocity"
+    root: str = "rot6d"
 
 
 def save_checkpoint(
@@ -87,7 +83,7 @@ def save_checkpoint(
     fps: float,
     preset: str,
     info: dict | None = None,
-    root: str = "velocity",
+    root: str = "rot6d",
 ) -> str:
     """Write an inference checkpoint atomically; returns its id."""
     state = {k: v.detach().cpu().to(torch.float32).clone() for k, v in model.state_dict().items()}
@@ -133,6 +129,9 @@ def load_checkpoint(path: str | os.PathLike, device: str | torch.device = "cpu")
         raise CheckpointError(f"{path}: damaged tokenizer checkpoint ({err})") from None
     if normalizer.mean.shape != (config.in_dim,) or not np.all(normalizer.std > 0):
         raise CheckpointError(f"{path}: normalisation statistics do not match {config.in_dim} channels")
+    root = str(raw.get("root", "velocity" if raw.get("root_velocity") else "absolute"))
+    if root not in ROOT_MODES:
+        raise CheckpointError(f"{path}: unknown root representation {root!r} (known: {', '.join(ROOT_MODES)})")
     model.eval().to(device)
     return TokenizerCheckpoint(
         model,
@@ -142,5 +141,5 @@ def load_checkpoint(path: str | os.PathLike, device: str | torch.device = "cpu")
         weights_id(config, raw["model"]),
         dict(raw.get("info", {})),
         path,
-        str(raw.get("root", "velocity" if raw.get("root_velocity") else "absolute")),
+        root,
     )

@@ -19,13 +19,16 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
 
+from motionscope.engine.io import atomic_output
 from motionscope.engine.io.formats import TOKEN_FILE_FORMAT
+from motionscope.engine.io.tagged_npz import read_tagged_npz
 from motionscope.engine.motion import Motion
-from motionscope.engine.tokenizer.checkpoint import TokenizerCheckpoint, atomic_write
+from motionscope.engine.tokenizer.checkpoint import TokenizerCheckpoint
 from motionscope.engine.tokenizer.data import motion_to_clip
 from motionscope.engine.tokenizer.representation import features_to_motion, from_model_space, to_model_space
 
@@ -67,20 +70,15 @@ def save_tokens(path: str | os.PathLike, tokens: TokenSequence) -> None:
         heading=np.array(float(tokens.heading)),
         source=np.array(tokens.source),
     )
-    atomic_write(path, lambda fh: np.savez(fh, **arrays))
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    with atomic_output(path) as fh:
+        np.savez(fh, **arrays)
 
 
 def load_tokens(path: str | os.PathLike) -> TokenSequence:
+    """Read a token file (format above). Errors (``TokenFileError``) start with the path."""
     path = os.fspath(path)
-    if not os.path.exists(path):
-        raise TokenFileError(f"{path}: token file not found")
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-    except Exception as err:
-        raise TokenFileError(f"{path}: not a readable token file ({err})") from None
-    if str(data.get("format", "")) != TOKENS_FORMAT:
-        raise TokenFileError(f"{path}: not a motionscope token file (format must be '{TOKENS_FORMAT}')")
+    data = read_tagged_npz(path, TOKENS_FORMAT, TOKENS_VERSION, TokenFileError, "token file")
     for key in ("ids", "fps", "checkpoint_id", "levels", "origin", "heading"):
         if key not in data:
             raise TokenFileError(f"{path}: missing '{key}'")

@@ -13,8 +13,13 @@ Files are sorted by path, so every process sees the same list.
   r, r + W, ...). With ``shard_by_rank`` each process instead loads only the shard folders
   r, r + W, ... (for datasets too large for every node to read), which changes the global
   batch's composition but not its size.
-- Each crop is re-canonicalised at its own first frame (``representation.canonicalize``):
-  position and heading, as a whole clip is when it is encoded.
+- Each crop is re-canonicalised at its own first frame (``representation.canonicalize_batch``):
+  position and heading, as a whole clip is when it is encoded, then, with ``random_heading``,
+  turned to a uniformly random heading (drawn with the crop), so that training sees every
+  heading a whole clip's later frames (or a window of one) can have.
+- The sampler does not bound the step time: the clips' canonical features are concatenated
+  once into one (frames, 85) tensor, a batch is gathered with one indexing operation, and
+  placing and turning it is one batched rotation (``benchmarks/bench_tokenizer.py --sampler``).
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ import numpy as np
 import torch
 
 from motionscope.engine.motion import Motion
-from motionscope.engine.tokenizer.representation import canonical_features, canonicalize, resample_features
+from motionscope.engine.tokenizer.representation import canonical_features, canonicalize_batch, resample_features
 
 MOTION_SUFFIXES = (".npz",)
 #: Side files that live next to motions and are not motions: ``fit --history`` output and
@@ -146,6 +151,8 @@ class CropSampler:
             the share of the batch each group gets (normalised over the groups that have
             usable clips): a small real dataset can be mixed with a large procedural one at
             a chosen ratio instead of in proportion to its frames.
+        random_heading: turn each crop to a uniformly random heading after placing it at
+            its first frame (otherwise every crop faces +Z at its first frame).
     """
 
     def __init__(
@@ -156,17 +163,20 @@ class CropSampler:
         seed: int,
         groups: list[int] | None = None,
         group_weights: list[float] | None = None,
+        random_heading: bool = False,
     ):
         self.clips = clips
         self.crop = int(crop)
         self.batch = int(batch)
         self.seed = int(seed)
+        self.random_heading = bool(random_heading)
         self.usable = [i for i, c in enumerate(clips) if c.num_frames >= self.crop]
         if not self.usable:
             longest = max((c.num_frames for c in clips), default=0)
             raise DataError(f"no training clip has {self.crop} frames (longest: {longest}); use a shorter --crop")
         # Pick clips in proportion to how many distinct crops they hold (within their group).
-        weights = np.array([clips[i].num_frames - self.crop + 1 for i in self.usable], np.float64)
+        self.starts = np.array([clips[i].num_frames - self.crop + 1 for i in self.usable], np.int64)
+        weights = self.starts.astype(np.float64)
         if groups is not None and group_weights is not None:
             of = np.array([groups[i] for i in self.usable])
             share = np.zeros_like(weights)
@@ -174,22 +184,30 @@ class CropSampler:
                 share[of == g] = group_weights[g] * weights[of == g] / weights[of == g].sum()
             weights = share
         self.probs = weights / weights.sum()
+        # every usable clip's frames, end to end, and where each clip begins
+        self.frames = torch.from_numpy(np.concatenate([clips[i].features for i in self.usable]).astype(np.float32))
+        self.offsets = np.concatenate([[0], np.cumsum([clips[i].num_frames for i in self.usable])[:-1]])
+
+    def draw(self, step: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The global batch of step ``step``: (B,) clip indices, (B,) start frames and (B,)
+        turns (radians; zeros without ``random_heading``)."""
+        rng = np.random.default_rng([self.seed, int(step)])
+        which = rng.choice(len(self.usable), size=self.batch, p=self.probs)
+        start = np.minimum((rng.random(self.batch) * self.starts[which]).astype(np.int64), self.starts[which] - 1)
+        turn = rng.uniform(-np.pi, np.pi, self.batch) if self.random_heading else np.zeros(self.batch)
+        return np.asarray(self.usable, np.int64)[which], start, turn
 
     def picks(self, step: int) -> list[tuple[int, int]]:
         """The global batch of step ``step``: (clip index, start frame) pairs."""
-        rng = np.random.default_rng([self.seed, int(step)])
-        which = rng.choice(len(self.usable), size=self.batch, p=self.probs)
-        out = []
-        for w in which:
-            ci = self.usable[int(w)]
-            start = int(rng.integers(0, self.clips[ci].num_frames - self.crop + 1))
-            out.append((ci, start))
-        return out
+        clip, start, _ = self.draw(step)
+        return [(int(c), int(s)) for c, s in zip(clip, start, strict=True)]
 
     def batch_at(self, step: int, rank: int = 0, world: int = 1) -> torch.Tensor:
         """(batch / world, crop, 85) float32 canonical features for this process."""
-        picks = self.picks(step)[rank::world]
-        crops = []
-        for ci, start in picks:
-            crops.append(canonicalize(self.clips[ci].features[start : start + self.crop])[0])
-        return torch.from_numpy(np.stack(crops))
+        clip, start, turn = self.draw(step)
+        position = {c: k for k, c in enumerate(self.usable)}
+        first = np.array([self.offsets[position[int(c)]] for c in clip]) + start
+        mine = slice(rank, None, world)
+        index = torch.from_numpy(first[mine][:, None] + np.arange(self.crop)[None])
+        crops = self.frames[index]  # (B / world, crop, 85): one gather
+        return canonicalize_batch(crops, torch.from_numpy(turn[mine]))[0]

@@ -8,7 +8,7 @@ per-channel codes, **first channel least significant**:
 
 With the paper's levels ``[8, 8, 8, 6, 5]`` there are 8*8*8*6*5 = 15,360 ids.
 
-Details that bite (DESIGN.md):
+Details that bite (docs/architecture.md):
 
 - The bound is ``tanh(z + shift) * half_l - offset`` with ``half_l = (L - 1)(1 + eps) / 2``.
   For an even L the integer grid is shifted by half a step (offset 0.5) so that L integers

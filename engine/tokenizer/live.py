@@ -22,6 +22,7 @@ edit anywhere moves every frame a little.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from contextlib import contextmanager
 
 import numpy as np
@@ -93,7 +94,7 @@ class LiveDecoder:
         return self.features
 
     @torch.no_grad()
-    def edit(self, start: int, new_ids) -> tuple[np.ndarray, tuple[int, int]]:
+    def edit(self, start: int, new_ids: Sequence[int] | np.ndarray) -> tuple[np.ndarray, tuple[int, int]]:
         """Set ids[start:start + len(new_ids)] = new_ids and update the decoded features.
 
         Returns (features (T, 85), (lo, hi)): the frames [lo, hi) that were recomputed.

@@ -13,9 +13,22 @@ Inputs are (B, T, 85) de-normalised features in the canonical frame of ``represe
   28 joints) + L1 between the local rotation matrices of the 22 body joints (the root's
   local rotation is global_orient) + L1 between root translations (metres).
 - ``local+global``: the sum of the two.
+
+Beside the kind, two terms any kind can add (weights in ``TrainSettings``):
+
+- ``root_vel`` (``root_vel_weight``): L1 between the root's per-frame velocity (m/s, transl
+  differences x fps) of the decoded and target clips. Root x/z leave the network as per-frame
+  displacements that are summed; the position terms see a bias of a few millimetres a frame
+  only once it has added up, this term sees it at every frame.
+- ``latent_range_penalty`` (``latent_weight``): ``relu(|z| - bound)^2`` on the encoder's
+  latents before FSQ's tanh. Past |z| of about 2 the tanh is flat (a code's level no longer
+  moves), and a latent that drifts there stays saturated: most frames then share the
+  extreme levels and few codes are used.
 """
 
 from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 import torch
 from torch import Tensor
@@ -24,11 +37,14 @@ from motionscope.engine.motion import SMPLX85_SLICES
 from motionscope.engine.rotations import axis_angle_to_matrix
 from motionscope.engine.skeleton import FIT_JOINTS_28
 
+if TYPE_CHECKING:
+    from motionscope.engine.body_model import BodyModel
+
 LOSSES = ("global", "local", "local+global")
 N_BODY_ROT = 22  # global_orient + 21 body joints
 
 
-def _kinematics(features: Tensor, body_model) -> tuple[Tensor, Tensor, Tensor]:
+def _kinematics(features: Tensor, body_model: BodyModel) -> tuple[Tensor, Tensor, Tensor]:
     """(B, T, 85) -> local rotmats (B*T, 22, 3, 3) of the body joints, world positions
     (B*T, 28, 3) and world rotmats (B*T, 28, 3, 3) of ``FIT_JOINTS_28`` (ids 0-21 first).
 
@@ -48,11 +64,19 @@ def _kinematics(features: Tensor, body_model) -> tuple[Tensor, Tensor, Tensor]:
     return local, out.joints, out.rotmats
 
 
-def reconstruction_loss(pred: Tensor, target: Tensor, body_model, kind: str = "global") -> dict[str, Tensor]:
+def reconstruction_loss(
+    pred: Tensor,
+    target: Tensor,
+    body_model: BodyModel,
+    kind: str = "global",
+    root_vel_weight: float = 0.0,
+    fps: float = 30.0,
+) -> dict[str, Tensor]:
     """Loss terms for de-normalised (B, T, 85) ``pred`` and ``target``.
 
     Returns a dict with ``loss`` (the scalar to minimise) and its parts (``global_pos``,
-    ``local_pos``, ``local_rot``, ``root_transl``: whichever the kind uses), each an L1 mean.
+    ``local_pos``, ``local_rot``, ``root_transl``: whichever the kind uses; ``root_vel``
+    when ``root_vel_weight`` > 0, weighted), each an L1 mean.
     """
     if kind not in LOSSES:
         raise ValueError(f"unknown loss {kind!r}; choose one of {', '.join(LOSSES)}")
@@ -60,6 +84,7 @@ def reconstruction_loss(pred: Tensor, target: Tensor, body_model, kind: str = "g
     with torch.no_grad():
         tgt_rot, tgt_j, _ = _kinematics(target, body_model)
     terms: dict[str, Tensor] = {}
+    tr = SMPLX85_SLICES["transl"]
     if kind in ("global", "local+global"):
         terms["global_pos"] = (pred_j - tgt_j).abs().mean()
     if kind in ("local", "local+global"):
@@ -67,7 +92,15 @@ def reconstruction_loss(pred: Tensor, target: Tensor, body_model, kind: str = "g
         rel_t = tgt_j - tgt_j[:, :1]
         terms["local_pos"] = (rel_p - rel_t).abs().mean()
         terms["local_rot"] = (pred_rot - tgt_rot).abs().mean()
-        tr = SMPLX85_SLICES["transl"]
         terms["root_transl"] = (pred[..., tr].float() - target[..., tr].float()).abs().mean()
+    if root_vel_weight > 0 and pred.shape[1] > 1:
+        vel_p = pred[:, 1:, tr].float() - pred[:, :-1, tr].float()
+        vel_t = target[:, 1:, tr].float() - target[:, :-1, tr].float()
+        terms["root_vel"] = root_vel_weight * fps * (vel_p - vel_t).abs().mean()
     terms["loss"] = sum(terms.values())
     return terms
+
+
+def latent_range_penalty(z: Tensor, bound: float = 2.0) -> Tensor:
+    """Mean of ``relu(|z| - bound)^2`` over the (B, T, D) latents before FSQ (0 inside the bound)."""
+    return torch.relu(z.float().abs() - bound).pow(2).mean()

@@ -20,6 +20,8 @@ of all evaluated clips pooled together (long clips weigh more), and over joints:
   evaluated frames: the effective number of codes in use.
 
 The paper does not spell out its definitions; these are the usual ones for each name.
+``evaluation.py`` runs them under two protocols: whole clips, and 64-frame windows each put
+back at its true start position and heading.
 """
 
 from __future__ import annotations
@@ -29,19 +31,18 @@ import math
 import numpy as np
 import torch
 
+from typing import TYPE_CHECKING
+
 from motionscope.engine.rotations import geodesic_angle
 from motionscope.engine.tokenizer.losses import _kinematics
 
+if TYPE_CHECKING:
+    from motionscope.engine.body_model import BodyModel
+
 BODY = slice(0, 22)
-METRIC_KEYS = (
-    "local_rot_deg",
-    "local_pos_cm",
-    "global_rot_deg",
-    "global_pos_cm",
-    "vel_cm_s",
-    "codebook_usage",
-    "perplexity",
-)
+#: Table A2's five errors.
+ERROR_KEYS = ("local_rot_deg", "local_pos_cm", "global_rot_deg", "global_pos_cm", "vel_cm_s")
+METRIC_KEYS = (*ERROR_KEYS, "codebook_usage", "perplexity")
 
 
 class ReconstructionMeter:
@@ -59,7 +60,7 @@ class ReconstructionMeter:
         target: np.ndarray | torch.Tensor,
         recon: np.ndarray | torch.Tensor,
         fps: float,
-        body_model,
+        body_model: BodyModel,
         ids: np.ndarray | torch.Tensor | None = None,
     ) -> None:
         """One clip: (T, 85) de-normalised features of the reference and reconstruction, and

@@ -1,8 +1,9 @@
 """What the tokenizer sees: a motion as (T, 85) ``smplx_85`` features, canonicalised and
 normalised.
 
-1. ``Motion.to_smplx85`` gives the MotionMillion layout (DESIGN.md): ``[0:3]`` global_orient,
-   ``[3:66]`` body_pose, ``[66:72]`` zeros, ``[72:75]`` transl, ``[75:85]`` betas.
+1. ``Motion.to_smplx85`` gives the MotionMillion layout (docs/architecture.md): ``[0:3]``
+   global_orient, ``[3:66]`` body_pose, ``[66:72]`` zeros, ``[72:75]`` transl, ``[75:85]`` betas.
+   Every file (motions, checkpoints' statistics, token files) keeps this layout.
 2. The clip is placed canonically: moved on the ground plane so that its first frame's
    root sits above the origin (``transl[:, x and z] -= transl[0, x and z]``; Y up, height
    kept), then turned about the vertical axis so that the first frame faces +Z
@@ -12,62 +13,80 @@ normalised.
    decoding returns the motion where and as it was. (Turning ``transl`` about the origin
    turns the body about a vertical axis through the rest pelvis' offset from the model
    origin, a centimetre or two away; the inverse uses the same axis, so this is exact.)
+   ``canonicalize_batch`` does the same to a batch of training crops in one go and can add a
+   turn: with ``TrainSettings.random_heading`` every crop is turned to a uniformly random
+   heading after it is placed, so the network sees every heading it will meet in a whole
+   clip (a person who turns around) or in a window of one.
 3. Clips are resampled to the tokenizer's frame rate (``fps`` in the checkpoint): one token
    is one frame at that rate. Rotations are interpolated on SO(3), translation linearly.
-4. Root motion (``root``, stored in the checkpoint): how the root enters the network; the
-   85 channels and their order never change.
-   - ``"absolute"``: the layout taken literally. The decoder has to guess where a walk that
-     has covered metres now is from ~20 frames of pose: the error grows with distance.
-   - ``"velocity"`` (the default): per-frame x/z displacements in the canonical
-     (first-frame) axes, frame 0 keeping its value (0 after step 2); summed back after
-     decoding.
+4. Root motion (``root``, stored in the checkpoint): how the root enters the network. The
+   network always reads and writes 85 channels; only what some of them mean changes.
+   - ``"absolute"``: the layout taken literally (the paper's representation as written). The
+     decoder has to guess where a walk that has covered metres now is from ~20 frames of
+     pose: the error grows with distance.
+   - ``"velocity"``: per-frame x/z displacements in the canonical (first-frame) axes, frame
+     0 keeping its value (0 after step 2); summed back after decoding. The root rotation
+     stays axis-angle in world axes, which flips near pi (a person who has turned around).
    - ``"heading"``: HumanML3D's root, inside the 85 channels. With h_t the root's heading
      (``heading_of``) at frame t: ``[0:3]`` hold the root rotation with its heading taken
-     out (``R_y(-h_t) R_t``: tilt and roll, near the identity for an upright body, far
-     from axis-angle's flip at pi), ``[66]`` (an always-zero hand-root slot) holds the
-     heading change h_t - h_{t-1} (wrapped to (-pi, pi]; frame 0: h_0), and x/z the
-     displacement in the root's own heading frame (``R_y(-h_t) d_t``: "one step forward"
-     is the same number whichever way the person faces). Decoding sums the heading
-     changes, turns rotations and displacements back and sums those. A person who turns
-     around (CMU 01_01) would otherwise need world-axis rotations near pi, where the
-     network's axis-angle outputs flip. At demo scale (3,000 steps, procedural + 3 CMU
-     clips) it did *not* help: the summed heading misses the rare fast turns, and the
-     held-out errors came out higher than with ``velocity`` (README, tokenizer section).
-5. ``Normalizer``: per-channel (x - mean) / std with statistics of the training set, stored
-   in the checkpoint. Channels that never vary (the hand-root zeros, constant betas) get
-   std 1 so that they are left as offsets, not blown up.
+     out (``R_y(-h_t) R_t``), ``[66]`` (an always-zero hand-root slot) the heading change
+     h_t - h_{t-1} (wrapped to (-pi, pi]; frame 0: h_0), and x/z the displacement in the
+     root's own heading frame (``R_y(-h_t) d_t``). Decoding sums the heading changes, so an
+     error in one of them turns the rest of the clip: the summed heading drifts.
+   - ``"rot6d"`` (the default): the root rotation as a continuous 6D rotation (the first two
+     columns of R_t, ``rotations.matrix_to_6d``: ``(c0x, c1x, c0y)`` in ``[0:3]``,
+     ``(c1y, c0z, c1z)`` in the hand-root slots ``[66:69]``), *absolute* in the clip's
+     canonical frame, so nothing about the orientation is integrated and nothing drifts; no
+     flip at pi, because 6D is continuous on SO(3). x/z hold the displacement in that
+     frame's own heading frame, ``R_y(-h_t) d_t`` with h_t the heading of R_t (frame 0:
+     ``R_y(-h_0) p_0``, 0 after step 2): "a step forward" is the same two numbers whichever
+     way the body faces, so a random heading changes only the 6D channels. Decoding turns
+     the 6D back into a rotation (Gram-Schmidt), reads the heading from it, turns the
+     displacements back with it and sums them. y stays the absolute height. The heading of
+     a root whose forward axis points straight up or down is ill-defined; procedural
+     motion (a cartwheel turns about the forward axis) and CMU's takes do not go there for
+     more than a frame or two.
+   Body joints stay axis-angle in every mode: their rotations stay far from pi.
+5. ``Normalizer``: per-channel (x - mean) / std with statistics of the training set (in
+   model space), stored in the checkpoint. Channels that never vary (the hand-root zeros,
+   constant betas) get std 1 so that they are left as offsets, not blown up. Rotation
+   channels (``rotation_channels``) get a floor on their std (``TrainSettings.rot_std_floor``,
+   radians or 6D units): procedural knees and elbows barely rotate off their main axis (std
+   0.005-0.03 rad), and with the old floor of 1e-4 a real take's off-axis rotation landed
+   57 standard deviations out, far outside anything the network had seen.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 import torch
 
 from motionscope.engine.motion import SMPLX85_DIM, SMPLX85_SLICES, Motion
-from motionscope.engine.rotations import axis_angle_to_matrix, matrix_to_axis_angle
+from motionscope.engine.rotations import (
+    axis_angle_to_matrix,
+    matrix_to_6d,
+    matrix_to_axis_angle,
+    rotation_6d_to_matrix,
+)
 
 GROUND_AXES = (0, 2)  # x and z: Y is up
 TRANSL = SMPLX85_SLICES["transl"]
+#: A channel whose std is below this never varies: it gets std 1 (left as an offset).
 MIN_STD = 1e-4
+ROOT_MODES = ("rot6d", "velocity", "heading", "absolute")
+
+Features = TypeVar("Features", np.ndarray, torch.Tensor)
 
 
-def _yaw_matrix(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def _turn(feats: np.ndarray, angle: float) -> np.ndarray:
-    """Turn (T, 85) features by ``angle`` about the world Y axis (root orientation and transl)."""
-    q = _yaw_matrix(angle)
-    out = np.array(feats, dtype=np.float32, copy=True)
-    with torch.no_grad():
-        root = axis_angle_to_matrix(torch.from_numpy(np.asarray(feats[:, 0:3], np.float64)))
-        out[:, 0:3] = matrix_to_axis_angle(torch.from_numpy(q) @ root).numpy()
-    out[:, TRANSL] = np.asarray(feats[:, TRANSL], np.float64) @ q.T
-    return out
+def _yaw(angle: torch.Tensor) -> torch.Tensor:
+    """(...,) radians -> (..., 3, 3) rotations about +Y (batched, differentiable)."""
+    c, s = torch.cos(angle), torch.sin(angle)
+    o, i = torch.zeros_like(angle), torch.ones_like(angle)
+    return torch.stack([c, o, s, o, i, o, -s, o, c], dim=-1).reshape(*angle.shape, 3, 3)
 
 
 def _heading(rotmats: torch.Tensor) -> torch.Tensor:
@@ -79,6 +98,38 @@ def heading_of(global_orient: np.ndarray) -> float:
     """Heading (radians) of one (3,) root rotation (``_heading``)."""
     with torch.no_grad():
         return float(_heading(axis_angle_to_matrix(torch.from_numpy(np.asarray(global_orient, np.float64)))))
+
+
+def turn_features(features: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
+    """(..., T, 85) smplx_85 features turned by ``angle`` (...,) radians about the world Y
+    axis through the origin: root orientation and transl (float64 inside, dtype kept)."""
+    q = _yaw(angle.to(torch.float64))[..., None, :, :]  # (..., 1, 3, 3): one turn per sequence
+    out = features.clone()
+    root = axis_angle_to_matrix(features[..., 0:3].to(torch.float64))
+    out[..., 0:3] = matrix_to_axis_angle(q @ root).to(features.dtype)
+    out[..., TRANSL] = (q @ features[..., TRANSL].to(torch.float64)[..., None])[..., 0].to(features.dtype)
+    return out
+
+
+def canonicalize_batch(
+    features: torch.Tensor, turn: torch.Tensor | None = None
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(B, T, 85) sequences -> (canonical features, origins (B, 3), headings (B,)): each placed
+    at its own first frame (step 2), then turned by ``turn`` (B,) radians if given."""
+    origin = torch.zeros(features.shape[0], 3, dtype=features.dtype, device=features.device)
+    origin[:, list(GROUND_AXES)] = features[:, 0, TRANSL][:, list(GROUND_AXES)]
+    moved = features.clone()
+    moved[..., TRANSL] = moved[..., TRANSL] - origin[:, None]
+    heading = _heading(axis_angle_to_matrix(features[:, 0, 0:3].to(torch.float64)))
+    angle = -heading if turn is None else turn.to(torch.float64) - heading
+    return turn_features(moved, angle), origin, heading.to(features.dtype)
+
+
+def _turn(feats: np.ndarray, angle: float) -> np.ndarray:
+    """Turn (T, 85) numpy features by ``angle`` about the world Y axis (``turn_features``)."""
+    with torch.no_grad():
+        out = turn_features(torch.from_numpy(np.asarray(feats, np.float32)), torch.tensor(float(angle)))
+    return out.numpy()
 
 
 def canonicalize(features: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
@@ -104,18 +155,8 @@ def canonical_features(motion: Motion) -> tuple[np.ndarray, np.ndarray, float]:
     return canonicalize(motion.to_smplx85())
 
 
-ROOT_MODES = ("velocity", "heading", "absolute")
-
-
-def _yaw(angle: torch.Tensor) -> torch.Tensor:
-    """(...,) radians -> (..., 3, 3) rotations about +Y (``_yaw_matrix``, batched, differentiable)."""
-    c, s = torch.cos(angle), torch.sin(angle)
-    o, i = torch.zeros_like(angle), torch.ones_like(angle)
-    return torch.stack([c, o, s, o, i, o, -s, o, c], dim=-1).reshape(*angle.shape, 3, 3)
-
-
 def _turn_ground(dx: torch.Tensor, dz: torch.Tensor, angle: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """(x, z) turned by ``angle`` about +Y, as ``_yaw_matrix`` turns a vector."""
+    """(x, z) turned by ``angle`` about +Y, as ``_yaw`` turns a vector."""
     c, s = torch.cos(angle), torch.sin(angle)
     return c * dx + s * dz, -s * dx + c * dz
 
@@ -125,38 +166,55 @@ def _check_root(root: str) -> None:
         raise ValueError(f"unknown root mode {root!r}; choose one of {', '.join(ROOT_MODES)}")
 
 
-HEADING_CHANNEL = SMPLX85_SLICES["hand_root_zeros"].start  # 66: the heading change ("heading")
+HAND_ROOT = SMPLX85_SLICES["hand_root_zeros"].start  # 66: always zero in smplx_85
+HEADING_CHANNEL = HAND_ROOT  # "heading": the heading change
+ROT6D_SECOND = slice(HAND_ROOT, HAND_ROOT + 3)  # "rot6d": the last three 6D numbers
 GROUND_COLUMNS = (TRANSL.start + GROUND_AXES[0], TRANSL.start + GROUND_AXES[1])  # transl x, z
 
 
-def _as_tensor(features) -> tuple[torch.Tensor, bool]:
+def rotation_channels(root: str) -> list[int]:
+    """Model-space channels that hold rotations (axis-angle radians or 6D components)."""
+    _check_root(root)
+    extra = list(range(ROT6D_SECOND.start, ROT6D_SECOND.stop)) if root == "rot6d" else []
+    return list(range(0, SMPLX85_SLICES["body_pose"].stop)) + extra
+
+
+def _as_tensor(features: np.ndarray | torch.Tensor) -> tuple[torch.Tensor, bool]:
     """``features`` as a tensor, and whether they came as numpy (to hand numpy back)."""
     is_np = not isinstance(features, torch.Tensor)
     return (torch.as_tensor(np.asarray(features)) if is_np else features), is_np
 
 
-def to_model_space(features, root: str = "velocity"):
+def _displacements(f: torch.Tensor, column: int) -> torch.Tensor:
+    """Per-frame change of one transl column; frame 0 keeps its value."""
+    return torch.cat([f[..., :1, column], f[..., 1:, column] - f[..., :-1, column]], dim=-1)
+
+
+def to_model_space(features: Features, root: str = "rot6d") -> Features:
     """(..., T, 85) canonical features (numpy or torch) -> what the network sees (step 4)."""
     _check_root(root)
     if root == "absolute":
         return features
     f, is_np = _as_tensor(features)
     x, z = GROUND_COLUMNS
-    dx = torch.cat([f[..., :1, x], f[..., 1:, x] - f[..., :-1, x]], dim=-1)
-    dz = torch.cat([f[..., :1, z], f[..., 1:, z] - f[..., :-1, z]], dim=-1)
+    dx, dz = _displacements(f, x), _displacements(f, z)
     out = f.clone()
-    if root == "heading":
+    if root in ("heading", "rot6d"):
         rot = axis_angle_to_matrix(f[..., 0:3].to(torch.float64))
         h = _heading(rot)
-        dh = torch.cat([h[..., :1], torch.remainder(h[..., 1:] - h[..., :-1] + math.pi, 2 * math.pi) - math.pi], dim=-1)
-        out[..., 0:3] = matrix_to_axis_angle(_yaw(-h) @ rot).to(f.dtype)
-        out[..., HEADING_CHANNEL] = dh.to(f.dtype)
+        if root == "heading":
+            dh = torch.remainder(h[..., 1:] - h[..., :-1] + math.pi, 2 * math.pi) - math.pi
+            out[..., 0:3] = matrix_to_axis_angle(_yaw(-h) @ rot).to(f.dtype)
+            out[..., HEADING_CHANNEL] = torch.cat([h[..., :1], dh], dim=-1).to(f.dtype)
+        else:
+            d6 = matrix_to_6d(rot).to(f.dtype)
+            out[..., 0:3], out[..., ROT6D_SECOND] = d6[..., :3], d6[..., 3:]
         dx, dz = _turn_ground(dx, dz, -h.to(f.dtype))
     out[..., x], out[..., z] = dx, dz
     return out.numpy() if is_np else out
 
 
-def from_model_space(features, root: str = "velocity"):
+def from_model_space(features: Features, root: str = "rot6d") -> Features:
     """Inverse of ``to_model_space`` (differentiable for tensors)."""
     _check_root(root)
     if root == "absolute":
@@ -171,6 +229,12 @@ def from_model_space(features, root: str = "velocity"):
         out[..., 0:3] = matrix_to_axis_angle(_yaw(h) @ tilt).to(f.dtype)
         out[..., HEADING_CHANNEL] = 0.0
         dx, dz = _turn_ground(dx, dz, h.to(f.dtype))
+    elif root == "rot6d":
+        d6 = torch.cat([f[..., 0:3], f[..., ROT6D_SECOND]], dim=-1).to(torch.float64)
+        rot = rotation_6d_to_matrix(d6)
+        out[..., 0:3] = matrix_to_axis_angle(rot).to(f.dtype)
+        out[..., ROT6D_SECOND] = 0.0
+        dx, dz = _turn_ground(dx, dz, _heading(rot).to(f.dtype))
     out[..., x], out[..., z] = torch.cumsum(dx, dim=-1), torch.cumsum(dz, dim=-1)
     return out.numpy() if is_np else out
 
@@ -224,34 +288,44 @@ class Normalizer:
         return out
 
     @classmethod
-    def from_moments(cls, moments: np.ndarray) -> "Normalizer":
+    def from_moments(
+        cls, moments: np.ndarray, rotation_channels: list[int] | None = None, rot_std_floor: float = MIN_STD
+    ) -> "Normalizer":
+        """Statistics from ``moments``. Channels that never vary get std 1; the
+        ``rotation_channels`` that do vary get a std of at least ``rot_std_floor`` (step 5)."""
         n, s, ss = np.asarray(moments, np.float64)
         if n[0] < 1:
             raise ValueError("cannot compute normalisation statistics from zero frames")
         mean = s / n
         std = np.sqrt(np.maximum(ss / n - mean * mean, 0.0))
+        if rotation_channels:
+            rot = np.zeros(std.shape, bool)
+            rot[rotation_channels] = True
+            std = np.where(rot & (std >= MIN_STD), np.maximum(std, rot_std_floor), std)
         std = np.where(std < MIN_STD, 1.0, std)
         return cls(mean.astype(np.float32), std.astype(np.float32))
 
     @classmethod
-    def fit(cls, clips: list[np.ndarray]) -> "Normalizer":
+    def fit(
+        cls, clips: list[np.ndarray], rotation_channels: list[int] | None = None, rot_std_floor: float = MIN_STD
+    ) -> "Normalizer":
         """Statistics over all frames of ``clips`` (each (T, 85)), in float64."""
-        return cls.from_moments(cls.moments(clips))
+        return cls.from_moments(cls.moments(clips), rotation_channels, rot_std_floor)
 
     @classmethod
     def identity(cls, dim: int = SMPLX85_DIM) -> "Normalizer":
         return cls(np.zeros(dim, np.float32), np.ones(dim, np.float32))
 
-    def normalize(self, x):
+    def normalize(self, x: Features) -> Features:
         """numpy array or tensor (..., 85) -> same type, normalised."""
         mean, std = self._like(x)
         return (x - mean) / std
 
-    def denormalize(self, x):
+    def denormalize(self, x: Features) -> Features:
         mean, std = self._like(x)
         return x * std + mean
 
-    def _like(self, x):
+    def _like(self, x: np.ndarray | torch.Tensor) -> tuple:
         if isinstance(x, torch.Tensor):
             return (
                 torch.as_tensor(self.mean, dtype=x.dtype, device=x.device),

@@ -25,11 +25,11 @@ import math
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import torch
 
-from motionscope.engine.tokenizer import distributed
+from motionscope.engine.tokenizer import distributed, evaluation
 from motionscope.engine.tokenizer.autoencoder import FSQAE, PRESETS
 from motionscope.engine.tokenizer.checkpoint import CheckpointError, atomic_torch_save, save_checkpoint
 from motionscope.engine.tokenizer.data import (
@@ -41,16 +41,50 @@ from motionscope.engine.tokenizer.data import (
     shard_files,
     split_holdout,
 )
-from motionscope.engine.tokenizer.losses import LOSSES, reconstruction_loss
-from motionscope.engine.tokenizer.metrics import ReconstructionMeter
-from motionscope.engine.tokenizer.representation import ROOT_MODES, Normalizer, from_model_space, to_model_space
+from motionscope.engine.tokenizer.evaluation import WINDOW
+from motionscope.engine.tokenizer.losses import LOSSES, latent_range_penalty, reconstruction_loss
+from motionscope.engine.tokenizer.representation import (
+    MIN_STD,
+    ROOT_MODES,
+    Normalizer,
+    from_model_space,
+    rotation_channels,
+    to_model_space,
+)
+
+if TYPE_CHECKING:
+    from motionscope.engine.body_model import BodyModel
 
 #: Per-preset defaults of the settings left unset (``None``). The demo row is the recipe of
-#: the shipped demo checkpoint (about 10 minutes on one CPU thread of a busy 2-core machine).
+#: the shipped demo checkpoint (README, tokenizer section, for its steps and batch).
 PRESET_DEFAULTS = {
     "paper": {"steps": 20000, "batch": 32, "lr": 2e-4},
     "demo": {"steps": 3000, "batch": 16, "lr": 1e-3},
     "tiny": {"steps": 100, "batch": 4, "lr": 1e-3},
+}
+
+#: What each recipe fills in for the settings left unset. ``paper``: the appendix as written
+#: (the smplx_85 layout taken literally, global loss, crops facing +Z at their first frame,
+#: nothing else). ``motionscope`` (the default): the root as an absolute 6D rotation with
+#: heading-frame displacements, crops at random headings, a std floor for rotations, the
+#: local terms beside the global one, the root-velocity term and the latent-range penalty.
+RECIPES = {
+    "paper": {
+        "loss": "global",
+        "root": "absolute",
+        "random_heading": False,
+        "rot_std_floor": MIN_STD,
+        "root_vel_weight": 0.0,
+        "latent_weight": 0.0,
+    },
+    "motionscope": {
+        "loss": "local+global",
+        "root": "rot6d",
+        "random_heading": True,
+        "rot_std_floor": 0.1,
+        "root_vel_weight": 0.25,
+        "latent_weight": 0.1,
+    },
 }
 
 
@@ -59,7 +93,8 @@ class TrainSettings:
     """Everything that determines a run (saved in the checkpoint's ``info``)."""
 
     preset: str = "paper"
-    loss: str = "global"
+    recipe: str = "motionscope"  # fills the settings below left at None (RECIPES)
+    loss: str | None = None
     steps: int | None = None  # None: PRESET_DEFAULTS[preset]
     batch: int | None = None  # global batch: crops per step over all processes
     crop: int = 64  # frames per crop
@@ -71,23 +106,34 @@ class TrainSettings:
     eval_every: int = 500
     ckpt_every: int = 250
     shard_by_rank: bool = False
-    root: str = "velocity"  # how the root enters the network (representation.ROOT_MODES)
+    root: str | None = None  # how the root enters the network (representation.ROOT_MODES)
+    random_heading: bool | None = None  # turn each crop to a random heading
+    rot_std_floor: float | None = None  # smallest std of a rotation channel (representation step 5)
+    root_vel_weight: float | None = None  # weight of the root-velocity loss term (losses.py)
+    latent_weight: float | None = None  # weight of the latent-range penalty (losses.py)
+    latent_bound: float = 2.0  # |z| past which the penalty starts
     #: share of each crop batch per data folder (in --data order); None: in proportion to frames
     data_weights: tuple[float, ...] | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.preset not in PRESETS:
             raise ValueError(f"unknown preset {self.preset!r}; choose one of {', '.join(PRESETS)}")
+        if self.recipe not in RECIPES:
+            raise ValueError(f"unknown recipe {self.recipe!r}; choose one of {', '.join(RECIPES)}")
+        for defaults in (RECIPES[self.recipe], PRESET_DEFAULTS[self.preset]):
+            for name, value in defaults.items():
+                if getattr(self, name) is None:
+                    setattr(self, name, value)
         if self.loss not in LOSSES:
             raise ValueError(f"unknown loss {self.loss!r}; choose one of {', '.join(LOSSES)}")
         if self.root not in ROOT_MODES:
             raise ValueError(f"unknown root mode {self.root!r}; choose one of {', '.join(ROOT_MODES)}")
-        for name, value in PRESET_DEFAULTS[self.preset].items():
-            if getattr(self, name) is None:
-                setattr(self, name, value)
         for name in ("steps", "batch", "crop", "eval_every", "ckpt_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        for name in ("rot_std_floor", "root_vel_weight", "latent_weight", "latent_bound"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if self.data_weights is not None:
             self.data_weights = tuple(float(w) for w in self.data_weights)
             if not all(w >= 0 for w in self.data_weights) or not sum(self.data_weights) > 0:
@@ -109,22 +155,16 @@ def lr_at(step: int, total: int, base: float) -> float:
     return base * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(1.0, progress))))
 
 
-@torch.no_grad()
 def evaluate(
-    model: FSQAE, normalizer: Normalizer, clips: list[Clip], body_model, root: str = "velocity"
-) -> dict[str, float]:
-    """Table A2's metrics (``metrics.py``) of ``model`` on whole clips."""
-    was_training = model.training
-    model.eval()
-    meter = ReconstructionMeter(model.codebook_size)
-    device = next(model.parameters()).device
-    for clip in clips:
-        x = torch.from_numpy(normalizer.normalize(to_model_space(clip.features, root))).to(device)[None]
-        recon, ids = model(x)
-        rec = from_model_space(normalizer.denormalize(recon[0].float().cpu().numpy()), root)
-        meter.add(clip.features, rec, clip.fps, body_model, ids[0].cpu().numpy())
-    model.train(was_training)
-    return meter.result()
+    model: FSQAE,
+    normalizer: Normalizer,
+    clips: list[Clip],
+    body_model: BodyModel,
+    root: str = "rot6d",
+    window: int | None = WINDOW,
+) -> dict:
+    """Table A2's metrics of ``model``, whole clips and windowed (``evaluation.evaluate``)."""
+    return evaluation.evaluate(model, normalizer, clips, body_model, root, window)
 
 
 def _resume_path(out: Path) -> Path:
@@ -135,19 +175,22 @@ def train(
     settings: TrainSettings,
     data_dirs: list[str],
     out: str | Path,
-    body_model,
+    body_model: BodyModel,
     device: str = "auto",
     fresh: bool = False,
     progress: bool = True,
     log: Callable[[str], None] | None = None,
     eval_clips: int = 64,
     stop_after: int | None = None,
+    eval_dirs: list[str] | None = None,
 ) -> dict:
     """Run (or resume) training; returns ``{"checkpoint_id", "eval", "history"}`` (main process).
 
     ``body_model``: a ``BodyModel`` (forward kinematics for the loss and metrics).
     ``stop_after``: stop once this many steps are done, as an interrupted run would (the
     state is saved first); the settings, hence the schedule, stay those of the full run.
+    ``eval_dirs``: folders (or files) of held-out clips to evaluate on instead of the
+    hold-out share of ``data_dirs`` (every file of ``data_dirs`` then trains).
     """
     log = log or (lambda m: print(m, file=sys.stderr, flush=True))
     out = Path(out)
@@ -162,7 +205,10 @@ def train(
             "give one weight per --data folder"
         )
     files = find_motion_files(data_dirs)
-    train_files, val_files = split_holdout(files, settings.holdout)
+    if eval_dirs:
+        train_files, val_files = files, find_motion_files(eval_dirs)
+    else:
+        train_files, val_files = split_holdout(files, settings.holdout)
     if settings.shard_by_rank and dist.enabled:
         train_files = shard_files(train_files, dist.rank, dist.world)
     if not train_files:
@@ -173,7 +219,7 @@ def train(
     moments = torch.from_numpy(Normalizer.moments([to_model_space(c.features, rv) for c in clips]))
     if settings.shard_by_rank:
         moments = distributed.all_reduce_sum(moments, dist)
-    normalizer = Normalizer.from_moments(moments.numpy())
+    normalizer = Normalizer.from_moments(moments.numpy(), rotation_channels(rv), float(settings.rot_std_floor))
     groups = [
         next(i for i, d in enumerate(map(Path, data_dirs)) if f == d or d in f.parents) for _, f in train_files
     ]  # which --data entry each clip came from
@@ -184,10 +230,12 @@ def train(
         settings.seed,
         groups,
         list(settings.data_weights) if settings.data_weights else None,
+        bool(settings.random_heading),
     )
     say(
         f"tokenizer: {len(clips)} training clips ({sum(c.num_frames for c in clips)} frames at "
-        f"{settings.fps:g} fps), {len(val)} held out; preset {settings.preset}, loss {settings.loss}, "
+        f"{settings.fps:g} fps), {len(val)} held out; preset {settings.preset}, recipe {settings.recipe} "
+        f"(loss {settings.loss}, root {rv}), "
         f"{dist.world} process(es) on {dist.device}"
     )
 
@@ -221,6 +269,7 @@ def train(
             "eval": last_eval,
             "train_clips": len(clips),
             "heldout_clips": [c.source for c in val],
+            "eval_data": [str(d) for d in eval_dirs or []],
         }
 
     def save() -> None:
@@ -251,9 +300,12 @@ def train(
         for group in opt.param_groups:
             group["lr"] = lr_at(step, settings.steps, settings.lr)
         target = sampler.batch_at(step, dist.rank, dist.world).to(dist.device)
-        recon, _ = net(normalizer.normalize(to_model_space(target, rv)))
+        recon, _, latents = net(normalizer.normalize(to_model_space(target, rv)), with_latents=True)
         pred = from_model_space(normalizer.denormalize(recon), rv)
-        terms = reconstruction_loss(pred, target, body_model, settings.loss)
+        terms = reconstruction_loss(pred, target, body_model, settings.loss, settings.root_vel_weight, settings.fps)
+        if settings.latent_weight:
+            terms["latent_range"] = settings.latent_weight * latent_range_penalty(latents, settings.latent_bound)
+            terms["loss"] = terms["loss"] + terms["latent_range"]
         opt.zero_grad(set_to_none=True)
         terms["loss"].backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
@@ -266,7 +318,10 @@ def train(
             bar.set_postfix(loss=f"{loss:.4f}")
         if dist.is_main and val and (step_done % settings.eval_every == 0 or step_done == settings.steps):
             last_eval = evaluate(model, normalizer, val, body_model, rv)
-            message = f"eval @ {step_done}: " + ", ".join(f"{k} {v:.3g}" for k, v in last_eval.items())
+            message = f"eval @ {step_done}: " + ", ".join(
+                f"{k} {v:.3g}" for k, v in last_eval.items() if isinstance(v, float)
+            )
+            message += " | windowed: " + ", ".join(f"{k} {v:.3g}" for k, v in last_eval["windowed"].items())
             bar.write(message, file=sys.stderr) if bar is not None else say(message)
         interrupted = stop_after is not None and step_done >= stop_after
         if step_done % settings.ckpt_every == 0 or step_done == settings.steps or interrupted:

@@ -112,10 +112,18 @@ def register(subparsers) -> None:
         "demo (64/128/256, 1.37 M; the shipped checkpoint), tiny (tests)",
     )
     t.add_argument(
+        "--recipe",
+        choices=("motionscope", "paper"),
+        default="motionscope",
+        help="what fills the settings below left unset: motionscope (default: root rot6d, random-heading "
+        "crops, rotation std floor 0.1, loss local+global, root-velocity weight 0.25, latent penalty 0.1) or "
+        "paper (the appendix as written: root absolute, crops facing +Z, floor 1e-4, loss global, no extra terms)",
+    )
+    t.add_argument(
         "--loss",
         choices=("global", "local", "local+global"),
-        default="global",
-        help="training loss (Table A2; default global)",
+        default=None,
+        help="training loss (Table A2; default: the recipe's)",
     )
     t.add_argument(
         "--steps", type=int, default=None, help="optimiser steps (default: paper 20000, demo 1500, tiny 100)"
@@ -134,12 +142,47 @@ def register(subparsers) -> None:
     t.add_argument("--fps", type=float, default=30.0, help="token rate; clips are resampled to it (default 30)")
     t.add_argument(
         "--root",
-        choices=("velocity", "heading", "absolute"),
-        default="velocity",
-        help="how the root enters the network: x/z as per-frame displacements (default); "
-        "heading: HumanML3D's root (heading change, heading-free rotation, displacements "
-        "in the heading frame); absolute: the smplx_85 layout taken literally. See "
-        "engine/tokenizer/representation.py",
+        choices=("rot6d", "velocity", "heading", "absolute"),
+        default=None,
+        help="how the root enters the network (default: the recipe's). rot6d: absolute 6D root rotation, "
+        "x/z displacements in each frame's heading frame; velocity: x/z displacements in the first frame's "
+        "axes; heading: HumanML3D's root (summed heading changes); absolute: the smplx_85 layout taken "
+        "literally. See engine/tokenizer/representation.py",
+    )
+    t.add_argument(
+        "--random-heading",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="turn every training crop to a uniformly random heading (default: the recipe's)",
+    )
+    t.add_argument(
+        "--rot-std-floor",
+        type=float,
+        default=None,
+        metavar="S",
+        help="smallest normalisation std of a rotation channel (default: the recipe's)",
+    )
+    t.add_argument(
+        "--root-vel-weight",
+        type=float,
+        default=None,
+        metavar="W",
+        help="weight of the root-velocity loss term, m/s (default: the recipe's)",
+    )
+    t.add_argument(
+        "--latent-weight",
+        type=float,
+        default=None,
+        metavar="W",
+        help="weight of the latent-range penalty relu(|z| - 2)^2 before FSQ (default: the recipe's)",
+    )
+    t.add_argument(
+        "--eval-data",
+        nargs="+",
+        default=None,
+        metavar="DIR",
+        help="held-out folders or files to evaluate on during training; every --data file then trains "
+        "(default: hold out --holdout of --data by path hash)",
     )
     t.add_argument("--holdout", type=float, default=0.1, help="fraction of files held out for evaluation (default 0.1)")
     t.add_argument("--eval-every", type=int, default=500, help="evaluate every N steps (default 500)")
@@ -172,6 +215,13 @@ def register(subparsers) -> None:
         help="all files, or only those the training hold-out rule keeps aside (default all)",
     )
     e.add_argument("--holdout", type=float, default=0.1, help="hold-out fraction for --split heldout (default 0.1)")
+    e.add_argument(
+        "--window",
+        type=int,
+        default=64,
+        metavar="F",
+        help="frames per window of the windowed protocol (default 64; 0: whole clips only)",
+    )
     e.add_argument("--json", action="store_true", help="print one JSON object")
     e.set_defaults(func=run_eval)
 
@@ -204,6 +254,7 @@ def run_train(args) -> int:
     try:
         settings = TrainSettings(
             preset=args.preset,
+            recipe=args.recipe,
             loss=args.loss,
             steps=args.steps,
             batch=args.batch,
@@ -216,6 +267,10 @@ def run_train(args) -> int:
             ckpt_every=args.ckpt_every,
             shard_by_rank=args.shard_by_rank,
             root=args.root,
+            random_heading=args.random_heading,
+            rot_std_floor=args.rot_std_floor,
+            root_vel_weight=args.root_vel_weight,
+            latent_weight=args.latent_weight,
             data_weights=args.data_weights,
         )
     except ValueError as err:
@@ -231,6 +286,7 @@ def run_train(args) -> int:
             fresh=args.fresh,
             progress=not args.no_progress,
             log=log,
+            eval_dirs=args.eval_data,
         )
     except (DataError, CheckpointError) as err:
         raise UserError(str(err)) from None
@@ -249,8 +305,12 @@ def run_train(args) -> int:
         print_json(summary)
     else:
         print(f"{args.out}: id {result['checkpoint_id']}, {settings.steps} steps, final loss {summary['final_loss']}")
-        for k, v in (result["eval"] or {}).items():
-            print(f"  {k}: {v:.4g}")
+        evaluated = result["eval"] or {}
+        for k, v in evaluated.items():
+            if k != "windowed":
+                print(f"  {k}: {v:.4g}")
+        for k, v in evaluated.get("windowed", {}).items():
+            print(f"  windowed {k}: {v:.4g}")
     return 0
 
 
@@ -269,8 +329,10 @@ def run_eval(args) -> int:
         clips = load_clips(files, ckpt.fps)
     except DataError as err:
         raise UserError(str(err)) from None
+    if args.window < 0:
+        raise UserError(f"tokenizer eval: --window must be >= 0, got {args.window}")
     body = body_model_from_args(args)
-    result = evaluate(ckpt.model, ckpt.normalizer, clips, body, ckpt.root)
+    result = evaluate(ckpt.model, ckpt.normalizer, clips, body, ckpt.root, args.window or None)
     result.update(checkpoint=str(ckpt.path), checkpoint_id=ckpt.id, clips=len(clips))
     if args.json:
         print_json(result)
@@ -284,10 +346,16 @@ def run_eval(args) -> int:
         ("codebook usage", "codebook_usage", "fraction"),
         ("perplexity", "perplexity", "codes"),
     ]
+    windowed = result.get("windowed", {})
     print(f"{ckpt.path} (id {ckpt.id}) on {len(clips)} clips, {result['frames']} frames at {ckpt.fps:g} fps")
+    head = f"  {'':24s} {'whole clips':>12s}"
+    print(head + (f" {windowed['window']:>5d}-frame windows" if windowed else ""))
     for label, key, unit in rows:
-        print(f"  {label:24s} {result[key]:10.4g} {unit}")
-    print(f"  {'codes used':24s} {result['codes_used']:10d} of {ckpt.model.codebook_size}")
+        line = f"  {label:24s} {result[key]:12.4g}"
+        if key in windowed:
+            line += f" {windowed[key]:19.4g}"
+        print(f"{line} {unit}")
+    print(f"  {'codes used':24s} {result['codes_used']:12d} of {ckpt.model.codebook_size}")
     return 0
 
 
