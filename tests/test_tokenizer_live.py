@@ -79,10 +79,12 @@ def test_edits_at_the_ends_and_wide_edits(tokenizer):
         live.edit(5, [15360])
 
 
-@pytest.mark.parametrize("root", ["velocity", "heading"])
+@pytest.mark.parametrize("root", ["rot6d", "velocity", "heading"])
 def test_root_displacement_edit_moves_later_frames_rigidly(root):
     """Later frames keep their pose; the summed root displacements (and, with ``heading``,
-    the summed heading changes) move them as one rigid body on the ground plane."""
+    the summed heading changes) move them as one rigid body on the ground plane (with
+    ``rot6d`` the displacements are turned by each frame's own decoded heading, which an edit
+    elsewhere does not change)."""
     from motionscope.engine.tokenizer.representation import heading_of
 
     tok = _tokenizer(root)
@@ -96,7 +98,7 @@ def test_root_displacement_edit_moves_later_frames_rigidly(root):
     turn = np.array([heading_of(a) - heading_of(b) for a, b in zip(after[hi:, :3], before[hi:, :3], strict=False)])
     turn = np.angle(np.exp(1j * turn))
     np.testing.assert_allclose(turn, turn[0], atol=1e-4)  # one yaw for all later frames
-    if root == "velocity":
+    if root != "heading":  # the orientation is not summed: an edit turns nothing after it
         assert abs(turn[0]) < 1e-6
     c, s_ = np.cos(turn[0]), np.sin(turn[0])
     rel_b = before[hi:, [72, 74]] - before[hi, [72, 74]]
@@ -115,3 +117,20 @@ def test_root_displacement_edit_moves_later_frames_rigidly(root):
     assert dev["max_root_m"] >= dev["max_feature"]
     live.refresh()
     assert live.deviation()["max_root_m"] < 1e-5
+
+
+@pytest.mark.parametrize("root", ["rot6d", "velocity", "heading", "absolute"])
+def test_edited_features_are_the_model_space_inverse_of_the_decoded_ones(root):
+    """An edit turns only its own frames' displacements back into world axes: the result is
+    still exactly ``from_model_space`` of the decoded model-space features, also after the
+    features were put back from outside (the scrubber's undo)."""
+    from motionscope.engine.tokenizer.representation import from_model_space
+
+    live = LiveDecoder(_tokenizer(root), _tokens(150, seed=3))
+    saved = (live.model_features.copy(), live.features.copy())
+    live.edit(40, [7, 8, 9])
+    np.testing.assert_allclose(live.features, from_model_space(live.model_features, root), atol=1e-5)
+    live.model_features, live.features = saved[0].copy(), saved[1].copy()  # undo, as TokenSession does
+    live.edit(100, [11])
+    np.testing.assert_allclose(live.features, from_model_space(live.model_features, root), atol=1e-5)
+    assert np.array_equal(live.features[:40], saved[1][:40])  # the undone edit left no trace before it

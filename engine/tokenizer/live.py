@@ -32,7 +32,13 @@ from motionscope.engine.motion import Motion
 from motionscope.engine.tokenizer.autoencoder import conv_receptive_radius
 from motionscope.engine.tokenizer.blocks import SequenceGroupNorm
 from motionscope.engine.tokenizer.codec import MotionTokenizer, TokenSequence
-from motionscope.engine.tokenizer.representation import features_to_motion, from_model_space
+from motionscope.engine.tokenizer.representation import (
+    FRAME_LOCAL_ROOTS,
+    features_to_motion,
+    frame_steps,
+    from_model_space,
+    sum_steps,
+)
 
 
 @contextmanager
@@ -59,7 +65,8 @@ class LiveDecoder:
 
     ``features``: (T, 85) de-normalised canonical features of the current ids (absolute
     transl: with root displacements an edit also moves every later frame rigidly, which the
-    running sum over the displacements, O(T) and cheap, takes care of);
+    running sum over the displacements, O(T) and cheap, takes care of; ``steps`` holds them
+    before that sum, so an edit turns only its own frames' displacements back into world axes);
     ``stale``: True while frozen statistics of an earlier id sequence are in use.
     """
 
@@ -89,7 +96,8 @@ class LiveDecoder:
             out = self.model.decode_codes(self._codes[None])[0]
             self.stats = [n.last_stats for n in self.norms]
         self.model_features = self.tokenizer.ckpt.normalizer.denormalize(out.float().cpu().numpy())
-        self.features = from_model_space(self.model_features, self.tokenizer.ckpt.root)
+        self._set_steps()
+        self.features = sum_steps(self.steps, self.tokenizer.ckpt.root)
         self.stale = False
         return self.features
 
@@ -119,12 +127,20 @@ class LiveDecoder:
         out = out[lo - out_lo : hi - out_lo]
         assert out.shape[0] == hi - lo, (out.shape, lo, hi)
         self.model_features[lo:hi] = self.tokenizer.ckpt.normalizer.denormalize(out.float().cpu().numpy())
-        if self.tokenizer.ckpt.root != "absolute":  # summed displacements: later frames move too
-            self.features = from_model_space(self.model_features, self.tokenizer.ckpt.root)
-        else:
-            self.features[lo:hi] = self.model_features[lo:hi]
+        root = self.tokenizer.ckpt.root
+        if root in FRAME_LOCAL_ROOTS and self._steps_of is self.model_features:
+            self.steps[lo:hi] = frame_steps(self.model_features[lo:hi], root)  # only these changed
+        else:  # ``heading`` (a summed heading change turns every later frame), or features set from outside
+            self._set_steps()
+        self.features = sum_steps(self.steps, root)  # summed displacements: later frames move too
         self.stale = True
         return self.features, (lo, hi)
+
+    def _set_steps(self) -> None:
+        """``steps`` of all of ``model_features``, remembering which array they came from (undo
+        in the token scrubber puts back another ``model_features``)."""
+        self.steps = frame_steps(self.model_features, self.tokenizer.ckpt.root)
+        self._steps_of = self.model_features
 
     def _decode_window(self, in_lo: int, in_hi: int) -> tuple[torch.Tensor, int]:
         """Decoder layers over input frames [in_lo, in_hi), each layer's output trimmed to the

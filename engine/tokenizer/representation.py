@@ -214,8 +214,15 @@ def to_model_space(features: Features, root: str = "rot6d") -> Features:
     return out.numpy() if is_np else out
 
 
-def from_model_space(features: Features, root: str = "rot6d") -> Features:
-    """Inverse of ``to_model_space`` (differentiable for tensors)."""
+#: Root modes whose ``frame_steps`` are per-frame (frame t needs only frame t's channels).
+FRAME_LOCAL_ROOTS = ("rot6d", "velocity", "absolute")
+
+
+def frame_steps(features: Features, root: str = "rot6d") -> Features:
+    """First half of ``from_model_space``: canonical features whose transl x/z still hold the
+    per-frame ground displacement in world (canonical) axes, not yet summed. For the
+    ``FRAME_LOCAL_ROOTS`` every output frame depends on its own input frame only, so a live
+    edit recomputes just the frames it changed (``live.py``)."""
     _check_root(root)
     if root == "absolute":
         return features
@@ -235,8 +242,26 @@ def from_model_space(features: Features, root: str = "rot6d") -> Features:
         out[..., 0:3] = matrix_to_axis_angle(rot).to(f.dtype)
         out[..., ROT6D_SECOND] = 0.0
         dx, dz = _turn_ground(dx, dz, _heading(rot).to(f.dtype))
-    out[..., x], out[..., z] = torch.cumsum(dx, dim=-1), torch.cumsum(dz, dim=-1)
+    out[..., x], out[..., z] = dx, dz
     return out.numpy() if is_np else out
+
+
+def sum_steps(steps: Features, root: str = "rot6d") -> Features:
+    """Second half of ``from_model_space``: the ground displacements of ``frame_steps`` summed
+    into positions (a new array / tensor; nothing to do for ``absolute``)."""
+    _check_root(root)
+    if root == "absolute":
+        return steps
+    f, is_np = _as_tensor(steps)
+    x, z = GROUND_COLUMNS
+    out = f.clone()
+    out[..., x], out[..., z] = torch.cumsum(f[..., x], dim=-1), torch.cumsum(f[..., z], dim=-1)
+    return out.numpy() if is_np else out
+
+
+def from_model_space(features: Features, root: str = "rot6d") -> Features:
+    """Inverse of ``to_model_space`` (differentiable for tensors)."""
+    return sum_steps(frame_steps(features, root), root)
 
 
 def features_to_motion(
