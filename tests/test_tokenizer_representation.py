@@ -218,3 +218,21 @@ def test_checkpoint_stores_its_representation_and_old_files_load(tmp_path):
     torch.save(raw | {"root": "sideways"}, tmp_path / "bad.pt")
     with pytest.raises(CheckpointError, match="bad.pt: unknown root representation 'sideways'"):
         load_checkpoint(tmp_path / "bad.pt")
+
+
+def test_normalisation_statistics_are_those_of_the_random_heading_crops():
+    """With random headings the 6D root's x / z components spread over the whole circle; the
+    statistics must say so (clips that all face +Z at frame 0 would not)."""
+    from motionscope.engine.tokenizer.train import training_moments
+
+    clips = [Clip(_walk(200, seed), np.zeros(3, np.float32), 30.0, f"c{seed}") for seed in range(6)]
+    norm = Normalizer.from_moments(training_moments(clips, "rot6d", random_heading=True))
+    sampler = CropSampler(clips, crop=200, batch=64, seed=0, random_heading=True)
+    seen = torch.cat([to_model_space(sampler.batch_at(k), "rot6d") for k in range(40)]).reshape(-1, 85).numpy()
+    channels = [0, 1, 2, 66, 67, 68, 72, 73, 74]
+    np.testing.assert_allclose(norm.mean[channels], seen.mean(0)[channels], atol=0.03)
+    varying = [c for c in channels if seen[:, c].std() > 1e-3]
+    assert 0 in varying and 67 in varying  # c0x and c0z: the turned ones
+    np.testing.assert_allclose(norm.std[varying], seen.std(0)[varying], rtol=0.05)
+    facing = Normalizer.from_moments(training_moments(clips, "rot6d", random_heading=False))
+    assert facing.std[67] < 0.5 * norm.std[67]  # unturned clips barely vary there

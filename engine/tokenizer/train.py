@@ -3,15 +3,23 @@
 ``train(settings, data_dirs, out, body_model)``:
 
 1. lists the motion files under ``data_dirs``, holds out ``holdout`` of them for evaluation
-   (``data.split_holdout``), loads the rest at ``fps``;
-2. computes the normalisation statistics of the training frames (summed over processes);
+   (``data.split_holdout``; or evaluates on ``eval_dirs`` and trains on every file), loads
+   the rest at ``fps``;
+2. computes the normalisation statistics of the training frames in model space (summed over
+   processes), with the rotation std floor (``representation`` step 5);
 3. builds ``FSQAE(PRESETS[preset])`` from ``torch.manual_seed(seed)``;
 4. runs ``steps`` AdamW steps on fixed-length crops (``data.CropSampler``: batch k is a
-   function of (seed, k)), learning rate with linear warm-up then cosine decay to a tenth,
-   gradient norm clipped at 1;
-5. every ``eval_every`` steps evaluates Table A2's metrics on the held-out clips, every
-   ``ckpt_every`` steps writes ``<out>.resume.pt`` (weights, optimiser, step) and ``out``
-   (the inference checkpoint, ``checkpoint.py``).
+   function of (seed, k); with ``random_heading`` each crop turned to a random heading),
+   learning rate with linear warm-up (``warmup_steps``) then cosine decay to a tenth,
+   gradient norm clipped at 1. The loss is the Table A2 kind (``losses.py``) plus the
+   root-velocity term and the latent-range penalty at their weights;
+5. every ``eval_every`` steps evaluates Table A2's metrics on the held-out clips (whole
+   clips and 64-frame windows, ``evaluation.py``), every ``ckpt_every`` steps writes
+   ``<out>.resume.pt`` (weights, optimiser, step) and ``out`` (the inference checkpoint,
+   ``checkpoint.py``).
+
+``RECIPES`` fill in what is left unset: ``paper`` is the appendix as written, ``motionscope``
+(the default) the recipe of the shipped demo checkpoint.
 
 Started again with the same ``out`` and the same settings, it resumes from
 ``<out>.resume.pt``; the run is a deterministic function of its settings and data (on the same
@@ -27,6 +35,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
+import numpy as np
 import torch
 
 from motionscope.engine.tokenizer import distributed, evaluation
@@ -50,6 +59,7 @@ from motionscope.engine.tokenizer.representation import (
     from_model_space,
     rotation_channels,
     to_model_space,
+    turn_features,
 )
 
 if TYPE_CHECKING:
@@ -147,8 +157,14 @@ class TrainSettings:
         return d
 
 
+def warmup_steps(total: int) -> int:
+    """Linear warm-up length: a tenth of the run, between 1 and 200 steps."""
+    return max(1, min(200, total // 10))
+
+
 def lr_at(step: int, total: int, base: float) -> float:
-    warm = max(1, min(200, total // 10))
+    """Learning rate of ``step`` (0-based) of ``total``: warm-up to ``base``, then a cosine to ``base / 10``."""
+    warm = warmup_steps(total)
     if step < warm:
         return base * (step + 1) / warm
     progress = (step - warm) / max(1, total - warm)
@@ -165,6 +181,23 @@ def evaluate(
 ) -> dict:
     """Table A2's metrics of ``model``, whole clips and windowed (``evaluation.evaluate``)."""
     return evaluation.evaluate(model, normalizer, clips, body_model, root, window)
+
+
+def training_moments(clips: list[Clip], root: str, random_heading: bool) -> np.ndarray:
+    """``Normalizer.moments`` of what training feeds the network, in model space. With random
+    headings every clip counts at four headings a quarter turn apart: the channels a turn
+    changes (the 6D root's x and z components, world-axis displacements) are cos / sin mixes
+    of the unturned ones, whose means and second moments over four such turns equal those
+    over a uniformly random turn (for an axis-angle root this is an approximation). Without
+    it the statistics would be those of clips that all face +Z at their first frame."""
+    turns = (0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi) if random_heading else (0.0,)
+    feats = []
+    for clip in clips:
+        f = torch.from_numpy(clip.features)
+        for turn in turns:
+            turned = turn_features(f, torch.tensor(turn)) if turn else f
+            feats.append(to_model_space(turned, root).numpy())
+    return Normalizer.moments(feats)
 
 
 def _resume_path(out: Path) -> Path:
@@ -216,7 +249,7 @@ def train(
     clips = load_clips(train_files, settings.fps)
     val = load_clips(val_files[:eval_clips], settings.fps) if dist.is_main else []
     rv = settings.root
-    moments = torch.from_numpy(Normalizer.moments([to_model_space(c.features, rv) for c in clips]))
+    moments = torch.from_numpy(training_moments(clips, rv, bool(settings.random_heading)))
     if settings.shard_by_rank:
         moments = distributed.all_reduce_sum(moments, dist)
     normalizer = Normalizer.from_moments(moments.numpy(), rotation_channels(rv), float(settings.rot_std_floor))
