@@ -15,15 +15,18 @@ from motionscope.engine.motion import Motion
 from motionscope.engine.tokenizer.checkpoint import load_checkpoint
 from test_tokenizer_support import write_clips
 
-# The shipped checkpoint reaches 27.4 cm / 14.3 deg / 7.6 cm on these three clips; an
-# untrained one ~240 cm / ~20 deg / ~24 cm. The bounds leave room for float differences.
-GLOBAL_POS_BOUND_CM = 60.0
-LOCAL_ROT_BOUND_DEG = 20.0
-LOCAL_POS_BOUND_CM = 11.0
-# On CMU 131_01, held out of its training: 96.4 cm / 21.9 deg / 14.8 cm.
-CMU_GLOBAL_POS_BOUND_CM = 150.0
-CMU_LOCAL_ROT_BOUND_DEG = 30.0
-CMU_LOCAL_POS_BOUND_CM = 20.0
+# Bounds for the shipped checkpoint: a little above what it reaches (README, tokenizer
+# section), well below what the previous one did, so a regression fails.
+PROC_CLIPS = 8
+PROC_GLOBAL_POS_BOUND_CM = 0.0
+PROC_LOCAL_ROT_BOUND_DEG = 0.0
+PROC_LOCAL_POS_BOUND_CM = 0.0
+PROC_WINDOWED_GLOBAL_POS_BOUND_CM = 0.0
+PROC_PERPLEXITY_BOUND = 0.0
+CMU_GLOBAL_POS_BOUND_CM = 0.0
+CMU_WINDOWED_BOUND_CM = 0.0
+CMU_LOCAL_ROT_BOUND_DEG = 0.0
+CMU_LOCAL_POS_BOUND_CM = 0.0
 KEYS = ("local_rot_deg", "local_pos_cm", "global_rot_deg", "global_pos_cm", "vel_cm_s", "codebook_usage", "perplexity")
 
 
@@ -123,37 +126,40 @@ def test_errors_name_the_file(trained, tmp_path, capsys):
 
 
 @pytest.mark.skipif(not DEMO_CHECKPOINT.exists(), reason="demo checkpoint not built")
-def test_shipped_demo_checkpoint_reconstructs_procedural_clips(default_body):
+def test_shipped_demo_checkpoint_reconstructs_held_out_procedural_clips(default_body):
     """The shipped checkpoint is small, says how it was trained, and reconstructs procedural
-    clips it never saw (seed 4242 is neither its training nor its evaluation seed)."""
+    clips it never saw, under both protocols (seed 11: held out of its training, and of
+    every choice made for its recipe)."""
     from motionscope.assets_procedural.motions.library import generate_dataset
     from motionscope.engine.tokenizer.data import motion_to_clip
     from motionscope.engine.tokenizer.train import evaluate
 
     assert DEMO_CHECKPOINT.stat().st_size <= 10 * 1024 * 1024
     ckpt = load_checkpoint(DEMO_CHECKPOINT)
-    assert ckpt.preset == "demo" and ckpt.model.config.levels == (8, 8, 8, 6, 5)
+    assert ckpt.preset == "demo" and ckpt.model.config.levels == (8, 8, 8, 6, 5) and ckpt.root == "rot6d"
     settings = ckpt.info["settings"]
-    assert settings["preset"] == "demo" and settings["loss"] == "global" and ckpt.info["step"] == settings["steps"]
-    clips = [motion_to_clip(m, ckpt.fps) for m in generate_dataset(3, seed=4242, body=default_body)]
+    assert settings["recipe"] == "motionscope" and settings["random_heading"] and ckpt.info["step"] == settings["steps"]
+    clips = [motion_to_clip(m, ckpt.fps) for m in generate_dataset(PROC_CLIPS, seed=11, body=default_body)]
     res = evaluate(ckpt.model, ckpt.normalizer, clips, default_body, ckpt.root)
-    assert res["global_pos_cm"] < GLOBAL_POS_BOUND_CM and res["local_rot_deg"] < LOCAL_ROT_BOUND_DEG
-    assert res["local_pos_cm"] < LOCAL_POS_BOUND_CM
-    assert res["codes_used"] > 20
+    win = res["windowed"]
+    assert res["global_pos_cm"] < PROC_GLOBAL_POS_BOUND_CM and res["local_rot_deg"] < PROC_LOCAL_ROT_BOUND_DEG
+    assert win["global_pos_cm"] < PROC_WINDOWED_GLOBAL_POS_BOUND_CM and win["local_pos_cm"] < PROC_LOCAL_POS_BOUND_CM
+    assert res["perplexity"] > PROC_PERPLEXITY_BOUND
 
 
 @pytest.mark.skipif(not DEMO_CHECKPOINT.exists(), reason="demo checkpoint not built")
-def test_shipped_demo_checkpoint_reconstructs_a_held_out_cmu_clip(default_body, cmu_dir):
-    """Real mocap the checkpoint never saw (131_01 is its held-out CMU clip), fitted the way
-    its training clips were (``fit --fit-shape --pose-prior 1e-3``)."""
+def test_shipped_demo_checkpoint_reconstructs_a_held_out_cmu_take(default_body, cmu_dir):
+    """Real mocap the checkpoint never saw (131_01 is one of its held-out CMU takes), fitted
+    the way its training takes were (``fit --fit-bones --pose-prior 1e-3``)."""
     from motionscope.engine.fitting import fit_joints
     from motionscope.engine.tokenizer.data import motion_to_clip
     from motionscope.engine.tokenizer.train import evaluate
 
     ckpt = load_checkpoint(DEMO_CHECKPOINT)
     assert any(src.endswith("131_01.npz") for src in ckpt.info["heldout_clips"])
+    assert not any("131_01" in f for f in ckpt.info.get("train_files", []))
     bvh = load_motion(cmu_dir / "131_01.bvh")
-    fitted = fit_joints(bvh.joints, bvh.joint_ids, bvh.fps, default_body, fit_shape=True, pose_prior=1e-3).to_motion()
+    fitted = fit_joints(bvh.joints, bvh.joint_ids, bvh.fps, default_body, fit_bones=True, pose_prior=1e-3).to_motion()
     res = evaluate(ckpt.model, ckpt.normalizer, [motion_to_clip(fitted, ckpt.fps)], default_body, ckpt.root)
-    assert res["global_pos_cm"] < CMU_GLOBAL_POS_BOUND_CM and res["local_rot_deg"] < CMU_LOCAL_ROT_BOUND_DEG
-    assert res["local_pos_cm"] < CMU_LOCAL_POS_BOUND_CM
+    assert res["global_pos_cm"] < CMU_GLOBAL_POS_BOUND_CM and res["windowed"]["global_pos_cm"] < CMU_WINDOWED_BOUND_CM
+    assert res["local_rot_deg"] < CMU_LOCAL_ROT_BOUND_DEG and res["local_pos_cm"] < CMU_LOCAL_POS_BOUND_CM

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+import torch
 from torch import Tensor, nn
 
 from motionscope.engine.tokenizer.blocks import ResidualBlock
@@ -47,9 +48,10 @@ class FSQAEConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> "FSQAEConfig":
+        w0, w1, w2 = (int(w) for w in d["widths"])
         return cls(
             in_dim=int(d["in_dim"]),
-            widths=tuple(int(w) for w in d["widths"]),
+            widths=(w0, w1, w2),
             levels=tuple(int(l) for l in d["levels"]),
             expansion=int(d.get("expansion", 1)),
         )
@@ -116,6 +118,11 @@ class FSQAE(nn.Module):
         return self.fsq.codebook_size
 
     @property
+    def decoder_dtype(self) -> torch.dtype:
+        """The decoder's weights' dtype (codes are cast to it)."""
+        return next(self.decoder.parameters()).dtype
+
+    @property
     def decoder_receptive_radius(self) -> int:
         """An edit of frame t's token changes decoded frames [t - r, t + r] (GroupNorm aside)."""
         return conv_receptive_radius(self.decoder)
@@ -136,11 +143,11 @@ class FSQAE(nn.Module):
     def decode_codes(self, codes: Tensor) -> Tensor:
         """(B, T, D) FSQ codes -> (B, T, in_dim) normalised features."""
         self._check(codes, self.fsq.dim, "decoder input")
-        return self.decoder(codes.transpose(1, 2).to(self.decoder[0].weight.dtype)).transpose(1, 2)
+        return self.decoder(codes.transpose(1, 2).to(self.decoder_dtype)).transpose(1, 2)
 
     def decode_ids(self, ids: Tensor) -> Tensor:
         """(B, T) token ids -> (B, T, in_dim) normalised features."""
-        return self.decode_codes(self.fsq.indices_to_codes(ids).to(self.decoder[0].weight.device))
+        return self.decode_codes(self.fsq.indices_to_codes(ids).to(next(self.decoder.parameters()).device))
 
     def tokenize(self, x: Tensor) -> Tensor:
         """(B, T, in_dim) -> (B, T) int64 token ids."""

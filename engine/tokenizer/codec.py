@@ -20,6 +20,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -59,7 +60,7 @@ class TokenSequence:
 
 
 def save_tokens(path: str | os.PathLike, tokens: TokenSequence) -> None:
-    arrays = dict(
+    arrays: dict[str, Any] = dict(
         format=np.array(TOKENS_FORMAT),
         version=np.array(TOKENS_VERSION),
         ids=tokens.ids.astype(np.int32),

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -62,7 +63,7 @@ class Clip:
         return int(self.features.shape[0])
 
 
-def find_motion_files(dirs: list[str | os.PathLike]) -> list[tuple[Path, Path]]:
+def find_motion_files(dirs: Sequence[str | os.PathLike]) -> list[tuple[Path, Path]]:
     """(root, file) pairs for every ``.npz`` under the given folders (or files), sorted;
     ``SKIPPED_SUFFIXES`` are left out."""
     found: list[tuple[Path, Path]] = []

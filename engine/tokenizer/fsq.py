@@ -46,6 +46,10 @@ class FSQ(nn.Module):
         eps: widens the tanh range a little so that the extreme levels are reachable.
     """
 
+    levels: Tensor
+    basis: Tensor
+    half_width: Tensor
+
     def __init__(self, levels: Sequence[int] = PAPER_LEVELS, eps: float = 1e-3):
         super().__init__()
         levels = tuple(int(l) for l in levels)

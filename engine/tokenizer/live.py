@@ -147,7 +147,7 @@ class LiveDecoder:
         frames whose whole receptive field lies inside the window (or at the clip's true
         ends, where the zero padding matches a full decode). Returns ((frames, in_dim), the
         clip frame of its first row)."""
-        x = self._codes[None, in_lo:in_hi].transpose(1, 2).to(self.model.decoder[0].weight.dtype)
+        x = self._codes[None, in_lo:in_hi].transpose(1, 2).to(self.model.decoder_dtype)
         cur_lo, cur_hi = in_lo, in_hi
         for layer in self.model.decoder:
             x = layer(x)

@@ -97,7 +97,11 @@ def reconstruction_loss(
         vel_p = pred[:, 1:, tr].float() - pred[:, :-1, tr].float()
         vel_t = target[:, 1:, tr].float() - target[:, :-1, tr].float()
         terms["root_vel"] = root_vel_weight * fps * (vel_p - vel_t).abs().mean()
-    terms["loss"] = sum(terms.values())
+    parts = list(terms.values())
+    total = parts[0]
+    for part in parts[1:]:  # summed in this order, as ``sum`` would (bit for bit)
+        total = total + part
+    terms["loss"] = total
     return terms
 
 

@@ -60,7 +60,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import TypeVar, cast
 
 import numpy as np
 import torch
@@ -181,8 +181,9 @@ def rotation_channels(root: str) -> list[int]:
 
 def _as_tensor(features: np.ndarray | torch.Tensor) -> tuple[torch.Tensor, bool]:
     """``features`` as a tensor, and whether they came as numpy (to hand numpy back)."""
-    is_np = not isinstance(features, torch.Tensor)
-    return (torch.as_tensor(np.asarray(features)) if is_np else features), is_np
+    if isinstance(features, torch.Tensor):
+        return features, False
+    return torch.as_tensor(np.asarray(features)), True
 
 
 def _displacements(f: torch.Tensor, column: int) -> torch.Tensor:
@@ -211,7 +212,7 @@ def to_model_space(features: Features, root: str = "rot6d") -> Features:
             out[..., 0:3], out[..., ROT6D_SECOND] = d6[..., :3], d6[..., 3:]
         dx, dz = _turn_ground(dx, dz, -h.to(f.dtype))
     out[..., x], out[..., z] = dx, dz
-    return out.numpy() if is_np else out
+    return cast(Features, out.numpy() if is_np else out)
 
 
 #: Root modes whose ``frame_steps`` are per-frame (frame t needs only frame t's channels).
@@ -243,7 +244,7 @@ def frame_steps(features: Features, root: str = "rot6d") -> Features:
         out[..., ROT6D_SECOND] = 0.0
         dx, dz = _turn_ground(dx, dz, _heading(rot).to(f.dtype))
     out[..., x], out[..., z] = dx, dz
-    return out.numpy() if is_np else out
+    return cast(Features, out.numpy() if is_np else out)
 
 
 def sum_steps(steps: Features, root: str = "rot6d") -> Features:
@@ -256,7 +257,7 @@ def sum_steps(steps: Features, root: str = "rot6d") -> Features:
     x, z = GROUND_COLUMNS
     out = f.clone()
     out[..., x], out[..., z] = torch.cumsum(f[..., x], dim=-1), torch.cumsum(f[..., z], dim=-1)
-    return out.numpy() if is_np else out
+    return cast(Features, out.numpy() if is_np else out)
 
 
 def from_model_space(features: Features, root: str = "rot6d") -> Features:

@@ -301,6 +301,7 @@ def train(
             "history": history,
             "eval": last_eval,
             "train_clips": len(clips),
+            "train_files": [c.source for c in clips],
             "heldout_clips": [c.source for c in val],
             "eval_data": [str(d) for d in eval_dirs or []],
         }

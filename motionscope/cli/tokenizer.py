@@ -1,22 +1,29 @@
 """``motionscope tokenizer``: train, evaluate and use the FSQ motion tokenizer.
 
-    motionscope tokenizer train --data DIR... --out CKPT [--preset paper|demo] [--loss global|local|local+global]
-                                [--steps N] [--batch B] [--crop F] [--seed S] [--device auto|cpu|cuda]
-    motionscope tokenizer eval [CKPT] --data DIR... [--split all|heldout] [--json]
+    motionscope tokenizer train --data DIR... --out CKPT [--preset paper|demo] [--recipe motionscope|paper]
+                                [--loss global|local|local+global] [--root rot6d|velocity|heading|absolute]
+                                [--steps N] [--batch B] [--crop F] [--seed S] [--eval-data DIR...]
+                                [--device auto|cpu|cuda]
+    motionscope tokenizer eval [CKPT] --data DIR... [--split all|heldout] [--window F] [--json]
     motionscope tokenizer encode MOTION --out TOKENS [--checkpoint CKPT]
     motionscope tokenizer decode TOKENS --out MOTION [--checkpoint CKPT]
 
 ``eval``, ``encode`` and ``decode`` use the demo checkpoint shipped in the package
-(``motionscope/data/tokenizer_demo.pt``) when none is named. It was made with
+(``motionscope/data/tokenizer_demo.pt``) when none is named. How it was made (``DEMO_RECIPE``;
+the README's tokenizer section names the held-out takes and gives its numbers):
 
-    motionscope procedural --out PROC --n 400 --seed 0
-    motionscope fit ../shared/data/cmu/*.bvh --out CMU --fit-shape --pose-prior 1e-3
-    motionscope tokenizer train --data PROC CMU --data-weights 3 1 --out tokenizer_demo.pt --preset demo --threads 1
+    motionscope procedural --out PROC --n 1000 --seed 0
+    motionscope fit CMU_BVH --out CMU --fit-bones --pose-prior 1e-3   # 61 CMU takes, 7 then moved to CMU_HELD
+    motionscope tokenizer train --data PROC CMU --data-weights 3 1 --holdout 0 --eval-data CMU_HELD \
+        --out tokenizer_demo.pt --preset demo --steps 16000 --threads 1
 
-(preset demo: widths 64/128/256, 1,373,786 parameters; 3000 steps of 16 crops x 64 frames,
-a quarter of them from the fitted CMU clips, 131_01 held out; AdamW lr 1e-3, global loss,
-root as x/z displacements, seed 0; about 10 minutes on one thread of a busy 2-core CPU).
+(preset demo: widths 64/128/256, 1,373,786 parameters; 16000 steps of 16 crops x 64 frames, a
+quarter of them from the CMU fits; recipe motionscope: root rot6d, crops at random headings,
+rotation std floor 0.1, loss local+global + root velocity (0.25) + latent-range penalty (0.1);
+AdamW lr 1e-3, warm-up then cosine; seed 0; about an hour on one thread of a busy 2-core CPU).
 With the same thread count on the same machine type the run is bit-for-bit reproducible.
+``eval`` reports whole clips (flat keys) and ``--window``-frame windows each put back at its
+true start position and heading (``"windowed"``; ``engine/tokenizer/evaluation.py``).
 Multi-process training:
 ``torchrun --nproc_per_node N -m motionscope tokenizer train ...`` (``engine/tokenizer/distributed.py``).
 Metric definitions: ``engine/tokenizer/metrics.py``; token file format: ``engine/tokenizer/codec.py``.
@@ -32,12 +39,12 @@ from motionscope.cli.common import UserError, add_threads_argument, body_model_f
 
 DEMO_CHECKPOINT = Path(__file__).resolve().parent.parent / "data" / "tokenizer_demo.pt"
 
-#: How the shipped demo checkpoint was made (``train --preset demo`` defaults to these).
+#: How the shipped demo checkpoint was made (README, tokenizer section, has the folder set-up).
 DEMO_RECIPE = (
-    "motionscope procedural --out PROC --n 400 --seed 0 && "
-    "motionscope fit ../shared/data/cmu/*.bvh --out CMU --fit-shape --pose-prior 1e-3 && "
-    "motionscope tokenizer train --data PROC CMU --data-weights 3 1 --out tokenizer_demo.pt "
-    "--preset demo --threads 1"
+    "motionscope procedural --out PROC --n 1000 --seed 0 && "
+    "motionscope fit CMU_BVH --out CMU --fit-bones --pose-prior 1e-3 && "
+    "motionscope tokenizer train --data PROC CMU --data-weights 3 1 --holdout 0 --eval-data CMU_HELD "
+    "--out tokenizer_demo.pt --preset demo --steps 16000 --threads 1"
 )
 
 
@@ -126,7 +133,7 @@ def register(subparsers) -> None:
         help="training loss (Table A2; default: the recipe's)",
     )
     t.add_argument(
-        "--steps", type=int, default=None, help="optimiser steps (default: paper 20000, demo 1500, tiny 100)"
+        "--steps", type=int, default=None, help="optimiser steps (default: paper 20000, demo 3000, tiny 100)"
     )
     t.add_argument(
         "--batch",
