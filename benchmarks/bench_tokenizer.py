@@ -2,6 +2,7 @@
 and edit-to-decoded latency of ``LiveDecoder`` on a 600-frame clip next to a full decode.
 
     python benchmarks/bench_tokenizer.py [--threads 2] [--repeats 20] [--json]
+    python benchmarks/bench_tokenizer.py --sampler [--threads 1]   # training crops per millisecond
 
 Speed does not depend on the weights, so the paper preset runs with random weights; the
 deviation of a live edit from a true full decode does, so it is measured with the shipped
@@ -95,13 +96,46 @@ def _joint_dev_cm(a: np.ndarray, b: np.ndarray, body) -> float:
     return float(100 * (ja - jb).norm(dim=-1).max())
 
 
+def bench_sampler(repeats: int, batch: int = 32) -> dict:
+    """CPU time per training crop: ``CropSampler.batch_at`` (one gather, one batched turn)
+    against placing the same crops one by one with ``canonicalize`` (how crops were made
+    before), on 200 procedural clips."""
+    from motionscope.assets_procedural.motions.library import generate_dataset
+    from motionscope.defaults import load_body_model
+    from motionscope.engine.tokenizer.data import CropSampler, motion_to_clip
+    from motionscope.engine.tokenizer.representation import canonicalize
+
+    clips = [motion_to_clip(m, 30.0) for m in generate_dataset(200, seed=0, body=load_body_model())]
+    sampler = CropSampler(clips, crop=64, batch=batch, seed=0, random_heading=True)
+    steps = iter(range(10**9))
+    batched = _median_ms(lambda: sampler.batch_at(next(steps)), repeats) / batch
+
+    def one_by_one() -> None:
+        picks = sampler.picks(next(steps))
+        np.stack([canonicalize(clips[c].features[s : s + 64])[0] for c, s in picks])
+
+    single = _median_ms(one_by_one, repeats) / batch
+    return {"batch": batch, "batched_ms_per_crop": batched, "one_by_one_ms_per_crop": single}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=20)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--sampler", action="store_true", help="time the training crop sampler instead")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
+    if args.sampler:
+        res = bench_sampler(args.repeats)
+        if args.json:
+            print(json.dumps({"threads": args.threads, **res}))
+        else:
+            print(
+                f"crops of 64 frames, batch {res['batch']}, {args.threads} thread(s): "
+                f"{res['batched_ms_per_crop']:.3f} ms a crop batched, {res['one_by_one_ms_per_crop']:.3f} ms one by one"
+            )
+        return
     from motionscope.cli.tokenizer import DEMO_CHECKPOINT
     from motionscope.defaults import load_body_model
 
