@@ -70,6 +70,12 @@ def test_eval_json_has_table_a2_keys(trained, capsys):
     assert all(k in out and np.isfinite(out[k]) for k in KEYS)
     assert out["clips"] == 6 and out["frames"] == 300 and 0 < out["codebook_usage"] <= 1
     assert out["checkpoint_id"] == load_checkpoint(ckpt).id
+    windowed = out["windowed"]  # the second protocol: 64-frame windows, each put back where it was
+    assert windowed["window"] == 64 and all(np.isfinite(windowed[k]) for k in KEYS[:5])
+    assert main(["tokenizer", "eval", str(ckpt), "--data", str(data), "--json", "--window", "0"]) == 0
+    assert "windowed" not in json.loads(capsys.readouterr().out)
+    assert main(["tokenizer", "eval", str(ckpt), "--data", str(data), "--window", "-1"]) == 2
+    assert "--window must be >= 0" in capsys.readouterr().err
 
 
 def test_encode_decode_round_trip(trained, tmp_path, capsys):
