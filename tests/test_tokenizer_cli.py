@@ -15,18 +15,22 @@ from motionscope.engine.motion import Motion
 from motionscope.engine.tokenizer.checkpoint import load_checkpoint
 from test_tokenizer_support import write_clips
 
-# Bounds for the shipped checkpoint: a little above what it reaches (README, tokenizer
-# section), well below what the previous one did, so a regression fails.
+# Bounds for the shipped checkpoint: a little above what it reaches, below what the previous
+# one did, so a regression fails. On the first 8 clips of procedural seed 11: 19.4 cm whole /
+# 7.3 cm windowed global position, 6.0 deg local rotation, 6.2 cm local position, perplexity
+# 47.9 (previous checkpoint: 31.2 / 9.0 cm, 15.2 deg, 8.6 cm, 15.1). On CMU 131_01 fitted with
+# --fit-bones: 71.1 cm whole / 27.4 cm windowed, 18.4 deg, 15.1 cm (previous: 113.9 / 67.0 cm,
+# 20.7 deg, 18.8 cm).
 PROC_CLIPS = 8
-PROC_GLOBAL_POS_BOUND_CM = 0.0
-PROC_LOCAL_ROT_BOUND_DEG = 0.0
-PROC_LOCAL_POS_BOUND_CM = 0.0
-PROC_WINDOWED_GLOBAL_POS_BOUND_CM = 0.0
-PROC_PERPLEXITY_BOUND = 0.0
-CMU_GLOBAL_POS_BOUND_CM = 0.0
-CMU_WINDOWED_BOUND_CM = 0.0
-CMU_LOCAL_ROT_BOUND_DEG = 0.0
-CMU_LOCAL_POS_BOUND_CM = 0.0
+PROC_GLOBAL_POS_BOUND_CM = 24.0
+PROC_LOCAL_ROT_BOUND_DEG = 7.5
+PROC_LOCAL_POS_BOUND_CM = 7.0
+PROC_WINDOWED_GLOBAL_POS_BOUND_CM = 8.2
+PROC_PERPLEXITY_BOUND = 35.0
+CMU_GLOBAL_POS_BOUND_CM = 90.0
+CMU_WINDOWED_BOUND_CM = 35.0
+CMU_LOCAL_ROT_BOUND_DEG = 19.5
+CMU_LOCAL_POS_BOUND_CM = 16.5
 KEYS = ("local_rot_deg", "local_pos_cm", "global_rot_deg", "global_pos_cm", "vel_cm_s", "codebook_usage", "perplexity")
 
 
