@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 import torch
 
-from motionscope.engine.tokenizer import distributed, evaluation
+from motionscope.engine.tokenizer import distributed
 from motionscope.engine.tokenizer.autoencoder import FSQAE, PRESETS
 from motionscope.engine.tokenizer.checkpoint import CheckpointError, atomic_torch_save, save_checkpoint
 from motionscope.engine.tokenizer.data import (
@@ -50,7 +50,7 @@ from motionscope.engine.tokenizer.data import (
     shard_files,
     split_holdout,
 )
-from motionscope.engine.tokenizer.evaluation import WINDOW
+from motionscope.engine.tokenizer.evaluation import evaluate  # Table A2 under both protocols
 from motionscope.engine.tokenizer.losses import LOSSES, latent_range_penalty, reconstruction_loss
 from motionscope.engine.tokenizer.representation import (
     MIN_STD,
@@ -169,18 +169,6 @@ def lr_at(step: int, total: int, base: float) -> float:
         return base * (step + 1) / warm
     progress = (step - warm) / max(1, total - warm)
     return base * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(1.0, progress))))
-
-
-def evaluate(
-    model: FSQAE,
-    normalizer: Normalizer,
-    clips: list[Clip],
-    body_model: BodyModel,
-    root: str = "rot6d",
-    window: int | None = WINDOW,
-) -> dict:
-    """Table A2's metrics of ``model``, whole clips and windowed (``evaluation.evaluate``)."""
-    return evaluation.evaluate(model, normalizer, clips, body_model, root, window)
 
 
 def training_moments(clips: list[Clip], root: str, random_heading: bool) -> np.ndarray:
