@@ -8,7 +8,7 @@ per-channel codes, **first channel least significant**:
 
 With the paper's levels ``[8, 8, 8, 6, 5]`` there are 8*8*8*6*5 = 15,360 ids.
 
-Details that bite (DESIGN.md):
+Details that bite (docs/architecture.md):
 
 - The bound is ``tanh(z + shift) * half_l - offset`` with ``half_l = (L - 1)(1 + eps) / 2``.
   For an even L the integer grid is shifted by half a step (offset 0.5) so that L integers
@@ -45,6 +45,10 @@ class FSQ(nn.Module):
         levels: number of levels per latent channel (each >= 2).
         eps: widens the tanh range a little so that the extreme levels are reachable.
     """
+
+    levels: Tensor
+    basis: Tensor
+    half_width: Tensor
 
     def __init__(self, levels: Sequence[int] = PAPER_LEVELS, eps: float = 1e-3):
         super().__init__()
