@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike
 from motionscope.engine.body_model import BodyModel
 from motionscope.engine.motion import Motion
 from motionscope.engine.tokenizer.codec import MotionTokenizer, TokenSequence, save_tokens
-from motionscope.engine.tokenizer.live import LiveDecoder
+from motionscope.engine.tokenizer.live import DecoderState, LiveDecoder
 
 #: Joints the reconstruction error is measured on (the 22 body joints).
 ERROR_JOINTS = tuple(range(22))
@@ -59,11 +59,7 @@ def fsq_ids(digits: np.ndarray, levels: tuple[int, ...]) -> np.ndarray:
 class _Snapshot:
     """Everything an edit changes, so undo puts it back bit for bit."""
 
-    ids: np.ndarray
-    model_features: np.ndarray
-    features: np.ndarray
-    stats: list
-    stale: bool
+    decoder: DecoderState
     affected: tuple[int, int] | None
     joints: np.ndarray
     label: str = ""
@@ -271,26 +267,10 @@ class TokenSession:
 
     # ------------------------------------------------------------------ undo
     def _snapshot(self, label: str) -> _Snapshot:
-        lv = self.live
-        return _Snapshot(
-            lv.ids.copy(),
-            lv.model_features.copy(),
-            lv.features.copy(),
-            list(lv.stats),
-            lv.stale,
-            self.affected,
-            self.joints.copy(),
-            label,
-        )
+        return _Snapshot(self.live.snapshot(), self.affected, self.joints.copy(), label)
 
     def _restore(self, s: _Snapshot) -> None:
-        import torch
-
-        lv = self.live
-        lv.ids = s.ids.copy()
-        lv._codes = lv.model.fsq.indices_to_codes(torch.as_tensor(lv.ids)).to(lv.device)
-        lv.model_features, lv.features = s.model_features.copy(), s.features.copy()
-        lv.stats, lv.stale = list(s.stats), s.stale
+        self.live.restore(s.decoder)
         self.joints = s.joints.copy()
         self.error = self._error(self.joints)
         self.affected = s.affected

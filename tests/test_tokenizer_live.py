@@ -127,10 +127,10 @@ def test_edited_features_are_the_model_space_inverse_of_the_decoded_ones(root):
     from motionscope.engine.tokenizer.representation import from_model_space
 
     live = LiveDecoder(_tokenizer(root), _tokens(150, seed=3))
-    saved = (live.model_features.copy(), live.features.copy())
+    saved = live.snapshot()
     live.edit(40, [7, 8, 9])
     np.testing.assert_allclose(live.features, from_model_space(live.model_features, root), atol=1e-5)
-    live.model_features, live.features = saved[0].copy(), saved[1].copy()  # undo, as TokenSession does
+    live.restore(saved)  # undo, as TokenSession does
     live.edit(100, [11])
     np.testing.assert_allclose(live.features, from_model_space(live.model_features, root), atol=1e-5)
-    assert np.array_equal(live.features[:40], saved[1][:40])  # the undone edit left no trace before it
+    assert np.array_equal(live.features[:40], saved.features[:40])  # the undone edit left no trace before it

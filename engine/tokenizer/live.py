@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from contextlib import contextmanager
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -52,6 +53,18 @@ def _norm_mode(norms: list[SequenceGroupNorm], record: bool = False, frozen: lis
         for n in norms:
             n.record = False
             n.frozen = None
+
+
+@dataclass
+class DecoderState:
+    """What an edit changes in a ``LiveDecoder`` (copies): ``snapshot`` and ``restore`` put it
+    back bit for bit, for the token scrubber's undo."""
+
+    ids: np.ndarray
+    model_features: np.ndarray
+    features: np.ndarray
+    stats: list
+    stale: bool
 
 
 class LiveDecoder:
@@ -128,19 +141,31 @@ class LiveDecoder:
         assert out.shape[0] == hi - lo, (out.shape, lo, hi)
         self.model_features[lo:hi] = self.tokenizer.ckpt.normalizer.denormalize(out.float().cpu().numpy())
         root = self.tokenizer.ckpt.root
-        if root in FRAME_LOCAL_ROOTS and self._steps_of is self.model_features:
+        if root in FRAME_LOCAL_ROOTS:
             self.steps[lo:hi] = frame_steps(self.model_features[lo:hi], root)  # only these changed
-        else:  # ``heading`` (a summed heading change turns every later frame), or features set from outside
+        else:  # ``heading``: a summed heading change turns every later frame
             self._set_steps()
         self.features = sum_steps(self.steps, root)  # summed displacements: later frames move too
         self.stale = True
         return self.features, (lo, hi)
 
+    def snapshot(self) -> DecoderState:
+        """The decoder's state after the last edit or refresh, copied."""
+        return DecoderState(
+            self.ids.copy(), self.model_features.copy(), self.features.copy(), list(self.stats), self.stale
+        )
+
+    def restore(self, state: DecoderState) -> None:
+        """Put back a ``snapshot`` exactly (ids, decoded features, frozen statistics)."""
+        self.ids = state.ids.copy()
+        self._codes = self.model.fsq.indices_to_codes(torch.as_tensor(self.ids)).to(self.device)
+        self.model_features, self.features = state.model_features.copy(), state.features.copy()
+        self.stats, self.stale = list(state.stats), state.stale
+        self._set_steps()
+
     def _set_steps(self) -> None:
-        """``steps`` of all of ``model_features``, remembering which array they came from (undo
-        in the token scrubber puts back another ``model_features``)."""
+        """``steps`` of all of ``model_features``."""
         self.steps = frame_steps(self.model_features, self.tokenizer.ckpt.root)
-        self._steps_of = self.model_features
 
     def _decode_window(self, in_lo: int, in_hi: int) -> tuple[torch.Tensor, int]:
         """Decoder layers over input frames [in_lo, in_hi), each layer's output trimmed to the
