@@ -222,12 +222,9 @@ def test_amass_without_body_model_uses_the_published_neutral_pelvis(tmp_path):
     np.testing.assert_allclose(m.transl, (trans + p) @ AMASS_Z_UP_TO_Y_UP.T - p, atol=1e-5)
 
 
-def test_amass_with_default_body(tmp_path, request):
-    """The same rule with the shipped default body (when the body fixture exists)."""
-    try:
-        body = request.getfixturevalue("default_body")
-    except pytest.FixtureLookupError:
-        pytest.skip("default_body fixture not available yet")
+def test_amass_with_default_body(tmp_path, default_body):
+    """The same rule with the shipped default body."""
+    body = default_body
     poses, trans, betas = _amass_file(tmp_path / "d.npz", frames=3, width=165)
     m = load_motion(tmp_path / "d.npz", body_model=body)
     original = Motion(

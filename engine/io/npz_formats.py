@@ -55,7 +55,7 @@ MOTION_KEYS = frozenset(PARAM_FIELDS) | {
     "trans",
     "smplx85",
     "gender",
-    *("fps", "mocap_framerate", "mocap_frame_rate"),
+    *FPS_KEYS,
 }
 
 
